@@ -1,0 +1,16 @@
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+
+@pytest.fixture(autouse=True)
+def _fresh_registry():
+    """Each test sees the installed plugins only (tests that add plugins build their own)."""
+    from vegplan.registry import get_registry
+
+    get_registry.cache_clear()
+    yield
+    get_registry.cache_clear()

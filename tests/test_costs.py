@@ -1,0 +1,139 @@
+import math
+
+import numpy as np
+import pytest
+
+from vegplan.costs import LETHAL, SQRT2, GridCostField, time_multiplier
+
+
+def test_time_multiplier_values():
+    assert time_multiplier(0.0) == 1.0
+    assert time_multiplier(127.0) == 2.0
+    assert time_multiplier(254.0) == math.inf
+    np.testing.assert_allclose(time_multiplier(np.array([0.0, 190.5, 254.0])), [1.0, 4.0, np.inf])
+
+
+def test_cell_geometry_convention():
+    f = GridCostField(np.zeros((3, 5)), resolution=0.5, origin=(10.0, -2.0))
+    assert f.cell_center(0, 0) == (10.25, -1.75)
+    assert f.cell_center(2, 4) == (12.25, -0.75)  # col along x, row along y
+    assert f.world_to_cell(12.3, -0.8) == (2, 4)
+    assert f.world_to_cell(9.99, 0.0) == (4, -1)
+    assert f.bounds == (10.0, -2.0, 12.5, -0.5)
+    assert not f.in_bounds(3, 0) and f.is_lethal(3, 0)
+
+
+def test_move_cost_formula_by_hand():
+    c = np.zeros((3, 3))
+    c[1, 1] = 127.0  # m = 2
+    f = GridCostField(c, resolution=2.0)
+    assert f.move_cost((0, 1), (1, 1)) == pytest.approx(2.0 * (1 + 2) / 2)
+    assert f.move_cost((0, 0), (1, 1)) == pytest.approx(SQRT2 * 2.0 * (1 + 2) / 2)
+    with pytest.raises(ValueError, match="not 8-neighbours"):
+        f.move_cost((0, 0), (2, 2))
+
+
+def test_no_corner_cutting():
+    c = np.zeros((2, 2))
+    c[0, 1] = LETHAL
+    f = GridCostField(c)
+    assert f.move_cost((0, 0), (1, 1)) == math.inf
+    assert f.segment_cost(f.cell_center(0, 0), f.cell_center(1, 1)) == math.inf
+    assert f.move_cost((0, 0), (1, 0)) == 1.0
+
+
+def test_segment_cost_equals_grid_moves_everywhere():
+    rng = np.random.default_rng(1)
+    c = rng.uniform(0, 250, (12, 12))
+    c[rng.random(c.shape) < 0.2] = LETHAL
+    f = GridCostField(c, 0.3, (-1.0, 4.0))
+    for r in range(1, 11):
+        for k in range(1, 11):
+            for dr in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    if dr == dc == 0:
+                        continue
+                    a, b = (r, k), (r + dr, k + dc)
+                    g = f.move_cost(a, b)
+                    s = f.segment_cost(f.cell_center(*a), f.cell_center(*b))
+                    assert (g == s == math.inf) or math.isclose(g, s, rel_tol=1e-12), (a, b, g, s)
+
+
+def test_segment_cost_against_fine_sampling():
+    rng = np.random.default_rng(2)
+    f = GridCostField(rng.uniform(0, 200, (20, 20)), 0.5)
+    m = f.multipliers
+    for _ in range(20):
+        p, q = rng.uniform(0.01, 9.99, 2), rng.uniform(0.01, 9.99, 2)
+        n = 200_000
+        t = (np.arange(n) + 0.5) / n
+        pts = p + t[:, None] * (q - p)
+        cells = np.floor(pts / 0.5).astype(int)
+        ref = m[cells[:, 1], cells[:, 0]].mean() * np.linalg.norm(q - p)
+        assert f.segment_cost(p, q) == pytest.approx(ref, rel=2e-4)
+
+
+def test_segment_leaving_grid_or_crossing_lethal_is_infinite():
+    c = np.zeros((5, 5))
+    c[2, :] = LETHAL
+    f = GridCostField(c)
+    assert f.segment_cost((0.5, 0.5), (0.5, 4.5)) == math.inf
+    assert f.segment_cost((0.5, 0.5), (-0.5, 0.5)) == math.inf
+    assert f.segment_cost((0.5, 0.5), (4.5, 0.5)) == pytest.approx(4.0)
+    assert f.path_cost([(0.5, 0.5), (4.5, 0.5), (4.5, 1.5)]) == pytest.approx(5.0)
+    assert f.path_cost(np.empty((0, 2))) == math.inf
+
+
+def test_edge_aligned_segment_takes_the_worse_side():
+    c = np.zeros((2, 3))
+    c[0, :] = 127.0
+    f = GridCostField(c)
+    assert f.segment_cost((0.0, 1.0), (3.0, 1.0)) == pytest.approx(6.0)
+
+
+@pytest.mark.parametrize("costs, match", [
+    (np.full((3, 3), np.nan), "finite"),
+    (np.full((3, 3), -1.0), r"\[0, 254\]"),
+    (np.full((3, 3), 255.0), r"\[0, 254\]"),
+    (np.zeros(4), "2-D"),
+    (np.zeros((0, 3)), "2-D"),
+    ([["a"]], "numeric"),
+])
+def test_bad_costs_rejected(costs, match):
+    with pytest.raises(ValueError, match=match):
+        GridCostField(costs)
+
+
+@pytest.mark.parametrize("res", [0.0, -1.0, float("nan"), "x"])
+def test_bad_resolution_rejected(res):
+    with pytest.raises(ValueError, match="resolution"):
+        GridCostField(np.zeros((2, 2)), res)
+
+
+def test_change_record():
+    f = GridCostField(np.zeros((4, 4)))
+    v0 = f.version
+    assert f.set_costs([1, 2], [1, 2], [10.0, 0.0]) == 1  # (2, 2) was already 0
+    assert f.version == v0 + 1
+    v1 = f.version
+    assert f.set_costs([1], [1], 10.0) == 0 and f.version == v1  # no change, no new version
+    f.set_costs([3, 0], [3, 0], LETHAL)
+    rows, cols = f.changes_since(v0)
+    assert sorted(zip(rows.tolist(), cols.tolist())) == [(0, 0), (1, 1), (3, 3)]
+    rows, cols = f.changes_since(v1)
+    assert sorted(zip(rows.tolist(), cols.tolist())) == [(0, 0), (3, 3)]
+    assert f.multipliers[3, 3] == math.inf and f.multipliers[1, 1] == pytest.approx(254 / 244)
+    assert f.changes_since(f.version)[0].size == 0
+
+
+def test_set_costs_validation_and_readonly_view():
+    f = GridCostField(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="out of bounds"):
+        f.set_costs([3], [0], 1.0)
+    with pytest.raises(ValueError, match="finite"):
+        f.set_costs([0], [0], float("nan"))
+    with pytest.raises(ValueError, match="same length"):
+        f.set_costs([0, 1], [0], 1.0)
+    with pytest.raises(ValueError):
+        f.costs[0, 0] = 5.0
+    assert f.version == 0

@@ -1,0 +1,105 @@
+import textwrap
+
+import pytest
+
+from plugin_dist import activate, dijkstra_plugin_source, make_dist
+from vegplan import PlannerOptionError, PlannerSpec, PluginError, UnknownPlannerError
+from vegplan.registry import DISABLE_AUTOLOAD_ENV, PluginWarning, build_registry, get_registry
+
+
+@pytest.fixture
+def third_party(tmp_path, monkeypatch):
+    make_dist(tmp_path, "vp-test-dijkstra", "vp_test_dijkstra", dijkstra_plugin_source())
+    activate(monkeypatch, tmp_path)
+    return tmp_path
+
+
+def test_third_party_distribution_is_discovered(third_party):
+    reg = build_registry()
+    entry = reg.planner("refdijkstra")
+    assert entry.distribution == "vp-test-dijkstra"
+    assert entry.spec.capabilities == ("grid", "optimal")
+    planner = reg.make_planner("refdijkstra")
+    assert type(planner).__name__ == "ReferenceDijkstra"
+
+
+def test_third_party_planner_passes_the_contract_suite(third_party):
+    from vegplan.testing import check_planner
+
+    get_registry.cache_clear()
+    check_planner("refdijkstra")
+
+
+def test_autoload_can_be_switched_off(third_party, monkeypatch):
+    monkeypatch.setenv(DISABLE_AUTOLOAD_ENV, "1")
+    reg = build_registry()
+    assert "refdijkstra" not in reg.planner_names()
+    assert all(r.distribution == "vegplan" for r in reg.planners())
+
+
+def test_duplicate_name_names_both_distributions(tmp_path, monkeypatch):
+    make_dist(tmp_path, "vp-test-one", "vp_test_one", dijkstra_plugin_source("twin"))
+    make_dist(tmp_path, "vp-test-two", "vp_test_two", dijkstra_plugin_source("twin"))
+    activate(monkeypatch, tmp_path)
+    with pytest.raises(PluginError, match="'twin' is claimed twice") as e:
+        build_registry()
+    assert "vp-test-one" in str(e.value) and "vp-test-two" in str(e.value)
+
+
+def test_broken_plugin_warns_and_discovery_goes_on(tmp_path, monkeypatch):
+    make_dist(tmp_path, "vp-test-broken", "vp_test_broken", "import no_such_module_anywhere\n")
+    make_dist(tmp_path, "vp-test-bad-hook", "vp_test_bad_hook", textwrap.dedent("""
+        from vegplan import hookimpl
+        @hookimpl
+        def vegplan_planners():
+            return ["not a spec"]
+        """))
+    make_dist(tmp_path, "vp-test-dijkstra", "vp_test_dijkstra", dijkstra_plugin_source())
+    activate(monkeypatch, tmp_path)
+    with pytest.warns(PluginWarning) as record:
+        reg = build_registry()
+    messages = " ".join(str(w.message) for w in record)
+    assert "vp-test-broken" in messages and "no_such_module_anywhere" in messages
+    assert "vp-test-bad-hook" in messages
+    assert "refdijkstra" in reg.planner_names()
+
+
+def test_nothing_heavy_loads_with_the_registry():
+    import subprocess
+    import sys
+
+    code = ("import sys, vegplan; vegplan.get_registry().planner_names(); "
+            "print(sorted(m for m in ('ompl', 'pybullet', 'fcl', 'matplotlib', 'numba') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_unknown_name_suggests_and_lists(third_party):
+    get_registry.cache_clear()
+    from vegplan import make_planner
+
+    with pytest.raises(UnknownPlannerError, match="Did you mean 'refdijkstra'") as e:
+        make_planner("refdijkstr")
+    assert "refdijkstra" in str(e.value).split("Installed planners:")[1]
+
+
+def test_bad_option_lists_accepted_ones(third_party):
+    get_registry.cache_clear()
+    from vegplan import make_planner
+
+    with pytest.raises(PlannerOptionError, match="unexpected keyword argument 'speed'"):
+        make_planner("refdijkstra", speed=3)
+
+
+def test_spec_validation():
+    with pytest.raises(ValueError, match="lower-case"):
+        PlannerSpec("Bad Name", "m:C")
+    with pytest.raises(ValueError, match="module:Class"):
+        PlannerSpec("ok", "no-colon")
+
+
+def test_builtin_plugins_come_from_vegplans_own_entry_points():
+    reg = get_registry()
+    for r in reg.planners() + reg.simulators():
+        if r.distribution == "vegplan":
+            assert r.plugin.startswith("vegplan:")

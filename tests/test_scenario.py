@@ -1,0 +1,172 @@
+import json
+import math
+import tomllib
+
+import numpy as np
+import pytest
+import scipy.ndimage as ndi
+
+from vegplan import ScenarioError, builtin_scenarios, costmap_for, load_scenario
+from vegplan.costs import LETHAL
+from vegplan.scenario import parse_scenario, read_geojson_obstacles
+
+MINIMAL = """
+name = "mini"
+resolution = 0.5
+[bounds]
+xmin = 0.0
+ymin = 0.0
+xmax = 10.0
+ymax = 6.0
+[start]
+x = 1.0
+y = 3.0
+[goal]
+x = 9.0
+y = 3.0
+yaw = 1.0
+[types.grass]
+prior_mean = 20.0
+prior_std = 15.0
+true_slowdown_mean = 0.1
+[types.tree]
+prior_mean = 250.0
+prior_std = 6.0
+true_slowdown_mean = 1.0
+[[obstacles]]
+id = "g"
+type = "grass"
+polygon = [[4.0, 0.0], [6.0, 0.0], [6.0, 6.0], [4.0, 6.0]]
+[[obstacles]]
+type = "tree"
+circle = { center = [2.0, 5.0], radius = 0.3 }
+"""
+
+
+def write(tmp_path, text, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_minimal_scenario(tmp_path):
+    s = load_scenario(write(tmp_path, MINIMAL))
+    assert s.name == "mini" and s.grid_shape == (12, 20) and s.goal.yaw == 1.0
+    assert [o.id for o in s.obstacles] == ["g", "tree-1"]
+    assert s.types["tree"].solid and not s.types["grass"].solid
+    assert len(s.obstacles[1].vertices) == 32
+    assert s.obstacles[1].polygon.area == pytest.approx(math.pi * 0.09, rel=0.01)
+    assert s.prior_beliefs()["grass"].mean == 20.0
+
+
+def edit(text, old, new):
+    assert old in text
+    return text.replace(old, new, 1)
+
+
+@pytest.mark.parametrize("old, new, match", [
+    ("polygon = [[4.0, 0.0], [6.0, 0.0], [6.0, 6.0], [4.0, 6.0]]",
+     "polygon = [[4.0, 0.0], [6.0, 6.0], [6.0, 0.0], [4.0, 6.0]]", r"obstacles\[0\] \(id 'g'\)\.polygon: polygon is not simple"),
+    ("polygon = [[4.0, 0.0], [6.0, 0.0], [6.0, 6.0], [4.0, 6.0]]",
+     "polygon = [[4.0, 0.0], [5.0, 1.0], [6.0, 2.0]]", "degenerate"),
+    ("polygon = [[4.0, 0.0], [6.0, 0.0], [6.0, 6.0], [4.0, 6.0]]",
+     "polygon = [[4.0, 0.0], [6.0, 0.0]]", "at least 3"),
+    ('type = "grass"\npolygon', 'type = "moss"\npolygon', r"obstacles\[0\] \(id 'g'\)\.type: unknown obstacle type 'moss'"),
+    ("x = 1.0\ny = 3.0", "x = -1.0\ny = 3.0", "start: .* outside the bounds"),
+    ("x = 9.0\ny = 3.0", "x = 2.0\ny = 5.0", "goal: .* inside solid obstacle 'tree-1'"),
+    ("resolution = 0.5", "resolution = nan", "resolution: must be finite"),
+    ("resolution = 0.5", 'resolution = "fine"', "resolution: must be a number"),
+    ("prior_std = 15.0", "prior_std = -15.0", r"types\.grass\.prior_std: must be >= 0"),
+    ("xmax = 10.0\n", "", r"bounds\.xmax: missing"),
+    ("[start]\nx = 1.0\ny = 3.0\n", "", "start: missing"),
+    ("true_slowdown_mean = 0.1", "true_slowdown_mean = 1.5", r"true_slowdown_mean: must be in \[0, 1\]"),
+    ('id = "g"', 'id = "g"\ncolour = "red"', "unknown keys"),
+    ("[4.0, 6.0]]", "[4.0, inf]]", "finite"),
+])
+def test_validation_names_file_and_item(tmp_path, old, new, match):
+    p = write(tmp_path, edit(MINIMAL, old, new))
+    with pytest.raises(ScenarioError, match=match) as e:
+        load_scenario(p)
+    assert str(e.value).startswith(str(p))
+
+
+def test_duplicate_ids_and_bad_toml(tmp_path):
+    text = MINIMAL + '\n[[obstacles]]\nid = "g"\ntype = "grass"\ncircle = { center = [8.0, 1.0], radius = 0.5 }\n'
+    with pytest.raises(ScenarioError, match="duplicate id 'g'"):
+        load_scenario(write(tmp_path, text))
+    with pytest.raises(ScenarioError, match="not valid TOML"):
+        load_scenario(write(tmp_path, "name = ", "bad.toml"))
+    with pytest.raises(ScenarioError, match="not found"):
+        load_scenario(tmp_path / "missing.toml")
+    with pytest.raises(ScenarioError, match="no built-in scenario 'nope'"):
+        load_scenario("nope")
+
+
+def geo(features):
+    return {"type": "FeatureCollection", "features": features}
+
+
+def feature(coords, t="grass", **props):
+    return {"type": "Feature", "properties": {"type": t, **props}, "geometry": {"type": "Polygon", "coordinates": coords}}
+
+
+def test_geojson_vegetation(tmp_path):
+    ring = [[7.0, 1.0], [8.0, 1.0], [8.0, 2.0], [7.0, 2.0], [7.0, 1.0]]
+    multi = {"type": "Feature", "properties": {"type": "grass", "id": "mp"},
+             "geometry": {"type": "MultiPolygon", "coordinates": [[[[1, 1], [2, 1], [2, 2], [1, 1]]],
+                                                                  [[[3, 3], [4, 3], [4, 4], [3, 3]]]]}}
+    (tmp_path / "veg.geojson").write_text(json.dumps(geo([feature([ring], id="patch"), multi])))
+    s = load_scenario(write(tmp_path, MINIMAL.replace('resolution = 0.5', 'resolution = 0.5\nvegetation_geojson = "veg.geojson"')))
+    assert [o.id for o in s.obstacles] == ["g", "tree-1", "patch", "mp.0", "mp.1"]
+    assert s.obstacles[2].vertices == ((7.0, 1.0), (8.0, 1.0), (8.0, 2.0), (7.0, 2.0))
+
+
+@pytest.mark.parametrize("features, match", [
+    ([feature([[[0, 0], [1, 0], [1, 1], [0, 0]]], t="moss")], r"features\[0\]\.properties\.type: unknown obstacle type 'moss'"),
+    ([feature([[[0, 0], [1, 1], [1, 0], [0, 1], [0, 0]]])], r"features\[0\]\.geometry: polygon is not simple"),
+    ([feature([[[0, 0], [3, 0], [3, 3], [0, 0]], [[1, 0.5], [2, 0.5], [2, 1], [1, 0.5]]])], "holes"),
+    ([{"type": "Feature", "properties": {"type": "grass"}, "geometry": {"type": "Point", "coordinates": [0, 0]}}], "Polygon or MultiPolygon"),
+])
+def test_geojson_errors(tmp_path, features, match):
+    p = tmp_path / "v.geojson"
+    p.write_text(json.dumps(geo(features)))
+    with pytest.raises(ScenarioError, match=match) as e:
+        read_geojson_obstacles(p, ["grass"])
+    assert str(p) in str(e.value)
+
+
+def test_builtin_scenarios_listed_and_loadable():
+    names = builtin_scenarios()
+    assert {"field", "boxed_in", "resistance_zone"} <= set(names)
+    for n in names:
+        s = load_scenario(n)
+        assert s.obstacles and s.name == n
+
+
+def _connected(scenario, costs):
+    cm = costmap_for(scenario, costs)
+    # 4-connectivity of passable cells == 8-connectivity without corner cutting
+    labels, _ = ndi.label(cm.field.costs < LETHAL)
+    a = labels[cm.field.world_to_cell(*scenario.start.xy)]
+    b = labels[cm.field.world_to_cell(*scenario.goal.xy)]
+    return a > 0 and a == b
+
+
+@pytest.mark.parametrize("name", ["field", "boxed_in"])
+def test_every_obstacle_lethal_blocks_but_solids_alone_do_not(name):
+    s = load_scenario(name)
+    assert not _connected(s, np.full(len(s.obstacles), LETHAL))
+    solid = np.array([LETHAL if s.types[o.type].solid else 0.0 for o in s.obstacles])
+    assert _connected(s, solid)
+
+
+def test_resistance_zone_is_the_papers_world():
+    s = load_scenario("resistance_zone")
+    assert (s.start.x, s.start.y, s.start.yaw) == (9.0, -9.0, 2.325)
+    grass = [o for o in s.obstacles if o.type == "grass"]
+    trees = [o for o in s.obstacles if o.type == "tree"]
+    assert len(grass) == 10 and len(trees) == 3
+    centres = sorted(tuple(np.round(np.mean(o.vertices, axis=0), 6)) for o in grass)
+    assert centres == sorted((float(x), float(y)) for x, y in
+                             [(3, 2), (-4, 5), (6, -3), (1, -6), (8, 7), (-3, 0), (5, 5), (-5, -5), (-6, 2), (7, -7)])
+    assert all(o.polygon.area == pytest.approx(math.pi, rel=0.01) for o in grass)

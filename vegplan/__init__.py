@@ -1,0 +1,41 @@
+"""vegplan: plan a ground robot's path through vegetation, learning obstacle costs as it goes.
+
+Every obstacle is assumed traversable at an estimated cost (a Gaussian belief per obstacle
+type, in Nav2 costmap units). When the robot drives into an obstacle, its proprioception
+(commanded minus achieved speed) measures the true cost, the type's belief is updated by Bayesian
+fusion, and the planner replans.
+
+The core::
+
+    >>> import vegplan
+    >>> scenario = vegplan.load_scenario("field")
+    >>> planner = vegplan.make_planner("astar")            # doctest: +SKIP
+    >>> result = planner.plan(field, scenario.start, scenario.goal)  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from .beliefs import Belief, BeliefDB, InstanceCosts, bayes_update
+from .costmap import ScenarioCostmap, costmap_for
+from .costs import FREE, LETHAL, GridCostField, time_multiplier
+from .errors import (BeliefFileError, PlannerOptionError, PluginError, ScenarioError,
+                     UnknownPlannerError, VegplanError)
+from .hookspecs import hookimpl
+from .planner import Planner
+from .registry import get_registry, make_planner, make_simulator
+from .scenario import Obstacle, ObstacleType, Scenario, builtin_scenarios, load_scenario
+from .specs import PlannerSpec, SimulatorSpec
+from .types import PlanResult, PlanStatus, Pose
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Belief", "BeliefDB", "InstanceCosts", "bayes_update",
+    "ScenarioCostmap", "costmap_for",
+    "FREE", "LETHAL", "GridCostField", "time_multiplier",
+    "BeliefFileError", "PlannerOptionError", "PluginError", "ScenarioError", "UnknownPlannerError",
+    "VegplanError",
+    "hookimpl", "Planner", "get_registry", "make_planner", "make_simulator",
+    "Obstacle", "ObstacleType", "Scenario", "builtin_scenarios", "load_scenario",
+    "PlannerSpec", "SimulatorSpec", "PlanResult", "PlanStatus", "Pose",
+]

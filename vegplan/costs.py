@@ -1,0 +1,357 @@
+"""The shared cost model (DESIGN "Cost model").
+
+Costs are in Nav2 costmap units: a float in ``[0, 254]``, ``0`` free, ``254`` lethal. The *time
+multiplier* of a cell, ``m(c) = 254 / (254 - c)``, says how many times longer crossing it takes
+than crossing open ground. The cost of a motion is the integral of ``m`` along it, in seconds at
+1 m/s (metres of open ground). On the 8-connected grid, a move between neighbours ``a`` and ``b``
+costs ``step * resolution * (m(a) + m(b)) / 2`` with ``step`` 1 or sqrt(2); a diagonal move needs
+both side cells non-lethal. That grid cost is exactly the line integral between the two cell
+centres (half of the segment lies in each cell), so grid and sampling planners compare directly.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable, Sequence
+
+import numpy as np
+
+__all__ = ["LETHAL", "FREE", "time_multiplier", "GridCostField", "SQRT2"]
+
+LETHAL: float = 254.0
+"""Costmap value of an impassable cell."""
+FREE: float = 0.0
+"""Costmap value of open ground."""
+SQRT2: float = math.sqrt(2.0)
+
+# Breakpoints of a segment closer than this (as a fraction of the segment) are one crossing.
+_T_EPS = 1e-9
+
+
+def time_multiplier(cost: float | np.ndarray) -> float | np.ndarray:
+    """Time multiplier ``m(c) = 254 / (254 - c)`` of a costmap value, ``inf`` for ``c >= 254``.
+
+    Parameters
+    ----------
+    cost : float or numpy.ndarray
+        Costmap units in ``[0, 254]``.
+
+    Examples
+    --------
+    >>> time_multiplier(0.0), time_multiplier(127.0)
+    (1.0, 2.0)
+    """
+    c = np.asarray(cost, dtype=float)
+    with np.errstate(divide="ignore"):
+        m = np.where(c >= LETHAL, np.inf, LETHAL / (LETHAL - np.minimum(c, LETHAL)))
+    return float(m) if m.ndim == 0 else m
+
+
+def _check_costs(values: np.ndarray, what: str) -> None:
+    if values.size == 0:
+        return
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"{what} must be finite costmap values in [0, 254]; found NaN or inf")
+    lo, hi = float(values.min()), float(values.max())
+    if lo < FREE or hi > LETHAL:
+        raise ValueError(f"{what} must lie in [0, 254] (costmap units); found values in [{lo}, {hi}]")
+
+
+class GridCostField:
+    """A 2-D costmap with world coordinates and a record of which cells changed.
+
+    Parameters
+    ----------
+    costs : array_like
+        ``(rows, cols)`` costmap values in ``[0, 254]``; ``costs[row, col]`` with rows along y
+        and columns along x. The array is copied.
+    resolution : float
+        Cell side in metres (> 0).
+    origin : (float, float)
+        World coordinates (m) of the lower-left corner of cell ``(0, 0)``.
+
+    Notes
+    -----
+    The centre of cell ``(row, col)`` is ``origin + ((col + 0.5) * res, (row + 0.5) * res)``.
+    Everything outside the grid is impassable. :meth:`set_costs` is the only way to change
+    costs; it bumps :attr:`version` and records the changed cells, which an incremental planner
+    reads with :meth:`changes_since`.
+
+    Examples
+    --------
+    >>> f = GridCostField(np.zeros((3, 4)), resolution=0.5)
+    >>> f.cell_center(0, 0)
+    (0.25, 0.25)
+    >>> f.move_cost((0, 0), (0, 1))
+    0.5
+    """
+
+    def __init__(self, costs: np.ndarray | Sequence[Sequence[float]], resolution: float = 1.0,
+                 origin: tuple[float, float] = (0.0, 0.0)) -> None:
+        try:
+            arr = np.array(costs, dtype=float, copy=True)
+        except (TypeError, ValueError):
+            raise ValueError("costs must be a 2-D numeric array of costmap values") from None
+        if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 1:
+            raise ValueError(f"costs must be a non-empty 2-D array (rows, cols); got shape {arr.shape}")
+        _check_costs(arr, "costs")
+        try:
+            res = float(resolution)
+        except (TypeError, ValueError):
+            raise ValueError(f"resolution must be a number of metres, got {resolution!r}") from None
+        if not math.isfinite(res) or res <= 0:
+            raise ValueError(f"resolution must be a positive, finite number of metres; got {resolution!r}")
+        try:
+            ox, oy = (float(v) for v in origin)
+        except (TypeError, ValueError):
+            raise ValueError(f"origin must be (x, y) in metres, got {origin!r}") from None
+        if not (math.isfinite(ox) and math.isfinite(oy)):
+            raise ValueError(f"origin must be finite, got {origin!r}")
+        self._costs = arr
+        self._m = np.asarray(time_multiplier(arr), dtype=float).reshape(arr.shape)
+        self._res = res
+        self._origin = (ox, oy)
+        self._version = 0
+        self._log: list[tuple[int, np.ndarray]] = []
+
+    # -- basic properties -------------------------------------------------------------------
+    @property
+    def costs(self) -> np.ndarray:
+        """Read-only view of the costmap values ``(rows, cols)``."""
+        v = self._costs.view()
+        v.setflags(write=False)
+        return v
+
+    @property
+    def multipliers(self) -> np.ndarray:
+        """Read-only view of the time multipliers ``m(c)`` (``inf`` for lethal cells)."""
+        v = self._m.view()
+        v.setflags(write=False)
+        return v
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self._costs.shape  # type: ignore[return-value]
+
+    @property
+    def resolution(self) -> float:
+        """Cell side in metres."""
+        return self._res
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        """World coordinates (m) of the grid's lower-left corner."""
+        return self._origin
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """``(xmin, ymin, xmax, ymax)`` of the grid in metres."""
+        r, c = self.shape
+        ox, oy = self._origin
+        return (ox, oy, ox + c * self._res, oy + r * self._res)
+
+    @property
+    def version(self) -> int:
+        """Incremented by every :meth:`set_costs` that changed at least one cell."""
+        return self._version
+
+    def copy(self) -> "GridCostField":
+        """An independent copy with the same costs and an empty change record."""
+        return GridCostField(self._costs, self._res, self._origin)
+
+    # -- coordinates ------------------------------------------------------------------------
+    def in_bounds(self, row: int, col: int) -> bool:
+        r, c = self.shape
+        return 0 <= row < r and 0 <= col < c
+
+    def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
+        """The ``(row, col)`` containing world point ``(x, y)`` (m); may be out of bounds."""
+        ox, oy = self._origin
+        return (int(math.floor((y - oy) / self._res)), int(math.floor((x - ox) / self._res)))
+
+    def cell_center(self, row: int, col: int) -> tuple[float, float]:
+        """World coordinates (m) of the centre of cell ``(row, col)``."""
+        ox, oy = self._origin
+        return (ox + (col + 0.5) * self._res, oy + (row + 0.5) * self._res)
+
+    def cell_centers(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """``(N, 2)`` world coordinates (m) of the centres of the given cells."""
+        ox, oy = self._origin
+        return np.column_stack([ox + (np.asarray(cols) + 0.5) * self._res,
+                                oy + (np.asarray(rows) + 0.5) * self._res])
+
+    def is_lethal(self, row: int, col: int) -> bool:
+        """True for a lethal cell or a cell outside the grid."""
+        return not self.in_bounds(row, col) or self._costs[row, col] >= LETHAL
+
+    # -- costs ------------------------------------------------------------------------------
+    def move_cost(self, a: tuple[int, int], b: tuple[int, int]) -> float:
+        """Cost of the 8-neighbour move from cell ``a`` to cell ``b`` (``(row, col)`` each).
+
+        Returns ``step * resolution * (m(a) + m(b)) / 2``; ``inf`` when either end is lethal or
+        out of bounds, or when a diagonal move would cut a lethal corner.
+
+        Raises
+        ------
+        ValueError
+            If ``a`` and ``b`` are not 8-neighbours.
+        """
+        (ra, ca), (rb, cb) = a, b
+        dr, dc = rb - ra, cb - ca
+        if max(abs(dr), abs(dc)) != 1:
+            raise ValueError(f"cells {a} and {b} are not 8-neighbours")
+        if self.is_lethal(ra, ca) or self.is_lethal(rb, cb):
+            return math.inf
+        step = 1.0
+        if dr != 0 and dc != 0:
+            if self.is_lethal(ra, cb) or self.is_lethal(rb, ca):
+                return math.inf
+            step = SQRT2
+        return step * self._res * (self._m[ra, ca] + self._m[rb, cb]) / 2.0
+
+    def segment_cost(self, p: Sequence[float], q: Sequence[float]) -> float:
+        """Line integral of the time multiplier along the straight segment ``p -> q`` (m).
+
+        The multiplier is piecewise constant over cells, so the integral is exact: the sum over
+        the cells the segment crosses of (length inside the cell) * m(cell). A segment that runs
+        along a cell edge takes the larger multiplier of the two cells; one that passes through a
+        cell corner is infinite if any of the four cells at that corner is lethal (no squeezing
+        between diagonal obstacles, as on the grid). Leaving the grid is infinite.
+
+        Returns
+        -------
+        float
+            Seconds at 1 m/s (metres of open ground).
+        """
+        ox, oy = self._origin
+        res = self._res
+        u0, v0 = (p[0] - ox) / res, (p[1] - oy) / res
+        u1, v1 = (q[0] - ox) / res, (q[1] - oy) / res
+        du, dv = u1 - u0, v1 - v0
+        length = math.hypot(q[0] - p[0], q[1] - p[1])
+        rows, cols = self.shape
+        if length == 0.0:
+            r, c = int(math.floor(v0)), int(math.floor(u0))
+            return 0.0 if self.in_bounds(r, c) and self._m[r, c] < math.inf else math.inf
+        ts = [np.array([0.0, 1.0])]
+        col_t = np.empty(0)
+        row_t = np.empty(0)
+        if du != 0.0:
+            k = np.arange(math.floor(min(u0, u1)) + 1, math.ceil(max(u0, u1)))
+            col_t = (k - u0) / du
+            ts.append(col_t)
+        if dv != 0.0:
+            k = np.arange(math.floor(min(v0, v1)) + 1, math.ceil(max(v0, v1)))
+            row_t = (k - v0) / dv
+            ts.append(row_t)
+        t = np.unique(np.concatenate(ts))
+        t = t[(t >= 0.0) & (t <= 1.0)]
+        # merge breakpoints that are one crossing up to rounding
+        keep = np.concatenate([[True], np.diff(t) > _T_EPS])
+        t = t[keep]
+        t[-1] = 1.0
+        total = 0.0
+        m = self._m
+        for a, b in zip(t[:-1], t[1:]):
+            tm = 0.5 * (a + b)
+            um, vm = u0 + tm * du, v0 + tm * dv
+            c, r = int(math.floor(um)), int(math.floor(vm))
+            if not (0 <= r < rows and 0 <= c < cols):
+                return math.inf
+            mm = m[r, c]
+            # running along a cell edge: take the worse side
+            if dv == 0.0 and abs(vm - round(vm)) < 1e-12:
+                r2 = int(round(vm)) - 1
+                mm = max(mm, m[r2, c]) if 0 <= r2 < rows else math.inf
+            if du == 0.0 and abs(um - round(um)) < 1e-12:
+                c2 = int(round(um)) - 1
+                mm = max(mm, m[r, c2]) if 0 <= c2 < cols else math.inf
+            if mm == math.inf:
+                return math.inf
+            total += (b - a) * length * mm
+        # corners: a column crossing and a row crossing at the same t
+        if col_t.size and row_t.size:
+            d = np.abs(col_t[:, None] - row_t[None, :])
+            for i, j in zip(*np.nonzero(d <= _T_EPS)):
+                tc = col_t[i]
+                if tc <= _T_EPS or tc >= 1.0 - _T_EPS:
+                    continue
+                kc = int(round(u0 + tc * du))
+                kr = int(round(v0 + tc * dv))
+                for rr in (kr - 1, kr):
+                    for cc in (kc - 1, kc):
+                        if self.is_lethal(rr, cc):
+                            return math.inf
+        return total
+
+    def path_cost(self, path: np.ndarray | Sequence[Sequence[float]]) -> float:
+        """Cost of a polyline ``(N, 2)`` (m): the sum of :meth:`segment_cost` over its segments.
+
+        A single point costs 0 if it is on a passable cell, ``inf`` otherwise; an empty path
+        costs ``inf``.
+        """
+        pts = np.asarray(path, dtype=float).reshape(-1, 2)
+        if len(pts) == 0:
+            return math.inf
+        if len(pts) == 1:
+            return self.segment_cost(pts[0], pts[0])
+        total = 0.0
+        for p, q in zip(pts[:-1], pts[1:]):
+            total += self.segment_cost(p, q)
+            if total == math.inf:
+                break
+        return total
+
+    # -- changes ----------------------------------------------------------------------------
+    def set_costs(self, rows: Iterable[int] | np.ndarray, cols: Iterable[int] | np.ndarray,
+                  values: float | Iterable[float] | np.ndarray) -> int:
+        """Set the cost of cells ``(rows[i], cols[i])`` to ``values[i]`` (costmap units).
+
+        Records the cells whose value actually changed and bumps :attr:`version` if any did.
+
+        Returns
+        -------
+        int
+            The number of cells whose cost changed.
+
+        Raises
+        ------
+        ValueError
+            For cells out of bounds, mismatched lengths, or values outside ``[0, 254]``/NaN.
+        """
+        r = np.asarray(rows, dtype=np.int64).ravel()
+        c = np.asarray(cols, dtype=np.int64).ravel()
+        if r.shape != c.shape:
+            raise ValueError(f"rows and cols must have the same length; got {r.size} and {c.size}")
+        v = np.broadcast_to(np.asarray(values, dtype=float), r.shape).ravel()
+        _check_costs(v, "values")
+        nr, nc = self.shape
+        if r.size and (r.min() < 0 or r.max() >= nr or c.min() < 0 or c.max() >= nc):
+            raise ValueError(f"cells out of bounds of a {nr} x {nc} grid")
+        flat = r * nc + c
+        # last write wins for a repeated cell, as in numpy assignment
+        _, last = np.unique(flat[::-1], return_index=True)
+        idx = len(flat) - 1 - last
+        flat, v = flat[idx], v[idx]
+        cur = self._costs.ravel()
+        changed = cur[flat] != v
+        flat, v = flat[changed], v[changed]
+        if flat.size == 0:
+            return 0
+        cur[flat] = v
+        self._m.ravel()[flat] = time_multiplier(v)
+        self._version += 1
+        self._log.append((self._version, flat))
+        return int(flat.size)
+
+    def changes_since(self, version: int) -> tuple[np.ndarray, np.ndarray]:
+        """Cells changed after :attr:`version` was ``version``, as ``(rows, cols)`` (unique, sorted)."""
+        parts = [f for v, f in self._log if v > version]
+        if not parts:
+            return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
+        flat = np.unique(np.concatenate(parts))
+        return flat // self.shape[1], flat % self.shape[1]
+
+    def __repr__(self) -> str:
+        r, c = self.shape
+        return f"GridCostField({r} x {c}, resolution={self._res} m, origin={self._origin}, version={self._version})"

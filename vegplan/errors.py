@@ -1,0 +1,45 @@
+"""The small error hierarchy of vegplan.
+
+Every error a user can cause (a bad file, an unknown planner, a malformed option) is a
+:class:`VegplanError`; the CLI prints its message on one line and exits non-zero, with no
+traceback. Errors that are also ``ValueError``/``KeyError`` keep those bases so that ordinary
+``except ValueError`` code keeps working.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "VegplanError",
+    "ScenarioError",
+    "BeliefFileError",
+    "PluginError",
+    "UnknownPlannerError",
+    "PlannerOptionError",
+]
+
+
+class VegplanError(Exception):
+    """Base class of every error caused by user input to vegplan."""
+
+
+class ScenarioError(VegplanError, ValueError):
+    """A scenario file or value is malformed; the message names the file and the item."""
+
+
+class BeliefFileError(VegplanError, ValueError):
+    """A belief database file is missing, unreadable or malformed; the message names the field."""
+
+
+class PluginError(VegplanError):
+    """The plugin set is inconsistent (for example two plugins claim one planner name)."""
+
+
+class UnknownPlannerError(VegplanError, KeyError):
+    """No installed planner (or simulator) has the requested name."""
+
+    def __str__(self) -> str:  # KeyError would quote the message
+        return str(self.args[0]) if self.args else ""
+
+
+class PlannerOptionError(VegplanError, TypeError):
+    """A planner was given an option it does not accept, or a value of the wrong kind."""

@@ -1,0 +1,23 @@
+"""Geometry: polygon rasters (numpy/shapely) and oriented footprint queries (python-fcl).
+
+This package is the only place in vegplan that imports ``fcl``; the FCL parts load on first use.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+from .raster import obstacle_cells
+
+__all__ = ["obstacle_cells", "Footprint", "HUSKY", "CollisionWorld"]
+
+if TYPE_CHECKING:
+    from .collision import HUSKY, CollisionWorld, Footprint
+
+
+def __getattr__(name: str):
+    if name in ("Footprint", "HUSKY", "CollisionWorld"):
+        from . import collision
+
+        return getattr(collision, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

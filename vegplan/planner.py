@@ -1,0 +1,60 @@
+"""The planner interface shared by every planner plugin, and helpers for implementing it.
+
+A planner is any object with ``plan(field, start, goal) -> PlanResult``. ``field`` is a
+:class:`~vegplan.costs.GridCostField`; ``start`` and ``goal`` are ``(x, y)`` or ``(x, y, yaw)`` in
+metres/rad. Calling ``plan`` again on the same planner and field after the field changed replans;
+an incremental planner reads ``field.changes_since(version)`` and repairs its search.
+
+Grid planners return the centres of the cells they pass (start cell first, goal cell last), so
+the reported cost is exactly ``field.path_cost(result.path)``.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+from .costs import GridCostField
+from .types import PlanResult, PlanStatus, Pose, as_pose
+
+__all__ = ["Planner", "resolve_endpoints", "polyline_length", "cells_to_path"]
+
+
+@runtime_checkable
+class Planner(Protocol):
+    """What :func:`vegplan.make_planner` returns."""
+
+    name: str
+
+    def plan(self, field: GridCostField, start: Pose | Sequence[float],
+             goal: Pose | Sequence[float]) -> PlanResult:
+        """Plan from ``start`` to ``goal`` on ``field`` (see module docstring)."""
+        ...
+
+
+def resolve_endpoints(field: GridCostField, start: Pose | Sequence[float], goal: Pose | Sequence[float]
+                      ) -> tuple[tuple[int, int], tuple[int, int]] | PlanResult:
+    """Cells of ``start`` and ``goal``, or the ``invalid_start``/``invalid_goal`` result.
+
+    A start or goal outside the grid or on a lethal cell is invalid (start checked first).
+    """
+    s, g = as_pose(start, "start"), as_pose(goal, "goal")
+    sc = field.world_to_cell(s.x, s.y)
+    gc = field.world_to_cell(g.x, g.y)
+    if field.is_lethal(*sc):
+        return PlanResult.failure(PlanStatus.INVALID_START)
+    if field.is_lethal(*gc):
+        return PlanResult.failure(PlanStatus.INVALID_GOAL)
+    return sc, gc
+
+
+def polyline_length(path: np.ndarray) -> float:
+    """Euclidean length (m) of an ``(N, 2)`` polyline."""
+    p = np.asarray(path, dtype=float).reshape(-1, 2)
+    return float(np.hypot(*np.diff(p, axis=0).T).sum()) if len(p) > 1 else 0.0
+
+
+def cells_to_path(field: GridCostField, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+    """World coordinates (m) of the centres of a cell sequence, ``(N, 2)``."""
+    return field.cell_centers(np.asarray(rows), np.asarray(cols))

@@ -1,0 +1,500 @@
+"""Scenarios: the world a mission runs in, read from TOML (and GeoJSON for vegetation).
+
+A scenario has rectangular bounds (m), a grid resolution (m), the radius of the disk footprint
+used to rasterise obstacles into the costmap (m), start and goal poses (m, rad), obstacle types
+(a prior belief in costmap units, and the true slowdown a simulator applies) and polygon
+obstacles (vertices in metres, counter-clockwise or not, each of a known type).
+
+TOML layout (every length in metres, every cost in costmap units)::
+
+    name = "example"
+    description = "free text"
+    resolution = 0.2
+    footprint_radius = 0.335        # optional, default: half the Husky's width
+    vegetation_geojson = "veg.json" # optional, relative to this file
+    [bounds]
+    xmin = 0.0
+    ymin = 0.0
+    xmax = 20.0
+    ymax = 10.0
+    [start]
+    x = 1.0
+    y = 5.0
+    yaw = 0.0                       # optional, rad
+    [goal]
+    x = 19.0
+    y = 5.0
+    [types.grass]
+    prior_mean = 20.0
+    prior_std = 15.0
+    true_slowdown_mean = 0.1        # fraction of commanded speed lost, in [0, 1]
+    true_slowdown_std = 0.03        # optional, default 0
+    color = "#7cb342"               # optional, for plots
+    [[obstacles]]
+    id = "g1"                       # optional, default "<type>-<index>"
+    type = "grass"
+    polygon = [[4.0, 4.0], [6.0, 4.0], [6.0, 6.0], [4.0, 6.0]]
+    [[obstacles]]
+    type = "grass"
+    circle = { center = [8.0, 5.0], radius = 1.0 }   # a 32-gon
+
+A type whose true slowdown mean is 1 is *solid* (a trunk, a rock, a wall).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from .beliefs import Belief, BeliefDB
+from .errors import ScenarioError
+from .types import Pose
+
+__all__ = [
+    "ObstacleType",
+    "Obstacle",
+    "Scenario",
+    "load_scenario",
+    "parse_scenario",
+    "builtin_scenarios",
+    "read_geojson_obstacles",
+    "DEFAULT_SCENARIO",
+    "HUSKY_HALF_WIDTH",
+]
+
+DEFAULT_SCENARIO = "field"
+HUSKY_HALF_WIDTH = 0.335
+"""Half the Husky's width (m): the default raster disk radius (its inscribed circle)."""
+_CIRCLE_VERTICES = 32
+
+
+@dataclass(frozen=True, slots=True)
+class ObstacleType:
+    """An obstacle type and what is believed and true about it.
+
+    Attributes
+    ----------
+    name : str
+    prior_mean, prior_std : float
+        Prior belief of the cost, costmap units.
+    true_slowdown_mean, true_slowdown_std : float
+        The fraction of commanded speed a simulator removes inside such an obstacle, in [0, 1];
+        1 means solid.
+    color : str or None
+        A matplotlib colour for plots.
+    """
+
+    name: str
+    prior_mean: float
+    prior_std: float
+    true_slowdown_mean: float
+    true_slowdown_std: float = 0.0
+    color: str | None = None
+
+    @property
+    def solid(self) -> bool:
+        """True when the type stops the robot (true slowdown 1)."""
+        return self.true_slowdown_mean >= 1.0
+
+    @property
+    def prior(self) -> Belief:
+        return Belief(self.prior_mean, self.prior_std)
+
+
+@dataclass(frozen=True, slots=True)
+class Obstacle:
+    """A polygon obstacle instance.
+
+    Attributes
+    ----------
+    id : str
+        Unique within its scenario.
+    type : str
+        Name of its :class:`ObstacleType`.
+    vertices : tuple of (float, float)
+        Polygon vertices in metres, not closed (the first is not repeated).
+    """
+
+    id: str
+    type: str
+    vertices: tuple[tuple[float, float], ...]
+
+    @property
+    def polygon(self) -> Polygon:
+        """The obstacle as a shapely polygon."""
+        return Polygon(self.vertices)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario. Build one with :func:`load_scenario` or :func:`parse_scenario`."""
+
+    name: str
+    bounds: tuple[float, float, float, float]
+    resolution: float
+    start: Pose
+    goal: Pose
+    types: Mapping[str, ObstacleType]
+    obstacles: tuple[Obstacle, ...]
+    footprint_radius: float = HUSKY_HALF_WIDTH
+    description: str = ""
+    source: str = "<memory>"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "types", MappingProxyType(dict(self.types)))
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
+
+    @property
+    def grid_shape(self) -> tuple[int, int]:
+        """``(rows, cols)`` of the costmap covering the bounds at :attr:`resolution`."""
+        xmin, ymin, xmax, ymax = self.bounds
+        return (int(math.ceil((ymax - ymin) / self.resolution - 1e-9)),
+                int(math.ceil((xmax - xmin) / self.resolution - 1e-9)))
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        return (self.bounds[0], self.bounds[1])
+
+    def prior_beliefs(self) -> BeliefDB:
+        """The prior belief of every type, as a :class:`~vegplan.beliefs.BeliefDB`."""
+        return BeliefDB({n: t.prior for n, t in self.types.items()})
+
+    def obstacle_types(self) -> tuple[str, ...]:
+        """The type name of each obstacle, by index."""
+        return tuple(o.type for o in self.obstacles)
+
+    def true_slowdowns(self, rng: np.random.Generator) -> np.ndarray:
+        """Draw the true slowdown of every obstacle (in [0, 1]) from its type, with ``rng``."""
+        out = np.empty(len(self.obstacles))
+        for i, o in enumerate(self.obstacles):
+            t = self.types[o.type]
+            out[i] = 1.0 if t.solid else float(np.clip(rng.normal(t.true_slowdown_mean, t.true_slowdown_std), 0.0, 1.0))
+        return out
+
+    def solid_indices(self) -> np.ndarray:
+        """Indices of the obstacles of solid types."""
+        return np.array([i for i, o in enumerate(self.obstacles) if self.types[o.type].solid], dtype=np.int64)
+
+
+# -- parsing -------------------------------------------------------------------------------------
+
+class _Ctx:
+    """Where we are in a file, for error messages."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, where: str, msg: str) -> ScenarioError:
+        return ScenarioError(f"{self.source}: {where}: {msg}" if where else f"{self.source}: {msg}")
+
+    def number(self, d: Mapping[str, Any], key: str, where: str, default: float | None = None) -> float:
+        full = f"{where}.{key}" if where else key
+        if key not in d:
+            if default is not None:
+                return default
+            raise self.fail(full, "missing")
+        v = d[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.fail(full, f"must be a number, got {v!r}")
+        if not math.isfinite(v):
+            raise self.fail(full, f"must be finite, got {v!r}")
+        return float(v)
+
+    def table(self, d: Mapping[str, Any], key: str, where: str = "") -> Mapping[str, Any]:
+        full = f"{where}.{key}" if where else key
+        if key not in d:
+            raise self.fail(full, "missing")
+        v = d[key]
+        if not isinstance(v, dict):
+            raise self.fail(full, f"must be a table, got {type(v).__name__}")
+        return v
+
+    def point(self, v: Any, where: str) -> tuple[float, float]:
+        if not isinstance(v, (list, tuple)) or len(v) != 2:
+            raise self.fail(where, f"must be a point [x, y] in metres, got {v!r}")
+        out = []
+        for c in v:
+            if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
+                raise self.fail(where, f"coordinates must be finite numbers, got {v!r}")
+            out.append(float(c))
+        return (out[0], out[1])
+
+
+def _pose(ctx: _Ctx, d: Mapping[str, Any], key: str) -> Pose:
+    t = ctx.table(d, key)
+    return Pose(ctx.number(t, "x", key), ctx.number(t, "y", key), ctx.number(t, "yaw", key, 0.0))
+
+
+def _obstacle_type(ctx: _Ctx, name: str, d: Any) -> ObstacleType:
+    where = f"types.{name}"
+    if not isinstance(d, dict):
+        raise ctx.fail(where, "must be a table")
+    mean = ctx.number(d, "prior_mean", where)
+    std = ctx.number(d, "prior_std", where)
+    if not 0.0 <= mean <= 254.0:
+        raise ctx.fail(f"{where}.prior_mean", f"must be in [0, 254] (costmap units), got {mean}")
+    if std < 0.0:
+        raise ctx.fail(f"{where}.prior_std", f"must be >= 0, got {std}")
+    smean = ctx.number(d, "true_slowdown_mean", where)
+    sstd = ctx.number(d, "true_slowdown_std", where, 0.0)
+    if not 0.0 <= smean <= 1.0:
+        raise ctx.fail(f"{where}.true_slowdown_mean", f"must be in [0, 1], got {smean}")
+    if sstd < 0.0:
+        raise ctx.fail(f"{where}.true_slowdown_std", f"must be >= 0, got {sstd}")
+    color = d.get("color")
+    if color is not None and not isinstance(color, str):
+        raise ctx.fail(f"{where}.color", f"must be a string, got {color!r}")
+    unknown = set(d) - {"prior_mean", "prior_std", "true_slowdown_mean", "true_slowdown_std", "color"}
+    if unknown:
+        raise ctx.fail(where, f"unknown keys {sorted(unknown)}")
+    return ObstacleType(name, mean, std, smean, sstd, color)
+
+
+def _check_polygon(ctx: _Ctx, where: str, verts: list[tuple[float, float]]) -> tuple[tuple[float, float], ...]:
+    if len(verts) >= 2 and verts[0] == verts[-1]:
+        verts = verts[:-1]
+    if len(verts) < 3:
+        raise ctx.fail(where, f"a polygon needs at least 3 distinct vertices, got {len(verts)}")
+    poly = Polygon(verts)
+    if poly.convex_hull.area <= 1e-12:
+        raise ctx.fail(where, "polygon is degenerate (zero area)")
+    if not poly.is_valid:
+        raise ctx.fail(where, f"polygon is not simple ({shapely.is_valid_reason(poly)})")
+    if poly.area <= 1e-12:
+        raise ctx.fail(where, "polygon is degenerate (zero area)")
+    return tuple(verts)
+
+
+def _circle(ctx: _Ctx, where: str, v: Any) -> tuple[tuple[float, float], ...]:
+    if not isinstance(v, dict):
+        raise ctx.fail(where, "circle must be a table {center = [x, y], radius = r}")
+    if "center" not in v:
+        raise ctx.fail(f"{where}.center", "missing")
+    cx, cy = ctx.point(v["center"], f"{where}.center")
+    r = ctx.number(v, "radius", where)
+    if r <= 0:
+        raise ctx.fail(f"{where}.radius", f"must be > 0, got {r}")
+    a = np.linspace(0.0, 2 * math.pi, _CIRCLE_VERTICES, endpoint=False)
+    return tuple((cx + r * math.cos(t), cy + r * math.sin(t)) for t in a)
+
+
+def _obstacle(ctx: _Ctx, i: int, d: Any, types: Mapping[str, ObstacleType]) -> Obstacle:
+    where = f"obstacles[{i}]"
+    if not isinstance(d, dict):
+        raise ctx.fail(where, "must be a table")
+    oid = d.get("id", None)
+    if oid is not None:
+        if not isinstance(oid, str) or not oid:
+            raise ctx.fail(f"{where}.id", f"must be a non-empty string, got {oid!r}")
+        where = f"{where} (id {oid!r})"
+    if "type" not in d:
+        raise ctx.fail(f"{where}.type", "missing")
+    tname = d["type"]
+    if not isinstance(tname, str) or tname not in types:
+        raise ctx.fail(f"{where}.type", f"unknown obstacle type {tname!r}; known: {sorted(types)}")
+    shapes = [k for k in ("polygon", "circle") if k in d]
+    if len(shapes) != 1:
+        raise ctx.fail(where, "needs exactly one of 'polygon' or 'circle'")
+    unknown = set(d) - {"id", "type", "polygon", "circle"}
+    if unknown:
+        raise ctx.fail(where, f"unknown keys {sorted(unknown)}")
+    if "polygon" in d:
+        raw = d["polygon"]
+        if not isinstance(raw, list):
+            raise ctx.fail(f"{where}.polygon", "must be a list of [x, y] points")
+        verts = [ctx.point(p, f"{where}.polygon[{j}]") for j, p in enumerate(raw)]
+        verts_t = _check_polygon(ctx, f"{where}.polygon", verts)
+    else:
+        verts_t = _circle(ctx, f"{where}.circle", d["circle"])
+    return Obstacle(oid or f"{tname}-{i}", tname, verts_t)
+
+
+def read_geojson_obstacles(path: str | Path, types: Mapping[str, ObstacleType] | Sequence[str],
+                           start_index: int = 0) -> list[Obstacle]:
+    """Read vegetation polygons from a GeoJSON FeatureCollection.
+
+    Each feature's geometry is a ``Polygon`` (outer ring only: holes are an error) or a
+    ``MultiPolygon`` (one obstacle per part); its property ``type`` names the obstacle type and
+    an optional property ``id`` its id. Coordinates are taken as metres in the scenario's local
+    frame (project longitude/latitude to a local metric frame before).
+
+    Raises
+    ------
+    ScenarioError
+        Naming the file and the feature for every problem.
+    """
+    p = Path(path)
+    ctx = _Ctx(str(p))
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ctx.fail("", "GeoJSON file not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ctx.fail("", f"cannot read file ({e})") from None
+    except json.JSONDecodeError as e:
+        raise ctx.fail("", f"not valid JSON (line {e.lineno}: {e.msg})") from None
+    if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
+        raise ctx.fail("", "expected a GeoJSON FeatureCollection")
+    feats = data.get("features")
+    if not isinstance(feats, list):
+        raise ctx.fail("features", "must be a list")
+    known = set(types)
+    out: list[Obstacle] = []
+    for i, f in enumerate(feats):
+        where = f"features[{i}]"
+        if not isinstance(f, dict):
+            raise ctx.fail(where, "must be a Feature object")
+        props = f.get("properties") or {}
+        if not isinstance(props, dict):
+            raise ctx.fail(f"{where}.properties", "must be an object")
+        tname = props.get("type")
+        if tname not in known:
+            raise ctx.fail(f"{where}.properties.type", f"unknown obstacle type {tname!r}; known: {sorted(known)}")
+        geom = f.get("geometry")
+        if not isinstance(geom, dict) or geom.get("type") not in ("Polygon", "MultiPolygon"):
+            raise ctx.fail(f"{where}.geometry", "must be a Polygon or MultiPolygon")
+        coords = geom.get("coordinates")
+        parts = [coords] if geom["type"] == "Polygon" else coords
+        if not isinstance(parts, list):
+            raise ctx.fail(f"{where}.geometry.coordinates", "must be a list")
+        base_id = props.get("id")
+        for k, rings in enumerate(parts):
+            pw = f"{where}.geometry" + (f".coordinates[{k}]" if geom["type"] == "MultiPolygon" else "")
+            if not isinstance(rings, list) or not rings:
+                raise ctx.fail(pw, "must be a list of linear rings")
+            if len(rings) > 1:
+                raise ctx.fail(pw, "polygons with holes are not supported; split the polygon")
+            ring = rings[0]
+            if not isinstance(ring, list):
+                raise ctx.fail(pw, "ring must be a list of positions")
+            verts = [ctx.point(pt[:2] if isinstance(pt, list) else pt, f"{pw}[{j}]") for j, pt in enumerate(ring)]
+            verts_t = _check_polygon(ctx, pw, verts)
+            oid = (f"{base_id}" if len(parts) == 1 else f"{base_id}.{k}") if base_id is not None \
+                else f"{tname}-{start_index + len(out)}"
+            out.append(Obstacle(str(oid), tname, verts_t))
+    return out
+
+
+def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Path | None = None) -> Scenario:
+    """Validate a scenario given as the dictionary its TOML file decodes to.
+
+    Raises
+    ------
+    ScenarioError
+        With a message naming ``source`` and the offending item.
+    """
+    ctx = _Ctx(source)
+    known = {"name", "description", "resolution", "footprint_radius", "bounds", "start", "goal",
+             "types", "obstacles", "vegetation_geojson"}
+    unknown = set(data) - known
+    if unknown:
+        raise ctx.fail("", f"unknown top-level keys {sorted(unknown)}")
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str) or not name:
+        raise ctx.fail("name", f"must be a non-empty string, got {name!r}")
+    desc = data.get("description", "")
+    if not isinstance(desc, str):
+        raise ctx.fail("description", "must be a string")
+    b = ctx.table(data, "bounds")
+    bounds = tuple(ctx.number(b, k, "bounds") for k in ("xmin", "ymin", "xmax", "ymax"))
+    if not (bounds[2] > bounds[0] and bounds[3] > bounds[1]):
+        raise ctx.fail("bounds", f"needs xmax > xmin and ymax > ymin, got {bounds}")
+    res = ctx.number(data, "resolution", "")
+    if res <= 0:
+        raise ctx.fail("resolution", f"must be > 0 metres, got {res}")
+    cells = ((bounds[2] - bounds[0]) / res) * ((bounds[3] - bounds[1]) / res)
+    if cells > 5e7:
+        raise ctx.fail("resolution", f"{res} m gives {cells:.3g} cells; use a coarser resolution")
+    radius = ctx.number(data, "footprint_radius", "", HUSKY_HALF_WIDTH)
+    if radius < 0:
+        raise ctx.fail("footprint_radius", f"must be >= 0 metres, got {radius}")
+    start = _pose(ctx, data, "start")
+    goal = _pose(ctx, data, "goal")
+    raw_types = ctx.table(data, "types")
+    if not raw_types:
+        raise ctx.fail("types", "at least one obstacle type is needed")
+    types = {n: _obstacle_type(ctx, n, d) for n, d in raw_types.items()}
+    raw_obs = data.get("obstacles", [])
+    if not isinstance(raw_obs, list):
+        raise ctx.fail("obstacles", "must be an array of tables ([[obstacles]])")
+    obstacles = [_obstacle(ctx, i, d, types) for i, d in enumerate(raw_obs)]
+    if "vegetation_geojson" in data:
+        g = data["vegetation_geojson"]
+        if not isinstance(g, str):
+            raise ctx.fail("vegetation_geojson", "must be a file path")
+        gp = Path(g)
+        if not gp.is_absolute() and base_dir is not None:
+            gp = base_dir / gp
+        obstacles += read_geojson_obstacles(gp, types, start_index=len(obstacles))
+    seen: dict[str, int] = {}
+    for i, o in enumerate(obstacles):
+        if o.id in seen:
+            raise ctx.fail(f"obstacles[{i}]", f"duplicate id {o.id!r} (also obstacles[{seen[o.id]}])")
+        seen[o.id] = i
+    for key, pose in (("start", start), ("goal", goal)):
+        if not (bounds[0] <= pose.x < bounds[2] and bounds[1] <= pose.y < bounds[3]):
+            raise ctx.fail(key, f"({pose.x}, {pose.y}) is outside the bounds {bounds}")
+        pt = shapely.Point(pose.x, pose.y)
+        for o in obstacles:
+            if types[o.type].solid and o.polygon.intersects(pt):
+                raise ctx.fail(key, f"({pose.x}, {pose.y}) is inside solid obstacle {o.id!r} ({o.type})")
+    return Scenario(name, bounds, res, start, goal, types, tuple(obstacles), radius, desc, source)  # type: ignore[arg-type]
+
+
+def _builtin_dir():
+    return resources.files("vegplan") / "scenarios"
+
+
+def builtin_scenarios() -> list[str]:
+    """Names of the scenarios shipped with vegplan (sorted)."""
+    return sorted(p.name[:-5] for p in _builtin_dir().iterdir() if p.name.endswith(".toml"))
+
+
+def load_scenario(name_or_path: str | Path = DEFAULT_SCENARIO) -> Scenario:
+    """Load a built-in scenario by name, or a scenario file (``.toml``) by path.
+
+    Raises
+    ------
+    ScenarioError
+        If there is no such built-in scenario or file, or the file is malformed.
+
+    Examples
+    --------
+    >>> load_scenario("resistance_zone").bounds
+    (-10.5, -10.5, 10.5, 10.5)
+    """
+    s = str(name_or_path)
+    p = Path(s)
+    if not s.endswith(".toml") and not p.exists():
+        res = _builtin_dir() / f"{s}.toml"
+        if not res.is_file():
+            raise ScenarioError(f"no built-in scenario {s!r} and no such file; built-in: {builtin_scenarios()}")
+        with resources.as_file(res) as rp:
+            return _load_file(rp, f"{s}.toml (built-in)")
+    return _load_file(p, str(p))
+
+
+def _load_file(p: Path, source: str) -> Scenario:
+    try:
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError(f"{source}: scenario file not found") from None
+    except OSError as e:
+        raise ScenarioError(f"{source}: cannot read scenario file ({e.strerror})") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ScenarioError(f"{source}: not a UTF-8 text file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{source}: not valid TOML ({e})") from None
+    return parse_scenario(data, source, p.parent)
