@@ -207,7 +207,7 @@ class GridCostField:
             if self.is_lethal(ra, cb) or self.is_lethal(rb, ca):
                 return math.inf
             step = SQRT2
-        return step * self._res * (self._m[ra, ca] + self._m[rb, cb]) / 2.0
+        return float(step * self._res * (self._m[ra, ca] + self._m[rb, cb]) / 2.0)
 
     def segment_cost(self, p: Sequence[float], q: Sequence[float]) -> float:
         """Line integral of the time multiplier along the straight segment ``p -> q`` (m).
@@ -282,7 +282,7 @@ class GridCostField:
                     for cc in (kc - 1, kc):
                         if self.is_lethal(rr, cc):
                             return math.inf
-        return total
+        return float(total)
 
     def path_cost(self, path: np.ndarray | Sequence[Sequence[float]]) -> float:
         """Cost of a polyline ``(N, 2)`` (m): the sum of :meth:`segment_cost` over its segments.
