@@ -1,0 +1,302 @@
+"""Grid D* Lite, the optimised version of Koenig and Likhachev (2002), compiled with numba.
+
+The search runs backwards from the goal, so ``g(s)`` is the cost-to-go of cell ``s``. When
+``plan`` is called again with the same field and goal, the planner reads the field's change record
+(``field.changes_since``), re-evaluates ``rhs`` of every cell whose outgoing edges may have changed
+(each changed cell and its 8 neighbours: a cell's cost enters the edges it ends and the diagonals
+it flanks), adds the heuristic distance the start moved to ``km``, and repairs the search.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+import weakref
+from typing import Sequence
+
+import numpy as np
+from numba import njit
+
+from vegplan.costs import GridCostField
+from vegplan.planner import polyline_length, resolve_endpoints
+from vegplan.plugins._gridkernels import DC, DR, edge_cost, octile, push, remove, update
+from vegplan.types import PlanResult, PlanStatus, Pose
+
+__all__ = ["DStarLitePlanner"]
+
+log = logging.getLogger(__name__)
+
+DEFAULT_RESTART_FRACTION = 0.25
+"""Repair when at most this fraction of the cells changed, else search afresh (see
+``benchmarks/bench_grid.py``, which measures where repair stops paying)."""
+
+
+@njit(cache=True, inline="always")
+def _key(g, rhs, cell, sr, sc, ncols, km, res, w):
+    v = min(g[cell], rhs[cell])
+    if v == math.inf:
+        return math.inf, math.inf
+    r = cell // ncols
+    return v + w * octile(sr, sc, r, cell - r * ncols, res) + km, v
+
+
+@njit(cache=True)
+def _update_vertex(g, rhs, k1, k2, pos, heap, size, cell, sr, sc, ncols, km, res, w):
+    if g[cell] != rhs[cell]:
+        a, b = _key(g, rhs, cell, sr, sc, ncols, km, res, w)
+        k1[cell] = a
+        k2[cell] = b
+        if pos[cell] >= 0:
+            update(heap, pos, k1, k2, size, cell)
+        else:
+            size = push(heap, pos, k1, k2, size, cell)
+    elif pos[cell] >= 0:
+        size = remove(heap, pos, k1, k2, size, cell)
+    return size
+
+
+@njit(cache=True)
+def _min_succ(m, g, cell, ncols, res):
+    nrows = m.shape[0]
+    r = cell // ncols
+    c = cell - r * ncols
+    best = math.inf
+    for k in range(8):
+        wc = edge_cost(m, nrows, ncols, r, c, k, res)
+        if wc != math.inf:
+            t = wc + g[(r + DR[k]) * ncols + c + DC[k]]
+            if t < best:
+                best = t
+    return best
+
+
+@njit(cache=True)
+def _compute(m, res, sr, sc, goal, km, w, g, rhs, k1, k2, pos, heap, size):
+    """ComputeShortestPath; returns (heap size, expansions)."""
+    nrows, ncols = m.shape
+    s = sr * ncols + sc
+    expansions = 0
+    while size > 0:
+        top = heap[0]
+        ks1, ks2 = _key(g, rhs, s, sr, sc, ncols, km, res, w)
+        top_less = k1[top] < ks1 or (k1[top] == ks1 and k2[top] < ks2)
+        if not top_less and rhs[s] == g[s]:  # the start itself must be consistent
+            break
+        kn1, kn2 = _key(g, rhs, top, sr, sc, ncols, km, res, w)
+        if k1[top] < kn1 or (k1[top] == kn1 and k2[top] < kn2):
+            k1[top] = kn1
+            k2[top] = kn2
+            update(heap, pos, k1, k2, size, top)
+            continue
+        expansions += 1
+        ur = top // ncols
+        uc = top - ur * ncols
+        if g[top] > rhs[top]:
+            g[top] = rhs[top]
+            size = remove(heap, pos, k1, k2, size, top)
+            gu = g[top]
+            for k in range(8):
+                wc = edge_cost(m, nrows, ncols, ur, uc, k, res)  # symmetric: c(p, top) = c(top, p)
+                if wc == math.inf:
+                    continue
+                p = (ur + DR[k]) * ncols + uc + DC[k]
+                if p != goal and wc + gu < rhs[p]:
+                    rhs[p] = wc + gu
+                size = _update_vertex(g, rhs, k1, k2, pos, heap, size, p, sr, sc, ncols, km, res, w)
+        else:
+            g_old = g[top]
+            g[top] = math.inf
+            for k in range(8):
+                wc = edge_cost(m, nrows, ncols, ur, uc, k, res)
+                if wc == math.inf:
+                    continue
+                p = (ur + DR[k]) * ncols + uc + DC[k]
+                if p != goal and rhs[p] == wc + g_old:
+                    rhs[p] = _min_succ(m, g, p, ncols, res)
+                size = _update_vertex(g, rhs, k1, k2, pos, heap, size, p, sr, sc, ncols, km, res, w)
+            if top != goal:
+                rhs[top] = _min_succ(m, g, top, ncols, res)
+            size = _update_vertex(g, rhs, k1, k2, pos, heap, size, top, sr, sc, ncols, km, res, w)
+    return size, expansions
+
+
+@njit(cache=True)
+def _apply_changes(m, res, cells, goal, sr, sc, km, w, g, rhs, k1, k2, pos, heap, size):
+    ncols = m.shape[1]
+    for i in range(cells.size):
+        u = cells[i]
+        if u != goal:
+            rhs[u] = _min_succ(m, g, u, ncols, res)
+        size = _update_vertex(g, rhs, k1, k2, pos, heap, size, u, sr, sc, ncols, km, res, w)
+    return size
+
+
+@njit(cache=True)
+def _extract(m, res, sr, sc, goal, g):
+    """Follow argmin c(s, s') + g(s') from the start; returns (cells, cost) or (empty, inf)."""
+    nrows, ncols = m.shape
+    n = nrows * ncols
+    out = np.empty((n, 2), dtype=np.int64)
+    u = sr * ncols + sc
+    out[0, 0] = sr
+    out[0, 1] = sc
+    count = 1
+    cost = 0.0
+    while u != goal:
+        if count >= n:
+            return out[:0], math.inf
+        ur = u // ncols
+        uc = u - ur * ncols
+        best = math.inf
+        bw = 0.0
+        bv = -1
+        for k in range(8):
+            wc = edge_cost(m, nrows, ncols, ur, uc, k, res)
+            if wc == math.inf:
+                continue
+            v = (ur + DR[k]) * ncols + uc + DC[k]
+            t = wc + g[v]
+            if t < best:
+                best = t
+                bw = wc
+                bv = v
+        if bv < 0 or best == math.inf:
+            return out[:0], math.inf
+        cost += bw
+        u = bv
+        out[count, 0] = u // ncols
+        out[count, 1] = u % ncols
+        count += 1
+    return out[:count], cost
+
+
+class DStarLitePlanner:
+    """D* Lite on the shared cost model.
+
+    Parameters
+    ----------
+    heuristic_weight : float
+        epsilon >= 1 on the octile heuristic; 1 is optimal.
+    restart_fraction : float
+        When more than this fraction of the grid's cells changed since the last call, search
+        afresh instead of repairing (default :data:`DEFAULT_RESTART_FRACTION`).
+
+    Notes
+    -----
+    State between calls: 40 bytes per cell (g, rhs, two keys: 8 each; heap and heap slot: 4
+    each). It starts over when the field object, its shape or the goal cell changes.
+    ``extras`` reports ``repaired`` (bool), ``changed_cells`` and ``km``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from vegplan import GridCostField
+    >>> f = GridCostField(np.zeros((5, 5)))
+    >>> p = DStarLitePlanner()
+    >>> p.plan(f, (0.5, 0.5), (4.5, 0.5)).cost
+    4.0
+    >>> _ = f.set_costs([0], [2], 254.0)
+    >>> r = p.plan(f, (0.5, 0.5), (4.5, 0.5))
+    >>> r.extras["repaired"], round(r.cost, 4)
+    (True, 4.8284)
+    """
+
+    name = "dstar_lite"
+
+    def __init__(self, heuristic_weight: float = 1.0, restart_fraction: float = DEFAULT_RESTART_FRACTION) -> None:
+        w = float(heuristic_weight)
+        if not math.isfinite(w) or w < 1.0:
+            raise ValueError(f"heuristic_weight must be a finite number >= 1, got {heuristic_weight!r}")
+        rf = float(restart_fraction)
+        if not 0.0 <= rf <= 1.0:
+            raise ValueError(f"restart_fraction must be in [0, 1], got {restart_fraction!r}")
+        self.heuristic_weight = w
+        self.restart_fraction = rf
+        self._field_ref: weakref.ref[GridCostField] | None = None
+        self._shape: tuple[int, int] | None = None
+        self._goal = -1
+        self._version = -1
+        self._last = (0, 0)
+        self._km = 0.0
+        self._size = 0
+
+    def reset(self) -> None:
+        """Forget the search; the next ``plan`` starts afresh."""
+        self._field_ref = None
+
+    def _start_over(self, field: GridCostField, goal: int) -> None:
+        n = field.shape[0] * field.shape[1]
+        if self._shape != field.shape:
+            self._g = np.empty(n)
+            self._rhs = np.empty(n)
+            self._k1 = np.empty(n)
+            self._k2 = np.empty(n)
+            self._pos = np.empty(n, dtype=np.int32)
+            self._heap = np.empty(n, dtype=np.int32)
+        self._g.fill(math.inf)
+        self._rhs.fill(math.inf)
+        self._pos.fill(-1)
+        self._rhs[goal] = 0.0
+        self._km = 0.0
+        self._k1[goal] = 0.0  # fixed below once the start is known
+        self._k2[goal] = 0.0
+        self._heap[0] = goal
+        self._pos[goal] = 0
+        self._size = 1
+        self._field_ref = weakref.ref(field)
+        self._shape = field.shape
+        self._goal = goal
+
+    def plan(self, field: GridCostField, start: Pose | Sequence[float], goal: Pose | Sequence[float]) -> PlanResult:
+        t0 = time.perf_counter()
+        ends = resolve_endpoints(field, start, goal)
+        if isinstance(ends, PlanResult):
+            return ends
+        (sr, sc), (gr, gc) = ends
+        ncols = field.shape[1]
+        gcell = gr * ncols + gc
+        w = self.heuristic_weight
+        res = field.resolution
+        m = field.multipliers
+        same = (self._field_ref is not None and self._field_ref() is field and self._shape == field.shape
+                and self._goal == gcell)
+        changed = 0
+        repaired = False
+        if same:
+            rows, cols = field.changes_since(self._version)
+            changed = int(rows.size)
+            if changed > self.restart_fraction * m.size:
+                same = False
+        if same:
+            repaired = True
+            self._km += w * octile(self._last[0], self._last[1], sr, sc, res)
+            if changed:
+                # every cell whose outgoing edge costs may have changed: changed cells and 8 neighbours
+                nr, nc = field.shape
+                rr = (rows[:, None] + DR[None, :]).ravel()
+                cc = (cols[:, None] + DC[None, :]).ravel()
+                ok = (rr >= 0) & (rr < nr) & (cc >= 0) & (cc < nc)
+                cells = np.unique(np.concatenate([rows * nc + cols, rr[ok] * nc + cc[ok]]))
+                self._size = _apply_changes(m, res, cells, gcell, sr, sc, self._km, w, self._g, self._rhs,
+                                            self._k1, self._k2, self._pos, self._heap, self._size)
+        else:
+            self._start_over(field, gcell)
+            self._k1[gcell] = w * octile(sr, sc, gr, gc, res)
+        self._last = (sr, sc)
+        self._version = field.version
+        self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._g, self._rhs, self._k1, self._k2,
+                                   self._pos, self._heap, self._size)
+        if self._g[sr * ncols + sc] == math.inf:
+            return PlanResult.failure(PlanStatus.NO_PATH, expansions=exp, time_s=time.perf_counter() - t0,
+                                      extras={"repaired": repaired, "changed_cells": changed})
+        cells_rc, cost = _extract(m, res, sr, sc, gcell, self._g)
+        dt = time.perf_counter() - t0
+        if cost == math.inf:  # cannot happen for a consistent search; never return a bad path
+            log.warning("dstar_lite: path extraction failed after repair; searching afresh")
+            self.reset()
+            return self.plan(field, start, goal)
+        path = field.cell_centers(cells_rc[:, 0], cells_rc[:, 1])
+        return PlanResult(PlanStatus.EXACT, path, cost, polyline_length(path), exp, dt,
+                          {"repaired": repaired, "changed_cells": changed, "km": self._km,
+                           "heuristic_weight": w, "cells": len(cells_rc)})
