@@ -1,12 +1,12 @@
 """Compiled building blocks shared by the grid planners (numba, cached on disk).
 
-An indexed binary min-heap over cell indices with a two-part key stored per cell, and the edge
-cost of the shared cost model (``vegplan.costs``): ``step * res * (m(a) + m(b)) / 2``, infinite
+An indexed binary min-heap of cells with a two-part key, and the edge cost of the shared cost model (``vegplan.costs``): ``step * res * (m(a) + m(b)) / 2``, infinite
 for a lethal end or a diagonal that cuts a lethal corner.
 
-Heap layout: ``heap[0:size]`` holds cell indices; ``pos[cell]`` is the cell's slot, ``-1`` when
-not in the heap. Keys are compared lexicographically ``(k1, k2, cell)``, a total order, so
-searches are deterministic.
+Heap layout: slot ``i < size`` holds cell ``hc[i]`` with key ``(hk1[i], hk2[i])`` (keys live in the
+slots, next to each other, for cache locality); ``pos[cell]`` is the cell's slot, ``-1`` when not
+in the heap. Keys compare lexicographically ``(k1, k2, cell)``, a total order, so searches are
+deterministic.
 """
 
 from __future__ import annotations
@@ -24,95 +24,92 @@ DC = np.array([-1, 0, 1, -1, 1, -1, 0, 1], dtype=np.int64)
 
 
 @njit(cache=True, inline="always")
-def less(k1, k2, a, b):
-    if k1[a] != k1[b]:
-        return k1[a] < k1[b]
-    if k2[a] != k2[b]:
-        return k2[a] < k2[b]
-    return a < b
+def _before(a1, a2, ac, b1, b2, bc):
+    if a1 != b1:
+        return a1 < b1
+    if a2 != b2:
+        return a2 < b2
+    return ac < bc
 
 
 @njit(cache=True)
-def sift_up(heap, pos, k1, k2, i):
-    x = heap[i]
+def _sift_up(hc, hk1, hk2, pos, i, c, k1, k2):
     while i > 0:
         p = (i - 1) >> 1
-        y = heap[p]
-        if less(k1, k2, x, y):
-            heap[i] = y
-            pos[y] = i
+        if _before(k1, k2, c, hk1[p], hk2[p], hc[p]):
+            hc[i] = hc[p]
+            hk1[i] = hk1[p]
+            hk2[i] = hk2[p]
+            pos[hc[i]] = i
             i = p
         else:
             break
-    heap[i] = x
-    pos[x] = i
+    hc[i] = c
+    hk1[i] = k1
+    hk2[i] = k2
+    pos[c] = i
+    return i
 
 
 @njit(cache=True)
-def sift_down(heap, pos, k1, k2, i, size):
-    x = heap[i]
+def _sift_down(hc, hk1, hk2, pos, i, size, c, k1, k2):
     while True:
-        c = 2 * i + 1
-        if c >= size:
+        j = 2 * i + 1
+        if j >= size:
             break
-        if c + 1 < size and less(k1, k2, heap[c + 1], heap[c]):
-            c += 1
-        y = heap[c]
-        if less(k1, k2, y, x):
-            heap[i] = y
-            pos[y] = i
-            i = c
+        if j + 1 < size and _before(hk1[j + 1], hk2[j + 1], hc[j + 1], hk1[j], hk2[j], hc[j]):
+            j += 1
+        if _before(hk1[j], hk2[j], hc[j], k1, k2, c):
+            hc[i] = hc[j]
+            hk1[i] = hk1[j]
+            hk2[i] = hk2[j]
+            pos[hc[i]] = i
+            i = j
         else:
             break
-    heap[i] = x
-    pos[x] = i
+    hc[i] = c
+    hk1[i] = k1
+    hk2[i] = k2
+    pos[c] = i
 
 
 @njit(cache=True)
-def push(heap, pos, k1, k2, size, cell):
-    """Insert ``cell`` (keys already in ``k1``/``k2``); returns the new size."""
-    heap[size] = cell
-    pos[cell] = size
-    sift_up(heap, pos, k1, k2, size)
+def push(hc, hk1, hk2, pos, size, cell, k1, k2):
+    """Insert ``cell`` with key ``(k1, k2)``; returns the new size."""
+    _sift_up(hc, hk1, hk2, pos, size, cell, k1, k2)
     return size + 1
 
 
 @njit(cache=True)
-def pop(heap, pos, k1, k2, size):
-    """Remove and return the minimum; returns ``(cell, new_size)``."""
-    top = heap[0]
+def pop(hc, hk1, hk2, pos, size):
+    """Remove the minimum; returns ``(cell, new_size)``."""
+    top = hc[0]
     pos[top] = -1
     size -= 1
     if size > 0:
-        last = heap[size]
-        heap[0] = last
-        pos[last] = 0
-        sift_down(heap, pos, k1, k2, 0, size)
+        _sift_down(hc, hk1, hk2, pos, 0, size, hc[size], hk1[size], hk2[size])
     return top, size
 
 
 @njit(cache=True)
-def remove(heap, pos, k1, k2, size, cell):
-    """Remove ``cell`` from the heap; returns the new size."""
+def remove(hc, hk1, hk2, pos, size, cell):
+    """Remove ``cell`` (which must be in the heap); returns the new size."""
     i = pos[cell]
     pos[cell] = -1
     size -= 1
     if i == size:
         return size
-    last = heap[size]
-    heap[i] = last
-    pos[last] = i
-    sift_up(heap, pos, k1, k2, i)
-    sift_down(heap, pos, k1, k2, pos[last], size)
+    c, k1, k2 = hc[size], hk1[size], hk2[size]
+    i = _sift_up(hc, hk1, hk2, pos, i, c, k1, k2)
+    _sift_down(hc, hk1, hk2, pos, i, size, c, k1, k2)
     return size
 
 
 @njit(cache=True)
-def update(heap, pos, k1, k2, size, cell):
-    """Restore heap order after the keys of ``cell`` (in the heap) changed."""
-    i = pos[cell]
-    sift_up(heap, pos, k1, k2, i)
-    sift_down(heap, pos, k1, k2, pos[cell], size)
+def rekey(hc, hk1, hk2, pos, size, cell, k1, k2):
+    """Give ``cell`` (in the heap) the key ``(k1, k2)`` and restore heap order."""
+    i = _sift_up(hc, hk1, hk2, pos, pos[cell], cell, k1, k2)
+    _sift_down(hc, hk1, hk2, pos, i, size, cell, k1, k2)
 
 
 @njit(cache=True, inline="always")

@@ -12,7 +12,7 @@ from numba import njit
 
 from vegplan.costs import GridCostField
 from vegplan.planner import polyline_length, resolve_endpoints
-from vegplan.plugins._gridkernels import DR, DC, edge_cost, octile, pop, push, update
+from vegplan.plugins._gridkernels import INF, SQRT2, octile
 from vegplan.types import PlanResult, PlanStatus, Pose
 
 __all__ = ["AStarPlanner", "astar_search"]
@@ -20,55 +20,136 @@ __all__ = ["AStarPlanner", "astar_search"]
 log = logging.getLogger(__name__)
 
 
+# Ties in f are broken towards smaller h (deeper nodes) by ranking on g + w * (1 + TIE) * h: the
+# cost stays within a factor (1 + TIE) of the bound of w, far below any tolerance that matters.
+TIE = 1e-12
+
+
+@njit(cache=True, inline="always")
+def _hpush(hk, hc, size, k, c):
+    i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        if k < hk[p]:
+            hk[i] = hk[p]
+            hc[i] = hc[p]
+            i = p
+        else:
+            break
+    hk[i] = k
+    hc[i] = c
+    return size + 1
+
+
+@njit(cache=True, inline="always")
+def _hpop(hk, hc, size):
+    c0 = hc[0]
+    size -= 1
+    k = hk[size]
+    c = hc[size]
+    i = 0
+    while True:
+        j = 2 * i + 1
+        if j >= size:
+            break
+        if j + 1 < size and hk[j + 1] < hk[j]:
+            j += 1
+        if hk[j] < k:
+            hk[i] = hk[j]
+            hc[i] = hc[j]
+            i = j
+        else:
+            break
+    if size > 0:
+        hk[i] = k
+        hc[i] = c
+    return c0, size
+
+
 @njit(cache=True)
-def _astar(m, res, sr, sc, gr, gc, weight, g, parent, pos, heap, k1, k2):
-    """A* from (sr, sc) to (gr, gc). Work arrays are flat, one entry per cell, and are
-    initialised here. Returns (goal cost, expansions); the goal cost is inf if unreachable.
-    ``pos[cell]`` is -1 (not yet reached), its heap slot (open), or -2 (closed)."""
+def _astar(m, res, sr, sc, gr, gc, weight, g, parent, closed, hk, hc):
+    """A* from (sr, sc) to (gr, gc) over multipliers ``m``, with a binary heap and lazy deletion
+    (a cell may sit in the heap more than once; stale entries are skipped when popped). Flat work
+    arrays, one entry per cell (the heap: ``hk.size`` entries), initialised here.
+
+    Returns (goal cost, expansions); the cost is inf if the goal is unreachable, -1 if the heap
+    ran out of room (the caller retries with room for 8 pushes per cell, the most there can be).
+    """
     nrows, ncols = m.shape
     n = nrows * ncols
     for i in range(n):
-        g[i] = math.inf
-        pos[i] = -1
+        g[i] = INF
+        closed[i] = 0
     s = sr * ncols + sc
     goal = gr * ncols + gc
     g[s] = 0.0
     parent[s] = -1
-    h0 = weight * octile(sr, sc, gr, gc, res)
-    k1[s] = h0
-    k2[s] = h0
-    size = push(heap, pos, k1, k2, 0, s)
+    hw = weight * (1.0 + TIE)
+    size = _hpush(hk, hc, 0, hw * octile(sr, sc, gr, gc, res), s)
+    cap = hk.size
     expansions = 0
+    half = 0.5 * res
+    diag = SQRT2 * half
     while size > 0:
-        u, size = pop(heap, pos, k1, k2, size)
-        pos[u] = -2
+        u, size = _hpop(hk, hc, size)
+        if closed[u]:
+            continue
+        closed[u] = 1
         expansions += 1
         if u == goal:
             return g[u], expansions
         ur = u // ncols
         uc = u - ur * ncols
         gu = g[u]
+        ma = m[ur, uc]
+        # the four side neighbours first: their passability decides the diagonals (no corner cutting)
+        mn = m[ur - 1, uc] if ur > 0 else INF
+        ms = m[ur + 1, uc] if ur + 1 < nrows else INF
+        mw = m[ur, uc - 1] if uc > 0 else INF
+        me = m[ur, uc + 1] if uc + 1 < ncols else INF
         for k in range(8):
-            w = edge_cost(m, nrows, ncols, ur, uc, k, res)
-            if w == math.inf:
+            if k == 0:
+                if mn == INF:
+                    continue
+                v, wc, vr, vc = u - ncols, half * (ma + mn), ur - 1, uc
+            elif k == 1:
+                if ms == INF:
+                    continue
+                v, wc, vr, vc = u + ncols, half * (ma + ms), ur + 1, uc
+            elif k == 2:
+                if mw == INF:
+                    continue
+                v, wc, vr, vc = u - 1, half * (ma + mw), ur, uc - 1
+            elif k == 3:
+                if me == INF:
+                    continue
+                v, wc, vr, vc = u + 1, half * (ma + me), ur, uc + 1
+            elif k == 4:
+                if mn == INF or mw == INF or m[ur - 1, uc - 1] == INF:
+                    continue
+                v, wc, vr, vc = u - ncols - 1, diag * (ma + m[ur - 1, uc - 1]), ur - 1, uc - 1
+            elif k == 5:
+                if mn == INF or me == INF or m[ur - 1, uc + 1] == INF:
+                    continue
+                v, wc, vr, vc = u - ncols + 1, diag * (ma + m[ur - 1, uc + 1]), ur - 1, uc + 1
+            elif k == 6:
+                if ms == INF or mw == INF or m[ur + 1, uc - 1] == INF:
+                    continue
+                v, wc, vr, vc = u + ncols - 1, diag * (ma + m[ur + 1, uc - 1]), ur + 1, uc - 1
+            else:
+                if ms == INF or me == INF or m[ur + 1, uc + 1] == INF:
+                    continue
+                v, wc, vr, vc = u + ncols + 1, diag * (ma + m[ur + 1, uc + 1]), ur + 1, uc + 1
+            if closed[v]:
                 continue
-            vr = ur + DR[k]
-            vc = uc + DC[k]
-            v = vr * ncols + vc
-            if pos[v] == -2:
-                continue
-            ng = gu + w
+            ng = gu + wc
             if ng < g[v]:
                 g[v] = ng
                 parent[v] = u
-                h = weight * octile(vr, vc, gr, gc, res)
-                k1[v] = ng + h
-                k2[v] = h  # ties: nearer the goal first
-                if pos[v] == -1:
-                    size = push(heap, pos, k1, k2, size, v)
-                else:
-                    update(heap, pos, k1, k2, size, v)
-    return math.inf, expansions
+                if size >= cap:
+                    return -1.0, expansions
+                size = _hpush(hk, hc, size, ng + hw * octile(vr, vc, gr, gc, res), v)
+    return INF, expansions
 
 
 @njit(cache=True)
@@ -112,12 +193,14 @@ def astar_search(multipliers: np.ndarray, resolution: float, start: tuple[int, i
     n = m.size
     g = np.empty(n)
     parent = np.empty(n, dtype=np.int32)
-    pos = np.empty(n, dtype=np.int32)
-    heap = np.empty(n, dtype=np.int32)
-    k1 = np.empty(n)
-    k2 = np.empty(n)
-    cost, exp = _astar(m, float(resolution), start[0], start[1], goal[0], goal[1], float(heuristic_weight),
-                       g, parent, pos, heap, k1, k2)
+    closed = np.empty(n, dtype=np.uint8)
+    for room in (2 * n + 1, 8 * n + 1):  # np.empty only maps memory; pages are touched as used
+        hk = np.empty(room)
+        hc = np.empty(room, dtype=np.int32)
+        cost, exp = _astar(m, float(resolution), start[0], start[1], goal[0], goal[1],
+                           float(heuristic_weight), g, parent, closed, hk, hc)
+        if cost != -1.0:
+            break
     if cost == math.inf:
         return None, math.inf, int(exp)
     return _trace(parent, goal[0] * m.shape[1] + goal[1], m.shape[1]), float(cost), int(exp)
@@ -134,8 +217,9 @@ class AStarPlanner:
 
     Notes
     -----
-    Work memory: 36 bytes per cell (g 8, parent 4, heap slot 4, heap 4, two keys 16), allocated
-    per call. Ties in f are broken by smaller h, then by cell index: deterministic.
+    Work memory, allocated per call: 13 bytes per cell (g 8, parent 4, closed 1) plus the heap,
+    12 bytes per entry with room for 2 entries per cell (37 bytes per cell in all; room for 8 per
+    cell, the most possible, on the rare overflow). Ties in f go to the smaller h: deterministic.
 
     Examples
     --------

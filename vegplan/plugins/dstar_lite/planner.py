@@ -20,7 +20,7 @@ from numba import njit
 
 from vegplan.costs import GridCostField
 from vegplan.planner import polyline_length, resolve_endpoints
-from vegplan.plugins._gridkernels import DC, DR, edge_cost, octile, push, remove, update
+from vegplan.plugins._gridkernels import DC, DR, edge_cost, octile, push, rekey, remove
 from vegplan.types import PlanResult, PlanStatus, Pose
 
 __all__ = ["DStarLitePlanner"]
@@ -42,17 +42,15 @@ def _key(g, rhs, cell, sr, sc, ncols, km, res, w):
 
 
 @njit(cache=True)
-def _update_vertex(g, rhs, k1, k2, pos, heap, size, cell, sr, sc, ncols, km, res, w):
+def _update_vertex(g, rhs, hc, hk1, hk2, pos, size, cell, sr, sc, ncols, km, res, w):
     if g[cell] != rhs[cell]:
         a, b = _key(g, rhs, cell, sr, sc, ncols, km, res, w)
-        k1[cell] = a
-        k2[cell] = b
         if pos[cell] >= 0:
-            update(heap, pos, k1, k2, size, cell)
+            rekey(hc, hk1, hk2, pos, size, cell, a, b)
         else:
-            size = push(heap, pos, k1, k2, size, cell)
+            size = push(hc, hk1, hk2, pos, size, cell, a, b)
     elif pos[cell] >= 0:
-        size = remove(heap, pos, k1, k2, size, cell)
+        size = remove(hc, hk1, hk2, pos, size, cell)
     return size
 
 
@@ -72,29 +70,28 @@ def _min_succ(m, g, cell, ncols, res):
 
 
 @njit(cache=True)
-def _compute(m, res, sr, sc, goal, km, w, g, rhs, k1, k2, pos, heap, size):
+def _compute(m, res, sr, sc, goal, km, w, g, rhs, hc, hk1, hk2, pos, size):
     """ComputeShortestPath; returns (heap size, expansions)."""
     nrows, ncols = m.shape
     s = sr * ncols + sc
     expansions = 0
     while size > 0:
-        top = heap[0]
+        top = hc[0]
+        t1, t2 = hk1[0], hk2[0]
         ks1, ks2 = _key(g, rhs, s, sr, sc, ncols, km, res, w)
-        top_less = k1[top] < ks1 or (k1[top] == ks1 and k2[top] < ks2)
+        top_less = t1 < ks1 or (t1 == ks1 and t2 < ks2)
         if not top_less and rhs[s] == g[s]:  # the start itself must be consistent
             break
         kn1, kn2 = _key(g, rhs, top, sr, sc, ncols, km, res, w)
-        if k1[top] < kn1 or (k1[top] == kn1 and k2[top] < kn2):
-            k1[top] = kn1
-            k2[top] = kn2
-            update(heap, pos, k1, k2, size, top)
+        if t1 < kn1 or (t1 == kn1 and t2 < kn2):
+            rekey(hc, hk1, hk2, pos, size, top, kn1, kn2)
             continue
         expansions += 1
         ur = top // ncols
         uc = top - ur * ncols
         if g[top] > rhs[top]:
             g[top] = rhs[top]
-            size = remove(heap, pos, k1, k2, size, top)
+            size = remove(hc, hk1, hk2, pos, size, top)
             gu = g[top]
             for k in range(8):
                 wc = edge_cost(m, nrows, ncols, ur, uc, k, res)  # symmetric: c(p, top) = c(top, p)
@@ -103,7 +100,7 @@ def _compute(m, res, sr, sc, goal, km, w, g, rhs, k1, k2, pos, heap, size):
                 p = (ur + DR[k]) * ncols + uc + DC[k]
                 if p != goal and wc + gu < rhs[p]:
                     rhs[p] = wc + gu
-                size = _update_vertex(g, rhs, k1, k2, pos, heap, size, p, sr, sc, ncols, km, res, w)
+                size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
         else:
             g_old = g[top]
             g[top] = math.inf
@@ -114,21 +111,21 @@ def _compute(m, res, sr, sc, goal, km, w, g, rhs, k1, k2, pos, heap, size):
                 p = (ur + DR[k]) * ncols + uc + DC[k]
                 if p != goal and rhs[p] == wc + g_old:
                     rhs[p] = _min_succ(m, g, p, ncols, res)
-                size = _update_vertex(g, rhs, k1, k2, pos, heap, size, p, sr, sc, ncols, km, res, w)
+                size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
             if top != goal:
                 rhs[top] = _min_succ(m, g, top, ncols, res)
-            size = _update_vertex(g, rhs, k1, k2, pos, heap, size, top, sr, sc, ncols, km, res, w)
+            size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, top, sr, sc, ncols, km, res, w)
     return size, expansions
 
 
 @njit(cache=True)
-def _apply_changes(m, res, cells, goal, sr, sc, km, w, g, rhs, k1, k2, pos, heap, size):
+def _apply_changes(m, res, cells, goal, sr, sc, km, w, g, rhs, hc, hk1, hk2, pos, size):
     ncols = m.shape[1]
     for i in range(cells.size):
         u = cells[i]
         if u != goal:
             rhs[u] = _min_succ(m, g, u, ncols, res)
-        size = _update_vertex(g, rhs, k1, k2, pos, heap, size, u, sr, sc, ncols, km, res, w)
+        size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w)
     return size
 
 
@@ -230,20 +227,16 @@ class DStarLitePlanner:
         if self._shape != field.shape:
             self._g = np.empty(n)
             self._rhs = np.empty(n)
-            self._k1 = np.empty(n)
-            self._k2 = np.empty(n)
+            self._hk1 = np.empty(n)
+            self._hk2 = np.empty(n)
             self._pos = np.empty(n, dtype=np.int32)
-            self._heap = np.empty(n, dtype=np.int32)
+            self._hc = np.empty(n, dtype=np.int32)
         self._g.fill(math.inf)
         self._rhs.fill(math.inf)
         self._pos.fill(-1)
         self._rhs[goal] = 0.0
         self._km = 0.0
-        self._k1[goal] = 0.0  # fixed below once the start is known
-        self._k2[goal] = 0.0
-        self._heap[0] = goal
-        self._pos[goal] = 0
-        self._size = 1
+        self._size = 0
         self._field_ref = weakref.ref(field)
         self._shape = field.shape
         self._goal = goal
@@ -279,14 +272,14 @@ class DStarLitePlanner:
                 ok = (rr >= 0) & (rr < nr) & (cc >= 0) & (cc < nc)
                 cells = np.unique(np.concatenate([rows * nc + cols, rr[ok] * nc + cc[ok]]))
                 self._size = _apply_changes(m, res, cells, gcell, sr, sc, self._km, w, self._g, self._rhs,
-                                            self._k1, self._k2, self._pos, self._heap, self._size)
+                                            self._hc, self._hk1, self._hk2, self._pos, self._size)
         else:
             self._start_over(field, gcell)
-            self._k1[gcell] = w * octile(sr, sc, gr, gc, res)
+            self._size = push(self._hc, self._hk1, self._hk2, self._pos, 0, gcell, w * octile(sr, sc, gr, gc, res), 0.0)
         self._last = (sr, sc)
         self._version = field.version
-        self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._g, self._rhs, self._k1, self._k2,
-                                   self._pos, self._heap, self._size)
+        self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._g, self._rhs, self._hc, self._hk1,
+                                   self._hk2, self._pos, self._size)
         if self._g[sr * ncols + sc] == math.inf:
             return PlanResult.failure(PlanStatus.NO_PATH, expansions=exp, time_s=time.perf_counter() - t0,
                                       extras={"repaired": repaired, "changed_cells": changed})

@@ -1,0 +1,124 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from grid_cases import random_grid, scipy_costs
+from vegplan import GridCostField, PlannerOptionError, make_planner
+from vegplan.costs import LETHAL
+from vegplan.plugins.astar.planner import AStarPlanner
+from vegplan.plugins.dstar_lite.planner import DStarLitePlanner
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_first_search_equals_scipy(seed):
+    f = random_grid(seed)
+    free = np.argwhere(f.costs < LETHAL)
+    goal = tuple(free[-1])
+    ref = scipy_costs(f, goal)  # moves are symmetric: cost-to-go equals cost-from
+    rng = np.random.default_rng(seed)
+    for start in free[rng.choice(len(free), 6, replace=False)]:
+        r = DStarLitePlanner().plan(f, f.cell_center(*start), f.cell_center(*goal))
+        want = ref[tuple(start)]
+        if math.isinf(want):
+            assert r.status.value == "no_path"
+        else:
+            assert r.ok and math.isclose(r.cost, want, rel_tol=1e-9)
+            assert math.isclose(f.path_cost(r.path), want, rel_tol=1e-9)
+
+
+ops = st.lists(st.one_of(
+    st.tuples(st.just("cost"), st.integers(0, 10**6), st.integers(1, 40), st.booleans()),
+    st.tuples(st.just("move"), st.integers(0, 10**6), st.integers(1, 6), st.booleans()),
+), min_size=1, max_size=12)
+
+
+@settings(max_examples=120, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10**6), operations=ops)
+def test_repair_equals_fresh_astar(seed, operations):
+    """After any sequence of cost changes and start moves, D* Lite's repaired answer costs what a
+    fresh A* on the same field costs."""
+    rng = np.random.default_rng(seed)
+    f = random_grid(seed, shape=(18, 22), lethal=0.15)
+    goal_cell = (17, 21)
+    f.set_costs([goal_cell[0]], [goal_cell[1]], 0.0)
+    start_cell = (0, 0)
+    f.set_costs([0], [0], 0.0)
+    d = DStarLitePlanner()
+    goal = f.cell_center(*goal_cell)
+    last = d.plan(f, f.cell_center(*start_cell), goal)
+    for kind, s, k, flag in operations:
+        r2 = np.random.default_rng(s)
+        if kind == "cost":
+            rows, cols = r2.integers(0, 18, k), r2.integers(0, 22, k)
+            vals = np.where(r2.random(k) < (0.5 if flag else 0.1), LETHAL, r2.uniform(0, 250, k))
+            keep = ~(((rows == goal_cell[0]) & (cols == goal_cell[1])))
+            f.set_costs(rows[keep], cols[keep], vals[keep])
+        elif last.ok and len(last.path) > 1:
+            # the robot drives k cells along its current path
+            x, y = last.path[min(k, len(last.path) - 1)]
+            start_cell = f.world_to_cell(x, y)
+        if f.is_lethal(*start_cell):
+            f.set_costs([start_cell[0]], [start_cell[1]], 0.0)
+        start = f.cell_center(*start_cell)
+        last = d.plan(f, start, goal)
+        fresh = AStarPlanner().plan(f, start, goal)
+        assert last.status is fresh.status
+        if fresh.ok:
+            assert math.isclose(last.cost, fresh.cost, rel_tol=1e-9), (last.cost, fresh.cost)
+            assert math.isclose(f.path_cost(last.path), last.cost, rel_tol=1e-9)
+            assert last.extras["repaired"]
+
+
+def test_local_change_repairs_with_few_expansions():
+    f = random_grid(3, shape=(200, 200), lethal=0.0)
+    d = DStarLitePlanner()
+    start, goal = f.cell_center(5, 5), f.cell_center(195, 195)
+    first = d.plan(f, start, goal)
+    # a bush of 5 x 5 cells appears on the path near the robot
+    r, c = f.world_to_cell(*first.path[10])
+    rr, cc = np.meshgrid(np.arange(r - 2, r + 3), np.arange(c - 2, c + 3), indexing="ij")
+    f.set_costs(rr.ravel(), cc.ravel(), 200.0)
+    again = d.plan(f, start, goal)
+    fresh = AStarPlanner().plan(f, start, goal)
+    assert again.extras["repaired"] and again.extras["changed_cells"] == 25
+    assert math.isclose(again.cost, fresh.cost, rel_tol=1e-9)
+    assert again.expansions < fresh.expansions / 3
+
+
+def test_goal_change_or_big_change_starts_over():
+    f = random_grid(4, shape=(30, 30), lethal=0.0)
+    d = DStarLitePlanner(restart_fraction=0.1)
+    s = f.cell_center(0, 0)
+    d.plan(f, s, f.cell_center(29, 29))
+    assert not d.plan(f, s, f.cell_center(29, 28)).extras["repaired"]
+    f.set_costs(np.arange(30).repeat(4), np.tile(np.arange(4), 30), 100.0)  # 120 cells > 10 %
+    assert not d.plan(f, s, f.cell_center(29, 28)).extras["repaired"]
+    assert d.plan(f, s, f.cell_center(29, 28)).extras["repaired"]
+    assert not d.plan(f.copy(), s, f.cell_center(29, 28)).extras["repaired"]  # another field
+
+
+@pytest.mark.parametrize("weight", [1.5, 3.0])
+def test_weighted_heuristic_within_factor_also_after_repair(weight):
+    for seed in range(6):
+        f = random_grid(50 + seed, shape=(50, 50), lethal=0.1)
+        f.set_costs([0, 49], [0, 49], 0.0)
+        d = DStarLitePlanner(heuristic_weight=weight)
+        s, g = f.cell_center(0, 0), f.cell_center(49, 49)
+        rng = np.random.default_rng(seed)
+        for _ in range(4):
+            r = d.plan(f, s, g)
+            opt = AStarPlanner().plan(f, s, g)
+            assert r.status is opt.status
+            if opt.ok:
+                assert opt.cost - 1e-9 <= r.cost <= weight * opt.cost + 1e-9
+            rows, cols = rng.integers(1, 49, 30), rng.integers(1, 49, 30)
+            f.set_costs(rows, cols, rng.uniform(0, 254, 30))
+
+
+def test_options_validated():
+    with pytest.raises(PlannerOptionError, match="restart_fraction"):
+        make_planner("dstar_lite", restart_fraction=2.0)
+    with pytest.raises(PlannerOptionError, match="heuristic_weight"):
+        make_planner("dstar_lite", heuristic_weight=float("nan"))
