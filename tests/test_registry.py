@@ -103,3 +103,42 @@ def test_builtin_plugins_come_from_vegplans_own_entry_points():
     for r in reg.planners() + reg.simulators():
         if r.distribution == "vegplan":
             assert r.plugin.startswith("vegplan:")
+
+
+def test_every_hook_is_documented_and_exercised():
+    """datasette-style meta-test: each hook specification has a docstring that says what it returns,
+    and each is implemented by some test plugin or built-in plugin."""
+    import inspect
+
+    from vegplan import hookspecs
+
+    specs = [n for n, f in inspect.getmembers(hookspecs, inspect.isfunction) if n.startswith("vegplan_")]
+    assert specs == ["vegplan_planners", "vegplan_simulators"]
+    for name in specs:
+        doc = inspect.getdoc(getattr(hookspecs, name)) or ""
+        assert "Returns" in doc and "Notes" in doc, f"hook {name} is not documented"
+    source = open(__file__).read() + open(__file__.replace("test_registry.py", "plugin_dist.py")).read()
+    for name in specs:
+        implemented = any(getattr(impl, "function", None) and impl.function.__name__ == name
+                          for impl in get_registry().manager.hook.__dict__[name].get_hookimpls())
+        assert implemented or f"def {name}" in source, f"hook {name} is neither implemented nor tested"
+
+
+def test_simulator_hook_is_collected(tmp_path, monkeypatch):
+    make_dist(tmp_path, "vp-test-sim", "vp_test_sim", textwrap.dedent("""
+        from vegplan import SimulatorSpec, hookimpl
+
+        class Sim:
+            def __init__(self, speed=1.0):
+                self.speed = speed
+
+        @hookimpl
+        def vegplan_simulators():
+            return [SimulatorSpec(name="toy-sim", factory=__name__ + ":Sim", summary="test", capabilities=())]
+        """))
+    activate(monkeypatch, tmp_path)
+    reg = build_registry()
+    assert reg.simulator("toy-sim").distribution == "vp-test-sim"
+    assert reg.make_simulator("toy-sim", speed=2.0).speed == 2.0
+    with pytest.raises(UnknownPlannerError, match="no simulator named 'toy'"):
+        reg.simulator("toy")

@@ -25,6 +25,7 @@ log = logging.getLogger(__name__)
 TIE = 1e-12
 
 
+# A binary min-heap of (key, cell) with lazy deletion (a 4-ary heap measured no faster here).
 @njit(cache=True, inline="always")
 def _hpush(hk, hc, size, k, c):
     i = size
@@ -168,8 +169,24 @@ def _trace(parent, goal, ncols):
     return out
 
 
+class _Work:
+    """Work arrays of one search, reusable for grids of the same size (saves page faults)."""
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.g = np.empty(n)
+        self.parent = np.empty(n, dtype=np.int32)
+        self.closed = np.empty(n, dtype=np.uint8)
+        self.grow(2 * n + 1)
+
+    def grow(self, room: int) -> None:
+        # np.empty only maps memory: heap pages are touched as the heap grows
+        self.hk = np.empty(room)
+        self.hc = np.empty(room, dtype=np.int32)
+
+
 def astar_search(multipliers: np.ndarray, resolution: float, start: tuple[int, int], goal: tuple[int, int],
-                 heuristic_weight: float = 1.0) -> tuple[np.ndarray | None, float, int]:
+                 heuristic_weight: float = 1.0, work: _Work | None = None) -> tuple[np.ndarray | None, float, int]:
     """A* over the cell graph of a multiplier grid: a pure function.
 
     Parameters
@@ -182,6 +199,8 @@ def astar_search(multipliers: np.ndarray, resolution: float, start: tuple[int, i
         ``(row, col)`` cells, passable.
     heuristic_weight : float
         Octile heuristic weight epsilon >= 1; the cost is within epsilon of the optimum.
+    work : optional
+        Scratch arrays from an earlier call on a grid of the same size (internal).
 
     Returns
     -------
@@ -191,19 +210,17 @@ def astar_search(multipliers: np.ndarray, resolution: float, start: tuple[int, i
     """
     m = np.ascontiguousarray(multipliers, dtype=np.float64)
     n = m.size
-    g = np.empty(n)
-    parent = np.empty(n, dtype=np.int32)
-    closed = np.empty(n, dtype=np.uint8)
-    for room in (2 * n + 1, 8 * n + 1):  # np.empty only maps memory; pages are touched as used
-        hk = np.empty(room)
-        hc = np.empty(room, dtype=np.int32)
-        cost, exp = _astar(m, float(resolution), start[0], start[1], goal[0], goal[1],
-                           float(heuristic_weight), g, parent, closed, hk, hc)
+    if work is None or work.n != n:
+        work = _Work(n)
+    while True:
+        cost, exp = _astar(m, float(resolution), start[0], start[1], goal[0], goal[1], float(heuristic_weight),
+                           work.g, work.parent, work.closed, work.hk, work.hc)
         if cost != -1.0:
             break
+        work.grow(8 * n + 1)  # at most 8 pushes per cell: each closed neighbour improves it once
     if cost == math.inf:
         return None, math.inf, int(exp)
-    return _trace(parent, goal[0] * m.shape[1] + goal[1], m.shape[1]), float(cost), int(exp)
+    return _trace(work.parent, goal[0] * m.shape[1] + goal[1], m.shape[1]), float(cost), int(exp)
 
 
 class AStarPlanner:
@@ -217,7 +234,7 @@ class AStarPlanner:
 
     Notes
     -----
-    Work memory, allocated per call: 13 bytes per cell (g 8, parent 4, closed 1) plus the heap,
+    Work memory, kept between calls on grids of one size: 13 bytes per cell (g 8, parent 4, closed 1) plus the heap,
     12 bytes per entry with room for 2 entries per cell (37 bytes per cell in all; room for 8 per
     cell, the most possible, on the rare overflow). Ties in f go to the smaller h: deterministic.
 
@@ -238,6 +255,7 @@ class AStarPlanner:
         if not math.isfinite(w) or w < 1.0:
             raise ValueError(f"heuristic_weight must be a finite number >= 1, got {heuristic_weight!r}")
         self.heuristic_weight = w
+        self._work: _Work | None = None
 
     def plan(self, field: GridCostField, start: Pose | Sequence[float], goal: Pose | Sequence[float]) -> PlanResult:
         t0 = time.perf_counter()
@@ -245,7 +263,10 @@ class AStarPlanner:
         if isinstance(ends, PlanResult):
             return ends
         s, g = ends
-        cells, cost, exp = astar_search(field.multipliers, field.resolution, s, g, self.heuristic_weight)
+        n = field.shape[0] * field.shape[1]
+        if self._work is None or self._work.n != n:
+            self._work = _Work(n)
+        cells, cost, exp = astar_search(field.multipliers, field.resolution, s, g, self.heuristic_weight, self._work)
         dt = time.perf_counter() - t0
         if cells is None:
             return PlanResult.failure(PlanStatus.NO_PATH, expansions=exp, time_s=dt)

@@ -20,16 +20,19 @@ from numba import njit
 
 from vegplan.costs import GridCostField
 from vegplan.planner import polyline_length, resolve_endpoints
-from vegplan.plugins._gridkernels import DC, DR, edge_cost, octile, push, rekey, remove
+from vegplan.plugins._gridkernels import DC, DR, INF, SQRT2, octile, pop, push, rekey, remove
 from vegplan.types import PlanResult, PlanStatus, Pose
 
 __all__ = ["DStarLitePlanner"]
 
 log = logging.getLogger(__name__)
 
-DEFAULT_RESTART_FRACTION = 0.25
-"""Repair when at most this fraction of the cells changed, else search afresh (see
-``benchmarks/bench_grid.py``, which measures where repair stops paying)."""
+DEFAULT_RESTART_FRACTION = 0.05
+"""Repair when at most this fraction of the cells changed, else search afresh. Measured by
+``benchmarks/bench_grid.py`` on 500 x 500 random-cost grids: when the changes come as obstacles
+(disks, what a belief update produces), repair costs 0.2x a fresh search at 0.5 % of the cells
+changed, 0.7 to 0.9x at 2 to 5 %, and 2x at 10 %; changes scattered cell by cell are the worst
+case, where repair is already slower than a fresh search at 0.5 %."""
 
 
 @njit(cache=True, inline="always")
@@ -54,27 +57,101 @@ def _update_vertex(g, rhs, hc, hk1, hk2, pos, size, cell, sr, sc, ncols, km, res
     return size
 
 
-@njit(cache=True)
-def _min_succ(m, g, cell, ncols, res):
+@njit(cache=True, inline="always")
+def _neighbours(m, cell, ncols, res, nb_c, nb_w):
+    """Fill ``nb_c``/``nb_w`` with the passable 8-neighbours of ``cell`` and the costs of the moves
+    to them (symmetric, no corner cutting); returns how many there are."""
     nrows = m.shape[0]
     r = cell // ncols
     c = cell - r * ncols
-    best = math.inf
-    for k in range(8):
-        wc = edge_cost(m, nrows, ncols, r, c, k, res)
-        if wc != math.inf:
-            t = wc + g[(r + DR[k]) * ncols + c + DC[k]]
-            if t < best:
-                best = t
+    ma = m[r, c]
+    if ma == INF:
+        return 0
+    half = 0.5 * res
+    diag = SQRT2 * half
+    mn = m[r - 1, c] if r > 0 else INF
+    ms = m[r + 1, c] if r + 1 < nrows else INF
+    mw = m[r, c - 1] if c > 0 else INF
+    me = m[r, c + 1] if c + 1 < ncols else INF
+    n = 0
+    if mn != INF:
+        nb_c[n] = cell - ncols
+        nb_w[n] = half * (ma + mn)
+        n += 1
+        if mw != INF and m[r - 1, c - 1] != INF:
+            nb_c[n] = cell - ncols - 1
+            nb_w[n] = diag * (ma + m[r - 1, c - 1])
+            n += 1
+        if me != INF and m[r - 1, c + 1] != INF:
+            nb_c[n] = cell - ncols + 1
+            nb_w[n] = diag * (ma + m[r - 1, c + 1])
+            n += 1
+    if ms != INF:
+        nb_c[n] = cell + ncols
+        nb_w[n] = half * (ma + ms)
+        n += 1
+        if mw != INF and m[r + 1, c - 1] != INF:
+            nb_c[n] = cell + ncols - 1
+            nb_w[n] = diag * (ma + m[r + 1, c - 1])
+            n += 1
+        if me != INF and m[r + 1, c + 1] != INF:
+            nb_c[n] = cell + ncols + 1
+            nb_w[n] = diag * (ma + m[r + 1, c + 1])
+            n += 1
+    if mw != INF:
+        nb_c[n] = cell - 1
+        nb_w[n] = half * (ma + mw)
+        n += 1
+    if me != INF:
+        nb_c[n] = cell + 1
+        nb_w[n] = half * (ma + me)
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _min_succ(m, g, cell, ncols, res):
+    """min over the 8 successors s' of c(cell, s') + g(s') (the rhs of ``cell``)."""
+    nrows = m.shape[0]
+    r = cell // ncols
+    c = cell - r * ncols
+    ma = m[r, c]
+    if ma == INF:
+        return INF
+    half = 0.5 * res
+    diag = SQRT2 * half
+    mn = m[r - 1, c] if r > 0 else INF
+    ms = m[r + 1, c] if r + 1 < nrows else INF
+    mw = m[r, c - 1] if c > 0 else INF
+    me = m[r, c + 1] if c + 1 < ncols else INF
+    best = INF
+    if mn != INF:
+        best = min(best, half * (ma + mn) + g[cell - ncols])
+        if mw != INF and m[r - 1, c - 1] != INF:
+            best = min(best, diag * (ma + m[r - 1, c - 1]) + g[cell - ncols - 1])
+        if me != INF and m[r - 1, c + 1] != INF:
+            best = min(best, diag * (ma + m[r - 1, c + 1]) + g[cell - ncols + 1])
+    if ms != INF:
+        best = min(best, half * (ma + ms) + g[cell + ncols])
+        if mw != INF and m[r + 1, c - 1] != INF:
+            best = min(best, diag * (ma + m[r + 1, c - 1]) + g[cell + ncols - 1])
+        if me != INF and m[r + 1, c + 1] != INF:
+            best = min(best, diag * (ma + m[r + 1, c + 1]) + g[cell + ncols + 1])
+    if mw != INF:
+        best = min(best, half * (ma + mw) + g[cell - 1])
+    if me != INF:
+        best = min(best, half * (ma + me) + g[cell + 1])
     return best
 
 
 @njit(cache=True)
 def _compute(m, res, sr, sc, goal, km, w, g, rhs, hc, hk1, hk2, pos, size):
     """ComputeShortestPath; returns (heap size, expansions)."""
-    nrows, ncols = m.shape
+    ncols = m.shape[1]
     s = sr * ncols + sc
     expansions = 0
+    nb_c = np.empty(8, dtype=np.int64)
+    nb_w = np.empty(8)
     while size > 0:
         top = hc[0]
         t1, t2 = hk1[0], hk2[0]
@@ -87,31 +164,25 @@ def _compute(m, res, sr, sc, goal, km, w, g, rhs, hc, hk1, hk2, pos, size):
             rekey(hc, hk1, hk2, pos, size, top, kn1, kn2)
             continue
         expansions += 1
-        ur = top // ncols
-        uc = top - ur * ncols
+        cnt = _neighbours(m, top, ncols, res, nb_c, nb_w)  # symmetric: c(p, top) = c(top, p)
         if g[top] > rhs[top]:
             g[top] = rhs[top]
-            size = remove(hc, hk1, hk2, pos, size, top)
+            _, size = pop(hc, hk1, hk2, pos, size)  # top is the heap's minimum
             gu = g[top]
-            for k in range(8):
-                wc = edge_cost(m, nrows, ncols, ur, uc, k, res)  # symmetric: c(p, top) = c(top, p)
-                if wc == math.inf:
-                    continue
-                p = (ur + DR[k]) * ncols + uc + DC[k]
-                if p != goal and wc + gu < rhs[p]:
-                    rhs[p] = wc + gu
-                size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
+            for j in range(cnt):
+                p = nb_c[j]
+                # UpdateVertex only where rhs changed: elsewhere it would leave the state as it is
+                if p != goal and nb_w[j] + gu < rhs[p]:
+                    rhs[p] = nb_w[j] + gu
+                    size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
         else:
             g_old = g[top]
-            g[top] = math.inf
-            for k in range(8):
-                wc = edge_cost(m, nrows, ncols, ur, uc, k, res)
-                if wc == math.inf:
-                    continue
-                p = (ur + DR[k]) * ncols + uc + DC[k]
-                if p != goal and rhs[p] == wc + g_old:
+            g[top] = INF
+            for j in range(cnt):
+                p = nb_c[j]
+                if p != goal and rhs[p] == nb_w[j] + g_old:
                     rhs[p] = _min_succ(m, g, p, ncols, res)
-                size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
+                    size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
             if top != goal:
                 rhs[top] = _min_succ(m, g, top, ncols, res)
             size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, top, sr, sc, ncols, km, res, w)
@@ -119,13 +190,24 @@ def _compute(m, res, sr, sc, goal, km, w, g, rhs, hc, hk1, hk2, pos, size):
 
 
 @njit(cache=True)
-def _apply_changes(m, res, cells, goal, sr, sc, km, w, g, rhs, hc, hk1, hk2, pos, size):
-    ncols = m.shape[1]
-    for i in range(cells.size):
-        u = cells[i]
-        if u != goal:
-            rhs[u] = _min_succ(m, g, u, ncols, res)
-        size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w)
+def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, g, rhs, hc, hk1, hk2, pos, size):
+    """Re-evaluate rhs of every cell whose outgoing edges may have changed: the changed cells
+    and their 8 neighbours (a cell's cost enters the edges it ends and the diagonals it flanks)."""
+    nrows, ncols = m.shape
+    seen = np.zeros(nrows * ncols, dtype=np.uint8)
+    for i in range(rows.size):
+        for k in range(9):
+            r = rows[i] + (DR[k] if k < 8 else 0)
+            c = cols[i] + (DC[k] if k < 8 else 0)
+            if r < 0 or r >= nrows or c < 0 or c >= ncols:
+                continue
+            u = r * ncols + c
+            if seen[u]:
+                continue
+            seen[u] = 1
+            if u != goal:
+                rhs[u] = _min_succ(m, g, u, ncols, res)
+            size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w)
     return size
 
 
@@ -135,6 +217,8 @@ def _extract(m, res, sr, sc, goal, g):
     nrows, ncols = m.shape
     n = nrows * ncols
     out = np.empty((n, 2), dtype=np.int64)
+    nb_c = np.empty(8, dtype=np.int64)
+    nb_w = np.empty(8)
     u = sr * ncols + sc
     out[0, 0] = sr
     out[0, 1] = sc
@@ -143,21 +227,16 @@ def _extract(m, res, sr, sc, goal, g):
     while u != goal:
         if count >= n:
             return out[:0], math.inf
-        ur = u // ncols
-        uc = u - ur * ncols
-        best = math.inf
+        cnt = _neighbours(m, u, ncols, res, nb_c, nb_w)
+        best = INF
         bw = 0.0
         bv = -1
-        for k in range(8):
-            wc = edge_cost(m, nrows, ncols, ur, uc, k, res)
-            if wc == math.inf:
-                continue
-            v = (ur + DR[k]) * ncols + uc + DC[k]
-            t = wc + g[v]
+        for j in range(cnt):
+            t = nb_w[j] + g[nb_c[j]]
             if t < best:
                 best = t
-                bw = wc
-                bv = v
+                bw = nb_w[j]
+                bv = nb_c[j]
         if bv < 0 or best == math.inf:
             return out[:0], math.inf
         cost += bw
@@ -265,13 +344,7 @@ class DStarLitePlanner:
             repaired = True
             self._km += w * octile(self._last[0], self._last[1], sr, sc, res)
             if changed:
-                # every cell whose outgoing edge costs may have changed: changed cells and 8 neighbours
-                nr, nc = field.shape
-                rr = (rows[:, None] + DR[None, :]).ravel()
-                cc = (cols[:, None] + DC[None, :]).ravel()
-                ok = (rr >= 0) & (rr < nr) & (cc >= 0) & (cc < nc)
-                cells = np.unique(np.concatenate([rows * nc + cols, rr[ok] * nc + cc[ok]]))
-                self._size = _apply_changes(m, res, cells, gcell, sr, sc, self._km, w, self._g, self._rhs,
+                self._size = _apply_changes(m, res, rows, cols, gcell, sr, sc, self._km, w, self._g, self._rhs,
                                             self._hc, self._hk1, self._hk2, self._pos, self._size)
         else:
             self._start_over(field, gcell)
