@@ -45,7 +45,7 @@ def test_repair_equals_fresh_astar(seed, operations):
     f.set_costs([goal_cell[0]], [goal_cell[1]], 0.0)
     start_cell = (0, 0)
     f.set_costs([0], [0], 0.0)
-    d = DStarLitePlanner()
+    d = DStarLitePlanner(restart_fraction=1.0)  # always repair: repair is what is under test
     goal = f.cell_center(*goal_cell)
     last = d.plan(f, f.cell_center(*start_cell), goal)
     for kind, s, k, flag in operations:
@@ -104,7 +104,7 @@ def test_weighted_heuristic_within_factor_also_after_repair(weight):
     for seed in range(6):
         f = random_grid(50 + seed, shape=(50, 50), lethal=0.1)
         f.set_costs([0, 49], [0, 49], 0.0)
-        d = DStarLitePlanner(heuristic_weight=weight)
+        d = DStarLitePlanner(heuristic_weight=weight, restart_fraction=1.0)
         s, g = f.cell_center(0, 0), f.cell_center(49, 49)
         rng = np.random.default_rng(seed)
         for _ in range(4):
