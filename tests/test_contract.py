@@ -6,7 +6,7 @@ from vegplan.registry import get_registry
 from vegplan.testing import CONTRACT_CHECKS, planner_factory
 
 PLANNERS = get_registry().planner_names()
-CONTRACT_OPTIONS = {"ompl_rrtstar": {"time_limit": 0.5, "seed": 1}}
+CONTRACT_OPTIONS = {"ompl_rrtstar": {"time_limit": 10.0, "iterations": 300, "seed": 1}}
 
 
 @pytest.mark.parametrize("check", sorted(CONTRACT_CHECKS))

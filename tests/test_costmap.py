@@ -45,3 +45,19 @@ def test_update_reports_exactly_the_changed_cells():
     rows, _ = cm.update(costs)
     assert len(rows) > 0 and np.array_equal(cm.field.costs, brute_force_costmap(s, costs))
     assert cm.update(costs)[0].size == 0
+
+
+def test_field_carries_polygons_and_their_costs():
+    s = load_scenario("resistance_zone")
+    state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), np.random.default_rng(0))
+    cm = costmap_for(s, state)
+    assert len(cm.field.polygons) == len(s.obstacles)
+    np.testing.assert_array_equal(cm.field.polygon_costs, state.costs)
+    walls = [i for i, o in enumerate(s.obstacles) if o.type == "wall"]
+    lethal = cm.field.lethal_polygons()
+    assert len(lethal) == int((state.costs >= 254).sum()) and len(lethal) >= len(walls)
+    costs = state.costs.copy()
+    costs[0] = 254.0
+    cm.update(costs)
+    assert cm.field.polygon_costs[0] == 254.0
+    assert cm.field.copy().polygon_costs[0] == 254.0

@@ -53,7 +53,8 @@ class ScenarioCostmap:
         flat = np.zeros(shape[0] * shape[1])
         if self._pair_cell.size:
             np.maximum.at(flat, self._pair_cell, self._costs[self._pair_obs])
-        self.field = GridCostField(flat.reshape(shape), scenario.resolution, scenario.origin)
+        self.field = GridCostField(flat.reshape(shape), scenario.resolution, scenario.origin,
+                                   [np.asarray(o.vertices) for o in scenario.obstacles], self._costs)
 
     def _check(self, costs: Sequence[float] | np.ndarray) -> np.ndarray:
         c = np.array(costs, dtype=float, copy=True).ravel()
@@ -83,6 +84,7 @@ class ScenarioCostmap:
         changed_idx = (np.nonzero(new != self._costs)[0] if changed is None
                        else np.asarray(changed, dtype=np.int64))
         self._costs = new
+        self.field.set_polygon_costs(new)
         empty = (np.empty(0, np.int64), np.empty(0, np.int64))
         if changed_idx.size == 0:
             return empty

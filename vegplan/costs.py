@@ -87,7 +87,9 @@ class GridCostField:
     """
 
     def __init__(self, costs: np.ndarray | Sequence[Sequence[float]], resolution: float = 1.0,
-                 origin: tuple[float, float] = (0.0, 0.0)) -> None:
+                 origin: tuple[float, float] = (0.0, 0.0),
+                 polygons: Sequence[np.ndarray | Sequence[Sequence[float]]] | None = None,
+                 polygon_costs: Sequence[float] | np.ndarray | None = None) -> None:
         try:
             arr = np.array(costs, dtype=float, copy=True)
         except (TypeError, ValueError):
@@ -113,6 +115,16 @@ class GridCostField:
         self._origin = (ox, oy)
         self._version = 0
         self._log: list[tuple[int, np.ndarray]] = []
+        self._polygons: tuple[np.ndarray, ...] | None = None
+        self._polygon_costs: np.ndarray | None = None
+        if polygons is not None:
+            self._polygons = tuple(np.array(p, dtype=float).reshape(-1, 2) for p in polygons)
+            for i, p in enumerate(self._polygons):
+                if len(p) < 3 or not np.all(np.isfinite(p)):
+                    raise ValueError(f"polygons[{i}] needs at least 3 finite vertices (m)")
+            self.set_polygon_costs(np.zeros(len(self._polygons)) if polygon_costs is None else polygon_costs)
+        elif polygon_costs is not None:
+            raise ValueError("polygon_costs given without polygons")
 
     # -- basic properties -------------------------------------------------------------------
     @property
@@ -156,8 +168,40 @@ class GridCostField:
         return self._version
 
     def copy(self) -> "GridCostField":
-        """An independent copy with the same costs and an empty change record."""
-        return GridCostField(self._costs, self._res, self._origin)
+        """An independent copy with the same costs (and polygons) and an empty change record."""
+        return GridCostField(self._costs, self._res, self._origin, self._polygons, self._polygon_costs)
+
+    # -- polygons -----------------------------------------------------------------------------
+    @property
+    def polygons(self) -> tuple[np.ndarray, ...] | None:
+        """The obstacle polygons behind the raster, ``(K, 2)`` vertices in metres each, or ``None``
+        for a plain grid. Planners with an oriented footprint check it against the lethal ones."""
+        return self._polygons
+
+    @property
+    def polygon_costs(self) -> np.ndarray | None:
+        """Current cost of each polygon (costmap units, read-only), or ``None``."""
+        if self._polygon_costs is None:
+            return None
+        v = self._polygon_costs.view()
+        v.setflags(write=False)
+        return v
+
+    def set_polygon_costs(self, costs: Sequence[float] | np.ndarray) -> None:
+        """Set the current cost of every polygon (costmap units); the raster is not touched."""
+        if self._polygons is None:
+            raise ValueError("this field carries no polygons")
+        c = np.array(costs, dtype=float).ravel()
+        if c.shape != (len(self._polygons),):
+            raise ValueError(f"need one cost per polygon ({len(self._polygons)}), got {c.size}")
+        _check_costs(c, "polygon costs")
+        self._polygon_costs = c
+
+    def lethal_polygons(self) -> tuple[np.ndarray, ...]:
+        """The polygons whose current cost is lethal (empty when the field has none)."""
+        if self._polygons is None or self._polygon_costs is None:
+            return ()
+        return tuple(p for p, c in zip(self._polygons, self._polygon_costs) if c >= LETHAL)
 
     # -- coordinates ------------------------------------------------------------------------
     def in_bounds(self, row: int, col: int) -> bool:

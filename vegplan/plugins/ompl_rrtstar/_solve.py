@@ -1,0 +1,243 @@
+"""The OMPL side of the plugin: runs inside the worker process (see ``planner.py``).
+
+This is the only module of vegplan that imports ``ompl``. OMPL's camelCase stays in here.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from vegplan.plugins.ompl_rrtstar.kernels import INF, segment_integral
+
+
+def solve(problem: dict[str, Any]) -> dict[str, Any]:
+    opts = problem["options"]
+    ou.setLogLevel(ou.LOG_NONE)
+    if opts["seed"] is not None:
+        ou.RNG.setSeed(int(opts["seed"]))  # first OMPL randomness in this process
+    m = problem["m"]
+    res = float(problem["res"])
+    ox, oy = problem["origin"]
+    xmin, ymin, xmax, ymax = problem["bounds"]
+    se2 = opts["space"] == "se2"
+    nr, nc = m.shape
+
+    world = None
+    if se2 and problem["lethal_polygons"]:
+        from shapely.geometry import Polygon
+
+        from vegplan.geometry import CollisionWorld
+
+        world = CollisionWorld([Polygon(p) for p in problem["lethal_polygons"]])
+
+    def xy_free(x: float, y: float) -> bool:
+        c = int(math.floor((x - ox) / res))
+        r = int(math.floor((y - oy) / res))
+        return 0 <= r < nr and 0 <= c < nc and m[r, c] != INF
+
+    def pose_free(x: float, y: float, yaw: float) -> bool:
+        return xy_free(x, y) and (world is None or not world.overlapping(x, y, yaw))
+
+    if se2:
+        space = ob.SE2StateSpace()
+
+        def get(s):
+            return s.getX(), s.getY(), s.getYaw()
+    else:
+        space = ob.RealVectorStateSpace(2)
+
+        def get(s):
+            return s[0], s[1], 0.0
+    bounds = ob.RealVectorBounds(2)
+    bounds.setLow(0, xmin)
+    bounds.setHigh(0, xmax)
+    bounds.setLow(1, ymin)
+    bounds.setHigh(1, ymax)
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(lambda s: pose_free(*get(s)))
+    step = min(res, 0.2)
+
+    class MotionValidator(ob.MotionValidator):
+        def checkMotion(self, s1, s2, *rest):
+            x0, y0, a0 = get(s1)
+            x1, y1, a1 = get(s2)
+            if segment_integral(m, res, ox, oy, x0, y0, x1, y1) == INF:
+                return False
+            if world is not None:
+                n = max(1, int(math.ceil(math.hypot(x1 - x0, y1 - y0) / step)))
+                da = math.remainder(a1 - a0, 2 * math.pi)
+                for i in range(1, n + 1):
+                    t = i / n
+                    if world.overlapping(x0 + t * (x1 - x0), y0 + t * (y1 - y0), a0 + t * da):
+                        return False
+            return True
+
+    validator = MotionValidator(si)
+    si.setMotionValidator(validator)
+    si.setup()
+
+    calls = [0]
+
+    class Objective(ob.OptimizationObjective):
+        """Line integral of the time multiplier (s at 1 m/s): vegplan's cost model."""
+
+        def stateCost(self, s):
+            x, y, _ = get(s)
+            c = int(math.floor((x - ox) / res))
+            r = int(math.floor((y - oy) / res))
+            return ob.Cost(float(m[r, c]) if 0 <= r < nr and 0 <= c < nc else INF)
+
+        def motionCost(self, s1, s2):
+            calls[0] += 1
+            x0, y0, _ = get(s1)
+            x1, y1, _ = get(s2)
+            return ob.Cost(segment_integral(m, res, ox, oy, x0, y0, x1, y1))
+
+        def motionCostHeuristic(self, s1, s2):
+            x0, y0, _ = get(s1)
+            x1, y1, _ = get(s2)
+            return ob.Cost(math.hypot(x1 - x0, y1 - y0))  # admissible: every multiplier >= 1
+
+    objective = Objective(si)
+    gx, gy, gyaw = problem["goal"]
+    sx, sy, syaw = problem["start"]
+    if not pose_free(sx, sy, syaw):
+        return {"invalid": "start"}
+    tol = float(opts["goal_tolerance"])
+    goal_yaw_free = se2 and not problem["goal_has_yaw"]
+    if se2 and not goal_yaw_free and not pose_free(gx, gy, gyaw):
+        return {"invalid": "goal"}
+    yaws = [i * 2 * math.pi / 16 - math.pi for i in range(16)]
+    if goal_yaw_free and not any(pose_free(gx, gy, a) for a in yaws):
+        return {"invalid": "goal"}
+    if not se2 and not pose_free(gx, gy, 0.0):
+        return {"invalid": "goal"}
+
+    class Goal(ob.GoalSampleableRegion):
+        """Within ``tol`` metres of the goal position; any heading unless the goal gave one."""
+
+        def __init__(self, si_):
+            super().__init__(si_)
+            self.setThreshold(tol)
+            self.k = 0
+
+        def distanceGoal(self, s):
+            x, y, a = get(s)
+            d = math.hypot(x - gx, y - gy)
+            if se2 and not goal_yaw_free:
+                d += abs(math.remainder(a - gyaw, 2 * math.pi))
+            return d
+
+        def sampleGoal(self, s):
+            # deterministic cycle over headings that are free at the goal
+            for _ in range(len(yaws)):
+                a = gyaw if (se2 and not goal_yaw_free) else yaws[self.k % len(yaws)]
+                self.k += 1
+                if pose_free(gx, gy, a):
+                    break
+            if se2:
+                s.setX(gx)
+                s.setY(gy)
+                s.setYaw(a)
+            else:
+                s[0] = gx
+                s[1] = gy
+
+        def maxSampleCount(self):
+            return 1 << 30
+
+    goal = Goal(si)
+    start = space.allocState()
+    if se2:
+        start.setX(sx)
+        start.setY(sy)
+        start.setYaw(syaw)
+    else:
+        start[0] = sx
+        start[1] = sy
+    pdef = ob.ProblemDefinition(si)
+    pdef.addStartState(start)
+    pdef.setGoal(goal)
+    pdef.setOptimizationObjective(objective)
+
+    planner = getattr(og, opts["algorithm"])(si)
+    if opts["range"] is not None and hasattr(planner, "setRange"):
+        planner.setRange(float(opts["range"]))
+    if hasattr(planner, "setGoalBias"):
+        planner.setGoalBias(float(opts["goal_bias"]))
+    planner.setProblemDefinition(pdef)
+    planner.setup()
+
+    limit_iter = opts["iterations"]
+    time_limit = float(opts["time_limit"])
+    progress: list[tuple[float, int, float]] = []
+    state = {"it": 0, "best": INF, "stopped_by": None, "first": None}
+    t0 = time.perf_counter()
+
+    def stop() -> bool:
+        state["it"] += 1
+        it = state["it"]
+        if it % 16 == 0 or it < 16:
+            best = planner.bestCost().value()
+            if best < state["best"]:
+                state["best"] = best
+                el = time.perf_counter() - t0
+                if state["first"] is None:
+                    state["first"] = el
+                progress.append((el, it, best))
+        if limit_iter is not None and it > limit_iter:
+            state["stopped_by"] = "iterations"
+            return True
+        if time.perf_counter() - t0 >= time_limit:
+            state["stopped_by"] = "time"
+            return True
+        return False
+
+    planner.solve(ob.PlannerTerminationCondition(stop))
+    solve_time = time.perf_counter() - t0
+    out: dict[str, Any] = {"progress": progress, "motion_cost_calls": calls[0], "solve_time_s": solve_time,
+                           "iterations": state["it"] - 1, "first_solution_s": state["first"],
+                           "stopped_by": state["stopped_by"], "algorithm": opts["algorithm"]}
+    if not pdef.hasExactSolution():
+        return out
+    path = pdef.getSolutionPath()
+    out["ompl_status"] = "exact"
+    pts = _points(path, get)
+    if opts["simplify"]:
+        simplified = og.PathGeometric(path)
+        og.PathSimplifier(si, goal, objective).simplify(simplified, 1.0)
+        spts = _points(simplified, get)
+        if _cost(m, res, ox, oy, spts) < _cost(m, res, ox, oy, pts):
+            pts = spts
+            out["simplified"] = True
+        else:
+            out["simplified"] = False
+    # end exactly at the goal point when the last straight step there is valid
+    last = pts[-1]
+    if (last[0], last[1]) != (gx, gy):
+        ax, ay, aa = last
+        if segment_integral(m, res, ox, oy, ax, ay, gx, gy) != INF and (
+                world is None or all(not world.overlapping(ax + t * (gx - ax), ay + t * (gy - ay), aa)
+                                     for t in np.linspace(0, 1, max(2, int(math.hypot(gx - ax, gy - ay) / step) + 1)))):
+            pts.append((gx, gy, aa))
+    out["path"] = [(p[0], p[1]) for p in pts]
+    return out
+
+
+def _points(path, get) -> list[tuple[float, float, float]]:
+    return [get(path.getState(i)) for i in range(path.getStateCount())]
+
+
+def _cost(m, res, ox, oy, pts) -> float:
+    total = 0.0
+    for a, b in zip(pts[:-1], pts[1:]):
+        total += segment_integral(m, res, ox, oy, a[0], a[1], b[0], b[1])
+    return total
