@@ -152,7 +152,8 @@ def solve(problem: dict[str, Any]) -> dict[str, Any]:
                 s[1] = gy
 
         def maxSampleCount(self):
-            return 1 << 30
+            # BIT* draws this many goal states up front: one per heading it may use
+            return len(yaws) if goal_yaw_free else 1
 
     goal = Goal(si)
     start = space.allocState()
@@ -229,6 +230,7 @@ def solve(problem: dict[str, Any]) -> dict[str, Any]:
                                      for t in np.linspace(0, 1, max(2, int(math.hypot(gx - ax, gy - ay) / step) + 1)))):
             pts.append((gx, gy, aa))
     out["path"] = [(p[0], p[1]) for p in pts]
+    out["poses"] = [tuple(p) for p in pts]
     return out
 
 

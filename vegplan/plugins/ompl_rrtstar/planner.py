@@ -63,6 +63,25 @@ class OMPLRRTStarPlanner:
     space : {"se2", "r2"}
         Plan oriented poses with the Husky footprint, or points.
     algorithm : {"RRTstar", "InformedRRTstar", "BITstar"}
+
+    Notes
+    -----
+    ``extras``: ``progress`` (list of ``(time_s, iteration, best cost)`` as the best solution
+    improved, OMPL's cost, which is vegplan's model), ``first_solution_s``, ``iterations``,
+    ``motion_cost_calls``, ``solve_time_s``, ``poses`` (``(N, 3)`` x, y, yaw of the path's states)
+    and ``simplified``. ``expansions`` counts planner iterations. An iteration limit that ends with
+    no solution gives ``no_path``; a time limit, ``timeout`` (a sampling planner proves nothing).
+    Informed RRT* samples by rejection here (the wheel does not bind a cost-to-go heuristic for
+    a Python objective), so it informs less than with OMPL's path-length objective.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from vegplan import GridCostField
+    >>> f = GridCostField(np.zeros((20, 20)), 0.5)
+    >>> r = OMPLRRTStarPlanner(iterations=300, seed=1, space="r2").plan(f, (0.5, 0.5), (9.5, 9.5))
+    >>> r.status.value, round(r.cost / r.length, 6)
+    ('exact', 1.0)
     """
 
     name = "ompl_rrtstar"
@@ -119,8 +138,11 @@ class OMPLRRTStarPlanner:
         if "error" in out:
             raise RuntimeError(f"ompl_rrtstar: the OMPL solve failed: {out['error']}")
         extras = {k: out[k] for k in ("progress", "motion_cost_calls", "solve_time_s", "iterations",
-                                      "first_solution_s", "ompl_status", "simplified", "algorithm", "invalid")
+                                      "first_solution_s", "ompl_status", "simplified", "algorithm", "invalid",
+                                      "poses")
                   if k in out}
+        if "poses" in extras:
+            extras["poses"] = np.asarray(extras["poses"], dtype=float)
         if out.get("invalid") == "start":
             return PlanResult.failure(PlanStatus.INVALID_START, time_s=dt, extras=extras)
         if out.get("invalid") == "goal":
