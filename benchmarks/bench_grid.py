@@ -106,7 +106,9 @@ def bench_dstar_repair(n: int, repeats: int) -> list[dict]:
     out = []
     base = np.random.default_rng(1).uniform(0, 200, (n, n))
     astar = AStarPlanner()
-    for label, new_cost in (("cost up (to 240)", 240.0), ("cost down (to 0)", 0.0)):
+    cases = (("cost up by 40", lambda c: np.minimum(c + 40.0, 253.0)), ("cost up to 240", lambda c: np.full_like(c, 240.0)),
+             ("cost down by 40", lambda c: np.maximum(c - 40.0, 0.0)), ("cost down to 0", lambda c: np.zeros_like(c)))
+    for label, change in cases:
         td = ta = math.inf
         for _ in range(repeats):
             f = GridCostField(base)
@@ -117,7 +119,7 @@ def bench_dstar_repair(n: int, repeats: int) -> list[dict]:
             robot = first.path[k]
             centre = f.world_to_cell(*first.path[k + int(0.08 * n)])
             rows, cols = disk_cells(n, centre, 0.01)
-            f.set_costs(rows, cols, new_cost)
+            f.set_costs(rows, cols, change(f.costs[rows, cols]))
             t, rd = best_of(lambda: d.plan(f, robot, goal), 1)
             td = min(td, t)
             t, ra = best_of(lambda: astar.plan(f, robot, goal), 1)
@@ -194,7 +196,7 @@ def bench_memory(n: int) -> dict:
     tracemalloc.stop()
     d = DStarLitePlanner()
     d.plan(f, s, g)
-    held = sum(a.nbytes for a in (d._g, d._rhs, d._hk1, d._hk2, d._pos, d._hc))
+    held = sum(a.nbytes for a in (d._gr, d._hk1, d._hk2, d._pos, d._hc))
     cells = n * n
     return {"grid": f"{n}x{n}", "astar_peak_bytes_per_cell": peak / cells,
             "dstar_lite_state_bytes_per_cell": held / cells,
@@ -222,7 +224,7 @@ def main() -> None:
           f"({a['paper_speedup']:.0f}x faster)")
     print("D* Lite repair after one obstacle (1 % of the map) near the robot changed, vs A* from scratch:")
     for r in results["dstar_repair"]:
-        print(f"  {r['case']:18s} {r['changed_cells']} cells: repair {r['dstar_repair_s'] * 1e3:.1f} ms "
+        print(f"  {r['case']:16s} {r['changed_cells']} cells: repair {r['dstar_repair_s'] * 1e3:.1f} ms "
               f"({r['dstar_expansions']} exp) vs A* {r['astar_scratch_s'] * 1e3:.1f} ms ({r['astar_expansions']} exp): "
               f"{r['speedup']:.1f}x")
     print("D* Lite restart threshold (scattered changes): repair time / fresh search time")

@@ -36,8 +36,8 @@ case, where repair is already slower than a fresh search at 0.5 %."""
 
 
 @njit(cache=True, inline="always")
-def _key(g, rhs, cell, sr, sc, ncols, km, res, w):
-    v = min(g[cell], rhs[cell])
+def _key(gr, cell, sr, sc, ncols, km, res, w):
+    v = min(gr[cell, 0], gr[cell, 1])
     if v == math.inf:
         return math.inf, math.inf
     r = cell // ncols
@@ -45,9 +45,9 @@ def _key(g, rhs, cell, sr, sc, ncols, km, res, w):
 
 
 @njit(cache=True)
-def _update_vertex(g, rhs, hc, hk1, hk2, pos, size, cell, sr, sc, ncols, km, res, w):
-    if g[cell] != rhs[cell]:
-        a, b = _key(g, rhs, cell, sr, sc, ncols, km, res, w)
+def _update_vertex(gr, hc, hk1, hk2, pos, size, cell, sr, sc, ncols, km, res, w):
+    if gr[cell, 0] != gr[cell, 1]:
+        a, b = _key(gr, cell, sr, sc, ncols, km, res, w)
         if pos[cell] >= 0:
             rekey(hc, hk1, hk2, pos, size, cell, a, b)
         else:
@@ -110,7 +110,7 @@ def _neighbours(m, cell, ncols, res, nb_c, nb_w):
 
 
 @njit(cache=True)
-def _min_succ(m, g, cell, ncols, res):
+def _min_succ(m, gr, cell, ncols, res):
     """min over the 8 successors s' of c(cell, s') + g(s') (the rhs of ``cell``)."""
     nrows = m.shape[0]
     r = cell // ncols
@@ -126,26 +126,26 @@ def _min_succ(m, g, cell, ncols, res):
     me = m[r, c + 1] if c + 1 < ncols else INF
     best = INF
     if mn != INF:
-        best = min(best, half * (ma + mn) + g[cell - ncols])
+        best = min(best, half * (ma + mn) + gr[cell - ncols, 0])
         if mw != INF and m[r - 1, c - 1] != INF:
-            best = min(best, diag * (ma + m[r - 1, c - 1]) + g[cell - ncols - 1])
+            best = min(best, diag * (ma + m[r - 1, c - 1]) + gr[cell - ncols - 1, 0])
         if me != INF and m[r - 1, c + 1] != INF:
-            best = min(best, diag * (ma + m[r - 1, c + 1]) + g[cell - ncols + 1])
+            best = min(best, diag * (ma + m[r - 1, c + 1]) + gr[cell - ncols + 1, 0])
     if ms != INF:
-        best = min(best, half * (ma + ms) + g[cell + ncols])
+        best = min(best, half * (ma + ms) + gr[cell + ncols, 0])
         if mw != INF and m[r + 1, c - 1] != INF:
-            best = min(best, diag * (ma + m[r + 1, c - 1]) + g[cell + ncols - 1])
+            best = min(best, diag * (ma + m[r + 1, c - 1]) + gr[cell + ncols - 1, 0])
         if me != INF and m[r + 1, c + 1] != INF:
-            best = min(best, diag * (ma + m[r + 1, c + 1]) + g[cell + ncols + 1])
+            best = min(best, diag * (ma + m[r + 1, c + 1]) + gr[cell + ncols + 1, 0])
     if mw != INF:
-        best = min(best, half * (ma + mw) + g[cell - 1])
+        best = min(best, half * (ma + mw) + gr[cell - 1, 0])
     if me != INF:
-        best = min(best, half * (ma + me) + g[cell + 1])
+        best = min(best, half * (ma + me) + gr[cell + 1, 0])
     return best
 
 
 @njit(cache=True)
-def _compute(m, res, sr, sc, goal, km, w, g, rhs, hc, hk1, hk2, pos, size):
+def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size):
     """ComputeShortestPath; returns (heap size, expansions)."""
     ncols = m.shape[1]
     s = sr * ncols + sc
@@ -155,42 +155,42 @@ def _compute(m, res, sr, sc, goal, km, w, g, rhs, hc, hk1, hk2, pos, size):
     while size > 0:
         top = hc[0]
         t1, t2 = hk1[0], hk2[0]
-        ks1, ks2 = _key(g, rhs, s, sr, sc, ncols, km, res, w)
+        ks1, ks2 = _key(gr, s, sr, sc, ncols, km, res, w)
         top_less = t1 < ks1 or (t1 == ks1 and t2 < ks2)
-        if not top_less and rhs[s] == g[s]:  # the start itself must be consistent
+        if not top_less and gr[s, 1] == gr[s, 0]:  # the start itself must be consistent
             break
-        kn1, kn2 = _key(g, rhs, top, sr, sc, ncols, km, res, w)
+        kn1, kn2 = _key(gr, top, sr, sc, ncols, km, res, w)
         if t1 < kn1 or (t1 == kn1 and t2 < kn2):
             rekey(hc, hk1, hk2, pos, size, top, kn1, kn2)
             continue
         expansions += 1
         cnt = _neighbours(m, top, ncols, res, nb_c, nb_w)  # symmetric: c(p, top) = c(top, p)
-        if g[top] > rhs[top]:
-            g[top] = rhs[top]
+        if gr[top, 0] > gr[top, 1]:
+            gr[top, 0] = gr[top, 1]
             _, size = pop(hc, hk1, hk2, pos, size)  # top is the heap's minimum
-            gu = g[top]
+            gu = gr[top, 0]
             for j in range(cnt):
                 p = nb_c[j]
                 # UpdateVertex only where rhs changed: elsewhere it would leave the state as it is
-                if p != goal and nb_w[j] + gu < rhs[p]:
-                    rhs[p] = nb_w[j] + gu
-                    size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
+                if p != goal and nb_w[j] + gu < gr[p, 1]:
+                    gr[p, 1] = nb_w[j] + gu
+                    size = _update_vertex(gr, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
         else:
-            g_old = g[top]
-            g[top] = INF
+            g_old = gr[top, 0]
+            gr[top, 0] = INF
             for j in range(cnt):
                 p = nb_c[j]
-                if p != goal and rhs[p] == nb_w[j] + g_old:
-                    rhs[p] = _min_succ(m, g, p, ncols, res)
-                    size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
+                if p != goal and gr[p, 1] == nb_w[j] + g_old:
+                    gr[p, 1] = _min_succ(m, gr, p, ncols, res)
+                    size = _update_vertex(gr, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
             if top != goal:
-                rhs[top] = _min_succ(m, g, top, ncols, res)
-            size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, top, sr, sc, ncols, km, res, w)
+                gr[top, 1] = _min_succ(m, gr, top, ncols, res)
+            size = _update_vertex(gr, hc, hk1, hk2, pos, size, top, sr, sc, ncols, km, res, w)
     return size, expansions
 
 
 @njit(cache=True)
-def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, g, rhs, hc, hk1, hk2, pos, size):
+def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, pos, size):
     """Re-evaluate rhs of every cell whose outgoing edges may have changed: the changed cells
     and their 8 neighbours (a cell's cost enters the edges it ends and the diagonals it flanks)."""
     nrows, ncols = m.shape
@@ -206,13 +206,13 @@ def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, g, rhs, hc, hk1, hk2
                 continue
             seen[u] = 1
             if u != goal:
-                rhs[u] = _min_succ(m, g, u, ncols, res)
-            size = _update_vertex(g, rhs, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w)
+                gr[u, 1] = _min_succ(m, gr, u, ncols, res)
+            size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w)
     return size
 
 
 @njit(cache=True)
-def _extract(m, res, sr, sc, goal, g):
+def _extract(m, res, sr, sc, goal, gr):
     """Follow argmin c(s, s') + g(s') from the start; returns (cells, cost) or (empty, inf)."""
     nrows, ncols = m.shape
     n = nrows * ncols
@@ -232,7 +232,7 @@ def _extract(m, res, sr, sc, goal, g):
         bw = 0.0
         bv = -1
         for j in range(cnt):
-            t = nb_w[j] + g[nb_c[j]]
+            t = nb_w[j] + gr[nb_c[j], 0]
             if t < best:
                 best = t
                 bw = nb_w[j]
@@ -260,7 +260,7 @@ class DStarLitePlanner:
 
     Notes
     -----
-    State between calls: 40 bytes per cell (g, rhs, two keys: 8 each; heap and heap slot: 4
+    State between calls: 40 bytes per cell (g and rhs side by side, two heap keys: 8 each; heap
     each). It starts over when the field object, its shape or the goal cell changes.
     ``extras`` reports ``repaired`` (bool), ``changed_cells`` and ``km``.
 
@@ -304,16 +304,14 @@ class DStarLitePlanner:
     def _start_over(self, field: GridCostField, goal: int) -> None:
         n = field.shape[0] * field.shape[1]
         if self._shape != field.shape:
-            self._g = np.empty(n)
-            self._rhs = np.empty(n)
+            self._gr = np.empty((n, 2))  # g and rhs side by side: one cache line per cell
             self._hk1 = np.empty(n)
             self._hk2 = np.empty(n)
             self._pos = np.empty(n, dtype=np.int32)
             self._hc = np.empty(n, dtype=np.int32)
-        self._g.fill(math.inf)
-        self._rhs.fill(math.inf)
+        self._gr.fill(math.inf)
         self._pos.fill(-1)
-        self._rhs[goal] = 0.0
+        self._gr[goal, 1] = 0.0
         self._km = 0.0
         self._size = 0
         self._field_ref = weakref.ref(field)
@@ -344,19 +342,19 @@ class DStarLitePlanner:
             repaired = True
             self._km += w * octile(self._last[0], self._last[1], sr, sc, res)
             if changed:
-                self._size = _apply_changes(m, res, rows, cols, gcell, sr, sc, self._km, w, self._g, self._rhs,
+                self._size = _apply_changes(m, res, rows, cols, gcell, sr, sc, self._km, w, self._gr,
                                             self._hc, self._hk1, self._hk2, self._pos, self._size)
         else:
             self._start_over(field, gcell)
             self._size = push(self._hc, self._hk1, self._hk2, self._pos, 0, gcell, w * octile(sr, sc, gr, gc, res), 0.0)
         self._last = (sr, sc)
         self._version = field.version
-        self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._g, self._rhs, self._hc, self._hk1,
+        self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
                                    self._hk2, self._pos, self._size)
-        if self._g[sr * ncols + sc] == math.inf:
+        if self._gr[sr * ncols + sc, 0] == math.inf:
             return PlanResult.failure(PlanStatus.NO_PATH, expansions=exp, time_s=time.perf_counter() - t0,
                                       extras={"repaired": repaired, "changed_cells": changed})
-        cells_rc, cost = _extract(m, res, sr, sc, gcell, self._g)
+        cells_rc, cost = _extract(m, res, sr, sc, gcell, self._gr)
         dt = time.perf_counter() - t0
         if cost == math.inf:  # cannot happen for a consistent search; never return a bad path
             log.warning("dstar_lite: path extraction failed after repair; searching afresh")
