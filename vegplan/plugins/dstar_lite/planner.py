@@ -261,7 +261,8 @@ class DStarLitePlanner:
     Notes
     -----
     State between calls: 40 bytes per cell (g and rhs side by side, two heap keys: 8 each; heap
-    each). It starts over when the field object, its shape or the goal cell changes.
+    cell and heap slot: 4 each). It starts over when the field object, its shape or the goal cell
+    changes.
     ``extras`` reports ``repaired`` (bool), ``changed_cells`` and ``km``.
 
     Examples
