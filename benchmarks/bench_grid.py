@@ -101,33 +101,42 @@ def disk_cells(n: int, centre: tuple[int, int], area_fraction: float):
 
 
 def bench_dstar_repair(n: int, repeats: int) -> list[dict]:
-    """One obstacle (a disk, 1 % of the map) on the path a little ahead of the robot changes cost,
-    the robot has moved; D* Lite repairs, A* plans from scratch on the same field."""
+    """One obstacle (a disk covering 1 % of the map) on the robot's path changes cost after the
+    robot has moved along its path; D* Lite repairs, A* plans from scratch on the same field.
+    Two placements: the robot has just driven into the obstacle (the mission's case: contact is
+    what triggers the measurement), and the obstacle lies a little ahead (its edge 0.02 n cells
+    away)."""
     out = []
     base = np.random.default_rng(1).uniform(0, 200, (n, n))
+    radius = math.sqrt(0.01 * n * n / math.pi)
+    cases = (("cost up by 40", lambda c: np.minimum(c + 40.0, 253.0)),
+             ("cost up to 240", lambda c: np.full_like(c, 240.0)),
+             ("cost down by 40", lambda c: np.maximum(c - 40.0, 0.0)),
+             ("cost down to 0", lambda c: np.zeros_like(c)))
     astar = AStarPlanner()
-    cases = (("cost up by 40", lambda c: np.minimum(c + 40.0, 253.0)), ("cost up to 240", lambda c: np.full_like(c, 240.0)),
-             ("cost down by 40", lambda c: np.maximum(c - 40.0, 0.0)), ("cost down to 0", lambda c: np.zeros_like(c)))
-    for label, change in cases:
-        td = ta = math.inf
-        for _ in range(repeats):
-            f = GridCostField(base)
-            goal = f.cell_center(n - 1, n - 1)
-            d = DStarLitePlanner()
-            first = d.plan(f, f.cell_center(0, 0), goal)
-            k = max(2, n // 50)
-            robot = first.path[k]
-            centre = f.world_to_cell(*first.path[k + int(0.08 * n)])
-            rows, cols = disk_cells(n, centre, 0.01)
-            f.set_costs(rows, cols, change(f.costs[rows, cols]))
-            t, rd = best_of(lambda: d.plan(f, robot, goal), 1)
-            td = min(td, t)
-            t, ra = best_of(lambda: astar.plan(f, robot, goal), 1)
-            ta = min(ta, t)
-            assert math.isclose(rd.cost, ra.cost, rel_tol=1e-9) and rd.extras["repaired"]
-        out.append({"case": label, "changed_cells": int(rows.size), "dstar_repair_s": td, "astar_scratch_s": ta,
-                    "speedup": ta / td, "dstar_expansions": rd.expansions, "astar_expansions": ra.expansions,
-                    "dstar_initial_expansions": first.expansions})
+    for where, ahead in (("robot in contact", radius - 1.5), ("just ahead", radius + 0.02 * n)):
+        for label, change in cases:
+            td = ta = math.inf
+            for _ in range(repeats):
+                f = GridCostField(base)
+                goal = f.cell_center(n - 1, n - 1)
+                d = DStarLitePlanner()
+                first = d.plan(f, f.cell_center(0, 0), goal)
+                k = max(2, n // 50)
+                robot = first.path[k]
+                # the first path point at least `ahead` cells (euclidean) beyond the robot
+                dist = np.hypot(*(first.path[k:] - robot).T) / f.resolution
+                centre = f.world_to_cell(*first.path[k + int(np.argmax(dist >= ahead))])
+                rows, cols = disk_cells(n, centre, 0.01)
+                f.set_costs(rows, cols, change(f.costs[rows, cols]))
+                t, rd = best_of(lambda: d.plan(f, robot, goal), 1)
+                td = min(td, t)
+                t, ra = best_of(lambda: astar.plan(f, robot, goal), 1)
+                ta = min(ta, t)
+                assert math.isclose(rd.cost, ra.cost, rel_tol=1e-9) and rd.extras["repaired"]
+            out.append({"placement": where, "case": label, "changed_cells": int(rows.size), "dstar_repair_s": td,
+                        "astar_scratch_s": ta, "speedup": ta / td, "dstar_expansions": rd.expansions,
+                        "astar_expansions": ra.expansions, "dstar_initial_expansions": first.expansions})
     return out
 
 
@@ -224,7 +233,7 @@ def main() -> None:
           f"({a['paper_speedup']:.0f}x faster)")
     print("D* Lite repair after one obstacle (1 % of the map) near the robot changed, vs A* from scratch:")
     for r in results["dstar_repair"]:
-        print(f"  {r['case']:16s} {r['changed_cells']} cells: repair {r['dstar_repair_s'] * 1e3:.1f} ms "
+        print(f"  {r['placement']:16s} {r['case']:16s} {r['changed_cells']} cells: repair {r['dstar_repair_s'] * 1e3:.1f} ms "
               f"({r['dstar_expansions']} exp) vs A* {r['astar_scratch_s'] * 1e3:.1f} ms ({r['astar_expansions']} exp): "
               f"{r['speedup']:.1f}x")
     print("D* Lite restart threshold (scattered changes): repair time / fresh search time")

@@ -68,23 +68,23 @@ def _hpop(hk, hc, size):
 
 
 @njit(cache=True)
-def _astar(m, res, sr, sc, gr, gc, weight, g, parent, closed, hk, hc):
+def _astar(m, res, sr, sc, gr, gc, weight, node, hk, hc):
     """A* from (sr, sc) to (gr, gc) over multipliers ``m``, with a binary heap and lazy deletion
-    (a cell may sit in the heap more than once; stale entries are skipped when popped). Flat work
-    arrays, one entry per cell (the heap: ``hk.size`` entries), initialised here.
+    (a cell may sit in the heap more than once; stale entries are skipped when popped).
 
-    Returns (goal cost, expansions); the cost is inf if the goal is unreachable, -1 if the heap
-    ran out of room (the caller retries with room for 8 pushes per cell, the most there can be).
+    ``node[cell] = (g, parent)``, side by side so that a neighbour costs one cache line; a closed
+    cell's g is stored as ``-1 - g`` (its g is never needed again: a consistent heuristic never
+    reopens). Initialised here. Returns (goal cost, expansions); the cost is inf if the goal is
+    unreachable, -1 if the heap (``hk.size`` entries) ran out of room.
     """
     nrows, ncols = m.shape
     n = nrows * ncols
     for i in range(n):
-        g[i] = INF
-        closed[i] = 0
+        node[i, 0] = INF
     s = sr * ncols + sc
     goal = gr * ncols + gc
-    g[s] = 0.0
-    parent[s] = -1
+    node[s, 0] = 0.0
+    node[s, 1] = -1.0
     hw = weight * (1.0 + TIE)
     size = _hpush(hk, hc, 0, hw * octile(sr, sc, gr, gc, res), s)
     cap = hk.size
@@ -93,15 +93,15 @@ def _astar(m, res, sr, sc, gr, gc, weight, g, parent, closed, hk, hc):
     diag = SQRT2 * half
     while size > 0:
         u, size = _hpop(hk, hc, size)
-        if closed[u]:
-            continue
-        closed[u] = 1
+        gu = node[u, 0]
+        if gu < 0.0:
+            continue  # already closed: a stale entry
+        node[u, 0] = -1.0 - gu
         expansions += 1
         if u == goal:
-            return g[u], expansions
+            return gu, expansions
         ur = u // ncols
         uc = u - ur * ncols
-        gu = g[u]
         ma = m[ur, uc]
         # the four side neighbours first: their passability decides the diagonals (no corner cutting)
         mn = m[ur - 1, uc] if ur > 0 else INF
@@ -141,12 +141,10 @@ def _astar(m, res, sr, sc, gr, gc, weight, g, parent, closed, hk, hc):
                 if ms == INF or me == INF or m[ur + 1, uc + 1] == INF:
                     continue
                 v, wc, vr, vc = u + ncols + 1, diag * (ma + m[ur + 1, uc + 1]), ur + 1, uc + 1
-            if closed[v]:
-                continue
             ng = gu + wc
-            if ng < g[v]:
-                g[v] = ng
-                parent[v] = u
+            if ng < node[v, 0]:  # a closed neighbour holds a negative g: never improved
+                node[v, 0] = ng
+                node[v, 1] = u
                 if size >= cap:
                     return -1.0, expansions
                 size = _hpush(hk, hc, size, ng + hw * octile(vr, vc, gr, gc, res), v)
@@ -154,18 +152,18 @@ def _astar(m, res, sr, sc, gr, gc, weight, g, parent, closed, hk, hc):
 
 
 @njit(cache=True)
-def _trace(parent, goal, ncols):
+def _trace(node, goal, ncols):
     n = 1
     u = goal
-    while parent[u] != -1:
-        u = parent[u]
+    while node[u, 1] >= 0.0:
+        u = int(node[u, 1])
         n += 1
     out = np.empty((n, 2), dtype=np.int64)
     u = goal
     for i in range(n - 1, -1, -1):
         out[i, 0] = u // ncols
         out[i, 1] = u % ncols
-        u = parent[u]
+        u = int(node[u, 1])
     return out
 
 
@@ -174,9 +172,7 @@ class _Work:
 
     def __init__(self, n: int) -> None:
         self.n = n
-        self.g = np.empty(n)
-        self.parent = np.empty(n, dtype=np.int32)
-        self.closed = np.empty(n, dtype=np.uint8)
+        self.node = np.empty((n, 2))  # (g, parent): parent as a float is exact below 2**53 cells
         self.grow(2 * n + 1)
 
     def grow(self, room: int) -> None:
@@ -214,13 +210,13 @@ def astar_search(multipliers: np.ndarray, resolution: float, start: tuple[int, i
         work = _Work(n)
     while True:
         cost, exp = _astar(m, float(resolution), start[0], start[1], goal[0], goal[1], float(heuristic_weight),
-                           work.g, work.parent, work.closed, work.hk, work.hc)
+                           work.node, work.hk, work.hc)
         if cost != -1.0:
             break
         work.grow(8 * n + 1)  # at most 8 pushes per cell: each closed neighbour improves it once
     if cost == math.inf:
         return None, math.inf, int(exp)
-    return _trace(work.parent, goal[0] * m.shape[1] + goal[1], m.shape[1]), float(cost), int(exp)
+    return _trace(work.node, goal[0] * m.shape[1] + goal[1], m.shape[1]), float(cost), int(exp)
 
 
 class AStarPlanner:
@@ -234,9 +230,10 @@ class AStarPlanner:
 
     Notes
     -----
-    Work memory, kept between calls on grids of one size: 13 bytes per cell (g 8, parent 4, closed 1) plus the heap,
-    12 bytes per entry with room for 2 entries per cell (37 bytes per cell in all; room for 8 per
-    cell, the most possible, on the rare overflow). Ties in f go to the smaller h: deterministic.
+    Work memory, kept between calls on grids of one size: 16 bytes per cell (g and parent side by
+    side) plus the heap, 12 bytes per entry with room for 2 entries per cell (40 bytes per cell in
+    all; room for 8 per cell, the most possible, on the rare overflow). Ties in f go to the
+    smaller h: deterministic.
 
     Examples
     --------
