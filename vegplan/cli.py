@@ -98,6 +98,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 def cmd_plan(args: argparse.Namespace) -> int:
     from .beliefs import BeliefDB, InstanceCosts
     from .costmap import costmap_for
+    from .planner import warm_up
     from .registry import make_planner
     from .scenario import load_scenario
 
@@ -108,6 +109,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     if args.beliefs:
         beliefs = beliefs.merged(BeliefDB.load(args.beliefs))
     planner = make_planner(args.planner, **options)
+    warm_s = warm_up(planner)
     rng = np.random.default_rng(args.seed)
     state = InstanceCosts.draw(beliefs, scenario.obstacle_types(), rng)
     cm = costmap_for(scenario, state)
@@ -119,12 +121,12 @@ def cmd_plan(args: argparse.Namespace) -> int:
                  f"cost {result.cost:.2f}, length {result.length:.2f} m")
         plot_plan(plot, scenario, cm.field, [(args.planner, result.path)], title=title)
     if args.json:
-        _print_json(result.to_dict())
+        _print_json({**result.to_dict(), "warm_up_s": warm_s})
     else:
         cost = f"{result.cost:.4f}" if math.isfinite(result.cost) else "inf"
         print(f"scenario   {scenario.name}\nplanner    {args.planner}\nstatus     {result.status.value}\n"
               f"cost       {cost}\nlength     {result.length:.3f} m\nexpansions {result.expansions}\n"
-              f"time       {result.time_s * 1000:.2f} ms")
+              f"time       {result.time_s * 1000:.2f} ms (JIT warm-up apart: {warm_s * 1000:.0f} ms)")
         if plot is not None:
             print(f"picture    {plot}")
     return EXIT_OK if result.ok else EXIT_NO_PATH

@@ -18,7 +18,7 @@ import numpy as np
 from .costs import GridCostField
 from .types import PlanResult, PlanStatus, Pose, as_pose
 
-__all__ = ["Planner", "resolve_endpoints", "polyline_length", "cells_to_path"]
+__all__ = ["Planner", "resolve_endpoints", "polyline_length", "cells_to_path", "warm_up"]
 
 
 @runtime_checkable
@@ -31,6 +31,16 @@ class Planner(Protocol):
              goal: Pose | Sequence[float]) -> PlanResult:
         """Plan from ``start`` to ``goal`` on ``field`` (see module docstring)."""
         ...
+
+
+def warm_up(planner: object) -> float:
+    """Call ``planner.warm_up()`` if it has one (JIT compilation, caches); returns its seconds.
+
+    Planners may offer ``warm_up() -> float`` so that one-off compilation is not counted in
+    ``PlanResult.time_s``; it is optional.
+    """
+    fn = getattr(planner, "warm_up", None)
+    return float(fn()) if callable(fn) else 0.0
 
 
 def resolve_endpoints(field: GridCostField, start: Pose | Sequence[float], goal: Pose | Sequence[float]

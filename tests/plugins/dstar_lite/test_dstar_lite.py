@@ -122,3 +122,14 @@ def test_options_validated():
         make_planner("dstar_lite", restart_fraction=2.0)
     with pytest.raises(PlannerOptionError, match="heuristic_weight"):
         make_planner("dstar_lite", heuristic_weight=float("nan"))
+
+
+def test_warm_up_leaves_the_search_state_alone():
+    f = random_grid(9, shape=(30, 30), lethal=0.0)
+    d = DStarLitePlanner()
+    d.plan(f, f.cell_center(0, 0), f.cell_center(29, 29))
+    assert d.warm_up() >= 0.0
+    f.set_costs([5], [5], 200.0)
+    r = d.plan(f, f.cell_center(0, 0), f.cell_center(29, 29))
+    assert r.extras["repaired"]
+    assert math.isclose(r.cost, AStarPlanner().plan(f, f.cell_center(0, 0), f.cell_center(29, 29)).cost, rel_tol=1e-9)

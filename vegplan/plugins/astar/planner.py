@@ -254,6 +254,12 @@ class AStarPlanner:
         self.heuristic_weight = w
         self._work: _Work | None = None
 
+    def warm_up(self) -> float:
+        """Compile the search (or load it from numba's disk cache); returns the seconds taken."""
+        t0 = time.perf_counter()
+        astar_search(np.ones((2, 2)), 1.0, (0, 0), (1, 1))
+        return time.perf_counter() - t0
+
     def plan(self, field: GridCostField, start: Pose | Sequence[float], goal: Pose | Sequence[float]) -> PlanResult:
         t0 = time.perf_counter()
         ends = resolve_endpoints(field, start, goal)

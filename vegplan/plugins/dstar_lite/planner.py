@@ -298,6 +298,17 @@ class DStarLitePlanner:
         self._km = 0.0
         self._size = 0
 
+    def warm_up(self) -> float:
+        """Compile the search and repair (or load them from numba's disk cache), on a private
+        planner so that this one's state is untouched; returns the seconds taken."""
+        t0 = time.perf_counter()
+        f = GridCostField(np.zeros((3, 3)))
+        p = DStarLitePlanner()
+        p.plan(f, (0.5, 0.5), (2.5, 2.5))
+        f.set_costs([1], [1], 100.0)
+        p.plan(f, (0.5, 1.5), (2.5, 2.5))
+        return time.perf_counter() - t0
+
     def reset(self) -> None:
         """Forget the search; the next ``plan`` starts afresh."""
         self._field_ref = None

@@ -115,7 +115,17 @@ class OMPLRRTStarPlanner:
         self.space = space
         self.algorithm = algorithm
 
+    def warm_up(self) -> float:
+        """Compile the motion-cost kernels (or load them from numba's disk cache) in this process,
+        so that every forked worker inherits them; returns the seconds taken."""
+        from vegplan.plugins.ompl_rrtstar.kernels import warm_up
+
+        t0 = time.perf_counter()
+        warm_up()
+        return time.perf_counter() - t0
+
     def plan(self, field: GridCostField, start: Pose | Sequence[float], goal: Pose | Sequence[float]) -> PlanResult:
+        self.warm_up()  # before the fork: the worker then starts with compiled kernels
         t0 = time.perf_counter()
         ends = resolve_endpoints(field, start, goal)
         if isinstance(ends, PlanResult):
