@@ -21,39 +21,14 @@ import time
 import tracemalloc
 
 import numpy as np
-from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from vegplan import GridCostField
-from vegplan.costs import LETHAL
 from vegplan.plugins.astar.planner import AStarPlanner
 from vegplan.plugins.dstar_lite.planner import DStarLitePlanner
+from vegplan.testing import grid_graph
 
 PAPER_EXPANSIONS, PAPER_SECONDS = 148_523, 10.123
-
-
-def grid_graph(field: GridCostField):
-    """The 8-connected graph of the cost model as a CSR matrix (for scipy)."""
-    m = field.multipliers
-    nr, nc = m.shape
-    idx = np.arange(nr * nc).reshape(nr, nc)
-    rows, cols, w = [], [], []
-    for dr in (-1, 0, 1):
-        for dc in (-1, 0, 1):
-            if dr == dc == 0:
-                continue
-            r0, r1, c0, c1 = max(0, -dr), nr - max(0, dr), max(0, -dc), nc - max(0, dc)
-            a, b = m[r0:r1, c0:c1], m[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
-            ok = np.isfinite(a) & np.isfinite(b)
-            step = 1.0
-            if dr and dc:
-                ok &= np.isfinite(m[r0:r1, c0 + dc:c1 + dc]) & np.isfinite(m[r0 + dr:r1 + dr, c0:c1])
-                step = math.sqrt(2)
-            rows.append(idx[r0:r1, c0:c1][ok])
-            cols.append(idx[r0 + dr:r1 + dr, c0 + dc:c1 + dc][ok])
-            w.append((step * field.resolution * (a + b) / 2)[ok])
-    return coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(nr * nc, nr * nc)).tocsr()
 
 
 def best_of(fn, repeats):
@@ -236,7 +211,7 @@ def main() -> None:
         print(f"  {r['placement']:16s} {r['case']:16s} {r['changed_cells']} cells: repair {r['dstar_repair_s'] * 1e3:.1f} ms "
               f"({r['dstar_expansions']} exp) vs A* {r['astar_scratch_s'] * 1e3:.1f} ms ({r['astar_expansions']} exp): "
               f"{r['speedup']:.1f}x")
-    print("D* Lite restart threshold (scattered changes): repair time / fresh search time")
+    print("D* Lite restart threshold: repair time / fresh search time, by kind and amount of change")
     for r in results["dstar_restart_threshold"]:
         print(f"  {r['kind']:9s} {r['changed_fraction']:6.1%} changed: {r['repair_over_fresh']:.2f}")
     j = results["jit"]

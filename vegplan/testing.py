@@ -23,7 +23,8 @@ from .costs import LETHAL, GridCostField
 from .planner import polyline_length
 from .types import PlanResult, PlanStatus
 
-__all__ = ["check_planner", "CONTRACT_CHECKS", "random_field", "assert_valid_result"]
+__all__ = ["check_planner", "CONTRACT_CHECKS", "random_field", "assert_valid_result", "grid_graph",
+           "reference_costs"]
 
 Factory = Callable[[], Any]
 
@@ -39,6 +40,50 @@ def random_field(seed: int, shape: tuple[int, int] = (24, 32), lethal_fraction: 
     for r, k in ((0, 0), (-1, -1), (0, -1), (-1, 0)):
         c[r, k] = 0.0
     return GridCostField(c, resolution, origin)
+
+
+def grid_graph(field: GridCostField):
+    """The field's 8-connected cell graph as a ``scipy.sparse`` CSR matrix, built with numpy
+    straight from the cost model's formula (needs scipy, from the ``test`` extra).
+
+    An oracle for grid planners that shares no code with them: edge ``a -> b`` weighs
+    ``step * res * (m(a) + m(b)) / 2``; lethal ends and diagonals past a lethal side cell are
+    left out.
+    """
+    from scipy.sparse import coo_matrix
+
+    costs = field.costs
+    nr, nc = costs.shape
+    with np.errstate(divide="ignore"):
+        m = np.where(costs >= LETHAL, np.inf, LETHAL / (LETHAL - np.minimum(costs, LETHAL)))
+    idx = np.arange(nr * nc).reshape(nr, nc)
+    rows, cols, w = [], [], []
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            if dr == dc == 0:
+                continue
+            r0, r1, c0, c1 = max(0, -dr), nr - max(0, dr), max(0, -dc), nc - max(0, dc)
+            a, b = m[r0:r1, c0:c1], m[r0 + dr:r1 + dr, c0 + dc:c1 + dc]
+            ok = np.isfinite(a) & np.isfinite(b)
+            step = 1.0
+            if dr and dc:
+                ok &= np.isfinite(m[r0:r1, c0 + dc:c1 + dc]) & np.isfinite(m[r0 + dr:r1 + dr, c0:c1])
+                step = math.sqrt(2.0)
+            rows.append(idx[r0:r1, c0:c1][ok])
+            cols.append(idx[r0 + dr:r1 + dr, c0 + dc:c1 + dc][ok])
+            w.append((step * field.resolution * (a + b) / 2.0)[ok])
+    return coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(nr * nc, nr * nc)).tocsr()
+
+
+def reference_costs(field: GridCostField, source: tuple[int, int]) -> np.ndarray:
+    """Optimal cost from cell ``source`` to every cell, ``(rows, cols)``, by scipy's C Dijkstra
+    over :func:`grid_graph` (``inf`` where unreachable). Moves are symmetric, so this is also
+    the cost-to-go to ``source``."""
+    from scipy.sparse.csgraph import dijkstra
+
+    nc = field.shape[1]
+    return dijkstra(grid_graph(field), indices=source[0] * nc + source[1]).reshape(field.shape)
 
 
 def _corner_points(f: GridCostField) -> tuple[tuple[float, float], tuple[float, float]]:

@@ -50,11 +50,20 @@ def solve(problem: dict[str, Any]) -> dict[str, Any]:
 
         def get(s):
             return s.getX(), s.getY(), s.getYaw()
+
+        def put(s, x, y, yaw):
+            s.setX(x)
+            s.setY(y)
+            s.setYaw(yaw)
     else:
         space = ob.RealVectorStateSpace(2)
 
         def get(s):
             return s[0], s[1], 0.0
+
+        def put(s, x, y, yaw):
+            s[0] = x
+            s[1] = y
     bounds = ob.RealVectorBounds(2)
     bounds.setLow(0, xmin)
     bounds.setHigh(0, xmax)
@@ -143,13 +152,7 @@ def solve(problem: dict[str, Any]) -> dict[str, Any]:
                 self.k += 1
                 if pose_free(gx, gy, a):
                     break
-            if se2:
-                s.setX(gx)
-                s.setY(gy)
-                s.setYaw(a)
-            else:
-                s[0] = gx
-                s[1] = gy
+            put(s, gx, gy, a)
 
         def maxSampleCount(self):
             # BIT* draws this many goal states up front: one per heading it may use
@@ -157,13 +160,7 @@ def solve(problem: dict[str, Any]) -> dict[str, Any]:
 
     goal = Goal(si)
     start = space.allocState()
-    if se2:
-        start.setX(sx)
-        start.setY(sy)
-        start.setYaw(syaw)
-    else:
-        start[0] = sx
-        start[1] = sy
+    put(start, sx, sy, syaw)
     pdef = ob.ProblemDefinition(si)
     pdef.addStartState(start)
     pdef.setGoal(goal)
