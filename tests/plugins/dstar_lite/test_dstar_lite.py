@@ -133,3 +133,27 @@ def test_warm_up_leaves_the_search_state_alone():
     r = d.plan(f, f.cell_center(0, 0), f.cell_center(29, 29))
     assert r.extras["repaired"]
     assert math.isclose(r.cost, AStarPlanner().plan(f, f.cell_center(0, 0), f.cell_center(29, 29)).cost, rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("delta", [40.0, 250.0, -60.0])
+def test_obstacle_cost_change_near_the_robot(delta):
+    """A disk obstacle on the path near the robot changes cost: repaired answer equals A*, and
+    a raise goes through the invalidation pass."""
+    f = random_grid(21, shape=(150, 150), lethal=0.0)
+    d = DStarLitePlanner()
+    goal = f.cell_center(149, 149)
+    first = d.plan(f, f.cell_center(0, 0), goal)
+    robot = first.path[8]
+    r0, c0 = f.world_to_cell(*first.path[25])
+    rr, cc = np.mgrid[0:150, 0:150]
+    inside = (rr - r0) ** 2 + (cc - c0) ** 2 <= 15**2
+    f.set_costs(rr[inside], cc[inside], np.clip(f.costs[inside] + delta, 0, 253))
+    again = d.plan(f, robot, goal)
+    fresh = AStarPlanner().plan(f, robot, goal)
+    assert again.extras["repaired"] and math.isclose(again.cost, fresh.cost, rel_tol=1e-9)
+    assert (again.extras["invalidated"] > 0) == (delta > 0)
+    # and again, after the robot moved on
+    robot2 = again.path[5]
+    f.set_costs(rr[inside], cc[inside], np.clip(f.costs[inside] - delta / 2, 0, 253))
+    third = d.plan(f, robot2, goal)
+    assert math.isclose(third.cost, AStarPlanner().plan(f, robot2, goal).cost, rel_tol=1e-9)
