@@ -1,6 +1,5 @@
 import json
 
-import pytest
 
 from vegplan.cli import main
 

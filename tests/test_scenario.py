@@ -1,6 +1,5 @@
 import json
 import math
-import tomllib
 
 import numpy as np
 import pytest
@@ -8,7 +7,7 @@ import scipy.ndimage as ndi
 
 from vegplan import ScenarioError, builtin_scenarios, costmap_for, load_scenario
 from vegplan.costs import LETHAL
-from vegplan.scenario import parse_scenario, read_geojson_obstacles
+from vegplan.scenario import read_geojson_obstacles
 
 MINIMAL = """
 name = "mini"

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Callable, IO
 
 
-def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], None]) -> None:
+def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> None:
     """Write ``path`` by calling ``write(fileobj)`` on a temporary file in the same folder, then
     renaming it into place. On any error the temporary file is removed and ``path`` is untouched.
     """

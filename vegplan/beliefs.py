@@ -264,7 +264,7 @@ class InstanceCosts:
     beliefs: BeliefDB
     types: tuple[str, ...]
     costs: np.ndarray
-    observed: np.ndarray = field(default=None)  # type: ignore[assignment]
+    observed: np.ndarray = field(default=None)  # type: ignore[arg-type]  # filled in __post_init__
 
     def __post_init__(self) -> None:
         c = np.array(self.costs, dtype=float, copy=True).ravel()

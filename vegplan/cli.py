@@ -78,7 +78,7 @@ def cmd_plugins(args: argparse.Namespace) -> int:
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from .scenario import builtin_scenarios, load_scenario
 
-    entries = []
+    entries: list[dict[str, Any]] = []
     for name in builtin_scenarios():
         s = load_scenario(name)
         xmin, ymin, xmax, ymax = s.bounds

@@ -278,8 +278,8 @@ class GridCostField:
             r, c = int(math.floor(v0)), int(math.floor(u0))
             return 0.0 if self.in_bounds(r, c) and self._m[r, c] < math.inf else math.inf
         ts = [np.array([0.0, 1.0])]
-        col_t = np.empty(0)
-        row_t = np.empty(0)
+        col_t: np.ndarray = np.empty(0)
+        row_t: np.ndarray = np.empty(0)
         if du != 0.0:
             k = np.arange(math.floor(min(u0, u1)) + 1, math.ceil(max(u0, u1)))
             col_t = (k - u0) / du
@@ -316,7 +316,7 @@ class GridCostField:
         # corners: a column crossing and a row crossing at the same t
         if col_t.size and row_t.size:
             d = np.abs(col_t[:, None] - row_t[None, :])
-            for i, j in zip(*np.nonzero(d <= _T_EPS)):
+            for i in np.nonzero(d <= _T_EPS)[0]:
                 tc = col_t[i]
                 if tc <= _T_EPS or tc >= 1.0 - _T_EPS:
                     continue

@@ -33,7 +33,7 @@ hookimpl = pluggy.HookimplMarker(PROJECT_NAME)
 
 
 @hookspec
-def vegplan_planners() -> Sequence[PlannerSpec]:
+def vegplan_planners() -> Sequence[PlannerSpec]:  # type: ignore[empty-body]
     """Return the planners this plugin provides.
 
     Returns
@@ -50,7 +50,7 @@ def vegplan_planners() -> Sequence[PlannerSpec]:
 
 
 @hookspec
-def vegplan_simulators() -> Sequence[SimulatorSpec]:
+def vegplan_simulators() -> Sequence[SimulatorSpec]:  # type: ignore[empty-body]
     """Return the simulators this plugin provides (kinematic, physics-based, ...).
 
     Returns

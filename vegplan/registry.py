@@ -89,13 +89,15 @@ class Registry:
         self._sources = sources
         self._planners: dict[str, Registered] = {}
         self._simulators: dict[str, Registered] = {}
-        for kind, hook, table in (("planner", manager.hook.vegplan_planners, self._planners),
-                                  ("simulator", manager.hook.vegplan_simulators, self._simulators)):
+        kinds: tuple[tuple[Literal["planner", "simulator"], Any, dict[str, Registered]], ...] = (
+            ("planner", manager.hook.vegplan_planners, self._planners),
+            ("simulator", manager.hook.vegplan_simulators, self._simulators))
+        for kind, hook, table in kinds:
             spec_type = PlannerSpec if kind == "planner" else SimulatorSpec
             for impl in hook.get_hookimpls():
                 dist = sources.get(impl.plugin_name, impl.plugin_name)
                 try:
-                    specs = list(impl.function() or ())
+                    specs: list[Any] = list(impl.function() or ())
                     for s in specs:
                         if not isinstance(s, spec_type):
                             raise TypeError(f"returned {type(s).__name__}, expected {spec_type.__name__}")

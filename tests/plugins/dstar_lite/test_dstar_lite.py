@@ -5,7 +5,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from grid_cases import random_grid, scipy_costs
-from vegplan import GridCostField, PlannerOptionError, make_planner
+from vegplan import PlannerOptionError, make_planner
 from vegplan.costs import LETHAL
 from vegplan.plugins.astar.planner import AStarPlanner
 from vegplan.plugins.dstar_lite.planner import DStarLitePlanner
@@ -39,7 +39,6 @@ ops = st.lists(st.one_of(
 def test_repair_equals_fresh_astar(seed, operations):
     """After any sequence of cost changes and start moves, D* Lite's repaired answer costs what a
     fresh A* on the same field costs."""
-    rng = np.random.default_rng(seed)
     f = random_grid(seed, shape=(18, 22), lethal=0.15)
     goal_cell = (17, 21)
     f.set_costs([goal_cell[0]], [goal_cell[1]], 0.0)

@@ -177,7 +177,7 @@ def solve(problem: dict[str, Any]) -> dict[str, Any]:
     limit_iter = opts["iterations"]
     time_limit = float(opts["time_limit"])
     progress: list[tuple[float, int, float]] = []
-    state = {"it": 0, "best": INF, "stopped_by": None, "first": None}
+    state: dict[str, Any] = {"it": 0, "best": INF, "stopped_by": None, "first": None}
     t0 = time.perf_counter()
 
     def stop() -> bool:

@@ -147,7 +147,7 @@ class OMPLRRTStarPlanner:
         dt = time.perf_counter() - t0
         if "error" in out:
             raise RuntimeError(f"ompl_rrtstar: the OMPL solve failed: {out['error']}")
-        extras = {k: out[k] for k in ("progress", "motion_cost_calls", "solve_time_s", "iterations",
+        extras: dict[str, Any] = {k: out[k] for k in ("progress", "motion_cost_calls", "solve_time_s", "iterations",
                                       "first_solution_s", "ompl_status", "simplified", "algorithm", "invalid",
                                       "poses")
                   if k in out}
@@ -186,7 +186,7 @@ def _run_in_child(problem: dict[str, Any], timeout_s: float) -> dict[str, Any]:
     methods = mp.get_all_start_methods()
     ctx = mp.get_context("fork" if "fork" in methods else "spawn")
     recv, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(problem, send), daemon=True)
+    proc = ctx.Process(target=_child, args=(problem, send), daemon=True)  # type: ignore[attr-defined]
     proc.start()
     send.close()
     try:
