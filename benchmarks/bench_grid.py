@@ -24,6 +24,7 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from vegplan import GridCostField
+from vegplan.costs import LETHAL
 from vegplan.plugins.astar.planner import AStarPlanner
 from vegplan.plugins.dstar_lite.planner import DStarLitePlanner
 from vegplan.testing import grid_graph
@@ -87,10 +88,13 @@ def bench_dstar_repair(n: int, repeats: int) -> list[dict]:
     cases = (("cost up by 40", lambda c: np.minimum(c + 40.0, 253.0)),
              ("cost up to 240", lambda c: np.full_like(c, 240.0)),
              ("cost down by 40", lambda c: np.maximum(c - 40.0, 0.0)),
-             ("cost down to 0", lambda c: np.zeros_like(c)))
+             ("cost down to 0", lambda c: np.zeros_like(c)),
+             ("becomes lethal", lambda c: np.full_like(c, LETHAL)))
     astar = AStarPlanner()
     for where, ahead in (("robot in contact", radius - 1.5), ("just ahead", radius + 0.02 * n)):
         for label, change in cases:
+            if label == "becomes lethal" and where == "robot in contact":
+                continue  # the robot would stand inside a wall
             td = ta = math.inf
             for _ in range(repeats):
                 f = GridCostField(base)

@@ -28,6 +28,13 @@ def random_cost_field() -> tuple[GridCostField, tuple, tuple]:
     return f, f.cell_center(2, 2), f.cell_center(157, 157)
 
 
+def iid_cost_field() -> tuple[GridCostField, tuple, tuple]:
+    """40 m x 40 m at 0.25 m, every cell's cost drawn independently in [0, 220]: the hardest
+    case for a continuous planner, which cannot weave through single cheap cells as A* does."""
+    f = GridCostField(np.random.default_rng(12).uniform(0, 220, (160, 160)), 0.25)
+    return f, f.cell_center(2, 2), f.cell_center(157, 157)
+
+
 def run_case(label, field, start, goal, space, seeds, algorithm="RRTstar"):
     opt = AStarPlanner().plan(field, start, goal)
     rows = []
@@ -63,6 +70,8 @@ def main() -> None:
                run_case("field (R^2)", ff, s.start.xy, s.goal.xy, "r2", seeds),
                run_case("random-cost patches (R^2)", rf, rs, rg, "r2", seeds),
                run_case("random-cost patches (SE2)", rf, rs, rg, "se2", seeds)]
+    qf, qs, qg = iid_cost_field()
+    results.append(run_case("random cost per cell (R^2)", qf, qs, qg, "r2", seeds))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)
