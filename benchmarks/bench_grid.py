@@ -184,11 +184,14 @@ def bench_memory(n: int) -> dict:
     tracemalloc.stop()
     d = DStarLitePlanner()
     d.plan(f, s, g)
+    f.set_costs([n // 2], [n // 2], 250.0)
+    d.plan(f, s, g)  # a repair allocates its scratch
     held = sum(a.nbytes for a in (d._gr, d._hk1, d._hk2, d._pos, d._hc))
+    scratch = d._mark.nbytes + d._buf.nbytes
     cells = n * n
     return {"grid": f"{n}x{n}", "astar_peak_bytes_per_cell": peak / cells,
             "dstar_lite_state_bytes_per_cell": held / cells,
-            "dstar_lite_repair_scratch_bytes_per_cell": 1.0,
+            "dstar_lite_repair_scratch_bytes_per_cell": scratch / cells,
             "field_bytes_per_cell": (f.costs.nbytes + f.multipliers.nbytes) / cells}
 
 
@@ -223,7 +226,7 @@ def main() -> None:
           f"{j['first_call_compiling_s']:.2f} s compiling")
     mm = results["memory"]
     print(f"Memory on {mm['grid']}: A* peak {mm['astar_peak_bytes_per_cell']:.1f} B/cell, D* Lite state "
-          f"{mm['dstar_lite_state_bytes_per_cell']:.1f} B/cell (+1 B/cell scratch during repair); the field itself "
+          f"{mm['dstar_lite_state_bytes_per_cell']:.1f} B/cell + {mm['dstar_lite_repair_scratch_bytes_per_cell']:.1f} B/cell repair scratch; the field itself "
           f"{mm['field_bytes_per_cell']:.0f} B/cell")
     if args.json:
         with open(args.json, "w") as fh:

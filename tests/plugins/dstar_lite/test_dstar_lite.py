@@ -145,7 +145,7 @@ def test_obstacle_cost_change_near_the_robot(delta):
     robot = first.path[8]
     r0, c0 = f.world_to_cell(*first.path[25])
     rr, cc = np.mgrid[0:150, 0:150]
-    inside = (rr - r0) ** 2 + (cc - c0) ** 2 <= 15**2
+    inside = (rr - r0) ** 2 + (cc - c0) ** 2 <= 12**2  # 2 % of the cells: repaired, not restarted
     f.set_costs(rr[inside], cc[inside], np.clip(f.costs[inside] + delta, 0, 253))
     again = d.plan(f, robot, goal)
     fresh = AStarPlanner().plan(f, robot, goal)

@@ -35,12 +35,12 @@ __all__ = ["DStarLitePlanner"]
 
 log = logging.getLogger(__name__)
 
-DEFAULT_RESTART_FRACTION = 0.05
+DEFAULT_RESTART_FRACTION = 0.03
 """Repair when at most this fraction of the cells changed, else search afresh. Measured by
 ``benchmarks/bench_grid.py`` on 500 x 500 random-cost grids: when the changes come as obstacles
-(disks, what a belief update produces), repair costs 0.2x a fresh search at 0.5 % of the cells
-changed, 0.7 to 0.9x at 2 to 5 %, and 2x at 10 %; changes scattered cell by cell are the worst
-case, where repair is already slower than a fresh search at 0.5 %."""
+(disks, what a belief update produces), repair costs 0.25x a fresh search at 0.5 to 1 % of the
+cells changed, 0.7x at 2 %, 1.1x at 5 % and 1.4x at 10 %; changes scattered cell by cell are the
+worst case, where repair is already slower than a fresh search at 0.5 %."""
 
 
 @njit(cache=True, inline="always")
@@ -345,8 +345,8 @@ class DStarLitePlanner:
     Notes
     -----
     State between calls: 40 bytes per cell (g and rhs side by side, two heap keys: 8 each; heap
-    cell and heap slot: 4 each). It starts over when the field object, its shape or the goal cell
-    changes.
+    cell and heap slot: 4 each), plus 9 bytes per cell of scratch once it has repaired (49 in
+    all). It starts over when the field object, its shape or the goal cell changes.
     ``extras`` reports ``repaired`` (bool), ``changed_cells`` and ``km``.
 
     Examples
