@@ -1,7 +1,8 @@
 """Compiled building blocks shared by the grid planners (numba, cached on disk).
 
-An indexed binary min-heap of cells with a two-part key, and the edge cost of the shared cost model (``vegplan.costs``): ``step * res * (m(a) + m(b)) / 2``, infinite
-for a lethal end or a diagonal that cuts a lethal corner.
+An indexed binary min-heap of cells with a two-part key, and the 8-neighbourhood of a cell priced
+by the shared cost model (``vegplan.costs``): a move costs ``step * res * (m(a) + m(b)) / 2`` and
+is left out for a lethal end or a diagonal that cuts a lethal corner.
 
 Heap layout: slot ``i < size`` holds cell ``hc[i]`` with key ``(hk1[i], hk2[i])`` (keys live in the
 slots, next to each other, for cache locality); ``pos[cell]`` is the cell's slot, ``-1`` when not
@@ -113,23 +114,55 @@ def rekey(hc, hk1, hk2, pos, size, cell, k1, k2):
 
 
 @njit(cache=True, inline="always")
-def edge_cost(m, nrows, ncols, r, c, k, res):
-    """Cost of the move from ``(r, c)`` in direction ``k`` (0..7); ``inf`` if impassable."""
-    dr = DR[k]
-    dc = DC[k]
-    r2 = r + dr
-    c2 = c + dc
-    if r2 < 0 or r2 >= nrows or c2 < 0 or c2 >= ncols:
-        return INF
+def neighbours(m, cell, ncols, res, nb_c, nb_w):
+    """Fill ``nb_c``/``nb_w`` with the passable 8-neighbours of ``cell`` and the costs of the moves
+    to them (symmetric, no corner cutting); returns how many there are."""
+    nrows = m.shape[0]
+    r = cell // ncols
+    c = cell - r * ncols
     ma = m[r, c]
-    mb = m[r2, c2]
-    if ma == INF or mb == INF:
-        return INF
-    if dr != 0 and dc != 0:
-        if m[r, c2] == INF or m[r2, c] == INF:
-            return INF
-        return SQRT2 * res * (ma + mb) / 2.0
-    return res * (ma + mb) / 2.0
+    if ma == INF:
+        return 0
+    half = 0.5 * res
+    diag = SQRT2 * half
+    mn = m[r - 1, c] if r > 0 else INF
+    ms = m[r + 1, c] if r + 1 < nrows else INF
+    mw = m[r, c - 1] if c > 0 else INF
+    me = m[r, c + 1] if c + 1 < ncols else INF
+    n = 0
+    if mn != INF:
+        nb_c[n] = cell - ncols
+        nb_w[n] = half * (ma + mn)
+        n += 1
+        if mw != INF and m[r - 1, c - 1] != INF:
+            nb_c[n] = cell - ncols - 1
+            nb_w[n] = diag * (ma + m[r - 1, c - 1])
+            n += 1
+        if me != INF and m[r - 1, c + 1] != INF:
+            nb_c[n] = cell - ncols + 1
+            nb_w[n] = diag * (ma + m[r - 1, c + 1])
+            n += 1
+    if ms != INF:
+        nb_c[n] = cell + ncols
+        nb_w[n] = half * (ma + ms)
+        n += 1
+        if mw != INF and m[r + 1, c - 1] != INF:
+            nb_c[n] = cell + ncols - 1
+            nb_w[n] = diag * (ma + m[r + 1, c - 1])
+            n += 1
+        if me != INF and m[r + 1, c + 1] != INF:
+            nb_c[n] = cell + ncols + 1
+            nb_w[n] = diag * (ma + m[r + 1, c + 1])
+            n += 1
+    if mw != INF:
+        nb_c[n] = cell - 1
+        nb_w[n] = half * (ma + mw)
+        n += 1
+    if me != INF:
+        nb_c[n] = cell + 1
+        nb_w[n] = half * (ma + me)
+        n += 1
+    return n
 
 
 @njit(cache=True, inline="always")

@@ -28,7 +28,7 @@ from numba import njit
 
 from vegplan.costs import GridCostField
 from vegplan.planner import polyline_length, resolve_endpoints
-from vegplan.plugins._gridkernels import DC, DR, INF, SQRT2, octile, pop, push, rekey, remove
+from vegplan.plugins._gridkernels import DC, DR, INF, neighbours, octile, pop, push, rekey, remove
 from vegplan.types import PlanResult, PlanStatus, Pose
 
 __all__ = ["DStarLitePlanner"]
@@ -65,90 +65,15 @@ def _update_vertex(gr, hc, hk1, hk2, pos, size, cell, sr, sc, ncols, km, res, w)
     return size
 
 
-@njit(cache=True, inline="always")
-def _neighbours(m, cell, ncols, res, nb_c, nb_w):
-    """Fill ``nb_c``/``nb_w`` with the passable 8-neighbours of ``cell`` and the costs of the moves
-    to them (symmetric, no corner cutting); returns how many there are."""
-    nrows = m.shape[0]
-    r = cell // ncols
-    c = cell - r * ncols
-    ma = m[r, c]
-    if ma == INF:
-        return 0
-    half = 0.5 * res
-    diag = SQRT2 * half
-    mn = m[r - 1, c] if r > 0 else INF
-    ms = m[r + 1, c] if r + 1 < nrows else INF
-    mw = m[r, c - 1] if c > 0 else INF
-    me = m[r, c + 1] if c + 1 < ncols else INF
-    n = 0
-    if mn != INF:
-        nb_c[n] = cell - ncols
-        nb_w[n] = half * (ma + mn)
-        n += 1
-        if mw != INF and m[r - 1, c - 1] != INF:
-            nb_c[n] = cell - ncols - 1
-            nb_w[n] = diag * (ma + m[r - 1, c - 1])
-            n += 1
-        if me != INF and m[r - 1, c + 1] != INF:
-            nb_c[n] = cell - ncols + 1
-            nb_w[n] = diag * (ma + m[r - 1, c + 1])
-            n += 1
-    if ms != INF:
-        nb_c[n] = cell + ncols
-        nb_w[n] = half * (ma + ms)
-        n += 1
-        if mw != INF and m[r + 1, c - 1] != INF:
-            nb_c[n] = cell + ncols - 1
-            nb_w[n] = diag * (ma + m[r + 1, c - 1])
-            n += 1
-        if me != INF and m[r + 1, c + 1] != INF:
-            nb_c[n] = cell + ncols + 1
-            nb_w[n] = diag * (ma + m[r + 1, c + 1])
-            n += 1
-    if mw != INF:
-        nb_c[n] = cell - 1
-        nb_w[n] = half * (ma + mw)
-        n += 1
-    if me != INF:
-        nb_c[n] = cell + 1
-        nb_w[n] = half * (ma + me)
-        n += 1
-    return n
-
-
 @njit(cache=True)
-def _min_succ(m, gr, cell, ncols, res):
-    """min over the 8 successors s' of c(cell, s') + g(s') (the rhs of ``cell``)."""
-    nrows = m.shape[0]
-    r = cell // ncols
-    c = cell - r * ncols
-    ma = m[r, c]
-    if ma == INF:
-        return INF
-    half = 0.5 * res
-    diag = SQRT2 * half
-    mn = m[r - 1, c] if r > 0 else INF
-    ms = m[r + 1, c] if r + 1 < nrows else INF
-    mw = m[r, c - 1] if c > 0 else INF
-    me = m[r, c + 1] if c + 1 < ncols else INF
+def _min_succ(m, gr, cell, ncols, res, nb_c, nb_w):
+    """min over the successors s' of c(cell, s') + g(s'): the rhs of ``cell`` (``nb_c``/``nb_w``
+    are scratch)."""
     best = INF
-    if mn != INF:
-        best = min(best, half * (ma + mn) + gr[cell - ncols, 0])
-        if mw != INF and m[r - 1, c - 1] != INF:
-            best = min(best, diag * (ma + m[r - 1, c - 1]) + gr[cell - ncols - 1, 0])
-        if me != INF and m[r - 1, c + 1] != INF:
-            best = min(best, diag * (ma + m[r - 1, c + 1]) + gr[cell - ncols + 1, 0])
-    if ms != INF:
-        best = min(best, half * (ma + ms) + gr[cell + ncols, 0])
-        if mw != INF and m[r + 1, c - 1] != INF:
-            best = min(best, diag * (ma + m[r + 1, c - 1]) + gr[cell + ncols - 1, 0])
-        if me != INF and m[r + 1, c + 1] != INF:
-            best = min(best, diag * (ma + m[r + 1, c + 1]) + gr[cell + ncols + 1, 0])
-    if mw != INF:
-        best = min(best, half * (ma + mw) + gr[cell - 1, 0])
-    if me != INF:
-        best = min(best, half * (ma + me) + gr[cell + 1, 0])
+    for j in range(neighbours(m, cell, ncols, res, nb_c, nb_w)):
+        t = nb_w[j] + gr[nb_c[j], 0]
+        if t < best:
+            best = t
     return best
 
 
@@ -160,6 +85,8 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size):
     expansions = 0
     nb_c = np.empty(8, dtype=np.int64)
     nb_w = np.empty(8)
+    sc_c = np.empty(8, dtype=np.int64)  # scratch of _min_succ inside the loops over nb_c
+    sc_w = np.empty(8)
     while size > 0:
         top = hc[0]
         t1, t2 = hk1[0], hk2[0]
@@ -172,7 +99,7 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size):
             rekey(hc, hk1, hk2, pos, size, top, kn1, kn2)
             continue
         expansions += 1
-        cnt = _neighbours(m, top, ncols, res, nb_c, nb_w)  # symmetric: c(p, top) = c(top, p)
+        cnt = neighbours(m, top, ncols, res, nb_c, nb_w)  # symmetric: c(p, top) = c(top, p)
         if gr[top, 0] > gr[top, 1]:
             gr[top, 0] = gr[top, 1]
             _, size = pop(hc, hk1, hk2, pos, size)  # top is the heap's minimum
@@ -189,10 +116,10 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size):
             for j in range(cnt):
                 p = nb_c[j]
                 if p != goal and gr[p, 1] == nb_w[j] + g_old:
-                    gr[p, 1] = _min_succ(m, gr, p, ncols, res)
+                    gr[p, 1] = _min_succ(m, gr, p, ncols, res, sc_c, sc_w)
                     size = _update_vertex(gr, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
             if top != goal:
-                gr[top, 1] = _min_succ(m, gr, top, ncols, res)
+                gr[top, 1] = _min_succ(m, gr, top, ncols, res, sc_c, sc_w)
             size = _update_vertex(gr, hc, hk1, hk2, pos, size, top, sr, sc, ncols, km, res, w)
     return size, expansions
 
@@ -236,7 +163,7 @@ def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, po
             if u == goal:
                 mark[u] = 1
                 continue
-            new_rhs = _min_succ(m, gr, u, ncols, res)
+            new_rhs = _min_succ(m, gr, u, ncols, res, nb_c, nb_w)
             if new_rhs > gr[u, 0] and gr[u, 0] != INF and \
                     gr[u, 0] + w * octile(sr, sc, r, c, res) + km < ks:
                 mark[u] = 2  # a raise seed
@@ -256,7 +183,7 @@ def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, po
         u = buf[head]
         head += 1
         g_old = gr[u, 0]
-        cnt = _neighbours(m, u, ncols, res, nb_c, nb_w)
+        cnt = neighbours(m, u, ncols, res, nb_c, nb_w)
         for j in range(cnt):
             v = nb_c[j]
             if mark[v] >= 2 or v == goal:
@@ -276,11 +203,11 @@ def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, po
         gr[buf[i], 0] = INF
     for i in range(count):
         u = buf[i]
-        gr[u, 1] = _min_succ(m, gr, u, ncols, res)
+        gr[u, 1] = _min_succ(m, gr, u, ncols, res, nb_c, nb_w)
         size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w)
     for i in range(nbound):
         u = buf[n - 1 - i]
-        gr[u, 1] = _min_succ(m, gr, u, ncols, res)
+        gr[u, 1] = _min_succ(m, gr, u, ncols, res, nb_c, nb_w)
         size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w)
         mark[u] = 0
     # clear the scratch marks (only the cells touched)
@@ -311,7 +238,7 @@ def _extract(m, res, sr, sc, goal, gr):
     while u != goal:
         if count >= n:
             return out[:0], math.inf
-        cnt = _neighbours(m, u, ncols, res, nb_c, nb_w)
+        cnt = neighbours(m, u, ncols, res, nb_c, nb_w)
         best = INF
         bw = 0.0
         bv = -1
