@@ -280,7 +280,7 @@ class DStarLitePlanner:
     --------
     >>> import numpy as np
     >>> from vegplan import GridCostField
-    >>> f = GridCostField(np.zeros((5, 5)))
+    >>> f = GridCostField(np.zeros((10, 10)))  # one changed cell is 1 % of it: repaired
     >>> p = DStarLitePlanner()
     >>> p.plan(f, (0.5, 0.5), (4.5, 0.5)).cost
     4.0
