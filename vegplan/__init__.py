@@ -5,12 +5,17 @@ type, in Nav2 costmap units). When the robot drives into an obstacle, its propri
 (commanded minus achieved speed) measures the true cost, the type's belief is updated by Bayesian
 fusion, and the planner replans.
 
-The core::
-
-    >>> import vegplan
-    >>> scenario = vegplan.load_scenario("field")
-    >>> planner = vegplan.make_planner("astar")            # doctest: +SKIP
-    >>> result = planner.plan(field, scenario.start, scenario.goal)  # doctest: +SKIP
+Examples
+--------
+>>> import numpy as np
+>>> import vegplan
+>>> scenario = vegplan.load_scenario("field")
+>>> state = vegplan.InstanceCosts.draw(scenario.prior_beliefs(), scenario.obstacle_types(),
+...                                    np.random.default_rng(0))
+>>> costmap = vegplan.costmap_for(scenario, state)
+>>> result = vegplan.make_planner("astar").plan(costmap.field, scenario.start, scenario.goal)
+>>> result.status.value, round(result.cost, 2)
+('exact', 35.41)
 """
 
 from __future__ import annotations
