@@ -99,6 +99,9 @@ def test_duplicate_ids_and_bad_toml(tmp_path):
         load_scenario(tmp_path / "missing.toml")
     with pytest.raises(ScenarioError, match="no built-in scenario 'nope'"):
         load_scenario("nope")
+    (tmp_path / "veg.geojson").write_text('{"type": "FeatureCollection", "features": []}')
+    with pytest.raises(ScenarioError, match="vegetation_geojson"):
+        load_scenario(tmp_path / "veg.geojson")
 
 
 def geo(features):
@@ -136,7 +139,10 @@ def test_geojson_errors(tmp_path, features, match):
 
 def test_builtin_scenarios_listed_and_loadable():
     names = builtin_scenarios()
-    assert {"field", "boxed_in", "resistance_zone"} <= set(names)
+    assert {"field", "boxed_in", "resistance_zone", "strips"} <= set(names)
+    strips = load_scenario("strips")  # vegetation from the packaged GeoJSON file
+    assert [o.id for o in strips.obstacles if o.type != "tree"] == [f"{t}-strip-{i}" for i, t in
+                                                                    enumerate(["grass", "hedge", "grass", "grass"])]
     for n in names:
         s = load_scenario(n)
         assert s.obstacles and s.name == n

@@ -485,6 +485,9 @@ def load_scenario(name_or_path: str | Path = DEFAULT_SCENARIO) -> Scenario:
 
 
 def _load_file(p: Path, source: str) -> Scenario:
+    if p.suffix.lower() in (".geojson", ".json"):
+        raise ScenarioError(f"{source}: a scenario is a .toml file; GeoJSON vegetation goes into one with "
+                            f"vegetation_geojson = \"{p.name}\" (it needs bounds, start, goal and types too)")
     try:
         raw = p.read_bytes()
     except FileNotFoundError:
