@@ -175,3 +175,14 @@ def test_resistance_zone_is_the_papers_world():
     assert centres == sorted((float(x), float(y)) for x, y in
                              [(3, 2), (-4, 5), (6, -3), (1, -6), (8, 7), (-3, 0), (5, 5), (-5, -5), (-6, 2), (7, -7)])
     assert all(o.polygon.area == pytest.approx(math.pi, rel=0.01) for o in grass)
+
+
+def test_true_slowdowns_are_seeded_and_solid_types_stop():
+    s = load_scenario("field")
+    a = s.true_slowdowns(np.random.default_rng(3))
+    b = s.true_slowdowns(np.random.default_rng(3))
+    assert np.array_equal(a, b) and a.min() >= 0.0 and a.max() <= 1.0
+    solid = np.array([s.types[o.type].solid for o in s.obstacles])
+    assert solid.any() and np.all(a[solid] == 1.0) and np.all(a[~solid] < 1.0)
+    grass = np.array([o.type == "grass" for o in s.obstacles])
+    assert abs(a[grass].mean() - s.types["grass"].true_slowdown_mean) < 0.03

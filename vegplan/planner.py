@@ -18,7 +18,7 @@ import numpy as np
 from .costs import GridCostField
 from .types import PlanResult, PlanStatus, Pose, as_pose
 
-__all__ = ["Planner", "resolve_endpoints", "polyline_length", "cells_to_path", "warm_up"]
+__all__ = ["Planner", "resolve_endpoints", "polyline_length", "warm_up"]
 
 
 @runtime_checkable
@@ -31,6 +31,38 @@ class Planner(Protocol):
              goal: Pose | Sequence[float]) -> PlanResult:
         """Plan from ``start`` to ``goal`` on ``field`` (see module docstring)."""
         ...
+
+
+def warm_up(planner: object) -> float:
+    """Call ``planner.warm_up()`` if it has one (JIT compilation, caches); returns its seconds.
+
+    Planners may offer ``warm_up() -> float`` so that one-off compilation is not counted in
+    ``PlanResult.time_s``; it is optional.
+    """
+    fn = getattr(planner, "warm_up", None)
+    return float(fn()) if callable(fn) else 0.0
+
+
+def resolve_endpoints(field: GridCostField, start: Pose | Sequence[float], goal: Pose | Sequence[float]
+                      ) -> tuple[tuple[int, int], tuple[int, int]] | PlanResult:
+    """Cells of ``start`` and ``goal``, or the ``invalid_start``/``invalid_goal`` result.
+
+    A start or goal outside the grid or on a lethal cell is invalid (start checked first).
+    """
+    s, g = as_pose(start, "start"), as_pose(goal, "goal")
+    sc = field.world_to_cell(s.x, s.y)
+    gc = field.world_to_cell(g.x, g.y)
+    if field.is_lethal(*sc):
+        return PlanResult.failure(PlanStatus.INVALID_START)
+    if field.is_lethal(*gc):
+        return PlanResult.failure(PlanStatus.INVALID_GOAL)
+    return sc, gc
+
+
+def polyline_length(path: np.ndarray) -> float:
+    """Euclidean length (m) of an ``(N, 2)`` polyline."""
+    p = np.asarray(path, dtype=float).reshape(-1, 2)
+    return float(np.hypot(*np.diff(p, axis=0).T).sum()) if len(p) > 1 else 0.0
 
 
 def warm_up(planner: object) -> float:

@@ -58,6 +58,7 @@ from shapely.geometry import Polygon
 
 from .beliefs import Belief, BeliefDB
 from .errors import ScenarioError
+from .geometry.footprint import HUSKY
 from .types import Pose
 
 __all__ = [
@@ -73,8 +74,8 @@ __all__ = [
 ]
 
 DEFAULT_SCENARIO = "field"
-HUSKY_HALF_WIDTH = 0.335
-"""Half the Husky's width (m): the default raster disk radius (its inscribed circle)."""
+HUSKY_HALF_WIDTH = HUSKY.inradius
+"""Half the Husky's width, 0.335 m: the default raster disk radius (its inscribed circle)."""
 _CIRCLE_VERTICES = 32
 
 
@@ -180,10 +181,6 @@ class Scenario:
             t = self.types[o.type]
             out[i] = 1.0 if t.solid else float(np.clip(rng.normal(t.true_slowdown_mean, t.true_slowdown_std), 0.0, 1.0))
         return out
-
-    def solid_indices(self) -> np.ndarray:
-        """Indices of the obstacles of solid types."""
-        return np.array([i for i, o in enumerate(self.obstacles) if self.types[o.type].solid], dtype=np.int64)
 
 
 # -- parsing -------------------------------------------------------------------------------------

@@ -7,16 +7,17 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from .footprint import HUSKY, Footprint
 from .raster import obstacle_cells
 
 __all__ = ["obstacle_cells", "Footprint", "HUSKY", "CollisionWorld"]
 
 if TYPE_CHECKING:
-    from .collision import HUSKY, CollisionWorld, Footprint
+    from .collision import CollisionWorld
 
 
 def __getattr__(name: str):
-    if name in ("Footprint", "HUSKY", "CollisionWorld"):
+    if name == "CollisionWorld":
         from . import collision
 
         return getattr(collision, name)

@@ -9,7 +9,6 @@ whose union is exactly the polygon, so that overlap stays exact. Queries go thro
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import Sequence
 
 import fcl
@@ -17,47 +16,12 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from .footprint import HUSKY, Footprint
+
 __all__ = ["Footprint", "HUSKY", "CollisionWorld", "convex_parts"]
 
 _PRISM_HALF_HEIGHT = 1.0  # m; the world is planar, the prism only has to contain the footprint
 _MAX_CONTACTS = 100_000
-
-
-@dataclass(frozen=True, slots=True)
-class Footprint:
-    """A rectangular robot footprint centred on the robot's reference point.
-
-    Attributes
-    ----------
-    length : float
-        Along the heading (m).
-    width : float
-        Across the heading (m).
-    """
-
-    length: float
-    width: float
-
-    @property
-    def circumradius(self) -> float:
-        """Radius of the smallest disk containing the footprint (m)."""
-        return 0.5 * math.hypot(self.length, self.width)
-
-    @property
-    def inradius(self) -> float:
-        """Radius of the largest disk inside the footprint (m)."""
-        return 0.5 * min(self.length, self.width)
-
-    def corners(self, x: float, y: float, yaw: float) -> np.ndarray:
-        """``(4, 2)`` world corners (m) of the footprint at pose ``(x, y, yaw)``."""
-        hl, hw = self.length / 2, self.width / 2
-        local = np.array([[hl, hw], [-hl, hw], [-hl, -hw], [hl, -hw]])
-        c, s = math.cos(yaw), math.sin(yaw)
-        return local @ np.array([[c, s], [-s, c]]) + (x, y)
-
-
-HUSKY = Footprint(0.99, 0.67)
-"""The Clearpath Husky's footprint: 0.99 m x 0.67 m."""
 
 
 def convex_parts(poly: Polygon) -> list[np.ndarray]:
