@@ -24,3 +24,20 @@ def test_mypy_clean():
     pytest.importorskip("mypy")
     out = subprocess.run([sys.executable, "-m", "mypy", "vegplan"], cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+@pytest.mark.parametrize("module, allowed", [
+    ("fcl", "vegplan/geometry/"),
+    ("ompl", "vegplan/plugins/ompl_rrtstar/"),
+    ("pybullet", "vegplan/sim/"),
+    ("matplotlib", "vegplan/plot.py"),
+])
+def test_heavy_imports_stay_in_their_place(module, allowed):
+    """DESIGN's layering: only geometry imports fcl, only the OMPL plugin imports ompl, only the
+    simulators import pybullet, only the plotting edge imports matplotlib."""
+    import re
+
+    pattern = re.compile(rf"^\s*(import {module}\b|from {module}\b)", re.M)
+    offenders = [str(p.relative_to(ROOT)) for p in (ROOT / "vegplan").rglob("*.py")
+                 if pattern.search(p.read_text()) and not str(p.relative_to(ROOT)).startswith(allowed)]
+    assert not offenders, f"{module} imported outside {allowed}: {offenders}"
