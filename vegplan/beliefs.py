@@ -244,7 +244,7 @@ class BeliefDB(Mapping[str, Belief]):
         return cls.from_json(data, str(p))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays: compare fields explicitly
 class InstanceCosts:
     """The belief state of a mission: type beliefs plus the current cost of every instance.
 
