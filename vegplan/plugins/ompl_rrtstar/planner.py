@@ -125,6 +125,13 @@ class OMPLRRTStarPlanner:
         return time.perf_counter() - t0
 
     def plan(self, field: GridCostField, start: Pose | Sequence[float], goal: Pose | Sequence[float]) -> PlanResult:
+        """Plan on ``field`` from ``start`` to ``goal`` (m, rad).
+
+        In SE2 the start heading is used as given; a goal given as ``(x, y, yaw)`` or a
+        :class:`~vegplan.types.Pose` must be reached with that heading (the heading error in
+        rad counts towards ``goal_tolerance``), while ``(x, y)`` leaves it free. Lethal polygons
+        are the field's polygons whose current cost is 254.
+        """
         self.warm_up()  # before the fork: the worker then starts with compiled kernels
         t0 = time.perf_counter()
         ends = resolve_endpoints(field, start, goal)
