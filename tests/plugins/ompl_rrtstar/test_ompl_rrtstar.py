@@ -76,7 +76,7 @@ def test_start_footprint_overlapping_a_lethal_polygon_is_invalid():
     assert r2.ok  # a point robot only sees the raster
 
 
-@pytest.mark.parametrize("algorithm", ["RRTstar", "InformedRRTstar", "BITstar"])
+@pytest.mark.parametrize("algorithm", ["RRTstar", "InformedRRTstar", "SORRTstar", "BITstar"])
 def test_algorithms_within_reach_of_the_grid_optimum(algorithm):
     rng = np.random.default_rng(4)
     f = GridCostField(np.kron(rng.uniform(0, 200, (8, 8)), np.ones((5, 5))), 0.5)  # patches of 2.5 m

@@ -35,7 +35,7 @@ __all__ = ["OMPLRRTStarPlanner", "ALGORITHMS"]
 
 log = logging.getLogger(__name__)
 
-ALGORITHMS = ("RRTstar", "InformedRRTstar", "BITstar")
+ALGORITHMS = ("RRTstar", "InformedRRTstar", "SORRTstar", "BITstar")
 """The cost-aware OMPL planners this plugin drives."""
 
 
@@ -62,7 +62,7 @@ class OMPLRRTStarPlanner:
         cost model (default False).
     space : {"se2", "r2"}
         Plan oriented poses with the Husky footprint, or points.
-    algorithm : {"RRTstar", "InformedRRTstar", "BITstar"}
+    algorithm : {"RRTstar", "InformedRRTstar", "SORRTstar", "BITstar"}
 
     Notes
     -----
