@@ -53,3 +53,58 @@ def test_options_parse_as_json_literals():
     from vegplan.cli import parse_options
 
     assert parse_options(["a=1", "b=0.5", "c=true", "d=text", 'e="q"']) == {"a": 1, "b": 0.5, "c": True, "d": "text", "e": "q"}
+
+
+def test_plan_json_and_plot(capsys, tmp_path):
+    png = tmp_path / "out.png"
+    code, out, _ = run(capsys, "plan", "boxed_in", "--planner", "astar", "--json", "--plot", str(png), "--seed", "3")
+    data = json.loads(out)
+    assert code == 0
+    assert {"status", "cost", "length", "expansions", "time_s", "path"} <= set(data)
+    assert data["status"] == "exact" and data["cost"] >= data["length"] > 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    assert [p.name for p in tmp_path.iterdir()] == ["out.png"]  # no temporary left behind
+
+
+def test_plan_text_and_beliefs_file(capsys, tmp_path):
+    from vegplan import Belief, BeliefDB
+
+    b = tmp_path / "beliefs.json"
+    BeliefDB({"grass": Belief(200.0, 1.0)}).save(b)  # grass believed nearly impassable
+    code, out, _ = run(capsys, "plan", "boxed_in", "--planner", "dstar_lite", "--beliefs", str(b))
+    assert code == 0 and "status     exact" in out
+    cost_dear = float(out.split("cost")[1].split()[0])
+    code, out, _ = run(capsys, "plan", "boxed_in", "--planner", "dstar_lite")
+    assert cost_dear > float(out.split("cost")[1].split()[0])
+
+
+def test_empty_beliefs_file_is_a_user_error(capsys):
+    code, _, err = run(capsys, "plan", "boxed_in", "--planner", "astar", "--beliefs", "/dev/null")
+    assert code == 2 and "not valid JSON" in err
+
+
+def test_no_path_exits_1(capsys, tmp_path):
+    p = tmp_path / "walled.toml"
+    p.write_text("""
+resolution = 0.5
+[bounds]
+xmin = 0.0
+ymin = 0.0
+xmax = 10.0
+ymax = 6.0
+[start]
+x = 1.0
+y = 3.0
+[goal]
+x = 9.0
+y = 3.0
+[types.wall]
+prior_mean = 254.0
+prior_std = 0.0
+true_slowdown_mean = 1.0
+[[obstacles]]
+type = "wall"
+polygon = [[4.5, -1.0], [5.5, -1.0], [5.5, 7.0], [4.5, 7.0]]
+""")
+    code, out, _ = run(capsys, "plan", str(p), "--planner", "dstar_lite")
+    assert code == 1 and "status     no_path" in out
