@@ -109,8 +109,11 @@ def remove(hc, hk1, hk2, pos, size, cell):
 @njit(cache=True)
 def rekey(hc, hk1, hk2, pos, size, cell, k1, k2):
     """Give ``cell`` (in the heap) the key ``(k1, k2)`` and restore heap order."""
-    i = _sift_up(hc, hk1, hk2, pos, pos[cell], cell, k1, k2)
-    _sift_down(hc, hk1, hk2, pos, i, size, cell, k1, k2)
+    i = pos[cell]
+    if _before(k1, k2, cell, hk1[i], hk2[i], cell):  # the key fell: it can only move up
+        _sift_up(hc, hk1, hk2, pos, i, cell, k1, k2)
+    else:
+        _sift_down(hc, hk1, hk2, pos, i, size, cell, k1, k2)
 
 
 @njit(cache=True, inline="always")
