@@ -34,9 +34,10 @@ ops = st.lists(st.one_of(
 ), min_size=1, max_size=12)
 
 
+@pytest.mark.parametrize("settle_all", [True, False])
 @settings(max_examples=120, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10**6), operations=ops)
-def test_repair_equals_fresh_astar(seed, operations):
+def test_repair_equals_fresh_astar(settle_all, seed, operations):
     """After any sequence of cost changes and start moves, D* Lite's repaired answer costs what a
     fresh A* on the same field costs."""
     f = random_grid(seed, shape=(18, 22), lethal=0.15)
@@ -44,7 +45,7 @@ def test_repair_equals_fresh_astar(seed, operations):
     f.set_costs([goal_cell[0]], [goal_cell[1]], 0.0)
     start_cell = (0, 0)
     f.set_costs([0], [0], 0.0)
-    d = DStarLitePlanner(restart_fraction=1.0)  # always repair: repair is what is under test
+    d = DStarLitePlanner(restart_fraction=1.0, settle_all=settle_all)  # always repair: repair is under test
     goal = f.cell_center(*goal_cell)
     last = d.plan(f, f.cell_center(*start_cell), goal)
     for kind, s, k, flag in operations:
@@ -68,6 +69,25 @@ def test_repair_equals_fresh_astar(seed, operations):
             assert math.isclose(last.cost, fresh.cost, rel_tol=1e-9), (last.cost, fresh.cost)
             assert math.isclose(f.path_cost(last.path), last.cost, rel_tol=1e-9)
             assert last.extras["repaired"]
+
+
+def test_settling_the_map_makes_raises_cheap():
+    """After a settled first search, a cost increase near the robot is repaired with far fewer
+    expansions than when the first search stopped at the start."""
+    counts = {}
+    for settle in (False, True):
+        f = random_grid(8, shape=(200, 200), lethal=0.0)
+        d = DStarLitePlanner(settle_all=settle)
+        goal = f.cell_center(199, 199)
+        first = d.plan(f, f.cell_center(0, 0), goal)
+        r0, c0 = f.world_to_cell(*first.path[30])
+        rr, cc = np.mgrid[0:200, 0:200]
+        inside = (rr - r0) ** 2 + (cc - c0) ** 2 <= 20**2
+        f.set_costs(rr[inside], cc[inside], np.minimum(f.costs[inside] + 40, 253))
+        again = d.plan(f, first.path[5], goal)
+        assert math.isclose(again.cost, AStarPlanner().plan(f, first.path[5], goal).cost, rel_tol=1e-9)
+        counts[settle] = again.expansions
+    assert counts[True] < counts[False] / 2, counts
 
 
 def test_local_change_repairs_with_few_expansions():
@@ -134,12 +154,13 @@ def test_warm_up_leaves_the_search_state_alone():
     assert math.isclose(r.cost, AStarPlanner().plan(f, f.cell_center(0, 0), f.cell_center(29, 29)).cost, rel_tol=1e-9)
 
 
+@pytest.mark.parametrize("settle_all", [True, False])
 @pytest.mark.parametrize("delta", [40.0, 250.0, -60.0])
-def test_obstacle_cost_change_near_the_robot(delta):
+def test_obstacle_cost_change_near_the_robot(delta, settle_all):
     """A disk obstacle on the path near the robot changes cost: repaired answer equals A*, and
     a raise goes through the invalidation pass."""
     f = random_grid(21, shape=(150, 150), lethal=0.0)
-    d = DStarLitePlanner()
+    d = DStarLitePlanner(settle_all=settle_all)
     goal = f.cell_center(149, 149)
     first = d.plan(f, f.cell_center(0, 0), goal)
     robot = first.path[8]

@@ -6,13 +6,14 @@ The search runs backwards from the goal, so ``g(s)`` is the cost-to-go of cell `
 (each changed cell and its 8 neighbours: a cell's cost enters the edges it ends and the diagonals
 it flanks), adds the heuristic distance the start moved to ``km``, and repairs the search.
 
-Cost increases are where D* Lite works hardest: each raised cell is expanded twice, and every
-cell whose value came through it has its successors rescanned. Here the cells a raise reaches
-(within the start's key, where the search will need them) are invalidated in one pass instead
-(see :func:`_apply_changes`), which keeps D* Lite's invariants and measured 10 to 20 % faster on
-cost increases; decreases are D* Lite's own. What remains of a repair after an increase is
-mostly the search frontier moving out as the start's cost grows, which no optimal repair avoids
-with a heuristic as weak as the octile distance on costly ground.
+Cost increases are where D* Lite works hardest, for two reasons, both handled here. Each raised
+cell is expanded twice, and every cell whose value came through it has its successors rescanned:
+instead, the cells a raise reaches (within the start's key, where the search will need them) are
+invalidated in one pass (:func:`_apply_changes`), which keeps D* Lite's invariants. And when the
+start's cost rises, a search that stopped as soon as the start was settled must sweep the band of
+its whole frontier between the old and the new start key, which with the octile heuristic on
+costly ground is a tenth of a search from scratch: so the first search goes on until every
+reachable cell is settled (``settle_all``), and a map without a frontier has no such band.
 """
 
 from __future__ import annotations
@@ -35,12 +36,13 @@ __all__ = ["DStarLitePlanner"]
 
 log = logging.getLogger(__name__)
 
-DEFAULT_RESTART_FRACTION = 0.03
+DEFAULT_RESTART_FRACTION = 0.1
 """Repair when at most this fraction of the cells changed, else search afresh. Measured by
-``benchmarks/bench_grid.py`` on 500 x 500 random-cost grids: when the changes come as obstacles
-(disks, what a belief update produces), repair costs 0.25x a fresh search at 0.5 to 1 % of the
-cells changed, 0.7x at 2 %, 1.1x at 5 % and 1.4x at 10 %; changes scattered cell by cell are the
-worst case, where repair is already slower than a fresh search at 0.5 %."""
+``benchmarks/bench_grid.py`` on 500 x 500 random-cost grids (fresh searches settling the map):
+when the changes come as obstacles (disks, what a belief update produces), repair costs 0.17x a
+fresh search at 0.5 to 1 % of the cells changed, 0.5x at 2 %, 0.8x at 5 %, 1.0x at 10 % and 1.4x
+at 20 %; changes scattered cell by cell are the worst case, where repair costs 1.1x a fresh search
+already at 0.5 %."""
 
 
 @njit(cache=True, inline="always")
@@ -78,8 +80,9 @@ def _min_succ(m, gr, cell, ncols, res, nb_c, nb_w):
 
 
 @njit(cache=True)
-def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size):
-    """ComputeShortestPath; returns (heap size, expansions)."""
+def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, exhaust=False):
+    """ComputeShortestPath; returns (heap size, expansions). With ``exhaust`` it runs until the
+    queue is empty (every reachable cell settled) instead of stopping once the start is."""
     ncols = m.shape[1]
     s = sr * ncols + sc
     expansions = 0
@@ -92,7 +95,7 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size):
         t1, t2 = hk1[0], hk2[0]
         ks1, ks2 = _key(gr, s, sr, sc, ncols, km, res, w)
         top_less = t1 < ks1 or (t1 == ks1 and t2 < ks2)
-        if not top_less and gr[s, 1] == gr[s, 0]:  # the start itself must be consistent
+        if not exhaust and not top_less and gr[s, 1] == gr[s, 0]:  # the start itself must be consistent
             break
         kn1, kn2 = _key(gr, top, sr, sc, ncols, km, res, w)
         if t1 < kn1 or (t1 == kn1 and t2 < kn2):
@@ -268,6 +271,13 @@ class DStarLitePlanner:
     restart_fraction : float
         When more than this fraction of the grid's cells changed since the last call, search
         afresh instead of repairing (default :data:`DEFAULT_RESTART_FRACTION`).
+    settle_all : bool
+        After a fresh search, keep expanding until every reachable cell is settled (default
+        True). The fresh search then costs about 1.5x as much, and a repair after a cost
+        *increase* about a fifth: when the start's cost rises, a search stopped at the start must
+        sweep the whole band of its frontier between the old and the new start key, which with
+        the octile heuristic on costly ground is a tenth of a search from scratch; a settled map
+        has no such frontier. Measured in ``benchmarks/bench_grid.py``.
 
     Notes
     -----
@@ -292,7 +302,8 @@ class DStarLitePlanner:
 
     name = "dstar_lite"
 
-    def __init__(self, heuristic_weight: float = 1.0, restart_fraction: float = DEFAULT_RESTART_FRACTION) -> None:
+    def __init__(self, heuristic_weight: float = 1.0, restart_fraction: float = DEFAULT_RESTART_FRACTION,
+                 settle_all: bool = True) -> None:
         w = float(heuristic_weight)
         if not math.isfinite(w) or w < 1.0:
             raise ValueError(f"heuristic_weight must be a finite number >= 1, got {heuristic_weight!r}")
@@ -301,6 +312,7 @@ class DStarLitePlanner:
             raise ValueError(f"restart_fraction must be in [0, 1], got {restart_fraction!r}")
         self.heuristic_weight = w
         self.restart_fraction = rf
+        self.settle_all = bool(settle_all)
         self._field_ref: weakref.ref[GridCostField] | None = None
         self._shape: tuple[int, int] | None = None
         self._goal = -1
@@ -381,6 +393,12 @@ class DStarLitePlanner:
         self._version = field.version
         self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
                                    self._hk2, self._pos, self._size)
+        if self.settle_all and not repaired:
+            # settle every reachable cell now, so that a later cost increase is not followed by
+            # a sweep along the whole search frontier (see the class notes)
+            self._size, more = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
+                                        self._hk2, self._pos, self._size, True)
+            exp += more
         if self._gr[sr * ncols + sc, 0] == math.inf:
             return PlanResult.failure(PlanStatus.NO_PATH, expansions=exp, time_s=time.perf_counter() - t0,
                                       extras={"repaired": repaired, "changed_cells": changed})
