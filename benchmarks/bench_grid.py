@@ -69,6 +69,22 @@ def bench_astar_vs_scipy(n: int, repeats: int) -> dict:
             "paper_speedup": PAPER_SECONDS / (PAPER_EXPANSIONS / rate)}
 
 
+def bench_dstar_first(n: int, repeats: int) -> dict:
+    """The first (fresh) D* Lite search, which settles the whole map, against A* on the same field."""
+    f = GridCostField(np.random.default_rng(1).uniform(0, 200, (n, n)))
+    s, g = f.cell_center(0, 0), f.cell_center(n - 1, n - 1)
+    td = ta = math.inf
+    astar = AStarPlanner()
+    for _ in range(repeats):
+        t, rd = best_of(lambda: DStarLitePlanner().plan(f, s, g), 1)
+        td = min(td, t)
+        t, ra = best_of(lambda: astar.plan(f, s, g), 1)
+        ta = min(ta, t)
+    return {"dstar_first_s": td, "dstar_first_expansions": rd.expansions, "astar_s": ta,
+            "astar_expansions": ra.expansions, "ratio_dstar_over_astar": td / ta,
+            "dstar_expansions_per_s": rd.expansions / td}
+
+
 def disk_cells(n: int, centre: tuple[int, int], area_fraction: float):
     radius = math.sqrt(area_fraction * n * n / math.pi)
     rr, cc = np.mgrid[0:n, 0:n]
@@ -203,6 +219,7 @@ def main() -> None:
     n, rep, mem_n = (200, 1, 400) if args.quick else (1000, 5, 2000)
     warm_up()
     results = {"astar_vs_scipy": bench_astar_vs_scipy(n, rep),
+               "dstar_first": bench_dstar_first(n, rep),
                "dstar_repair": bench_dstar_repair(n, rep),
                "dstar_restart_threshold": bench_restart_threshold(n // 2 if not args.quick else n, max(1, rep // 2)),
                "jit": bench_jit(), "memory": bench_memory(mem_n)}
@@ -213,6 +230,10 @@ def main() -> None:
           f"ratio {a['ratio_astar_over_scipy']:.2f}x")
     print(f"  the paper's 148,523 expansions (10.1 s there): {a['paper_148523_expansions_s'] * 1e3:.1f} ms here "
           f"({a['paper_speedup']:.0f}x faster)")
+    df = results["dstar_first"]
+    print(f"D* Lite first search, settling the map: {df['dstar_first_s'] * 1e3:.1f} ms ({df['dstar_first_expansions']} "
+          f"expansions, {df['dstar_expansions_per_s'] / 1e6:.2f} M/s), {df['ratio_dstar_over_astar']:.2f}x A*'s "
+          f"{df['astar_s'] * 1e3:.1f} ms")
     print("D* Lite repair after one obstacle (1 % of the map) near the robot changed, vs A* from scratch:")
     for r in results["dstar_repair"]:
         print(f"  {r['placement']:16s} {r['case']:16s} {r['changed_cells']} cells: repair {r['dstar_repair_s'] * 1e3:.1f} ms "

@@ -36,13 +36,13 @@ __all__ = ["DStarLitePlanner"]
 
 log = logging.getLogger(__name__)
 
-DEFAULT_RESTART_FRACTION = 0.1
+DEFAULT_RESTART_FRACTION = 0.08
 """Repair when at most this fraction of the cells changed, else search afresh. Measured by
 ``benchmarks/bench_grid.py`` on 500 x 500 random-cost grids (fresh searches settling the map):
 when the changes come as obstacles (disks, what a belief update produces), repair costs 0.17x a
-fresh search at 0.5 to 1 % of the cells changed, 0.5x at 2 %, 0.8x at 5 %, 1.0x at 10 % and 1.4x
-at 20 %; changes scattered cell by cell are the worst case, where repair costs 1.1x a fresh search
-already at 0.5 %."""
+fresh search at 0.5 to 1 % of the cells changed, 0.5x at 2 %, 0.8x at 5 %, 1.05x at 10 % and 1.5x
+at 20 %, so the break-even is near 9 %; changes scattered cell by cell are the worst case, where
+repair costs 1.1x a fresh search already at 0.5 %."""
 
 
 @njit(cache=True, inline="always")
