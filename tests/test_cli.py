@@ -84,20 +84,10 @@ def test_empty_beliefs_file_is_a_user_error(capsys):
 
 
 def test_no_path_exits_1(capsys, tmp_path):
+    from test_scenario import MINIMAL
+
     p = tmp_path / "walled.toml"
-    p.write_text("""
-resolution = 0.5
-[bounds]
-xmin = 0.0
-ymin = 0.0
-xmax = 10.0
-ymax = 6.0
-[start]
-x = 1.0
-y = 3.0
-[goal]
-x = 9.0
-y = 3.0
+    p.write_text(MINIMAL + """
 [types.wall]
 prior_mean = 254.0
 prior_std = 0.0
