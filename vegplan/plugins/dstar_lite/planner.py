@@ -277,7 +277,8 @@ class DStarLitePlanner:
         *increase* about a fifth: when the start's cost rises, a search stopped at the start must
         sweep the whole band of its frontier between the old and the new start key, which with
         the octile heuristic on costly ground is a tenth of a search from scratch; a settled map
-        has no such frontier. Measured in ``benchmarks/bench_grid.py``.
+        has no such frontier. Measured in ``benchmarks/bench_grid.py``. A settled map is
+        exact whatever ``heuristic_weight``: the weight then speeds up repairs only.
 
     Notes
     -----
