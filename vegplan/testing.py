@@ -10,6 +10,9 @@ or parametrise pytest over :data:`CONTRACT_CHECKS` for one test per check. Each 
 own small seeded field, calls the planner and raises ``AssertionError`` with a message on a
 violation. Checks that need optimality (exact costs) apply only to planners with the ``optimal``
 capability; ``grid`` planners must report ``no_path`` (rather than ``timeout``) when there is none.
+A ``seeded`` planner gets :data:`CONTRACT_SEED` unless a seed is given, and must then give the same
+path twice: an anytime planner limited by time alone cannot, so pass it an iteration limit too
+(``check_planner("ompl_rrtstar", iterations=300)``).
 """
 
 from __future__ import annotations
@@ -27,6 +30,9 @@ __all__ = ["check_planner", "CONTRACT_CHECKS", "random_field", "assert_valid_res
            "reference_costs"]
 
 Factory = Callable[[], Any]
+
+CONTRACT_SEED = 20021
+"""Seed given to planners with the ``seeded`` capability when the caller passes none."""
 
 
 def random_field(seed: int, shape: tuple[int, int] = (24, 32), lethal_fraction: float = 0.15,
@@ -234,6 +240,8 @@ class _NamedFactory:
 
         reg = get_registry().planner(name)
         self.capabilities = reg.spec.capabilities
+        if "seeded" in self.capabilities and "seed" not in options:
+            options = {**options, "seed": CONTRACT_SEED}  # the determinism check needs one
         self._name, self._options = name, options
 
     def __call__(self) -> Any:
