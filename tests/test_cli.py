@@ -98,3 +98,10 @@ polygon = [[4.5, -1.0], [5.5, -1.0], [5.5, 7.0], [4.5, 7.0]]
 """)
     code, out, _ = run(capsys, "plan", str(p), "--planner", "dstar_lite")
     assert code == 1 and "status     no_path" in out
+
+
+def test_seed_reaches_seeded_planners(capsys):
+    args = ("plan", "boxed_in", "--planner", "ompl_rrtstar", "-o", "iterations=200", "--json", "--seed", "4")
+    a = json.loads(run(capsys, *args)[1])
+    b = json.loads(run(capsys, *args)[1])
+    assert a["status"] == "exact" and a["path"] == b["path"]

@@ -99,7 +99,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from .beliefs import BeliefDB, InstanceCosts
     from .costmap import costmap_for
     from .planner import warm_up
-    from .registry import make_planner
+    from .registry import get_registry, make_planner
     from .scenario import load_scenario
 
     plot = _check_png(args.plot)
@@ -108,6 +108,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     beliefs = scenario.prior_beliefs()
     if args.beliefs:
         beliefs = beliefs.merged(BeliefDB.load(args.beliefs))
+    if "seeded" in get_registry().planner(args.planner).spec.capabilities:
+        options.setdefault("seed", args.seed)  # one seed for the whole run
     planner = make_planner(args.planner, **options)
     warm_s = warm_up(planner)
     rng = np.random.default_rng(args.seed)
@@ -150,7 +152,8 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--planner", default="astar", help="planner name (see `vegplan plugins`); default astar")
     pl.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE",
                     help="planner option, repeatable (values are JSON literals or strings)")
-    pl.add_argument("--seed", type=int, default=0, help="seed of the initial cost draws (default 0)")
+    pl.add_argument("--seed", type=int, default=0,
+                    help="seed of the initial cost draws, and of a seeded planner unless -o seed= is given (default 0)")
     pl.add_argument("--beliefs", metavar="FILE", help="a belief database (JSON) to start from instead of the priors")
     pl.add_argument("--json", action="store_true", help="print the result as one JSON object")
     pl.add_argument("--plot", metavar="FILE.png", help="save a picture of the costmap and path")
