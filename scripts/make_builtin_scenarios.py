@@ -105,6 +105,36 @@ def resistance_zone() -> str:
     return "\n".join(lines) + "\n"
 
 
+def strips() -> tuple[str, str]:
+    """Strips of grass and a hedge as a GeoJSON FeatureCollection (as a satellite-derived map
+    would arrive), with trees in the TOML."""
+    import json
+
+    rng = np.random.default_rng(3)
+    feats = []
+    for i, (x0, x1, t) in enumerate([(6, 9, "grass"), (12, 13.2, "hedge"), (16, 20, "grass"), (23, 25, "grass")]):
+        ys = np.linspace(0, 20, 9)
+        left = [(x0 + rng.uniform(-0.4, 0.4), y) for y in ys]
+        right = [(x1 + rng.uniform(-0.4, 0.4), y) for y in ys[::-1]]
+        ring = [[round(a, 3), round(b, 3)] for a, b in left + right]
+        ring.append(ring[0])
+        feats.append({"type": "Feature", "properties": {"type": t, "id": f"{t}-strip-{i}"},
+                      "geometry": {"type": "Polygon", "coordinates": [ring]}})
+    geojson = json.dumps({"type": "FeatureCollection", "features": feats}, indent=1)
+    TYPES["hedge"] = dict(prior_mean=180.0, prior_std=40.0, true_slowdown_mean=0.5, true_slowdown_std=0.1,
+                          color="#2e7d32")
+    lines = header("strips", "30 m x 20 m: strips of grass and a hedge read from a GeoJSON FeatureCollection "
+                   "(strips.geojson), as vegetation maps derived from satellite images arrive",
+                   (0, 0, 30, 20), 0.1, (2, 10, 0), (28, 10, 0), ["grass", "hedge", "tree"])
+    lines.insert(3, 'vegetation_geojson = "strips.geojson"')
+    for i, c in enumerate([(12.6, 3.0), (12.6, 8.5), (12.6, 14.0), (18.0, 6.0), (18.0, 16.5)]):
+        lines += circle_entry(f"tree-{i}", "tree", c, 0.25)
+    return "\n".join(lines) + "\n", geojson
+
+
 if __name__ == "__main__":
     for name, make in (("field", field), ("boxed_in", boxed_in), ("resistance_zone", resistance_zone)):
         (OUT / f"{name}.toml").write_text(make())
+    toml, geojson = strips()
+    (OUT / "strips.toml").write_text(toml)
+    (OUT / "strips.geojson").write_text(geojson)
