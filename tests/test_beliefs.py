@@ -126,3 +126,13 @@ def test_observe_validation():
         s.observe(3, 1.0, np.random.default_rng(0))
     with pytest.raises(ValueError):
         InstanceCosts(_db(), ("bush",), np.zeros(1))
+
+
+def test_saved_file_has_the_usual_mode(tmp_path):
+    import os
+
+    p = tmp_path / "b.json"
+    BeliefDB({"grass": Belief(1.0, 1.0)}).save(p)
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (p.stat().st_mode & 0o777) == (0o666 & ~mask)

@@ -257,7 +257,8 @@ class AStarPlanner:
     def warm_up(self) -> float:
         """Compile the search (or load it from numba's disk cache); returns the seconds taken."""
         t0 = time.perf_counter()
-        astar_search(np.ones((2, 2)), 1.0, (0, 0), (1, 1))
+        # a field's multipliers are read-only, and numba compiles read-only arrays apart
+        astar_search(GridCostField(np.zeros((2, 2))).multipliers, 1.0, (0, 0), (1, 1))
         return time.perf_counter() - t0
 
     def plan(self, field: GridCostField, start: Pose | Sequence[float], goal: Pose | Sequence[float]) -> PlanResult:

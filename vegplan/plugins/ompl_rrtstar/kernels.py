@@ -120,5 +120,6 @@ def path_integral(m, res, ox, oy, xy):
 def warm_up() -> None:
     """Compile (or load from the disk cache) the kernels."""
     m = np.ones((2, 2))
+    m.setflags(write=False)  # as the field's multipliers: numba compiles read-only arrays apart
     segment_integral(m, 1.0, 0.0, 0.0, 0.5, 0.5, 1.5, 1.5)
     path_integral(m, 1.0, 0.0, 0.0, np.array([[0.5, 0.5], [1.5, 0.5]]))
