@@ -33,22 +33,25 @@ def _before(a1, a2, ac, b1, b2, bc):
     return ac < bc
 
 
+@njit(cache=True, inline="always")
+def _put(hc, hk1, hk2, pos, i, c, k1, k2):
+    """Place cell ``c`` with key ``(k1, k2)`` in slot ``i``."""
+    hc[i] = c
+    hk1[i] = k1
+    hk2[i] = k2
+    pos[c] = i
+
+
 @njit(cache=True)
 def _sift_up(hc, hk1, hk2, pos, i, c, k1, k2):
     while i > 0:
         p = (i - 1) >> 1
         if _before(k1, k2, c, hk1[p], hk2[p], hc[p]):
-            hc[i] = hc[p]
-            hk1[i] = hk1[p]
-            hk2[i] = hk2[p]
-            pos[hc[i]] = i
+            _put(hc, hk1, hk2, pos, i, hc[p], hk1[p], hk2[p])
             i = p
         else:
             break
-    hc[i] = c
-    hk1[i] = k1
-    hk2[i] = k2
-    pos[c] = i
+    _put(hc, hk1, hk2, pos, i, c, k1, k2)
     return i
 
 
@@ -61,17 +64,11 @@ def _sift_down(hc, hk1, hk2, pos, i, size, c, k1, k2):
         if j + 1 < size and _before(hk1[j + 1], hk2[j + 1], hc[j + 1], hk1[j], hk2[j], hc[j]):
             j += 1
         if _before(hk1[j], hk2[j], hc[j], k1, k2, c):
-            hc[i] = hc[j]
-            hk1[i] = hk1[j]
-            hk2[i] = hk2[j]
-            pos[hc[i]] = i
+            _put(hc, hk1, hk2, pos, i, hc[j], hk1[j], hk2[j])
             i = j
         else:
             break
-    hc[i] = c
-    hk1[i] = k1
-    hk2[i] = k2
-    pos[c] = i
+    _put(hc, hk1, hk2, pos, i, c, k1, k2)
 
 
 @njit(cache=True)

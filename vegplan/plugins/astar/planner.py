@@ -175,6 +175,11 @@ class _Work:
         self.node = np.empty((n, 2))  # (g, parent): parent as a float is exact below 2**53 cells
         self.grow(2 * n + 1)
 
+    @staticmethod
+    def for_size(work: "_Work | None", n: int) -> "_Work":
+        """``work`` if it fits a grid of ``n`` cells, else new arrays."""
+        return work if work is not None and work.n == n else _Work(n)
+
     def grow(self, room: int) -> None:
         # np.empty only maps memory: heap pages are touched as the heap grows
         self.hk = np.empty(room)
@@ -206,8 +211,7 @@ def astar_search(multipliers: np.ndarray, resolution: float, start: tuple[int, i
     """
     m = np.ascontiguousarray(multipliers, dtype=np.float64)
     n = m.size
-    if work is None or work.n != n:
-        work = _Work(n)
+    work = _Work.for_size(work, n)
     while True:
         cost, exp = _astar(m, float(resolution), start[0], start[1], goal[0], goal[1], float(heuristic_weight),
                            work.node, work.hk, work.hc)
@@ -267,9 +271,7 @@ class AStarPlanner:
         if isinstance(ends, PlanResult):
             return ends
         s, g = ends
-        n = field.shape[0] * field.shape[1]
-        if self._work is None or self._work.n != n:
-            self._work = _Work(n)
+        self._work = _Work.for_size(self._work, field.shape[0] * field.shape[1])
         cells, cost, exp = astar_search(field.multipliers, field.resolution, s, g, self.heuristic_weight, self._work)
         dt = time.perf_counter() - t0
         if cells is None:

@@ -127,6 +127,15 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, exhaust=F
     return size, expansions
 
 
+@njit(cache=True, inline="always")
+def _around(r0, c0, k, nrows, ncols):
+    """Flat index of the ``k``-th cell (0..7: the 8 neighbours, 8: the cell itself) around
+    ``(r0, c0)``, or -1 off the grid."""
+    r = r0 + (DR[k] if k < 8 else 0)
+    c = c0 + (DC[k] if k < 8 else 0)
+    return r * ncols + c if 0 <= r < nrows and 0 <= c < ncols else -1
+
+
 @njit(cache=True)
 def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, pos, size, mark, buf):
     """Bring rhs and the queue in line with changed cell costs.
@@ -156,19 +165,15 @@ def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, po
     # 1. candidates: falling values are handled now, rising ones become raise seeds
     for i in range(rows.size):
         for k in range(9):
-            r = rows[i] + (DR[k] if k < 8 else 0)
-            c = cols[i] + (DC[k] if k < 8 else 0)
-            if r < 0 or r >= nrows or c < 0 or c >= ncols:
-                continue
-            u = r * ncols + c
-            if mark[u] != 0:
+            u = _around(rows[i], cols[i], k, nrows, ncols)
+            if u < 0 or mark[u] != 0:
                 continue
             if u == goal:
                 mark[u] = 1
                 continue
             new_rhs = _min_succ(m, gr, u, ncols, res, nb_c, nb_w)
             if new_rhs > gr[u, 0] and gr[u, 0] != INF and \
-                    gr[u, 0] + w * octile(sr, sc, r, c, res) + km < ks:
+                    gr[u, 0] + w * octile(sr, sc, u // ncols, u % ncols, res) + km < ks:
                 mark[u] = 2  # a raise seed
                 buf[nseeds] = u
                 nseeds += 1
@@ -216,10 +221,9 @@ def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, po
     # clear the scratch marks (only the cells touched)
     for i in range(rows.size):
         for k in range(9):
-            r = rows[i] + (DR[k] if k < 8 else 0)
-            c = cols[i] + (DC[k] if k < 8 else 0)
-            if 0 <= r < nrows and 0 <= c < ncols:
-                mark[r * ncols + c] = 0
+            u = _around(rows[i], cols[i], k, nrows, ncols)
+            if u >= 0:
+                mark[u] = 0
     for i in range(count):
         mark[buf[i]] = 0
     return size, count
@@ -400,9 +404,11 @@ class DStarLitePlanner:
             self._size, more = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
                                         self._hk2, self._pos, self._size, True)
             exp += more
+        extras = {"repaired": repaired, "changed_cells": changed, "invalidated": invalidated, "km": self._km,
+                  "heuristic_weight": w}
         if self._gr[sr * ncols + sc, 0] == math.inf:
             return PlanResult.failure(PlanStatus.NO_PATH, expansions=exp, time_s=time.perf_counter() - t0,
-                                      extras={"repaired": repaired, "changed_cells": changed})
+                                      extras=extras)
         cells_rc, cost = _extract(m, res, sr, sc, gcell, self._gr)
         dt = time.perf_counter() - t0
         if cost == math.inf:  # cannot happen for a consistent search; never return a bad path
@@ -411,5 +417,4 @@ class DStarLitePlanner:
             return self.plan(field, start, goal)
         path = field.cell_centers(cells_rc[:, 0], cells_rc[:, 1])
         return PlanResult(PlanStatus.EXACT, path, cost, polyline_length(path), exp, dt,
-                          {"repaired": repaired, "changed_cells": changed, "invalidated": invalidated, "km": self._km,
-                           "heuristic_weight": w, "cells": len(cells_rc)})
+                          {**extras, "cells": len(cells_rc)})

@@ -23,6 +23,19 @@ def _lethal(m, r, c):
     return r < 0 or r >= nr or c < 0 or c >= nc or m[r, c] == INF
 
 
+@njit(cache=True, inline="always")
+def _first_line(u0, du):
+    """The first grid line ``k`` a coordinate starting at ``u0`` crosses moving by ``du``, the
+    step to the next one, and the segment parameter ``t`` of the crossing (``inf`` if none)."""
+    if du > 0.0:
+        k = math.floor(u0) + 1.0
+        return k, 1.0, (k - u0) / du
+    if du < 0.0:
+        k = math.ceil(u0) - 1.0
+        return k, -1.0, (k - u0) / du
+    return 0.0, 0.0, INF
+
+
 @njit(cache=True)
 def segment_integral(m, res, ox, oy, x0, y0, x1, y1):
     """Cost (s at 1 m/s) of the straight motion (x0, y0) -> (x1, y1) in metres over the time
@@ -40,26 +53,8 @@ def segment_integral(m, res, ox, oy, x0, y0, x1, y1):
         c = int(math.floor(u0))
         return INF if _lethal(m, r, c) else 0.0
     # next column / row line crossings, walked in order of t
-    if du > 0.0:
-        kc = math.floor(u0) + 1.0
-        sc = 1.0
-    elif du < 0.0:
-        kc = math.ceil(u0) - 1.0
-        sc = -1.0
-    else:
-        kc = 0.0
-        sc = 0.0
-    if dv > 0.0:
-        kr = math.floor(v0) + 1.0
-        sr = 1.0
-    elif dv < 0.0:
-        kr = math.ceil(v0) - 1.0
-        sr = -1.0
-    else:
-        kr = 0.0
-        sr = 0.0
-    tc = (kc - u0) / du if du != 0.0 else INF
-    tr = (kr - v0) / dv if dv != 0.0 else INF
+    kc, sc, tc = _first_line(u0, du)
+    kr, sr, tr = _first_line(v0, dv)
     total = 0.0
     t_prev = 0.0
     while True:
