@@ -1,0 +1,131 @@
+"""The simulator interface shared by every simulator plugin (DESIGN "Simulation and the mission loop").
+
+A simulator moves one robot through a scenario's world whose *true* obstacle slowdowns it knows
+and the planner never sees (:class:`SimWorld`). Its interface follows Gymnasium's: ``reset`` puts
+the robot at a pose, ``step`` applies a velocity command for ``dt_s`` seconds of simulated time and
+returns what the robot's own sensors report (:class:`Proprioception`). Simulators register
+through the ``vegplan_simulators`` hook and are made with :func:`vegplan.make_simulator`::
+
+    sim = vegplan.make_simulator("kinematic")
+    obs = sim.reset(SimWorld(scenario, scenario.true_slowdowns(rng)), scenario.start, seed=0)
+    obs = sim.step(Command(1.0, 0.0), 0.05)
+
+Units: metres, radians, seconds, m/s, rad/s. Simulated time starts at 0 on ``reset``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .scenario import Scenario
+from .types import Pose
+
+__all__ = ["Command", "Proprioception", "SimWorld", "Simulator"]
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """A velocity command to a differential-drive robot.
+
+    Attributes
+    ----------
+    v_mps : float
+        Forward speed (m/s), along the heading.
+    omega_radps : float
+        Turn rate (rad/s), counter-clockwise positive.
+    """
+
+    v_mps: float
+    omega_radps: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Proprioception:
+    """What the robot senses of itself after one control step.
+
+    Attributes
+    ----------
+    t_s : float
+        Simulated time (s) since ``reset``.
+    pose : Pose
+        The robot's pose (m, rad) from localisation (taken as exact).
+    commanded_mps : float
+        The forward speed commanded over the step (m/s).
+    achieved_mps : float
+        Body speed along the heading from odometry (m/s), with the simulator's noise.
+    wheel_mps : float
+        Mean wheel-encoder speed (wheel angular speed times radius, m/s); larger than
+        ``achieved_mps`` when the wheels slip.
+    """
+
+    t_s: float
+    pose: Pose
+    commanded_mps: float
+    achieved_mps: float
+    wheel_mps: float
+
+
+@dataclass(frozen=True, eq=False)  # holds an array
+class SimWorld:
+    """The hidden truth a simulator runs on: a scenario and the true slowdown of each obstacle.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    true_slowdowns : numpy.ndarray
+        One per obstacle (by index), in ``[0, 1]``: the fraction of commanded speed lost inside
+        it; 1 is solid. Never handed to a planner.
+    """
+
+    scenario: Scenario
+    true_slowdowns: np.ndarray
+
+    def __post_init__(self) -> None:
+        s = np.array(self.true_slowdowns, dtype=float, copy=True).ravel()
+        if s.shape != (len(self.scenario.obstacles),):
+            raise ValueError(f"need one true slowdown per obstacle ({len(self.scenario.obstacles)}), got {s.size}")
+        if s.size and (not np.all(np.isfinite(s)) or s.min() < 0.0 or s.max() > 1.0):
+            raise ValueError("true slowdowns must be finite and in [0, 1]")
+        s.setflags(write=False)
+        object.__setattr__(self, "true_slowdowns", s)
+
+    @classmethod
+    def draw(cls, scenario: Scenario, rng: np.random.Generator) -> "SimWorld":
+        """A world whose true slowdowns are drawn from each type's true distribution."""
+        return cls(scenario, scenario.true_slowdowns(rng))
+
+    def true_costs(self) -> np.ndarray:
+        """The true cost of each obstacle in costmap units, ``254 * slowdown``."""
+        return 254.0 * self.true_slowdowns
+
+
+@runtime_checkable
+class Simulator(Protocol):
+    """What :func:`vegplan.make_simulator` returns.
+
+    Implementations must be deterministic for a seed: the same world, start, seed and commands
+    give the same observations.
+    """
+
+    name: str
+
+    def reset(self, world: SimWorld, start: Pose, *, seed: int | None = None) -> Proprioception:
+        """Place the robot at ``start`` (m, rad) in ``world`` at rest; time restarts at 0."""
+        ...
+
+    def step(self, command: Command, dt_s: float) -> Proprioception:
+        """Apply ``command`` for ``dt_s`` seconds of simulated time; return the new sensing."""
+        ...
+
+    def close(self) -> None:
+        """Release resources (a physics server); the simulator may not be stepped again."""
+        ...
+
+
+def wrap_angle(a: float) -> float:
+    """``a`` (rad) wrapped into ``[-pi, pi)``."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
