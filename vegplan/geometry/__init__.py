@@ -10,10 +10,11 @@ from typing import TYPE_CHECKING
 from .footprint import HUSKY, Footprint
 from .raster import obstacle_cells
 
-__all__ = ["obstacle_cells", "Footprint", "HUSKY", "CollisionWorld"]
+__all__ = ["obstacle_cells", "Footprint", "HUSKY", "CollisionWorld", "ContactSensor"]
 
 if TYPE_CHECKING:
     from .collision import CollisionWorld
+    from .contact import ContactSensor
 
 
 def __getattr__(name: str):
@@ -21,4 +22,8 @@ def __getattr__(name: str):
         from . import collision
 
         return getattr(collision, name)
+    if name == "ContactSensor":
+        from . import contact
+
+        return contact.ContactSensor
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
