@@ -27,9 +27,10 @@ def _polys():
     return polys
 
 
-def test_overlaps_match_shapely_brute_force_on_random_poses():
+@pytest.mark.parametrize("broad_phase", ["strtree", "fcl"])
+def test_overlaps_match_shapely_brute_force_on_random_poses(broad_phase):
     polys = _polys()
-    sensor = ContactSensor(polys)
+    sensor = ContactSensor(polys, broad_phase=broad_phase)
     rng = np.random.default_rng(0)
     hits = 0
     for _ in range(600):
@@ -37,7 +38,7 @@ def test_overlaps_match_shapely_brute_force_on_random_poses():
         yaw = rng.uniform(-math.pi, math.pi)
         got = sensor.overlaps((x, y, yaw))
         want = _brute(polys, x, y, yaw)
-        # the broad phase may only drop contacts of negligible area (numerical touching)
+        # FCL may only drop contacts of negligible area (numerical touching)
         assert {k for k, a in want.items() if a > 1e-9} <= set(got)
         assert set(got) <= set(want)
         for k, a in got.items():
@@ -68,3 +69,5 @@ def test_scenario_polygons_and_empty_world():
         got = sensor.overlaps((c.x, c.y, 0.0))
         assert got == pytest.approx(_brute(polys, c.x, c.y, 0.0))
     assert ContactSensor([]).overlaps((0.0, 0.0, 0.0)) == {}
+    with pytest.raises(ValueError):
+        ContactSensor(polys, broad_phase="bvh")
