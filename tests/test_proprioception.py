@@ -1,0 +1,161 @@
+"""SlowdownMeter on hand-made sample streams, and the Measurement's costmap units."""
+
+import math
+
+import numpy as np
+import pytest
+
+from vegplan.proprioception import Measurement, SlowdownMeter
+from vegplan.simulator import Proprioception
+from vegplan.types import Pose
+
+DT = 0.05
+
+
+class Stream:
+    """Feeds a meter a robot driving along +x; the caller says what it overlaps and how fast it goes."""
+
+    def __init__(self, meter, yaw=0.0):
+        self.m, self.t, self.x, self.yaw = meter, 0.0, 0.0, yaw
+        self.out = []
+
+    def run(self, seconds, overlaps, achieved, commanded=1.0, omega=0.0):
+        for _ in range(int(round(seconds / DT))):
+            self.t += DT
+            self.x += achieved * DT
+            self.yaw += omega * DT
+            obs = Proprioception(self.t, Pose(self.x, 0.0, self.yaw), commanded, achieved, commanded)
+            m = self.m.feed(obs, overlaps(self.t) if callable(overlaps) else overlaps)
+            if m is not None:
+                self.out.append(m)
+        return self
+
+
+def test_measurement_costmap_units():
+    m = Measurement(3, 0.5, 0.04, 10, 1.0, 2.0)
+    assert m.cost == pytest.approx(127.0) and m.cost_std == pytest.approx(254 * 0.04)
+    assert not m.blocked
+
+
+def test_transient_is_skipped_and_mean_and_std_are_of_the_settled_samples():
+    meter = SlowdownMeter(settle_s=0.5, window_s=10.0)
+    s = Stream(meter).run(2.0, {}, 1.0)
+    # in the zone: a transient at 0.3 m/s for 0.5 s (skipped), then alternating 0.58/0.62 (s 0.42/0.38)
+    s.run(0.5, {4: 0.3}, 0.3)
+    rng_vals = []
+    for k in range(40):
+        v = 0.58 if k % 2 == 0 else 0.62
+        rng_vals.append(1 - v)
+        s.run(DT, {4: 0.3}, v)
+    assert s.out == []
+    s.run(1.0, {}, 1.0)  # leave the zone: emitted
+    assert len(s.out) == 1
+    m = s.out[0]
+    assert m.obstacle == 4 and not m.blocked
+    assert m.samples == 40
+    assert m.slowdown == pytest.approx(np.mean(rng_vals))
+    assert m.std == pytest.approx(np.std(rng_vals, ddof=1))
+    assert meter.measured == frozenset({4})
+
+
+def test_std_floor_and_clamping():
+    meter = SlowdownMeter(min_std=0.05)
+    s = Stream(meter).run(1.0, {}, 1.0).run(2.0, {1: 0.2}, 1.1).run(0.2, {}, 1.0)  # faster than commanded
+    assert s.out[0].slowdown == 0.0 and s.out[0].std == 0.05
+
+
+def test_attributed_to_the_largest_overlap_over_the_contact():
+    meter = SlowdownMeter(settle_s=0.5, window_s=10.0)
+
+    def overlaps(t):  # obstacle 7 is overlapped all along but shallowly, 2 briefly but deeply
+        return {7: 0.1, 2: 0.3} if 2.0 < t < 2.4 else {7: 0.1}
+    s = Stream(meter).run(1.0, {}, 1.0).run(1.5, overlaps, 0.7)
+    # leaving 2 (the largest overlap of the contact) ended the contact with the leader: the
+    # contact's samples (from 1.5 s on) are 2's
+    assert [m.obstacle for m in s.out] == [2]
+    assert s.out[0].slowdown == pytest.approx(0.3)
+    assert s.out[0].t0_s == pytest.approx(1.5 + DT, abs=1e-6)
+    # 7 then starts a contact of its own (settled anew) and is measured when left
+    s.run(2.0, overlaps, 0.5).run(0.5, {}, 1.0)
+    assert [m.obstacle for m in s.out] == [2, 7]
+    assert s.out[1].slowdown == pytest.approx(0.5)
+    assert s.out[1].t0_s >= 2.4 + 0.5
+
+
+def test_emitted_when_the_leader_is_left_even_if_others_remain():
+    meter = SlowdownMeter(settle_s=0.5, window_s=10.0)
+    s = Stream(meter).run(1.0, {}, 1.0).run(2.0, {0: 0.3, 1: 0.05}, 0.8).run(2.0, {1: 0.2}, 0.6)
+    # 0 led (0.3 > 0.05) and was left at t = 3: emitted for 0 with its 0.2 slowdown
+    assert [m.obstacle for m in s.out] == [0]
+    assert s.out[0].slowdown == pytest.approx(0.2)
+    s.run(1.0, {}, 1.0)
+    # then a new contact with 1 alone, settled again: its own samples only
+    assert [m.obstacle for m in s.out] == [0, 1]
+    assert s.out[1].slowdown == pytest.approx(0.4)
+    assert s.out[1].samples == pytest.approx((2.0 - DT - 0.5) / DT, abs=1.01)
+
+
+def test_window_emission_while_still_inside_and_once_per_instance():
+    meter = SlowdownMeter(settle_s=0.5, window_s=2.0)
+    s = Stream(meter).run(1.0, {}, 1.0).run(10.0, {5: 0.6}, 0.75)
+    assert len(s.out) == 1
+    m = s.out[0]
+    assert m.obstacle == 5 and m.slowdown == pytest.approx(0.25)
+    # emitted once 2 s of samples were in: about 1 + 0.5 + 2 s into the stream
+    assert m.t1_s == pytest.approx(3.5, abs=2 * DT)
+    assert m.t1_s - m.t0_s == pytest.approx(2.0 - DT, abs=1e-6)
+    # still inside for 6.5 s more, and back into it later: never again
+    s.run(1.0, {}, 1.0).run(5.0, {5: 0.6}, 0.5).run(1.0, {}, 1.0)
+    assert len(s.out) == 1
+    assert not meter.in_contact
+
+
+def test_unsteady_samples_are_skipped():
+    meter = SlowdownMeter(settle_s=0.2, window_s=100.0, steady_s=0.3)
+    s = Stream(meter).run(1.0, {}, 1.0)
+    s.run(1.0, {3: 0.3}, 0.9)                           # steady: slowdown 0.1
+    s.run(1.0, {3: 0.3}, 0.0, omega=1.0)                # turning: ignored
+    s.run(0.25, {3: 0.3}, 0.0, commanded=0.5)           # just slowed: not yet steady, ignored
+    s.run(1.0, {3: 0.3}, 0.45, commanded=0.5)           # steady at 0.5 m/s: slowdown 0.1
+    s.run(0.5, {}, 1.0)
+    assert len(s.out) == 1
+    assert s.out[0].slowdown == pytest.approx(0.1)
+    # 1 s minus the settling at the first, 1 s minus the steadiness wait at the second
+    assert s.out[0].samples == pytest.approx(round((1.0 - 0.2) / DT) + 1 + round((1.0 - 0.3 + 0.25) / DT), abs=2)
+
+
+def test_blocked_is_a_slowdown_of_one_for_the_obstacle_entered_last():
+    meter = SlowdownMeter(blocked_after_s=1.5, min_progress_m=0.05)
+    s = Stream(meter).run(1.0, {}, 1.0).run(1.0, {0: 0.5}, 0.8)      # in grass
+    s.run(3.0, {0: 0.5, 9: 0.002}, 0.0)                               # a trunk stops it
+    assert len(s.out) == 1
+    m = s.out[0]
+    assert m.blocked and m.slowdown == 1.0 and m.cost == 254.0 and m.obstacle == 9
+    assert m.t1_s - m.t0_s == pytest.approx(1.5, abs=DT + 1e-9)
+    assert 9 in meter.measured and 0 not in meter.measured
+
+
+def test_not_blocked_when_not_commanded_or_slow_but_moving():
+    meter = SlowdownMeter(blocked_after_s=1.5, min_progress_m=0.05, window_s=100.0)
+    s = Stream(meter).run(1.0, {}, 1.0)
+    s.run(3.0, {0: 0.5}, 0.0, commanded=0.0)   # standing still, nothing commanded: not blocked
+    s.run(3.0, {0: 0.5}, 0.05)                 # 0.075 m per 1.5 s: slow but moving
+    assert s.out == []
+    s.run(0.5, {}, 1.0)
+    assert len(s.out) == 1 and not s.out[0].blocked and s.out[0].slowdown == pytest.approx(0.95)
+
+
+def test_grazing_contact_gives_nothing_and_leaves_it_unmeasured():
+    meter = SlowdownMeter(settle_s=0.5)
+    s = Stream(meter).run(1.0, {}, 1.0).run(0.4, {2: 0.01}, 0.9).run(1.0, {}, 1.0)
+    assert s.out == [] and meter.measured == frozenset()
+    s.run(2.0, {2: 0.2}, 0.9).run(0.2, {}, 1.0)
+    assert [m.obstacle for m in s.out] == [2]
+
+
+def test_bad_options():
+    with pytest.raises(ValueError):
+        SlowdownMeter(window_s=0.0)
+    with pytest.raises(ValueError):
+        SlowdownMeter(min_samples=0)
+    assert math.isfinite(SlowdownMeter().settle_s)

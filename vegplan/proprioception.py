@@ -1,0 +1,247 @@
+"""Measuring an obstacle's slowdown from proprioception (DESIGN "Cost model").
+
+A :class:`SlowdownMeter` is fed, every control step, the robot's :class:`~vegplan.simulator.
+Proprioception` and the obstacles its footprint overlaps (index -> area, m^2, as
+:meth:`vegplan.geometry.ContactSensor.overlaps` gives). It returns a :class:`Measurement` when it
+has measured an obstacle, else None. Pure python and numpy: no I/O.
+
+Semantics
+---------
+- **Contact.** A contact is an unbroken run of feeds in which the footprint overlaps at least one
+  obstacle that is not yet measured (:attr:`SlowdownMeter.measured`). Over a contact the meter
+  keeps each obstacle's largest overlap area; the obstacle with the largest is the contact's
+  *leader*, to which slowdown samples are attributed.
+- **Samples.** A feed gives a sample ``clamp(1 - achieved_mps / commanded_mps, 0, 1)`` only once
+  the contact is ``settle_s`` old (the speed transient on entering is skipped) and while the
+  command is *steady*: commanded speed at least ``min_command_mps``, within ``steady_tol``
+  (relative) of its value for the last ``steady_s`` seconds, and the heading turning slower than
+  ``max_turn_radps`` (from consecutive poses) over that time. Turning and slowing (for a curve, a
+  stop) reset the steadiness clock.
+- **Emission.** The measurement is the samples' mean with ``std = max(sample std, min_std)``
+  (slowdown units), attributed to the leader. It is emitted when the leader is no longer
+  overlapped (the contact with it ended) or as soon as ``window_s`` seconds of samples are in, so
+  that a planner can react while the robot is still inside a large patch. A contact that ends with
+  fewer than ``min_samples`` samples gives nothing (a grazed corner): the obstacle stays
+  unmeasured and a later contact may measure it.
+- **Blocked.** If in contact the robot moves less than ``min_progress_m`` over ``blocked_after_s``
+  seconds during which the command stayed at least ``min_command_mps``, the meter emits slowdown 1
+  (``blocked=True``, std ``min_std``) for the overlapped unmeasured obstacle entered last in the
+  contact (ties: the larger overlap): a robot driving through grass into a trunk is stopped by the
+  trunk, not by the grass.
+- **Once.** An obstacle is measured once; after any emission the contact restarts (with a new
+  settling period) if unmeasured obstacles are still overlapped. At most one measurement per feed.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from .simulator import Proprioception, wrap_angle
+
+__all__ = ["Measurement", "SlowdownMeter", "LETHAL_COST"]
+
+LETHAL_COST = 254.0
+"""Costmap units of slowdown 1 (Nav2's lethal)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    """A measured slowdown of one obstacle instance.
+
+    Attributes
+    ----------
+    obstacle : int
+        Obstacle index (in its scenario).
+    slowdown : float
+        Mean slowdown in ``[0, 1]``: the fraction of commanded speed lost.
+    std : float
+        Its uncertainty (slowdown units), at least the meter's ``min_std``.
+    samples : int
+        Number of samples averaged.
+    t0_s, t1_s : float
+        Simulated time (s) of the first and last sample.
+    blocked : bool
+        True when the robot could not progress (slowdown 1, a solid obstacle).
+    """
+
+    obstacle: int
+    slowdown: float
+    std: float
+    samples: int
+    t0_s: float
+    t1_s: float
+    blocked: bool = False
+
+    @property
+    def cost(self) -> float:
+        """The measured cost, costmap units (``254 * slowdown``)."""
+        return LETHAL_COST * self.slowdown
+
+    @property
+    def cost_std(self) -> float:
+        """Its standard deviation, costmap units (``254 * std``)."""
+        return LETHAL_COST * self.std
+
+
+class SlowdownMeter:
+    """Turns proprioception during contacts into slowdown measurements (see the module's semantics).
+
+    Parameters
+    ----------
+    settle_s : float
+        Time (s) skipped at the start of a contact.
+    window_s : float
+        Seconds of samples after which a measurement is emitted while still in contact.
+    blocked_after_s : float
+        Time (s) without progress, while commanded to move, after which the robot is blocked.
+    min_progress_m : float
+        Displacement (m) below which the robot made no progress over ``blocked_after_s``.
+    min_std : float
+        Floor of a measurement's std (slowdown units).
+    min_command_mps : float
+        Smallest commanded speed (m/s) that gives samples (and counts as "commanded to move").
+    steady_s : float
+        How long (s) the command must have been steady for a sample.
+    steady_tol : float
+        Relative change of the commanded speed that breaks steadiness.
+    max_turn_radps : float
+        Heading rate (rad/s) above which the robot is turning (not steady).
+    min_samples : int
+        Fewest samples for a (non-blocked) measurement when a contact ends.
+    """
+
+    def __init__(self, settle_s: float = 0.5, window_s: float = 3.0, blocked_after_s: float = 1.5,
+                 min_progress_m: float = 0.05, min_std: float = 0.02, min_command_mps: float = 0.1,
+                 steady_s: float = 0.3, steady_tol: float = 0.05, max_turn_radps: float = 0.3,
+                 min_samples: int = 3) -> None:
+        for n, v in (("settle_s", settle_s), ("steady_s", steady_s), ("min_std", min_std),
+                     ("steady_tol", steady_tol)):
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{n} must be finite and >= 0, got {v!r}")
+        for n, v in (("window_s", window_s), ("blocked_after_s", blocked_after_s),
+                     ("min_progress_m", min_progress_m), ("min_command_mps", min_command_mps),
+                     ("max_turn_radps", max_turn_radps)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{n} must be finite and > 0, got {v!r}")
+        if int(min_samples) < 1:
+            raise ValueError(f"min_samples must be >= 1, got {min_samples!r}")
+        self.settle_s = float(settle_s)
+        self.window_s = float(window_s)
+        self.blocked_after_s = float(blocked_after_s)
+        self.min_progress_m = float(min_progress_m)
+        self.min_std = float(min_std)
+        self.min_command_mps = float(min_command_mps)
+        self.steady_s = float(steady_s)
+        self.steady_tol = float(steady_tol)
+        self.max_turn_radps = float(max_turn_radps)
+        self.min_samples = int(min_samples)
+        self._measured: set[int] = set()
+        self._prev: Proprioception | None = None
+        self._cmd_ref = 0.0
+        self._steady_since = math.inf
+        self._reset_contact()
+
+    @property
+    def measured(self) -> frozenset[int]:
+        """Indices of the obstacles measured so far."""
+        return frozenset(self._measured)
+
+    @property
+    def in_contact(self) -> bool:
+        """True while the footprint overlaps an unmeasured obstacle."""
+        return self._t_start is not None
+
+    def _reset_contact(self) -> None:
+        self._t_start: float | None = None
+        self._max_area: dict[int, float] = {}
+        self._entered: dict[int, int] = {}
+        self._samples: list[float] = []
+        self._t_samples: list[float] = []
+        self._sampled_s = 0.0
+        self._track: deque[tuple[float, float, float]] = deque()
+
+    def _update_steadiness(self, obs: Proprioception) -> float:
+        prev = self._prev
+        dt = obs.t_s - prev.t_s if prev is not None else 0.0
+        c = obs.commanded_mps
+        if c < self.min_command_mps or abs(c - self._cmd_ref) > self.steady_tol * max(abs(self._cmd_ref), 1e-9):
+            self._cmd_ref = c
+            self._steady_since = obs.t_s if c >= self.min_command_mps else math.inf
+        if prev is not None and dt > 0:
+            if abs(wrap_angle(obs.pose.yaw - prev.pose.yaw)) / dt > self.max_turn_radps:
+                self._steady_since = math.inf if c < self.min_command_mps else obs.t_s
+        return dt
+
+    def feed(self, obs: Proprioception, overlaps: Mapping[int, float]) -> Measurement | None:
+        """Take one control step's sensing and overlaps (obstacle index -> area, m^2).
+
+        Returns
+        -------
+        Measurement or None
+            A measurement when one is complete (see the module's semantics).
+        """
+        dt = self._update_steadiness(obs)
+        self._prev = obs
+        cur = {int(i): float(a) for i, a in overlaps.items() if a > 0.0 and int(i) not in self._measured}
+        if self._t_start is None:
+            if not cur:
+                return None
+            self._t_start = obs.t_s
+        elif not cur:
+            m = self._emit_leader(obs.t_s)
+            self._reset_contact()
+            return m
+        for i, a in cur.items():
+            if a > self._max_area.get(i, 0.0):
+                self._max_area[i] = a
+            if i not in self._entered:
+                self._entered[i] = len(self._entered)
+        leader = self._leader()
+        if leader not in cur:  # the contact with the leader ended, others go on
+            m = self._emit_leader(obs.t_s)
+            self._reset_contact()
+            return m
+        # blocked?
+        if obs.commanded_mps >= self.min_command_mps:
+            self._track.append((obs.t_s, obs.pose.x, obs.pose.y))
+            while len(self._track) > 1 and self._track[1][0] <= obs.t_s - self.blocked_after_s:
+                self._track.popleft()
+            t0, x0, y0 = self._track[0]
+            if obs.t_s - t0 >= self.blocked_after_s - 1e-9 and \
+                    math.hypot(obs.pose.x - x0, obs.pose.y - y0) < self.min_progress_m:
+                k = max(cur, key=lambda i: (self._entered[i], cur[i]))
+                self._measured.add(k)
+                m = Measurement(k, 1.0, self.min_std, len(self._track), t0, obs.t_s, blocked=True)
+                self._reset_contact()
+                return m
+        else:
+            self._track.clear()
+        # a settled, steady sample?
+        if (obs.t_s - self._t_start >= self.settle_s - 1e-9 and obs.t_s - self._steady_since >= self.steady_s - 1e-9
+                and obs.commanded_mps >= self.min_command_mps):
+            self._samples.append(min(max(1.0 - obs.achieved_mps / obs.commanded_mps, 0.0), 1.0))
+            self._t_samples.append(obs.t_s)
+            self._sampled_s += dt
+            if self._sampled_s >= self.window_s - 1e-9 and len(self._samples) >= self.min_samples:
+                m = self._emit_leader(obs.t_s)
+                self._reset_contact()
+                return m
+        return None
+
+    def _leader(self) -> int:
+        return max(self._max_area, key=lambda i: (self._max_area[i], -i))
+
+    def _emit_leader(self, t_s: float) -> Measurement | None:
+        if not self._max_area or len(self._samples) < self.min_samples:
+            return None
+        k = self._leader()
+        s = np.asarray(self._samples)
+        std = float(s.std(ddof=1)) if len(s) > 1 else 0.0
+        self._measured.add(k)
+        return Measurement(k, float(s.mean()), max(std, self.min_std), len(s),
+                           self._t_samples[0], self._t_samples[-1], blocked=False)
