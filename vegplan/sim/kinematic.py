@@ -1,0 +1,227 @@
+"""A kinematic Husky: a unicycle with the robot's limits, exact vegetation slowdowns, blocking solids.
+
+The model, per integration substep of at most ``max_substep_s``:
+
+- **Limits.** The commanded speed is clipped to ``+-max_speed_mps`` (Husky: 1.0 m/s) and the turn
+  rate to ``+-max_omega_radps`` (2.0 rad/s); the wheel speed ``v_w`` and turn rate then move
+  towards them at no more than ``max_accel_mps2`` (3.0 m/s^2) and ``max_alpha_radps2``
+  (6.0 rad/s^2). These are the limits of Clearpath's ``husky_control`` velocity smoother.
+- **Vegetation.** The body moves at ``v_w * (1 - s)`` where ``s`` is the largest true slowdown of
+  the non-solid obstacles the footprint overlaps at the start of the substep; the turn rate is not
+  slowed. The wheels (``wheel_mps``) keep turning at ``v_w``: the difference is the slip.
+- **Solids** (true slowdown 1) block. A substep is taken whole if the footprint's total overlap
+  with solid polygons afterwards is at most ``max(solid_contact_m2, overlap before)``; otherwise the
+  largest fraction of its translation (with the new heading) that satisfies this is taken
+  (bisection), so the robot stops in touch with the solid, overlapping it by a sliver
+  (at most ``solid_contact_m2``, 0.003 m^2 by default: about 4 mm across the Husky's width),
+  which is what contact sensing and the slowdown meter see. If turning alone would push deeper
+  (turning in place with a corner at a wall), the robot is pushed straight away from the overlap
+  (the way a bumper would) by the least distance, up to ``max_pushout_m``, that satisfies it; if
+  none does, the substep is refused and the robot stays put. Backing out is always allowed, as it
+  lowers the overlap.
+- **Sensing.** ``achieved_mps`` is the displacement along the heading over the step divided by
+  its duration, plus Gaussian noise of ``odometry_noise_mps`` (from the generator seeded by
+  ``reset``); the pose itself stays exact. ``wheel_mps`` is the mean wheel speed.
+
+Deterministic for a seed; a step is one contact query per substep (a few microseconds on open
+ground, tens near obstacles).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from ..geometry.contact import ContactSensor
+from ..geometry.footprint import HUSKY, Footprint
+from ..simulator import Command, Proprioception, SimWorld, wrap_angle
+from ..types import Pose, as_pose
+
+__all__ = ["KinematicSimulator"]
+
+log = logging.getLogger(__name__)
+
+
+class KinematicSimulator:
+    """A unicycle Husky with exact zone slowdowns and blocking solid obstacles (see the module).
+
+    Parameters
+    ----------
+    odometry_noise_mps : float
+        Standard deviation (m/s) of the Gaussian noise on ``achieved_mps``.
+    max_speed_mps, max_accel_mps2 : float
+        Forward speed (m/s) and acceleration (m/s^2) limits.
+    max_omega_radps, max_alpha_radps2 : float
+        Turn rate (rad/s) and angular acceleration (rad/s^2) limits.
+    solid_contact_m2 : float
+        How deep (as overlap area, m^2) the footprint may press into a solid obstacle.
+    max_pushout_m : float
+        Largest push (m) away from a solid that a turn may cause.
+    max_substep_s : float
+        Longest integration substep (s); a step is split into equal substeps no longer than this.
+    footprint : Footprint
+        The robot's footprint (default the Husky's 0.99 m x 0.67 m).
+    """
+
+    name = "kinematic"
+
+    def __init__(self, odometry_noise_mps: float = 0.02, max_speed_mps: float = 1.0, max_accel_mps2: float = 3.0,
+                 max_omega_radps: float = 2.0, max_alpha_radps2: float = 6.0, solid_contact_m2: float = 0.003,
+                 max_pushout_m: float = 0.2, max_substep_s: float = 0.05, footprint: Footprint = HUSKY) -> None:
+        if not (math.isfinite(odometry_noise_mps) and odometry_noise_mps >= 0):
+            raise ValueError(f"odometry_noise_mps must be finite and >= 0, got {odometry_noise_mps!r}")
+        for n, v in (("max_speed_mps", max_speed_mps), ("max_accel_mps2", max_accel_mps2),
+                     ("max_omega_radps", max_omega_radps), ("max_alpha_radps2", max_alpha_radps2),
+                     ("solid_contact_m2", solid_contact_m2), ("max_pushout_m", max_pushout_m),
+                     ("max_substep_s", max_substep_s)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{n} must be finite and > 0, got {v!r}")
+        self.odometry_noise_mps = float(odometry_noise_mps)
+        self.max_speed_mps = float(max_speed_mps)
+        self.max_accel_mps2 = float(max_accel_mps2)
+        self.max_omega_radps = float(max_omega_radps)
+        self.max_alpha_radps2 = float(max_alpha_radps2)
+        self.solid_contact_m2 = float(solid_contact_m2)
+        self.max_pushout_m = float(max_pushout_m)
+        self.max_substep_s = float(max_substep_s)
+        self.footprint = footprint
+        self._world: SimWorld | None = None
+        self._sensor: ContactSensor | None = None
+        self._sensor_key: object = None
+        self._closed = False
+
+    # -- Simulator protocol ----------------------------------------------------------------------
+    def reset(self, world: SimWorld, start: Pose, *, seed: int | None = None) -> Proprioception:
+        """Place the robot at rest at ``start`` (m, rad) in ``world``; time restarts at 0.
+
+        ``seed`` seeds the odometry noise (``numpy.random.default_rng(seed)``).
+        """
+        if self._closed:
+            raise RuntimeError("simulator is closed")
+        start = as_pose(start, "start")
+        polys = [o.polygon for o in world.scenario.obstacles]
+        key = (id(world.scenario), self.footprint)
+        if self._sensor is None or self._sensor_key != key:
+            self._sensor = ContactSensor(polys, self.footprint)
+            self._sensor_key = key
+        self._world = world
+        self._polys = self._sensor.polygons
+        self._slow = np.asarray(world.true_slowdowns, dtype=float)
+        self._solid = self._slow >= 1.0
+        self._any_solid = bool(self._solid.any())
+        self._rng = np.random.default_rng(seed)
+        self._x, self._y, self._yaw = start.x, start.y, wrap_angle(start.yaw)
+        self._v = 0.0
+        self._w = 0.0
+        self._t = 0.0
+        self._over = self._sensor.overlaps((self._x, self._y, self._yaw))
+        return Proprioception(0.0, Pose(self._x, self._y, self._yaw), 0.0, 0.0, 0.0)
+
+    def step(self, command: Command, dt_s: float) -> Proprioception:
+        """Apply ``command`` (m/s, rad/s) for ``dt_s`` s; return the sensing at the end of the step."""
+        if self._world is None or self._sensor is None:
+            raise RuntimeError("call reset() before step()")
+        if not (math.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
+        v_cmd, w_cmd = float(command.v_mps), float(command.omega_radps)
+        if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
+            raise ValueError(f"command must be finite, got {command}")
+        v_tgt = min(max(v_cmd, -self.max_speed_mps), self.max_speed_mps)
+        w_tgt = min(max(w_cmd, -self.max_omega_radps), self.max_omega_radps)
+        n = max(1, math.ceil(dt_s / self.max_substep_s - 1e-9))
+        h = dt_s / n
+        along = 0.0
+        wheel = 0.0
+        for _ in range(n):
+            dv = self.max_accel_mps2 * h
+            self._v = min(max(v_tgt, self._v - dv), self._v + dv)
+            dw = self.max_alpha_radps2 * h
+            self._w = min(max(w_tgt, self._w - dw), self._w + dw)
+            s = 0.0
+            for i in self._over:
+                if not self._solid[i] and self._slow[i] > s:
+                    s = float(self._slow[i])
+            v_body = self._v * (1.0 - s)
+            yaw0 = self._yaw
+            yaw1 = yaw0 + self._w * h
+            mid = yaw0 + 0.5 * self._w * h
+            dx, dy = v_body * h * math.cos(mid), v_body * h * math.sin(mid)
+            x1, y1 = self._x + dx, self._y + dy
+            over1 = self._sensor.overlaps((x1, y1, yaw1))
+            if self._any_solid:
+                x1, y1, yaw1, over1 = self._resolve_solids(dx, dy, yaw1, over1)
+            along += (x1 - self._x) * math.cos(mid) + (y1 - self._y) * math.sin(mid)
+            wheel += self._v
+            self._x, self._y, self._yaw = x1, y1, wrap_angle(yaw1)
+            self._over = over1
+        self._t += dt_s
+        achieved = along / dt_s
+        if self.odometry_noise_mps > 0:
+            achieved += float(self._rng.normal(0.0, self.odometry_noise_mps))
+        return Proprioception(self._t, Pose(self._x, self._y, self._yaw), v_cmd, achieved, wheel / n)
+
+    def close(self) -> None:
+        """Release the contact sensor; the simulator may not be stepped again."""
+        self._closed = True
+        self._world = None
+        self._sensor = None
+
+    # -- extras ----------------------------------------------------------------------------------
+    @property
+    def pose(self) -> Pose:
+        """The robot's exact pose (m, rad)."""
+        return Pose(self._x, self._y, self._yaw)
+
+    @property
+    def contacts(self) -> dict[int, float]:
+        """Obstacle index -> overlap area (m^2) of the footprint at the current pose."""
+        return dict(self._over)
+
+    # -- solids ----------------------------------------------------------------------------------
+    def _solid_area(self, over: dict[int, float]) -> float:
+        return sum(a for i, a in over.items() if self._solid[i])
+
+    def _resolve_solids(self, dx: float, dy: float, yaw1: float,
+                        over1: dict[int, float]) -> tuple[float, float, float, dict[int, float]]:
+        assert self._sensor is not None
+        allowed = max(self.solid_contact_m2, self._solid_area(self._over))
+        if self._solid_area(over1) <= allowed:
+            return self._x + dx, self._y + dy, yaw1, over1
+        sensor, x0, y0 = self._sensor, self._x, self._y
+        # rotation alone, then the largest fraction of the translation
+        over_r = sensor.overlaps((x0, y0, yaw1))
+        if self._solid_area(over_r) <= allowed:
+            lo, hi, best = 0.0, 1.0, over_r
+            for _ in range(10):
+                f = 0.5 * (lo + hi)
+                o = sensor.overlaps((x0 + f * dx, y0 + f * dy, yaw1))
+                if self._solid_area(o) <= allowed:
+                    lo, best = f, o
+                else:
+                    hi = f
+            return x0 + lo * dx, y0 + lo * dy, yaw1, best
+        # turning presses into a solid: push straight away from the overlap
+        fp = Polygon(self.footprint.corners(x0, y0, yaw1))
+        parts = [fp.intersection(self._polys[i]) for i in over_r if self._solid[i]]
+        c = shapely.union_all(parts).centroid
+        ux, uy = x0 - c.x, y0 - c.y
+        norm = math.hypot(ux, uy)
+        if norm > 1e-12:
+            ux, uy = ux / norm, uy / norm
+            o = sensor.overlaps((x0 + self.max_pushout_m * ux, y0 + self.max_pushout_m * uy, yaw1))
+            if self._solid_area(o) <= allowed:
+                lo, hi, best = 0.0, self.max_pushout_m, o
+                for _ in range(10):
+                    d = 0.5 * (lo + hi)
+                    o = sensor.overlaps((x0 + d * ux, y0 + d * uy, yaw1))
+                    if self._solid_area(o) <= allowed:
+                        hi, best = d, o
+                    else:
+                        lo = d
+                return x0 + hi * ux, y0 + hi * uy, yaw1, best
+        log.debug("kinematic: substep refused at (%.3f, %.3f): turning would press into a solid", x0, y0)
+        return x0, y0, self._yaw, self._over
