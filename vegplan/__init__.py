@@ -20,6 +20,8 @@ Examples
 
 from __future__ import annotations
 
+import logging
+
 from .beliefs import Belief, BeliefDB, InstanceCosts, bayes_update
 from .costmap import ScenarioCostmap, costmap_for
 from .costs import FREE, LETHAL, GridCostField, time_multiplier
@@ -33,6 +35,10 @@ from .specs import PlannerSpec, SimulatorSpec
 from .types import PlanResult, PlanStatus, Pose
 
 __version__ = "0.1.0"
+
+# A library prints nothing: without this, Python's last-resort handler would show warnings on
+# stderr when the application configured no logging.
+logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = [
     "Belief", "BeliefDB", "InstanceCosts", "bayes_update",

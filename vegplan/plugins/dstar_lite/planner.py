@@ -36,13 +36,16 @@ __all__ = ["DStarLitePlanner"]
 
 log = logging.getLogger(__name__)
 
-DEFAULT_RESTART_FRACTION = 0.08
-"""Repair when at most this fraction of the cells changed, else search afresh. Measured by
-``benchmarks/bench_grid.py`` on 500 x 500 random-cost grids (fresh searches settling the map):
-when the changes come as obstacles (disks, what a belief update produces), repair costs 0.17x a
-fresh search at 0.5 to 1 % of the cells changed, 0.5x at 2 %, 0.8x at 5 %, 1.05x at 10 % and 1.5x
-at 20 %, so the break-even is near 9 %; changes scattered cell by cell are the worst case, where
-repair costs 1.1x a fresh search already at 0.5 %."""
+REPAIR_EXPANSIONS_PER_CHANGED_CELL = 10.0
+"""What repairing costs per changed cell, in expansions of a fresh search (measured by
+``benchmarks/bench_grid.py``: on settled 500 x 500 maps with obstacle-shaped changes, repair costs
+about as much as a fresh settling search once a tenth of the cells changed). With
+``restart_fraction="auto"`` the planner repairs while ``changed cells x`` this constant stays
+below the expansions its last fresh search needed to reach the start, and searches afresh
+(goal-directed, not settling) otherwise."""
+
+_KEY_TOL = 1e-9
+"""Relative tolerance under which a key counts as equal to the start's (see ``_compute``)."""
 
 
 @njit(cache=True, inline="always")
@@ -93,8 +96,12 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, exhaust=F
     while size > 0:
         top = hc[0]
         t1, t2 = hk1[0], hk2[0]
-        ks1, ks2 = _key(gr, s, sr, sc, ncols, km, res, w)
-        top_less = t1 < ks1 or (t1 == ks1 and t2 < ks2)
+        ks1, _ = _key(gr, s, sr, sc, ncols, km, res, w)
+        # A cell on an optimal path from the start has k1 equal to the start's in exact arithmetic
+        # (g + h along a straight run of open ground), and its smaller k2 must get it expanded;
+        # rounding (km, sums in another order) can put it a few ulps above. Within a relative
+        # tolerance, treat the top as below the start: expanding one cell too many is always safe.
+        top_less = ks1 == INF or t1 <= ks1 + _KEY_TOL * max(1.0, ks1)
         if not exhaust and not top_less and gr[s, 1] == gr[s, 0]:  # the start itself must be consistent
             break
         kn1, kn2 = _key(gr, top, sr, sc, ncols, km, res, w)
@@ -162,6 +169,8 @@ def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, po
     # the others before the start is settled. A dependant past that bound keeps its g and is
     # queued as underconsistent, for D* Lite's own raise handling should it ever be reached.
     ks = min(gr[s, 0], gr[s, 1]) + km
+    if ks != INF:
+        ks += _KEY_TOL * max(1.0, ks)  # as in _compute: err towards invalidating
     # 1. candidates: falling values are handled now, rising ones become raise seeds
     for i in range(rows.size):
         for k in range(9):
@@ -272,30 +281,40 @@ class DStarLitePlanner:
     ----------
     heuristic_weight : float
         epsilon >= 1 on the octile heuristic; 1 is optimal.
-    restart_fraction : float
-        When more than this fraction of the grid's cells changed since the last call, search
-        afresh instead of repairing (default :data:`DEFAULT_RESTART_FRACTION`).
+    restart_fraction : float or "auto"
+        When to search afresh instead of repairing after the field changed. ``"auto"`` (default):
+        repair while the changed cells times :data:`REPAIR_EXPANSIONS_PER_CHANGED_CELL` stay
+        below the expansions the last fresh search needed to reach the start (what a fresh
+        search would cost again), so a belief update that redraws a whole obstacle type (a
+        fifth of a dense map) restarts and the change of one obstacle repairs. A number in
+        ``[0, 1]``: repair when at most that fraction of the grid's cells changed (``1``: always
+        repair, ``0``: always start over).
     settle_all : bool
-        After a fresh search, keep expanding until every reachable cell is settled (default
-        True). The fresh search then costs about 1.5x as much, and a repair after a cost
-        *increase* about a fifth: when the start's cost rises, a search stopped at the start must
-        sweep the whole band of its frontier between the old and the new start key, which with
-        the octile heuristic on costly ground is a tenth of a search from scratch; a settled map
-        has no such frontier. Measured in ``benchmarks/bench_grid.py``. A settled map is
-        exact whatever ``heuristic_weight``: the weight then speeds up repairs only.
+        After the first search for a goal, keep expanding until every reachable cell is settled
+        (default True). That search then costs the whole map (about 1.5x a goal-directed one on
+        open maps, more on large ones), and a later repair after a cost *increase* on the way
+        about a fifth: when the start's cost rises, a search stopped at the start must sweep the
+        whole band of its frontier between the old and the new start key, which with the octile
+        heuristic on costly ground is a tenth of a search from scratch; a settled map has no such
+        frontier. Searches afresh forced later by large changes are goal-directed: settling
+        again would cost many times a fresh A* at each belief update. Measured in
+        ``benchmarks/bench_grid.py`` and ``benchmarks/bench_scale.py``. A settled map is exact
+        whatever ``heuristic_weight``.
 
     Notes
     -----
     State between calls: 40 bytes per cell (g and rhs side by side, two heap keys: 8 each; heap
-    cell and heap slot: 4 each), plus 9 bytes per cell of scratch once it has repaired (49 in
-    all). It starts over when the field object, its shape or the goal cell changes.
-    ``extras`` reports ``repaired`` (bool), ``changed_cells`` and ``km``.
+    cell and heap slot: 4 each), plus 5 bytes per cell of scratch once it has repaired.
+    It starts over when the field object, its shape or the goal cell changes. Key comparisons
+    against the start's key allow a relative rounding tolerance of 1e-9, erring towards
+    expanding (``_compute``). ``extras`` reports ``repaired`` (bool), ``settled`` (bool),
+    ``changed_cells``, ``invalidated`` and ``km``.
 
     Examples
     --------
     >>> import numpy as np
     >>> from vegplan import GridCostField
-    >>> f = GridCostField(np.zeros((10, 10)))  # one changed cell is 1 % of it: repaired
+    >>> f = GridCostField(np.zeros((10, 10)))
     >>> p = DStarLitePlanner()
     >>> p.plan(f, (0.5, 0.5), (4.5, 0.5)).cost
     4.0
@@ -307,16 +326,29 @@ class DStarLitePlanner:
 
     name = "dstar_lite"
 
-    def __init__(self, heuristic_weight: float = 1.0, restart_fraction: float = DEFAULT_RESTART_FRACTION,
+    def __init__(self, heuristic_weight: float = 1.0, restart_fraction: float | str = "auto",
                  settle_all: bool = True) -> None:
         w = float(heuristic_weight)
         if not math.isfinite(w) or w < 1.0:
             raise ValueError(f"heuristic_weight must be a finite number >= 1, got {heuristic_weight!r}")
-        rf = float(restart_fraction)
-        if not 0.0 <= rf <= 1.0:
-            raise ValueError(f"restart_fraction must be in [0, 1], got {restart_fraction!r}")
+        rf: float | None
+        if restart_fraction is None or restart_fraction == "auto":
+            rf = None
+        else:
+            if isinstance(restart_fraction, bool):
+                raise ValueError(f"restart_fraction must be 'auto' or a number in [0, 1], got {restart_fraction!r}")
+            try:
+                rf = float(restart_fraction)
+            except (TypeError, ValueError):
+                raise ValueError(f"restart_fraction must be 'auto' or a number in [0, 1], "
+                                 f"got {restart_fraction!r}") from None
+            if not 0.0 <= rf <= 1.0:
+                raise ValueError(f"restart_fraction must be 'auto' or a number in [0, 1], got {restart_fraction!r}")
+        if not isinstance(settle_all, (bool, np.bool_)):
+            raise ValueError(f"settle_all must be true or false, got {settle_all!r}")
         self.heuristic_weight = w
-        self.restart_fraction = rf
+        self.restart_fraction = "auto" if rf is None else rf
+        self._rf = rf
         self.settle_all = bool(settle_all)
         self._field_ref: weakref.ref[GridCostField] | None = None
         self._shape: tuple[int, int] | None = None
@@ -325,15 +357,16 @@ class DStarLitePlanner:
         self._last = (0, 0)
         self._km = 0.0
         self._size = 0
+        self._fresh_expansions = 0  # expansions the last fresh search needed to reach the start
         self._mark: np.ndarray | None = None  # repair scratch, allocated on the first repair
-        self._buf = np.empty(0, dtype=np.int64)
+        self._buf = np.empty(0, dtype=np.int32)
 
     def warm_up(self) -> float:
         """Compile the search and repair (or load them from numba's disk cache), on a private
         planner so that this one's state is untouched; returns the seconds taken."""
         t0 = time.perf_counter()
         f = GridCostField(np.zeros((3, 3)))
-        p = DStarLitePlanner()
+        p = DStarLitePlanner(restart_fraction=1.0)
         p.plan(f, (0.5, 0.5), (2.5, 2.5))
         f.set_costs([1], [1], 100.0)
         p.plan(f, (0.5, 1.5), (2.5, 2.5))
@@ -360,6 +393,11 @@ class DStarLitePlanner:
         self._shape = field.shape
         self._goal = goal
 
+    def _should_repair(self, changed: int, ncells: int) -> bool:
+        if self._rf is not None:
+            return changed <= self._rf * ncells
+        return changed * REPAIR_EXPANSIONS_PER_CHANGED_CELL <= self._fresh_expansions
+
     def plan(self, field: GridCostField, start: Pose | Sequence[float], goal: Pose | Sequence[float]) -> PlanResult:
         t0 = time.perf_counter()
         ends = resolve_endpoints(field, start, goal)
@@ -371,23 +409,21 @@ class DStarLitePlanner:
         w = self.heuristic_weight
         res = field.resolution
         m = field.multipliers
-        same = (self._field_ref is not None and self._field_ref() is field and self._shape == field.shape
-                and self._goal == gcell)
+        same_goal = (self._field_ref is not None and self._field_ref() is field and self._shape == field.shape
+                     and self._goal == gcell)
         changed = 0
         invalidated = 0
         repaired = False
-        if same:
+        if same_goal:
             rows, cols = field.changes_since(self._version)
             changed = int(rows.size)
-            if changed > self.restart_fraction * m.size:
-                same = False
-        if same:
-            repaired = True
+            repaired = self._should_repair(changed, m.size)
+        if repaired:
             self._km += w * octile(self._last[0], self._last[1], sr, sc, res)
             if changed:
                 if self._mark is None or self._mark.size != m.size:
                     self._mark = np.zeros(m.size, dtype=np.uint8)
-                    self._buf = np.empty(m.size, dtype=np.int64)
+                    self._buf = np.empty(m.size, dtype=np.int32)
                 self._size, invalidated = _apply_changes(m, res, rows, cols, gcell, sr, sc, self._km, w, self._gr,
                                                          self._hc, self._hk1, self._hk2, self._pos, self._size,
                                                          self._mark, self._buf)
@@ -398,21 +434,25 @@ class DStarLitePlanner:
         self._version = field.version
         self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
                                    self._hk2, self._pos, self._size)
-        if self.settle_all and not repaired:
-            # settle every reachable cell now, so that a later cost increase is not followed by
-            # a sweep along the whole search frontier (see the class notes)
-            self._size, more = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
-                                        self._hk2, self._pos, self._size, True)
-            exp += more
-        extras = {"repaired": repaired, "changed_cells": changed, "invalidated": invalidated, "km": self._km,
-                  "heuristic_weight": w}
+        settled = False
+        if not repaired:
+            self._fresh_expansions = exp
+            if self.settle_all and not same_goal:
+                # settle every reachable cell now, so that a later cost increase is not followed by
+                # a sweep along the whole search frontier (see the class notes)
+                self._size, more = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
+                                            self._hk2, self._pos, self._size, True)
+                exp += more
+                settled = True
+        extras = {"repaired": repaired, "settled": settled, "changed_cells": changed, "invalidated": invalidated,
+                  "km": self._km, "heuristic_weight": w}
         if self._gr[sr * ncols + sc, 0] == math.inf:
             return PlanResult.failure(PlanStatus.NO_PATH, expansions=exp, time_s=time.perf_counter() - t0,
                                       extras=extras)
         cells_rc, cost = _extract(m, res, sr, sc, gcell, self._gr)
         dt = time.perf_counter() - t0
         if cost == math.inf:  # cannot happen for a consistent search; never return a bad path
-            log.warning("dstar_lite: path extraction failed after repair; searching afresh")
+            log.error("dstar_lite: path extraction failed after repair (a bug: please report it); searching afresh")
             self.reset()
             return self.plan(field, start, goal)
         path = field.cell_centers(cells_rc[:, 0], cells_rc[:, 1])

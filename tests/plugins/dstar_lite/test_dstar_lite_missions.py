@@ -1,0 +1,98 @@
+"""D* Lite through a mission's moves and belief updates, on polygon costmaps: every replan costs
+what a fresh A* on the same field costs (to 1e-9 relative), for every way of repairing."""
+
+import logging
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from mission_sequences import run_sequence, scenario_for
+from vegplan import costmap_for
+from vegplan.beliefs import InstanceCosts
+from vegplan.generate import random_scenario
+from vegplan.plugins.astar.planner import AStarPlanner
+from vegplan.plugins.dstar_lite.planner import DStarLitePlanner
+
+MODES = [(rf, sa) for rf in (0.0, "auto", 1.0) for sa in (True, False)]
+CHECKED = {"replans": 0}
+
+
+@pytest.fixture(autouse=True)
+def _no_warnings(caplog):
+    """The fallback 'path extraction failed' (or any warning) must never be needed."""
+    with caplog.at_level(logging.WARNING, logger="vegplan"):
+        yield
+    assert not [r for r in caplog.records if r.levelno >= logging.WARNING], caplog.text
+
+
+@pytest.mark.parametrize("restart_fraction, settle_all", MODES)
+@pytest.mark.parametrize("kind", ["field", "boxed_in", "resistance_zone", "strips"])
+def test_builtin_scenarios_replans_equal_fresh_astar(kind, restart_fraction, settle_all):
+    for seed in range(3):
+        n, bad = run_sequence(scenario_for(kind, seed), seed, 10, restart_fraction=restart_fraction,
+                              settle_all=settle_all)
+        CHECKED["replans"] += n
+        assert not bad, (kind, seed, bad)
+
+
+@pytest.mark.parametrize("restart_fraction, settle_all", MODES)
+@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10**6), width=st.floats(10.0, 30.0), density=st.floats(0.02, 0.15),
+       patch=st.floats(0.5, 3.0), resolution=st.sampled_from([0.1, 0.2, 0.25]))
+def test_random_polygon_fields_replans_equal_fresh_astar(restart_fraction, settle_all, seed, width, density, patch,
+                                                         resolution):
+    """Random fields as users map them: whole patches of one cost, overlaps, solids inside
+    vegetation; redraws that change a large part of the map at once; start moves between."""
+    height = 0.75 * width
+    s = random_scenario(seed, (width, height), max(1, int(density * width * height)), resolution,
+                        patch_radius_m=patch)
+    n, bad = run_sequence(s, seed, 8, restart_fraction=restart_fraction, settle_all=settle_all)
+    CHECKED["replans"] += n
+    assert not bad, bad
+
+
+def test_report_replans_checked(capsys):
+    """Not a check: tells how many replans the tests above compared with A* (run last)."""
+    with capsys.disabled():
+        print(f"\n[dstar_lite] replans checked against a fresh A*: {CHECKED['replans']}")
+
+
+def test_auto_restarts_on_a_redraw_and_repairs_one_obstacle():
+    s = random_scenario(5, (60.0, 45.0), 300, 0.2)
+    rng = np.random.default_rng(5)
+    state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), rng)
+    cm = costmap_for(s, state)
+    d = DStarLitePlanner()  # auto
+    first = d.plan(cm.field, s.start, s.goal)
+    assert first.extras["settled"] and not first.extras["repaired"]
+    # one obstacle's cost changes: a repair
+    i = next(k for k, t in enumerate(s.obstacle_types()) if t == "bush")
+    costs = state.costs.copy()
+    costs[i] = 200.0
+    cm.update(costs)
+    r = d.plan(cm.field, s.start, s.goal)
+    assert r.extras["repaired"] and 0 < r.extras["changed_cells"]
+    ref = AStarPlanner().plan(cm.field, s.start, s.goal)
+    assert math.isclose(r.cost, ref.cost, rel_tol=1e-9)
+    # a measurement redraws every untouched grass patch: a fresh, goal-directed search
+    state = InstanceCosts(state.beliefs, state.types, costs, state.observed)
+    g = s.obstacle_types().index("grass")
+    state, changed = state.observe(g, 120.0, rng)
+    cm.update(state, changed)
+    r = d.plan(cm.field, s.start, s.goal)
+    assert not r.extras["repaired"] and not r.extras["settled"]
+    assert r.extras["changed_cells"] * 10 > first.extras["cells"]
+    assert math.isclose(r.cost, AStarPlanner().plan(cm.field, s.start, s.goal).cost, rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, "sometimes", True, float("nan")])
+def test_restart_fraction_validated(bad):
+    with pytest.raises(ValueError, match="restart_fraction"):
+        DStarLitePlanner(restart_fraction=bad)
+
+
+def test_settle_all_must_be_a_boolean():
+    with pytest.raises(ValueError, match="settle_all"):
+        DStarLitePlanner(settle_all="no")
