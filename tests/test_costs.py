@@ -137,3 +137,96 @@ def test_set_costs_validation_and_readonly_view():
     with pytest.raises(ValueError):
         f.costs[0, 0] = 5.0
     assert f.version == 0
+
+
+def _sequential(costs, rows, cols, values):
+    """Brute force: write the cells one by one, in order (the last write wins)."""
+    out = costs.copy()
+    for r, c, v in zip(rows, cols, values):
+        out[r, c] = v
+    return out
+
+
+@pytest.mark.parametrize("n", [5, 3000])  # few cells (sorted path) and many (grid scratch path)
+def test_set_costs_last_write_wins_like_sequential_writes(n):
+    rng = np.random.default_rng(n)
+    base = rng.choice([0.0, 20.0, 140.0, LETHAL], (40, 50))
+    f = GridCostField(base)
+    rows, cols = rng.integers(0, 40, n), rng.integers(0, 50, n)
+    rows[-3:], cols[-3:] = rows[0], cols[0]  # repeats, the last of them wins
+    values = rng.choice([0.0, 20.0, 140.0, 200.0, LETHAL], n)
+    want = _sequential(base, rows, cols, values)
+    changed = f.set_costs(rows, cols, values)
+    np.testing.assert_array_equal(f.costs, want)
+    np.testing.assert_array_equal(f.multipliers, time_multiplier(want))
+    assert changed == int((want != base).sum()) > 0
+    r, c = f.changes_since(0)
+    assert list(zip(r.tolist(), c.tolist())) == sorted(map(tuple, np.argwhere(want != base).tolist()))
+
+
+def test_change_cursor_reads_each_change_once():
+    f = GridCostField(np.zeros((5, 6)))
+    f.set_costs([0], [0], 5.0)
+    cur = f.change_cursor()
+    assert cur.version == f.version == 1 and cur.pending() == 0 and cur.read()[0].size == 0
+    f.set_costs([4, 1, 1], [5, 2, 2], [7.0, 3.0, 9.0])  # (1, 2) written twice: 9 wins
+    f.set_costs([1, 2], [2, 0], [10.0, 254.0])
+    assert cur.pending() == 4  # an upper bound: (1, 2) changed in both versions
+    rows, cols = cur.read()
+    assert list(zip(rows.tolist(), cols.tolist())) == [(1, 2), (2, 0), (4, 5)]  # unique, sorted
+    assert cur.version == f.version == 3 and cur.pending() == 0 and cur.read()[0].size == 0
+    assert f.costs[1, 2] == 10.0
+    f.set_costs([3], [3], 1.0)
+    assert [x.tolist() for x in cur.read()] == [[3], [3]]
+    cur.close()
+    cur.close()
+    with pytest.raises(ValueError, match="closed"):
+        cur.read()
+
+
+def test_cursors_trim_the_record_and_changes_since_says_when_it_cannot_answer():
+    f = GridCostField(np.zeros((10, 10)))
+    a, b = f.change_cursor(), f.change_cursor()
+    for k in range(5):
+        f.set_costs([k], [k], 10.0 + k)
+    assert f.oldest_version == 0 and f.changes_since(0)[0].tolist() == [0, 1, 2, 3, 4]
+    a.read()  # b has not read: nothing can go yet
+    assert f.oldest_version == 0
+    assert b.pending() == 5 and b.read()[0].tolist() == [0, 1, 2, 3, 4]
+    assert f.oldest_version == 5  # both have read everything
+    with pytest.raises(ValueError, match=r"version 2\b.*oldest version still recorded is 5"):
+        f.changes_since(2)
+    f.set_costs([9], [9], 1.0)
+    assert f.changes_since(5)[0].tolist() == [9] and a.read()[0].tolist() == [9]
+    assert f.oldest_version == 5  # b still needs version 6
+    b.close()
+    assert f.oldest_version == 6
+    del a  # held weakly: a dropped cursor no longer holds the record back
+    import gc
+
+    gc.collect()
+    f.set_costs([8], [8], 1.0)
+    assert f.changes_since(6)[0].tolist() == [8]  # no live cursor: kept within the budget
+
+
+def test_record_without_cursors_keeps_about_one_grid_of_cells():
+    f = GridCostField(np.zeros((20, 20)))  # 400 cells
+    rng = np.random.default_rng(0)
+    sizes = []
+    for k in range(12):
+        flat = rng.choice(400, 150, replace=False)
+        sizes.append(f.set_costs(flat // 20, flat % 20, 10.0 + k))
+    kept = sum(e.size for _, e in f._log)
+    assert 0 < kept <= 400 and kept + sizes[len(sizes) - len(f._log) - 1] > 400  # the oldest beyond it went
+    v = f.oldest_version
+    assert v == 12 - len(f._log) and v > 0
+    r, c = f.changes_since(v)
+    want = set()
+    for _, e in f._log:
+        want |= set(e.tolist())
+    assert sorted(want) == (r * 20 + c).tolist()
+    with pytest.raises(ValueError, match=f"version {v - 1}.*oldest version still recorded is {v}"):
+        f.changes_since(v - 1)
+    cur = f.change_cursor()  # a new cursor starts at the current version and reads from there
+    f.set_costs([0], [0], 200.0)
+    assert cur.read()[0].tolist() == [0]

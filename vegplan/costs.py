@@ -12,11 +12,12 @@ centres (half of the segment lies in each cell), so grid and sampling planners c
 from __future__ import annotations
 
 import math
+import weakref
 from typing import Iterable, Sequence
 
 import numpy as np
 
-__all__ = ["LETHAL", "FREE", "time_multiplier", "GridCostField", "SQRT2"]
+__all__ = ["LETHAL", "FREE", "time_multiplier", "GridCostField", "ChangeCursor", "SQRT2"]
 
 LETHAL: float = 254.0
 """Costmap value of an impassable cell."""
@@ -47,6 +48,16 @@ def time_multiplier(cost: float | np.ndarray) -> float | np.ndarray:
     return float(m) if m.ndim == 0 else m
 
 
+def _multipliers_of(c: np.ndarray) -> np.ndarray:
+    """``time_multiplier`` of validated costs (in ``[0, 254]``) without temporaries: ``254 / (254 - c)``,
+    which is ``inf`` exactly at 254."""
+    m = np.empty(c.shape)
+    np.subtract(LETHAL, c, out=m)
+    with np.errstate(divide="ignore"):
+        np.divide(LETHAL, m, out=m)
+    return m
+
+
 def _check_costs(values: np.ndarray, what: str) -> None:
     if values.size == 0:
         return
@@ -74,8 +85,14 @@ class GridCostField:
     -----
     The centre of cell ``(row, col)`` is ``origin + ((col + 0.5) * res, (row + 0.5) * res)``.
     Everything outside the grid is impassable. :meth:`set_costs` is the only way to change
-    costs; it bumps :attr:`version` and records the changed cells, which an incremental planner
-    reads with :meth:`changes_since`.
+    costs; it bumps :attr:`version` and records the changed cells. An incremental planner reads
+    them with a :class:`ChangeCursor` (:meth:`change_cursor`), which returns the cells changed
+    since its last read; :meth:`changes_since` answers the same for any version the record still
+    reaches back to.
+
+    The record is trimmed so that it does not grow without bound: entries that every live cursor
+    has read are dropped, and with no live cursor it keeps about one grid's worth of cells (the
+    oldest entries beyond that are dropped). A cursor that is never read holds the record back.
 
     Examples
     --------
@@ -110,11 +127,17 @@ class GridCostField:
         if not (math.isfinite(ox) and math.isfinite(oy)):
             raise ValueError(f"origin must be finite, got {origin!r}")
         self._costs = arr
-        self._m = np.asarray(time_multiplier(arr), dtype=float).reshape(arr.shape)
+        self._m = _multipliers_of(arr)
         self._res = res
         self._origin = (ox, oy)
         self._version = 0
+        # change record: (version, sorted unique flat cells changed by that version), oldest first;
+        # it covers every change after version self._base
         self._log: list[tuple[int, np.ndarray]] = []
+        self._base = 0
+        self._logged = 0  # cells in the record
+        self._flat_dtype = np.int32 if arr.size < 2**31 else np.int64
+        self._cursors: weakref.WeakSet[ChangeCursor] = weakref.WeakSet()
         self._polygons: tuple[np.ndarray, ...] | None = None
         self._polygon_costs: np.ndarray | None = None
         if polygons is not None:
@@ -125,6 +148,19 @@ class GridCostField:
             self.set_polygon_costs(np.zeros(len(self._polygons)) if polygon_costs is None else polygon_costs)
         elif polygon_costs is not None:
             raise ValueError("polygon_costs given without polygons")
+
+    @classmethod
+    def _adopt(cls, costs: np.ndarray, resolution: float, origin: tuple[float, float],
+               polygons: Sequence[np.ndarray] | None = None,
+               polygon_costs: np.ndarray | None = None) -> "GridCostField":
+        """Internal: a field that takes ``costs`` (float64, C-contiguous, validated by the caller's
+        construction) without copying it; saves a grid-sized copy when building large costmaps."""
+        obj = cls(np.zeros((1, 1)), resolution, origin, polygons, polygon_costs)
+        _check_costs(costs, "costs")
+        obj._costs = costs
+        obj._m = _multipliers_of(costs)
+        obj._flat_dtype = np.int32 if costs.size < 2**31 else np.int64
+        return obj
 
     # -- basic properties -------------------------------------------------------------------
     @property
@@ -373,10 +409,8 @@ class GridCostField:
         if r.size and (r.min() < 0 or r.max() >= nr or c.min() < 0 or c.max() >= nc):
             raise ValueError(f"cells out of bounds of a {nr} x {nc} grid")
         flat = r * nc + c
-        # last write wins for a repeated cell, as in numpy assignment
-        _, last = np.unique(flat[::-1], return_index=True)
-        idx = len(flat) - 1 - last
-        flat, v = flat[idx], v[idx]
+        if flat.size > 1 and not bool(np.all(flat[1:] > flat[:-1])):  # not already unique and sorted
+            flat, v = self._last_writes(flat, v)
         cur = self._costs.ravel()
         changed = cur[flat] != v
         flat, v = flat[changed], v[changed]
@@ -384,18 +418,168 @@ class GridCostField:
             return 0
         cur[flat] = v
         self._m.ravel()[flat] = time_multiplier(v)
-        self._version += 1
-        self._log.append((self._version, flat))
+        self._record(flat)
         return int(flat.size)
 
-    def changes_since(self, version: int) -> tuple[np.ndarray, np.ndarray]:
-        """Cells changed after :attr:`version` was ``version``, as ``(rows, cols)`` (unique, sorted)."""
+    def _last_writes(self, flat: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The last write to each cell (as numpy assignment does), sorted by cell."""
+        k = flat.size
+        if k * 16 < self._costs.size:  # few cells: a sort of the input is cheaper than a grid scratch
+            order = np.argsort(flat, kind="stable")
+            f = flat[order]
+            last = np.r_[f[1:] != f[:-1], True]
+            return f[last], v[order[last]]
+        # many cells: a grid-sized scratch (only its touched pages cost), the index of each cell's
+        # last write, then the cells in order by a mask
+        pos = np.empty(self._costs.size, dtype=np.int64)
+        idx = np.arange(k)
+        pos[flat] = idx  # sequential: the last write of a repeated index wins
+        keep = pos[flat] == idx
+        mask = np.zeros(self._costs.size, dtype=bool)
+        mask[flat[keep]] = True
+        out = np.flatnonzero(mask)
+        return out, v[pos[out]]
+
+    # -- the change record --------------------------------------------------------------------
+    def _record(self, flat: np.ndarray) -> None:
+        """Internal (also for :class:`~vegplan.costmap.ScenarioCostmap`, which writes the costs and
+        multipliers in place): a new version whose changed cells are ``flat`` (sorted, unique)."""
+        self._version += 1
+        self._log.append((self._version, flat.astype(self._flat_dtype, copy=False)))
+        self._logged += flat.size
+        self._trim()
+
+    def _trim(self) -> None:
+        """Drop the entries every live cursor has read; with no live cursor, the oldest beyond
+        about one grid's worth of cells (the newest entry always stays)."""
+        versions = [cur.version for cur in self._cursors]
+        if versions:
+            upto = min(versions)
+            while self._log and self._log[0][0] <= upto:
+                self._drop_oldest()
+        else:
+            while len(self._log) > 1 and self._logged > self._costs.size:
+                self._drop_oldest()
+
+    def _drop_oldest(self) -> None:
+        v, f = self._log.pop(0)
+        self._base = v
+        self._logged -= f.size
+
+    def _union_since(self, version: int) -> np.ndarray:
+        """Sorted unique flat cells changed after ``version`` (which the record reaches back to)."""
         parts = [f for v, f in self._log if v > version]
         if not parts:
-            return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
-        flat = np.unique(np.concatenate(parts))
-        return flat // self.shape[1], flat % self.shape[1]
+            return np.empty(0, dtype=np.int64)
+        if len(parts) == 1:
+            return parts[0].astype(np.int64)
+        total = sum(p.size for p in parts)
+        if total * 16 < self._costs.size:
+            return np.unique(np.concatenate(parts)).astype(np.int64)
+        mask = np.zeros(self._costs.size, dtype=bool)  # linear: a mask instead of a sort
+        for p in parts:
+            mask[p] = True
+        return np.flatnonzero(mask)
+
+    def _rows_cols(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rows, cols = np.divmod(flat.astype(np.int64, copy=False), self.shape[1])
+        return rows, cols
+
+    @property
+    def oldest_version(self) -> int:
+        """The oldest version :meth:`changes_since` still answers for (the record reaches back to it)."""
+        return self._base
+
+    def changes_since(self, version: int) -> tuple[np.ndarray, np.ndarray]:
+        """Cells changed after :attr:`version` was ``version``, as ``(rows, cols)`` (unique, sorted).
+
+        Raises
+        ------
+        ValueError
+            If the record no longer reaches back to ``version`` (it was trimmed, see the class
+            notes); read changes with a :class:`ChangeCursor` to keep them.
+        """
+        version = int(version)
+        if version < self._base:
+            raise ValueError(f"the change record no longer reaches back to version {version}: the oldest "
+                             f"version still recorded is {self._base} (current {self._version}); "
+                             "read changes with change_cursor() to keep them")
+        return self._rows_cols(self._union_since(version))
+
+    def change_cursor(self) -> "ChangeCursor":
+        """A reader of the change record positioned at the current :attr:`version`.
+
+        The field holds its cursors weakly: a cursor that is dropped (or closed) no longer holds
+        back the trimming of the record.
+        """
+        cur = ChangeCursor(self)
+        self._cursors.add(cur)
+        return cur
 
     def __repr__(self) -> str:
         r, c = self.shape
         return f"GridCostField({r} x {c}, resolution={self._res} m, origin={self._origin}, version={self._version})"
+
+
+class ChangeCursor:
+    """A reader of a :class:`GridCostField`'s change record (from :meth:`GridCostField.change_cursor`).
+
+    Each :meth:`read` returns the cells changed since the previous read (or since the cursor was
+    made) and moves the cursor to the field's current version; the field then drops the record's
+    entries that every live cursor has read.
+
+    Examples
+    --------
+    >>> f = GridCostField(np.zeros((3, 3)))
+    >>> cur = f.change_cursor()
+    >>> f.set_costs([2, 0], [1, 0], 50.0)
+    2
+    >>> cur.pending()
+    2
+    >>> rows, cols = cur.read()
+    >>> rows.tolist(), cols.tolist(), cur.version, cur.pending()
+    ([0, 2], [0, 1], 1, 0)
+    """
+
+    __slots__ = ("_field", "_version", "__weakref__")
+
+    def __init__(self, field: GridCostField) -> None:
+        self._field: GridCostField | None = field
+        self._version = field.version
+
+    @property
+    def version(self) -> int:
+        """The field version this cursor has read up to."""
+        return self._version
+
+    def _live(self) -> GridCostField:
+        if self._field is None:
+            raise ValueError("this change cursor is closed")
+        return self._field
+
+    def pending(self) -> int:
+        """An upper bound of the number of cells changed since the last read (cheap: the sum of the
+        sizes of the record's entries not read yet; a cell changed twice counts twice)."""
+        f = self._live()
+        return int(sum(fl.size for v, fl in f._log if v > self._version))
+
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(rows, cols)`` of the cells changed since the last read (unique, sorted by flat index
+        ``row * cols + col``), then advance to the field's current version."""
+        f = self._live()
+        flat = f._union_since(self._version)
+        self._version = f.version
+        f._trim()
+        return f._rows_cols(flat)
+
+    def close(self) -> None:
+        """Stop reading: the cursor no longer holds back the record's trimming (idempotent)."""
+        f = self._field
+        if f is not None:
+            f._cursors.discard(self)
+            self._field = None
+            f._trim()
+
+    def __repr__(self) -> str:
+        state = "closed" if self._field is None else f"version={self._version}"
+        return f"ChangeCursor({state})"

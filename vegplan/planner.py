@@ -3,7 +3,10 @@
 A planner is any object with ``plan(field, start, goal) -> PlanResult``. ``field`` is a
 :class:`~vegplan.costs.GridCostField`; ``start`` and ``goal`` are ``(x, y)`` or ``(x, y, yaw)`` in
 metres/rad. Calling ``plan`` again on the same planner and field after the field changed replans;
-an incremental planner reads ``field.changes_since(version)`` and repairs its search.
+an incremental planner keeps a cursor on the field's change record (``field.change_cursor()``),
+reads the cells changed since its last search with ``cursor.read()`` and repairs its search
+(``field.changes_since(version)`` answers the same while the record, which is trimmed once every
+cursor has read it, still reaches back to ``version``).
 
 Grid planners return the centres of the cells they pass (start cell first, goal cell last), so
 the reported cost is exactly ``field.path_cost(result.path)``.
