@@ -75,3 +75,54 @@ def test_raster_zero_radius_and_clipping_at_edges():
     cells = obstacle_cells([box(-1, -1, 1.01, 0.51)], (4, 4), 0.5, (0.0, 0.0), 0.0)
     assert cells[0].tolist() == [0, 1]  # centres (0.25, 0.25) and (0.75, 0.25)
     assert obstacle_cells([box(10, 10, 11, 11)], (4, 4), 0.5, (0.0, 0.0), 0.3)[0].size == 0
+
+
+def _random_polygons(rng, n, extent):
+    """Star-shaped (some dented, non-convex) polygons, a few thin slivers and tiny ones, a few
+    with vertices exactly on cell edges or centres, over ``extent`` metres."""
+    out = []
+    for k in range(n):
+        cx, cy = rng.uniform(-1.0, extent + 1.0, 2)
+        m = int(rng.integers(3, 12))
+        a = np.sort(rng.uniform(0, 2 * math.pi, m))
+        r = rng.uniform(0.05, 2.5) * rng.uniform(0.4, 1.0, m)
+        if k % 5 == 0:
+            r[::2] *= 0.3
+        pts = np.column_stack([cx + r * np.cos(a), cy + 0.3 ** (k % 7 == 1) * r * np.sin(a)])
+        if k % 9 == 0:
+            pts = np.round(pts * 10) / 10  # on cell edges (res 0.2) or centres (res 0.1)
+        p = Polygon(pts)
+        if p.is_valid and p.area > 0:
+            out.append(p)
+    return out
+
+
+def _shapely_cells(poly, shape, res, origin, radius):
+    rr, cc = np.mgrid[0:shape[0], 0:shape[1]]
+    rr, cc = rr.ravel(), cc.ravel()
+    pts = shapely.points(origin[0] + (cc + 0.5) * res, origin[1] + (rr + 0.5) * res)
+    hit = shapely.dwithin(poly, pts, radius) if radius > 0 else shapely.intersects(poly, pts)
+    return rr * shape[1] + cc, hit, pts
+
+
+@pytest.mark.parametrize("res, radius", [(0.2, 0.335), (0.1, 0.5), (0.2, 0.0), (0.1, 0.3)])
+def test_raster_kernel_against_shapely_dwithin(res, radius):
+    """Every cell of every random polygon, over the whole grid (not only the polygon's box):
+    the kernel and shapely disagree only where the distance is within 1e-9 of the radius."""
+    rng = np.random.default_rng(int(res * 100 + radius * 1000))
+    shape, origin = (60, 75), (-0.3, 0.1)
+    polys = _random_polygons(rng, 60, 7.0)
+    cells = obstacle_cells(polys, shape, res, origin, radius)
+    hits = mismatches = 0
+    for poly, got in zip(polys, cells):
+        flat, want, pts = _shapely_cells(poly, shape, res, origin, radius)
+        mine = np.zeros(flat.size, bool)
+        mine[got] = True
+        assert np.all(np.diff(got) > 0)  # sorted, unique
+        bad = np.nonzero(mine != want)[0]
+        for i in bad:
+            d = shapely.distance(poly, pts[i])
+            assert abs(d - radius) <= 1e-9, (poly.wkt, int(flat[i]), d, bool(mine[i]))
+        mismatches += bad.size
+        hits += int(want.sum())
+    assert hits > 1000 and mismatches <= max(5, 1e-3 * hits)  # rounding at exactly the radius is rare
