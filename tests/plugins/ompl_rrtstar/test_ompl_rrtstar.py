@@ -1,4 +1,11 @@
+import gc
 import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
 
 import numpy as np
 import pytest
@@ -8,6 +15,8 @@ from vegplan import GridCostField, InstanceCosts, PlannerOptionError, costmap_fo
 from vegplan.costs import LETHAL
 from vegplan.geometry import HUSKY
 from vegplan.plugins.astar.planner import AStarPlanner
+from vegplan.plugins.ompl_rrtstar import planner as ompl_planner
+from vegplan.plugins.ompl_rrtstar.planner import WorkerDied
 from vegplan.plugins.ompl_rrtstar.kernels import path_integral, segment_integral
 
 
@@ -120,3 +129,221 @@ def test_timeout_and_no_path():
 def test_options_validated(opts, match):
     with pytest.raises(PlannerOptionError, match=match):
         make_planner("ompl_rrtstar", **opts)
+
+
+# -- the worker processes: one zygote per planner, a fresh child per solve ----------------------
+
+def _alive(pid):
+    """True if ``pid`` runs (a zombie, waiting for its parent to reap it, counts as gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+
+
+def _gone(pid, within_s=15.0):
+    deadline = time.monotonic() + within_s
+    while _alive(pid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return not _alive(pid)
+
+
+def _children(pid):
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            return [int(p) for p in fh.read().split()]
+    except FileNotFoundError:
+        return []
+
+
+needs_proc = pytest.mark.skipif(not os.path.exists(f"/proc/{os.getpid()}/stat"), reason="needs Linux /proc")
+
+
+def test_replans_on_one_planner_match_fresh_processes(monkeypatch):
+    """A mission's replans: the same planner and field, costs and polygon costs changing between
+    calls. Each replan equals what a fresh planner in a fresh process (the spawned fallback, which
+    shares no worker state) gives on a copy of the field; the FCL world is built once per set of
+    lethal polygons; one zygote serves them all."""
+    s, f = scenario_field("field", seed=1)
+    kw = dict(iterations=300, seed=7, time_limit=60)
+    planner = make_planner("ompl_rrtstar", **kw)
+    first = planner.plan(f, s.start, s.goal)
+    pid = planner.worker_pid
+    again = planner.plan(f, s.start, s.goal)
+    assert first.ok and np.array_equal(first.path, again.path) and first.cost == again.cost
+    assert (first.extras["collision_world"], again.extras["collision_world"]) == ("built", "cached")
+
+    # a non-lethal polygon re-priced and cells on the path re-priced: same world, new costs
+    costs = np.array(f.polygon_costs)
+    k = int(np.flatnonzero(costs < 200)[0])
+    costs[k] = 150.0
+    f.set_polygon_costs(costs)
+    r, c = f.world_to_cell(*first.path[len(first.path) // 2])
+    f.set_costs([r, r + 1], [c, c], 200.0)
+    replan = planner.plan(f, s.start, s.goal)
+    assert replan.extras["collision_world"] == "cached" and planner.worker_pid == pid
+    assert replan.cost == pytest.approx(f.path_cost(replan.path), rel=1e-12)
+
+    # a polygon turned lethal (a measured trunk): the world changes, the footprint keeps clear
+    on_path = [i for i, p in enumerate(f.polygons) if costs[i] < LETHAL
+               and Polygon(p).distance(Polygon(HUSKY.corners(*first.extras["poses"][len(first.path) // 2]))) < 2.0]
+    costs[on_path[:1] or [k]] = LETHAL
+    f.set_polygon_costs(costs)
+    blocked = planner.plan(f, s.start, s.goal)
+    assert blocked.extras["collision_world"] == "built" and blocked.ok
+    lethal = [Polygon(p) for p in f.lethal_polygons()]
+    for x, y, a in blocked.extras["poses"]:
+        assert all(Polygon(HUSKY.corners(x, y, a)).intersection(p).area < 1e-9 for p in lethal)
+
+    fresh = make_planner("ompl_rrtstar", **kw)
+    fresh_blocked = fresh.plan(f.copy(), s.start, s.goal)
+    assert np.array_equal(blocked.path, fresh_blocked.path)
+    monkeypatch.setattr(ompl_planner, "fork_available", lambda: False)  # a spawned process per solve
+    spawned = make_planner("ompl_rrtstar", **kw).plan(f.copy(), s.start, s.goal)
+    assert np.array_equal(blocked.path, spawned.path) and spawned.cost == blocked.cost
+    assert spawned.extras.get("collision_world") is None  # no zygote there
+
+
+@needs_proc
+def test_worker_ends_with_its_planner():
+    f = GridCostField(np.zeros((20, 20)), 0.5)
+    planner = make_planner("ompl_rrtstar", iterations=500, seed=1, space="r2")
+    assert planner.plan(f, (0.5, 0.5), (9.5, 9.5)).ok
+    pid = planner.worker_pid
+    assert pid is not None and _alive(pid)
+    planner.close()
+    assert planner.worker_pid is None and _gone(pid)
+    assert planner.plan(f, (0.5, 0.5), (9.5, 9.5)).ok  # a new one on demand
+    pid = planner.worker_pid
+    del planner
+    gc.collect()
+    assert _gone(pid)
+
+
+_SCRIPT = """
+import os, signal, sys, threading, time
+import numpy as np
+from vegplan import GridCostField, make_planner
+f = GridCostField(np.zeros((40, 40)), 0.5)
+p = make_planner("ompl_rrtstar", iterations=500, seed=1, space="r2", time_limit=60)
+assert p.plan(f, (0.5, 0.5), (19.5, 19.5)).ok
+q = make_planner("ompl_rrtstar", iterations=500, seed=2, space="r2", time_limit=60)
+assert q.plan(f, (0.5, 0.5), (19.5, 19.5)).ok  # a second zygote, forked after the first
+zygote = p.worker_pid
+print(q.worker_pid, flush=True)
+if sys.argv[1] == "exit":
+    print(zygote, flush=True)
+    sys.exit(0)
+def kill_when_solving():
+    path = f"/proc/{zygote}/task/{zygote}/children"
+    while not open(path).read().split():
+        time.sleep(0.01)
+    print(zygote, open(path).read().split()[0], flush=True)
+    os.kill(os.getpid(), getattr(signal, sys.argv[1]))
+threading.Thread(target=kill_when_solving, daemon=True).start()
+p.time_limit = 60.0
+p.iterations = None
+p.plan(f, (0.5, 0.5), (19.5, 19.5))  # a minute of solving, cut short by the kill
+"""
+
+
+@needs_proc
+@pytest.mark.parametrize("how", ["exit", "SIGKILL", "SIGTERM"])
+def test_no_worker_outlives_the_process(how):
+    """Whether the planner's process exits normally or is killed in the middle of a solve, the
+    zygote and the solve child end too (issue 10: a SIGTERM to the CLI left the worker running)."""
+    out = subprocess.run([sys.executable, "-c", _SCRIPT, how], capture_output=True, text=True, timeout=120)
+    pids = [int(p) for p in out.stdout.split()]
+    assert len(pids) == (2 if how == "exit" else 3), out.stderr
+    assert all(_gone(p) for p in pids), [p for p in pids if _alive(p)]
+
+
+@needs_proc
+def test_a_dead_worker_is_a_clear_error_not_a_hang():
+    f = GridCostField(np.zeros((40, 40)), 0.5)
+    planner = make_planner("ompl_rrtstar", iterations=500, seed=1, space="r2")
+    assert planner.plan(f, (0.5, 0.5), (19.5, 19.5)).ok
+    zygote = planner.worker_pid
+    planner.iterations, planner.time_limit = None, 30.0
+
+    def kill(target, old):
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            solving = [c for c in _children(zygote) if c not in old and _alive(c)]
+            if solving:
+                os.kill(solving[0] if target == "child" else zygote, signal.SIGKILL)
+                return
+            time.sleep(0.01)
+
+    for target in ("child", "zygote"):
+        t = threading.Thread(target=kill, args=(target, set(_children(zygote))))
+        t.start()
+        with pytest.raises(WorkerDied, match="died"):
+            planner.plan(f, (0.5, 0.5), (19.5, 19.5))
+        t.join()
+        assert _gone(zygote)  # never reused after a failure
+        planner.iterations = 500
+        assert planner.plan(f, (0.5, 0.5), (19.5, 19.5)).ok  # the next plan starts a new zygote
+        zygote = planner.worker_pid
+        planner.iterations = None
+
+
+# -- issue 10: results are what they claim ------------------------------------------------------
+
+@pytest.mark.parametrize("turns", [1, -1, 3])
+def test_yaw_outside_pi_is_wrapped(turns):
+    """A heading and the same heading plus whole turns are one pose: same status, same path."""
+    s, f = scenario_field()
+    planner = make_planner("ompl_rrtstar", iterations=300, seed=3, time_limit=60)
+    gx, gy = s.goal.xy
+    ref = planner.plan(f, (*s.start.xy, 2.8), (gx, gy, -2.9))
+    shifted = planner.plan(f, (*s.start.xy, 2.8 + turns * 2 * math.pi), (gx, gy, -2.9 - turns * 2 * math.pi))
+    assert ref.ok and shifted.status is ref.status and np.array_equal(ref.path, shifted.path)
+    assert shifted.extras["poses"][0, 2] == pytest.approx(2.8, abs=1e-9)
+    assert abs(math.remainder(shifted.extras["poses"][-1, 2] + 2.9, 2 * math.pi)) <= f.resolution / 2 + 1e-9
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.inf, math.nan, True, "1"])
+def test_goal_tolerance_must_be_a_positive_finite_number(bad):
+    with pytest.raises(PlannerOptionError, match="goal_tolerance"):
+        make_planner("ompl_rrtstar", goal_tolerance=bad)
+
+
+def test_goal_tolerance_is_bounded_by_the_field():
+    f = GridCostField(np.zeros((20, 20)), 0.5)  # 10 m x 10 m: diagonal 14.14 m
+    planner = make_planner("ompl_rrtstar", iterations=100, seed=1, goal_tolerance=1e9)
+    for error in (PlannerOptionError, ValueError):
+        with pytest.raises(error, match="goal_tolerance .* diagonal"):
+            planner.plan(f, (1.0, 1.0), (9.0, 9.0))
+    assert make_planner("ompl_rrtstar", goal_tolerance=14.0, iterations=10, seed=1).plan(
+        f, (1.0, 1.0), (9.0, 9.0)).ok
+
+
+@pytest.mark.parametrize("tol", [0.3, 2.0, 6.0])
+def test_exact_paths_end_within_goal_tolerance(tol):
+    s, f = scenario_field()
+    goal = (*s.goal.xy, 0.5)
+    for seed in (1, 2):
+        r = make_planner("ompl_rrtstar", iterations=300, seed=seed, goal_tolerance=tol,
+                         time_limit=60).plan(f, s.start, goal)
+        if r.ok:
+            x, y, a = r.extras["poses"][-1]
+            assert math.hypot(x - goal[0], y - goal[1]) + abs(math.remainder(a - goal[2], 2 * math.pi)) <= tol + 1e-9
+            assert np.array_equal(r.path[-1], (x, y))
+
+
+def test_a_path_short_of_the_goal_is_never_exact(monkeypatch, caplog):
+    """Whatever the solver says, the planner checks the end itself (issue 10: a path ending
+    0.4 m from the start was 'exact')."""
+    f = GridCostField(np.zeros((20, 20)), 0.5)
+    planner = make_planner("ompl_rrtstar", iterations=50, seed=1, goal_tolerance=1.0)
+    short = {"path": [(1.0, 1.0), (1.4, 1.0)], "poses": [(1.0, 1.0, 0.0), (1.4, 1.0, 0.0)],
+             "iterations": 50, "stopped_by": "iterations", "ompl_status": "exact"}
+    monkeypatch.setattr(planner, "_solve_in_zygote", lambda *a, **k: dict(short))
+    with caplog.at_level("WARNING"):
+        r = planner.plan(f, (1.0, 1.0), (9.0, 9.0))
+    assert r.status.value == "no_path" and len(r.path) == 0 and "beyond goal_tolerance" in caplog.text
+    short["path"] = [(1.0, 1.0), (8.5, 9.0)]
+    short["poses"] = [(1.0, 1.0, 0.0), (8.5, 9.0, 0.0)]
+    assert planner.plan(f, (1.0, 1.0), (9.0, 9.0)).ok  # 0.5 m off, within 1 m

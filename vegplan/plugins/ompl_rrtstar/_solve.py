@@ -1,13 +1,15 @@
-"""The OMPL side of the plugin: runs inside the worker process (see ``planner.py``).
+"""The OMPL side of the plugin: runs inside a solve process (see ``_worker.py``).
 
 This is the only module of vegplan that imports ``ompl``. OMPL's camelCase stays in here.
+Importing it touches none of OMPL's random numbers, so a zygote process may import it once and
+fork a child per solve that seeds OMPL first thing.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from ompl import base as ob
@@ -17,25 +19,39 @@ from ompl import util as ou
 from vegplan.plugins.ompl_rrtstar.kernels import INF, segment_integral
 
 
-def solve(problem: dict[str, Any]) -> dict[str, Any]:
-    opts = problem["options"]
+def quiet() -> None:
+    """Silence OMPL's console log (it writes on C-level stdout)."""
     ou.setLogLevel(ou.LOG_NONE)
+
+
+def solve(problem: dict[str, Any], m: np.ndarray, world: Any = None,
+          orphaned: Callable[[], bool] | None = None) -> dict[str, Any]:
+    """Solve one planning problem; call it in a process whose OMPL random state is untouched.
+
+    Parameters
+    ----------
+    problem : dict
+        Grid geometry (``res`` m, ``origin`` m, ``bounds`` m), ``start``/``goal`` poses (m, rad;
+        yaws in [-pi, pi]), ``goal_has_yaw`` and the planner ``options``.
+    m : numpy.ndarray
+        The field's time multipliers ``(rows, cols)`` (``inf`` lethal).
+    world : vegplan.geometry.CollisionWorld, optional
+        The lethal polygons (SE2 only); ``None``: the raster alone decides validity.
+    orphaned : callable, optional
+        Polled during the solve; returning True stops it (the requesting process is gone).
+    """
+    opts = problem["options"]
+    quiet()
     if opts["seed"] is not None:
         ou.RNG.setSeed(int(opts["seed"]))  # first OMPL randomness in this process
-    m = problem["m"]
     res = float(problem["res"])
     ox, oy = problem["origin"]
     xmin, ymin, xmax, ymax = problem["bounds"]
     se2 = opts["space"] == "se2"
     nr, nc = m.shape
 
-    world = None
-    if se2 and problem["lethal_polygons"]:
-        from shapely.geometry import Polygon
-
-        from vegplan.geometry import CollisionWorld
-
-        world = CollisionWorld([Polygon(p) for p in problem["lethal_polygons"]])
+    if not se2:
+        world = None
 
     def xy_free(x: float, y: float) -> bool:
         c = int(math.floor((x - ox) / res))
@@ -197,6 +213,9 @@ def solve(problem: dict[str, Any]) -> dict[str, Any]:
         if time.perf_counter() - t0 >= time_limit:
             state["stopped_by"] = "time"
             return True
+        if orphaned is not None and it % 64 == 0 and orphaned():
+            state["stopped_by"] = "orphaned"
+            return True
         return False
 
     planner.solve(ob.PlannerTerminationCondition(stop))
@@ -240,3 +259,14 @@ def _cost(m, res, ox, oy, pts) -> float:
     for a, b in zip(pts[:-1], pts[1:]):
         total += segment_integral(m, res, ox, oy, a[0], a[1], b[0], b[1])
     return total
+
+
+def build_world(polygons: list[np.ndarray]) -> Any:
+    """The FCL collision world of ``polygons`` (``(K, 2)`` vertices in m each), or ``None``."""
+    if not polygons:
+        return None
+    from shapely.geometry import Polygon
+
+    from vegplan.geometry import CollisionWorld
+
+    return CollisionWorld([Polygon(p) for p in polygons])

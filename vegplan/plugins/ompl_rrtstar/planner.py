@@ -12,9 +12,14 @@ the admissible ``motionCostHeuristic`` (every multiplier is >= 1) and the cell's
 ``stateCost`` (which BIT* calls). The result's cost is re-evaluated by ``field.path_cost``.
 
 Seeding: OMPL's ``RNG.setSeed`` takes effect only before any other OMPL randomness in a process.
-So every solve runs in a child process forked for it (the parent never touches OMPL's random
-numbers), seeded first thing. With ``seed`` and an ``iterations`` limit two runs give the same path;
-``time_limit`` is then only a safety net (a solve cut short by time is not reproducible).
+So every solve runs in a fresh child process, seeded first thing: each planner keeps a small
+long-lived *zygote* process (``_worker.py``) that has imported ``ompl`` and the kernels and holds
+the FCL worlds of the lethal polygon sets, and forks one child per solve, so that a replan pays a
+few milliseconds of process overhead rather than tens. The planner's own process never touches
+OMPL. With ``seed`` and an ``iterations`` limit two runs give the same path, in one process or
+across processes; ``time_limit`` is then only a safety net (a solve cut short by time is not
+reproducible). Call :meth:`OMPLRRTStarPlanner.close` (or drop the planner) to end the zygote; it
+also ends when the planner's process does.
 """
 
 from __future__ import annotations
@@ -22,21 +27,38 @@ from __future__ import annotations
 import logging
 import math
 import multiprocessing as mp
+import threading
 import time
+import weakref
 from typing import Any, Sequence
 
 import numpy as np
 
 from vegplan.costs import GridCostField
+from vegplan.errors import PlannerOptionError
 from vegplan.planner import polyline_length, resolve_endpoints
 from vegplan.types import PlanResult, PlanStatus, Pose, as_pose
 
-__all__ = ["OMPLRRTStarPlanner", "ALGORITHMS"]
+from ._worker import WorkerDied, WorkerTimeout, Zygote, fork_available
+
+__all__ = ["OMPLRRTStarPlanner", "ALGORITHMS", "GoalToleranceError", "WorkerDied", "WorkerTimeout"]
 
 log = logging.getLogger(__name__)
 
 ALGORITHMS = ("RRTstar", "InformedRRTstar", "SORRTstar", "BITstar")
 """The cost-aware OMPL planners this plugin drives."""
+
+_TWO_PI = 2.0 * math.pi
+_MAX_SEED = 2**64 - 1  # OMPL takes an unsigned 64-bit seed here
+
+
+class GoalToleranceError(PlannerOptionError, ValueError):
+    """``goal_tolerance`` exceeds what the field allows (its diagonal, m)."""
+
+
+def _wrap_angle(yaw: float) -> float:
+    """``yaw`` (rad) wrapped into [-pi, pi], as OMPL's SE2 space bounds it."""
+    return math.remainder(yaw, _TWO_PI)
 
 
 class OMPLRRTStarPlanner:
@@ -53,10 +75,14 @@ class OMPLRRTStarPlanner:
     goal_bias : float
         Probability of sampling the goal, in [0, 1]; default 0.05.
     goal_tolerance : float, optional
-        Distance (m) within which the goal is reached; default half a cell. The returned path ends
-        exactly at the goal when the last straight step to it is valid.
+        Distance (m) within which the goal is reached; default half a cell. A positive finite
+        number, at most the field's diagonal (checked by :meth:`plan`, which raises
+        :class:`GoalToleranceError`). The returned path ends exactly at the goal when the last
+        straight step to it is valid; a result is ``exact`` only if its path ends within
+        ``goal_tolerance`` of the goal (plus the heading error in rad, for a goal with a heading).
     seed : int, optional
-        OMPL's random seed. ``None``: OMPL seeds itself (not reproducible).
+        OMPL's random seed, in ``[0, 2**64)`` (OMPL treats 0 as 1). ``None``: OMPL seeds itself
+        (not reproducible).
     simplify : bool
         Run OMPL's path simplifier on the solution, keeping it only if it is cheaper in vegplan's
         cost model (default False).
@@ -68,9 +94,13 @@ class OMPLRRTStarPlanner:
     -----
     ``extras``: ``progress`` (list of ``(time_s, iteration, best cost)`` as the best solution
     improved, OMPL's cost, which is vegplan's model), ``first_solution_s``, ``iterations``,
-    ``motion_cost_calls``, ``solve_time_s``, ``poses`` (``(N, 3)`` x, y, yaw of the path's states)
-    and ``simplified``. ``expansions`` counts planner iterations. An iteration limit that ends with
+    ``motion_cost_calls``, ``solve_time_s``, ``poses`` (``(N, 3)`` x, y, yaw of the path's states),
+    ``simplified``, ``stopped_by`` (``"iterations"`` or ``"time"``; ``None`` when the planner
+    returned by itself) and ``collision_world`` (SE2 with lethal polygons: ``"built"`` when this
+    solve built the FCL world of the lethal polygons, ``"cached"`` when it reused one; else
+    ``None``). ``expansions`` counts planner iterations. An iteration limit that ends with
     no solution gives ``no_path``; a time limit, ``timeout`` (a sampling planner proves nothing).
+    Start and goal yaws (rad) outside [-pi, pi] are wrapped into it.
     Informed RRT* samples by rejection here (the wheel does not bind a cost-to-go heuristic for
     a Python objective), so it informs less than with OMPL's path-length objective.
 
@@ -97,10 +127,12 @@ class OMPLRRTStarPlanner:
             raise ValueError(f"range must be a positive number of metres, got {range!r}")
         if not (isinstance(goal_bias, (int, float)) and 0.0 <= goal_bias <= 1.0):
             raise ValueError(f"goal_bias must be in [0, 1], got {goal_bias!r}")
-        if goal_tolerance is not None and not (isinstance(goal_tolerance, (int, float)) and goal_tolerance > 0):
-            raise ValueError(f"goal_tolerance must be a positive number of metres, got {goal_tolerance!r}")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        if goal_tolerance is not None and not (isinstance(goal_tolerance, (int, float))
+                                               and not isinstance(goal_tolerance, bool)
+                                               and math.isfinite(goal_tolerance) and goal_tolerance > 0):
+            raise ValueError(f"goal_tolerance must be a positive, finite number of metres, got {goal_tolerance!r}")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= _MAX_SEED):
+            raise ValueError(f"seed must be an integer in [0, 2**64), got {seed!r}")
         if space not in ("se2", "r2"):
             raise ValueError(f"space must be 'se2' or 'r2', got {space!r}")
         if algorithm not in ALGORITHMS:
@@ -114,6 +146,53 @@ class OMPLRRTStarPlanner:
         self.simplify = bool(simplify)
         self.space = space
         self.algorithm = algorithm
+        self._zygote: Zygote | None = None
+        self._finalizer: weakref.finalize | None = None
+        self._lock = threading.Lock()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        for k in ("_zygote", "_finalizer", "_lock"):
+            state.pop(k, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._zygote, self._finalizer, self._lock = None, None, threading.Lock()
+
+    def close(self) -> None:
+        """End this planner's worker process (a later :meth:`plan` starts a new one)."""
+        with self._lock:
+            self._close_zygote()
+
+    def _close_zygote(self) -> None:
+        if self._finalizer is not None:
+            self._finalizer()  # closes the zygote, once
+            self._finalizer = None
+        self._zygote = None
+
+    @property
+    def worker_pid(self) -> int | None:
+        """Process id of this planner's zygote, or ``None`` when none is running."""
+        z = self._zygote
+        return None if z is None or z.closed else z.pid
+
+    def goal_tolerance_for(self, field: GridCostField) -> float:
+        """The goal tolerance (m) used on ``field``: the option, or half a cell.
+
+        Raises
+        ------
+        GoalToleranceError
+            If the option exceeds the field's diagonal.
+        """
+        if self.goal_tolerance is None:
+            return 0.5 * field.resolution
+        xmin, ymin, xmax, ymax = field.bounds
+        diagonal = math.hypot(xmax - xmin, ymax - ymin)
+        if self.goal_tolerance > diagonal:
+            raise GoalToleranceError(f"ompl_rrtstar: goal_tolerance {self.goal_tolerance!r} m exceeds the field's "
+                                     f"diagonal ({diagonal:.6g} m): every pose would count as the goal")
+        return self.goal_tolerance
 
     def warm_up(self) -> float:
         """Compile the motion-cost kernels (or load them from numba's disk cache) in this process,
@@ -132,31 +211,37 @@ class OMPLRRTStarPlanner:
         rad counts towards ``goal_tolerance``), while ``(x, y)`` leaves it free. Lethal polygons
         are the field's polygons whose current cost is 254.
         """
-        self.warm_up()  # before the fork: the worker then starts with compiled kernels
+        tol = self.goal_tolerance_for(field)
+        self.warm_up()  # before the zygote forks: it and every child then start with compiled kernels
         t0 = time.perf_counter()
         ends = resolve_endpoints(field, start, goal)
         if isinstance(ends, PlanResult):
             return ends
         s, g = as_pose(start, "start"), as_pose(goal, "goal")
-        lethal = field.lethal_polygons() if self.space == "se2" else ()
+        se2 = self.space == "se2"
+        goal_has_yaw = isinstance(goal, Pose) or len(goal) == 3
+        gyaw = _wrap_angle(g.yaw)
         problem = {
-            "m": np.ascontiguousarray(field.multipliers), "res": field.resolution, "origin": field.origin,
-            "bounds": field.bounds, "start": (s.x, s.y, s.yaw), "goal": (g.x, g.y, g.yaw),
-            "goal_has_yaw": len(goal) == 3 if not isinstance(goal, Pose) else True,
-            "lethal_polygons": [np.asarray(p) for p in lethal],
+            "shape": field.shape, "res": field.resolution, "origin": field.origin, "bounds": field.bounds,
+            "start": (s.x, s.y, _wrap_angle(s.yaw)), "goal": (g.x, g.y, gyaw), "goal_has_yaw": goal_has_yaw,
             "options": {"time_limit": self.time_limit, "iterations": self.iterations, "range": self.range,
                         "goal_bias": self.goal_bias, "seed": self.seed, "simplify": self.simplify,
-                        "space": self.space, "algorithm": self.algorithm,
-                        "goal_tolerance": self.goal_tolerance if self.goal_tolerance is not None
-                        else 0.5 * field.resolution},
+                        "space": self.space, "algorithm": self.algorithm, "goal_tolerance": tol},
         }
-        out = _run_in_child(problem, self.time_limit + 60.0)
+        timeout_s = self.time_limit + 60.0
+        if fork_available():
+            with self._lock:
+                out = self._solve_in_zygote(field, problem, se2, timeout_s)
+        else:
+            problem["m"] = np.ascontiguousarray(field.multipliers)
+            problem["lethal_polygons"] = [np.asarray(p) for p in field.lethal_polygons()] if se2 else []
+            out = _run_in_child(problem, timeout_s)
         dt = time.perf_counter() - t0
         if "error" in out:
             raise RuntimeError(f"ompl_rrtstar: the OMPL solve failed: {out['error']}")
         extras: dict[str, Any] = {k: out[k] for k in ("progress", "motion_cost_calls", "solve_time_s", "iterations",
                                       "first_solution_s", "ompl_status", "simplified", "algorithm", "invalid",
-                                      "poses")
+                                      "poses", "stopped_by", "collision_world")
                   if k in out}
         if "poses" in extras:
             extras["poses"] = np.asarray(extras["poses"], dtype=float)
@@ -164,23 +249,49 @@ class OMPLRRTStarPlanner:
             return PlanResult.failure(PlanStatus.INVALID_START, time_s=dt, extras=extras)
         if out.get("invalid") == "goal":
             return PlanResult.failure(PlanStatus.INVALID_GOAL, time_s=dt, extras=extras)
+        fail = PlanStatus.NO_PATH if out.get("stopped_by") == "iterations" else PlanStatus.TIMEOUT
         path = out.get("path")
         if path is None:
-            status = PlanStatus.NO_PATH if out.get("stopped_by") == "iterations" else PlanStatus.TIMEOUT
-            return PlanResult.failure(status, expansions=out.get("iterations", 0), time_s=dt, extras=extras)
+            return PlanResult.failure(fail, expansions=out.get("iterations", 0), time_s=dt, extras=extras)
         path = np.asarray(path, dtype=float)
+        miss = math.hypot(path[-1, 0] - g.x, path[-1, 1] - g.y)
+        if se2 and goal_has_yaw:
+            miss += abs(_wrap_angle(float(extras["poses"][-1, 2]) - gyaw))
+        if not miss <= tol * (1 + 1e-9) + 1e-12:  # never claim a goal that was not reached
+            log.warning("ompl_rrtstar: OMPL's path ends %.6g from the goal, beyond goal_tolerance %.6g; "
+                        "reporting no path", miss, tol)
+            return PlanResult.failure(fail, expansions=out.get("iterations", 0), time_s=dt, extras=extras)
         cost = field.path_cost(path)
         if not math.isfinite(cost):  # guarded by the motion validator; never report a bad path
             log.warning("ompl_rrtstar: OMPL's path crosses a lethal cell; reporting no path")
-            return PlanResult.failure(PlanStatus.TIMEOUT, expansions=out.get("iterations", 0), time_s=dt, extras=extras)
+            return PlanResult.failure(fail, expansions=out.get("iterations", 0), time_s=dt, extras=extras)
         return PlanResult(PlanStatus.EXACT, path, cost, polyline_length(path), int(out.get("iterations", 0)), dt, extras)
+
+    def _solve_in_zygote(self, field: GridCostField, problem: dict[str, Any], se2: bool,
+                         timeout_s: float) -> dict[str, Any]:
+        need = field.multipliers.nbytes
+        z = self._zygote
+        if z is not None and (z.closed or z.capacity < need):
+            self._close_zygote()
+            z = None
+        if z is None:
+            z = Zygote(need)
+            self._zygote = z
+            self._finalizer = weakref.finalize(self, z.close)
+        z.sync_multipliers(field)
+        world = z.world_spec(field, se2)
+        try:
+            return z.solve(problem, world, timeout_s)
+        finally:
+            if z.closed:  # it failed; the next plan starts a new one
+                self._close_zygote()
 
 
 def _child(problem: dict[str, Any], conn) -> None:
     try:
-        from vegplan.plugins.ompl_rrtstar._solve import solve
+        from vegplan.plugins.ompl_rrtstar._solve import build_world, solve
 
-        result = solve(problem)
+        result = solve(problem, problem["m"], build_world(problem["lethal_polygons"]))
     except BaseException as e:  # reported to the parent, which raises
         result = {"error": f"{type(e).__name__}: {e}"}
     conn.send(result)
@@ -188,10 +299,9 @@ def _child(problem: dict[str, Any], conn) -> None:
 
 
 def _run_in_child(problem: dict[str, Any], timeout_s: float) -> dict[str, Any]:
-    """Solve in a forked child process (fresh OMPL random state; the child's stdout noise and
-    nanobind's exit-time leak report never reach the parent)."""
-    methods = mp.get_all_start_methods()
-    ctx = mp.get_context("fork" if "fork" in methods else "spawn")
+    """Where there is no ``fork``: solve in a spawned process made for this solve (slow, but a
+    fresh OMPL random state), the whole problem pickled to it."""
+    ctx = mp.get_context("spawn")
     recv, send = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_child, args=(problem, send), daemon=True)  # type: ignore[attr-defined]
     proc.start()
