@@ -235,6 +235,8 @@ class BeliefDB(Mapping[str, Belief]):
             text = p.read_text(encoding="utf-8")
         except FileNotFoundError:
             raise BeliefFileError(f"{p}: belief file not found") from None
+        except UnicodeDecodeError:
+            raise BeliefFileError(f"{p}: not a UTF-8 text file (a belief file is JSON)") from None
         except OSError as e:
             raise BeliefFileError(f"{p}: cannot read belief file ({e.strerror})") from None
         try:

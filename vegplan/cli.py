@@ -134,6 +134,88 @@ def cmd_plan(args: argparse.Namespace) -> int:
     return EXIT_OK if result.ok else EXIT_NO_PATH
 
 
+def _progress(line: str) -> None:
+    sys.stderr.write(line + "\n")
+    sys.stderr.flush()
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .mission import Ended, Measured, MissionConfig, Planned, Progress, iter_mission, load_beliefs_or_none
+    from .registry import get_registry
+    from .scenario import load_scenario
+
+    plot = None if args.no_plot else _check_png(args.plot)
+    options = parse_options(args.option)
+    sim_options = parse_options(args.sim_option)
+    reg = get_registry()
+    reg.simulator(args.sim)  # unknown names fail before anything runs
+    if "seeded" in reg.planner(args.planner).spec.capabilities:
+        options.setdefault("seed", args.seed)
+    scenario = load_scenario(args.scenario)
+    beliefs = load_beliefs_or_none(args.beliefs)
+    try:
+        config = MissionConfig(scenario, planner=args.planner, planner_options=options, simulator=args.sim,
+                               simulator_options=sim_options, baseline=args.baseline, seed=args.seed,
+                               beliefs=beliefs, time_limit_s=args.time_limit)
+    except ValueError as e:
+        raise UsageError(str(e).replace("mission time_limit_s", "--time-limit").replace("mission seed", "--seed")) from None
+    quiet = args.quiet or args.json
+    if not quiet:
+        _progress(f"vegplan run: {scenario.name} with {args.planner} on {args.sim} ({args.baseline}), seed {args.seed}")
+    report = None
+    final = None
+    for ev in iter_mission(config):
+        if isinstance(ev, Ended):
+            report, final = ev.report, ev.costmap
+        elif quiet:
+            continue
+        elif isinstance(ev, Planned):
+            r = ev.result
+            how = " (repaired)" if r.extras.get("repaired") else ""
+            cost = f"cost {r.cost:.2f}" if r.ok else r.status.value
+            _progress(f"  t {ev.t_s:6.1f} s  plan ({ev.reason}): {cost}, {r.expansions} expansions, "
+                      f"{r.time_s * 1e3:.1f} ms{how}")
+        elif isinstance(ev, Measured):
+            m = ev.measurement
+            _progress(f"  t {ev.t_s:6.1f} s  measured {scenario.obstacles[m.obstacle].id} ({ev.type}): slowdown "
+                      f"{m.slowdown:.3f} (true {ev.true_slowdown:.3f}){' blocked' if m.blocked else ''}; belief "
+                      f"N({ev.belief_before.mean:.1f}, {ev.belief_before.std:.1f}) -> "
+                      f"N({ev.belief_after.mean:.1f}, {ev.belief_after.std:.1f})")
+        elif isinstance(ev, Progress) and int(round(ev.t_s)) % 5 == 0:
+            _progress(f"  t {ev.t_s:6.1f} s  at ({ev.pose.x:.1f}, {ev.pose.y:.1f}), {ev.distance_m:.1f} m driven, "
+                      f"{ev.to_goal_m:.1f} m to the goal")
+    assert report is not None
+    if args.beliefs and config.baseline == "learning":
+        report.beliefs.save(args.beliefs)
+    if plot is not None and final is not None:
+        from .plot import plot_mission
+
+        title = (f"{scenario.name}: {args.planner} on {args.sim}, {args.baseline}, seed {args.seed}: {report.end.value}"
+                 f" after {report.time_driven_s:.1f} s, {report.distance_m:.1f} m, {len(report.measurements)} "
+                 f"measurements, {report.replans} replans")
+        plot_mission(plot, scenario, final.field, report, title=title)
+    if args.json:
+        _print_json(report.to_dict())
+    else:
+        d = report.to_dict()
+        med = d["planning"]["replan_median_s"]
+        print(f"scenario      {scenario.name}\nplanner       {args.planner} on {args.sim} ({args.baseline})\n"
+              f"end           {report.end.value}{' (goal reached)' if report.reached else ''}\n"
+              f"time driven   {report.time_driven_s:.1f} s\ndistance      {report.distance_m:.1f} m\n"
+              f"measurements  {len(report.measurements)}\nreplans       {report.replans}"
+              + (f" (median {med * 1e3:.1f} ms, max {d['planning']['replan_max_s'] * 1e3:.1f} ms)" if med is not None
+                 else "") + f"\nwall time     {report.wall_s:.1f} s")
+        for name, b in report.beliefs.items():
+            if name in scenario.types:
+                print(f"belief        {name:8s} N({b.mean:.1f}, {b.std:.1f})  true {report.true_costs[name]:.1f}"
+                      f"  ({b.observations} observations)")
+        if plot is not None:
+            print(f"picture       {plot}")
+        if args.beliefs and config.baseline == "learning":
+            print(f"beliefs       {args.beliefs}")
+    return EXIT_OK if report.reached else EXIT_NO_PATH
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="vegplan", description="Plan a ground robot's path through vegetation.")
     p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
@@ -158,6 +240,32 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--json", action="store_true", help="print the result as one JSON object")
     pl.add_argument("--plot", metavar="FILE.png", help="save a picture of the costmap and path")
     pl.set_defaults(func=cmd_plan)
+
+    from .baselines import BASELINES
+    from .scenario import DEFAULT_SCENARIO
+
+    rn = sub.add_parser("run", help="run a whole learning mission in a simulator")
+    rn.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
+                    help=f"built-in scenario name or .toml file (default {DEFAULT_SCENARIO})")
+    rn.add_argument("--planner", default="dstar_lite", help="planner name (default dstar_lite)")
+    rn.add_argument("--sim", default="pybullet", help="simulator: pybullet (default) or kinematic")
+    rn.add_argument("--baseline", default="learning",
+                    help=f"learning (default), or a baseline: {', '.join(b for b in BASELINES if b != 'learning')}")
+    rn.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE",
+                    help="planner option, repeatable (values are JSON literals or strings)")
+    rn.add_argument("--sim-option", action="append", default=[], metavar="KEY=VALUE",
+                    help="simulator option, repeatable")
+    rn.add_argument("--seed", type=int, default=0, help="seed of the world, the draws and the noise (default 0)")
+    rn.add_argument("--beliefs", metavar="FILE",
+                    help="belief database (JSON) to start from if it exists; the learned beliefs are written back")
+    rn.add_argument("--time-limit", type=float, default=600.0, metavar="S",
+                    help="simulated seconds before the mission gives up (default 600)")
+    rn.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    rn.add_argument("--plot", metavar="FILE.png", default="mission.png",
+                    help="picture of the mission (default mission.png)")
+    rn.add_argument("--no-plot", action="store_true", help="write no picture")
+    rn.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
+    rn.set_defaults(func=cmd_run)
     return p
 
 

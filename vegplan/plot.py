@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import io
 import os
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -13,7 +13,7 @@ from ._io import atomic_write
 from .costs import GridCostField
 from .scenario import Scenario
 
-__all__ = ["plot_plan"]
+__all__ = ["plot_plan", "plot_mission"]
 
 _FALLBACK = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
 
@@ -77,3 +77,98 @@ def plot_plan(path_file: str | os.PathLike[str], scenario: Scenario, field: Grid
     fig.savefig(buf, format="png", bbox_inches="tight")
     plt.close(fig)
     atomic_write(path_file, lambda fh: fh.write(buf.getvalue()))
+
+
+def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: GridCostField, report: Any,
+                 title: str = "") -> None:
+    """Save a PNG of a mission: the final costmap, obstacles by type, every plan (faint), the driven
+    path coloured by achieved speed, each measurement marked, and a panel per obstacle type with
+    its belief (mean +- sigma, costmap units) over the mission against the true value.
+
+    Parameters
+    ----------
+    path_file : path
+        Output file (written atomically).
+    scenario, field : Scenario, GridCostField
+        The mission's scenario and its costmap at the end.
+    report : MissionReport
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import Polygon as MplPolygon
+
+    xmin, ymin, xmax, ymax = field.bounds
+    types = [t for t in scenario.types if t in report.belief_history]
+    aspect = (ymax - ymin) / (xmax - xmin)
+    map_h = 9 * aspect
+    fig = plt.figure(figsize=(13, max(map_h + 1.2, 2.2 * max(1, len(types)) + 0.8)), dpi=100)
+    grid = fig.add_gridspec(max(1, len(types)), 2, width_ratios=[2.3, 1], wspace=0.25, hspace=0.5)
+    ax = fig.add_subplot(grid[:, 0])
+    im = ax.imshow(field.costs, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="Greys",
+                   vmin=0, vmax=254, interpolation="nearest")
+    fig.colorbar(im, ax=ax, fraction=0.03, pad=0.02, label="cost at the end (costmap units)")
+    colours = _type_colours(scenario)
+    shown: set[str] = set()
+    for o in scenario.obstacles:
+        label = o.type if o.type not in shown else None
+        shown.add(o.type)
+        ax.add_patch(MplPolygon(np.asarray(o.vertices), closed=True, facecolor=colours[o.type], alpha=0.35,
+                                edgecolor=colours[o.type], lw=0.8, label=label))
+    for k, p in enumerate(report.plans):
+        p = np.asarray(p)
+        if len(p):
+            ax.plot(p[:, 0], p[:, 1], "-", color="#1565c0", lw=1.0, alpha=0.3,
+                    label="plans" if k == 0 else None)
+    tr = np.asarray(report.trajectory)
+    if len(tr) > 1:
+        seg = np.stack([tr[:-1, 1:3], tr[1:, 1:3]], axis=1)
+        lc = LineCollection(list(seg), cmap="plasma", norm=plt.Normalize(0.0, max(1e-6, float(tr[:, 4].max()))), lw=2.5)
+        lc.set_array(tr[1:, 5])
+        ax.add_collection(lc)
+        fig.colorbar(lc, ax=ax, fraction=0.03, pad=0.12, location="left", label="achieved speed (m/s)")
+    if report.measurements:
+        pos = {}
+        for m in report.measurements:
+            i = int(np.searchsorted(tr[:, 0], m["t_s"])) if len(tr) else 0
+            pos[m["obstacle"]] = tr[min(i, len(tr) - 1), 1:3] if len(tr) else scenario.start.xy
+        pts = np.array(list(pos.values()))
+        ax.plot(pts[:, 0], pts[:, 1], "x", color="#e91e63", ms=9, mew=2.2, label="measured")
+    ax.plot(*scenario.start.xy, "o", color="#1565c0", ms=9, label="start")
+    ax.plot(*scenario.goal.xy, "*", color="#c62828", ms=14, label="goal")
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or scenario.name, fontsize=10)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=8, fontsize=8, frameon=False)
+    t_end = max(float(report.time_driven_s), 1e-6)
+    for k, name in enumerate(types):
+        bx = fig.add_subplot(grid[k, 1])
+        h = np.array(report.belief_history[name], dtype=float).reshape(-1, 3)
+        t = np.append(h[:, 0], t_end)
+        mean = np.append(h[:, 1], h[-1, 1])
+        std = np.append(h[:, 2], h[-1, 2])
+        bx.step(t, mean, where="post", color=colours[name], lw=2, label="belief mean")
+        bx.fill_between(t, mean - std, mean + std, step="post", color=colours[name], alpha=0.25, label="+- sigma")
+        bx.axhline(report.true_costs.get(name, np.nan), color="k", ls="--", lw=1, label="true")
+        bx.set_xlim(0, t_end)
+        bx.set_ylim(-5, 260)
+        bx.set_title(f"{name}: {len(h) - 1} measurement(s)", fontsize=9)
+        bx.set_ylabel("cost", fontsize=8)
+        bx.tick_params(labelsize=7)
+        if k == len(types) - 1:
+            bx.set_xlabel("time (s)", fontsize=8)
+        if k == 0:
+            bx.legend(fontsize=7, loc="best")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    plt.close(fig)
+    atomic_write(path_file, lambda fh: fh.write(buf.getvalue()))
+
+
+def _type_colours(scenario: Scenario) -> dict[str, str]:
+    return {name: t.color or _FALLBACK[i % len(_FALLBACK)] for i, (name, t) in enumerate(scenario.types.items())}

@@ -1,0 +1,451 @@
+"""The learning mission: plan, drive, feel the vegetation, learn its cost, replan (seed paper, 3).
+
+:func:`iter_mission` runs one mission and yields what happens as events (:class:`Planned`,
+:class:`Measured`, :class:`Progress`, and last :class:`Ended` with the :class:`MissionReport`);
+:func:`run_mission` runs it to the end and returns the report. Nothing here prints or plots: the
+command line turns the events into progress lines and pictures.
+
+The loop, for a :class:`MissionConfig`:
+
+1. scenario -> beliefs (the scenario's priors, or given ones, e.g. from a belief file) -> the
+   hidden world (true slowdowns drawn from each type's true distribution, never seen by the
+   planner) -> instance costs drawn from the beliefs (or what the baseline believes, see
+   :mod:`vegplan.baselines`) -> costmap -> first plan;
+2. every control step (``control_dt_s`` of simulated time) the path follower commands the robot,
+   the simulator moves it, the FCL footprint is checked against the obstacle polygons and the
+   slowdown meter is fed;
+3. at each measurement (a learning baseline only): ``InstanceCosts.observe`` fixes the instance's
+   cost, fuses it into its type's belief and redraws the type's untouched instances;
+   ``ScenarioCostmap.update`` applies exactly the changed cells; the planner replans from the
+   current pose (D* Lite repairs its search);
+4. until the goal (within ``goal_tolerance_m``) or an end: no path, stuck, time limit.
+
+Randomness: one ``seed`` gives four independent streams (numpy ``SeedSequence.spawn``): the
+hidden truth, the initial draws, the redraws, and the simulator's noise. The truth and the
+initial draws therefore do not depend on the baseline or the planner: missions with one seed
+run on the same world and compare directly (regret = time driven / the oracle's).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterator, Mapping
+
+import numpy as np
+
+from .baselines import get_baseline
+from .beliefs import Belief, BeliefDB, InstanceCosts
+from .costmap import ScenarioCostmap, costmap_for
+from .costs import LETHAL
+from .follow import PurePursuit
+from .planner import warm_up
+from .proprioception import Measurement, SlowdownMeter
+from .registry import make_planner, make_simulator
+from .scenario import Scenario, load_scenario
+from .simulator import Command, Proprioception, SimWorld
+from .types import PlanResult, PlanStatus, Pose
+
+__all__ = ["MissionConfig", "MissionEnd", "Planned", "Measured", "Progress", "Ended", "MissionReport",
+           "iter_mission", "run_mission"]
+
+
+class MissionEnd(str, enum.Enum):
+    """Why a mission ended."""
+
+    GOAL = "goal"
+    NO_PATH = "no_path"
+    STUCK = "stuck"
+    TIME_LIMIT = "time_limit"
+
+    def __str__(self) -> str:
+        return self.value
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """Everything a mission needs, as names and plain values (so that it pickles).
+
+    Attributes
+    ----------
+    scenario : str or Scenario
+        A built-in scenario name, a scenario file path, or a :class:`Scenario`.
+    planner : str
+        A registered planner (``vegplan plugins``).
+    planner_options : mapping
+        Keyword options of the planner.
+    simulator : str
+        A registered simulator (``kinematic``, ``pybullet``).
+    simulator_options : mapping
+        Keyword options of the simulator.
+    baseline : str
+        ``learning`` (vegplan's loop), ``obstacle-layer``, ``prior-only`` or ``oracle``.
+    seed : int
+        Seed of everything random (see the module notes).
+    beliefs : BeliefDB, optional
+        Starting beliefs; types the scenario has and these lack take the scenario's priors.
+    speed_mps : float
+        Cruise speed commanded by the path follower (m/s).
+    control_dt_s : float
+        Control period (s of simulated time).
+    goal_tolerance_m : float
+        The goal is reached within this distance (m).
+    time_limit_s : float
+        Simulated time (s) after which the mission ends unfinished.
+    stuck_after_s : float
+        The mission ends as stuck after this long (s) with less than 0.25 m of progress.
+    progress_every_s : float
+        Simulated seconds between :class:`Progress` events.
+    meter_options : mapping
+        Keyword options of the :class:`~vegplan.proprioception.SlowdownMeter`.
+    """
+
+    scenario: str | Scenario = "field"
+    planner: str = "dstar_lite"
+    planner_options: Mapping[str, Any] = field(default_factory=dict)
+    simulator: str = "pybullet"
+    simulator_options: Mapping[str, Any] = field(default_factory=dict)
+    baseline: str = "learning"
+    seed: int = 0
+    beliefs: BeliefDB | None = None
+    speed_mps: float = 1.0
+    control_dt_s: float = 0.05
+    goal_tolerance_m: float = 0.3
+    time_limit_s: float = 600.0
+    stuck_after_s: float = 20.0
+    progress_every_s: float = 1.0
+    meter_options: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("speed_mps", "control_dt_s", "goal_tolerance_m", "time_limit_s", "stuck_after_s",
+                     "progress_every_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"mission {name} must be a positive finite number, got {v!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**63:
+            raise ValueError(f"mission seed must be an integer in [0, 2**63), got {self.seed!r}")
+        get_baseline(self.baseline)  # an unknown name fails here, before anything runs
+
+
+# -- events ------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Planned:
+    """The planner (re)planned. ``reason``: ``start``, ``measurement`` or ``recovery``."""
+
+    t_s: float
+    pose: Pose
+    result: PlanResult
+    reason: str
+
+
+@dataclass(frozen=True)
+class Measured:
+    """The robot measured an obstacle (and, when learning, updated its beliefs)."""
+
+    t_s: float
+    pose: Pose
+    measurement: Measurement
+    type: str
+    true_slowdown: float
+    belief_before: Belief
+    belief_after: Belief
+    changed_cells: int
+
+
+@dataclass(frozen=True)
+class Progress:
+    """A periodic update while driving."""
+
+    t_s: float
+    pose: Pose
+    distance_m: float
+    to_goal_m: float
+
+
+@dataclass(frozen=True, eq=False)
+class MissionReport:
+    """What a mission did.
+
+    Attributes
+    ----------
+    scenario, planner, simulator, baseline : str
+    seed : int
+    reached : bool
+        True when the robot ended within the goal tolerance.
+    end : MissionEnd
+    time_driven_s : float
+        Simulated time from the start to the end (s).
+    distance_m : float
+        Distance driven (m).
+    replans : int
+        Plans after the first.
+    plan_times_s, plan_expansions : tuple
+        Wall time (s) and expansions of every plan, the first included.
+    measurements : tuple of dict
+        Every measurement: obstacle index and id, type, true and measured slowdown (and std),
+        whether blocked, time, belief before and after (costmap units).
+    beliefs : BeliefDB
+        The beliefs at the end.
+    belief_history : dict of str to list of (t_s, mean, std)
+        Each type's belief over the mission (costmap units), starting at t = 0.
+    true_costs : dict of str to float
+        Each type's true mean cost (``254 x true_slowdown_mean``).
+    trajectory : numpy.ndarray
+        ``(N, 6)``: t (s), x, y (m), yaw (rad), commanded and achieved speed (m/s).
+    plans : tuple of numpy.ndarray
+        Every planned path (``(K, 2)``, m).
+    wall_s : float
+        Wall time of the whole mission (s), set-up included.
+    """
+
+    scenario: str
+    planner: str
+    simulator: str
+    baseline: str
+    seed: int
+    reached: bool
+    end: MissionEnd
+    time_driven_s: float
+    distance_m: float
+    replans: int
+    plan_times_s: tuple[float, ...]
+    plan_expansions: tuple[int, ...]
+    measurements: tuple[dict[str, Any], ...]
+    beliefs: BeliefDB
+    belief_history: dict[str, list[tuple[float, float, float]]]
+    true_costs: dict[str, float]
+    trajectory: np.ndarray
+    plans: tuple[np.ndarray, ...]
+    wall_s: float = 0.0
+
+    def to_dict(self, *, trajectory: bool = False) -> dict[str, Any]:
+        """A JSON-ready summary (the trajectory and plans only on request)."""
+        times = np.asarray(self.plan_times_s)
+        out: dict[str, Any] = {
+            "scenario": self.scenario, "planner": self.planner, "simulator": self.simulator,
+            "baseline": self.baseline, "seed": self.seed, "reached": self.reached, "end": self.end.value,
+            "time_driven_s": self.time_driven_s, "distance_m": self.distance_m, "replans": self.replans,
+            "planning": {
+                "times_s": list(self.plan_times_s), "expansions": list(self.plan_expansions),
+                "total_s": float(times.sum()) if times.size else 0.0,
+                "replan_median_s": float(np.median(times[1:])) if times.size > 1 else None,
+                "replan_max_s": float(times[1:].max()) if times.size > 1 else None,
+            },
+            "measurements": list(self.measurements),
+            "beliefs": {k: {"mean": b.mean, "std": b.std, "observations": b.observations}
+                        for k, b in self.beliefs.items()},
+            "true_costs": dict(self.true_costs),
+            "wall_s": self.wall_s,
+        }
+        if trajectory:
+            out["trajectory"] = self.trajectory.tolist()
+            out["plans"] = [p.tolist() for p in self.plans]
+        return out
+
+
+@dataclass(frozen=True)
+class Ended:
+    """The mission ended; ``report`` says how, ``costmap`` is the costmap at the end (what the
+    robot believed last: for pictures)."""
+
+    report: MissionReport
+    costmap: ScenarioCostmap | None = None
+
+
+Event = Planned | Measured | Progress | Ended
+
+
+# -- the loop ----------------------------------------------------------------------------------
+
+def _resolve_scenario(s: str | Scenario) -> Scenario:
+    return s if isinstance(s, Scenario) else load_scenario(s)
+
+
+def _streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator, int]:
+    truth, draws, redraws, sim = np.random.SeedSequence(int(seed)).spawn(4)
+    return (np.random.default_rng(truth), np.random.default_rng(draws), np.random.default_rng(redraws),
+            int(sim.generate_state(1)[0]))
+
+
+def _nearest_free(cm: ScenarioCostmap, x: float, y: float, reach_m: float = 1.5) -> tuple[float, float] | None:
+    """The centre of the passable cell nearest to ``(x, y)`` within ``reach_m`` (m), or None."""
+    f = cm.field
+    r0, c0 = f.world_to_cell(x, y)
+    k = int(math.ceil(reach_m / f.resolution))
+    rows, cols = f.shape
+    rr, cc = np.mgrid[max(0, r0 - k):min(rows, r0 + k + 1), max(0, c0 - k):min(cols, c0 + k + 1)]
+    ok = f.costs[rr, cc] < LETHAL
+    if not ok.any():
+        return None
+    pts = f.cell_centers(rr[ok], cc[ok])
+    d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
+    j = int(np.argmin(d))
+    return (float(pts[j, 0]), float(pts[j, 1])) if d[j] <= reach_m else None
+
+
+def _plan(planner: Any, cm: ScenarioCostmap, pose: Pose, goal: tuple[float, float]) -> tuple[PlanResult, np.ndarray]:
+    """Plan from ``pose`` to ``goal``; the path to follow starts at the robot and ends exactly at
+    the goal. A robot on a cell that became lethal (it measured the obstacle it touches as
+    solid) plans from the nearest passable cell and drives there first."""
+    res = planner.plan(cm.field, pose.xy, goal)
+    prefix = None
+    if res.status is PlanStatus.INVALID_START:
+        near = _nearest_free(cm, pose.x, pose.y)
+        if near is not None:
+            res = planner.plan(cm.field, near, goal)
+            prefix = np.array([pose.xy])
+    if not res.ok:
+        return res, np.empty((0, 2))
+    path = np.asarray(res.path, dtype=float)
+    if prefix is not None:
+        path = np.vstack([prefix, path])
+    if np.hypot(*(path[-1] - goal)) > 1e-9:
+        path = np.vstack([path, goal])
+    return res, path
+
+
+def iter_mission(config: MissionConfig) -> Iterator[Event]:
+    """Run a mission, yielding its events; the last is :class:`Ended`.
+
+    Raises
+    ------
+    VegplanError
+        For an unknown scenario, planner, simulator or baseline, or bad options (before the
+        robot moves).
+    """
+    wall0 = time.perf_counter()
+    scenario = _resolve_scenario(config.scenario)
+    baseline = get_baseline(config.baseline)
+    beliefs = scenario.prior_beliefs()
+    if config.beliefs is not None:
+        beliefs = beliefs.merged(config.beliefs)
+    rng_truth, rng_draw, rng_redraw, sim_seed = _streams(config.seed)
+    world = SimWorld.draw(scenario, rng_truth)
+    types = scenario.obstacle_types()
+    state = InstanceCosts.draw(beliefs, types, rng_draw)
+    costs = baseline.initial(state, world)
+    if baseline.learns:
+        state = InstanceCosts(state.beliefs, state.types, costs, state.observed)
+    cm = costmap_for(scenario, costs)
+    planner = make_planner(config.planner, **dict(config.planner_options))
+    warm_up(planner)
+    sim = make_simulator(config.simulator, **dict(config.simulator_options))
+    from .geometry.contact import ContactSensor  # FCL: loaded only when a mission runs
+
+    sensor = ContactSensor([o.polygon for o in scenario.obstacles], broad_phase="fcl")
+    meter = SlowdownMeter(**dict(config.meter_options))
+    follower = PurePursuit(speed_mps=config.speed_mps)
+    goal = scenario.goal.xy
+    history = {t: [(0.0, b.mean, b.std)] for t, b in beliefs.items() if t in scenario.types}
+    plan_times: list[float] = []
+    plan_exp: list[int] = []
+    plans: list[np.ndarray] = []
+    measurements: list[dict[str, Any]] = []
+    traj: list[tuple[float, float, float, float, float, float]] = []
+    distance = 0.0
+    end: MissionEnd | None = None
+
+    def replan(pose: Pose, t_s: float, reason: str) -> Planned:
+        res, path = _plan(planner, cm, pose, goal)
+        plan_times.append(res.time_s)
+        plan_exp.append(int(res.expansions))
+        if res.ok:
+            plans.append(path)
+            follower.set_path(path)
+        return Planned(t_s, pose, res, reason)
+
+    try:
+        obs: Proprioception = sim.reset(world, scenario.start, seed=sim_seed)
+        traj.append((obs.t_s, obs.pose.x, obs.pose.y, obs.pose.yaw, 0.0, 0.0))
+        ev = replan(obs.pose, obs.t_s, "start")
+        yield ev
+        if not ev.result.ok:
+            end = MissionEnd.NO_PATH
+        next_progress = config.progress_every_s
+        anchor = (obs.t_s, obs.pose.x, obs.pose.y)  # for the stuck test
+        while end is None:
+            if math.hypot(obs.pose.x - goal[0], obs.pose.y - goal[1]) <= config.goal_tolerance_m:
+                end = MissionEnd.GOAL
+                break
+            if obs.t_s >= config.time_limit_s:
+                end = MissionEnd.TIME_LIMIT
+                break
+            cmd = follower.command(obs.pose) if not follower.done else Command(0.0, 0.0)
+            prev = obs
+            obs = sim.step(cmd, config.control_dt_s)
+            distance += math.hypot(obs.pose.x - prev.pose.x, obs.pose.y - prev.pose.y)
+            traj.append((obs.t_s, obs.pose.x, obs.pose.y, obs.pose.yaw, obs.commanded_mps, obs.achieved_mps))
+            if math.hypot(obs.pose.x - anchor[1], obs.pose.y - anchor[2]) >= 0.25:
+                anchor = (obs.t_s, obs.pose.x, obs.pose.y)
+            elif obs.t_s - anchor[0] >= config.stuck_after_s:
+                end = MissionEnd.STUCK
+                break
+            m = meter.feed(obs, sensor.overlaps(obs.pose))
+            if m is not None:
+                tname = types[m.obstacle]
+                before = state.beliefs[tname] if baseline.learns else beliefs[tname]
+                changed_cells = 0
+                if baseline.learns:
+                    state, changed = state.observe(m.obstacle, m.cost, rng_redraw, obs_std=max(m.cost_std, 1e-3))
+                    rows, _ = cm.update(state, changed)
+                    changed_cells = int(rows.size)
+                    history[tname].append((obs.t_s, state.beliefs[tname].mean, state.beliefs[tname].std))
+                after = state.beliefs[tname] if baseline.learns else before
+                measurements.append({
+                    "obstacle": m.obstacle, "id": scenario.obstacles[m.obstacle].id, "type": tname,
+                    "t_s": obs.t_s, "true_slowdown": float(world.true_slowdowns[m.obstacle]),
+                    "measured_slowdown": m.slowdown, "std": m.std, "samples": m.samples, "blocked": m.blocked,
+                    "belief_before": {"mean": before.mean, "std": before.std},
+                    "belief_after": {"mean": after.mean, "std": after.std},
+                    "changed_cells": changed_cells,
+                })
+                yield Measured(obs.t_s, obs.pose, m, tname, float(world.true_slowdowns[m.obstacle]), before, after,
+                               changed_cells)
+                if changed_cells:
+                    ev = replan(obs.pose, obs.t_s, "measurement")
+                    yield ev
+                    if not ev.result.ok:
+                        end = MissionEnd.NO_PATH
+                        break
+            if obs.t_s >= next_progress:
+                next_progress += config.progress_every_s
+                yield Progress(obs.t_s, obs.pose, distance, math.hypot(obs.pose.x - goal[0], obs.pose.y - goal[1]))
+    finally:
+        sim.close()
+    final_beliefs = state.beliefs if baseline.learns else beliefs
+    report = MissionReport(
+        scenario=scenario.name, planner=config.planner, simulator=config.simulator, baseline=config.baseline,
+        seed=int(config.seed), reached=end is MissionEnd.GOAL, end=end, time_driven_s=float(obs.t_s),
+        distance_m=distance, replans=max(0, len(plan_times) - 1), plan_times_s=tuple(plan_times),
+        plan_expansions=tuple(plan_exp), measurements=tuple(measurements), beliefs=final_beliefs,
+        belief_history=history,
+        true_costs={n: LETHAL * t.true_slowdown_mean for n, t in scenario.types.items()},
+        trajectory=np.array(traj, dtype=float).reshape(-1, 6), plans=tuple(plans),
+        wall_s=time.perf_counter() - wall0)
+    yield Ended(report, cm)
+
+
+def run_mission(config: MissionConfig) -> MissionReport:
+    """Run a mission to its end and return its report (see :func:`iter_mission`).
+
+    Examples
+    --------
+    >>> r = run_mission(MissionConfig("field", simulator="kinematic", seed=0))
+    >>> r.reached, r.end.value
+    (True, 'goal')
+    """
+    for ev in iter_mission(config):
+        if isinstance(ev, Ended):
+            return ev.report
+    raise AssertionError("a mission always ends with an Ended event")  # pragma: no cover
+
+
+def load_beliefs_or_none(path: str | Path | None) -> BeliefDB | None:
+    """The belief database at ``path``, or None when ``path`` is None or no file is there."""
+    if path is None or not Path(path).exists():
+        return None
+    return BeliefDB.load(path)
