@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 
 from vegplan import costmap_for, load_scenario
@@ -61,3 +63,49 @@ def test_field_carries_polygons_and_their_costs():
     cm.update(costs)
     assert cm.field.polygon_costs[0] == 254.0
     assert cm.field.copy().polygon_costs[0] == 254.0
+
+
+def test_updates_equal_a_brute_force_max_on_a_random_field_with_big_redraws():
+    """A random polygon field (many equal costs, overlapping patches, solids inside vegetation):
+    after every observation (which redraws every untouched instance of the type) the costmap is
+    the brute-force max over the covering obstacles, the reported cells are exactly those that
+    differ, the multipliers follow, and the field's record and a cursor carry the same cells."""
+    from vegplan.costs import time_multiplier
+    from vegplan.generate import random_scenario
+
+    s = random_scenario(11, (30.0, 20.0), 120, 0.1)
+    rng = np.random.default_rng(5)
+    state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), rng)
+    cm = costmap_for(s, state)
+    np.testing.assert_array_equal(cm.field.costs, brute_force_costmap(s, state.costs))
+    cursor = cm.field.change_cursor()
+    types = s.obstacle_types()
+    big = 0
+    for step in range(12):
+        before = cm.field.costs.copy()
+        v0 = cm.field.version
+        if step % 4 == 3:  # a raw cost vector, no hint: some obstacles lethal, some free
+            costs = state.costs.copy()
+            pick = rng.choice(len(costs), 30, replace=False)
+            costs[pick[:15]], costs[pick[15:]] = 254.0, 0.0
+            rows, cols = cm.update(costs)
+            want = brute_force_costmap(s, costs)
+            state = dataclasses.replace(state, costs=costs)  # the hints below are relative to these
+        else:
+            i = int(rng.integers(len(types)))
+            state, changed = state.observe(i, float(rng.uniform(0, 254)), rng)
+            rows, cols = cm.update(state, changed)
+            want = brute_force_costmap(s, state.costs)
+        after = cm.field.costs
+        np.testing.assert_array_equal(after, want)
+        np.testing.assert_array_equal(cm.field.multipliers, time_multiplier(want))
+        diff = np.argwhere(before != after)
+        assert sorted(map(tuple, diff.tolist())) == list(zip(rows.tolist(), cols.tolist()))  # sorted, exact
+        fr, fc = cm.field.changes_since(v0)
+        np.testing.assert_array_equal(fr, rows)
+        np.testing.assert_array_equal(fc, cols)
+        cr, cc = cursor.read()
+        np.testing.assert_array_equal(cr, rows)
+        np.testing.assert_array_equal(cc, cols)
+        big += rows.size > 0.1 * after.size
+    assert big >= 3  # redraws of a whole type change a large part of the map

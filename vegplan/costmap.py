@@ -12,13 +12,143 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
+from numba import njit
 
 from .beliefs import InstanceCosts
 from .costs import LETHAL, GridCostField
-from .geometry.raster import obstacle_cells
+from .geometry.raster import obstacle_cells_packed
 from .scenario import Scenario
 
 __all__ = ["ScenarioCostmap", "costmap_for"]
+
+
+@njit(cache=True)
+def _overlap_graph(cells, offsets, ncells):
+    """Obstacles sharing a cell, as a symmetric adjacency in CSR form ``(nbr_offsets, nbrs)``.
+
+    Each cell keeps a linked list of the obstacles seen so far that cover it (``head`` per cell,
+    ``nxt`` per (cell, obstacle) pair); obstacle ``o`` meets every earlier one in its cells' lists
+    and records each such pair once (``stamp``)."""
+    n = offsets.size - 1
+    head = np.full(ncells, -1, dtype=np.int32)
+    nxt = np.empty(cells.size, dtype=np.int32)
+    owner = np.empty(cells.size, dtype=np.int32)
+    stamp = np.full(n, -1, dtype=np.int32)
+    ea = np.empty(16, dtype=np.int32)
+    eb = np.empty(16, dtype=np.int32)
+    ne = 0
+    for o in range(n):
+        for p in range(offsets[o], offsets[o + 1]):
+            c = cells[p]
+            q = head[c]
+            while q >= 0:
+                w = owner[q]
+                if stamp[w] != o:
+                    stamp[w] = o
+                    if ne == ea.size:
+                        ea2 = np.empty(2 * ne, dtype=np.int32)
+                        eb2 = np.empty(2 * ne, dtype=np.int32)
+                        ea2[:ne] = ea
+                        eb2[:ne] = eb
+                        ea, eb = ea2, eb2
+                    ea[ne] = w
+                    eb[ne] = o
+                    ne += 1
+                q = nxt[q]
+            owner[p] = o
+            nxt[p] = head[c]
+            head[c] = p
+    deg = np.zeros(n + 1, dtype=np.int64)
+    for k in range(ne):
+        deg[ea[k] + 1] += 1
+        deg[eb[k] + 1] += 1
+    for i in range(n):
+        deg[i + 1] += deg[i]
+    fill = deg[:-1].copy()
+    nbrs = np.empty(2 * ne, dtype=np.int32)
+    for k in range(ne):
+        nbrs[fill[ea[k]]] = eb[k]
+        fill[ea[k]] += 1
+        nbrs[fill[eb[k]]] = ea[k]
+        fill[eb[k]] += 1
+    return deg, nbrs
+
+
+@njit(cache=True)
+def _paint_all(cells, offsets, obs_costs, out):
+    """``out[cell] = max(out[cell], cost)`` over every obstacle's cells."""
+    for o in range(offsets.size - 1):
+        v = obs_costs[o]
+        for p in range(offsets[o], offsets[o + 1]):
+            c = cells[p]
+            if v > out[c]:
+                out[c] = v
+
+
+@njit(cache=True)
+def _mark(changed, cells, offsets, mark):
+    for o in changed:
+        for p in range(offsets[o], offsets[o + 1]):
+            mark[cells[p]] = True
+
+
+@njit(cache=True)
+def _repaint(affected, changed, cells, offsets, nbr_off, nbrs, obs_costs, flat, mult, mark, seen, ncols,
+             out, rows, cols):
+    """Recompute the live costs ``flat`` at the ``affected`` cells (sorted; marked by :func:`_mark`)
+    as the max over the obstacles covering them: the changed obstacles and their neighbours in the
+    overlap graph. Refreshes the multipliers ``mult`` (``time_multiplier``, bit for bit) and writes
+    the cells whose cost changed, sorted, to ``out`` (flat), ``rows`` and ``cols``; clears ``mark``.
+    Returns their number."""
+    for k in range(affected.size):
+        c = affected[k]
+        mult[c] = flat[c]  # a stash of the old cost: the multiplier is recomputed from the new one
+        flat[c] = 0.0
+    for o in changed:  # their cells are all affected: no test, a branch-free max
+        if seen[o]:
+            continue
+        seen[o] = True
+        v = obs_costs[o]
+        for p in range(offsets[o], offsets[o + 1]):
+            c = cells[p]
+            flat[c] = max(flat[c], v)
+    involved = np.empty(16, dtype=np.int64)
+    ni = 0
+    for o in changed:  # the unchanged obstacles sharing cells with them, each once
+        for j in range(nbr_off[o], nbr_off[o + 1]):
+            w = nbrs[j]
+            if seen[w]:
+                continue
+            seen[w] = True
+            if ni == involved.size:
+                grown = np.empty(2 * ni, dtype=np.int64)
+                grown[:ni] = involved
+                involved = grown
+            involved[ni] = w
+            ni += 1
+            v = obs_costs[w]
+            for p in range(offsets[w], offsets[w + 1]):
+                c = cells[p]
+                if mark[c]:
+                    flat[c] = max(flat[c], v)
+    for o in changed:
+        seen[o] = False
+    for k in range(ni):
+        seen[involved[k]] = False
+    nout = 0
+    for k in range(affected.size):
+        c = affected[k]
+        mark[c] = False
+        old = mult[c]  # the stash
+        v = flat[c]
+        mult[c] = np.inf if v >= 254.0 else 254.0 / (254.0 - v)  # time_multiplier, bit for bit
+        if v != old:
+            out[nout] = c
+            r = c // ncols
+            rows[nout] = r
+            cols[nout] = c - r * ncols
+            nout += 1
+    return nout
 
 
 class ScenarioCostmap:
@@ -35,26 +165,36 @@ class ScenarioCostmap:
     field : GridCostField
         The live field; planners read it, :meth:`update` writes it.
     cells : list of numpy.ndarray
-        Flat cell indices of each obstacle.
+        Sorted flat cell indices (``row * cols + col``) of each obstacle: read-only slices of one
+        array (``int32`` when the grid has fewer than 2**31 cells).
+
+    Notes
+    -----
+    Memory, besides the field's costs and multipliers (16 bytes per cell): the obstacles' cells
+    (4 bytes per (cell, obstacle) pair), a mask of 1 byte per cell, and the graph of obstacles
+    that share cells. An update marks the cells of the changed obstacles, then recomputes the max
+    over the obstacles covering them (the changed ones and their neighbours in that graph): its
+    cost is linear in the cells of those obstacles.
     """
 
     def __init__(self, scenario: Scenario, obstacle_costs: Sequence[float] | np.ndarray) -> None:
         self.scenario = scenario
         shape = scenario.grid_shape
-        self.cells = obstacle_cells([o.polygon for o in scenario.obstacles], shape, scenario.resolution,
-                                    scenario.origin, scenario.footprint_radius)
-        sizes = np.array([c.size for c in self.cells], dtype=np.int64)
-        # (cell, obstacle) pairs sorted by cell, to recompute the max over a cell's obstacles
-        self._pair_cell = np.concatenate(self.cells) if self.cells else np.empty(0, np.int64)
-        self._pair_obs = np.repeat(np.arange(len(self.cells), dtype=np.int64), sizes)
-        order = np.argsort(self._pair_cell, kind="stable")
-        self._pair_cell, self._pair_obs = self._pair_cell[order], self._pair_obs[order]
+        ncells = shape[0] * shape[1]
+        self._cells, self._offsets = obstacle_cells_packed([o.polygon for o in scenario.obstacles], shape,
+                                                           scenario.resolution, scenario.origin,
+                                                           scenario.footprint_radius)
+        self._cells.setflags(write=False)
+        n = self._offsets.size - 1
+        self.cells = [self._cells[self._offsets[i]:self._offsets[i + 1]] for i in range(n)]
+        self._nbr_off, self._nbrs = _overlap_graph(self._cells, self._offsets, ncells)
+        self._mark = np.zeros(ncells, dtype=bool)
+        self._seen = np.zeros(n, dtype=bool)
         self._costs = self._check(obstacle_costs)
-        flat = np.zeros(shape[0] * shape[1])
-        if self._pair_cell.size:
-            np.maximum.at(flat, self._pair_cell, self._costs[self._pair_obs])
-        self.field = GridCostField(flat.reshape(shape), scenario.resolution, scenario.origin,
-                                   [np.asarray(o.vertices) for o in scenario.obstacles], self._costs)
+        flat = np.zeros(ncells)
+        _paint_all(self._cells, self._offsets, self._costs, flat)
+        self.field = GridCostField._adopt(flat.reshape(shape), scenario.resolution, scenario.origin,
+                                          [np.asarray(o.vertices) for o in scenario.obstacles], self._costs)
 
     def _check(self, costs: Sequence[float] | np.ndarray) -> np.ndarray:
         c = np.array(costs, dtype=float, copy=True).ravel()
@@ -76,33 +216,38 @@ class ScenarioCostmap:
         Parameters
         ----------
         obstacle_costs : array_like or InstanceCosts
-            The new cost of every obstacle.
+            The new cost of every obstacle (costmap units).
         changed : array_like of int, optional
             Indices of the obstacles whose cost may have changed; computed when omitted.
+
+        Returns
+        -------
+        (numpy.ndarray, numpy.ndarray)
+            Rows and columns of the cells whose cost changed, sorted by flat index; the field's
+            change record gets the same cells (one new version, or none if nothing changed).
         """
         new = self._check(obstacle_costs.costs if isinstance(obstacle_costs, InstanceCosts) else obstacle_costs)
+        n = len(self.cells)
         changed_idx = (np.nonzero(new != self._costs)[0] if changed is None
-                       else np.asarray(changed, dtype=np.int64))
+                       else np.asarray(changed, dtype=np.int64).ravel())
+        if changed_idx.size and (changed_idx.min() < 0 or changed_idx.max() >= n):
+            raise ValueError(f"changed obstacle indices out of range for {n} obstacles")
         self._costs = new
         self.field.set_polygon_costs(new)
         empty = (np.empty(0, np.int64), np.empty(0, np.int64))
         if changed_idx.size == 0:
             return empty
-        affected = np.unique(np.concatenate([self.cells[i] for i in changed_idx]))
-        if affected.size == 0:
-            return empty
-        lo = np.searchsorted(self._pair_cell, affected, side="left")
-        hi = np.searchsorted(self._pair_cell, affected, side="right")
-        counts = hi - lo
-        idx = np.repeat(lo - np.cumsum(np.r_[0, counts[:-1]]), counts) + np.arange(counts.sum())
-        vals = np.zeros(affected.size)
-        np.maximum.at(vals, np.repeat(np.arange(affected.size), counts), new[self._pair_obs[idx]])
-        ncols = self.field.shape[1]
-        rows, cols = affected // ncols, affected % ncols
-        before = self.field.costs[rows, cols]
-        self.field.set_costs(rows, cols, vals)
-        diff = before != vals
-        return rows[diff], cols[diff]
+        f = self.field
+        flat, mult = f._costs.reshape(-1), f._m.reshape(-1)  # the live arrays (views)
+        _mark(changed_idx, self._cells, self._offsets, self._mark)
+        affected = np.flatnonzero(self._mark)  # unique and sorted, linear
+        out = np.empty(affected.size, dtype=f._flat_dtype)
+        rows, cols = np.empty(affected.size, dtype=np.int64), np.empty(affected.size, dtype=np.int64)
+        k = _repaint(affected, changed_idx, self._cells, self._offsets, self._nbr_off, self._nbrs, new, flat, mult,
+                     self._mark, self._seen, f.shape[1], out, rows, cols)
+        if k:
+            f._record(out[:k])
+        return rows[:k], cols[:k]
 
 
 def costmap_for(scenario: Scenario, state: InstanceCosts | Sequence[float] | np.ndarray) -> ScenarioCostmap:
