@@ -1,0 +1,409 @@
+"""The Husky in PyBullet (DIRECT, headless): real wheel-ground contact, vegetation as calibrated drag.
+
+The world
+---------
+A plane, ``husky/husky.urdf`` from ``pybullet_data`` (50 kg), and every *solid* obstacle (true
+slowdown 1) as static convex prisms (:func:`vegplan.geometry.collision.convex_parts` of the
+polygon, 1.5 m tall). The solids are inset by ``solid_inset_m`` (2.5 cm): the Husky's chassis
+collision box (1.007 m x 0.571 m) and wheels reach 1 cm beyond the 0.99 m x 0.67 m footprint, so
+without the inset the robot would stop before its footprint touched the polygon and contact
+sensing would never see the obstacle that blocks it. With it, a blocked robot's footprint
+overlaps the solid by about 1.5 cm. Vegetation has no body: it is a force.
+
+Driving
+-------
+Differential drive by wheel velocity control (joints 2, 3, 4, 5: front left, front right, rear
+left, rear right; radius 0.17775 m, track 0.5708 m) with ``wheel_torque_nm`` (40 N m) per wheel.
+The command is first limited as on the real robot (1 m/s, 3 m/s^2; 2 rad/s, 6 rad/s^2). Skid
+steering in Bullet turns sluggishly, so the wheels' lateral friction is scaled by
+``lateral_friction_scale`` (0.3, anisotropic friction) and the wheel speed difference gets a
+proportional correction ``yaw_gain * (omega_cmd - omega_gyro)`` from the base's measured yaw rate
+(the Husky's IMU). Physics runs at ``physics_hz`` (240 Hz); ``step(command, dt_s)`` runs as many
+substeps as ``dt_s`` needs (the remainder carries over to the next step).
+
+Vegetation
+----------
+While the footprint overlaps vegetation (checked with a :class:`~vegplan.geometry.ContactSensor`
+``contact_hz`` times a second), every substep applies a horizontal drag ``-k v`` to the base with
+``k = F_eff(s) / (v_cmd (1 - s))``, where ``s`` is the largest true slowdown of the overlapped
+obstacles and ``v_cmd`` the current (limited) forward command, floored at 0.1 m/s. With a 40 N m
+motor the traction is friction-limited, so the robot settles where traction balances drag,
+``v = F_eff / k = (1 - s) v_cmd``. ``k`` is capped at ``0.8 m / h`` (mass over substep) for
+the explicit force to stay stable.
+
+Calibration of ``F_eff(s)`` (:func:`calibrate_drag`), once per process and per physics settings
+(cached): in a physics client of its own, for each ``s`` of a grid (0.05 ... 0.95), drive the
+robot straight at 1 m/s under drag ``k = F / (1 - s)`` and measure the steady speed (mean of the
+last 0.75 s of 2.25 s); update ``F <- F * v_measured / (1 - s)`` (since ``v = F_true / k``),
+starting from the traction measured at ``k = 2000``, for 3 rounds. ``F_eff`` is interpolated
+linearly in ``s`` between grid points. It takes about a second.
+
+Sensing
+-------
+``achieved_mps``: the base's velocity projected on its heading (odometry), plus seeded Gaussian
+noise ``odometry_noise_mps``. ``wheel_mps``: the mean wheel joint speed times the radius: larger
+than ``achieved_mps`` when the wheels slip (in vegetation, against a solid). The pose is the
+base's exact planar pose.
+
+PyBullet prints on C-level stdout (its build time, URDF warnings): those calls run with file
+descriptors 1 and 2 pointed at ``/dev/null``, and C's stdio buffers are flushed (``fflush``)
+before they are restored, so that buffered text does not surface at exit.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import functools
+import logging
+import math
+import os
+import sys
+from typing import Iterator
+
+import numpy as np
+from shapely.geometry import Polygon
+
+from ..geometry.collision import convex_parts
+from ..geometry.contact import ContactSensor
+from ..geometry.footprint import HUSKY
+from ..simulator import Command, Proprioception, SimWorld, wrap_angle
+from ..types import Pose, as_pose
+
+__all__ = ["BulletSimulator", "calibrate_drag", "quiet_stdout"]
+
+log = logging.getLogger(__name__)
+
+WHEEL_JOINTS = (2, 3, 4, 5)  # front left, front right, rear left, rear right
+WHEEL_RADIUS_M = 0.17775
+TRACK_M = 0.5708
+_CAL_S = (0.05, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 0.95)
+_F_GUESS_N = 510.0  # N, about the friction-limited traction: the starting guess
+_SPAWN_Z_M = 0.2
+_SOLID_HEIGHT_M = 1.5
+_V_FLOOR_MPS = 0.1
+
+
+@contextlib.contextmanager
+def quiet_stdout() -> Iterator[None]:
+    """Point file descriptors 1 and 2 at ``/dev/null`` for the block (PyBullet prints from C)."""
+    for f in (sys.stdout, sys.stderr):
+        try:
+            f.flush()
+        except Exception:  # a closed or odd stream must not break the simulator
+            pass
+    saved = []
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        for fd in (1, 2):
+            try:
+                saved.append((fd, os.dup(fd)))
+                os.dup2(devnull, fd)
+            except OSError:
+                pass
+        yield
+    finally:
+        _flush_c_stdio()  # C's buffered stdout must drain into /dev/null, not at exit
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
+        os.close(devnull)
+
+
+def _flush_c_stdio() -> None:
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except Exception:  # no C library to flush (not POSIX): nothing buffered we can reach
+        pass
+
+
+with quiet_stdout():  # "pybullet build time: ..." is printed on import
+    import pybullet as pb
+    import pybullet_data
+
+
+def _connect() -> int:
+    with quiet_stdout():
+        cid = pb.connect(pb.DIRECT)
+    if cid < 0:
+        raise RuntimeError("could not start a PyBullet physics server")
+    return cid
+
+
+def _load_husky(cid: int, physics_hz: float, lateral_friction_scale: float, x: float = 0.0, y: float = 0.0,
+                yaw: float = 0.0) -> int:
+    """Reset the client's world to a plane and a Husky at ``(x, y, yaw)``; return the Husky's id."""
+    with quiet_stdout():
+        pb.resetSimulation(physicsClientId=cid)
+        pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=cid)
+        pb.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
+        pb.setTimeStep(1.0 / physics_hz, physicsClientId=cid)
+        pb.setPhysicsEngineParameter(enableConeFriction=0, physicsClientId=cid)
+        pb.loadURDF("plane.urdf", physicsClientId=cid)
+        h = pb.loadURDF("husky/husky.urdf", [x, y, _SPAWN_Z_M],
+                        pb.getQuaternionFromEuler([0.0, 0.0, yaw]), physicsClientId=cid)
+    for j in WHEEL_JOINTS:
+        pb.changeDynamics(h, j, anisotropicFriction=[1.0, lateral_friction_scale, 1.0], physicsClientId=cid)
+    return h
+
+
+def _mass(cid: int, h: int) -> float:
+    return float(sum(pb.getDynamicsInfo(h, j, physicsClientId=cid)[0]
+                     for j in range(-1, pb.getNumJoints(h, physicsClientId=cid))))
+
+
+def _drive(cid: int, h: int, v: float, omega: float, torque: float, yaw_gain: float) -> None:
+    wz = pb.getBaseVelocity(h, physicsClientId=cid)[1][2]
+    d = omega + yaw_gain * (omega - wz)
+    vl, vr = v - 0.5 * d * TRACK_M, v + 0.5 * d * TRACK_M
+    pb.setJointMotorControlArray(h, WHEEL_JOINTS, pb.VELOCITY_CONTROL,
+                                 targetVelocities=[vl / WHEEL_RADIUS_M, vr / WHEEL_RADIUS_M,
+                                                   vl / WHEEL_RADIUS_M, vr / WHEEL_RADIUS_M],
+                                 forces=[torque] * 4, physicsClientId=cid)
+
+
+def _zone_world(slowdown: float) -> SimWorld:
+    """A world that is one large vegetation zone of ``slowdown`` around the origin."""
+    from ..scenario import Obstacle, ObstacleType, Scenario
+
+    t = ObstacleType("zone", 0.0, 1.0, slowdown)
+    zone = Obstacle("zone", "zone", ((-50.0, -50.0), (50.0, -50.0), (50.0, 50.0), (-50.0, 50.0)))
+    sc = Scenario("drag-calibration", (-50.0, -50.0, 50.0, 50.0), 1.0, Pose(0.0, 0.0), Pose(10.0, 0.0),
+                  {"zone": t}, (zone,))
+    return SimWorld(sc, np.array([slowdown]))
+
+
+def _steady_ratio(sim: "BulletSimulator", slowdown: float, v_cmd: float = 1.0, t_settle_s: float = 1.0,
+                  t_avg_s: float = 3.0, dt_s: float = 0.05) -> float:
+    """Mean achieved / commanded speed driving straight in a zone, after ``t_settle_s``."""
+    sim.reset(_zone_world(slowdown), Pose(0.0, 0.0, 0.0), seed=0)
+    for _ in range(round(t_settle_s / dt_s)):
+        sim.step(Command(v_cmd, 0.0), dt_s)
+    n = round(t_avg_s / dt_s)
+    return sum(sim.step(Command(v_cmd, 0.0), dt_s).achieved_mps for _ in range(n)) / (n * v_cmd)
+
+
+@functools.lru_cache(maxsize=8)
+def calibrate_drag(physics_hz: float = 240.0, wheel_torque_nm: float = 40.0, lateral_friction_scale: float = 0.3,
+                   yaw_gain: float = 3.0, rounds: int = 1) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Calibrate the drag's effective traction ``F_eff(s)`` (N) for these physics settings.
+
+    Returns
+    -------
+    (s_grid, f_eff) : tuple of tuples of float
+        Slowdowns and the traction (N) at each: drag ``k = F_eff(s) / (v_cmd (1 - s))`` gives a
+        steady straight-line speed ``(1 - s) v_cmd``. Cached per process and settings. See the
+        module's notes for the procedure.
+    """
+    sim = BulletSimulator(odometry_noise_mps=0.0, physics_hz=physics_hz, wheel_torque_nm=wheel_torque_nm,
+                          lateral_friction_scale=lateral_friction_scale, yaw_gain=yaw_gain)
+    try:
+        grid = np.asarray(_CAL_S)
+        f = np.full(len(grid), _F_GUESS_N)
+        for _ in range(rounds):
+            sim._cal = (grid, f.copy())
+            ratios = np.array([_steady_ratio(sim, float(s)) for s in grid])
+            f = f * ratios / (1.0 - grid)  # v = F_true / k with k = F / (1 - s): F_true = F v / (1 - s)
+        log.debug("drag calibration: F_eff(s) = %s N",
+                  ", ".join(f"{s:.2f}: {x:.1f}" for s, x in zip(grid, f)))
+        return tuple(float(v) for v in grid), tuple(float(v) for v in f)
+    finally:
+        sim.close()
+
+
+class BulletSimulator:
+    """The Husky in PyBullet, DIRECT mode (see the module for the physics and the calibration).
+
+    Parameters
+    ----------
+    odometry_noise_mps : float
+        Standard deviation (m/s) of the Gaussian noise on ``achieved_mps``.
+    physics_hz : float
+        Physics rate (Hz).
+    wheel_torque_nm : float
+        Torque limit per wheel motor (N m).
+    max_speed_mps, max_accel_mps2, max_omega_radps, max_alpha_radps2 : float
+        Command limits (m/s, m/s^2, rad/s, rad/s^2), as the Husky's velocity smoother.
+    contact_hz : float
+        How often (Hz) the footprint's vegetation contacts are checked.
+    solid_inset_m : float
+        How much smaller (m) the solid bodies are than their polygons.
+    lateral_friction_scale : float
+        Scale of the wheels' lateral friction (skid steering).
+    yaw_gain : float
+        Gyro feedback gain on the wheel speed difference.
+    """
+
+    name = "pybullet"
+
+    def __init__(self, odometry_noise_mps: float = 0.02, physics_hz: float = 240.0, wheel_torque_nm: float = 40.0,
+                 max_speed_mps: float = 1.0, max_accel_mps2: float = 3.0, max_omega_radps: float = 2.0,
+                 max_alpha_radps2: float = 6.0, contact_hz: float = 60.0, solid_inset_m: float = 0.025,
+                 lateral_friction_scale: float = 0.3, yaw_gain: float = 3.0) -> None:
+        if not (math.isfinite(odometry_noise_mps) and odometry_noise_mps >= 0):
+            raise ValueError(f"odometry_noise_mps must be finite and >= 0, got {odometry_noise_mps!r}")
+        for n, v in (("physics_hz", physics_hz), ("wheel_torque_nm", wheel_torque_nm),
+                     ("max_speed_mps", max_speed_mps), ("max_accel_mps2", max_accel_mps2),
+                     ("max_omega_radps", max_omega_radps), ("max_alpha_radps2", max_alpha_radps2),
+                     ("contact_hz", contact_hz), ("lateral_friction_scale", lateral_friction_scale)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{n} must be finite and > 0, got {v!r}")
+        if not (math.isfinite(solid_inset_m) and solid_inset_m >= 0):
+            raise ValueError(f"solid_inset_m must be finite and >= 0, got {solid_inset_m!r}")
+        if not (math.isfinite(yaw_gain) and yaw_gain >= 0):
+            raise ValueError(f"yaw_gain must be finite and >= 0, got {yaw_gain!r}")
+        self.odometry_noise_mps = float(odometry_noise_mps)
+        self.physics_hz = float(physics_hz)
+        self.wheel_torque_nm = float(wheel_torque_nm)
+        self.max_speed_mps = float(max_speed_mps)
+        self.max_accel_mps2 = float(max_accel_mps2)
+        self.max_omega_radps = float(max_omega_radps)
+        self.max_alpha_radps2 = float(max_alpha_radps2)
+        self.contact_hz = float(contact_hz)
+        self.solid_inset_m = float(solid_inset_m)
+        self.lateral_friction_scale = float(lateral_friction_scale)
+        self.yaw_gain = float(yaw_gain)
+        self._h = 1.0 / self.physics_hz
+        self._contact_every = max(1, round(self.physics_hz / self.contact_hz))
+        self._cid: int | None = None
+        self._world: SimWorld | None = None
+        self._sensor: ContactSensor | None = None
+        self._sensor_key: object = None
+        self._cal: tuple[np.ndarray, np.ndarray] | None = None
+        self._closed = False
+
+    # -- calibration -----------------------------------------------------------------------------
+    def _calibration(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._cal is None:
+            s, f = calibrate_drag(self.physics_hz, self.wheel_torque_nm, self.lateral_friction_scale, self.yaw_gain)
+            self._cal = (np.asarray(s), np.asarray(f))
+        return self._cal
+
+    def drag_coefficient(self, slowdown: float, v_cmd_mps: float) -> float:
+        """The drag ``k`` (N s/m) applied for ``slowdown`` at forward command ``v_cmd_mps`` (m/s)."""
+        if slowdown <= 0.0:
+            return 0.0
+        s_grid, f_grid = self._calibration()
+        f = float(np.interp(min(slowdown, 0.999), s_grid, f_grid))
+        k = f / (max(abs(v_cmd_mps), _V_FLOOR_MPS) * max(1.0 - slowdown, 1e-3))
+        return min(k, self._k_max)
+
+    # -- Simulator protocol ----------------------------------------------------------------------
+    def reset(self, world: SimWorld, start: Pose, *, seed: int | None = None) -> Proprioception:
+        """Build the world afresh (plane, Husky, solids) with the robot at rest at ``start``."""
+        if self._closed:
+            raise RuntimeError("simulator is closed")
+        start = as_pose(start, "start")
+        if self._cid is None:
+            self._cid = _connect()
+        cid = self._cid
+        self._husky = _load_husky(cid, self.physics_hz, self.lateral_friction_scale, start.x, start.y, start.yaw)
+        self._k_max = 0.8 * _mass(cid, self._husky) / self._h
+        key = id(world.scenario)
+        if self._sensor is None or self._sensor_key != key:
+            self._sensor = ContactSensor([o.polygon for o in world.scenario.obstacles], HUSKY)
+            self._sensor_key = key
+        self._world = world
+        self._slow = np.asarray(world.true_slowdowns, dtype=float)
+        self._veg = {i for i in range(len(self._slow)) if 0.0 < self._slow[i] < 1.0}
+        if self._veg and self._cal is None:
+            self._calibration()
+        for i in np.flatnonzero(self._slow >= 1.0):
+            self._add_solid(world.scenario.obstacles[int(i)].polygon)
+        self._rng = np.random.default_rng(seed)
+        # settle on the suspension, wheels held, before time 0
+        for _ in range(int(0.5 * self.physics_hz)):
+            _drive(cid, self._husky, 0.0, 0.0, self.wheel_torque_nm, 0.0)
+            pb.stepSimulation(physicsClientId=cid)
+        self._v = 0.0
+        self._w = 0.0
+        self._t = 0.0
+        self._t_phys = 0.0
+        self._k = 0.0
+        self._s_now = 0.0
+        self._substep = 0
+        self._over: dict[int, float] = {}
+        self._update_contacts()
+        return Proprioception(0.0, self.pose, 0.0, 0.0, 0.0)
+
+    def _add_solid(self, poly: Polygon) -> None:
+        inset = poly.buffer(-self.solid_inset_m) if self.solid_inset_m > 0 else poly
+        if inset.is_empty or inset.geom_type != "Polygon":
+            inset = poly
+        for part in convex_parts(inset):
+            verts = [(float(x), float(y), z) for x, y in part for z in (0.0, _SOLID_HEIGHT_M)]
+            shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=verts, physicsClientId=self._cid)
+            pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self._cid)
+
+    def _update_contacts(self) -> None:
+        assert self._sensor is not None
+        self._over = self._sensor.overlaps(self.pose)
+        self._s_now = max((float(self._slow[i]) for i in self._over if i in self._veg), default=0.0)
+
+    def step(self, command: Command, dt_s: float) -> Proprioception:
+        """Apply ``command`` (m/s, rad/s) for ``dt_s`` s of simulated time; return the sensing."""
+        if self._cid is None or self._world is None:
+            raise RuntimeError("call reset() before step()" if not self._closed else "simulator is closed")
+        if not (math.isfinite(dt_s) and dt_s > 0):
+            raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
+        v_cmd, w_cmd = float(command.v_mps), float(command.omega_radps)
+        if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
+            raise ValueError(f"command must be finite, got {command}")
+        v_tgt = min(max(v_cmd, -self.max_speed_mps), self.max_speed_mps)
+        w_tgt = min(max(w_cmd, -self.max_omega_radps), self.max_omega_radps)
+        cid, h, hb = self._cid, self._husky, self._h
+        self._t += dt_s
+        n = 0
+        while self._t_phys + 0.5 * hb <= self._t:
+            dv, dw = self.max_accel_mps2 * hb, self.max_alpha_radps2 * hb
+            self._v = min(max(v_tgt, self._v - dv), self._v + dv)
+            self._w = min(max(w_tgt, self._w - dw), self._w + dw)
+            _drive(cid, h, self._v, self._w, self.wheel_torque_nm, self.yaw_gain)
+            if self._s_now > 0.0:
+                k = self.drag_coefficient(self._s_now, self._v)
+                (vx, vy, _), _w = pb.getBaseVelocity(h, physicsClientId=cid)
+                pos, _o = pb.getBasePositionAndOrientation(h, physicsClientId=cid)
+                pb.applyExternalForce(h, -1, [-k * vx, -k * vy, 0.0], pos, pb.WORLD_FRAME, physicsClientId=cid)
+            pb.stepSimulation(physicsClientId=cid)
+            self._t_phys += hb
+            self._substep += 1
+            n += 1
+            if self._substep % self._contact_every == 0:
+                self._update_contacts()
+        pose = self.pose
+        (vx, vy, _), _w = pb.getBaseVelocity(h, physicsClientId=cid)
+        achieved = vx * math.cos(pose.yaw) + vy * math.sin(pose.yaw)
+        if self.odometry_noise_mps > 0:
+            achieved += float(self._rng.normal(0.0, self.odometry_noise_mps))
+        js = pb.getJointStates(h, WHEEL_JOINTS, physicsClientId=cid)
+        wheel = WHEEL_RADIUS_M * sum(j[1] for j in js) / 4.0
+        return Proprioception(self._t, pose, v_cmd, achieved, wheel)
+
+    def close(self) -> None:
+        """Disconnect the physics server; the simulator may not be stepped again."""
+        self._closed = True
+        cid, self._cid = getattr(self, "_cid", None), None
+        self._world = None
+        if cid is not None:
+            try:
+                if pb is not None and pb.isConnected(physicsClientId=cid):
+                    pb.disconnect(physicsClientId=cid)
+            except Exception:  # interpreter shutdown
+                pass
+
+    def __del__(self) -> None:
+        self.close()
+
+    # -- extras ----------------------------------------------------------------------------------
+    @property
+    def pose(self) -> Pose:
+        """The base's planar pose (m, rad)."""
+        if self._cid is None:
+            raise RuntimeError("no physics server (call reset(), or the simulator is closed)")
+        (x, y, _), q = pb.getBasePositionAndOrientation(self._husky, physicsClientId=self._cid)
+        return Pose(x, y, wrap_angle(pb.getEulerFromQuaternion(q)[2]))
+
+    @property
+    def contacts(self) -> dict[int, float]:
+        """Obstacle index -> overlap area (m^2) of the footprint, as last checked."""
+        return dict(self._over)
