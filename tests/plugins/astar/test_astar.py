@@ -75,3 +75,28 @@ def test_options_validated():
         make_planner("astar", heuristic_weight=0.5)
     with pytest.raises(PlannerOptionError, match="accepted options: heuristic_weight"):
         make_planner("astar", radius=3)
+
+
+def test_many_queries_on_one_planner_equal_fresh_planners():
+    """A planner resets only the cells its previous search reached: interleaved queries (long and
+    short, unreachable goals, two grids of one size) give what a fresh planner gives, bit for bit."""
+    fields = [random_grid(40 + k, shape=(50, 70), lethal=0.25) for k in range(2)]
+    fields.append(GridCostField(np.where(np.arange(50 * 70).reshape(50, 70) % 70 == 35, LETHAL, 0.0)))  # a wall
+    rng = np.random.default_rng(9)
+    shared = AStarPlanner()
+    seen = {"exact": 0, "no_path": 0}
+    for _ in range(150):
+        f = fields[int(rng.integers(len(fields)))]
+        free = np.argwhere(f.costs < LETHAL)
+        a, b = free[rng.integers(len(free))], free[rng.integers(len(free))]
+        if rng.random() < 0.3:  # a short query next to the start
+            b = np.clip(a + rng.integers(-2, 3, 2), 0, np.array(f.shape) - 1)
+            if f.costs[tuple(b)] >= LETHAL:
+                continue
+        s, g = f.cell_center(*a), f.cell_center(*b)
+        got, want = shared.plan(f, s, g), AStarPlanner().plan(f, s, g)
+        assert got.status is want.status and got.expansions == want.expansions
+        if want.ok:
+            assert got.cost == want.cost and np.array_equal(got.path, want.path)
+        seen[want.status.value] = seen.get(want.status.value, 0) + 1
+    assert seen["exact"] > 80 and seen["no_path"] > 5

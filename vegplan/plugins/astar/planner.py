@@ -68,23 +68,26 @@ def _hpop(hk, hc, size):
 
 
 @njit(cache=True)
-def _astar(m, res, sr, sc, gr, gc, weight, node, hk, hc):
+def _astar(m, res, sr, sc, gr, gc, weight, node, hk, hc, touched, ntouched):
     """A* from (sr, sc) to (gr, gc) over multipliers ``m``, with a binary heap and lazy deletion
     (a cell may sit in the heap more than once; stale entries are skipped when popped).
 
     ``node[cell] = (g, parent)``, side by side so that a neighbour costs one cache line; a closed
     cell's g is stored as ``-1 - g`` (its g is never needed again: a consistent heuristic never
-    reopens). Initialised here. Returns (goal cost, expansions); the cost is inf if the goal is
-    unreachable, -1 if the heap (``hk.size`` entries) ran out of room.
+    reopens). ``g`` is inf for every cell but the ``touched[:ntouched]`` of the previous search,
+    which are reset first: a call costs what it expands, not the size of the grid. Returns (goal
+    cost, expansions, cells touched); the cost is inf if the goal is unreachable, -1 if the heap
+    (``hk.size`` entries) ran out of room.
     """
     nrows, ncols = m.shape
-    n = nrows * ncols
-    for i in range(n):
-        node[i, 0] = INF
+    for i in range(ntouched):
+        node[touched[i], 0] = INF
     s = sr * ncols + sc
     goal = gr * ncols + gc
     node[s, 0] = 0.0
     node[s, 1] = -1.0
+    touched[0] = s
+    nt = 1
     hw = weight * (1.0 + TIE)
     size = _hpush(hk, hc, 0, hw * octile(sr, sc, gr, gc, res), s)
     cap = hk.size
@@ -99,7 +102,7 @@ def _astar(m, res, sr, sc, gr, gc, weight, node, hk, hc):
         node[u, 0] = -1.0 - gu
         expansions += 1
         if u == goal:
-            return gu, expansions
+            return gu, expansions, nt
         ur = u // ncols
         uc = u - ur * ncols
         ma = m[ur, uc]
@@ -142,13 +145,17 @@ def _astar(m, res, sr, sc, gr, gc, weight, node, hk, hc):
                     continue
                 v, wc, vr, vc = u + ncols + 1, diag * (ma + m[ur + 1, uc + 1]), ur + 1, uc + 1
             ng = gu + wc
-            if ng < node[v, 0]:  # a closed neighbour holds a negative g: never improved
+            gv = node[v, 0]
+            if ng < gv:  # a closed neighbour holds a negative g: never improved
+                if gv == INF:  # first reached in this search
+                    touched[nt] = v
+                    nt += 1
                 node[v, 0] = ng
                 node[v, 1] = u
                 if size >= cap:
-                    return -1.0, expansions
+                    return -1.0, expansions, nt
                 size = _hpush(hk, hc, size, ng + hw * octile(vr, vc, gr, gc, res), v)
-    return INF, expansions
+    return INF, expansions, nt
 
 
 @njit(cache=True)
@@ -168,11 +175,19 @@ def _trace(node, goal, ncols):
 
 
 class _Work:
-    """Work arrays of one search, reusable for grids of the same size (saves page faults)."""
+    """Work arrays of one search, reusable for grids of the same size.
+
+    ``node`` is set to inf once, here; each search then resets only the cells the previous one
+    touched (listed in ``touched``), so a short query on a large map costs what it expands.
+    """
 
     def __init__(self, n: int) -> None:
         self.n = n
         self.node = np.empty((n, 2))  # (g, parent): parent as a float is exact below 2**53 cells
+        self.node[:, 0] = INF
+        # np.empty only maps memory: the pages of cells never touched stay unmapped
+        self.touched = np.empty(n, dtype=np.int32 if n < 2**31 else np.int64)
+        self.ntouched = 0
         self.grow(2 * n + 1)
 
     @staticmethod
@@ -213,8 +228,9 @@ def astar_search(multipliers: np.ndarray, resolution: float, start: tuple[int, i
     n = m.size
     work = _Work.for_size(work, n)
     while True:
-        cost, exp = _astar(m, float(resolution), start[0], start[1], goal[0], goal[1], float(heuristic_weight),
-                           work.node, work.hk, work.hc)
+        cost, exp, work.ntouched = _astar(m, float(resolution), start[0], start[1], goal[0], goal[1],
+                                          float(heuristic_weight), work.node, work.hk, work.hc, work.touched,
+                                          work.ntouched)
         if cost != -1.0:
             break
         work.grow(8 * n + 1)  # at most 8 pushes per cell: each closed neighbour improves it once
@@ -235,9 +251,11 @@ class AStarPlanner:
     Notes
     -----
     Work memory, kept between calls on grids of one size: 16 bytes per cell (g and parent side by
-    side) plus the heap, 12 bytes per entry with room for 2 entries per cell (40 bytes per cell in
-    all; room for 8 per cell, the most possible, on the rare overflow). Ties in f go to the
-    smaller h: deterministic.
+    side), a list of the cells a search reached (4 bytes per cell reached) plus the heap, 12 bytes
+    per entry with room for 2 entries per cell (at most 44 bytes per cell in all, of which only the
+    pages a search reaches are resident; room for 8 entries per cell, the most possible, on the
+    rare overflow). A call resets only the cells the previous call reached, so it costs what it
+    expands whatever the size of the map. Ties in f go to the smaller h: deterministic.
 
     Examples
     --------
