@@ -1,11 +1,20 @@
-"""OMPL RRT* quality and speed against the A* optimum on the same field.
+"""OMPL RRT* quality and speed against the A* optimum on the same field, and its fixed cost per solve.
 
-For the built-in ``field`` scenario (SE2, Husky footprint) and a random-cost map (R^2 and SE2),
-the cost after 1 s and after 5 s as a ratio to A*'s optimum on the same field (a continuous path
-may beat the 8-connected grid: ratios below 1 happen), the time to the first solution, and
-motionCost calls per second (of solve time). Several seeds; medians reported.
+Quality: for the built-in ``field`` scenario (SE2, Husky footprint) and a random-cost map (R^2
+and SE2), the cost after 1 s and after 5 s as a ratio to A*'s optimum on the same field (a
+continuous path may beat the 8-connected grid: ratios below 1 happen), the time to the first
+solution, and motionCost calls per second (of solve time). Several seeds; medians reported.
+
+Overhead (what a mission pays at every replan besides the search itself): on ``field`` (and with
+``--large`` a 200 m x 200 m random field at 0.2 m, 1M cells and 4,000 obstacles), the wall time of
+a solve with ``iterations=1`` minus the time inside OMPL's ``solve()`` -- the first call on a new
+planner, then best and median of ``--repeats`` calls on one planner with the field unchanged --
+and 10 consecutive replans on one planner, one obstacle re-priced through
+``ScenarioCostmap.update`` before each (as a measurement does), with ``iterations=1`` and 300, or
+an obstacle made lethal and back in turn (the FCL world of lethal polygons changes).
 
     python benchmarks/bench_ompl.py [--seeds 3] [--json FILE]
+    python benchmarks/bench_ompl.py --overhead-only [--repeats 15] [--large]
 """
 
 from __future__ import annotations
@@ -13,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import time
 
 import numpy as np
 
@@ -56,13 +66,91 @@ def run_case(label, field, start, goal, space, seeds, algorithm="RRTstar"):
     return {"case": label, "astar_cost": opt.cost, "median": med, "runs": rows}
 
 
+def _overhead_ms(r) -> float:
+    return 1e3 * (r.time_s - r.extras.get("solve_time_s", 0.0))
+
+
+def overhead_case(label, scenario, seed_draw, repeats):
+    """Fixed cost of a solve: ``iterations=1``, wall time minus the time inside ``solve()``."""
+    state = InstanceCosts.draw(scenario.prior_beliefs(), scenario.obstacle_types(), np.random.default_rng(seed_draw))
+    cm = costmap_for(scenario, state)
+    f, start, goal = cm.field, scenario.start, scenario.goal
+    lethal = int(sum(c >= 254 for c in cm.obstacle_costs))
+    planner = make_planner("ompl_rrtstar", iterations=1, seed=1, time_limit=60)
+    planner.warm_up()
+    t0 = time.perf_counter()
+    first = planner.plan(f, start, goal)
+    first_ms = 1e3 * (time.perf_counter() - t0) - 1e3 * first.extras.get("solve_time_s", 0.0)
+    same = [_overhead_ms(planner.plan(f, start, goal)) for _ in range(repeats)]
+    rows = {"case": label, "cells": f.shape[0] * f.shape[1], "obstacles": len(cm.obstacle_costs),
+            "lethal": lethal, "first_call_ms": first_ms, "same_field_best_ms": min(same),
+            "same_field_median_ms": statistics.median(same)}
+    # 10 replans, one obstacle re-priced before each (cells change: the field's version moves)
+    rng = np.random.default_rng(5)
+    soft = np.flatnonzero(cm.obstacle_costs < 200)
+    for iterations in (1, 300):
+        best_total, best_over = float("inf"), float("inf")
+        for _ in range(max(1, repeats // 5)):
+            p = make_planner("ompl_rrtstar", iterations=iterations, seed=1, time_limit=60)
+            p.plan(f, start, goal)  # the mission's first plan starts the worker
+            total, over = 0.0, 0.0
+            for _ in range(10):
+                costs = cm.obstacle_costs
+                k = rng.choice(soft)
+                costs[k] = rng.uniform(0, 200)
+                t0 = time.perf_counter()
+                cm.update(costs, changed=[k])
+                r = p.plan(f, start, goal)
+                total += time.perf_counter() - t0
+                over += _overhead_ms(r)
+            best_total, best_over = min(best_total, total), min(best_over, over)
+        rows[f"replans10_iter{iterations}_s"] = best_total
+        rows[f"replans10_iter{iterations}_overhead_ms_per_replan"] = best_over / 10
+    # 10 replans, an obstacle made lethal and back in turn: the lethal polygon set changes
+    best_over = float("inf")
+    for _ in range(max(1, repeats // 5)):
+        p = make_planner("ompl_rrtstar", iterations=1, seed=1, time_limit=60)
+        p.plan(f, start, goal)
+        over = 0.0
+        base = cm.obstacle_costs
+        for i in range(10):
+            costs = base.copy()
+            costs[soft[i % len(soft)]] = 254.0 if i % 2 == 0 else costs[soft[i % len(soft)]]
+            cm.update(costs)
+            over += _overhead_ms(p.plan(f, start, goal))
+        cm.update(base)
+        best_over = min(best_over, over)
+    rows["lethal_toggle_overhead_ms_per_replan"] = best_over / 10
+    print(f"{label:34s} {rows['cells']:>8d} cells, {rows['lethal']:4d} lethal of {rows['obstacles']:5d} | "
+          f"overhead ms: first call {first_ms:6.1f}, same field best {rows['same_field_best_ms']:5.1f} "
+          f"median {rows['same_field_median_ms']:5.1f} | 10 replans (obstacle re-priced): "
+          f"iterations=1 {rows['replans10_iter1_s'] * 1e3:6.0f} ms ({rows['replans10_iter1_overhead_ms_per_replan']:.1f}"
+          f" ms/replan overhead), iterations=300 {rows['replans10_iter300_s'] * 1e3:6.0f} ms | "
+          f"lethal set toggled {rows['lethal_toggle_overhead_ms_per_replan']:.1f} ms/replan overhead")
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=15, help="solves per overhead measurement (best and median)")
+    ap.add_argument("--overhead-only", action="store_true", help="only the fixed-overhead measurements")
+    ap.add_argument("--large", action="store_true", help="also a 1M-cell, 4,000-obstacle random field")
     ap.add_argument("--json", metavar="FILE")
     args = ap.parse_args()
     seeds = list(range(1, args.seeds + 1))
     s = load_scenario("field")
+    overhead = [overhead_case("field (SE2, iterations=1)", s, 1, args.repeats)]
+    if args.large:
+        from vegplan.generate import random_scenario
+
+        big = random_scenario(3, size_m=(200.0, 200.0), n_obstacles=4000, resolution=0.2)
+        overhead.append(overhead_case("random 200 m x 200 m (SE2)", big, 0, args.repeats))
+    if args.overhead_only:
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump({"overhead": overhead}, fh, indent=2)
+        return
     state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), np.random.default_rng(0))
     ff = costmap_for(s, state).field
     rf, rs, rg = random_cost_field()
@@ -74,7 +162,7 @@ def main() -> None:
     results.append(run_case("random cost per cell (R^2)", qf, qs, qg, "r2", seeds))
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump(results, fh, indent=2)
+            json.dump({"overhead": overhead, "quality": results}, fh, indent=2)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from vegplan.costs import LETHAL
 from vegplan.geometry import HUSKY
 from vegplan.plugins.astar.planner import AStarPlanner
 from vegplan.plugins.ompl_rrtstar import planner as ompl_planner
+from vegplan.plugins.ompl_rrtstar._worker import Zygote, fork_available
 from vegplan.plugins.ompl_rrtstar.planner import WorkerDied
 from vegplan.plugins.ompl_rrtstar.kernels import path_integral, segment_integral
 
@@ -183,6 +184,8 @@ def test_replans_on_one_planner_match_fresh_processes(monkeypatch):
     f.set_costs([r, r + 1], [c, c], 200.0)
     replan = planner.plan(f, s.start, s.goal)
     assert replan.extras["collision_world"] == "cached" and planner.worker_pid == pid
+    assert (first.extras["multipliers_copied"], again.extras["multipliers_copied"],
+            replan.extras["multipliers_copied"]) == ("full", "none", "cells")
     assert replan.cost == pytest.approx(f.path_cost(replan.path), rel=1e-12)
 
     # a polygon turned lethal (a measured trunk): the world changes, the footprint keeps clear
@@ -267,17 +270,14 @@ def test_a_dead_worker_is_a_clear_error_not_a_hang():
     zygote = planner.worker_pid
     planner.iterations, planner.time_limit = None, 30.0
 
-    def kill(target, old):
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            solving = [c for c in _children(zygote) if c not in old and _alive(c)]
-            if solving:
-                os.kill(solving[0] if target == "child" else zygote, signal.SIGKILL)
-                return
-            time.sleep(0.01)
+    def kill(target):
+        # the zygote forks each solve's child ahead of time: during a solve it has one child
+        time.sleep(0.5)  # well inside the 30 s solve
+        for pid in [c for c in _children(zygote) if _alive(c)] if target == "child" else [zygote]:
+            os.kill(pid, signal.SIGKILL)
 
     for target in ("child", "zygote"):
-        t = threading.Thread(target=kill, args=(target, set(_children(zygote))))
+        t = threading.Thread(target=kill, args=(target,))
         t.start()
         with pytest.raises(WorkerDied, match="died"):
             planner.plan(f, (0.5, 0.5), (19.5, 19.5))
@@ -347,3 +347,38 @@ def test_a_path_short_of_the_goal_is_never_exact(monkeypatch, caplog):
     short["path"] = [(1.0, 1.0), (8.5, 9.0)]
     short["poses"] = [(1.0, 1.0, 0.0), (8.5, 9.0, 0.0)]
     assert planner.plan(f, (1.0, 1.0), (9.0, 9.0)).ok  # 0.5 m off, within 1 m
+
+
+@pytest.mark.skipif(not fork_available(), reason="the zygote needs os.fork")
+def test_shared_multipliers_follow_every_change():
+    """What the worker reads equals the field's multipliers after any sequence of changes: cell
+    edits (few: copied cell by cell; many: the whole grid), obstacle updates through the
+    costmap, another field."""
+    s = load_scenario("field")
+    rng = np.random.default_rng(3)
+    state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), rng)
+    cm = costmap_for(s, state)
+    other = GridCostField(rng.uniform(0, 254, (30, 40)), 0.5)
+    z = Zygote(cm.field.multipliers.nbytes)
+    try:
+        seen = []
+        for step in range(40):
+            f = other if step % 13 == 12 else cm.field
+            kind = rng.integers(3)
+            if kind == 0:  # a few cells
+                n = int(rng.integers(1, 30))
+                f.set_costs(rng.integers(0, f.shape[0], n), rng.integers(0, f.shape[1], n), rng.uniform(0, 254, n))
+            elif kind == 1 and f is cm.field:  # an obstacle re-priced, or made lethal
+                costs = cm.obstacle_costs
+                costs[rng.integers(len(costs))] = rng.choice([rng.uniform(0, 250), LETHAL])
+                cm.update(costs)
+            elif kind == 2:  # a large share of the grid
+                mask = rng.random(f.shape) < 0.3
+                r, c = np.nonzero(mask)
+                f.set_costs(r, c, rng.uniform(0, 254, r.size))
+            seen.append(z.sync_multipliers(f))
+            assert np.array_equal(z.shared_multipliers(f.shape), f.multipliers)
+            assert z.sync_multipliers(f) == "none"
+        assert {"cells", "full"} <= set(seen)
+    finally:
+        z.close()

@@ -9,9 +9,10 @@ worlds of the lethal polygon sets it has seen (a few, least recently used first 
 fresh child per solve, which seeds OMPL first thing, solves and sends its result back.
 
 The field's time multipliers travel through an anonymous shared memory mapping made before the
-zygote is forked (inherited by the zygote and each child): the planner copies the field into it
-when the field or its :attr:`~vegplan.costs.GridCostField.version` changed, so no per-solve
-pickling of the grid. A field larger than the mapping starts a new zygote with a larger one.
+zygote is forked (inherited by the zygote and each child), so no per-solve pickling of the grid:
+before a solve the planner copies into it the cells changed since the previous solve on the same
+field (read with a :class:`~vegplan.costs.ChangeCursor`), or the whole grid for another field or
+after many changes. A field larger than the mapping starts a new zygote with a larger one.
 
 Lifetime: the zygote exits when its planner is garbage collected (``weakref.finalize``, also run
 at interpreter exit), when the planner's process dies (it checks its parent every second, and
@@ -102,25 +103,47 @@ class Zygote:
         self._req = 0
         self._lock = threading.Lock()
         self._synced: tuple[Any, int, tuple[int, int]] | None = None  # (weakref to field, version, shape)
+        self._cursor: Any = None  # the synced field's ChangeCursor
         self._world_key: tuple[Any, bytes] | None = None  # (polygons tuple, lethal mask) sent last
         self._world_digest: str | None = None
         self.closed = False
         _LIVE.add(self)
 
     # -- state the zygote reads --------------------------------------------------------------
-    def sync_multipliers(self, field: Any) -> bool:
-        """Copy ``field.multipliers`` into the shared mapping unless this very field at this
-        version is already there; returns whether it copied."""
+    def sync_multipliers(self, field: Any) -> str:
+        """Bring the shared mapping up to ``field.multipliers``.
+
+        Returns ``"none"`` (this very field at this version is there already), ``"cells"`` (only
+        the cells changed since, read with the field's :class:`~vegplan.costs.ChangeCursor`) or
+        ``"full"`` (another field, or many changes: the whole grid copied).
+        """
         m = field.multipliers
         if m.nbytes > self.capacity:
             raise ValueError(f"field of {m.nbytes} bytes exceeds the zygote's {self.capacity}")
-        s = self._synced
-        if s is not None and s[0]() is field and s[1] == field.version and s[2] == m.shape:
-            return False
         view = np.ndarray(m.shape, dtype=np.float64, buffer=self._buf)  # type: ignore[call-overload]
+        s = self._synced
+        same = s is not None and s[0]() is field and s[2] == m.shape
+        if same and s is not None and s[1] == field.version:
+            return "none"
+        cur = self._cursor if same else None
+        if cur is not None and s is not None and cur.version == s[1] and cur.pending() <= m.size // 8:
+            rows, cols = cur.read()
+            view[rows, cols] = m[rows, cols]
+            self._synced = (s[0], field.version, m.shape)
+            return "cells"
+        if self._cursor is not None:
+            self._cursor.close()
+        make_cursor = getattr(field, "change_cursor", None)
+        self._cursor = make_cursor() if callable(make_cursor) else None
         np.copyto(view, m)
         self._synced = (weakref.ref(field), field.version, m.shape)
-        return True
+        return "full"
+
+    def shared_multipliers(self, shape: tuple[int, int]) -> np.ndarray:
+        """A read-only view of the shared mapping as a ``shape`` grid (what the zygote reads)."""
+        v = np.ndarray(shape, dtype=np.float64, buffer=self._buf)  # type: ignore[call-overload]
+        v.setflags(write=False)
+        return v
 
     def world_spec(self, field: Any, use_world: bool) -> Any:
         """What to tell the zygote about the collision world for ``field``: ``None`` (none), a
@@ -207,6 +230,9 @@ class Zygote:
             return
         self.closed = True
         _LIVE.discard(self)
+        if self._cursor is not None:
+            self._cursor.close()
+            self._cursor = None
         if not kill:
             try:
                 self._conn.send({"op": "stop"})
@@ -265,38 +291,51 @@ def _zygote_main(conn: Any, buf: mmap.mmap, parent_pid: int, me: Zygote) -> None
     import vegplan.geometry.collision  # noqa: F401
 
     worlds: OrderedDict[str, Any] = OrderedDict()
-    while True:
-        try:
-            if not conn.poll(_PARENT_CHECK_S):
-                if os.getppid() != parent_pid:
-                    return
+    spare: _Child | None = None
+    exiting: list[_Child] = []  # children that answered, reaped as they finish exiting
+    try:
+        spare = _Child(conn, buf, worlds, _solve.solve)  # the first solve's child, forked ahead
+        while True:
+            try:
+                if not conn.poll(_PARENT_CHECK_S):
+                    exiting = [c for c in exiting if not c.reap(block=False)]
+                    if os.getppid() != parent_pid:
+                        return
+                    continue
+                msg = conn.recv()
+            except (EOFError, OSError):
+                return
+            if msg.get("op") != "solve":
+                return
+            rid = msg["id"]
+            try:
+                world, how = _world_for(worlds, msg["world"], _solve.build_world)
+                spec = msg["world"]
+                digest = None if spec is None else spec if isinstance(spec, str) else spec[0]
+            except Exception as e:  # a bad request: say so (the planner then closes this zygote)
+                conn.send((rid, "error", f"{type(e).__name__}: {e}", {}))
                 continue
-            msg = conn.recv()
-        except (EOFError, OSError):
-            return
-        if msg.get("op") != "solve":
-            return
-        rid = msg["id"]
-        try:
-            world, how = _world_for(worlds, msg["world"], _solve.build_world)
-            problem = msg["problem"]
-            rows, cols = problem["shape"]
-            m = np.ndarray((rows, cols), dtype=np.float64, buffer=buf)  # type: ignore[call-overload]
-            m.setflags(write=False)
-        except Exception as e:  # a bad request: say so, stay alive
-            conn.send((rid, "error", f"{type(e).__name__}: {e}", {}))
-            continue
-        answer, child = _fork_and_solve(conn, parent_pid, problem, m, world, _solve.solve)
-        del m
-        if answer is None:  # the parent went away while the child solved
-            return
-        try:
-            conn.send((rid, *answer, {"collision_world": how}))
-        except OSError:
-            return
-        finally:
-            if child:
-                os.waitpid(child, 0)  # reap the child, which exits as the planner reads its answer
+            if spare is None or (digest is not None and digest not in spare.worlds):
+                if spare is not None:
+                    spare.discard()  # forked before this world existed
+                spare = _Child(conn, buf, worlds, _solve.solve)
+            child, spare = spare, None
+            answer = child.run(msg["problem"], digest, conn, parent_pid)
+            if answer is None:  # the planner's process went away while the child solved
+                return
+            try:
+                conn.send((rid, *answer, {"collision_world": how}))
+            except OSError:
+                return
+            finally:
+                spare = _Child(conn, buf, worlds, _solve.solve)  # the next one, off the critical path
+                exiting.append(child)
+                exiting = [c for c in exiting if not c.reap(block=False)]
+    finally:
+        if spare is not None:
+            spare.discard()
+        for c in exiting:
+            c.reap()
 
 
 def _world_for(worlds: OrderedDict[str, Any], spec: Any, build: Any) -> tuple[Any, str | None]:
@@ -330,68 +369,152 @@ def _set_parent_death_signal() -> None:
         pass
 
 
-def _fork_and_solve(conn: Any, parent_pid: int, problem: dict[str, Any], m: np.ndarray, world: Any,
-                    solve: Any) -> tuple[tuple[str, Any] | None, int]:
-    """Fork a child that solves and writes its pickled result to a pipe; read it.
+def _write_message(fd: int, data: bytes) -> None:
+    view = memoryview(_HEADER.pack(len(data)) + data)
+    while view:
+        view = view[os.write(fd, view):]
 
-    Returns the answer, ``("result", bytes)`` or ``("died", how)``, or ``None`` if the planner's
-    process went away meanwhile (the child is then killed); and the pid still to be reaped (0 if
-    none).
+
+def _read_message(fd: int) -> bytes | None:
+    """A length-prefixed message from ``fd``, or ``None`` at EOF."""
+    head = b""
+    while len(head) < _HEADER.size:
+        chunk = os.read(fd, _HEADER.size - len(head))
+        if not chunk:
+            return None
+        head += chunk
+    need = _HEADER.unpack(head)[0]
+    parts, got = [], 0
+    while got < need:
+        chunk = os.read(fd, min(need - got, 1 << 20))
+        if not chunk:
+            return None
+        parts.append(chunk)
+        got += len(chunk)
+    return b"".join(parts)
+
+
+class _Child:
+    """A solve child forked ahead of its request (the zygote's handle).
+
+    The child blocks reading its request, so the fork is paid between solves rather than inside
+    one. It has touched no OMPL random numbers when the request comes; it solves once, writes
+    its pickled result and exits. It inherits the zygote's collision worlds as they were at the
+    fork (:attr:`worlds` names them) and reads the multipliers from the shared mapping.
     """
-    zygote_pid = os.getpid()
-    r, w = os.pipe()
-    gc.freeze()  # the child's collector then leaves the zygote's objects (and their pages) alone
-    pid = os.fork()
-    if pid == 0:  # the child: never returns
-        try:
-            os.close(r)
-            conn.close()
-            _set_parent_death_signal()
-            if os.getppid() != zygote_pid:
-                os._exit(1)
+
+    __slots__ = ("pid", "worlds", "_req_w", "_res_r", "_reaped")
+
+    def __init__(self, conn: Any, buf: mmap.mmap, worlds: OrderedDict[str, Any], solve: Any) -> None:
+        zygote_pid = os.getpid()
+        req_r, req_w = os.pipe()
+        res_r, res_w = os.pipe()
+        gc.freeze()  # the child's collector then leaves the zygote's objects (and their pages) alone
+        pid = os.fork()
+        if pid == 0:  # the child: never returns
             try:
-                out = solve(problem, m, world, orphaned=lambda: os.getppid() != zygote_pid)
-                data = pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL)
-            except BaseException as e:  # reported to the planner, which raises
-                data = pickle.dumps({"error": f"{type(e).__name__}: {e}"})
-            view = memoryview(_HEADER.pack(len(data)) + data)
-            while view:
-                view = view[os.write(w, view):]
-            os.close(w)
-        finally:
-            os._exit(0)
-    gc.unfreeze()
-    os.close(w)
-    chunks: list[bytes] = []
-    need: int | None = None
-    got = 0
-    try:
-        while need is None or got < need:
-            ready, _, _ = select.select([r, conn], [], [], _PARENT_CHECK_S)
-            if conn in ready or (not ready and os.getppid() != parent_pid):
-                # only EOF or stop can arrive during a solve: the planner is gone
-                os.kill(pid, signal.SIGKILL)
-                os.waitpid(pid, 0)
-                return None, 0
-            if r not in ready:
-                continue
-            chunk = os.read(r, 1 << 20)
-            if not chunk:
-                break  # EOF before the whole answer: the child died
-            chunks.append(chunk)
-            got += len(chunk)
-            if need is None and got >= _HEADER.size:
-                need = _HEADER.size + _HEADER.unpack(b"".join(chunks)[:_HEADER.size])[0]
-    finally:
-        os.close(r)
-    if need is not None and got >= need:
-        return ("result", b"".join(chunks)[_HEADER.size:need]), pid
-    _, status = os.waitpid(pid, 0)
-    if os.WIFSIGNALED(status):
-        sig = os.WTERMSIG(status)
+                os.close(req_w)
+                os.close(res_r)
+                conn.close()
+                _set_parent_death_signal()
+                if os.getppid() == zygote_pid:
+                    _child_main(req_r, res_w, buf, worlds, solve, zygote_pid)
+            finally:
+                os._exit(0)
+        gc.unfreeze()
+        os.close(req_r)
+        os.close(res_w)
+        self.pid = pid
+        self.worlds = frozenset(worlds)
+        self._req_w, self._res_r = req_w, res_r
+        self._reaped = False
+
+    def run(self, problem: dict[str, Any], digest: str | None, conn: Any,
+            parent_pid: int) -> tuple[str, Any] | None:
+        """Hand the child its request and wait for its answer: ``("result", bytes)`` or
+        ``("died", how)``; ``None`` if the planner's process went away meanwhile (the child is
+        then killed)."""
         try:
-            name = signal.Signals(sig).name
-        except ValueError:
-            name = str(sig)
-        return ("died", f"signal {sig}, {name}"), 0
-    return ("died", f"exit code {os.WEXITSTATUS(status)} before answering"), 0
+            _write_message(self._req_w, pickle.dumps((problem, digest), protocol=pickle.HIGHEST_PROTOCOL))
+        except OSError:
+            pass  # the child is dead: its status says how, below
+        finally:
+            os.close(self._req_w)
+            self._req_w = -1
+        chunks: list[bytes] = []
+        need: int | None = None
+        got = 0
+        r = self._res_r
+        try:
+            while need is None or got < need:
+                ready, _, _ = select.select([r, conn], [], [], _PARENT_CHECK_S)
+                if conn in ready or (not ready and os.getppid() != parent_pid):
+                    # only EOF or stop can arrive during a solve: the planner is gone
+                    self.discard()
+                    return None
+                if r not in ready:
+                    continue
+                chunk = os.read(r, 1 << 20)
+                if not chunk:
+                    break  # EOF before the whole answer: the child died
+                chunks.append(chunk)
+                got += len(chunk)
+                if need is None and got >= _HEADER.size:
+                    need = _HEADER.size + _HEADER.unpack(b"".join(chunks)[:_HEADER.size])[0]
+        finally:
+            os.close(r)
+            self._res_r = -1
+        if need is not None and got >= need:
+            return ("result", b"".join(chunks)[_HEADER.size:need])
+        self._reaped = True
+        _, status = os.waitpid(self.pid, 0)
+        if os.WIFSIGNALED(status):
+            sig = os.WTERMSIG(status)
+            try:
+                name = signal.Signals(sig).name
+            except ValueError:
+                name = str(sig)
+            return ("died", f"signal {sig}, {name}")
+        return ("died", f"exit code {os.WEXITSTATUS(status)} before answering")
+
+    def reap(self, block: bool = True) -> bool:
+        """Collect the child's exit status (it exits once it has answered); returns whether it
+        has been collected (always, when ``block``)."""
+        if not self._reaped:
+            try:
+                pid, _ = os.waitpid(self.pid, 0 if block else os.WNOHANG)
+            except ChildProcessError:
+                pid = self.pid
+            self._reaped = pid == self.pid
+        return self._reaped
+
+    def discard(self) -> None:
+        """Kill the child (unused, or abandoned) and reap it."""
+        for fd in (self._req_w, self._res_r):
+            if fd >= 0:
+                os.close(fd)
+        self._req_w = self._res_r = -1
+        if not self._reaped:
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self.reap()
+
+
+def _child_main(req_r: int, res_w: int, buf: mmap.mmap, worlds: OrderedDict[str, Any], solve: Any,
+                zygote_pid: int) -> None:
+    msg = _read_message(req_r)  # blocks until the solve request (EOF: not needed after all)
+    if msg is None:
+        return
+    try:
+        problem, digest = pickle.loads(msg)
+        world = None if digest is None else worlds[digest]
+        m = np.ndarray(tuple(problem["shape"]), dtype=np.float64, buffer=buf)  # type: ignore[call-overload]
+        m.setflags(write=False)
+        out = solve(problem, m, world, orphaned=lambda: os.getppid() != zygote_pid)
+        data = pickle.dumps(out, protocol=pickle.HIGHEST_PROTOCOL)
+    except BaseException as e:  # reported to the planner, which raises
+        data = pickle.dumps({"error": f"{type(e).__name__}: {e}"})
+    _write_message(res_w, data)
+    os.close(res_w)

@@ -98,7 +98,9 @@ class OMPLRRTStarPlanner:
     ``simplified``, ``stopped_by`` (``"iterations"`` or ``"time"``; ``None`` when the planner
     returned by itself) and ``collision_world`` (SE2 with lethal polygons: ``"built"`` when this
     solve built the FCL world of the lethal polygons, ``"cached"`` when it reused one; else
-    ``None``). ``expansions`` counts planner iterations. An iteration limit that ends with
+    ``None``) and ``multipliers_copied`` (what reached the worker's shared copy of the field:
+    ``"none"``, the ``"cells"`` changed since the last solve, or the ``"full"`` grid).
+    ``expansions`` counts planner iterations. An iteration limit that ends with
     no solution gives ``no_path``; a time limit, ``timeout`` (a sampling planner proves nothing).
     Start and goal yaws (rad) outside [-pi, pi] are wrapped into it.
     Informed RRT* samples by rejection here (the wheel does not bind a cost-to-go heuristic for
@@ -241,7 +243,8 @@ class OMPLRRTStarPlanner:
             raise RuntimeError(f"ompl_rrtstar: the OMPL solve failed: {out['error']}")
         extras: dict[str, Any] = {k: out[k] for k in ("progress", "motion_cost_calls", "solve_time_s", "iterations",
                                       "first_solution_s", "ompl_status", "simplified", "algorithm", "invalid",
-                                      "poses", "stopped_by", "collision_world")
+                                      "poses", "stopped_by", "collision_world",
+                                      "multipliers_copied")
                   if k in out}
         if "poses" in extras:
             extras["poses"] = np.asarray(extras["poses"], dtype=float)
@@ -278,10 +281,12 @@ class OMPLRRTStarPlanner:
             z = Zygote(need)
             self._zygote = z
             self._finalizer = weakref.finalize(self, z.close)
-        z.sync_multipliers(field)
+        copied = z.sync_multipliers(field)
         world = z.world_spec(field, se2)
         try:
-            return z.solve(problem, world, timeout_s)
+            out = z.solve(problem, world, timeout_s)
+            out["multipliers_copied"] = copied
+            return out
         finally:
             if z.closed:  # it failed; the next plan starts a new one
                 self._close_zygote()
