@@ -43,7 +43,7 @@ def random_scenario(seed: int | np.random.Generator, size_m: tuple[float, float]
                     n_obstacles: int = 40, resolution: float = 0.2,
                     types: Mapping[str, ObstacleType] | None = None,
                     mix: Mapping[str, float] | None = None, patch_radius_m: float = 2.0,
-                    clearance_m: float = 1.5, name: str | None = None) -> Scenario:
+                    clearance_m: float = 1.5, belts: int = 0, name: str | None = None) -> Scenario:
     """A random vegetation field.
 
     Parameters
@@ -65,6 +65,10 @@ def random_scenario(seed: int | np.random.Generator, size_m: tuple[float, float]
         Mean radius of grass and bush patches (m); trees and rocks are 0.2 to 0.6 m.
     clearance_m : float
         No obstacle comes closer than this to the start or the goal (m).
+    belts : int
+        0 (default): obstacles anywhere. ``k > 0``: obstacles in ``k`` bands across the field
+        (hedgerows, strips of crop), evenly spaced between start and goal, each about two patch
+        radii wide, so that every way to the goal crosses each band.
     name : str, optional
         Scenario name (default ``random-<seed>``).
 
@@ -89,7 +93,12 @@ def random_scenario(seed: int | np.random.Generator, size_m: tuple[float, float]
         t = names[int(rng.choice(len(names), p=p))]
         solid = types[t].solid
         r = rng.uniform(0.2, 0.6) if solid else patch_radius_m * rng.uniform(0.5, 1.5)
-        cx, cy = rng.uniform(0.0, w), rng.uniform(0.0, h)
+        if belts > 0:
+            band = int(rng.integers(belts))
+            centre = start.x + (goal.x - start.x) * (band + 1) / (belts + 1)
+            cx, cy = centre + rng.uniform(-1.0, 1.0) * patch_radius_m, rng.uniform(0.0, h)
+        else:
+            cx, cy = rng.uniform(0.0, w), rng.uniform(0.0, h)
         reach = 1.5 * 1.4 * r + clearance_m
         if math.hypot(cx - start.x, cy - start.y) < reach or math.hypot(cx - goal.x, cy - goal.y) < reach:
             continue

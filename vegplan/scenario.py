@@ -155,6 +155,14 @@ class Scenario:
         object.__setattr__(self, "types", MappingProxyType(dict(self.types)))
         object.__setattr__(self, "obstacles", tuple(self.obstacles))
 
+    # a mappingproxy does not pickle; scenarios cross process boundaries (sweeps, workers)
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "types": dict(self.types)}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        for k, v in state.items():
+            object.__setattr__(self, k, MappingProxyType(v) if k == "types" else v)
+
     @property
     def grid_shape(self) -> tuple[int, int]:
         """``(rows, cols)`` of the costmap covering the bounds at :attr:`resolution`."""
