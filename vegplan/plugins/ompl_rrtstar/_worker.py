@@ -6,7 +6,10 @@ planner's own process costs 30-60 ms (a fork of a large process, ``import ompl``
 lethal polygons rebuilt); here a small *zygote* is forked once per planner instead. It imports
 ``ompl`` and the compiled kernels (touching no OMPL random numbers), keeps the FCL collision
 worlds of the lethal polygon sets it has seen (a few, least recently used first out), and forks a
-fresh child per solve, which seeds OMPL first thing, solves and sends its result back.
+fresh child per solve, which seeds OMPL first thing, solves and sends its result back. The child
+is forked ahead of its request (right after the previous answer), so a replan does not wait for
+the fork; when the lethal polygons changed, that child builds the new world itself and the zygote
+builds its own copy after answering, for the solves to come.
 
 The field's time multipliers travel through an anonymous shared memory mapping made before the
 zygote is forked (inherited by the zygote and each child), so no per-solve pickling of the grid:
@@ -308,19 +311,22 @@ def _zygote_main(conn: Any, buf: mmap.mmap, parent_pid: int, me: Zygote) -> None
             if msg.get("op") != "solve":
                 return
             rid = msg["id"]
-            try:
-                world, how = _world_for(worlds, msg["world"], _solve.build_world)
-                spec = msg["world"]
-                digest = None if spec is None else spec if isinstance(spec, str) else spec[0]
-            except Exception as e:  # a bad request: say so (the planner then closes this zygote)
-                conn.send((rid, "error", f"{type(e).__name__}: {e}", {}))
+            spec = msg["world"]
+            if isinstance(spec, str) and spec not in worlds:  # never happens: the planner tracks it
+                conn.send((rid, "error", f"KeyError: collision world {spec} is not cached", {}))
                 continue
-            if spare is None or (digest is not None and digest not in spare.worlds):
+            digest, polygons = (None, None) if spec is None else (spec, None) if isinstance(spec, str) else spec
+            if digest is not None and digest in worlds:
+                worlds.move_to_end(digest)
+            if spare is None or (digest is not None and polygons is None and digest not in spare.worlds):
                 if spare is not None:
-                    spare.discard()  # forked before this world existed
+                    spare.discard()
                 spare = _Child(conn, buf, worlds, _solve.solve)
+            fresh = digest is not None and digest not in spare.worlds
+            how = None if digest is None else "built" if fresh else "cached"
             child, spare = spare, None
-            answer = child.run(msg["problem"], digest, conn, parent_pid)
+            # a world the child lacks it builds itself from the polygons: no fork on this path
+            answer = child.run(msg["problem"], digest, polygons if fresh else None, conn, parent_pid)
             if answer is None:  # the planner's process went away while the child solved
                 return
             try:
@@ -328,6 +334,13 @@ def _zygote_main(conn: Any, buf: mmap.mmap, parent_pid: int, me: Zygote) -> None
             except OSError:
                 return
             finally:
+                if digest is not None and polygons is not None and digest not in worlds:
+                    try:
+                        worlds[digest] = _solve.build_world(polygons)  # for the solves to come
+                    except Exception:  # the child reported it; the next request says again
+                        log.debug("building a collision world failed", exc_info=True)
+                    while len(worlds) > _WORLD_CACHE:
+                        worlds.popitem(last=False)
                 spare = _Child(conn, buf, worlds, _solve.solve)  # the next one, off the critical path
                 exiting.append(child)
                 exiting = [c for c in exiting if not c.reap(block=False)]
@@ -336,26 +349,6 @@ def _zygote_main(conn: Any, buf: mmap.mmap, parent_pid: int, me: Zygote) -> None
             spare.discard()
         for c in exiting:
             c.reap()
-
-
-def _world_for(worlds: OrderedDict[str, Any], spec: Any, build: Any) -> tuple[Any, str | None]:
-    """The collision world a request names, and ``"built"``, ``"cached"`` or ``None`` (none)."""
-    if spec is None:
-        return None, None
-    if isinstance(spec, str):
-        if spec not in worlds:
-            raise KeyError(f"collision world {spec} is not cached")
-        worlds.move_to_end(spec)
-        return worlds[spec], "cached"
-    digest, polygons = spec
-    how = "cached"
-    if digest not in worlds:
-        worlds[digest] = build(polygons)
-        how = "built"
-        while len(worlds) > _WORLD_CACHE:
-            worlds.popitem(last=False)
-    worlds.move_to_end(digest)
-    return worlds[digest], how
 
 
 def _set_parent_death_signal() -> None:
@@ -429,13 +422,14 @@ class _Child:
         self._req_w, self._res_r = req_w, res_r
         self._reaped = False
 
-    def run(self, problem: dict[str, Any], digest: str | None, conn: Any,
+    def run(self, problem: dict[str, Any], digest: str | None, polygons: list[np.ndarray] | None, conn: Any,
             parent_pid: int) -> tuple[str, Any] | None:
         """Hand the child its request and wait for its answer: ``("result", bytes)`` or
         ``("died", how)``; ``None`` if the planner's process went away meanwhile (the child is
-        then killed)."""
+        then killed). ``digest`` names the collision world (``None``: none); ``polygons`` are
+        its lethal polygons when the child has to build it."""
         try:
-            _write_message(self._req_w, pickle.dumps((problem, digest), protocol=pickle.HIGHEST_PROTOCOL))
+            _write_message(self._req_w, pickle.dumps((problem, digest, polygons), protocol=pickle.HIGHEST_PROTOCOL))
         except OSError:
             pass  # the child is dead: its status says how, below
         finally:
@@ -508,8 +502,15 @@ def _child_main(req_r: int, res_w: int, buf: mmap.mmap, worlds: OrderedDict[str,
     if msg is None:
         return
     try:
-        problem, digest = pickle.loads(msg)
-        world = None if digest is None else worlds[digest]
+        problem, digest, polygons = pickle.loads(msg)
+        if digest is None:
+            world = None
+        elif polygons is not None:
+            from vegplan.plugins.ompl_rrtstar._solve import build_world
+
+            world = build_world(polygons)
+        else:
+            world = worlds[digest]
         m = np.ndarray(tuple(problem["shape"]), dtype=np.float64, buffer=buf)  # type: ignore[call-overload]
         m.setflags(write=False)
         out = solve(problem, m, world, orphaned=lambda: os.getppid() != zygote_pid)
