@@ -82,7 +82,7 @@ def push(hc, hk1, hk2, pos, size, cell, k1, k2):
 def pop(hc, hk1, hk2, pos, size):
     """Remove the minimum; returns ``(cell, new_size)``."""
     top = hc[0]
-    pos[top] = -1
+    pos[top] = -2
     size -= 1
     if size > 0:
         _sift_down(hc, hk1, hk2, pos, 0, size, hc[size], hk1[size], hk2[size])
@@ -93,7 +93,7 @@ def pop(hc, hk1, hk2, pos, size):
 def remove(hc, hk1, hk2, pos, size, cell):
     """Remove ``cell`` (which must be in the heap); returns the new size."""
     i = pos[cell]
-    pos[cell] = -1
+    pos[cell] = -2
     size -= 1
     if i == size:
         return size

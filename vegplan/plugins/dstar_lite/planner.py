@@ -2,7 +2,7 @@
 
 The search runs backwards from the goal, so ``g(s)`` is the cost-to-go of cell ``s``. When
 ``plan`` is called again with the same field and goal, the planner reads the field's change record
-(``field.changes_since``), re-evaluates ``rhs`` of every cell whose outgoing edges may have changed
+(through a ``field.change_cursor()``), re-evaluates ``rhs`` of every cell whose outgoing edges may have changed
 (each changed cell and its 8 neighbours: a cell's cost enters the edges it ends and the diagonals
 it flanks), adds the heuristic distance the start moved to ``km``, and repairs the search.
 
@@ -27,7 +27,7 @@ from typing import Sequence
 import numpy as np
 from numba import njit
 
-from vegplan.costs import GridCostField
+from vegplan.costs import ChangeCursor, GridCostField
 from vegplan.planner import polyline_length, resolve_endpoints
 from vegplan.plugins._gridkernels import DC, DR, INF, neighbours, octile, pop, push, rekey, remove
 from vegplan.types import PlanResult, PlanStatus, Pose
@@ -58,12 +58,15 @@ def _key(gr, cell, sr, sc, ncols, km, res, w):
 
 
 @njit(cache=True)
-def _update_vertex(gr, hc, hk1, hk2, pos, size, cell, sr, sc, ncols, km, res, w):
+def _update_vertex(gr, hc, hk1, hk2, pos, size, cell, sr, sc, ncols, km, res, w, tl):
     if gr[cell, 0] != gr[cell, 1]:
         a, b = _key(gr, cell, sr, sc, ncols, km, res, w)
         if pos[cell] >= 0:
             rekey(hc, hk1, hk2, pos, size, cell, a, b)
         else:
+            if pos[cell] == -1:  # first time queued since the reset: remember to reset it
+                tl[0] += 1
+                tl[tl[0]] = cell
             size = push(hc, hk1, hk2, pos, size, cell, a, b)
     elif pos[cell] >= 0:
         size = remove(hc, hk1, hk2, pos, size, cell)
@@ -83,7 +86,7 @@ def _min_succ(m, gr, cell, ncols, res, nb_c, nb_w):
 
 
 @njit(cache=True)
-def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, exhaust=False):
+def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhaust=False):
     """ComputeShortestPath; returns (heap size, expansions). With ``exhaust`` it runs until the
     queue is empty (every reachable cell settled) instead of stopping once the start is."""
     ncols = m.shape[1]
@@ -119,7 +122,7 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, exhaust=F
                 # UpdateVertex only where rhs changed: elsewhere it would leave the state as it is
                 if p != goal and nb_w[j] + gu < gr[p, 1]:
                     gr[p, 1] = nb_w[j] + gu
-                    size = _update_vertex(gr, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
+                    size = _update_vertex(gr, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w, tl)
         else:
             g_old = gr[top, 0]
             gr[top, 0] = INF
@@ -127,11 +130,23 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, exhaust=F
                 p = nb_c[j]
                 if p != goal and gr[p, 1] == nb_w[j] + g_old:
                     gr[p, 1] = _min_succ(m, gr, p, ncols, res, sc_c, sc_w)
-                    size = _update_vertex(gr, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w)
+                    size = _update_vertex(gr, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w, tl)
             if top != goal:
                 gr[top, 1] = _min_succ(m, gr, top, ncols, res, sc_c, sc_w)
-            size = _update_vertex(gr, hc, hk1, hk2, pos, size, top, sr, sc, ncols, km, res, w)
+            size = _update_vertex(gr, hc, hk1, hk2, pos, size, top, sr, sc, ncols, km, res, w, tl)
     return size, expansions
+
+
+@njit(cache=True)
+def _reset(gr, pos, tl):
+    """Undo a search: every cell queued since the last reset (listed in ``tl[1:tl[0] + 1]``) gets
+    g = rhs = inf and leaves the heap; the others never left that state. Costs what was touched."""
+    for i in range(1, tl[0] + 1):
+        c = tl[i]
+        gr[c, 0] = INF
+        gr[c, 1] = INF
+        pos[c] = -1
+    tl[0] = 0
 
 
 @njit(cache=True, inline="always")
@@ -144,7 +159,7 @@ def _around(r0, c0, k, nrows, ncols):
 
 
 @njit(cache=True)
-def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, pos, size, mark, buf):
+def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, pos, size, tl, mark, buf):
     """Bring rhs and the queue in line with changed cell costs.
 
     The cells whose outgoing edges may have changed are the changed cells and their 8 neighbours
@@ -189,7 +204,7 @@ def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, po
             else:
                 mark[u] = 1
                 gr[u, 1] = new_rhs
-                size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w)
+                size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w, tl)
     # 2. the subtree of the seeds: every cell whose rhs came through an affected cell (old g);
     # invalidated cells fill buf from the front, bound cells from the back
     n = nrows * ncols
@@ -221,11 +236,11 @@ def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, po
     for i in range(count):
         u = buf[i]
         gr[u, 1] = _min_succ(m, gr, u, ncols, res, nb_c, nb_w)
-        size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w)
+        size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w, tl)
     for i in range(nbound):
         u = buf[n - 1 - i]
         gr[u, 1] = _min_succ(m, gr, u, ncols, res, nb_c, nb_w)
-        size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w)
+        size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w, tl)
         mark[u] = 0
     # clear the scratch marks (only the cells touched)
     for i in range(rows.size):
@@ -303,8 +318,10 @@ class DStarLitePlanner:
 
     Notes
     -----
-    State between calls: 40 bytes per cell (g and rhs side by side, two heap keys: 8 each; heap
-    cell and heap slot: 4 each), plus 5 bytes per cell of scratch once it has repaired.
+    State between calls: 44 bytes per cell mapped (g and rhs side by side, two heap keys: 8 each;
+    heap cell, heap slot and the list of cells touched: 4 each), plus 5 bytes per cell of scratch
+    once it has repaired; resident are g, rhs, the slots and what the heap and the lists reach (about
+    25 bytes per cell). Starting over resets only the cells the previous search touched.
     It starts over when the field object, its shape or the goal cell changes. Key comparisons
     against the start's key allow a relative rounding tolerance of 1e-9, erring towards
     expanding (``_compute``). ``extras`` reports ``repaired`` (bool), ``settled`` (bool),
@@ -353,11 +370,11 @@ class DStarLitePlanner:
         self._field_ref: weakref.ref[GridCostField] | None = None
         self._shape: tuple[int, int] | None = None
         self._goal = -1
-        self._version = -1
         self._last = (0, 0)
         self._km = 0.0
         self._size = 0
         self._fresh_expansions = 0  # expansions the last fresh search needed to reach the start
+        self._cursor: ChangeCursor | None = None
         self._mark: np.ndarray | None = None  # repair scratch, allocated on the first repair
         self._buf = np.empty(0, dtype=np.int32)
 
@@ -379,16 +396,23 @@ class DStarLitePlanner:
     def _start_over(self, field: GridCostField, goal: int) -> None:
         n = field.shape[0] * field.shape[1]
         if self._shape != field.shape:
-            self._gr = np.empty((n, 2))  # g and rhs side by side: one cache line per cell
+            self._gr = np.full((n, 2), math.inf)  # g and rhs side by side: one cache line per cell
+            self._pos = np.full(n, -1, dtype=np.int32)
+            self._tl = np.zeros(n + 1, dtype=np.int32)  # cells queued since the last reset
+            # the heap's arrays are only mapped: pages are touched as far as the heap grows
             self._hk1 = np.empty(n)
             self._hk2 = np.empty(n)
-            self._pos = np.empty(n, dtype=np.int32)
             self._hc = np.empty(n, dtype=np.int32)
-        self._gr.fill(math.inf)
-        self._pos.fill(-1)
+        else:
+            _reset(self._gr, self._pos, self._tl)  # costs what the last search touched, not the map
         self._gr[goal, 1] = 0.0
+        self._tl[0] = 1
+        self._tl[1] = goal
         self._km = 0.0
         self._size = 0
+        if self._cursor is not None:
+            self._cursor.close()
+        self._cursor = field.change_cursor()
         self._field_ref = weakref.ref(field)
         self._shape = field.shape
         self._goal = goal
@@ -415,9 +439,12 @@ class DStarLitePlanner:
         invalidated = 0
         repaired = False
         if same_goal:
-            rows, cols = field.changes_since(self._version)
-            changed = int(rows.size)
+            assert self._cursor is not None
+            changed = self._cursor.pending()  # an upper bound, cheap: what the decision needs
             repaired = self._should_repair(changed, m.size)
+            if repaired and changed:
+                rows, cols = self._cursor.read()
+                changed = int(rows.size)
         if repaired:
             self._km += w * octile(self._last[0], self._last[1], sr, sc, res)
             if changed:
@@ -426,14 +453,13 @@ class DStarLitePlanner:
                     self._buf = np.empty(m.size, dtype=np.int32)
                 self._size, invalidated = _apply_changes(m, res, rows, cols, gcell, sr, sc, self._km, w, self._gr,
                                                          self._hc, self._hk1, self._hk2, self._pos, self._size,
-                                                         self._mark, self._buf)
+                                                         self._tl, self._mark, self._buf)
         else:
             self._start_over(field, gcell)
             self._size = push(self._hc, self._hk1, self._hk2, self._pos, 0, gcell, w * octile(sr, sc, gr, gc, res), 0.0)
         self._last = (sr, sc)
-        self._version = field.version
         self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
-                                   self._hk2, self._pos, self._size)
+                                   self._hk2, self._pos, self._size, self._tl)
         settled = False
         if not repaired:
             self._fresh_expansions = exp
@@ -441,7 +467,7 @@ class DStarLitePlanner:
                 # settle every reachable cell now, so that a later cost increase is not followed by
                 # a sweep along the whole search frontier (see the class notes)
                 self._size, more = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
-                                            self._hk2, self._pos, self._size, True)
+                                            self._hk2, self._pos, self._size, self._tl, True)
                 exp += more
                 settled = True
         extras = {"repaired": repaired, "settled": settled, "changed_cells": changed, "invalidated": invalidated,
