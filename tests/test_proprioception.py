@@ -19,12 +19,12 @@ class Stream:
         self.m, self.t, self.x, self.yaw = meter, 0.0, 0.0, yaw
         self.out = []
 
-    def run(self, seconds, overlaps, achieved, commanded=1.0, omega=0.0):
+    def run(self, seconds, overlaps, achieved, commanded=1.0, omega=0.0, commanded_omega=0.0):
         for _ in range(int(round(seconds / DT))):
             self.t += DT
             self.x += achieved * DT
             self.yaw += omega * DT
-            obs = Proprioception(self.t, Pose(self.x, 0.0, self.yaw), commanded, achieved, commanded)
+            obs = Proprioception(self.t, Pose(self.x, 0.0, self.yaw), commanded, achieved, commanded, commanded_omega)
             m = self.m.feed(obs, overlaps(self.t) if callable(overlaps) else overlaps)
             if m is not None:
                 self.out.append(m)
@@ -159,3 +159,28 @@ def test_bad_options():
     with pytest.raises(ValueError):
         SlowdownMeter(min_samples=0)
     assert math.isfinite(SlowdownMeter().settle_s)
+
+
+def test_a_commanded_turn_is_not_steady_even_if_the_robot_fails_to_turn():
+    meter = SlowdownMeter(settle_s=0.2, window_s=100.0, steady_s=0.5)
+    s = Stream(meter).run(1.0, {}, 1.0).run(1.0, {3: 0.3}, 0.8)     # steady: slowdown 0.2
+    n_straight = round((1.0 - 0.2) / DT)
+    s.run(1.0, {3: 0.3}, 0.4, commanded_omega=0.6)                   # straining to turn: skipped
+    s.run(0.45, {3: 0.3}, 0.6)                                       # recovering: within steady_s
+    s.run(0.5, {}, 1.0)
+    assert len(s.out) == 1
+    assert s.out[0].slowdown == pytest.approx(0.2)
+    assert s.out[0].samples == pytest.approx(n_straight, abs=1)
+
+
+def test_samples_in_the_leader_alone_are_preferred():
+    meter = SlowdownMeter(settle_s=0.2, window_s=100.0)
+    s = Stream(meter).run(0.5, {}, 1.0)
+    # in 1 (measured beforehand? no: a second patch, smaller overlap) and 0 together: slowed by the worse
+    s.run(1.0, {0: 0.5, 1: 0.2}, 0.5)
+    s.run(1.0, {0: 0.6}, 0.9)                                        # 0 alone: slowdown 0.1
+    s.run(0.5, {}, 1.0)
+    assert [m.obstacle for m in s.out] == [0]
+    assert s.out[0].slowdown == pytest.approx(0.1)
+    assert s.out[0].samples == pytest.approx(1.0 / DT, abs=1)
+    assert s.out[0].t0_s == pytest.approx(1.5 + DT, abs=1e-6)

@@ -14,11 +14,16 @@ Semantics
 - **Samples.** A feed gives a sample ``clamp(1 - achieved_mps / commanded_mps, 0, 1)`` only once
   the contact is ``settle_s`` old (the speed transient on entering is skipped) and while the
   command is *steady*: commanded speed at least ``min_command_mps``, within ``steady_tol``
-  (relative) of its value for the last ``steady_s`` seconds, and the heading turning slower than
-  ``max_turn_radps`` (from consecutive poses) over that time. Turning and slowing (for a curve, a
-  stop) reset the steadiness clock.
+  (relative) of its value for the last ``steady_s`` seconds, and both the commanded turn rate
+  (``Proprioception.commanded_radps``) and the heading's rate (from consecutive poses) below
+  ``max_turn_radps`` over that time. Turning and slowing (for a curve, a stop) reset the
+  steadiness clock: a skid-steer robot straining to turn in vegetation is slower than the
+  vegetation alone would make it (in the PyBullet Husky a 0.2 rad/s command in a zone of
+  slowdown 0.15 costs another 10 to 15 % of speed, hence the strict default of 0.1 rad/s).
 - **Emission.** The measurement is the samples' mean with ``std = max(sample std, min_std)``
-  (slowdown units), attributed to the leader. It is emitted when the leader is no longer
+  (slowdown units), attributed to the leader. Samples taken while the footprint overlapped the
+  leader alone are preferred (a robot in two patches at once is slowed by the worse one): when
+  there are at least ``min_samples`` of them, only they are averaged. It is emitted when the leader is no longer
   overlapped (the contact with it ended) or as soon as ``window_s`` seconds of samples are in, so
   that a planner can react while the robot is still inside a large patch. A contact that ends with
   fewer than ``min_samples`` samples gives nothing (a grazed corner): the obstacle stays
@@ -117,7 +122,7 @@ class SlowdownMeter:
 
     def __init__(self, settle_s: float = 0.5, window_s: float = 3.0, blocked_after_s: float = 1.5,
                  min_progress_m: float = 0.05, min_std: float = 0.02, min_command_mps: float = 0.1,
-                 steady_s: float = 0.3, steady_tol: float = 0.05, max_turn_radps: float = 0.3,
+                 steady_s: float = 0.5, steady_tol: float = 0.05, max_turn_radps: float = 0.1,
                  min_samples: int = 3) -> None:
         for n, v in (("settle_s", settle_s), ("steady_s", steady_s), ("min_std", min_std),
                      ("steady_tol", steady_tol)):
@@ -162,6 +167,7 @@ class SlowdownMeter:
         self._entered: dict[int, int] = {}
         self._samples: list[float] = []
         self._t_samples: list[float] = []
+        self._alone: list[int | None] = []  # the one obstacle overlapped at each sample, if only one
         self._sampled_s = 0.0
         self._track: deque[tuple[float, float, float]] = deque()
 
@@ -172,9 +178,11 @@ class SlowdownMeter:
         if c < self.min_command_mps or abs(c - self._cmd_ref) > self.steady_tol * max(abs(self._cmd_ref), 1e-9):
             self._cmd_ref = c
             self._steady_since = obs.t_s if c >= self.min_command_mps else math.inf
+        turning = abs(obs.commanded_radps) > self.max_turn_radps
         if prev is not None and dt > 0:
-            if abs(wrap_angle(obs.pose.yaw - prev.pose.yaw)) / dt > self.max_turn_radps:
-                self._steady_since = math.inf if c < self.min_command_mps else obs.t_s
+            turning = turning or abs(wrap_angle(obs.pose.yaw - prev.pose.yaw)) / dt > self.max_turn_radps
+        if turning:
+            self._steady_since = math.inf if c < self.min_command_mps else obs.t_s
         return dt
 
     def feed(self, obs: Proprioception, overlaps: Mapping[int, float]) -> Measurement | None:
@@ -187,6 +195,7 @@ class SlowdownMeter:
         """
         dt = self._update_steadiness(obs)
         self._prev = obs
+        touched = [int(i) for i, a in overlaps.items() if a > 0.0]
         cur = {int(i): float(a) for i, a in overlaps.items() if a > 0.0 and int(i) not in self._measured}
         if self._t_start is None:
             if not cur:
@@ -226,6 +235,7 @@ class SlowdownMeter:
                 and obs.commanded_mps >= self.min_command_mps):
             self._samples.append(min(max(1.0 - obs.achieved_mps / obs.commanded_mps, 0.0), 1.0))
             self._t_samples.append(obs.t_s)
+            self._alone.append(touched[0] if len(touched) == 1 else None)
             self._sampled_s += dt
             if self._sampled_s >= self.window_s - 1e-9 and len(self._samples) >= self.min_samples:
                 m = self._emit_leader(obs.t_s)
@@ -240,8 +250,10 @@ class SlowdownMeter:
         if not self._max_area or len(self._samples) < self.min_samples:
             return None
         k = self._leader()
-        s = np.asarray(self._samples)
+        alone = [j for j, a in enumerate(self._alone) if a == k]
+        use = alone if len(alone) >= self.min_samples else range(len(self._samples))
+        s = np.asarray([self._samples[j] for j in use])
+        t = [self._t_samples[j] for j in use]
         std = float(s.std(ddof=1)) if len(s) > 1 else 0.0
         self._measured.add(k)
-        return Measurement(k, float(s.mean()), max(std, self.min_std), len(s),
-                           self._t_samples[0], self._t_samples[-1], blocked=False)
+        return Measurement(k, float(s.mean()), max(std, self.min_std), len(s), t[0], t[-1], blocked=False)

@@ -60,6 +60,8 @@ class Proprioception:
     wheel_mps : float
         Mean wheel-encoder speed (wheel angular speed times radius, m/s); larger than
         ``achieved_mps`` when the wheels slip.
+    commanded_radps : float
+        The turn rate commanded over the step (rad/s); a slowdown meter skips turning samples.
     """
 
     t_s: float
@@ -67,6 +69,7 @@ class Proprioception:
     commanded_mps: float
     achieved_mps: float
     wheel_mps: float
+    commanded_radps: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)  # holds an array

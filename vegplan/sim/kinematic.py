@@ -162,7 +162,7 @@ class KinematicSimulator:
         achieved = along / dt_s
         if self.odometry_noise_mps > 0:
             achieved += float(self._rng.normal(0.0, self.odometry_noise_mps))
-        return Proprioception(self._t, Pose(self._x, self._y, self._yaw), v_cmd, achieved, wheel / n)
+        return Proprioception(self._t, Pose(self._x, self._y, self._yaw), v_cmd, achieved, wheel / n, w_cmd)
 
     def close(self) -> None:
         """Release the contact sensor; the simulator may not be stepped again."""
