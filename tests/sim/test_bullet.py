@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from shapely.geometry import box
 
-pytest.importorskip("pybullet")
+pytest.importorskip("vegplan.sim.bullet")  # imports pybullet quietly
 
 import vegplan  # noqa: E402
 from vegplan.follow import PurePursuit  # noqa: E402
@@ -67,6 +67,18 @@ def test_drag_calibration_gives_the_true_slowdown_within_5_percent(sim, s):
     # the wheels keep turning near the command: the difference is slip
     assert np.mean([o.wheel_mps for o in steady]) > 0.9
     assert all(o.commanded_mps == 1.0 for o in steady)
+
+
+@pytest.mark.parametrize("heading_deg", [30.0, 45.0])
+def test_the_zone_slowdown_does_not_depend_on_the_heading(sim, heading_deg):
+    """Bullet's pyramid friction (cone off) gives up to 1.4x the traction at 45 degrees to the
+    world axes: the drag would then slow the robot less on diagonals."""
+    s = 0.5
+    w = world([("grass", box(-30.0, -30.0, 30.0, 30.0))], [s])
+    sim.reset(w, Pose(0.0, 0.0, math.radians(heading_deg)), seed=0)
+    obs = [sim.step(Command(1.0, 0.0), DT) for _ in range(80)]
+    assert np.mean([o.achieved_mps for o in obs if o.t_s > 1.0]) == pytest.approx(1.0 - s, rel=0.05)
+    assert obs[-1].pose.yaw == pytest.approx(math.radians(heading_deg), abs=0.05)
 
 
 def test_open_ground_speed_is_the_command(sim):

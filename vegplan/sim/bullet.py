@@ -15,10 +15,21 @@ Driving
 Differential drive by wheel velocity control (joints 2, 3, 4, 5: front left, front right, rear
 left, rear right; radius 0.17775 m, track 0.5708 m) with ``wheel_torque_nm`` (40 N m) per wheel.
 The command is first limited as on the real robot (1 m/s, 3 m/s^2; 2 rad/s, 6 rad/s^2). Skid
-steering in Bullet turns sluggishly, so the wheels' lateral friction is scaled by
-``lateral_friction_scale`` (0.3, anisotropic friction) and the wheel speed difference gets a
-proportional correction ``yaw_gain * (omega_cmd - omega_gyro)`` from the base's measured yaw rate
-(the Husky's IMU). Physics runs at ``physics_hz`` (240 Hz); ``step(command, dt_s)`` runs as many
+steering in Bullet turns sluggishly (about 0.7 of the commanded rate in place), so the wheel speed
+difference gets a proportional correction ``yaw_gain * (omega_cmd - omega_gyro)`` from the base's
+measured yaw rate (the Husky's IMU); the path follower closes the rest of the loop. Bullet's
+friction cone stays on: with the pyramid approximation the traction limit depends on the heading
+relative to the world axes (up to 1.4x at 45 degrees), and the drag calibration with it. The
+wheels' lateral friction can be scaled (``lateral_friction_scale``, anisotropic friction: it
+helps turning but makes the drag's steady speed depend on heading; default 1, off).
+
+The drag model has a flaw that this simulator corrects: in a zone the tyres slide at the friction
+limit, which leaves no friction for skid steering, so a robot in vegetation could not turn at all
+(measured: 0.02 rad/s for 0.3 commanded) and, straining, drove slower than the zone alone would
+make it. Real vegetation leaves the tyres gripping the soil. So a yaw-rate servo torque
+``clip(turn_assist * (omega_cmd - omega_gyro), +-max_turn_assist_nm)`` (300 N m per rad/s, at most
+250 N m) acts on the base, always: in a zone of slowdown 0.15 a 0.6 rad/s command then turns the
+robot at about 0.4 rad/s, and in place on open ground at about 0.8 of the command. Set ``turn_assist=0`` for the bare physics. Physics runs at ``physics_hz`` (240 Hz); ``step(command, dt_s)`` runs as many
 substeps as ``dt_s`` needs (the remainder carries over to the next step).
 
 Vegetation
@@ -78,7 +89,7 @@ WHEEL_JOINTS = (2, 3, 4, 5)  # front left, front right, rear left, rear right
 WHEEL_RADIUS_M = 0.17775
 TRACK_M = 0.5708
 _CAL_S = (0.05, 0.2, 0.35, 0.5, 0.65, 0.8, 0.9, 0.95)
-_F_GUESS_N = 510.0  # N, about the friction-limited traction: the starting guess
+_F_GUESS_N = 480.0  # N, about the friction-limited traction: the starting guess
 _SPAWN_Z_M = 0.2
 _SOLID_HEIGHT_M = 1.5
 _V_FLOOR_MPS = 0.1
@@ -138,12 +149,12 @@ def _load_husky(cid: int, physics_hz: float, lateral_friction_scale: float, x: f
         pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=cid)
         pb.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
         pb.setTimeStep(1.0 / physics_hz, physicsClientId=cid)
-        pb.setPhysicsEngineParameter(enableConeFriction=0, physicsClientId=cid)
         pb.loadURDF("plane.urdf", physicsClientId=cid)
         h = pb.loadURDF("husky/husky.urdf", [x, y, _SPAWN_Z_M],
                         pb.getQuaternionFromEuler([0.0, 0.0, yaw]), physicsClientId=cid)
-    for j in WHEEL_JOINTS:
-        pb.changeDynamics(h, j, anisotropicFriction=[1.0, lateral_friction_scale, 1.0], physicsClientId=cid)
+    if lateral_friction_scale != 1.0:
+        for j in WHEEL_JOINTS:
+            pb.changeDynamics(h, j, anisotropicFriction=[1.0, lateral_friction_scale, 1.0], physicsClientId=cid)
     return h
 
 
@@ -152,8 +163,12 @@ def _mass(cid: int, h: int) -> float:
                      for j in range(-1, pb.getNumJoints(h, physicsClientId=cid))))
 
 
-def _drive(cid: int, h: int, v: float, omega: float, torque: float, yaw_gain: float) -> None:
+def _drive(cid: int, h: int, v: float, omega: float, torque: float, yaw_gain: float,
+           assist: float = 0.0, assist_max: float = 0.0) -> None:
     wz = pb.getBaseVelocity(h, physicsClientId=cid)[1][2]
+    if assist > 0.0:
+        tz = max(-assist_max, min(assist_max, assist * (omega - wz)))
+        pb.applyExternalTorque(h, -1, [0.0, 0.0, tz], pb.WORLD_FRAME, physicsClientId=cid)
     d = omega + yaw_gain * (omega - wz)
     vl, vr = v - 0.5 * d * TRACK_M, v + 0.5 * d * TRACK_M
     pb.setJointMotorControlArray(h, WHEEL_JOINTS, pb.VELOCITY_CONTROL,
@@ -184,8 +199,9 @@ def _steady_ratio(sim: "BulletSimulator", slowdown: float, v_cmd: float = 1.0, t
 
 
 @functools.lru_cache(maxsize=8)
-def calibrate_drag(physics_hz: float = 240.0, wheel_torque_nm: float = 40.0, lateral_friction_scale: float = 0.3,
-                   yaw_gain: float = 3.0, rounds: int = 1) -> tuple[tuple[float, ...], tuple[float, ...]]:
+def calibrate_drag(physics_hz: float = 240.0, wheel_torque_nm: float = 40.0, lateral_friction_scale: float = 1.0,
+                   yaw_gain: float = 3.0, turn_assist: float = 300.0, max_turn_assist_nm: float = 250.0,
+                   rounds: int = 1) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """Calibrate the drag's effective traction ``F_eff(s)`` (N) for these physics settings.
 
     Returns
@@ -196,7 +212,8 @@ def calibrate_drag(physics_hz: float = 240.0, wheel_torque_nm: float = 40.0, lat
         module's notes for the procedure.
     """
     sim = BulletSimulator(odometry_noise_mps=0.0, physics_hz=physics_hz, wheel_torque_nm=wheel_torque_nm,
-                          lateral_friction_scale=lateral_friction_scale, yaw_gain=yaw_gain)
+                          lateral_friction_scale=lateral_friction_scale, yaw_gain=yaw_gain,
+                          turn_assist=turn_assist, max_turn_assist_nm=max_turn_assist_nm)
     try:
         grid = np.asarray(_CAL_S)
         f = np.full(len(grid), _F_GUESS_N)
@@ -232,6 +249,10 @@ class BulletSimulator:
         Scale of the wheels' lateral friction (skid steering).
     yaw_gain : float
         Gyro feedback gain on the wheel speed difference.
+    turn_assist : float
+        Gain (N m per rad/s) of the yaw-rate servo torque on the base (0: off).
+    max_turn_assist_nm : float
+        Its limit (N m).
     """
 
     name = "pybullet"
@@ -239,7 +260,8 @@ class BulletSimulator:
     def __init__(self, odometry_noise_mps: float = 0.02, physics_hz: float = 240.0, wheel_torque_nm: float = 40.0,
                  max_speed_mps: float = 1.0, max_accel_mps2: float = 3.0, max_omega_radps: float = 2.0,
                  max_alpha_radps2: float = 6.0, contact_hz: float = 60.0, solid_inset_m: float = 0.025,
-                 lateral_friction_scale: float = 0.3, yaw_gain: float = 3.0) -> None:
+                 lateral_friction_scale: float = 1.0, yaw_gain: float = 3.0, turn_assist: float = 300.0,
+                 max_turn_assist_nm: float = 250.0) -> None:
         if not (math.isfinite(odometry_noise_mps) and odometry_noise_mps >= 0):
             raise ValueError(f"odometry_noise_mps must be finite and >= 0, got {odometry_noise_mps!r}")
         for n, v in (("physics_hz", physics_hz), ("wheel_torque_nm", wheel_torque_nm),
@@ -250,8 +272,9 @@ class BulletSimulator:
                 raise ValueError(f"{n} must be finite and > 0, got {v!r}")
         if not (math.isfinite(solid_inset_m) and solid_inset_m >= 0):
             raise ValueError(f"solid_inset_m must be finite and >= 0, got {solid_inset_m!r}")
-        if not (math.isfinite(yaw_gain) and yaw_gain >= 0):
-            raise ValueError(f"yaw_gain must be finite and >= 0, got {yaw_gain!r}")
+        for n, v in (("yaw_gain", yaw_gain), ("turn_assist", turn_assist), ("max_turn_assist_nm", max_turn_assist_nm)):
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{n} must be finite and >= 0, got {v!r}")
         self.odometry_noise_mps = float(odometry_noise_mps)
         self.physics_hz = float(physics_hz)
         self.wheel_torque_nm = float(wheel_torque_nm)
@@ -263,6 +286,8 @@ class BulletSimulator:
         self.solid_inset_m = float(solid_inset_m)
         self.lateral_friction_scale = float(lateral_friction_scale)
         self.yaw_gain = float(yaw_gain)
+        self.turn_assist = float(turn_assist)
+        self.max_turn_assist_nm = float(max_turn_assist_nm)
         self._h = 1.0 / self.physics_hz
         self._contact_every = max(1, round(self.physics_hz / self.contact_hz))
         self._cid: int | None = None
@@ -275,7 +300,8 @@ class BulletSimulator:
     # -- calibration -----------------------------------------------------------------------------
     def _calibration(self) -> tuple[np.ndarray, np.ndarray]:
         if self._cal is None:
-            s, f = calibrate_drag(self.physics_hz, self.wheel_torque_nm, self.lateral_friction_scale, self.yaw_gain)
+            s, f = calibrate_drag(self.physics_hz, self.wheel_torque_nm, self.lateral_friction_scale, self.yaw_gain,
+                                  self.turn_assist, self.max_turn_assist_nm)
             self._cal = (np.asarray(s), np.asarray(f))
         return self._cal
 
@@ -358,7 +384,8 @@ class BulletSimulator:
             dv, dw = self.max_accel_mps2 * hb, self.max_alpha_radps2 * hb
             self._v = min(max(v_tgt, self._v - dv), self._v + dv)
             self._w = min(max(w_tgt, self._w - dw), self._w + dw)
-            _drive(cid, h, self._v, self._w, self.wheel_torque_nm, self.yaw_gain)
+            _drive(cid, h, self._v, self._w, self.wheel_torque_nm, self.yaw_gain, self.turn_assist,
+                   self.max_turn_assist_nm)
             if self._s_now > 0.0:
                 k = self.drag_coefficient(self._s_now, self._v)
                 (vx, vy, _), _w = pb.getBaseVelocity(h, physicsClientId=cid)
@@ -377,7 +404,7 @@ class BulletSimulator:
             achieved += float(self._rng.normal(0.0, self.odometry_noise_mps))
         js = pb.getJointStates(h, WHEEL_JOINTS, physicsClientId=cid)
         wheel = WHEEL_RADIUS_M * sum(j[1] for j in js) / 4.0
-        return Proprioception(self._t, pose, v_cmd, achieved, wheel)
+        return Proprioception(self._t, pose, v_cmd, achieved, wheel, w_cmd)
 
     def close(self) -> None:
         """Disconnect the physics server; the simulator may not be stepped again."""
