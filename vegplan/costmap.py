@@ -93,13 +93,23 @@ def _mark(changed, cells, offsets, mark):
 
 
 @njit(cache=True)
+def _marked(mark, out):
+    """The indices of the marked cells, in order, into ``out`` (sized by a count beforehand)."""
+    k = 0
+    for c in range(mark.size):
+        if mark[c]:
+            out[k] = c
+            k += 1
+
+
+@njit(cache=True)
 def _repaint(affected, changed, cells, offsets, nbr_off, nbrs, obs_costs, flat, mult, mark, seen, ncols,
-             out, rows, cols):
+             rows, cols):
     """Recompute the live costs ``flat`` at the ``affected`` cells (sorted; marked by :func:`_mark`)
     as the max over the obstacles covering them: the changed obstacles and their neighbours in the
-    overlap graph. Refreshes the multipliers ``mult`` (``time_multiplier``, bit for bit) and writes
-    the cells whose cost changed, sorted, to ``out`` (flat), ``rows`` and ``cols``; clears ``mark``.
-    Returns their number."""
+    overlap graph. Refreshes the multipliers ``mult`` (``time_multiplier``, bit for bit) and moves
+    the cells whose cost changed, in order, to the front of ``affected`` (in place: no new memory),
+    their rows and columns into ``rows`` and ``cols``; clears ``mark``. Returns their number."""
     for k in range(affected.size):
         c = affected[k]
         mult[c] = flat[c]  # a stash of the old cost: the multiplier is recomputed from the new one
@@ -127,10 +137,12 @@ def _repaint(affected, changed, cells, offsets, nbr_off, nbrs, obs_costs, flat, 
             involved[ni] = w
             ni += 1
             v = obs_costs[w]
+            # no need to test the mark: a cell of w that is not affected already holds at least w's
+            # cost (the max over its obstacles, none of which changed), so only affected ones move
             for p in range(offsets[w], offsets[w + 1]):
                 c = cells[p]
-                if mark[c]:
-                    flat[c] = max(flat[c], v)
+                if v > flat[c]:
+                    flat[c] = v
     for o in changed:
         seen[o] = False
     for k in range(ni):
@@ -143,7 +155,7 @@ def _repaint(affected, changed, cells, offsets, nbr_off, nbrs, obs_costs, flat, 
         v = flat[c]
         mult[c] = np.inf if v >= 254.0 else 254.0 / (254.0 - v)  # time_multiplier, bit for bit
         if v != old:
-            out[nout] = c
+            affected[nout] = c
             r = c // ncols
             rows[nout] = r
             cols[nout] = c - r * ncols
@@ -240,13 +252,15 @@ class ScenarioCostmap:
         f = self.field
         flat, mult = f._costs.reshape(-1), f._m.reshape(-1)  # the live arrays (views)
         _mark(changed_idx, self._cells, self._offsets, self._mark)
-        affected = np.flatnonzero(self._mark)  # unique and sorted, linear
-        out = np.empty(affected.size, dtype=f._flat_dtype)
+        # unique and sorted, linear (a scan of the mask rather than a sort), in the record's dtype;
+        # every array here is new memory per update, which is costly on a fresh page: few of them
+        affected = np.empty(int(np.count_nonzero(self._mark)), dtype=f._flat_dtype)
+        _marked(self._mark, affected)
         rows, cols = np.empty(affected.size, dtype=np.int64), np.empty(affected.size, dtype=np.int64)
         k = _repaint(affected, changed_idx, self._cells, self._offsets, self._nbr_off, self._nbrs, new, flat, mult,
-                     self._mark, self._seen, f.shape[1], out, rows, cols)
+                     self._mark, self._seen, f.shape[1], rows, cols)
         if k:
-            f._record(out[:k])
+            f._record(affected[:k] if 2 * k >= affected.size else affected[:k].copy())  # no slack kept alive
         return rows[:k], cols[:k]
 
 
