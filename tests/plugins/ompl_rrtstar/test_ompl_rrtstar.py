@@ -382,3 +382,17 @@ def test_shared_multipliers_follow_every_change():
         assert {"cells", "full"} <= set(seen)
     finally:
         z.close()
+
+
+def test_iterations_alone_stop_the_solve():
+    """Issue 10: with ``iterations`` and no ``time_limit`` no default time limit cuts the solve
+    short (which made ``seed`` + ``iterations`` depend on the machine's load)."""
+    assert make_planner("ompl_rrtstar").effective_time_limit == 1.0
+    assert make_planner("ompl_rrtstar", iterations=10).effective_time_limit == math.inf
+    assert make_planner("ompl_rrtstar", iterations=10, time_limit=2.5).effective_time_limit == 2.5
+    s, f = scenario_field()
+    runs = [make_planner("ompl_rrtstar", iterations=250, seed=4).plan(f, s.start, s.goal) for _ in range(2)]
+    assert all(r.extras["stopped_by"] == "iterations" and r.extras["iterations"] == 250 for r in runs)
+    assert runs[0].ok and np.array_equal(runs[0].path, runs[1].path)
+    with pytest.raises(PlannerOptionError, match="time_limit"):
+        make_planner("ompl_rrtstar", time_limit=math.inf)

@@ -17,8 +17,8 @@ long-lived *zygote* process (``_worker.py``) that has imported ``ompl`` and the 
 the FCL worlds of the lethal polygon sets, and forks one child per solve, so that a replan pays a
 few milliseconds of process overhead rather than tens. The planner's own process never touches
 OMPL. With ``seed`` and an ``iterations`` limit two runs give the same path, in one process or
-across processes; ``time_limit`` is then only a safety net (a solve cut short by time is not
-reproducible). Call :meth:`OMPLRRTStarPlanner.close` (or drop the planner) to end the zygote; it
+across processes: with ``iterations`` and no ``time_limit`` the iteration budget alone stops the
+solve (a solve cut short by a time limit is not reproducible). Call :meth:`OMPLRRTStarPlanner.close` (or drop the planner) to end the zygote; it
 also ends when the planner's process does.
 """
 
@@ -66,8 +66,10 @@ class OMPLRRTStarPlanner:
 
     Parameters
     ----------
-    time_limit : float
-        Seconds of planning (> 0); default 1.0.
+    time_limit : float, optional
+        Seconds of planning (> 0, finite). Default: 1.0 without ``iterations``; with
+        ``iterations``, none (the iteration budget alone stops the solve, so that ``seed`` and
+        ``iterations`` reproduce the path on a machine of any speed or load).
     iterations : int, optional
         Stop after this many planner iterations (deterministic with ``seed``).
     range : float, optional
@@ -118,11 +120,12 @@ class OMPLRRTStarPlanner:
 
     name = "ompl_rrtstar"
 
-    def __init__(self, time_limit: float = 1.0, iterations: int | None = None, range: float | None = None,
+    def __init__(self, time_limit: float | None = None, iterations: int | None = None, range: float | None = None,
                  goal_bias: float = 0.05, goal_tolerance: float | None = None, seed: int | None = None,
                  simplify: bool = False, space: str = "se2", algorithm: str = "RRTstar") -> None:
-        if not (isinstance(time_limit, (int, float)) and math.isfinite(time_limit) and time_limit > 0):
-            raise ValueError(f"time_limit must be a positive number of seconds, got {time_limit!r}")
+        if time_limit is not None and not (isinstance(time_limit, (int, float)) and not isinstance(time_limit, bool)
+                                           and math.isfinite(time_limit) and time_limit > 0):
+            raise ValueError(f"time_limit must be a positive, finite number of seconds, got {time_limit!r}")
         if iterations is not None and (isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1):
             raise ValueError(f"iterations must be a positive integer, got {iterations!r}")
         if range is not None and not (isinstance(range, (int, float)) and math.isfinite(range) and range > 0):
@@ -139,7 +142,7 @@ class OMPLRRTStarPlanner:
             raise ValueError(f"space must be 'se2' or 'r2', got {space!r}")
         if algorithm not in ALGORITHMS:
             raise ValueError(f"algorithm must be one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
-        self.time_limit = float(time_limit)
+        self.time_limit = None if time_limit is None else float(time_limit)
         self.iterations = iterations
         self.range = None if range is None else float(range)
         self.goal_bias = float(goal_bias)
@@ -172,6 +175,13 @@ class OMPLRRTStarPlanner:
             self._finalizer()  # closes the zygote, once
             self._finalizer = None
         self._zygote = None
+
+    @property
+    def effective_time_limit(self) -> float:
+        """The solve's time limit (s): ``time_limit``, else 1.0 without ``iterations``, else ``inf``."""
+        if self.time_limit is not None:
+            return self.time_limit
+        return 1.0 if self.iterations is None else math.inf
 
     @property
     def worker_pid(self) -> int | None:
@@ -226,11 +236,11 @@ class OMPLRRTStarPlanner:
         problem = {
             "shape": field.shape, "res": field.resolution, "origin": field.origin, "bounds": field.bounds,
             "start": (s.x, s.y, _wrap_angle(s.yaw)), "goal": (g.x, g.y, gyaw), "goal_has_yaw": goal_has_yaw,
-            "options": {"time_limit": self.time_limit, "iterations": self.iterations, "range": self.range,
+            "options": {"time_limit": self.effective_time_limit, "iterations": self.iterations, "range": self.range,
                         "goal_bias": self.goal_bias, "seed": self.seed, "simplify": self.simplify,
                         "space": self.space, "algorithm": self.algorithm, "goal_tolerance": tol},
         }
-        timeout_s = self.time_limit + 60.0
+        timeout_s = self.effective_time_limit + 60.0  # inf: a live worker is waited for (deaths still raise)
         if fork_available():
             with self._lock:
                 out = self._solve_in_zygote(field, problem, se2, timeout_s)
@@ -312,7 +322,7 @@ def _run_in_child(problem: dict[str, Any], timeout_s: float) -> dict[str, Any]:
     proc.start()
     send.close()
     try:
-        if not recv.poll(timeout_s):
+        if not recv.poll(None if math.isinf(timeout_s) else timeout_s):
             raise RuntimeError(f"ompl_rrtstar: the OMPL worker did not answer within {timeout_s:.0f} s")
         return recv.recv()
     except EOFError:
