@@ -387,7 +387,8 @@ class GridCostField:
                   values: float | Iterable[float] | np.ndarray) -> int:
         """Set the cost of cells ``(rows[i], cols[i])`` to ``values[i]`` (costmap units).
 
-        Records the cells whose value actually changed and bumps :attr:`version` if any did.
+        Records the cells whose value actually changed and bumps :attr:`version` if any did. A cell
+        given more than once takes its last value, as in numpy assignment.
 
         Returns
         -------
@@ -429,14 +430,12 @@ class GridCostField:
             f = flat[order]
             last = np.r_[f[1:] != f[:-1], True]
             return f[last], v[order[last]]
-        # many cells: a grid-sized scratch (only its touched pages cost), the index of each cell's
-        # last write, then the cells in order by a mask
+        # many cells: a grid-sized scratch (only its touched pages cost) holding the index of each
+        # cell's last write, then the cells in order by a mask
         pos = np.empty(self._costs.size, dtype=np.int64)
-        idx = np.arange(k)
-        pos[flat] = idx  # sequential: the last write of a repeated index wins
-        keep = pos[flat] == idx
+        pos[flat] = np.arange(k)  # sequential: the last write of a repeated index wins
         mask = np.zeros(self._costs.size, dtype=bool)
-        mask[flat[keep]] = True
+        mask[flat] = True
         out = np.flatnonzero(mask)
         return out, v[pos[out]]
 
