@@ -169,10 +169,15 @@ def bench_restart_threshold(n: int, repeats: int) -> list[dict]:
                 f.set_costs(rows, cols, rng.uniform(0, 200, rows.size))
                 t, _ = best_of(lambda: d.plan(f, s, g), 1)
                 tr = min(tr, t)
-                t, _ = best_of(lambda: DStarLitePlanner().plan(f, s, g), 1)
+                # what 'auto' would restart with: a goal-directed search, not settling the map
+                t, fresh = best_of(lambda: DStarLitePlanner(settle_all=False).plan(f, s, g), 1)
                 tf = min(tf, t)
-            rows_out.append({"kind": kind, "changed_fraction": frac, "repair_s": tr, "fresh_s": tf,
-                             "repair_over_fresh": tr / tf})
+            ratio = tr / tf
+            rows_out.append({"kind": kind, "changed_fraction": frac, "changed_cells": int(rows.size),
+                             "repair_s": tr, "fresh_s": tf, "repair_over_fresh": ratio,
+                             "fresh_expansions": fresh.expansions,
+                             # a repair costs about this many fresh-search expansions per changed cell
+                             "expansions_per_changed_cell": ratio * fresh.expansions / rows.size})
     return rows_out
 
 
@@ -241,7 +246,8 @@ def main() -> None:
               f"{r['speedup']:.1f}x")
     print("D* Lite restart threshold: repair time / fresh search time, by kind and amount of change")
     for r in results["dstar_restart_threshold"]:
-        print(f"  {r['kind']:9s} {r['changed_fraction']:6.1%} changed: {r['repair_over_fresh']:.2f}")
+        print(f"  {r['kind']:9s} {r['changed_fraction']:6.1%} changed: {r['repair_over_fresh']:.2f} of a goal-directed fresh search, "
+              f"{r['expansions_per_changed_cell']:.1f} fresh expansions per changed cell")
     j = results["jit"]
     print(f"JIT: first call in a new process {j['first_call_with_disk_cache_s']:.2f} s with the disk cache, "
           f"{j['first_call_compiling_s']:.2f} s compiling")

@@ -83,7 +83,6 @@ def test_auto_restarts_on_a_redraw_and_repairs_one_obstacle():
     cm.update(state, changed)
     r = d.plan(cm.field, s.start, s.goal)
     assert not r.extras["repaired"] and not r.extras["settled"]
-    assert r.extras["changed_cells"] * 10 > first.extras["cells"]
     assert math.isclose(r.cost, AStarPlanner().plan(cm.field, s.start, s.goal).cost, rel_tol=1e-9)
 
 

@@ -36,13 +36,15 @@ __all__ = ["DStarLitePlanner"]
 
 log = logging.getLogger(__name__)
 
-REPAIR_EXPANSIONS_PER_CHANGED_CELL = 10.0
-"""What repairing costs per changed cell, in expansions of a fresh search (measured by
-``benchmarks/bench_grid.py``: on settled 500 x 500 maps with obstacle-shaped changes, repair costs
-about as much as a fresh settling search once a tenth of the cells changed). With
+REPAIR_EXPANSIONS_PER_CHANGED_CELL = 12.0
+"""What repairing costs per changed cell, in expansions of a fresh goal-directed search. Measured
+by ``benchmarks/bench_grid.py`` (restart threshold) on a settled 500 x 500 random-cost map with
+obstacle-shaped changes: repair costs 0.2x a fresh search at 0.5 to 1 % of the cells changed, 0.6x
+at 2 %, 1.0x at 5 % (12 fresh expansions per changed cell), 1.2x at 10 %. With
 ``restart_fraction="auto"`` the planner repairs while ``changed cells x`` this constant stays
-below the expansions its last fresh search needed to reach the start, and searches afresh
-(goal-directed, not settling) otherwise."""
+below the expansions its last fresh search needed to reach the start, and otherwise searches
+afresh (goal-directed, not settling). Changes scattered cell by cell, the worst case for repair,
+cost 1.4x a fresh search already at 0.5 %; belief updates change whole obstacles."""
 
 _KEY_TOL = 1e-9
 """Relative tolerance under which a key counts as equal to the start's (see ``_compute``)."""
