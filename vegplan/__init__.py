@@ -21,9 +21,9 @@ Examples
 from __future__ import annotations
 
 import logging
+from typing import TYPE_CHECKING
 
 from .beliefs import Belief, BeliefDB, InstanceCosts, bayes_update
-from .costmap import ScenarioCostmap, costmap_for
 from .costs import FREE, LETHAL, GridCostField, time_multiplier
 from .errors import (BeliefFileError, PlannerOptionError, PluginError, ScenarioError,
                      UnknownPlannerError, VegplanError)
@@ -33,6 +33,9 @@ from .registry import get_registry, make_planner, make_simulator
 from .scenario import Obstacle, ObstacleType, Scenario, builtin_scenarios, load_scenario
 from .specs import PlannerSpec, SimulatorSpec
 from .types import PlanResult, PlanStatus, Pose
+
+if TYPE_CHECKING:
+    from .costmap import ScenarioCostmap, costmap_for
 
 __version__ = "0.1.0"
 
@@ -50,3 +53,12 @@ __all__ = [
     "Obstacle", "ObstacleType", "Scenario", "builtin_scenarios", "load_scenario",
     "PlannerSpec", "SimulatorSpec", "PlanResult", "PlanStatus", "Pose",
 ]
+
+
+def __getattr__(name: str):
+    # the costmap's kernels are compiled (numba): loaded on first use, not with the registry
+    if name in ("ScenarioCostmap", "costmap_for"):
+        from . import costmap
+
+        return getattr(costmap, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
