@@ -215,13 +215,16 @@ def test_worker_ends_with_its_planner():
     assert planner.plan(f, (0.5, 0.5), (9.5, 9.5)).ok
     pid = planner.worker_pid
     assert pid is not None and _alive(pid)
+    kids = _children(pid)  # the next solve's child, forked ahead
+    assert kids
     planner.close()
-    assert planner.worker_pid is None and _gone(pid)
+    assert planner.worker_pid is None and _gone(pid) and all(_gone(k) for k in kids)
     assert planner.plan(f, (0.5, 0.5), (9.5, 9.5)).ok  # a new one on demand
     pid = planner.worker_pid
+    kids = _children(pid)
     del planner
     gc.collect()
-    assert _gone(pid)
+    assert _gone(pid) and all(_gone(k) for k in kids)
 
 
 _SCRIPT = """
@@ -234,15 +237,15 @@ assert p.plan(f, (0.5, 0.5), (19.5, 19.5)).ok
 q = make_planner("ompl_rrtstar", iterations=500, seed=2, space="r2", time_limit=60)
 assert q.plan(f, (0.5, 0.5), (19.5, 19.5)).ok  # a second zygote, forked after the first
 zygote = p.worker_pid
-print(q.worker_pid, flush=True)
+def children(pid):
+    return open(f"/proc/{pid}/task/{pid}/children").read().split()
+print(q.worker_pid, *children(q.worker_pid), flush=True)  # a zygote and its ready child
 if sys.argv[1] == "exit":
-    print(zygote, flush=True)
+    print(zygote, *children(zygote), flush=True)
     sys.exit(0)
 def kill_when_solving():
-    path = f"/proc/{zygote}/task/{zygote}/children"
-    while not open(path).read().split():
-        time.sleep(0.01)
-    print(zygote, open(path).read().split()[0], flush=True)
+    time.sleep(0.5)  # well inside the minute of solving
+    print(zygote, *children(zygote), flush=True)
     os.kill(os.getpid(), getattr(signal, sys.argv[1]))
 threading.Thread(target=kill_when_solving, daemon=True).start()
 p.time_limit = 60.0
@@ -258,7 +261,7 @@ def test_no_worker_outlives_the_process(how):
     zygote and the solve child end too (issue 10: a SIGTERM to the CLI left the worker running)."""
     out = subprocess.run([sys.executable, "-c", _SCRIPT, how], capture_output=True, text=True, timeout=120)
     pids = [int(p) for p in out.stdout.split()]
-    assert len(pids) == (2 if how == "exit" else 3), out.stderr
+    assert len(pids) >= 4 and "Error" not in out.stderr, (out.stdout, out.stderr)
     assert all(_gone(p) for p in pids), [p for p in pids if _alive(p)]
 
 
@@ -351,33 +354,30 @@ def test_a_path_short_of_the_goal_is_never_exact(monkeypatch, caplog):
 
 @pytest.mark.skipif(not fork_available(), reason="the zygote needs os.fork")
 def test_shared_multipliers_follow_every_change():
-    """What the worker reads equals the field's multipliers after any sequence of changes: cell
-    edits (few: copied cell by cell; many: the whole grid), obstacle updates through the
-    costmap, another field."""
+    """What the worker reads equals the field's multipliers after any sequence of changes:
+    obstacles re-priced (or made lethal) through the costmap, cell edits on a plain field (few:
+    copied cell by cell; many: the whole grid), and switches between the two fields."""
     s = load_scenario("field")
     rng = np.random.default_rng(3)
-    state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), rng)
-    cm = costmap_for(s, state)
-    other = GridCostField(rng.uniform(0, 254, (30, 40)), 0.5)
+    cm = costmap_for(s, InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), rng))
+    plain = GridCostField(rng.uniform(0, 254, (30, 40)), 0.5)
     z = Zygote(cm.field.multipliers.nbytes)
     try:
         seen = []
-        for step in range(40):
-            f = other if step % 13 == 12 else cm.field
-            kind = rng.integers(3)
-            if kind == 0:  # a few cells
-                n = int(rng.integers(1, 30))
-                f.set_costs(rng.integers(0, f.shape[0], n), rng.integers(0, f.shape[1], n), rng.uniform(0, 254, n))
-            elif kind == 1 and f is cm.field:  # an obstacle re-priced, or made lethal
+        for step in range(60):
+            if (step // 10) % 2 == 0:  # the costmap's field changes only through the costmap
+                f = cm.field
                 costs = cm.obstacle_costs
-                costs[rng.integers(len(costs))] = rng.choice([rng.uniform(0, 250), LETHAL])
+                for k in rng.integers(len(costs), size=rng.integers(1, 4)):
+                    costs[k] = rng.choice([rng.uniform(0, 250), LETHAL])
                 cm.update(costs)
-            elif kind == 2:  # a large share of the grid
-                mask = rng.random(f.shape) < 0.3
-                r, c = np.nonzero(mask)
+            else:
+                f = plain
+                share = 0.002 if rng.random() < 0.7 else 0.3
+                r, c = np.nonzero(rng.random(f.shape) < share)
                 f.set_costs(r, c, rng.uniform(0, 254, r.size))
             seen.append(z.sync_multipliers(f))
-            assert np.array_equal(z.shared_multipliers(f.shape), f.multipliers)
+            assert np.array_equal(z.shared_multipliers(f.shape), f.multipliers), (step, seen[-1])
             assert z.sync_multipliers(f) == "none"
         assert {"cells", "full"} <= set(seen)
     finally:

@@ -98,7 +98,7 @@ class Zygote:
         self._buf = mmap.mmap(-1, self.capacity)  # MAP_SHARED | MAP_ANONYMOUS: shared with the fork
         ctx = mp.get_context("fork")
         self._conn, theirs = ctx.Pipe(duplex=True)
-        self._proc = ctx.Process(target=_zygote_main, args=(theirs, self._buf, os.getpid(), self),
+        self._proc = ctx.Process(target=_zygote_entry, args=(theirs, self._buf, os.getpid(), self),
                                  name="vegplan-ompl-zygote", daemon=True)
         self._proc.start()
         theirs.close()
@@ -275,6 +275,16 @@ class Zygote:
 # the zygote process
 
 
+def _zygote_entry(conn: Any, buf: mmap.mmap, parent_pid: int, me: Zygote) -> None:
+    """The zygote process: logs (never prints) what ends it abnormally; the planner then raises
+    :class:`WorkerDied` with the exit code."""
+    try:
+        _zygote_main(conn, buf, parent_pid, me)
+    except BaseException:
+        log.exception("ompl_rrtstar: the OMPL zygote failed")
+        raise SystemExit(70) from None
+
+
 def _zygote_main(conn: Any, buf: mmap.mmap, parent_pid: int, me: Zygote) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the planner's process decides about ^C
     for other in list(_LIVE):
@@ -439,13 +449,13 @@ class _Child:
         need: int | None = None
         got = 0
         r = self._res_r
+        orphaned = False
         try:
             while need is None or got < need:
                 ready, _, _ = select.select([r, conn], [], [], _PARENT_CHECK_S)
                 if conn in ready or (not ready and os.getppid() != parent_pid):
-                    # only EOF or stop can arrive during a solve: the planner is gone
-                    self.discard()
-                    return None
+                    orphaned = True  # only EOF or stop can arrive during a solve: the planner is gone
+                    break
                 if r not in ready:
                     continue
                 chunk = os.read(r, 1 << 20)
@@ -458,6 +468,9 @@ class _Child:
         finally:
             os.close(r)
             self._res_r = -1
+        if orphaned:
+            self.discard()
+            return None
         if need is not None and got >= need:
             return ("result", b"".join(chunks)[_HEADER.size:need])
         self._reaped = True
