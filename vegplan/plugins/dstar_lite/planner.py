@@ -333,14 +333,14 @@ class DStarLitePlanner:
     --------
     >>> import numpy as np
     >>> from vegplan import GridCostField
-    >>> f = GridCostField(np.zeros((10, 10)))
+    >>> f = GridCostField(np.zeros((10, 100)))
     >>> p = DStarLitePlanner()
-    >>> p.plan(f, (0.5, 0.5), (4.5, 0.5)).cost
-    4.0
-    >>> _ = f.set_costs([0], [2], 254.0)
-    >>> r = p.plan(f, (0.5, 0.5), (4.5, 0.5))
+    >>> p.plan(f, (0.5, 0.5), (80.5, 0.5)).cost
+    80.0
+    >>> _ = f.set_costs([0], [40], 254.0)  # one cell: repaired
+    >>> r = p.plan(f, (0.5, 0.5), (80.5, 0.5))
     >>> r.extras["repaired"], round(r.cost, 4)
-    (True, 4.8284)
+    (True, 80.8284)
     """
 
     name = "dstar_lite"
