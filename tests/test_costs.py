@@ -230,3 +230,18 @@ def test_record_without_cursors_keeps_about_one_grid_of_cells():
     cur = f.change_cursor()  # a new cursor starts at the current version and reads from there
     f.set_costs([0], [0], 200.0)
     assert cur.read()[0].tolist() == [0]
+
+
+def test_field_pickles_with_its_record_but_not_its_cursors():
+    import pickle
+
+    f = GridCostField(np.zeros((4, 4)), 0.5, (1.0, 2.0))
+    cur = f.change_cursor()
+    f.set_costs([1, 2], [3, 0], [20.0, LETHAL])
+    g = pickle.loads(pickle.dumps(f))
+    np.testing.assert_array_equal(g.costs, f.costs)
+    np.testing.assert_array_equal(g.multipliers, f.multipliers)
+    assert g.version == 1 and g.changes_since(0)[0].tolist() == [1, 2]
+    h = g.change_cursor()
+    g.set_costs([0], [0], 5.0)
+    assert h.read()[0].tolist() == [0] and cur.read()[0].tolist() == [1, 2]  # each reads its own field

@@ -162,6 +162,16 @@ class GridCostField:
         obj._flat_dtype = np.int32 if costs.size < 2**31 else np.int64
         return obj
 
+    def __getstate__(self) -> dict:
+        # cursors belong to this object: a pickled (or deep-copied) field starts with none
+        state = self.__dict__.copy()
+        del state["_cursors"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._cursors = weakref.WeakSet()
+
     # -- basic properties -------------------------------------------------------------------
     @property
     def costs(self) -> np.ndarray:
