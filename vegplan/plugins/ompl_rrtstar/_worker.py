@@ -25,6 +25,14 @@ process decides. A child that dies (signal, crash) makes the zygote answer with 
 :meth:`Zygote.solve` raises as :class:`WorkerDied`; a zygote that dies or does not answer in time
 is killed and raised about, and the next solve starts a new one.
 
+Costs and caveats: the zygote is forked from the planner's process at its first solve, so it
+shares (copy-on-write) that process's memory as it was then; pages the planner's process later
+frees or rewrites stay with the zygote until it ends (close the planner to release them). If that
+process used OMPL's random numbers itself before the first solve, seeds are not honoured (as with
+any fork of it). Measured here (2 cores, ``benchmarks/bench_ompl.py --overhead-only``): 2-6 ms
+per solve outside OMPL's ``solve()`` on ``field``, against 32-41 ms when each solve forked the
+planner's process and imported ``ompl``; ~45-90 ms once per planner to start the zygote.
+
 Only Unix (``os.fork``); the planner falls back to a spawned process per solve elsewhere.
 """
 
