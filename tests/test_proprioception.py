@@ -111,7 +111,7 @@ def test_window_emission_while_still_inside_and_once_per_instance():
 
 
 def test_unsteady_samples_are_skipped():
-    meter = SlowdownMeter(settle_s=0.2, window_s=100.0, steady_s=0.3)
+    meter = SlowdownMeter(settle_s=0.2, window_s=100.0, steady_s=0.3, blocked_after_s=1.5)
     s = Stream(meter).run(1.0, {}, 1.0)
     s.run(1.0, {3: 0.3}, 0.9)                           # steady: slowdown 0.1
     s.run(1.0, {3: 0.3}, 0.0, omega=1.0)                # turning: ignored
@@ -125,7 +125,7 @@ def test_unsteady_samples_are_skipped():
 
 
 def test_blocked_is_a_slowdown_of_one_for_the_obstacle_entered_last():
-    meter = SlowdownMeter(blocked_after_s=1.5, min_progress_m=0.05)
+    meter = SlowdownMeter(blocked_after_s=1.5, min_progress_m=0.05, window_s=3.0)
     s = Stream(meter).run(1.0, {}, 1.0).run(1.0, {0: 0.5}, 0.8)      # in grass
     s.run(3.0, {0: 0.5, 9: 0.002}, 0.0)                               # a trunk stops it
     assert len(s.out) == 1

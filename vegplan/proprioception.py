@@ -101,7 +101,9 @@ class SlowdownMeter:
     settle_s : float
         Time (s) skipped at the start of a contact.
     window_s : float
-        Seconds of samples after which a measurement is emitted while still in contact.
+        Seconds of samples after which a measurement is emitted while still in contact (default
+        1 s: measured by ``benchmarks/bench_learning.py``, a shorter window lets the planner react
+        while the robot is still inside the patch; 3 s gave a higher median regret).
     blocked_after_s : float
         Time (s) without progress, while commanded to move, after which the robot is blocked.
     min_progress_m : float
@@ -120,7 +122,7 @@ class SlowdownMeter:
         Fewest samples for a (non-blocked) measurement when a contact ends.
     """
 
-    def __init__(self, settle_s: float = 0.5, window_s: float = 3.0, blocked_after_s: float = 1.5,
+    def __init__(self, settle_s: float = 0.5, window_s: float = 1.0, blocked_after_s: float = 1.0,
                  min_progress_m: float = 0.05, min_std: float = 0.02, min_command_mps: float = 0.1,
                  steady_s: float = 0.5, steady_tol: float = 0.05, max_turn_radps: float = 0.1,
                  min_samples: int = 3) -> None:
