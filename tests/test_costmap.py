@@ -109,3 +109,17 @@ def test_updates_equal_a_brute_force_max_on_a_random_field_with_big_redraws():
         np.testing.assert_array_equal(cc, cols)
         big += rows.size > 0.1 * after.size
     assert big >= 3  # redraws of a whole type change a large part of the map
+
+
+def test_direct_edits_of_the_field_are_refused_by_the_next_update():
+    """The repaint trusts the field to hold the max over the obstacles; an edit behind its back
+    would be overwritten unreported, so the next update says so instead."""
+    import pytest
+
+    s = load_scenario("field")
+    state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), np.random.default_rng(2))
+    cm = costmap_for(s, state)
+    cm.update(np.minimum(state.costs + 1.0, 254.0))  # updates are fine
+    cm.field.set_costs([0], [0], 100.0)
+    with pytest.raises(ValueError, match="changed directly"):
+        cm.update(state.costs)

@@ -175,7 +175,8 @@ class ScenarioCostmap:
     Attributes
     ----------
     field : GridCostField
-        The live field; planners read it, :meth:`update` writes it.
+        The live field; planners read it, :meth:`update` writes it (and only it: an update after a
+        direct ``field.set_costs`` raises ``ValueError``).
     cells : list of numpy.ndarray
         Sorted flat cell indices (``row * cols + col``) of each obstacle: read-only slices of one
         array (``int32`` when the grid has fewer than 2**31 cells).
@@ -207,6 +208,7 @@ class ScenarioCostmap:
         _paint_all(self._cells, self._offsets, self._costs, flat)
         self.field = GridCostField._adopt(flat.reshape(shape), scenario.resolution, scenario.origin,
                                           [np.asarray(o.vertices) for o in scenario.obstacles], self._costs)
+        self._version = self.field.version  # what update() last wrote: the field must not move on its own
 
     def _check(self, costs: Sequence[float] | np.ndarray) -> np.ndarray:
         c = np.array(costs, dtype=float, copy=True).ravel()
@@ -238,6 +240,12 @@ class ScenarioCostmap:
             Rows and columns of the cells whose cost changed, sorted by flat index; the field's
             change record gets the same cells (one new version, or none if nothing changed).
         """
+        if self.field.version != self._version:
+            # the repaint trusts the field to hold the max over the obstacles: cells edited behind
+            # its back would be overwritten without being reported or recorded
+            raise ValueError("this costmap's field was changed directly (field.set_costs) since the last update; "
+                             "a ScenarioCostmap's field is written by ScenarioCostmap.update only "
+                             "(use field.copy() for a field of your own)")
         new = self._check(obstacle_costs.costs if isinstance(obstacle_costs, InstanceCosts) else obstacle_costs)
         n = len(self.cells)
         changed_idx = (np.nonzero(new != self._costs)[0] if changed is None
@@ -261,6 +269,7 @@ class ScenarioCostmap:
                      self._mark, self._seen, f.shape[1], rows, cols)
         if k:
             f._record(affected[:k] if 2 * k >= affected.size else affected[:k].copy())  # no slack kept alive
+        self._version = f.version
         return rows[:k], cols[:k]
 
 
