@@ -150,6 +150,9 @@ class BeliefDB(Mapping[str, Belief]):
     def __iter__(self):
         return iter(self._d)
 
+    def __reduce__(self):  # a mappingproxy does not pickle: rebuild from a plain dict
+        return (BeliefDB, (dict(self._d),))
+
     def __len__(self) -> int:
         return len(self._d)
 

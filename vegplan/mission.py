@@ -40,7 +40,7 @@ import numpy as np
 from .baselines import get_baseline
 from .beliefs import Belief, BeliefDB, InstanceCosts
 from .costmap import ScenarioCostmap, costmap_for
-from .costs import LETHAL
+from .costs import LETHAL, GridCostField
 from .follow import PurePursuit
 from .planner import warm_up
 from .proprioception import Measurement, SlowdownMeter
@@ -134,12 +134,16 @@ class MissionConfig:
 
 @dataclass(frozen=True)
 class Planned:
-    """The planner (re)planned. ``reason``: ``start``, ``measurement`` or ``recovery``."""
+    """The planner (re)planned. ``reason``: ``start`` or ``measurement``. ``path`` is what the
+    robot follows (from its pose to the exact goal); ``field`` is the live costmap the plan was
+    made on (read it while handling the event: the loop changes it later)."""
 
     t_s: float
     pose: Pose
     result: PlanResult
     reason: str
+    path: np.ndarray | None = None
+    field: GridCostField | None = None
 
 
 @dataclass(frozen=True)
@@ -356,7 +360,7 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
         if res.ok:
             plans.append(path)
             follower.set_path(path)
-        return Planned(t_s, pose, res, reason)
+        return Planned(t_s, pose, res, reason, path if res.ok else None, cm.field)
 
     try:
         obs: Proprioception = sim.reset(world, scenario.start, seed=sim_seed)

@@ -112,6 +112,10 @@ class PlanResult:
         object.__setattr__(self, "path", _readonly(self.path))
         object.__setattr__(self, "extras", MappingProxyType(dict(self.extras)))
 
+    def __reduce__(self):  # a mappingproxy does not pickle: rebuild through the constructor
+        return (PlanResult, (self.status, np.array(self.path), self.cost, self.length, self.expansions, self.time_s,
+                             dict(self.extras)))
+
     @property
     def ok(self) -> bool:
         """True when a path to the goal was found."""
