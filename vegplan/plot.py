@@ -42,7 +42,7 @@ def plot_plan(path_file: str | os.PathLike[str], scenario: Scenario, field: Grid
     from matplotlib.patches import Polygon as MplPolygon
 
     xmin, ymin, xmax, ymax = field.bounds
-    fig, ax = plt.subplots(figsize=(9, 9 * (ymax - ymin) / (xmax - xmin) + 0.8), dpi=110)
+    fig, ax = plt.subplots(figsize=(9, min(9 * (ymax - ymin) / (xmax - xmin), 27.0) + 0.8), dpi=110)  # <= 9 x 28 in
     im = ax.imshow(field.costs, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="Greys",
                    vmin=0, vmax=254, interpolation="nearest")
     fig.colorbar(im, ax=ax, fraction=0.03, pad=0.02, label="cost (costmap units)")
@@ -103,8 +103,8 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
     xmin, ymin, xmax, ymax = field.bounds
     types = [t for t in scenario.types if t in report.belief_history]
     aspect = (ymax - ymin) / (xmax - xmin)
-    map_h = 9 * aspect
-    fig = plt.figure(figsize=(13, max(map_h + 1.2, 2.2 * max(1, len(types)) + 0.8)), dpi=100)
+    map_h = 9 * min(aspect, 3.0)  # the figure stays <= 13 x 40 in whatever the aspect ratio or the types
+    fig = plt.figure(figsize=(13, min(max(map_h + 1.2, 2.2 * max(1, len(types)) + 0.8), 40.0)), dpi=100)
     grid = fig.add_gridspec(max(1, len(types)), 2, width_ratios=[2.3, 1], wspace=0.25, hspace=0.5)
     ax = fig.add_subplot(grid[:, 0])
     im = ax.imshow(field.costs, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="Greys",
