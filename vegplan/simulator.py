@@ -24,7 +24,7 @@ import numpy as np
 from .scenario import Scenario
 from .types import Pose
 
-__all__ = ["Command", "Proprioception", "SimWorld", "Simulator"]
+__all__ = ["Command", "Proprioception", "SimWorld", "Simulator", "limit_command"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,3 +132,25 @@ class Simulator(Protocol):
 def wrap_angle(a: float) -> float:
     """``a`` (rad) wrapped into ``[-pi, pi)``."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def limit_command(command: Command, dt_s: float, max_speed_mps: float, max_omega_radps: float) -> tuple[float, float]:
+    """Check a step's command and duration and clip the command to the robot's limits.
+
+    Returns
+    -------
+    (float, float)
+        Target forward speed (m/s) and turn rate (rad/s) within ``+-max_speed_mps`` and
+        ``+-max_omega_radps``.
+
+    Raises
+    ------
+    ValueError
+        If ``dt_s`` is not finite and positive, or the command is not finite.
+    """
+    if not (math.isfinite(dt_s) and dt_s > 0):
+        raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
+    v_cmd, w_cmd = float(command.v_mps), float(command.omega_radps)
+    if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
+        raise ValueError(f"command must be finite, got {command}")
+    return (min(max(v_cmd, -max_speed_mps), max_speed_mps), min(max(w_cmd, -max_omega_radps), max_omega_radps))

@@ -78,7 +78,7 @@ from shapely.geometry import Polygon
 from ..geometry.collision import convex_parts
 from ..geometry.contact import ContactSensor
 from ..geometry.footprint import HUSKY
-from ..simulator import Command, Proprioception, SimWorld, wrap_angle
+from ..simulator import Command, Proprioception, SimWorld, limit_command, wrap_angle
 from ..types import Pose, as_pose
 
 __all__ = ["BulletSimulator", "calibrate_drag", "quiet_stdout"]
@@ -370,13 +370,8 @@ class BulletSimulator:
         """Apply ``command`` (m/s, rad/s) for ``dt_s`` s of simulated time; return the sensing."""
         if self._cid is None or self._world is None:
             raise RuntimeError("call reset() before step()" if not self._closed else "simulator is closed")
-        if not (math.isfinite(dt_s) and dt_s > 0):
-            raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
-        v_cmd, w_cmd = float(command.v_mps), float(command.omega_radps)
-        if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
-            raise ValueError(f"command must be finite, got {command}")
-        v_tgt = min(max(v_cmd, -self.max_speed_mps), self.max_speed_mps)
-        w_tgt = min(max(w_cmd, -self.max_omega_radps), self.max_omega_radps)
+        v_tgt, w_tgt = limit_command(command, dt_s, self.max_speed_mps, self.max_omega_radps)
+        v_cmd, w_cmd = float(command.v_mps), float(command.omega_radps)  # reported as commanded
         cid, h, hb = self._cid, self._husky, self._h
         self._t += dt_s
         n = 0

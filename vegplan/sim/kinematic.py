@@ -38,7 +38,7 @@ from shapely.geometry import Polygon
 
 from ..geometry.contact import ContactSensor
 from ..geometry.footprint import HUSKY, Footprint
-from ..simulator import Command, Proprioception, SimWorld, wrap_angle
+from ..simulator import Command, Proprioception, SimWorld, limit_command, wrap_angle
 from ..types import Pose, as_pose
 
 __all__ = ["KinematicSimulator"]
@@ -125,13 +125,8 @@ class KinematicSimulator:
         """Apply ``command`` (m/s, rad/s) for ``dt_s`` s; return the sensing at the end of the step."""
         if self._world is None or self._sensor is None:
             raise RuntimeError("call reset() before step()")
-        if not (math.isfinite(dt_s) and dt_s > 0):
-            raise ValueError(f"dt_s must be finite and > 0, got {dt_s!r}")
-        v_cmd, w_cmd = float(command.v_mps), float(command.omega_radps)
-        if not (math.isfinite(v_cmd) and math.isfinite(w_cmd)):
-            raise ValueError(f"command must be finite, got {command}")
-        v_tgt = min(max(v_cmd, -self.max_speed_mps), self.max_speed_mps)
-        w_tgt = min(max(w_cmd, -self.max_omega_radps), self.max_omega_radps)
+        v_tgt, w_tgt = limit_command(command, dt_s, self.max_speed_mps, self.max_omega_radps)
+        v_cmd, w_cmd = float(command.v_mps), float(command.omega_radps)  # reported as commanded
         n = max(1, math.ceil(dt_s / self.max_substep_s - 1e-9))
         h = dt_s / n
         along = 0.0
