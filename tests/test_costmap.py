@@ -123,3 +123,84 @@ def test_direct_edits_of_the_field_are_refused_by_the_next_update():
     cm.field.set_costs([0], [0], 100.0)
     with pytest.raises(ValueError, match="changed directly"):
         cm.update(state.costs)
+
+
+# -- a static layer under the obstacles ----------------------------------------------------------
+
+def brute_force_static(layer, s):
+    """Each non-zero pixel is a square; a cell takes the max over the pixels within the footprint
+    radius of its centre (shapely), and the outside cost within that radius of the outside."""
+    import shapely
+
+    rows, cols = s.grid_shape
+    cc, rr = np.meshgrid(np.arange(cols), np.arange(rows))
+    pts = shapely.points(s.origin[0] + (cc.ravel() + 0.5) * s.resolution,
+                         s.origin[1] + (rr.ravel() + 0.5) * s.resolution)
+    out = np.zeros(rows * cols)
+    for (i, j) in np.argwhere(layer.costs > 0):
+        x0, y0 = layer.origin[0] + j * layer.resolution, layer.origin[1] + i * layer.resolution
+        box = shapely.box(x0, y0, x0 + layer.resolution, y0 + layer.resolution)
+        hit = shapely.dwithin(box, pts, s.footprint_radius)
+        out[hit] = np.maximum(out[hit], layer.costs[i, j])
+    if layer.outside_cost > 0:
+        inner = shapely.box(*layer.bounds)
+        outside = ~shapely.contains_xy(inner.buffer(-s.footprint_radius), shapely.get_x(pts), shapely.get_y(pts))
+        out[outside] = np.maximum(out[outside], layer.outside_cost)
+    return out.reshape(rows, cols)
+
+
+def walls_layer(s, resolution, outside=0.0):
+    """A static map a little larger than the scenario, offset from its grid: an outer wall with a
+    gap, an interior wall of one pixel and a patch of graded ground."""
+    from vegplan.costmap import StaticLayer
+
+    xmin, ymin, xmax, ymax = s.bounds
+    ox, oy = xmin - 1.03, ymin - 0.77
+    rows, cols = int((ymax - oy + 1) / resolution), int((xmax - ox + 1) / resolution)
+    c = np.zeros((rows, cols))
+    c[int(1 / resolution), :] = 254.0           # a wall along the bottom
+    c[:, int((xmax - xmin) / 2 / resolution)] = 254.0  # a thin wall across the middle...
+    c[rows // 2: rows // 2 + int(2 / resolution), int((xmax - xmin) / 2 / resolution)] = 0.0  # ...with a door
+    c[rows // 3: rows // 3 + 5, 5:15] = 90.0
+    return StaticLayer(c, resolution, (ox, oy), outside_cost=outside)
+
+
+def test_static_layer_is_a_base_under_the_obstacles_and_updates_stay_exact():
+    s = load_scenario("field")
+    rng = np.random.default_rng(4)
+    for res, outside in ((0.05, 0.0), (0.5, 120.0)):  # finer and coarser than the scenario's 0.2 m
+        layer = walls_layer(s, res, outside)
+        base = brute_force_static(layer, s)
+        assert (base >= 254).sum() > 100
+        state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), rng)
+        cm = costmap_for(s, state, layer)
+        np.testing.assert_array_equal(cm.static_costs, base)
+        np.testing.assert_array_equal(cm.field.costs, np.maximum(base, brute_force_costmap(s, state.costs)))
+        types = s.obstacle_types()
+        for _ in range(5):
+            before = cm.field.costs.copy()
+            state, changed = state.observe(int(rng.integers(len(types))), float(rng.uniform(0, 254)), rng)
+            rows, cols = cm.update(state, changed)
+            want = np.maximum(base, brute_force_costmap(s, state.costs))
+            np.testing.assert_array_equal(cm.field.costs, want)
+            diff = np.argwhere(before != want)
+            assert sorted(map(tuple, diff.tolist())) == list(zip(rows.tolist(), cols.tolist()))
+        free = np.zeros(len(s.obstacles))
+        cm.update(free)  # every obstacle free: the static layer is what is left
+        np.testing.assert_array_equal(cm.field.costs, base)
+
+
+def test_a_scenario_carrying_a_static_layer_uses_it():
+    """A scenario's ``static_layer`` attribute (what scenario.py's ``static_map`` key will set)
+    is the default base; without one there is none."""
+    import dataclasses as dc
+
+    s = load_scenario("boxed_in")
+    layer = walls_layer(s, 0.1)
+    sc = dc.replace(s)
+    object.__setattr__(sc, "static_layer", layer)
+    state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), np.random.default_rng(0))
+    cm = costmap_for(sc, state)
+    assert cm.static is layer
+    np.testing.assert_array_equal(cm.static_costs, brute_force_static(layer, s))
+    assert costmap_for(s, state).static_costs is None

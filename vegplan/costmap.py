@@ -5,10 +5,19 @@
 cell cost is the maximum current cost over the obstacles covering that cell (0 where none does).
 :meth:`ScenarioCostmap.update` then applies new instance costs and reports exactly the cells whose
 cost changed; the field's change record carries the same cells to incremental planners.
+
+A costmap may stand on a :class:`StaticLayer` (for example the walls of a Nav2 map, read by
+:func:`vegplan.bridges.nav2.read_nav2_map`): it is resampled once to the scenario's grid, with
+each of its pixels treated as a small square obstacle rasterised the way the polygons are (a
+cell takes the pixel's cost when its centre lies within ``footprint_radius`` of the pixel), and
+every cell's cost is then ``max(static, obstacles)``. Updates stay exact: a repainted cell starts
+from its static cost instead of 0.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -19,7 +28,132 @@ from .costs import LETHAL, GridCostField
 from .geometry.raster import obstacle_cells_packed
 from .scenario import Scenario
 
-__all__ = ["ScenarioCostmap", "costmap_for"]
+__all__ = ["ScenarioCostmap", "StaticLayer", "costmap_for"]
+
+
+@dataclass(frozen=True, eq=False)
+class StaticLayer:
+    """A fixed grid of costs laid under a scenario's vegetation (walls, buildings, known ground).
+
+    Parameters
+    ----------
+    costs : array_like
+        ``(rows, cols)`` costs in costmap units ``[0, 254]``; ``costs[row, col]`` with rows along
+        y (row 0 at the bottom), as in :class:`~vegplan.costs.GridCostField`. Copied, read-only.
+    resolution : float
+        Pixel side (m).
+    origin : (float, float)
+        World coordinates (m) of the lower-left corner of pixel ``(0, 0)``.
+    outside_cost : float
+        Cost (costmap units) of the ground outside the layer's extent (default 0, free).
+
+    Examples
+    --------
+    >>> layer = StaticLayer(np.array([[0.0, 254.0]]), resolution=1.0, origin=(0.0, 0.0))
+    >>> layer.shape, layer.bounds
+    ((1, 2), (0.0, 0.0, 2.0, 1.0))
+    """
+
+    costs: np.ndarray
+    resolution: float
+    origin: tuple[float, float]
+    outside_cost: float = 0.0
+
+    def __post_init__(self) -> None:
+        try:
+            c = np.array(self.costs, dtype=float, copy=True)
+        except (TypeError, ValueError):
+            raise ValueError("static layer costs must be a 2-D numeric array (costmap units)") from None
+        if c.ndim != 2 or c.size == 0:
+            raise ValueError(f"static layer costs must be a non-empty 2-D array, got shape {c.shape}")
+        if not np.all(np.isfinite(c)) or c.min() < 0 or c.max() > LETHAL:
+            raise ValueError("static layer costs must be finite and in [0, 254] (costmap units)")
+        c.setflags(write=False)
+        res = float(self.resolution)
+        if not math.isfinite(res) or res <= 0:
+            raise ValueError(f"static layer resolution must be a positive number of metres, got {self.resolution!r}")
+        ox, oy = (float(v) for v in self.origin)
+        if not (math.isfinite(ox) and math.isfinite(oy)):
+            raise ValueError(f"static layer origin must be finite (m), got {self.origin!r}")
+        out = float(self.outside_cost)
+        if not (0.0 <= out <= LETHAL):
+            raise ValueError(f"static layer outside_cost must be in [0, 254] (costmap units), got {self.outside_cost!r}")
+        object.__setattr__(self, "costs", c)
+        object.__setattr__(self, "resolution", res)
+        object.__setattr__(self, "origin", (ox, oy))
+        object.__setattr__(self, "outside_cost", out)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(rows, cols)`` of the layer."""
+        return self.costs.shape  # type: ignore[return-value]
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """``(xmin, ymin, xmax, ymax)`` of the layer's extent (m)."""
+        rows, cols = self.shape
+        return (self.origin[0], self.origin[1], self.origin[0] + cols * self.resolution,
+                self.origin[1] + rows * self.resolution)
+
+    def resample(self, shape: tuple[int, int], resolution: float, origin: tuple[float, float],
+                 radius: float = 0.0) -> np.ndarray:
+        """The layer on another grid: ``(rows, cols)`` costs (costmap units).
+
+        Each pixel is a square obstacle of its cost, rasterised as the scenario's polygons are
+        (:mod:`vegplan.geometry.raster`): a cell takes the largest cost of the pixels within
+        ``radius`` (m) of its centre (the pixel containing the centre, at least). Cells whose
+        centre lies within ``radius`` of the ground outside the layer take :attr:`outside_cost`.
+        So a wall stays a wall whatever the two resolutions, grown by the robot's radius like
+        every obstacle.
+        """
+        rows, cols = int(shape[0]), int(shape[1])
+        out = np.zeros(rows * cols)
+        _paint_pixels(self.costs, self.resolution, self.origin[0], self.origin[1], rows, cols, float(resolution),
+                      float(origin[0]), float(origin[1]), float(radius), out)
+        out = out.reshape(rows, cols)
+        if self.outside_cost > 0:
+            xmin, ymin, xmax, ymax = self.bounds
+            cx = origin[0] + (np.arange(cols) + 0.5) * resolution
+            cy = origin[1] + (np.arange(rows) + 0.5) * resolution
+            # distance from a centre to the outside region: 0 outside, else to the nearest edge
+            dx = np.maximum(np.minimum(cx - xmin, xmax - cx), 0.0)
+            dy = np.maximum(np.minimum(cy - ymin, ymax - cy), 0.0)
+            near = np.minimum(dy[:, None], dx[None, :]) <= radius
+            out[near] = np.maximum(out[near], self.outside_cost)
+        return out
+
+
+@njit(cache=True)
+def _paint_pixels(costs, pres, pox, poy, rows, cols, res, ox, oy, radius, out):
+    """``out[cell] = max(out[cell], pixel cost)`` for every pixel within ``radius`` of the cell
+    centre (the pixels as squares, distance 0 inside); a scatter over the non-zero pixels."""
+    r2 = radius * radius
+    prow, pcol = costs.shape
+    for i in range(prow):
+        y0 = poy + i * pres
+        y1 = y0 + pres
+        ra = max(0, int(math.ceil((y0 - radius - oy) / res - 0.5 - 1e-9)))
+        rb = min(rows - 1, int(math.floor((y1 + radius - oy) / res - 0.5 + 1e-9)))
+        if rb < ra:
+            continue
+        for j in range(pcol):
+            v = costs[i, j]
+            if v <= 0.0:
+                continue
+            x0 = pox + j * pres
+            x1 = x0 + pres
+            ca = max(0, int(math.ceil((x0 - radius - ox) / res - 0.5 - 1e-9)))
+            cb = min(cols - 1, int(math.floor((x1 + radius - ox) / res - 0.5 + 1e-9)))
+            for r in range(ra, rb + 1):
+                cy = oy + (r + 0.5) * res
+                dy = max(y0 - cy, 0.0, cy - y1)
+                for c in range(ca, cb + 1):
+                    cx = ox + (c + 0.5) * res
+                    dx = max(x0 - cx, 0.0, cx - x1)
+                    if dx * dx + dy * dy <= r2:
+                        k = r * cols + c
+                        if v > out[k]:
+                            out[k] = v
 
 
 @njit(cache=True)
@@ -104,16 +238,18 @@ def _marked(mark, out):
 
 @njit(cache=True)
 def _repaint(affected, changed, cells, offsets, nbr_off, nbrs, obs_costs, flat, mult, mark, seen, ncols,
-             rows, cols):
+             rows, cols, base):
     """Recompute the live costs ``flat`` at the ``affected`` cells (sorted; marked by :func:`_mark`)
     as the max over the obstacles covering them: the changed obstacles and their neighbours in the
     overlap graph. Refreshes the multipliers ``mult`` (``time_multiplier``, bit for bit) and moves
     the cells whose cost changed, in order, to the front of ``affected`` (in place: no new memory),
-    their rows and columns into ``rows`` and ``cols``; clears ``mark``. Returns their number."""
+    their rows and columns into ``rows`` and ``cols``; clears ``mark``. Returns their number.
+    ``base`` holds the static layer's cost of every cell (the floor of the max), or is empty."""
+    has_base = base.size > 0
     for k in range(affected.size):
         c = affected[k]
         mult[c] = flat[c]  # a stash of the old cost: the multiplier is recomputed from the new one
-        flat[c] = 0.0
+        flat[c] = base[c] if has_base else 0.0
     for o in changed:  # their cells are all affected: no test, a branch-free max
         if seen[o]:
             continue
@@ -138,7 +274,8 @@ def _repaint(affected, changed, cells, offsets, nbr_off, nbrs, obs_costs, flat, 
             ni += 1
             v = obs_costs[w]
             # no need to test the mark: a cell of w that is not affected already holds at least w's
-            # cost (the max over its obstacles, none of which changed), so only affected ones move
+            # cost (the max over its obstacles and the base, none of which changed), so only
+            # affected ones move
             for p in range(offsets[w], offsets[w + 1]):
                 c = cells[p]
                 if v > flat[c]:
@@ -171,6 +308,9 @@ class ScenarioCostmap:
     scenario : Scenario
     obstacle_costs : array_like
         Current cost of every obstacle (costmap units), by index.
+    static : StaticLayer, optional
+        A base layer under the obstacles (cell cost = max(static, obstacles)); by default the
+        scenario's own ``static_layer`` attribute when it has one, else none.
 
     Attributes
     ----------
@@ -180,20 +320,29 @@ class ScenarioCostmap:
     cells : list of numpy.ndarray
         Sorted flat cell indices (``row * cols + col``) of each obstacle: read-only slices of one
         array (``int32`` when the grid has fewer than 2**31 cells).
+    static : StaticLayer or None
+        The base layer in use.
 
     Notes
     -----
     Memory, besides the field's costs and multipliers (16 bytes per cell): the obstacles' cells
     (4 bytes per (cell, obstacle) pair), a mask of 1 byte per cell, and the graph of obstacles
-    that share cells. An update marks the cells of the changed obstacles, then recomputes the max
+    that share cells; with a static layer, its costs resampled to the grid (8 bytes per cell).
+    An update marks the cells of the changed obstacles, then recomputes the max
     over the obstacles covering them (the changed ones and their neighbours in that graph): its
     cost is linear in the cells of those obstacles.
     """
 
-    def __init__(self, scenario: Scenario, obstacle_costs: Sequence[float] | np.ndarray) -> None:
+    def __init__(self, scenario: Scenario, obstacle_costs: Sequence[float] | np.ndarray,
+                 static: StaticLayer | None = None) -> None:
         self.scenario = scenario
         shape = scenario.grid_shape
         ncells = shape[0] * shape[1]
+        if static is None:
+            static = getattr(scenario, "static_layer", None)
+        if static is not None and not isinstance(static, StaticLayer):
+            raise TypeError(f"static must be a StaticLayer, got {type(static).__name__}")
+        self.static = static
         self._cells, self._offsets = obstacle_cells_packed([o.polygon for o in scenario.obstacles], shape,
                                                            scenario.resolution, scenario.origin,
                                                            scenario.footprint_radius)
@@ -204,7 +353,14 @@ class ScenarioCostmap:
         self._mark = np.zeros(ncells, dtype=bool)
         self._seen = np.zeros(n, dtype=bool)
         self._costs = self._check(obstacle_costs)
-        flat = np.zeros(ncells)
+        if static is not None:
+            self._base = static.resample(shape, scenario.resolution, scenario.origin,
+                                         scenario.footprint_radius).reshape(-1)
+            self._base.setflags(write=False)
+            flat = self._base.copy()
+        else:
+            self._base = np.empty(0)
+            flat = np.zeros(ncells)
         _paint_all(self._cells, self._offsets, self._costs, flat)
         self.field = GridCostField._adopt(flat.reshape(shape), scenario.resolution, scenario.origin,
                                           [np.asarray(o.vertices) for o in scenario.obstacles], self._costs)
@@ -217,6 +373,11 @@ class ScenarioCostmap:
         if c.size and (not np.all(np.isfinite(c)) or c.min() < 0 or c.max() > LETHAL):
             raise ValueError("obstacle costs must be finite and in [0, 254] (costmap units)")
         return c
+
+    @property
+    def static_costs(self) -> np.ndarray | None:
+        """The static layer on this grid, ``(rows, cols)`` costmap units (read-only), or None."""
+        return self._base.reshape(self.field.shape) if self._base.size else None
 
     @property
     def obstacle_costs(self) -> np.ndarray:
@@ -266,15 +427,17 @@ class ScenarioCostmap:
         _marked(self._mark, affected)
         rows, cols = np.empty(affected.size, dtype=np.int64), np.empty(affected.size, dtype=np.int64)
         k = _repaint(affected, changed_idx, self._cells, self._offsets, self._nbr_off, self._nbrs, new, flat, mult,
-                     self._mark, self._seen, f.shape[1], rows, cols)
+                     self._mark, self._seen, f.shape[1], rows, cols, self._base)
         if k:
             f._record(affected[:k] if 2 * k >= affected.size else affected[:k].copy())  # no slack kept alive
         self._version = f.version
         return rows[:k], cols[:k]
 
 
-def costmap_for(scenario: Scenario, state: InstanceCosts | Sequence[float] | np.ndarray) -> ScenarioCostmap:
-    """Build the costmap of ``scenario`` for the obstacle costs in ``state``.
+def costmap_for(scenario: Scenario, state: InstanceCosts | Sequence[float] | np.ndarray,
+                static: StaticLayer | None = None) -> ScenarioCostmap:
+    """Build the costmap of ``scenario`` for the obstacle costs in ``state``, on ``static`` (or
+    the scenario's ``static_layer``) when given.
 
     Examples
     --------
@@ -288,4 +451,4 @@ def costmap_for(scenario: Scenario, state: InstanceCosts | Sequence[float] | np.
     True
     """
     costs = state.costs if isinstance(state, InstanceCosts) else state
-    return ScenarioCostmap(scenario, costs)
+    return ScenarioCostmap(scenario, costs, static)

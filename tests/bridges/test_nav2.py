@@ -1,0 +1,205 @@
+"""Nav2 map export and import, checked with an independent PGM reader and a reference of Nav2's
+scale-mode and static-layer arithmetic written from its documentation (map_server's
+``loadMapFromFile``, costmap_2d's ``StaticLayer::interpretValue``)."""
+
+import numpy as np
+import pytest
+import yaml
+from PIL import Image
+
+from vegplan import load_scenario
+from vegplan.beliefs import InstanceCosts
+from vegplan.bridges import BridgeError
+from vegplan.bridges.nav2 import read_nav2_map, static_layer_from_toml, write_nav2_map
+from vegplan.costmap import costmap_for
+from vegplan.costs import GridCostField
+from vegplan.errors import ScenarioError
+
+
+def read_pgm(path):
+    """A plain P5 reader: (width, height, maxval, pixels[top row first])."""
+    data = path.read_bytes()
+    tokens, pos = [], 0
+    while len(tokens) < 4:
+        while data[pos:pos + 1].isspace():
+            pos += 1
+        if data[pos:pos + 1] == b"#":
+            pos = data.index(b"\n", pos) + 1
+            continue
+        end = pos
+        while not data[end:end + 1].isspace():
+            end += 1
+        tokens.append(data[pos:end])
+        pos = end
+    pos += 1  # the single whitespace after maxval
+    assert tokens[0] == b"P5"
+    w, h, maxval = int(tokens[1]), int(tokens[2]), int(tokens[3])
+    pixels = np.frombuffer(data[pos:pos + w * h], dtype=np.uint8).reshape(h, w)
+    return w, h, maxval, pixels
+
+
+def nav2_scale(p, free, occ_t, negate=0):
+    """map_server, mode scale, opaque grey pixel p (0..255) -> occupancy."""
+    shade = p / 255.0
+    occ = shade if negate else 1.0 - shade
+    if occ_t < occ:
+        return 100
+    if occ < free:
+        return 0
+    return int(np.rint((occ - free) / (occ_t - free) * 100.0))
+
+
+def static_layer_cost(v, lethal_threshold=100):
+    """costmap_2d StaticLayer with trinary_costmap false, for 0 <= v <= 100."""
+    if v >= lethal_threshold:
+        return 254
+    return int(v / lethal_threshold * 254)  # unsigned char conversion truncates
+
+
+def nav2_costs(files):
+    """What a Nav2 static layer holds after map_server loads these files (rows along y)."""
+    meta = yaml.safe_load(files.yaml.read_text())
+    assert meta["mode"] == "scale" and meta["negate"] == 0
+    _, _, _, pix = read_pgm(files.yaml.parent / meta["image"])
+    occ = np.vectorize(lambda p: nav2_scale(p, meta["free_thresh"], meta["occupied_thresh"]))(pix)
+    return np.vectorize(static_layer_cost)(occ)[::-1]
+
+
+@pytest.fixture
+def field_costmap():
+    s = load_scenario("field")
+    state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), np.random.default_rng(3))
+    return s, costmap_for(s, state).field
+
+
+def test_export_has_the_costmap_size_resolution_origin_and_lethal_and_free_cells(tmp_path, field_costmap):
+    s, field = field_costmap
+    files = write_nav2_map(field, tmp_path, "field")
+    meta = yaml.safe_load(files.yaml.read_text())
+    assert set(meta) == {"image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"}
+    assert meta["image"] == "field.pgm" and files.image == tmp_path / "field.pgm"
+    assert meta["resolution"] == s.resolution
+    assert meta["origin"] == [s.bounds[0], s.bounds[1], 0.0]
+    w, h, maxval, pix = read_pgm(files.image)
+    assert (h, w) == field.shape and maxval == 255
+    # a lethal cell and a free cell, located by world coordinates (image row 0 is the top)
+    lethal = np.argwhere(field.costs >= 254)
+    free = np.argwhere(field.costs == 0)
+    assert len(lethal) and len(free)
+    for (r, c), want_occ, want_pix in ((lethal[0], 100, 0), (free[-1], 0, 255)):
+        x, y = field.cell_center(int(r), int(c))
+        col = int((x - meta["origin"][0]) / meta["resolution"])
+        row_from_top = h - 1 - int((y - meta["origin"][1]) / meta["resolution"])
+        p = int(pix[row_from_top, col])
+        assert p == want_pix
+        assert nav2_scale(p, meta["free_thresh"], meta["occupied_thresh"]) == want_occ
+    # pillow agrees with the plain reader
+    with Image.open(files.image) as im:
+        assert im.mode == "L" and im.size == (w, h)
+        np.testing.assert_array_equal(np.asarray(im), pix)
+
+
+def test_nav2_sees_lethal_cells_lethal_and_vegetation_graded(tmp_path):
+    rng = np.random.default_rng(0)
+    costs = rng.uniform(0, 254, size=(23, 31))
+    costs[::5, ::7] = 254.0
+    costs[1, :] = 0.0
+    costs[2, :] = np.linspace(0, 253.999, 31)
+    field = GridCostField(costs, resolution=0.25, origin=(-3.0, 7.5))
+    got = nav2_costs(write_nav2_map(field, tmp_path))
+    lethal = costs >= 254
+    assert np.all(got[lethal] == 254)
+    assert np.all(got[~lethal] <= 251)
+    veg = ~lethal
+    assert np.all(got[veg] >= np.minimum(np.floor(costs[veg]), 251)) and np.all(got[veg] < costs[veg] + 2.54 + 1e-9)
+    assert np.all(got[1] == 0)
+    assert len(np.unique(got[veg])) > 90  # graded, not trinary
+
+
+def test_rows_are_flipped_as_images_expect(tmp_path):
+    costs = np.zeros((4, 3))
+    costs[3, 0] = 254.0  # top-left of the map (largest y, smallest x)
+    files = write_nav2_map(GridCostField(costs, resolution=1.0), tmp_path)
+    _, _, _, pix = read_pgm(files.image)
+    assert pix[0, 0] == 0 and (pix.ravel()[1:] == 255).all()
+
+
+def test_import_round_trips_an_export(tmp_path, field_costmap):
+    _, field = field_costmap
+    layer = read_nav2_map(write_nav2_map(field, tmp_path).yaml)
+    assert layer.shape == field.shape and layer.resolution == field.resolution and layer.origin == field.origin
+    c = field.costs
+    np.testing.assert_array_equal(layer.costs >= 254, c >= 254)
+    veg = c < 254
+    assert np.all(np.abs(layer.costs[veg] - c[veg]) < 2.54)
+
+
+def write_map(tmp_path, pixels, **meta):
+    pixels = np.asarray(pixels, dtype=np.uint8)
+    Image.fromarray(pixels).save(tmp_path / "m.png")
+    doc = {"image": "m.png", "resolution": 0.5, "origin": [1.0, 2.0, 0.0], "negate": 0,
+           "occupied_thresh": 0.65, "free_thresh": 0.196, **meta}
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump(doc))
+    return tmp_path / "m.yaml"
+
+
+def test_import_of_a_trinary_slam_map(tmp_path):
+    # map_saver's trinary colours: 0 occupied, 254 free, 205 unknown; top row first
+    pix = [[0, 254, 205],
+           [254, 254, 254]]
+    layer = read_nav2_map(write_map(tmp_path, pix), unknown_cost=80.0)
+    np.testing.assert_array_equal(layer.costs, [[0, 0, 0], [254, 0, 80]])
+    assert layer.origin == (1.0, 2.0) and layer.resolution == 0.5 and layer.outside_cost == 80.0
+    assert layer.bounds == (1.0, 2.0, 2.5, 3.0)
+
+
+def test_import_of_a_scale_map_with_transparency_and_negate(tmp_path):
+    rgba = np.zeros((1, 3, 4), dtype=np.uint8)
+    rgba[0, :, :3] = [[255] * 3, [0] * 3, [128] * 3]
+    rgba[0, :, 3] = [255, 255, 0]  # the last pixel transparent: unknown
+    Image.fromarray(rgba, mode="RGBA").save(tmp_path / "m.png")
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump({
+        "image": "m.png", "resolution": 1.0, "origin": [0, 0, 0], "negate": 1, "mode": "scale",
+        "occupied_thresh": 0.65, "free_thresh": 0.196}))
+    layer = read_nav2_map(tmp_path / "m.yaml", unknown_cost=30.0)
+    np.testing.assert_array_equal(layer.costs, [[254, 0, 30]])  # negate: white is occupied
+
+
+@pytest.mark.parametrize("meta, field", [
+    ({"resolution": -1}, "resolution"),
+    ({"origin": [0, 0]}, "origin"),
+    ({"origin": [0, 0, 0.5]}, "origin"),
+    ({"mode": "fancy"}, "mode"),
+    ({"image": "nope.pgm"}, "image"),
+    ({"free_thresh": 0.9}, "free_thresh"),
+    ({"negate": 3}, "negate"),
+])
+def test_bad_map_files_are_reported_with_file_and_field(tmp_path, meta, field):
+    path = write_map(tmp_path, [[0]], **meta)
+    with pytest.raises(BridgeError) as e:
+        read_nav2_map(path)
+    assert str(path) in str(e.value) and f"{field}:" in str(e.value)
+
+
+def test_static_map_key_validation(tmp_path):
+    write_map(tmp_path, [[0, 254]])
+    src = "scen.toml"
+    layer = static_layer_from_toml("m.yaml", tmp_path, src)
+    np.testing.assert_array_equal(layer.costs, [[254, 0]])
+    layer = static_layer_from_toml({"file": "m.yaml", "unknown_cost": 12}, tmp_path, src)
+    assert layer.outside_cost == 12.0
+    for value, field in ((3, "static_map"), ({"unknown_cost": 1}, "static_map.file"),
+                         ({"file": "m.yaml", "unknown_cost": 300}, "static_map.unknown_cost"),
+                         ({"file": "m.yaml", "colour": 1}, "static_map"),
+                         ("missing.yaml", "static_map")):
+        with pytest.raises(ScenarioError) as e:
+            static_layer_from_toml(value, tmp_path, src)
+        assert str(e.value).startswith(f"{src}: {field}:"), str(e.value)
+    with pytest.raises(ScenarioError, match=r"scen.toml: static_map: .*missing.yaml: map YAML file not found"):
+        static_layer_from_toml("missing.yaml", tmp_path, src)
+
+
+def test_export_refuses_a_missing_folder_and_leaves_nothing(tmp_path):
+    with pytest.raises(BridgeError, match="does not exist"):
+        write_nav2_map(GridCostField(np.zeros((2, 2))), tmp_path / "nope")
+    assert list(tmp_path.iterdir()) == []
