@@ -3,19 +3,34 @@
 :func:`random_scenario` scatters polygon patches of grass and bush, small trees and rocks over a
 rectangle, keeping the start and goal clear, the way a user's mapped field looks: many obstacles
 of one type (equal costs over whole patches), patches overlapping, solids inside vegetation.
+:func:`generate_scenario` is its user-facing form (density per area, priors right or wrong, the
+command ``vegplan generate``), and :func:`scenario_to_toml` / :func:`write_scenario` write any
+scenario in the TOML format :func:`vegplan.load_scenario` reads (see :mod:`vegplan.scenario`).
+
+Examples
+--------
+>>> s = generate_scenario(7, size_m=(20.0, 10.0), density=5.0, priors="swapped")
+>>> len(s.obstacles), s.types["grass"].prior_mean == DEFAULT_TYPES["bush"].prior_mean
+(10, True)
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
+import os
+import re
 from typing import Mapping
 
 import numpy as np
 
+from ._io import atomic_write
 from .scenario import HUSKY_HALF_WIDTH, Obstacle, ObstacleType, Scenario
 from .types import Pose
 
-__all__ = ["DEFAULT_TYPES", "random_scenario"]
+__all__ = ["DEFAULT_TYPES", "PRIORS", "random_scenario", "generate_scenario", "wrong_priors", "scenario_to_toml",
+           "write_scenario"]
 
 DEFAULT_TYPES: Mapping[str, ObstacleType] = {
     "grass": ObstacleType("grass", 20.0, 15.0, 0.12, 0.03, "#8bc34a"),
@@ -107,3 +122,150 @@ def random_scenario(seed: int | np.random.Generator, size_m: tuple[float, float]
     label = name or (f"random-{seed}" if not isinstance(seed, np.random.Generator) else "random")
     return Scenario(label, (0.0, 0.0, w, h), float(resolution), start, goal, types, tuple(obstacles),
                     HUSKY_HALF_WIDTH, f"random field {w:g} m x {h:g} m, {n_obstacles} obstacles", "<generated>")
+
+
+PRIORS = ("right", "swapped", "pessimistic", "optimistic", "random")
+"""How :func:`wrong_priors` sets the priors: ``right`` keeps the types' own (near the truth),
+``swapped`` swaps the priors of grass and bush, ``pessimistic`` believes every traversable type
+near-lethal (N(230, 15)), ``optimistic`` believes every traversable type free (N(5, 5)),
+``random`` draws each traversable type's prior mean uniformly in [0, 250) (std 30), seeded."""
+
+
+def wrong_priors(types: Mapping[str, ObstacleType], how: str,
+                 rng: np.random.Generator | None = None) -> dict[str, ObstacleType]:
+    """The types with their prior beliefs set as ``how`` says (one of :data:`PRIORS`).
+
+    Solid types (true slowdown 1) keep their priors; only what the robot can learn by driving
+    through is made wrong. The true slowdowns never change.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``how``, or ``random`` without ``rng``.
+    """
+    if how not in PRIORS:
+        raise ValueError(f"priors must be one of {', '.join(PRIORS)}, got {how!r}")
+    out = dict(types)
+    soft = [n for n, t in types.items() if not t.solid]
+    if how == "swapped" and "grass" in types and "bush" in types:
+        g, b = types["grass"], types["bush"]
+        out["grass"] = dataclasses.replace(g, prior_mean=b.prior_mean, prior_std=b.prior_std)
+        out["bush"] = dataclasses.replace(b, prior_mean=g.prior_mean, prior_std=g.prior_std)
+    elif how in ("pessimistic", "optimistic"):
+        mean, std = (230.0, 15.0) if how == "pessimistic" else (5.0, 5.0)
+        for n in soft:
+            out[n] = dataclasses.replace(types[n], prior_mean=mean, prior_std=std)
+    elif how == "random":
+        if rng is None:
+            raise ValueError("priors='random' needs an rng")
+        for n in soft:
+            out[n] = dataclasses.replace(types[n], prior_mean=round(float(rng.uniform(0.0, 250.0)), 1),
+                                         prior_std=30.0)
+    return out
+
+
+def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), density: float = 4.0,
+                      mix: Mapping[str, float] | None = None, priors: str = "right", belts: int = 0,
+                      resolution: float = 0.2, patch_radius_m: float = 2.0, clearance_m: float = 1.5,
+                      name: str | None = None) -> Scenario:
+    """A random vegetation scenario, as ``vegplan generate`` writes it.
+
+    Parameters
+    ----------
+    seed : int
+        Same seed and parameters, same scenario (the priors' draw included).
+    size_m : (float, float)
+        Width and height of the field (m).
+    density : float
+        Obstacles per 100 m^2 (``field`` has about 9).
+    mix : mapping of str to float, optional
+        Relative frequency of each of :data:`DEFAULT_TYPES` (default 55 % grass, 30 % bush,
+        10 % tree, 5 % rock); types given 0 or left out do not appear.
+    priors : str
+        One of :data:`PRIORS`: the types' priors right (default) or wrong in a stated way.
+    belts, resolution, patch_radius_m, clearance_m
+        As in :func:`random_scenario` (m).
+    name : str, optional
+        Default ``random-<seed>``.
+
+    Raises
+    ------
+    ValueError
+        For a non-positive size, a negative density, an unknown type in ``mix`` or unknown
+        ``priors``.
+    """
+    w, h = (float(v) for v in size_m)
+    if not (math.isfinite(w) and math.isfinite(h) and w > 4.0 and h > 2.0):
+        raise ValueError(f"size must be finite, wider than 4 m and taller than 2 m, got {w:g} x {h:g}")
+    if not (math.isfinite(density) and density >= 0):
+        raise ValueError(f"density must be >= 0 obstacles per 100 m^2, got {density}")
+    if mix is not None:
+        unknown = set(mix) - set(DEFAULT_TYPES)
+        if unknown:
+            raise ValueError(f"unknown types in the mix: {sorted(unknown)}; known: {', '.join(DEFAULT_TYPES)}")
+        if any(not math.isfinite(v) or v < 0 for v in mix.values()) or sum(mix.values()) <= 0:
+            raise ValueError(f"the mix needs non-negative weights, one at least positive, got {dict(mix)}")
+        mix = {k: v for k, v in mix.items() if v > 0}
+    seq = np.random.SeedSequence(int(seed))
+    field_seq, prior_seq = seq.spawn(2)
+    used = {k: t for k, t in DEFAULT_TYPES.items() if mix is None or k in mix}
+    types = wrong_priors(used, priors, np.random.default_rng(prior_seq))
+    n = int(round(density * w * h / 100.0))
+    label = name or f"random-{seed}"
+    s = random_scenario(np.random.default_rng(field_seq), (w, h), n, resolution, types=types, mix=mix,
+                        patch_radius_m=patch_radius_m, clearance_m=clearance_m, belts=belts, name=label)
+    desc = (f"random field {w:g} m x {h:g} m, {n} obstacles ({density:g} per 100 m^2), priors {priors}"
+            + (f", {belts} belts" if belts else "") + f"; vegplan generate seed {seed}")
+    return dataclasses.replace(s, description=desc)
+
+
+_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def _str(v: str) -> str:
+    # a JSON string is a TOML basic string, but for DEL, which TOML wants escaped
+    return json.dumps(v, ensure_ascii=False).replace("\x7f", "\\u007F")
+
+
+def _key(k: str) -> str:
+    return k if _BARE_KEY.match(k) else _str(k)
+
+
+def _num(v: float) -> str:
+    f = float(v)
+    if math.isnan(f):
+        return "nan"
+    if math.isinf(f):
+        return "inf" if f > 0 else "-inf"
+    return repr(f)
+
+
+def scenario_to_toml(scenario: Scenario) -> str:
+    """The scenario as the TOML text :func:`vegplan.load_scenario` reads back to an equal scenario.
+
+    Obstacles are written as polygons (circles were turned into polygons when read; GeoJSON
+    vegetation is written inline), every float exactly (``repr``).
+    """
+    s = scenario
+    xmin, ymin, xmax, ymax = s.bounds
+    out = [f"name = {_str(s.name)}", f"description = {_str(s.description)}", f"resolution = {_num(s.resolution)}",
+           f"footprint_radius = {_num(s.footprint_radius)}", "", "[bounds]",
+           f"xmin = {_num(xmin)}", f"ymin = {_num(ymin)}", f"xmax = {_num(xmax)}", f"ymax = {_num(ymax)}"]
+    for key, p in (("start", s.start), ("goal", s.goal)):
+        out += ["", f"[{key}]", f"x = {_num(p.x)}", f"y = {_num(p.y)}", f"yaw = {_num(p.yaw)}"]
+    for name, t in s.types.items():
+        out += ["", f"[types.{_key(name)}]", f"prior_mean = {_num(t.prior_mean)}", f"prior_std = {_num(t.prior_std)}",
+                f"true_slowdown_mean = {_num(t.true_slowdown_mean)}",
+                f"true_slowdown_std = {_num(t.true_slowdown_std)}"]
+        if t.color is not None:
+            out.append(f"color = {_str(t.color)}")
+    for o in s.obstacles:
+        verts = ", ".join(f"[{_num(x)}, {_num(y)}]" for x, y in o.vertices)
+        out += ["", "[[obstacles]]", f"id = {_str(o.id)}", f"type = {_str(o.type)}", f"polygon = [{verts}]"]
+    return "\n".join(out) + "\n"
+
+
+def write_scenario(path: str | os.PathLike[str], scenario: Scenario) -> None:
+    """Write ``scenario`` to ``path`` as TOML (:func:`scenario_to_toml`), atomically."""
+    text = scenario_to_toml(scenario).encode("utf-8")
+    atomic_write(path, lambda fh: fh.write(text))

@@ -1,0 +1,146 @@
+"""The result store of a sweep: ``DIR/results.sqlite`` (stdlib :mod:`sqlite3`), one row per run.
+
+Each record is inserted and committed as its run finishes, so that a sweep killed midway keeps
+every run it finished (SQLite's journal makes each commit atomic); running the same sweep again
+asks :meth:`ResultStore.finished` which keys are there and runs only the others. A key is never
+written twice (the key is the primary key; a second insert is refused and logged).
+
+Tables: ``runs`` (one row per :class:`~vegplan.bench.run.RunRecord`: the key's fields, the
+metrics, ``details`` as JSON) and ``scenarios`` (each scenario's TOML, so that the store alone is
+enough to redraw its pictures).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import sqlite3
+from pathlib import Path
+from typing import Any, Iterable, Iterator
+
+from .request import RunKey
+from .run import RunRecord
+
+__all__ = ["ResultStore", "RESULTS_FILE"]
+
+log = logging.getLogger(__name__)
+
+RESULTS_FILE = "results.sqlite"
+
+_KEY_COLS = ("scenario", "label", "planner", "options", "mode", "seed", "pair", "baseline", "simulator")
+_VAL_COLS = (("status", "TEXT"), ("outcome", "TEXT"), ("success", "INTEGER"), ("time_s", "REAL"),
+             ("expansions", "INTEGER"), ("length_m", "REAL"), ("cost", "REAL"), ("time_driven_s", "REAL"),
+             ("replans", "INTEGER"), ("measurements", "INTEGER"), ("replan_median_s", "REAL"),
+             ("replan_max_s", "REAL"), ("wall_s", "REAL"), ("error", "TEXT"), ("host", "TEXT"), ("pid", "INTEGER"),
+             ("finished_at", "TEXT"), ("details", "TEXT"))
+_SCHEMA = f"""
+CREATE TABLE IF NOT EXISTS runs (
+    key TEXT PRIMARY KEY,
+    scenario TEXT NOT NULL, label TEXT NOT NULL, planner TEXT NOT NULL, options TEXT NOT NULL,
+    mode TEXT NOT NULL, seed INTEGER NOT NULL, pair INTEGER NOT NULL, baseline TEXT NOT NULL,
+    simulator TEXT NOT NULL,
+    {", ".join(f"{c} {t}" for c, t in _VAL_COLS)}
+);
+CREATE TABLE IF NOT EXISTS scenarios (name TEXT PRIMARY KEY, toml TEXT NOT NULL);
+"""
+
+
+def _sql(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None  # SQLite has no NaN: NULL
+    if isinstance(v, bool):
+        return int(v)
+    return v
+
+
+class ResultStore:
+    """The runs of a sweep in ``folder/results.sqlite`` (the folder is created).
+
+    Use as a context manager, or call :meth:`close`.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with ResultStore(tempfile.mkdtemp()) as store:
+    ...     len(store)
+    0
+    """
+
+    def __init__(self, folder: str | Path) -> None:
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.path = self.folder / RESULTS_FILE
+        self._db = sqlite3.connect(self.path, timeout=30.0)
+        self._db.execute("PRAGMA journal_mode=WAL")  # readers (a watching user) do not block the writer
+        self._db.execute("PRAGMA synchronous=NORMAL")  # durable against a killed process; atomic commits
+        self._db.executescript(_SCHEMA)
+        self._db.commit()
+
+    def __enter__(self) -> "ResultStore":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._db.close()
+
+    def __len__(self) -> int:
+        return int(self._db.execute("SELECT COUNT(*) FROM runs").fetchone()[0])
+
+    def finished(self) -> set[str]:
+        """The ids (:attr:`RunKey.id`) of every run recorded."""
+        return {r[0] for r in self._db.execute("SELECT key FROM runs")}
+
+    def add(self, record: RunRecord) -> bool:
+        """Insert and commit one record; False (and a warning) when its key is already there."""
+        k = record.key
+        vals = [k.id] + [_sql(getattr(k, c)) for c in _KEY_COLS]
+        for c, _ in _VAL_COLS:
+            v = json.dumps(record.details) if c == "details" else getattr(record, c)
+            vals.append(_sql(v))
+        cols = ("key",) + _KEY_COLS + tuple(c for c, _ in _VAL_COLS)
+        try:
+            with self._db:
+                self._db.execute(f"INSERT INTO runs ({', '.join(cols)}) VALUES ({', '.join('?' * len(cols))})", vals)
+        except sqlite3.IntegrityError:
+            log.warning("run %s is already recorded; not written again", k.id)
+            return False
+        return True
+
+    def forget(self, statuses: Iterable[str]) -> int:
+        """Delete the records with these statuses (to run them again); returns how many."""
+        st = list(statuses)
+        with self._db:
+            cur = self._db.execute(f"DELETE FROM runs WHERE status IN ({', '.join('?' * len(st))})", st)
+        return int(cur.rowcount)
+
+    def put_scenario(self, name: str, toml: str) -> None:
+        """Keep a scenario's TOML (replacing an older one of that name)."""
+        with self._db:
+            self._db.execute("INSERT OR REPLACE INTO scenarios (name, toml) VALUES (?, ?)", (name, toml))
+
+    def scenario_toml(self, name: str) -> str | None:
+        row = self._db.execute("SELECT toml FROM scenarios WHERE name = ?", (name,)).fetchone()
+        return None if row is None else str(row[0])
+
+    def records(self, keys: Iterable[str] | None = None) -> Iterator[RunRecord]:
+        """The recorded runs (all, or those with these key ids), in key order."""
+        cols = _KEY_COLS + tuple(c for c, _ in _VAL_COLS)
+        rows = self._db.execute(f"SELECT key, {', '.join(cols)} FROM runs ORDER BY key")
+        want = None if keys is None else set(keys)
+        for row in rows:
+            if want is not None and row[0] not in want:
+                continue
+            d = dict(zip(cols, row[1:]))
+            key = RunKey(**{c: d.pop(c) for c in _KEY_COLS})
+            d["details"] = json.loads(d["details"] or "{}")
+            d["success"] = bool(d["success"])
+            d["error"] = d["error"] or ""
+            for c, t in _VAL_COLS:
+                if t == "REAL" and d[c] is None:
+                    d[c] = math.nan
+                elif t == "INTEGER" and d[c] is None:
+                    d[c] = 0
+            yield RunRecord(key, **d)
