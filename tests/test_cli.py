@@ -78,9 +78,13 @@ def test_plan_text_and_beliefs_file(capsys, tmp_path):
     assert cost_dear > float(out.split("cost")[1].split()[0])
 
 
-def test_empty_beliefs_file_is_a_user_error(capsys):
-    code, _, err = run(capsys, "plan", "boxed_in", "--planner", "astar", "--beliefs", "/dev/null")
+def test_empty_beliefs_file_is_a_user_error(capsys, tmp_path):
+    empty = tmp_path / "empty.json"
+    empty.write_bytes(b"")
+    code, _, err = run(capsys, "plan", "boxed_in", "--planner", "astar", "--beliefs", str(empty))
     assert code == 2 and "not valid JSON" in err
+    code, _, err = run(capsys, "plan", "boxed_in", "--planner", "astar", "--beliefs", "/dev/null")
+    assert code == 2 and "/dev/null: is a device" in err and err.count("\n") == 1
 
 
 def test_no_path_exits_1(capsys, tmp_path):

@@ -41,9 +41,12 @@ def test_duplicate_name_names_both_distributions(tmp_path, monkeypatch):
     make_dist(tmp_path, "vp-test-one", "vp_test_one", dijkstra_plugin_source("twin"))
     make_dist(tmp_path, "vp-test-two", "vp_test_two", dijkstra_plugin_source("twin"))
     activate(monkeypatch, tmp_path)
+    reg = build_registry()  # an error for that name only: every other name still works
+    assert "twin" not in reg.planner_names() and "astar" in reg.planner_names()
     with pytest.raises(PluginError, match="'twin' is claimed twice") as e:
-        build_registry()
+        reg.planner("twin")
     assert "vp-test-one" in str(e.value) and "vp-test-two" in str(e.value)
+    assert "vp-test-one" in reg.conflicts["twin"]
 
 
 def test_broken_plugin_warns_and_discovery_goes_on(tmp_path, monkeypatch):

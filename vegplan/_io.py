@@ -1,11 +1,27 @@
-"""Atomic file writes: a half-written output file never replaces a good one."""
+"""File input and output with the failures a user can cause turned into clear errors.
+
+- :func:`atomic_write`: a half-written output file never replaces a good one, and a failure
+  (missing folder, permission, full disk) names the target file, never the temporary one.
+- :func:`read_input`: reads a regular file of at most :data:`MAX_INPUT_BYTES`; a FIFO, a device
+  (``/dev/zero``), a folder, a path with a NUL byte or a larger file is refused before it is read,
+  so that a bad path can neither block nor exhaust memory.
+"""
 
 from __future__ import annotations
 
+import errno as _errno
 import os
+import stat
 import tempfile
 from pathlib import Path
-from typing import Callable, IO
+from typing import IO, Callable
+
+from .errors import InputFileError, OutputFileError, VegplanError
+
+__all__ = ["atomic_write", "read_input", "MAX_INPUT_BYTES"]
+
+MAX_INPUT_BYTES = 256 * 2**20
+"""Largest input file read (scenario TOML, GeoJSON, belief JSON): 256 MiB."""
 
 
 def _umask() -> int:
@@ -17,10 +33,22 @@ def _umask() -> int:
 def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], object]) -> None:
     """Write ``path`` by calling ``write(fileobj)`` on a temporary file in the same folder, then
     renaming it into place. On any error the temporary file is removed and ``path`` is untouched.
+
+    Raises
+    ------
+    OutputFileError
+        When the operating system refuses (no such folder, no permission, disk full, ...); the
+        message names ``path``. Errors raised by ``write`` itself that are not ``OSError`` pass
+        through unchanged.
     """
     target = Path(path)
+    if "\0" in str(target):
+        raise OutputFileError(_errno.EINVAL, "the path contains a NUL byte", repr(str(target)))
     folder = target.parent if str(target.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+    except OSError as e:
+        raise OutputFileError(e.errno, e.strerror or str(e), str(target)) from e
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
         with os.fdopen(fd, "wb") as fh:
@@ -28,9 +56,72 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as e:
         try:
             os.unlink(tmp)
         except FileNotFoundError:
             pass
+        if isinstance(e, OSError) and not isinstance(e, OutputFileError):
+            raise OutputFileError(e.errno, e.strerror or str(e), str(target)) from e
         raise
+
+
+def read_input(path: str | os.PathLike[str], what: str = "file", *,
+               error: type[VegplanError] = InputFileError, max_bytes: int = MAX_INPUT_BYTES) -> bytes:
+    """The bytes of the regular file ``path``, refusing what cannot be an input file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    what : str
+        What the file is, for messages (``"scenario file"``).
+    error : type
+        The :class:`~vegplan.errors.VegplanError` subclass to raise (``ScenarioError``, ...).
+    max_bytes : int
+        Largest size read (bytes).
+
+    Raises
+    ------
+    VegplanError
+        (``error``, by default :class:`~vegplan.errors.InputFileError`) naming the file: not found, a path with a NUL byte, not a regular file (a
+        folder, a FIFO, a device such as ``/dev/zero``), larger than ``max_bytes``, or unreadable.
+    """
+    name = str(path)
+    if "\0" in name:
+        raise error(f"{name!r}: a {what} path cannot contain a NUL byte")
+    try:
+        # O_NONBLOCK: opening a FIFO must not wait for a writer; it is refused just below
+        fd = os.open(name, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise error(f"{name}: {what} not found") from None
+    except IsADirectoryError:
+        raise error(f"{name}: is a folder, not a {what}") from None
+    except OSError as e:
+        raise error(f"{name}: cannot read {what} ({e.strerror or e})") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = ("a folder" if stat.S_ISDIR(st.st_mode) else "a FIFO (named pipe)" if stat.S_ISFIFO(st.st_mode)
+                    else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)
+                    else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
+            raise error(f"{name}: is {kind}, not a {what}")
+        if st.st_size > max_bytes:
+            raise error(f"{name}: {what} is {st.st_size / 2**20:.0f} MiB, larger than the {max_bytes / 2**20:.0f} "
+                        "MiB read at most")
+        os.set_blocking(fd, True)
+        chunks: list[bytes] = []
+        total = 0
+        while True:  # the size may have grown since fstat: read at most max_bytes + 1
+            b = os.read(fd, min(1 << 20, max_bytes + 1 - total))
+            if not b:
+                break
+            chunks.append(b)
+            total += len(b)
+            if total > max_bytes:
+                raise error(f"{name}: {what} is larger than the {max_bytes / 2**20:.0f} MiB read at most")
+        return b"".join(chunks)
+    except OSError as e:
+        raise error(f"{name}: cannot read {what} ({e.strerror or e})") from None
+    finally:
+        os.close(fd)

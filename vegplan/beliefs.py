@@ -11,9 +11,12 @@ Everything here is a pure function over small immutable values; randomness comes
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
+import operator
 import os
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
@@ -21,7 +24,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from ._io import atomic_write
+from ._io import atomic_write, read_input
 from .costs import FREE, LETHAL
 from .errors import BeliefFileError
 
@@ -31,6 +34,8 @@ __all__ = [
     "BeliefDB",
     "InstanceCosts",
     "BELIEF_FILE_FORMAT",
+    "BeliefWarning",
+    "warn_unknown_types",
 ]
 
 BELIEF_FILE_FORMAT = "vegplan-beliefs"
@@ -59,6 +64,14 @@ def bayes_update(mean: float, std: float, obs: float, obs_std: float | None = No
         Posterior mean and standard deviation. A prior with ``std == 0`` is certain and does not
         move; an observation with ``obs_std == 0`` (and an uncertain prior) is adopted exactly.
 
+    Notes
+    -----
+    Computed in a form that cannot overflow for any finite inputs (``std = 1e-200`` squares to
+    precisions beyond a float): the observation's weight ``w = 1 / (1 + (obs_std / std)^2)``, the
+    mean ``(1 - w) mean + w obs`` (kept between the two), and the sigma
+    ``a / sqrt(1 + (a / b)^2)`` with ``a, b`` the smaller and larger sigma. It raises only for
+    inputs it refuses (not finite, negative sigmas), never for finite ones it accepts.
+
     Examples
     --------
     The paper's tree: prior N(250, 6), observation 254 (sigma 3):
@@ -80,10 +93,20 @@ def bayes_update(mean: float, std: float, obs: float, obs_std: float | None = No
         return float(mean), 0.0
     if obs_std == 0.0:
         return float(obs), 0.0
-    p_prior = 1.0 / std**2
-    p_obs = 1.0 / obs_std**2
-    p_post = p_prior + p_obs
-    return (mean * p_prior + obs * p_obs) / p_post, 1.0 / math.sqrt(p_post)
+    mean, std, obs, obs_std = float(mean), float(std), float(obs), float(obs_std)
+    q = obs_std / std  # may overflow to inf or underflow to 0: both are handled exactly below
+    if q == math.inf:
+        return mean, std  # the observation carries no weight against the prior (1 / inf^2 = 0)
+    if q == 0.0:
+        return obs, obs_std  # obs_std is negligible against std
+    q2 = q * q  # may overflow (q > 1.3e154) or underflow: then w is 0 or 1 exactly
+    w_obs = 1.0 / (1.0 + q2)
+    w_prior = 1.0 / (1.0 + 1.0 / q2) if q2 > 0.0 else 0.0
+    post = mean * w_prior + obs * w_obs
+    lo, hi = min(mean, obs), max(mean, obs)
+    post = min(max(post, lo), hi)  # a convex combination: rounding may not leave [lo, hi] (nor overflow)
+    a, b = min(std, obs_std), max(std, obs_std)
+    return post, a / math.sqrt(1.0 + (a / b) ** 2)
 
 
 @dataclass(frozen=True, slots=True)
@@ -196,15 +219,19 @@ class BeliefDB(Mapping[str, Belief]):
         if not isinstance(data, dict):
             raise BeliefFileError(f"{source}: expected a JSON object at the top level")
         if data.get("format") != BELIEF_FILE_FORMAT:
-            raise BeliefFileError(f"{source}: field 'format' must be {BELIEF_FILE_FORMAT!r}, got {data.get('format')!r}")
-        if data.get("version") != _FILE_VERSION:
-            raise BeliefFileError(f"{source}: field 'version' must be {_FILE_VERSION}, got {data.get('version')!r}")
+            raise BeliefFileError(f"{source}: field 'format' must be {BELIEF_FILE_FORMAT!r}, "
+                                  f"got {_short(data.get('format'))}")
+        if data.get("version") != _FILE_VERSION or isinstance(data.get("version"), bool):
+            raise BeliefFileError(f"{source}: field 'version' must be {_FILE_VERSION}, got {_short(data.get('version'))}")
         types = data.get("types")
         if not isinstance(types, dict):
             raise BeliefFileError(f"{source}: field 'types' must be an object of obstacle types")
         out: dict[str, Belief] = {}
         for name, entry in types.items():
-            where = f"{source}: types.{name}"
+            shown = name if name.isprintable() and len(name) <= 60 else repr(name)[:60]
+            where = f"{source}: types.{shown}"
+            if not name.strip():
+                raise BeliefFileError(f"{source}: types: an obstacle type needs a non-empty name, got {name!r}")
             if not isinstance(entry, dict):
                 raise BeliefFileError(f"{where} must be an object with 'mean' and 'std'")
             vals = {}
@@ -212,14 +239,21 @@ class BeliefDB(Mapping[str, Belief]):
                 if key not in entry:
                     raise BeliefFileError(f"{where}.{key} is missing")
                 v = entry[key]
-                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                    raise BeliefFileError(f"{where}.{key} must be a finite number, got {v!r}")
-                vals[key] = float(v)
+                try:
+                    fv = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) else math.nan
+                except OverflowError:
+                    fv = math.nan
+                if not math.isfinite(fv):
+                    raise BeliefFileError(f"{where}.{key} must be a finite number, got {_short(v)}")
+                vals[key] = fv
             if vals["std"] < 0:
                 raise BeliefFileError(f"{where}.std must be >= 0, got {vals['std']!r}")
             n = entry.get("observations", 0)
-            if isinstance(n, bool) or not isinstance(n, int) or n < 0:
-                raise BeliefFileError(f"{where}.observations must be a non-negative integer, got {n!r}")
+            if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n < 2**63:
+                raise BeliefFileError(f"{where}.observations must be a non-negative integer, got {_short(n)}")
+            unknown = set(entry) - {"mean", "std", "observations"}
+            if unknown:
+                raise BeliefFileError(f"{where}: unknown keys {_short(sorted(unknown))}")
             out[name] = Belief(vals["mean"], vals["std"], n)
         return cls(out)
 
@@ -230,22 +264,24 @@ class BeliefDB(Mapping[str, Belief]):
         Raises
         ------
         BeliefFileError
-            If the file is missing, not JSON, or a field is missing or malformed (the message
-            names the file and the field).
+            If the file is missing, not a regular file of at most 256 MiB (a FIFO, a device), not
+            UTF-8 JSON, nested too deeply, or a field is missing or malformed (the message names
+            the file and the field).
         """
         p = Path(path)
+        raw = read_input(p, "belief file", error=BeliefFileError)
         try:
-            text = p.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise BeliefFileError(f"{p}: belief file not found") from None
+            text = raw.decode("utf-8")
         except UnicodeDecodeError:
             raise BeliefFileError(f"{p}: not a UTF-8 text file (a belief file is JSON)") from None
-        except OSError as e:
-            raise BeliefFileError(f"{p}: cannot read belief file ({e.strerror})") from None
         try:
             data = json.loads(text)
         except json.JSONDecodeError as e:
             raise BeliefFileError(f"{p}: not valid JSON (line {e.lineno}: {e.msg})") from None
+        except RecursionError:
+            raise BeliefFileError(f"{p}: JSON nested too deeply") from None
+        except ValueError as e:  # e.g. an integer with more digits than Python converts
+            raise BeliefFileError(f"{p}: not usable JSON ({_short(str(e))})") from None
         return cls.from_json(data, str(p))
 
 
@@ -277,6 +313,9 @@ class InstanceCosts:
              else np.array(self.observed, dtype=bool, copy=True).ravel())
         if c.shape != (len(self.types),) or o.shape != c.shape:
             raise ValueError("types, costs and observed must have one entry per instance")
+        if c.size and not (np.all(np.isfinite(c)) and c.min() >= FREE and c.max() <= LETHAL):
+            bad = int(np.flatnonzero(~((c >= FREE) & (c <= LETHAL)))[0])
+            raise ValueError(f"instance costs must be finite costmap values in [0, 254]; instance {bad} has {c[bad]!r}")
         missing = sorted(set(self.types) - set(self.beliefs))
         if missing:
             raise ValueError(f"no belief for obstacle types {missing}")
@@ -322,8 +361,16 @@ class InstanceCosts:
             The new state and the sorted indices of the instances whose cost changed.
         """
         n = len(self.types)
+        if isinstance(index, (bool, np.bool_)):
+            raise TypeError(f"obstacle index must be an integer, got {index!r}")
+        try:
+            index = operator.index(index)
+        except TypeError:
+            raise TypeError(f"obstacle index must be an integer, got {index!r}") from None
         if not 0 <= index < n:
             raise IndexError(f"obstacle index {index} out of range for {n} obstacles")
+        if isinstance(measured, (bool, np.bool_)) or not isinstance(measured, (int, float, np.integer, np.floating)):
+            raise TypeError(f"measured cost must be a number, got {measured!r}")
         if not math.isfinite(measured):
             raise ValueError(f"measured cost must be finite, got {measured!r}")
         measured = float(min(max(measured, FREE), LETHAL))
@@ -338,3 +385,40 @@ class InstanceCosts:
             costs[redraw] = beliefs[t].sample(rng, redraw.size)
         changed = np.nonzero(costs != self.costs)[0]
         return replace(self, beliefs=beliefs, costs=costs, observed=observed), changed
+
+
+class BeliefWarning(UserWarning):
+    """A belief database holds types the scenario at hand does not have."""
+
+
+def warn_unknown_types(beliefs: Mapping[str, Belief], known: Iterable[str], source: str = "beliefs") -> list[str]:
+    """Warn (:class:`BeliefWarning`) about the types in ``beliefs`` that are not in ``known``.
+
+    Such types are allowed (beliefs carry across scenarios, and are kept when written back), but a
+    near miss of a known name is probably a typo: the warning says "did you mean".
+
+    Returns
+    -------
+    list of str
+        The unknown type names, sorted.
+    """
+    known = sorted(known)
+    extra = sorted(set(beliefs) - set(known))
+    if extra:
+        parts = []
+        for name in extra:
+            close = difflib.get_close_matches(name, known, n=1)
+            parts.append(f"{name!r} (did you mean {close[0]!r}?)" if close else repr(name))
+        warnings.warn(f"{source}: types not in the scenario, kept but unused: {', '.join(parts)}; "
+                      f"the scenario's types: {', '.join(known)}", BeliefWarning, stacklevel=2)
+    return extra
+
+
+def _short(v: Any) -> str:
+    """A bounded, one-line repr of a value for an error message."""
+    import reprlib
+
+    r = reprlib.Repr()
+    r.maxstring = r.maxother = 60
+    r.maxlevel = 3
+    return r.repr(v)

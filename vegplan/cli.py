@@ -1,31 +1,100 @@
 """The ``vegplan`` command line.
 
-Exit status: 0 on success, 1 when planning found no path, 2 for a user error (bad file, unknown
-planner or option), which is reported on one line without a traceback.
+Exit status: an :class:`ExitCode` (0 ok, 1 no path / goal not reached, 2 user error, 3 internal
+error, 4 result computed but an output file not written). Every error is reported on one line on
+stderr, without a traceback; ``--debug`` (or ``VEGPLAN_DEBUG=1``) adds the traceback of an
+internal error. Subcommands are added by functions taking the subparsers object (see
+:data:`COMMANDS`), and :func:`main` gives each of them the same error handling.
 """
 
 from __future__ import annotations
 
 import argparse
+import enum
 import json
 import logging
 import math
+import os
 import sys
+import traceback
 import warnings
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .errors import VegplanError
+from .errors import OutputFileError, PluginError, VegplanError
 
 log = logging.getLogger("vegplan")
 
-EXIT_OK, EXIT_NO_PATH, EXIT_USAGE = 0, 1, 2
+DEBUG_ENV = "VEGPLAN_DEBUG"
+"""Set to a non-empty value other than ``0`` to print the traceback of an internal error."""
+
+
+class ExitCode(enum.IntEnum):
+    """The exit status of ``vegplan`` (as pytest's ``ExitCode``)."""
+
+    #: The command succeeded: ``plan`` found a path, ``run`` reached the goal.
+    OK = 0
+    #: The command ran and the answer is no: ``plan`` found no path (or the start or goal is
+    #: invalid), ``run`` did not reach the goal (no path, stuck, time limit).
+    NO_PATH = 1
+    #: A user error (bad option, unknown name, malformed or unreadable file): one line on stderr,
+    #: nothing computed, nothing written.
+    USAGE_ERROR = 2
+    #: An internal error: an exception vegplan (or a plugin) did not expect, i.e. a bug. One line
+    #: naming the exception; ``--debug`` or ``VEGPLAN_DEBUG=1`` adds the traceback.
+    INTERNAL_ERROR = 3
+    #: The result was computed and printed, but an output file (the ``--plot`` picture, the
+    #: ``--beliefs`` write-back) could not be written; the message names the file. Takes
+    #: precedence over ``NO_PATH`` (the printed result says whether a path was found).
+    OUTPUT_ERROR = 4
+    #: Interrupted (Ctrl-C).
+    INTERRUPTED = 130
+
+
+EXIT_OK, EXIT_NO_PATH, EXIT_USAGE = ExitCode.OK, ExitCode.NO_PATH, ExitCode.USAGE_ERROR
+EXIT_INTERNAL, EXIT_OUTPUT = ExitCode.INTERNAL_ERROR, ExitCode.OUTPUT_ERROR
 
 
 class UsageError(VegplanError):
     """A command-line mistake."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose mistakes are one-line :class:`UsageError` s (not usage + error)."""
+
+    def error(self, message: str) -> Any:  # type: ignore[override]
+        raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def _err(msg: str) -> None:
+    sys.stderr.write(f"vegplan: {_one_line(msg)}\n")
+    sys.stderr.flush()
+
+
+def _seed_arg(text: str) -> int:
+    try:
+        v = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {text!r}") from None
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {text}")
+    return v
+
+
+def _seconds_arg(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive, finite number of seconds, got {text!r}")
+    return v
 
 
 def parse_options(pairs: Sequence[str]) -> dict[str, Any]:
@@ -39,7 +108,7 @@ def parse_options(pairs: Sequence[str]) -> dict[str, Any]:
             raise UsageError(f"option {item!r} must look like key=value")
         try:
             out[key] = json.loads(raw)
-        except json.JSONDecodeError:
+        except (ValueError, RecursionError):  # not JSON (or digits or nesting beyond the decoder's limits)
             out[key] = raw
     return out
 
@@ -48,11 +117,42 @@ def _check_png(path: str | None) -> Path | None:
     if path is None:
         return None
     p = Path(path)
+    if "\0" in path:
+        raise UsageError(f"--plot {path!r}: a file name cannot contain a NUL byte")
     if p.suffix.lower() != ".png":
         raise UsageError(f"--plot {path}: the picture is written as PNG; give a file name ending in .png")
     if not (p.parent if str(p.parent) else Path(".")).is_dir():
         raise UsageError(f"--plot {path}: folder {p.parent} does not exist")
+    if p.is_dir():
+        raise UsageError(f"--plot {path}: is a folder")
     return p
+
+
+def _write_output(what: str, write: Callable[[], object]) -> BaseException | None:
+    """Run ``write`` (a picture, a belief file); its failure is returned, to be reported after the
+    result is printed."""
+    try:
+        write()
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except BaseException as e:
+        log.debug("%s failed", what, exc_info=True)
+        return e
+    return None
+
+
+def _report_outputs(failures: Sequence[tuple[str, BaseException]], code: int) -> int:
+    """Report the output failures (after the result was printed) and the exit code they give."""
+    for what, e in failures:
+        if isinstance(e, OSError):
+            _err(f"error: {what}: {e}" if isinstance(e, OutputFileError) else
+                 f"error: {what}: cannot write {e.filename or ''}: {e.strerror or e}")
+        else:
+            _err(f"internal error: {what} failed: {type(e).__name__}: {e}")
+            _debug_traceback(e)
+    if any(not isinstance(e, OSError) for _, e in failures):
+        return ExitCode.INTERNAL_ERROR
+    return ExitCode.OUTPUT_ERROR if failures else code
 
 
 def _print_json(obj: Any) -> None:
@@ -64,14 +164,21 @@ def cmd_plugins(args: argparse.Namespace) -> int:
 
     reg = get_registry()
     entries = [r.to_dict() for r in reg.planners() + reg.simulators()]
+    problems: list[dict[str, Any]] = ([{"kind": "skipped", **s.to_dict()} for s in reg.skipped]
+                                      + [{"kind": "conflict", "name": n, "reason": m} for n, m in reg.conflicts.items()])
     if args.json:
-        _print_json(entries)
+        _print_json(entries + problems)
         return EXIT_OK
     if not entries:
         print("no planner or simulator plugins are installed")
     for e in entries:
         caps = ", ".join(e["capabilities"]) or "-"
-        print(f"{e['kind']:9s} {e['name']:16s} [{caps}] from {e['distribution']}: {e['summary']}")
+        print(f"{e['kind']:9s} {e['name']:16s} [{caps}] from {e['distribution']}: {_one_line(e['summary'])}")
+    for pr in problems:
+        if pr["kind"] == "skipped":
+            print(f"skipped   {pr['plugin']} from {pr['distribution']}: {_one_line(pr['reason'])}")
+        else:
+            print(f"conflict  {pr['name']}: {_one_line(pr['reason'])}")
     return EXIT_OK
 
 
@@ -96,19 +203,23 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
-    from .beliefs import BeliefDB, InstanceCosts
+    from .beliefs import BeliefDB, InstanceCosts, warn_unknown_types
     from .costmap import costmap_for
     from .planner import warm_up
     from .registry import get_registry, make_planner
     from .scenario import load_scenario
+    from .types import PlanResult
 
     plot = _check_png(args.plot)
     options = parse_options(args.option)
     scenario = load_scenario(args.scenario)
     beliefs = scenario.prior_beliefs()
     if args.beliefs:
-        beliefs = beliefs.merged(BeliefDB.load(args.beliefs))
-    if "seeded" in get_registry().planner(args.planner).spec.capabilities:
+        loaded = BeliefDB.load(args.beliefs)
+        warn_unknown_types(loaded, scenario.types, args.beliefs)
+        beliefs = beliefs.merged(loaded)
+    entry = get_registry().planner(args.planner)
+    if "seeded" in entry.spec.capabilities:
         options.setdefault("seed", args.seed)  # one seed for the whole run
     planner = make_planner(args.planner, **options)
     warm_s = warm_up(planner)
@@ -116,12 +227,19 @@ def cmd_plan(args: argparse.Namespace) -> int:
     state = InstanceCosts.draw(beliefs, scenario.obstacle_types(), rng)
     cm = costmap_for(scenario, state)
     result = planner.plan(cm.field, scenario.start, scenario.goal)
+    if not isinstance(result, PlanResult):
+        raise PluginError(f"planner {args.planner!r} (plugin {entry.plugin!r}, distribution {entry.distribution!r}): "
+                          f"plan() returned {type(result).__name__}, not a PlanResult")
+    failures: list[tuple[str, BaseException]] = []
     if plot is not None:
         from .plot import plot_plan
 
         title = (f"{scenario.name}: {args.planner}, {result.status.value}, "
                  f"cost {result.cost:.2f}, length {result.length:.2f} m")
-        plot_plan(plot, scenario, cm.field, [(args.planner, result.path)], title=title)
+        failed_plot = _write_output("--plot", lambda: plot_plan(plot, scenario, cm.field,
+                                                                [(args.planner, result.path)], title=title))
+        if failed_plot is not None:
+            failures.append(("--plot", failed_plot))
     if args.json:
         _print_json({**result.to_dict(), "warm_up_s": warm_s})
     else:
@@ -129,9 +247,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
         print(f"scenario   {scenario.name}\nplanner    {args.planner}\nstatus     {result.status.value}\n"
               f"cost       {cost}\nlength     {result.length:.3f} m\nexpansions {result.expansions}\n"
               f"time       {result.time_s * 1000:.2f} ms (JIT warm-up apart: {warm_s * 1000:.0f} ms)")
-        if plot is not None:
+        if plot is not None and not failures:
             print(f"picture    {plot}")
-    return EXIT_OK if result.ok else EXIT_NO_PATH
+    sys.stdout.flush()
+    return _report_outputs(failures, EXIT_OK if result.ok else EXIT_NO_PATH)
 
 
 def _progress(line: str) -> None:
@@ -145,6 +264,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
 
     plot = None if args.no_plot else _check_png(args.plot)
+    if args.beliefs is not None:  # it is written at the end: refuse what cannot be before driving
+        bp = Path(args.beliefs)
+        if "\0" in args.beliefs or not args.beliefs:
+            raise UsageError(f"--beliefs {args.beliefs!r}: not a usable file name")
+        if not (bp.parent if str(bp.parent) else Path(".")).is_dir():
+            raise UsageError(f"--beliefs {args.beliefs}: folder {bp.parent} does not exist")
     options = parse_options(args.option)
     sim_options = parse_options(args.sim_option)
     reg = get_registry()
@@ -184,16 +309,24 @@ def cmd_run(args: argparse.Namespace) -> int:
         elif isinstance(ev, Progress) and int(round(ev.t_s)) % 5 == 0:
             _progress(f"  t {ev.t_s:6.1f} s  at ({ev.pose.x:.1f}, {ev.pose.y:.1f}), {ev.distance_m:.1f} m driven, "
                       f"{ev.to_goal_m:.1f} m to the goal")
-    assert report is not None
+    if report is None:
+        raise RuntimeError("the mission ended without an Ended event")
+    failures: list[tuple[str, BaseException]] = []
     if args.beliefs and config.baseline == "learning":
-        report.beliefs.save(args.beliefs)
+        failed_save = _write_output("--beliefs", lambda: report.beliefs.save(args.beliefs))
+        if failed_save is not None:
+            failures.append(("--beliefs", failed_save))
     if plot is not None and final is not None:
         from .plot import plot_mission
 
         title = (f"{scenario.name}: {args.planner} on {args.sim}, {args.baseline}, seed {args.seed}: {report.end.value}"
                  f" after {report.time_driven_s:.1f} s, {report.distance_m:.1f} m, {len(report.measurements)} "
                  f"measurements, {report.replans} replans")
-        plot_mission(plot, scenario, final.field, report, title=title)
+        field = final.field
+        failed_plot = _write_output("--plot", lambda: plot_mission(plot, scenario, field, report, title=title))
+        if failed_plot is not None:
+            failures.append(("--plot", failed_plot))
+    failed = {what for what, _ in failures}
     if args.json:
         _print_json(report.to_dict())
     else:
@@ -209,42 +342,60 @@ def cmd_run(args: argparse.Namespace) -> int:
             if name in scenario.types:
                 print(f"belief        {name:8s} N({b.mean:.1f}, {b.std:.1f})  true {report.true_costs[name]:.1f}"
                       f"  ({b.observations} observations)")
-        if plot is not None:
+        if plot is not None and "--plot" not in failed:
             print(f"picture       {plot}")
-        if args.beliefs and config.baseline == "learning":
+        if args.beliefs and config.baseline == "learning" and "--beliefs" not in failed:
             print(f"beliefs       {args.beliefs}")
-    return EXIT_OK if report.reached else EXIT_NO_PATH
+    sys.stdout.flush()
+    return _report_outputs(failures, EXIT_OK if report.reached else EXIT_NO_PATH)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="vegplan", description="Plan a ground robot's path through vegetation.")
-    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output (-vv for debug)")
-    sub = p.add_subparsers(dest="command", required=True)
+def _common(parser: argparse.ArgumentParser, top: bool) -> None:
+    """``-v`` and ``--debug``, accepted before or after the subcommand."""
+    d: dict[str, Any] = {} if top else {"default": argparse.SUPPRESS}
+    parser.add_argument("-v", "--verbose", action="count", help="more log output (-vv for debug)",
+                        **({"default": 0} if top else d))
+    parser.add_argument("--debug", action="store_true", help=f"print the traceback of an internal error "
+                        f"(or set {DEBUG_ENV}=1)", **({"default": False} if top else d))
 
-    sp = sub.add_parser("plugins", help="list installed planner and simulator plugins")
+
+def add_command(sub: Any, name: str, func: Callable[[argparse.Namespace], int], help: str) -> argparse.ArgumentParser:
+    """Add subcommand ``name`` running ``func(args) -> exit code``, with the common options."""
+    sp = sub.add_parser(name, help=help, description=help)
+    _common(sp, top=False)
+    sp.set_defaults(func=func)
+    return sp
+
+
+def add_plugins_command(sub: Any) -> None:
+    sp = add_command(sub, "plugins", cmd_plugins, "list installed planner and simulator plugins (and skipped ones)")
     sp.add_argument("--json", action="store_true", help="print a JSON list")
-    sp.set_defaults(func=cmd_plugins)
 
-    ss = sub.add_parser("scenarios", help="list the built-in scenarios")
+
+def add_scenarios_command(sub: Any) -> None:
+    ss = add_command(sub, "scenarios", cmd_scenarios, "list the built-in scenarios")
     ss.add_argument("--json", action="store_true", help="print a JSON list")
-    ss.set_defaults(func=cmd_scenarios)
 
-    pl = sub.add_parser("plan", help="plan once on a scenario's initial costmap")
+
+def add_plan_command(sub: Any) -> None:
+    pl = add_command(sub, "plan", cmd_plan, "plan once on a scenario's initial costmap")
     pl.add_argument("scenario", help="a built-in scenario name or a scenario .toml file")
     pl.add_argument("--planner", default="astar", help="planner name (see `vegplan plugins`); default astar")
     pl.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE",
                     help="planner option, repeatable (values are JSON literals or strings)")
-    pl.add_argument("--seed", type=int, default=0,
-                    help="seed of the initial cost draws, and of a seeded planner unless -o seed= is given (default 0)")
+    pl.add_argument("--seed", type=_seed_arg, default=0,
+                    help="seed of the initial cost draws, and of a seeded planner unless -o seed= is given "
+                         "(an integer in [0, 2**63), default 0)")
     pl.add_argument("--beliefs", metavar="FILE", help="a belief database (JSON) to start from instead of the priors")
     pl.add_argument("--json", action="store_true", help="print the result as one JSON object")
     pl.add_argument("--plot", metavar="FILE.png", help="save a picture of the costmap and path")
-    pl.set_defaults(func=cmd_plan)
 
+
+def add_run_command(sub: Any) -> None:
     from .baselines import BASELINES
     from .scenario import DEFAULT_SCENARIO
 
-    rn = sub.add_parser("run", help="run a whole learning mission in a simulator")
+    rn = add_command(sub, "run", cmd_run, "run a whole learning mission in a simulator")
     rn.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
                     help=f"built-in scenario name or .toml file (default {DEFAULT_SCENARIO})")
     rn.add_argument("--planner", default="dstar_lite", help="planner name (default dstar_lite)")
@@ -255,36 +406,105 @@ def build_parser() -> argparse.ArgumentParser:
                     help="planner option, repeatable (values are JSON literals or strings)")
     rn.add_argument("--sim-option", action="append", default=[], metavar="KEY=VALUE",
                     help="simulator option, repeatable")
-    rn.add_argument("--seed", type=int, default=0, help="seed of the world, the draws and the noise (default 0)")
+    rn.add_argument("--seed", type=_seed_arg, default=0,
+                    help="seed of the world, the draws and the noise (an integer in [0, 2**63), default 0)")
     rn.add_argument("--beliefs", metavar="FILE",
                     help="belief database (JSON) to start from if it exists; the learned beliefs are written back")
-    rn.add_argument("--time-limit", type=float, default=600.0, metavar="S",
+    rn.add_argument("--time-limit", type=_seconds_arg, default=600.0, metavar="S",
                     help="simulated seconds before the mission gives up (default 600)")
     rn.add_argument("--json", action="store_true", help="print the report as one JSON object")
     rn.add_argument("--plot", metavar="FILE.png", default="mission.png",
                     help="picture of the mission (default mission.png)")
     rn.add_argument("--no-plot", action="store_true", help="write no picture")
     rn.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
-    rn.set_defaults(func=cmd_run)
+
+
+COMMANDS: list[Callable[[Any], None]] = [add_plugins_command, add_scenarios_command, add_plan_command,
+                                         add_run_command]
+"""The functions adding each subcommand to the subparsers object, in ``--help`` order."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser: every function of :data:`COMMANDS` adds its subcommand."""
+    p = _Parser(prog="vegplan", description="Plan a ground robot's path through vegetation.",
+                epilog="exit status: 0 ok, 1 no path / goal not reached, 2 user error, 3 internal error, "
+                       "4 result printed but an output file not written")
+    _common(p, top=True)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in COMMANDS:
+        add(sub)
     return p
 
 
+def _debug_wanted(argv: Sequence[str]) -> bool:
+    env = os.environ.get(DEBUG_ENV, "")
+    if env and env.strip().lower() not in ("0", "false", "no"):
+        return True
+    for a in argv:
+        if a == "--":
+            break
+        if a == "--debug":
+            return True
+    return False
+
+
+_DEBUG = False
+
+
+def _debug_traceback(e: BaseException) -> None:
+    if _DEBUG:
+        traceback.print_exception(e, file=sys.stderr)
+
+
+def _show_warning(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
+                  line: str | None = None) -> None:
+    sys.stderr.write(f"vegplan: warning: {_one_line(str(message))}\n")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns an :class:`ExitCode`.
+
+    Whatever happens, the user sees at most one line per problem on stderr: user errors exit 2,
+    anything unexpected exits 3 naming the exception (with the traceback under ``--debug`` or
+    ``VEGPLAN_DEBUG=1``), an interrupt 130.
+    """
+    global _DEBUG
+    argv = list(sys.argv[1:] if argv is None else argv)
+    _DEBUG = _debug_wanted(argv)
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        warnings.showwarning = _show_warning
+        try:
+            return int(_main(argv))
+        except KeyboardInterrupt:
+            _err("interrupted")
+            return ExitCode.INTERRUPTED
+        except BrokenPipeError:  # the reader of stdout went away (`vegplan plugins | head -1`)
+            try:
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, sys.stdout.fileno())
+            except (OSError, ValueError):
+                pass
+            return ExitCode.OK
+        except VegplanError as e:
+            _err(f"error: {e}")
+            return ExitCode.USAGE_ERROR
+        except BaseException as e:  # a bug (ours or a plugin's): one line, the traceback with --debug
+            _err(f"internal error: {type(e).__name__}: {e} (a bug in vegplan or a plugin"
+                 + ("" if _DEBUG else f"; --debug or {DEBUG_ENV}=1 shows the traceback") + ")")
+            _debug_traceback(e)
+            return ExitCode.INTERNAL_ERROR
+
+
+def _main(argv: list[str]) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    level = [logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)]
-    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
-    warnings.simplefilter("default")
     try:
-        return int(args.func(args))
-    except VegplanError as e:
-        print(f"vegplan: error: {e}", file=sys.stderr)
-        return EXIT_USAGE
-    except OSError as e:
-        print(f"vegplan: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        return 130
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help, --version: argparse exits after printing
+        return int(e.code or 0) if isinstance(e.code, int) or e.code is None else ExitCode.USAGE_ERROR
+    level = [logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose or 0, 2)]
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+    return int(args.func(args))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -58,6 +58,21 @@ def _multipliers_of(c: np.ndarray) -> np.ndarray:
     return m
 
 
+def _cell_indices(idx: Iterable[int] | np.ndarray, what: str) -> np.ndarray:
+    """Cell indices as int64, refusing floats, booleans and integers beyond int64 (no truncation)."""
+    try:
+        a = np.asarray(idx)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{what} must be integer cell indices") from None
+    if a.size == 0:
+        return np.empty(0, dtype=np.int64)
+    if a.dtype.kind not in "iu":
+        raise ValueError(f"{what} must be integer cell indices, got an array of {a.dtype}")
+    if a.dtype.kind == "u" and a.size and int(a.max()) > np.iinfo(np.int64).max:
+        raise ValueError(f"{what}: cells out of bounds")
+    return a.astype(np.int64, copy=False).ravel()
+
+
 def _check_costs(values: np.ndarray, what: str) -> None:
     if values.size == 0:
         return
@@ -408,10 +423,10 @@ class GridCostField:
         Raises
         ------
         ValueError
-            For cells out of bounds, mismatched lengths, or values outside ``[0, 254]``/NaN.
+            For cells out of bounds, indices that are not integers (floats are refused, not
+            truncated), mismatched lengths, or values outside ``[0, 254]``/NaN.
         """
-        r = np.asarray(rows, dtype=np.int64).ravel()
-        c = np.asarray(cols, dtype=np.int64).ravel()
+        r, c = _cell_indices(rows, "rows"), _cell_indices(cols, "cols")
         if r.shape != c.shape:
             raise ValueError(f"rows and cols must have the same length; got {r.size} and {c.size}")
         v = np.broadcast_to(np.asarray(values, dtype=float), r.shape).ravel()

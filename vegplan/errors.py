@@ -15,6 +15,8 @@ __all__ = [
     "PluginError",
     "UnknownPlannerError",
     "PlannerOptionError",
+    "InputFileError",
+    "OutputFileError",
 ]
 
 
@@ -43,3 +45,20 @@ class UnknownPlannerError(VegplanError, KeyError):
 
 class PlannerOptionError(VegplanError, TypeError):
     """A planner was given an option it does not accept, or a value of the wrong kind."""
+
+
+class InputFileError(VegplanError, ValueError):
+    """An input file cannot be used as one: missing, not a regular file (a FIFO, a device, a
+    folder), larger than :data:`vegplan._io.MAX_INPUT_BYTES`, or a path with a NUL byte.
+    Scenario and belief readers raise their own subclasses of this."""
+
+
+class OutputFileError(VegplanError, OSError):
+    """An output file could not be written (no such folder, no permission, disk full).
+
+    The message names the file that was to be written, never the temporary file it is written
+    through; ``filename`` is that target, ``errno`` and ``strerror`` the operating system's.
+    """
+
+    def __str__(self) -> str:
+        return f"cannot write {self.filename}: {self.strerror}"

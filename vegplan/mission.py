@@ -38,7 +38,7 @@ from typing import Any, Iterator, Mapping
 import numpy as np
 
 from .baselines import get_baseline
-from .beliefs import Belief, BeliefDB, InstanceCosts
+from .beliefs import Belief, BeliefDB, InstanceCosts, warn_unknown_types
 from .costmap import ScenarioCostmap, costmap_for
 from .costs import LETHAL, GridCostField
 from .follow import PurePursuit
@@ -127,6 +127,17 @@ class MissionConfig:
                 raise ValueError(f"mission {name} must be a positive finite number, got {v!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**63:
             raise ValueError(f"mission seed must be an integer in [0, 2**63), got {self.seed!r}")
+        for name in ("planner", "simulator", "baseline"):
+            if not isinstance(getattr(self, name), str):
+                raise ValueError(f"mission {name} must be a name, got {getattr(self, name)!r}")
+        for name in ("planner_options", "simulator_options", "meter_options"):
+            opts = getattr(self, name)
+            if not isinstance(opts, Mapping) or not all(isinstance(k, str) for k in opts):
+                raise ValueError(f"mission {name} must be a mapping of option names to values, got {opts!r}")
+        if self.beliefs is not None and not isinstance(self.beliefs, BeliefDB):
+            raise ValueError(f"mission beliefs must be a BeliefDB or None, got {type(self.beliefs).__name__}")
+        if not isinstance(self.scenario, (str, Path, Scenario)):
+            raise ValueError(f"mission scenario must be a name, a path or a Scenario, got {self.scenario!r}")
         get_baseline(self.baseline)  # an unknown name fails here, before anything runs
 
 
@@ -326,6 +337,7 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
     baseline = get_baseline(config.baseline)
     beliefs = scenario.prior_beliefs()
     if config.beliefs is not None:
+        warn_unknown_types(config.beliefs, scenario.types, "mission beliefs")
         beliefs = beliefs.merged(config.beliefs)
     rng_truth, rng_draw, rng_redraw, sim_seed = _streams(config.seed)
     world = SimWorld.draw(scenario, rng_truth)

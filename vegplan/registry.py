@@ -5,6 +5,24 @@ built-in ones are held to the same validation as third-party ones. Discovery is 
 imported until the registry is first asked for, and a planner's own module is imported only
 when it is made. Set ``VEGPLAN_DISABLE_PLUGIN_AUTOLOAD=1`` to load only vegplan's own plugins.
 
+Failures are kept as data, and one broken plugin never breaks the others:
+
+- a plugin that raises at import (any exception, ``SystemExit`` included; ``KeyboardInterrupt``
+  still interrupts), that implements a hook name vegplan does not define (a misspelt
+  ``vegplan_planner``: pluggy's ``check_pending``, with a "did you mean"), or whose hook raises or
+  returns something other than specifications is warned about (:class:`PluginWarning`), skipped,
+  and listed in :attr:`Registry.skipped` (``vegplan plugins`` shows them);
+- a name claimed by two plugins (a third-party plugin claiming ``astar``) is an error for that
+  name only: asking for it raises :class:`~vegplan.errors.PluginError` naming both distributions,
+  every other name works (:attr:`Registry.conflicts`);
+- making a planner whose factory cannot be imported or whose constructor fails raises a one-line
+  :class:`~vegplan.errors.PluginError` naming the plugin and its distribution.
+
+Options with a shared meaning are checked here for every planner and simulator, before its
+factory sees them: an option named ``seed`` must be an integer in ``[0, 2**64)``, one named
+``time_limit`` (or ``time_limit_s``) a number of seconds in ``(0, 1e6]``, and a parameter annotated
+``bool`` takes ``true/false/yes/no/1/0`` strictly (:func:`vegplan.specs.parse_bool`).
+
 Examples
 --------
 >>> from vegplan import registry
@@ -29,13 +47,14 @@ import pluggy
 
 from . import hookspecs
 from .errors import PlannerOptionError, PluginError, UnknownPlannerError
-from .specs import PlannerSpec, SimulatorSpec, load_factory
+from .specs import PlannerSpec, SimulatorSpec, check_seed, check_time_limit, load_factory, parse_bool
 
 __all__ = [
     "ENTRY_POINT_GROUP",
     "DISABLE_AUTOLOAD_ENV",
     "PluginWarning",
     "Registered",
+    "SkippedPlugin",
     "Registry",
     "build_registry",
     "get_registry",
@@ -74,6 +93,26 @@ class Registered:
                 "plugin": self.plugin, "factory": f if isinstance(f, str) else repr(f)}
 
 
+@dataclass(frozen=True)
+class SkippedPlugin:
+    """A plugin (or one of its hooks) that was skipped, and why."""
+
+    plugin: str
+    distribution: str
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"plugin": self.plugin, "distribution": self.distribution, "reason": self.reason}
+
+
+def _describe(e: BaseException) -> str:
+    """``Type: message`` on one line, bounded."""
+    msg = " ".join(str(e).split())
+    if len(msg) > 300:
+        msg = msg[:297] + "..."
+    return f"{type(e).__name__}: {msg}" if msg else type(e).__name__
+
+
 def _norm(dist: str) -> str:
     return dist.lower().replace("_", "-")
 
@@ -84,11 +123,14 @@ class Registry:
     Build with :func:`build_registry` (or use the cached :func:`get_registry`).
     """
 
-    def __init__(self, manager: pluggy.PluginManager, sources: dict[str, str]) -> None:
+    def __init__(self, manager: pluggy.PluginManager, sources: dict[str, str],
+                 skipped: Iterable[SkippedPlugin] = ()) -> None:
         self.manager = manager
         self._sources = sources
         self._planners: dict[str, Registered] = {}
         self._simulators: dict[str, Registered] = {}
+        self._skipped: list[SkippedPlugin] = list(skipped)
+        self._conflicts: dict[tuple[str, str], list[Registered]] = {}
         kinds: tuple[tuple[Literal["planner", "simulator"], Any, dict[str, Registered]], ...] = (
             ("planner", manager.hook.vegplan_planners, self._planners),
             ("simulator", manager.hook.vegplan_simulators, self._simulators))
@@ -101,17 +143,37 @@ class Registry:
                     for s in specs:
                         if not isinstance(s, spec_type):
                             raise TypeError(f"returned {type(s).__name__}, expected {spec_type.__name__}")
-                except Exception as e:  # a broken plugin must not break discovery
-                    warnings.warn(f"vegplan plugin {impl.plugin_name!r} ({dist}) failed in "
-                                  f"{hook.name}: {e}; skipped", PluginWarning, stacklevel=2)
+                except KeyboardInterrupt:
+                    raise
+                except BaseException as e:  # a broken plugin must not break discovery (SystemExit included)
+                    reason = f"{hook.name} failed ({_describe(e)})"
+                    self._skipped.append(SkippedPlugin(impl.plugin_name, dist, reason))
+                    warnings.warn(f"vegplan plugin {impl.plugin_name!r} ({dist}): {reason}; skipped",
+                                  PluginWarning, stacklevel=2)
                     continue
                 for s in specs:
-                    if s.name in table:
-                        other = table[s.name]
-                        raise PluginError(
-                            f"{kind} name {s.name!r} is claimed twice: by distribution {other.distribution!r} "
-                            f"(plugin {other.plugin!r}) and by distribution {dist!r} (plugin {impl.plugin_name!r})")
-                    table[s.name] = Registered(kind, s, impl.plugin_name, dist)
+                    entry = Registered(kind, s, impl.plugin_name, dist)
+                    if (kind, s.name) in self._conflicts:
+                        self._conflicts[(kind, s.name)].append(entry)
+                    elif s.name in table:
+                        self._conflicts[(kind, s.name)] = [table.pop(s.name), entry]
+                    else:
+                        table[s.name] = entry
+
+    def _conflict_message(self, kind: str, name: str) -> str:
+        claims = self._conflicts[(kind, name)]
+        who = " and ".join(f"by distribution {c.distribution!r} (plugin {c.plugin!r})" for c in claims)
+        return f"{kind} name {name!r} is claimed twice: {who}"
+
+    @property
+    def skipped(self) -> tuple[SkippedPlugin, ...]:
+        """The plugins (or hooks) skipped at discovery, with the reason (``vegplan plugins`` lists them)."""
+        return tuple(self._skipped)
+
+    @property
+    def conflicts(self) -> dict[str, str]:
+        """``{name: message}`` of the names claimed by more than one plugin (each an error to use)."""
+        return {name: self._conflict_message(kind, name) for kind, name in self._conflicts}
 
     # -- queries ----------------------------------------------------------------------------
     def planner_names(self) -> list[str]:
@@ -127,10 +189,14 @@ class Registry:
         return [self._simulators[n] for n in self.simulator_names()]
 
     def _get(self, table: dict[str, Registered], kind: str, name: str) -> Registered:
+        if not isinstance(name, str):
+            raise UnknownPlannerError(f"a {kind} name is a string, got {name!r}")
         try:
             return table[name]
         except KeyError:
             pass
+        if (kind, name) in self._conflicts:
+            raise PluginError(self._conflict_message(kind, name) + "; uninstall one of them")
         known = sorted(table)
         close = difflib.get_close_matches(name, known, n=1)
         hint = f" Did you mean {close[0]!r}?" if close else ""
@@ -152,10 +218,46 @@ class Registry:
         return _instantiate(self.simulator(name), options)
 
 
+_BOOL_ANNOTATIONS = frozenset({"bool", "bool | None", "None | bool", "Optional[bool]", "typing.Optional[bool]"})
+_TIME_LIMIT_NAMES = frozenset({"time_limit", "time_limit_s"})
+
+
+def _check_shared_options(reg: Registered, sig: inspect.Signature | None, options: dict[str, Any]) -> dict[str, Any]:
+    """Options with a shared meaning, checked (and booleans parsed) before the factory sees them."""
+    out = dict(options)
+    params = sig.parameters if sig is not None else {}
+    for key, value in options.items():
+        try:
+            if value is None and key in params and params[key].default is None:
+                continue
+            if key == "seed":
+                out[key] = check_seed(value, key)
+            elif key in _TIME_LIMIT_NAMES:
+                out[key] = check_time_limit(value, key)
+            elif key in params:
+                ann = params[key].annotation
+                if ann is bool or (isinstance(ann, str) and ann.replace(" ", "").replace("|", " | ") in _BOOL_ANNOTATIONS):
+                    out[key] = parse_bool(value, key)
+        except ValueError as e:
+            raise PlannerOptionError(f"{reg.kind} {reg.name!r}: {e}") from None
+    return out
+
+
+def _origin(reg: Registered) -> str:
+    return f"{reg.kind} {reg.name!r} (plugin {reg.plugin!r}, distribution {reg.distribution!r})"
+
+
 def _instantiate(reg: Registered, options: dict[str, Any]) -> Any:
-    factory = load_factory(reg.spec.factory)
     try:
-        sig = inspect.signature(factory)
+        factory = load_factory(reg.spec.factory)
+    except KeyboardInterrupt:
+        raise
+    except BaseException as e:  # a missing module, a module that fails (or exits) at import, a missing class
+        raise PluginError(f"{_origin(reg)}: cannot load its factory {reg.spec.factory!r} ({_describe(e)})") from None
+    if not callable(factory):
+        raise PluginError(f"{_origin(reg)}: its factory {reg.spec.factory!r} is not callable")
+    try:
+        sig: inspect.Signature | None = inspect.signature(factory)
     except (TypeError, ValueError):
         sig = None
     if sig is not None:
@@ -165,10 +267,17 @@ def _instantiate(reg: Registered, options: dict[str, Any]) -> Any:
             accepted = [p for p, v in sig.parameters.items() if v.kind in (v.KEYWORD_ONLY, v.POSITIONAL_OR_KEYWORD)]
             raise PlannerOptionError(f"{reg.kind} {reg.name!r}: {e}; accepted options: "
                                      f"{', '.join(accepted) if accepted else 'none'}") from None
+    options = _check_shared_options(reg, sig, options)
     try:
         obj = factory(**options)
     except (TypeError, ValueError) as e:
-        raise PlannerOptionError(f"{reg.kind} {reg.name!r}: {e}") from None
+        raise PlannerOptionError(f"{reg.kind} {reg.name!r}: {' '.join(str(e).split())}") from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as e:  # a constructor that fails (or exits) is the plugin's fault: say whose
+        raise PluginError(f"{_origin(reg)}: its constructor failed ({_describe(e)})") from None
+    if obj is None:
+        raise PluginError(f"{_origin(reg)}: its factory returned None")
     if getattr(obj, "name", None) is None:
         try:
             obj.name = reg.name
@@ -198,6 +307,13 @@ def build_registry(autoload: bool | None = None, plugins: Iterable[Any] = ()) ->
     pm = pluggy.PluginManager(hookspecs.PROJECT_NAME)
     pm.add_hookspecs(hookspecs)
     sources: dict[str, str] = {}
+    skipped: list[SkippedPlugin] = []
+
+    def skip(plugin: str, dist: str, reason: str) -> None:
+        skipped.append(SkippedPlugin(plugin, dist, reason))
+        warnings.warn(f"vegplan plugin {plugin!r} from distribution {dist!r} {reason}; skipped", PluginWarning,
+                      stacklevel=3)
+
     for ep in _entry_points():
         dist = ep.dist.name if ep.dist is not None else "<unknown>"
         if not autoload and _norm(dist) != _OWN_DIST:
@@ -207,23 +323,53 @@ def build_registry(autoload: bool | None = None, plugins: Iterable[Any] = ()) ->
             continue
         try:
             obj = ep.load()
-        except Exception as e:  # one broken plugin must not break discovery
-            warnings.warn(f"vegplan plugin {ep.name!r} from distribution {dist!r} failed to import "
-                          f"({type(e).__name__}: {e}); skipped", PluginWarning, stacklevel=2)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:  # one broken plugin must not break discovery, even one that exits
+            skip(plugin_name, dist, f"failed to import ({_describe(e)})")
             continue
         try:
             pm.register(obj, name=plugin_name)
-        except Exception as e:
-            warnings.warn(f"vegplan plugin {ep.name!r} from distribution {dist!r} could not be "
-                          f"registered ({e}); skipped", PluginWarning, stacklevel=2)
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:
+            skip(plugin_name, dist, f"could not be registered ({_describe(e)})")
+            continue
+        unknown = _unknown_hooks(pm, obj)
+        if unknown:
+            pm.unregister(obj)
+            skip(plugin_name, dist, f"implements {unknown}")
             continue
         sources[plugin_name] = dist
         log.debug("loaded vegplan plugin %s", plugin_name)
     for obj in plugins:
         name = pm.register(obj)
-        if name is not None:
-            sources[name] = getattr(obj, "__name__", name)
-    return Registry(pm, sources)
+        if name is None:
+            continue
+        unknown = _unknown_hooks(pm, obj)
+        if unknown:
+            pm.unregister(obj)
+            skip(name, getattr(obj, "__name__", name), f"implements {unknown}")
+            continue
+        sources[name] = getattr(obj, "__name__", name)
+    return Registry(pm, sources, skipped)
+
+
+def _unknown_hooks(pm: pluggy.PluginManager, plugin: Any) -> str:
+    """What pluggy's ``check_pending`` reports for one plugin: its hook implementations whose
+    names vegplan does not define, with a "did you mean"; empty when there are none."""
+    known = sorted(n for n in dir(hookspecs) if n.startswith(f"{hookspecs.PROJECT_NAME}_"))
+    bad = []
+    for caller in pm.get_hookcallers(plugin) or ():
+        if caller.spec is not None:
+            continue
+        impls = [i for i in caller.get_hookimpls() if i.plugin is plugin and not i.optionalhook]
+        if impls:
+            close = difflib.get_close_matches(caller.name, known, n=1)
+            bad.append(f"{caller.name!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+    if not bad:
+        return ""
+    return f"hook{'s' if len(bad) > 1 else ''} {', '.join(bad)} that vegplan does not define"
 
 
 @functools.lru_cache(maxsize=1)

@@ -39,12 +39,20 @@ TOML layout (every length in metres, every cost in costmap units)::
     circle = { center = [8.0, 5.0], radius = 1.0 }   # a 32-gon
 
 A type whose true slowdown mean is 1 is *solid* (a trunk, a rock, a wall).
+
+Validation refuses, with a message naming the file and the field: unknown keys in any table,
+wrong types, numbers that parse but cannot be used (not finite, integers too large for a float,
+coordinates beyond +-1e7 m (:data:`MAX_COORDINATE_M`), a resolution below 0.1 mm or larger than the
+map, a footprint radius larger than the map's diagonal, more than 5e7 cells), empty type names,
+colours matplotlib cannot read, and files that cannot be scenario files (a FIFO, a device, more
+than 256 MiB, nesting deeper than the parser's recursion limit).
 """
 
 from __future__ import annotations
 
 import json
 import math
+import reprlib
 import tomllib
 from dataclasses import dataclass
 from importlib import resources
@@ -56,6 +64,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from ._io import read_input
 from .beliefs import Belief, BeliefDB
 from .errors import ScenarioError
 from .geometry.footprint import HUSKY
@@ -71,12 +80,41 @@ __all__ = [
     "read_geojson_obstacles",
     "DEFAULT_SCENARIO",
     "HUSKY_HALF_WIDTH",
+    "MAX_COORDINATE_M",
+    "MIN_RESOLUTION_M",
+    "MAX_CELLS",
 ]
 
 DEFAULT_SCENARIO = "field"
 HUSKY_HALF_WIDTH = HUSKY.inradius
 """Half the Husky's width, 0.335 m: the default raster disk radius (its inscribed circle)."""
 _CIRCLE_VERTICES = 32
+MAX_COORDINATE_M = 1e7
+"""Largest absolute coordinate (m) in a scenario: beyond it cell centres lose their precision
+(use a local frame, as for GeoJSON)."""
+MIN_RESOLUTION_M = 1e-4
+"""Smallest grid resolution (m)."""
+MAX_CELLS = 5e7
+"""Most cells a scenario's grid may have."""
+
+_repr = reprlib.Repr()
+_repr.maxstring = 60
+_repr.maxother = 60
+_repr.maxlist = _repr.maxtuple = _repr.maxdict = 6
+_repr.maxlevel = 3
+
+
+def _short(v: Any) -> str:
+    """A bounded, one-line repr of a value for an error message."""
+    try:
+        return _repr.repr(v)
+    except Exception:  # a value whose repr fails cannot be named in full
+        return f"<{type(v).__name__}>"
+
+
+def _key(name: Any) -> str:
+    """A table key as it may appear in a message: itself when short and printable, else its repr."""
+    return name if isinstance(name, str) and name.isprintable() and 0 < len(name) <= 60 else _short(name)
 
 
 @dataclass(frozen=True, slots=True)
@@ -208,12 +246,32 @@ class _Ctx:
             if default is not None:
                 return default
             raise self.fail(full, "missing")
-        v = d[key]
+        return self.value(d[key], full)
+
+    def value(self, v: Any, full: str, limit: float | None = None) -> float:
+        """``v`` as a finite float (within +-``limit`` if given), or an error naming ``full``."""
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self.fail(full, f"must be a number, got {v!r}")
-        if not math.isfinite(v):
-            raise self.fail(full, f"must be finite, got {v!r}")
-        return float(v)
+            raise self.fail(full, f"must be a number, got {_short(v)}")
+        try:
+            f = float(v)
+        except OverflowError:
+            raise self.fail(full, f"is too large for a float, got {_short(v)}") from None
+        if not math.isfinite(f):
+            raise self.fail(full, f"must be finite, got {_short(v)}")
+        if limit is not None and abs(f) > limit:
+            raise self.fail(full, f"must be within +-{limit:g}, got {f!r}")
+        return f
+
+    def keys(self, d: Mapping[str, Any], allowed: set[str], where: str) -> None:
+        unknown = set(d) - allowed
+        if unknown:
+            raise self.fail(where, f"unknown keys {_short(sorted(unknown))}; allowed: {sorted(allowed)}")
+
+    def coordinate(self, d: Mapping[str, Any], key: str, where: str) -> float:
+        full = f"{where}.{key}" if where else key
+        if key not in d:
+            raise self.fail(full, "missing")
+        return self.value(d[key], full, MAX_COORDINATE_M)
 
     def table(self, d: Mapping[str, Any], key: str, where: str = "") -> Mapping[str, Any]:
         full = f"{where}.{key}" if where else key
@@ -226,22 +284,32 @@ class _Ctx:
 
     def point(self, v: Any, where: str) -> tuple[float, float]:
         if not isinstance(v, (list, tuple)) or len(v) != 2:
-            raise self.fail(where, f"must be a point [x, y] in metres, got {v!r}")
+            raise self.fail(where, f"must be a point [x, y] in metres, got {_short(v)}")
         out = []
         for c in v:
-            if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
-                raise self.fail(where, f"coordinates must be finite numbers, got {v!r}")
-            out.append(float(c))
+            if isinstance(c, bool) or not isinstance(c, (int, float)):
+                raise self.fail(where, f"coordinates must be finite numbers, got {_short(v)}")
+            try:
+                f = float(c)
+            except OverflowError:
+                f = math.inf
+            if not math.isfinite(f) or abs(f) > MAX_COORDINATE_M:
+                raise self.fail(where, f"coordinates must be finite numbers within +-{MAX_COORDINATE_M:g} m, "
+                                       f"got {_short(v)}")
+            out.append(f)
         return (out[0], out[1])
 
 
 def _pose(ctx: _Ctx, d: Mapping[str, Any], key: str) -> Pose:
     t = ctx.table(d, key)
-    return Pose(ctx.number(t, "x", key), ctx.number(t, "y", key), ctx.number(t, "yaw", key, 0.0))
+    ctx.keys(t, {"x", "y", "yaw"}, key)
+    return Pose(ctx.coordinate(t, "x", key), ctx.coordinate(t, "y", key), ctx.number(t, "yaw", key, 0.0))
 
 
 def _obstacle_type(ctx: _Ctx, name: str, d: Any) -> ObstacleType:
-    where = f"types.{name}"
+    where = f"types.{_key(name)}"
+    if not isinstance(name, str) or not name.strip():
+        raise ctx.fail(where, "an obstacle type needs a non-empty name")
     if not isinstance(d, dict):
         raise ctx.fail(where, "must be a table")
     mean = ctx.number(d, "prior_mean", where)
@@ -257,11 +325,15 @@ def _obstacle_type(ctx: _Ctx, name: str, d: Any) -> ObstacleType:
     if sstd < 0.0:
         raise ctx.fail(f"{where}.true_slowdown_std", f"must be >= 0, got {sstd}")
     color = d.get("color")
-    if color is not None and not isinstance(color, str):
-        raise ctx.fail(f"{where}.color", f"must be a string, got {color!r}")
-    unknown = set(d) - {"prior_mean", "prior_std", "true_slowdown_mean", "true_slowdown_std", "color"}
-    if unknown:
-        raise ctx.fail(where, f"unknown keys {sorted(unknown)}")
+    if color is not None:
+        from .plot_colors import is_color  # matplotlib is imported only for a colour that is not hex
+
+        if not isinstance(color, str):
+            raise ctx.fail(f"{where}.color", f"must be a string, got {_short(color)}")
+        if not is_color(color):
+            raise ctx.fail(f"{where}.color", f"{_short(color)} is not a colour matplotlib reads (use '#rrggbb' "
+                                             "or a name such as 'olivedrab')")
+    ctx.keys(d, {"prior_mean", "prior_std", "true_slowdown_mean", "true_slowdown_std", "color"}, where)
     return ObstacleType(name, mean, std, smean, sstd, color)
 
 
@@ -283,12 +355,15 @@ def _check_polygon(ctx: _Ctx, where: str, verts: list[tuple[float, float]]) -> t
 def _circle(ctx: _Ctx, where: str, v: Any) -> tuple[tuple[float, float], ...]:
     if not isinstance(v, dict):
         raise ctx.fail(where, "circle must be a table {center = [x, y], radius = r}")
+    ctx.keys(v, {"center", "radius"}, where)
     if "center" not in v:
         raise ctx.fail(f"{where}.center", "missing")
     cx, cy = ctx.point(v["center"], f"{where}.center")
-    r = ctx.number(v, "radius", where)
+    r = ctx.coordinate(v, "radius", where)
     if r <= 0:
         raise ctx.fail(f"{where}.radius", f"must be > 0, got {r}")
+    if max(abs(cx), abs(cy)) + r > MAX_COORDINATE_M:
+        raise ctx.fail(where, f"reaches beyond +-{MAX_COORDINATE_M:g} m")
     a = np.linspace(0.0, 2 * math.pi, _CIRCLE_VERTICES, endpoint=False)
     return tuple((cx + r * math.cos(t), cy + r * math.sin(t)) for t in a)
 
@@ -300,19 +375,17 @@ def _obstacle(ctx: _Ctx, i: int, d: Any, types: Mapping[str, ObstacleType]) -> O
     oid = d.get("id", None)
     if oid is not None:
         if not isinstance(oid, str) or not oid:
-            raise ctx.fail(f"{where}.id", f"must be a non-empty string, got {oid!r}")
-        where = f"{where} (id {oid!r})"
+            raise ctx.fail(f"{where}.id", f"must be a non-empty string, got {_short(oid)}")
+        where = f"{where} (id {_short(oid)})"
     if "type" not in d:
         raise ctx.fail(f"{where}.type", "missing")
     tname = d["type"]
     if not isinstance(tname, str) or tname not in types:
-        raise ctx.fail(f"{where}.type", f"unknown obstacle type {tname!r}; known: {sorted(types)}")
+        raise ctx.fail(f"{where}.type", f"unknown obstacle type {_short(tname)}; known: {_short(sorted(types))}")
     shapes = [k for k in ("polygon", "circle") if k in d]
     if len(shapes) != 1:
         raise ctx.fail(where, "needs exactly one of 'polygon' or 'circle'")
-    unknown = set(d) - {"id", "type", "polygon", "circle"}
-    if unknown:
-        raise ctx.fail(where, f"unknown keys {sorted(unknown)}")
+    ctx.keys(d, {"id", "type", "polygon", "circle"}, where)
     if "polygon" in d:
         raw = d["polygon"]
         if not isinstance(raw, list):
@@ -340,14 +413,17 @@ def read_geojson_obstacles(path: str | Path, types: Mapping[str, ObstacleType] |
     """
     p = Path(path)
     ctx = _Ctx(str(p))
+    raw = read_input(p, "GeoJSON file", error=ScenarioError)
     try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ctx.fail("", "GeoJSON file not found") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ctx.fail("", f"cannot read file ({e})") from None
+        data = json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ctx.fail("", "not a UTF-8 text file (GeoJSON is JSON)") from None
     except json.JSONDecodeError as e:
         raise ctx.fail("", f"not valid JSON (line {e.lineno}: {e.msg})") from None
+    except RecursionError:
+        raise ctx.fail("", "JSON nested too deeply") from None
+    except ValueError as e:  # e.g. an integer with more digits than Python converts
+        raise ctx.fail("", f"not usable JSON ({_short(str(e))})") from None
     if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
         raise ctx.fail("", "expected a GeoJSON FeatureCollection")
     feats = data.get("features")
@@ -363,8 +439,9 @@ def read_geojson_obstacles(path: str | Path, types: Mapping[str, ObstacleType] |
         if not isinstance(props, dict):
             raise ctx.fail(f"{where}.properties", "must be an object")
         tname = props.get("type")
-        if tname not in known:
-            raise ctx.fail(f"{where}.properties.type", f"unknown obstacle type {tname!r}; known: {sorted(known)}")
+        if not isinstance(tname, str) or tname not in known:
+            raise ctx.fail(f"{where}.properties.type",
+                           f"unknown obstacle type {_short(tname)}; known: {_short(sorted(known))}")
         geom = f.get("geometry")
         if not isinstance(geom, dict) or geom.get("type") not in ("Polygon", "MultiPolygon"):
             raise ctx.fail(f"{where}.geometry", "must be a Polygon or MultiPolygon")
@@ -373,6 +450,9 @@ def read_geojson_obstacles(path: str | Path, types: Mapping[str, ObstacleType] |
         if not isinstance(parts, list):
             raise ctx.fail(f"{where}.geometry.coordinates", "must be a list")
         base_id = props.get("id")
+        if base_id is not None and (isinstance(base_id, bool) or not isinstance(base_id, (str, int))
+                                    or base_id == ""):
+            raise ctx.fail(f"{where}.properties.id", f"must be a non-empty string or an integer, got {_short(base_id)}")
         for k, rings in enumerate(parts):
             pw = f"{where}.geometry" + (f".coordinates[{k}]" if geom["type"] == "MultiPolygon" else "")
             if not isinstance(rings, list) or not rings:
@@ -399,30 +479,38 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
         With a message naming ``source`` and the offending item.
     """
     ctx = _Ctx(source)
+    if not isinstance(data, Mapping):
+        raise ctx.fail("", f"a scenario is a table of keys, got {type(data).__name__}")
     known = {"name", "description", "resolution", "footprint_radius", "bounds", "start", "goal",
              "types", "obstacles", "vegetation_geojson"}
     unknown = set(data) - known
     if unknown:
-        raise ctx.fail("", f"unknown top-level keys {sorted(unknown)}")
+        raise ctx.fail("", f"unknown top-level keys {_short(sorted(unknown))}")
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
-        raise ctx.fail("name", f"must be a non-empty string, got {name!r}")
+        raise ctx.fail("name", f"must be a non-empty string, got {_short(name)}")
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise ctx.fail("description", "must be a string")
     b = ctx.table(data, "bounds")
-    bounds = tuple(ctx.number(b, k, "bounds") for k in ("xmin", "ymin", "xmax", "ymax"))
+    ctx.keys(b, {"xmin", "ymin", "xmax", "ymax"}, "bounds")
+    bounds = tuple(ctx.coordinate(b, k, "bounds") for k in ("xmin", "ymin", "xmax", "ymax"))
     if not (bounds[2] > bounds[0] and bounds[3] > bounds[1]):
         raise ctx.fail("bounds", f"needs xmax > xmin and ymax > ymin, got {bounds}")
+    width, height = bounds[2] - bounds[0], bounds[3] - bounds[1]
     res = ctx.number(data, "resolution", "")
-    if res <= 0:
-        raise ctx.fail("resolution", f"must be > 0 metres, got {res}")
-    cells = ((bounds[2] - bounds[0]) / res) * ((bounds[3] - bounds[1]) / res)
-    if cells > 5e7:
-        raise ctx.fail("resolution", f"{res} m gives {cells:.3g} cells; use a coarser resolution")
+    if not MIN_RESOLUTION_M <= res <= min(width, height):
+        raise ctx.fail("resolution", f"must be between {MIN_RESOLUTION_M:g} m and the map's smaller side "
+                                     f"({min(width, height):g} m), got {res!r}")
+    cells = (width / res) * (height / res)
+    if cells > MAX_CELLS:
+        raise ctx.fail("resolution", f"{res} m gives {cells:.3g} cells (at most {MAX_CELLS:.3g}); "
+                                     "use a coarser resolution")
     radius = ctx.number(data, "footprint_radius", "", HUSKY_HALF_WIDTH)
-    if radius < 0:
-        raise ctx.fail("footprint_radius", f"must be >= 0 metres, got {radius}")
+    diagonal = math.hypot(width, height)
+    if not 0 <= radius <= diagonal:
+        raise ctx.fail("footprint_radius", f"must be between 0 and the map's diagonal ({diagonal:.6g} m), "
+                                           f"got {radius!r}")
     start = _pose(ctx, data, "start")
     goal = _pose(ctx, data, "goal")
     raw_types = ctx.table(data, "types")
@@ -435,7 +523,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
     obstacles = [_obstacle(ctx, i, d, types) for i, d in enumerate(raw_obs)]
     if "vegetation_geojson" in data:
         g = data["vegetation_geojson"]
-        if not isinstance(g, str):
+        if not isinstance(g, str) or not g:
             raise ctx.fail("vegetation_geojson", "must be a file path")
         gp = Path(g)
         if not gp.is_absolute() and base_dir is not None:
@@ -444,7 +532,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
     seen: dict[str, int] = {}
     for i, o in enumerate(obstacles):
         if o.id in seen:
-            raise ctx.fail(f"obstacles[{i}]", f"duplicate id {o.id!r} (also obstacles[{seen[o.id]}])")
+            raise ctx.fail(f"obstacles[{i}]", f"duplicate id {_short(o.id)} (also obstacles[{seen[o.id]}])")
         seen[o.id] = i
     for key, pose in (("start", start), ("goal", goal)):
         if not (bounds[0] <= pose.x < bounds[2] and bounds[1] <= pose.y < bounds[3]):
@@ -452,7 +540,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
         pt = shapely.Point(pose.x, pose.y)
         for o in obstacles:
             if types[o.type].solid and o.polygon.intersects(pt):
-                raise ctx.fail(key, f"({pose.x}, {pose.y}) is inside solid obstacle {o.id!r} ({o.type})")
+                raise ctx.fail(key, f"({pose.x}, {pose.y}) is inside solid obstacle {_short(o.id)} ({_key(o.type)})")
     return Scenario(name, bounds, res, start, goal, types, tuple(obstacles), radius, desc, source)  # type: ignore[arg-type]
 
 
@@ -493,16 +581,17 @@ def _load_file(p: Path, source: str) -> Scenario:
     if p.suffix.lower() in (".geojson", ".json"):
         raise ScenarioError(f"{source}: a scenario is a .toml file; GeoJSON vegetation goes into one with "
                             f"vegetation_geojson = \"{p.name}\" (it needs bounds, start, goal and types too)")
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError(f"{source}: scenario file not found") from None
-    except OSError as e:
-        raise ScenarioError(f"{source}: cannot read scenario file ({e.strerror})") from None
+    if "\0" in source:
+        raise ScenarioError(f"{source!r}: a scenario path cannot contain a NUL byte")
+    raw = read_input(p, "scenario file", error=ScenarioError)
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
         raise ScenarioError(f"{source}: not a UTF-8 text file") from None
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{source}: not valid TOML ({e})") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: TOML nested too deeply") from None
+    except ValueError as e:  # e.g. an integer with more digits than Python converts
+        raise ScenarioError(f"{source}: not usable TOML ({_short(str(e))})") from None
     return parse_scenario(data, source, p.parent)

@@ -3,11 +3,88 @@
 from __future__ import annotations
 
 import importlib
+import math
+import numbers
 import re
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-__all__ = ["PlannerSpec", "SimulatorSpec", "load_factory", "CAPABILITIES"]
+__all__ = ["PlannerSpec", "SimulatorSpec", "load_factory", "CAPABILITIES", "parse_bool", "check_seed",
+           "check_time_limit", "check_heuristic_weight", "MAX_SEED", "MAX_TIME_LIMIT_S", "MAX_HEURISTIC_WEIGHT"]
+
+MAX_SEED = 2**64 - 1
+"""Largest ``seed`` option (an unsigned 64-bit seed, as OMPL and numpy take)."""
+MAX_TIME_LIMIT_S = 1e6
+"""Largest ``time_limit`` option, seconds (11.6 days; far below what OS timers overflow at)."""
+
+_TRUE = frozenset({"true", "yes", "1"})
+_FALSE = frozenset({"false", "no", "0"})
+
+
+def parse_bool(value: Any, name: str = "option") -> bool:
+    """A boolean option, strictly: ``True``/``False`` (numpy's too), the integers 1 and 0, or the
+    strings ``true/false/yes/no/1/0`` (any case). Anything else raises ``ValueError`` naming ``name``.
+
+    Examples
+    --------
+    >>> parse_bool("no"), parse_bool("TRUE"), parse_bool(1)
+    (False, True, True)
+    """
+    if isinstance(value, bool) or (type(value).__module__ == "numpy" and type(value).__name__ in ("bool", "bool_")):
+        return bool(value)
+    if isinstance(value, numbers.Integral) and value in (0, 1):
+        return bool(value)
+    if isinstance(value, str):
+        v = value.strip().lower()
+        if v in _TRUE:
+            return True
+        if v in _FALSE:
+            return False
+    raise ValueError(f"{name} must be true or false (true/false/yes/no/1/0), got {_short(value)}")
+
+
+def check_seed(value: Any, name: str = "seed") -> int:
+    """A seed option: an integer in ``[0, 2**64)``; anything else raises ``ValueError``."""
+    if isinstance(value, bool) or not hasattr(value, "__index__"):
+        raise ValueError(f"{name} must be an integer in [0, 2**64), got {_short(value)}")
+    v = int(value.__index__())
+    if not 0 <= v <= MAX_SEED:
+        raise ValueError(f"{name} must be an integer in [0, 2**64), got {_short(value)}")
+    return v
+
+
+def check_time_limit(value: Any, name: str = "time_limit") -> float:
+    """A time-limit option: a number of seconds in ``(0, MAX_TIME_LIMIT_S]``; else ``ValueError``."""
+    ok = not isinstance(value, bool) and isinstance(value, numbers.Real)
+    try:
+        v = float(value) if ok else math.nan
+    except (OverflowError, TypeError, ValueError):
+        v = math.nan
+    if not 0.0 < v <= MAX_TIME_LIMIT_S:
+        raise ValueError(f"{name} must be a number of seconds in (0, {MAX_TIME_LIMIT_S:g}], got {_short(value)}")
+    return v
+
+
+MAX_HEURISTIC_WEIGHT = 1e6
+"""Largest ``heuristic_weight``: beyond it a weighted search is greedy anyway, and
+``g + w h`` must stay finite."""
+
+
+def check_heuristic_weight(value: Any, name: str = "heuristic_weight") -> float:
+    """A heuristic weight epsilon (``f = g + epsilon h``): a number in ``[1, MAX_HEURISTIC_WEIGHT]``."""
+    ok = not isinstance(value, bool) and isinstance(value, numbers.Real)
+    try:
+        v = float(value) if ok else math.nan
+    except (OverflowError, TypeError, ValueError):
+        v = math.nan
+    if not 1.0 <= v <= MAX_HEURISTIC_WEIGHT:
+        raise ValueError(f"{name} must be a number in [1, {MAX_HEURISTIC_WEIGHT:g}], got {_short(value)}")
+    return v
+
+
+def _short(v: Any) -> str:
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
 
 CAPABILITIES = frozenset({"grid", "incremental", "anytime", "se2", "seeded", "optimal"})
 """Known capability tags. ``grid``: searches the cell graph; ``incremental``: repairs after cost

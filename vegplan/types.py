@@ -34,21 +34,35 @@ class Pose:
         return (self.x, self.y)
 
 
+def _short(v: object) -> str:
+    r = repr(v) if not isinstance(v, np.ndarray) or v.size <= 6 else f"array of shape {v.shape}"
+    return r if len(r) <= 80 else r[:77] + "..."
+
+
 def as_pose(value: Pose | Sequence[float], what: str = "pose") -> Pose:
     """Turn ``(x, y)`` or ``(x, y, yaw)`` (metres, rad) into a :class:`Pose`.
 
     Raises
     ------
     ValueError
-        If the value has the wrong length or is not finite.
+        If the value has the wrong length, is not finite, or is not a sequence of numbers (a
+        string such as ``"12"`` is not a pose).
     """
     if isinstance(value, Pose):
         p = value
     else:
+        if isinstance(value, (str, bytes, bytearray, Mapping)) or not hasattr(value, "__len__"):
+            raise ValueError(f"{what} must be (x, y) or (x, y, yaw) in metres, got {_short(value)}")
         try:
-            vals = [float(v) for v in value]
-        except (TypeError, ValueError):
-            raise ValueError(f"{what} must be (x, y) or (x, y, yaw) in metres, got {value!r}") from None
+            if len(value) not in (2, 3):
+                raise ValueError
+            vals = []
+            for v in value:
+                if isinstance(v, (str, bytes, bool, np.bool_)):
+                    raise TypeError
+                vals.append(float(v))
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"{what} must be (x, y) or (x, y, yaw) in metres, got {_short(value)}") from None
         if len(vals) not in (2, 3):
             raise ValueError(f"{what} must be (x, y) or (x, y, yaw) in metres, got {value!r}")
         p = Pose(*vals)

@@ -13,6 +13,7 @@ from numba import njit
 from vegplan.costs import GridCostField
 from vegplan.planner import polyline_length, resolve_endpoints
 from vegplan.plugins._gridkernels import INF, SQRT2, octile
+from vegplan.specs import check_heuristic_weight
 from vegplan.types import PlanResult, PlanStatus, Pose
 
 __all__ = ["AStarPlanner", "astar_search"]
@@ -245,7 +246,7 @@ class AStarPlanner:
     Parameters
     ----------
     heuristic_weight : float
-        epsilon in ``f = g + epsilon * h`` (>= 1). 1 is optimal; larger expands fewer cells and
+        epsilon in ``f = g + epsilon * h``, in [1, 1e6] (bounded so that keys stay finite). 1 is optimal; larger expands fewer cells and
         returns a cost at most epsilon times the optimum.
 
     Notes
@@ -270,9 +271,7 @@ class AStarPlanner:
     name = "astar"
 
     def __init__(self, heuristic_weight: float = 1.0) -> None:
-        w = float(heuristic_weight)
-        if not math.isfinite(w) or w < 1.0:
-            raise ValueError(f"heuristic_weight must be a finite number >= 1, got {heuristic_weight!r}")
+        w = check_heuristic_weight(heuristic_weight)
         self.heuristic_weight = w
         self._work: _Work | None = None
 

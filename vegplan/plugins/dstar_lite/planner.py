@@ -30,6 +30,7 @@ from numba import njit
 from vegplan.costs import ChangeCursor, GridCostField
 from vegplan.planner import polyline_length, resolve_endpoints
 from vegplan.plugins._gridkernels import DC, DR, INF, neighbours, octile, pop, push, rekey, remove
+from vegplan.specs import check_heuristic_weight, parse_bool
 from vegplan.types import PlanResult, PlanStatus, Pose
 
 __all__ = ["DStarLitePlanner"]
@@ -297,7 +298,7 @@ class DStarLitePlanner:
     Parameters
     ----------
     heuristic_weight : float
-        epsilon >= 1 on the octile heuristic; 1 is optimal.
+        epsilon in [1, 1e6] on the octile heuristic; 1 is optimal.
     restart_fraction : float or "auto"
         When to search afresh instead of repairing after the field changed. ``"auto"`` (default):
         repair while the changed cells times :data:`REPAIR_EXPANSIONS_PER_CHANGED_CELL` stay
@@ -307,7 +308,7 @@ class DStarLitePlanner:
         ``[0, 1]``: repair when at most that fraction of the grid's cells changed (``1``: always
         repair, ``0``: always start over).
     settle_all : bool
-        After the first search for a goal, keep expanding until every reachable cell is settled
+        (``true/false/yes/no/1/0``.) After the first search for a goal, keep expanding until every reachable cell is settled
         (default True). That search then costs the whole map (about 1.5x a goal-directed one on
         open maps, more on large ones), and a later repair after a cost *increase* on the way
         about a fifth: when the start's cost rises, a search stopped at the start must sweep the
@@ -347,9 +348,7 @@ class DStarLitePlanner:
 
     def __init__(self, heuristic_weight: float = 1.0, restart_fraction: float | str = "auto",
                  settle_all: bool = True) -> None:
-        w = float(heuristic_weight)
-        if not math.isfinite(w) or w < 1.0:
-            raise ValueError(f"heuristic_weight must be a finite number >= 1, got {heuristic_weight!r}")
+        w = check_heuristic_weight(heuristic_weight)
         rf: float | None
         if restart_fraction is None or restart_fraction == "auto":
             rf = None
@@ -361,10 +360,9 @@ class DStarLitePlanner:
             except (TypeError, ValueError):
                 raise ValueError(f"restart_fraction must be 'auto' or a number in [0, 1], "
                                  f"got {restart_fraction!r}") from None
-            if not 0.0 <= rf <= 1.0:
+            if not 0.0 <= rf <= 1.0:  # NaN too
                 raise ValueError(f"restart_fraction must be 'auto' or a number in [0, 1], got {restart_fraction!r}")
-        if not isinstance(settle_all, (bool, np.bool_)):
-            raise ValueError(f"settle_all must be true or false, got {settle_all!r}")
+        settle_all = parse_bool(settle_all, "settle_all")
         self.heuristic_weight = w
         self.restart_fraction = "auto" if rf is None else rf
         self._rf = rf
