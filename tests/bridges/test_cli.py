@@ -1,0 +1,58 @@
+"""``vegplan export``: the costmap it writes, and user mistakes (exit 2, one line, no output)."""
+
+import numpy as np
+import pytest
+
+from vegplan import load_scenario
+from vegplan.beliefs import Belief, BeliefDB, InstanceCosts
+from vegplan.bridges.cli import main
+from vegplan.bridges.nav2 import read_nav2_map
+from vegplan.costmap import costmap_for
+
+
+def test_export_writes_the_costmap_vegplan_plan_starts_from(tmp_path, capsys):
+    out = tmp_path / "maps" / "field"
+    assert main(["export", "field", "--format", "nav2", "-o", str(out), "--seed", "3"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["map.pgm", "map.yaml"]
+    assert "map.yaml" in capsys.readouterr().out
+    s = load_scenario("field")
+    state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), np.random.default_rng(3))
+    want = costmap_for(s, state).field.costs
+    got = read_nav2_map(out / "map.yaml").costs
+    np.testing.assert_array_equal(got >= 254, want >= 254)
+    assert np.all(np.abs(got - want)[want < 254] < 2.54)
+    # another seed draws other costs
+    assert main(["export", "field", "-o", str(tmp_path / "b"), "--seed", "4"]) == 0
+    assert not np.array_equal(read_nav2_map(tmp_path / "b" / "map.yaml").costs, got)
+
+
+def test_export_with_learned_beliefs_and_means(tmp_path):
+    s = load_scenario("boxed_in")
+    db = tmp_path / "beliefs.json"
+    BeliefDB({"grass": Belief(200.0, 1e-6)}).save(db)
+    assert main(["export", "boxed_in", "-o", str(tmp_path), "--beliefs", str(db), "--mean", "--name", "grass"]) == 0
+    got = read_nav2_map(tmp_path / "grass.yaml").costs
+    covered = costmap_for(s, np.full(len(s.obstacles), 1.0)).field.costs > 0
+    np.testing.assert_array_equal(np.unique(got[covered]), [np.floor(np.ceil(200 / 2.54) * 2.54)])
+    assert np.all(got[~covered] == 0)
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["export", "no_such_scenario", "-o", "{d}/out"], "no built-in scenario"),
+    (["export", "field", "-o", "{d}/out", "--beliefs", "{d}/missing.json"], "missing.json"),
+    (["export", "field", "-o", "{d}/afile"], "not a folder"),
+    (["export", "field", "-o", "{d}/out", "--name", "../x"], "--name"),
+])
+def test_user_mistakes_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, argv, match):
+    (tmp_path / "afile").write_text("x")
+    argv = [a.format(d=tmp_path) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("vegplan: error: ") and err.count("\n") == 1 and match in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_unknown_format_is_an_argparse_error(tmp_path):
+    with pytest.raises(SystemExit) as e:
+        main(["export", "field", "--format", "geotiff", "-o", str(tmp_path)])
+    assert e.value.code == 2

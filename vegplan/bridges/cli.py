@@ -1,0 +1,106 @@
+"""The ``vegplan export`` command: a scenario's costmap as a Nav2 ``map_server`` map.
+
+``vegplan export SCENARIO --format nav2 -o DIR [--beliefs FILE] [--seed N] [--mean] [--name NAME]``
+writes ``DIR/NAME.pgm`` and ``DIR/NAME.yaml`` (see :mod:`vegplan.bridges.nav2`).
+
+The costmap exported is the one ``vegplan plan SCENARIO --seed N [--beliefs FILE]`` plans on
+and a mission starts from: each obstacle's cost drawn from its type's belief with the seed
+(numpy ``default_rng(N)``, as ``vegplan plan`` draws), the beliefs being the scenario's priors,
+or those of ``--beliefs FILE`` (learned by ``vegplan run --beliefs FILE``; types it lacks take
+the priors). With ``--mean`` every obstacle takes its type's belief mean instead (the expected
+costmap, no draw). A scenario's static map, when it has one, lies under the obstacles.
+
+Exit status 0, or 2 on a user error (one line on stderr). ``add_parsers`` adds the subcommand to
+vegplan's parser; :func:`main` runs it alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from ..errors import VegplanError
+from . import BridgeError
+
+__all__ = ["add_parsers", "cmd_export", "main"]
+
+log = logging.getLogger(__name__)
+
+FORMATS = ("nav2",)
+
+
+def add_parsers(subparsers: Any) -> None:
+    """Add ``export`` to an ``argparse`` subparsers object (``parser.add_subparsers()``)."""
+    ex = subparsers.add_parser("export", help="write a scenario's costmap for other tools (a Nav2 map)",
+                               description="Write a scenario's costmap as a Nav2 map_server map (PGM + YAML).")
+    ex.add_argument("scenario", help="a built-in scenario name or a scenario .toml file")
+    ex.add_argument("--format", choices=FORMATS, default="nav2", help="output format (default nav2)")
+    ex.add_argument("-o", "--output", metavar="DIR", required=True,
+                    help="output folder (created if missing); writes NAME.pgm and NAME.yaml")
+    ex.add_argument("--name", default="map", help="file stem of the map (default map)")
+    ex.add_argument("--beliefs", metavar="FILE",
+                    help="a belief database (JSON) to draw the costs from instead of the priors")
+    ex.add_argument("--seed", type=int, default=0, help="seed of the cost draws (default 0, as vegplan plan)")
+    ex.add_argument("--mean", action="store_true", help="every obstacle at its type's belief mean (no draw)")
+    ex.set_defaults(func=cmd_export)
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Run ``vegplan export`` for parsed arguments; returns the exit status."""
+    from ..beliefs import BeliefDB, InstanceCosts
+    from ..costmap import costmap_for
+    from ..scenario import load_scenario
+    from .nav2 import write_nav2_map
+
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise BridgeError(f"-o {args.output}: exists and is not a folder")
+    name = str(args.name)
+    if not name or "/" in name or name.startswith("."):
+        raise BridgeError(f"--name {name!r}: must be a plain file stem such as 'map'")
+    if args.seed < 0:
+        raise BridgeError(f"--seed {args.seed}: must be >= 0")
+    scenario = load_scenario(args.scenario)
+    beliefs = scenario.prior_beliefs()
+    if args.beliefs:
+        beliefs = beliefs.merged(BeliefDB.load(args.beliefs))
+    types = scenario.obstacle_types()
+    if args.mean:
+        costs = np.array([min(max(beliefs[t].mean, 0.0), 254.0) for t in types], dtype=float)
+    else:
+        costs = InstanceCosts.draw(beliefs, types, np.random.default_rng(args.seed)).costs
+    cm = costmap_for(scenario, costs)
+    if not out.exists():
+        out.mkdir(parents=True)
+    files = write_nav2_map(cm.field, out, name)
+    sys.stdout.write(f"map      {files.yaml}\nimage    {files.image}\n"
+                     f"size     {cm.field.shape[1]} x {cm.field.shape[0]} cells at {cm.field.resolution} m\n"
+                     f"costs    {'belief means' if args.mean else f'drawn with seed {args.seed}'} from "
+                     f"{args.beliefs or 'the priors'}\n")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``vegplan``'s parser with only the bridge commands: for tests, until ``vegplan.cli``
+    calls :func:`add_parsers`."""
+    parser = argparse.ArgumentParser(prog="vegplan")
+    sub = parser.add_subparsers(dest="command", required=True)
+    add_parsers(sub)
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except VegplanError as e:
+        sys.stderr.write(f"vegplan: error: {e}\n")
+        return 2
+    except OSError as e:
+        sys.stderr.write(f"vegplan: error: {e.filename or ''}: {e.strerror or e}\n")
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
