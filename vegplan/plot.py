@@ -17,6 +17,45 @@ __all__ = ["plot_plan", "plot_mission"]
 
 _FALLBACK = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
 
+NATURAL_COLOURS: dict[str, str] = {
+    "grass": "#9ccc65",  # light green
+    "bush": "#558b2f",   # olive green
+    "tree": "#1b5e20",   # dark green
+    "rock": "#8d8d8d",   # grey
+    "hedge": "#33691e",  # deep green
+    "reed": "#c5b358",   # straw
+    "crop": "#e0b74c",   # ripe wheat
+    "mud": "#6d4c41",    # brown
+    "water": "#1e88e5",  # blue
+    "wall": "#424242",   # dark grey
+}
+"""Default colours of obstacle types named in the common way (a scenario's ``color`` wins)."""
+
+_SYNONYMS = {"shrub": "bush", "scrub": "bush", "trunk": "tree", "forest": "tree", "wood": "tree",
+             "stone": "rock", "boulder": "rock", "pond": "water", "lake": "water", "puddle": "water",
+             "river": "water", "stream": "water", "wheat": "crop", "corn": "crop", "maize": "crop",
+             "field": "crop", "rush": "reed", "sedge": "reed", "bog": "mud", "marsh": "mud",
+             "building": "wall", "fence": "wall", "lawn": "grass", "meadow": "grass"}
+
+
+def natural_colour(name: str) -> str | None:
+    """The natural colour of an obstacle type's name, or None: the name's words are tried from
+    the last (``tall_grass`` is grass, ``hedges`` a hedge, ``Shrubs`` a bush).
+
+    Examples
+    --------
+    >>> natural_colour("tall_grass") == NATURAL_COLOURS["grass"], natural_colour("gizmo")
+    (True, None)
+    """
+    import re
+
+    for word in reversed(re.findall(r"[a-z]+", name.lower())):
+        for w in (word, word[:-1] if word.endswith("s") else "", word[:-2] if word.endswith("es") else ""):
+            key = _SYNONYMS.get(w, w)
+            if key in NATURAL_COLOURS:
+                return NATURAL_COLOURS[key]
+    return None
+
 
 def plot_plan(path_file: str | os.PathLike[str], scenario: Scenario, field: GridCostField,
               paths: Sequence[tuple[str, np.ndarray]] = (), title: str = "",
@@ -46,9 +85,7 @@ def plot_plan(path_file: str | os.PathLike[str], scenario: Scenario, field: Grid
     im = ax.imshow(field.costs, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="Greys",
                    vmin=0, vmax=254, interpolation="nearest")
     fig.colorbar(im, ax=ax, fraction=0.03, pad=0.02, label="cost (costmap units)")
-    colours = {}
-    for i, (name, t) in enumerate(scenario.types.items()):
-        colours[name] = t.color or _FALLBACK[i % len(_FALLBACK)]
+    colours = _type_colours(scenario)
     shown: set[str] = set()
     for o in scenario.obstacles:
         label = o.type if o.type not in shown else None
@@ -171,4 +208,16 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
 
 
 def _type_colours(scenario: Scenario) -> dict[str, str]:
-    return {name: t.color or _FALLBACK[i % len(_FALLBACK)] for i, (name, t) in enumerate(scenario.types.items())}
+    """Each type's colour: the scenario's, else the natural one of its name, else the next of a
+    fallback palette (skipping colours already taken)."""
+    out: dict[str, str] = {}
+    spare = iter(_FALLBACK * (1 + len(scenario.types) // len(_FALLBACK)))
+    for name, t in scenario.types.items():
+        out[name] = t.color or natural_colour(name) or ""
+    taken = set(out.values())
+    for name, c in out.items():
+        if not c:
+            c = next((f for f in spare if f not in taken), _FALLBACK[0])
+            out[name] = c
+            taken.add(c)
+    return out
