@@ -107,10 +107,10 @@ class StaticLayer:
         every obstacle.
         """
         rows, cols = int(shape[0]), int(shape[1])
-        out = np.zeros(rows * cols)
+        flat = np.zeros(rows * cols)
         _paint_pixels(self.costs, self.resolution, self.origin[0], self.origin[1], rows, cols, float(resolution),
-                      float(origin[0]), float(origin[1]), float(radius), out)
-        out = out.reshape(rows, cols)
+                      float(origin[0]), float(origin[1]), float(radius), flat)
+        out = flat.reshape(rows, cols)
         if self.outside_cost > 0:
             xmin, ymin, xmax, ymax = self.bounds
             cx = origin[0] + (np.arange(cols) + 0.5) * resolution
