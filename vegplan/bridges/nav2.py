@@ -18,11 +18,12 @@ The arithmetic, from Nav2's ``map_io`` (``loadMapFromFile``) and ``StaticLayer::
    ``occ < free_thresh``, else ``rint((occ - free_thresh) / (occupied_thresh - free_thresh) *
    100)``. :func:`pixel_from_occupancy` picks, for every ``o``, the pixel that this decodes to
    exactly ``o`` (255 for 0, 0 for 100; the 115 grey levels between the thresholds carry 1..99);
-3. a costmap static layer with ``trinary_costmap: false`` then gives ``254`` for ``o >= 100``
-   (``lethal_cost_threshold``, default 100) and ``floor(o / 100 * 254)`` below: vegetation of
-   cost ``c`` comes back as a cost in ``[c - 1, c + 2.54)`` (251 at most), lethal cells as 254.
-   With the static layer's default ``trinary_costmap: true`` vegetation reads as free, so set it
-   false. A reader in trinary mode still sees the walls black (occupied), open ground white
+3. a costmap static layer, on a costmap with ``trinary_costmap: false``, then gives ``254`` for
+   ``o >= 100`` (``lethal_cost_threshold``, default 100) and ``floor(o / 100 * 254)`` below:
+   vegetation of cost ``c`` comes back as a cost in ``[c - 1, c + 2.54)`` (251 at most), lethal
+   cells as 254. ``trinary_costmap`` is a parameter of the costmap node (for example
+   ``global_costmap.global_costmap.ros__parameters.trinary_costmap``), true by default, which
+   makes vegetation free: set it false. A reader in trinary mode still sees the walls black (occupied), open ground white
    (free) and vegetation grey (unknown: ``track_unknown_space``).
 
 PGM has no alpha channel, so an exported map has no unknown cells (vegplan has none).
