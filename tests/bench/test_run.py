@@ -27,6 +27,8 @@ BAD_PLANNERS = textwrap.dedent('''
     class Segfault:
         name = "segfault"
         def plan(self, field, start, goal):
+            import faulthandler
+            faulthandler.disable()  # pytest's would print the stack of this deliberate crash
             os.kill(os.getpid(), signal.SIGSEGV)
 
     class Raiser:

@@ -1,0 +1,49 @@
+"""Scale out: the same sweep on local worker processes and on a Dask LocalCluster (2 workers)
+gives the same records."""
+
+import json
+
+import pytest
+
+from conftest import run_cmd
+from vegplan.bench import ResultStore
+from vegplan.bench.cli import main
+
+distributed = pytest.importorskip("distributed")
+
+SWEEP = ["boxed_in", "field", "--planners", "astar,rrt=ompl_rrtstar", "-o", "rrt.iterations=300", "--seeds", "2",
+         "-q", "--no-plot"]
+
+
+def _outcomes(folder):
+    with ResultStore(folder) as st:
+        return {r.key: (r.status, r.cost, r.expansions, r.length_m) for r in st.records()}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=50) as c:
+        yield c
+
+
+def test_a_local_cluster_runs_the_sweep_as_local_processes_do(tmp_path, cluster, capsys):
+    assert main(["bench", *SWEEP, "--out", str(tmp_path / "dask"), "--cluster", cluster.scheduler_address,
+                 "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)["sweep"]
+    assert info["executor"].startswith("dask tcp://") and info["executed"] == 8 and info["failed"] == 0
+    local = run_cmd("bench", *SWEEP, "--out", str(tmp_path / "local"), "--jobs", "2")
+    assert local.returncode == 0, local.stderr
+    a, b = _outcomes(tmp_path / "dask"), _outcomes(tmp_path / "local")
+    assert a == b  # seeded RRT* with iterations and the grid planners are deterministic
+    assert {k.label for k in a} == {"astar", "rrt"} and all(v[0] == "ok" for v in a.values())
+    # the cluster's workers ran the runs (their forked children report their own pids)
+    with ResultStore(tmp_path / "dask") as st:
+        assert len({r.pid for r in st.records()}) == 8
+
+
+def test_an_unreachable_scheduler_is_a_user_error(tmp_path):
+    out = run_cmd("bench", "boxed_in", "--out", str(tmp_path / "x"), "--cluster", "tcp://127.0.0.1:9",
+                  "--cluster-timeout", "2")
+    assert out.returncode == 2 and "cannot reach the scheduler" in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1, out.stderr
