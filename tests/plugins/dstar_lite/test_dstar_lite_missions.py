@@ -93,5 +93,6 @@ def test_restart_fraction_validated(bad):
 
 
 def test_settle_all_must_be_a_boolean():
+    assert DStarLitePlanner(settle_all="no").settle_all is False
     with pytest.raises(ValueError, match="settle_all"):
-        DStarLitePlanner(settle_all="no")
+        DStarLitePlanner(settle_all="sometimes")
