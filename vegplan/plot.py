@@ -57,6 +57,25 @@ def natural_colour(name: str) -> str | None:
     return None
 
 
+def _draw_costmap(fig: Any, ax: Any, scenario: Scenario, field: GridCostField, label: str,
+                  alpha: float) -> dict[str, str]:
+    """The costmap in grey with its colour bar, and the obstacles coloured by type (one legend entry
+    per type); returns the colours by type."""
+    from matplotlib.patches import Polygon as MplPolygon
+
+    xmin, ymin, xmax, ymax = field.bounds
+    im = ax.imshow(field.costs, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="Greys",
+                   vmin=0, vmax=254, interpolation="nearest")
+    fig.colorbar(im, ax=ax, fraction=0.03, pad=0.02, label=label)
+    colours = _type_colours(scenario)
+    shown: set[str] = set()
+    for o in scenario.obstacles:
+        ax.add_patch(MplPolygon(np.asarray(o.vertices), closed=True, facecolor=colours[o.type], alpha=alpha,
+                                edgecolor=colours[o.type], lw=0.8, label=o.type if o.type not in shown else None))
+        shown.add(o.type)
+    return colours
+
+
 def plot_plan(path_file: str | os.PathLike[str], scenario: Scenario, field: GridCostField,
               paths: Sequence[tuple[str, np.ndarray]] = (), title: str = "",
               trajectory: np.ndarray | None = None, contacts: np.ndarray | None = None) -> None:
@@ -78,20 +97,10 @@ def plot_plan(path_file: str | os.PathLike[str], scenario: Scenario, field: Grid
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Polygon as MplPolygon
 
     xmin, ymin, xmax, ymax = field.bounds
     fig, ax = plt.subplots(figsize=(9, min(9 * (ymax - ymin) / (xmax - xmin), 27.0) + 0.8), dpi=110)  # <= 9 x 28 in
-    im = ax.imshow(field.costs, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="Greys",
-                   vmin=0, vmax=254, interpolation="nearest")
-    fig.colorbar(im, ax=ax, fraction=0.03, pad=0.02, label="cost (costmap units)")
-    colours = _type_colours(scenario)
-    shown: set[str] = set()
-    for o in scenario.obstacles:
-        label = o.type if o.type not in shown else None
-        shown.add(o.type)
-        ax.add_patch(MplPolygon(np.asarray(o.vertices), closed=True, facecolor=colours[o.type], alpha=0.45,
-                                edgecolor=colours[o.type], lw=0.8, label=label))
+    _draw_costmap(fig, ax, scenario, field, "cost (costmap units)", alpha=0.45)
     styles = ["-", "--", ":", "-."]
     for k, (label, p) in enumerate(paths):
         p = np.asarray(p)
@@ -135,7 +144,6 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
-    from matplotlib.patches import Polygon as MplPolygon
 
     xmin, ymin, xmax, ymax = field.bounds
     types = [t for t in scenario.types if t in report.belief_history]
@@ -144,16 +152,7 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
     fig = plt.figure(figsize=(13, min(max(map_h + 1.2, 2.2 * max(1, len(types)) + 0.8), 40.0)), dpi=100)
     grid = fig.add_gridspec(max(1, len(types)), 2, width_ratios=[2.3, 1], wspace=0.25, hspace=0.5)
     ax = fig.add_subplot(grid[:, 0])
-    im = ax.imshow(field.costs, origin="lower", extent=(xmin, xmax, ymin, ymax), cmap="Greys",
-                   vmin=0, vmax=254, interpolation="nearest")
-    fig.colorbar(im, ax=ax, fraction=0.03, pad=0.02, label="cost at the end (costmap units)")
-    colours = _type_colours(scenario)
-    shown: set[str] = set()
-    for o in scenario.obstacles:
-        label = o.type if o.type not in shown else None
-        shown.add(o.type)
-        ax.add_patch(MplPolygon(np.asarray(o.vertices), closed=True, facecolor=colours[o.type], alpha=0.35,
-                                edgecolor=colours[o.type], lw=0.8, label=label))
+    colours = _draw_costmap(fig, ax, scenario, field, "cost at the end (costmap units)", alpha=0.35)
     for k, p in enumerate(report.plans):
         p = np.asarray(p)
         if len(p):
