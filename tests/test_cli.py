@@ -109,3 +109,17 @@ def test_seed_reaches_seeded_planners(capsys):
     a = json.loads(run(capsys, *args)[1])
     b = json.loads(run(capsys, *args)[1])
     assert a["status"] == "exact" and a["path"] == b["path"]
+
+
+def test_export_and_record_are_vegplan_commands(capsys, tmp_path):
+    """The bridges are wired into the one command line: export writes a Nav2 map, run --record an MCAP
+    file; their mistakes are one line, exit 2."""
+    code, out, _ = run(capsys, "export", "field", "-o", str(tmp_path / "maps"))
+    assert code == 0 and (tmp_path / "maps" / "map.yaml").exists() and (tmp_path / "maps" / "map.pgm").exists()
+    rec = tmp_path / "run.mcap"
+    code, out, _ = run(capsys, "run", "--sim", "kinematic", "--no-plot", "-q", "--record", str(rec))
+    assert code == 0 and rec.read_bytes()[:8] == b"\x89MCAP0\r\n"
+    code, _, err = run(capsys, "export", "field", "-o", str(tmp_path / "m2"), "--seed", "-1", "--debug")
+    assert code == 2 and err.count("\n") == 1 and "--seed" in err
+    code, _, err = run(capsys, "run", "--sim", "kinematic", "--no-plot", "--record", str(tmp_path / "no" / "r.mcap"))
+    assert code == 2 and err.count("\n") == 1 and "does not exist" in err

@@ -284,12 +284,17 @@ def cmd_run(args: argparse.Namespace) -> int:
                                beliefs=beliefs, time_limit_s=args.time_limit)
     except ValueError as e:
         raise UsageError(str(e).replace("mission time_limit_s", "--time-limit").replace("mission seed", "--seed")) from None
+    events = iter_mission(config)
+    if args.record:
+        from .bridges.record import record_mission
+
+        events = record_mission(events, args.record)  # a bad path fails here, before the robot moves
     quiet = args.quiet or args.json
     if not quiet:
         _progress(f"vegplan run: {scenario.name} with {args.planner} on {args.sim} ({args.baseline}), seed {args.seed}")
     report = None
     final = None
-    for ev in iter_mission(config):
+    for ev in events:
         if isinstance(ev, Ended):
             report, final = ev.report, ev.costmap
         elif quiet:
@@ -416,11 +421,20 @@ def add_run_command(sub: Any) -> None:
     rn.add_argument("--plot", metavar="FILE.png", default="mission.png",
                     help="picture of the mission (default mission.png)")
     rn.add_argument("--no-plot", action="store_true", help="write no picture")
+    rn.add_argument("--record", metavar="FILE.mcap",
+                    help="record the mission as MCAP with ROS 2 messages (/map, /plan, /odom, /footprint, ...)")
     rn.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
 
 
+def add_export_command(sub: Any) -> None:
+    from .bridges.cli import add_parsers
+
+    add_parsers(sub)
+    _common(sub.choices["export"], top=False)
+
+
 COMMANDS: list[Callable[[Any], None]] = [add_plugins_command, add_scenarios_command, add_plan_command,
-                                         add_run_command]
+                                         add_run_command, add_export_command]
 """The functions adding each subcommand to the subparsers object, in ``--help`` order."""
 
 

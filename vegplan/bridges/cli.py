@@ -34,6 +34,12 @@ log = logging.getLogger(__name__)
 FORMATS = ("nav2",)
 
 
+def _seed(text: str) -> int:
+    from ..cli import _seed_arg  # one rule for every command's --seed
+
+    return _seed_arg(text)
+
+
 def add_parsers(subparsers: Any) -> None:
     """Add ``export`` to an ``argparse`` subparsers object (``parser.add_subparsers()``)."""
     ex = subparsers.add_parser("export", help="write a scenario's costmap for other tools (a Nav2 map)",
@@ -45,7 +51,8 @@ def add_parsers(subparsers: Any) -> None:
     ex.add_argument("--name", default="map", help="file stem of the map (default map)")
     ex.add_argument("--beliefs", metavar="FILE",
                     help="a belief database (JSON) to draw the costs from instead of the priors")
-    ex.add_argument("--seed", type=int, default=0, help="seed of the cost draws (default 0, as vegplan plan)")
+    ex.add_argument("--seed", type=_seed, default=0,
+                    help="seed of the cost draws (an integer in [0, 2**63), default 0, as vegplan plan)")
     ex.add_argument("--mean", action="store_true", help="every obstacle at its type's belief mean (no draw)")
     ex.set_defaults(func=cmd_export)
 
