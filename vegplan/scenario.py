@@ -11,7 +11,13 @@ TOML layout (every length in metres, every cost in costmap units)::
     description = "free text"
     resolution = 0.2
     footprint_radius = 0.335        # optional, default: half the Husky's width
-    vegetation_geojson = "veg.json" # optional, relative to this file
+    vegetation_geojson = "veg.json" # optional, relative to this file (metres, or see [frame])
+    vegetation_crs = "EPSG:4326"    # optional: the GeoJSON is in this CRS; needs [frame]
+    static_map = "map.yaml"         # optional: a Nav2 map under the vegetation (walls lethal), or
+                                    # [static_map] file = "map.yaml", unknown_cost = 100.0
+    [frame]                         # optional: project GIS vegetation (vegplan.bridges.gis)
+    kind = "local"                  # transverse Mercator about origin_lonlat, or "utm" with zone
+    origin_lonlat = [8.6, 47.4]
     [bounds]
     xmin = 0.0
     ymin = 0.0
@@ -54,7 +60,7 @@ import json
 import math
 import reprlib
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
@@ -188,6 +194,9 @@ class Scenario:
     footprint_radius: float = HUSKY_HALF_WIDTH
     description: str = ""
     source: str = "<memory>"
+    static_layer: Any = field(default=None, compare=False)
+    """A :class:`vegplan.costmap.StaticLayer` under the vegetation (walls and free ground from a Nav2
+    map: the scenario key ``static_map``), or None."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "types", MappingProxyType(dict(self.types)))
@@ -482,7 +491,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
     if not isinstance(data, Mapping):
         raise ctx.fail("", f"a scenario is a table of keys, got {type(data).__name__}")
     known = {"name", "description", "resolution", "footprint_radius", "bounds", "start", "goal",
-             "types", "obstacles", "vegetation_geojson"}
+             "types", "obstacles", "vegetation_geojson", "vegetation_crs", "frame", "static_map"}
     unknown = set(data) - known
     if unknown:
         raise ctx.fail("", f"unknown top-level keys {_short(sorted(unknown))}")
@@ -521,7 +530,22 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
     if not isinstance(raw_obs, list):
         raise ctx.fail("obstacles", "must be an array of tables ([[obstacles]])")
     obstacles = [_obstacle(ctx, i, d, types) for i, d in enumerate(raw_obs)]
-    if "vegetation_geojson" in data:
+    static = None
+    if "static_map" in data:  # a Nav2 map under the vegetation
+        from .bridges.nav2 import static_layer_from_toml
+
+        static = static_layer_from_toml(data["static_map"], base_dir, source)
+    projected = None
+    if "vegetation_crs" in data or "frame" in data:  # GIS vegetation, projected to metres
+        from .bridges.gis import frame_from_toml, vegetation_from_toml
+
+        frame_from_toml(data, source)  # validates (and needs vegetation_geojson)
+        projected = vegetation_from_toml(data, base_dir, source, types)
+    if projected is not None:
+        for p in projected:
+            verts = _check_polygon(ctx, f"vegetation_geojson: {p.id or p.type}", list(p.vertices))
+            obstacles.append(Obstacle(p.id or f"{p.type}-{len(obstacles)}", p.type, verts))
+    elif "vegetation_geojson" in data:
         g = data["vegetation_geojson"]
         if not isinstance(g, str) or not g:
             raise ctx.fail("vegetation_geojson", "must be a file path")
@@ -541,7 +565,8 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
         for o in obstacles:
             if types[o.type].solid and o.polygon.intersects(pt):
                 raise ctx.fail(key, f"({pose.x}, {pose.y}) is inside solid obstacle {_short(o.id)} ({_key(o.type)})")
-    return Scenario(name, bounds, res, start, goal, types, tuple(obstacles), radius, desc, source)  # type: ignore[arg-type]
+    return Scenario(name, bounds, res, start, goal, types, tuple(obstacles), radius, desc, source,  # type: ignore[arg-type]
+                    static)
 
 
 def _builtin_dir():
