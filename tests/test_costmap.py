@@ -204,3 +204,14 @@ def test_a_scenario_carrying_a_static_layer_uses_it():
     assert cm.static is layer
     np.testing.assert_array_equal(cm.static_costs, brute_force_static(layer, s))
     assert costmap_for(s, state).static_costs is None
+
+
+def test_changed_indices_must_be_integers_in_range():
+    import pytest
+
+    s = load_scenario("field")
+    state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), np.random.default_rng(2))
+    cm = costmap_for(s, state)
+    for bad in ([1.5], [True], [-1], [len(s.obstacles)]):
+        with pytest.raises(ValueError, match="changed obstacle indices"):
+            cm.update(state.costs, bad)

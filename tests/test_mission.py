@@ -171,3 +171,18 @@ def test_unreadable_belief_file_is_a_clear_error(capsys, tmp_path, content):
     code, out, err = cli(capsys, "run", "--sim", "kinematic", "--beliefs", str(p), "--no-plot")
     assert code == 2 and str(p) in err and err.count("\n") == 1
     assert p.read_bytes() == content  # nothing lost
+
+
+def test_a_planner_returning_no_result_is_a_plugin_error_naming_it(monkeypatch):
+    from vegplan.errors import PluginError
+    import vegplan.mission as mission
+
+    class Broken:
+        name = "astar"
+
+        def plan(self, field, start, goal):
+            return None
+
+    monkeypatch.setattr(mission, "make_planner", lambda name, **kw: Broken())
+    with pytest.raises(PluginError, match="planner 'astar' .*distribution 'vegplan'.*not a PlanResult"):
+        run_mission(kin())

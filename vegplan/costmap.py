@@ -409,8 +409,13 @@ class ScenarioCostmap:
                              "(use field.copy() for a field of your own)")
         new = self._check(obstacle_costs.costs if isinstance(obstacle_costs, InstanceCosts) else obstacle_costs)
         n = len(self.cells)
-        changed_idx = (np.nonzero(new != self._costs)[0] if changed is None
-                       else np.asarray(changed, dtype=np.int64).ravel())
+        if changed is None:
+            changed_idx = np.nonzero(new != self._costs)[0]
+        else:
+            raw = np.asarray(changed).ravel()
+            if raw.size and (raw.dtype == bool or not np.issubdtype(raw.dtype, np.integer)):
+                raise ValueError(f"changed obstacle indices must be integers, got {raw.dtype} values")
+            changed_idx = raw.astype(np.int64)
         if changed_idx.size and (changed_idx.min() < 0 or changed_idx.max() >= n):
             raise ValueError(f"changed obstacle indices out of range for {n} obstacles")
         self._costs = new

@@ -302,16 +302,31 @@ def _nearest_free(cm: ScenarioCostmap, x: float, y: float, reach_m: float = 1.5)
     return (float(pts[j, 0]), float(pts[j, 1])) if d[j] <= reach_m else None
 
 
+def _checked(res: Any, planner: Any) -> PlanResult:
+    if not isinstance(res, PlanResult):
+        from .errors import PluginError
+        from .registry import get_registry
+
+        name = getattr(planner, "name", type(planner).__name__)
+        try:
+            e = get_registry().planner(name)
+            who = f"planner {name!r} (plugin {e.plugin!r}, distribution {e.distribution!r})"
+        except Exception:
+            who = f"planner {name!r}"
+        raise PluginError(f"{who}: plan() returned {type(res).__name__}, not a PlanResult")
+    return res
+
+
 def _plan(planner: Any, cm: ScenarioCostmap, pose: Pose, goal: tuple[float, float]) -> tuple[PlanResult, np.ndarray]:
     """Plan from ``pose`` to ``goal``; the path to follow starts at the robot and ends exactly at
     the goal. A robot on a cell that became lethal (it measured the obstacle it touches as
     solid) plans from the nearest passable cell and drives there first."""
-    res = planner.plan(cm.field, pose.xy, goal)
+    res = _checked(planner.plan(cm.field, pose.xy, goal), planner)
     prefix = None
     if res.status is PlanStatus.INVALID_START:
         near = _nearest_free(cm, pose.x, pose.y)
         if near is not None:
-            res = planner.plan(cm.field, near, goal)
+            res = _checked(planner.plan(cm.field, near, goal), planner)
             prefix = np.array([pose.xy])
     if not res.ok:
         return res, np.empty((0, 2))
