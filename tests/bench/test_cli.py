@@ -86,3 +86,19 @@ def test_user_errors_are_one_line_and_exit_2(tmp_path, args, message):
     res = run_cmd("bench", *args, "--out", str(tmp_path / "o"))
     assert res.returncode == 2 and message in res.stderr, res.stderr
     assert len(res.stderr.strip().splitlines()) == 1, res.stderr
+
+
+def test_add_parsers_plugs_into_the_vegplan_command_line():
+    """What the lead wires into vegplan.cli: the two subcommands parse there, with their functions."""
+    import argparse
+
+    from vegplan.bench.cli import add_parsers, cmd_bench, cmd_generate
+    from vegplan.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    add_parsers(sub)
+    args = parser.parse_args(["bench", "field", "boxed_in", "--planners", "astar,w=astar", "-o", "w.heuristic_weight=2",
+                              "--mode", "mission", "--seeds", "3", "--jobs", "2"])
+    assert args.func is cmd_bench and args.scenario == ["field", "boxed_in"] and args.seeds == 3
+    assert parser.parse_args(["generate", "x.toml", "--size", "20x10"]).func is cmd_generate

@@ -47,3 +47,18 @@ def test_an_unreachable_scheduler_is_a_user_error(tmp_path):
                   "--cluster-timeout", "2")
     assert out.returncode == 2 and "cannot reach the scheduler" in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+def test_the_bench_package_never_imports_dask():
+    """DESIGN: the command builds the executor; only its --cluster branch imports distributed."""
+    import re
+    from pathlib import Path
+
+    import vegplan.bench
+
+    pattern = re.compile(r"^\s*(import|from)\s+(dask|distributed)\b", re.M)
+    folder = Path(vegplan.bench.__file__).parent
+    offenders = [p.name for p in folder.glob("*.py") if p.name != "cli.py" and pattern.search(p.read_text())]
+    assert not offenders
+    cli = (folder / "cli.py").read_text()
+    assert [m.group(0).strip() for m in pattern.finditer(cli)] == ["from distributed"]  # inside _executor only
