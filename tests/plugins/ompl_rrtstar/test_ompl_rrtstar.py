@@ -396,3 +396,14 @@ def test_iterations_alone_stop_the_solve():
     assert runs[0].ok and np.array_equal(runs[0].path, runs[1].path)
     with pytest.raises(PlannerOptionError, match="time_limit"):
         make_planner("ompl_rrtstar", time_limit=math.inf)
+
+
+@pytest.mark.parametrize("kw, needle", [({"time_limit": 1e300}, "time_limit"), ({"simplify": "maybe"}, "simplify"),
+                                        ({"seed": -1}, "seed"), ({"seed": 2**64}, "seed")])
+def test_constructor_options_follow_the_common_rules(kw, needle):
+    """Built directly, not only through make_planner, the planner refuses what every planner refuses."""
+    from vegplan.plugins.ompl_rrtstar.planner import OMPLRRTStarPlanner
+
+    with pytest.raises(ValueError, match=needle):
+        OMPLRRTStarPlanner(**kw)
+    assert OMPLRRTStarPlanner(simplify="no").simplify is False

@@ -38,6 +38,7 @@ from vegplan.costs import GridCostField
 from vegplan.errors import PlannerOptionError
 from vegplan.planner import polyline_length, resolve_endpoints
 from vegplan.types import PlanResult, PlanStatus, Pose, as_pose
+from vegplan.specs import check_seed, check_time_limit, parse_bool
 
 from ._worker import WorkerDied, WorkerTimeout, Zygote, fork_available
 
@@ -49,7 +50,6 @@ ALGORITHMS = ("RRTstar", "InformedRRTstar", "SORRTstar", "BITstar")
 """The cost-aware OMPL planners this plugin drives."""
 
 _TWO_PI = 2.0 * math.pi
-_MAX_SEED = 2**64 - 1  # OMPL takes an unsigned 64-bit seed here
 
 
 class GoalToleranceError(PlannerOptionError, ValueError):
@@ -123,9 +123,8 @@ class OMPLRRTStarPlanner:
     def __init__(self, time_limit: float | None = None, iterations: int | None = None, range: float | None = None,
                  goal_bias: float = 0.05, goal_tolerance: float | None = None, seed: int | None = None,
                  simplify: bool = False, space: str = "se2", algorithm: str = "RRTstar") -> None:
-        if time_limit is not None and not (isinstance(time_limit, (int, float)) and not isinstance(time_limit, bool)
-                                           and math.isfinite(time_limit) and time_limit > 0):
-            raise ValueError(f"time_limit must be a positive, finite number of seconds, got {time_limit!r}")
+        if time_limit is not None:
+            time_limit = check_time_limit(time_limit)  # the rule every planner's time_limit follows
         if iterations is not None and (isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1):
             raise ValueError(f"iterations must be a positive integer, got {iterations!r}")
         if range is not None and not (isinstance(range, (int, float)) and math.isfinite(range) and range > 0):
@@ -136,8 +135,8 @@ class OMPLRRTStarPlanner:
                                                and not isinstance(goal_tolerance, bool)
                                                and math.isfinite(goal_tolerance) and goal_tolerance > 0):
             raise ValueError(f"goal_tolerance must be a positive, finite number of metres, got {goal_tolerance!r}")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= _MAX_SEED):
-            raise ValueError(f"seed must be an integer in [0, 2**64), got {seed!r}")
+        if seed is not None:
+            seed = check_seed(seed)
         if space not in ("se2", "r2"):
             raise ValueError(f"space must be 'se2' or 'r2', got {space!r}")
         if algorithm not in ALGORITHMS:
@@ -148,7 +147,7 @@ class OMPLRRTStarPlanner:
         self.goal_bias = float(goal_bias)
         self.goal_tolerance = None if goal_tolerance is None else float(goal_tolerance)
         self.seed = seed
-        self.simplify = bool(simplify)
+        self.simplify = parse_bool(simplify, "simplify")
         self.space = space
         self.algorithm = algorithm
         self._zygote: Zygote | None = None
