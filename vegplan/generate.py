@@ -245,8 +245,15 @@ def scenario_to_toml(scenario: Scenario) -> str:
 
     Obstacles are written as polygons (circles were turned into polygons when read; GeoJSON
     vegetation is written inline), every float exactly (``repr``).
+
+    Raises
+    ------
+    ValueError
+        For a scenario with a static map layer (``static_map``), which has no inline form.
     """
     s = scenario
+    if getattr(s, "static_layer", None) is not None:
+        raise ValueError(f"scenario {s.name!r} has a static map layer, which cannot be written inline as TOML")
     xmin, ymin, xmax, ymax = s.bounds
     out = [f"name = {_str(s.name)}", f"description = {_str(s.description)}", f"resolution = {_num(s.resolution)}",
            f"footprint_radius = {_num(s.footprint_radius)}", "", "[bounds]",

@@ -110,7 +110,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     quiet = args.quiet or args.json
     with ResultStore(out) as store:
         for name, s in scenarios.items():
-            store.put_scenario(name, scenario_to_toml(s))
+            try:
+                store.put_scenario(name, scenario_to_toml(s))
+            except ValueError as e:  # a static map layer: the store keeps no copy of this one
+                log.info("%s", e)
         if args.retry_failed:
             n = store.forget(("crashed", "timeout"))
             if n and not quiet:
