@@ -61,6 +61,10 @@ def _boxes(ax: Any, groups: Mapping[str, Sequence[float]], ylabel: str, log_scal
     pos = [i + 1 for i, d in enumerate(data) if d]
     if pos:
         ax.boxplot([d for d in data if d], positions=pos, widths=0.6, showmeans=True)
+    for i, d in enumerate(data):
+        if not d:  # say so rather than leave a gap: e.g. a baseline that never reached the goal
+            ax.text(i + 1, 0.5, "no value", transform=ax.get_xaxis_transform(), ha="center", va="center",
+                    fontsize=8, color="#888", rotation=90)
     ax.set_xticks(range(1, len(names) + 1), names, fontsize=8)
     ax.set_xlim(0.4, len(names) + 0.6)
     ax.set_ylabel(ylabel)
