@@ -426,6 +426,14 @@ def add_run_command(sub: Any) -> None:
     rn.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
 
 
+def add_bench_commands(sub: Any) -> None:
+    from .bench.cli import add_parsers
+
+    add_parsers(sub)
+    for name in ("bench", "generate"):
+        _common(sub.choices[name], top=False)
+
+
 def add_export_command(sub: Any) -> None:
     from .bridges.cli import add_parsers
 
@@ -434,7 +442,7 @@ def add_export_command(sub: Any) -> None:
 
 
 COMMANDS: list[Callable[[Any], None]] = [add_plugins_command, add_scenarios_command, add_plan_command,
-                                         add_run_command, add_export_command]
+                                         add_run_command, add_bench_commands, add_export_command]
 """The functions adding each subcommand to the subparsers object, in ``--help`` order."""
 
 
