@@ -14,3 +14,9 @@ def _fresh_registry():
     get_registry.cache_clear()
     yield
     get_registry.cache_clear()
+
+
+@pytest.fixture
+def out(tmp_path):
+    """An output folder that does not exist yet (the benchmark tests' sweeps write there)."""
+    return tmp_path / "out"

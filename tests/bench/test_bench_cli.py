@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import vegplan
-from conftest import run_cmd
+from bench_helpers import run_cmd
 from vegplan.bench.cli import main
 
 
@@ -89,15 +89,11 @@ def test_user_errors_are_one_line_and_exit_2(tmp_path, args, message):
 
 
 def test_add_parsers_plugs_into_the_vegplan_command_line():
-    """What the lead wires into vegplan.cli: the two subcommands parse there, with their functions."""
-    import argparse
-
-    from vegplan.bench.cli import add_parsers, cmd_bench, cmd_generate
+    """The two subcommands are vegplan's: they parse in its command line, with their functions."""
+    from vegplan.bench.cli import cmd_bench, cmd_generate
     from vegplan.cli import build_parser
 
     parser = build_parser()
-    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    add_parsers(sub)
     args = parser.parse_args(["bench", "field", "boxed_in", "--planners", "astar,w=astar", "-o", "w.heuristic_weight=2",
                               "--mode", "mission", "--seeds", "3", "--jobs", "2"])
     assert args.func is cmd_bench and args.scenario == ["field", "boxed_in"] and args.seeds == 3

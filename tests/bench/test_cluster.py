@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from conftest import run_cmd
+from bench_helpers import run_cmd
 from vegplan.bench import ResultStore
 from vegplan.bench.cli import main
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import vegplan
-from conftest import run_cmd
+from bench_helpers import run_cmd
 from vegplan.bench.cli import main
 from vegplan.generate import DEFAULT_TYPES, generate_scenario, random_scenario, scenario_to_toml, write_scenario
 

@@ -12,7 +12,7 @@ import time
 import pytest
 
 import vegplan
-from conftest import ROOT, bench_cmd, run_cmd
+from bench_helpers import ROOT, bench_cmd, run_cmd
 from vegplan.bench import BenchRequest, ResultStore, RunRecord, RunTask, parse_planners, run_sweep
 from vegplan.bench.request import RunKey
 
