@@ -220,10 +220,31 @@ def _paint_all(cells, offsets, obs_costs, out):
 
 
 @njit(cache=True)
-def _mark(changed, cells, offsets, mark):
+def _paint_changed(changed, cells, offsets, obs_costs, flat, mult, mark, seen, base):
+    """First pass of an update, over the changed obstacles' cells (all of them affected): a cell met
+    for the first time is marked, its old cost stashed in ``mult`` (its multiplier is recomputed
+    from the new cost at the end) and its cost restarted from the base (static layer, or 0) and
+    this obstacle's; later ones take the max. Leaves ``seen`` set for the changed obstacles.
+    Returns the number of cells marked."""
+    has_base = base.size > 0
+    count = 0
     for o in changed:
+        if seen[o]:
+            continue
+        seen[o] = True
+        v = obs_costs[o]
         for p in range(offsets[o], offsets[o + 1]):
-            mark[cells[p]] = True
+            c = cells[p]
+            if mark[c]:
+                if v > flat[c]:
+                    flat[c] = v
+            else:
+                mark[c] = True
+                count += 1
+                mult[c] = flat[c]
+                b = base[c] if has_base else 0.0
+                flat[c] = v if v > b else b
+    return count
 
 
 @njit(cache=True)
@@ -238,26 +259,13 @@ def _marked(mark, out):
 
 @njit(cache=True)
 def _repaint(affected, changed, cells, offsets, nbr_off, nbrs, obs_costs, flat, mult, mark, seen, ncols,
-             rows, cols, base):
-    """Recompute the live costs ``flat`` at the ``affected`` cells (sorted; marked by :func:`_mark`)
-    as the max over the obstacles covering them: the changed obstacles and their neighbours in the
-    overlap graph. Refreshes the multipliers ``mult`` (``time_multiplier``, bit for bit) and moves
-    the cells whose cost changed, in order, to the front of ``affected`` (in place: no new memory),
-    their rows and columns into ``rows`` and ``cols``; clears ``mark``. Returns their number.
-    ``base`` holds the static layer's cost of every cell (the floor of the max), or is empty."""
-    has_base = base.size > 0
-    for k in range(affected.size):
-        c = affected[k]
-        mult[c] = flat[c]  # a stash of the old cost: the multiplier is recomputed from the new one
-        flat[c] = base[c] if has_base else 0.0
-    for o in changed:  # their cells are all affected: no test, a branch-free max
-        if seen[o]:
-            continue
-        seen[o] = True
-        v = obs_costs[o]
-        for p in range(offsets[o], offsets[o + 1]):
-            c = cells[p]
-            flat[c] = max(flat[c], v)
+             rows, cols):
+    """Finish an update after :func:`_paint_changed`: the live costs ``flat`` at the ``affected``
+    cells (sorted, marked) become the max over every obstacle covering them, the changed ones (done)
+    and their neighbours in the overlap graph (painted here). Refreshes the multipliers ``mult``
+    (``time_multiplier``, bit for bit, from the stash) and moves the cells whose cost changed, in
+    order, to the front of ``affected`` (in place: no new memory), their rows and columns into
+    ``rows`` and ``cols``; clears ``mark`` and ``seen``. Returns their number."""
     involved = np.empty(16, dtype=np.int64)
     ni = 0
     for o in changed:  # the unchanged obstacles sharing cells with them, each once
@@ -425,14 +433,15 @@ class ScenarioCostmap:
             return empty
         f = self.field
         flat, mult = f._costs.reshape(-1), f._m.reshape(-1)  # the live arrays (views)
-        _mark(changed_idx, self._cells, self._offsets, self._mark)
+        naff = _paint_changed(changed_idx, self._cells, self._offsets, new, flat, mult, self._mark, self._seen,
+                              self._base)
         # unique and sorted, linear (a scan of the mask rather than a sort), in the record's dtype;
         # every array here is new memory per update, which is costly on a fresh page: few of them
-        affected = np.empty(int(np.count_nonzero(self._mark)), dtype=f._flat_dtype)
+        affected = np.empty(naff, dtype=f._flat_dtype)
         _marked(self._mark, affected)
         rows, cols = np.empty(affected.size, dtype=np.int64), np.empty(affected.size, dtype=np.int64)
         k = _repaint(affected, changed_idx, self._cells, self._offsets, self._nbr_off, self._nbrs, new, flat, mult,
-                     self._mark, self._seen, f.shape[1], rows, cols, self._base)
+                     self._mark, self._seen, f.shape[1], rows, cols)
         if k:
             f._record(affected[:k] if 2 * k >= affected.size else affected[:k].copy())  # no slack kept alive
         self._version = f.version
