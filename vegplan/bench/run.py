@@ -298,6 +298,16 @@ def _warm(task: RunTask) -> None:
                 close()
         except Exception:  # noqa: BLE001 - the run itself will report what is wrong
             log.debug("warm-up of %s failed", k.planner, exc_info=True)
+    if k.simulator and ("simulator", k.simulator) not in _warmed:
+        _warmed.add(("simulator", k.simulator))
+        try:
+            from ..registry import make_simulator
+
+            sim = make_simulator(k.simulator)
+            warm_up(sim)  # PyBullet's drag calibration, inherited by every forked run
+            sim.close()
+        except Exception:  # noqa: BLE001 - the run itself will report what is wrong
+            log.debug("warm-up of simulator %s failed", k.simulator, exc_info=True)
     if ("costmap",) not in _warmed:
         _warmed.add(("costmap",))
         try:

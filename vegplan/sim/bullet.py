@@ -68,6 +68,7 @@ import ctypes
 import functools
 import logging
 import math
+import time
 import os
 import sys
 from typing import Iterator
@@ -298,6 +299,13 @@ class BulletSimulator:
         self._closed = False
 
     # -- calibration -----------------------------------------------------------------------------
+    def warm_up(self) -> float:
+        """Calibrate the drag now (cached per process and settings, about 1.6 s the first time) so
+        that no mission pays it, e.g. before forking workers; returns the seconds taken."""
+        t0 = time.perf_counter()
+        self._calibration()
+        return time.perf_counter() - t0
+
     def _calibration(self) -> tuple[np.ndarray, np.ndarray]:
         if self._cal is None:
             s, f = calibrate_drag(self.physics_hz, self.wheel_torque_nm, self.lateral_friction_scale, self.yaw_gain,
