@@ -64,35 +64,45 @@ def test_std_floor_and_clamping():
     assert s.out[0].slowdown == 0.0 and s.out[0].std == 0.05
 
 
-def test_attributed_to_the_largest_overlap_over_the_contact():
+def test_samples_where_two_unmeasured_obstacles_overlap_are_dropped():
+    """The worse of two overlapped obstacles sets the speed: a sample taken in both measures
+    neither. Samples in 7 alone make 7's measurement; 2, only ever met together with 7, stays
+    unmeasured."""
     meter = SlowdownMeter(settle_s=0.5, window_s=10.0)
 
-    def overlaps(t):  # obstacle 7 is overlapped all along but shallowly, 2 briefly but deeply
-        return {7: 0.1, 2: 0.3} if 2.0 < t < 2.4 else {7: 0.1}
-    s = Stream(meter).run(1.0, {}, 1.0).run(1.5, overlaps, 0.7)
-    # leaving 2 (the largest overlap of the contact) ended the contact with the leader: the
-    # contact's samples (from 1.5 s on) are 2's
-    assert [m.obstacle for m in s.out] == [2]
-    assert s.out[0].slowdown == pytest.approx(0.3)
-    assert s.out[0].t0_s == pytest.approx(1.5 + DT, abs=1e-6)
-    # 7 then starts a contact of its own (settled anew) and is measured when left
-    s.run(2.0, overlaps, 0.5).run(0.5, {}, 1.0)
-    assert [m.obstacle for m in s.out] == [2, 7]
-    assert s.out[1].slowdown == pytest.approx(0.5)
-    assert s.out[1].t0_s >= 2.4 + 0.5
+    def overlaps(t):  # 7 all along, shallowly; 2 briefly and deeply
+        return {7: 0.1, 2: 0.3} if 2.0 < t < 2.5 else {7: 0.1}
+    s = Stream(meter).run(1.0, {}, 1.0).run(1.0, overlaps, 0.7).run(0.5, overlaps, 0.4).run(1.5, overlaps, 0.7)
+    s.run(0.5, {}, 1.0)
+    assert [m.obstacle for m in s.out] == [7]
+    assert s.out[0].slowdown == pytest.approx(0.3)  # not polluted by the 0.6 felt in both
+    assert 2 not in meter.measured
 
 
 def test_emitted_when_the_leader_is_left_even_if_others_remain():
     meter = SlowdownMeter(settle_s=0.5, window_s=10.0)
-    s = Stream(meter).run(1.0, {}, 1.0).run(2.0, {0: 0.3, 1: 0.05}, 0.8).run(2.0, {1: 0.2}, 0.6)
-    # 0 led (0.3 > 0.05) and was left at t = 3: emitted for 0 with its 0.2 slowdown
+    s = Stream(meter).run(1.0, {}, 1.0).run(2.0, {0: 0.3}, 0.8).run(0.2, {0: 0.3, 1: 0.05}, 0.8)
+    s.run(2.0, {1: 0.2}, 0.6)
+    # 0 was measured alone (slowdown 0.2) and left at t = 3.2 while 1 remained: emitted for 0
     assert [m.obstacle for m in s.out] == [0]
     assert s.out[0].slowdown == pytest.approx(0.2)
     s.run(1.0, {}, 1.0)
-    # then a new contact with 1 alone, settled again: its own samples only
+    # then the contact with 1 alone, settled again: its own samples only
     assert [m.obstacle for m in s.out] == [0, 1]
     assert s.out[1].slowdown == pytest.approx(0.4)
     assert s.out[1].samples == pytest.approx((2.0 - DT - 0.5) / DT, abs=1.01)
+
+
+def test_inside_a_measured_obstacle_only_a_worse_one_is_learned():
+    """A trunk inside a measured grass patch, felt as the grass's own slowdown, teaches nothing
+    about the trunk (it stays unmeasured); a bush inside it, slower than the grass, is measured."""
+    meter = SlowdownMeter(settle_s=0.5, window_s=10.0)
+    s = Stream(meter).run(1.0, {}, 1.0).run(2.0, {0: 0.6}, 0.8).run(0.1, {}, 1.0)
+    assert [(m.obstacle, round(m.slowdown, 6)) for m in s.out] == [(0, 0.2)]
+    s.run(1.5, {0: 0.6, 9: 0.01}, 0.8).run(0.5, {0: 0.6}, 0.8)   # grazing the trunk: grass speed
+    assert len(s.out) == 1 and 9 not in meter.measured
+    s.run(2.0, {0: 0.4, 5: 0.3}, 0.5).run(0.5, {0: 0.6}, 0.8)    # a bush, slower than the grass
+    assert [(m.obstacle, round(m.slowdown, 6)) for m in s.out] == [(0, 0.2), (5, 0.5)]
 
 
 def test_window_emission_while_still_inside_and_once_per_instance():

@@ -8,9 +8,9 @@ has measured an obstacle, else None. Pure python and numpy: no I/O.
 Semantics
 ---------
 - **Contact.** A contact is an unbroken run of feeds in which the footprint overlaps at least one
-  obstacle that is not yet measured (:attr:`SlowdownMeter.measured`). Over a contact the meter
-  keeps each obstacle's largest overlap area; the obstacle with the largest is the contact's
-  *leader*, to which slowdown samples are attributed.
+  obstacle that is not yet measured (:attr:`SlowdownMeter.measured`). The contact's *leader*, the
+  obstacle it is measuring, is the one with the most attributable samples so far (see below), or
+  before there are any, the one overlapped most.
 - **Samples.** A feed gives a sample ``clamp(1 - achieved_mps / commanded_mps, 0, 1)`` only once
   the contact is ``settle_s`` old (the speed transient on entering is skipped) and while the
   command is *steady*: commanded speed at least ``min_command_mps``, within ``steady_tol``
@@ -20,10 +20,14 @@ Semantics
   steadiness clock: a skid-steer robot straining to turn in vegetation is slower than the
   vegetation alone would make it (in the PyBullet Husky a 0.2 rad/s command in a zone of
   slowdown 0.15 costs another 10 to 15 % of speed, hence the strict default of 0.1 rad/s).
-- **Emission.** The measurement is the samples' mean with ``std = max(sample std, min_std)``
-  (slowdown units), attributed to the leader. Samples taken while the footprint overlapped the
-  leader alone are preferred (a robot in two patches at once is slowed by the worse one): when
-  there are at least ``min_samples`` of them, only they are averaged. It is emitted when the leader is no longer
+- **Attribution.** Where obstacles overlap, the worst of them sets the speed (that is how the
+  simulators, and vegetation, behave), so a sample says something about one obstacle only when it
+  cannot come from another: the footprint overlaps that obstacle alone, or every other obstacle it
+  overlaps is already measured and slower than the sample by less than ``attribution_margin``
+  (a trunk inside a measured grass patch, felt as the grass's slowdown, teaches nothing about the
+  trunk). Other samples are dropped.
+- **Emission.** The measurement is the mean of the leader's attributable samples with
+  ``std = max(sample std, min_std)`` (slowdown units). It is emitted when the leader is no longer
   overlapped (the contact with it ended) or as soon as ``window_s`` seconds of samples are in, so
   that a planner can react while the robot is still inside a large patch. A contact that ends with
   fewer than ``min_samples`` samples gives nothing (a grazed corner): the obstacle stays
@@ -120,12 +124,15 @@ class SlowdownMeter:
         Heading rate (rad/s) above which the robot is turning (not steady).
     min_samples : int
         Fewest samples for a (non-blocked) measurement when a contact ends.
+    attribution_margin : float
+        A sample taken while measured obstacles are overlapped too is the new obstacle's only if it
+        exceeds their measured slowdowns by more than this (slowdown units).
     """
 
     def __init__(self, settle_s: float = 0.5, window_s: float = 1.0, blocked_after_s: float = 1.0,
                  min_progress_m: float = 0.05, min_std: float = 0.02, min_command_mps: float = 0.1,
                  steady_s: float = 0.5, steady_tol: float = 0.05, max_turn_radps: float = 0.1,
-                 min_samples: int = 3) -> None:
+                 min_samples: int = 3, attribution_margin: float = 0.05) -> None:
         for n, v in (("settle_s", settle_s), ("steady_s", steady_s), ("min_std", min_std),
                      ("steady_tol", steady_tol)):
             if not (math.isfinite(v) and v >= 0):
@@ -147,7 +154,11 @@ class SlowdownMeter:
         self.steady_tol = float(steady_tol)
         self.max_turn_radps = float(max_turn_radps)
         self.min_samples = int(min_samples)
+        if not (math.isfinite(attribution_margin) and attribution_margin >= 0):
+            raise ValueError(f"attribution_margin must be finite and >= 0, got {attribution_margin!r}")
+        self.attribution_margin = float(attribution_margin)
         self._measured: set[int] = set()
+        self._known: dict[int, float] = {}  # measured slowdown of each measured obstacle
         self._prev: Proprioception | None = None
         self._cmd_ref = 0.0
         self._steady_since = math.inf
@@ -169,8 +180,8 @@ class SlowdownMeter:
         self._entered: dict[int, int] = {}
         self._samples: list[float] = []
         self._t_samples: list[float] = []
-        self._alone: list[int | None] = []  # the one obstacle overlapped at each sample, if only one
-        self._sampled_s = 0.0
+        self._alone: list[int | None] = []  # the obstacle each sample measures (None: not attributable)
+        self._owned_s: dict[int, float] = {}  # seconds of attributable samples per obstacle
         self._track: deque[tuple[float, float, float]] = deque()
 
     def _update_steadiness(self, obs: Proprioception) -> float:
@@ -225,37 +236,60 @@ class SlowdownMeter:
             t0, x0, y0 = self._track[0]
             if obs.t_s - t0 >= self.blocked_after_s - 1e-9 and \
                     math.hypot(obs.pose.x - x0, obs.pose.y - y0) < self.min_progress_m:
-                k = max(cur, key=lambda i: (self._entered[i], cur[i]))
-                self._measured.add(k)
-                m = Measurement(k, 1.0, self.min_std, len(self._track), t0, obs.t_s, blocked=True)
-                self._reset_contact()
-                return m
+                if any(self._known.get(j, 0.0) >= 1.0 - self.attribution_margin for j in touched):
+                    self._track.clear()  # held by an obstacle already measured solid: nothing new
+                else:
+                    k = max(cur, key=lambda i: (self._entered[i], cur[i]))
+                    self._measured.add(k)
+                    self._known[k] = 1.0
+                    m = Measurement(k, 1.0, self.min_std, len(self._track), t0, obs.t_s, blocked=True)
+                    self._reset_contact()
+                    return m
         else:
             self._track.clear()
         # a settled, steady sample?
         if (obs.t_s - self._t_start >= self.settle_s - 1e-9 and obs.t_s - self._steady_since >= self.steady_s - 1e-9
                 and obs.commanded_mps >= self.min_command_mps):
-            self._samples.append(min(max(1.0 - obs.achieved_mps / obs.commanded_mps, 0.0), 1.0))
+            sample = min(max(1.0 - obs.achieved_mps / obs.commanded_mps, 0.0), 1.0)
+            owner = self._owner(touched, cur, sample)
+            self._samples.append(sample)
             self._t_samples.append(obs.t_s)
-            self._alone.append(touched[0] if len(touched) == 1 else None)
-            self._sampled_s += dt
-            if self._sampled_s >= self.window_s - 1e-9 and len(self._samples) >= self.min_samples:
+            self._alone.append(owner)
+            if owner is not None:
+                self._owned_s[owner] = self._owned_s.get(owner, 0.0) + dt
+            if owner is not None and owner == self._leader() and self._owned_s[owner] >= self.window_s - 1e-9 \
+                    and self._alone.count(owner) >= self.min_samples:
                 m = self._emit_leader(obs.t_s)
                 self._reset_contact()
                 return m
         return None
 
+    def _owner(self, touched: list[int], cur: dict[int, float], sample: float) -> int | None:
+        """The obstacle this sample measures, or None when another may have set the speed."""
+        if len(cur) != 1:
+            return None  # two unmeasured obstacles at once: which one is the worse is unknown
+        (k,) = cur
+        others = [j for j in touched if j != k]
+        if not others:
+            return k
+        known = max(self._known.get(j, 1.0) for j in others)
+        return k if sample > known + self.attribution_margin else None
+
     def _leader(self) -> int:
-        return max(self._max_area, key=lambda i: (self._max_area[i], -i))
+        """The obstacle the contact is measuring: the one with the most attributable samples so
+        far, else the one overlapped most."""
+        return max(self._max_area, key=lambda i: (self._owned_s.get(i, 0.0), self._max_area[i], -i))
 
     def _emit_leader(self, t_s: float) -> Measurement | None:
         if not self._max_area or len(self._samples) < self.min_samples:
             return None
         k = self._leader()
-        alone = [j for j, a in enumerate(self._alone) if a == k]
-        use = alone if len(alone) >= self.min_samples else range(len(self._samples))
+        use = [j for j, a in enumerate(self._alone) if a == k]
+        if len(use) < self.min_samples:
+            return None  # nothing attributable: it stays unmeasured, a later contact may measure it
         s = np.asarray([self._samples[j] for j in use])
         t = [self._t_samples[j] for j in use]
         std = float(s.std(ddof=1)) if len(s) > 1 else 0.0
         self._measured.add(k)
+        self._known[k] = float(s.mean())
         return Measurement(k, float(s.mean()), max(std, self.min_std), len(s), t[0], t[-1], blocked=False)
