@@ -123,3 +123,15 @@ def test_export_and_record_are_vegplan_commands(capsys, tmp_path):
     assert code == 2 and err.count("\n") == 1 and "--seed" in err
     code, _, err = run(capsys, "run", "--sim", "kinematic", "--no-plot", "--record", str(tmp_path / "no" / "r.mcap"))
     assert code == 2 and err.count("\n") == 1 and "does not exist" in err
+
+
+def test_new_user_mistakes_are_one_clear_line(capsys, tmp_path):
+    """Found by trying the CLI as a new user: each is exit 2, one line, naming the thing."""
+    f = tmp_path / "results.toml"
+    f.write_text("")
+    code, _, err = run(capsys, "bench", "field", "--planners", "astar", "--seeds", "1", "--out", str(f))
+    assert code == 2 and err.count("\n") == 1 and "exists and is not a folder" in err
+    code, _, err = run(capsys, "run", "feild", "--sim", "kinematic")
+    assert code == 2 and "did you mean 'field'" in err
+    code, _, err = run(capsys, "run", "--seeds", "2")
+    assert code == 2 and err.startswith("vegplan: error: unrecognized arguments: --seeds")

@@ -65,7 +65,9 @@ class _Parser(argparse.ArgumentParser):
     """An argument parser whose mistakes are one-line :class:`UsageError` s (not usage + error)."""
 
     def error(self, message: str) -> Any:  # type: ignore[override]
-        raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
+        # the top-level parser is "vegplan", which the error line already starts with
+        where = "" if self.prog == "vegplan" else f"{self.prog}: "
+        raise UsageError(f"{where}{message} (see {self.prog} --help)")
 
 
 def _one_line(text: str) -> str:

@@ -596,7 +596,11 @@ def load_scenario(name_or_path: str | Path = DEFAULT_SCENARIO) -> Scenario:
     if not s.endswith(".toml") and not p.exists():
         res = _builtin_dir() / f"{s}.toml"
         if not res.is_file():
-            raise ScenarioError(f"no built-in scenario {s!r} and no such file; built-in: {builtin_scenarios()}")
+            import difflib
+
+            close = difflib.get_close_matches(s, builtin_scenarios(), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ScenarioError(f"no built-in scenario {s!r} and no such file{hint}; built-in: {builtin_scenarios()}")
         with resources.as_file(res) as rp:
             return _load_file(rp, f"{s}.toml (built-in)")
     return _load_file(p, str(p))

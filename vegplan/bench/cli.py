@@ -107,6 +107,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     limit = args.time_limit if args.time_limit is not None else (60.0 if args.mode == "query" else 600.0)
     tasks = [RunTask(k, scenarios[k.scenario], limit, args.sim_time_limit) for k in req.expand()]
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise BenchError(f"--out {args.out}: exists and is not a folder")
     quiet = args.quiet or args.json
     with ResultStore(out) as store:
         for name, s in scenarios.items():
