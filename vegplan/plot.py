@@ -149,22 +149,25 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
     types = [t for t in scenario.types if t in report.belief_history]
     aspect = (ymax - ymin) / (xmax - xmin)
     map_h = 9 * min(aspect, 3.0)  # the figure stays <= 13 x 40 in whatever the aspect ratio or the types
-    fig = plt.figure(figsize=(13, min(max(map_h + 1.2, 2.2 * max(1, len(types)) + 0.8), 40.0)), dpi=100)
-    grid = fig.add_gridspec(max(1, len(types)), 2, width_ratios=[2.3, 1], wspace=0.25, hspace=0.5)
+    # constrained layout keeps the colour bars, the title and the legend off each other and off the
+    # map whatever its aspect ratio
+    fig = plt.figure(figsize=(14, min(max(map_h + 2.0, 2.2 * max(1, len(types)) + 1.0), 40.0)), dpi=100,
+                     layout="constrained")
+    grid = fig.add_gridspec(max(1, len(types)), 2, width_ratios=[2.6, 1])
     ax = fig.add_subplot(grid[:, 0])
     colours = _draw_costmap(fig, ax, scenario, field, "cost at the end (costmap units)", alpha=0.35)
-    for k, p in enumerate(report.plans):
-        p = np.asarray(p)
-        if len(p):
-            ax.plot(p[:, 0], p[:, 1], "-", color="#1565c0", lw=1.0, alpha=0.3,
-                    label="plans" if k == 0 else None)
     tr = np.asarray(report.trajectory)
     if len(tr) > 1:
         seg = np.stack([tr[:-1, 1:3], tr[1:, 1:3]], axis=1)
-        lc = LineCollection(list(seg), cmap="plasma", norm=plt.Normalize(0.0, max(1e-6, float(tr[:, 4].max()))), lw=2.5)
+        lc = LineCollection(list(seg), cmap="plasma", norm=plt.Normalize(0.0, max(1e-6, float(tr[:, 4].max()))), lw=3.0)
         lc.set_array(tr[1:, 5])
         ax.add_collection(lc)
-        fig.colorbar(lc, ax=ax, fraction=0.03, pad=0.12, location="left", label="achieved speed (m/s)")
+        fig.colorbar(lc, ax=ax, fraction=0.03, pad=0.01, label="achieved speed (m/s)")
+    for k, p in enumerate(report.plans):  # over the driven path, thin: where they part, it replanned
+        p = np.asarray(p)
+        if len(p):
+            ax.plot(p[:, 0], p[:, 1], "--", color="#0d47a1", lw=0.9, alpha=0.55, zorder=3,
+                    label="plans" if k == 0 else None)
     if report.measurements:
         pos = {}
         for m in report.measurements:
@@ -179,9 +182,9 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(title or scenario.name, fontsize=10)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=8, fontsize=8, frameon=False)
-    t_end = max(float(report.time_driven_s), 1e-6)
+    fig.suptitle(title or scenario.name, fontsize=10, wrap=True)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=5, fontsize=8, frameon=False)
+    t_end = max(float(report.time_driven_s), 1.0)  # a mission that never moved still gets a readable axis
     for k, name in enumerate(types):
         bx = fig.add_subplot(grid[k, 1])
         h = np.array(report.belief_history[name], dtype=float).reshape(-1, 3)
@@ -192,6 +195,7 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
         bx.fill_between(t, mean - std, mean + std, step="post", color=colours[name], alpha=0.25, label="+- sigma")
         bx.axhline(report.true_costs.get(name, np.nan), color="k", ls="--", lw=1, label="true")
         bx.set_xlim(0, t_end)
+        bx.ticklabel_format(axis="x", useOffset=False)
         bx.set_ylim(-5, 260)
         bx.set_title(f"{name}: {len(h) - 1} measurement(s)", fontsize=9)
         bx.set_ylabel("cost", fontsize=8)
