@@ -9,7 +9,8 @@ loop (``learning``), on the same hidden truth for a seed, so their times compare
 - ``obstacle-layer``: every obstacle lethal, as a perception-only planner (on ``field`` there is
   no path: the seed paper's Figure 2). Never learns.
 - ``prior-only``: the same initial draw as ``learning``, never updated.
-- ``oracle``: plans on the true costs (``254 x true slowdown``): the lower bound of time driven.
+- ``oracle``: plans on the true costs (``254 x true slowdown``): the reference of regret (the cheapest
+  plan; another mission's driven time can come out a hair below its through the follower's dynamics).
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ BASELINES: dict[str, Baseline] = {b.name: b for b in (
     Baseline("learning", "vegplan's loop: costs drawn from the beliefs, learned from proprioception", True, _drawn),
     Baseline("obstacle-layer", "every obstacle lethal, as a perception-only planner; never learns", False, _lethal),
     Baseline("prior-only", "plans on costs drawn from the priors; never learns", False, _drawn),
-    Baseline("oracle", "plans on the true costs: the lower bound of time driven", False, _truth),
+    Baseline("oracle", "plans on the true costs: the reference of regret", False, _truth),
 )}
 """The baselines by name."""
 
