@@ -194,3 +194,20 @@ def test_samples_in_the_leader_alone_are_preferred():
     assert s.out[0].slowdown == pytest.approx(0.1)
     assert s.out[0].samples == pytest.approx(1.0 / DT, abs=1)
     assert s.out[0].t0_s == pytest.approx(1.5 + DT, abs=1e-6)
+
+
+def test_blocked_blames_the_obstacle_believed_most_costly():
+    """Stopped against a trunk with a grass patch entered after it, the trunk is measured solid when
+    the meter knows what is believed (the mission passes the current instance costs)."""
+    believed = {0: 20.0, 9: 250.0}
+    meter = SlowdownMeter(blocked_after_s=1.0, min_progress_m=0.05, window_s=3.0, blame=believed.__getitem__)
+    s = Stream(meter).run(1.0, {}, 1.0).run(0.2, {9: 0.003}, 0.5).run(2.0, {9: 0.003, 0: 0.02}, 0.0)
+    assert [(m.obstacle, m.blocked) for m in s.out] == [(9, True)]
+    assert 0 not in meter.measured
+    # the same without the beliefs: the one entered last (the grass) takes the blame
+    meter2 = SlowdownMeter(blocked_after_s=1.0, min_progress_m=0.05, window_s=3.0)
+    s2 = Stream(meter2).run(1.0, {}, 1.0).run(0.2, {9: 0.003}, 0.5).run(2.0, {9: 0.003, 0: 0.02}, 0.0)
+    assert [(m.obstacle, m.blocked) for m in s2.out] == [(0, True)]
+    # held by a trunk measured solid already, nothing new is learned about the grass around it
+    s.run(1.0, {}, 1.0).run(0.5, {0: 0.3}, 0.0).run(2.0, {0: 0.3, 9: 0.003}, 0.0)
+    assert [(m.obstacle, m.blocked) for m in s.out] == [(9, True)]

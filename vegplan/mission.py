@@ -368,7 +368,8 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
     from .geometry.contact import ContactSensor  # FCL: loaded only when a mission runs
 
     sensor = ContactSensor([o.polygon for o in scenario.obstacles], broad_phase="fcl")
-    meter = SlowdownMeter(**dict(config.meter_options))
+    believed = [np.asarray(costs, dtype=float)]  # what the robot believes now; updated as it learns
+    meter = SlowdownMeter(**{"blame": lambda i: float(believed[0][i]), **dict(config.meter_options)})
     follower = PurePursuit(speed_mps=config.speed_mps)
     goal = scenario.goal.xy
     history = {t: [(0.0, b.mean, b.std)] for t, b in beliefs.items() if t in scenario.types}
@@ -423,6 +424,7 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
                 if baseline.learns:
                     state, changed = state.observe(m.obstacle, m.cost, rng_redraw, obs_std=max(m.cost_std, 1e-3))
                     rows, _ = cm.update(state, changed)
+                    believed[0] = state.costs
                     changed_cells = int(rows.size)
                     history[tname].append((obs.t_s, state.beliefs[tname].mean, state.beliefs[tname].std))
                 after = state.beliefs[tname] if baseline.learns else before

@@ -34,9 +34,10 @@ Semantics
   unmeasured and a later contact may measure it.
 - **Blocked.** If in contact the robot moves less than ``min_progress_m`` over ``blocked_after_s``
   seconds during which the command stayed at least ``min_command_mps``, the meter emits slowdown 1
-  (``blocked=True``, std ``min_std``) for the overlapped unmeasured obstacle entered last in the
-  contact (ties: the larger overlap): a robot driving through grass into a trunk is stopped by the
-  trunk, not by the grass.
+  (``blocked=True``, std ``min_std``) for the overlapped unmeasured obstacle believed most costly
+  (``blame``; without it, the one entered last in the contact; ties: the larger overlap): a robot
+  driving through grass into a trunk is stopped by the trunk, not by the grass. Held by an obstacle
+  already measured solid, it learns nothing new.
 - **Once.** An obstacle is measured once; after any emission the contact restarts (with a new
   settling period) if unmeasured obstacles are still overlapped. At most one measurement per feed.
 """
@@ -46,7 +47,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -127,12 +128,18 @@ class SlowdownMeter:
     attribution_margin : float
         A sample taken while measured obstacles are overlapped too is the new obstacle's only if it
         exceeds their measured slowdowns by more than this (slowdown units).
+    blame : callable, optional
+        ``blame(index) -> float``: how costly obstacle ``index`` is believed to be (a mission passes
+        the current instance costs). When the robot is blocked, the unmeasured overlapped obstacle
+        believed most costly is measured as solid (the trunk, not the grass around it); without
+        ``blame``, the one entered last.
     """
 
     def __init__(self, settle_s: float = 0.5, window_s: float = 1.0, blocked_after_s: float = 1.0,
                  min_progress_m: float = 0.05, min_std: float = 0.02, min_command_mps: float = 0.1,
                  steady_s: float = 0.5, steady_tol: float = 0.05, max_turn_radps: float = 0.1,
-                 min_samples: int = 3, attribution_margin: float = 0.05) -> None:
+                 min_samples: int = 3, attribution_margin: float = 0.05,
+                 blame: Callable[[int], float] | None = None) -> None:
         for n, v in (("settle_s", settle_s), ("steady_s", steady_s), ("min_std", min_std),
                      ("steady_tol", steady_tol)):
             if not (math.isfinite(v) and v >= 0):
@@ -157,6 +164,7 @@ class SlowdownMeter:
         if not (math.isfinite(attribution_margin) and attribution_margin >= 0):
             raise ValueError(f"attribution_margin must be finite and >= 0, got {attribution_margin!r}")
         self.attribution_margin = float(attribution_margin)
+        self.blame = blame
         self._measured: set[int] = set()
         self._known: dict[int, float] = {}  # measured slowdown of each measured obstacle
         self._prev: Proprioception | None = None
@@ -239,7 +247,11 @@ class SlowdownMeter:
                 if any(self._known.get(j, 0.0) >= 1.0 - self.attribution_margin for j in touched):
                     self._track.clear()  # held by an obstacle already measured solid: nothing new
                 else:
-                    k = max(cur, key=lambda i: (self._entered[i], cur[i]))
+                    blame = self.blame
+                    if blame is not None:
+                        k = max(cur, key=lambda i: (blame(i), self._entered[i], cur[i]))
+                    else:
+                        k = max(cur, key=lambda i: (self._entered[i], cur[i]))
                     self._measured.add(k)
                     self._known[k] = 1.0
                     m = Measurement(k, 1.0, self.min_std, len(self._track), t0, obs.t_s, blocked=True)
