@@ -76,6 +76,18 @@ def _draw_costmap(fig: Any, ax: Any, scenario: Scenario, field: GridCostField, l
     return colours
 
 
+def _start_goal_axes(ax: Any, scenario: Scenario, field: GridCostField) -> None:
+    """Start and goal markers, the map's limits (m), equal aspect and axis labels."""
+    xmin, ymin, xmax, ymax = field.bounds
+    ax.plot(*scenario.start.xy, "o", color="#1565c0", ms=9, label="start")
+    ax.plot(*scenario.goal.xy, "*", color="#c62828", ms=14, label="goal")
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
 def plot_plan(path_file: str | os.PathLike[str], scenario: Scenario, field: GridCostField,
               paths: Sequence[tuple[str, np.ndarray]] = (), title: str = "",
               trajectory: np.ndarray | None = None, contacts: np.ndarray | None = None) -> None:
@@ -110,13 +122,7 @@ def plot_plan(path_file: str | os.PathLike[str], scenario: Scenario, field: Grid
         ax.plot(trajectory[:, 0], trajectory[:, 1], color="#e91e63", lw=1.5, label="driven")
     if contacts is not None and len(contacts):
         ax.plot(contacts[:, 0], contacts[:, 1], "x", color="#e91e63", ms=8, mew=2, label="measured")
-    ax.plot(*scenario.start.xy, "o", color="#1565c0", ms=9, label="start")
-    ax.plot(*scenario.goal.xy, "*", color="#c62828", ms=14, label="goal")
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+    _start_goal_axes(ax, scenario, field)
     ax.set_title(title or scenario.name)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=7, fontsize=8, frameon=False)  # never over the map
     buf = io.BytesIO()
@@ -175,13 +181,7 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
             pos[m["obstacle"]] = tr[min(i, len(tr) - 1), 1:3] if len(tr) else scenario.start.xy
         pts = np.array(list(pos.values()))
         ax.plot(pts[:, 0], pts[:, 1], "x", color="#e91e63", ms=9, mew=2.2, label="measured")
-    ax.plot(*scenario.start.xy, "o", color="#1565c0", ms=9, label="start")
-    ax.plot(*scenario.goal.xy, "*", color="#c62828", ms=14, label="goal")
-    ax.set_xlim(xmin, xmax)
-    ax.set_ylim(ymin, ymax)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
+    _start_goal_axes(ax, scenario, field)
     fig.suptitle(title or scenario.name, fontsize=10, wrap=True)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=5, fontsize=8, frameon=False)
     t_end = max(float(report.time_driven_s), 1.0)  # a mission that never moved still gets a readable axis
