@@ -200,7 +200,9 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
         return EXIT_OK
     for e in entries:
         w, h = e["size_m"]
-        print(f"{e['name']:16s} {w:g} m x {h:g} m, {e['obstacles']} obstacles: {e['description']}")
+        size = f"{w:g} m x {h:g} m"
+        desc = e["description"].removeprefix(f"{size}: ")  # most descriptions start with the size
+        print(f"{e['name']:16s} {size}, {e['obstacles']} obstacles: {desc}")
     return EXIT_OK
 
 
