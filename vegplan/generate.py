@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import math
 import os
 import re
@@ -28,6 +29,8 @@ import numpy as np
 from ._io import atomic_write
 from .scenario import HUSKY_HALF_WIDTH, Obstacle, ObstacleType, Scenario
 from .types import Pose
+
+log = logging.getLogger(__name__)
 
 __all__ = ["DEFAULT_TYPES", "PRIORS", "random_scenario", "generate_scenario", "wrong_priors", "scenario_to_toml",
            "write_scenario"]
@@ -214,9 +217,26 @@ def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), 
     label = name or f"random-{seed}"
     s = random_scenario(np.random.default_rng(field_seq), (w, h), n, resolution, types=types, mix=mix,
                         patch_radius_m=patch_radius_m, clearance_m=clearance_m, belts=belts, name=label)
+    _warn_if_mix_missed(s, mix or {k: v for k, v in _MIX.items() if k in used})
     desc = (f"random field {w:g} m x {h:g} m, {n} obstacles ({density:g} per 100 m^2), priors {priors}"
             + (f", {belts} belts" if belts else "") + f"; vegplan generate seed {seed}")
     return dataclasses.replace(s, description=desc)
+
+
+def _warn_if_mix_missed(s: Scenario, mix: Mapping[str, float]) -> None:
+    """Patches that cannot keep clear of the start and goal are redrawn, so on a field too small for
+    them the mix drifts towards the small solids: say so rather than write it silently."""
+    n = len(s.obstacles)
+    total = sum(mix.values())
+    if n < 20 or total <= 0:
+        return
+    got = {t: sum(o.type == t for o in s.obstacles) / n for t in mix}
+    off = {t: (got[t], mix[t] / total) for t in mix if abs(got[t] - mix[t] / total) > 0.15}
+    if off:
+        parts = ", ".join(f"{t} {a:.0%} (asked {b:.0%})" for t, (a, b) in sorted(off.items()))
+        log.warning("the generated mix differs from the one asked: %s; the field is too small or too crowded for "
+                    "its vegetation patches to keep clear of the start and goal (a larger --size or a lower "
+                    "--density)", parts)
 
 
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")

@@ -93,3 +93,18 @@ def test_generate_command(tmp_path, capsys):
 def test_generate_user_errors_are_one_line(tmp_path, args, message):
     out = run_cmd("generate", *[str(tmp_path / a) if a.endswith(".toml") else a for a in args])
     assert out.returncode == 2 and message in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+def test_a_mix_the_field_cannot_hold_is_said(caplog):
+    """On a field too small for its patches only the small solids fit: a warning names the drift."""
+    import logging
+
+    from vegplan.generate import generate_scenario
+
+    with caplog.at_level(logging.WARNING, logger="vegplan.generate"):
+        generate_scenario(0, size_m=(40.0, 30.0), density=9.0)
+    assert not caplog.records
+    with caplog.at_level(logging.WARNING, logger="vegplan.generate"):
+        s = generate_scenario(0, size_m=(5.0, 5.0), density=1000.0)
+    assert {o.type for o in s.obstacles} <= {"tree", "rock"}
+    assert any("grass 0% (asked 55%)" in r.getMessage() for r in caplog.records)
