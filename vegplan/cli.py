@@ -342,7 +342,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         d = report.to_dict()
         med = d["planning"]["replan_median_s"]
         print(f"scenario      {scenario.name}\nplanner       {args.planner} on {args.sim} ({args.baseline})\n"
-              f"end           {report.end.value}{' (goal reached)' if report.reached else ''}\n"
+              f"end           {report.end.value} ({'goal reached' if report.reached else 'goal not reached'})\n"
               f"time driven   {report.time_driven_s:.1f} s\ndistance      {report.distance_m:.1f} m\n"
               f"measurements  {len(report.measurements)}\nreplans       {report.replans}"
               + (f" (median {med * 1e3:.1f} ms, max {d['planning']['replan_max_s'] * 1e3:.1f} ms)" if med is not None
