@@ -211,3 +211,15 @@ def test_blocked_blames_the_obstacle_believed_most_costly():
     # held by a trunk measured solid already, nothing new is learned about the grass around it
     s.run(1.0, {}, 1.0).run(0.5, {0: 0.3}, 0.0).run(2.0, {0: 0.3, 9: 0.003}, 0.0)
     assert [(m.obstacle, m.blocked) for m in s.out] == [(9, True)]
+
+
+def test_overlapping_instances_of_one_type_measure_that_type():
+    """Two unmeasured grass patches overlapped at once: with ``kind`` the sample measures grass (the
+    one overlapped most takes it); a grass and a bush at once measure neither."""
+    kinds = {0: "grass", 1: "grass", 2: "bush"}
+    meter = SlowdownMeter(settle_s=0.5, window_s=10.0, kind=kinds.__getitem__)
+    s = Stream(meter).run(1.0, {}, 1.0).run(2.0, {0: 0.2, 1: 0.4}, 0.85).run(0.5, {}, 1.0)
+    assert [(m.obstacle, round(m.slowdown, 6)) for m in s.out] == [(1, 0.15)]
+    meter2 = SlowdownMeter(settle_s=0.5, window_s=10.0, kind=kinds.__getitem__)
+    s2 = Stream(meter2).run(1.0, {}, 1.0).run(2.0, {0: 0.2, 2: 0.4}, 0.6).run(0.5, {}, 1.0)
+    assert s2.out == []

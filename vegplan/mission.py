@@ -369,7 +369,8 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
 
     sensor = ContactSensor([o.polygon for o in scenario.obstacles], broad_phase="fcl")
     believed = [np.asarray(costs, dtype=float)]  # what the robot believes now; updated as it learns
-    meter = SlowdownMeter(**{"blame": lambda i: float(believed[0][i]), **dict(config.meter_options)})
+    meter = SlowdownMeter(**{"blame": lambda i: float(believed[0][i]), "kind": types.__getitem__,
+                             **dict(config.meter_options)})
     follower = PurePursuit(speed_mps=config.speed_mps)
     goal = scenario.goal.xy
     history = {t: [(0.0, b.mean, b.std)] for t, b in beliefs.items() if t in scenario.types}

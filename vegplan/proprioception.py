@@ -25,7 +25,9 @@ Semantics
   cannot come from another: the footprint overlaps that obstacle alone, or every other obstacle it
   overlaps is already measured and slower than the sample by less than ``attribution_margin``
   (a trunk inside a measured grass patch, felt as the grass's slowdown, teaches nothing about the
-  trunk). Other samples are dropped.
+  trunk); overlapping unmeasured instances of one type (``kind``) count as one, the sample going
+  to the one overlapped most (a wall of overlapping grass discs still teaches what grass costs).
+  Other samples are dropped.
 - **Emission.** The measurement is the mean of the leader's attributable samples with
   ``std = max(sample std, min_std)`` (slowdown units). It is emitted when the leader is no longer
   overlapped (the contact with it ended) or as soon as ``window_s`` seconds of samples are in, so
@@ -47,7 +49,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Callable, Mapping
+from typing import Callable, Hashable, Mapping
 
 import numpy as np
 
@@ -128,6 +130,10 @@ class SlowdownMeter:
     attribution_margin : float
         A sample taken while measured obstacles are overlapped too is the new obstacle's only if it
         exceeds their measured slowdowns by more than this (slowdown units).
+    kind : callable, optional
+        ``kind(index)``: an obstacle's type. A sample taken while several unmeasured obstacles of
+        one type are overlapped measures that type (attributed to the one overlapped most);
+        without ``kind`` such samples are dropped.
     blame : callable, optional
         ``blame(index) -> float``: how costly obstacle ``index`` is believed to be (a mission passes
         the current instance costs). When the robot is blocked, the unmeasured overlapped obstacle
@@ -139,7 +145,7 @@ class SlowdownMeter:
                  min_progress_m: float = 0.05, min_std: float = 0.02, min_command_mps: float = 0.1,
                  steady_s: float = 0.5, steady_tol: float = 0.05, max_turn_radps: float = 0.1,
                  min_samples: int = 3, attribution_margin: float = 0.05,
-                 blame: Callable[[int], float] | None = None) -> None:
+                 blame: Callable[[int], float] | None = None, kind: Callable[[int], Hashable] | None = None) -> None:
         for n, v in (("settle_s", settle_s), ("steady_s", steady_s), ("min_std", min_std),
                      ("steady_tol", steady_tol)):
             if not (math.isfinite(v) and v >= 0):
@@ -165,6 +171,7 @@ class SlowdownMeter:
             raise ValueError(f"attribution_margin must be finite and >= 0, got {attribution_margin!r}")
         self.attribution_margin = float(attribution_margin)
         self.blame = blame
+        self.kind = kind
         self._measured: set[int] = set()
         self._known: dict[int, float] = {}  # measured slowdown of each measured obstacle
         self._prev: Proprioception | None = None
@@ -278,10 +285,15 @@ class SlowdownMeter:
 
     def _owner(self, touched: list[int], cur: dict[int, float], sample: float) -> int | None:
         """The obstacle this sample measures, or None when another may have set the speed."""
-        if len(cur) != 1:
-            return None  # two unmeasured obstacles at once: which one is the worse is unknown
-        (k,) = cur
-        others = [j for j in touched if j != k]
+        if len(cur) == 1:
+            (k,) = cur
+        elif self.kind is not None and len({self.kind(j) for j in cur}) == 1:
+            # overlapping instances of one type: the worse of them still measures that type; the
+            # one overlapped most takes it
+            k = max(cur, key=lambda j: (cur[j], -j))
+        else:
+            return None  # unmeasured obstacles of different types at once: which one is worse?
+        others = [j for j in touched if j not in cur]
         if not others:
             return k
         known = max(self._known.get(j, 1.0) for j in others)
