@@ -185,4 +185,4 @@ def test_a_planner_returning_no_result_is_a_plugin_error_naming_it(monkeypatch):
 
     monkeypatch.setattr(mission, "make_planner", lambda name, **kw: Broken())
     with pytest.raises(PluginError, match="planner 'astar' .*distribution 'vegplan'.*not a PlanResult"):
-        run_mission(kin())
+        run_mission(kin(planner="astar"))  # the planner asked for is the one named

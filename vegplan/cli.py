@@ -23,7 +23,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .errors import OutputFileError, PluginError, VegplanError
+from .errors import OutputFileError, VegplanError
 
 log = logging.getLogger("vegplan")
 
@@ -210,9 +210,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from .beliefs import BeliefDB, InstanceCosts, warn_unknown_types
     from .costmap import costmap_for
     from .planner import warm_up
-    from .registry import get_registry, make_planner
+    from .registry import checked_plan_result, get_registry, make_planner
     from .scenario import load_scenario
-    from .types import PlanResult
 
     plot = _check_png(args.plot)
     options = parse_options(args.option)
@@ -230,10 +229,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     rng = np.random.default_rng(args.seed)
     state = InstanceCosts.draw(beliefs, scenario.obstacle_types(), rng)
     cm = costmap_for(scenario, state)
-    result = planner.plan(cm.field, scenario.start, scenario.goal)
-    if not isinstance(result, PlanResult):
-        raise PluginError(f"planner {args.planner!r} (plugin {entry.plugin!r}, distribution {entry.distribution!r}): "
-                          f"plan() returned {type(result).__name__}, not a PlanResult")
+    result = checked_plan_result(planner.plan(cm.field, scenario.start, scenario.goal), args.planner)
     failures: list[tuple[str, BaseException]] = []
     if plot is not None:
         from .plot import plot_plan

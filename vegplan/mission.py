@@ -44,7 +44,7 @@ from .costs import LETHAL, GridCostField
 from .follow import PurePursuit
 from .planner import warm_up
 from .proprioception import Measurement, SlowdownMeter
-from .registry import make_planner, make_simulator
+from .registry import checked_plan_result, make_planner, make_simulator
 from .scenario import Scenario, load_scenario
 from .simulator import Command, Proprioception, SimWorld
 from .types import PlanResult, PlanStatus, Pose
@@ -302,31 +302,17 @@ def _nearest_free(cm: ScenarioCostmap, x: float, y: float, reach_m: float = 1.5)
     return (float(pts[j, 0]), float(pts[j, 1])) if d[j] <= reach_m else None
 
 
-def _checked(res: Any, planner: Any) -> PlanResult:
-    if not isinstance(res, PlanResult):
-        from .errors import PluginError
-        from .registry import get_registry
-
-        name = getattr(planner, "name", type(planner).__name__)
-        try:
-            e = get_registry().planner(name)
-            who = f"planner {name!r} (plugin {e.plugin!r}, distribution {e.distribution!r})"
-        except Exception:
-            who = f"planner {name!r}"
-        raise PluginError(f"{who}: plan() returned {type(res).__name__}, not a PlanResult")
-    return res
-
-
-def _plan(planner: Any, cm: ScenarioCostmap, pose: Pose, goal: tuple[float, float]) -> tuple[PlanResult, np.ndarray]:
+def _plan(planner: Any, name: str, cm: ScenarioCostmap, pose: Pose, goal: tuple[float, float]
+          ) -> tuple[PlanResult, np.ndarray]:
     """Plan from ``pose`` to ``goal``; the path to follow starts at the robot and ends exactly at
     the goal. A robot on a cell that became lethal (it measured the obstacle it touches as
     solid) plans from the nearest passable cell and drives there first."""
-    res = _checked(planner.plan(cm.field, pose.xy, goal), planner)
+    res = checked_plan_result(planner.plan(cm.field, pose.xy, goal), name)
     prefix = None
     if res.status is PlanStatus.INVALID_START:
         near = _nearest_free(cm, pose.x, pose.y)
         if near is not None:
-            res = _checked(planner.plan(cm.field, near, goal), planner)
+            res = checked_plan_result(planner.plan(cm.field, near, goal), name)
             prefix = np.array([pose.xy])
     if not res.ok:
         return res, np.empty((0, 2))
@@ -383,7 +369,7 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
     end: MissionEnd | None = None
 
     def replan(pose: Pose, t_s: float, reason: str) -> Planned:
-        res, path = _plan(planner, cm, pose, goal)
+        res, path = _plan(planner, config.planner, cm, pose, goal)
         plan_times.append(res.time_s)
         plan_exp.append(int(res.expansions))
         if res.ok:

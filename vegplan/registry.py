@@ -41,13 +41,16 @@ import logging
 import os
 import warnings
 from dataclasses import dataclass
-from typing import Any, Iterable, Literal
+from typing import TYPE_CHECKING, Any, Iterable, Literal
 
 import pluggy
 
 from . import hookspecs
 from .errors import PlannerOptionError, PluginError, UnknownPlannerError
 from .specs import PlannerSpec, SimulatorSpec, check_seed, check_time_limit, load_factory, parse_bool
+
+if TYPE_CHECKING:
+    from .types import PlanResult
 
 __all__ = [
     "ENTRY_POINT_GROUP",
@@ -245,6 +248,20 @@ def _check_shared_options(reg: Registered, sig: inspect.Signature | None, option
 
 def _origin(reg: Registered) -> str:
     return f"{reg.kind} {reg.name!r} (plugin {reg.plugin!r}, distribution {reg.distribution!r})"
+
+
+def checked_plan_result(result: Any, planner: str) -> "PlanResult":
+    """``result`` when it is a :class:`~vegplan.types.PlanResult`, else a :class:`PluginError` naming
+    the installed planner ``planner``, its plugin and its distribution (a broken plugin)."""
+    from .types import PlanResult
+
+    if isinstance(result, PlanResult):
+        return result
+    try:
+        who = _origin(get_registry().planner(planner))
+    except UnknownPlannerError:
+        who = f"planner {planner!r}"
+    raise PluginError(f"{who}: plan() returned {type(result).__name__}, not a PlanResult")
 
 
 def _instantiate(reg: Registered, options: dict[str, Any]) -> Any:
