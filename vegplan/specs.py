@@ -53,13 +53,20 @@ def check_seed(value: Any, name: str = "seed") -> int:
     return v
 
 
+def _real(value: Any) -> float:
+    """``value`` as a float when it is a real number (not a bool) that fits one, else NaN (which
+    every range test refuses)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return math.nan
+    try:
+        return float(value)
+    except (OverflowError, TypeError, ValueError):
+        return math.nan
+
+
 def check_time_limit(value: Any, name: str = "time_limit") -> float:
     """A time-limit option: a number of seconds in ``(0, MAX_TIME_LIMIT_S]``; else ``ValueError``."""
-    ok = not isinstance(value, bool) and isinstance(value, numbers.Real)
-    try:
-        v = float(value) if ok else math.nan
-    except (OverflowError, TypeError, ValueError):
-        v = math.nan
+    v = _real(value)
     if not 0.0 < v <= MAX_TIME_LIMIT_S:
         raise ValueError(f"{name} must be a number of seconds in (0, {MAX_TIME_LIMIT_S:g}], got {_short(value)}")
     return v
@@ -72,11 +79,7 @@ MAX_HEURISTIC_WEIGHT = 1e6
 
 def check_heuristic_weight(value: Any, name: str = "heuristic_weight") -> float:
     """A heuristic weight epsilon (``f = g + epsilon h``): a number in ``[1, MAX_HEURISTIC_WEIGHT]``."""
-    ok = not isinstance(value, bool) and isinstance(value, numbers.Real)
-    try:
-        v = float(value) if ok else math.nan
-    except (OverflowError, TypeError, ValueError):
-        v = math.nan
+    v = _real(value)
     if not 1.0 <= v <= MAX_HEURISTIC_WEIGHT:
         raise ValueError(f"{name} must be a number in [1, {MAX_HEURISTIC_WEIGHT:g}], got {_short(value)}")
     return v

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import Callable
 
 import numpy as np
 import shapely
@@ -180,6 +181,21 @@ class KinematicSimulator:
     def _solid_area(self, over: dict[int, float]) -> float:
         return sum(a for i, a in over.items() if self._solid[i])
 
+    def _bisect(self, pose_at: Callable[[float], tuple[float, float, float]], ok: float, bad: float,
+                over_ok: dict[int, float], allowed: float) -> tuple[float, dict[int, float]]:
+        """Ten halvings between a parameter ``ok`` whose pose overlaps solids by at most ``allowed``
+        (m^2; its overlaps ``over_ok``) and one ``bad`` that may not: the clear parameter closest to
+        ``bad`` and its overlaps."""
+        assert self._sensor is not None
+        for _ in range(10):
+            mid = 0.5 * (ok + bad)
+            o = self._sensor.overlaps(pose_at(mid))
+            if self._solid_area(o) <= allowed:
+                ok, over_ok = mid, o
+            else:
+                bad = mid
+        return ok, over_ok
+
     def _resolve_solids(self, dx: float, dy: float, yaw1: float,
                         over1: dict[int, float]) -> tuple[float, float, float, dict[int, float]]:
         assert self._sensor is not None
@@ -190,15 +206,9 @@ class KinematicSimulator:
         # rotation alone, then the largest fraction of the translation
         over_r = sensor.overlaps((x0, y0, yaw1))
         if self._solid_area(over_r) <= allowed:
-            lo, hi, best = 0.0, 1.0, over_r
-            for _ in range(10):
-                f = 0.5 * (lo + hi)
-                o = sensor.overlaps((x0 + f * dx, y0 + f * dy, yaw1))
-                if self._solid_area(o) <= allowed:
-                    lo, best = f, o
-                else:
-                    hi = f
-            return x0 + lo * dx, y0 + lo * dy, yaw1, best
+            # the largest fraction f of the move that stays clear (f = 0 is)
+            f, best = self._bisect(lambda f: (x0 + f * dx, y0 + f * dy, yaw1), 0.0, 1.0, over_r, allowed)
+            return x0 + f * dx, y0 + f * dy, yaw1, best
         # turning presses into a solid: push straight away from the overlap
         fp = Polygon(self.footprint.corners(x0, y0, yaw1))
         parts = [fp.intersection(self._polys[i]) for i in over_r if self._solid[i]]
@@ -209,14 +219,9 @@ class KinematicSimulator:
             ux, uy = ux / norm, uy / norm
             o = sensor.overlaps((x0 + self.max_pushout_m * ux, y0 + self.max_pushout_m * uy, yaw1))
             if self._solid_area(o) <= allowed:
-                lo, hi, best = 0.0, self.max_pushout_m, o
-                for _ in range(10):
-                    d = 0.5 * (lo + hi)
-                    o = sensor.overlaps((x0 + d * ux, y0 + d * uy, yaw1))
-                    if self._solid_area(o) <= allowed:
-                        hi, best = d, o
-                    else:
-                        lo = d
-                return x0 + hi * ux, y0 + hi * uy, yaw1, best
+                # the shortest push d that clears (d = max_pushout_m does)
+                d, best = self._bisect(lambda d: (x0 + d * ux, y0 + d * uy, yaw1), self.max_pushout_m, 0.0, o,
+                                       allowed)
+                return x0 + d * ux, y0 + d * uy, yaw1, best
         log.debug("kinematic: substep refused at (%.3f, %.3f): turning would press into a solid", x0, y0)
         return x0, y0, self._yaw, self._over
