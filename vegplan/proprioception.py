@@ -193,9 +193,7 @@ class SlowdownMeter:
         self._t_start: float | None = None
         self._max_area: dict[int, float] = {}
         self._entered: dict[int, int] = {}
-        self._samples: list[float] = []
-        self._t_samples: list[float] = []
-        self._alone: list[int | None] = []  # the obstacle each sample measures (None: not attributable)
+        self._owned: dict[int, list[tuple[float, float]]] = {}  # per obstacle, its samples (slowdown, t_s)
         self._owned_s: dict[int, float] = {}  # seconds of attributable samples per obstacle
         self._track: deque[tuple[float, float, float]] = deque()
 
@@ -271,16 +269,14 @@ class SlowdownMeter:
                 and obs.commanded_mps >= self.min_command_mps):
             sample = min(max(1.0 - obs.achieved_mps / obs.commanded_mps, 0.0), 1.0)
             owner = self._owner(touched, cur, sample)
-            self._samples.append(sample)
-            self._t_samples.append(obs.t_s)
-            self._alone.append(owner)
-            if owner is not None:
+            if owner is not None:  # a sample another obstacle may explain is dropped
+                self._owned.setdefault(owner, []).append((sample, obs.t_s))
                 self._owned_s[owner] = self._owned_s.get(owner, 0.0) + dt
-            if owner is not None and owner == self._leader() and self._owned_s[owner] >= self.window_s - 1e-9 \
-                    and self._alone.count(owner) >= self.min_samples:
-                m = self._emit_leader(obs.t_s)
-                self._reset_contact()
-                return m
+                if owner == self._leader() and self._owned_s[owner] >= self.window_s - 1e-9 \
+                        and len(self._owned[owner]) >= self.min_samples:
+                    m = self._emit_leader(obs.t_s)
+                    self._reset_contact()
+                    return m
         return None
 
     def _owner(self, touched: list[int], cur: dict[int, float], sample: float) -> int | None:
@@ -305,14 +301,14 @@ class SlowdownMeter:
         return max(self._max_area, key=lambda i: (self._owned_s.get(i, 0.0), self._max_area[i], -i))
 
     def _emit_leader(self, t_s: float) -> Measurement | None:
-        if not self._max_area or len(self._samples) < self.min_samples:
+        if not self._max_area:
             return None
         k = self._leader()
-        use = [j for j, a in enumerate(self._alone) if a == k]
-        if len(use) < self.min_samples:
-            return None  # nothing attributable: it stays unmeasured, a later contact may measure it
-        s = np.asarray([self._samples[j] for j in use])
-        t = [self._t_samples[j] for j in use]
+        own = self._owned.get(k, [])
+        if len(own) < self.min_samples:
+            return None  # too little attributable: it stays unmeasured, a later contact may measure it
+        s = np.asarray([v for v, _ in own])
+        t = [t for _, t in own]
         std = float(s.std(ddof=1)) if len(s) > 1 else 0.0
         self._measured.add(k)
         self._known[k] = float(s.mean())
