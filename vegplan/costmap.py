@@ -400,6 +400,10 @@ class ScenarioCostmap:
         """Current cost of each obstacle (read-only copy)."""
         return self._costs.copy()
 
+    def obstacle_cost(self, index: int) -> float:
+        """Current cost of obstacle ``index`` (costmap units), without a copy of them all."""
+        return float(self._costs[index])
+
     def update(self, obstacle_costs: Sequence[float] | np.ndarray | InstanceCosts,
                changed: Sequence[int] | np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Apply new obstacle costs and return the ``(rows, cols)`` of the cells that changed.

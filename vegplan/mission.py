@@ -354,9 +354,9 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
     from .geometry.contact import ContactSensor  # FCL: loaded only when a mission runs
 
     sensor = ContactSensor([o.polygon for o in scenario.obstacles], broad_phase="fcl")
-    believed = [np.asarray(costs, dtype=float)]  # what the robot believes now; updated as it learns
-    meter = SlowdownMeter(**{"blame": lambda i: float(believed[0][i]), "kind": types.__getitem__,
-                             **dict(config.meter_options)})
+    # a blockage is blamed on what the robot believes costliest: the costmap's current instance costs
+    meter = SlowdownMeter(**{"blame": cm.obstacle_cost,
+                             "kind": types.__getitem__, **dict(config.meter_options)})
     follower = PurePursuit(speed_mps=config.speed_mps)
     goal = scenario.goal.xy
     history = {t: [(0.0, b.mean, b.std)] for t, b in beliefs.items() if t in scenario.types}
@@ -406,25 +406,24 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
             m = meter.feed(obs, sensor.overlaps(obs.pose))
             if m is not None:
                 tname = types[m.obstacle]
-                before = state.beliefs[tname] if baseline.learns else beliefs[tname]
+                truth = float(world.true_slowdowns[m.obstacle])
+                before = state.beliefs[tname]  # a baseline that does not learn keeps its beliefs
                 changed_cells = 0
                 if baseline.learns:
                     state, changed = state.observe(m.obstacle, m.cost, rng_redraw, obs_std=max(m.cost_std, 1e-3))
                     rows, _ = cm.update(state, changed)
-                    believed[0] = state.costs
                     changed_cells = int(rows.size)
                     history[tname].append((obs.t_s, state.beliefs[tname].mean, state.beliefs[tname].std))
-                after = state.beliefs[tname] if baseline.learns else before
+                after = state.beliefs[tname]
                 measurements.append({
                     "obstacle": m.obstacle, "id": scenario.obstacles[m.obstacle].id, "type": tname,
-                    "t_s": obs.t_s, "true_slowdown": float(world.true_slowdowns[m.obstacle]),
+                    "t_s": obs.t_s, "true_slowdown": truth,
                     "measured_slowdown": m.slowdown, "std": m.std, "samples": m.samples, "blocked": m.blocked,
                     "belief_before": {"mean": before.mean, "std": before.std},
                     "belief_after": {"mean": after.mean, "std": after.std},
                     "changed_cells": changed_cells,
                 })
-                yield Measured(obs.t_s, obs.pose, m, tname, float(world.true_slowdowns[m.obstacle]), before, after,
-                               changed_cells)
+                yield Measured(obs.t_s, obs.pose, m, tname, truth, before, after, changed_cells)
                 if changed_cells:
                     ev = replan(obs.pose, obs.t_s, "measurement")
                     yield ev
@@ -436,12 +435,11 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
                 yield Progress(obs.t_s, obs.pose, distance, math.hypot(obs.pose.x - goal[0], obs.pose.y - goal[1]))
     finally:
         sim.close()
-    final_beliefs = state.beliefs if baseline.learns else beliefs
     report = MissionReport(
         scenario=scenario.name, planner=config.planner, simulator=config.simulator, baseline=config.baseline,
         seed=int(config.seed), reached=end is MissionEnd.GOAL, end=end, time_driven_s=float(obs.t_s),
         distance_m=distance, replans=max(0, len(plan_times) - 1), plan_times_s=tuple(plan_times),
-        plan_expansions=tuple(plan_exp), measurements=tuple(measurements), beliefs=final_beliefs,
+        plan_expansions=tuple(plan_exp), measurements=tuple(measurements), beliefs=state.beliefs,
         belief_history=history,
         true_costs={n: LETHAL * t.true_slowdown_mean for n, t in scenario.types.items()},
         trajectory=np.array(traj, dtype=float).reshape(-1, 6), plans=tuple(plans),
