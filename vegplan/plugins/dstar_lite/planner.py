@@ -349,23 +349,17 @@ class DStarLitePlanner:
     def __init__(self, heuristic_weight: float = 1.0, restart_fraction: float | str = "auto",
                  settle_all: bool = True) -> None:
         w = check_heuristic_weight(heuristic_weight)
-        rf: float | None
-        if restart_fraction is None or restart_fraction == "auto":
-            rf = None
-        else:
-            if isinstance(restart_fraction, bool):
-                raise ValueError(f"restart_fraction must be 'auto' or a number in [0, 1], got {restart_fraction!r}")
+        rf: float | str = "auto"
+        if restart_fraction is not None and restart_fraction != "auto":
             try:
-                rf = float(restart_fraction)
-            except (TypeError, ValueError):
-                raise ValueError(f"restart_fraction must be 'auto' or a number in [0, 1], "
-                                 f"got {restart_fraction!r}") from None
+                rf = math.nan if isinstance(restart_fraction, bool) else float(restart_fraction)
+            except (TypeError, ValueError, OverflowError):
+                rf = math.nan
             if not 0.0 <= rf <= 1.0:  # NaN too
                 raise ValueError(f"restart_fraction must be 'auto' or a number in [0, 1], got {restart_fraction!r}")
         settle_all = parse_bool(settle_all, "settle_all")
         self.heuristic_weight = w
-        self.restart_fraction = "auto" if rf is None else rf
-        self._rf = rf
+        self.restart_fraction = rf
         self.settle_all = bool(settle_all)
         self._field_ref: weakref.ref[GridCostField] | None = None
         self._shape: tuple[int, int] | None = None
@@ -418,8 +412,8 @@ class DStarLitePlanner:
         self._goal = goal
 
     def _should_repair(self, changed: int, ncells: int) -> bool:
-        if self._rf is not None:
-            return changed <= self._rf * ncells
+        if self.restart_fraction != "auto":
+            return changed <= float(self.restart_fraction) * ncells
         return changed * REPAIR_EXPANSIONS_PER_CHANGED_CELL <= self._fresh_expansions
 
     def plan(self, field: GridCostField, start: Pose | Sequence[float], goal: Pose | Sequence[float]) -> PlanResult:
