@@ -259,7 +259,8 @@ def _progress(line: str) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .mission import Ended, Measured, MissionConfig, Planned, Progress, iter_mission, load_beliefs_or_none
+    from .beliefs import BeliefDB
+    from .mission import Ended, Measured, MissionConfig, Planned, Progress, iter_mission
     from .registry import get_registry
     from .scenario import load_scenario
 
@@ -277,7 +278,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     if "seeded" in reg.planner(args.planner).spec.capabilities:
         options.setdefault("seed", args.seed)
     scenario = load_scenario(args.scenario)
-    beliefs = load_beliefs_or_none(args.beliefs)
+    # the file a first mission will write: start from the priors while there is none
+    beliefs = BeliefDB.load(args.beliefs) if args.beliefs is not None and Path(args.beliefs).exists() else None
     try:
         config = MissionConfig(scenario, planner=args.planner, planner_options=options, simulator=args.sim,
                                simulator_options=sim_options, baseline=args.baseline, seed=args.seed,

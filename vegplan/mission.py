@@ -460,10 +460,3 @@ def run_mission(config: MissionConfig) -> MissionReport:
         if isinstance(ev, Ended):
             return ev.report
     raise AssertionError("a mission always ends with an Ended event")  # pragma: no cover
-
-
-def load_beliefs_or_none(path: str | Path | None) -> BeliefDB | None:
-    """The belief database at ``path``, or None when ``path`` is None or no file is there."""
-    if path is None or not Path(path).exists():
-        return None
-    return BeliefDB.load(path)
