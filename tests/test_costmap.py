@@ -46,7 +46,7 @@ def test_update_reports_exactly_the_changed_cells():
     costs[grass] = 1.0
     rows, _ = cm.update(costs)
     assert len(rows) > 0 and np.array_equal(cm.field.costs, brute_force_costmap(s, costs))
-    assert cm.update(costs)[0].size == 0
+    assert len(cm.update(costs)) == 0
 
 
 def test_field_carries_polygons_and_their_costs():
@@ -215,3 +215,61 @@ def test_changed_indices_must_be_integers_in_range():
     for bad in ([1.5], [True], [-1], [len(s.obstacles)]):
         with pytest.raises(ValueError, match="changed obstacle indices"):
             cm.update(state.costs, bad)
+
+
+def test_updates_stay_exact_for_obstacles_across_the_grid_edges_and_each_other():
+    """Obstacles cut by every edge of the grid (a row span that ends at the right edge must not
+    run on into the next row), one wholly outside it, long strips crossing many patches in one
+    row, a static layer under them; random updates with repeated and empty hints, checked against
+    the brute-force max after each. The result unpacks as rows and columns and its flat indices
+    are what the field's record holds."""
+    import dataclasses as dc
+
+    from vegplan.costs import time_multiplier
+    from vegplan.generate import random_scenario
+    from vegplan.scenario import Obstacle
+
+    s = random_scenario(3, (12.0, 8.0), 40, 0.1)
+    xmin, ymin, xmax, ymax = s.bounds
+    rng = np.random.default_rng(9)
+    extra = []
+    for k in range(24):  # squares centred on the edges, corners included
+        x = float(rng.choice([xmin, xmax, rng.uniform(xmin, xmax)]))
+        y = float(rng.choice([ymin, ymax])) if x not in (xmin, xmax) else float(rng.uniform(ymin, ymax))
+        h = float(rng.uniform(0.2, 1.5))
+        extra.append(Obstacle(f"edge-{k}", "grass" if k % 2 else "bush",
+                              ((x - h, y - h), (x + h, y - h), (x + h, y + h), (x - h, y + h))))
+    y0 = (ymin + ymax) / 2
+    extra.append(Obstacle("strip", "bush", ((xmin - 1, y0), (xmax + 1, y0), (xmax + 1, y0 + 0.3), (xmin - 1, y0 + 0.3))))
+    extra.append(Obstacle("outside", "grass", ((xmax + 5, ymax + 5), (xmax + 6, ymax + 5), (xmax + 6, ymax + 6))))
+    s = dc.replace(s, obstacles=s.obstacles + tuple(extra))
+    layer = walls_layer(s, 0.25, 0.0)
+    base = brute_force_static(layer, s)
+    cells = obstacle_cells([o.polygon for o in s.obstacles], s.grid_shape, s.resolution, s.origin, s.footprint_radius)
+    ncols = s.grid_shape[1]
+    assert any(c.size and (c % ncols == ncols - 1).any() and (c % ncols == 0).any() for c in cells)  # reach
+    assert cells[-1].size == 0
+    costs = rng.uniform(0, 254, len(s.obstacles))
+    cm = costmap_for(s, costs, layer)
+    record = cm.field.change_cursor()
+    for step in range(40):
+        before = cm.field.costs.copy()
+        new = costs.copy()
+        pick = rng.choice(len(costs), int(rng.integers(1, len(costs))), replace=False)
+        # equal costs are common (whole types redrawn to one value, solids at 254)
+        new[pick] = rng.choice([0.0, 40.0, 40.0, 254.0, float(rng.uniform(0, 254))], pick.size)
+        hint = None if step % 3 == 0 else np.concatenate([pick, pick[: pick.size // 2]])  # repeats allowed
+        ch = cm.update(new, hint)
+        costs = new
+        want = np.maximum(base, brute_force_costmap(s, costs))
+        np.testing.assert_array_equal(cm.field.costs, want)
+        np.testing.assert_array_equal(cm.field.multipliers, time_multiplier(want))
+        flat = np.flatnonzero(before != want)
+        np.testing.assert_array_equal(ch.flat, flat)
+        assert len(ch) == flat.size and not ch.flat.flags.writeable
+        rows, cols = ch
+        assert rows.dtype == cols.dtype == np.int64
+        np.testing.assert_array_equal(rows * ncols + cols, flat)
+        cr, cc = record.read()
+        np.testing.assert_array_equal(cr * ncols + cc, flat)
+    assert len(cm.update(costs, [])) == 0 and len(cm.update(costs)) == 0

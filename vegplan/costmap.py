@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
@@ -28,7 +29,7 @@ from .costs import LETHAL, GridCostField
 from .geometry.raster import obstacle_cells_packed
 from .scenario import Scenario
 
-__all__ = ["ScenarioCostmap", "StaticLayer", "costmap_for"]
+__all__ = ["CellChanges", "ScenarioCostmap", "StaticLayer", "costmap_for"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,58 +158,6 @@ def _paint_pixels(costs, pres, pox, poy, rows, cols, res, ox, oy, radius, out):
 
 
 @njit(cache=True)
-def _overlap_graph(cells, offsets, ncells):
-    """Obstacles sharing a cell, as a symmetric adjacency in CSR form ``(nbr_offsets, nbrs)``.
-
-    Each cell keeps a linked list of the obstacles seen so far that cover it (``head`` per cell,
-    ``nxt`` per (cell, obstacle) pair); obstacle ``o`` meets every earlier one in its cells' lists
-    and records each such pair once (``stamp``)."""
-    n = offsets.size - 1
-    head = np.full(ncells, -1, dtype=np.int32)
-    nxt = np.empty(cells.size, dtype=np.int32)
-    owner = np.empty(cells.size, dtype=np.int32)
-    stamp = np.full(n, -1, dtype=np.int32)
-    ea = np.empty(16, dtype=np.int32)
-    eb = np.empty(16, dtype=np.int32)
-    ne = 0
-    for o in range(n):
-        for p in range(offsets[o], offsets[o + 1]):
-            c = cells[p]
-            q = head[c]
-            while q >= 0:
-                w = owner[q]
-                if stamp[w] != o:
-                    stamp[w] = o
-                    if ne == ea.size:
-                        ea2 = np.empty(2 * ne, dtype=np.int32)
-                        eb2 = np.empty(2 * ne, dtype=np.int32)
-                        ea2[:ne] = ea
-                        eb2[:ne] = eb
-                        ea, eb = ea2, eb2
-                    ea[ne] = w
-                    eb[ne] = o
-                    ne += 1
-                q = nxt[q]
-            owner[p] = o
-            nxt[p] = head[c]
-            head[c] = p
-    deg = np.zeros(n + 1, dtype=np.int64)
-    for k in range(ne):
-        deg[ea[k] + 1] += 1
-        deg[eb[k] + 1] += 1
-    for i in range(n):
-        deg[i + 1] += deg[i]
-    fill = deg[:-1].copy()
-    nbrs = np.empty(2 * ne, dtype=np.int32)
-    for k in range(ne):
-        nbrs[fill[ea[k]]] = eb[k]
-        fill[ea[k]] += 1
-        nbrs[fill[eb[k]]] = ea[k]
-        fill[eb[k]] += 1
-    return deg, nbrs
-
-
-@njit(cache=True)
 def _paint_all(cells, offsets, obs_costs, out):
     """``out[cell] = max(out[cell], cost)`` over every obstacle's cells."""
     for o in range(offsets.size - 1):
@@ -220,100 +169,161 @@ def _paint_all(cells, offsets, obs_costs, out):
 
 
 @njit(cache=True)
-def _paint_changed(changed, cells, offsets, obs_costs, flat, mult, mark, seen, base):
-    """First pass of an update, over the changed obstacles' cells (all of them affected): a cell met
-    for the first time is marked, its old cost stashed in ``mult`` (its multiplier is recomputed
-    from the new cost at the end) and its cost restarted from the base (static layer, or 0) and
-    this obstacle's; later ones take the max. Leaves ``seen`` set for the changed obstacles.
-    Returns the number of cells marked."""
-    has_base = base.size > 0
-    count = 0
-    for o in changed:
-        if seen[o]:
-            continue
-        seen[o] = True
-        v = obs_costs[o]
+def _row_spans(cells, offsets, ncols):
+    """Every obstacle's cells as row spans (runs of consecutive cells within one row), sorted by
+    first cell: ``(start, length, owner)``, one entry per span. Each obstacle's cells are sorted,
+    so its spans come out in order; a counting sort by row then orders them all (stable: within a
+    row by obstacle, then by start, which the update does not rely on)."""
+    n = offsets.size - 1
+    nspan = 0
+    for o in range(n):
         for p in range(offsets[o], offsets[o + 1]):
             c = cells[p]
-            if mark[c]:
-                if v > flat[c]:
-                    flat[c] = v
-            else:
-                mark[c] = True
-                count += 1
-                mult[c] = flat[c]
-                b = base[c] if has_base else 0.0
-                flat[c] = v if v > b else b
-    return count
-
-
-@njit(cache=True)
-def _marked(mark, out):
-    """The indices of the marked cells, in order, into ``out`` (sized by a count beforehand)."""
+            if p == offsets[o] or c != cells[p - 1] + 1 or c % ncols == 0:
+                nspan += 1
+    start = np.empty(nspan, dtype=cells.dtype)
+    length = np.empty(nspan, dtype=np.int32)
+    owner = np.empty(nspan, dtype=np.int32)
     k = 0
-    for c in range(mark.size):
-        if mark[c]:
-            out[k] = c
+    for o in range(n):
+        p = offsets[o]
+        while p < offsets[o + 1]:
+            c = cells[p]
+            q = p + 1
+            while q < offsets[o + 1] and cells[q] == cells[q - 1] + 1 and cells[q] % ncols != 0:
+                q += 1
+            start[k] = c
+            length[k] = q - p
+            owner[k] = o
             k += 1
+            p = q
+    order = np.argsort(start, kind="mergesort")
+    return start[order], length[order], owner[order]
 
 
 @njit(cache=True)
-def _repaint(affected, changed, cells, offsets, nbr_off, nbrs, obs_costs, flat, mult, mark, seen, ncols,
-             rows, cols):
-    """Finish an update after :func:`_paint_changed`: the live costs ``flat`` at the ``affected``
-    cells (sorted, marked) become the max over every obstacle covering them, the changed ones (done)
-    and their neighbours in the overlap graph (painted here). Refreshes the multipliers ``mult``
-    (``time_multiplier``, bit for bit, from the stash) and moves the cells whose cost changed, in
-    order, to the front of ``affected`` (in place: no new memory), their rows and columns into
-    ``rows`` and ``cols``; clears ``mark`` and ``seen``. Returns their number."""
-    involved = np.empty(16, dtype=np.int64)
-    ni = 0
-    for o in changed:  # the unchanged obstacles sharing cells with them, each once
-        for j in range(nbr_off[o], nbr_off[o + 1]):
-            w = nbrs[j]
-            if seen[w]:
-                continue
-            seen[w] = True
-            if ni == involved.size:
-                grown = np.empty(2 * ni, dtype=np.int64)
-                grown[:ni] = involved
-                involved = grown
-            involved[ni] = w
-            ni += 1
-    # painted in map order (by first cell), as the changed ones: neighbouring obstacles share rows
-    # that are then still in the cache
-    first = np.empty(ni, dtype=np.int64)
-    for k in range(ni):
-        w = involved[k]
-        first[k] = cells[offsets[w]] if offsets[w + 1] > offsets[w] else 0
-    for k in np.argsort(first):
-        w = involved[k]
-        v = obs_costs[w]
-        # no need to test the mark: a cell of w that is not affected already holds at least w's
-        # cost (the max over its obstacles and the base, none of which changed), so only affected
-        # ones move
-        for p in range(offsets[w], offsets[w + 1]):
-            c = cells[p]
-            if v > flat[c]:
-                flat[c] = v
+def _update_rows(changed, row_lo, row_hi, row_off, sstart, slen, sowner, obs_costs, flat, mult, base, ncols,
+                 flag, rowflag, rmark, rnew, aff):
+    """One update of the live costs ``flat`` and multipliers ``mult`` after the obstacles
+    ``changed`` took their new costs ``obs_costs``, row by row over the rows they cover.
+
+    In each such row (its spans ``row_off[r]:row_off[r + 1]``), over the columns from the first
+    to the last changed span: the new costs are built in the row buffer ``rnew``, from the base
+    (static layer, or 0), raised by the changed obstacles' spans (whose cells are marked in
+    ``rmark``) and then by the unchanged ones' (on an unmarked cell the result is not used: its
+    cost cannot have moved). Every loop but the last is branch-free. Last, each marked cell whose
+    cost moved takes it, and its multiplier (``time_multiplier``, bit for bit), and its flat index
+    is written, in order, to ``aff``. ``flag`` (per obstacle),
+    ``rowflag`` (per row), ``rmark`` (per column, a multiple of 8 long) and ``rnew`` are scratch;
+    the first three are left cleared. Returns the number of cells written."""
+    has_base = base.size > 0
     for o in changed:
-        seen[o] = False
-    for k in range(ni):
-        seen[involved[k]] = False
+        flag[o] = True
+        for r in range(row_lo[o], row_hi[o] + 1):
+            rowflag[r] = True
+    words = rmark.view(np.uint64)
     nout = 0
-    for k in range(affected.size):
-        c = affected[k]
-        mark[c] = False
-        old = mult[c]  # the stash
-        v = flat[c]
-        mult[c] = np.inf if v >= 254.0 else 254.0 / (254.0 - v)  # time_multiplier, bit for bit
-        if v != old:
-            affected[nout] = c
-            r = c // ncols
-            rows[nout] = r
-            cols[nout] = c - r * ncols
-            nout += 1
+    for r in range(rowflag.size):
+        if not rowflag[r]:
+            continue
+        rowflag[r] = False
+        lo, hi = row_off[r], row_off[r + 1]
+        c0 = r * ncols
+        cmin, cmax = c0 + ncols, c0  # the changed spans' columns [cmin, cmax), as flat indices
+        for k in range(lo, hi):
+            if flag[sowner[k]]:
+                cmin = min(cmin, sstart[k])
+                cmax = max(cmax, sstart[k] + slen[k])
+        if cmax <= cmin:
+            continue
+        jmin, jmax = cmin - c0, cmax - c0
+        if has_base:
+            for j in range(jmin, jmax):
+                rnew[j] = base[c0 + j]
+        else:
+            rnew[jmin:jmax] = 0.0
+        for k in range(lo, hi):
+            o = sowner[k]
+            if not flag[o]:
+                continue
+            v = obs_costs[o]
+            s = sstart[k] - c0
+            for j in range(s, s + slen[k]):
+                rnew[j] = max(rnew[j], v)
+                rmark[j] = True
+        for k in range(lo, hi):
+            o = sowner[k]
+            if flag[o]:
+                continue
+            v = obs_costs[o]
+            s = max(sstart[k], cmin) - c0
+            e = min(sstart[k] + slen[k], cmax) - c0
+            for j in range(s, e):
+                rnew[j] = max(rnew[j], v)
+        for w in range(jmin >> 3, ((jmax - 1) >> 3) + 1):  # the marks eight at a time
+            x = words[w]
+            if x == 0:
+                continue
+            words[w] = 0
+            for bit in range(8):
+                if (x >> np.uint64(8 * bit)) & np.uint64(1):
+                    j = 8 * w + bit
+                    c = c0 + j
+                    v = rnew[j]
+                    if v != flat[c]:
+                        flat[c] = v
+                        mult[c] = np.inf if v >= 254.0 else 254.0 / (254.0 - v)  # time_multiplier, bit for bit
+                        aff[nout] = c
+                        nout += 1
+    for o in changed:
+        flag[o] = False
     return nout
+
+
+@dataclass(frozen=True, eq=False)
+class CellChanges:
+    """The cells one :meth:`ScenarioCostmap.update` changed.
+
+    Unpacks as ``rows, cols = changes`` (``int64`` arrays, computed on first use); ``len()`` is
+    the number of cells, and :attr:`flat` their flat indices ``row * cols + col``, sorted: the
+    array the field's change record holds (read-only, ``int32`` below 2**31 cells). An update
+    that changes a million cells need not also write two million row and column numbers that its
+    caller may never read.
+
+    Examples
+    --------
+    >>> ch = CellChanges(np.array([1, 5], dtype=np.int32), ncols=4)
+    >>> len(ch), ch.rows.tolist(), ch.cols.tolist()
+    (2, [0, 1], [1, 1])
+    >>> rows, cols = ch
+    """
+
+    flat: np.ndarray
+    ncols: int
+
+    def __len__(self) -> int:
+        return int(self.flat.size)
+
+    def __iter__(self):
+        yield self.rows
+        yield self.cols
+
+    @cached_property
+    def _rows_cols(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.divmod(self.flat.astype(np.int64), self.ncols)
+
+    @property
+    def rows(self) -> np.ndarray:
+        """Rows of the changed cells (``int64``)."""
+        return self._rows_cols[0]
+
+    @property
+    def cols(self) -> np.ndarray:
+        """Columns of the changed cells (``int64``)."""
+        return self._rows_cols[1]
+
+    def __repr__(self) -> str:
+        return f"CellChanges({len(self)} cells)"
 
 
 class ScenarioCostmap:
@@ -342,11 +352,13 @@ class ScenarioCostmap:
     Notes
     -----
     Memory, besides the field's costs and multipliers (16 bytes per cell): the obstacles' cells
-    (4 bytes per (cell, obstacle) pair), a mask of 1 byte per cell, and the graph of obstacles
-    that share cells; with a static layer, its costs resampled to the grid (8 bytes per cell).
-    An update marks the cells of the changed obstacles, then recomputes the max
-    over the obstacles covering them (the changed ones and their neighbours in that graph): its
-    cost is linear in the cells of those obstacles.
+    (4 bytes per (cell, obstacle) pair), the same cells as row spans sorted by position (12 bytes
+    per span: a few per obstacle and row), and with a static layer its costs resampled to the grid
+    (8 bytes per cell). An update goes row by row over the rows the changed obstacles cover: in
+    each, their cells are repainted and the other obstacles' spans there raise them to the max
+    over every obstacle covering them. Its cost is linear in those rows' spans and cells, and the
+    data of a row stays in cache throughout (a redraw of 1,260 patches, 1.3M of 4M cells, takes
+    about a third of the time a per-obstacle repaint did).
     """
 
     def __init__(self, scenario: Scenario, obstacle_costs: Sequence[float] | np.ndarray,
@@ -365,9 +377,20 @@ class ScenarioCostmap:
         self._cells.setflags(write=False)
         n = self._offsets.size - 1
         self.cells = [self._cells[self._offsets[i]:self._offsets[i + 1]] for i in range(n)]
-        self._nbr_off, self._nbrs = _overlap_graph(self._cells, self._offsets, ncells)
-        self._mark = np.zeros(ncells, dtype=bool)
-        self._seen = np.zeros(n, dtype=bool)
+        # the same cells as row spans sorted by position, for the row-by-row update
+        nrows, ncols = shape
+        self._sstart, self._slen, self._sowner = _row_spans(self._cells, self._offsets, ncols)
+        self._row_off = np.searchsorted(self._sstart, np.arange(nrows + 1, dtype=np.int64) * ncols)
+        lo, hi = self._offsets[:-1], self._offsets[1:]
+        full = hi > lo
+        top = max(self._cells.size - 1, 0)
+        self._row_lo = np.where(full, self._cells[np.minimum(lo, top)] // ncols, 0).astype(np.int64)
+        self._row_hi = np.where(full, self._cells[np.maximum(hi - 1, 0)] // ncols, -1).astype(np.int64)
+        self._ncells = (hi - lo).astype(np.int64)
+        self._flag = np.zeros(n, dtype=bool)
+        self._rowflag = np.zeros(nrows, dtype=bool)
+        self._rmark = np.zeros(-(-ncols // 8) * 8, dtype=bool)  # read eight at a time
+        self._rnew = np.zeros(ncols)
         self._costs = self._check(obstacle_costs)
         if static is not None:
             self._base = static.resample(shape, scenario.resolution, scenario.origin,
@@ -405,7 +428,7 @@ class ScenarioCostmap:
         return float(self._costs[index])
 
     def update(self, obstacle_costs: Sequence[float] | np.ndarray | InstanceCosts,
-               changed: Sequence[int] | np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               changed: Sequence[int] | np.ndarray | None = None) -> CellChanges:
         """Apply new obstacle costs and return the ``(rows, cols)`` of the cells that changed.
 
         Parameters
@@ -417,9 +440,10 @@ class ScenarioCostmap:
 
         Returns
         -------
-        (numpy.ndarray, numpy.ndarray)
-            Rows and columns of the cells whose cost changed, sorted by flat index; the field's
-            change record gets the same cells (one new version, or none if nothing changed).
+        CellChanges
+            The cells whose cost changed, sorted by flat index (``rows, cols = costmap.update(...)``
+            unpacks them); the field's change record gets the same cells (one new version, or none
+            if nothing changed).
         """
         if self.field.version != self._version:
             # the repaint trusts the field to hold the max over the obstacles: cells edited behind
@@ -440,30 +464,28 @@ class ScenarioCostmap:
             raise ValueError(f"changed obstacle indices out of range for {n} obstacles")
         self._costs = new
         self.field.set_polygon_costs(new)
-        empty = (np.empty(0, np.int64), np.empty(0, np.int64))
-        if changed_idx.size == 0:
-            return empty
         f = self.field
+        if changed_idx.size == 0:
+            return CellChanges(_readonly(np.empty(0, dtype=f._flat_dtype)), f.shape[1])
         flat, mult = f._costs.reshape(-1), f._m.reshape(-1)  # the live arrays (views)
-        if changed_idx.size > 1:
-            # in map order (by first cell): obstacles painted one after the other then share rows
-            # that are still in the cache (16 % faster on a redraw of 2,000 patches over 4M cells)
-            lo, hi = self._offsets[changed_idx], self._offsets[changed_idx + 1]
-            first = np.where(hi > lo, self._cells[np.minimum(lo, max(self._cells.size - 1, 0))], 0)
-            changed_idx = changed_idx[np.argsort(first, kind="stable")]
-        naff = _paint_changed(changed_idx, self._cells, self._offsets, new, flat, mult, self._mark, self._seen,
-                              self._base)
-        # unique and sorted, linear (a scan of the mask rather than a sort), in the record's dtype;
-        # every array here is new memory per update, which is costly on a fresh page: few of them
-        affected = np.empty(naff, dtype=f._flat_dtype)
-        _marked(self._mark, affected)
-        rows, cols = np.empty(affected.size, dtype=np.int64), np.empty(affected.size, dtype=np.int64)
-        k = _repaint(affected, changed_idx, self._cells, self._offsets, self._nbr_off, self._nbrs, new, flat, mult,
-                     self._mark, self._seen, f.shape[1], rows, cols)
+        # sized by an upper bound (the changed obstacles' cells), filled by the kernel and shrunk
+        # in place (a realloc, no copy: a copy of a million cells to fresh pages took up to 30 ms)
+        room = int(self._ncells[changed_idx].sum())
+        affected = np.empty(room, dtype=f._flat_dtype)
+        k = _update_rows(changed_idx, self._row_lo, self._row_hi, self._row_off, self._sstart, self._slen,
+                         self._sowner, new, flat, mult, self._base, f.shape[1], self._flag, self._rowflag,
+                         self._rmark, self._rnew, affected)
+        affected.resize(k, refcheck=False)  # it owns its memory and nothing else refers to it yet
+        _readonly(affected)  # shared by the record and the caller
         if k:
-            f._record(affected[:k] if 2 * k >= affected.size else affected[:k].copy())  # no slack kept alive
+            f._record(affected)
         self._version = f.version
-        return rows[:k], cols[:k]
+        return CellChanges(affected, f.shape[1])
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
 
 
 def costmap_for(scenario: Scenario, state: InstanceCosts | Sequence[float] | np.ndarray,

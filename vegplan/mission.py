@@ -411,8 +411,7 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
                 changed_cells = 0
                 if baseline.learns:
                     state, changed = state.observe(m.obstacle, m.cost, rng_redraw, obs_std=max(m.cost_std, 1e-3))
-                    rows, _ = cm.update(state, changed)
-                    changed_cells = int(rows.size)
+                    changed_cells = len(cm.update(state, changed))
                     history[tname].append((obs.t_s, state.beliefs[tname].mean, state.beliefs[tname].std))
                 after = state.beliefs[tname]
                 measurements.append({
