@@ -14,6 +14,7 @@ measures a "before" tree too::
     python benchmarks/bench_scale.py                      # all rows (~10 to 20 minutes)
     python benchmarks/bench_scale.py --quick              # two small rows, one repeat
     python benchmarks/bench_scale.py --json after.json
+    python benchmarks/bench_scale.py --memory             # costmap + D* Lite only, RSS per cell
     git worktree add /tmp/vegplan-before 0a834ec
     PYTHONPATH=/tmp/vegplan-before python benchmarks/bench_scale.py --json before.json
 """
@@ -199,6 +200,55 @@ def run_row(width: float, height: float, res: float, n_obs: int, repeats: int, s
     return out
 
 
+def memory_row(width: float, height: float, res: float, n_obs: int, seed: int) -> dict:
+    """Peak RSS growth (bytes per cell) of the costmap and D* Lite alone, in a fresh process: the
+    costmap, D* Lite's first search, an observe + update, the replan, one obstacle's change and
+    the repair (no A*, whose arrays the timing rows add to the peak)."""
+    from vegplan import costmap_for, make_planner
+    from vegplan.beliefs import InstanceCosts
+
+    random_scenario = _random_scenario()
+    warm = random_scenario(seed, (12.0, 10.0), 30, 0.2)  # compile / load every kernel first
+    st = InstanceCosts.draw(warm.prior_beliefs(), warm.obstacle_types(), np.random.default_rng(seed))
+    wcm = costmap_for(warm, st)
+    wd = make_planner("dstar_lite")
+    wd.plan(wcm.field, warm.start, warm.goal)
+    wcm.update(st.observe(0, 10.0, np.random.default_rng(1))[0])
+    wd.plan(wcm.field, warm.start, warm.goal)
+    del wcm, wd
+    scn = random_scenario(seed, (width, height), n_obs, res)
+    gc.collect()
+    base = _maxrss()
+    rng = np.random.default_rng(seed)
+    state = InstanceCosts.draw(scn.prior_beliefs(), scn.obstacle_types(), rng)
+    cm = costmap_for(scn, state)
+    after_costmap = _maxrss()
+    d = make_planner("dstar_lite")
+    r = d.plan(cm.field, scn.start, scn.goal)
+    hit = _first_obstacle_on(r.path, cm, scn, cm.field) if r.ok else None
+    notes = []
+    if hit is not None:
+        i, k = hit
+        robot = r.path[max(k - 1, 0)]
+        state, changed = state.observe(i, 50.0, rng)
+        cm.update(state, changed)
+        r2 = d.plan(cm.field, robot, scn.goal)
+        hit2 = _first_obstacle_on(r2.path, cm, scn, cm.field, skip=(i,)) if r2.ok else None
+        if hit2 is not None:
+            costs = state.costs.copy()
+            costs[hit2[0]] = min(costs[hit2[0]] + 40.0, 253.0)
+            cm.update(costs, [hit2[0]])
+            d.plan(cm.field, robot, scn.goal)
+        else:
+            notes.append("no second obstacle on the path")
+    else:
+        notes.append("no obstacle on the path")
+    cells = scn.grid_shape[0] * scn.grid_shape[1]
+    return {"size_m": f"{width:g} x {height:g}", "resolution_m": res, "cells": cells, "obstacles": n_obs,
+            "costmap_bytes_per_cell": (after_costmap - base) / cells,
+            "costmap_dstar_bytes_per_cell": (_maxrss() - base) / cells, "notes": notes}
+
+
 def _fmt(v, spec=".3f"):
     return "-" if v is None else format(v, spec)
 
@@ -229,13 +279,33 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="repeats per row (2 on the 16M-cell rows)")
     ap.add_argument("--max-cells", type=float, default=math.inf, help="skip rows with more cells than this")
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--memory", action="store_true",
+                    help="measure peak RSS of the costmap and D* Lite alone, per row (no timings)")
     ap.add_argument("--row", nargs=4, type=float, metavar=("W", "H", "RES", "N"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.row:
         w, h, res, n = args.row
-        print(json.dumps(run_row(w, h, res, int(n), args.repeats, args.seed)))
+        out = (memory_row(w, h, res, int(n), args.seed) if args.memory
+               else run_row(w, h, res, int(n), args.repeats, args.seed))
+        print(json.dumps(out))
         return
     rows = QUICK_ROWS if args.quick else ROWS
+    if args.memory:
+        print("| field | res (m) | cells | obstacles | costmap (B/cell) | costmap + D* Lite (B/cell) |")
+        print("|---|---|---|---|---|---|")
+        for w, h, res, n in rows:
+            if round(w / res) * round(h / res) > args.max_cells:
+                continue
+            cmd = [sys.executable, __file__, "--memory", "--row", str(w), str(h), str(res), str(n),
+                   "--seed", str(args.seed)]
+            p = subprocess.run(cmd, capture_output=True, text=True)
+            if p.returncode != 0:
+                print(f"| {w:g} x {h:g} m | {res} | | {n} | error: {(p.stderr.strip().splitlines() or ['?'])[-1]} |")
+                continue
+            r = json.loads(p.stdout.strip().splitlines()[-1])
+            print(f"| {r['size_m']} m | {res} | {r['cells'] / 1e6:.2f}M | {n} | {r['costmap_bytes_per_cell']:.1f} "
+                  f"| {r['costmap_dstar_bytes_per_cell']:.1f} |" + (f" {'; '.join(r['notes'])}" if r["notes"] else ""))
+        return
     results = []
     for w, h, res, n in rows:
         cells = round(w / res) * round(h / res)

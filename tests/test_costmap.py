@@ -273,3 +273,22 @@ def test_updates_stay_exact_for_obstacles_across_the_grid_edges_and_each_other()
         cr, cc = record.read()
         np.testing.assert_array_equal(cr * ncols + cc, flat)
     assert len(cm.update(costs, [])) == 0 and len(cm.update(costs)) == 0
+
+
+def test_obstacles_off_the_grid_or_none_at_all():
+    """A costmap whose obstacles all lie off the grid (no cells), or that has none, builds and
+    updates to nothing."""
+    import dataclasses as dc
+
+    from vegplan.scenario import Obstacle
+
+    s = load_scenario("boxed_in")
+    xmax, ymax = s.bounds[2], s.bounds[3]
+    off = dc.replace(s, obstacles=(Obstacle("far", s.obstacles[0].type, ((xmax + 5, ymax + 5), (xmax + 6, ymax + 5),
+                                                                          (xmax + 6, ymax + 6))),))
+    cm = costmap_for(off, [10.0])
+    assert cm.cells[0].size == 0 and not cm.field.costs.any()
+    assert len(cm.update([20.0])) == 0 and cm.field.version == 0
+    none = dc.replace(s, obstacles=())
+    cm = costmap_for(none, [])
+    assert len(cm.update([])) == 0 and not cm.field.costs.any()

@@ -382,10 +382,11 @@ class ScenarioCostmap:
         self._sstart, self._slen, self._sowner = _row_spans(self._cells, self._offsets, ncols)
         self._row_off = np.searchsorted(self._sstart, np.arange(nrows + 1, dtype=np.int64) * ncols)
         lo, hi = self._offsets[:-1], self._offsets[1:]
-        full = hi > lo
-        top = max(self._cells.size - 1, 0)
-        self._row_lo = np.where(full, self._cells[np.minimum(lo, top)] // ncols, 0).astype(np.int64)
-        self._row_hi = np.where(full, self._cells[np.maximum(hi - 1, 0)] // ncols, -1).astype(np.int64)
+        full = hi > lo  # obstacles with cells on the grid; the others cover no row
+        self._row_lo = np.zeros(n, dtype=np.int64)
+        self._row_hi = np.full(n, -1, dtype=np.int64)
+        self._row_lo[full] = self._cells[lo[full]] // ncols
+        self._row_hi[full] = self._cells[hi[full] - 1] // ncols
         self._ncells = (hi - lo).astype(np.int64)
         self._flag = np.zeros(n, dtype=bool)
         self._rowflag = np.zeros(nrows, dtype=bool)
