@@ -6,7 +6,9 @@ plus ``ScenarioCostmap.update``, a fresh A* from start to goal, D* Lite's first 
 after an observe (the observed obstacle: the first obstacle on the current path, the robot standing
 at its edge), its repair after a change to one obstacle's cells (the next obstacle on the path, cost
 up by 40), and peak RSS per cell. Times are the best of interleaved repeats and are also given as
-ratios to the fresh A* in the same process (the machines are shared and noisy).
+ratios to a fresh A* in the same process (the machines are shared and noisy): from start to goal
+for the build, the update and D* Lite's first search; from the robot's position, on the same field,
+for D* Lite's replan and repair (the same query).
 
 Only public APIs are used, and those that older checkouts lack are guarded, so the same script
 measures a "before" tree too::
@@ -195,8 +197,12 @@ def run_row(width: float, height: float, res: float, n_obs: int, repeats: int, s
                 "costmap_rss_bytes_per_cell": (out.pop("rss_costmap") - base) / cells,
                 "peak_rss_bytes_per_cell": (peak - base) / cells, "baseline_rss_mb": base / 2**20})
     a = out["astar_s"]
-    for k in ("load_s", "raster_s", "update_s", "dstar_first_s", "dstar_replan_s", "dstar_repair_s"):
+    for k in ("load_s", "raster_s", "update_s", "dstar_first_s"):
         out[k.replace("_s", "_over_astar")] = out[k] / a if out.get(k) is not None else None
+    # a replan and a repair against a fresh A* of the same query (from the robot, on the same field)
+    for k, ref in (("dstar_replan_s", "astar_after_s"), ("dstar_repair_s", "astar_repair_s")):
+        ok = out.get(k) is not None and out.get(ref)
+        out[k.replace("_s", "_over_astar")] = out[k] / out[ref] if ok else None
     return out
 
 

@@ -143,12 +143,18 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhau
 @njit(cache=True)
 def _reset(gr, pos, tl):
     """Undo a search: every cell queued since the last reset (listed in ``tl[1:tl[0] + 1]``) gets
-    g = rhs = inf and leaves the heap; the others never left that state. Costs what was touched."""
-    for i in range(1, tl[0] + 1):
-        c = tl[i]
-        gr[c, 0] = INF
-        gr[c, 1] = INF
-        pos[c] = -1
+    g = rhs = inf and leaves the heap; the others never left that state. Costs what was touched;
+    when that is most of the map (after a search that settled it), one sequential sweep over the
+    arrays is cheaper than the list's scattered writes (8 ms against 30 at 4M cells)."""
+    if 4 * tl[0] > pos.size:
+        gr[:] = INF
+        pos[:] = -1
+    else:
+        for i in range(1, tl[0] + 1):
+            c = tl[i]
+            gr[c, 0] = INF
+            gr[c, 1] = INF
+            pos[c] = -1
     tl[0] = 0
 
 
