@@ -5,7 +5,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from grid_cases import random_grid, scipy_costs
-from vegplan import PlannerOptionError, make_planner
+from vegplan import GridCostField, PlannerOptionError, make_planner
 from vegplan.costs import LETHAL
 from vegplan.plugins.astar.planner import AStarPlanner
 from vegplan.plugins.dstar_lite.planner import DStarLitePlanner
@@ -177,3 +177,52 @@ def test_obstacle_cost_change_near_the_robot(delta, settle_all):
     f.set_costs(rr[inside], cc[inside], np.clip(f.costs[inside] - delta / 2, 0, 253))
     third = d.plan(f, robot2, goal)
     assert math.isclose(third.cost, AStarPlanner().plan(f, robot2, goal).cost, rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("settle_all", [False, True])
+def test_a_search_from_scratch_dives_through_open_ground_like_astar(settle_all):
+    """On open ground every octile path between two cells costs the same, so the cells whose key
+    ties with the start's fill a parallelogram; a search from scratch goes through it as A* does
+    (ties towards the start), not cell by cell over all of it, and a repair after it (re-keyed to
+    the standard order) stays exact."""
+    f = GridCostField(np.zeros((500, 500)), resolution=0.1)
+    start, goal = (1.05, 1.05), (40.05, 30.05)
+    ref = make_planner("astar").plan(f, start, goal)
+    d = make_planner("dstar_lite", settle_all=settle_all, restart_fraction=1.0)
+    r = d.plan(f, start, goal)
+    assert math.isclose(r.cost, ref.cost, rel_tol=1e-12)
+    if not settle_all:
+        assert r.expansions <= 2 * ref.expansions  # 391 against 391 here; the plateau is ~52,000 cells
+    # a wall across the way, with a gap, then a start move: repaired, and as A* finds it
+    rows = np.arange(100, 400)
+    f.set_costs(rows, np.full(rows.size, 200), 254.0)
+    for s in (start, (3.05, 2.05)):
+        r = d.plan(f, s, goal)
+        ref = make_planner("astar").plan(f, s, goal)
+        assert r.extras["repaired"] and math.isclose(r.cost, ref.cost, rel_tol=1e-9)
+        assert math.isclose(f.path_cost(r.path), r.cost, rel_tol=1e-9)
+
+
+def test_the_queue_of_a_search_from_scratch_is_re_keyed_to_the_standard_order_before_a_repair():
+    """After a search from scratch (deep tie-break), the queue's keys are replaced by those of the
+    standard order, for the start and km of that search, and the heap order holds for them."""
+    from vegplan.plugins.dstar_lite import planner as dl
+
+    f = random_grid(3, (60, 80), lethal=0.05)
+    (x0, y0, x1, y1) = f.bounds
+    d = DStarLitePlanner(settle_all=False, restart_fraction=1.0)
+    assert d.plan(f, (x0 + 1, y0 + 1), (x1 - 1, y1 - 1)).ok
+    assert d._deep and d._size > 100
+    size, (sr, sc) = d._size, d._last
+    before = set(d._hc[:size].tolist())
+    dl._standard_keys(d._gr, d._hc, d._hk1, d._hk2, d._pos, size, sr, sc, f.shape[1], d._km, f.resolution,
+                      d.heuristic_weight)
+    assert set(d._hc[:size].tolist()) == before
+    for i in range(size):
+        c = int(d._hc[i])
+        assert d._pos[c] == i
+        assert (d._hk1[i], d._hk2[i]) == dl._key(d._gr, c, sr, sc, f.shape[1], d._km, f.resolution,
+                                                 d.heuristic_weight, 1.0)
+        for j in (2 * i + 1, 2 * i + 2):
+            if j < size:
+                assert (d._hk1[i], d._hk2[i], d._hc[i]) <= (d._hk1[j], d._hk2[j], d._hc[j])

@@ -29,7 +29,7 @@ from numba import njit
 
 from vegplan.costs import ChangeCursor, GridCostField
 from vegplan.planner import polyline_length, resolve_endpoints
-from vegplan.plugins._gridkernels import DC, DR, INF, neighbours, octile, pop, push, rekey, remove
+from vegplan.plugins._gridkernels import DC, DR, INF, _sift_down, neighbours, octile, pop, push, rekey, remove
 from vegplan.specs import check_heuristic_weight, parse_bool
 from vegplan.types import PlanResult, PlanStatus, Pose
 
@@ -50,20 +50,27 @@ cost 1.4x a fresh search already at 0.5 %; belief updates change whole obstacles
 _KEY_TOL = 1e-9
 """Relative tolerance under which a key counts as equal to the start's (see ``_compute``)."""
 
+_TIE = 1e-12
+"""A search from scratch ranks on ``g + w (1 + _TIE) h``, as A* does: among cells of equal cost
+the one nearer the start goes first (rounding alone would order them at random), for a cost within
+a factor ``1 + _TIE`` of the bound of ``w``, far inside ``_KEY_TOL``."""
+
 
 @njit(cache=True, inline="always")
-def _key(gr, cell, sr, sc, ncols, km, res, w):
+def _key(gr, cell, sr, sc, ncols, km, res, w, sgn):
+    """D* Lite's key ``(min(g, rhs) + w h + km, sgn min(g, rhs))``: ``sgn`` 1 is the standard
+    tie-break (smaller g first), -1 the deep one of a search from scratch (larger g first)."""
     v = min(gr[cell, 0], gr[cell, 1])
     if v == math.inf:
         return math.inf, math.inf
     r = cell // ncols
-    return v + w * octile(sr, sc, r, cell - r * ncols, res) + km, v
+    return v + w * octile(sr, sc, r, cell - r * ncols, res) + km, sgn * v
 
 
 @njit(cache=True)
-def _update_vertex(gr, hc, hk1, hk2, pos, size, cell, sr, sc, ncols, km, res, w, tl):
+def _update_vertex(gr, hc, hk1, hk2, pos, size, cell, sr, sc, ncols, km, res, w, tl, sgn):
     if gr[cell, 0] != gr[cell, 1]:
-        a, b = _key(gr, cell, sr, sc, ncols, km, res, w)
+        a, b = _key(gr, cell, sr, sc, ncols, km, res, w, sgn)
         if pos[cell] >= 0:
             rekey(hc, hk1, hk2, pos, size, cell, a, b)
         else:
@@ -89,9 +96,21 @@ def _min_succ(m, gr, cell, ncols, res, nb_c, nb_w):
 
 
 @njit(cache=True)
-def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhaust=False):
+def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhaust=False, deep=False):
     """ComputeShortestPath; returns (heap size, expansions). With ``exhaust`` it runs until the
-    queue is empty (every reachable cell settled) instead of stopping once the start is."""
+    queue is empty (every reachable cell settled) instead of stopping once the start is.
+
+    ``deep`` is for a search from scratch (every cell unexpanded, the queue holding the goal):
+    among equal first keys the cell with the larger g goes first, as A* breaks ties towards the
+    deeper node, and the search stops once the start is consistent and no cell's first key is
+    below the start's. On open ground, where every octile path between two points costs the same,
+    the standard order (smaller g first) expands the whole plateau of cells whose first key
+    equals the start's before the start; the deep order dives through it. Which cell of a tie
+    goes first does not matter to a search from scratch (a cell leaves the queue with its
+    optimal value whatever the order), and the state it leaves meets D* Lite's invariants; its
+    queue must be re-keyed to the standard order (:func:`_standard_keys`) before a repair."""
+    sgn = -1.0 if deep else 1.0
+    w = w * (1.0 + _TIE) if deep else w  # deep: smaller h first, above the rounding of the sums
     ncols = m.shape[1]
     s = sr * ncols + sc
     expansions = 0
@@ -102,15 +121,23 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhau
     while size > 0:
         top = hc[0]
         t1, t2 = hk1[0], hk2[0]
-        ks1, _ = _key(gr, s, sr, sc, ncols, km, res, w)
-        # A cell on an optimal path from the start has k1 equal to the start's in exact arithmetic
-        # (g + h along a straight run of open ground), and its smaller k2 must get it expanded;
-        # rounding (km, sums in another order) can put it a few ulps above. Within a relative
-        # tolerance, treat the top as below the start: expanding one cell too many is always safe.
-        top_less = ks1 == INF or t1 <= ks1 + _KEY_TOL * max(1.0, ks1)
+        ks1, ks2 = _key(gr, s, sr, sc, ncols, km, res, w, sgn)
+        if deep:
+            # a tie with the start's first key (within rounding) is expanded only if it goes
+            # before the start (a larger g); stopping at a tie leaves the start within the
+            # tolerance of its optimum (every value is the cost of a real path)
+            tol = _KEY_TOL * max(1.0, ks1)
+            top_less = ks1 == INF or t1 < ks1 - tol or (t1 <= ks1 + tol and t2 < ks2)
+        else:
+            # A cell on an optimal path from the start has k1 equal to the start's in exact
+            # arithmetic (g + h along a straight run of open ground), and its smaller k2 must get it
+            # expanded; rounding (km, sums in another order) can put it a few ulps above. Within a
+            # relative tolerance, treat the top as below the start: expanding one cell too many is
+            # always safe.
+            top_less = ks1 == INF or t1 <= ks1 + _KEY_TOL * max(1.0, ks1)
         if not exhaust and not top_less and gr[s, 1] == gr[s, 0]:  # the start itself must be consistent
             break
-        kn1, kn2 = _key(gr, top, sr, sc, ncols, km, res, w)
+        kn1, kn2 = _key(gr, top, sr, sc, ncols, km, res, w, sgn)
         if t1 < kn1 or (t1 == kn1 and t2 < kn2):
             rekey(hc, hk1, hk2, pos, size, top, kn1, kn2)
             continue
@@ -125,7 +152,7 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhau
                 # UpdateVertex only where rhs changed: elsewhere it would leave the state as it is
                 if p != goal and nb_w[j] + gu < gr[p, 1]:
                     gr[p, 1] = nb_w[j] + gu
-                    size = _update_vertex(gr, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w, tl)
+                    size = _update_vertex(gr, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w, tl, sgn)
         else:
             g_old = gr[top, 0]
             gr[top, 0] = INF
@@ -133,10 +160,10 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhau
                 p = nb_c[j]
                 if p != goal and gr[p, 1] == nb_w[j] + g_old:
                     gr[p, 1] = _min_succ(m, gr, p, ncols, res, sc_c, sc_w)
-                    size = _update_vertex(gr, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w, tl)
+                    size = _update_vertex(gr, hc, hk1, hk2, pos, size, p, sr, sc, ncols, km, res, w, tl, sgn)
             if top != goal:
                 gr[top, 1] = _min_succ(m, gr, top, ncols, res, sc_c, sc_w)
-            size = _update_vertex(gr, hc, hk1, hk2, pos, size, top, sr, sc, ncols, km, res, w, tl)
+            size = _update_vertex(gr, hc, hk1, hk2, pos, size, top, sr, sc, ncols, km, res, w, tl, sgn)
     return size, expansions
 
 
@@ -156,6 +183,16 @@ def _reset(gr, pos, tl):
             gr[c, 1] = INF
             pos[c] = -1
     tl[0] = 0
+
+
+@njit(cache=True)
+def _standard_keys(gr, hc, hk1, hk2, pos, size, sr, sc, ncols, km, res, w):
+    """Re-key the queue left by a ``deep`` search (its start ``(sr, sc)``, ``km``) to the keys a
+    standard one would have left, and restore heap order, bottom-up in O(size)."""
+    for i in range(size):
+        hk1[i], hk2[i] = _key(gr, hc[i], sr, sc, ncols, km, res, w, 1.0)
+    for i in range(size // 2 - 1, -1, -1):
+        _sift_down(hc, hk1, hk2, pos, i, size, hc[i], hk1[i], hk2[i])
 
 
 @njit(cache=True, inline="always")
@@ -213,7 +250,7 @@ def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, po
             else:
                 mark[u] = 1
                 gr[u, 1] = new_rhs
-                size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w, tl)
+                size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w, tl, 1.0)
     # 2. the subtree of the seeds: every cell whose rhs came through an affected cell (old g);
     # invalidated cells fill buf from the front, bound cells from the back
     n = nrows * ncols
@@ -245,11 +282,11 @@ def _apply_changes(m, res, rows, cols, goal, sr, sc, km, w, gr, hc, hk1, hk2, po
     for i in range(count):
         u = buf[i]
         gr[u, 1] = _min_succ(m, gr, u, ncols, res, nb_c, nb_w)
-        size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w, tl)
+        size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w, tl, 1.0)
     for i in range(nbound):
         u = buf[n - 1 - i]
         gr[u, 1] = _min_succ(m, gr, u, ncols, res, nb_c, nb_w)
-        size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w, tl)
+        size = _update_vertex(gr, hc, hk1, hk2, pos, size, u, sr, sc, ncols, km, res, w, tl, 1.0)
         mark[u] = 0
     # clear the scratch marks (only the cells touched)
     for i in range(rows.size):
@@ -330,7 +367,8 @@ class DStarLitePlanner:
     State between calls: 44 bytes per cell mapped (g and rhs side by side, two heap keys: 8 each;
     heap cell, heap slot and the list of cells touched: 4 each), plus 5 bytes per cell of scratch
     once it has repaired; resident are g, rhs, the slots and what the heap and the lists reach (about
-    25 bytes per cell). Starting over resets only the cells the previous search touched.
+    25 bytes per cell). Starting over resets only the cells the previous search touched (in one
+    sweep of the arrays when that was most of the map).
     It starts over when the field object, its shape or the goal cell changes. Key comparisons
     against the start's key allow a relative rounding tolerance of 1e-9, erring towards
     expanding (``_compute``). ``extras`` reports ``repaired`` (bool), ``settled`` (bool),
@@ -375,6 +413,7 @@ class DStarLitePlanner:
         self._size = 0
         self._fresh_expansions = 0  # expansions the last fresh search needed to reach the start
         self._cursor: ChangeCursor | None = None
+        self._deep = False  # the queue holds the keys of a search from scratch (see _compute)
         self._mark: np.ndarray | None = None  # repair scratch, allocated on the first repair
         self._buf = np.empty(0, dtype=np.int32)
 
@@ -386,7 +425,8 @@ class DStarLitePlanner:
         p = DStarLitePlanner(restart_fraction=1.0)
         p.plan(f, (0.5, 0.5), (2.5, 2.5))
         f.set_costs([1], [1], 100.0)
-        p.plan(f, (0.5, 1.5), (2.5, 2.5))
+        p.plan(f, (0.5, 1.5), (2.5, 2.5))  # a repair
+        p.plan(f, (0.5, 1.5), (2.5, 0.5))  # another goal: starting over resets the settled map
         return time.perf_counter() - t0
 
     def reset(self) -> None:
@@ -446,6 +486,10 @@ class DStarLitePlanner:
                 rows, cols = self._cursor.read()
                 changed = int(rows.size)
         if repaired:
+            if self._deep:  # the queue of a search from scratch, in its tie-break: re-keyed first
+                _standard_keys(self._gr, self._hc, self._hk1, self._hk2, self._pos, self._size, self._last[0],
+                               self._last[1], ncols, self._km, res, w)
+                self._deep = False
             self._km += w * octile(self._last[0], self._last[1], sr, sc, res)
             if changed:
                 if self._mark is None or self._mark.size != m.size:
@@ -458,16 +502,18 @@ class DStarLitePlanner:
             self._start_over(field, gcell)
             self._size = push(self._hc, self._hk1, self._hk2, self._pos, 0, gcell, w * octile(sr, sc, gr, gc, res), 0.0)
         self._last = (sr, sc)
+        fresh = not repaired  # a search from scratch, in the deep tie-break (see _compute)
         self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
-                                   self._hk2, self._pos, self._size, self._tl)
+                                   self._hk2, self._pos, self._size, self._tl, False, fresh)
+        self._deep = fresh
         settled = False
-        if not repaired:
+        if fresh:
             self._fresh_expansions = exp
             if self.settle_all and not same_goal:
                 # settle every reachable cell now, so that a later cost increase is not followed by
                 # a sweep along the whole search frontier (see the class notes)
                 self._size, more = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
-                                            self._hk2, self._pos, self._size, self._tl, True)
+                                            self._hk2, self._pos, self._size, self._tl, True, True)
                 exp += more
                 settled = True
         extras = {"repaired": repaired, "settled": settled, "changed_cells": changed, "invalidated": invalidated,
