@@ -261,13 +261,11 @@ def _update_rows(changed, row_lo, row_hi, row_off, sstart, slen, sowner, obs_cos
             for j in range(s, e):
                 rnew[j] = max(rnew[j], v)
         for w in range(jmin >> 3, ((jmax - 1) >> 3) + 1):  # the marks eight at a time
-            x = words[w]
-            if x == 0:
+            if words[w] == 0:
                 continue
-            words[w] = 0
-            for bit in range(8):
-                if (x >> np.uint64(8 * bit)) & np.uint64(1):
-                    j = 8 * w + bit
+            for j in range(8 * w, 8 * w + 8):
+                if rmark[j]:
+                    rmark[j] = False
                     c = c0 + j
                     v = rnew[j]
                     if v != flat[c]:
@@ -284,9 +282,10 @@ def _update_rows(changed, row_lo, row_hi, row_off, sstart, slen, sowner, obs_cos
 class CellChanges:
     """The cells one :meth:`ScenarioCostmap.update` changed.
 
-    Unpacks as ``rows, cols = changes`` (``int64`` arrays, computed on first use); ``len()`` is
-    the number of cells, and :attr:`flat` their flat indices ``row * cols + col``, sorted: the
-    array the field's change record holds (read-only, ``int32`` below 2**31 cells). An update
+    Unpacks as ``rows, cols = changes`` (read-only ``int64`` arrays, computed on first use; it is
+    not a tuple: ``changes[0]`` does not work); ``len()`` is the number of cells, and :attr:`flat`
+    their flat indices ``row * cols + col``, sorted: the array the field's change record holds
+    (read-only, ``int32`` below 2**31 cells). An update
     that changes a million cells need not also write two million row and column numbers that its
     caller may never read.
 
@@ -310,7 +309,8 @@ class CellChanges:
 
     @cached_property
     def _rows_cols(self) -> tuple[np.ndarray, np.ndarray]:
-        return np.divmod(self.flat.astype(np.int64), self.ncols)
+        rows, cols = np.divmod(self.flat.astype(np.int64), self.ncols)
+        return _readonly(rows), _readonly(cols)  # shared by every reader of this result
 
     @property
     def rows(self) -> np.ndarray:
@@ -463,16 +463,17 @@ class ScenarioCostmap:
             changed_idx = raw.astype(np.int64)
         if changed_idx.size and (changed_idx.min() < 0 or changed_idx.max() >= n):
             raise ValueError(f"changed obstacle indices out of range for {n} obstacles")
-        self._costs = new
-        self.field.set_polygon_costs(new)
         f = self.field
-        if changed_idx.size == 0:
-            return CellChanges(_readonly(np.empty(0, dtype=f._flat_dtype)), f.shape[1])
-        flat, mult = f._costs.reshape(-1), f._m.reshape(-1)  # the live arrays (views)
         # sized by an upper bound (the changed obstacles' cells), filled by the kernel and shrunk
-        # in place (a realloc, no copy: a copy of a million cells to fresh pages took up to 30 ms)
+        # in place (a realloc, no copy: a copy of a million cells to fresh pages took up to 30 ms);
+        # allocated before anything changes, so that a MemoryError leaves the costmap as it was
         room = int(self._ncells[changed_idx].sum())
         affected = np.empty(room, dtype=f._flat_dtype)
+        self._costs = new
+        f.set_polygon_costs(new)
+        if changed_idx.size == 0:
+            return CellChanges(_readonly(affected), f.shape[1])
+        flat, mult = f._costs.reshape(-1), f._m.reshape(-1)  # the live arrays (views)
         k = _update_rows(changed_idx, self._row_lo, self._row_hi, self._row_off, self._sstart, self._slen,
                          self._sowner, new, flat, mult, self._base, f.shape[1], self._flag, self._rowflag,
                          self._rmark, self._rnew, affected)

@@ -371,7 +371,10 @@ class DStarLitePlanner:
     sweep of the arrays when that was most of the map).
     It starts over when the field object, its shape or the goal cell changes. Key comparisons
     against the start's key allow a relative rounding tolerance of 1e-9, erring towards
-    expanding (``_compute``). ``extras`` reports ``repaired`` (bool), ``settled`` (bool),
+    expanding (``_compute``). A search from scratch breaks ties between equal keys towards the
+    start, as A* does towards the goal, so that on open ground it goes straight through the cells
+    whose octile paths all cost the same instead of expanding every one of them; repairs use D*
+    Lite's own order. ``extras`` reports ``repaired`` (bool), ``settled`` (bool),
     ``changed_cells``, ``invalidated`` and ``km``.
 
     Examples
