@@ -171,9 +171,9 @@ def _paint_all(cells, offsets, obs_costs, out):
 @njit(cache=True)
 def _row_spans(cells, offsets, ncols):
     """Every obstacle's cells as row spans (runs of consecutive cells within one row), sorted by
-    first cell: ``(start, length, owner)``, one entry per span. Each obstacle's cells are sorted,
-    so its spans come out in order; a counting sort by row then orders them all (stable: within a
-    row by obstacle, then by start, which the update does not rely on)."""
+    first cell: ``(start, length, owner)``, one entry per span (a span never runs on into the
+    next row). Each obstacle's cells are sorted, so its spans come out in order; a stable sort by
+    first cell then orders them all."""
     n = offsets.size - 1
     nspan = 0
     for o in range(n):
@@ -357,8 +357,8 @@ class ScenarioCostmap:
     (8 bytes per cell). An update goes row by row over the rows the changed obstacles cover: in
     each, their cells are repainted and the other obstacles' spans there raise them to the max
     over every obstacle covering them. Its cost is linear in those rows' spans and cells, and the
-    data of a row stays in cache throughout (a redraw of 1,260 patches, 1.3M of 4M cells, takes
-    about a third of the time a per-obstacle repaint did).
+    data of a row stays in cache throughout (a redraw of 2,122 grass patches, 1.25M of 4M cells:
+    about 16 ms, where painting obstacle by obstacle took 35 to 45).
     """
 
     def __init__(self, scenario: Scenario, obstacle_costs: Sequence[float] | np.ndarray,
