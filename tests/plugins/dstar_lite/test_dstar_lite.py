@@ -226,3 +226,44 @@ def test_the_queue_of_a_search_from_scratch_is_re_keyed_to_the_standard_order_be
         for j in (2 * i + 1, 2 * i + 2):
             if j < size:
                 assert (d._hk1[i], d._hk2[i], d._hc[i]) <= (d._hk1[j], d._hk2[j], d._hc[j])
+
+
+def test_a_start_move_after_a_search_from_scratch_continues_it_without_the_plateau():
+    """With nothing changed but the start (moved along the path), the search from scratch goes on
+    in its own order: the tie plateau it dived through is not expanded afterwards either."""
+    f = GridCostField(np.zeros((290, 390)), resolution=0.1)
+    goal = (38.95, 28.95)
+    for rf in (1.0, "auto"):
+        d = make_planner("dstar_lite", settle_all=False, restart_fraction=rf)
+        r1 = d.plan(f, (0.05, 0.05), goal)
+        ref1 = make_planner("astar").plan(f, (0.05, 0.05), goal)
+        r2 = d.plan(f, tuple(r1.path[3]), goal)
+        ref2 = make_planner("astar").plan(f, tuple(r1.path[3]), goal)
+        assert r2.extras["repaired"] and math.isclose(r2.cost, ref2.cost, rel_tol=1e-9)
+        assert r1.expansions + r2.expansions <= 2 * (ref1.expansions + ref2.expansions)  # not ~43,000
+
+
+@pytest.mark.parametrize("case", ["bound", "extraction"])
+def test_a_weighted_search_starts_over_when_costs_change(case, caplog):
+    """An inflated heuristic bounds a search, not D* Lite's repair of one: a repair once returned
+    1.6x the optimum at w = 1.5 and, at w = 3, a start whose path could not be followed (found by
+    a fuzzing review). A weighted planner searches afresh after a cost change."""
+    import logging
+
+    if case == "bound":
+        f = GridCostField(np.array([[0.0, 50.0], [0.0, 0.0]]))
+        d = make_planner("dstar_lite", heuristic_weight=1.5, restart_fraction=1.0, settle_all=False)
+        d.plan(f, (1.5, 0.5), (0.5, 0.5))
+        f.set_costs([0], [0], 200.0)
+        start, w = (0.5, 1.5), 1.5
+    else:
+        f = GridCostField(np.zeros((2, 2)))
+        d = make_planner("dstar_lite", heuristic_weight=3.0, restart_fraction=1.0, settle_all=True)
+        d.plan(f, (1.5, 1.5), (1.5, 1.5))
+        f.set_costs([1], [1], 253.0)
+        start, w = (0.5, 0.5), 3.0
+    with caplog.at_level(logging.WARNING, logger="vegplan"):
+        r = d.plan(f, start, (0.5, 0.5) if case == "bound" else (1.5, 1.5))
+    ref = make_planner("astar").plan(f, start, (0.5, 0.5) if case == "bound" else (1.5, 1.5))
+    assert not caplog.records
+    assert not r.extras["repaired"] and r.cost <= w * ref.cost * (1 + 1e-12)

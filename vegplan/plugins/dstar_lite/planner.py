@@ -100,7 +100,8 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhau
     """ComputeShortestPath; returns (heap size, expansions). With ``exhaust`` it runs until the
     queue is empty (every reachable cell settled) instead of stopping once the start is.
 
-    ``deep`` is for a search from scratch (every cell unexpanded, the queue holding the goal):
+    ``deep`` is for a search from scratch (every cell unexpanded, the queue holding the goal), and
+    for its continuation after start moves with no cost change:
     among equal first keys the cell with the larger g goes first, as A* breaks ties towards the
     deeper node, and the search stops once the start is consistent and no cell's first key is
     below the start's. On open ground, where every octile path between two points costs the same,
@@ -341,7 +342,9 @@ class DStarLitePlanner:
     Parameters
     ----------
     heuristic_weight : float
-        epsilon in [1, 1e6] on the octile heuristic; 1 is optimal.
+        epsilon in [1, 1e6] on the octile heuristic; 1 is optimal. Above 1, a replan after the
+        costs changed searches afresh (the bound ``cost <= epsilon * optimum`` holds for a search,
+        not through D* Lite's repair of one); start moves alone are still repaired.
     restart_fraction : float or "auto"
         When to search afresh instead of repairing after the field changed. ``"auto"`` (default):
         repair while the changed cells times :data:`REPAIR_EXPANSIONS_PER_CHANGED_CELL` stay
@@ -461,6 +464,10 @@ class DStarLitePlanner:
         self._goal = goal
 
     def _should_repair(self, changed: int, ncells: int) -> bool:
+        if changed and self.heuristic_weight > 1.0:
+            # an inflated heuristic keeps its bound through a search, not through D* Lite's repair
+            # of one (that needs Anytime D*'s bookkeeping): a weighted search starts over
+            return False
         if self.restart_fraction != "auto":
             return changed <= float(self.restart_fraction) * ncells
         return changed * REPAIR_EXPANSIONS_PER_CHANGED_CELL <= self._fresh_expansions
@@ -489,10 +496,16 @@ class DStarLitePlanner:
                 rows, cols = self._cursor.read()
                 changed = int(rows.size)
         if repaired:
-            if self._deep:  # the queue of a search from scratch, in its tie-break: re-keyed first
+            if self._deep and changed:
+                # costs changed since a search from scratch: its queue is re-keyed to D* Lite's own
+                # order, which the repair needs. With the start moved and nothing changed, the queue
+                # holds only the frontier of that search (every value the cost of a path found), and
+                # the search goes on in its order: the tie plateau it dived through stays unexpanded
                 _standard_keys(self._gr, self._hc, self._hk1, self._hk2, self._pos, self._size, self._last[0],
                                self._last[1], ncols, self._km, res, w)
                 self._deep = False
+            # (in the deep order keys carry w (1 + _TIE): km, in w, lags that by 1e-12 relative,
+            # far inside _KEY_TOL)
             self._km += w * octile(self._last[0], self._last[1], sr, sc, res)
             if changed:
                 if self._mark is None or self._mark.size != m.size:
@@ -506,9 +519,9 @@ class DStarLitePlanner:
             self._size = push(self._hc, self._hk1, self._hk2, self._pos, 0, gcell, w * octile(sr, sc, gr, gc, res), 0.0)
         self._last = (sr, sc)
         fresh = not repaired  # a search from scratch, in the deep tie-break (see _compute)
+        self._deep = fresh or self._deep
         self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
-                                   self._hk2, self._pos, self._size, self._tl, False, fresh)
-        self._deep = fresh
+                                   self._hk2, self._pos, self._size, self._tl, False, self._deep)
         settled = False
         if fresh:
             self._fresh_expansions = exp
