@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from .beliefs import InstanceCosts
-from .costs import LETHAL, GridCostField
+from .costs import LETHAL, GridCostField, _rows_cols_of
 from .geometry.raster import obstacle_cells_packed
 from .scenario import Scenario
 
@@ -213,9 +213,9 @@ def _update_rows(changed, row_lo, row_hi, row_off, sstart, slen, sowner, obs_cos
     ``rmark``) and then by the unchanged ones' (on an unmarked cell the result is not used: its
     cost cannot have moved). Every loop but the last is branch-free. Last, each marked cell whose
     cost moved takes it, and its multiplier (``time_multiplier``, bit for bit), and its flat index
-    is written, in order, to ``aff``. ``flag`` (per obstacle),
-    ``rowflag`` (per row), ``rmark`` (per column, a multiple of 8 long) and ``rnew`` are scratch;
-    the first three are left cleared. Returns the number of cells written."""
+    is written, in order, to ``aff``. ``flag`` (per obstacle), ``rowflag`` (per row), ``rmark``
+    (per column, a multiple of 8 long) and ``rnew`` are scratch; the first three are left cleared.
+    Returns the number of cells written."""
     has_base = base.size > 0
     for o in changed:
         flag[o] = True
@@ -285,9 +285,8 @@ class CellChanges:
     Unpacks as ``rows, cols = changes`` (read-only ``int64`` arrays, computed on first use; it is
     not a tuple: ``changes[0]`` does not work); ``len()`` is the number of cells, and :attr:`flat`
     their flat indices ``row * cols + col``, sorted: the array the field's change record holds
-    (read-only, ``int32`` below 2**31 cells). An update
-    that changes a million cells need not also write two million row and column numbers that its
-    caller may never read.
+    (read-only, ``int32`` below 2**31 cells). An update that changes a million cells need not
+    also write two million row and column numbers that its caller may never read.
 
     Examples
     --------
@@ -309,7 +308,7 @@ class CellChanges:
 
     @cached_property
     def _rows_cols(self) -> tuple[np.ndarray, np.ndarray]:
-        rows, cols = np.divmod(self.flat.astype(np.int64), self.ncols)
+        rows, cols = _rows_cols_of(self.flat, self.ncols)
         return _readonly(rows), _readonly(cols)  # shared by every reader of this result
 
     @property
@@ -387,7 +386,6 @@ class ScenarioCostmap:
         self._row_hi = np.full(n, -1, dtype=np.int64)
         self._row_lo[full] = self._cells[lo[full]] // ncols
         self._row_hi[full] = self._cells[hi[full] - 1] // ncols
-        self._ncells = (hi - lo).astype(np.int64)
         self._flag = np.zeros(n, dtype=bool)
         self._rowflag = np.zeros(nrows, dtype=bool)
         self._rmark = np.zeros(-(-ncols // 8) * 8, dtype=bool)  # read eight at a time
@@ -467,7 +465,7 @@ class ScenarioCostmap:
         # sized by an upper bound (the changed obstacles' cells), filled by the kernel and shrunk
         # in place (a realloc, no copy: a copy of a million cells to fresh pages took up to 30 ms);
         # allocated before anything changes, so that a MemoryError leaves the costmap as it was
-        room = int(self._ncells[changed_idx].sum())
+        room = int((self._offsets[changed_idx + 1] - self._offsets[changed_idx]).sum())
         affected = np.empty(room, dtype=f._flat_dtype)
         self._costs = new
         f.set_polygon_costs(new)

@@ -58,6 +58,11 @@ def _multipliers_of(c: np.ndarray) -> np.ndarray:
     return m
 
 
+def _rows_cols_of(flat: np.ndarray, ncols: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows and columns (``int64``) of flat cell indices ``row * ncols + col``."""
+    return np.divmod(np.asarray(flat).astype(np.int64, copy=False), ncols)
+
+
 def _cell_indices(idx: Iterable[int] | np.ndarray, what: str) -> np.ndarray:
     """Cell indices as int64, refusing floats, booleans and integers beyond int64 (no truncation)."""
     try:
@@ -506,8 +511,7 @@ class GridCostField:
         return np.flatnonzero(mask)
 
     def _rows_cols(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        rows, cols = np.divmod(flat.astype(np.int64, copy=False), self.shape[1])
-        return rows, cols
+        return _rows_cols_of(flat, self.shape[1])
 
     @property
     def oldest_version(self) -> int:
