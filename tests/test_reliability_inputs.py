@@ -604,3 +604,14 @@ def test_figure_size_is_bounded_whatever_the_aspect_ratio(tmp_path):
     plot_plan(png, s, GridCostField(np.zeros(s.grid_shape)), [])
     width, height = struct.unpack(">II", png.read_bytes()[16:24])
     assert width * height < 4000 * 4000, (width, height)
+
+
+@pytest.mark.parametrize("raw", ["9" * 5000, "[" * 5000])
+def test_bench_planner_options_read_values_as_the_plan_command_does(raw):
+    """``vegplan bench -o LABEL.key=value`` parses values like ``-o key=value`` of ``plan``: digits
+    or nesting beyond the JSON decoder's limits stay a string (they raised a bare ValueError)."""
+    from vegplan.bench.request import parse_planners
+    from vegplan.cli import parse_options
+
+    (entry,) = parse_planners("astar", [f"astar.x={raw}"])
+    assert entry.option_dict == parse_options([f"x={raw}"]) == {"x": raw}

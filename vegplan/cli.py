@@ -24,6 +24,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .errors import OutputFileError, VegplanError
+from .specs import parse_option_value
 
 log = logging.getLogger("vegplan")
 
@@ -108,10 +109,7 @@ def parse_options(pairs: Sequence[str]) -> dict[str, Any]:
         key = key.strip()
         if not sep or not key.isidentifier():
             raise UsageError(f"option {item!r} must look like key=value")
-        try:
-            out[key] = json.loads(raw)
-        except (ValueError, RecursionError):  # not JSON (or digits or nesting beyond the decoder's limits)
-            out[key] = raw
+        out[key] = parse_option_value(raw)
     return out
 
 

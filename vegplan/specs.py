@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import json
 import math
 import numbers
 import re
@@ -51,6 +52,15 @@ def check_seed(value: Any, name: str = "seed") -> int:
     if not 0 <= v <= MAX_SEED:
         raise ValueError(f"{name} must be an integer in [0, 2**64), got {_short(value)}")
     return v
+
+
+def parse_option_value(raw: str) -> Any:
+    """A command-line option value: the JSON literal it spells (``3``, ``0.5``, ``true``,
+    ``"text"``), else the plain string (also for digits or nesting beyond the decoder's limits)."""
+    try:
+        return json.loads(raw)
+    except (ValueError, RecursionError):
+        return raw
 
 
 def _real(value: Any) -> float:

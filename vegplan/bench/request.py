@@ -24,6 +24,7 @@ from typing import Any, Literal, Mapping, Sequence
 
 from ..baselines import get_baseline
 from ..errors import VegplanError
+from ..specs import parse_option_value
 
 __all__ = ["BenchError", "PlannerEntry", "RunKey", "BenchRequest", "parse_planners", "MODES"]
 
@@ -107,10 +108,7 @@ def parse_planners(spec: str | Sequence[str], options: Sequence[str] = ()) -> tu
             raise BenchError(f"option {item!r} must look like LABEL.key=value (e.g. astar.heuristic_weight=1.5)")
         if label not in opts:
             raise BenchError(f"option {item!r} names no planner of this sweep; labels: {', '.join(opts)}")
-        try:
-            opts[label][key] = json.loads(raw)
-        except json.JSONDecodeError:
-            opts[label][key] = raw
+        opts[label][key] = parse_option_value(raw)
     return tuple(PlannerEntry(label, planner, _canonical(opts[label])) for label, planner in pairs)
 
 
