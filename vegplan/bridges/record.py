@@ -46,7 +46,6 @@ import json
 import logging
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Iterable, Iterator
 
@@ -289,28 +288,19 @@ def _add_report(report: Any, add: Any) -> None:
 def _write(target: Path, msgs: list[tuple[int, int, str, dict[str, Any]]]) -> None:
     from mcap_ros2.writer import Writer
 
+    from .._io import atomic_write
+
     msgs.sort(key=lambda m: (m[0], m[1]))
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        mask = os.umask(0)
-        os.umask(mask)
-        os.fchmod(fd, 0o666 & ~mask)
-        with os.fdopen(fd, "wb") as fh:
-            writer = Writer(fh)
-            schemas = {name: writer.register_msgdef(name, text) for name, text in MSGDEFS.items()}
-            seq: dict[str, int] = {}
-            for t_ns, _, topic, msg in msgs:
-                seq[topic] = seq.get(topic, -1) + 1
-                writer.write_message(topic, schemas[TOPICS[topic]], msg, log_time=t_ns, publish_time=t_ns,
-                                     sequence=seq[topic])
-            writer.finish()
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+
+    def write(fh) -> None:
+        writer = Writer(fh)
+        schemas = {name: writer.register_msgdef(name, text) for name, text in MSGDEFS.items()}
+        seq: dict[str, int] = {}
+        for t_ns, _, topic, msg in msgs:
+            seq[topic] = seq.get(topic, -1) + 1
+            writer.write_message(topic, schemas[TOPICS[topic]], msg, log_time=t_ns, publish_time=t_ns,
+                                 sequence=seq[topic])
+        writer.finish()
+
+    atomic_write(target, write)  # a temporary file renamed into place; an OSError names the target
     log.info("recorded %d messages to %s", len(msgs), target)
