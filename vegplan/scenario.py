@@ -537,10 +537,9 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
         static = static_layer_from_toml(data["static_map"], base_dir, source)
     projected = None
     if "vegetation_crs" in data or "frame" in data:  # GIS vegetation, projected to metres
-        from .bridges.gis import frame_from_toml, vegetation_from_toml
+        from .bridges.gis import vegetation_from_toml
 
-        frame_from_toml(data, source)  # validates (and needs vegetation_geojson)
-        projected = vegetation_from_toml(data, base_dir, source, types)
+        projected = vegetation_from_toml(data, base_dir, source, types)  # validates the frame first
     if projected is not None:
         for p in projected:
             verts = _check_polygon(ctx, f"vegetation_geojson: {p.id or p.type}", list(p.vertices))

@@ -63,8 +63,6 @@ def as_pose(value: Pose | Sequence[float], what: str = "pose") -> Pose:
                 vals.append(float(v))
         except (TypeError, ValueError, OverflowError):
             raise ValueError(f"{what} must be (x, y) or (x, y, yaw) in metres, got {_short(value)}") from None
-        if len(vals) not in (2, 3):
-            raise ValueError(f"{what} must be (x, y) or (x, y, yaw) in metres, got {value!r}")
         p = Pose(*vals)
     if not all(math.isfinite(v) for v in (p.x, p.y, p.yaw)):
         raise ValueError(f"{what} must be finite, got {p}")

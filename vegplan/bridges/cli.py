@@ -70,8 +70,6 @@ def cmd_export(args: argparse.Namespace) -> int:
     name = str(args.name)
     if not name or "/" in name or name.startswith("."):
         raise BridgeError(f"--name {name!r}: must be a plain file stem such as 'map'")
-    if args.seed < 0:
-        raise BridgeError(f"--seed {args.seed}: must be >= 0")
     scenario = load_scenario(args.scenario)
     beliefs = scenario.prior_beliefs()
     if args.beliefs:
