@@ -237,18 +237,31 @@ class MissionReport:
     plans: tuple[np.ndarray, ...]
     wall_s: float = 0.0
 
+    @property
+    def planning_s(self) -> float:
+        """Planning time over the whole mission (s), first plan included."""
+        return float(sum(self.plan_times_s))
+
+    @property
+    def replan_median_s(self) -> float | None:
+        """Median planning time of the replans (s), the first plan left out; None without any."""
+        return float(np.median(self.plan_times_s[1:])) if len(self.plan_times_s) > 1 else None
+
+    @property
+    def replan_max_s(self) -> float | None:
+        """Longest replan (s), the first plan left out; None without any."""
+        return float(max(self.plan_times_s[1:])) if len(self.plan_times_s) > 1 else None
+
     def to_dict(self, *, trajectory: bool = False) -> dict[str, Any]:
         """A JSON-ready summary (the trajectory and plans only on request)."""
-        times = np.asarray(self.plan_times_s)
         out: dict[str, Any] = {
             "scenario": self.scenario, "planner": self.planner, "simulator": self.simulator,
             "baseline": self.baseline, "seed": self.seed, "reached": self.reached, "end": self.end.value,
             "time_driven_s": self.time_driven_s, "distance_m": self.distance_m, "replans": self.replans,
             "planning": {
                 "times_s": list(self.plan_times_s), "expansions": list(self.plan_expansions),
-                "total_s": float(times.sum()) if times.size else 0.0,
-                "replan_median_s": float(np.median(times[1:])) if times.size > 1 else None,
-                "replan_max_s": float(times[1:].max()) if times.size > 1 else None,
+                "total_s": self.planning_s, "replan_median_s": self.replan_median_s,
+                "replan_max_s": self.replan_max_s,
             },
             "measurements": list(self.measurements),
             "beliefs": {k: {"mean": b.mean, "std": b.std, "observations": b.observations}

@@ -242,7 +242,6 @@ def _run_mission(task: RunTask, t0: float) -> RunRecord:
     rep = run_mission(MissionConfig(task.scenario, planner=k.planner, planner_options=_options(k),
                                     simulator=k.simulator, baseline=k.baseline, seed=k.seed,
                                     time_limit_s=task.sim_time_limit_s))
-    times = np.asarray(rep.plan_times_s, dtype=float)
     traj = rep.trajectory[:, 1:3]
     if len(traj) > 400:
         traj = traj[np.unique(np.linspace(0, len(traj) - 1, 400).round().astype(int))]
@@ -251,12 +250,12 @@ def _run_mission(task: RunTask, t0: float) -> RunRecord:
                "belief_history": {t: [list(map(float, p)) for p in h] for t, h in rep.belief_history.items()},
                "true_costs": {t: float(v) for t, v in rep.true_costs.items()}}
     return RunRecord(k, _MISSION_STATUS[rep.end.value], rep.end.value, rep.reached,
-                     time_s=float(times.sum()) if times.size else 0.0,
+                     time_s=rep.planning_s,
                      expansions=int(sum(rep.plan_expansions)), length_m=float(rep.distance_m),
                      cost=float(rep.time_driven_s), time_driven_s=float(rep.time_driven_s), replans=rep.replans,
                      measurements=len(rep.measurements),
-                     replan_median_s=float(np.median(times[1:])) if times.size > 1 else math.nan,
-                     replan_max_s=float(times[1:].max()) if times.size > 1 else math.nan,
+                     replan_median_s=math.nan if rep.replan_median_s is None else rep.replan_median_s,
+                     replan_max_s=math.nan if rep.replan_max_s is None else rep.replan_max_s,
                      wall_s=time.perf_counter() - t0, host=socket.gethostname(), pid=os.getpid(),
                      finished_at=_now(), details=details)
 
