@@ -44,7 +44,7 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     target = Path(path)
     if "\0" in str(target):
         raise OutputFileError(_errno.EINVAL, "the path contains a NUL byte", repr(str(target)))
-    folder = target.parent if str(target.parent) else Path(".")
+    folder = target.parent
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
     except OSError as e:

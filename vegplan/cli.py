@@ -121,7 +121,7 @@ def _check_png(path: str | None) -> Path | None:
         raise UsageError(f"--plot {path!r}: a file name cannot contain a NUL byte")
     if p.suffix.lower() != ".png":
         raise UsageError(f"--plot {path}: the picture is written as PNG; give a file name ending in .png")
-    if not (p.parent if str(p.parent) else Path(".")).is_dir():
+    if not p.parent.is_dir():
         raise UsageError(f"--plot {path}: folder {p.parent} does not exist")
     if p.is_dir():
         raise UsageError(f"--plot {path}: is a folder")
@@ -267,7 +267,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         bp = Path(args.beliefs)
         if "\0" in args.beliefs or not args.beliefs:
             raise UsageError(f"--beliefs {args.beliefs!r}: not a usable file name")
-        if not (bp.parent if str(bp.parent) else Path(".")).is_dir():
+        if not bp.parent.is_dir():
             raise UsageError(f"--beliefs {args.beliefs}: folder {bp.parent} does not exist")
     options = parse_options(args.option)
     sim_options = parse_options(args.sim_option)

@@ -222,7 +222,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         raise BenchError(f"--count must be >= 1, got {args.count}")
     single = args.count == 1 and out.suffix == ".toml"
     if single:
-        if not (out.parent if str(out.parent) else Path(".")).is_dir():
+        if not out.parent.is_dir():
             raise BenchError(f"{out}: folder {out.parent} does not exist")
         targets = [(args.seed, out)]
     else:

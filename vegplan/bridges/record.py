@@ -184,7 +184,7 @@ def check_record_path(path: str | os.PathLike[str]) -> Path:
     p = Path(path)
     if p.suffix.lower() != ".mcap":
         raise BridgeError(f"--record {path}: a recording is an MCAP file; give a file name ending in .mcap")
-    folder = p.parent if str(p.parent) else Path(".")
+    folder = p.parent
     if not folder.is_dir():
         raise BridgeError(f"--record {path}: folder {folder} does not exist")
     if p.is_dir():
