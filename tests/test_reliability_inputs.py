@@ -98,6 +98,8 @@ def mutated(draw, base_fn=base_scenario):
     kinds = []
     for _ in range(draw(st.integers(1, 3))):
         paths = paths_of(d)
+        if not paths:  # every key removed already: nothing left to mutate
+            break
         path = draw(st.sampled_from(paths))
         parent = d
         for k in path[:-1]:
