@@ -30,7 +30,7 @@ def test_mypy_clean():
     ("fcl", "vegplan/geometry/"),
     ("ompl", "vegplan/plugins/ompl_rrtstar/"),
     ("pybullet", "vegplan/sim/"),
-    ("matplotlib", "vegplan/plot"),  # vegplan/plot.py and further plotting modules named plot*
+    ("matplotlib", "vegplan/plot/"),
 ])
 def test_heavy_imports_stay_in_their_place(module, allowed):
     """DESIGN's layering: only geometry imports fcl, only the OMPL plugin imports ompl, only the

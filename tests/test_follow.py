@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from vegplan.follow import PurePursuit
+from vegplan.mission.follow import PurePursuit
 from vegplan.types import Pose
 
 

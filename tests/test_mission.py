@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vegplan import get_registry
-from vegplan.baselines import BASELINES, UnknownBaselineError
+from vegplan.mission.baselines import BASELINES, UnknownBaselineError
 from vegplan.beliefs import BeliefDB, bayes_update
 from vegplan.cli import main
 from vegplan.costs import LETHAL
@@ -175,7 +175,7 @@ def test_unreadable_belief_file_is_a_clear_error(capsys, tmp_path, content):
 
 def test_a_planner_returning_no_result_is_a_plugin_error_naming_it(monkeypatch):
     from vegplan.errors import PluginError
-    import vegplan.mission as mission
+    import vegplan.mission.loop as mission
 
     class Broken:
         name = "astar"

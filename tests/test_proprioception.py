@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from vegplan.proprioception import Measurement, SlowdownMeter
-from vegplan.simulator import Proprioception
+from vegplan.mission.proprioception import Measurement, SlowdownMeter
+from vegplan.mission.simulator import Proprioception
 from vegplan.types import Pose
 
 DT = 0.05

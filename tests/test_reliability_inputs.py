@@ -596,7 +596,7 @@ def test_figure_size_is_bounded_whatever_the_aspect_ratio(tmp_path):
     import struct
 
     from vegplan.costs import GridCostField
-    from vegplan.plot import plot_plan
+    from vegplan.plot.mission import plot_plan
 
     d = base_scenario()
     d.update(bounds={"xmin": 0.0, "ymin": 0.0, "xmax": 1.0, "ymax": 2000.0}, resolution=1.0,

@@ -10,153 +10,25 @@ internal error. Subcommands are added by functions taking the subparsers object 
 from __future__ import annotations
 
 import argparse
-import enum
-import json
 import logging
 import math
 import os
 import sys
-import traceback
 import warnings
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .errors import OutputFileError, VegplanError
-from .specs import parse_option_value
+from .cli_common import (DEBUG_ENV, EXIT_NO_PATH, EXIT_OK, ExitCode, Parser,
+                         UsageError, add_command, check_png, common_options, debug_enabled, debug_traceback,
+                         debug_wanted, err, one_line, parse_options, print_json, report_outputs, seconds_arg,
+                         seed_arg, set_debug, show_warning, write_output)
+from .errors import VegplanError
+
+__all__ = ["main", "build_parser", "COMMANDS", "ExitCode", "UsageError", "parse_options"]
 
 log = logging.getLogger("vegplan")
-
-DEBUG_ENV = "VEGPLAN_DEBUG"
-"""Set to a non-empty value other than ``0`` to print the traceback of an internal error."""
-
-
-class ExitCode(enum.IntEnum):
-    """The exit status of ``vegplan`` (as pytest's ``ExitCode``)."""
-
-    #: The command succeeded: ``plan`` found a path, ``run`` reached the goal.
-    OK = 0
-    #: The command ran and the answer is no: ``plan`` found no path (or the start or goal is
-    #: invalid), ``run`` did not reach the goal (no path, stuck, time limit).
-    NO_PATH = 1
-    #: A user error (bad option, unknown name, malformed or unreadable file): one line on stderr,
-    #: nothing computed, nothing written.
-    USAGE_ERROR = 2
-    #: An internal error: an exception vegplan (or a plugin) did not expect, i.e. a bug. One line
-    #: naming the exception; ``--debug`` or ``VEGPLAN_DEBUG=1`` adds the traceback.
-    INTERNAL_ERROR = 3
-    #: The result was computed and printed, but an output file (the ``--plot`` picture, the
-    #: ``--beliefs`` write-back) could not be written; the message names the file. Takes
-    #: precedence over ``NO_PATH`` (the printed result says whether a path was found).
-    OUTPUT_ERROR = 4
-    #: Interrupted (Ctrl-C).
-    INTERRUPTED = 130
-
-
-EXIT_OK, EXIT_NO_PATH, EXIT_USAGE = ExitCode.OK, ExitCode.NO_PATH, ExitCode.USAGE_ERROR
-EXIT_INTERNAL, EXIT_OUTPUT = ExitCode.INTERNAL_ERROR, ExitCode.OUTPUT_ERROR
-
-
-class UsageError(VegplanError):
-    """A command-line mistake."""
-
-
-class _Parser(argparse.ArgumentParser):
-    """An argument parser whose mistakes are one-line :class:`UsageError` s (not usage + error)."""
-
-    def error(self, message: str) -> Any:  # type: ignore[override]
-        # the top-level parser is "vegplan", which the error line already starts with
-        where = "" if self.prog == "vegplan" else f"{self.prog}: "
-        raise UsageError(f"{where}{message} (see {self.prog} --help)")
-
-
-def _one_line(text: str) -> str:
-    return " ".join(str(text).split())
-
-
-def _err(msg: str) -> None:
-    sys.stderr.write(f"vegplan: {_one_line(msg)}\n")
-    sys.stderr.flush()
-
-
-def _seed_arg(text: str) -> int:
-    try:
-        v = int(text, 10)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {text!r}") from None
-    if not 0 <= v < 2**63:
-        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {text}")
-    return v
-
-
-def _seconds_arg(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        v = math.nan
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive, finite number of seconds, got {text!r}")
-    return v
-
-
-def parse_options(pairs: Sequence[str]) -> dict[str, Any]:
-    """``["key=value", ...]`` to a dict; values are JSON literals where they parse (``3``,
-    ``0.5``, ``true``, ``"text"``), else plain strings."""
-    out: dict[str, Any] = {}
-    for item in pairs:
-        key, sep, raw = item.partition("=")
-        key = key.strip()
-        if not sep or not key.isidentifier():
-            raise UsageError(f"option {item!r} must look like key=value")
-        out[key] = parse_option_value(raw)
-    return out
-
-
-def _check_png(path: str | None) -> Path | None:
-    if path is None:
-        return None
-    p = Path(path)
-    if "\0" in path:
-        raise UsageError(f"--plot {path!r}: a file name cannot contain a NUL byte")
-    if p.suffix.lower() != ".png":
-        raise UsageError(f"--plot {path}: the picture is written as PNG; give a file name ending in .png")
-    if not p.parent.is_dir():
-        raise UsageError(f"--plot {path}: folder {p.parent} does not exist")
-    if p.is_dir():
-        raise UsageError(f"--plot {path}: is a folder")
-    return p
-
-
-def _write_output(what: str, write: Callable[[], object]) -> BaseException | None:
-    """Run ``write`` (a picture, a belief file); its failure is returned, to be reported after the
-    result is printed."""
-    try:
-        write()
-    except (KeyboardInterrupt, SystemExit):
-        raise
-    except BaseException as e:
-        log.debug("%s failed", what, exc_info=True)
-        return e
-    return None
-
-
-def _report_outputs(failures: Sequence[tuple[str, BaseException]], code: int) -> int:
-    """Report the output failures (after the result was printed) and the exit code they give."""
-    for what, e in failures:
-        if isinstance(e, OSError):
-            _err(f"error: {what}: {e}" if isinstance(e, OutputFileError) else
-                 f"error: {what}: cannot write {e.filename or ''}: {e.strerror or e}")
-        else:
-            _err(f"internal error: {what} failed: {type(e).__name__}: {e}")
-            _debug_traceback(e)
-    if any(not isinstance(e, OSError) for _, e in failures):
-        return ExitCode.INTERNAL_ERROR
-    return ExitCode.OUTPUT_ERROR if failures else code
-
-
-def _print_json(obj: Any) -> None:
-    sys.stdout.write(json.dumps(obj, indent=2) + "\n")
 
 
 def cmd_plugins(args: argparse.Namespace) -> int:
@@ -167,18 +39,18 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     problems: list[dict[str, Any]] = ([{"kind": "skipped", **s.to_dict()} for s in reg.skipped]
                                       + [{"kind": "conflict", "name": n, "reason": m} for n, m in reg.conflicts.items()])
     if args.json:
-        _print_json(entries + problems)
+        print_json(entries + problems)
         return EXIT_OK
     if not entries:
         print("no planner or simulator plugins are installed")
     for e in entries:
         caps = ", ".join(e["capabilities"]) or "-"
-        print(f"{e['kind']:9s} {e['name']:16s} [{caps}] from {e['distribution']}: {_one_line(e['summary'])}")
+        print(f"{e['kind']:9s} {e['name']:16s} [{caps}] from {e['distribution']}: {one_line(e['summary'])}")
     for pr in problems:
         if pr["kind"] == "skipped":
-            print(f"skipped   {pr['plugin']} from {pr['distribution']}: {_one_line(pr['reason'])}")
+            print(f"skipped   {pr['plugin']} from {pr['distribution']}: {one_line(pr['reason'])}")
         else:
-            print(f"conflict  {pr['name']}: {_one_line(pr['reason'])}")
+            print(f"conflict  {pr['name']}: {one_line(pr['reason'])}")
     return EXIT_OK
 
 
@@ -194,7 +66,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
                         "types": sorted(s.types), "start": [s.start.x, s.start.y, s.start.yaw],
                         "goal": [s.goal.x, s.goal.y, s.goal.yaw]})
     if args.json:
-        _print_json(entries)
+        print_json(entries)
         return EXIT_OK
     for e in entries:
         w, h = e["size_m"]
@@ -211,7 +83,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from .registry import checked_plan_result, get_registry, make_planner
     from .scenario import load_scenario
 
-    plot = _check_png(args.plot)
+    plot = check_png(args.plot)
     options = parse_options(args.option)
     scenario = load_scenario(args.scenario)
     beliefs = scenario.prior_beliefs()
@@ -230,16 +102,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
     result = checked_plan_result(planner.plan(cm.field, scenario.start, scenario.goal), args.planner)
     failures: list[tuple[str, BaseException]] = []
     if plot is not None:
-        from .plot import plot_plan
+        from .plot.mission import plot_plan
 
         title = (f"{scenario.name}: {args.planner}, {result.status.value}, "
                  f"cost {result.cost:.2f}, length {result.length:.2f} m")
-        failed_plot = _write_output("--plot", lambda: plot_plan(plot, scenario, cm.field,
+        failed_plot = write_output("--plot", lambda: plot_plan(plot, scenario, cm.field,
                                                                 [(args.planner, result.path)], title=title))
         if failed_plot is not None:
             failures.append(("--plot", failed_plot))
     if args.json:
-        _print_json({**result.to_dict(), "warm_up_s": warm_s})
+        print_json({**result.to_dict(), "warm_up_s": warm_s})
     else:
         cost = f"{result.cost:.4f}" if math.isfinite(result.cost) else "inf"
         print(f"scenario   {scenario.name}\nplanner    {args.planner}\nstatus     {result.status.value}\n"
@@ -248,7 +120,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         if plot is not None and not failures:
             print(f"picture    {plot}")
     sys.stdout.flush()
-    return _report_outputs(failures, EXIT_OK if result.ok else EXIT_NO_PATH)
+    return report_outputs(failures, EXIT_OK if result.ok else EXIT_NO_PATH)
 
 
 def _progress(line: str) -> None:
@@ -262,7 +134,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from .registry import get_registry
     from .scenario import load_scenario
 
-    plot = None if args.no_plot else _check_png(args.plot)
+    plot = None if args.no_plot else check_png(args.plot)
     if args.beliefs is not None:  # it is written at the end: refuse what cannot be before driving
         bp = Path(args.beliefs)
         if "\0" in args.beliefs or not args.beliefs:
@@ -318,22 +190,22 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise RuntimeError("the mission ended without an Ended event")
     failures: list[tuple[str, BaseException]] = []
     if args.beliefs and config.baseline == "learning":
-        failed_save = _write_output("--beliefs", lambda: report.beliefs.save(args.beliefs))
+        failed_save = write_output("--beliefs", lambda: report.beliefs.save(args.beliefs))
         if failed_save is not None:
             failures.append(("--beliefs", failed_save))
     if plot is not None and final is not None:
-        from .plot import plot_mission
+        from .plot.mission import plot_mission
 
         title = (f"{scenario.name}: {args.planner} on {args.sim}, {args.baseline}, seed {args.seed}: {report.end.value}"
                  f" after {report.time_driven_s:.1f} s, {report.distance_m:.1f} m, {len(report.measurements)} "
                  f"measurements, {report.replans} replans")
         field = final.field
-        failed_plot = _write_output("--plot", lambda: plot_mission(plot, scenario, field, report, title=title))
+        failed_plot = write_output("--plot", lambda: plot_mission(plot, scenario, field, report, title=title))
         if failed_plot is not None:
             failures.append(("--plot", failed_plot))
     failed = {what for what, _ in failures}
     if args.json:
-        _print_json(report.to_dict())
+        print_json(report.to_dict())
     else:
         d = report.to_dict()
         med = d["planning"]["replan_median_s"]
@@ -352,24 +224,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.beliefs and config.baseline == "learning" and "--beliefs" not in failed:
             print(f"beliefs       {args.beliefs}")
     sys.stdout.flush()
-    return _report_outputs(failures, EXIT_OK if report.reached else EXIT_NO_PATH)
-
-
-def _common(parser: argparse.ArgumentParser, top: bool) -> None:
-    """``-v`` and ``--debug``, accepted before or after the subcommand."""
-    d: dict[str, Any] = {} if top else {"default": argparse.SUPPRESS}
-    parser.add_argument("-v", "--verbose", action="count", help="more log output (-vv for debug)",
-                        **({"default": 0} if top else d))
-    parser.add_argument("--debug", action="store_true", help=f"print the traceback of an internal error "
-                        f"(or set {DEBUG_ENV}=1)", **({"default": False} if top else d))
-
-
-def add_command(sub: Any, name: str, func: Callable[[argparse.Namespace], int], help: str) -> argparse.ArgumentParser:
-    """Add subcommand ``name`` running ``func(args) -> exit code``, with the common options."""
-    sp = sub.add_parser(name, help=help, description=help)
-    _common(sp, top=False)
-    sp.set_defaults(func=func)
-    return sp
+    return report_outputs(failures, EXIT_OK if report.reached else EXIT_NO_PATH)
 
 
 def add_plugins_command(sub: Any) -> None:
@@ -388,7 +243,7 @@ def add_plan_command(sub: Any) -> None:
     pl.add_argument("--planner", default="astar", help="planner name (see `vegplan plugins`); default astar")
     pl.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE",
                     help="planner option, repeatable (values are JSON literals or strings)")
-    pl.add_argument("--seed", type=_seed_arg, default=0,
+    pl.add_argument("--seed", type=seed_arg, default=0,
                     help="seed of the initial cost draws, and of a seeded planner unless -o seed= is given "
                          "(an integer in [0, 2**63), default 0)")
     pl.add_argument("--beliefs", metavar="FILE", help="a belief database (JSON) to start from instead of the priors")
@@ -397,7 +252,7 @@ def add_plan_command(sub: Any) -> None:
 
 
 def add_run_command(sub: Any) -> None:
-    from .baselines import BASELINES
+    from .mission.baselines import BASELINES
     from .scenario import DEFAULT_SCENARIO
 
     rn = add_command(sub, "run", cmd_run, "run a whole learning mission in a simulator")
@@ -411,11 +266,11 @@ def add_run_command(sub: Any) -> None:
                     help="planner option, repeatable (values are JSON literals or strings)")
     rn.add_argument("--sim-option", action="append", default=[], metavar="KEY=VALUE",
                     help="simulator option, repeatable")
-    rn.add_argument("--seed", type=_seed_arg, default=0,
+    rn.add_argument("--seed", type=seed_arg, default=0,
                     help="seed of the world, the draws and the noise (an integer in [0, 2**63), default 0)")
     rn.add_argument("--beliefs", metavar="FILE",
                     help="belief database (JSON) to start from if it exists; the learned beliefs are written back")
-    rn.add_argument("--time-limit", type=_seconds_arg, default=600.0, metavar="S",
+    rn.add_argument("--time-limit", type=seconds_arg, default=600.0, metavar="S",
                     help="simulated seconds before the mission gives up (default 600)")
     rn.add_argument("--json", action="store_true", help="print the report as one JSON object")
     rn.add_argument("--plot", metavar="FILE.png", default="mission.png",
@@ -431,14 +286,14 @@ def add_bench_commands(sub: Any) -> None:
 
     add_parsers(sub)
     for name in ("bench", "generate"):
-        _common(sub.choices[name], top=False)
+        common_options(sub.choices[name], top=False)
 
 
 def add_export_command(sub: Any) -> None:
     from .bridges.cli import add_parsers
 
     add_parsers(sub)
-    _common(sub.choices["export"], top=False)
+    common_options(sub.choices["export"], top=False)
 
 
 COMMANDS: list[Callable[[Any], None]] = [add_plugins_command, add_scenarios_command, add_plan_command,
@@ -446,41 +301,23 @@ COMMANDS: list[Callable[[Any], None]] = [add_plugins_command, add_scenarios_comm
 """The functions adding each subcommand to the subparsers object, in ``--help`` order."""
 
 
+_EPILOG = """\
+exit status: 0 ok, 1 no path / goal not reached, 2 user error, 3 internal error,
+4 result printed but an output file not written
+
+in Python: vegplan (cost model, scenarios, costmaps, make_planner), vegplan.mission
+(run_mission, iter_mission), vegplan.bench, vegplan.bridges (Nav2, MCAP), vegplan.plot"""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser: every function of :data:`COMMANDS` adds its subcommand."""
-    p = _Parser(prog="vegplan", description="Plan a ground robot's path through vegetation.",
-                epilog="exit status: 0 ok, 1 no path / goal not reached, 2 user error, 3 internal error, "
-                       "4 result printed but an output file not written")
-    _common(p, top=True)
+    p = Parser(prog="vegplan", description="Plan a ground robot's path through vegetation.",
+               formatter_class=argparse.RawDescriptionHelpFormatter, epilog=_EPILOG)
+    common_options(p, top=True)
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in COMMANDS:
         add(sub)
     return p
-
-
-def _debug_wanted(argv: Sequence[str]) -> bool:
-    env = os.environ.get(DEBUG_ENV, "")
-    if env and env.strip().lower() not in ("0", "false", "no"):
-        return True
-    for a in argv:
-        if a == "--":
-            break
-        if a == "--debug":
-            return True
-    return False
-
-
-_DEBUG = False
-
-
-def _debug_traceback(e: BaseException) -> None:
-    if _DEBUG:
-        traceback.print_exception(e, file=sys.stderr)
-
-
-def _show_warning(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
-                  line: str | None = None) -> None:
-    sys.stderr.write(f"vegplan: warning: {_one_line(str(message))}\n")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -490,16 +327,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     anything unexpected exits 3 naming the exception (with the traceback under ``--debug`` or
     ``VEGPLAN_DEBUG=1``), an interrupt 130.
     """
-    global _DEBUG
     argv = list(sys.argv[1:] if argv is None else argv)
-    _DEBUG = _debug_wanted(argv)
+    set_debug(debug_wanted(argv))
     with warnings.catch_warnings():
         warnings.simplefilter("default")
-        warnings.showwarning = _show_warning
+        warnings.showwarning = show_warning
         try:
             return int(_main(argv))
         except KeyboardInterrupt:
-            _err("interrupted")
+            err("interrupted")
             return ExitCode.INTERRUPTED
         except BrokenPipeError:  # the reader of stdout went away (`vegplan plugins | head -1`)
             try:
@@ -509,12 +345,12 @@ def main(argv: Sequence[str] | None = None) -> int:
                 pass
             return ExitCode.OK
         except VegplanError as e:
-            _err(f"error: {e}")
+            err(f"error: {e}")
             return ExitCode.USAGE_ERROR
         except BaseException as e:  # a bug (ours or a plugin's): one line, the traceback with --debug
-            _err(f"internal error: {type(e).__name__}: {e} (a bug in vegplan or a plugin"
-                 + ("" if _DEBUG else f"; --debug or {DEBUG_ENV}=1 shows the traceback") + ")")
-            _debug_traceback(e)
+            err(f"internal error: {type(e).__name__}: {e} (a bug in vegplan or a plugin"
+                 + ("" if debug_enabled() else f"; --debug or {DEBUG_ENV}=1 shows the traceback") + ")")
+            debug_traceback(e)
             return ExitCode.INTERNAL_ERROR
 
 

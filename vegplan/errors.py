@@ -11,6 +11,7 @@ from __future__ import annotations
 __all__ = [
     "VegplanError",
     "ScenarioError",
+    "BridgeError",
     "BeliefFileError",
     "PluginError",
     "UnknownPlannerError",
@@ -26,6 +27,11 @@ class VegplanError(Exception):
 
 class ScenarioError(VegplanError, ValueError):
     """A scenario file or value is malformed; the message names the file and the item."""
+
+
+class BridgeError(VegplanError, ValueError):
+    """A file or value given to a bridge or a map reader is malformed or unusable; the message
+    names the file, the field and the value."""
 
 
 class BeliefFileError(VegplanError, ValueError):

@@ -15,7 +15,7 @@ TOML layout (every length in metres, every cost in costmap units)::
     vegetation_crs = "EPSG:4326"    # optional: the GeoJSON is in this CRS; needs [frame]
     static_map = "map.yaml"         # optional: a Nav2 map under the vegetation (walls lethal), or
                                     # [static_map] file = "map.yaml", unknown_cost = 100.0
-    [frame]                         # optional: project GIS vegetation (vegplan.bridges.gis)
+    [frame]                         # optional: project GIS vegetation (vegplan.maps.gis)
     kind = "local"                  # transverse Mercator about origin_lonlat, or "utm" with zone
     origin_lonlat = [8.6, 47.4]
     [bounds]
@@ -195,7 +195,7 @@ class Scenario:
     description: str = ""
     source: str = "<memory>"
     static_layer: Any = field(default=None, compare=False)
-    """A :class:`vegplan.costmap.StaticLayer` under the vegetation (walls and free ground from a Nav2
+    """A :class:`vegplan.maps.static.StaticLayer` under the vegetation (walls and free ground from a Nav2
     map: the scenario key ``static_map``), or None."""
 
     def __post_init__(self) -> None:
@@ -335,7 +335,7 @@ def _obstacle_type(ctx: _Ctx, name: str, d: Any) -> ObstacleType:
         raise ctx.fail(f"{where}.true_slowdown_std", f"must be >= 0, got {sstd}")
     color = d.get("color")
     if color is not None:
-        from .plot_colors import is_color  # matplotlib is imported only for a colour that is not hex
+        from .plot.colors import is_color  # matplotlib is imported only for a colour that is not hex
 
         if not isinstance(color, str):
             raise ctx.fail(f"{where}.color", f"must be a string, got {_short(color)}")
@@ -532,12 +532,12 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
     obstacles = [_obstacle(ctx, i, d, types) for i, d in enumerate(raw_obs)]
     static = None
     if "static_map" in data:  # a Nav2 map under the vegetation
-        from .bridges.nav2 import static_layer_from_toml
+        from .maps.nav2 import static_layer_from_toml
 
         static = static_layer_from_toml(data["static_map"], base_dir, source)
     projected = None
     if "vegetation_crs" in data or "frame" in data:  # GIS vegetation, projected to metres
-        from .bridges.gis import vegetation_from_toml
+        from .maps.gis import vegetation_from_toml
 
         projected = vegetation_from_toml(data, base_dir, source, types)  # validates the frame first
     if projected is not None:

@@ -29,7 +29,7 @@ def records(tmp_path_factory):
 
 
 def test_plot_sweep_writes_every_picture(tmp_path, records):
-    from vegplan.plot_bench import plot_sweep
+    from vegplan.plot.bench import plot_sweep
 
     s, recs = records
     files = plot_sweep(tmp_path, recs, {s.name: s})
@@ -43,7 +43,7 @@ def test_plot_sweep_writes_every_picture(tmp_path, records):
 
 def test_paths_picture_draws_each_planner(tmp_path, records):
     """Drawing the same paths twice gives the same picture, and a picture without paths differs."""
-    from vegplan.plot_bench import plot_paths
+    from vegplan.plot.bench import plot_paths
 
     s, recs = records
     q = [r for r in recs if r.key.mode == "query"]
@@ -56,7 +56,7 @@ def test_paths_picture_draws_each_planner(tmp_path, records):
 
 
 def test_beliefs_picture_needs_learning_missions(tmp_path, records):
-    from vegplan.plot_bench import plot_beliefs
+    from vegplan.plot.bench import plot_beliefs
 
     s, recs = records
     plot_beliefs(tmp_path / "b.png", recs, s.name)

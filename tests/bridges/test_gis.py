@@ -11,7 +11,7 @@ import shapely
 from pyproj import Geod, Transformer
 from shapely.geometry import Polygon
 
-from vegplan.bridges.gis import LocalFrame, frame_from_toml, project_feature_collection, vegetation_from_toml
+from vegplan.maps.gis import LocalFrame, frame_from_toml, project_feature_collection, vegetation_from_toml
 from vegplan.errors import ScenarioError
 
 GEOD = Geod(ellps="WGS84")

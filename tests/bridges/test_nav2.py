@@ -10,7 +10,8 @@ from PIL import Image
 from vegplan import load_scenario
 from vegplan.beliefs import InstanceCosts
 from vegplan.bridges import BridgeError
-from vegplan.bridges.nav2 import read_nav2_map, static_layer_from_toml, write_nav2_map
+from vegplan.bridges.nav2 import read_nav2_map, write_nav2_map
+from vegplan.maps.nav2 import static_layer_from_toml
 from vegplan.costmap import costmap_for
 from vegplan.costs import GridCostField
 from vegplan.errors import ScenarioError

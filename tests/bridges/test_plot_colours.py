@@ -1,4 +1,4 @@
-"""Obstacle types named in the common way get natural default colours (vegplan/plot.py)."""
+"""Obstacle types named in the common way get natural default colours (vegplan/plot/mission.py)."""
 
 import dataclasses
 
@@ -6,7 +6,7 @@ import pytest
 from matplotlib.colors import rgb_to_hsv, to_rgb
 
 from vegplan import load_scenario
-from vegplan.plot import _FALLBACK, _type_colours, natural_colour
+from vegplan.plot.mission import _FALLBACK, _type_colours, natural_colour
 from vegplan.scenario import ObstacleType
 
 

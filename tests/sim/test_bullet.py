@@ -11,11 +11,11 @@ from shapely.geometry import box
 pytest.importorskip("vegplan.sim.bullet")  # imports pybullet quietly
 
 import vegplan  # noqa: E402
-from vegplan.follow import PurePursuit  # noqa: E402
+from vegplan.mission.follow import PurePursuit  # noqa: E402
 from vegplan.geometry import HUSKY, ContactSensor  # noqa: E402
-from vegplan.proprioception import SlowdownMeter  # noqa: E402
+from vegplan.mission.proprioception import SlowdownMeter  # noqa: E402
 from vegplan.sim.bullet import BulletSimulator, calibrate_drag  # noqa: E402
-from vegplan.simulator import Command, Simulator  # noqa: E402
+from vegplan.mission.simulator import Command, Simulator  # noqa: E402
 from vegplan.types import Pose  # noqa: E402
 
 from .conftest import world  # noqa: E402
@@ -202,7 +202,7 @@ def test_a_whole_process_prints_nothing_on_stdout():
     code = ("from shapely.geometry import box\n"
             "import numpy as np\n"
             "from vegplan.scenario import Obstacle, Scenario\n"
-            "from vegplan.simulator import SimWorld, Command\n"
+            "from vegplan.mission.simulator import SimWorld, Command\n"
             "from vegplan.types import Pose\n"
             "import vegplan\n"
             "from tests.sim.conftest import world\n"

@@ -8,11 +8,11 @@ import pytest
 from shapely.geometry import Point, Polygon
 
 import vegplan
-from vegplan.follow import PurePursuit
+from vegplan.mission.follow import PurePursuit
 from vegplan.geometry import HUSKY
-from vegplan.proprioception import SlowdownMeter
+from vegplan.mission.proprioception import SlowdownMeter
 from vegplan.sim.kinematic import KinematicSimulator
-from vegplan.simulator import Command, Simulator
+from vegplan.mission.simulator import Command, Simulator
 from vegplan.types import Pose
 
 from .conftest import world

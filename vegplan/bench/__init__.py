@@ -8,7 +8,7 @@
 - :mod:`~vegplan.bench.ompl_log`: OMPL's benchmark log format (Planner Arena);
 - :mod:`~vegplan.bench.cli`: the ``vegplan bench`` and ``vegplan generate`` commands.
 
-Pictures are in :mod:`vegplan.plot_bench`. Nothing here imports Dask: the command builds the
+Pictures are in :mod:`vegplan.plot.bench`. Nothing here imports Dask: the command builds the
 executor.
 
 Examples

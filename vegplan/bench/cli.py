@@ -24,6 +24,7 @@ import warnings
 from pathlib import Path
 from typing import Any, Sequence
 
+from ..cli_common import ExitCode
 from ..errors import VegplanError
 from .request import MODES, BenchError, BenchRequest, parse_planners
 from .run import RunRecord, RunTask
@@ -32,7 +33,9 @@ __all__ = ["add_parsers", "main", "cmd_bench", "cmd_generate"]
 
 log = logging.getLogger("vegplan")
 
-EXIT_OK, EXIT_INCOMPLETE, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+# a sweep with runs lost to a worker is incomplete (1): run it again to finish it
+EXIT_OK, EXIT_INCOMPLETE, EXIT_USAGE, EXIT_INTERRUPTED = (ExitCode.OK, ExitCode.NO_PATH, ExitCode.USAGE_ERROR,
+                                                         ExitCode.INTERRUPTED)
 
 
 def _positive(kind: type, what: str):  # argparse type: a positive number
@@ -174,7 +177,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     logs = write_ompl_logs(out / "ompl", records, setup=setup, time_limit_s=limit)
     pictures: list[Path] = []
     if not args.no_plot:
-        from ..plot_bench import plot_sweep
+        from ..plot.bench import plot_sweep
 
         pictures = plot_sweep(out, records, scenarios)
     if args.json:

@@ -22,7 +22,7 @@ import json
 from dataclasses import dataclass, field
 from typing import Any, Literal, Mapping, Sequence
 
-from ..baselines import get_baseline
+from ..mission.baselines import get_baseline
 from ..errors import VegplanError
 from ..specs import parse_option_value
 
@@ -133,7 +133,7 @@ class RunKey:
         Query mode: 0 is the scenario's own start and goal, ``k >= 1`` the k-th random pair.
         Mission mode: 0.
     baseline : str
-        Mission mode: ``learning`` or a baseline (:mod:`vegplan.baselines`); query mode: ``""``.
+        Mission mode: ``learning`` or a baseline (:mod:`vegplan.mission.baselines`); query mode: ``""``.
     simulator : str
         Mission mode: the simulator; query mode: ``""``.
     """

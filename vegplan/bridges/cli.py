@@ -24,6 +24,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..cli_common import seed_arg
 from ..errors import VegplanError
 from . import BridgeError
 
@@ -32,12 +33,6 @@ __all__ = ["add_parsers", "cmd_export", "main"]
 log = logging.getLogger(__name__)
 
 FORMATS = ("nav2",)
-
-
-def _seed(text: str) -> int:
-    from ..cli import _seed_arg  # one rule for every command's --seed
-
-    return _seed_arg(text)
 
 
 def add_parsers(subparsers: Any) -> None:
@@ -51,7 +46,7 @@ def add_parsers(subparsers: Any) -> None:
     ex.add_argument("--name", default="map", help="file stem of the map (default map)")
     ex.add_argument("--beliefs", metavar="FILE",
                     help="a belief database (JSON) to draw the costs from instead of the priors")
-    ex.add_argument("--seed", type=_seed, default=0,
+    ex.add_argument("--seed", type=seed_arg, default=0,
                     help="seed of the cost draws (an integer in [0, 2**63), default 0, as vegplan plan)")
     ex.add_argument("--mean", action="store_true", help="every obstacle at its type's belief mean (no draw)")
     ex.set_defaults(func=cmd_export)

@@ -79,7 +79,7 @@ from shapely.geometry import Polygon
 from ..geometry.collision import convex_parts
 from ..geometry.contact import ContactSensor
 from ..geometry.footprint import HUSKY
-from ..simulator import Command, Proprioception, SimWorld, limit_command, wrap_angle
+from ..mission.simulator import Command, Proprioception, SimWorld, limit_command, wrap_angle
 from ..types import Pose, as_pose
 
 __all__ = ["BulletSimulator", "calibrate_drag", "quiet_stdout"]

@@ -39,7 +39,7 @@ from shapely.geometry import Polygon
 
 from ..geometry.contact import ContactSensor
 from ..geometry.footprint import HUSKY, Footprint
-from ..simulator import Command, Proprioception, SimWorld, limit_command, wrap_angle
+from ..mission.simulator import Command, Proprioception, SimWorld, limit_command, wrap_angle
 from ..types import Pose, as_pose
 
 __all__ = ["KinematicSimulator"]

@@ -8,7 +8,7 @@
   against its true cost;
 - :func:`plot_sweep`: whichever of these a sweep's records allow, into a folder.
 
-An edge module, as :mod:`vegplan.plot`: nothing in the core imports it.
+An edge module, as :mod:`vegplan.plot.mission`: nothing in the core imports it.
 """
 
 from __future__ import annotations
@@ -23,10 +23,10 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from ._io import atomic_write
-from .bench.report import regrets
-from .bench.run import RunRecord
-from .scenario import Scenario
+from .._io import atomic_write
+from ..bench.report import regrets
+from ..bench.run import RunRecord
+from ..scenario import Scenario
 
 __all__ = ["plot_boxes", "plot_paths", "plot_regret", "plot_beliefs", "plot_sweep"]
 
@@ -104,9 +104,9 @@ def plot_paths(path: str | os.PathLike[str], scenario: Scenario, records: Iterab
     """The path of every planner over one costmap: query runs with ``seed`` and ``pair`` over
     the costmap they planned on (priors drawn with ``seed``), or the trajectories driven in the
     mission runs with ``seed`` over the costmap of the priors (the seed paper's Figure 5)."""
-    from .beliefs import InstanceCosts
-    from .costmap import costmap_for
-    from .plot import plot_plan
+    from ..beliefs import InstanceCosts
+    from ..costmap import costmap_for
+    from .mission import plot_plan
 
     recs = [r for r in records if r.key.scenario == scenario.name and r.key.seed == seed
             and (r.key.mode == "mission" or r.key.pair == pair)]
@@ -120,7 +120,7 @@ def plot_paths(path: str | os.PathLike[str], scenario: Scenario, records: Iterab
     if recs and recs[0].key.mode == "query" and pair:
         import dataclasses
 
-        from .types import Pose
+        from ..types import Pose
 
         d = recs[0].details
         scenario = dataclasses.replace(scenario, start=Pose(*d["start"]), goal=Pose(*d["goal"]))

@@ -1,6 +1,6 @@
 """Measuring an obstacle's slowdown from proprioception (DESIGN "Cost model").
 
-A :class:`SlowdownMeter` is fed, every control step, the robot's :class:`~vegplan.simulator.
+A :class:`SlowdownMeter` is fed, every control step, the robot's :class:`~vegplan.mission.simulator.
 Proprioception` and the obstacles its footprint overlaps (index -> area, m^2, as
 :meth:`vegplan.geometry.ContactSensor.overlaps` gives). It returns a :class:`Measurement` when it
 has measured an obstacle, else None. Pure python and numpy: no I/O.

@@ -10,7 +10,7 @@ The loop, for a :class:`MissionConfig`:
 1. scenario -> beliefs (the scenario's priors, or given ones, e.g. from a belief file) -> the
    hidden world (true slowdowns drawn from each type's true distribution, never seen by the
    planner) -> instance costs drawn from the beliefs (or what the baseline believes, see
-   :mod:`vegplan.baselines`) -> costmap -> first plan;
+   :mod:`vegplan.mission.baselines`) -> costmap -> first plan;
 2. every control step (``control_dt_s`` of simulated time) the path follower commands the robot,
    the simulator moves it, the FCL footprint is checked against the obstacle polygons and the
    slowdown meter is fed;
@@ -38,16 +38,16 @@ from typing import Any, Iterator, Mapping
 import numpy as np
 
 from .baselines import get_baseline
-from .beliefs import Belief, BeliefDB, InstanceCosts, warn_unknown_types
-from .costmap import ScenarioCostmap, costmap_for
-from .costs import LETHAL, GridCostField
+from ..beliefs import Belief, BeliefDB, InstanceCosts, warn_unknown_types
+from ..costmap import ScenarioCostmap, costmap_for
+from ..costs import LETHAL, GridCostField
 from .follow import PurePursuit
-from .planner import warm_up
+from ..planner import warm_up
 from .proprioception import Measurement, SlowdownMeter
-from .registry import checked_plan_result, make_planner, make_simulator
-from .scenario import Scenario, load_scenario
+from ..registry import checked_plan_result, make_planner, make_simulator
+from ..scenario import Scenario, load_scenario
 from .simulator import Command, Proprioception, SimWorld
-from .types import PlanResult, PlanStatus, Pose
+from ..types import PlanResult, PlanStatus, Pose
 
 __all__ = ["MissionConfig", "MissionEnd", "Planned", "Measured", "Progress", "Ended", "MissionReport",
            "iter_mission", "run_mission"]
@@ -100,7 +100,7 @@ class MissionConfig:
     progress_every_s : float
         Simulated seconds between :class:`Progress` events.
     meter_options : mapping
-        Keyword options of the :class:`~vegplan.proprioception.SlowdownMeter`.
+        Keyword options of the :class:`~vegplan.mission.proprioception.SlowdownMeter`.
     """
 
     scenario: str | Scenario = "field"
@@ -364,7 +364,7 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
     planner = make_planner(config.planner, **dict(config.planner_options))
     warm_up(planner)
     sim = make_simulator(config.simulator, **dict(config.simulator_options))
-    from .geometry.contact import ContactSensor  # FCL: loaded only when a mission runs
+    from ..geometry.contact import ContactSensor  # FCL: loaded only when a mission runs
 
     sensor = ContactSensor([o.polygon for o in scenario.obstacles], broad_phase="fcl")
     # a blockage is blamed on what the robot believes costliest: the costmap's current instance costs

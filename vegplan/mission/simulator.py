@@ -21,8 +21,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .scenario import Scenario
-from .types import Pose
+from ..scenario import Scenario
+from ..types import Pose
 
 __all__ = ["Command", "Proprioception", "SimWorld", "Simulator", "limit_command"]
 

@@ -21,9 +21,9 @@ from typing import Callable
 
 import numpy as np
 
-from .beliefs import InstanceCosts
-from .costs import LETHAL
-from .errors import VegplanError
+from ..beliefs import InstanceCosts
+from ..costs import LETHAL
+from ..errors import VegplanError
 from .simulator import SimWorld
 
 __all__ = ["Baseline", "BASELINES", "get_baseline", "UnknownBaselineError"]

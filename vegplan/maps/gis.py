@@ -37,7 +37,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from . import BridgeError
+from ..errors import BridgeError
 
 __all__ = ["LocalFrame", "ProjectedPolygon", "project_feature_collection", "read_projected_geojson",
            "frame_from_toml", "vegetation_from_toml", "WGS84"]

@@ -9,9 +9,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ._io import atomic_write
-from .costs import GridCostField
-from .scenario import Scenario
+from .._io import atomic_write
+from ..costs import GridCostField
+from ..scenario import Scenario
 
 __all__ = ["plot_plan", "plot_mission"]
 

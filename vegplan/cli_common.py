@@ -1,0 +1,213 @@
+"""What every ``vegplan`` subcommand shares: the exit status, the one-line error report, the
+argument types, ``-o key=value`` parsing, the output-file checks and the ``-v`` / ``--debug``
+options.
+
+Each subcommand module (:mod:`vegplan.cli` for ``run``, ``plan``, ``plugins`` and ``scenarios``,
+:mod:`vegplan.bench.cli` for ``bench`` and ``generate``, :mod:`vegplan.bridges.cli` for
+``export``) imports this module; nothing imports :mod:`vegplan.cli` back.
+"""
+
+from __future__ import annotations
+
+import argparse
+import enum
+import json
+import logging
+import math
+import os
+import sys
+import traceback
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from .errors import OutputFileError, VegplanError
+from .specs import parse_option_value
+
+__all__ = ["ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_OUTPUT", "UsageError", "DEBUG_ENV", "Parser", "one_line", "err", "seed_arg", "seconds_arg",
+           "parse_options", "check_png", "write_output", "report_outputs", "print_json", "common_options",
+           "add_command", "debug_wanted", "set_debug", "debug_enabled", "debug_traceback", "show_warning"]
+
+log = logging.getLogger("vegplan")
+
+DEBUG_ENV = "VEGPLAN_DEBUG"
+"""Set to a non-empty value other than ``0`` to print the traceback of an internal error."""
+
+
+class ExitCode(enum.IntEnum):
+    """The exit status of ``vegplan`` (as pytest's ``ExitCode``)."""
+
+    #: The command succeeded: ``plan`` found a path, ``run`` reached the goal.
+    OK = 0
+    #: The command ran and the answer is no: ``plan`` found no path (or the start or goal is
+    #: invalid), ``run`` did not reach the goal (no path, stuck, time limit).
+    NO_PATH = 1
+    #: A user error (bad option, unknown name, malformed or unreadable file): one line on stderr,
+    #: nothing computed, nothing written.
+    USAGE_ERROR = 2
+    #: An internal error: an exception vegplan (or a plugin) did not expect, i.e. a bug. One line
+    #: naming the exception; ``--debug`` or ``VEGPLAN_DEBUG=1`` adds the traceback.
+    INTERNAL_ERROR = 3
+    #: The result was computed and printed, but an output file (the ``--plot`` picture, the
+    #: ``--beliefs`` write-back) could not be written; the message names the file. Takes
+    #: precedence over ``NO_PATH`` (the printed result says whether a path was found).
+    OUTPUT_ERROR = 4
+    #: Interrupted (Ctrl-C).
+    INTERRUPTED = 130
+
+
+EXIT_OK, EXIT_NO_PATH, EXIT_USAGE = ExitCode.OK, ExitCode.NO_PATH, ExitCode.USAGE_ERROR
+EXIT_INTERNAL, EXIT_OUTPUT = ExitCode.INTERNAL_ERROR, ExitCode.OUTPUT_ERROR
+
+
+class UsageError(VegplanError):
+    """A command-line mistake."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose mistakes are one-line :class:`UsageError` s (not usage + error)."""
+
+    def error(self, message: str) -> Any:  # type: ignore[override]
+        # the top-level parser is "vegplan", which the error line already starts with
+        where = "" if self.prog == "vegplan" else f"{self.prog}: "
+        raise UsageError(f"{where}{message} (see {self.prog} --help)")
+
+
+def one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+def err(msg: str) -> None:
+    sys.stderr.write(f"vegplan: {one_line(msg)}\n")
+    sys.stderr.flush()
+
+
+def seed_arg(text: str) -> int:
+    try:
+        v = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {text!r}") from None
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {text}")
+    return v
+
+
+def seconds_arg(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive, finite number of seconds, got {text!r}")
+    return v
+
+
+def parse_options(pairs: Sequence[str]) -> dict[str, Any]:
+    """``["key=value", ...]`` to a dict; values are JSON literals where they parse (``3``,
+    ``0.5``, ``true``, ``"text"``), else plain strings."""
+    out: dict[str, Any] = {}
+    for item in pairs:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key.isidentifier():
+            raise UsageError(f"option {item!r} must look like key=value")
+        out[key] = parse_option_value(raw)
+    return out
+
+
+def check_png(path: str | None) -> Path | None:
+    if path is None:
+        return None
+    p = Path(path)
+    if "\0" in path:
+        raise UsageError(f"--plot {path!r}: a file name cannot contain a NUL byte")
+    if p.suffix.lower() != ".png":
+        raise UsageError(f"--plot {path}: the picture is written as PNG; give a file name ending in .png")
+    if not p.parent.is_dir():
+        raise UsageError(f"--plot {path}: folder {p.parent} does not exist")
+    if p.is_dir():
+        raise UsageError(f"--plot {path}: is a folder")
+    return p
+
+
+def write_output(what: str, write: Callable[[], object]) -> BaseException | None:
+    """Run ``write`` (a picture, a belief file); its failure is returned, to be reported after the
+    result is printed."""
+    try:
+        write()
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except BaseException as e:
+        log.debug("%s failed", what, exc_info=True)
+        return e
+    return None
+
+
+def report_outputs(failures: Sequence[tuple[str, BaseException]], code: int) -> int:
+    """Report the output failures (after the result was printed) and the exit code they give."""
+    for what, e in failures:
+        if isinstance(e, OSError):
+            err(f"error: {what}: {e}" if isinstance(e, OutputFileError) else
+                 f"error: {what}: cannot write {e.filename or ''}: {e.strerror or e}")
+        else:
+            err(f"internal error: {what} failed: {type(e).__name__}: {e}")
+            debug_traceback(e)
+    if any(not isinstance(e, OSError) for _, e in failures):
+        return ExitCode.INTERNAL_ERROR
+    return ExitCode.OUTPUT_ERROR if failures else code
+
+
+def print_json(obj: Any) -> None:
+    sys.stdout.write(json.dumps(obj, indent=2) + "\n")
+
+
+def common_options(parser: argparse.ArgumentParser, top: bool) -> None:
+    """``-v`` and ``--debug``, accepted before or after the subcommand."""
+    d: dict[str, Any] = {} if top else {"default": argparse.SUPPRESS}
+    parser.add_argument("-v", "--verbose", action="count", help="more log output (-vv for debug)",
+                        **({"default": 0} if top else d))
+    parser.add_argument("--debug", action="store_true", help=f"print the traceback of an internal error "
+                        f"(or set {DEBUG_ENV}=1)", **({"default": False} if top else d))
+
+
+def add_command(sub: Any, name: str, func: Callable[[argparse.Namespace], int], help: str) -> argparse.ArgumentParser:
+    """Add subcommand ``name`` running ``func(args) -> exit code``, with the common options."""
+    sp = sub.add_parser(name, help=help, description=help)
+    common_options(sp, top=False)
+    sp.set_defaults(func=func)
+    return sp
+
+
+def debug_wanted(argv: Sequence[str]) -> bool:
+    env = os.environ.get(DEBUG_ENV, "")
+    if env and env.strip().lower() not in ("0", "false", "no"):
+        return True
+    for a in argv:
+        if a == "--":
+            break
+        if a == "--debug":
+            return True
+    return False
+
+
+_DEBUG = False
+
+
+def set_debug(on: bool) -> None:
+    """Print the traceback of internal errors from now on (``--debug``)."""
+    global _DEBUG
+    _DEBUG = bool(on)
+
+
+def debug_enabled() -> bool:
+    """Whether ``--debug`` (or ``VEGPLAN_DEBUG``) is in force."""
+    return _DEBUG
+
+
+def debug_traceback(e: BaseException) -> None:
+    if _DEBUG:
+        traceback.print_exception(e, file=sys.stderr)
+
+
+def show_warning(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
+                  line: str | None = None) -> None:
+    sys.stderr.write(f"vegplan: warning: {one_line(str(message))}\n")
