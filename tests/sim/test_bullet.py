@@ -215,3 +215,107 @@ def test_a_whole_process_prints_nothing_on_stdout():
     root = Path(__file__).resolve().parents[2]
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True)
     assert out.stdout == ""
+
+
+# -- the ground and the solids at scale (issues 15 and 17) ------------------------------------------
+
+def test_the_ground_reaches_a_map_far_from_the_origin():
+    """pybullet_data's plane is 200 m x 200 m about the origin: beyond +-100 m the robot fell off.
+    On a map at [150, 170] x [150, 160] it drives at the command, feels a zone as near, and is
+    stopped by a solid where its footprint touches it."""
+    far = (150.0, 150.0, 170.0, 160.0)
+    s = BulletSimulator(odometry_noise_mps=0.0)
+    try:
+        s.reset(world([], bounds=far), Pose(152.0, 155.0, 0.0), seed=0)
+        obs = [s.step(Command(0.7, 0.0), DT) for _ in range(100)]
+        assert np.mean([o.achieved_mps for o in obs[20:]]) == pytest.approx(0.7, rel=0.03)
+        assert obs[-1].pose.x == pytest.approx(152.0 + sum(o.achieved_mps for o in obs) * DT, rel=0.01)
+        assert abs(obs[-1].pose.y - 155.0) < 0.05
+        import pybullet as pb
+
+        z = pb.getBasePositionAndOrientation(s._husky, physicsClientId=s._cid)[0][2]
+        assert abs(z) < 0.05  # on its wheels (the base link sits at about z = 0), not falling
+
+        w = world([("grass", box(155.0, 152.0, 162.0, 158.0)), ("tree", box(165.0, 152.0, 165.5, 158.0))],
+                  [0.4, 1.0], bounds=far)
+        meter = SlowdownMeter()
+        out, got, f = drive(s, w, [[152.0, 155.0], [169.0, 155.0]], meter, t_max=30.0, start=Pose(152.0, 155.0, 0.0))
+        assert not f.done
+        assert [m.obstacle for m in got] == [0, 1]
+        assert got[0].slowdown == pytest.approx(0.4, rel=0.10) and not got[0].blocked
+        assert (got[1].slowdown, got[1].blocked) == (1.0, True)
+        assert 165.0 - 0.05 < max(o.pose.x for o in out) + HUSKY.length / 2 < 165.0 + 0.05
+    finally:
+        s.close()
+
+
+_BLOB = ((6.0, -0.8), (6.6, -0.3), (6.2, 0.0), (6.7, 0.4), (6.0, 0.9), (5.8, 0.0))  # not convex
+
+
+@pytest.mark.parametrize("shape", ["wall", "blob"])
+@pytest.mark.parametrize("yaw", [0.0, 0.3])
+def test_solids_as_one_mesh_stop_the_robot_where_convex_bodies_do(shape, yaw):
+    """The reference is today's world: a static convex body per convex part of each solid."""
+    from shapely.geometry import Polygon
+
+    poly = box(5.0, -3.0, 5.5, 3.0) if shape == "wall" else Polygon(_BLOB)
+    w = world([("tree", poly)])
+    end = {}
+    for solids in ("convex", "mesh"):
+        s = BulletSimulator(odometry_noise_mps=0.0, solids=solids)
+        try:
+            meter = SlowdownMeter()
+            x0, y0 = 5.0 - 5.0 * math.cos(yaw), -5.0 * math.sin(yaw)  # heading at the solid
+            out, got, _ = drive(s, w, [[x0, y0], [x0 + 20.0 * math.cos(yaw), y0 + 20.0 * math.sin(yaw)]], meter,
+                                t_max=10.0, start=Pose(x0, y0, yaw))
+            end[solids] = (out[-1].pose, [(m.obstacle, m.slowdown, m.blocked) for m in got])
+        finally:
+            s.close()
+    (a, ma), (b, mb) = end["convex"], end["mesh"]
+    assert ma == mb == [(0, 1.0, True)]
+    assert math.hypot(a.x - b.x, a.y - b.y) < 0.005 and abs(a.yaw - b.yaw) < 0.005
+    # and its footprint overlaps the solid by about the inset
+    assert ContactSensor([poly]).overlaps(b)
+
+
+@pytest.mark.parametrize("scenario", ["field", "resistance_zone", "boxed_in", "strips"])
+def test_a_built_in_mission_on_meshes_is_the_mission_on_convex_bodies(scenario):
+    """Same end, same obstacles measured, same blocked events. Not bit-identical: any change in
+    Bullet's broad-phase pairs (even an invisible body whose bounding box covers the map, touching
+    nothing) reorders the solver's contacts and moves a measurement by up to about 0.01 and
+    the end pose by millimetres."""
+    from vegplan.mission import MissionConfig, run_mission
+
+    r = {solids: run_mission(MissionConfig(scenario, simulator="pybullet", seed=0,
+                                           simulator_options={"solids": solids}))
+         for solids in ("convex", "mesh")}
+    a, b = r["convex"], r["mesh"]
+    assert a.end == b.end
+    assert [(m["id"], m["blocked"]) for m in a.measurements] == [(m["id"], m["blocked"]) for m in b.measurements]
+    for ma, mb in zip(a.measurements, b.measurements):
+        assert mb["measured_slowdown"] == pytest.approx(ma["measured_slowdown"], abs=0.015)
+    assert np.hypot(*(a.trajectory[-1, 1:3] - b.trajectory[-1, 1:3])) < 0.03
+    assert b.time_driven_s == pytest.approx(a.time_driven_s, abs=0.5)
+
+
+def test_mesh_solids_are_a_few_bodies():
+    from vegplan.generate import generate_scenario
+    from vegplan.simulator import SimWorld
+
+    sc = generate_scenario(3, size_m=(120.0, 60.0), density=9.0, belts=3)
+    w = SimWorld.draw(sc, np.random.default_rng(0))
+    n_solid = int(np.sum(w.true_slowdowns >= 1.0))
+    s = BulletSimulator(odometry_noise_mps=0.0)
+    try:
+        s.reset(w, sc.start, seed=0)
+        assert n_solid > 20 and 1 <= s._solid_bodies <= 6  # 50 m tiles
+        assert set(s.timings) == {"load_s", "solids_s"}
+    finally:
+        s.close()
+
+
+def test_bad_solids_and_margin_are_refused():
+    with pytest.raises(ValueError, match="solids"):
+        BulletSimulator(solids="boxes")
+    with pytest.raises(ValueError, match="ground_margin_m"):
+        BulletSimulator(ground_margin_m=-1.0)

@@ -2,9 +2,17 @@
 
 The world
 ---------
-A plane, ``husky/husky.urdf`` from ``pybullet_data`` (50 kg), and every *solid* obstacle (true
-slowdown 1) as static convex prisms (:func:`vegplan.geometry.collision.convex_parts` of the
-polygon, 1.5 m tall). The solids are inset by ``solid_inset_m`` (2.5 cm): the Husky's chassis
+The ground, ``husky/husky.urdf`` from ``pybullet_data`` (50 kg), and every *solid* obstacle (true
+slowdown 1) as static prisms 1.5 m tall over :func:`vegplan.geometry.collision.convex_parts` of
+its polygon. The ground is ``pybullet_data``'s ``plane.urdf`` (a 200 m x 200 m box about the
+origin, lateral friction 1) when the scenario's bounds plus ``ground_margin_m`` (10 m) lie within
+it, else a static box of the same material covering them, wherever the map lies (a robot beyond
+the plane's +-100 m used to drive off it). The solids are one static concave triangle mesh per
+50 m tile (``solids="mesh"``, the default): Bullet's stepping cost grows about quadratically with
+the number of static bodies, and one mesh of thousands of prisms steps as fast as an empty world.
+``solids="convex"`` builds today's reference instead, one static convex body per part; the robot
+stops against either within a millimetre or two (``tests/sim/``). The solids are inset by
+``solid_inset_m`` (2.5 cm): the Husky's chassis
 collision box (1.007 m x 0.571 m) and wheels reach 1 cm beyond the 0.99 m x 0.67 m footprint, so
 without the inset the robot would stop before its footprint touched the polygon and contact
 sensing would never see the obstacle that blocks it. With it, a blocked robot's footprint
@@ -94,6 +102,11 @@ _F_GUESS_N = 480.0  # N, about the friction-limited traction: the starting guess
 _SPAWN_Z_M = 0.2
 _SOLID_HEIGHT_M = 1.5
 _V_FLOOR_MPS = 0.1
+_PLANE_HALF_M = 100.0  # pybullet_data's plane.urdf: a 200 m x 200 m x 10 m box, top face at z = 0
+_PLANE_THICKNESS_M = 10.0
+_PLANE_FRICTION = 1.0  # its <lateral_friction>
+_MESH_MAX_VERTICES = 30_000  # per triangle-mesh shape (PyBullet refuses about 131k)
+_MESH_TILE_M = 50.0  # solids are grouped into one static mesh body per tile of this side
 
 
 @contextlib.contextmanager
@@ -142,15 +155,76 @@ def _connect() -> int:
     return cid
 
 
+def _ground_extent(bounds: tuple[float, float, float, float] | None, margin_m: float
+                   ) -> tuple[float, float, float, float] | None:
+    """The ground box ``(cx, cy, half_x, half_y)`` (m) for a map of ``bounds`` plus ``margin_m``,
+    or None when pybullet_data's 200 m x 200 m ``plane.urdf`` centred on the origin covers it."""
+    if bounds is None:
+        return None
+    xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+    xmin, ymin, xmax, ymax = xmin - margin_m, ymin - margin_m, xmax + margin_m, ymax + margin_m
+    if -_PLANE_HALF_M <= xmin and xmax <= _PLANE_HALF_M and -_PLANE_HALF_M <= ymin and ymax <= _PLANE_HALF_M:
+        return None
+    return 0.5 * (xmin + xmax), 0.5 * (ymin + ymax), 0.5 * (xmax - xmin), 0.5 * (ymax - ymin)
+
+
+def _load_ground(cid: int, extent: tuple[float, float, float, float] | None) -> int:
+    """Load the ground: ``plane.urdf`` (a 200 m x 200 m x 10 m box, top at z = 0, lateral friction
+    1) when ``extent`` is None, else a static box of the same material, thickness and top face
+    centred at ``(cx, cy)`` with half sides ``(half_x, half_y)`` (m); return its body id."""
+    if extent is None:
+        return pb.loadURDF("plane.urdf", physicsClientId=cid)
+    cx, cy, hx, hy = extent
+    shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[hx, hy, 0.5 * _PLANE_THICKNESS_M],
+                                    physicsClientId=cid)
+    body = pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape,
+                              basePosition=[cx, cy, -0.5 * _PLANE_THICKNESS_M], physicsClientId=cid)
+    pb.changeDynamics(body, -1, lateralFriction=_PLANE_FRICTION, physicsClientId=cid)
+    return body
+
+
+def _covering_bounds(bounds: tuple[float, float, float, float], start: Pose
+                     ) -> tuple[float, float, float, float]:
+    """The scenario's bounds (m), grown to hold the start pose."""
+    xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+    return min(xmin, start.x), min(ymin, start.y), max(xmax, start.x), max(ymax, start.y)
+
+
+def _prism_mesh(xy: np.ndarray, height_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """A closed prism over the convex polygon ``xy`` (m) from z = 0 to ``height_m``, as triangles.
+
+    Returns
+    -------
+    vertices : (2n, 3) ndarray
+        The bottom ring then the top ring (m).
+    triangles : (4n - 4, 3) ndarray of int
+        Vertex indices, counter-clockwise seen from outside.
+    """
+    xy = np.asarray(xy, dtype=float)
+    x, y = xy[:, 0], xy[:, 1]
+    if float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y)) < 0:
+        xy = xy[::-1]
+    n = len(xy)
+    verts = np.vstack([np.column_stack([xy, np.zeros(n)]), np.column_stack([xy, np.full(n, height_m)])])
+    fan = np.arange(1, n - 1)
+    top = np.column_stack([np.full(n - 2, n), n + fan, n + fan + 1])
+    bottom = np.column_stack([np.zeros(n - 2, dtype=int), fan + 1, fan])
+    i = np.arange(n)
+    j = (i + 1) % n
+    sides = np.vstack([np.column_stack([i, j, n + j]), np.column_stack([i, n + j, n + i])])
+    return verts, np.vstack([top, bottom, sides]).astype(np.int64)
+
+
 def _load_husky(cid: int, physics_hz: float, lateral_friction_scale: float, x: float = 0.0, y: float = 0.0,
-                yaw: float = 0.0) -> int:
-    """Reset the client's world to a plane and a Husky at ``(x, y, yaw)``; return the Husky's id."""
+                yaw: float = 0.0, ground: tuple[float, float, float, float] | None = None) -> int:
+    """Reset the client's world to the ground (see :func:`_load_ground`) and a Husky at
+    ``(x, y, yaw)``; return the Husky's id."""
     with quiet_stdout():
         pb.resetSimulation(physicsClientId=cid)
         pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=cid)
         pb.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
         pb.setTimeStep(1.0 / physics_hz, physicsClientId=cid)
-        pb.loadURDF("plane.urdf", physicsClientId=cid)
+        _load_ground(cid, ground)
         h = pb.loadURDF("husky/husky.urdf", [x, y, _SPAWN_Z_M],
                         pb.getQuaternionFromEuler([0.0, 0.0, yaw]), physicsClientId=cid)
     if lateral_friction_scale != 1.0:
@@ -254,6 +328,20 @@ class BulletSimulator:
         Gain (N m per rad/s) of the yaw-rate servo torque on the base (0: off).
     max_turn_assist_nm : float
         Its limit (N m).
+    solids : {"mesh", "convex"}
+        How solid obstacles are built: ``"mesh"`` (default), all of them as static triangle
+        meshes, one body per 50 m tile, which steps as fast as an empty world whatever their
+        number; ``"convex"``, one static convex body per convex part of each solid (stepping
+        grows about quadratically with their number; kept as the reference the mesh is tested
+        against).
+    ground_margin_m : float
+        The ground reaches at least this far (m) beyond the scenario's bounds.
+
+    Attributes
+    ----------
+    timings : dict of str to float
+        After :meth:`reset`: ``load_s`` (ground and Husky) and ``solids_s`` (the solids' bodies),
+        wall-clock seconds.
     """
 
     name = "pybullet"
@@ -262,7 +350,11 @@ class BulletSimulator:
                  max_speed_mps: float = 1.0, max_accel_mps2: float = 3.0, max_omega_radps: float = 2.0,
                  max_alpha_radps2: float = 6.0, contact_hz: float = 60.0, solid_inset_m: float = 0.025,
                  lateral_friction_scale: float = 1.0, yaw_gain: float = 3.0, turn_assist: float = 300.0,
-                 max_turn_assist_nm: float = 250.0) -> None:
+                 max_turn_assist_nm: float = 250.0, solids: str = "mesh", ground_margin_m: float = 10.0) -> None:
+        if solids not in ("mesh", "convex"):
+            raise ValueError(f"solids must be 'mesh' or 'convex', got {solids!r}")
+        if not (math.isfinite(ground_margin_m) and ground_margin_m >= 0):
+            raise ValueError(f"ground_margin_m must be finite and >= 0, got {ground_margin_m!r}")
         if not (math.isfinite(odometry_noise_mps) and odometry_noise_mps >= 0):
             raise ValueError(f"odometry_noise_mps must be finite and >= 0, got {odometry_noise_mps!r}")
         for n, v in (("physics_hz", physics_hz), ("wheel_torque_nm", wheel_torque_nm),
@@ -289,6 +381,10 @@ class BulletSimulator:
         self.yaw_gain = float(yaw_gain)
         self.turn_assist = float(turn_assist)
         self.max_turn_assist_nm = float(max_turn_assist_nm)
+        self.solids = solids
+        self.ground_margin_m = float(ground_margin_m)
+        self.timings: dict[str, float] = {}
+        self._solid_bodies = 0
         self._h = 1.0 / self.physics_hz
         self._contact_every = max(1, round(self.physics_hz / self.contact_hz))
         self._cid: int | None = None
@@ -331,7 +427,10 @@ class BulletSimulator:
         if self._cid is None:
             self._cid = _connect()
         cid = self._cid
-        self._husky = _load_husky(cid, self.physics_hz, self.lateral_friction_scale, start.x, start.y, start.yaw)
+        t0 = time.perf_counter()
+        ground = _ground_extent(_covering_bounds(world.scenario.bounds, start), self.ground_margin_m)
+        self._husky = _load_husky(cid, self.physics_hz, self.lateral_friction_scale, start.x, start.y, start.yaw,
+                                  ground)
         self._k_max = 0.8 * _mass(cid, self._husky) / self._h
         key = id(world.scenario)
         if self._sensor is None or self._sensor_key != key:
@@ -342,8 +441,16 @@ class BulletSimulator:
         self._veg = {i for i in range(len(self._slow)) if 0.0 < self._slow[i] < 1.0}
         if self._veg and self._cal is None:
             self._calibration()
-        for i in np.flatnonzero(self._slow >= 1.0):
-            self._add_solid(world.scenario.obstacles[int(i)].polygon)
+        t1 = time.perf_counter()
+        solids = [world.scenario.obstacles[int(i)].polygon for i in np.flatnonzero(self._slow >= 1.0)]
+        if self.solids == "convex":
+            for poly in solids:
+                self._add_solid(poly)
+            self._solid_bodies = len(solids)
+        else:
+            self._solid_bodies = self._add_solid_meshes(solids)
+        t2 = time.perf_counter()
+        self.timings = {"load_s": t1 - t0, "solids_s": t2 - t1}
         self._rng = np.random.default_rng(seed)
         # settle on the suspension, wheels held, before time 0
         for _ in range(int(0.5 * self.physics_hz)):
@@ -360,14 +467,54 @@ class BulletSimulator:
         self._update_contacts()
         return Proprioception(0.0, self.pose, 0.0, 0.0, 0.0)
 
-    def _add_solid(self, poly: Polygon) -> None:
+    def _inset(self, poly: Polygon) -> Polygon:
         inset = poly.buffer(-self.solid_inset_m) if self.solid_inset_m > 0 else poly
         if inset.is_empty or inset.geom_type != "Polygon":
             inset = poly
-        for part in convex_parts(inset):
+        return inset
+
+    def _add_solid(self, poly: Polygon) -> None:
+        """One static body per convex part of the (inset) solid ``poly`` (``solids="convex"``)."""
+        for part in convex_parts(self._inset(poly)):
             verts = [(float(x), float(y), z) for x, y in part for z in (0.0, _SOLID_HEIGHT_M)]
             shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=verts, physicsClientId=self._cid)
             pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self._cid)
+
+    def _add_solid_meshes(self, polys: list[Polygon]) -> int:
+        """All solids as static triangle meshes, one body per ``_MESH_TILE_M`` tile (more when a
+        tile holds over ``_MESH_MAX_VERTICES`` vertices); returns the number of bodies."""
+        tiles: dict[tuple[int, int], list[np.ndarray]] = {}
+        for poly in polys:
+            inset = self._inset(poly)
+            c = inset.centroid
+            key = (math.floor(c.x / _MESH_TILE_M), math.floor(c.y / _MESH_TILE_M))
+            tiles.setdefault(key, []).extend(convex_parts(inset))
+        bodies = 0
+        for key in sorted(tiles):
+            parts = tiles[key]
+            verts: list[np.ndarray] = []
+            tris: list[np.ndarray] = []
+            nv = 0
+            for i, part in enumerate(parts):
+                v, t = _prism_mesh(part, _SOLID_HEIGHT_M)
+                if nv + len(v) > _MESH_MAX_VERTICES and verts:
+                    self._add_mesh_body(np.vstack(verts), np.vstack(tris))
+                    bodies += 1
+                    verts, tris, nv = [], [], 0
+                verts.append(v)
+                tris.append(t + nv)
+                nv += len(v)
+            if verts:
+                self._add_mesh_body(np.vstack(verts), np.vstack(tris))
+                bodies += 1
+        return bodies
+
+    def _add_mesh_body(self, verts: np.ndarray, tris: np.ndarray) -> None:
+        shape = pb.createCollisionShape(pb.GEOM_MESH, vertices=verts.tolist(), indices=tris.ravel().tolist(),
+                                        physicsClientId=self._cid)
+        if shape < 0:
+            raise RuntimeError(f"PyBullet refused a triangle mesh of {len(verts)} vertices")
+        pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape, physicsClientId=self._cid)
 
     def _update_contacts(self) -> None:
         assert self._sensor is not None
