@@ -1,0 +1,306 @@
+"""Missions as the world grows: generated belt fields from 40 m x 30 m to 700 m x 700 m, kinematic and PyBullet.
+
+Each row is one learning mission (D* Lite, seed 0) on a field from
+:func:`vegplan.generate.generate_scenario` (density 9 obstacles per 100 m^2, as ``field``; 3 belts
+across the way, so that every path crosses vegetation and trees), run in its own subprocess so
+that its peak RSS is its own. It reports, in wall-clock seconds:
+
+- start-up by part: ``generate`` (the field), ``costmap`` (``costmap_for``, raster included),
+  ``planner`` (made and warmed up), ``sim_reset`` (PyBullet: the ground and the Husky ``load``, the
+  solids' bodies ``solids``, the drag calibration ``calibrate``, done before and not counted in the
+  reset), ``sensor`` (the mission's FCL contact sensor);
+- in the loop: ``sim_step`` (``Simulator.step``, PyBullet's own contact checks of the vegetation
+  drag included, which are also given alone as ``sim_contact``), ``contact`` (the mission's
+  ``ContactSensor.overlaps``), ``follower`` (``PurePursuit.command``), ``planning`` (every
+  ``plan`` call), ``updates`` (``InstanceCosts.observe`` and ``ScenarioCostmap.update``);
+- the real-time factor (simulated time driven / wall time of the loop, and / the whole mission
+  with its start-up), and peak RSS.
+
+The parts are timed by wrapping the public functions the mission loop calls (nothing in the
+library is changed); the wrappers' own cost is about 1 us per call.
+
+A second table, ``--steps``, measures PyBullet's time per 240 Hz substep as the number of solid
+obstacles grows, with the solids built as static triangle meshes (``solids="mesh"``, the default)
+and as one static convex body per part (``solids="convex"``, the former world), as a ratio in one
+process (the machine is shared and noisy)::
+
+    .venv/bin/python benchmarks/bench_mission_scale.py --quick        # under a minute
+    .venv/bin/python benchmarks/bench_mission_scale.py                # every row (many minutes)
+    .venv/bin/python benchmarks/bench_mission_scale.py --rows 400x400:pybullet --json out.json
+    .venv/bin/python benchmarks/bench_mission_scale.py --steps        # the substep table only
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import math
+import resource
+import subprocess
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+SIZES = [(40.0, 30.0), (100.0, 100.0), (200.0, 200.0), (400.0, 400.0), (700.0, 700.0)]
+SIMS = ("kinematic", "pybullet")
+QUICK = ["40x30:kinematic", "40x30:pybullet", "100x100:kinematic", "100x100:pybullet"]
+STEP_SIDES = [40.0, 100.0, 200.0, 300.0, 400.0]
+QUICK_STEP_SIDES = [40.0, 100.0, 200.0]
+DENSITY = 9.0
+BELTS = 3
+
+
+def _peak_rss_bytes() -> int:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # Linux: KiB
+
+
+class _Clock:
+    """Accumulated wall time and call counts per part."""
+
+    def __init__(self) -> None:
+        self.s: dict[str, float] = {}
+        self.n: dict[str, int] = {}
+
+    def wrap(self, owner: Any, attr: str, part: str) -> None:
+        """Replace ``owner.attr`` (a function or method) with a timed copy."""
+        fn = getattr(owner, attr)
+
+        @functools.wraps(fn)
+        def timed(*a: Any, **k: Any) -> Any:
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                self.s[part] = self.s.get(part, 0.0) + time.perf_counter() - t0
+                self.n[part] = self.n.get(part, 0) + 1
+
+        setattr(owner, attr, timed)
+
+
+def run_row(width: float, height: float, sim_name: str, resolution: float, seed: int, solids: str = "mesh",
+            sim_time_limit_s: float | None = None) -> dict[str, Any]:
+    """One mission, timed by part (see the module)."""
+    t_gen = time.perf_counter()
+    from vegplan.generate import generate_scenario
+
+    sc = generate_scenario(seed, size_m=(width, height), density=DENSITY, belts=BELTS, resolution=resolution)
+    t_gen = time.perf_counter() - t_gen
+
+    import vegplan.costmap as costmap_mod
+    import vegplan.mission as mission
+    from vegplan.beliefs import InstanceCosts
+    from vegplan.follow import PurePursuit
+    from vegplan.geometry.contact import ContactSensor
+    from vegplan.simulator import SimWorld
+
+    clock = _Clock()
+    calibrate_s = 0.0
+    if sim_name == "pybullet":
+        from vegplan.sim.bullet import BulletSimulator
+
+        calibrate_s = BulletSimulator().warm_up()  # once per process: not a part of any mission
+        clock.wrap(BulletSimulator, "step", "sim_step")
+        clock.wrap(BulletSimulator, "reset", "sim_reset")
+        clock.wrap(BulletSimulator, "_update_contacts", "sim_contact")
+    else:
+        from vegplan.sim.kinematic import KinematicSimulator
+
+        clock.wrap(KinematicSimulator, "step", "sim_step")
+        clock.wrap(KinematicSimulator, "reset", "sim_reset")
+    clock.wrap(mission, "costmap_for", "costmap")
+    clock.wrap(mission, "make_planner", "planner")
+    clock.wrap(mission, "warm_up", "planner")
+    orig_init = ContactSensor.__init__
+
+    def sensor_init(self: Any, *a: Any, **k: Any) -> None:
+        t0 = time.perf_counter()
+        orig_init(self, *a, **k)
+        if k.get("broad_phase") == "fcl":  # the mission's own sensor (the simulators' use strtree)
+            clock.s["sensor"] = clock.s.get("sensor", 0.0) + time.perf_counter() - t0
+
+    ContactSensor.__init__ = sensor_init  # type: ignore[method-assign]
+    orig_overlaps = ContactSensor.overlaps
+
+    def overlaps(self: Any, pose: Any) -> dict[int, float]:
+        t0 = time.perf_counter()
+        try:
+            return orig_overlaps(self, pose)
+        finally:
+            if self.broad_phase == "fcl":
+                clock.s["contact"] = clock.s.get("contact", 0.0) + time.perf_counter() - t0
+
+    ContactSensor.overlaps = overlaps  # type: ignore[method-assign]
+    clock.wrap(PurePursuit, "command", "follower")
+    clock.wrap(InstanceCosts, "observe", "updates")
+    clock.wrap(costmap_mod.ScenarioCostmap, "update", "updates")
+    plan_s = [0.0]
+    orig_plan = mission._plan
+
+    def timed_plan(*a: Any, **k: Any) -> Any:
+        t0 = time.perf_counter()
+        try:
+            return orig_plan(*a, **k)
+        finally:
+            plan_s[0] += time.perf_counter() - t0
+
+    mission._plan = timed_plan  # type: ignore[assignment]
+
+    options = {"solids": solids} if sim_name == "pybullet" else {}
+    cfg = mission.MissionConfig(sc, planner="dstar_lite", simulator=sim_name, seed=seed, simulator_options=options,
+                                time_limit_s=sim_time_limit_s or 3.0 * width + 120.0, stuck_after_s=20.0)
+    t0 = time.perf_counter()
+    loop_t0 = None
+    report = None
+    for ev in mission.iter_mission(cfg):
+        if loop_t0 is None:  # the first event (the first plan) comes right after start-up
+            loop_t0 = time.perf_counter() - plan_s[0]
+        if isinstance(ev, mission.Ended):
+            report = ev.report
+    wall = time.perf_counter() - t0
+    assert report is not None and loop_t0 is not None
+    loop = time.perf_counter() - loop_t0
+    s = clock.s
+    world = SimWorld.draw(sc, np.random.default_rng(0))
+    row: dict[str, Any] = {
+        "size": f"{width:g}x{height:g}", "sim": sim_name if sim_name != "pybullet" or solids == "mesh"
+        else f"pb-{solids}", "resolution_m": resolution,
+        "obstacles": len(sc.obstacles), "solids": int(np.sum(world.true_slowdowns >= 1.0)),
+        "cells": int(round(width / resolution) * round(height / resolution)),
+        "end": report.end.value, "sim_time_s": report.time_driven_s, "distance_m": report.distance_m,
+        "replans": report.replans, "measurements": len(report.measurements),
+        "generate_s": t_gen, "costmap_s": s.get("costmap", 0.0), "planner_s": s.get("planner", 0.0),
+        "calibrate_s": calibrate_s, "sim_reset_s": s.get("sim_reset", 0.0), "sensor_s": s.get("sensor", 0.0),
+        "sim_step_s": s.get("sim_step", 0.0), "sim_contact_s": s.get("sim_contact", 0.0),
+        "contact_s": s.get("contact", 0.0), "follower_s": s.get("follower", 0.0), "planning_s": plan_s[0],
+        "updates_s": s.get("updates", 0.0), "loop_s": loop, "mission_wall_s": wall,
+        "rtf_loop": report.time_driven_s / max(loop, 1e-9), "rtf_mission": report.time_driven_s / max(wall, 1e-9),
+        "peak_rss_mb": _peak_rss_bytes() / 2**20,
+    }
+    return row
+
+
+def step_table(sides: list[float], seed: int, max_convex_solids: int) -> list[dict[str, Any]]:
+    """PyBullet's time per substep (ms) with the solids as meshes and as convex bodies, one process."""
+    from vegplan.generate import generate_scenario
+    from vegplan.sim.bullet import BulletSimulator
+    from vegplan.simulator import Command, SimWorld
+
+    BulletSimulator().warm_up()
+    rows = []
+    for side in sides:
+        h = 30.0 if side == 40.0 else side
+        sc = generate_scenario(seed, size_m=(side, h), density=DENSITY, belts=BELTS)
+        world = SimWorld.draw(sc, np.random.default_rng(0))
+        n_solid = int(np.sum(world.true_slowdowns >= 1.0))
+        row: dict[str, Any] = {"size": f"{side:g}x{h:g}", "solids": n_solid}
+        for solids in ("mesh", "convex"):
+            if solids == "convex" and n_solid > max_convex_solids:
+                row[f"{solids}_ms"] = math.nan
+                row[f"{solids}_bodies"] = None
+                continue
+            sim = BulletSimulator(odometry_noise_mps=0.0, solids=solids)
+            try:
+                t0 = time.perf_counter()
+                sim.reset(world, sc.start, seed=0)
+                row[f"{solids}_reset_s"] = time.perf_counter() - t0
+                row[f"{solids}_bodies"] = sim._solid_bodies
+                sim.step(Command(1.0, 0.0), 0.25)
+                t0 = time.perf_counter()
+                sim.step(Command(1.0, 0.0), 2.0)  # 480 substeps, driving off the start
+                row[f"{solids}_ms"] = (time.perf_counter() - t0) / (2.0 * sim.physics_hz) * 1e3
+            finally:
+                sim.close()
+        row["convex_over_mesh"] = row["convex_ms"] / row["mesh_ms"]
+        rows.append(row)
+        print(f"  {row['size']:>9} {n_solid:6d} solids: mesh {row['mesh_ms']:.3f} ms/substep "
+              f"({row['mesh_bodies']} bodies), convex {row['convex_ms']:.3f} ms/substep: x{row['convex_over_mesh']:.1f}",
+              file=sys.stderr, flush=True)
+    return rows
+
+
+_COLS = [("size", "{:>9}"), ("sim", "{:>9}"), ("obstacles", "{:6d}"), ("solids", "{:5d}"), ("end", "{:>10}"),
+         ("sim_time_s", "{:7.1f}"), ("generate_s", "{:6.2f}"), ("costmap_s", "{:6.2f}"), ("planner_s", "{:6.2f}"),
+         ("calibrate_s", "{:6.2f}"), ("sim_reset_s", "{:6.2f}"), ("sensor_s", "{:6.2f}"), ("sim_step_s", "{:7.2f}"),
+         ("sim_contact_s", "{:6.2f}"), ("contact_s", "{:6.2f}"), ("follower_s", "{:6.2f}"),
+         ("planning_s", "{:7.2f}"), ("updates_s", "{:7.2f}"), ("rtf_loop", "{:6.1f}"), ("rtf_mission", "{:6.1f}"),
+         ("peak_rss_mb", "{:7.0f}")]
+
+
+def _print_table(rows: list[dict[str, Any]]) -> None:
+    print(" ".join(f"{c:>{max(len(c), len(f.format(rows[0][c]) if rows else c))}}" for c, f in _COLS))
+    for r in rows:
+        cells = []
+        for c, f in _COLS:
+            w = max(len(c), len(f.format(r[c])))
+            cells.append(f"{f.format(r[c]):>{w}}")
+        print(" ".join(cells))
+
+
+def _parse_row(spec: str) -> tuple[float, float, str]:
+    size, _, sim = spec.partition(":")
+    w, _, h = size.partition("x")
+    if sim not in SIMS:
+        raise SystemExit(f"unknown simulator in row {spec!r}: use one of {', '.join(SIMS)}")
+    return float(w), float(h), sim
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the rows (one subprocess each, one at a time) and the substep table; print both."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="40 m x 30 m and 100 m x 100 m only (under a minute)")
+    ap.add_argument("--rows", nargs="+", metavar="WxH:SIM", help="rows to run, e.g. 400x400:pybullet")
+    ap.add_argument("--resolution", type=float, default=0.2, help="costmap resolution (m)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--steps", action="store_true", help="only the substep table")
+    ap.add_argument("--no-steps", action="store_true", help="skip the substep table")
+    ap.add_argument("--max-convex-solids", type=int, default=4000,
+                    help="largest solid count stepped with convex bodies (they get slow)")
+    ap.add_argument("--solids", choices=("mesh", "convex"), default="mesh",
+                    help="PyBullet's solids: meshes (default) or the former convex bodies, to measure before/after")
+    ap.add_argument("--sim-time-limit", type=float, metavar="S",
+                    help="end each mission after S s of simulated time (default 3 x the width + 120 s)")
+    ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    ap.add_argument("--row", nargs=3, metavar=("W", "H", "SIM"), help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.row:  # a child: one row, JSON on stdout
+        print(json.dumps(run_row(float(a.row[0]), float(a.row[1]), a.row[2], a.resolution, a.seed, a.solids,
+                                 a.sim_time_limit)))
+        return 0
+    out: dict[str, Any] = {"resolution_m": a.resolution, "seed": a.seed, "density": DENSITY, "belts": BELTS}
+    if not a.steps:
+        specs = a.rows or (QUICK if a.quick else [f"{w:g}x{h:g}:{s}" for w, h in SIZES for s in SIMS])
+        rows = []
+        for spec in specs:
+            w, h, sim = _parse_row(spec)
+            print(f"row {spec} ...", file=sys.stderr, flush=True)
+            p = subprocess.run([sys.executable, __file__, "--row", str(w), str(h), sim, "--resolution",
+                                str(a.resolution), "--seed", str(a.seed), "--solids", a.solids]
+                               + (["--sim-time-limit", str(a.sim_time_limit)] if a.sim_time_limit else []),
+                               capture_output=True, text=True)
+            if p.returncode != 0:
+                print(f"row {spec} failed:\n{p.stderr[-2000:]}", file=sys.stderr)
+                continue
+            rows.append(json.loads(p.stdout.strip().splitlines()[-1]))
+        out["rows"] = rows
+        if rows:
+            print(f"missions (D* Lite, seed {a.seed}, density {DENSITY:g}, {BELTS} belts, {a.resolution:g} m); "
+                  "wall seconds by part, real-time factors, peak RSS (MB):")
+            _print_table(rows)
+    if not a.no_steps:
+        sides = QUICK_STEP_SIDES if a.quick else STEP_SIDES
+        print("PyBullet per substep, solids as meshes vs as convex bodies (one process):", file=sys.stderr)
+        out["steps"] = step_table(sides, a.seed, a.max_convex_solids)
+        print("size solids mesh_ms convex_ms convex/mesh")
+        for r in out["steps"]:
+            print(f"{r['size']} {r['solids']} {r['mesh_ms']:.3f} {r['convex_ms']:.3f} {r['convex_over_mesh']:.1f}")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(out, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
