@@ -319,3 +319,15 @@ def test_bad_solids_and_margin_are_refused():
         BulletSimulator(solids="boxes")
     with pytest.raises(ValueError, match="ground_margin_m"):
         BulletSimulator(ground_margin_m=-1.0)
+
+
+@pytest.mark.parametrize("omega", [0.0, 0.03, 0.06])
+def test_a_gentle_turn_in_a_zone_keeps_the_zone_slowdown(sim, omega):
+    """Turning uses tyre friction that the calibrated drag counted as traction: without the drag
+    servo a 0.05 rad/s turn (which the meter still samples) read 0.027 too slow at s = 0.1."""
+    s = 0.15
+    w = world([("grass", box(-40.0, -40.0, 40.0, 40.0))], [s], bounds=(-40.0, -40.0, 40.0, 40.0))
+    sim.reset(w, Pose(0.0, 0.0, 0.0), seed=0)
+    obs = [sim.step(Command(1.0, omega), DT) for _ in range(100)]
+    slow = 1.0 - np.mean([o.achieved_mps for o in obs if o.t_s > 2.0])
+    assert slow == pytest.approx(s, abs=0.012)

@@ -50,6 +50,17 @@ motor the traction is friction-limited, so the robot settles where traction bala
 ``v = F_eff / k = (1 - s) v_cmd``. ``k`` is capped at ``0.8 m / h`` (mass over substep) for
 the explicit force to stay stable.
 
+The drag servo (``drag_servo_s``, 0.15 s): ``F_eff`` is calibrated driving straight, but in a
+zone the tyres slide at the friction limit, and any yaw rate (a path follower's small
+corrections, the yaw wobble of sliding tyres) spends part of that friction sideways, so the robot
+went slower than ``(1 - s) v_cmd``: at s = 0.1 a steady 0.02 rad/s turn read +0.012 of slowdown,
+0.05 rad/s +0.027 (both still sampled by the slowdown meter), and measurements in missions came
+out +0.009 above the law on average (up to +0.036). So while the forward command is not ramping,
+``k`` is multiplied by a gain ``g <- g (v_forward / ((1 - s) v_cmd))^(h / drag_servo_s)``, kept
+within [0.8, 1.25] (a sharp turn, which the meter does not sample, is left slower, and the gain
+is back within a fraction of a second after it) and reset to 1 when the slowdown overlapped
+changes. ``drag_servo_s=0`` gives the open-loop drag (the calibration runs that way).
+
 Calibration of ``F_eff(s)`` (:func:`calibrate_drag`), once per process and per physics settings
 (cached): in a physics client of its own, for each ``s`` of a grid (0.05 ... 0.95), drive the
 robot straight at 1 m/s under drag ``k = F / (1 - s)`` and measure the steady speed (mean of the
@@ -106,6 +117,7 @@ _PLANE_HALF_M = 100.0  # pybullet_data's plane.urdf: a 200 m x 200 m x 10 m box,
 _PLANE_THICKNESS_M = 10.0
 _PLANE_FRICTION = 1.0  # its <lateral_friction>
 _MESH_MAX_VERTICES = 30_000  # per triangle-mesh shape (PyBullet refuses about 131k)
+_K_GAIN_MAX = 1.25  # the drag servo scales k within [1 / 1.25, 1.25]
 _MESH_TILE_M = 50.0  # solids are grouped into one static mesh body per tile of this side
 
 
@@ -288,7 +300,7 @@ def calibrate_drag(physics_hz: float = 240.0, wheel_torque_nm: float = 40.0, lat
     """
     sim = BulletSimulator(odometry_noise_mps=0.0, physics_hz=physics_hz, wheel_torque_nm=wheel_torque_nm,
                           lateral_friction_scale=lateral_friction_scale, yaw_gain=yaw_gain,
-                          turn_assist=turn_assist, max_turn_assist_nm=max_turn_assist_nm)
+                          turn_assist=turn_assist, max_turn_assist_nm=max_turn_assist_nm, drag_servo_s=0.0)
     try:
         grid = np.asarray(_CAL_S)
         f = np.full(len(grid), _F_GUESS_N)
@@ -336,6 +348,10 @@ class BulletSimulator:
         against).
     ground_margin_m : float
         The ground reaches at least this far (m) beyond the scenario's bounds.
+    drag_servo_s : float
+        Time constant (s) of the drag servo: in vegetation, ``k`` is scaled by an integral
+        correction of the forward speed towards ``(1 - s) v_cmd`` (see the module); 0 turns it
+        off (the open-loop calibrated drag alone, as the calibration itself runs).
 
     Attributes
     ----------
@@ -350,7 +366,8 @@ class BulletSimulator:
                  max_speed_mps: float = 1.0, max_accel_mps2: float = 3.0, max_omega_radps: float = 2.0,
                  max_alpha_radps2: float = 6.0, contact_hz: float = 60.0, solid_inset_m: float = 0.025,
                  lateral_friction_scale: float = 1.0, yaw_gain: float = 3.0, turn_assist: float = 300.0,
-                 max_turn_assist_nm: float = 250.0, solids: str = "mesh", ground_margin_m: float = 10.0) -> None:
+                 max_turn_assist_nm: float = 250.0, solids: str = "mesh", ground_margin_m: float = 10.0,
+                 drag_servo_s: float = 0.15) -> None:
         if solids not in ("mesh", "convex"):
             raise ValueError(f"solids must be 'mesh' or 'convex', got {solids!r}")
         if not (math.isfinite(ground_margin_m) and ground_margin_m >= 0):
@@ -365,7 +382,8 @@ class BulletSimulator:
                 raise ValueError(f"{n} must be finite and > 0, got {v!r}")
         if not (math.isfinite(solid_inset_m) and solid_inset_m >= 0):
             raise ValueError(f"solid_inset_m must be finite and >= 0, got {solid_inset_m!r}")
-        for n, v in (("yaw_gain", yaw_gain), ("turn_assist", turn_assist), ("max_turn_assist_nm", max_turn_assist_nm)):
+        for n, v in (("yaw_gain", yaw_gain), ("turn_assist", turn_assist), ("max_turn_assist_nm", max_turn_assist_nm),
+                     ("drag_servo_s", drag_servo_s)):
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{n} must be finite and >= 0, got {v!r}")
         self.odometry_noise_mps = float(odometry_noise_mps)
@@ -383,6 +401,7 @@ class BulletSimulator:
         self.max_turn_assist_nm = float(max_turn_assist_nm)
         self.solids = solids
         self.ground_margin_m = float(ground_margin_m)
+        self.drag_servo_s = float(drag_servo_s)
         self.timings: dict[str, float] = {}
         self._solid_bodies = 0
         self._h = 1.0 / self.physics_hz
@@ -461,6 +480,7 @@ class BulletSimulator:
         self._t = 0.0
         self._t_phys = 0.0
         self._k = 0.0
+        self._k_gain = 1.0
         self._s_now = 0.0
         self._substep = 0
         self._over: dict[int, float] = {}
@@ -519,7 +539,10 @@ class BulletSimulator:
     def _update_contacts(self) -> None:
         assert self._sensor is not None
         self._over = self._sensor.overlaps(self.pose)
-        self._s_now = max((float(self._slow[i]) for i in self._over if i in self._veg), default=0.0)
+        s_now = max((float(self._slow[i]) for i in self._over if i in self._veg), default=0.0)
+        if s_now != self._s_now:
+            self._k_gain = 1.0  # the servo starts afresh in each new slowdown
+        self._s_now = s_now
 
     def step(self, command: Command, dt_s: float) -> Proprioception:
         """Apply ``command`` (m/s, rad/s) for ``dt_s`` s of simulated time; return the sensing."""
@@ -537,10 +560,22 @@ class BulletSimulator:
             _drive(cid, h, self._v, self._w, self.wheel_torque_nm, self.yaw_gain, self.turn_assist,
                    self.max_turn_assist_nm)
             if self._s_now > 0.0:
-                k = self.drag_coefficient(self._s_now, self._v)
+                k = min(self.drag_coefficient(self._s_now, self._v) * self._k_gain, self._k_max)
                 (vx, vy, _), _w = pb.getBaseVelocity(h, physicsClientId=cid)
-                pos, _o = pb.getBasePositionAndOrientation(h, physicsClientId=cid)
+                pos, q = pb.getBasePositionAndOrientation(h, physicsClientId=cid)
                 pb.applyExternalForce(h, -1, [-k * vx, -k * vy, 0.0], pos, pb.WORLD_FRAME, physicsClientId=cid)
+                if self.drag_servo_s > 0.0 and self._v >= _V_FLOOR_MPS and self._v == v_tgt:
+                    # traction lost to sideways sliding (turning, yaw wobble) slows the robot below
+                    # the target: scale k by (v_forward / v_target)^(h / tau), an integral servo,
+                    # only while the command is not ramping (no wind-up in accelerations)
+                    yaw = pb.getEulerFromQuaternion(q)[2]
+                    v_fwd = vx * math.cos(yaw) + vy * math.sin(yaw)
+                    v_goal = (1.0 - self._s_now) * self._v
+                    if v_fwd > 0.0 and v_goal > 0.0:
+                        g = self._k_gain * (v_fwd / v_goal) ** (hb / self.drag_servo_s)
+                        self._k_gain = min(max(g, 1.0 / _K_GAIN_MAX), _K_GAIN_MAX)
+            else:
+                self._k_gain = 1.0
             pb.stepSimulation(physicsClientId=cid)
             self._t_phys += hb
             self._substep += 1
