@@ -99,9 +99,9 @@ def test_plans_and_maps_match_the_events(recorded):
         assert math.isclose(g.info.resolution, res, rel_tol=1e-6)
         assert (g.info.origin.position.x, g.info.origin.position.y) == origin
         data = np.array(g.data, dtype=int).reshape(costs.shape)  # row-major from the lower-left cell
-        np.testing.assert_array_equal(data == 100, costs >= 254)
+        np.testing.assert_array_equal(data == 100, costs >= 250)  # as the Nav2 export: lethal from 250
         np.testing.assert_array_equal(data == 0, costs == 0)
-        veg = (costs > 0) & (costs < 254)
+        veg = (costs > 0) & (costs < 250)
         assert np.all(np.abs(data[veg] * 2.54 - costs[veg]) < 2.54 + 1e-9)
 
 
