@@ -51,14 +51,22 @@ def test_every_topic_decodes_with_its_ros2_type(recorded):
     assert profile == "ros2"
     want = {"/map": "nav_msgs/msg/OccupancyGrid", "/plan": "nav_msgs/msg/Path", "/odom": "nav_msgs/msg/Odometry",
             "/cmd_vel": "geometry_msgs/msg/TwistStamped", "/footprint": "geometry_msgs/msg/PolygonStamped",
-            "/measurements": "std_msgs/msg/String", "/beliefs": "std_msgs/msg/String"}
-    assert {t: msgs[0][1] for t, msgs in topics.items()} == want
-    for msgs in topics.values():
+            "/measurements": "std_msgs/msg/String", "/beliefs": "std_msgs/msg/String",
+            "/tf": "tf2_msgs/msg/TFMessage", "/tf_static": "tf2_msgs/msg/TFMessage",
+            "/robot_description": "std_msgs/msg/String", "/obstacles": "visualization_msgs/msg/MarkerArray",
+            "/measured": "visualization_msgs/msg/MarkerArray"}
+    fixed = {t: msgs[0][1] for t, msgs in topics.items() if t.count("/") == 1}
+    assert fixed == want
+    typed = {t for t in topics if t.count("/") > 1}
+    assert {"/beliefs/grass/mean", "/beliefs/grass/std", "/measurements/grass/measured_slowdown"} <= typed
+    assert all(topics[t][0][1] == "std_msgs/msg/Float64" for t in typed)
+    frames = {"/odom": "odom", "/cmd_vel": "base_link"}
+    for topic, msgs in topics.items():
         times = [m[0] for m in msgs]
         assert times == sorted(times)
         for log_ns, _, msg in msgs:
             if hasattr(msg, "header"):
-                assert msg.header.frame_id == "map" and abs(stamp_s(msg.header) * 1e9 - log_ns) < 2
+                assert msg.header.frame_id == frames.get(topic, "map") and abs(stamp_s(msg.header) * 1e9 - log_ns) < 2
 
 
 def test_odometry_footprint_and_commands_follow_the_trajectory(recorded):

@@ -1,43 +1,85 @@
-"""A mission recorded as MCAP with ROS 2 messages (CDR), for Foxglove and ``ros2 bag``.
+"""A mission recorded as MCAP with ROS 2 messages (CDR), for Foxglove, ``ros2 bag`` and rosbags.
 
-:func:`record_mission` wraps a mission's event stream (:func:`vegplan.mission.iter_mission`),
-passes every event through unchanged, and when the :class:`~vegplan.mission.Ended` event comes
-writes the recording (before passing it on), in simulated time (``t_s`` of the mission, from 0 ns), in log-time
-order, atomically (a temporary file in the same folder renamed into place: a mission that raises,
-or a consumer that stops early, leaves no file).
+:func:`record_mission` wraps a mission's event stream (:func:`vegplan.mission.iter_mission`) and
+passes every event through unchanged. It writes, in simulated time (``t_s`` of the mission, from
+0 ns):
 
-Topics (frame ``map`` everywhere: the simulated pose is the ground truth, so there is no
-``odom`` drift)::
+- ``record_mission(events, "run.mcap")``: one MCAP file (profile ``ros2``);
+- ``record_mission(events, "run/")`` (a name ending in ``/``, or an empty existing folder): a
+  rosbag2 folder, ``run/run_0.mcap`` and ``run/metadata.yaml`` (rosbag2 metadata version 5, as
+  ROS 2 Humble writes it), which ``ros2 bag play run/`` and ``rosbags`` open.
 
-    /map           nav_msgs/msg/OccupancyGrid       the costmap at the start and each time it changed
-    /plan          nav_msgs/msg/Path                every (re)plan; an empty path when none was found
-    /odom          nav_msgs/msg/Odometry            every control step (report.trajectory)
-    /cmd_vel       geometry_msgs/msg/TwistStamped   every control step: the commanded speed
-    /footprint     geometry_msgs/msg/PolygonStamped every control step: the Husky's 0.99 x 0.67 m box
-    /measurements  std_msgs/msg/String              JSON, one per measurement
-    /beliefs       std_msgs/msg/String              JSON, at 0 s and after each measurement
+The output is streamed: each ``/map`` is encoded and written (compressed, in 1 MiB chunks) when
+the costmap changes, so a recording never holds more than one map in memory. The messages that
+come from the mission report (everything at the control rate) are written when the
+:class:`~vegplan.mission.Ended` event arrives, before it is passed on; the file is then out of
+log-time order, which MCAP allows (its chunk indexes carry each chunk's time range; readers sort).
+Everything goes to a temporary file (or folder) beside the target that is renamed into place when
+complete: a mission that raises, or a consumer that stops before ``Ended``, leaves no output and
+the previous file untouched.
+
+Frames, per REP-105: ``map`` (the scenario's frame, x east, y north, metres), ``odom`` (equal to
+``map``: the simulated pose is the ground truth, so ``map -> odom`` is the identity) and
+``base_link`` (the robot; the Husky URDF's chassis, 0.14493 m above the ground point
+``base_footprint``).
+
+Topics (QoS: reliable, keep-all, volatile; the latched ones transient-local, depth 1)::
+
+    /map                nav_msgs/msg/OccupancyGrid         the costmap at the start and each change (latched)
+    /plan               nav_msgs/msg/Path                  every (re)plan; an empty path when none was found
+    /tf                 tf2_msgs/msg/TFMessage             map -> odom, odom -> base_link, every control step
+    /tf_static          tf2_msgs/msg/TFMessage             the URDF's links under base_link (latched)
+    /robot_description  std_msgs/msg/String                the Husky URDF (pybullet_data) (latched)
+    /odom               nav_msgs/msg/Odometry              every control step, in odom
+    /cmd_vel            geometry_msgs/msg/TwistStamped     every control step: the commanded speed
+    /footprint          geometry_msgs/msg/PolygonStamped   every control step: the Husky's 0.99 x 0.67 m box
+    /obstacles          visualization_msgs/msg/MarkerArray every obstacle's outline, coloured by type (latched)
+    /measured           visualization_msgs/msg/MarkerArray the instances measured so far, at each measurement
+    /measurements       std_msgs/msg/String                JSON, one per measurement
+    /beliefs            std_msgs/msg/String                JSON, at 0 s and after each measurement
+    /beliefs/TYPE/mean  std_msgs/msg/Float64               each type's belief mean (costmap units), same times
+    /beliefs/TYPE/std   std_msgs/msg/Float64               its standard deviation (costmap units)
+    /measurements/TYPE/measured_slowdown  std_msgs/msg/Float64   each measurement of the type, in [0, 1]
+    /measurements/TYPE/true_slowdown      std_msgs/msg/Float64   the simulator's true slowdown there
+
+(``TYPE`` is the obstacle type's name with characters other than letters, digits and ``_``
+replaced by ``_``.) The ``Float64`` channels are what Foxglove's Plot panel charts
+(``/beliefs/grass/mean.data``); the JSON strings carry the whole records.
 
 - ``/map``: ``data[row * width + col]`` is the costmap's cell ``(row, col)`` (row 0 at the
-  bottom, as both conventions have it), ``info.origin`` its lower-left corner. Occupancy from
-  costmap units as in :func:`vegplan.bridges.nav2.occupancy_from_cost`: 100 for lethal (254),
-  else ``min(99, ceil(c * 100 / 254))``; no cell is unknown (-1).
+  bottom, as both conventions have it), ``info.origin`` its lower-left corner. Occupancy as the
+  Nav2 export writes it (:func:`vegplan.bridges.nav2.occupancy_from_cost`, ``lethal_above``
+  250 by default): 100 from cost 250, else ``min(99, ceil(c * 100 / 254))``; no cell is unknown.
 - ``/plan``: the path the robot follows (from its pose to the goal), each pose heading along the
-  next segment.
-- ``/odom``: ``pose.pose`` the robot's pose (x, y, yaw as a quaternion about z);
-  ``twist.twist.linear.x`` the *achieved* speed (m/s, the body's speed along its heading, what
-  the slowdown is measured from), ``twist.twist.angular.z`` the yaw rate between control steps
-  (rad/s); ``child_frame_id`` ``base_link``; covariances zero.
+  next segment; frame ``map``.
+- ``/tf``: one message per control step with two transforms: ``map -> odom`` (identity) and
+  ``odom -> base_link`` (x, y, 0.14493 m; yaw about z).
+- ``/tf_static``: at 0 s, every joint of the URDF below ``base_link`` at its zero position
+  (wheels, plates, IMU, ...) and ``base_link -> base_footprint`` (the URDF's chassis joint
+  inverted, since ``base_link`` is the frame the pose moves), so Foxglove's 3D panel can place
+  every link of ``/robot_description``. The URDF's mesh file names are made absolute
+  (``file://`` URLs into the installed ``pybullet_data``) so that Foxglove on the recording
+  machine finds them; ``$(optenv NAME default)`` left over from xacro takes its default.
+- ``/odom``: ``header.frame_id`` ``odom``, ``child_frame_id`` ``base_link``; ``pose.pose`` the
+  robot's pose (z 0, yaw as a quaternion about z); ``twist.twist.linear.x`` the *achieved*
+  speed (m/s, the body's speed along its heading, what the slowdown is measured from),
+  ``twist.twist.angular.z`` the yaw rate between control steps (rad/s); covariances zero.
 - ``/cmd_vel``: ``twist.linear.x`` the *commanded* speed (m/s), as Nav2's controller publishes
-  it; ``twist.angular.z`` is 0 (the mission report does not keep the commanded turn rate).
+  it, frame ``base_link``; ``twist.angular.z`` is 0 (the report does not keep the commanded turn).
+- ``/obstacles``: one ``LINE_STRIP`` per obstacle (namespace the type, id the obstacle's index),
+  in its type's colour (a hex ``color`` of the scenario, else a colour per common type name).
+- ``/measured``: for every instance measured so far a filled ``TRIANGLE_LIST`` (namespace
+  ``measured``, id the obstacle's index) in its type's colour and a ``TEXT_VIEW_FACING`` label
+  (namespace ``measured_label``) with its type and measured slowdown.
 - ``/measurements``: ``{"t_s", "obstacle", "id", "type", "true_slowdown", "measured_slowdown",
   "std", "samples", "blocked", "belief_before": {"mean", "std"}, "belief_after": {...},
-  "changed_cells"}``: the report's measurement record (slowdowns in [0, 1], beliefs in costmap
-  units).
-- ``/beliefs``: ``{"t_s": ..., "beliefs": {type: {"mean": ..., "std": ...}}}`` (costmap units),
-  every type's belief at that time.
+  "changed_cells"}``: the report's measurement record.
+- ``/beliefs``: ``{"t_s": ..., "beliefs": {type: {"mean": ..., "std": ...}}}`` (costmap units).
 
-The schemas are the ROS 2 message definitions (``ros2msg``, dependencies appended as ROS 2
-tooling writes them); the file's profile is ``ros2``.
+Every channel carries the rosbag2 ``offered_qos_profiles`` metadata key (the YAML text
+rosbag2 Humble writes), and the file an MCAP metadata record ``vegplan`` (scenario, seed,
+planner, simulator, baseline, frame and its origin, time base). The schemas are the ROS 2 Humble
+message definitions (``ros2msg``, dependencies appended as ROS 2 tooling writes them).
 """
 
 from __future__ import annotations
@@ -46,28 +88,76 @@ import json
 import logging
 import math
 import os
+import re
+import shutil
+import struct
+import tempfile
+import xml.etree.ElementTree as ET
+from importlib.util import find_spec
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Iterable, Iterator
+from typing import IO, TYPE_CHECKING, Any, Callable, Iterable, Iterator
 
 import numpy as np
 
+from .._io import atomic_write
+from ..errors import OutputFileError
 from . import BridgeError
-from .nav2 import occupancy_from_cost
+from .nav2 import DEFAULT_LETHAL_ABOVE, occupancy_from_cost
 
 if TYPE_CHECKING:
     from ..costs import GridCostField
     from ..mission import Event
 
-__all__ = ["record_mission", "check_record_path", "MSGDEFS", "TOPICS"]
+__all__ = ["record_mission", "check_record_path", "husky_urdf", "MSGDEFS", "TOPICS", "LATCHED", "qos_profile"]
 
 log = logging.getLogger(__name__)
 
 _SEP = "=" * 80
 
+_MARKER = """int32 ARROW=0
+int32 CUBE=1
+int32 SPHERE=2
+int32 CYLINDER=3
+int32 LINE_STRIP=4
+int32 LINE_LIST=5
+int32 CUBE_LIST=6
+int32 SPHERE_LIST=7
+int32 POINTS=8
+int32 TEXT_VIEW_FACING=9
+int32 MESH_RESOURCE=10
+int32 TRIANGLE_LIST=11
+int32 ADD=0
+int32 MODIFY=0
+int32 DELETE=2
+int32 DELETEALL=3
+std_msgs/Header header
+string ns
+int32 id
+int32 type
+int32 action
+geometry_msgs/Pose pose
+geometry_msgs/Vector3 scale
+std_msgs/ColorRGBA color
+builtin_interfaces/Duration lifetime
+bool frame_locked
+geometry_msgs/Point[] points
+std_msgs/ColorRGBA[] colors
+string texture_resource
+sensor_msgs/CompressedImage texture
+UVCoordinate[] uv_coordinates
+string text
+string mesh_resource
+MeshFile mesh_file
+bool mesh_use_embedded_materials
+"""
+
 _DEFS: dict[str, str] = {
     "builtin_interfaces/Time": "int32 sec\nuint32 nanosec\n",
+    "builtin_interfaces/Duration": "int32 sec\nuint32 nanosec\n",
     "std_msgs/Header": "builtin_interfaces/Time stamp\nstring frame_id\n",
     "std_msgs/String": "string data\n",
+    "std_msgs/Float64": "float64 data\n",
+    "std_msgs/ColorRGBA": "float32 r\nfloat32 g\nfloat32 b\nfloat32 a\n",
     "geometry_msgs/Point": "float64 x\nfloat64 y\nfloat64 z\n",
     "geometry_msgs/Point32": "float32 x\nfloat32 y\nfloat32 z\n",
     "geometry_msgs/Quaternion": "float64 x\nfloat64 y\nfloat64 z\nfloat64 w\n",
@@ -75,6 +165,8 @@ _DEFS: dict[str, str] = {
     "geometry_msgs/Pose": "Point position\nQuaternion orientation\n",
     "geometry_msgs/PoseStamped": "std_msgs/Header header\nPose pose\n",
     "geometry_msgs/PoseWithCovariance": "Pose pose\nfloat64[36] covariance\n",
+    "geometry_msgs/Transform": "Vector3 translation\nQuaternion rotation\n",
+    "geometry_msgs/TransformStamped": "std_msgs/Header header\nstring child_frame_id\nTransform transform\n",
     "geometry_msgs/Twist": "Vector3 linear\nVector3 angular\n",
     "geometry_msgs/TwistStamped": "std_msgs/Header header\nTwist twist\n",
     "geometry_msgs/TwistWithCovariance": "Twist twist\nfloat64[36] covariance\n",
@@ -86,12 +178,20 @@ _DEFS: dict[str, str] = {
     "nav_msgs/Path": "std_msgs/Header header\ngeometry_msgs/PoseStamped[] poses\n",
     "nav_msgs/Odometry": ("std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\n"
                           "geometry_msgs/TwistWithCovariance twist\n"),
+    "tf2_msgs/TFMessage": "geometry_msgs/TransformStamped[] transforms\n",
+    "sensor_msgs/CompressedImage": "std_msgs/Header header\nstring format\nuint8[] data\n",
+    "visualization_msgs/UVCoordinate": "float32 u\nfloat32 v\n",
+    "visualization_msgs/MeshFile": "string filename\nuint8[] data\n",
+    "visualization_msgs/Marker": _MARKER,
+    "visualization_msgs/MarkerArray": "Marker[] markers\n",
 }
 _DEPS: dict[str, list[str]] = {
     "std_msgs/Header": ["builtin_interfaces/Time"],
     "geometry_msgs/Pose": ["geometry_msgs/Point", "geometry_msgs/Quaternion"],
     "geometry_msgs/PoseStamped": ["std_msgs/Header", "geometry_msgs/Pose"],
     "geometry_msgs/PoseWithCovariance": ["geometry_msgs/Pose"],
+    "geometry_msgs/Transform": ["geometry_msgs/Vector3", "geometry_msgs/Quaternion"],
+    "geometry_msgs/TransformStamped": ["std_msgs/Header", "geometry_msgs/Transform"],
     "geometry_msgs/Twist": ["geometry_msgs/Vector3"],
     "geometry_msgs/TwistStamped": ["std_msgs/Header", "geometry_msgs/Twist"],
     "geometry_msgs/TwistWithCovariance": ["geometry_msgs/Twist"],
@@ -101,6 +201,13 @@ _DEPS: dict[str, list[str]] = {
     "nav_msgs/OccupancyGrid": ["std_msgs/Header", "nav_msgs/MapMetaData"],
     "nav_msgs/Path": ["std_msgs/Header", "geometry_msgs/PoseStamped"],
     "nav_msgs/Odometry": ["std_msgs/Header", "geometry_msgs/PoseWithCovariance", "geometry_msgs/TwistWithCovariance"],
+    "tf2_msgs/TFMessage": ["geometry_msgs/TransformStamped"],
+    "sensor_msgs/CompressedImage": ["std_msgs/Header"],
+    "visualization_msgs/Marker": ["std_msgs/Header", "geometry_msgs/Pose", "geometry_msgs/Vector3",
+                                  "std_msgs/ColorRGBA", "builtin_interfaces/Duration", "geometry_msgs/Point",
+                                  "sensor_msgs/CompressedImage", "visualization_msgs/UVCoordinate",
+                                  "visualization_msgs/MeshFile"],
+    "visualization_msgs/MarkerArray": ["visualization_msgs/Marker"],
 }
 
 
@@ -121,46 +228,79 @@ def _msgdef(name: str) -> str:
 TOPICS: dict[str, str] = {
     "/map": "nav_msgs/msg/OccupancyGrid",
     "/plan": "nav_msgs/msg/Path",
+    "/tf": "tf2_msgs/msg/TFMessage",
+    "/tf_static": "tf2_msgs/msg/TFMessage",
+    "/robot_description": "std_msgs/msg/String",
     "/odom": "nav_msgs/msg/Odometry",
     "/cmd_vel": "geometry_msgs/msg/TwistStamped",
     "/footprint": "geometry_msgs/msg/PolygonStamped",
+    "/obstacles": "visualization_msgs/msg/MarkerArray",
+    "/measured": "visualization_msgs/msg/MarkerArray",
     "/measurements": "std_msgs/msg/String",
     "/beliefs": "std_msgs/msg/String",
 }
-"""Each recorded topic and its ROS 2 message type."""
+"""Each fixed topic and its ROS 2 message type (the per-type ``Float64`` topics come on top)."""
 
-MSGDEFS: dict[str, str] = {t: _msgdef(t.replace("/msg/", "/")) for t in sorted(set(TOPICS.values()))}
+LATCHED = frozenset({"/map", "/tf_static", "/robot_description", "/obstacles"})
+"""Topics offered transient-local (a late subscriber gets the last message), as ``map_server``,
+``robot_state_publisher`` and ``static_transform_publisher`` offer theirs."""
+
+_FLOAT64 = "std_msgs/msg/Float64"
+
+MSGDEFS: dict[str, str] = {t: _msgdef(t.replace("/msg/", "/")) for t in sorted(set(TOPICS.values()) | {_FLOAT64})}
 """The schema text of each message type (``ros2msg`` encoding)."""
 
-_FRAME = "map"
+_MAP, _ODOM, _BASE = "map", "odom", "base_link"
+_BASE_Z = 0.14493  # husky.urdf: chassis_joint, base_footprint -> base_link
 _ZERO36 = [0.0] * 36
+_IDENTITY = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+
+# ROS 2 Humble rmw enums, as rosbag2 Humble writes them into offered_qos_profiles
+_RELIABLE, _TRANSIENT_LOCAL, _VOLATILE, _KEEP_LAST, _KEEP_ALL, _AUTOMATIC = 1, 1, 2, 1, 2, 1
+
+
+def qos_profile(latched: bool) -> str:
+    """The ``offered_qos_profiles`` text (YAML, rosbag2 Humble's integer enums) of a channel:
+    reliable, and transient-local with depth 1 when ``latched``, else volatile, keep-all."""
+    durability, history, depth = (_TRANSIENT_LOCAL, _KEEP_LAST, 1) if latched else (_VOLATILE, _KEEP_ALL, 0)
+    zero = "{sec: 0, nsec: 0}"
+    return (f"- history: {history}\n  depth: {depth}\n  reliability: {_RELIABLE}\n  durability: {durability}\n"
+            f"  deadline: {zero}\n  lifespan: {zero}\n  liveliness: {_AUTOMATIC}\n"
+            f"  liveliness_lease_duration: {zero}\n  avoid_ros_namespace_conventions: false")
 
 
 def _ns(t_s: float) -> int:
     return int(round(t_s * 1e9))
 
 
-def _header(t_s: float) -> dict[str, Any]:
+def _stamp(t_s: float) -> dict[str, int]:
     ns = _ns(t_s)
-    return {"stamp": {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}, "frame_id": _FRAME}
+    return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
+
+
+def _header(t_s: float, frame: str = _MAP) -> dict[str, Any]:
+    return {"stamp": _stamp(t_s), "frame_id": frame}
 
 
 def _quat(yaw: float) -> dict[str, float]:
     return {"x": 0.0, "y": 0.0, "z": math.sin(yaw / 2.0), "w": math.cos(yaw / 2.0)}
 
 
-def _pose(x: float, y: float, yaw: float) -> dict[str, Any]:
-    return {"position": {"x": float(x), "y": float(y), "z": 0.0}, "orientation": _quat(float(yaw))}
+def _quat_rpy(roll: float, pitch: float, yaw: float) -> dict[str, float]:
+    cr, sr, cp, sp = math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return {"x": sr * cp * cy - cr * sp * sy, "y": cr * sp * cy + sr * cp * sy,
+            "z": cr * cp * sy - sr * sp * cy, "w": cr * cp * cy + sr * sp * sy}
 
 
-def _grid(field: GridCostField, t_s: float) -> dict[str, Any]:
-    rows, cols = field.shape
-    return {
-        "header": _header(t_s),
-        "info": {"map_load_time": _header(t_s)["stamp"], "resolution": float(field.resolution), "width": cols,
-                 "height": rows, "origin": _pose(field.origin[0], field.origin[1], 0.0)},
-        "data": occupancy_from_cost(field.costs).ravel().tolist(),
-    }
+def _pose(x: float, y: float, yaw: float, z: float = 0.0) -> dict[str, Any]:
+    return {"position": {"x": float(x), "y": float(y), "z": float(z)}, "orientation": _quat(float(yaw))}
+
+
+def _transform(t_s: float, parent: str, child: str, xyz: Iterable[float], q: dict[str, float]) -> dict[str, Any]:
+    x, y, z = (float(v) for v in xyz)
+    return {"header": _header(t_s, parent), "child_frame_id": child,
+            "transform": {"translation": {"x": x, "y": y, "z": z}, "rotation": q}}
 
 
 def _path(path: np.ndarray | None, t_s: float) -> dict[str, Any]:
@@ -178,30 +318,249 @@ def _json(obj: Any) -> dict[str, str]:
     return {"data": json.dumps(obj, sort_keys=True, allow_nan=True)}
 
 
+def _topic_token(name: str) -> str:
+    """A ROS topic name token for an obstacle type name (letters, digits, ``_``; not a leading digit)."""
+    tok = re.sub(r"[^A-Za-z0-9_]", "_", str(name)) or "_"
+    return f"t_{tok}" if tok[0].isdigit() else tok
+
+
+# -- the robot model -----------------------------------------------------------------------------
+
+def husky_urdf() -> tuple[str, list[tuple[str, str, tuple[float, float, float], dict[str, float]]]]:
+    """The Husky URDF of ``pybullet_data`` (found without importing pybullet) as text, mesh file
+    names made absolute ``file://`` URLs, and its joints as ``(parent, child, xyz (m), quaternion)``
+    at their zero position. Raises :class:`BridgeError` when ``pybullet_data`` is not installed."""
+    spec = find_spec("pybullet_data")
+    if spec is None or not spec.submodule_search_locations:
+        raise BridgeError("pybullet_data is not installed: no Husky URDF for /robot_description")
+    folder = Path(list(spec.submodule_search_locations)[0]) / "husky"
+    urdf = folder / "husky.urdf"
+    try:
+        text = urdf.read_text(encoding="utf-8")
+    except OSError as e:
+        raise BridgeError(f"{urdf}: cannot read the Husky URDF ({e.strerror or e})") from None
+    text = re.sub(r"\$\(optenv\s+\S+\s+([^)]*)\)", r"\1", text)  # xacro leftovers: their defaults
+    text = re.sub(r'filename="(?![a-z]+://)([^"]+)"', lambda m: f'filename="{(folder / m.group(1)).as_uri()}"', text)
+    joints = []
+    for j in ET.fromstring(text).iter("joint"):
+        parent, child, origin = j.find("parent"), j.find("child"), j.find("origin")
+        if parent is None or child is None:
+            continue
+        xyz = tuple(float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split())
+        rpy = tuple(float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split())
+        joints.append((parent.get("link", ""), child.get("link", ""), (xyz[0], xyz[1], xyz[2]), _quat_rpy(*rpy)))
+    return text, joints
+
+
+def _static_transforms() -> tuple[str, list[dict[str, Any]]]:
+    text, joints = husky_urdf()
+    out = []
+    for parent, child, xyz, q in joints:
+        if child == _BASE and parent == "base_footprint":  # the pose moves base_link: invert this joint
+            out.append(_transform(0.0, _BASE, "base_footprint", (-xyz[0], -xyz[1], -xyz[2]),
+                                  {"x": -q["x"], "y": -q["y"], "z": -q["z"], "w": q["w"]}))
+        else:
+            out.append(_transform(0.0, parent, child, xyz, q))
+    return text, out
+
+
+# -- markers ---------------------------------------------------------------------------------------
+
+_PALETTE = {"grass": "#7cb342", "bush": "#558b2f", "hedge": "#33691e", "tree": "#6d4c41", "trunk": "#6d4c41",
+            "rock": "#757575", "wall": "#212121"}
+_CYCLE = ("#1f77b4", "#ff7f0e", "#9467bd", "#17becf", "#e377c2", "#bcbd22")
+
+
+def _rgba(color: str | None, name: str, alpha: float) -> dict[str, float]:
+    """A marker colour: the type's hex colour, else one for its name (a fixed cycle otherwise)."""
+    h = color if isinstance(color, str) and re.fullmatch(r"#[0-9a-fA-F]{6}([0-9a-fA-F]{2})?", color) else None
+    if h is None:
+        h = _PALETTE.get(name.lower(), _CYCLE[sum(map(ord, name)) % len(_CYCLE)])
+    return {"r": int(h[1:3], 16) / 255.0, "g": int(h[3:5], 16) / 255.0, "b": int(h[5:7], 16) / 255.0, "a": alpha}
+
+
+def _marker(t_s: float, ns: str, mid: int, mtype: int, color: dict[str, float], *, points: list[Any] | None = None,
+            scale: tuple[float, float, float] = (1.0, 1.0, 1.0), position: tuple[float, float, float] = (0, 0, 0),
+            text: str = "") -> dict[str, Any]:
+    return {"header": _header(t_s), "ns": ns, "id": int(mid), "type": mtype, "action": 0,
+            "pose": {"position": dict(zip("xyz", map(float, position))), "orientation": dict(_IDENTITY)},
+            "scale": dict(zip("xyz", map(float, scale))), "color": color,
+            "lifetime": {"sec": 0, "nanosec": 0}, "frame_locked": False, "points": points or [], "colors": [],
+            "texture_resource": "", "texture": {"header": _header(0.0, ""), "format": "", "data": b""},
+            "uv_coordinates": [], "text": text, "mesh_resource": "", "mesh_file": {"filename": "", "data": b""},
+            "mesh_use_embedded_materials": False}
+
+
+def _triangles(vertices: Any) -> list[dict[str, float]]:
+    """Points of a triangle list covering the polygon (Delaunay triangles of its vertices whose
+    centroid lies inside)."""
+    from shapely.geometry import Polygon
+    from shapely.ops import triangulate
+
+    poly = Polygon(vertices)
+    pts: list[dict[str, float]] = []
+    for tri in triangulate(poly):
+        if poly.contains(tri.centroid):
+            pts += [{"x": float(x), "y": float(y), "z": 0.02} for x, y in list(tri.exterior.coords)[:3]]
+    return pts
+
+
+def _obstacle_markers(scenario: Any) -> dict[str, Any]:
+    markers = []
+    for i, o in enumerate(scenario.obstacles):
+        t = scenario.types.get(o.type)
+        ring = list(o.vertices) + [o.vertices[0]]
+        markers.append(_marker(0.0, o.type, i, 4, _rgba(getattr(t, "color", None), o.type, 1.0), scale=(0.05, 0, 0),
+                               points=[{"x": float(x), "y": float(y), "z": 0.01} for x, y in ring]))
+    return {"markers": markers}
+
+
+def _measured_markers(scenario: Any, measured: list[tuple[int, str, float]], t_s: float) -> dict[str, Any]:
+    markers = []
+    for idx, type_name, slowdown in measured:
+        o = scenario.obstacles[idx]
+        t = scenario.types.get(type_name)
+        markers.append(_marker(t_s, "measured", idx, 11, _rgba(getattr(t, "color", None), type_name, 0.6),
+                               points=_triangles(o.vertices)))
+        cx, cy = np.mean(np.asarray(o.vertices, dtype=float), axis=0)
+        markers.append(_marker(t_s, "measured_label", idx, 9, {"r": 1.0, "g": 1.0, "b": 1.0, "a": 1.0},
+                               scale=(0, 0, 0.4), position=(cx, cy, 0.5), text=f"{type_name} {slowdown:.2f}"))
+    return {"markers": markers}
+
+
+# -- the writer ------------------------------------------------------------------------------------
+
+class _Bag:
+    """An MCAP stream of ROS 2 messages: schemas and channels registered on first use (each
+    channel with its QoS metadata), messages encoded to CDR as they come, counts and time range
+    kept for a rosbag2 ``metadata.yaml``."""
+
+    def __init__(self, fh: IO[bytes]) -> None:
+        from mcap.writer import CompressionType, Writer
+
+        from .. import __version__
+
+        self._w = Writer(fh, chunk_size=1 << 20, compression=CompressionType.ZSTD)
+        self._w.start(profile="ros2", library=f"vegplan {__version__}")
+        self._schemas: dict[str, int] = {}
+        self._encoders: dict[str, Callable[[Any], bytes]] = {}
+        self.channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, type)
+        self.counts: dict[str, int] = {}
+        self.t_min: int | None = None
+        self.t_max: int | None = None
+
+    def _encoder(self, msgtype: str) -> Callable[[Any], bytes]:
+        if msgtype not in self._encoders:
+            from mcap_ros2._dynamic import serialize_dynamic
+
+            self._encoders[msgtype] = serialize_dynamic(msgtype, MSGDEFS[msgtype])[msgtype]
+        return self._encoders[msgtype]
+
+    def _channel(self, topic: str, msgtype: str) -> int:
+        if topic not in self.channels:
+            if msgtype not in self._schemas:
+                self._schemas[msgtype] = self._w.register_schema(msgtype, "ros2msg", MSGDEFS[msgtype].encode())
+            cid = self._w.register_channel(topic, "cdr", self._schemas[msgtype],
+                                           metadata={"offered_qos_profiles": qos_profile(topic in LATCHED)})
+            self.channels[topic] = (cid, msgtype)
+            self.counts[topic] = 0
+        return self.channels[topic][0]
+
+    def write(self, topic: str, t_s: float, msg: Any, msgtype: str | None = None) -> None:
+        """Write one message (a dict, encoded with the type's schema, or CDR bytes) at ``t_s``."""
+        msgtype = msgtype or TOPICS[topic]
+        cid = self._channel(topic, msgtype)
+        data = msg if isinstance(msg, (bytes, bytearray)) else self._encoder(msgtype)(msg)
+        t = _ns(t_s)
+        self._w.add_message(cid, log_time=t, publish_time=t, sequence=self.counts[topic], data=bytes(data))
+        self.counts[topic] += 1
+        self.t_min = t if self.t_min is None else min(self.t_min, t)
+        self.t_max = t if self.t_max is None else max(self.t_max, t)
+
+    def grid(self, field: GridCostField, t_s: float, lethal_above: float) -> None:
+        """Write ``/map``: the header encoded by the schema, the occupancy appended as raw int8
+        (the generic encoder would go through a Python list of every cell)."""
+        rows, cols = field.shape
+        head = self._encoder(TOPICS["/map"])({
+            "header": _header(t_s),
+            "info": {"map_load_time": _stamp(t_s), "resolution": float(field.resolution), "width": cols,
+                     "height": rows, "origin": _pose(field.origin[0], field.origin[1], 0.0)},
+            "data": [],
+        })
+        if head[-4:] != b"\0\0\0\0":  # pragma: no cover - the empty sequence's length comes last
+            raise RuntimeError("unexpected CDR layout of nav_msgs/msg/OccupancyGrid")
+        occ = occupancy_from_cost(field.costs, lethal_above)
+        self.write("/map", t_s, b"".join((head[:-4], struct.pack("<I", occ.size), occ.tobytes())))
+
+    def metadata(self, name: str, data: dict[str, str]) -> None:
+        self._w.add_metadata(name, data)
+
+    def finish(self) -> None:
+        self._w.finish()
+
+
+def _rosbag2_metadata(bag: _Bag, file_name: str) -> str:
+    """rosbag2 ``metadata.yaml`` text, version 5 (ROS 2 Humble)."""
+    import yaml
+
+    start = bag.t_min or 0
+    duration = (bag.t_max or 0) - start
+    total = sum(bag.counts.values())
+    info = {"rosbag2_bagfile_information": {
+        "version": 5, "storage_identifier": "mcap", "duration": {"nanoseconds": duration},
+        "starting_time": {"nanoseconds_since_epoch": start}, "message_count": total,
+        "topics_with_message_count": [
+            {"topic_metadata": {"name": topic, "type": msgtype, "serialization_format": "cdr",
+                                "offered_qos_profiles": qos_profile(topic in LATCHED)},
+             "message_count": bag.counts[topic]}
+            for topic, (_, msgtype) in bag.channels.items()],
+        "compression_format": "", "compression_mode": "", "relative_file_paths": [file_name],
+        "files": [{"path": file_name, "starting_time": {"nanoseconds_since_epoch": start},
+                   "duration": {"nanoseconds": duration}, "message_count": total}],
+    }}
+    return yaml.safe_dump(info, sort_keys=False, width=1000)
+
+
+def _is_folder_target(path: str | os.PathLike[str]) -> bool:
+    s = os.fspath(path)
+    return s.endswith(("/", os.sep)) or Path(s).is_dir()
+
+
 def check_record_path(path: str | os.PathLike[str]) -> Path:
-    """Validate a recording's file name before a mission runs: it ends in ``.mcap`` and its
-    folder exists. Raises :class:`~vegplan.bridges.BridgeError` otherwise."""
+    """Validate a recording's target before a mission runs: a ``.mcap`` file in an existing
+    folder, or a rosbag2 folder (a name ending in ``/``, or an existing empty folder) whose
+    parent exists. Raises :class:`~vegplan.bridges.BridgeError` otherwise."""
     p = Path(path)
+    if _is_folder_target(path):
+        if not p.parent.is_dir():
+            raise BridgeError(f"--record {path}: folder {p.parent} does not exist")
+        if p.exists() and (not p.is_dir() or any(p.iterdir())):
+            raise BridgeError(f"--record {path}: a rosbag2 folder must be new or empty; {p} is not")
+        if p.name in ("", ".", ".."):
+            raise BridgeError(f"--record {path}: give the rosbag2 folder a name")
+        return p
     if p.suffix.lower() != ".mcap":
-        raise BridgeError(f"--record {path}: a recording is an MCAP file; give a file name ending in .mcap")
-    folder = p.parent
-    if not folder.is_dir():
-        raise BridgeError(f"--record {path}: folder {folder} does not exist")
-    if p.is_dir():
-        raise BridgeError(f"--record {path}: is a folder")
+        raise BridgeError(f"--record {path}: a recording is an MCAP file (a name ending in .mcap) "
+                          f"or a rosbag2 folder (a name ending in /)")
+    if not p.parent.is_dir():
+        raise BridgeError(f"--record {path}: folder {p.parent} does not exist")
     return p
 
 
-def record_mission(events: Iterable[Event], path: str | os.PathLike[str]) -> Iterator[Event]:
-    """Pass a mission's events through and write them to ``path`` as MCAP (see the module notes).
+def record_mission(events: Iterable[Event], path: str | os.PathLike[str], *,
+                   lethal_above: float = DEFAULT_LETHAL_ABOVE) -> Iterator[Event]:
+    """Pass a mission's events through and record them to ``path`` (see the module notes).
 
     Parameters
     ----------
     events : iterable of Event
         A mission's events, as :func:`vegplan.mission.iter_mission` yields them.
     path : path
-        The ``.mcap`` file, written when the :class:`~vegplan.mission.Ended` event arrives
-        (replaced atomically; nothing is written if the mission raises or ends without one).
+        A ``.mcap`` file, or a rosbag2 folder (a name ending in ``/``, or an existing empty
+        folder). Complete when the :class:`~vegplan.mission.Ended` event is passed on; nothing is
+        left if the mission raises or the consumer stops before.
+    lethal_above : float
+        ``/map`` occupancy is 100 from this cost (costmap units), as in the Nav2 export.
 
     Returns
     -------
@@ -218,39 +577,108 @@ def record_mission(events: Iterable[Event], path: str | os.PathLike[str]) -> Ite
     True
     """
     target = check_record_path(path)
-    return _record(events, target)
+    occupancy_from_cost(0.0, lethal_above)  # a bad threshold fails now, not at the first map
+    return _record(events, target, _is_folder_target(path), float(lethal_above))
 
 
-def _record(events: Iterable[Event], target: Path) -> Iterator[Event]:
-    from ..mission import Ended, Planned
+def _record(events: Iterable[Event], target: Path, folder: bool, lethal_above: float) -> Iterator[Event]:
+    from ..mission import Ended, Measured, Planned
 
-    msgs: list[tuple[int, int, str, dict[str, Any]]] = []  # (log time, order, topic, message)
-    last_version: int | None = None
-    last_field: Any = None
-
-    def add(t_s: float, topic: str, msg: dict[str, Any]) -> None:
-        msgs.append((_ns(t_s), len(msgs), topic, msg))
-
-    for ev in events:
-        if isinstance(ev, Planned):
-            f = ev.field
-            if f is not None and (f is not last_field or f.version != last_version):
-                add(ev.t_s, "/map", _grid(f, ev.t_s))  # the live field: encoded now, it changes later
-                last_field, last_version = f, f.version
-            add(ev.t_s, "/plan", _path(ev.path, ev.t_s))
-        elif isinstance(ev, Ended):
-            cm = ev.costmap
-            if cm is not None and (cm.field is not last_field or cm.field.version != last_version):
-                add(ev.report.time_driven_s, "/map", _grid(cm.field, ev.report.time_driven_s))
-            _add_report(ev.report, add)
-            _write(target, msgs)  # before passing Ended on: a consumer may stop at it
+    parent = target.parent
+    try:
+        if folder:
+            tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent))
+            mcap_path = tmp / f"{target.name}_0.mcap"
+        else:
+            fd, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent)
+            os.close(fd)
+            tmp = mcap_path = Path(name)
+        fh = open(mcap_path, "wb")
+    except OSError as e:
+        raise OutputFileError(e.errno, e.strerror or str(e), str(target)) from e
+    done = False
+    try:
+        bag = _Bag(fh)
+        urdf, statics = _static_transforms()
+        bag.write("/robot_description", 0.0, {"data": urdf})
+        bag.write("/tf_static", 0.0, {"transforms": statics})
+        last_version: int | None = None
+        last_field: Any = None
+        measured: list[tuple[float, int, str, float]] = []
+        for ev in events:
+            if isinstance(ev, Planned):
+                f = ev.field
+                if f is not None and (f is not last_field or f.version != last_version):
+                    bag.grid(f, ev.t_s, lethal_above)  # the live field: encoded now, it changes later
+                    last_field, last_version = f, f.version
+                bag.write("/plan", ev.t_s, _path(ev.path, ev.t_s))
+            elif isinstance(ev, Measured):
+                measured.append((ev.t_s, int(ev.measurement.obstacle), ev.type, float(ev.measurement.slowdown)))
+            elif isinstance(ev, Ended):
+                cm = ev.costmap
+                t_end = ev.report.time_driven_s
+                if cm is not None and (cm.field is not last_field or cm.field.version != last_version):
+                    bag.grid(cm.field, t_end, lethal_above)
+                scenario = getattr(cm, "scenario", None)
+                _add_report(bag, ev.report, scenario, measured)
+                bag.metadata("vegplan", _metadata(ev.report, scenario, cm, lethal_above))
+                try:
+                    bag.finish()
+                    fh.flush()
+                    os.fsync(fh.fileno())
+                    fh.close()
+                    if folder:
+                        text = _rosbag2_metadata(bag, mcap_path.name).encode("utf-8")
+                        atomic_write(tmp / "metadata.yaml", lambda out: out.write(text))
+                        os.chmod(tmp, 0o777 & ~_umask())
+                        if target.is_dir():
+                            target.rmdir()  # an empty folder given as the target
+                    else:
+                        os.chmod(tmp, 0o666 & ~_umask())
+                    os.replace(tmp, target)
+                except OSError as e:
+                    if isinstance(e, OutputFileError):
+                        raise
+                    raise OutputFileError(e.errno, e.strerror or str(e), str(target)) from e
+                done = True
+                log.info("recorded %d messages to %s", sum(bag.counts.values()), target)
+                yield ev  # after the output is complete: a consumer may stop at Ended
+                return
             yield ev
-            return
-        yield ev
-    log.warning("the mission's events ended without an Ended event: nothing recorded to %s", target)
+        log.warning("the mission's events ended without an Ended event: nothing recorded to %s", target)
+    finally:
+        if not done:
+            fh.close()
+            if folder:
+                shutil.rmtree(tmp, ignore_errors=True)
+            else:
+                tmp.unlink(missing_ok=True)
 
 
-def _add_report(report: Any, add: Any) -> None:
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def _metadata(report: Any, scenario: Any, cm: Any, lethal_above: float) -> dict[str, str]:
+    from .. import __version__
+
+    out = {"scenario": str(report.scenario), "seed": str(report.seed), "planner": str(report.planner),
+           "simulator": str(report.simulator), "baseline": str(report.baseline), "frame": _MAP,
+           "time": "simulated seconds of the mission from 0 ns", "vegplan_version": __version__,
+           "occupancy_lethal_above": repr(lethal_above)}
+    if cm is not None:
+        ox, oy = cm.field.origin
+        out["map_origin_xy_m"] = f"{float(ox)!r} {float(oy)!r}"
+        out["map_resolution_m"] = repr(float(cm.field.resolution))
+    frame = getattr(scenario, "frame", None)  # a GIS frame, when the scenario keeps one
+    if frame is not None:
+        out["frame_origin"] = str(frame)
+    return out
+
+
+def _add_report(bag: _Bag, report: Any, scenario: Any, measured: list[tuple[float, int, str, float]]) -> None:
     from ..geometry.footprint import HUSKY
 
     tr = np.asarray(report.trajectory, dtype=float).reshape(-1, 6)
@@ -260,20 +688,31 @@ def _add_report(report: Any, add: Any) -> None:
         dyaw = np.angle(np.exp(1j * np.diff(tr[:, 3])))
         yaw_rate[1:] = np.where(dt > 0, dyaw / np.where(dt > 0, dt, 1.0), 0.0)
     for k, (t, x, y, yaw, cmd, ach) in enumerate(tr):
-        add(t, "/odom", {
-            "header": _header(t), "child_frame_id": "base_link",
+        bag.write("/tf", t, {"transforms": [
+            _transform(t, _MAP, _ODOM, (0.0, 0.0, 0.0), dict(_IDENTITY)),
+            _transform(t, _ODOM, _BASE, (x, y, _BASE_Z), _quat(float(yaw)))]})
+        bag.write("/odom", t, {
+            "header": _header(t, _ODOM), "child_frame_id": _BASE,
             "pose": {"pose": _pose(x, y, yaw), "covariance": _ZERO36},
             "twist": {"twist": {"linear": {"x": float(ach), "y": 0.0, "z": 0.0},
                                 "angular": {"x": 0.0, "y": 0.0, "z": float(yaw_rate[k])}},
                       "covariance": _ZERO36},
         })
-        add(t, "/cmd_vel", {"header": _header(t), "twist": {"linear": {"x": float(cmd), "y": 0.0, "z": 0.0},
-                                                             "angular": {"x": 0.0, "y": 0.0, "z": 0.0}}})
+        bag.write("/cmd_vel", t, {"header": _header(t, _BASE),
+                                  "twist": {"linear": {"x": float(cmd), "y": 0.0, "z": 0.0},
+                                            "angular": {"x": 0.0, "y": 0.0, "z": 0.0}}})
         corners = HUSKY.corners(float(x), float(y), float(yaw))
-        add(t, "/footprint", {"header": _header(t), "polygon": {
+        bag.write("/footprint", t, {"header": _header(t), "polygon": {
             "points": [{"x": float(cx), "y": float(cy), "z": 0.0} for cx, cy in corners]}})
+    if scenario is not None:
+        bag.write("/obstacles", 0.0, _obstacle_markers(scenario))
+        for k, (t, *_rest) in enumerate(measured):
+            bag.write("/measured", t, _measured_markers(scenario, [m[1:] for m in measured[:k + 1]], t))
     for m in report.measurements:
-        add(m["t_s"], "/measurements", _json(m))
+        bag.write("/measurements", m["t_s"], _json(m))
+        tok = _topic_token(m["type"])
+        for key in ("measured_slowdown", "true_slowdown"):
+            bag.write(f"/measurements/{tok}/{key}", m["t_s"], {"data": float(m[key])}, _FLOAT64)
     history = report.belief_history
     times = sorted({t for h in history.values() for (t, _, _) in h})
     for t in times:
@@ -282,25 +721,8 @@ def _add_report(report: Any, add: Any) -> None:
             past = [(mean, std) for (tt, mean, std) in h if tt <= t]
             if past:
                 table[name] = {"mean": past[-1][0], "std": past[-1][1]}
-        add(t, "/beliefs", _json({"t_s": t, "beliefs": table}))
-
-
-def _write(target: Path, msgs: list[tuple[int, int, str, dict[str, Any]]]) -> None:
-    from mcap_ros2.writer import Writer
-
-    from .._io import atomic_write
-
-    msgs.sort(key=lambda m: (m[0], m[1]))
-
-    def write(fh) -> None:
-        writer = Writer(fh)
-        schemas = {name: writer.register_msgdef(name, text) for name, text in MSGDEFS.items()}
-        seq: dict[str, int] = {}
-        for t_ns, _, topic, msg in msgs:
-            seq[topic] = seq.get(topic, -1) + 1
-            writer.write_message(topic, schemas[TOPICS[topic]], msg, log_time=t_ns, publish_time=t_ns,
-                                 sequence=seq[topic])
-        writer.finish()
-
-    atomic_write(target, write)  # a temporary file renamed into place; an OSError names the target
-    log.info("recorded %d messages to %s", len(msgs), target)
+        bag.write("/beliefs", t, _json({"t_s": t, "beliefs": table}))
+        for name, b in table.items():
+            tok = _topic_token(name)
+            bag.write(f"/beliefs/{tok}/mean", t, {"data": float(b["mean"])}, _FLOAT64)
+            bag.write(f"/beliefs/{tok}/std", t, {"data": float(b["std"])}, _FLOAT64)
