@@ -90,3 +90,71 @@ def test_mission_logs_carry_regret_and_failures(tmp_path):
         else:  # boxed_in is walled off for a perception-only planner
             assert r.key.baseline == "obstacle-layer" and status == OMPL_STATUS["no_path"] and regret is None
     assert any(math.isclose(r, 1.0) for (r,) in con.execute("SELECT regret FROM runs WHERE regret IS NOT NULL"))
+
+
+def _rrtstar_records(seeds=(1, 2)):
+    """ompl_rrtstar query records as run.py makes them, with the planner's extras kept
+    (``arena_details``), on boxed_in's own start and goal."""
+    import json
+
+    import numpy as np
+
+    from vegplan.beliefs import InstanceCosts
+    from vegplan.bench.ompl_log import arena_details
+    from vegplan.bench.request import RunKey
+    from vegplan.bench.run import RunRecord
+
+    s = vegplan.load_scenario("boxed_in")
+    out = []
+    for seed in seeds:
+        cm = vegplan.costmap_for(s, InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(),
+                                                       np.random.default_rng(seed)))
+        opts = {"iterations": 600, "seed": seed}
+        p = vegplan.make_planner("ompl_rrtstar", **opts)
+        try:
+            r = p.plan(cm.field, s.start, s.goal)
+        finally:
+            p.close()
+        key = RunKey("boxed_in", "rrt", "ompl_rrtstar", json.dumps({"iterations": 600}), "query", seed)
+        out.append((RunRecord(key, "ok" if r.ok else "no_path", r.status.value, r.ok, time_s=r.time_s,
+                              expansions=r.expansions, length_m=r.length if r.ok else math.nan,
+                              cost=r.cost if r.ok else math.nan, wall_s=r.time_s,
+                              details=arena_details(r)), r))
+    return out
+
+
+def test_rrtstar_progress_solve_time_and_memory_reach_planner_arena(tmp_path):
+    rrt = _rrtstar_records()
+    grid = [r for r in _sweep(tmp_path, "query") if r.key.scenario == "boxed_in" and r.key.label == "astar"]
+    logs, con = _arena(tmp_path, [rec for rec, _ in rrt] + grid)
+    planners = dict(con.execute("SELECT id, name FROM plannerConfigs"))
+    runs = con.execute("SELECT id, plannerid, seed, time, setup_time, plan_time, memory, path_cost FROM runs").fetchall()
+    by_seed = {res_seed: res for (rec, res), res_seed in zip(rrt, (1, 2))}
+    seen = 0
+    for rid, pid, seed, t, setup, plan, memory, cost in runs:
+        if planners[pid] != "rrt":
+            # a grid planner: its planning time, set-up and memory not reported
+            assert setup is None and memory is None and t == plan
+            continue
+        seen += 1
+        ex = by_seed[seed].extras
+        # time is OMPL's solve alone; set-up apart; together the plan call
+        assert t == pytest.approx(ex["solve_time_s"], rel=1e-12)
+        assert setup == pytest.approx(ex["setup_time_s"], rel=1e-12)
+        assert t + setup == pytest.approx(plan, rel=1e-9) and plan == pytest.approx(by_seed[seed].time_s)
+        assert memory == pytest.approx(ex["memory_mb"]) and memory > 1.0
+        # Planner Arena's progress query: best cost over time, as RRT* reported it
+        prog = con.execute("SELECT time, best_cost, iterations FROM progress WHERE runid = ? ORDER BY time",
+                           (rid,)).fetchall()
+        want = [(a, c, it) for a, it, c in ex["progress"]]
+        assert len(prog) == len(want) >= 2
+        for (a, c, it), (wa, wc, wit) in zip(prog, want):
+            assert a == pytest.approx(wa, rel=1e-12) and c == pytest.approx(wc, rel=1e-12) and it == wit
+        costs = [c for _, c, _ in prog]
+        assert costs == sorted(costs, reverse=True)  # the best cost only improves
+    assert seen == 2
+    # every planner has a progress curve (a grid planner: one sample at its planning time)
+    curves = dict(con.execute("SELECT plannerConfigs.name, COUNT(*) FROM progress INNER JOIN runs ON "
+                              "progress.runid = runs.id INNER JOIN plannerConfigs ON runs.plannerid = "
+                              "plannerConfigs.id GROUP BY plannerConfigs.name"))
+    assert set(curves) == {"rrt", "astar"} and curves["astar"] == 3

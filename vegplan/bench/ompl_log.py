@@ -9,11 +9,25 @@ names and SQL types of the per-run properties, and one line of values per run. T
 Arena SQLite database (``ompl_benchmark_statistics LOG... -d results.db``).
 
 Planners are named by label (and, in mission mode, ``label[baseline]`` for baselines); each
-experiment's runs are its seeds x pairs. Per-run properties: ``time`` (planning time, s),
-``solved``, ``status`` (OMPL's planner status numbers: 6 exact solution, 4 timeout, 7 crash, 1/2
-invalid start/goal, 9 infeasible: no path), ``states expanded``, ``solution length`` (m),
-``path cost`` (the vegplan cost model), ``seed``, ``pair``, ``wall time``; in mission mode also
-``time driven``, ``regret``, ``replans``, ``measurements``, ``replan time median``.
+experiment's runs are its seeds x pairs. Per-run properties: ``time`` (s: as OMPL's
+Benchmark, the solve alone, which ``time_limit`` bounds, when the planner reports it apart, as
+``ompl_rrtstar``'s ``solve_time_s`` does; otherwise the planning time), ``setup time`` (s: the
+rest of the plan call, NaN when not reported), ``plan time`` (s: the whole plan call),
+``memory`` (MB: peak resident memory of the solve's process, NaN when not reported), ``solved``,
+``status`` (OMPL's planner status numbers: 6 exact solution, 4 timeout, 7 crash, 1/2 invalid
+start/goal, 9 infeasible: no path), ``states expanded``, ``solution length`` (m), ``path cost``
+(the vegplan cost model), ``seed``, ``pair``, ``wall time``; in mission mode also ``time driven``,
+``regret``, ``replans``, ``measurements``, ``replan time median`` (mission mode's ``time`` is
+the planning time of the mission, summed).
+
+Progress properties (query mode, Planner Arena's "Progress" tab): for the runs whose record
+carries the planner's progress (``ompl_rrtstar``: its best cost each time it improved),
+``time`` (s since the solve started), ``best cost`` and ``iterations``, as OMPL's RRT* reports
+them. A run without progress gets one sample at its solve time with its path cost, so that every
+planner has a curve.
+
+These per-run values come from the record's ``details`` under :data:`DETAILS_KEY`, which
+:func:`arena_details` makes from a :class:`~vegplan.types.PlanResult`.
 """
 
 from __future__ import annotations
@@ -32,7 +46,38 @@ from .._io import atomic_write
 from .report import regrets
 from .run import RunRecord
 
-__all__ = ["write_ompl_logs", "ompl_log_text", "OMPL_STATUS"]
+__all__ = ["write_ompl_logs", "ompl_log_text", "arena_details", "OMPL_STATUS", "DETAILS_KEY"]
+
+DETAILS_KEY = "arena"
+"""Where a record's ``details`` keep :func:`arena_details`."""
+
+
+def arena_details(result: Any) -> dict[str, Any]:
+    """What the OMPL log needs from a plan result beyond the record's fields, JSON-ready, as
+    ``{DETAILS_KEY: {...}}`` to merge into a record's ``details``.
+
+    Parameters
+    ----------
+    result : PlanResult
+        Its ``extras`` may hold ``solve_time_s``, ``setup_time_s`` (s), ``memory_mb`` (MB) and
+        ``progress`` (``(time_s, iteration, best cost)`` each time the best solution improved).
+
+    Returns
+    -------
+    dict
+        ``{"arena": {"solve_time_s", "setup_time_s", "memory_mb", "progress"}}`` with what the
+        result has (missing values left out).
+    """
+    ex = getattr(result, "extras", None) or {}
+    out: dict[str, Any] = {}
+    for k in ("solve_time_s", "setup_time_s", "memory_mb"):
+        v = ex.get(k)
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+            out[k] = float(v)
+    prog = ex.get("progress")
+    if prog:
+        out["progress"] = [[float(t), int(it), float(c)] for t, it, c in prog]
+    return {DETAILS_KEY: out}
 
 # ompl::base::PlannerStatus::StatusType, in order
 _ENUM = ("Unknown status", "Invalid start", "Invalid goal", "Unrecognized goal type", "Timeout",
@@ -55,11 +100,35 @@ def _val(v: Any) -> str:
     return str(v)
 
 
-_QUERY_PROPS = (("time", "REAL"), ("solved", "BOOLEAN"), ("status", "ENUM"), ("states expanded", "INTEGER"),
+_QUERY_PROPS = (("time", "REAL"), ("setup time", "REAL"), ("plan time", "REAL"), ("memory", "REAL"),
+                ("solved", "BOOLEAN"), ("status", "ENUM"), ("states expanded", "INTEGER"),
                 ("solution length", "REAL"), ("path cost", "REAL"), ("seed", "INTEGER"), ("pair", "INTEGER"),
                 ("wall time", "REAL"))
 _MISSION_PROPS = _QUERY_PROPS + (("time driven", "REAL"), ("regret", "REAL"), ("replans", "INTEGER"),
                                  ("measurements", "INTEGER"), ("replan time median", "REAL"))
+
+
+_PROGRESS_PROPS = (("time", "REAL"), ("best cost", "REAL"), ("iterations", "INTEGER"))
+
+
+def _arena(r: RunRecord) -> dict[str, Any]:
+    a = r.details.get(DETAILS_KEY) if isinstance(r.details, dict) else None
+    return a if isinstance(a, dict) else {}
+
+
+def _progress_line(r: RunRecord) -> str:
+    """One run's progress samples, ``time,best cost,iterations,;`` each (OMPL's format); times
+    strictly increasing (Planner Arena keys a sample by run and time)."""
+    a = _arena(r)
+    samples = [(float(t), float(c), int(it)) for t, it, c in a.get("progress", [])]
+    if not samples and r.success and math.isfinite(r.cost):
+        samples = [(float(a.get("solve_time_s", r.time_s)), float(r.cost), int(r.expansions))]
+    out, last = [], -math.inf
+    for t, c, it in samples:
+        if t > last and math.isfinite(t):
+            out.append(f"{_val(t)},{_val(c)},{it},;")
+            last = t
+    return "".join(out)
 
 
 def _one_line(s: str) -> str:
@@ -101,13 +170,22 @@ def ompl_log_text(experiment: str, records: Sequence[RunRecord], *, setup: str =
         out.append(f"{len(props)} properties for each run")
         out += [f"{n} {t}" for n, t in props]
         out.append(f"{len(rs)} runs")
-        for r in sorted(rs, key=lambda r: (r.key.seed, r.key.pair)):
-            vals: list[Any] = [r.time_s, r.success, _status(r), r.expansions, r.length_m, r.cost, r.key.seed,
-                               r.key.pair, r.wall_s]
+        ordered = sorted(rs, key=lambda r: (r.key.seed, r.key.pair))
+        for r in ordered:
+            a = _arena(r)
+            solve = a.get("solve_time_s", r.time_s) if mode == "query" else r.time_s
+            vals: list[Any] = [solve, a.get("setup_time_s", math.nan), r.time_s, a.get("memory_mb", math.nan),
+                               r.success, _status(r), r.expansions, r.length_m, r.cost, r.key.seed, r.key.pair,
+                               r.wall_s]
             if mode == "mission":
                 vals += [r.time_driven_s, regret.get(r.key.id, math.nan), r.replans, r.measurements,
                          r.replan_median_s]
             out.append("".join(f"{_val(v)}; " for v in vals))
+        if mode == "query":
+            out.append(f"{len(_PROGRESS_PROPS)} progress properties for each run")
+            out += [f"{n} {t}" for n, t in _PROGRESS_PROPS]
+            out.append(f"{len(ordered)} runs")
+            out += [_progress_line(r) for r in ordered]
         out.append(".")
     return "\n".join(out) + "\n"
 

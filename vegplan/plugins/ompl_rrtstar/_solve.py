@@ -221,6 +221,7 @@ def solve(problem: dict[str, Any], m: np.ndarray, world: Any = None,
     planner.solve(ob.PlannerTerminationCondition(stop))
     solve_time = time.perf_counter() - t0
     out: dict[str, Any] = {"progress": progress, "motion_cost_calls": calls[0], "solve_time_s": solve_time,
+                           "memory_mb": _peak_rss_mb(),
                            "iterations": state["it"] - 1, "first_solution_s": state["first"],
                            "stopped_by": state["stopped_by"], "algorithm": opts["algorithm"]}
     if not pdef.hasExactSolution():
@@ -248,6 +249,18 @@ def solve(problem: dict[str, Any], m: np.ndarray, world: Any = None,
     out["path"] = [(p[0], p[1]) for p in pts]
     out["poses"] = [tuple(p) for p in pts]
     return out
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident memory (MB) of this process, the solve's child (``ru_maxrss``: KiB on Linux,
+    bytes on macOS); NaN where ``resource`` is missing."""
+    try:
+        import resource
+        import sys
+    except ImportError:  # pragma: no cover - Windows
+        return math.nan
+    rss = float(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+    return rss / 2**20 if sys.platform == "darwin" else rss / 1024.0
 
 
 def _points(path, get) -> list[tuple[float, float, float]]:

@@ -96,7 +96,10 @@ class OMPLRRTStarPlanner:
     -----
     ``extras``: ``progress`` (list of ``(time_s, iteration, best cost)`` as the best solution
     improved, OMPL's cost, which is vegplan's model), ``first_solution_s``, ``iterations``,
-    ``motion_cost_calls``, ``solve_time_s``, ``poses`` (``(N, 3)`` x, y, yaw of the path's states),
+    ``motion_cost_calls``, ``solve_time_s`` (OMPL's ``solve``, what ``time_limit`` bounds),
+    ``setup_time_s`` (the rest of the result's ``time_s``: checking the endpoints, handing the
+    field to the worker, building the space and the planner, reading the path back),
+    ``memory_mb`` (peak resident memory of the solve's process, MB), ``poses`` (``(N, 3)`` x, y, yaw of the path's states),
     ``simplified``, ``stopped_by`` (``"iterations"`` or ``"time"``; ``None`` when the planner
     returned by itself) and ``collision_world`` (SE2 with lethal polygons: ``"built"`` when this
     solve built the FCL world of the lethal polygons, ``"cached"`` when it reused one; else
@@ -253,8 +256,10 @@ class OMPLRRTStarPlanner:
         extras: dict[str, Any] = {k: out[k] for k in ("progress", "motion_cost_calls", "solve_time_s", "iterations",
                                       "first_solution_s", "ompl_status", "simplified", "algorithm", "invalid",
                                       "poses", "stopped_by", "collision_world",
-                                      "multipliers_copied")
+                                      "multipliers_copied", "memory_mb")
                   if k in out}
+        if "solve_time_s" in extras:  # the rest of plan(): endpoints, handing the field over, OMPL's set-up, the path
+            extras["setup_time_s"] = max(0.0, dt - float(extras["solve_time_s"]))
         if "poses" in extras:
             extras["poses"] = np.asarray(extras["poses"], dtype=float)
         if out.get("invalid") == "start":
