@@ -51,14 +51,22 @@ def test_every_topic_decodes_with_its_ros2_type(recorded):
     assert profile == "ros2"
     want = {"/map": "nav_msgs/msg/OccupancyGrid", "/plan": "nav_msgs/msg/Path", "/odom": "nav_msgs/msg/Odometry",
             "/cmd_vel": "geometry_msgs/msg/TwistStamped", "/footprint": "geometry_msgs/msg/PolygonStamped",
-            "/measurements": "std_msgs/msg/String", "/beliefs": "std_msgs/msg/String"}
-    assert {t: msgs[0][1] for t, msgs in topics.items()} == want
-    for msgs in topics.values():
+            "/measurements": "std_msgs/msg/String", "/beliefs": "std_msgs/msg/String",
+            "/tf": "tf2_msgs/msg/TFMessage", "/tf_static": "tf2_msgs/msg/TFMessage",
+            "/robot_description": "std_msgs/msg/String", "/obstacles": "visualization_msgs/msg/MarkerArray",
+            "/measured": "visualization_msgs/msg/MarkerArray"}
+    fixed = {t: msgs[0][1] for t, msgs in topics.items() if t.count("/") == 1}
+    assert fixed == want
+    typed = {t for t in topics if t.count("/") > 1}
+    assert {"/beliefs/grass/mean", "/beliefs/grass/std", "/measurements/grass/measured_slowdown"} <= typed
+    assert all(topics[t][0][1] == "std_msgs/msg/Float64" for t in typed)
+    frames = {"/odom": "odom", "/cmd_vel": "base_link"}
+    for topic, msgs in topics.items():
         times = [m[0] for m in msgs]
         assert times == sorted(times)
         for log_ns, _, msg in msgs:
             if hasattr(msg, "header"):
-                assert msg.header.frame_id == "map" and abs(stamp_s(msg.header) * 1e9 - log_ns) < 2
+                assert msg.header.frame_id == frames.get(topic, "map") and abs(stamp_s(msg.header) * 1e9 - log_ns) < 2
 
 
 def test_odometry_footprint_and_commands_follow_the_trajectory(recorded):
@@ -99,9 +107,9 @@ def test_plans_and_maps_match_the_events(recorded):
         assert math.isclose(g.info.resolution, res, rel_tol=1e-6)
         assert (g.info.origin.position.x, g.info.origin.position.y) == origin
         data = np.array(g.data, dtype=int).reshape(costs.shape)  # row-major from the lower-left cell
-        np.testing.assert_array_equal(data == 100, costs >= 254)
+        np.testing.assert_array_equal(data == 100, costs >= 250)  # as the Nav2 export: lethal from 250
         np.testing.assert_array_equal(data == 0, costs == 0)
-        veg = (costs > 0) & (costs < 254)
+        veg = (costs > 0) & (costs < 250)
         assert np.all(np.abs(data[veg] * 2.54 - costs[veg]) < 2.54 + 1e-9)
 
 
