@@ -1,105 +1,173 @@
-"""Learning quality: how much time the learning loop saves against planning on the priors.
+"""Learning quality: regret against the oracle on generated fields with wrong priors of every kind.
 
-For ``field``, ``resistance_zone`` and random fields (``vegplan.generate.random_scenario``), with
-the scenario's own priors and with deliberately wrong ones (grass believed near-lethal, bush
-believed cheap, grass and bush priors swapped), run the same seeds with the learning loop and
-the baselines on one simulator, and report the median regret (time driven / the oracle's time
-driven, on the same hidden world) of ``learning`` and ``prior-only`` and the success rate of each
-(``obstacle-layer`` included).
+Fields come from :func:`vegplan.generate.generate_scenario` (40 m x 30 m, density 9 per 100 m^2,
+no belts and three belts across the way), with priors ``right``, ``swapped``, ``pessimistic``,
+``optimistic`` and ``random``: nobody tuned a learner to them. Each field runs, on one seed and
+the kinematic simulator (default), the learners asked for (``explore``, vegplan's; ``paper``, the
+seed's loop), the baselines ``prior-only`` and ``oracle``, and the "perfect instant meter" upper
+bound (``explore`` and ``paper`` with :class:`~vegplan.mission.proprioception.PerfectMeter`).
+Regret = time driven / the oracle's on the same world (inf when the goal was not reached).
 
-    python benchmarks/bench_learning.py [--fields 10] [--seeds 3] [--sim kinematic] [--json FILE]
+``--campaign`` runs campaigns instead: sites of :func:`vegplan.generate.generate_site` (same types,
+true costs and priors, new layouts), four missions each with the learner's beliefs carried from
+mission to mission, and reports regret by mission index.
+
+    python benchmarks/bench_learning.py [--fields 6] [--learners explore,paper] [--sim kinematic]
+                                        [--campaign] [--sites 4] [--missions 4] [-o k=v ...] [--json FILE]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from vegplan import BeliefDB, load_scenario
-from vegplan.beliefs import Belief
-from vegplan.generate import random_scenario
+from vegplan.generate import PRIORS, generate_scenario, generate_site
+from vegplan.generate import PRIORS as ALL_PRIORS
 from vegplan.mission import MissionConfig, run_mission
 
-PRIORS = {
-    "right": {},
-    "grass-near-lethal": {"grass": Belief(230.0, 15.0)},
-    "bush-cheap": {"bush": Belief(10.0, 10.0)},
-    "swapped": {"grass": Belief(140.0, 40.0), "bush": Belief(20.0, 15.0)},
-}
-BASELINES = ("learning", "prior-only", "oracle", "obstacle-layer")
+BELTS = (0, 3)
 
 
-def worlds(n_fields: int):
-    yield "field", load_scenario("field")
-    yield "resistance_zone", load_scenario("resistance_zone")
-    for k in range(n_fields):
-        # 40 m x 30 m: obstacles anywhere, dense enough that every way crosses vegetation; and three
-    # belts across the way (hedgerows, strips), where what one belt teaches pays at the next
-        yield f"random-{k}", random_scenario(1000 + k, (40.0, 30.0), 110, 0.2, patch_radius_m=2.2)
-        yield f"belts-{k}", random_scenario(2000 + k, (40.0, 30.0), 120, 0.2, patch_radius_m=2.0, belts=3)
-
-
-def _group(name: str) -> str:
-    return name.split("-")[0] if name.startswith(("random-", "belts-")) else "builtin"
+def field(prior: str, belts: int, k: int):
+    return generate_scenario(7000 + 97 * k + 13 * belts + ALL_PRIORS.index(prior), size_m=(40.0, 30.0), density=9.0,
+                             priors=prior, belts=belts)
 
 
 def one(args):
-    name, scenario, prior, seed, baseline, sim = args
-    beliefs = scenario.prior_beliefs().merged({t: b for t, b in PRIORS[prior].items() if t in scenario.types})
-    r = run_mission(MissionConfig(scenario, simulator=sim, baseline=baseline, seed=seed, beliefs=BeliefDB(beliefs),
-                                  time_limit_s=400.0))
-    return (name, prior, seed, baseline), (r.reached, r.time_driven_s, len(r.measurements), r.wall_s)
+    scenario, method, sim, opts, beliefs = args
+    learner, _, meter = method.partition("+")
+    base = learner if learner in ("prior-only", "oracle") else "learning"
+    cfg = MissionConfig(scenario, simulator=sim, baseline=base, learner=learner if base == "learning" else "paper",
+                        learner_options=opts if learner == "explore" else {}, meter="perfect" if meter else
+                        "proprioception", beliefs=beliefs, seed=0, time_limit_s=400.0)
+    r = run_mission(cfg)
+    repaired = [x for x in r.plan_repaired[1:] if x is not None]
+    return {"reached": r.reached, "time": r.time_driven_s, "measurements": len(r.measurements),
+            "bounds": len(r.bounds), "gated": sum(bool(m.get("gated")) for m in r.measurements),
+            "replans": r.replans, "repaired": sum(repaired), "replan_median_s": r.replan_median_s,
+            "beliefs": r.beliefs}
+
+
+def _q(v: list[float], q: float) -> float:
+    v = sorted(v)
+    return v[min(len(v) - 1, int(q * (len(v) - 1) + 0.5))] if v else math.nan
+
+
+def first_missions(a, methods, opts) -> list[dict]:
+    worlds = [(p, b, k) for p in PRIORS for b in BELTS for k in range(a.fields)]
+    jobs = [(field(p, b, k), m, a.sim, opts, None) for (p, b, k) in worlds for m in methods + ["oracle"]]
+    with ProcessPoolExecutor(a.jobs) as ex:
+        out = list(ex.map(one, jobs, chunksize=2))
+    res = {(w, m): out[i * (len(methods) + 1) + j] for i, w in enumerate(worlds)
+           for j, m in enumerate(methods + ["oracle"])}
+    rows = []
+    for group in ("all",) + PRIORS:
+        ws = [w for w in worlds if group in ("all", w[0])]
+        for m in methods:
+            reg = []
+            for w in ws:
+                o, r = res[(w, "oracle")], res[(w, m)]
+                if o["reached"]:
+                    reg.append(r["time"] / o["time"] if r["reached"] else math.inf)
+            n = len(ws)
+            rows.append({"priors": group, "method": m, "fields": n, "median": statistics.median(reg),
+                         "worst": max(reg), "p90": _q(reg, 0.9),
+                         "measurements": sum(res[(w, m)]["measurements"] for w in ws) / n,
+                         "bounds": sum(res[(w, m)]["bounds"] for w in ws) / n,
+                         "gated": sum(res[(w, m)]["gated"] for w in ws) / n,
+                         "replans": sum(res[(w, m)]["replans"] for w in ws) / n,
+                         "repaired": sum(res[(w, m)]["repaired"] for w in ws) / max(1, sum(res[(w, m)]["replans"]
+                                                                                           for w in ws)),
+                         "replan_median_ms": 1e3 * statistics.median(
+                             [res[(w, m)]["replan_median_s"] for w in ws if res[(w, m)]["replan_median_s"]] or
+                             [math.nan])})
+    return rows
+
+
+def campaigns(a, methods, opts) -> list[dict]:
+    sites = [(p, s) for p in PRIORS for s in range(a.sites)]
+    per_site = {(p, s): generate_site(100 * ALL_PRIORS.index(p) + s, a.missions, size_m=(40.0, 30.0), density=9.0,
+                                      priors=p, belts=3 if s % 2 else 0) for p, s in sites}
+    # the oracle of every mission, in parallel; each learner's campaign is a chain (beliefs carried)
+    oracle_jobs = [(sc, "oracle", a.sim, opts, None) for site in sites for sc in per_site[site]]
+    with ProcessPoolExecutor(a.jobs) as ex:
+        oracle = list(ex.map(one, oracle_jobs, chunksize=2))
+        chains = list(ex.map(_chain, [(per_site[site], m, a.sim, opts) for site in sites for m in methods]))
+    rows = []
+    for m_i, m in enumerate(methods):
+        for k in range(a.missions):
+            for group in ("all",) + PRIORS:
+                reg = []
+                for s_i, site in enumerate(sites):
+                    if group not in ("all", site[0]):
+                        continue
+                    o = oracle[s_i * a.missions + k]
+                    r = chains[s_i * len(methods) + m_i][k]
+                    if o["reached"]:
+                        reg.append(r["time"] / o["time"] if r["reached"] else math.inf)
+                rows.append({"method": m, "mission": k + 1, "priors": group, "median": statistics.median(reg),
+                             "worst": max(reg), "sites": len(reg)})
+    return rows
+
+
+def _chain(args):
+    scenarios, method, sim, opts = args
+    beliefs = None
+    out = []
+    for sc in scenarios:
+        r = one((sc, method, sim, opts, beliefs))
+        beliefs = r.pop("beliefs")
+        out.append(r)
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fields", type=int, default=10)
-    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--fields", type=int, default=6, help="fields per kind of prior and belt setting")
+    ap.add_argument("--learners", default="explore,paper")
+    ap.add_argument("--no-perfect", action="store_true", help="leave out the perfect-meter upper bound")
     ap.add_argument("--sim", default="kinematic")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--campaign", action="store_true")
+    ap.add_argument("--sites", type=int, default=4, help="campaign: sites per kind of prior")
+    ap.add_argument("--missions", type=int, default=4)
+    ap.add_argument("-o", action="append", default=[], metavar="KEY=VALUE", help="explore learner option")
+    ap.add_argument("--priors", default=",".join(PRIORS), help="kinds of prior to run (default all)")
     ap.add_argument("--json", metavar="FILE")
     a = ap.parse_args()
-    jobs = [(name, s, prior, seed, b, a.sim) for name, s in worlds(a.fields) for prior in PRIORS
-            for seed in range(a.seeds) for b in BASELINES]
+    global PRIORS
+    PRIORS = tuple(p for p in a.priors.split(",") if p)
+    opts = {k: json.loads(v) for k, _, v in (o.partition("=") for o in a.o)}
+    learners = [m.strip() for m in a.learners.split(",") if m.strip()]
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(a.jobs) as ex:
-        res = dict(ex.map(one, jobs, chunksize=4))
-    rows = []
-    for prior in PRIORS:
-        for group in ("builtin", "random", "belts"):
-            keys = {(n, sd) for (n, p, sd, b) in res if p == prior and _group(n) == group}
-            regret: dict[str, list[float]] = {"learning": [], "prior-only": []}
-            success = {b: 0 for b in BASELINES}
-            wins = 0
-            for n, sd in sorted(keys):
-                o = res[(n, prior, sd, "oracle")]
-                for b in BASELINES:
-                    success[b] += res[(n, prior, sd, b)][0]
-                if not o[0]:
-                    continue
-                for b in regret:
-                    r = res[(n, prior, sd, b)]
-                    regret[b].append(r[1] / o[1] if r[0] else float("inf"))
-                wins += regret["learning"][-1] <= regret["prior-only"][-1] + 1e-9
-            rows.append({"priors": prior, "worlds": group, "missions": len(keys),
-                         "regret_learning": statistics.median(regret["learning"]),
-                         "regret_prior_only": statistics.median(regret["prior-only"]),
-                         "learning_no_worse": wins / max(1, len(regret["learning"])),
-                         **{f"success_{b}": success[b] / len(keys) for b in BASELINES}})
-    print(f"{a.sim} simulator, {len(jobs)} missions in {time.perf_counter() - t0:.0f} s\n")
-    print("| priors | worlds | missions | median regret learning | median regret prior-only | learning <= prior-only |"
-          " success learning | prior-only | oracle | obstacle-layer |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for r in rows:
-        print(f"| {r['priors']} | {r['worlds']} | {r['missions']} | {r['regret_learning']:.3f} | "
-              f"{r['regret_prior_only']:.3f} | {r['learning_no_worse']:.0%} | {r['success_learning']:.0%} | "
-              f"{r['success_prior-only']:.0%} | {r['success_oracle']:.0%} | {r['success_obstacle-layer']:.0%} |")
+    if a.campaign:
+        rows = campaigns(a, learners, opts)
+        print(f"{a.sim}, campaigns of {a.missions} missions, {a.sites} sites per prior kind, "
+              f"{time.perf_counter() - t0:.0f} s, explore options {opts}\n")
+        print("| learner | mission | priors | sites | median regret | worst |")
+        print("| --- | --- | --- | --- | --- | --- |")
+        for r in rows:
+            print(f"| {r['method']} | {r['mission']} | {r['priors']} | {r['sites']} | {r['median']:.3f} | "
+                  f"{r['worst']:.3f} |")
+    else:
+        methods = learners + ["prior-only"] + ([] if a.no_perfect else [f"{m}+perfect" for m in learners])
+        rows = first_missions(a, methods, opts)
+        print(f"{a.sim}, first missions, {a.fields} fields per prior kind and belt setting, "
+              f"{time.perf_counter() - t0:.0f} s, explore options {opts}\n")
+        print("| priors | method | fields | median regret | p90 | worst | measurements | bounds | gated | replans |"
+              " D* Lite repaired | replan median ms |")
+        print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        for r in rows:
+            print(f"| {r['priors']} | {r['method']} | {r['fields']} | {r['median']:.3f} | {r['p90']:.3f} | "
+                  f"{r['worst']:.3f} | {r['measurements']:.1f} | {r['bounds']:.1f} | {r['gated']:.1f} | "
+                  f"{r['replans']:.1f} | {r['repaired']:.0%} | {r['replan_median_ms']:.2f} |")
     if a.json:
         with open(a.json, "w") as fh:
-            json.dump(rows, fh, indent=2)
+            json.dump(rows, fh, indent=2, default=str)
 
 
 if __name__ == "__main__":

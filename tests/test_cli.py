@@ -22,7 +22,8 @@ def test_plugins_json(capsys):
     assert code == 0 and isinstance(data, list)
     for d in data:
         assert {"name", "kind", "capabilities", "distribution"} <= set(d)
-        assert d["kind"] in ("planner", "simulator")
+        assert d["kind"] in ("planner", "simulator", "learner")
+    assert {"explore", "paper"} <= {d["name"] for d in data if d["kind"] == "learner"}
 
 
 def test_unknown_planner_is_one_line_no_traceback(capsys):

@@ -37,7 +37,7 @@ def test_every_planner_reaches_the_goal_of_field_learning(planner):
 
 
 def test_measurements_fuse_as_the_paper_says_and_match_the_truth():
-    r = run_mission(kin())
+    r = run_mission(kin(learner="paper"))
     assert r.measurements
     for m in r.measurements:
         # the kinematic robot slows by exactly the largest true slowdown overlapped: the measured

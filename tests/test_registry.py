@@ -2,6 +2,8 @@ import textwrap
 
 import pytest
 
+from vegplan.scenario import load_scenario
+
 from plugin_dist import activate, dijkstra_plugin_source, make_dist
 from vegplan import PlannerOptionError, PlannerSpec, PluginError, UnknownPlannerError
 from vegplan.registry import DISABLE_AUTOLOAD_ENV, PluginWarning, build_registry, get_registry
@@ -116,7 +118,7 @@ def test_every_hook_is_documented_and_exercised():
     from vegplan import hookspecs
 
     specs = [n for n, f in inspect.getmembers(hookspecs, inspect.isfunction) if n.startswith("vegplan_")]
-    assert specs == ["vegplan_planners", "vegplan_simulators"]
+    assert specs == ["vegplan_learners", "vegplan_planners", "vegplan_simulators"]
     for name in specs:
         doc = inspect.getdoc(getattr(hookspecs, name)) or ""
         assert "Returns" in doc and "Notes" in doc, f"hook {name} is not documented"
@@ -125,6 +127,48 @@ def test_every_hook_is_documented_and_exercised():
         implemented = any(getattr(impl, "function", None) and impl.function.__name__ == name
                           for impl in get_registry().manager.hook.__dict__[name].get_hookimpls())
         assert implemented or f"def {name}" in source, f"hook {name} is neither implemented nor tested"
+
+
+def test_a_third_party_learner_is_collected_and_drives_a_mission(tmp_path, monkeypatch):
+    """A learner from another distribution: listed, made with its options, and used by a mission
+    (it plans every obstacle at the prior mean and never learns)."""
+    make_dist(tmp_path, "vp-test-learner", "vp_test_learner", textwrap.dedent("""
+        import numpy as np
+        from vegplan import hookimpl
+        from vegplan.specs import LearnerSpec
+
+        class MeanLearner:
+            name = "mean"
+            meter_options = {}
+
+            def __init__(self, scale=1.0):
+                self.scale = scale
+
+            def start(self, beliefs, types, rng):
+                return (beliefs, np.array([beliefs[t].mean * self.scale for t in types]))
+
+            def planned_costs(self, state):
+                return state[1].copy()
+
+            def observe(self, state, evidence, rng):
+                return state, np.empty(0, dtype=np.int64), {"seen": True}
+
+            def beliefs(self, state):
+                return state[0]
+
+        @hookimpl
+        def vegplan_learners():
+            return [LearnerSpec(name="mean", factory=__name__ + ":MeanLearner", summary="plans on the mean")]
+        """))
+    activate(monkeypatch, tmp_path)
+    reg = build_registry()
+    assert reg.learner("mean").distribution == "vp-test-learner" and reg.make_learner("mean", scale=0.5).scale == 0.5
+    monkeypatch.setattr("vegplan.registry.get_registry", lambda: reg)
+    from vegplan.mission import MissionConfig, run_mission
+
+    r = run_mission(MissionConfig("field", simulator="kinematic", learner="mean"))
+    assert r.learner == "mean" and r.measurements and all(m["seen"] for m in r.measurements)
+    assert r.beliefs == load_scenario("field").prior_beliefs()
 
 
 def test_simulator_hook_is_collected(tmp_path, monkeypatch):

@@ -25,6 +25,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from ._io import atomic_write, read_input
+from .conjugate import NIG
 from .costs import FREE, LETHAL
 from .errors import BeliefFileError
 
@@ -39,7 +40,10 @@ __all__ = [
 ]
 
 BELIEF_FILE_FORMAT = "vegplan-beliefs"
-_FILE_VERSION = 1
+_FILE_VERSION = 2
+"""Version written. 1: each type's ``mean``, ``std``, ``observations``; 2 adds, for beliefs kept
+as a Normal-Inverse-Gamma (:mod:`vegplan.conjugate`), ``kappa``, ``alpha`` and ``beta``. Both load."""
+_READ_VERSIONS = (1, 2)
 
 
 def bayes_update(mean: float, std: float, obs: float, obs_std: float | None = None) -> tuple[float, float]:
@@ -119,15 +123,33 @@ class Belief:
         Costmap units.
     observations : int
         How many observations have been fused into it.
+    nig : NIG or None
+        The full state of a Normal-Inverse-Gamma belief (:mod:`vegplan.conjugate`: the type's
+        mean and the spread between its instances kept apart), when the belief is one; ``mean``
+        is then its ``mu`` and ``std`` an unmeasured instance's predictive std. None for the
+        seed paper's Gaussian belief.
     """
 
     mean: float
     std: float
     observations: int = 0
+    nig: NIG | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.mean) and math.isfinite(self.std)) or self.std < 0:
             raise ValueError(f"a belief needs a finite mean and a finite std >= 0, got N({self.mean}, {self.std})")
+        if self.nig is not None and not isinstance(self.nig, NIG):
+            raise TypeError(f"a belief's nig must be a NIG or None, got {type(self.nig).__name__}")
+
+    @classmethod
+    def of_nig(cls, nig: NIG, observations: int = 0) -> "Belief":
+        """The belief holding ``nig``: mean ``mu``, std the predictive std of an instance."""
+        return cls(nig.mu, nig.predictive_std, observations, nig)
+
+    def to_nig(self, weight: float = 1.0) -> NIG:
+        """This belief as a NIG: its own state if it has one, else seeded from ``N(mean, std)``
+        (:meth:`NIG.from_gaussian`, worth ``weight`` measurements)."""
+        return self.nig if self.nig is not None else NIG.from_gaussian(self.mean, self.std, weight)
 
     def updated(self, obs: float, obs_std: float | None = None) -> "Belief":
         """The posterior after observing ``obs`` (see :func:`bayes_update`)."""
@@ -201,12 +223,14 @@ class BeliefDB(Mapping[str, Belief]):
 
     # -- files ------------------------------------------------------------------------------
     def to_json(self) -> dict[str, Any]:
-        return {
-            "format": BELIEF_FILE_FORMAT,
-            "version": _FILE_VERSION,
-            "types": {k: {"mean": b.mean, "std": b.std, "observations": b.observations}
-                      for k, b in self._d.items()},
-        }
+        def entry(b: Belief) -> dict[str, Any]:
+            e: dict[str, Any] = {"mean": b.mean, "std": b.std, "observations": b.observations}
+            if b.nig is not None:
+                e.update(kappa=b.nig.kappa, alpha=b.nig.alpha, beta=b.nig.beta)
+            return e
+
+        return {"format": BELIEF_FILE_FORMAT, "version": _FILE_VERSION,
+                "types": {k: entry(b) for k, b in self._d.items()}}
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the database as JSON to ``path`` atomically (never a half-written file)."""
@@ -221,8 +245,11 @@ class BeliefDB(Mapping[str, Belief]):
         if data.get("format") != BELIEF_FILE_FORMAT:
             raise BeliefFileError(f"{source}: field 'format' must be {BELIEF_FILE_FORMAT!r}, "
                                   f"got {_short(data.get('format'))}")
-        if data.get("version") != _FILE_VERSION or isinstance(data.get("version"), bool):
-            raise BeliefFileError(f"{source}: field 'version' must be {_FILE_VERSION}, got {_short(data.get('version'))}")
+        version = data.get("version")
+        if isinstance(version, bool) or version not in _READ_VERSIONS:
+            raise BeliefFileError(f"{source}: field 'version' must be one of {list(_READ_VERSIONS)} (this vegplan "
+                                  f"reads belief files of versions 1 and 2), got {_short(version)}")
+        nig_keys = ("kappa", "alpha", "beta") if version >= 2 else ()
         types = data.get("types")
         if not isinstance(types, dict):
             raise BeliefFileError(f"{source}: field 'types' must be an object of obstacle types")
@@ -251,10 +278,28 @@ class BeliefDB(Mapping[str, Belief]):
             n = entry.get("observations", 0)
             if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n < 2**63:
                 raise BeliefFileError(f"{where}.observations must be a non-negative integer, got {_short(n)}")
-            unknown = set(entry) - {"mean", "std", "observations"}
+            unknown = set(entry) - {"mean", "std", "observations", *nig_keys}
             if unknown:
                 raise BeliefFileError(f"{where}: unknown keys {_short(sorted(unknown))}")
-            out[name] = Belief(vals["mean"], vals["std"], n)
+            nig = None
+            present = [k for k in nig_keys if k in entry]
+            if present:
+                if len(present) != 3:
+                    raise BeliefFileError(f"{where}: a NIG belief needs all of kappa, alpha and beta, got {present}")
+                p = {}
+                for key in nig_keys:
+                    v = entry[key]
+                    fv = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) and \
+                        abs(v) < 1e300 else math.nan
+                    if not math.isfinite(fv):
+                        raise BeliefFileError(f"{where}.{key} must be a finite number, got {_short(v)}")
+                    p[key] = fv
+                try:
+                    nig = NIG(vals["mean"], p["kappa"], p["alpha"], p["beta"])
+                except ValueError:
+                    raise BeliefFileError(f"{where}: kappa must be > 0, alpha > 1 and beta > 0, got "
+                                          f"{p['kappa']!r}, {p['alpha']!r}, {p['beta']!r}") from None
+            out[name] = Belief(vals["mean"], vals["std"], n, nig)
         return cls(out)
 
     @classmethod

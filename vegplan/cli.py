@@ -35,14 +35,14 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     from .registry import get_registry
 
     reg = get_registry()
-    entries = [r.to_dict() for r in reg.planners() + reg.simulators()]
+    entries = [r.to_dict() for r in reg.planners() + reg.simulators() + reg.learners()]
     problems: list[dict[str, Any]] = ([{"kind": "skipped", **s.to_dict()} for s in reg.skipped]
                                       + [{"kind": "conflict", "name": n, "reason": m} for n, m in reg.conflicts.items()])
     if args.json:
         print_json(entries + problems)
         return EXIT_OK
     if not entries:
-        print("no planner or simulator plugins are installed")
+        print("no planner, simulator or learner plugins are installed")
     for e in entries:
         caps = ", ".join(e["capabilities"]) or "-"
         print(f"{e['kind']:9s} {e['name']:16s} [{caps}] from {e['distribution']}: {one_line(e['summary'])}")
@@ -130,7 +130,7 @@ def _progress(line: str) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from .beliefs import BeliefDB
-    from .mission import Ended, Measured, MissionConfig, Planned, Progress, iter_mission
+    from .mission import Bounded, Ended, Measured, MissionConfig, Planned, Progress, iter_mission
     from .registry import get_registry
     from .scenario import load_scenario
 
@@ -143,8 +143,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             raise UsageError(f"--beliefs {args.beliefs}: folder {bp.parent} does not exist")
     options = parse_options(args.option)
     sim_options = parse_options(args.sim_option)
+    learner_options = parse_options(args.learner_option)
     reg = get_registry()
     reg.simulator(args.sim)  # unknown names fail before anything runs
+    reg.learner(args.learner)
     if "seeded" in reg.planner(args.planner).spec.capabilities:
         options.setdefault("seed", args.seed)
     scenario = load_scenario(args.scenario)
@@ -153,7 +155,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         config = MissionConfig(scenario, planner=args.planner, planner_options=options, simulator=args.sim,
                                simulator_options=sim_options, baseline=args.baseline, seed=args.seed,
-                               beliefs=beliefs, time_limit_s=args.time_limit)
+                               beliefs=beliefs, time_limit_s=args.time_limit, learner=args.learner,
+                               learner_options=learner_options)
     except ValueError as e:
         raise UsageError(str(e).replace("mission time_limit_s", "--time-limit").replace("mission seed", "--seed")) from None
     events = iter_mission(config)
@@ -162,8 +165,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         events = record_mission(events, args.record)  # a bad path fails here, before the robot moves
     quiet = args.quiet or args.json
+    how_learns = f"learner {args.learner}" if args.baseline == "learning" else args.baseline
     if not quiet:
-        _progress(f"vegplan run: {scenario.name} with {args.planner} on {args.sim} ({args.baseline}), seed {args.seed}")
+        _progress(f"vegplan run: {scenario.name} with {args.planner} on {args.sim} ({how_learns}), seed {args.seed}")
     report = None
     final = None
     for ev in events:
@@ -183,6 +187,11 @@ def cmd_run(args: argparse.Namespace) -> int:
                       f"{m.slowdown:.3f} (true {ev.true_slowdown:.3f}){' blocked' if m.blocked else ''}; belief "
                       f"N({ev.belief_before.mean:.1f}, {ev.belief_before.std:.1f}) -> "
                       f"N({ev.belief_after.mean:.1f}, {ev.belief_after.std:.1f})")
+        elif isinstance(ev, Bounded):
+            bd = ev.bound
+            ids = ", ".join(f"{scenario.obstacles[j].id} ({t})" for j, t in zip(bd.obstacles, ev.types))
+            _progress(f"  t {ev.t_s:6.1f} s  felt {ids} at once: each at most slowdown {bd.slowdown:.3f}"
+                      f"{'' if ev.changed_cells else ' (nothing to learn)'}")
         elif isinstance(ev, Progress) and int(round(ev.t_s)) % 5 == 0:
             _progress(f"  t {ev.t_s:6.1f} s  at ({ev.pose.x:.1f}, {ev.pose.y:.1f}), {ev.distance_m:.1f} m driven, "
                       f"{ev.to_goal_m:.1f} m to the goal")
@@ -196,7 +205,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if plot is not None and final is not None:
         from .plot.mission import plot_mission
 
-        title = (f"{scenario.name}: {args.planner} on {args.sim}, {args.baseline}, seed {args.seed}: {report.end.value}"
+        title = (f"{scenario.name}: {args.planner} on {args.sim}, {how_learns}, seed {args.seed}: {report.end.value}"
                  f" after {report.time_driven_s:.1f} s, {report.distance_m:.1f} m, {len(report.measurements)} "
                  f"measurements, {report.replans} replans")
         field = final.field
@@ -209,7 +218,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         d = report.to_dict()
         med = d["planning"]["replan_median_s"]
-        print(f"scenario      {scenario.name}\nplanner       {args.planner} on {args.sim} ({args.baseline})\n"
+        print(f"scenario      {scenario.name}\nplanner       {args.planner} on {args.sim} ({how_learns})\n"
               f"end           {report.end.value} ({'goal reached' if report.reached else 'goal not reached'})\n"
               f"time driven   {report.time_driven_s:.1f} s\ndistance      {report.distance_m:.1f} m\n"
               f"measurements  {len(report.measurements)}\nreplans       {report.replans}"
@@ -228,7 +237,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def add_plugins_command(sub: Any) -> None:
-    sp = add_command(sub, "plugins", cmd_plugins, "list installed planner and simulator plugins (and skipped ones)")
+    sp = add_command(sub, "plugins", cmd_plugins, "list installed planner, simulator and learner plugins (and skipped ones)")
     sp.add_argument("--json", action="store_true", help="print a JSON list")
 
 
@@ -253,6 +262,7 @@ def add_plan_command(sub: Any) -> None:
 
 def add_run_command(sub: Any) -> None:
     from .mission.baselines import BASELINES
+    from .mission.learners import DEFAULT_LEARNER
     from .scenario import DEFAULT_SCENARIO
 
     rn = add_command(sub, "run", cmd_run, "run a whole learning mission in a simulator")
@@ -266,6 +276,11 @@ def add_run_command(sub: Any) -> None:
                     help="planner option, repeatable (values are JSON literals or strings)")
     rn.add_argument("--sim-option", action="append", default=[], metavar="KEY=VALUE",
                     help="simulator option, repeatable")
+    rn.add_argument("--learner", default=DEFAULT_LEARNER,
+                    help=f"how the robot learns (see `vegplan plugins`): explore (vegplan's) or paper (the seed "
+                         f"paper's loop); default {DEFAULT_LEARNER}")
+    rn.add_argument("--learner-option", action="append", default=[], metavar="KEY=VALUE",
+                    help="learner option, repeatable (explore: optimism, prior_weight, gate_z, ...)")
     rn.add_argument("--seed", type=seed_arg, default=0,
                     help="seed of the world, the draws and the noise (an integer in [0, 2**63), default 0)")
     rn.add_argument("--beliefs", metavar="FILE",
@@ -276,8 +291,9 @@ def add_run_command(sub: Any) -> None:
     rn.add_argument("--plot", metavar="FILE.png", default="mission.png",
                     help="picture of the mission (default mission.png)")
     rn.add_argument("--no-plot", action="store_true", help="write no picture")
-    rn.add_argument("--record", metavar="FILE.mcap",
-                    help="record the mission as MCAP with ROS 2 messages (/map, /plan, /odom, /footprint, ...)")
+    rn.add_argument("--record", metavar="FILE.mcap|DIR/",
+                    help="record the mission with ROS 2 messages: an MCAP file, or a rosbag2 folder (a name ending "
+                         "in /) (/map, /plan, /tf, /odom, /robot_description, markers, beliefs, ...)")
     rn.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
 
 

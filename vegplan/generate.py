@@ -22,7 +22,7 @@ import logging
 import math
 import os
 import re
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -32,7 +32,8 @@ from .types import Pose
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DEFAULT_TYPES", "PRIORS", "random_scenario", "generate_scenario", "wrong_priors", "scenario_to_toml",
+__all__ = ["DEFAULT_TYPES", "PRIORS", "random_scenario", "generate_scenario", "generate_site", "wrong_priors",
+           "scenario_to_toml",
            "write_scenario"]
 
 DEFAULT_TYPES: Mapping[str, ObstacleType] = {
@@ -170,7 +171,7 @@ def wrong_priors(types: Mapping[str, ObstacleType], how: str,
 def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), density: float = 4.0,
                       mix: Mapping[str, float] | None = None, priors: str = "right", belts: int = 0,
                       resolution: float = 0.2, patch_radius_m: float = 2.0, clearance_m: float = 1.5,
-                      name: str | None = None) -> Scenario:
+                      name: str | None = None, prior_seed: int | None = None) -> Scenario:
     """A random vegetation scenario, as ``vegplan generate`` writes it.
 
     Parameters
@@ -190,6 +191,8 @@ def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), 
         As in :func:`random_scenario` (m).
     name : str, optional
         Default ``random-<seed>``.
+    prior_seed : int, optional
+        Seed of the ``random`` priors' draw instead of ``seed`` (the fields of one site share it).
 
     Raises
     ------
@@ -212,6 +215,8 @@ def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), 
     seq = np.random.SeedSequence(int(seed))
     field_seq, prior_seq = seq.spawn(2)
     used = {k: t for k, t in DEFAULT_TYPES.items() if mix is None or k in mix}
+    if prior_seed is not None:
+        prior_seq = np.random.SeedSequence([int(prior_seed), 0x517E])
     types = wrong_priors(used, priors, np.random.default_rng(prior_seq))
     n = int(round(density * w * h / 100.0))
     label = name or f"random-{seed}"
@@ -296,3 +301,33 @@ def write_scenario(path: str | os.PathLike[str], scenario: Scenario) -> None:
     """Write ``scenario`` to ``path`` as TOML (:func:`scenario_to_toml`), atomically."""
     text = scenario_to_toml(scenario).encode("utf-8")
     atomic_write(path, lambda fh: fh.write(text))
+
+
+def generate_site(site: int, missions: int = 4, **options: Any) -> list[Scenario]:
+    """The fields of one site, for a campaign: ``missions`` new layouts with the same obstacle
+    types, true costs and (right or wrong) priors, as a farm's next fields would be.
+
+    Parameters
+    ----------
+    site : int
+        The site's seed: same site, same fields. Mission ``k`` (1-based) is
+        :func:`generate_scenario` with seed ``site * 1000 + k``, the priors drawn with the site's
+        seed, and the name ``site-<site>-<k>``.
+    missions : int
+        How many fields (>= 1).
+    **options
+        Passed to :func:`generate_scenario` (``size_m``, ``density``, ``priors``, ``belts``, ...).
+
+    Examples
+    --------
+    >>> a, b = generate_site(3, 2, priors="random", density=2.0)
+    >>> a.name, b.name, a.types == b.types, len(a.obstacles) == len(b.obstacles), a.obstacles == b.obstacles
+    ('site-3-1', 'site-3-2', True, True, False)
+    """
+    if isinstance(missions, bool) or not isinstance(missions, int) or not 1 <= missions <= 10_000:
+        raise ValueError(f"a site needs 1 to 10000 missions, got {missions!r}")
+    if isinstance(site, bool) or not isinstance(site, int) or not 0 <= site < 2**53:
+        raise ValueError(f"a site's seed must be an integer in [0, 2**53), got {site!r}")
+    opts = {k: v for k, v in options.items() if k not in ("name", "prior_seed")}
+    return [generate_scenario(site * 1000 + k, name=f"site-{site}-{k}", prior_seed=site, **opts)
+            for k in range(1, missions + 1)]

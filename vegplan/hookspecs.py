@@ -25,7 +25,7 @@ from typing import Sequence
 
 import pluggy
 
-from .specs import PlannerSpec, SimulatorSpec
+from .specs import LearnerSpec, PlannerSpec, SimulatorSpec
 
 PROJECT_NAME = "vegplan"
 hookspec = pluggy.HookspecMarker(PROJECT_NAME)
@@ -62,4 +62,22 @@ def vegplan_simulators() -> Sequence[SimulatorSpec]:  # type: ignore[empty-body]
     -----
     Results of all plugins are concatenated. The factory is imported only when a simulator is
     made, so a plugin may list a simulator whose heavy dependency (pybullet) is not imported yet.
+    """
+
+
+@hookspec
+def vegplan_learners() -> Sequence[LearnerSpec]:  # type: ignore[empty-body]
+    """Return the learners this plugin provides (:mod:`vegplan.mission.learners`).
+
+    Returns
+    -------
+    sequence of LearnerSpec
+        One specification per learner; names are unique across plugins, as for planners. The
+        factory, called with the user's options, returns an object with ``name``,
+        ``meter_options``, ``start``, ``planned_costs``, ``observe`` and ``beliefs``.
+
+    Notes
+    -----
+    Results of all plugins are concatenated; factories are imported only when a learner is made.
+    :data:`vegplan.mission.testing.LEARNER_CHECKS` is the contract a learner is held to.
     """

@@ -47,7 +47,7 @@ import pluggy
 
 from . import hookspecs
 from .errors import PlannerOptionError, PluginError, UnknownPlannerError
-from .specs import PlannerSpec, SimulatorSpec, check_seed, check_time_limit, load_factory, parse_bool
+from .specs import LearnerSpec, PlannerSpec, SimulatorSpec, check_seed, check_time_limit, load_factory, parse_bool
 
 if TYPE_CHECKING:
     from .types import PlanResult
@@ -63,6 +63,7 @@ __all__ = [
     "get_registry",
     "make_planner",
     "make_simulator",
+    "make_learner",
 ]
 
 log = logging.getLogger(__name__)
@@ -80,8 +81,8 @@ class PluginWarning(UserWarning):
 class Registered:
     """A specification and where it came from."""
 
-    kind: Literal["planner", "simulator"]
-    spec: PlannerSpec | SimulatorSpec
+    kind: Literal["planner", "simulator", "learner"]
+    spec: PlannerSpec | SimulatorSpec | LearnerSpec
     plugin: str
     distribution: str
 
@@ -132,13 +133,16 @@ class Registry:
         self._sources = sources
         self._planners: dict[str, Registered] = {}
         self._simulators: dict[str, Registered] = {}
+        self._learners: dict[str, Registered] = {}
         self._skipped: list[SkippedPlugin] = list(skipped)
         self._conflicts: dict[tuple[str, str], list[Registered]] = {}
-        kinds: tuple[tuple[Literal["planner", "simulator"], Any, dict[str, Registered]], ...] = (
+        kinds: tuple[tuple[Literal["planner", "simulator", "learner"], Any, dict[str, Registered]], ...] = (
             ("planner", manager.hook.vegplan_planners, self._planners),
-            ("simulator", manager.hook.vegplan_simulators, self._simulators))
+            ("simulator", manager.hook.vegplan_simulators, self._simulators),
+            ("learner", manager.hook.vegplan_learners, self._learners))
+        spec_types: dict[str, type] = {"planner": PlannerSpec, "simulator": SimulatorSpec, "learner": LearnerSpec}
         for kind, hook, table in kinds:
-            spec_type = PlannerSpec if kind == "planner" else SimulatorSpec
+            spec_type = spec_types[kind]
             for impl in hook.get_hookimpls():
                 dist = sources.get(impl.plugin_name, impl.plugin_name)
                 try:
@@ -185,6 +189,12 @@ class Registry:
     def simulator_names(self) -> list[str]:
         return sorted(self._simulators)
 
+    def learner_names(self) -> list[str]:
+        return sorted(self._learners)
+
+    def learners(self) -> list[Registered]:
+        return [self._learners[n] for n in self.learner_names()]
+
     def planners(self) -> list[Registered]:
         return [self._planners[n] for n in self.planner_names()]
 
@@ -219,6 +229,13 @@ class Registry:
 
     def make_simulator(self, name: str, **options: Any) -> Any:
         return _instantiate(self.simulator(name), options)
+
+    def learner(self, name: str) -> Registered:
+        return self._get(self._learners, "learner", name)
+
+    def make_learner(self, name: str, **options: Any) -> Any:
+        """Instantiate learner ``name`` with ``options`` (keyword arguments of its factory)."""
+        return _instantiate(self.learner(name), options)
 
 
 _BOOL_ANNOTATIONS = frozenset({"bool", "bool | None", "None | bool", "Optional[bool]", "typing.Optional[bool]"})
@@ -411,3 +428,8 @@ def make_planner(name: str, **options: Any) -> Any:
 def make_simulator(name: str, **options: Any) -> Any:
     """Make the installed simulator ``name`` with ``options``."""
     return get_registry().make_simulator(name, **options)
+
+
+def make_learner(name: str, **options: Any) -> Any:
+    """Make the installed learner ``name`` with ``options`` (:mod:`vegplan.mission.learners`)."""
+    return get_registry().make_learner(name, **options)

@@ -10,7 +10,7 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-__all__ = ["PlannerSpec", "SimulatorSpec", "load_factory", "CAPABILITIES", "parse_bool", "check_seed",
+__all__ = ["PlannerSpec", "SimulatorSpec", "LearnerSpec", "load_factory", "CAPABILITIES", "parse_bool", "check_seed",
            "check_time_limit", "check_heuristic_weight", "MAX_SEED", "MAX_TIME_LIMIT_S", "MAX_HEURISTIC_WEIGHT"]
 
 MAX_SEED = 2**64 - 1
@@ -160,6 +160,21 @@ class SimulatorSpec:
     def __post_init__(self) -> None:
         object.__setattr__(self, "capabilities",
                            _validate("simulator", self.name, self.factory, self.summary, self.capabilities))
+
+
+@dataclass(frozen=True)
+class LearnerSpec:
+    """A learner offered by a plugin (same fields as :class:`PlannerSpec`): what a mission
+    believes, plans on and how it fuses a measurement (:mod:`vegplan.mission.learners`)."""
+
+    name: str
+    factory: str | Callable[..., Any]
+    summary: str = ""
+    capabilities: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "capabilities",
+                           _validate("learner", self.name, self.factory, self.summary, self.capabilities))
 
 
 def load_factory(factory: str | Callable[..., Any]) -> Callable[..., Any]:

@@ -286,7 +286,7 @@ def test_a_built_in_mission_on_meshes_is_the_mission_on_convex_bodies(scenario):
     the end pose by millimetres."""
     from vegplan.mission import MissionConfig, run_mission
 
-    r = {solids: run_mission(MissionConfig(scenario, simulator="pybullet", seed=0,
+    r = {solids: run_mission(MissionConfig(scenario, simulator="pybullet", seed=0, learner="paper",
                                            simulator_options={"solids": solids}))
          for solids in ("convex", "mesh")}
     a, b = r["convex"], r["mesh"]

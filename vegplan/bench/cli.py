@@ -102,11 +102,16 @@ def cmd_bench(args: argparse.Namespace) -> int:
     entries = parse_planners(args.planners, args.option)
     reg = get_registry()
     seeded = frozenset(e.planner for e in entries if "seeded" in reg.planner(e.planner).spec.capabilities)
-    if args.mode == "mission":
+    if args.mode in ("mission", "campaign"):
         reg.simulator(args.sim)
     baselines = tuple(b.strip() for b in args.baselines.split(",") if b.strip())
+    learners = tuple(n.strip() for n in (args.learners or "").split(",") if n.strip())
+    for n in learners:
+        reg.learner(n)  # an unknown name fails before anything runs
+    if args.mode == "campaign":
+        return _cmd_campaign(args, scenarios, entries, learners)
     req = BenchRequest(tuple(scenarios), entries, args.mode, args.seeds, args.pairs, baselines or ("learning",),
-                       args.sim, seeded)
+                       args.sim, seeded, learners)
     limit = args.time_limit if args.time_limit is not None else (60.0 if args.mode == "query" else 600.0)
     tasks = [RunTask(k, scenarios[k.scenario], limit, args.sim_time_limit) for k in req.expand()]
     out = Path(args.out)
@@ -194,6 +199,51 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return EXIT_OK if res.lost == 0 else EXIT_INCOMPLETE
 
 
+def _cmd_campaign(args: argparse.Namespace, scenarios: dict[str, Any], entries: Sequence[Any],
+                  learners: Sequence[str]) -> int:
+    """``vegplan bench --mode campaign``: run, then write the rows, the summary and the picture."""
+    from .campaign import InlineExecutor, run_campaign, summarize_campaign, write_campaign
+
+    if len(entries) != 1:
+        raise BenchError(f"a campaign runs one planner, got {len(entries)} (--planners NAME)")
+    if not learners:
+        from ..mission.learners import DEFAULT_LEARNER
+
+        learners = (DEFAULT_LEARNER,)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise BenchError(f"--out {args.out}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise BenchError(f"--out {args.out}: cannot create the folder ({e.strerror or e})") from None
+    t0 = time.perf_counter()
+    jobs = max(1, min(int(args.jobs), len(learners) * args.seeds + len(scenarios) * args.seeds))
+    with cf.ProcessPoolExecutor(jobs) if jobs > 1 else InlineExecutor() as ex:
+        rows = run_campaign(list(scenarios.values()), learners, seeds=args.seeds, planner=entries[0],
+                            simulator=args.sim, time_limit_s=float(args.sim_time_limit), executor=ex)
+    summary = summarize_campaign(rows)
+    files = write_campaign(out, rows, summary, {"scenarios": list(scenarios), "learners": list(learners),
+                                                "seeds": args.seeds, "simulator": args.sim})
+    picture = None
+    if not args.no_plot:
+        from ..plot.bench import plot_campaign
+
+        picture = out / "campaign-regret.png"
+        plot_campaign(picture, rows)
+    if args.json:
+        sys.stdout.write(json.dumps({"summary": summary}).replace("Infinity", "null").replace("NaN", "null") + "\n")
+        return EXIT_OK
+    print("| learner | mission | campaigns | median regret | worst regret | measurements | bounds |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for r in summary:
+        print(f"| {r['learner']} | {r['mission']} | {r['campaigns']} | {r['median_regret']:.3f} | "
+              f"{r['worst_regret']:.3f} | {r['measurements']:.1f} | {r['bounds']:.1f} |")
+    print(f"\n{len(rows)} missions of {len(learners)} learners x {args.seeds} seeds, {time.perf_counter() - t0:.1f} s wall")
+    print(f"tables    {files[0]}, {files[1]}" + (f"\npicture   {picture}" if picture else ""))
+    return EXIT_OK
+
+
 def _size(s: str) -> tuple[float, float]:
     w, sep, h = s.lower().partition("x")
     try:
@@ -233,12 +283,20 @@ def cmd_generate(args: argparse.Namespace) -> int:
             raise BenchError(f"{out}: with --count {args.count} give a folder, not a .toml file")
         out.mkdir(parents=True, exist_ok=True)
         targets = [(args.seed + i, out / f"{args.name or 'random'}-{args.seed + i}.toml") for i in range(args.count)]
+    site = args.site
+    if site is not None:  # one site's fields: mission k has seed site * 1000 + k, the site's priors
+        if not 0 <= site < 2**53:
+            raise BenchError(f"--site must be an integer in [0, 2**53), got {site}")
+        targets = [(site * 1000 + k, out if single else out / f"site-{site}-{k}.toml")
+                   for k in range(1, args.count + 1)]
     for seed, path in targets:
         name = (args.name if single else f"{args.name}-{seed}") if args.name else None
+        if site is not None and not args.name:
+            name = f"site-{site}-{seed - site * 1000}"
         try:
             s = generate_scenario(seed, size_m=args.size, density=args.density, mix=args.mix, priors=args.priors,
                                   belts=args.belts, resolution=args.resolution, patch_radius_m=args.patch_radius,
-                                  name=name)
+                                  name=name, prior_seed=site)
         except ValueError as e:
             raise BenchError(str(e)) from None
         write_scenario(path, s)
@@ -262,8 +320,13 @@ def add_parsers(subparsers: Any) -> None:
                         "default astar,dstar_lite")
     b.add_argument("-o", "--option", action="append", default=[], metavar="LABEL.KEY=VALUE",
                    help="a planner option, repeatable (astar.heuristic_weight=1.5); values are JSON literals or text")
-    b.add_argument("--mode", choices=MODES, default="query",
-                   help="query: one plan per world (default); mission: a whole learning mission per world")
+    b.add_argument("--mode", choices=MODES + ("campaign",), default="query",
+                   help="query: one plan per world (default); mission: a whole learning mission per world; "
+                        "campaign: the scenarios as one site's missions in order, beliefs carried from each to "
+                        "the next, regret by mission index per learner")
+    b.add_argument("--learners", default=None, metavar="A,B",
+                   help="mission and campaign modes: the learners to compare (see `vegplan plugins`; default the "
+                        "default learner)")
     b.add_argument("--sim", default="kinematic", help="mission mode: the simulator (default kinematic)")
     b.add_argument("--baselines", default="learning",
                    help="mission mode: comma-separated, of learning, prior-only, obstacle-layer, oracle "
@@ -296,6 +359,9 @@ def add_parsers(subparsers: Any) -> None:
     g.add_argument("out", help="the .toml file to write, or a folder with --count N")
     g.add_argument("--seed", type=int, default=0, help="seed (default 0); with --count N, seeds seed..seed+N-1")
     g.add_argument("--count", type=int, default=1, help="how many scenarios (default 1)")
+    g.add_argument("--site", type=int, default=None, metavar="S",
+                   help="write the --count fields of site S for a campaign (`vegplan bench --mode campaign`): same "
+                        "types, true costs and priors, new layouts, named site-S-1, site-S-2, ... (--seed is unused)")
     g.add_argument("--size", type=_size, default=(40.0, 30.0), metavar="WxH", help="field size in m (default 40x30)")
     g.add_argument("--density", type=float, default=4.0, help="obstacles per 100 m^2 (default 4; field has ~9)")
     g.add_argument("--mix", type=_mix, default=None, metavar="TYPE=W,...",

@@ -44,40 +44,9 @@ from typing import Any, Iterable, Sequence
 
 from .._io import atomic_write
 from .report import regrets
-from .run import RunRecord
+from .run import DETAILS_KEY, RunRecord, arena_details
 
 __all__ = ["write_ompl_logs", "ompl_log_text", "arena_details", "OMPL_STATUS", "DETAILS_KEY"]
-
-DETAILS_KEY = "arena"
-"""Where a record's ``details`` keep :func:`arena_details`."""
-
-
-def arena_details(result: Any) -> dict[str, Any]:
-    """What the OMPL log needs from a plan result beyond the record's fields, JSON-ready, as
-    ``{DETAILS_KEY: {...}}`` to merge into a record's ``details``.
-
-    Parameters
-    ----------
-    result : PlanResult
-        Its ``extras`` may hold ``solve_time_s``, ``setup_time_s`` (s), ``memory_mb`` (MB) and
-        ``progress`` (``(time_s, iteration, best cost)`` each time the best solution improved).
-
-    Returns
-    -------
-    dict
-        ``{"arena": {"solve_time_s", "setup_time_s", "memory_mb", "progress"}}`` with what the
-        result has (missing values left out).
-    """
-    ex = getattr(result, "extras", None) or {}
-    out: dict[str, Any] = {}
-    for k in ("solve_time_s", "setup_time_s", "memory_mb"):
-        v = ex.get(k)
-        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
-            out[k] = float(v)
-    prog = ex.get("progress")
-    if prog:
-        out["progress"] = [[float(t), int(it), float(c)] for t, it, c in prog]
-    return {DETAILS_KEY: out}
 
 # ompl::base::PlannerStatus::StatusType, in order
 _ENUM = ("Unknown status", "Invalid start", "Invalid goal", "Unrecognized goal type", "Timeout",

@@ -133,7 +133,8 @@ class RunKey:
         Query mode: 0 is the scenario's own start and goal, ``k >= 1`` the k-th random pair.
         Mission mode: 0.
     baseline : str
-        Mission mode: ``learning`` or a baseline (:mod:`vegplan.mission.baselines`); query mode: ``""``.
+        Mission mode: ``learning`` (with the default learner), ``learning:<learner>`` or a baseline
+        (:mod:`vegplan.mission.baselines`); query mode: ``""``.
     simulator : str
         Mission mode: the simulator; query mode: ``""``.
     """
@@ -187,6 +188,9 @@ class BenchRequest:
     simulator: str = "kinematic"
     seeded_planners: frozenset[str] = field(default_factory=frozenset)
     """Planner names that take a ``seed`` option: given the run's seed unless set explicitly."""
+    learners: tuple[str, ...] = ()
+    """Mission mode: the learners the ``learning`` baseline runs with, one run each (its key's
+    baseline is then ``learning:<learner>``); empty: the default learner (baseline ``learning``)."""
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -205,14 +209,19 @@ class BenchRequest:
                 raise BenchError("--pairs is for query mode; a mission drives the scenario's own start and goal")
             for b in self.baselines:
                 try:
-                    get_baseline(b)
+                    get_baseline(b.partition(":")[0])
                 except VegplanError as e:
                     raise BenchError(str(e)) from None
+            if len(set(self.learners)) != len(self.learners) or not all(self.learners):
+                raise BenchError(f"--learners must name each learner once, got {list(self.learners)}")
 
     @property
     def mission_baselines(self) -> tuple[str, ...]:
         """The baselines a mission sweep runs: those asked for, and the oracle."""
-        out = tuple(dict.fromkeys(self.baselines))
+        out: tuple[str, ...] = tuple(dict.fromkeys(self.baselines))
+        if self.learners:
+            out = tuple(dict.fromkeys(x for b in out for x in
+                                      ((f"learning:{n}" for n in self.learners) if b == "learning" else (b,))))
         return out if "oracle" in out else out + ("oracle",)
 
     def options_for(self, entry: PlannerEntry, seed: int) -> str:

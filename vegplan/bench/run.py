@@ -44,7 +44,7 @@ import numpy as np
 from ..scenario import Scenario
 from .request import RunKey
 
-__all__ = ["RunTask", "RunRecord", "execute", "random_pair", "STATUSES"]
+__all__ = ["RunTask", "RunRecord", "execute", "random_pair", "arena_details", "STATUSES", "DETAILS_KEY"]
 
 log = logging.getLogger(__name__)
 
@@ -152,6 +152,38 @@ class RunRecord:
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()}
 
 
+DETAILS_KEY = "arena"
+"""Where a record's ``details`` keep :func:`arena_details`."""
+
+
+def arena_details(result: Any) -> dict[str, Any]:
+    """What the OMPL log needs from a plan result beyond the record's fields, JSON-ready, as
+    ``{DETAILS_KEY: {...}}`` to merge into a record's ``details``.
+
+    Parameters
+    ----------
+    result : PlanResult
+        Its ``extras`` may hold ``solve_time_s``, ``setup_time_s`` (s), ``memory_mb`` (MB) and
+        ``progress`` (``(time_s, iteration, best cost)`` each time the best solution improved).
+
+    Returns
+    -------
+    dict
+        ``{"arena": {"solve_time_s", "setup_time_s", "memory_mb", "progress"}}`` with what the
+        result has (missing values left out).
+    """
+    ex = getattr(result, "extras", None) or {}
+    out: dict[str, Any] = {}
+    for k in ("solve_time_s", "setup_time_s", "memory_mb"):
+        v = ex.get(k)
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+            out[k] = float(v)
+    prog = ex.get("progress")
+    if prog:
+        out["progress"] = [[float(t), int(it), float(c)] for t, it, c in prog]
+    return {DETAILS_KEY: out}
+
+
 def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
 
@@ -217,6 +249,7 @@ def _run_query(task: RunTask, t0: float) -> RunRecord:
     ok = r.ok
     details = {"start": list(start), "goal": list(goal),
                "path": np.round(np.asarray(r.path, dtype=float), 3).tolist() if ok else []}
+    details.update(arena_details(r))  # solve and set-up time, memory, progress: for the OMPL log
     return RunRecord(k, _QUERY_STATUS.get(r.status.value, "crashed"), r.status.value, ok, time_s=float(r.time_s),
                      expansions=int(r.expansions), length_m=float(r.length) if ok else math.nan,
                      cost=float(r.cost) if ok and math.isfinite(r.cost) else math.nan,
@@ -238,10 +271,13 @@ _MISSION_STATUS = {"goal": "ok", "no_path": "no_path", "stuck": "stuck", "time_l
 def _run_mission(task: RunTask, t0: float) -> RunRecord:
     from ..mission import MissionConfig, run_mission
 
+    from ..mission.learners import DEFAULT_LEARNER
+
     k = task.key
+    baseline, _, learner = k.baseline.partition(":")  # learning:<learner>
     rep = run_mission(MissionConfig(task.scenario, planner=k.planner, planner_options=_options(k),
-                                    simulator=k.simulator, baseline=k.baseline, seed=k.seed,
-                                    time_limit_s=task.sim_time_limit_s))
+                                    simulator=k.simulator, baseline=baseline, seed=k.seed,
+                                    time_limit_s=task.sim_time_limit_s, learner=learner or DEFAULT_LEARNER))
     traj = rep.trajectory[:, 1:3]
     if len(traj) > 400:
         traj = traj[np.unique(np.linspace(0, len(traj) - 1, 400).round().astype(int))]

@@ -2,24 +2,48 @@
 
 - :mod:`vegplan.mission.loop`: the loop itself, :func:`iter_mission` / :func:`run_mission`, its
   :class:`MissionConfig`, events and :class:`MissionReport`;
+- :mod:`vegplan.mission.learners`: what the robot believes, plans on and how it fuses what it
+  felt (``explore``, vegplan's, and ``paper``, the seed's), plugins through a hook;
 - :mod:`vegplan.mission.simulator`: the simulator protocol (Gymnasium-like ``reset`` / ``step``)
   and its values (:class:`Command`, :class:`Proprioception`, :class:`SimWorld`); the simulators
   themselves are plugins, vegplan's own in :mod:`vegplan.sim`;
 - :mod:`vegplan.mission.follow`: the pure-pursuit path follower;
 - :mod:`vegplan.mission.proprioception`: the slowdown meter (commanded minus achieved speed);
-- :mod:`vegplan.mission.baselines`: what a baseline believes and whether it learns.
+- :mod:`vegplan.mission.baselines`: what a baseline believes and whether it learns;
+- :mod:`vegplan.mission.testing`: the contract every learner is held to.
 
 Layering: this package sits above the registry and the planners (it makes them by name) and
-below the bench, the bridges and the command line (which run and record missions).
+below the bench, the bridges and the command line (which run and record missions). The names
+below load their module on first use, so that plugin discovery (which imports
+:mod:`vegplan.mission.learners`) does not load the loop.
 """
 
 from __future__ import annotations
 
-from .baselines import BASELINES, Baseline, UnknownBaselineError, get_baseline
-from .loop import (Ended, Event, Measured, MissionConfig, MissionEnd, MissionReport, Planned, Progress, iter_mission,
-                   run_mission)
-from .simulator import Command, Proprioception, SimWorld, Simulator
+import importlib
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["MissionConfig", "MissionEnd", "Planned", "Measured", "Progress", "Ended", "Event", "MissionReport",
-           "iter_mission", "run_mission", "Command", "Proprioception", "SimWorld", "Simulator",
-           "Baseline", "BASELINES", "get_baseline", "UnknownBaselineError"]
+if TYPE_CHECKING:
+    from .baselines import BASELINES, Baseline, UnknownBaselineError, get_baseline
+    from .learners import BoundEvidence, Learner, PointEvidence
+    from .loop import (Bounded, Ended, Event, Measured, MissionConfig, MissionEnd, MissionReport, Planned, Progress,
+                       iter_mission, run_mission)
+    from .simulator import Command, Proprioception, SimWorld, Simulator
+
+_WHERE = {
+    **dict.fromkeys(("Bounded", "Ended", "Event", "Measured", "MissionConfig", "MissionEnd", "MissionReport",
+                     "Planned", "Progress", "iter_mission", "run_mission"), "loop"),
+    **dict.fromkeys(("BASELINES", "Baseline", "UnknownBaselineError", "get_baseline"), "baselines"),
+    **dict.fromkeys(("BoundEvidence", "Learner", "PointEvidence"), "learners"),
+    **dict.fromkeys(("Command", "Proprioception", "SimWorld", "Simulator"), "simulator"),
+}
+
+__all__ = ["BASELINES", "Baseline", "Bounded", "BoundEvidence", "Command", "Ended", "Event", "Learner", "Measured",
+           "MissionConfig", "MissionEnd", "MissionReport", "Planned", "PointEvidence", "Progress", "Proprioception",
+           "SimWorld", "Simulator", "UnknownBaselineError", "get_baseline", "iter_mission", "run_mission"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

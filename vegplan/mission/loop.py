@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections import deque
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,13 +44,15 @@ from ..costmap import ScenarioCostmap, costmap_for
 from ..costs import LETHAL, GridCostField
 from .follow import PurePursuit
 from ..planner import warm_up
-from .proprioception import Measurement, SlowdownMeter
-from ..registry import checked_plan_result, make_planner, make_simulator
+from .learners import DEFAULT_LEARNER, BoundEvidence, PointEvidence
+from .proprioception import Bound, Measurement, PerfectMeter, SlowdownMeter
+from ..registry import checked_plan_result, make_learner, make_planner, make_simulator
 from ..scenario import Scenario, load_scenario
 from .simulator import Command, Proprioception, SimWorld
 from ..types import PlanResult, PlanStatus, Pose
 
-__all__ = ["MissionConfig", "MissionEnd", "Planned", "Measured", "Progress", "Ended", "MissionReport",
+__all__ = ["MissionConfig", "MissionEnd", "Planned", "Measured", "Bounded", "Progress", "Ended", "MissionReport",
+           "METERS",
            "iter_mission", "run_mission"]
 
 
@@ -100,7 +103,17 @@ class MissionConfig:
     progress_every_s : float
         Simulated seconds between :class:`Progress` events.
     meter_options : mapping
-        Keyword options of the :class:`~vegplan.mission.proprioception.SlowdownMeter`.
+        Keyword options of the :class:`~vegplan.mission.proprioception.SlowdownMeter`; they
+        override the ones the learner asks for (its ``meter_options``).
+    learner : str
+        A registered learner (``vegplan plugins``): ``explore`` (vegplan's) or ``paper`` (the
+        seed paper's loop); used when the baseline learns.
+    learner_options : mapping
+        Keyword options of the learner.
+    meter : str
+        ``proprioception`` (the slowdown meter) or ``perfect`` (a benchmark's upper bound: the
+        true slowdown of every obstacle at first touch, see
+        :class:`~vegplan.mission.proprioception.PerfectMeter`).
     """
 
     scenario: str | Scenario = "field"
@@ -118,6 +131,9 @@ class MissionConfig:
     stuck_after_s: float = 20.0
     progress_every_s: float = 1.0
     meter_options: Mapping[str, Any] = field(default_factory=dict)
+    learner: str = DEFAULT_LEARNER
+    learner_options: Mapping[str, Any] = field(default_factory=dict)
+    meter: str = "proprioception"
 
     def __post_init__(self) -> None:
         for name in ("speed_mps", "control_dt_s", "goal_tolerance_m", "time_limit_s", "stuck_after_s",
@@ -127,10 +143,12 @@ class MissionConfig:
                 raise ValueError(f"mission {name} must be a positive finite number, got {v!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**63:
             raise ValueError(f"mission seed must be an integer in [0, 2**63), got {self.seed!r}")
-        for name in ("planner", "simulator", "baseline"):
+        for name in ("planner", "simulator", "baseline", "learner"):
             if not isinstance(getattr(self, name), str):
                 raise ValueError(f"mission {name} must be a name, got {getattr(self, name)!r}")
-        for name in ("planner_options", "simulator_options", "meter_options"):
+        if self.meter not in METERS:
+            raise ValueError(f"mission meter must be one of {', '.join(METERS)}, got {self.meter!r}")
+        for name in ("planner_options", "simulator_options", "meter_options", "learner_options"):
             opts = getattr(self, name)
             if not isinstance(opts, Mapping) or not all(isinstance(k, str) for k in opts):
                 raise ValueError(f"mission {name} must be a mapping of option names to values, got {opts!r}")
@@ -145,7 +163,8 @@ class MissionConfig:
 
 @dataclass(frozen=True)
 class Planned:
-    """The planner (re)planned. ``reason``: ``start`` or ``measurement``. ``path`` is what the
+    """The planner (re)planned. ``reason``: ``start``, ``measurement``, ``bound`` or ``backed off``
+    (the robot was held by an obstacle planned lethal and reversed a second). ``path`` is what the
     robot follows (from its pose to the exact goal); ``field`` is the live costmap the plan was
     made on (read it while handling the event: the loop changes it later)."""
 
@@ -168,6 +187,18 @@ class Measured:
     true_slowdown: float
     belief_before: Belief
     belief_after: Belief
+    changed_cells: int
+
+
+@dataclass(frozen=True)
+class Bounded:
+    """The robot felt several unmeasured obstacles at once: each costs at most ``bound.cost``
+    (the learner, if it uses bounds, capped them and updated their types)."""
+
+    t_s: float
+    pose: Pose
+    bound: Bound
+    types: tuple[str, ...]
     changed_cells: int
 
 
@@ -215,6 +246,13 @@ class MissionReport:
         Every planned path (``(K, 2)``, m).
     wall_s : float
         Wall time of the whole mission (s), set-up included.
+    learner : str
+        The learner (empty for a baseline that does not learn).
+    bounds : tuple of dict
+        Every bound felt: obstacles, types, bound slowdown and std, samples, time, changed cells.
+    plan_repaired : tuple
+        Per plan, whether an incremental planner repaired its search (True) or searched afresh
+        (False); None for a planner that does not say.
     """
 
     scenario: str
@@ -236,6 +274,9 @@ class MissionReport:
     trajectory: np.ndarray
     plans: tuple[np.ndarray, ...]
     wall_s: float = 0.0
+    learner: str = ""
+    bounds: tuple[dict[str, Any], ...] = ()
+    plan_repaired: tuple[bool | None, ...] = ()
 
     @property
     def planning_s(self) -> float:
@@ -256,7 +297,8 @@ class MissionReport:
         """A JSON-ready summary (the trajectory and plans only on request)."""
         out: dict[str, Any] = {
             "scenario": self.scenario, "planner": self.planner, "simulator": self.simulator,
-            "baseline": self.baseline, "seed": self.seed, "reached": self.reached, "end": self.end.value,
+            "baseline": self.baseline, "learner": self.learner, "seed": self.seed, "reached": self.reached,
+            "end": self.end.value,
             "time_driven_s": self.time_driven_s, "distance_m": self.distance_m, "replans": self.replans,
             "planning": {
                 "times_s": list(self.plan_times_s), "expansions": list(self.plan_expansions),
@@ -264,6 +306,7 @@ class MissionReport:
                 "replan_max_s": self.replan_max_s,
             },
             "measurements": list(self.measurements),
+            "bounds": list(self.bounds),
             "beliefs": {k: {"mean": b.mean, "std": b.std, "observations": b.observations}
                         for k, b in self.beliefs.items()},
             "true_costs": dict(self.true_costs),
@@ -284,7 +327,15 @@ class Ended:
     costmap: ScenarioCostmap | None = None
 
 
-Event = Planned | Measured | Progress | Ended
+Event = Planned | Measured | Bounded | Progress | Ended
+
+_STALL_S = 1.5  # s commanded forward at a fifth of the speed or less, touching a lethal obstacle: held
+_BACK_OFF_S = 1.0  # s of reversing
+_BACK_OFF_MPS = 0.3
+_MAX_BACK_OFFS = 5
+
+METERS = ("proprioception", "perfect")
+"""The meters a mission can use (:attr:`MissionConfig.meter`)."""
 
 
 # -- the loop ----------------------------------------------------------------------------------
@@ -356,10 +407,15 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
     rng_truth, rng_draw, rng_redraw, sim_seed = _streams(config.seed)
     world = SimWorld.draw(scenario, rng_truth)
     types = scenario.obstacle_types()
-    state = InstanceCosts.draw(beliefs, types, rng_draw)
-    costs = baseline.initial(state, world)
-    if baseline.learns:
-        state = InstanceCosts(state.beliefs, state.types, costs, state.observed)
+    learner = make_learner(config.learner, **dict(config.learner_options)) if baseline.learns else None
+    if learner is not None:
+        lstate = learner.start(beliefs, types, rng_draw)
+        costs = np.asarray(learner.planned_costs(lstate), dtype=float)
+        current = learner.beliefs(lstate)
+    else:  # a baseline: what it believes at the start, never updated
+        drawn = InstanceCosts.draw(beliefs, types, rng_draw)
+        costs = baseline.initial(drawn, world)
+        current = drawn.beliefs
     cm = costmap_for(scenario, costs)
     planner = make_planner(config.planner, **dict(config.planner_options))
     warm_up(planner)
@@ -368,15 +424,21 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
 
     sensor = ContactSensor([o.polygon for o in scenario.obstacles], broad_phase="fcl")
     # a blockage is blamed on what the robot believes costliest: the costmap's current instance costs
-    meter = SlowdownMeter(**{"blame": cm.obstacle_cost,
-                             "kind": types.__getitem__, **dict(config.meter_options)})
+    meter_opts = {**(dict(learner.meter_options) if learner is not None else {}), **dict(config.meter_options)}
+    meter: SlowdownMeter | PerfectMeter
+    if config.meter == "perfect":
+        meter = PerfectMeter(world.true_slowdowns, **meter_opts)
+    else:
+        meter = SlowdownMeter(**{"blame": cm.obstacle_cost, "kind": types.__getitem__, **meter_opts})
     follower = PurePursuit(speed_mps=config.speed_mps)
     goal = scenario.goal.xy
-    history = {t: [(0.0, b.mean, b.std)] for t, b in beliefs.items() if t in scenario.types}
+    history = {t: [(0.0, b.mean, b.std)] for t, b in current.items() if t in scenario.types}
     plan_times: list[float] = []
     plan_exp: list[int] = []
+    plan_repaired: list[bool | None] = []
     plans: list[np.ndarray] = []
     measurements: list[dict[str, Any]] = []
+    bounds: list[dict[str, Any]] = []
     traj: list[tuple[float, float, float, float, float, float]] = []
     distance = 0.0
     end: MissionEnd | None = None
@@ -385,6 +447,8 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
         res, path = _plan(planner, config.planner, cm, pose, goal)
         plan_times.append(res.time_s)
         plan_exp.append(int(res.expansions))
+        rep = res.extras.get("repaired") if isinstance(res.extras, Mapping) else None
+        plan_repaired.append(None if rep is None else bool(rep))
         if res.ok:
             plans.append(path)
             follower.set_path(path)
@@ -399,6 +463,8 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
             end = MissionEnd.NO_PATH
         next_progress = config.progress_every_s
         anchor = (obs.t_s, obs.pose.x, obs.pose.y)  # for the stuck test
+        stall: deque[tuple[float, float, float, float]] = deque()
+        backing, backed, prev_backing = 0.0, 0, 0.0
         while end is None:
             if math.hypot(obs.pose.x - goal[0], obs.pose.y - goal[1]) <= config.goal_tolerance_m:
                 end = MissionEnd.GOAL
@@ -406,7 +472,11 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
             if obs.t_s >= config.time_limit_s:
                 end = MissionEnd.TIME_LIMIT
                 break
-            cmd = follower.command(obs.pose) if not follower.done else Command(0.0, 0.0)
+            if backing > 0.0:  # backing off a solid it is held by, straight back
+                cmd = Command(-_BACK_OFF_MPS, 0.0)
+                backing -= config.control_dt_s
+            else:
+                cmd = follower.command(obs.pose) if not follower.done else Command(0.0, 0.0)
             prev = obs
             obs = sim.step(cmd, config.control_dt_s)
             distance += math.hypot(obs.pose.x - prev.pose.x, obs.pose.y - prev.pose.y)
@@ -416,25 +486,71 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
             elif obs.t_s - anchor[0] >= config.stuck_after_s:
                 end = MissionEnd.STUCK
                 break
-            m = meter.feed(obs, sensor.overlaps(obs.pose))
-            if m is not None:
+            overlaps = sensor.overlaps(obs.pose)
+            m = meter.feed(obs, overlaps)
+            # held by an obstacle planned lethal (the disk raster lets the box's corners graze
+            # it): back off for a second and replan from there, a few times at most
+            stall.append((obs.t_s, obs.pose.x, obs.pose.y, cmd.v_mps))
+            while stall and stall[0][0] < obs.t_s - _STALL_S - 1e-6:
+                stall.popleft()
+            if backing <= 0.0 and backed < _MAX_BACK_OFFS and m is None and obs.t_s - stall[0][0] >= _STALL_S - 1e-9 \
+                    and all(c >= 0.1 for *_, c in stall) \
+                    and math.hypot(obs.pose.x - stall[0][1], obs.pose.y - stall[0][2]) < 0.2 * _STALL_S * stall[0][3] \
+                    and any(cm.obstacle_cost(j) >= LETHAL for j, a in overlaps.items() if a > 0.0):
+                backing, backed = _BACK_OFF_S, backed + 1
+                stall.clear()
+            elif backing <= 0.0 < backed and prev_backing > 0.0:
+                ev = replan(obs.pose, obs.t_s, "backed off")
+                yield ev
+                if not ev.result.ok:
+                    end = MissionEnd.NO_PATH
+                    break
+            prev_backing = backing
+            if isinstance(m, Bound):
+                btypes = tuple(types[j] for j in m.obstacles)
+                changed_cells = 0
+                if learner is not None:
+                    lstate, changed, _ = learner.observe(lstate, BoundEvidence(m.obstacles, m.cost, m.cost_std),
+                                                         rng_redraw)
+                    if len(changed):
+                        changed_cells = len(cm.update(learner.planned_costs(lstate), changed))
+                        current = learner.beliefs(lstate)
+                        for tname in sorted(set(btypes)):
+                            history[tname].append((obs.t_s, current[tname].mean, current[tname].std))
+                bounds.append({"obstacles": list(m.obstacles), "types": list(btypes), "t_s": obs.t_s,
+                               "bound_slowdown": m.slowdown, "std": m.std, "samples": m.samples,
+                               "true_slowdowns": [float(world.true_slowdowns[j]) for j in m.obstacles],
+                               "changed_cells": changed_cells})
+                yield Bounded(obs.t_s, obs.pose, m, btypes, changed_cells)
+                if changed_cells:
+                    ev = replan(obs.pose, obs.t_s, "bound")
+                    yield ev
+                    if not ev.result.ok:
+                        end = MissionEnd.NO_PATH
+                        break
+            elif m is not None:
                 tname = types[m.obstacle]
                 truth = float(world.true_slowdowns[m.obstacle])
-                before = state.beliefs[tname]  # a baseline that does not learn keeps its beliefs
+                before = current[tname]  # a baseline that does not learn keeps its beliefs
                 changed_cells = 0
-                if baseline.learns:
-                    state, changed = state.observe(m.obstacle, m.cost, rng_redraw, obs_std=max(m.cost_std, 1e-3))
-                    changed_cells = len(cm.update(state, changed))
-                    history[tname].append((obs.t_s, state.beliefs[tname].mean, state.beliefs[tname].std))
-                after = state.beliefs[tname]
-                measurements.append({
+                info: Mapping[str, Any] = {}
+                if learner is not None:
+                    lstate, changed, info = learner.observe(
+                        lstate, PointEvidence(m.obstacle, m.cost, m.cost_std, m.blocked), rng_redraw)
+                    current = learner.beliefs(lstate)
+                    changed_cells = len(cm.update(learner.planned_costs(lstate), changed))
+                    history[tname].append((obs.t_s, current[tname].mean, current[tname].std))
+                after = current[tname]
+                record = {
                     "obstacle": m.obstacle, "id": scenario.obstacles[m.obstacle].id, "type": tname,
                     "t_s": obs.t_s, "true_slowdown": truth,
                     "measured_slowdown": m.slowdown, "std": m.std, "samples": m.samples, "blocked": m.blocked,
                     "belief_before": {"mean": before.mean, "std": before.std},
                     "belief_after": {"mean": after.mean, "std": after.std},
                     "changed_cells": changed_cells,
-                })
+                }
+                record.update(info)  # e.g. whether the learner gated it as an outlier
+                measurements.append(record)
                 yield Measured(obs.t_s, obs.pose, m, tname, truth, before, after, changed_cells)
                 if changed_cells:
                     ev = replan(obs.pose, obs.t_s, "measurement")
@@ -451,11 +567,12 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
         scenario=scenario.name, planner=config.planner, simulator=config.simulator, baseline=config.baseline,
         seed=int(config.seed), reached=end is MissionEnd.GOAL, end=end, time_driven_s=float(obs.t_s),
         distance_m=distance, replans=max(0, len(plan_times) - 1), plan_times_s=tuple(plan_times),
-        plan_expansions=tuple(plan_exp), measurements=tuple(measurements), beliefs=state.beliefs,
+        plan_expansions=tuple(plan_exp), measurements=tuple(measurements), beliefs=current,
         belief_history=history,
         true_costs={n: LETHAL * t.true_slowdown_mean for n, t in scenario.types.items()},
         trajectory=np.array(traj, dtype=float).reshape(-1, 6), plans=tuple(plans),
-        wall_s=time.perf_counter() - wall0)
+        wall_s=time.perf_counter() - wall0, learner=config.learner if learner is not None else "",
+        bounds=tuple(bounds), plan_repaired=tuple(plan_repaired))
     yield Ended(report, cm)
 
 

@@ -40,6 +40,12 @@ Semantics
   (``blame``; without it, the one entered last in the contact; ties: the larger overlap): a robot
   driving through grass into a trunk is stopped by the trunk, not by the grass. Held by an obstacle
   already measured solid, it learns nothing new.
+- **Bounds** (``bounds=True``). A settled, steady sample that no single obstacle explains (unmeasured
+  obstacles of different types overlapped at once) still says that every overlapped obstacle
+  costs at most the sample: the worst of them set the speed. Such samples are gathered per set of
+  overlapped unmeasured obstacles, and after ``window_s`` seconds of them (at least
+  ``min_samples``) the meter emits a :class:`Bound` for the set (once per set and contact).
+  Without ``bounds`` they are dropped, as the seed paper's loop does.
 - **Once.** An obstacle is measured once; after any emission the contact restarts (with a new
   settling period) if unmeasured obstacles are still overlapped. At most one measurement per feed.
 """
@@ -55,7 +61,7 @@ import numpy as np
 
 from .simulator import Proprioception, wrap_angle
 
-__all__ = ["Measurement", "SlowdownMeter", "LETHAL_COST"]
+__all__ = ["Measurement", "Bound", "SlowdownMeter", "PerfectMeter", "LETHAL_COST"]
 
 LETHAL_COST = 254.0
 """Costmap units of slowdown 1 (Nav2's lethal)."""
@@ -100,6 +106,40 @@ class Measurement:
         return LETHAL_COST * self.std
 
 
+@dataclass(frozen=True, slots=True)
+class Bound:
+    """Several unmeasured obstacles overlapped while the robot moved steadily: each costs at most
+    what was felt (the worst of them set the speed).
+
+    Attributes
+    ----------
+    obstacles : tuple of int
+        The overlapped unmeasured obstacles (indices, sorted).
+    slowdown, std : float
+        Mean and spread of the samples (slowdown units; std at least the meter's ``min_std``).
+    samples : int
+    t0_s, t1_s : float
+        Simulated time (s) of the first and last sample.
+    """
+
+    obstacles: tuple[int, ...]
+    slowdown: float
+    std: float
+    samples: int
+    t0_s: float
+    t1_s: float
+
+    @property
+    def cost(self) -> float:
+        """The bound, costmap units (``254 * slowdown``)."""
+        return LETHAL_COST * self.slowdown
+
+    @property
+    def cost_std(self) -> float:
+        """Its standard deviation, costmap units."""
+        return LETHAL_COST * self.std
+
+
 class SlowdownMeter:
     """Turns proprioception during contacts into slowdown measurements (see the module's semantics).
 
@@ -139,13 +179,21 @@ class SlowdownMeter:
         the current instance costs). When the robot is blocked, the unmeasured overlapped obstacle
         believed most costly is measured as solid (the trunk, not the grass around it); without
         ``blame``, the one entered last.
+    bounds : bool
+        Emit :class:`Bound` s from samples no single obstacle explains (default False: dropped).
+    same_type : str
+        ``most`` (default, the seed loop's meter): a sample of several overlapped unmeasured
+        instances of one type goes to the one overlapped most; ``fallback``: only while the
+        contact has had no sample of an instance alone (the worst of several reads high for the
+        one overlapped most: +0.0145 slowdown on generated fields).
     """
 
     def __init__(self, settle_s: float = 0.5, window_s: float = 1.0, blocked_after_s: float = 1.0,
                  min_progress_m: float = 0.05, min_std: float = 0.02, min_command_mps: float = 0.1,
                  steady_s: float = 0.5, steady_tol: float = 0.05, max_turn_radps: float = 0.1,
                  min_samples: int = 3, attribution_margin: float = 0.05,
-                 blame: Callable[[int], float] | None = None, kind: Callable[[int], Hashable] | None = None) -> None:
+                 blame: Callable[[int], float] | None = None, kind: Callable[[int], Hashable] | None = None,
+                 bounds: bool = False, same_type: str = "most") -> None:
         for n, v in (("settle_s", settle_s), ("steady_s", steady_s), ("min_std", min_std),
                      ("steady_tol", steady_tol)):
             if not (math.isfinite(v) and v >= 0):
@@ -172,6 +220,10 @@ class SlowdownMeter:
         self.attribution_margin = float(attribution_margin)
         self.blame = blame
         self.kind = kind
+        self.bounds = bool(bounds)
+        if same_type not in ("most", "fallback"):
+            raise ValueError(f"same_type must be 'most' or 'fallback', got {same_type!r}")
+        self.same_type = same_type
         self._measured: set[int] = set()
         self._known: dict[int, float] = {}  # measured slowdown of each measured obstacle
         self._prev: Proprioception | None = None
@@ -196,6 +248,10 @@ class SlowdownMeter:
         self._owned: dict[int, list[tuple[float, float]]] = {}  # per obstacle, its samples (slowdown, t_s)
         self._owned_s: dict[int, float] = {}  # seconds of attributable samples per obstacle
         self._track: deque[tuple[float, float, float]] = deque()
+        self._bound: dict[frozenset[int], list[tuple[float, float]]] = {}  # per overlapped set, its samples
+        self._bound_s: dict[frozenset[int], float] = {}
+        self._bound_done: set[frozenset[int]] = set()
+        self._lone_seen = False  # a sample of one unmeasured instance alone in this contact
 
     def _update_steadiness(self, obs: Proprioception) -> float:
         prev = self._prev
@@ -211,13 +267,14 @@ class SlowdownMeter:
             self._steady_since = math.inf if c < self.min_command_mps else obs.t_s
         return dt
 
-    def feed(self, obs: Proprioception, overlaps: Mapping[int, float]) -> Measurement | None:
+    def feed(self, obs: Proprioception, overlaps: Mapping[int, float]) -> Measurement | Bound | None:
         """Take one control step's sensing and overlaps (obstacle index -> area, m^2).
 
         Returns
         -------
-        Measurement or None
-            A measurement when one is complete (see the module's semantics).
+        Measurement, Bound or None
+            A measurement when one is complete, a bound (with ``bounds``), else None (see the
+            module's semantics).
         """
         dt = self._update_steadiness(obs)
         self._prev = obs
@@ -268,6 +325,7 @@ class SlowdownMeter:
         if (obs.t_s - self._t_start >= self.settle_s - 1e-9 and obs.t_s - self._steady_since >= self.steady_s - 1e-9
                 and obs.commanded_mps >= self.min_command_mps):
             sample = min(max(1.0 - obs.achieved_mps / obs.commanded_mps, 0.0), 1.0)
+            self._lone_seen = self._lone_seen or len(cur) == 1
             owner = self._owner(touched, cur, sample)
             if owner is not None:  # a sample another obstacle may explain is dropped
                 self._owned.setdefault(owner, []).append((sample, obs.t_s))
@@ -277,15 +335,32 @@ class SlowdownMeter:
                     m = self._emit_leader(obs.t_s)
                     self._reset_contact()
                     return m
+            elif self.bounds and len(cur) > 1:
+                return self._bound_sample(frozenset(cur), sample, obs.t_s, dt)
         return None
+
+    def _bound_sample(self, key: frozenset[int], sample: float, t_s: float, dt: float) -> Bound | None:
+        if key in self._bound_done:
+            return None
+        self._bound.setdefault(key, []).append((sample, t_s))
+        self._bound_s[key] = self._bound_s.get(key, 0.0) + dt
+        own = self._bound[key]
+        if self._bound_s[key] < self.window_s - 1e-9 or len(own) < self.min_samples:
+            return None
+        self._bound_done.add(key)
+        s = np.asarray([v for v, _ in own])
+        std = float(s.std(ddof=1)) if len(s) > 1 else 0.0
+        return Bound(tuple(sorted(key)), float(s.mean()), max(std, self.min_std), len(s), own[0][1], own[-1][1])
 
     def _owner(self, touched: list[int], cur: dict[int, float], sample: float) -> int | None:
         """The obstacle this sample measures, or None when another may have set the speed."""
         if len(cur) == 1:
             (k,) = cur
-        elif self.kind is not None and len({self.kind(j) for j in cur}) == 1:
+        elif self.kind is not None and len({self.kind(j) for j in cur}) == 1 and \
+                (self.same_type == "most" or not self._lone_seen):
             # overlapping instances of one type: the worse of them still measures that type; the
-            # one overlapped most takes it
+            # one overlapped most takes it ("fallback": only while the contact had no sample of an
+            # instance alone, since the worst of them reads high for the one overlapped most)
             k = max(cur, key=lambda j: (cur[j], -j))
         else:
             return None  # unmeasured obstacles of different types at once: which one is worse?
@@ -313,3 +388,35 @@ class SlowdownMeter:
         self._measured.add(k)
         self._known[k] = float(s.mean())
         return Measurement(k, float(s.mean()), max(std, self.min_std), len(s), t[0], t[-1], blocked=False)
+
+
+class PerfectMeter:
+    """A benchmark's upper bound on sensing, not a sensor: at the first feed that overlaps
+    unmeasured obstacles it reports the true slowdown of the worst of them, exactly (std
+    ``min_std``), one per feed. Fed like :class:`SlowdownMeter`.
+
+    Parameters
+    ----------
+    true_slowdowns : sequence of float
+        Every obstacle's true slowdown (the hidden world's).
+    min_std : float
+        The std it reports (slowdown units).
+    """
+
+    def __init__(self, true_slowdowns: "np.ndarray | list[float]", min_std: float = 0.02, **_: object) -> None:
+        self._truth = np.asarray(true_slowdowns, dtype=float)
+        self.min_std = float(min_std)
+        self._measured: set[int] = set()
+
+    @property
+    def measured(self) -> frozenset[int]:
+        return frozenset(self._measured)
+
+    def feed(self, obs: Proprioception, overlaps: Mapping[int, float]) -> Measurement | None:
+        cur = [int(i) for i, a in overlaps.items() if a > 0.0 and int(i) not in self._measured]
+        if not cur:
+            return None
+        k = max(cur, key=lambda i: (self._truth[i], -i))
+        self._measured.add(k)
+        s = float(self._truth[k])
+        return Measurement(k, s, self.min_std, 1, obs.t_s, obs.t_s, blocked=s >= 1.0)

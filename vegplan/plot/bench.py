@@ -28,7 +28,7 @@ from ..bench.report import regrets
 from ..bench.run import RunRecord
 from ..scenario import Scenario
 
-__all__ = ["plot_boxes", "plot_paths", "plot_regret", "plot_beliefs", "plot_sweep"]
+__all__ = ["plot_boxes", "plot_paths", "plot_regret", "plot_beliefs", "plot_sweep", "plot_campaign"]
 
 log = logging.getLogger(__name__)
 
@@ -150,7 +150,7 @@ def plot_beliefs(path: str | os.PathLike[str], records: Iterable[RunRecord], sce
     learning missions of ``scenario`` (default: the first), one panel per type, coloured by
     planner, against the type's true mean cost (dashed)."""
     plt = _plt()
-    recs = [r for r in records if r.key.mode == "mission" and r.key.baseline == "learning"
+    recs = [r for r in records if r.key.mode == "mission" and r.key.baseline.partition(":")[0] == "learning"
             and r.details.get("belief_history")]
     if scenario is None and recs:
         scenario = recs[0].key.scenario
@@ -223,8 +223,39 @@ def plot_sweep(folder: str | os.PathLike[str], records: Iterable[RunRecord],
             plot_regret(p, rs)
             out.append(p)
             for name in scenarios:
-                if any(r.key.scenario == name and r.key.baseline == "learning" for r in rs):
+                if any(r.key.scenario == name and r.key.baseline.partition(":")[0] == "learning" for r in rs):
                     p = folder / f"beliefs-{name}.png"
                     plot_beliefs(p, rs, name)
                     out.append(p)
     return out
+
+
+def plot_campaign(path: str | os.PathLike[str], rows: Sequence[Mapping[str, Any]], title: str | None = None) -> None:
+    """Regret (time driven / the oracle's) against mission number, per learner: the median over
+    the campaigns as a line, the range as a band (``vegplan bench --mode campaign``)."""
+    import math
+
+    plt = _plt()
+    learners = list(dict.fromkeys(r["learner"] for r in rows))
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+    for learner in learners:
+        ks = sorted({r["mission"] for r in rows if r["learner"] == learner})
+        med, lo, hi = [], [], []
+        for k in ks:
+            reg = [r["regret"] for r in rows if r["learner"] == learner and r["mission"] == k
+                   and not math.isnan(r["regret"]) and math.isfinite(r["regret"])]
+            reg = reg or [math.nan]
+            med.append(sorted(reg)[len(reg) // 2] if len(reg) % 2 else sum(sorted(reg)[len(reg) // 2 - 1:
+                                                                                        len(reg) // 2 + 1]) / 2)
+            lo.append(min(reg))
+            hi.append(max(reg))
+        line, = ax.plot(ks, med, marker="o", label=learner)
+        ax.fill_between(ks, lo, hi, alpha=0.15, color=line.get_color())
+    ax.axhline(1.0, color="0.5", lw=0.8, ls="--")
+    ax.set_xlabel("mission of the campaign")
+    ax.set_ylabel("regret (time driven / oracle's)")
+    ax.set_xticks(sorted({r["mission"] for r in rows}))
+    ax.set_title(title or "campaign regret per learner (median, range)")
+    ax.legend()
+    fig.tight_layout()
+    _save(fig, path)

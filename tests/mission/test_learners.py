@@ -1,0 +1,200 @@
+"""Learners: the seed paper's loop unchanged, vegplan's ``explore`` learner's updates against hand
+computations and numerical integration, and the learner registry."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vegplan.beliefs import Belief, BeliefDB
+from vegplan.conjugate import NIG, probit_moments
+from vegplan.mission.learners import BoundEvidence, ExploreLearner, PaperLearner, PointEvidence
+from vegplan.mission.loop import MissionConfig, run_mission
+from vegplan.registry import get_registry, make_learner
+
+REFERENCE = json.loads((Path(__file__).parents[1] / "data" / "paper_reference.json").read_text())
+
+
+@pytest.mark.parametrize("case", REFERENCE, ids=lambda c: f"{c['scenario']}-{c['seed']}")
+def test_paper_learner_reproduces_the_loop_before_learners(case):
+    """Recorded from the loop before learners were a part (commit 9d28026): same seed, same mission."""
+    r = run_mission(MissionConfig(case["scenario"], simulator="kinematic", seed=case["seed"], learner="paper"))
+    assert r.learner == "paper" and r.bounds == ()
+    assert r.time_driven_s == pytest.approx(case["time_driven_s"], abs=1e-9)
+    assert r.distance_m == pytest.approx(case["distance_m"], abs=1e-9)
+    assert (r.end.value, r.replans) == (case["end"], case["replans"])
+    keys = ("obstacle", "t_s", "measured_slowdown", "std", "samples", "blocked", "changed_cells")
+    assert len(r.measurements) == len(case["measurements"])
+    for m, want in zip(r.measurements, case["measurements"]):
+        assert [m[k] for k in keys] == pytest.approx([want[k] for k in keys], abs=1e-9)
+        assert [m["belief_after"]["mean"], m["belief_after"]["std"]] == pytest.approx(
+            [want["belief_after"]["mean"], want["belief_after"]["std"]], abs=1e-9)
+    assert sorted(r.beliefs) == sorted(case["beliefs"])
+    for k, b in r.beliefs.items():
+        assert [b.mean, b.std, b.observations] == pytest.approx(case["beliefs"][k], abs=1e-9)
+    assert hashlib.sha256(np.round(r.trajectory, 6).tobytes()).hexdigest() == case["trajectory_sha256"]
+
+
+# -- the conjugate update and the bound, by hand and by integration --------------------------
+
+def test_nig_update_by_hand():
+    b = NIG(mu=100.0, kappa=2.0, alpha=3.0, beta=400.0)
+    u = b.updated(130.0)
+    assert (u.mu, u.kappa, u.alpha) == (110.0, 3.0, 3.5)
+    assert u.beta == pytest.approx(400.0 + 2.0 * 30.0 ** 2 / (2 * 3.0))  # 700
+    assert u.spread == pytest.approx(math.sqrt(700.0 / 2.5))
+    assert u.mean_std == pytest.approx(math.sqrt(700.0 / 2.5 / 3.0))
+    assert u.predictive_std == pytest.approx(math.sqrt(700.0 / 2.5 * (1 + 1 / 3.0)))
+    # a fractional update (a gated outlier) is the same formula at weight w
+    w = b.updated(130.0, 0.25)
+    assert w.mu == pytest.approx((2 * 100 + 0.25 * 130) / 2.25)
+    assert w.beta == pytest.approx(400.0 + 0.25 * 2.0 * 900.0 / (2 * 2.25))
+
+
+def test_the_batch_posterior_is_the_sequence_of_updates_and_conflict_zero_leaves_the_prior_out_of_the_spread():
+    prior = NIG.from_gaussian(230.0, 15.0)
+    ys, ws = [30.0, 41.0, 25.0], [0.2, 1.0, 1.0]
+    seq = prior
+    for y, w in zip(ys, ws):
+        seq = seq.updated(y, w)
+    batch = prior.posterior(ys, ws, conflict=1.0)
+    assert batch.mu == pytest.approx(seq.mu) and batch.kappa == pytest.approx(seq.kappa)
+    assert batch.alpha == pytest.approx(seq.alpha) and batch.beta == pytest.approx(seq.beta)
+    ind = prior.posterior(ys, ws, conflict=0.0)
+    ybar = (0.2 * 30 + 41 + 25) / 2.2
+    scatter = 0.2 * (30 - ybar) ** 2 + (41 - ybar) ** 2 + (25 - ybar) ** 2
+    assert ind.beta == pytest.approx(225.0 + scatter / 2) and ind.mu == pytest.approx(batch.mu)
+
+
+def test_nig_keeps_the_spread_between_instances_where_the_paper_collapses():
+    """Instances of one type scatter by 20; after 30 measurements the NIG's spread is near 20, the
+    paper's Gaussian sigma near the (small) measurement noise."""
+    rng = np.random.default_rng(5)
+    ys = rng.normal(80.0, 20.0, 30)
+    nig, paper = NIG.from_gaussian(60.0, 30.0), Belief(60.0, 30.0)
+    for y in ys:
+        nig, paper = nig.updated(y), paper.updated(y, 5.0)
+    assert 15.0 < nig.spread < 25.0 and abs(nig.mu - ys.mean()) < 2.0
+    assert paper.std < 1.0
+
+
+@pytest.mark.parametrize("mean, var, upper, noise", [(230.0, 225.0, 89.0, 250.0), (20.0, 100.0, 25.0, 30.0),
+                                                     (0.0, 1.0, 0.5, 0.2), (100.0, 400.0, 300.0, 10.0)])
+def test_bound_update_matches_numerical_integration(mean, var, upper, noise):
+    from math import erfc
+    x = np.linspace(mean - 12 * math.sqrt(var), mean + 12 * math.sqrt(var), 400001)
+    like = 0.5 * np.array([erfc(-(upper - v) / math.sqrt(2 * noise)) for v in x[::100]])
+    like = np.interp(x, x[::100], like)
+    post = np.exp(-0.5 * (x - mean) ** 2 / var) * like
+    z = np.trapezoid(post, x)
+    m = np.trapezoid(x * post, x) / z
+    v = np.trapezoid((x - m) ** 2 * post, x) / z
+    got_m, got_v = probit_moments(mean, var, upper, noise)
+    assert got_m == pytest.approx(m, rel=1e-4, abs=1e-4)
+    assert got_v == pytest.approx(v, rel=1e-3)
+
+
+# -- the explore learner's rules -------------------------------------------------------------
+
+PRIORS = BeliefDB({"grass": Belief(230.0, 15.0), "bush": Belief(140.0, 40.0), "tree": Belief(250.0, 6.0)})
+TYPES = ("grass", "grass", "grass", "bush", "tree", "tree")
+
+
+def test_explore_plans_unmeasured_instances_at_a_lower_bound_and_trees_lethal():
+    lrn = ExploreLearner(optimism=2.0, prior_weight=1.0)
+    s = lrn.start(PRIORS, TYPES, np.random.default_rng(0))
+    costs = lrn.planned_costs(s)
+    assert costs[:3] == pytest.approx([230.0 - 2 * 15.0] * 3)
+    assert costs[3] == pytest.approx(140.0 - 2 * 40.0)
+    assert list(costs[4:]) == [254.0, 254.0]  # 250 - 1.645 * 6 >= 240: believed solid, never tried
+
+
+def test_a_measurement_far_from_a_pessimistic_belief_is_gated_and_the_type_repainted():
+    lrn = ExploreLearner(prior_weight=1.0)
+    s = lrn.start(PRIORS, TYPES, np.random.default_rng(0))
+    s2, changed, info = lrn.observe(s, PointEvidence(0, 30.0, 5.0), np.random.default_rng(0))
+    z = abs(30.0 - 230.0) / NIG.from_gaussian(230.0, 15.0).predictive_std
+    assert info == {"z": pytest.approx(z), "gated": True}
+    w = (4.0 / z) ** 2
+    k = 1.0 + w  # by hand, conflict 0: the spread grows by the measurements' own scatter only (none)
+    assert s2.nig["grass"] == NIG((230.0 + w * 30.0) / k, k, 2.0 + w / 2, 225.0)
+    assert list(changed) == [0, 1, 2]  # the measured one and the type's others (its bound moved)
+    c = lrn.planned_costs(s2)
+    assert c[0] == 30.0 and c[1] == c[2] == pytest.approx(s2.nig["grass"].lower_bound(2.0))
+
+
+def test_a_small_move_repaints_only_the_measured_instance():
+    lrn = ExploreLearner(optimism=0.0, repaint_rel=0.02, prior_weight=1.0)
+    s = lrn.start(BeliefDB({"grass": Belief(30.0, 8.0)}), ("grass",) * 4, np.random.default_rng(0))
+    s, changed, _ = lrn.observe(s, PointEvidence(0, 31.0, 3.0), np.random.default_rng(0))
+    assert list(changed) == [0]  # the type's mean moved to 30.5: its time multiplier by 0.3 %
+    assert list(lrn.planned_costs(s)) == [31.0, 30.0, 30.0, 30.0]
+    s, changed, _ = lrn.observe(s, PointEvidence(1, 80.0, 3.0), np.random.default_rng(0))
+    assert list(changed) == [1, 2, 3]  # a big move repaints the type
+    assert lrn.planned_costs(s)[2] == pytest.approx(s.nig["grass"].mu)
+
+
+def test_a_solid_stays_lethal_and_a_bound_caps_the_overlapped():
+    lrn = ExploreLearner(prior_weight=1.0)
+    pri = BeliefDB({"grass": Belief(230.0, 15.0), "rock": Belief(200.0, 30.0)})
+    s = lrn.start(pri, ("grass", "grass", "rock", "rock"), np.random.default_rng(0))
+    s, changed, _ = lrn.observe(s, PointEvidence(2, 254.0, 5.0, blocked=True), np.random.default_rng(0))
+    assert list(lrn.planned_costs(s)[2:]) == [254.0, 254.0] and list(changed) == [2, 3]
+    s, changed, info = lrn.observe(s, BoundEvidence((0, 3), 40.0, 5.0), np.random.default_rng(0))
+    c = lrn.planned_costs(s)
+    assert c[0] <= 45.0 and c[3] == 254.0  # grass capped by what was felt; the rock was measured solid
+    assert info["bounded_types"] == ["grass"] and s.nig["grass"].mu < 230.0 and 0 in changed
+
+
+def test_explore_beliefs_round_trip_through_a_version_2_file(tmp_path):
+    lrn = ExploreLearner(prior_weight=1.0)
+    s = lrn.start(PRIORS, TYPES, np.random.default_rng(0))
+    s, _, _ = lrn.observe(s, PointEvidence(3, 80.0, 5.0), np.random.default_rng(0))
+    db = lrn.beliefs(s)
+    db.save(tmp_path / "b.json")
+    data = json.loads((tmp_path / "b.json").read_text())
+    assert data["version"] == 2 and set(data["types"]["bush"]) == {"mean", "std", "observations", "kappa", "alpha",
+                                                                    "beta"}
+    back = BeliefDB.load(tmp_path / "b.json")
+    assert back == db and back["bush"].nig == s.nig["bush"]
+    s2 = lrn.start(back, TYPES, np.random.default_rng(0))  # a later mission starts from the NIG itself
+    assert s2.nig["bush"] == s.nig["bush"]
+
+
+def test_an_old_belief_file_loads_and_an_unknown_version_is_refused(tmp_path):
+    from vegplan.errors import BeliefFileError
+
+    p = tmp_path / "old.json"
+    p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 1,
+                             "types": {"grass": {"mean": 20.0, "std": 15.0, "observations": 3}}}))
+    db = BeliefDB.load(p)
+    assert db["grass"] == Belief(20.0, 15.0, 3) and db["grass"].nig is None
+    p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 3, "types": {}}))
+    with pytest.raises(BeliefFileError, match=r"old.json: field 'version' must be one of \[1, 2\].*got 3"):
+        BeliefDB.load(p)
+    p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 1,
+                             "types": {"grass": {"mean": 20.0, "std": 15.0, "kappa": 1.0}}}))
+    with pytest.raises(BeliefFileError, match="unknown keys"):
+        BeliefDB.load(p)  # NIG keys are version 2's
+    p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 2,
+                             "types": {"grass": {"mean": 20.0, "std": 15.0, "kappa": 1.0, "alpha": 0.5, "beta": 1}}}))
+    with pytest.raises(BeliefFileError, match="alpha > 1"):
+        BeliefDB.load(p)
+
+
+def test_learners_are_registered_and_an_unknown_one_is_a_clear_error():
+    from vegplan.errors import UnknownPlannerError
+
+    reg = get_registry()
+    assert {"explore", "paper"} <= set(reg.learner_names())
+    assert reg.learner("paper").distribution == "vegplan"
+    assert isinstance(make_learner("paper"), PaperLearner)
+    with pytest.raises(UnknownPlannerError, match="no learner named 'papr'.*Did you mean 'paper'"):
+        make_learner("papr")
+    with pytest.raises(Exception, match="optimism"):
+        make_learner("explore", optimism=-1)

@@ -1,0 +1,363 @@
+"""Learners: what the robot believes, what it plans on, and how it fuses what it felt.
+
+A learner is a small set of pure functions over an immutable state, so that a mission, a bench
+worker and a test can all drive it and the state pickles (DESIGN "A shape for learners"):
+
+- ``start(beliefs, types, rng) -> state``: the beliefs to start from (the scenario's priors, or a
+  belief file's) and the type of every obstacle instance;
+- ``planned_costs(state) -> ndarray``: the cost (costmap units) of each obstacle to plan on;
+- ``observe(state, evidence, rng) -> (state, changed, info)``: the evidence is a
+  :class:`PointEvidence` (one instance measured) or a :class:`BoundEvidence` (several
+  overlapped at once, each costing at most what was felt); ``changed`` lists the obstacles whose
+  planned cost moved, ``info`` what the learner wants reported (for example that a measurement
+  was gated as an outlier);
+- ``beliefs(state) -> BeliefDB``: what is written back to a belief file;
+- ``meter_options``: options of the slowdown meter this learner wants (its evidence).
+
+Built in (registered through the ``vegplan_learners`` hook like a third party's):
+
+- ``paper``: the seed paper's loop, unchanged: instance costs drawn from their type's Gaussian
+  belief, a measured instance fixed, the measurement fused by equations 1 to 3, the type's
+  untouched instances redrawn. Bounds are not used (its meter does not emit them).
+- ``explore`` (the default): vegplan's own. Each type's belief is a Normal-Inverse-Gamma
+  (:mod:`vegplan.conjugate`: the uncertainty of the type's mean apart from the spread between
+  its instances). An unmeasured instance is planned at a lower confidence bound of its type's
+  mean, ``mu - k * mean_std`` (``k`` = ``optimism``), which shrinks as the type is measured:
+  the robot tries what it believes costly but is unsure of, and stops trying once it knows.
+  Types measured solid, or believed solid with high confidence (``P(mean >= solid_cost) >=
+  0.95`` and never measured passable), stay lethal. Planned costs are stable (no resampling): a
+  measurement repaints the type's other instances only when it moves the type's time multiplier
+  by more than ``repaint_rel``, so a replan changes the costmap where the belief changed. Samples
+  taken while several unmeasured obstacles overlap are upper bounds (the worst sets the speed):
+  each instance is capped and each type's mean updated by moment matching. A measurement more
+  than ``gate_z`` predictive sigmas from its type's belief is fused with a reduced weight
+  ``(gate_z / z)^2`` (an inflated sigma) and reported.
+
+Third parties add learners as they add planners::
+
+    @hookimpl
+    def vegplan_learners():
+        return [LearnerSpec(name="my-learner", factory="my_package.learner:MyLearner", summary="...")]
+
+and check them with :func:`vegplan.mission.testing.check_learner`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+from ..beliefs import Belief, BeliefDB, InstanceCosts
+from ..conjugate import NIG
+from ..costs import FREE, LETHAL, time_multiplier
+from ..hookspecs import hookimpl
+from ..specs import LearnerSpec
+
+__all__ = ["PointEvidence", "BoundEvidence", "Evidence", "Learner", "PaperLearner", "ExploreLearner",
+           "ExploreState", "DEFAULT_LEARNER", "vegplan_learners"]
+
+DEFAULT_LEARNER = "explore"
+"""The learner a mission uses unless told otherwise."""
+
+
+@dataclass(frozen=True, slots=True)
+class PointEvidence:
+    """One obstacle instance measured: ``cost`` and ``cost_std`` in costmap units; ``blocked``
+    when the robot could not progress (cost 254, a solid)."""
+
+    obstacle: int
+    cost: float
+    cost_std: float
+    blocked: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class BoundEvidence:
+    """Several unmeasured obstacles overlapped at once: the worst of them set the speed, so each
+    costs at most ``cost`` (costmap units, known to ``cost_std``)."""
+
+    obstacles: tuple[int, ...]
+    cost: float
+    cost_std: float
+
+
+Evidence = PointEvidence | BoundEvidence
+
+
+@runtime_checkable
+class Learner(Protocol):
+    """The interface the mission loop knows (see the module notes)."""
+
+    name: str
+    meter_options: Mapping[str, Any]
+
+    def start(self, beliefs: BeliefDB, types: Sequence[str], rng: np.random.Generator) -> Any: ...
+
+    def planned_costs(self, state: Any) -> np.ndarray: ...
+
+    def observe(self, state: Any, evidence: Evidence, rng: np.random.Generator
+                ) -> tuple[Any, np.ndarray, Mapping[str, Any]]: ...
+
+    def beliefs(self, state: Any) -> BeliefDB: ...
+
+
+# -- the seed paper's loop ---------------------------------------------------------------------
+
+class PaperLearner:
+    """The seed paper's loop (section 3.2.2) over :class:`~vegplan.beliefs.InstanceCosts`."""
+
+    name = "paper"
+    meter_options: Mapping[str, Any] = {}
+
+    def start(self, beliefs: BeliefDB, types: Sequence[str], rng: np.random.Generator) -> InstanceCosts:
+        return InstanceCosts.draw(beliefs, types, rng)
+
+    def planned_costs(self, state: InstanceCosts) -> np.ndarray:
+        return np.array(state.costs)
+
+    def observe(self, state: InstanceCosts, evidence: Evidence, rng: np.random.Generator
+                ) -> tuple[InstanceCosts, np.ndarray, Mapping[str, Any]]:
+        if not isinstance(evidence, PointEvidence):
+            return state, np.empty(0, dtype=np.int64), {}  # the paper has no use for bounds
+        new, changed = state.observe(evidence.obstacle, evidence.cost, rng, obs_std=max(evidence.cost_std, 1e-3))
+        return new, changed, {}
+
+    def beliefs(self, state: InstanceCosts) -> BeliefDB:
+        return state.beliefs
+
+
+# -- vegplan's learner ---------------------------------------------------------------------------
+
+@dataclass(frozen=True, eq=False)
+class ExploreState:
+    """The state of an :class:`ExploreLearner` (immutable; arrays read-only).
+
+    Attributes
+    ----------
+    types : tuple of str
+        Each instance's type.
+    nig : dict of str to NIG
+        Each type's belief.
+    counts : dict of str to int
+        Measurements fused per type (bounds not counted).
+    measured : numpy.ndarray
+        Measured cost of each instance (costmap units), NaN while unmeasured.
+    cap : numpy.ndarray
+        Upper bound of each instance's cost learnt from overlapping samples (inf: none).
+    solid, passable : frozenset of str
+        Types measured blocked, and types measured passable at least once.
+    painted : dict of str to float
+        The cost planned for the type's unmeasured instances (costmap units).
+    costs : numpy.ndarray
+        Every instance's planned cost (costmap units).
+    others : dict of str to Belief
+        Beliefs of types the scenario does not have, kept as they came.
+    prior : dict of str to NIG
+        Each type's belief at the start (the posterior is recomputed from it).
+    points : dict of str to tuple of (float, float)
+        Each type's measurements fused so far: (cost, weight).
+    caps : dict of str to tuple of (float, float)
+        Each type's upper bounds fused so far: (bound, its std), costmap units.
+    """
+
+    types: tuple[str, ...]
+    nig: dict[str, NIG]
+    counts: dict[str, int]
+    measured: np.ndarray
+    cap: np.ndarray
+    solid: frozenset[str]
+    passable: frozenset[str]
+    painted: dict[str, float]
+    costs: np.ndarray
+    others: dict[str, Belief] = field(default_factory=dict)
+    prior: dict[str, NIG] = field(default_factory=dict)
+    points: dict[str, tuple[tuple[float, float], ...]] = field(default_factory=dict)
+    caps: dict[str, tuple[tuple[float, float], ...]] = field(default_factory=dict)
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+class ExploreLearner:
+    """vegplan's learner (see the module notes).
+
+    Parameters
+    ----------
+    optimism : float
+        ``k`` of the lower confidence bound ``mu - k * mean_std`` an unmeasured instance is
+        planned at (0: plan on the mean). Default chosen by ``benchmarks/bench_learning.py``.
+    prior_weight : float
+        What a Gaussian prior (a scenario's, or a belief file of version 1) is worth, in
+        measurements (default 0.25: a prior's mean is only as sure as a quarter of a
+        measurement, so a wrong one gives way after the first; chosen with ``optimism`` by
+        ``benchmarks/bench_learning.py``, see the README).
+    gate_z : float
+        A measurement farther than this many predictive sigmas from its type's belief is fused
+        with weight ``(gate_z / z)^2`` and reported as gated.
+    repaint_rel : float
+        A type's unmeasured instances are repainted only when its planned time multiplier moves
+        by more than this fraction.
+    solid_cost : float
+        A type never measured passable is believed solid, and planned lethal, when its mean is
+        at least this (costmap units) with probability 0.95.
+    bounds : bool
+        Use samples of several overlapped obstacles as upper bounds.
+    window_s : float
+        Seconds of samples before the meter reports a measurement (the first estimate).
+    conflict : float
+        How much of the distance between the prior's mean and the measurements' goes into the
+        spread between instances (:meth:`vegplan.conjugate.NIG.posterior`; 1: the conjugate
+        update; the default 0 learns the spread from the measurements' own scatter, so a wrong
+        prior does not leave the type looking widely varied, and optimistic, for many missions).
+    spread_weight : float
+        What the prior's std is worth as the spread between instances, in measurements
+        (``alpha - 1`` of the spread's inverse-gamma prior).
+    """
+
+    name = "explore"
+
+    def __init__(self, optimism: float = 2.0, prior_weight: float = 0.25, gate_z: float = 4.0,
+                 repaint_rel: float = 0.02, solid_cost: float = 240.0, bounds: bool = True,
+                 window_s: float = 0.5, conflict: float = 0.0, spread_weight: float = 1.0) -> None:
+        for n, v, lo in (("optimism", optimism, 0.0), ("prior_weight", prior_weight, 1e-6), ("gate_z", gate_z, 1e-6),
+                         ("repaint_rel", repaint_rel, 0.0), ("window_s", window_s, 1e-6), ("conflict", conflict, 0.0),
+                         ("spread_weight", spread_weight, 1e-6)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < lo:
+                raise ValueError(f"explore learner option {n} must be a finite number >= {lo:g}, got {v!r}")
+        if isinstance(solid_cost, bool) or not isinstance(solid_cost, (int, float)) or not FREE <= solid_cost <= LETHAL:
+            raise ValueError(f"explore learner option solid_cost must be in [0, 254] (costmap units), got {solid_cost!r}")
+        self.optimism = float(optimism)
+        self.prior_weight = float(prior_weight)
+        self.gate_z = float(gate_z)
+        self.repaint_rel = float(repaint_rel)
+        self.solid_cost = float(solid_cost)
+        self.use_bounds = bool(bounds)
+        self.conflict = float(conflict)
+        self.spread_weight = float(spread_weight)
+        self.meter_options: Mapping[str, Any] = {"bounds": self.use_bounds, "window_s": float(window_s),
+                                                 "same_type": "fallback"}
+
+    # -- what to plan on --------------------------------------------------------------------
+    def type_cost(self, state: ExploreState, t: str) -> float:
+        """The cost planned for an unmeasured instance of type ``t`` (costmap units)."""
+        if t in state.solid and t not in state.passable:
+            return LETHAL
+        n = state.nig[t]
+        if t not in state.passable and n.mu - 1.6449 * n.mean_std >= self.solid_cost:
+            return LETHAL  # believed solid with high confidence: optimism does not try every trunk
+        return float(min(max(n.lower_bound(self.optimism), FREE), LETHAL - 1.0))
+
+    def _costs(self, state: ExploreState) -> np.ndarray:
+        painted = np.array([state.painted[t] for t in state.types], dtype=float)
+        planned = np.minimum(painted, state.cap)
+        return np.where(np.isnan(state.measured), planned, state.measured)
+
+    def start(self, beliefs: BeliefDB, types: Sequence[str], rng: np.random.Generator) -> ExploreState:
+        types = tuple(types)
+        missing = sorted(set(types) - set(beliefs))
+        if missing:
+            raise ValueError(f"no belief for obstacle types {missing}")
+        used = set(types)
+        nig = {t: b.nig if b.nig is not None else NIG.from_gaussian(b.mean, b.std, self.prior_weight,
+                                                                     1.0 + self.spread_weight)
+               for t, b in beliefs.items() if t in used}
+        counts = {t: beliefs[t].observations for t in nig}
+        n = len(types)
+        state = ExploreState(types, nig, counts, _readonly(np.full(n, np.nan)), _readonly(np.full(n, np.inf)),
+                             frozenset(), frozenset(), {}, _readonly(np.zeros(n)),
+                             {t: b for t, b in beliefs.items() if t not in used}, dict(nig),
+                             {t: () for t in nig}, {t: () for t in nig})
+        painted = {t: self.type_cost(state, t) for t in nig}
+        state = replace(state, painted=painted)
+        return replace(state, costs=_readonly(self._costs(state)))
+
+    def planned_costs(self, state: ExploreState) -> np.ndarray:
+        return np.array(state.costs)
+
+    # -- what was felt ----------------------------------------------------------------------
+    def observe(self, state: ExploreState, evidence: Evidence, rng: np.random.Generator
+                ) -> tuple[ExploreState, np.ndarray, Mapping[str, Any]]:
+        nig = dict(state.nig)
+        points, caps = dict(state.points), dict(state.caps)
+        counts = dict(state.counts)
+        measured = state.measured.copy()
+        cap = state.cap.copy()
+        solid, passable = set(state.solid), set(state.passable)
+        info: dict[str, Any] = {}
+        touched: set[str] = set()
+        if isinstance(evidence, PointEvidence):
+            i = int(evidence.obstacle)
+            if not 0 <= i < len(state.types):
+                raise IndexError(f"obstacle index {i} out of range for {len(state.types)} obstacles")
+            t = state.types[i]
+            y = LETHAL if evidence.blocked else float(min(max(evidence.cost, FREE), LETHAL))
+            (solid if evidence.blocked else passable).add(t)
+            prior = nig[t]
+            z = abs(y - prior.mu) / prior.predictive_std
+            weight = 1.0 if z <= self.gate_z else (self.gate_z / z) ** 2
+            points[t] = points[t] + ((y, weight),)
+            nig[t] = self._posterior(state.prior[t], points[t], caps[t])
+            counts[t] = counts.get(t, 0) + 1
+            measured[i] = y
+            info = {"z": float(z), "gated": weight < 1.0}
+            touched.add(t)
+        elif isinstance(evidence, BoundEvidence):
+            if not self.use_bounds:
+                return state, np.empty(0, dtype=np.int64), {}
+            u = float(min(max(evidence.cost, FREE), LETHAL))
+            for j in evidence.obstacles:
+                j = int(j)
+                t = state.types[j]
+                if np.isnan(measured[j]) and self.type_cost(state, t) < LETHAL:  # solids are not bounded
+                    cap[j] = min(cap[j], u + evidence.cost_std)
+                    if t not in touched:
+                        caps[t] = caps[t] + ((u, float(evidence.cost_std)),)
+                        nig[t] = self._posterior(state.prior[t], points[t], caps[t])
+                        touched.add(t)
+            info = {"bounded_types": sorted(touched)}
+        else:
+            raise TypeError(f"evidence must be a PointEvidence or a BoundEvidence, got {type(evidence).__name__}")
+        new = replace(state, nig=nig, counts=counts, measured=_readonly(measured), cap=_readonly(cap),
+                      solid=frozenset(solid), passable=frozenset(passable), points=points, caps=caps)
+        painted = dict(state.painted)
+        for t in touched:
+            c = self.type_cost(new, t)
+            old = painted[t]
+            if (c >= LETHAL) != (old >= LETHAL) or (
+                    c < LETHAL and abs(time_multiplier(c) / time_multiplier(old) - 1.0) > self.repaint_rel):
+                painted[t] = c
+        new = replace(new, painted=painted)
+        costs = self._costs(new)
+        changed = np.flatnonzero(costs != state.costs)
+        return replace(new, costs=_readonly(costs)), changed, info
+
+    def _posterior(self, prior: NIG, points: tuple[tuple[float, float], ...],
+                   caps: tuple[tuple[float, float], ...]) -> NIG:
+        """A type's belief from its starting one, its measurements, then its upper bounds."""
+        n = prior.posterior([y for y, _ in points], [w for _, w in points], self.conflict)
+        for u, s in caps:
+            n = n.bounded(u, s)
+        return n
+
+    def beliefs(self, state: ExploreState) -> BeliefDB:
+        out: dict[str, Belief] = dict(state.others)
+        for t, n in state.nig.items():
+            out[t] = Belief.of_nig(n, state.counts.get(t, 0))
+        return BeliefDB(out)
+
+
+@hookimpl
+def vegplan_learners() -> list[LearnerSpec]:
+    return [
+        LearnerSpec(name="explore", factory="vegplan.mission.learners:ExploreLearner",
+                    summary="vegplan's: NIG beliefs, unmeasured instances planned at a lower confidence bound, "
+                            "bounds from overlapping patches, gated outliers"),
+        LearnerSpec(name="paper", factory="vegplan.mission.learners:PaperLearner",
+                    summary="the seed paper's loop: instance costs drawn, measurements fused by eqs. 1-3, "
+                            "untouched instances redrawn"),
+    ]

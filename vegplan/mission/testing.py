@@ -1,0 +1,102 @@
+"""The contract every learner is held to, vegplan's own and third parties' alike (as
+:mod:`vegplan.testing` does for planners).
+
+Each check takes a learner name (a registered learner) and raises ``AssertionError`` with a
+message when the learner breaks the contract. They run whole missions on the kinematic simulator
+(a few seconds in all)::
+
+    import pytest
+    from vegplan.mission.testing import LEARNER_CHECKS
+
+    @pytest.mark.parametrize("check", sorted(LEARNER_CHECKS))
+    def test_learner_contract(check):
+        LEARNER_CHECKS[check]("my-learner")
+"""
+
+from __future__ import annotations
+
+import pickle
+from typing import Callable
+
+import numpy as np
+
+from ..beliefs import Belief, BeliefDB
+from ..costs import LETHAL
+from ..generate import generate_scenario
+from ..registry import make_learner
+from .learners import PointEvidence
+from .loop import MissionConfig, run_mission
+
+__all__ = ["LEARNER_CHECKS", "check_learner"]
+
+
+def _world(prior: str = "swapped"):
+    return generate_scenario(11, size_m=(30.0, 20.0), density=9.0, priors=prior, belts=2)
+
+
+def check_beliefs_move_towards_the_truth(name: str) -> None:
+    """Over a mission on a field with grass and bush priors swapped, every type measured (passable)
+    ends closer to its true mean cost than its prior was."""
+    sc = _world("swapped")
+    r = run_mission(MissionConfig(sc, simulator="kinematic", learner=name, seed=3))
+    counted = {t: sum(m["type"] == t and not m["blocked"] for m in r.measurements) for t in sc.types}
+    moved = [t for t, n in counted.items() if n >= 1]
+    assert moved, f"learner {name!r}: no type was measured on the test field ({counted})"
+    for t in moved:
+        prior, truth = sc.types[t].prior_mean, r.true_costs[t]
+        assert abs(r.beliefs[t].mean - truth) < abs(prior - truth), \
+            f"learner {name!r}: {t} believed {r.beliefs[t].mean:.1f} after {counted[t]} measurements; " \
+            f"prior {prior:.1f}, true {truth:.1f}"
+
+
+def check_a_solid_stays_lethal(name: str) -> None:
+    """An instance measured blocked is planned lethal from then on, and no measurement of another
+    type changes that."""
+    lrn = make_learner(name)
+    beliefs = BeliefDB({"grass": Belief(20.0, 15.0), "rock": Belief(200.0, 30.0)})
+    types = ("grass", "rock", "grass", "rock")
+    rng = np.random.default_rng(0)
+    s = lrn.start(beliefs, types, rng)
+    s, changed, _ = lrn.observe(s, PointEvidence(1, LETHAL, 5.0, blocked=True), rng)
+    assert lrn.planned_costs(s)[1] >= LETHAL, f"learner {name!r}: an instance measured solid is not lethal"
+    assert 1 in list(changed), f"learner {name!r}: the instance measured solid is not reported as changed"
+    s, _, _ = lrn.observe(s, PointEvidence(0, 25.0, 5.0), rng)
+    assert lrn.planned_costs(s)[1] >= LETHAL, f"learner {name!r}: a solid became passable after another measurement"
+    assert np.all((lrn.planned_costs(s) >= 0) & (lrn.planned_costs(s) <= LETHAL))
+
+
+def check_same_seed_same_mission(name: str) -> None:
+    """Two missions with one seed are the same mission; the state pickles (bench workers)."""
+    sc = _world("pessimistic")
+    a = run_mission(MissionConfig(sc, simulator="kinematic", learner=name, seed=5))
+    b = run_mission(MissionConfig(sc, simulator="kinematic", learner=name, seed=5))
+    assert a.time_driven_s == b.time_driven_s and a.measurements == b.measurements and a.beliefs == b.beliefs, \
+        f"learner {name!r}: one seed gave two missions"
+    lrn = make_learner(name)
+    s = lrn.start(sc.prior_beliefs(), sc.obstacle_types(), np.random.default_rng(0))
+    back = pickle.loads(pickle.dumps(s))
+    assert np.array_equal(lrn.planned_costs(back), lrn.planned_costs(s)), f"learner {name!r}: state does not pickle"
+
+
+def check_beliefs_write_back(name: str) -> None:
+    """``beliefs(state)`` covers every type it started with, and a second mission can start from it."""
+    sc = _world("random")
+    r = run_mission(MissionConfig(sc, simulator="kinematic", learner=name, seed=1))
+    assert set(sc.types) <= set(r.beliefs), f"learner {name!r}: beliefs lack types {set(sc.types) - set(r.beliefs)}"
+    again = run_mission(MissionConfig(sc, simulator="kinematic", learner=name, seed=2, beliefs=r.beliefs))
+    assert again.end.value in ("goal", "no_path", "stuck", "time_limit")
+
+
+LEARNER_CHECKS: dict[str, Callable[[str], None]] = {
+    "beliefs_move_towards_the_truth": check_beliefs_move_towards_the_truth,
+    "a_solid_stays_lethal": check_a_solid_stays_lethal,
+    "same_seed_same_mission": check_same_seed_same_mission,
+    "beliefs_write_back": check_beliefs_write_back,
+}
+"""The learner contract: check name -> function of a learner name."""
+
+
+def check_learner(name: str) -> None:
+    """Run every check of :data:`LEARNER_CHECKS` on learner ``name``."""
+    for check in LEARNER_CHECKS.values():
+        check(name)
