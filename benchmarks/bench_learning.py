@@ -25,8 +25,8 @@ import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from vegplan.generate import PRIORS, generate_scenario, generate_site
 from vegplan.generate import PRIORS as ALL_PRIORS
+from vegplan.generate import generate_scenario, generate_site
 from vegplan.mission import MissionConfig, run_mission
 
 BELTS = (0, 3)
@@ -58,14 +58,14 @@ def _q(v: list[float], q: float) -> float:
 
 
 def first_missions(a, methods, opts) -> list[dict]:
-    worlds = [(p, b, k) for p in PRIORS for b in BELTS for k in range(a.fields)]
+    worlds = [(p, b, k) for p in a.kinds for b in BELTS for k in range(a.fields)]
     jobs = [(field(p, b, k), m, a.sim, opts, None) for (p, b, k) in worlds for m in methods + ["oracle"]]
     with ProcessPoolExecutor(a.jobs) as ex:
         out = list(ex.map(one, jobs, chunksize=2))
     res = {(w, m): out[i * (len(methods) + 1) + j] for i, w in enumerate(worlds)
            for j, m in enumerate(methods + ["oracle"])}
     rows = []
-    for group in ("all",) + PRIORS:
+    for group in ("all",) + a.kinds:
         ws = [w for w in worlds if group in ("all", w[0])]
         for m in methods:
             reg = []
@@ -89,7 +89,7 @@ def first_missions(a, methods, opts) -> list[dict]:
 
 
 def campaigns(a, methods, opts) -> list[dict]:
-    sites = [(p, s) for p in PRIORS for s in range(a.sites)]
+    sites = [(p, s) for p in a.kinds for s in range(a.sites)]
     per_site = {(p, s): generate_site(100 * ALL_PRIORS.index(p) + s, a.missions, size_m=(40.0, 30.0), density=9.0,
                                       priors=p, belts=3 if s % 2 else 0) for p, s in sites}
     # the oracle of every mission, in parallel; each learner's campaign is a chain (beliefs carried)
@@ -100,7 +100,7 @@ def campaigns(a, methods, opts) -> list[dict]:
     rows = []
     for m_i, m in enumerate(methods):
         for k in range(a.missions):
-            for group in ("all",) + PRIORS:
+            for group in ("all",) + a.kinds:
                 reg = []
                 for s_i, site in enumerate(sites):
                     if group not in ("all", site[0]):
@@ -136,11 +136,10 @@ def main() -> None:
     ap.add_argument("--sites", type=int, default=4, help="campaign: sites per kind of prior")
     ap.add_argument("--missions", type=int, default=4)
     ap.add_argument("-o", action="append", default=[], metavar="KEY=VALUE", help="explore learner option")
-    ap.add_argument("--priors", default=",".join(PRIORS), help="kinds of prior to run (default all)")
+    ap.add_argument("--priors", default=",".join(ALL_PRIORS), help="kinds of prior to run (default all)")
     ap.add_argument("--json", metavar="FILE")
     a = ap.parse_args()
-    global PRIORS
-    PRIORS = tuple(p for p in a.priors.split(",") if p)
+    a.kinds = tuple(p for p in a.priors.split(",") if p)
     opts = {k: json.loads(v) for k, _, v in (o.partition("=") for o in a.o)}
     learners = [m.strip() for m in a.learners.split(",") if m.strip()]
     t0 = time.perf_counter()
