@@ -5,6 +5,13 @@
 - :func:`read_input`: reads a regular file of at most :data:`MAX_INPUT_BYTES`; a FIFO, a device
   (``/dev/zero``), a folder, a path with a NUL byte or a larger file is refused before it is read,
   so that a bad path can neither block nor exhaust memory.
+- :func:`read_json_input`: a user's JSON file through :func:`read_input`, decoded with the
+  parser's failures (not UTF-8, malformed, nesting deeper than the recursion limit, integers with
+  more digits than Python converts) turned into one-line errors naming the file.
+
+The map formats' readers built on :func:`read_input` (YAML without aliases, images with a pixel
+cap read from the header) are in :mod:`vegplan.maps.files`, where the format libraries may be
+imported.
 """
 
 from __future__ import annotations
@@ -14,15 +21,14 @@ import os
 import stat
 import tempfile
 from pathlib import Path
-from typing import IO, Callable
+from typing import IO, Any, Callable
 
 from .errors import InputFileError, OutputFileError, VegplanError
 
-__all__ = ["atomic_write", "read_input", "MAX_INPUT_BYTES"]
+__all__ = ["atomic_write", "read_input", "read_json_input", "short_error", "MAX_INPUT_BYTES"]
 
 MAX_INPUT_BYTES = 256 * 2**20
-"""Largest input file read (scenario TOML, GeoJSON, belief JSON): 256 MiB."""
-
+"""Largest input file read (scenario TOML, GeoJSON, belief JSON, map image): 256 MiB."""
 
 def _umask() -> int:
     mask = os.umask(0)
@@ -99,6 +105,8 @@ def read_input(path: str | os.PathLike[str], what: str = "file", *,
         raise error(f"{name}: is a folder, not a {what}") from None
     except OSError as e:
         raise error(f"{name}: cannot read {what} ({e.strerror or e})") from None
+    except ValueError:  # a name that cannot be encoded (lone surrogates)
+        raise error(f"{name!r}: a {what} path must be text the file system can encode") from None
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
@@ -125,3 +133,38 @@ def read_input(path: str | os.PathLike[str], what: str = "file", *,
         raise error(f"{name}: cannot read {what} ({e.strerror or e})") from None
     finally:
         os.close(fd)
+
+
+def short_error(e: BaseException | str, limit: int = 120) -> str:
+    """An exception's message on one line of at most ``limit`` characters."""
+    text = " ".join(str(e).split())
+    if "integer string conversion" in text:
+        return "an integer with more digits than Python converts"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def read_json_input(path: str | os.PathLike[str], what: str = "JSON file", *,
+                    error: type[VegplanError] = InputFileError, max_bytes: int = MAX_INPUT_BYTES) -> Any:
+    """The decoded JSON of the file ``path`` (:func:`read_input`, then :func:`json.loads`).
+
+    Raises
+    ------
+    VegplanError
+        (``error``) naming the file: every refusal of :func:`read_input`, not UTF-8, not valid
+        JSON (with the line), nesting deeper than the recursion limit, or an integer with more
+        digits than Python converts.
+    """
+    import json
+
+    raw = read_input(path, what, error=error, max_bytes=max_bytes)
+    name = str(path)
+    try:
+        return json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise error(f"{name}: not a UTF-8 text file (a {what} is JSON)") from None
+    except json.JSONDecodeError as e:
+        raise error(f"{name}: not valid JSON (line {e.lineno}: {e.msg})") from None
+    except RecursionError:
+        raise error(f"{name}: JSON nested too deeply") from None
+    except ValueError as e:  # an integer with more digits than Python converts
+        raise error(f"{name}: not usable JSON ({short_error(e)})") from None

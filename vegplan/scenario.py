@@ -407,13 +407,17 @@ def _obstacle(ctx: _Ctx, i: int, d: Any, types: Mapping[str, ObstacleType]) -> O
 
 
 def read_geojson_obstacles(path: str | Path, types: Mapping[str, ObstacleType] | Sequence[str],
-                           start_index: int = 0) -> list[Obstacle]:
+                           start_index: int = 0, scenario: str | None = None) -> list[Obstacle]:
     """Read vegetation polygons from a GeoJSON FeatureCollection.
 
     Each feature's geometry is a ``Polygon`` (outer ring only: holes are an error) or a
     ``MultiPolygon`` (one obstacle per part); its property ``type`` names the obstacle type and
     an optional property ``id`` its id. Coordinates are taken as metres in the scenario's local
-    frame (project longitude/latitude to a local metric frame before).
+    frame (project longitude/latitude to a local metric frame before, or give the scenario a
+    ``[frame]``: :mod:`vegplan.maps.gis`). A collection with a ``crs`` member is refused here:
+    its coordinates are in that CRS, not in metres of the frame (``scenario``, the scenario
+    file, is named in the message). Coordinates that all look like longitude/latitude (within
+    +-180 and +-90, every polygon smaller than 1 cm^2 as metres) give a warning.
 
     Raises
     ------
@@ -435,6 +439,18 @@ def read_geojson_obstacles(path: str | Path, types: Mapping[str, ObstacleType] |
         raise ctx.fail("", f"not usable JSON ({_short(str(e))})") from None
     if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
         raise ctx.fail("", "expected a GeoJSON FeatureCollection")
+    if "crs" in data:
+        from .errors import BridgeError
+        from .maps.gis import crs_member_name
+
+        try:
+            crs_name = crs_member_name(data, str(p))
+        except BridgeError as e:
+            raise ScenarioError(str(e)) from None
+        raise ctx.fail("crs", f"names {_short(crs_name)}, but {scenario or 'the scenario'} has no [frame], so the "
+                              "coordinates would be read as metres and land in the wrong place: add a [frame] "
+                              "(kind = 'local' or 'utm') to project them, or remove the crs member if they are "
+                              "metres of the scenario's frame")
     feats = data.get("features")
     if not isinstance(feats, list):
         raise ctx.fail("features", "must be a list")
@@ -476,7 +492,38 @@ def read_geojson_obstacles(path: str | Path, types: Mapping[str, ObstacleType] |
             oid = (f"{base_id}" if len(parts) == 1 else f"{base_id}.{k}") if base_id is not None \
                 else f"{tname}-{start_index + len(out)}"
             out.append(Obstacle(str(oid), tname, verts_t))
+    if out and all(abs(x) <= 180.0 and abs(y) <= 90.0 for o in out for x, y in o.vertices) \
+            and max(o.polygon.area for o in out) < 1e-4:
+        import warnings
+
+        warnings.warn(f"{p}: the coordinates look like longitude/latitude (all within +-180 and +-90, every polygon "
+                      f"smaller than 1 cm^2 as metres), but they are read as metres of the scenario's frame: give "
+                      f"the scenario vegetation_crs = \"EPSG:4326\" and a [frame] to project them", UserWarning,
+                      stacklevel=2)
     return out
+
+
+def _warn_misplaced(obstacles: Sequence[Obstacle], bounds: tuple[float, ...], res: float, file: str) -> None:
+    """Warn, naming them, of vegetation read from ``file`` that lies entirely outside the bounds
+    or is smaller than a cell (a file in the wrong units or frame, most likely)."""
+    import warnings
+
+    box = shapely.box(*bounds)
+    outside = [o.id for o in obstacles if not o.polygon.intersects(box)]
+    small = [o.id for o in obstacles if o.polygon.area < res * res]
+
+    def names(ids: list[str]) -> str:
+        shown = ", ".join(_short(i) for i in ids[:3])
+        return shown + (f" and {len(ids) - 3} more" if len(ids) > 3 else "")
+
+    if outside:
+        warnings.warn(f"{file}: {len(outside)} of {len(obstacles)} vegetation polygons lie entirely outside the "
+                      f"bounds {tuple(bounds)} ({names(outside)}); are the coordinates in the scenario's frame?",
+                      UserWarning, stacklevel=3)
+    if small:
+        warnings.warn(f"{file}: {len(small)} of {len(obstacles)} vegetation polygons are smaller than a cell "
+                      f"({res:g} m x {res:g} m: {names(small)}); are the coordinates metres?", UserWarning,
+                      stacklevel=3)
 
 
 def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Path | None = None) -> Scenario:
@@ -541,9 +588,12 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
 
         projected = vegetation_from_toml(data, base_dir, source, types)  # validates the frame first
     if projected is not None:
+        geo: list[Obstacle] = []
         for p in projected:
             verts = _check_polygon(ctx, f"vegetation_geojson: {p.id or p.type}", list(p.vertices))
-            obstacles.append(Obstacle(p.id or f"{p.type}-{len(obstacles)}", p.type, verts))
+            geo.append(Obstacle(p.id or f"{p.type}-{len(obstacles) + len(geo)}", p.type, verts))
+        _warn_misplaced(geo, bounds, res, f"{source}: vegetation_geojson {data['vegetation_geojson']}")
+        obstacles += geo
     elif "vegetation_geojson" in data:
         g = data["vegetation_geojson"]
         if not isinstance(g, str) or not g:
@@ -551,7 +601,9 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
         gp = Path(g)
         if not gp.is_absolute() and base_dir is not None:
             gp = base_dir / gp
-        obstacles += read_geojson_obstacles(gp, types, start_index=len(obstacles))
+        geo = read_geojson_obstacles(gp, types, start_index=len(obstacles), scenario=source)
+        _warn_misplaced(geo, bounds, res, str(gp))
+        obstacles += geo
     seen: dict[str, int] = {}
     for i, o in enumerate(obstacles):
         if o.id in seen:

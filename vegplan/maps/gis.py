@@ -10,6 +10,16 @@ Frames (:class:`LocalFrame`)
   the coordinates are shifted so that this point is ``(0, 0)`` (a false origin: the axes and the
   scale, 0.9996 at the central meridian, stay UTM's). UTM's scale error reaches 0.04 % near the
   central meridian and 0.1 % about 2.5 degrees of longitude away from it (mid-latitudes).
+  Its y axis is *grid* north, which turns from true north by the grid convergence
+  (:meth:`LocalFrame.grid_convergence_deg`: -0.29 degrees at 8.6 E, 47.4 N in zone 32N; logged
+  at ``-v``), so a heading of ``pi/2`` in the frame is that much off true north.
+
+What cannot land in the right place is refused, naming the file and the feature: positions that
+are not numbers (strings, booleans, integers beyond a float), longitude/latitude outside
+[-180, 180] x [-90, 90], a CRS that is unknown or not tied to the Earth (an engineering CRS),
+vegetation more than :data:`MAX_DEGREES_FROM_MERIDIAN` degrees of longitude from the frame's
+central meridian (a UTM zone far from the data folds the polygons), and coordinates that project
+beyond +-1e7 m.
 
 Scenario keys (:func:`vegetation_from_toml`, all optional; without ``vegetation_crs`` and
 ``[frame]`` the GeoJSON is taken as metres, as before)::
@@ -27,7 +37,6 @@ GeoJSON axis order is longitude, latitude (x, y) whatever the CRS's official ord
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
@@ -38,6 +47,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from ..errors import BridgeError
+from .static import MAX_COORDINATE_M
 
 __all__ = ["LocalFrame", "ProjectedPolygon", "project_feature_collection", "read_projected_geojson",
            "frame_from_toml", "vegetation_from_toml", "WGS84"]
@@ -115,18 +125,108 @@ class LocalFrame:
 
         return forward
 
+    def grid_convergence_deg(self) -> float:
+        """The grid convergence at the frame's origin: the angle (degrees) from true north to the
+        frame's y axis (grid north), positive when grid north lies east of true north (pyproj's
+        ``meridian_convergence``). 0 for a local frame, whose y is true north at its origin; for
+        UTM about ``(lon - central meridian) x sin(lat)``: -0.29 degrees at (8.6 E, 47.4 N) in
+        zone 32N. Without ``origin_lonlat`` a UTM frame's origin is taken on its central
+        meridian at the equator (0)."""
+        if self.kind == "local":
+            return 0.0
+        from pyproj import Proj
+
+        lon, lat = self.origin_lonlat if self.origin_lonlat is not None else (_central_meridian(self), 0.0)
+        return float(Proj(self.crs()).get_factors(lon, lat).meridian_convergence)
+
+
+MAX_CRS_TEXT = 20_000
+"""Longest CRS text read (a WKT of a few thousand characters at most)."""
+MAX_DEGREES_FROM_MERIDIAN = 6.0
+"""Farthest the vegetation may lie from the frame's central meridian (the UTM zone's, or a local
+frame's origin longitude), in degrees of longitude: a UTM zone is 6 degrees wide (its scale error
+reaches 0.1 % about 2.5 degrees out, 1 % about 8 degrees out), and far beyond it the transverse
+Mercator folds (171 degrees away a polygon comes out mirrored)."""
+
+
+def _short(v: Any, limit: int = 80) -> str:
+    """A bounded, one-line repr of a value for an error message."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**30:
+        return f"<an integer of about {int(v.bit_length() * 0.30103) + 1} digits>"
+    try:
+        text = " ".join(repr(v).split())
+    except Exception:  # noqa: BLE001 - a value whose repr fails cannot be named in full
+        return f"<{type(v).__name__}>"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def crs_member_name(data: Mapping[str, Any], where: str) -> str | None:
+    """The CRS name a FeatureCollection's ``crs`` member (GeoJSON 2008) gives, or None without one.
+
+    Raises
+    ------
+    BridgeError
+        For a ``crs`` member that is not ``{"type": "name", "properties": {"name": "..."}}``.
+    """
+    crs = data.get("crs")
+    if crs is None:
+        return None
+    props = crs.get("properties") if isinstance(crs, dict) else None
+    name = props.get("name") if isinstance(props, dict) else None
+    if not isinstance(name, str) or not name or len(name) > MAX_CRS_TEXT:
+        raise BridgeError(f"{where}: crs: expected {{'type': 'name', 'properties': {{'name': 'EPSG:...'}}}}, "
+                          f"got {_short(crs)}")
+    return name
+
 
 def _crs_of(data: Mapping[str, Any], where: str) -> str:
     """The CRS a FeatureCollection names (the 2008 GeoJSON ``crs`` member), else WGS 84."""
-    crs = data.get("crs")
-    if crs is None:
+    name = crs_member_name(data, where)
+    if name is None:
         return WGS84
-    name = crs.get("properties", {}).get("name") if isinstance(crs, dict) else None
-    if not isinstance(name, str):
-        raise BridgeError(f"{where}: crs: expected {{'type': 'name', 'properties': {{'name': ...}}}}, got {crs!r}")
     if name in ("urn:ogc:def:crs:OGC:1.3:CRS84", "urn:ogc:def:crs:OGC::CRS84"):
         return WGS84  # CRS84 is lon/lat WGS 84
     return name
+
+
+def _number(v: Any) -> float | None:
+    """``v`` as a finite float when it is a JSON number (not a bool, not a string), else None."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    try:
+        f = float(v)
+    except OverflowError:  # an integer of hundreds of digits
+        return None
+    return f if math.isfinite(f) else None
+
+
+def _ring_xy(ring: Any, where: str) -> tuple[list[float], list[float]]:
+    """The x and y of a GeoJSON ring's positions (``[x, y]`` or ``[x, y, z]``, numbers only)."""
+    if not isinstance(ring, list):
+        raise BridgeError(f"{where}: must be a list of positions [x, y]")
+    xs: list[float] = []
+    ys: list[float] = []
+    for k, pt in enumerate(ring):
+        if not isinstance(pt, list) or not 2 <= len(pt) <= 3:
+            raise BridgeError(f"{where}[{k}]: a position must be [x, y] or [x, y, z], got {_short(pt)}")
+        x, y = _number(pt[0]), _number(pt[1])
+        if x is None or y is None:
+            raise BridgeError(f"{where}[{k}]: coordinates must be finite numbers, got {_short(pt)}")
+        xs.append(x)
+        ys.append(y)
+    return xs, ys
+
+
+def _central_meridian(frame: "LocalFrame") -> float:
+    if frame.kind == "utm":
+        assert frame.zone is not None
+        return -183.0 + 6.0 * int(frame.zone[:-1])
+    assert frame.origin_lonlat is not None
+    return frame.origin_lonlat[0]
+
+
+def _utm_zone_of(lon: float, lat: float) -> str:
+    return f"{int((lon + 180.0) % 360.0 // 6.0) + 1}{'N' if lat >= 0 else 'S'}"
 
 
 def project_feature_collection(data: Mapping[str, Any], frame: LocalFrame, crs: str | None = None,
@@ -150,17 +250,29 @@ def project_feature_collection(data: Mapping[str, Any], frame: LocalFrame, crs: 
         A FeatureCollection with the same features and properties, coordinates in metres of the
         frame, and no ``crs`` member.
     """
-    from pyproj import CRS
+    from pyproj import CRS, Transformer
     from pyproj.exceptions import CRSError, ProjError
 
     if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
         raise BridgeError(f"{source}: expected a GeoJSON FeatureCollection")
     src_crs = crs if crs is not None else _crs_of(data, source)
+    what = "vegetation_crs" if crs is not None else "crs"
+    if not isinstance(src_crs, str) or len(src_crs) > MAX_CRS_TEXT:
+        raise BridgeError(f"{source}: {what}: must be a CRS name such as 'EPSG:4326', got {_short(src_crs)}")
     try:
-        CRS.from_user_input(src_crs)
-    except CRSError:
-        raise BridgeError(f"{source}: crs: unknown coordinate reference system {src_crs!r}") from None
-    forward = frame.transformer(src_crs)
+        source_crs = CRS.from_user_input(src_crs)
+    except (CRSError, ValueError, TypeError):
+        raise BridgeError(f"{source}: {what}: unknown coordinate reference system {_short(src_crs)}") from None
+    try:
+        forward = frame.transformer(source_crs)
+        to_lonlat = Transformer.from_crs(source_crs, CRS.from_epsg(4326), always_xy=True)
+        from_lonlat = Transformer.from_crs(CRS.from_epsg(4326), source_crs, always_xy=True)
+    except (CRSError, ProjError) as e:
+        raise BridgeError(f"{source}: {what}: cannot project {_short(src_crs)} to the scenario's frame "
+                          f"({_short(str(e), 120)}); an engineering or local CRS has no tie to the Earth") from None
+    geographic = bool(source_crs.is_geographic)
+    meridian = _central_meridian(frame)
+    frame_name = f"zone {frame.zone}" if frame.kind == "utm" else f"the local frame about {frame.origin_lonlat}"
     feats = data.get("features")
     if not isinstance(feats, list):
         raise BridgeError(f"{source}: features: must be a list")
@@ -168,9 +280,10 @@ def project_feature_collection(data: Mapping[str, Any], frame: LocalFrame, crs: 
     for i, f in enumerate(feats):
         where = f"{source}: features[{i}].geometry"
         geom = f.get("geometry") if isinstance(f, dict) else None
-        if not isinstance(geom, dict) or geom.get("type") not in ("Polygon", "MultiPolygon"):
-            raise BridgeError(f"{where}: must be a Polygon or MultiPolygon")
-        polys = [geom.get("coordinates")] if geom["type"] == "Polygon" else geom.get("coordinates")
+        gtype = geom.get("type") if isinstance(geom, dict) else None
+        if not isinstance(geom, dict) or not isinstance(gtype, str) or gtype not in ("Polygon", "MultiPolygon"):
+            raise BridgeError(f"{where}: must be a Polygon or MultiPolygon, got type {_short(gtype)}")
+        polys = [geom.get("coordinates")] if gtype == "Polygon" else geom.get("coordinates")
         if not isinstance(polys, list):
             raise BridgeError(f"{where}.coordinates: must be a list")
         new_polys = []
@@ -179,20 +292,47 @@ def project_feature_collection(data: Mapping[str, Any], frame: LocalFrame, crs: 
                 raise BridgeError(f"{where}.coordinates[{k}]: must be a list of rings")
             new_rings = []
             for j, ring in enumerate(rings):
+                rw = f"{where}.coordinates" + (f"[{k}]" if gtype == "MultiPolygon" else "") + f"[{j}]"
+                xs, ys = _ring_xy(ring, rw)
+                if geographic and xs and not (all(-180.0 <= v <= 180.0 for v in xs)
+                                              and all(-90.0 <= v <= 90.0 for v in ys)):
+                    raise BridgeError(f"{rw}: {_short(src_crs)} is longitude/latitude: longitudes must be in "
+                                      f"[-180, 180] and latitudes in [-90, 90], got x in [{min(xs):g}, {max(xs):g}], "
+                                      f"y in [{min(ys):g}, {max(ys):g}]")
                 try:
-                    xs = [float(p[0]) for p in ring]
-                    ys = [float(p[1]) for p in ring]
-                except (TypeError, ValueError, IndexError, KeyError):
-                    raise BridgeError(f"{where}: ring {j}: positions must be [x, y] numbers") from None
-                if not all(map(math.isfinite, xs + ys)):
-                    raise BridgeError(f"{where}: ring {j}: coordinates must be finite")
-                try:
+                    lon, lat = to_lonlat.transform(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float),
+                                                   errcheck=True)
                     px, py = forward(xs, ys)
                 except ProjError as e:
-                    raise BridgeError(f"{where}: ring {j}: cannot project ({e})") from None
+                    raise BridgeError(f"{rw}: cannot project ({_short(str(e), 120)})") from None
+                lon, lat = np.atleast_1d(lon), np.atleast_1d(lat)
+                px, py = np.atleast_1d(px), np.atleast_1d(py)
+                if lon.size and not geographic:  # outside a projection's domain, the inverse does not come back
+                    with np.errstate(invalid="ignore"):
+                        bx, by = (np.atleast_1d(v) for v in from_lonlat.transform(lon, lat))
+                    ax, ay = np.asarray(xs), np.asarray(ys)
+                    tol = 1e-3 + 1e-9 * np.maximum(np.abs(ax), np.abs(ay))
+                    bad = ~((np.abs(bx - ax) <= tol) & (np.abs(by - ay) <= tol))
+                    if bad.any():
+                        m = int(np.argmax(bad))
+                        raise BridgeError(f"{rw}[{m}]: ({xs[m]:g}, {ys[m]:g}) lies outside the domain of "
+                                          f"{_short(src_crs)} (it does not project to a place on the Earth and back)")
+                if lon.size:
+                    off = np.abs((lon - meridian + 180.0) % 360.0 - 180.0)
+                    m = int(np.argmax(off))
+                    if not np.all(np.isfinite(off)) or off[m] > MAX_DEGREES_FROM_MERIDIAN:
+                        raise BridgeError(
+                            f"{rw}: longitude {float(lon[m]):.6g} lies {float(off[m]):.4g} degrees from the central "
+                            f"meridian ({meridian:g}) of {frame_name}, more than the {MAX_DEGREES_FROM_MERIDIAN:g} "
+                            f"a transverse Mercator stays true over (the polygon would come out distorted or "
+                            f"mirrored); this point is in UTM zone {_utm_zone_of(float(lon[m]), float(lat[m]))}")
+                if px.size and not (np.all(np.isfinite(px)) and np.all(np.isfinite(py))
+                                    and max(np.abs(px).max(), np.abs(py).max()) <= MAX_COORDINATE_M):
+                    raise BridgeError(f"{rw}: projected to the frame, the coordinates reach beyond "
+                                      f"+-{MAX_COORDINATE_M:g} m (the scenario's limit)")
                 new_rings.append([[float(a), float(b)] for a, b in zip(px, py)])
             new_polys.append(new_rings)
-        g = {"type": geom["type"], "coordinates": new_polys[0] if geom["type"] == "Polygon" else new_polys}
+        g = {"type": gtype, "coordinates": new_polys[0] if gtype == "Polygon" else new_polys}
         out_feats.append({**f, "geometry": g})
     out = {k: v for k, v in data.items() if k not in ("crs", "features", "bbox")}
     out["features"] = out_feats
@@ -200,17 +340,12 @@ def project_feature_collection(data: Mapping[str, Any], frame: LocalFrame, crs: 
 
 
 def read_projected_geojson(path: str | os.PathLike[str], frame: LocalFrame, crs: str | None = None) -> dict[str, Any]:
-    """Read a GeoJSON file and project it (:func:`project_feature_collection`)."""
-    p = Path(path)
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise BridgeError(f"{p}: GeoJSON file not found") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise BridgeError(f"{p}: cannot read file ({e})") from None
-    except json.JSONDecodeError as e:
-        raise BridgeError(f"{p}: not valid JSON (line {e.lineno}: {e.msg})") from None
-    return project_feature_collection(data, frame, crs, str(p))
+    """Read a GeoJSON file (through :func:`vegplan._io.read_json_input`: a regular file, size
+    capped, nesting bounded) and project it (:func:`project_feature_collection`)."""
+    from .._io import read_json_input
+
+    data = read_json_input(path, "GeoJSON file", error=BridgeError)
+    return project_feature_collection(data, frame, crs, str(path))
 
 
 def frame_from_toml(data: Mapping[str, Any], source: str) -> tuple[LocalFrame, str | None] | None:
@@ -235,11 +370,11 @@ def frame_from_toml(data: Mapping[str, Any], source: str) -> tuple[LocalFrame, s
         from pyproj import CRS
         from pyproj.exceptions import CRSError
 
-        if not isinstance(crs, str) or not crs:
-            raise fail("vegetation_crs", f"must be a CRS name such as 'EPSG:4326', got {crs!r}")
+        if not isinstance(crs, str) or not crs or len(crs) > MAX_CRS_TEXT:
+            raise fail("vegetation_crs", f"must be a CRS name such as 'EPSG:4326', got {_short(crs)}")
         try:
             CRS.from_user_input(crs)
-        except CRSError:
+        except (CRSError, ValueError):
             raise fail("vegetation_crs", f"unknown coordinate reference system {crs!r}") from None
         if not has_frame:
             raise fail("frame", "missing: vegetation_crs needs a [frame] (kind = 'local' or 'utm') to project to")
@@ -274,6 +409,18 @@ def frame_from_toml(data: Mapping[str, Any], source: str) -> tuple[LocalFrame, s
     elif zone is not None:
         raise fail("frame.zone", "is for kind = 'utm' only")
     frame = LocalFrame(kind, tuple(origin) if origin is not None else None, str(zone) if kind == "utm" else None)
+    if kind == "utm" and origin is not None:
+        off = abs((origin[0] - _central_meridian(frame) + 180.0) % 360.0 - 180.0)
+        if off > MAX_DEGREES_FROM_MERIDIAN:
+            raise fail("frame.origin_lonlat", f"longitude {origin[0]:g} lies {off:.4g} degrees from the central "
+                                              f"meridian of zone {frame.zone} ({_central_meridian(frame):g}); "
+                                              f"it is in zone {_utm_zone_of(origin[0], origin[1])}")
+    if kind == "utm":
+        import logging
+
+        logging.getLogger(__name__).info(
+            "%s: frame: UTM zone %s: y is grid north, %+.4f degrees from true north at the origin", source,
+            frame.zone, frame.grid_convergence_deg())
     return frame, crs
 
 
@@ -321,12 +468,19 @@ def vegetation_from_toml(data: Mapping[str, Any], base_dir: str | os.PathLike[st
     for i, f in enumerate(fc["features"]):
         props = f.get("properties") or {}
         where = f"{source}: vegetation_geojson: {gp}: features[{i}]"
-        if not isinstance(props, dict) or props.get("type") not in known:
-            raise ScenarioError(f"{where}.properties.type: unknown obstacle type "
-                                f"{props.get('type') if isinstance(props, dict) else None!r}; known: {sorted(known)}")
+        if not isinstance(props, dict):
+            raise ScenarioError(f"{where}.properties: must be an object, got {_short(props)}")
+        tname = props.get("type")
+        if not isinstance(tname, str) or tname not in known:
+            raise ScenarioError(f"{where}.properties.type: unknown obstacle type {_short(tname)}; "
+                                f"known: {sorted(known)}")
         geom = f["geometry"]
         parts = [geom["coordinates"]] if geom["type"] == "Polygon" else geom["coordinates"]
         base_id = props.get("id")
+        if base_id is not None and (isinstance(base_id, bool) or not isinstance(base_id, (str, int))
+                                    or base_id == ""):
+            raise ScenarioError(f"{where}.properties.id: must be a non-empty string or an integer, "
+                                f"got {_short(base_id)}")
         for k, rings in enumerate(parts):
             if len(rings) != 1:
                 raise ScenarioError(f"{where}.geometry: polygons with holes are not supported; split the polygon")

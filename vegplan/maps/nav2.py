@@ -32,7 +32,7 @@ import numpy as np
 
 from ..costs import LETHAL
 from ..errors import BridgeError, ScenarioError
-from .static import StaticLayer
+from .static import MAX_COORDINATE_M, StaticLayer
 
 __all__ = ["FREE_THRESH", "OCCUPIED_THRESH", "decode_pixels", "cost_from_occupancy", "read_nav2_map",
            "static_layer_from_toml"]
@@ -92,12 +92,33 @@ def _fail(where: str, field: str, msg: str) -> BridgeError:
     return BridgeError(f"{where}: {field}: {msg}" if field else f"{where}: {msg}")
 
 
+def _short(v: Any) -> str:
+    """A bounded, one-line repr of a value for an error message."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**30:
+        return f"<an integer of about {int(v.bit_length() * 0.30103) + 1} digits>"
+    try:
+        text = " ".join(repr(v).split())
+    except Exception:  # noqa: BLE001 - a value whose repr fails cannot be named in full
+        return f"<{type(v).__name__}>"
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _finite(v: Any) -> bool:
+    """``v`` is a number (not a bool) that converts to a finite float."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(v))
+    except OverflowError:  # an integer beyond a float
+        return False
+
+
 def _number(meta: Mapping[str, Any], key: str, src: str) -> float:
     if key not in meta:
         raise _fail(src, key, "missing")
     v = meta[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise _fail(src, key, f"must be a finite number, got {v!r}")
+    if not _finite(v):
+        raise _fail(src, key, f"must be a finite number, got {_short(v)}")
     return float(v)
 
 
@@ -122,52 +143,54 @@ def read_nav2_map(yaml_path: str | os.PathLike[str], *, unknown_cost: float = 0.
     BridgeError
         Naming the file, the field and the value for every problem.
     """
-    import yaml
-    from PIL import Image, UnidentifiedImageError
+    from .files import open_image, read_yaml_input
 
     src = str(yaml_path)
     p = Path(yaml_path)
     if isinstance(unknown_cost, bool) or not isinstance(unknown_cost, (int, float)) \
             or not 0.0 <= float(unknown_cost) <= LETHAL:
         raise BridgeError(f"unknown_cost must be a number in [0, 254] (costmap units), got {unknown_cost!r}")
-    try:
-        meta = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise _fail(src, "", "map YAML file not found") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise _fail(src, "", f"cannot read file ({e})") from None
-    except yaml.YAMLError as e:
-        raise _fail(src, "", f"not valid YAML ({str(e).splitlines()[0]})") from None
+    meta = read_yaml_input(p, "map YAML file", error=BridgeError)
     if not isinstance(meta, dict):
         raise _fail(src, "", "a map YAML must be a mapping with image, resolution, origin, ...")
     image = meta.get("image")
     if not isinstance(image, str) or not image:
-        raise _fail(src, "image", f"must be an image file name, got {image!r}")
+        raise _fail(src, "image", f"must be an image file name, got {_short(image)}")
     res = _number(meta, "resolution", src)
     if res <= 0:
         raise _fail(src, "resolution", f"must be > 0 (m per pixel), got {res}")
     origin = meta.get("origin")
-    if not isinstance(origin, list) or len(origin) != 3 or not all(
-            not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) for v in origin):
-        raise _fail(src, "origin", f"must be [x, y, yaw] (m, m, rad), got {origin!r}")
-    if abs(float(origin[2])) > 1e-9:
+    if not isinstance(origin, list) or len(origin) != 3 or not all(_finite(v) for v in origin):
+        raise _fail(src, "origin", f"must be [x, y, yaw] (m, m, rad), got {_short(origin)}")
+    origin = [float(v) for v in origin]
+    if abs(origin[2]) > 1e-9:
         raise _fail(src, "origin", f"a rotated map (yaw {origin[2]}) is not supported; yaw must be 0")
+    if max(abs(origin[0]), abs(origin[1])) > MAX_COORDINATE_M:
+        raise _fail(src, "origin", f"must lie within +-{MAX_COORDINATE_M:g} m, got {_short(meta['origin'])}")
     occ_t = _number(meta, "occupied_thresh", src)
     free_t = _number(meta, "free_thresh", src)
     if not (0.0 <= free_t < occ_t <= 1.0):
         raise _fail(src, "free_thresh", f"thresholds need 0 <= free_thresh < occupied_thresh <= 1, "
                                         f"got free_thresh {free_t}, occupied_thresh {occ_t}")
     mode = meta.get("mode", "trinary")
-    if mode not in _MODES:
-        raise _fail(src, "mode", f"must be one of {list(_MODES)}, got {mode!r}")
+    if not isinstance(mode, str) or mode not in _MODES:
+        raise _fail(src, "mode", f"must be one of {list(_MODES)}, got {_short(mode)}")
     negate = meta.get("negate", 0)
-    if negate not in (0, 1, True, False):
-        raise _fail(src, "negate", f"must be 0 or 1, got {negate!r}")
+    if not (isinstance(negate, (bool, int)) and negate in (0, 1)):
+        raise _fail(src, "negate", f"must be 0 or 1, got {_short(negate)}")
     ip = Path(image)
     if not ip.is_absolute():
         ip = p.parent / ip
     try:
-        with Image.open(ip) as im:
+        im = open_image(ip, "map image", error=BridgeError)
+    except BridgeError as e:
+        raise _fail(src, "image", str(e)) from None
+    w, h = im.size
+    if max(abs(origin[0]) + w * res, abs(origin[1]) + h * res) > MAX_COORDINATE_M:
+        raise _fail(src, "resolution", f"{w} x {h} pixels of {res:g} m from origin {_short(meta['origin'])} reach "
+                                       f"beyond +-{MAX_COORDINATE_M:g} m")
+    try:
+        with im:
             im.load()
             has_alpha = im.mode in ("RGBA", "LA", "PA") or (im.mode == "P" and "transparency" in im.info)
             if im.mode in ("I;16", "I;16B", "I;16L", "I", "F"):
@@ -176,13 +199,14 @@ def read_nav2_map(yaml_path: str | os.PathLike[str], *, unknown_cost: float = 0.
                 grey = arr / scale
                 alpha = np.ones_like(grey)
             else:
-                rgba = np.asarray(im.convert("RGBA"), dtype=float) / 255.0
-                grey = rgba[..., :3].mean(axis=2)
-                alpha = rgba[..., 3]
-    except FileNotFoundError:
-        raise _fail(src, "image", f"image file {ip} not found") from None
-    except (UnidentifiedImageError, OSError) as e:
-        raise _fail(src, "image", f"cannot read image {ip} ({e})") from None
+                rgba = np.asarray(im.convert("RGBA"))  # uint8; the channels averaged one at a time
+                grey = (rgba[..., 0] / 255.0 + rgba[..., 1] / 255.0 + rgba[..., 2] / 255.0) / 3.0
+                alpha = rgba[..., 3] / 255.0
+                del rgba
+    except MemoryError:
+        raise _fail(src, "image", f"{ip}: not enough memory to decode {im.size[0]} x {im.size[1]} pixels") from None
+    except Exception as e:  # noqa: BLE001 - pillow raises what its format plugins raise (truncated data, ...)
+        raise _fail(src, "image", f"cannot decode image {ip} ({_short(str(e)) or type(e).__name__})") from None
     if mode == "trinary" and has_alpha:  # map_server averages the opacity in, as a fourth channel
         grey = (3.0 * grey + alpha) / 4.0
     occ = decode_pixels(np.rint(grey * 255.0), mode, negate=bool(negate), free_thresh=free_t,

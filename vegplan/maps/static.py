@@ -11,7 +11,11 @@ from numba import njit
 
 from ..costs import LETHAL
 
-__all__ = ["StaticLayer"]
+__all__ = ["StaticLayer", "MAX_COORDINATE_M"]
+
+MAX_COORDINATE_M = 1e7
+"""Largest absolute coordinate (m) a map file may put anything at: the scenario's own bound
+(:data:`vegplan.scenario.MAX_COORDINATE_M`), which the map readers below the scenario share."""
 
 
 @dataclass(frozen=True, eq=False)

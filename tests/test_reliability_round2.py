@@ -1,0 +1,441 @@
+"""Issue 19: the newer surfaces (Nav2 maps, GIS, bench, generate, outputs) refuse bad input in one
+line, never hang, never lose a result. Generated hostile inputs by class: special files, alias
+bombs, oversized counts and images, hostile values (hypothesis), generate-then-load, foreign
+result stores, a peer that never answers, ``kill -9`` of a sweep.
+
+Every test counts what it generated and how it was handled in ``COUNTS``; run with ``-s`` to see
+them. Anything that could block is bounded in time (``SIGALRM``, subprocess timeouts).
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import io
+import json
+import math
+import os
+import signal
+import struct
+import sys
+import time
+import warnings
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from vegplan.errors import BridgeError, ScenarioError
+
+COUNTS: collections.Counter[str] = collections.Counter()
+FAST = settings(max_examples=100, deadline=None, suppress_health_check=list(HealthCheck))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _report_counts():
+    yield
+    sys.stderr.write("\nreliability round 2 counts: " + json.dumps(dict(sorted(COUNTS.items()))) + "\n")
+
+
+@contextlib.contextmanager
+def within(seconds: float):
+    """Fail (instead of hanging) when the block takes longer than ``seconds``."""
+    def expire(signum, frame):
+        raise TimeoutError(f"took longer than {seconds} s: it would have hung")
+
+    old = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def one_line(msg: str) -> bool:
+    return "\n" not in msg and 0 < len(msg) <= 600
+
+
+def cli(*argv: str) -> tuple[int, str, str]:
+    from vegplan.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(list(argv))
+    return code, out.getvalue(), err.getvalue()
+
+
+def user_error(code: int, out: str, err: str, *needles: str) -> bool:
+    return (code == 2 and err.count("\n") == 1 and err.startswith("vegplan: error: ")
+            and "Traceback" not in err and all(n in err for n in needles))
+
+
+# -- Nav2 maps ---------------------------------------------------------------------------------
+
+PGM = b"P5\n4 3\n255\n" + bytes([0, 255, 128, 10, 200, 0, 255, 30, 90, 255, 0, 254])
+MAP_FIELDS = {"image": "m.pgm", "resolution": "0.1", "origin": "[0.0, 0.0, 0.0]", "negate": "0",
+              "occupied_thresh": "0.65", "free_thresh": "0.196", "mode": "scale"}
+
+
+def map_yaml(folder: Path, picture: bytes | None = PGM, **fields: str) -> Path:
+    if picture is not None:
+        (folder / "m.pgm").write_bytes(picture)
+    body = {**MAP_FIELDS, **fields}
+    p = folder / "m.yaml"
+    p.write_text("".join(f"{k}: {v}\n" for k, v in body.items() if v is not None))
+    return p
+
+
+def read_map(p: Path):
+    from vegplan.maps.nav2 import read_nav2_map
+
+    return read_nav2_map(p)
+
+
+def test_a_map_reads_resolution_in_exponent_form_as_map_server_does(tmp_path):
+    for text, value in (("2e-1", 0.2), ("1E-1", 0.1), ("5.0e-2", 0.05), ("+1e0", 1.0)):
+        assert read_map(map_yaml(tmp_path, resolution=text)).resolution == value
+
+
+def billion_laughs(levels: int = 9) -> str:
+    lines = ['l0: &l0 "lol"']
+    for i in range(1, levels + 1):
+        lines.append(f"l{i}: &l{i} [" + ", ".join([f"*l{i - 1}"] * 9) + "]")
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("field", ["image", "origin", "mode", "negate", "resolution", "free_thresh"])
+def test_an_alias_bomb_in_any_field_is_refused_at_once(tmp_path, field):
+    p = map_yaml(tmp_path, **{field: "*l9"})
+    p.write_text(billion_laughs() + p.read_text())
+    COUNTS["Nav2 alias bombs generated"] += 1
+    t0 = time.perf_counter()
+    with within(5), pytest.raises(BridgeError) as e:
+        read_map(p)
+    assert time.perf_counter() - t0 < 2.0 and one_line(str(e.value)) and "alias" in str(e.value)
+    assert str(p) in str(e.value) and "lol" not in str(e.value)
+    COUNTS["Nav2 alias bombs refused"] += 1
+
+
+@pytest.fixture
+def special_files(tmp_path):
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    return {"fifo": str(fifo), "device": "/dev/zero", "folder": str(folder), "nul": "a\\0b"}
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "folder", "nul"])
+def test_special_files_as_a_map_yaml_or_its_image_are_refused_without_blocking(tmp_path, special_files, kind):
+    path = special_files[kind]
+    COUNTS["Nav2 special files generated"] += 2
+    p = map_yaml(tmp_path, picture=None, **{"image": json.dumps(path)})
+    with within(5), pytest.raises(BridgeError) as e:
+        read_map(p)
+    assert one_line(str(e.value)) and "image" in str(e.value), e.value
+    with within(5), pytest.raises(BridgeError) as e:
+        read_map(Path(path.replace("\\0", "\0")))
+    assert one_line(str(e.value))
+    COUNTS["Nav2 special files refused"] += 2
+
+
+def pgm(width: int, height: int, maxval: int = 255, data: bytes | None = None) -> bytes:
+    return f"P5\n{width} {height}\n{maxval}\n".encode() + (data if data is not None else b"\0" * 16)
+
+
+def png_header(width: int, height: int) -> bytes:
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\0" * 64))
+            + chunk(b"IEND", b""))
+
+
+@pytest.mark.parametrize("image, needle", [
+    (pgm(2, 2, 0), "maxval"), (pgm(2, 2, 70000), "maxval"), (pgm(8000, 8000), "pixels"),
+    (pgm(20000, 20000), "pixels"), (png_header(8000, 8000), "pixels"), (png_header(100000, 100000), "pixels"),
+    (pgm(20, 20, 255, b"\0" * 4), "cannot decode"), (b"not an image", "cannot read"), (b"", "cannot read"),
+])
+def test_bad_or_huge_images_are_refused_from_their_header(tmp_path, image, needle):
+    COUNTS["Nav2 images generated"] += 1
+    p = map_yaml(tmp_path, picture=image)
+    t0 = time.perf_counter()
+    with within(10), pytest.raises(BridgeError) as e:
+        read_map(p)
+    assert time.perf_counter() - t0 < 3.0 and one_line(str(e.value)) and needle in str(e.value), e.value
+    COUNTS["Nav2 images refused"] += 1
+
+
+yaml_values = st.one_of(
+    st.sampled_from(["9" * 400, "-" + "9" * 400, "9" * 5000, "1e999", ".nan", ".inf", "-.inf", "0", "-0.1", "1e-300",
+                     "true", "null", "[]", "{}", "[1, 2]", "[0, 0, 0]", "[1e400, 0, 0]", "[0, 0, 1e-12]",
+                     '"a\\0b"', '"\\x00"', "'m.pgm'", "!!binary aGVsbG8=", "!!python/object:os.system {}",
+                     "2001-12-14", "0x1F", "0o17", "1_000", "~", "[" * 200 + "]" * 200, "{a: [" + "{b: " * 50 + "1"
+                     + "}" * 50 + "]}", "? [a]\n: 1", "1e7", "[1e8, 0, 0]", "[-1e7, 1e7, 0]", "trinary", "raw",
+                     "scale", "other", "1", "2"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr), st.integers().map(str),
+    st.text(alphabet=st.characters(blacklist_categories=("Cs",)), max_size=6).map(json.dumps),
+)
+
+
+@FAST
+@given(st.dictionaries(st.sampled_from(sorted(MAP_FIELDS)), yaml_values, max_size=3), st.data())
+def test_hostile_map_yaml_values_read_or_fail_in_one_line(tmp_path_factory, fields, data):
+    folder = tmp_path_factory.mktemp("map")
+    COUNTS["Nav2 hostile YAML maps generated"] += 1
+    p = map_yaml(folder, **fields)
+    try:
+        with within(10):
+            layer = read_map(p)
+    except BridgeError as e:
+        assert one_line(str(e)) and str(p) in str(e), e
+        COUNTS["Nav2 hostile YAML maps refused in one line"] += 1
+    else:
+        assert np.all(np.isfinite(layer.costs)) and layer.resolution > 0
+        COUNTS["Nav2 hostile YAML maps read"] += 1
+
+
+@FAST
+@given(st.integers(0, 2**20), st.integers(0, 2**20), st.integers(-1, 2**17), st.binary(max_size=64))
+def test_hostile_pgm_headers_read_or_fail_in_one_line(tmp_path_factory, w, h, maxval, data):
+    folder = tmp_path_factory.mktemp("pgm")
+    COUNTS["Nav2 hostile PGM headers generated"] += 1
+    p = map_yaml(folder, picture=pgm(w, h, maxval, data))
+    try:
+        with within(10):
+            read_map(p)
+    except BridgeError as e:
+        assert one_line(str(e)), e
+        COUNTS["Nav2 hostile PGM headers refused in one line"] += 1
+    else:
+        COUNTS["Nav2 hostile PGM headers read"] += 1
+
+
+# -- scenarios standing on hostile map files -----------------------------------------------------
+
+SCENARIO = """
+name = "s"
+resolution = 0.5
+{extra}
+[bounds]
+xmin = 0.0
+ymin = 0.0
+xmax = 10.0
+ymax = 6.0
+[start]
+x = 1.0
+y = 3.0
+[goal]
+x = 9.0
+y = 3.0
+[types.grass]
+prior_mean = 20.0
+prior_std = 15.0
+true_slowdown_mean = 0.1
+"""
+
+
+@pytest.mark.parametrize("key", ["static_map", "vegetation_geojson"])
+@pytest.mark.parametrize("kind", ["fifo", "device", "folder"])
+def test_special_files_named_by_a_scenario_are_one_line_errors_on_the_command_line(tmp_path, special_files,
+                                                                                   key, kind):
+    extra = f"{key} = {json.dumps(special_files[kind])}"
+    if key == "vegetation_geojson":
+        extra += '\nvegetation_crs = "EPSG:4326"\n[frame]\nkind = "local"\norigin_lonlat = [8.6, 47.4]'
+    p = tmp_path / "s.toml"
+    p.write_text(SCENARIO.format(extra=extra))
+    COUNTS["scenario special map files generated"] += 1
+    with within(20):
+        code, out, err = cli("plan", str(p))
+    assert user_error(code, out, err, str(p), key), err
+    COUNTS["scenario special map files refused in one line"] += 1
+
+
+# -- GIS ---------------------------------------------------------------------------------------
+
+ORIGIN = (8.6012, 47.4120)
+
+
+def lonlat_square(lon: float = ORIGIN[0], lat: float = ORIGIN[1], d: float = 1e-4) -> list:
+    return [[[lon, lat], [lon + d, lat], [lon + d, lat + d], [lon, lat + d], [lon, lat]]]
+
+
+def collection(coords=None, gtype="Polygon", props=None, crs=None) -> dict:
+    d = {"type": "FeatureCollection", "features": [{"type": "Feature", "properties": props or {"type": "grass"},
+                                                    "geometry": {"type": gtype, "coordinates":
+                                                                 coords if coords is not None else lonlat_square()}}]}
+    if crs is not None:
+        d["crs"] = crs
+    return d
+
+
+def project(fc, kind="local", zone=None, crs=None):
+    from vegplan.maps.gis import LocalFrame, project_feature_collection
+
+    frame = LocalFrame(kind, ORIGIN, zone) if kind == "local" else LocalFrame(kind, None, zone)
+    return project_feature_collection(fc, frame, crs, "v.geojson")
+
+
+def named(name):
+    return {"type": "name", "properties": {"name": name}}
+
+
+ENGINEERING = ('ENGCRS["site",EDATUM["d"],CS[Cartesian,2],AXIS["x",east,ORDER[1],LENGTHUNIT["metre",1]],'
+               'AXIS["y",north,ORDER[2],LENGTHUNIT["metre",1]]]')
+
+
+@pytest.mark.parametrize("fc, kw, needle", [
+    (collection([[["12", "34"], ["12.1", "34"], ["12", "34.1"], ["12", "34"]]]), {}, "finite numbers"),
+    (collection([[[True, False], [1, 0], [0, 1], [True, False]]]), {}, "finite numbers"),
+    (collection([[[10**400, 1.0], [1, 2], [3, 4], [10**400, 1.0]]]), {}, "finite numbers"),
+    (collection([[[8.6, 47.4, 1.0, 2.0], [8.7, 47.4], [8.7, 47.5], [8.6, 47.4]]]), {}, "position"),
+    (collection(gtype=["Polygon"]), {}, "Polygon or MultiPolygon"),
+    (collection(gtype={"Polygon": 1}), {}, "Polygon or MultiPolygon"),
+    (collection(crs={"type": "name", "properties": [1, 2]}), {}, "crs"),
+    (collection(crs={"type": "name", "properties": {"name": ["EPSG:4326"]}}), {}, "crs"),
+    (collection(crs=named(ENGINEERING)), {}, "engineering"),
+    (collection(crs=named("EPSG:99999999")), {}, "unknown coordinate reference system"),
+    (collection([[[200.0, 47.0], [201.0, 47.0], [201.0, 48.0], [200.0, 47.0]]]), {}, "longitudes must be in"),
+    (collection([[[1e12, 1e12], [1e12 + 1, 1e12], [1e12, 1e12 + 1], [1e12, 1e12]]], crs=named("EPSG:3857")), {},
+     "outside the domain"),
+    (collection(), {"kind": "utm", "zone": "3N"}, "UTM zone 32N"),  # 171 degrees away: mirrored
+    (collection(), {"kind": "utm", "zone": "30N"}, "UTM zone 32N"),
+    (collection(lonlat_square(lon=100.0)), {}, "degrees from the central meridian"),
+])
+def test_gis_input_that_would_land_in_the_wrong_place_is_refused(fc, kw, needle):
+    COUNTS["GIS wrong-place inputs generated"] += 1
+    with within(10), pytest.raises(BridgeError) as e:
+        project(fc, **kw)
+    assert one_line(str(e.value)) and needle in str(e.value) and "v.geojson" in str(e.value), e.value
+    COUNTS["GIS wrong-place inputs refused"] += 1
+
+
+def test_the_right_utm_zone_and_a_neighbour_within_its_reach_still_project():
+    for zone in ("32N", "31N"):  # 31N: 5.6 degrees from its central meridian, within reach
+        out = project(collection(), kind="utm", zone=zone)
+        assert out["features"][0]["geometry"]["coordinates"][0][0][0] > 1e5
+
+
+def test_the_grid_convergence_of_a_utm_frame_is_known():
+    from vegplan.maps.gis import LocalFrame
+
+    gamma = LocalFrame("utm", ORIGIN, "32N").grid_convergence_deg()
+    assert math.isclose(gamma, (ORIGIN[0] - 9.0) * math.sin(math.radians(ORIGIN[1])), rel_tol=0.01)
+    assert LocalFrame("local", ORIGIN).grid_convergence_deg() == 0.0
+
+
+gis_scalar = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True), st.integers(), st.sampled_from([10**400, -(10**400), 2**1024]),
+    st.booleans(), st.none(), st.text(max_size=4), st.sampled_from(["12", "nan", "1e999"]),
+)
+position = st.one_of(
+    st.lists(gis_scalar, min_size=0, max_size=4),
+    st.tuples(st.floats(-180, 180), st.floats(-90, 90)).map(list),
+    st.tuples(st.floats(8.5, 8.7), st.floats(47.3, 47.5)).map(list),
+    gis_scalar, st.dictionaries(st.text(max_size=2), gis_scalar, max_size=2),
+)
+ring = st.one_of(st.lists(position, max_size=6), gis_scalar)
+crs_member = st.one_of(
+    st.none(), st.sampled_from([named("EPSG:4326"), named("EPSG:3857"), named("EPSG:2056"), named("EPSG:32632"),
+                                named("urn:ogc:def:crs:OGC:1.3:CRS84"), named(ENGINEERING), named("x" * 30000),
+                                named(""), {"type": "name", "properties": []}, [], "EPSG:4326",
+                                {"type": "name"}, named("+proj=longlat +datum=WGS84")]),
+)
+
+
+@FAST
+@given(st.lists(st.lists(ring, max_size=2), max_size=2), st.sampled_from(["Polygon", "MultiPolygon", ["Polygon"],
+                                                                          {"a": 1}, None, 7]),
+       crs_member, st.sampled_from([("local", None), ("utm", "32N"), ("utm", "1S"), ("utm", "33N")]))
+def test_hostile_geojson_through_the_crs_path_projects_or_fails_in_one_line(polys, gtype, crs, frame):
+    coords = polys[0] if gtype == "Polygon" and polys else polys
+    fc = collection(coords, gtype=gtype, crs=crs)
+    COUNTS["GIS hostile collections generated"] += 1
+    try:
+        with within(10):
+            out = project(fc, kind=frame[0], zone=frame[1])
+    except BridgeError as e:
+        assert one_line(str(e)), e
+        COUNTS["GIS hostile collections refused in one line"] += 1
+    else:
+        for f in out["features"]:
+            c = f["geometry"]["coordinates"]
+            flat = np.asarray([p for r in (c if f["geometry"]["type"] == "Polygon" else [r for q in c for r in q])
+                               for p in r], dtype=float).reshape(-1, 2)
+            assert np.all(np.isfinite(flat)) and np.all(np.abs(flat) <= 1e7)
+        COUNTS["GIS hostile collections projected"] += 1
+
+
+def scenario_with_geojson(tmp_path: Path, fc: dict, extra: str = "", bounds=(0.0, 0.0, 10.0, 6.0)) -> Path:
+    (tmp_path / "v.geojson").write_text(json.dumps(fc))
+    text = SCENARIO.format(extra='vegetation_geojson = "v.geojson"\n' + extra)
+    text = text.replace("xmax = 10.0", f"xmax = {bounds[2]}").replace("ymax = 6.0", f"ymax = {bounds[3]}")
+    text = text.replace("xmin = 0.0", f"xmin = {bounds[0]}").replace("ymin = 0.0", f"ymin = {bounds[1]}")
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("crs", ["EPSG:3857", "EPSG:2056", "EPSG:4326"])
+def test_a_crs_member_without_a_frame_is_an_error_naming_both(tmp_path, crs):
+    from vegplan import load_scenario
+
+    square = [[[2.0, 2.0], [3.0, 2.0], [3.0, 3.0], [2.0, 3.0], [2.0, 2.0]]]
+    p = scenario_with_geojson(tmp_path, collection(square, crs=named(crs)))
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(p)
+    msg = str(e.value)
+    assert one_line(msg) and str(tmp_path / "v.geojson") in msg and str(p) in msg and crs in msg and "[frame]" in msg
+    code, out, err = cli("plan", str(p))
+    assert user_error(code, out, err, "crs", "[frame]")
+
+
+def test_lonlat_read_as_metres_gives_warnings_naming_the_file(tmp_path):
+    from vegplan import load_scenario
+
+    p = scenario_with_geojson(tmp_path, collection(lonlat_square()))
+    with pytest.warns(UserWarning) as caught:
+        load_scenario(p)
+    texts = [str(w.message) for w in caught]
+    assert any("longitude/latitude" in t and "vegetation_crs" in t and "v.geojson" in t for t in texts), texts
+    assert any("outside the bounds" in t and "grass-0" in t for t in texts), texts
+
+
+def test_vegetation_outside_the_bounds_or_smaller_than_a_cell_is_warned_by_name(tmp_path):
+    from vegplan import load_scenario
+
+    fc = {"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"type": "grass", "id": "far"},
+         "geometry": {"type": "Polygon", "coordinates": [[[50, 50], [51, 50], [51, 51], [50, 50]]]}},
+        {"type": "Feature", "properties": {"type": "grass", "id": "speck"},
+         "geometry": {"type": "Polygon", "coordinates": [[[5, 3], [5.1, 3], [5.1, 3.1], [5, 3]]]}},
+        {"type": "Feature", "properties": {"type": "grass", "id": "fine"},
+         "geometry": {"type": "Polygon", "coordinates": [[[2, 2], [4, 2], [4, 4], [2, 2]]]}}]}
+    p = scenario_with_geojson(tmp_path, fc)
+    with pytest.warns(UserWarning) as caught:
+        s = load_scenario(p)
+    texts = [str(w.message) for w in caught]
+    assert len(s.obstacles) == 3
+    assert any("1 of 3" in t and "'far'" in t and "outside the bounds" in t for t in texts), texts
+    assert any("1 of 3" in t and "'speck'" in t and "smaller than a cell" in t for t in texts), texts
+    assert not any("'fine'" in t for t in texts)
+    fc["features"] = fc["features"][2:]
+    scenario_with_geojson(tmp_path, fc)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        load_scenario(p)
+
+
+def test_builtin_scenarios_load_without_warnings():
+    from vegplan import load_scenario
+    from vegplan.scenario import builtin_scenarios
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for name in builtin_scenarios():
+            load_scenario(name)
