@@ -40,6 +40,11 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     """Write ``path`` by calling ``write(fileobj)`` on a temporary file in the same folder, then
     renaming it into place. On any error the temporary file is removed and ``path`` is untouched.
 
+    A symbolic link is followed on purpose: the file it points to is replaced, the link stays.
+    The temporary file's name carries the writer's process id (``.NAME.PID.XXXX.tmp``): those
+    of writers that are gone (killed mid-write, ``kill -9``) are removed at the next write of the
+    same file, so that they cannot pile up.
+
     Raises
     ------
     OutputFileError
@@ -50,11 +55,17 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     target = Path(path)
     if "\0" in str(target):
         raise OutputFileError(_errno.EINVAL, "the path contains a NUL byte", repr(str(target)))
-    folder = target.parent
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+        if target.is_symlink():  # write through the link, not over it
+            target = Path(os.path.realpath(target))
     except OSError as e:
-        raise OutputFileError(e.errno, e.strerror or str(e), str(target)) from e
+        raise OutputFileError(e.errno, e.strerror or str(e), str(path)) from e
+    folder = target.parent
+    _remove_orphans(folder, target.name)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp", dir=folder)
+    except OSError as e:
+        raise OutputFileError(e.errno, e.strerror or str(e), str(path)) from e
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
         with os.fdopen(fd, "wb") as fh:
@@ -68,8 +79,32 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
         except FileNotFoundError:
             pass
         if isinstance(e, OSError) and not isinstance(e, OutputFileError):
-            raise OutputFileError(e.errno, e.strerror or str(e), str(target)) from e
+            raise OutputFileError(e.errno, e.strerror or str(e), str(path)) from e
         raise
+
+
+def _remove_orphans(folder: Path, name: str) -> None:
+    """Remove the temporary files of ``name`` in ``folder`` left by writers no longer running."""
+    prefix = f".{name}."
+    try:
+        entries = [e for e in os.scandir(folder) if e.name.startswith(prefix) and e.name.endswith(".tmp")]
+    except OSError:
+        return  # the write itself reports an unusable folder
+    for entry in entries:
+        pid_text = entry.name[len(prefix):].split(".", 1)[0]
+        if not pid_text.isdigit() or int(pid_text) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid_text), 0)
+            continue  # its writer runs (or the pid was reused): leave it
+        except ProcessLookupError:
+            pass
+        except (PermissionError, OverflowError, OSError):
+            continue
+        try:
+            os.unlink(entry.path)
+        except OSError:
+            pass
 
 
 def read_input(path: str | os.PathLike[str], what: str = "file", *,

@@ -27,7 +27,7 @@ from typing import Mapping
 import numpy as np
 
 from ._io import atomic_write
-from .scenario import HUSKY_HALF_WIDTH, Obstacle, ObstacleType, Scenario
+from .scenario import HUSKY_HALF_WIDTH, MAX_CELLS, MAX_COORDINATE_M, MIN_RESOLUTION_M, Obstacle, ObstacleType, Scenario
 from .types import Pose
 
 log = logging.getLogger(__name__)
@@ -44,6 +44,15 @@ DEFAULT_TYPES: Mapping[str, ObstacleType] = {
 """The built-in scenarios' types: priors in costmap units, true slowdowns as fractions."""
 
 _MIX = {"grass": 0.55, "bush": 0.3, "tree": 0.1, "rock": 0.05}
+
+MAX_OBSTACLES = 100_000
+"""Most obstacles a generated scenario may have (density x area / 100): loading takes about
+0.15 ms per obstacle, so 15 s at the cap."""
+MAX_DRAWS_PER_OBSTACLE = 200
+"""A random field gives up (an error, not a hang) after this many draws per obstacle asked for, plus
+10,000: where hardly any point keeps clear of the start and the goal, the field is too small."""
+MAX_SEED = 2**63
+"""Seeds are integers in ``[0, 2**63)``, as ``vegplan run --seed`` takes them."""
 
 
 def _blob(rng: np.random.Generator, cx: float, cy: float, r: float, n: int) -> tuple[tuple[float, float], ...]:
@@ -107,7 +116,13 @@ def random_scenario(seed: int | np.random.Generator, size_m: tuple[float, float]
     start = Pose(min(2.0, w / 4), h / 2, 0.0)
     goal = Pose(max(w - 2.0, 3 * w / 4), h / 2, 0.0)
     obstacles: list[Obstacle] = []
+    draws_left = MAX_DRAWS_PER_OBSTACLE * int(n_obstacles) + 10_000
     while len(obstacles) < n_obstacles:
+        draws_left -= 1
+        if draws_left < 0:
+            raise ValueError(f"only {len(obstacles)} of {n_obstacles} obstacles could be placed {clearance_m:g} m clear "
+                             f"of the start and the goal on {w:g} m x {h:g} m: use a larger size, a lower density or "
+                             "smaller patches")
         t = names[int(rng.choice(len(names), p=p))]
         solid = types[t].solid
         r = rng.uniform(0.2, 0.6) if solid else patch_radius_m * rng.uniform(0.5, 1.5)
@@ -194,19 +209,59 @@ def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), 
     Raises
     ------
     ValueError
-        For a non-positive size, a negative density, an unknown type in ``mix`` or unknown
-        ``priors``.
+        Before anything is drawn, for what the scenario loader would refuse or what cannot be
+        generated: a seed outside ``[0, 2**63)``, a size not finite, at most 4 m x 2 m or beyond
+        5e6 m a side, a resolution below 0.1 mm, above the smaller side or giving more than
+        :data:`vegplan.scenario.MAX_CELLS` cells, a negative density or more than
+        :data:`MAX_OBSTACLES` obstacles, a patch radius above the smaller side, belts outside
+        0..1000, an unknown type in ``mix`` or unknown ``priors``; and, after
+        :data:`MAX_DRAWS_PER_OBSTACLE` draws per obstacle, when the obstacles cannot be placed
+        clear of the start and the goal (the field is too small for them).
     """
-    w, h = (float(v) for v in size_m)
-    if not (math.isfinite(w) and math.isfinite(h) and w > 4.0 and h > 2.0):
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < MAX_SEED:
+        raise ValueError(f"seed must be an integer in [0, 2**63), got {seed!r}")
+    w, h = (_finite(v, "size") for v in size_m)
+    if not (w > 4.0 and h > 2.0):
         raise ValueError(f"size must be finite, wider than 4 m and taller than 2 m, got {w:g} x {h:g}")
-    if not (math.isfinite(density) and density >= 0):
-        raise ValueError(f"density must be >= 0 obstacles per 100 m^2, got {density}")
+    if max(w, h) > MAX_COORDINATE_M / 2:
+        raise ValueError(f"size must be at most {MAX_COORDINATE_M / 2:g} m a side (scenario coordinates stay within "
+                         f"+-{MAX_COORDINATE_M:g} m), got {w:g} x {h:g}")
+    resolution = _finite(resolution, "resolution")
+    if not MIN_RESOLUTION_M <= resolution <= min(w, h):
+        raise ValueError(f"resolution must be between {MIN_RESOLUTION_M:g} m and the field's smaller side "
+                         f"({min(w, h):g} m), got {resolution:g}")
+    cells = (w / resolution) * (h / resolution)
+    if cells > MAX_CELLS:
+        raise ValueError(f"{w:g} m x {h:g} m at {resolution:g} m is {cells:.3g} cells, more than the {MAX_CELLS:.3g} a "
+                         "scenario may have: use a coarser resolution or a smaller size")
+    density = _finite(density, "density")
+    if density < 0:
+        raise ValueError(f"density must be >= 0 obstacles per 100 m^2, got {density:g}")
+    expected = density * w * h / 100.0
+    if not expected <= MAX_OBSTACLES:
+        raise ValueError(f"density {density:g} per 100 m^2 on {w:g} m x {h:g} m is {expected:.3g} obstacles, more than "
+                         f"the {MAX_OBSTACLES:,} a generated scenario may have")
+    patch_radius_m = _finite(patch_radius_m, "patch radius")
+    if not 0 < patch_radius_m <= min(w, h):
+        raise ValueError(f"patch radius must be > 0 and at most the field's smaller side ({min(w, h):g} m), "
+                         f"got {patch_radius_m:g}")
+    clearance_m = _finite(clearance_m, "clearance")
+    if not 0 <= clearance_m <= max(w, h):
+        raise ValueError(f"clearance must be between 0 and the field's larger side ({max(w, h):g} m), got {clearance_m:g}")
+    if isinstance(belts, bool) or not isinstance(belts, (int, np.integer)) or not 0 <= belts <= 1000:
+        raise ValueError(f"belts must be an integer in [0, 1000], got {belts!r}")
+    if name is not None:
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"name must be a non-empty string, got {name!r}")
+        try:
+            name.encode("utf-8")
+        except UnicodeEncodeError:
+            raise ValueError(f"name must be text that UTF-8 can encode, got {name!r}") from None
     if mix is not None:
         unknown = set(mix) - set(DEFAULT_TYPES)
         if unknown:
             raise ValueError(f"unknown types in the mix: {sorted(unknown)}; known: {', '.join(DEFAULT_TYPES)}")
-        if any(not math.isfinite(v) or v < 0 for v in mix.values()) or sum(mix.values()) <= 0:
+        if any(not math.isfinite(v) or v < 0 for v in mix.values()) or not 0 < sum(mix.values()) < math.inf:
             raise ValueError(f"the mix needs non-negative weights, one at least positive, got {dict(mix)}")
         mix = {k: v for k, v in mix.items() if v > 0}
     seq = np.random.SeedSequence(int(seed))
@@ -221,6 +276,17 @@ def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), 
     desc = (f"random field {w:g} m x {h:g} m, {n} obstacles ({density:g} per 100 m^2), priors {priors}"
             + (f", {belts} belts" if belts else "") + f"; vegplan generate seed {seed}")
     return dataclasses.replace(s, description=desc)
+
+
+def _finite(v: object, what: str) -> float:
+    """``v`` as a finite float, else a ValueError naming ``what``."""
+    try:
+        f = float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{what} must be a number, got {v!r}") from None
+    if not math.isfinite(f):
+        raise ValueError(f"{what} must be finite, got {v!r}")
+    return f
 
 
 def _warn_if_mix_missed(s: Scenario, mix: Mapping[str, float]) -> None:
@@ -293,6 +359,25 @@ def scenario_to_toml(scenario: Scenario) -> str:
 
 
 def write_scenario(path: str | os.PathLike[str], scenario: Scenario) -> None:
-    """Write ``scenario`` to ``path`` as TOML (:func:`scenario_to_toml`), atomically."""
-    text = scenario_to_toml(scenario).encode("utf-8")
-    atomic_write(path, lambda fh: fh.write(text))
+    """Write ``scenario`` to ``path`` as TOML (:func:`scenario_to_toml`), atomically.
+
+    The text is read back by the scenario loader (:func:`vegplan.scenario.parse_scenario`) first,
+    so that only what loads is written.
+
+    Raises
+    ------
+    ValueError
+        When the loader would refuse the text (its message); nothing is written.
+    """
+    import tomllib
+
+    from .errors import ScenarioError
+    from .scenario import parse_scenario
+
+    text = scenario_to_toml(scenario)
+    try:
+        parse_scenario(tomllib.loads(text), str(path))
+    except (ScenarioError, tomllib.TOMLDecodeError) as e:
+        raise ValueError(f"not written, as the scenario loader would refuse it: {e}") from None
+    data = text.encode("utf-8")
+    atomic_write(path, lambda fh: fh.write(data))

@@ -38,6 +38,46 @@ EXIT_OK, EXIT_INCOMPLETE, EXIT_USAGE, EXIT_INTERRUPTED = (ExitCode.OK, ExitCode.
                                                          ExitCode.INTERRUPTED)
 
 
+MAX_GENERATE_COUNT = 100_000
+"""Most scenarios one ``vegplan generate`` writes."""
+
+
+def _check_output_path(path: Path, what: str, *, folder: bool) -> None:
+    """Refuse, before any work, an output path that cannot be created: a NUL byte, a name longer
+    than the system takes, a file where a folder is wanted (or the reverse), or a first existing
+    ancestor that is not a writable folder."""
+    text = str(path)
+    if "\0" in text:
+        raise BenchError(f"{what} {text!r}: a path cannot contain a NUL byte")
+    try:
+        os.fsencode(text)
+    except UnicodeError:
+        raise BenchError(f"{what} {text!r}: the path is not text the file system can encode") from None
+    try:
+        max_name = os.pathconf(".", "PC_NAME_MAX")
+    except (OSError, ValueError):
+        max_name = 255
+    long = [part for part in path.parts if len(os.fsencode(part)) > max_name]
+    if long:
+        raise BenchError(f"{what} {text[:80]}...: a name in the path is longer than the {max_name} bytes the file "
+                         "system takes")
+    try:
+        if path.is_dir() if not folder else (path.exists() and not path.is_dir()):
+            raise BenchError(f"{what} {text}: " + ("is a folder, not a file" if not folder else
+                                                   "exists and is not a folder"))
+        parent = path if folder else path.parent
+        while not parent.exists():
+            if parent.is_symlink():
+                raise BenchError(f"{what} {text}: {parent} is a broken symbolic link")
+            parent = parent.parent
+        if not parent.is_dir():
+            raise BenchError(f"{what} {text}: {parent} is not a folder")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise BenchError(f"{what} {text}: cannot write in {parent} (permission denied)")
+    except OSError as e:  # a path longer than the system takes, a loop of links, ...
+        raise BenchError(f"{what} {text[:200]}: unusable path ({e.strerror or e})") from None
+
+
 def _positive(kind: type, what: str):  # argparse type: a positive number
     def conv(s: str) -> Any:
         try:
@@ -221,27 +261,40 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from ..generate import generate_scenario, write_scenario
 
     out = Path(args.out)
-    if args.count < 1:
-        raise BenchError(f"--count must be >= 1, got {args.count}")
+    if not 1 <= args.count <= MAX_GENERATE_COUNT:
+        raise BenchError(f"--count must be in [1, {MAX_GENERATE_COUNT:,}], got {args.count}")
+    if not 0 <= args.seed or args.seed + args.count > 2**63:
+        raise BenchError(f"--seed must be an integer in [0, 2**63 - count), got {args.seed}")
     single = args.count == 1 and out.suffix == ".toml"
     if single:
         if not out.parent.is_dir():
             raise BenchError(f"{out}: folder {out.parent} does not exist")
-        targets = [(args.seed, out)]
+        _check_output_path(out, "OUT", folder=False)
+        targets: Any = [(args.seed, out)]
     else:
         if out.suffix == ".toml":
             raise BenchError(f"{out}: with --count {args.count} give a folder, not a .toml file")
-        out.mkdir(parents=True, exist_ok=True)
-        targets = [(args.seed + i, out / f"{args.name or 'random'}-{args.seed + i}.toml") for i in range(args.count)]
+        _check_output_path(out, "OUT", folder=True)
+        targets = ((args.seed + i, out / f"{args.name or 'random'}-{args.seed + i}.toml") for i in range(args.count))
+    made = single
     for seed, path in targets:
         name = (args.name if single else f"{args.name}-{seed}") if args.name else None
         try:
             s = generate_scenario(seed, size_m=args.size, density=args.density, mix=args.mix, priors=args.priors,
                                   belts=args.belts, resolution=args.resolution, patch_radius_m=args.patch_radius,
                                   name=name)
-        except ValueError as e:
+        except ValueError as e:  # every argument is checked before anything is drawn, or a file written
             raise BenchError(str(e)) from None
-        write_scenario(path, s)
+        if not made:  # the folder, once the first scenario is there to go in it
+            try:
+                out.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise BenchError(f"{out}: cannot create the folder ({e.strerror or e})") from None
+            made = True
+        try:
+            write_scenario(path, s)
+        except ValueError as e:
+            raise BenchError(f"{path}: {e}") from None
         print(f"{path}: {s.description}")
     return EXIT_OK
 
