@@ -16,8 +16,10 @@ import json
 import math
 import os
 import signal
+import socket
 import struct
 import sys
+import threading
 import time
 import warnings
 import zlib
@@ -533,3 +535,213 @@ def test_generate_into_a_folder_that_cannot_be_made_is_one_line(tmp_path):
     for target in (tmp_path / "file" / "sub", Path("/proc/no/such"), tmp_path / ("n" * 300)):
         code, out, err = cli("generate", str(target), "--count", "2")
         assert user_error(code, out, err), err
+
+
+# -- bench: counts, options, result stores, peers, processes ------------------------------------
+
+def bench(tmp_path: Path, *argv: str) -> tuple[int, str, str]:
+    return cli("bench", "boxed_in", "--planners", "astar", "--no-plot", "-q", "--out", str(tmp_path / "b"), *argv)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--seeds", "100000000000"], "--seeds"), (["--seeds", "1000000", "--pairs", "10000"], "runs"),
+    (["--pairs", "-1"], "--pairs"), (["-o", "astar.heuristic_weight=-5"], "heuristic_weight"),
+    (["-o", "astar.heuristic_weight=nan"], "heuristic_weight"), (["-o", "astar.bogus=1"], "bogus"),
+    (["--out", "/dev/null/x"], "--out"), (["--out", "a\0b"], "NUL"), (["--out", "n" * 300], "longer"),
+])
+def test_bench_refuses_bad_counts_options_and_outputs_in_one_line_before_any_run(tmp_path, argv, needle):
+    COUNTS["bench hostile command lines generated"] += 1
+    t0 = time.perf_counter()
+    with within(30):
+        code, out, err = bench(tmp_path, *argv)
+    assert user_error(code, out, err, needle), err
+    assert time.perf_counter() - t0 < 10 and not (tmp_path / "b").exists()
+    COUNTS["bench hostile command lines refused in one line"] += 1
+
+
+def test_bench_jobs_are_capped_at_the_runs_and_the_cpus(tmp_path):
+    code, out, err = bench(tmp_path, "--seeds", "3", "--jobs", "100000", "--json")
+    assert code == 0, err
+    jobs = json.loads(out)["sweep"]["executor"]
+    n = int(jobs.split(" x ")[1])
+    assert 1 <= n <= min(3, len(os.sched_getaffinity(0))), jobs
+
+
+@pytest.mark.parametrize("kind", ["corrupt", "foreign", "foreign-runs", "folder", "empty"])
+def test_a_results_file_that_is_not_a_result_store_is_one_line(tmp_path, kind):
+    import sqlite3
+
+    folder = tmp_path / "b"
+    folder.mkdir()
+    db = folder / "results.sqlite"
+    if kind == "corrupt":
+        db.write_bytes(b"SQLite format 3\0" + os.urandom(2000))
+    elif kind == "folder":
+        db.mkdir()
+    elif kind == "empty":
+        db.write_bytes(b"")
+    else:
+        con = sqlite3.connect(db)
+        con.execute("CREATE TABLE runs (id INTEGER, what TEXT)" if kind == "foreign-runs"
+                    else "CREATE TABLE invoices (id INTEGER, total REAL)")
+        con.commit()
+        con.close()
+    COUNTS["bench foreign result stores generated"] += 1
+    code, out, err = bench(tmp_path)
+    if kind == "empty":  # an empty file is an empty SQLite database: the store is made in it
+        assert code == 0, err
+        COUNTS["bench foreign result stores used"] += 1
+        return
+    assert user_error(code, out, err, "results.sqlite"), err
+    if kind in ("foreign", "foreign-runs"):
+        con = sqlite3.connect(db)  # left as it was
+        assert {r[0] for r in con.execute("SELECT name FROM sqlite_master")} == {"runs" if kind == "foreign-runs"
+                                                                                else "invoices"}
+        con.close()
+    COUNTS["bench foreign result stores refused in one line"] += 1
+
+
+@pytest.fixture
+def silent_server():
+    """A TCP server that accepts connections and never answers (or answers HTTP)."""
+    servers = []
+
+    def start(http: bool) -> str:
+        s = socket.socket()
+        s.bind(("127.0.0.1", 0))
+        s.listen(8)
+        conns: list = []
+
+        def serve():
+            while True:
+                try:
+                    c, _ = s.accept()
+                except OSError:
+                    return
+                conns.append(c)
+                if http:
+                    c.sendall(b"HTTP/1.0 200 OK\r\nContent-Length: 5\r\n\r\nhello")
+
+        threading.Thread(target=serve, daemon=True).start()
+        servers.append((s, conns))
+        return f"tcp://127.0.0.1:{s.getsockname()[1]}"
+
+    yield start
+    for s, conns in servers:
+        s.close()
+        for c in conns:
+            c.close()
+
+
+@pytest.mark.parametrize("http", [False, True])
+def test_a_cluster_address_that_is_not_dask_is_refused_in_bounded_time(tmp_path, silent_server, http):
+    pytest.importorskip("distributed")
+    address = silent_server(http)
+    COUNTS["bench foreign cluster peers generated"] += 1
+    t0 = time.perf_counter()
+    with within(40):
+        code, out, err = bench(tmp_path, "--cluster", address, "--cluster-timeout", "1")
+    assert user_error(code, out, err, "cannot reach the scheduler"), err
+    assert time.perf_counter() - t0 < 20
+    COUNTS["bench foreign cluster peers refused in bounded time"] += 1
+
+
+def test_a_sweep_whose_executor_stops_answering_loses_the_runs_instead_of_waiting(tmp_path):
+    import concurrent.futures as cf
+
+    from vegplan import load_scenario
+    from vegplan.bench import ResultStore, RunTask
+    from vegplan.bench.request import BenchRequest, parse_planners
+    from vegplan.bench.sweep import run_sweep
+
+    class Silent(cf.Executor):  # a scheduler that took the runs and went quiet
+        def submit(self, fn, *args, **kwargs):
+            return cf.Future()
+
+    s = load_scenario("boxed_in")
+    tasks = [RunTask(k, s) for k in BenchRequest(("boxed_in",), parse_planners("astar"), seeds=3).expand()]
+    with ResultStore(tmp_path) as store, within(10):
+        res = run_sweep(tasks, store, Silent(), stall_timeout_s=0.5)
+    assert res.lost == 3 and res.executed == 0
+
+
+def descendants(pid: int) -> set[int]:
+    children: dict[int, list[int]] = collections.defaultdict(list)
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat = Path(f"/proc/{d}/stat").read_text()
+            except OSError:
+                continue
+            children[int(stat.rsplit(")", 1)[1].split()[1])].append(int(d))
+    out, todo = set(), [pid]
+    while todo:
+        for c in children.get(todo.pop(), []):
+            out.add(c)
+            todo.append(c)
+    return out
+
+
+def alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl(PR_SET_PDEATHSIG) is Linux's")
+def test_kill_9_of_a_sweep_leaves_no_worker_running(tmp_path):
+    """(Without the guard of vegplan.bench.sweep this fails: two workers and their runs outlive
+    the sweep.)"""
+    import subprocess
+
+    cmd = [sys.executable, "-m", "vegplan.bench.cli", "bench", "boxed_in", "field", "--mode", "mission",
+           "--planners", "astar", "--seeds", "20", "--jobs", "2", "--no-plot", "-q", "--out", str(tmp_path / "b")]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        want = 3  # two workers and a run forked by one
+        while len(kids := descendants(p.pid)) < want and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert len(kids) >= want, "the sweep never started its workers"
+        time.sleep(0.5)
+        kids = descendants(p.pid)
+        p.kill()
+        p.wait(10)
+        deadline = time.monotonic() + 10
+        while any(alive(k) for k in kids) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        COUNTS["bench kill -9 trials"] += 1
+        assert not [k for k in kids if alive(k)], "workers outlived the killed sweep"
+        COUNTS["bench kill -9 trials without an orphan"] += 1
+    finally:
+        for k in descendants(p.pid) | set(kids if "kids" in dir() else ()):
+            with contextlib.suppress(OSError):
+                os.kill(k, signal.SIGKILL)
+        p.kill()
+
+
+# -- outputs -----------------------------------------------------------------------------------
+
+def test_an_atomic_write_follows_a_symlink_and_leaves_no_temporary_of_a_dead_writer(tmp_path):
+    from vegplan._io import atomic_write
+
+    real = tmp_path / "real.json"
+    real.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(real)
+    orphan = tmp_path / ".real.json.999999999.abcd.tmp"  # a writer killed mid-write
+    orphan.write_text("half")
+    atomic_write(link, lambda fh: fh.write(b"new"))
+    assert link.is_symlink() and real.read_text() == "new" and not orphan.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.json", "real.json"]
+
+
+@pytest.mark.parametrize("target", ["file/sub", "/proc/no/such", "n" * 300, "a\0b", "/dev/null"])
+def test_export_to_a_folder_that_cannot_be_made_is_one_line(tmp_path, target):
+    (tmp_path / "file").write_text("x")
+    path = target if target.startswith("/") else str(tmp_path / target)
+    COUNTS["export hostile output folders generated"] += 1
+    code, out, err = cli("export", "boxed_in", "-o", path)
+    assert user_error(code, out, err, "-o"), err
+    COUNTS["export hostile output folders refused in one line"] += 1

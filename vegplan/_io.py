@@ -5,6 +5,8 @@
 - :func:`read_input`: reads a regular file of at most :data:`MAX_INPUT_BYTES`; a FIFO, a device
   (``/dev/zero``), a folder, a path with a NUL byte or a larger file is refused before it is read,
   so that a bad path can neither block nor exhaust memory.
+- :func:`check_output_path`: an output file or folder refused before any work when it cannot be
+  created (a NUL byte, a name too long, a file in the way, no writable folder above it).
 - :func:`read_json_input`: a user's JSON file through :func:`read_input`, decoded with the
   parser's failures (not UTF-8, malformed, nesting deeper than the recursion limit, integers with
   more digits than Python converts) turned into one-line errors naming the file.
@@ -25,7 +27,7 @@ from typing import IO, Any, Callable
 
 from .errors import InputFileError, OutputFileError, VegplanError
 
-__all__ = ["atomic_write", "read_input", "read_json_input", "short_error", "MAX_INPUT_BYTES"]
+__all__ = ["atomic_write", "read_input", "read_json_input", "short_error", "check_output_path", "MAX_INPUT_BYTES"]
 
 MAX_INPUT_BYTES = 256 * 2**20
 """Largest input file read (scenario TOML, GeoJSON, belief JSON, map image): 256 MiB."""
@@ -203,3 +205,43 @@ def read_json_input(path: str | os.PathLike[str], what: str = "JSON file", *,
         raise error(f"{name}: JSON nested too deeply") from None
     except ValueError as e:  # an integer with more digits than Python converts
         raise error(f"{name}: not usable JSON ({short_error(e)})") from None
+
+
+def check_output_path(path: str | os.PathLike[str], what: str, *, folder: bool,
+                      error: type[VegplanError] = VegplanError) -> None:
+    """Refuse, before any work, an output path that cannot be created: a NUL byte, a name longer
+    than the system takes, a file where a folder is wanted (or the reverse), or a first existing
+    ancestor that is not a writable folder. ``what`` names the option (``--out``) in messages;
+    ``error`` is the :class:`~vegplan.errors.VegplanError` subclass raised (not an ``OSError``
+    one)."""
+    path = Path(path)
+    text = str(path)
+    if "\0" in text:
+        raise error(f"{what} {text!r}: a path cannot contain a NUL byte")
+    try:
+        os.fsencode(text)
+    except UnicodeError:
+        raise error(f"{what} {text!r}: the path is not text the file system can encode") from None
+    try:
+        max_name = os.pathconf(".", "PC_NAME_MAX")
+    except (OSError, ValueError):
+        max_name = 255
+    long = [part for part in path.parts if len(os.fsencode(part)) > max_name]
+    if long:
+        raise error(f"{what} {text[:80]}...: a name in the path is longer than the {max_name} bytes the file "
+                    "system takes")
+    try:
+        if path.is_dir() if not folder else (path.exists() and not path.is_dir()):
+            raise error(f"{what} {text}: " + ("is a folder, not a file" if not folder else
+                                              "exists and is not a folder"))
+        parent = path if folder else path.parent
+        while not parent.exists():
+            if parent.is_symlink():
+                raise error(f"{what} {text}: {parent} is a broken symbolic link")
+            parent = parent.parent
+        if not parent.is_dir():
+            raise error(f"{what} {text}: {parent} is not a folder")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise error(f"{what} {text}: cannot write in {parent} (permission denied)")
+    except OSError as e:  # a path longer than the system takes, a loop of links, ...
+        raise error(f"{what} {text[:200]}: unusable path ({e.strerror or e})") from None

@@ -19,6 +19,7 @@ import logging
 import math
 import os
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -43,39 +44,10 @@ MAX_GENERATE_COUNT = 100_000
 
 
 def _check_output_path(path: Path, what: str, *, folder: bool) -> None:
-    """Refuse, before any work, an output path that cannot be created: a NUL byte, a name longer
-    than the system takes, a file where a folder is wanted (or the reverse), or a first existing
-    ancestor that is not a writable folder."""
-    text = str(path)
-    if "\0" in text:
-        raise BenchError(f"{what} {text!r}: a path cannot contain a NUL byte")
-    try:
-        os.fsencode(text)
-    except UnicodeError:
-        raise BenchError(f"{what} {text!r}: the path is not text the file system can encode") from None
-    try:
-        max_name = os.pathconf(".", "PC_NAME_MAX")
-    except (OSError, ValueError):
-        max_name = 255
-    long = [part for part in path.parts if len(os.fsencode(part)) > max_name]
-    if long:
-        raise BenchError(f"{what} {text[:80]}...: a name in the path is longer than the {max_name} bytes the file "
-                         "system takes")
-    try:
-        if path.is_dir() if not folder else (path.exists() and not path.is_dir()):
-            raise BenchError(f"{what} {text}: " + ("is a folder, not a file" if not folder else
-                                                   "exists and is not a folder"))
-        parent = path if folder else path.parent
-        while not parent.exists():
-            if parent.is_symlink():
-                raise BenchError(f"{what} {text}: {parent} is a broken symbolic link")
-            parent = parent.parent
-        if not parent.is_dir():
-            raise BenchError(f"{what} {text}: {parent} is not a folder")
-        if not os.access(parent, os.W_OK | os.X_OK):
-            raise BenchError(f"{what} {text}: cannot write in {parent} (permission denied)")
-    except OSError as e:  # a path longer than the system takes, a loop of links, ...
-        raise BenchError(f"{what} {text[:200]}: unusable path ({e.strerror or e})") from None
+    """:func:`vegplan._io.check_output_path`, refusing with a :class:`BenchError`."""
+    from .._io import check_output_path
+
+    check_output_path(path, what, folder=folder, error=BenchError)
 
 
 def _positive(kind: type, what: str):  # argparse type: a positive number
@@ -102,21 +74,101 @@ def _load_scenarios(names: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def _executor(args: argparse.Namespace) -> tuple[cf.Executor | None, Any]:
-    """The executor and what to close after it (a Dask client)."""
+def _connect_cluster(address: str, timeout: float) -> Any:
+    """A Dask client of the scheduler at ``address``, connected within ``timeout`` seconds (plus 5)
+    whatever the peer does: Dask's own ``timeout`` bounds the connection, not the handshake, so a
+    server that accepts and never answers (or an HTTP server, whose reply Dask reads as a message
+    length) would block or exhaust memory. The connection runs in a daemon thread, given up on at
+    the deadline."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise BenchError("--cluster needs Dask distributed: pip install 'vegplan[cluster]'") from None
+    box: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            box["client"] = Client(address, timeout=timeout)
+        except BaseException as e:  # noqa: BLE001 - whatever a foreign peer makes Dask raise (MemoryError, ...)
+            box["error"] = e
+
+    thread = threading.Thread(target=connect, name="vegplan-cluster-connect", daemon=True)
+    thread.start()
+    thread.join(timeout + 5.0)
+    if thread.is_alive():
+        raise BenchError(f"--cluster {address}: cannot reach the scheduler: nothing answered as a Dask scheduler "
+                         f"within {timeout + 5.0:g} s (a server that accepts connections but does not speak Dask)")
+    if "error" in box:
+        e = box["error"]
+        if isinstance(e, (KeyboardInterrupt, SystemExit)):
+            raise e
+        raise BenchError(f"--cluster {address}: cannot reach the scheduler ({type(e).__name__}: "
+                         f"{' '.join(str(e).split())[:160]})") from None
+    return box["client"]
+
+
+def _local_jobs(requested: int, runs: int) -> int:
+    """``--jobs`` capped at the runs to execute and the CPUs this process may use."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    jobs = max(1, min(requested, runs, cpus))
+    if jobs < requested:
+        log.info("--jobs %d capped at %d (%d runs to execute, %d CPUs)", requested, jobs, runs, cpus)
+    return jobs
+
+
+def _executor(args: argparse.Namespace, runs: int) -> tuple[cf.Executor | None, Any, str]:
+    """The executor, what to close after it (a Dask client) and its description."""
     if args.cluster:
+        client = _connect_cluster(args.cluster, args.cluster_timeout)
+        return client.get_executor(pure=False), client, f"dask {args.cluster}"
+    jobs = _local_jobs(args.jobs, runs)
+    if jobs <= 1:
+        return None, None, "processes x 1"
+    return cf.ProcessPoolExecutor(jobs), None, f"processes x {jobs}"
+
+
+MAX_RUNS = 1_000_000
+"""Most runs one sweep may have (scenarios x planners x seeds x pairs or baselines)."""
+MAX_SEEDS = 1_000_000
+"""Largest ``--seeds``."""
+MAX_PAIRS = 10_000
+"""Largest ``--pairs``."""
+
+
+def _check_counts(args: argparse.Namespace, n_scenarios: int, n_planners: int, n_baselines: int) -> int:
+    """The number of runs, refused above :data:`MAX_RUNS` before any is listed."""
+    if not 1 <= args.seeds <= MAX_SEEDS:
+        raise BenchError(f"--seeds must be in [1, {MAX_SEEDS:,}], got {args.seeds}")
+    if not 0 <= args.pairs <= MAX_PAIRS:
+        raise BenchError(f"--pairs must be in [0, {MAX_PAIRS:,}], got {args.pairs}")
+    per_seed = max(args.pairs, 1) if args.mode == "query" else n_baselines
+    total = n_scenarios * n_planners * args.seeds * per_seed
+    if total > MAX_RUNS:
+        raise BenchError(f"the sweep has {total:,} runs ({n_scenarios} scenarios x {n_planners} planners x {args.seeds} "
+                         f"seeds x {per_seed} {'pairs' if args.mode == 'query' else 'baselines'}), more than the "
+                         f"{MAX_RUNS:,} one sweep may have")
+    return total
+
+
+def _check_planner_options(entries: Sequence[Any], req: Any) -> None:
+    """Make each planner once with its options, so that an option ``vegplan run`` refuses is a user
+    error here too, before any run (not a sweep of crashed runs)."""
+    from ..registry import make_planner
+
+    for e in entries:
+        opts = json.loads(req.options_for(e, 0))
         try:
-            from distributed import Client
-        except ImportError:
-            raise BenchError("--cluster needs Dask distributed: pip install 'vegplan[cluster]'") from None
-        try:
-            client = Client(args.cluster, timeout=args.cluster_timeout)
-        except (OSError, TimeoutError) as e:
-            raise BenchError(f"--cluster {args.cluster}: cannot reach the scheduler ({e})") from None
-        return client.get_executor(pure=False), client
-    if args.jobs <= 1:
-        return None, None
-    return cf.ProcessPoolExecutor(args.jobs), None
+            planner = make_planner(e.planner, **opts)
+        except VegplanError as err:
+            raise BenchError(f"--planners {e.label}: {err}") from None
+        except (TypeError, ValueError) as err:
+            raise BenchError(f"--planners {e.label}: option refused: {err}") from None
+        close = getattr(planner, "close", None)
+        if callable(close):
+            close()
 
 
 def _progress_bar(total: int, quiet: bool) -> Any:
@@ -134,10 +186,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from .ompl_log import write_ompl_logs
     from .report import format_table, summarize, write_csv, write_json
     from .store import ResultStore
-    from .sweep import run_sweep
+    from .sweep import STALL_MARGIN_S, run_sweep, workers_die_with_parent
 
     if args.jobs < 1:
         raise BenchError(f"--jobs must be >= 1, got {args.jobs}")
+    out = Path(args.out)
+    _check_output_path(out, "--out", folder=True)
     scenarios = _load_scenarios(args.scenario)
     entries = parse_planners(args.planners, args.option)
     reg = get_registry()
@@ -147,11 +201,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     baselines = tuple(b.strip() for b in args.baselines.split(",") if b.strip())
     req = BenchRequest(tuple(scenarios), entries, args.mode, args.seeds, args.pairs, baselines or ("learning",),
                        args.sim, seeded)
+    _check_counts(args, len(scenarios), len(entries), len(req.mission_baselines))
+    _check_planner_options(entries, req)
     limit = args.time_limit if args.time_limit is not None else (60.0 if args.mode == "query" else 600.0)
     tasks = [RunTask(k, scenarios[k.scenario], limit, args.sim_time_limit) for k in req.expand()]
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise BenchError(f"--out {args.out}: exists and is not a folder")
     quiet = args.quiet or args.json
     with ResultStore(out) as store:
         for name, s in scenarios.items():
@@ -163,7 +216,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
             n = store.forget(("crashed", "timeout"))
             if n and not quiet:
                 print(f"vegplan bench: running {n} crashed or timed-out runs again", file=sys.stderr)
-        executor, client = _executor(args)
+        done = store.finished()
+        executor, client, executor_name = _executor(args, sum(t.key.id not in done for t in tasks))
         bar: Any = None
         failures = 0
 
@@ -184,7 +238,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
         t0 = time.perf_counter()
         try:
-            res = run_sweep(tasks, store, executor, on_record=on_record, on_start=on_start)
+            with workers_die_with_parent():
+                res = run_sweep(tasks, store, executor, on_record=on_record, on_start=on_start,
+                                stall_timeout_s=limit + STALL_MARGIN_S)
         except KeyboardInterrupt:
             if bar is not None:
                 bar.close()
@@ -197,9 +253,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
             if isinstance(executor, cf.ProcessPoolExecutor):
                 executor.shutdown(wait=True, cancel_futures=True)
             elif executor is not None:  # Dask's takes no cancel_futures (the sweep cancelled what it left)
-                executor.shutdown(wait=True)
+                executor.shutdown(wait=False)  # waiting would wait on a scheduler that stopped answering
             if client is not None:
-                client.close()
+                try:
+                    client.close(timeout=args.cluster_timeout)
+                except Exception as e:  # noqa: BLE001 - a scheduler gone or silent: the results are stored
+                    log.warning("--cluster %s: closing the client: %s: %s", args.cluster, type(e).__name__, e)
         wall = time.perf_counter() - t0
         order = {t.key.id: i for i, t in enumerate(tasks)}
         records = sorted(store.records(order), key=lambda r: order[r.key.id])
@@ -211,7 +270,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
             "mission" else [], "simulator": args.sim if args.mode == "mission" else None, "time_limit_s": limit,
             "total": res.total, "skipped": res.skipped, "executed": res.executed, "failed": res.failed,
             "lost": res.lost, "wall_s": wall,
-            "executor": (f"dask {args.cluster}" if args.cluster else f"processes x {args.jobs}")}
+            "executor": executor_name}
     write_json(out / "summary.json", {"sweep": info, "summary": summary, "runs": [r.to_dict() for r in records]})
     setup = " ".join(["vegplan", *sys.argv[1:]]) if args.command_line is None else args.command_line
     logs = write_ompl_logs(out / "ompl", records, setup=setup, time_limit_s=limit)

@@ -19,7 +19,7 @@ import sqlite3
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
-from .request import RunKey
+from .request import BenchError, RunKey
 from .run import RunRecord
 
 __all__ = ["ResultStore", "RESULTS_FILE"]
@@ -69,13 +69,54 @@ class ResultStore:
 
     def __init__(self, folder: str | Path) -> None:
         self.folder = Path(folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
         self.path = self.folder / RESULTS_FILE
-        self._db = sqlite3.connect(self.path, timeout=30.0)
-        self._db.execute("PRAGMA journal_mode=WAL")  # readers (a watching user) do not block the writer
-        self._db.execute("PRAGMA synchronous=NORMAL")  # durable against a killed process; atomic commits
-        self._db.executescript(_SCHEMA)
-        self._db.commit()
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        except FileExistsError:
+            raise BenchError(f"{self.folder}: exists and is not a folder (the result store's folder)") from None
+        except OSError as e:
+            raise BenchError(f"{self.folder}: cannot create the result store's folder ({e.strerror or e})") from None
+        except ValueError as e:  # a NUL byte
+            raise BenchError(f"{str(self.folder)!r}: not a usable folder name ({e})") from None
+        if self.path.exists() and not self.path.is_file():
+            raise BenchError(f"{self.path}: is not a file; the result store must be an SQLite file of that name")
+        try:
+            self._db = sqlite3.connect(self.path, timeout=30.0)
+        except sqlite3.Error as e:
+            raise BenchError(f"{self.path}: cannot open the result store ({e})") from None
+        try:
+            self._check_foreign()  # before anything is written into the file
+            self._db.execute("PRAGMA journal_mode=WAL")  # readers (a watching user) do not block the writer
+            self._db.execute("PRAGMA synchronous=NORMAL")  # durable against a killed process; atomic commits
+            self._db.executescript(_SCHEMA)
+            self._db.commit()
+        except BaseException as e:
+            self._db.close()
+            if isinstance(e, BenchError):
+                raise
+            if isinstance(e, sqlite3.Error):
+                raise BenchError(f"{self.path}: not a usable result store ({e}); move it away or give "
+                                 "another --out") from None
+            raise
+
+    def _check_foreign(self) -> None:
+        """Refuse an SQLite file that holds other tables than a result store's, or ``runs`` and
+        ``scenarios`` tables without the columns this store writes."""
+        tables = {r[0] for r in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        foreign = sorted(t for t in tables - {"runs", "scenarios"} if not t.startswith("sqlite_"))
+        if foreign:
+            raise BenchError(f"{self.path}: not a vegplan result store (it holds the tables "
+                             f"{', '.join(foreign[:5])}); move it away or give another --out")
+        want = {"runs": {"key", *_KEY_COLS, *(c for c, _ in _VAL_COLS)}, "scenarios": {"name", "toml"}}
+        for table, cols in want.items():
+            if table not in tables:
+                continue
+            have = {r[1] for r in self._db.execute(f"PRAGMA table_info({table})")}
+            missing = sorted(cols - have)
+            if missing:
+                raise BenchError(f"{self.path}: its table {table} is not a vegplan result store's (no columns "
+                                 f"{', '.join(missing[:5])}{', ...' if len(missing) > 5 else ''}); move it away or "
+                                 "give another --out")
 
     def __enter__(self) -> "ResultStore":
         return self

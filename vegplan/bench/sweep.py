@@ -8,16 +8,76 @@ package never imports Dask: the command builds the executor.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
+import ctypes
 import logging
+import os
+import signal
+import sys
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, Iterator, Sequence
 
 from .run import Interrupted, RunRecord, RunTask, execute
 from .store import ResultStore
 
-__all__ = ["SweepResult", "run_sweep"]
+__all__ = ["SweepResult", "run_sweep", "workers_die_with_parent", "STALL_MARGIN_S"]
 
 log = logging.getLogger(__name__)
+
+STALL_MARGIN_S = 300.0
+"""Seconds beyond a run's time limit that a sweep waits for the next result before it takes the
+executor for lost (a worker, a cluster scheduler that stopped answering): the runs not recorded
+are then lost (exit 1: run the command again), not waited for forever."""
+
+_PR_SET_PDEATHSIG = 1
+_guard_on = False
+_forking_pid = 0
+
+
+def _arm_parent_death_signal(parent: int) -> None:
+    """In a forked child: be killed (SIGKILL) when the parent dies; exit at once if it already has."""
+    if not _guard_on:
+        return
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):  # no prctl: nothing to arm
+        return
+    if os.getppid() != parent:  # the parent died between fork and prctl
+        os._exit(1)
+
+
+def _before_fork() -> None:
+    global _forking_pid
+    _forking_pid = os.getpid()
+
+
+def _after_fork_in_child() -> None:
+    _arm_parent_death_signal(_forking_pid)
+
+
+_hooks_registered = False
+
+
+@contextlib.contextmanager
+def workers_die_with_parent() -> Iterator[None]:
+    """While active, every process forked from this one (pool workers, their forked runs, and so
+    on down) is killed when the process that forked it dies: ``kill -9`` of ``vegplan bench``
+    leaves no worker running (Linux ``prctl(PR_SET_PDEATHSIG)``; elsewhere nothing changes).
+    The children inherit the guard, so their own forks are armed too."""
+    global _guard_on, _hooks_registered
+    if not sys.platform.startswith("linux"):
+        yield
+        return
+    if not _hooks_registered:
+        os.register_at_fork(before=_before_fork, after_in_child=_after_fork_in_child)
+        _hooks_registered = True
+    was = _guard_on
+    _guard_on = True
+    try:
+        yield
+    finally:
+        _guard_on = was
 
 
 @dataclass(frozen=True)
@@ -48,7 +108,8 @@ class SweepResult:
 
 def run_sweep(tasks: Sequence[RunTask], store: ResultStore, executor: cf.Executor | None = None,
               on_record: Callable[[RunRecord], None] | None = None,
-              on_start: Callable[[int, int], None] | None = None) -> SweepResult:
+              on_start: Callable[[int, int], None] | None = None,
+              stall_timeout_s: float | None = None) -> SweepResult:
     """Execute the tasks whose keys the store lacks, adding each record as it comes.
 
     Parameters
@@ -61,6 +122,9 @@ def run_sweep(tasks: Sequence[RunTask], store: ResultStore, executor: cf.Executo
         Called with each record once it is stored (a progress bar).
     on_start : callable, optional
         Called once with (runs to execute, runs skipped) before the first run.
+    stall_timeout_s : float, optional
+        With an executor: when no run finishes for this long, the runs still out are cancelled
+        and counted lost (a dead or silent worker or scheduler), instead of waited for forever.
 
     Raises
     ------
@@ -92,21 +156,31 @@ def run_sweep(tasks: Sequence[RunTask], store: ResultStore, executor: cf.Executo
                 raise KeyboardInterrupt from None
         return SweepResult(len(tasks), skipped, executed, failed, 0)
     futures = {executor.submit(execute, t): t for t in todo}
+    pending = set(futures)
     try:
-        for f in cf.as_completed(futures):
-            try:
-                rec = f.result()
-            except Interrupted:
-                raise KeyboardInterrupt from None
-            except cf.CancelledError:
-                lost += 1
-                continue
-            except Exception as e:  # noqa: BLE001 - a lost worker: the run is not recorded
-                lost += 1
-                log.error("run %s was lost with its worker (%s: %s); run the sweep again to run it",
-                          futures[f].key.id, type(e).__name__, e)
-                continue
-            record(rec)
+        while pending:
+            finished, pending = cf.wait(pending, timeout=stall_timeout_s, return_when=cf.FIRST_COMPLETED)
+            if not finished:
+                log.error("no run finished for %.0f s: the %d runs still out are taken for lost with their workers; "
+                          "run the sweep again to run them", stall_timeout_s, len(pending))
+                for f in pending:
+                    f.cancel()
+                lost += len(pending)
+                break
+            for f in finished:
+                try:
+                    rec = f.result()
+                except Interrupted:
+                    raise KeyboardInterrupt from None
+                except cf.CancelledError:
+                    lost += 1
+                    continue
+                except Exception as e:  # noqa: BLE001 - a lost worker: the run is not recorded
+                    lost += 1
+                    log.error("run %s was lost with its worker (%s: %s); run the sweep again to run it",
+                              futures[f].key.id, type(e).__name__, e)
+                    continue
+                record(rec)
     except BaseException:
         for f in futures:
             f.cancel()
