@@ -59,9 +59,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     from ..scenario import load_scenario
     from .nav2 import write_nav2_map
 
+    from .._io import check_output_path
+
     out = Path(args.output)
-    if out.exists() and not out.is_dir():
-        raise BridgeError(f"-o {args.output}: exists and is not a folder")
+    check_output_path(out, "-o", folder=True, error=BridgeError)  # before the scenario is loaded and drawn
     name = str(args.name)
     if not name or "/" in name or name.startswith("."):
         raise BridgeError(f"--name {name!r}: must be a plain file stem such as 'map'")
@@ -76,7 +77,10 @@ def cmd_export(args: argparse.Namespace) -> int:
         costs = InstanceCosts.draw(beliefs, types, np.random.default_rng(args.seed)).costs
     cm = costmap_for(scenario, costs)
     if not out.exists():
-        out.mkdir(parents=True)
+        try:
+            out.mkdir(parents=True)
+        except OSError as e:
+            raise BridgeError(f"-o {args.output}: cannot create the folder ({e.strerror or e})") from None
     files = write_nav2_map(cm.field, out, name)
     sys.stdout.write(f"map      {files.yaml}\nimage    {files.image}\n"
                      f"size     {cm.field.shape[1]} x {cm.field.shape[0]} cells at {cm.field.resolution} m\n"
