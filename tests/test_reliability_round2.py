@@ -203,18 +203,23 @@ def test_hostile_map_yaml_values_read_or_fail_in_one_line(tmp_path_factory, fiel
 
 
 @FAST
-@given(st.integers(0, 2**20), st.integers(0, 2**20), st.integers(-1, 2**17), st.binary(max_size=64))
+@given(st.one_of(st.integers(0, 12), st.integers(0, 2**20)), st.one_of(st.integers(0, 12), st.integers(0, 2**20)),
+       st.one_of(st.sampled_from([1, 255, 65535]), st.integers(-1, 2**17)), st.data())
 def test_hostile_pgm_headers_read_or_fail_in_one_line(tmp_path_factory, w, h, maxval, data):
+    size = w * h * (2 if maxval > 255 else 1)
+    body = data.draw(st.one_of(st.binary(min_size=size, max_size=size) if size <= 300 else st.just(b"\0" * 16),
+                               st.binary(max_size=64)))
     folder = tmp_path_factory.mktemp("pgm")
     COUNTS["Nav2 hostile PGM headers generated"] += 1
-    p = map_yaml(folder, picture=pgm(w, h, maxval, data))
+    p = map_yaml(folder, picture=pgm(w, h, maxval, body))
     try:
         with within(10):
-            read_map(p)
+            layer = read_map(p)
     except BridgeError as e:
         assert one_line(str(e)), e
         COUNTS["Nav2 hostile PGM headers refused in one line"] += 1
     else:
+        assert layer.shape == (h, w) and np.all((layer.costs >= 0) & (layer.costs <= 254))
         COUNTS["Nav2 hostile PGM headers read"] += 1
 
 
@@ -745,3 +750,33 @@ def test_export_to_a_folder_that_cannot_be_made_is_one_line(tmp_path, target):
     code, out, err = cli("export", "boxed_in", "-o", path)
     assert user_error(code, out, err, "-o"), err
     COUNTS["export hostile output folders refused in one line"] += 1
+
+
+GIS_FRAME = 'vegetation_crs = "EPSG:4326"\n[frame]\nkind = "local"\norigin_lonlat = [8.6012, 47.412]'
+
+
+@pytest.mark.parametrize("props, needle", [
+    ({"type": ["grass"]}, "properties.type"), ({"type": {"grass": 1}}, "properties.type"),
+    ([1, 2], "properties"), ({"type": "grass", "id": ["x"]}, "properties.id"),
+    ({"type": "grass", "id": True}, "properties.id"),
+])
+def test_hostile_feature_properties_through_the_crs_path_are_one_line(tmp_path, props, needle):
+    from vegplan import load_scenario
+
+    fc = collection(props=props)
+    p = scenario_with_geojson(tmp_path, fc, GIS_FRAME, bounds=(-50.0, -50.0, 50.0, 50.0))
+    p.write_text(p.read_text().replace("x = 1.0", "x = -40.0").replace("x = 9.0", "x = 40.0"))
+    COUNTS["GIS hostile properties generated"] += 1
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(p)
+    assert one_line(str(e.value)) and needle in str(e.value) and str(p) in str(e.value), e.value
+    COUNTS["GIS hostile properties refused in one line"] += 1
+
+
+def test_a_utm_false_origin_outside_its_zone_is_refused(tmp_path):
+    from vegplan import load_scenario
+
+    frame = 'vegetation_crs = "EPSG:4326"\n[frame]\nkind = "utm"\nzone = "3N"\norigin_lonlat = [8.6012, 47.412]'
+    p = scenario_with_geojson(tmp_path, collection(), frame)
+    with pytest.raises(ScenarioError, match=r"frame.origin_lonlat: .* it is in zone 32N"):
+        load_scenario(p)
