@@ -30,7 +30,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from vegplan.errors import BridgeError, ScenarioError
+from vegplan.errors import BridgeError, ScenarioError, VegplanError
 
 COUNTS: collections.Counter[str] = collections.Counter()
 FAST = settings(max_examples=100, deadline=None, suppress_health_check=list(HealthCheck))
@@ -780,3 +780,36 @@ def test_a_utm_false_origin_outside_its_zone_is_refused(tmp_path):
     p = scenario_with_geojson(tmp_path, collection(), frame)
     with pytest.raises(ScenarioError, match=r"frame.origin_lonlat: .* it is in zone 32N"):
         load_scenario(p)
+
+
+def test_a_run_the_store_cannot_record_is_a_user_error_and_keeps_what_is_recorded(tmp_path):
+    import sqlite3
+
+    from vegplan.bench import ResultStore
+
+    code, out, err = bench(tmp_path, "--seeds", "2", "--jobs", "1")
+    assert code == 0, err
+
+    class FullDisk:  # the connection of a store whose disk filled up
+        def __init__(self, db):
+            self.db = db
+
+        def __enter__(self):
+            return self.db.__enter__()
+
+        def __exit__(self, *exc):
+            return self.db.__exit__(*exc)
+
+        def execute(self, sql, *args):
+            if sql.startswith("INSERT INTO runs"):
+                raise sqlite3.OperationalError("database or disk is full")
+            return self.db.execute(sql, *args)
+
+    with ResultStore(tmp_path / "b") as st:
+        rec = next(st.records())
+        st.forget([rec.status])
+        real, st._db = st._db, FullDisk(st._db)
+        with pytest.raises(VegplanError, match="cannot record a run .*database or disk is full.* run the same"):
+            st.add(rec)
+        st._db = real
+        assert len(st) == 0  # both runs were forgotten; the failed insert left no half-written row

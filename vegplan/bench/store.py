@@ -148,6 +148,9 @@ class ResultStore:
         except sqlite3.IntegrityError:
             log.warning("run %s is already recorded; not written again", k.id)
             return False
+        except sqlite3.Error as e:  # a full disk, a lock held past the timeout, the file removed
+            raise BenchError(f"{self.path}: cannot record a run ({e}); the runs recorded so far are kept: run the "
+                             "same command again to resume") from None
         return True
 
     def forget(self, statuses: Iterable[str]) -> int:
