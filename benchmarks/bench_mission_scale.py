@@ -90,11 +90,11 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
     t_gen = time.perf_counter() - t_gen
 
     import vegplan.costmap as costmap_mod
-    import vegplan.mission as mission
+    import vegplan.mission.loop as mission
     from vegplan.beliefs import InstanceCosts
-    from vegplan.follow import PurePursuit
+    from vegplan.mission.follow import PurePursuit
     from vegplan.geometry.contact import ContactSensor
-    from vegplan.simulator import SimWorld
+    from vegplan.mission.simulator import SimWorld
 
     clock = _Clock()
     calibrate_s = 0.0
@@ -186,7 +186,7 @@ def step_table(sides: list[float], seed: int, max_convex_solids: int) -> list[di
     """PyBullet's time per substep (ms) with the solids as meshes and as convex bodies, one process."""
     from vegplan.generate import generate_scenario
     from vegplan.sim.bullet import BulletSimulator
-    from vegplan.simulator import Command, SimWorld
+    from vegplan.mission.simulator import Command, SimWorld
 
     BulletSimulator().warm_up()
     rows = []

@@ -5,6 +5,15 @@
 - :func:`read_input`: reads a regular file of at most :data:`MAX_INPUT_BYTES`; a FIFO, a device
   (``/dev/zero``), a folder, a path with a NUL byte or a larger file is refused before it is read,
   so that a bad path can neither block nor exhaust memory.
+- :func:`check_output_path`: an output file or folder refused before any work when it cannot be
+  created (a NUL byte, a name too long, a file in the way, no writable folder above it).
+- :func:`read_json_input`: a user's JSON file through :func:`read_input`, decoded with the
+  parser's failures (not UTF-8, malformed, nesting deeper than the recursion limit, integers with
+  more digits than Python converts) turned into one-line errors naming the file.
+
+The map formats' readers built on :func:`read_input` (YAML without aliases, images with a pixel
+cap read from the header) are in :mod:`vegplan.maps.files`, where the format libraries may be
+imported.
 """
 
 from __future__ import annotations
@@ -14,15 +23,14 @@ import os
 import stat
 import tempfile
 from pathlib import Path
-from typing import IO, Callable
+from typing import IO, Any, Callable
 
 from .errors import InputFileError, OutputFileError, VegplanError
 
-__all__ = ["atomic_write", "read_input", "MAX_INPUT_BYTES"]
+__all__ = ["atomic_write", "read_input", "read_json_input", "short_error", "check_output_path", "MAX_INPUT_BYTES"]
 
 MAX_INPUT_BYTES = 256 * 2**20
-"""Largest input file read (scenario TOML, GeoJSON, belief JSON): 256 MiB."""
-
+"""Largest input file read (scenario TOML, GeoJSON, belief JSON, map image): 256 MiB."""
 
 def _umask() -> int:
     mask = os.umask(0)
@@ -34,6 +42,11 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     """Write ``path`` by calling ``write(fileobj)`` on a temporary file in the same folder, then
     renaming it into place. On any error the temporary file is removed and ``path`` is untouched.
 
+    A symbolic link is followed on purpose: the file it points to is replaced, the link stays.
+    The temporary file's name carries the writer's process id (``.NAME.PID.XXXX.tmp``): those
+    of writers that are gone (killed mid-write, ``kill -9``) are removed at the next write of the
+    same file, so that they cannot pile up.
+
     Raises
     ------
     OutputFileError
@@ -44,11 +57,17 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
     target = Path(path)
     if "\0" in str(target):
         raise OutputFileError(_errno.EINVAL, "the path contains a NUL byte", repr(str(target)))
-    folder = target.parent
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=folder)
+        if target.is_symlink():  # write through the link, not over it
+            target = Path(os.path.realpath(target))
     except OSError as e:
-        raise OutputFileError(e.errno, e.strerror or str(e), str(target)) from e
+        raise OutputFileError(e.errno, e.strerror or str(e), str(path)) from e
+    folder = target.parent
+    _remove_orphans(folder, target.name)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp", dir=folder)
+    except OSError as e:
+        raise OutputFileError(e.errno, e.strerror or str(e), str(path)) from e
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual mode
         with os.fdopen(fd, "wb") as fh:
@@ -62,8 +81,32 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
         except FileNotFoundError:
             pass
         if isinstance(e, OSError) and not isinstance(e, OutputFileError):
-            raise OutputFileError(e.errno, e.strerror or str(e), str(target)) from e
+            raise OutputFileError(e.errno, e.strerror or str(e), str(path)) from e
         raise
+
+
+def _remove_orphans(folder: Path, name: str) -> None:
+    """Remove the temporary files of ``name`` in ``folder`` left by writers no longer running."""
+    prefix = f".{name}."
+    try:
+        entries = [e for e in os.scandir(folder) if e.name.startswith(prefix) and e.name.endswith(".tmp")]
+    except OSError:
+        return  # the write itself reports an unusable folder
+    for entry in entries:
+        pid_text = entry.name[len(prefix):].split(".", 1)[0]
+        if not pid_text.isdigit() or int(pid_text) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid_text), 0)
+            continue  # its writer runs (or the pid was reused): leave it
+        except ProcessLookupError:
+            pass
+        except (PermissionError, OverflowError, OSError):
+            continue
+        try:
+            os.unlink(entry.path)
+        except OSError:
+            pass
 
 
 def read_input(path: str | os.PathLike[str], what: str = "file", *,
@@ -99,6 +142,8 @@ def read_input(path: str | os.PathLike[str], what: str = "file", *,
         raise error(f"{name}: is a folder, not a {what}") from None
     except OSError as e:
         raise error(f"{name}: cannot read {what} ({e.strerror or e})") from None
+    except ValueError:  # a name that cannot be encoded (lone surrogates)
+        raise error(f"{name!r}: a {what} path must be text the file system can encode") from None
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
@@ -125,3 +170,78 @@ def read_input(path: str | os.PathLike[str], what: str = "file", *,
         raise error(f"{name}: cannot read {what} ({e.strerror or e})") from None
     finally:
         os.close(fd)
+
+
+def short_error(e: BaseException | str, limit: int = 120) -> str:
+    """An exception's message on one line of at most ``limit`` characters."""
+    text = " ".join(str(e).split())
+    if "integer string conversion" in text:
+        return "an integer with more digits than Python converts"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def read_json_input(path: str | os.PathLike[str], what: str = "JSON file", *,
+                    error: type[VegplanError] = InputFileError, max_bytes: int = MAX_INPUT_BYTES) -> Any:
+    """The decoded JSON of the file ``path`` (:func:`read_input`, then :func:`json.loads`).
+
+    Raises
+    ------
+    VegplanError
+        (``error``) naming the file: every refusal of :func:`read_input`, not UTF-8, not valid
+        JSON (with the line), nesting deeper than the recursion limit, or an integer with more
+        digits than Python converts.
+    """
+    import json
+
+    raw = read_input(path, what, error=error, max_bytes=max_bytes)
+    name = str(path)
+    try:
+        return json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise error(f"{name}: not a UTF-8 text file (a {what} is JSON)") from None
+    except json.JSONDecodeError as e:
+        raise error(f"{name}: not valid JSON (line {e.lineno}: {e.msg})") from None
+    except RecursionError:
+        raise error(f"{name}: JSON nested too deeply") from None
+    except ValueError as e:  # an integer with more digits than Python converts
+        raise error(f"{name}: not usable JSON ({short_error(e)})") from None
+
+
+def check_output_path(path: str | os.PathLike[str], what: str, *, folder: bool,
+                      error: type[VegplanError] = VegplanError) -> None:
+    """Refuse, before any work, an output path that cannot be created: a NUL byte, a name longer
+    than the system takes, a file where a folder is wanted (or the reverse), or a first existing
+    ancestor that is not a writable folder. ``what`` names the option (``--out``) in messages;
+    ``error`` is the :class:`~vegplan.errors.VegplanError` subclass raised (not an ``OSError``
+    one)."""
+    path = Path(path)
+    text = str(path)
+    if "\0" in text:
+        raise error(f"{what} {text!r}: a path cannot contain a NUL byte")
+    try:
+        os.fsencode(text)
+    except UnicodeError:
+        raise error(f"{what} {text!r}: the path is not text the file system can encode") from None
+    try:
+        max_name = os.pathconf(".", "PC_NAME_MAX")
+    except (OSError, ValueError):
+        max_name = 255
+    long = [part for part in path.parts if len(os.fsencode(part)) > max_name]
+    if long:
+        raise error(f"{what} {text[:80]}...: a name in the path is longer than the {max_name} bytes the file "
+                    "system takes")
+    try:
+        if path.is_dir() if not folder else (path.exists() and not path.is_dir()):
+            raise error(f"{what} {text}: " + ("is a folder, not a file" if not folder else
+                                              "exists and is not a folder"))
+        parent = path if folder else path.parent
+        while not parent.exists():
+            if parent.is_symlink():
+                raise error(f"{what} {text}: {parent} is a broken symbolic link")
+            parent = parent.parent
+        if not parent.is_dir():
+            raise error(f"{what} {text}: {parent} is not a folder")
+        if not os.access(parent, os.W_OK | os.X_OK):
+            raise error(f"{what} {text}: cannot write in {parent} (permission denied)")
+    except OSError as e:  # a path longer than the system takes, a loop of links, ...
+        raise error(f"{what} {text[:200]}: unusable path ({e.strerror or e})") from None

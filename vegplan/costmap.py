@@ -267,8 +267,9 @@ class ScenarioCostmap:
         self._rnew = np.zeros(ncols)
         self._costs = self._check(obstacle_costs)
         if static is not None:
+            # a map already grown by a footprint (a vegplan export) is grown only by the rest
             self._base = static.resample(shape, scenario.resolution, scenario.origin,
-                                         scenario.footprint_radius).reshape(-1)
+                                         max(0.0, scenario.footprint_radius - static.grown_by_m)).reshape(-1)
             self._base.setflags(write=False)
             flat = self._base.copy()
         else:

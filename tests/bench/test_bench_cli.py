@@ -64,14 +64,28 @@ def test_rerunning_a_finished_sweep_runs_nothing(out, capsys):
     assert (info["skipped"], info["executed"]) == (3, 0)
 
 
-def test_crashes_are_recorded_and_retried_on_request(out, capsys):
-    args = ["bench", "boxed_in", "--planners", "bad=astar", "-o", "bad.heuristic_weight=0.5", "--out", str(out),
-            "--json", "--no-plot"]
+def test_crashes_are_recorded_and_retried_on_request(out, capsys, monkeypatch):
+    import vegplan.bench.run as run_mod
+
+    real = run_mod._run_query
+
+    def boom(task, t0):
+        raise RuntimeError("boom")
+
+    monkeypatch.setattr(run_mod, "_run_query", boom)
+    args = ["bench", "boxed_in", "--planners", "astar", "--out", str(out), "--json", "--no-plot", "--jobs", "1"]
     assert main(args) == 0  # a crash is an outcome, not a failed command
     doc = json.loads(capsys.readouterr().out)
     assert doc["sweep"]["failed"] == 1 and doc["summary"][0]["failures"] == 1
+    monkeypatch.setattr(run_mod, "_run_query", real)
     assert main(args + ["--retry-failed"]) == 0
     assert json.loads(capsys.readouterr().out)["sweep"]["executed"] == 1
+
+
+def test_planner_options_run_refuses_are_refused_before_any_run(out):
+    assert main(["bench", "boxed_in", "--planners", "bad=astar", "-o", "bad.heuristic_weight=0.5",
+                 "--out", str(out)]) == 2
+    assert not (out / "results.sqlite").exists()
 
 
 @pytest.mark.parametrize("args, message", [

@@ -4,6 +4,7 @@ scale-mode and static-layer arithmetic written from its documentation (map_serve
 
 import numpy as np
 import pytest
+from pathlib import Path
 import yaml
 from PIL import Image
 
@@ -287,3 +288,34 @@ def test_bad_lethal_threshold_is_a_bridge_error(tmp_path, bad):
     with pytest.raises(BridgeError, match="lethal_above"):
         write_nav2_map(GridCostField(np.zeros((1, 1))), tmp_path, lethal_above=bad)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_reimported_export_is_not_grown_twice(tmp_path):
+    """resistance_zone's walls and trees exported (grown by the footprint), then read back as the
+    static map of the same world without its obstacles: the lethal cells are the export's, not
+    grown a second time (before: x1.49); a map that says nothing is grown as any Nav2 map."""
+    import re
+
+    import numpy as np
+
+    from vegplan.beliefs import InstanceCosts
+    from vegplan.costmap import costmap_for
+    from vegplan.scenario import load_scenario
+
+    sc = load_scenario("resistance_zone")
+    cm = costmap_for(sc, InstanceCosts.draw(sc.prior_beliefs(), sc.obstacle_types(), np.random.default_rng(0)))
+    files = write_nav2_map(cm.field, tmp_path, grown_by_m=sc.footprint_radius)
+    text = (Path(__file__).parents[2] / "vegplan" / "scenarios" / "resistance_zone.toml").read_text()
+    head = text[:text.index("[[obstacles]]")]
+    (tmp_path / "again.toml").write_text(re.sub(r'name = "resistance_zone"',
+                                                f'name = "again"\nstatic_map = "{files.yaml.name}"', head))
+    again = load_scenario(tmp_path / "again.toml")
+    assert not again.obstacles and again.static_layer.grown_by_m == pytest.approx(sc.footprint_radius)
+    back = costmap_for(again, np.zeros(0))
+    before, after = int((cm.field.costs >= 254).sum()), int((back.field.costs >= 254).sum())
+    assert abs(after - before) <= 0.02 * before, (before, after)
+    # the same map without the key is grown once more, as a Nav2 map of bare walls should be
+    meta = files.yaml.read_text().replace(f"vegplan_grown_by_m: {sc.footprint_radius}", "vegplan_grown_by_m: 0.0")
+    files.yaml.write_text(meta)
+    grown = costmap_for(load_scenario(tmp_path / "again.toml"), np.zeros(0))
+    assert int((grown.field.costs >= 254).sum()) > 1.3 * before

@@ -300,7 +300,7 @@ def test_a_built_in_mission_on_meshes_is_the_mission_on_convex_bodies(scenario):
 
 def test_mesh_solids_are_a_few_bodies():
     from vegplan.generate import generate_scenario
-    from vegplan.simulator import SimWorld
+    from vegplan.mission.simulator import SimWorld
 
     sc = generate_scenario(3, size_m=(120.0, 60.0), density=9.0, belts=3)
     w = SimWorld.draw(sc, np.random.default_rng(0))

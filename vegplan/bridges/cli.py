@@ -82,9 +82,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     from ..scenario import load_scenario
     from .nav2 import write_nav2_map
 
+    from .._io import check_output_path
+
     out = Path(args.output)
-    if out.exists() and not out.is_dir():
-        raise BridgeError(f"-o {args.output}: exists and is not a folder")
+    check_output_path(out, "-o", folder=True, error=BridgeError)  # before the scenario is loaded and drawn
     name = str(args.name)
     if not name or "/" in name or name.startswith("."):
         raise BridgeError(f"--name {name!r}: must be a plain file stem such as 'map'")
@@ -101,7 +102,10 @@ def cmd_export(args: argparse.Namespace) -> int:
     raster = dataclasses.replace(scenario, footprint_radius=0.0) if args.no_inflate else scenario
     cm = costmap_for(raster, costs)
     if not out.exists():
-        out.mkdir(parents=True)
+        try:
+            out.mkdir(parents=True)
+        except OSError as e:
+            raise BridgeError(f"-o {args.output}: cannot create the folder ({e.strerror or e})") from None
     files = write_nav2_map(cm.field, out, name, lethal_above=args.lethal_above, grown_by_m=grown_by,
                            robot_radius_m=float(scenario.footprint_radius))
     sys.stdout.write(f"map      {files.yaml}\nimage    {files.image}\nparams   {files.params}\n"

@@ -11,7 +11,11 @@ from numba import njit
 
 from ..costs import LETHAL
 
-__all__ = ["StaticLayer"]
+__all__ = ["StaticLayer", "MAX_COORDINATE_M"]
+
+MAX_COORDINATE_M = 1e7
+"""Largest absolute coordinate (m) a map file may put anything at: the scenario's own bound
+(:data:`vegplan.scenario.MAX_COORDINATE_M`), which the map readers below the scenario share."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,6 +33,10 @@ class StaticLayer:
         World coordinates (m) of the lower-left corner of pixel ``(0, 0)``.
     outside_cost : float
         Cost (costmap units) of the ground outside the layer's extent (default 0, free).
+    grown_by_m : float
+        How far (m) the layer's obstacles are already grown by a robot's footprint (a map
+        exported by vegplan says so: ``vegplan_grown_by_m``); a costmap grows them only by the
+        rest of its ``footprint_radius``, so a re-import does not grow the walls twice.
 
     Examples
     --------
@@ -41,6 +49,7 @@ class StaticLayer:
     resolution: float
     origin: tuple[float, float]
     outside_cost: float = 0.0
+    grown_by_m: float = 0.0
 
     def __post_init__(self) -> None:
         try:
@@ -65,6 +74,10 @@ class StaticLayer:
         object.__setattr__(self, "resolution", res)
         object.__setattr__(self, "origin", (ox, oy))
         object.__setattr__(self, "outside_cost", out)
+        g = float(self.grown_by_m)
+        if not (math.isfinite(g) and g >= 0.0):
+            raise ValueError(f"static layer grown_by_m must be a finite number of metres >= 0, got {self.grown_by_m!r}")
+        object.__setattr__(self, "grown_by_m", g)
 
     @property
     def shape(self) -> tuple[int, int]:
