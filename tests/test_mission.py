@@ -28,9 +28,10 @@ def test_every_planner_reaches_the_goal_of_field_learning(planner):
     goal = np.array([37.0, 15.0])
     assert np.hypot(*(r.trajectory[-1, 1:3] - goal)) <= 0.3
     assert r.measurements and r.replans >= 1
-    # something was learned: each measured type has as many observations as measurements of it
+    # something was learned: each measured type has as many observations as instances measured (a
+    # refinement replaces a measurement)
     for t in {m["type"] for m in r.measurements}:
-        assert r.beliefs[t].observations == sum(m["type"] == t for m in r.measurements)
+        assert r.beliefs[t].observations == sum(m["type"] == t and not m.get("refined") for m in r.measurements)
     # distance is what the trajectory says, and the time is the simulated time
     assert math.isclose(r.distance_m, float(np.hypot(*np.diff(r.trajectory[:, 1:3], axis=0).T).sum()))
     assert math.isclose(r.time_driven_s, r.trajectory[-1, 0])

@@ -223,3 +223,47 @@ def test_overlapping_instances_of_one_type_measure_that_type():
     meter2 = SlowdownMeter(settle_s=0.5, window_s=10.0, kind=kinds.__getitem__)
     s2 = Stream(meter2).run(1.0, {}, 1.0).run(2.0, {0: 0.2, 2: 0.4}, 0.6).run(0.5, {}, 1.0)
     assert s2.out == []
+
+
+# -- bounds, same-type rules and refinements (the explore learner's meter) ---------------------
+
+def test_obstacles_of_two_types_at_once_give_a_bound_of_them_all():
+    kinds = {1: "grass", 2: "bush"}
+    meter = SlowdownMeter(window_s=1.0, kind=kinds.__getitem__, bounds=True)
+    s = Stream(meter).run(1.0, {}, 1.0).run(3.0, {1: 0.3, 2: 0.3}, 0.7)
+    from vegplan.mission.proprioception import Bound
+
+    assert len(s.out) == 1 and isinstance(s.out[0], Bound)
+    b = s.out[0]
+    assert b.obstacles == (1, 2) and b.slowdown == pytest.approx(0.3) and b.cost == pytest.approx(0.3 * 254)
+    assert meter.measured == frozenset()  # a bound measures neither
+    plain = Stream(SlowdownMeter(window_s=1.0, kind=kinds.__getitem__)).run(1.0, {}, 1.0).run(3.0, {1: 0.3, 2: 0.3}, 0.7)
+    assert plain.out == []  # the seed's meter drops such samples
+
+
+def test_same_type_bound_rule_makes_overlapping_instances_a_bound_not_a_measurement():
+    kinds = {1: "grass", 2: "grass"}
+    most = Stream(SlowdownMeter(window_s=1.0, kind=kinds.__getitem__)).run(3.0, {1: 0.3, 2: 0.1}, 0.8)
+    assert len(most.out) == 1 and isinstance(most.out[0], Measurement) and most.out[0].obstacle == 1
+    bound = Stream(SlowdownMeter(window_s=1.0, kind=kinds.__getitem__, bounds=True, same_type="bound")).run(
+        3.0, {1: 0.3, 2: 0.1}, 0.8)
+    assert [type(m).__name__ for m in bound.out] == ["Bound"] and bound.out[0].obstacles == (1, 2)
+    # fallback: the one overlapped most is measured only while the contact had no lone sample
+    fb = SlowdownMeter(window_s=1.0, kind=kinds.__getitem__, same_type="fallback")
+    s = Stream(fb).run(1.0, {1: 0.3}, 0.8).run(3.0, {1: 0.3, 2: 0.1}, 0.6)
+    assert all(m.obstacle == 1 for m in s.out) and all(m.slowdown == pytest.approx(0.2) for m in s.out)
+    with pytest.raises(ValueError, match="same_type"):
+        SlowdownMeter(same_type="worst")
+
+
+def test_a_measurement_is_refined_while_the_robot_stays_in_the_patch():
+    meter = SlowdownMeter(window_s=0.5, refine_s=1.0)
+    s = Stream(meter).run(1.0, {}, 1.0).run(0.5, {7: 0.3}, 0.75)  # settling
+    s.run(0.5, {7: 0.3}, 0.75)  # first estimate from 0.5 s: slowdown 0.25
+    assert len(s.out) == 1 and not s.out[0].refined and s.out[0].slowdown == pytest.approx(0.25)
+    s.run(1.0, {7: 0.3}, 0.65)  # 1 s more at 0.35: refined from all 30 samples
+    assert len(s.out) == 2 and s.out[1].refined and s.out[1].obstacle == 7
+    assert s.out[1].samples == s.out[0].samples + 20
+    assert s.out[1].slowdown == pytest.approx((10 * 0.25 + 20 * 0.35) / 30)
+    s.run(1.0, {}, 1.0).run(2.0, {7: 0.3}, 0.65)  # left and came back: measured, not refined again
+    assert len(s.out) == 2

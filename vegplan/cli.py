@@ -183,7 +183,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                       f"{r.time_s * 1e3:.1f} ms{how}")
         elif isinstance(ev, Measured):
             m = ev.measurement
-            _progress(f"  t {ev.t_s:6.1f} s  measured {scenario.obstacles[m.obstacle].id} ({ev.type}): slowdown "
+            _progress(f"  t {ev.t_s:6.1f} s  {'refined' if m.refined else 'measured'} "
+                      f"{scenario.obstacles[m.obstacle].id} ({ev.type}): slowdown "
                       f"{m.slowdown:.3f} (true {ev.true_slowdown:.3f}){' blocked' if m.blocked else ''}; belief "
                       f"N({ev.belief_before.mean:.1f}, {ev.belief_before.std:.1f}) -> "
                       f"N({ev.belief_after.mean:.1f}, {ev.belief_after.std:.1f})")

@@ -16,18 +16,20 @@ def test_learner_contract(check, learner):
 
 
 def test_a_campaigns_beliefs_converge_and_its_fourth_mission_is_no_slower_than_its_first():
-    """A pessimistic site (grass and bush believed near-lethal): explore's fourth mission's regret is
-    no worse than its first, and its grass belief ends within 15 units of the truth."""
-    from vegplan.bench.campaign import run_campaign
-
-    fields = generate_site(2, 4, size_m=(40.0, 30.0), density=9.0, priors="pessimistic", belts=3)
-    rows = run_campaign(fields, ["explore"], seeds=1)
-    regret = [r["regret"] for r in rows]
-    assert len(regret) == 4 and regret[3] <= regret[0] + 1e-9
+    """Three pessimistic sites (grass and bush believed near-lethal), four fields each: with the
+    beliefs carried, explore's grass belief ends far nearer the truth than the prior, and the
+    fourth missions take no longer in all than the same fields driven as first missions."""
     from vegplan.mission import MissionConfig, run_mission
 
-    beliefs = None
-    for sc in fields:
-        rep = run_mission(MissionConfig(sc, simulator="kinematic", learner="explore", beliefs=beliefs))
-        beliefs = rep.beliefs
-    assert abs(beliefs["grass"].mean - rep.true_costs["grass"]) < 15.0
+    carried = fresh = 0.0
+    for site in (2, 3, 4):
+        fields = generate_site(site, 4, size_m=(40.0, 30.0), density=9.0, priors="pessimistic", belts=3)
+        beliefs = None
+        for sc in fields:
+            rep = run_mission(MissionConfig(sc, simulator="kinematic", learner="explore", beliefs=beliefs))
+            beliefs = rep.beliefs
+        carried += rep.time_driven_s
+        fresh += run_mission(MissionConfig(fields[-1], simulator="kinematic", learner="explore")).time_driven_s
+        prior, truth = fields[0].types["grass"].prior_mean, rep.true_costs["grass"]
+        assert abs(beliefs["grass"].mean - truth) < 0.25 * abs(prior - truth), (site, beliefs["grass"], truth)
+    assert carried <= fresh, (carried, fresh)

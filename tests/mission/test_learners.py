@@ -120,7 +120,7 @@ def test_a_measurement_far_from_a_pessimistic_belief_is_gated_and_the_type_repai
     s2, changed, info = lrn.observe(s, PointEvidence(0, 30.0, 5.0), np.random.default_rng(0))
     z = abs(30.0 - 230.0) / NIG.from_gaussian(230.0, 15.0).predictive_std
     assert info == {"z": pytest.approx(z), "gated": True}
-    w = (4.0 / z) ** 2
+    w = (4.0 / z) ** 2 * 225.0 / (225.0 + 5.0 ** 2)  # gated, and one sample of std 5 against a spread of 15
     k = 1.0 + w  # by hand, conflict 0: the spread grows by the measurements' own scatter only (none)
     assert s2.nig["grass"] == NIG((230.0 + w * 30.0) / k, k, 2.0 + w / 2, 225.0)
     assert list(changed) == [0, 1, 2]  # the measured one and the type's others (its bound moved)

@@ -31,7 +31,9 @@ Built in (registered through the ``vegplan_learners`` hook like a third party's)
   taken while several unmeasured obstacles overlap are upper bounds (the worst sets the speed):
   each instance is capped and each type's mean updated by moment matching. A measurement more
   than ``gate_z`` predictive sigmas from its type's belief is fused with a reduced weight
-  ``(gate_z / z)^2`` (an inflated sigma) and reported.
+  ``(gate_z / z)^2`` (an inflated sigma) and reported. Every measurement also counts for
+  ``spread^2 / (spread^2 + se^2)`` of one, ``se`` the standard error of its samples' mean: a short
+  or unsteady contact teaches less.
 
 Third parties add learners as they add planners::
 
@@ -65,13 +67,17 @@ DEFAULT_LEARNER = "explore"
 
 @dataclass(frozen=True, slots=True)
 class PointEvidence:
-    """One obstacle instance measured: ``cost`` and ``cost_std`` in costmap units; ``blocked``
-    when the robot could not progress (cost 254, a solid)."""
+    """One obstacle instance measured: ``cost`` and ``cost_std`` (the samples' spread) in costmap
+    units, from ``samples`` samples; ``blocked`` when the robot could not progress (cost 254, a
+    solid); ``refined`` when it replaces an earlier measurement of the same instance (more
+    samples of the same contact)."""
 
     obstacle: int
     cost: float
     cost_std: float
     blocked: bool = False
+    samples: int = 1
+    refined: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,8 +126,8 @@ class PaperLearner:
 
     def observe(self, state: InstanceCosts, evidence: Evidence, rng: np.random.Generator
                 ) -> tuple[InstanceCosts, np.ndarray, Mapping[str, Any]]:
-        if not isinstance(evidence, PointEvidence):
-            return state, np.empty(0, dtype=np.int64), {}  # the paper has no use for bounds
+        if not isinstance(evidence, PointEvidence) or evidence.refined:
+            return state, np.empty(0, dtype=np.int64), {}  # the paper measures once, has no use for bounds
         new, changed = state.observe(evidence.obstacle, evidence.cost, rng, obs_std=max(evidence.cost_std, 1e-3))
         return new, changed, {}
 
@@ -157,8 +163,8 @@ class ExploreState:
         Beliefs of types the scenario does not have, kept as they came.
     prior : dict of str to NIG
         Each type's belief at the start (the posterior is recomputed from it).
-    points : dict of str to tuple of (float, float)
-        Each type's measurements fused so far: (cost, weight).
+    points : dict of str to tuple of (float, float, int)
+        Each type's measurements fused so far: (cost, weight, instance).
     caps : dict of str to tuple of (float, float)
         Each type's upper bounds fused so far: (bound, its std), costmap units.
     """
@@ -174,7 +180,7 @@ class ExploreState:
     costs: np.ndarray
     others: dict[str, Belief] = field(default_factory=dict)
     prior: dict[str, NIG] = field(default_factory=dict)
-    points: dict[str, tuple[tuple[float, float], ...]] = field(default_factory=dict)
+    points: dict[str, tuple[tuple[float, float, int], ...]] = field(default_factory=dict)
     caps: dict[str, tuple[tuple[float, float], ...]] = field(default_factory=dict)
 
 
@@ -217,13 +223,21 @@ class ExploreLearner:
     spread_weight : float
         What the prior's std is worth as the spread between instances, in measurements
         (``alpha - 1`` of the spread's inverse-gamma prior).
+    refine_s : float
+        While the robot stays in a measured patch, every further ``refine_s`` seconds of samples
+        refine its measurement (0: measured once).
+    same_type : str
+        The meter's rule for several overlapped instances of one type
+        (:class:`~vegplan.mission.proprioception.SlowdownMeter`): ``bound`` (default: an upper
+        bound of them all, as for different types), ``fallback`` or ``most``.
     """
 
     name = "explore"
 
     def __init__(self, optimism: float = 2.0, prior_weight: float = 0.25, gate_z: float = 4.0,
                  repaint_rel: float = 0.02, solid_cost: float = 240.0, bounds: bool = True,
-                 window_s: float = 0.5, conflict: float = 0.0, spread_weight: float = 1.0) -> None:
+                 window_s: float = 0.5, conflict: float = 0.0, spread_weight: float = 1.0,
+                 same_type: str = "bound", refine_s: float = 1.0) -> None:
         for n, v, lo in (("optimism", optimism, 0.0), ("prior_weight", prior_weight, 1e-6), ("gate_z", gate_z, 1e-6),
                          ("repaint_rel", repaint_rel, 0.0), ("window_s", window_s, 1e-6), ("conflict", conflict, 0.0),
                          ("spread_weight", spread_weight, 1e-6)):
@@ -240,7 +254,7 @@ class ExploreLearner:
         self.conflict = float(conflict)
         self.spread_weight = float(spread_weight)
         self.meter_options: Mapping[str, Any] = {"bounds": self.use_bounds, "window_s": float(window_s),
-                                                 "same_type": "fallback"}
+                                                 "same_type": same_type, "refine_s": float(refine_s)}
 
     # -- what to plan on --------------------------------------------------------------------
     def type_cost(self, state: ExploreState, t: str) -> float:
@@ -296,15 +310,21 @@ class ExploreLearner:
                 raise IndexError(f"obstacle index {i} out of range for {len(state.types)} obstacles")
             t = state.types[i]
             y = LETHAL if evidence.blocked else float(min(max(evidence.cost, FREE), LETHAL))
+            if evidence.refined and not np.isnan(measured[i]):  # replaces the instance's earlier point
+                points[t] = tuple(p for p in points[t] if p[2] != i)
+                counts[t] = counts.get(t, 0) - 1
             (solid if evidence.blocked else passable).add(t)
             prior = nig[t]
             z = abs(y - prior.mu) / prior.predictive_std
             weight = 1.0 if z <= self.gate_z else (self.gate_z / z) ** 2
-            points[t] = points[t] + ((y, weight),)
+            if not evidence.blocked:  # a noisy mean (a short or unsteady contact) counts for less
+                se2 = float(evidence.cost_std) ** 2 / max(int(evidence.samples), 1)
+                weight *= prior.spread ** 2 / (prior.spread ** 2 + se2)
+            points[t] = points[t] + ((y, weight, i),)
             nig[t] = self._posterior(state.prior[t], points[t], caps[t])
             counts[t] = counts.get(t, 0) + 1
             measured[i] = y
-            info = {"z": float(z), "gated": weight < 1.0}
+            info = {"z": float(z), "gated": z > self.gate_z}
             touched.add(t)
         elif isinstance(evidence, BoundEvidence):
             if not self.use_bounds:
@@ -336,10 +356,10 @@ class ExploreLearner:
         changed = np.flatnonzero(costs != state.costs)
         return replace(new, costs=_readonly(costs)), changed, info
 
-    def _posterior(self, prior: NIG, points: tuple[tuple[float, float], ...],
+    def _posterior(self, prior: NIG, points: tuple[tuple[float, float, int], ...],
                    caps: tuple[tuple[float, float], ...]) -> NIG:
         """A type's belief from its starting one, its measurements, then its upper bounds."""
-        n = prior.posterior([y for y, _ in points], [w for _, w in points], self.conflict)
+        n = prior.posterior([p[0] for p in points], [p[1] for p in points], self.conflict)
         for u, s in caps:
             n = n.bounded(u, s)
         return n

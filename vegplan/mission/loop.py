@@ -536,7 +536,8 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
                 info: Mapping[str, Any] = {}
                 if learner is not None:
                     lstate, changed, info = learner.observe(
-                        lstate, PointEvidence(m.obstacle, m.cost, m.cost_std, m.blocked), rng_redraw)
+                        lstate, PointEvidence(m.obstacle, m.cost, m.cost_std, m.blocked, m.samples, m.refined),
+                        rng_redraw)
                     current = learner.beliefs(lstate)
                     changed_cells = len(cm.update(learner.planned_costs(lstate), changed))
                     history[tname].append((obs.t_s, current[tname].mean, current[tname].std))
@@ -549,6 +550,8 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
                     "belief_after": {"mean": after.mean, "std": after.std},
                     "changed_cells": changed_cells,
                 }
+                if m.refined:
+                    record["refined"] = True
                 record.update(info)  # e.g. whether the learner gated it as an outlier
                 measurements.append(record)
                 yield Measured(obs.t_s, obs.pose, m, tname, truth, before, after, changed_cells)

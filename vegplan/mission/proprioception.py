@@ -46,7 +46,11 @@ Semantics
   overlapped unmeasured obstacles, and after ``window_s`` seconds of them (at least
   ``min_samples``) the meter emits a :class:`Bound` for the set (once per set and contact).
   Without ``bounds`` they are dropped, as the seed paper's loop does.
-- **Once.** An obstacle is measured once; after any emission the contact restarts (with a new
+- **Refined** (``refine_s > 0``). The first estimate comes as early as ``window_s`` allows; while
+  the robot stays in steady contact with that obstacle alone, every further ``refine_s`` seconds
+  of samples give a refined measurement of it from all its samples (``refined=True``), which
+  replaces the earlier one.
+- **Once.** An obstacle is measured once (apart from refinements); after any emission the contact restarts (with a new
   settling period) if unmeasured obstacles are still overlapped. At most one measurement per feed.
 """
 
@@ -85,6 +89,9 @@ class Measurement:
         Simulated time (s) of the first and last sample.
     blocked : bool
         True when the robot could not progress (slowdown 1, a solid obstacle).
+    refined : bool
+        True for a refinement (``refine_s``): the obstacle's measurement again, from all its
+        samples so far, which replaces the earlier one.
     """
 
     obstacle: int
@@ -94,6 +101,7 @@ class Measurement:
     t0_s: float
     t1_s: float
     blocked: bool = False
+    refined: bool = False
 
     @property
     def cost(self) -> float:
@@ -181,11 +189,16 @@ class SlowdownMeter:
         ``blame``, the one entered last.
     bounds : bool
         Emit :class:`Bound` s from samples no single obstacle explains (default False: dropped).
+    refine_s : float
+        0 (default): an obstacle is measured once. Otherwise, while the robot stays in contact
+        with an obstacle it measured, alone and steady, every further ``refine_s`` seconds of
+        samples give a refined :class:`Measurement` of it from all its samples.
     same_type : str
         ``most`` (default, the seed loop's meter): a sample of several overlapped unmeasured
         instances of one type goes to the one overlapped most; ``fallback``: only while the
         contact has had no sample of an instance alone (the worst of several reads high for the
-        one overlapped most: +0.0145 slowdown on generated fields).
+        one overlapped most: +0.0145 slowdown on generated fields); ``bound``: never, such a
+        sample is a :class:`Bound` of them all (with ``bounds``) or dropped.
     """
 
     def __init__(self, settle_s: float = 0.5, window_s: float = 1.0, blocked_after_s: float = 1.0,
@@ -193,7 +206,7 @@ class SlowdownMeter:
                  steady_s: float = 0.5, steady_tol: float = 0.05, max_turn_radps: float = 0.1,
                  min_samples: int = 3, attribution_margin: float = 0.05,
                  blame: Callable[[int], float] | None = None, kind: Callable[[int], Hashable] | None = None,
-                 bounds: bool = False, same_type: str = "most") -> None:
+                 bounds: bool = False, same_type: str = "most", refine_s: float = 0.0) -> None:
         for n, v in (("settle_s", settle_s), ("steady_s", steady_s), ("min_std", min_std),
                      ("steady_tol", steady_tol)):
             if not (math.isfinite(v) and v >= 0):
@@ -221,9 +234,14 @@ class SlowdownMeter:
         self.blame = blame
         self.kind = kind
         self.bounds = bool(bounds)
-        if same_type not in ("most", "fallback"):
-            raise ValueError(f"same_type must be 'most' or 'fallback', got {same_type!r}")
+        if same_type not in ("most", "fallback", "bound"):
+            raise ValueError(f"same_type must be 'most', 'fallback' or 'bound', got {same_type!r}")
         self.same_type = same_type
+        if not (math.isfinite(refine_s) and refine_s >= 0):
+            raise ValueError(f"refine_s must be finite and >= 0, got {refine_s!r}")
+        self.refine_s = float(refine_s)
+        self._refining: dict[int, list[tuple[float, float]]] = {}  # measured obstacle -> its samples
+        self._refine_due: dict[int, float] = {}  # seconds of new samples still needed
         self._measured: set[int] = set()
         self._known: dict[int, float] = {}  # measured slowdown of each measured obstacle
         self._prev: Proprioception | None = None
@@ -280,6 +298,10 @@ class SlowdownMeter:
         self._prev = obs
         touched = [int(i) for i, a in overlaps.items() if a > 0.0]
         cur = {int(i): float(a) for i, a in overlaps.items() if a > 0.0 and int(i) not in self._measured}
+        if self._refining:
+            r = self._refine(obs, touched, cur, dt)
+            if r is not None:
+                return r
         if self._t_start is None:
             if not cur:
                 return None
@@ -356,7 +378,7 @@ class SlowdownMeter:
         """The obstacle this sample measures, or None when another may have set the speed."""
         if len(cur) == 1:
             (k,) = cur
-        elif self.kind is not None and len({self.kind(j) for j in cur}) == 1 and \
+        elif self.kind is not None and len({self.kind(j) for j in cur}) == 1 and self.same_type != "bound" and \
                 (self.same_type == "most" or not self._lone_seen):
             # overlapping instances of one type: the worse of them still measures that type; the
             # one overlapped most takes it ("fallback": only while the contact had no sample of an
@@ -387,7 +409,33 @@ class SlowdownMeter:
         std = float(s.std(ddof=1)) if len(s) > 1 else 0.0
         self._measured.add(k)
         self._known[k] = float(s.mean())
+        if self.refine_s > 0:
+            self._refining[k] = list(own)
+            self._refine_due[k] = self.refine_s
         return Measurement(k, float(s.mean()), max(std, self.min_std), len(s), t[0], t[-1], blocked=False)
+
+    def _refine(self, obs: Proprioception, touched: list[int], cur: dict[int, float], dt: float
+                ) -> Measurement | None:
+        """Refine the measured obstacles the robot is still in steady contact with, alone."""
+        for k in [k for k in self._refining if k not in touched]:  # the contact with it ended
+            del self._refining[k], self._refine_due[k]
+        if len(touched) != 1 or cur or touched[0] not in self._refining:
+            return None
+        k = touched[0]
+        if not (obs.t_s - self._steady_since >= self.steady_s - 1e-9 and obs.commanded_mps >= self.min_command_mps):
+            return None
+        sample = min(max(1.0 - obs.achieved_mps / obs.commanded_mps, 0.0), 1.0)
+        own = self._refining[k]
+        own.append((sample, obs.t_s))
+        self._refine_due[k] -= dt
+        if self._refine_due[k] > 1e-9:
+            return None
+        self._refine_due[k] = self.refine_s
+        s = np.asarray([v for v, _ in own])
+        std = float(s.std(ddof=1)) if len(s) > 1 else 0.0
+        self._known[k] = float(s.mean())
+        return Measurement(k, float(s.mean()), max(std, self.min_std), len(s), own[0][1], own[-1][1],
+                           blocked=False, refined=True)
 
 
 class PerfectMeter:
