@@ -38,10 +38,11 @@ def field(prior: str, belts: int, k: int):
 
 
 def one(args):
-    scenario, method, sim, opts, beliefs = args
+    scenario, method, sim, opts, beliefs = args[:5]
+    planner = args[5] if len(args) > 5 else "dstar_lite"
     learner, _, meter = method.partition("+")
     base = learner if learner in ("prior-only", "oracle") else "learning"
-    cfg = MissionConfig(scenario, simulator=sim, baseline=base, learner=learner if base == "learning" else "paper",
+    cfg = MissionConfig(scenario, planner=planner, simulator=sim, baseline=base, learner=learner if base == "learning" else "paper",
                         learner_options=opts if learner == "explore" else {}, meter="perfect" if meter else
                         "proprioception", beliefs=beliefs, seed=0, time_limit_s=400.0)
     r = run_mission(cfg)
@@ -59,7 +60,7 @@ def _q(v: list[float], q: float) -> float:
 
 def first_missions(a, methods, opts) -> list[dict]:
     worlds = [(p, b, k) for p in a.kinds for b in BELTS for k in range(a.fields)]
-    jobs = [(field(p, b, k), m, a.sim, opts, None) for (p, b, k) in worlds for m in methods + ["oracle"]]
+    jobs = [(field(p, b, k), m, a.sim, opts, None, a.planner) for (p, b, k) in worlds for m in methods + ["oracle"]]
     with ProcessPoolExecutor(a.jobs) as ex:
         out = list(ex.map(one, jobs, chunksize=2))
     res = {(w, m): out[i * (len(methods) + 1) + j] for i, w in enumerate(worlds)
@@ -131,6 +132,7 @@ def main() -> None:
     ap.add_argument("--learners", default="explore,paper")
     ap.add_argument("--no-perfect", action="store_true", help="leave out the perfect-meter upper bound")
     ap.add_argument("--sim", default="kinematic")
+    ap.add_argument("--planner", default="dstar_lite", help="first missions: the planner (default dstar_lite)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--campaign", action="store_true")
     ap.add_argument("--sites", type=int, default=4, help="campaign: sites per kind of prior")
@@ -155,7 +157,7 @@ def main() -> None:
     else:
         methods = learners + ["prior-only"] + ([] if a.no_perfect else [f"{m}+perfect" for m in learners])
         rows = first_missions(a, methods, opts)
-        print(f"{a.sim}, first missions, {a.fields} fields per prior kind and belt setting, "
+        print(f"{a.sim}, {a.planner}, first missions, {a.fields} fields per prior kind and belt setting, "
               f"{time.perf_counter() - t0:.0f} s, explore options {opts}\n")
         print("| priors | method | fields | median regret | p90 | worst | measurements | bounds | gated | replans |"
               " D* Lite repaired | replan median ms |")

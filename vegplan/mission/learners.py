@@ -24,8 +24,8 @@ Built in (registered through the ``vegplan_learners`` hook like a third party's)
   its instances). An unmeasured instance is planned at a lower confidence bound of its type's
   mean, ``mu - k * mean_std`` (``k`` = ``optimism``), which shrinks as the type is measured:
   the robot tries what it believes costly but is unsure of, and stops trying once it knows.
-  Types measured solid, or believed solid with high confidence (``P(mean >= solid_cost) >=
-  0.95`` and never measured passable), stay lethal. Planned costs are stable (no resampling): a
+  Types measured solid, or believed solid (mean at least ``solid_cost`` = 240 and never
+  measured passable), stay lethal. Planned costs are stable (no resampling): a
   measurement repaints the type's other instances only when it moves the type's time multiplier
   by more than ``repaint_rel``, so a replan changes the costmap where the belief changed. Samples
   taken while several unmeasured obstacles overlap are upper bounds (the worst sets the speed):
@@ -209,8 +209,9 @@ class ExploreLearner:
         A type's unmeasured instances are repainted only when its planned time multiplier moves
         by more than this fraction.
     solid_cost : float
-        A type never measured passable is believed solid, and planned lethal, when its mean is
-        at least this (costmap units) with probability 0.95.
+        A type never measured passable is believed solid, and planned lethal, when its belief's
+        mean is at least this (costmap units): the built-in trees (250) and rocks (240), and a
+        type measured blocked (its mean goes to 254, and stays there in a belief file).
     bounds : bool
         Use samples of several overlapped obstacles as upper bounds.
     window_s : float
@@ -259,11 +260,11 @@ class ExploreLearner:
     # -- what to plan on --------------------------------------------------------------------
     def type_cost(self, state: ExploreState, t: str) -> float:
         """The cost planned for an unmeasured instance of type ``t`` (costmap units)."""
-        if t in state.solid and t not in state.passable:
-            return LETHAL
         n = state.nig[t]
-        if t not in state.passable and n.mu - 1.6449 * n.mean_std >= self.solid_cost:
-            return LETHAL  # believed solid with high confidence: optimism does not try every trunk
+        if t not in state.passable and (t in state.solid or n.mu >= self.solid_cost):
+            # measured solid, or believed near-lethal (a trunk, a rock, or a type a blocked robot
+            # taught a mean of 254 in an earlier mission): optimism does not try every one
+            return LETHAL
         return float(min(max(n.lower_bound(self.optimism), FREE), LETHAL - 1.0))
 
     def _costs(self, state: ExploreState) -> np.ndarray:
