@@ -37,6 +37,7 @@ Topics (QoS: reliable, keep-all, volatile; the latched ones transient-local, dep
     /measured           visualization_msgs/msg/MarkerArray the instances measured so far, at each measurement
     /measurements       std_msgs/msg/String                JSON, one per measurement
     /beliefs            std_msgs/msg/String                JSON, at 0 s and after each measurement
+    /fix                sensor_msgs/msg/NavSatFix          every control step, with a [frame]: lon/lat (WGS 84)
     /beliefs/TYPE/mean  std_msgs/msg/Float64               each type's belief mean (costmap units), same times
     /beliefs/TYPE/std   std_msgs/msg/Float64               its standard deviation (costmap units)
     /measurements/TYPE/measured_slowdown  std_msgs/msg/Float64   each measurement of the type, in [0, 1]
@@ -102,13 +103,15 @@ import numpy as np
 from .._io import atomic_write
 from ..errors import OutputFileError
 from . import BridgeError
+from ._cdr import pack_navsatfix
 from .nav2 import DEFAULT_LETHAL_ABOVE, occupancy_from_cost
 
 if TYPE_CHECKING:
     from ..costs import GridCostField
+    from ..maps.gis import LocalFrame
     from ..mission import Event
 
-__all__ = ["record_mission", "check_record_path", "husky_urdf", "MSGDEFS", "TOPICS", "LATCHED", "qos_profile"]
+__all__ = ["record_mission", "RecordError", "check_record_path", "husky_urdf", "MSGDEFS", "TOPICS", "LATCHED", "qos_profile"]
 
 log = logging.getLogger(__name__)
 
@@ -184,6 +187,13 @@ _DEFS: dict[str, str] = {
     "visualization_msgs/MeshFile": "string filename\nuint8[] data\n",
     "visualization_msgs/Marker": _MARKER,
     "visualization_msgs/MarkerArray": "Marker[] markers\n",
+    "sensor_msgs/NavSatStatus": ("int8 STATUS_NO_FIX=-1\nint8 STATUS_FIX=0\nint8 STATUS_SBAS_FIX=1\nint8 STATUS_GBAS_FIX=2\n"
+                                 "int8 status\nuint16 SERVICE_GPS=1\nuint16 SERVICE_GLONASS=2\nuint16 SERVICE_COMPASS=4\n"
+                                 "uint16 SERVICE_GALILEO=8\nuint16 service\n"),
+    "sensor_msgs/NavSatFix": ("uint8 COVARIANCE_TYPE_UNKNOWN=0\nuint8 COVARIANCE_TYPE_APPROXIMATED=1\n"
+                              "uint8 COVARIANCE_TYPE_DIAGONAL_KNOWN=2\nuint8 COVARIANCE_TYPE_KNOWN=3\n"
+                              "std_msgs/Header header\nNavSatStatus status\nfloat64 latitude\nfloat64 longitude\n"
+                              "float64 altitude\nfloat64[9] position_covariance\nuint8 position_covariance_type\n"),
 }
 _DEPS: dict[str, list[str]] = {
     "std_msgs/Header": ["builtin_interfaces/Time"],
@@ -208,6 +218,7 @@ _DEPS: dict[str, list[str]] = {
                                   "sensor_msgs/CompressedImage", "visualization_msgs/UVCoordinate",
                                   "visualization_msgs/MeshFile"],
     "visualization_msgs/MarkerArray": ["visualization_msgs/Marker"],
+    "sensor_msgs/NavSatFix": ["std_msgs/Header", "sensor_msgs/NavSatStatus"],
 }
 
 
@@ -238,8 +249,10 @@ TOPICS: dict[str, str] = {
     "/measured": "visualization_msgs/msg/MarkerArray",
     "/measurements": "std_msgs/msg/String",
     "/beliefs": "std_msgs/msg/String",
+    "/fix": "sensor_msgs/msg/NavSatFix",
 }
-"""Each fixed topic and its ROS 2 message type (the per-type ``Float64`` topics come on top)."""
+"""Each fixed topic and its ROS 2 message type (the per-type ``Float64`` topics come on top;
+``/fix`` only when the scenario has a ``[frame]``)."""
 
 LATCHED = frozenset({"/map", "/tf_static", "/robot_description", "/obstacles"})
 """Topics offered transient-local (a late subscriber gets the last message), as ``map_server``,
@@ -547,8 +560,17 @@ def check_record_path(path: str | os.PathLike[str]) -> Path:
     return p
 
 
+class RecordError(OutputFileError):
+    """The recording could not be written (a full disk, a file size limit): raised by
+    :func:`record_mission` in place of the :class:`~vegplan.mission.Ended` event, which the
+    mission reached and which is kept in :attr:`ended` (so a caller loses no result). Nothing
+    is left at the target, nor any temporary file."""
+
+    ended: Any = None
+
+
 def record_mission(events: Iterable[Event], path: str | os.PathLike[str], *,
-                   lethal_above: float = DEFAULT_LETHAL_ABOVE) -> Iterator[Event]:
+                   lethal_above: float = DEFAULT_LETHAL_ABOVE, frame: LocalFrame | None = None) -> Iterator[Event]:
     """Pass a mission's events through and record them to ``path`` (see the module notes).
 
     Parameters
@@ -561,11 +583,22 @@ def record_mission(events: Iterable[Event], path: str | os.PathLike[str], *,
         left if the mission raises or the consumer stops before.
     lethal_above : float
         ``/map`` occupancy is 100 from this cost (costmap units), as in the Nav2 export.
+    frame : LocalFrame, optional
+        The scenario's ``[frame]`` (:func:`vegplan.bridges.geojson.scenario_frame`): adds
+        ``/fix`` (``sensor_msgs/msg/NavSatFix``, the robot's longitude and latitude at every
+        control step) for Foxglove's Map panel, and the frame to the metadata record.
 
     Returns
     -------
     iterator of Event
         The same events, unchanged. The path is checked at once (:func:`check_record_path`).
+
+    Raises
+    ------
+    RecordError
+        When the output cannot be written, mid-mission or at the end: the recording is dropped
+        at once (its temporary file removed), the events keep flowing, and the error is raised
+        when ``Ended`` arrives, carrying it.
 
     Examples
     --------
@@ -578,10 +611,15 @@ def record_mission(events: Iterable[Event], path: str | os.PathLike[str], *,
     """
     target = check_record_path(path)
     occupancy_from_cost(0.0, lethal_above)  # a bad threshold fails now, not at the first map
-    return _record(events, target, _is_folder_target(path), float(lethal_above))
+    return _record(events, target, _is_folder_target(path), float(lethal_above), frame)
 
 
-def _record(events: Iterable[Event], target: Path, folder: bool, lethal_above: float) -> Iterator[Event]:
+def _failure(e: OSError, target: Path) -> RecordError:
+    return RecordError(e.errno, e.strerror or str(e), str(target))
+
+
+def _record(events: Iterable[Event], target: Path, folder: bool, lethal_above: float,
+            frame: LocalFrame | None) -> Iterator[Event]:
     from ..mission import Ended, Measured, Planned
 
     parent = target.parent
@@ -597,49 +635,57 @@ def _record(events: Iterable[Event], target: Path, folder: bool, lethal_above: f
     except OSError as e:
         raise OutputFileError(e.errno, e.strerror or str(e), str(target)) from e
     done = False
+    failed: RecordError | None = None
+
+    def drop(e: OSError) -> None:
+        """Give the recording up after a write failure: free its space now, report at the end."""
+        nonlocal failed
+        failed = e if isinstance(e, RecordError) else _failure(e, target)
+        log.info("recording to %s failed (%s): the mission goes on unrecorded", target, e.strerror or e)
+        try:
+            fh.close()
+        except OSError:
+            pass
+        if folder:
+            shutil.rmtree(tmp, ignore_errors=True)
+        else:
+            tmp.unlink(missing_ok=True)
+
     try:
         bag = _Bag(fh)
         urdf, statics = _static_transforms()
-        bag.write("/robot_description", 0.0, {"data": urdf})
-        bag.write("/tf_static", 0.0, {"transforms": statics})
+        try:
+            bag.write("/robot_description", 0.0, {"data": urdf})
+            bag.write("/tf_static", 0.0, {"transforms": statics})
+        except OSError as e:
+            drop(e)
         last_version: int | None = None
         last_field: Any = None
         measured: list[tuple[float, int, str, float]] = []
         for ev in events:
             if isinstance(ev, Planned):
-                f = ev.field
-                if f is not None and (f is not last_field or f.version != last_version):
-                    bag.grid(f, ev.t_s, lethal_above)  # the live field: encoded now, it changes later
-                    last_field, last_version = f, f.version
-                bag.write("/plan", ev.t_s, _path(ev.path, ev.t_s))
+                if failed is None:
+                    try:
+                        f = ev.field
+                        if f is not None and (f is not last_field or f.version != last_version):
+                            bag.grid(f, ev.t_s, lethal_above)  # the live field: encoded now, it changes later
+                            last_field, last_version = f, f.version
+                        bag.write("/plan", ev.t_s, _path(ev.path, ev.t_s))
+                    except OSError as e:
+                        drop(e)
             elif isinstance(ev, Measured):
                 measured.append((ev.t_s, int(ev.measurement.obstacle), ev.type, float(ev.measurement.slowdown)))
             elif isinstance(ev, Ended):
-                cm = ev.costmap
-                t_end = ev.report.time_driven_s
-                if cm is not None and (cm.field is not last_field or cm.field.version != last_version):
-                    bag.grid(cm.field, t_end, lethal_above)
-                scenario = getattr(cm, "scenario", None)
-                _add_report(bag, ev.report, scenario, measured)
-                bag.metadata("vegplan", _metadata(ev.report, scenario, cm, lethal_above))
-                try:
-                    bag.finish()
-                    fh.flush()
-                    os.fsync(fh.fileno())
-                    fh.close()
-                    if folder:
-                        text = _rosbag2_metadata(bag, mcap_path.name).encode("utf-8")
-                        atomic_write(tmp / "metadata.yaml", lambda out: out.write(text))
-                        os.chmod(tmp, 0o777 & ~_umask())
-                        if target.is_dir():
-                            target.rmdir()  # an empty folder given as the target
-                    else:
-                        os.chmod(tmp, 0o666 & ~_umask())
-                    os.replace(tmp, target)
-                except OSError as e:
-                    if isinstance(e, OutputFileError):
-                        raise
-                    raise OutputFileError(e.errno, e.strerror or str(e), str(target)) from e
+                if failed is None:
+                    try:
+                        _finish(bag, fh, ev, tmp, mcap_path, target, folder, lethal_above, last_field, last_version,
+                                measured, frame)
+                    except OSError as e:
+                        drop(e)
+                if failed is not None:
+                    done = True  # dropped: nothing left to clean
+                    failed.ended = ev
+                    raise failed
                 done = True
                 log.info("recorded %d messages to %s", sum(bag.counts.values()), target)
                 yield ev  # after the output is complete: a consumer may stop at Ended
@@ -647,12 +693,41 @@ def _record(events: Iterable[Event], target: Path, folder: bool, lethal_above: f
             yield ev
         log.warning("the mission's events ended without an Ended event: nothing recorded to %s", target)
     finally:
-        if not done:
+        if not done and failed is None:
             fh.close()
             if folder:
                 shutil.rmtree(tmp, ignore_errors=True)
             else:
                 tmp.unlink(missing_ok=True)
+
+
+def _finish(bag: _Bag, fh: IO[bytes], ev: Any, tmp: Path, mcap_path: Path, target: Path, folder: bool,
+            lethal_above: float, last_field: Any, last_version: int | None,
+            measured: list[tuple[float, int, str, float]], frame: LocalFrame | None) -> None:
+    """Write what the report holds, close the MCAP and rename it (or its folder) into place."""
+    cm = ev.costmap
+    t_end = ev.report.time_driven_s
+    if cm is not None and (cm.field is not last_field or cm.field.version != last_version):
+        bag.grid(cm.field, t_end, lethal_above)
+    scenario = getattr(cm, "scenario", None)
+    _add_report(bag, ev.report, scenario, measured, frame)
+    bag.metadata("vegplan", _metadata(ev.report, scenario, cm, lethal_above, frame))
+    bag.finish()
+    fh.flush()
+    os.fsync(fh.fileno())
+    fh.close()
+    if folder:
+        text = _rosbag2_metadata(bag, mcap_path.name).encode("utf-8")
+        try:
+            atomic_write(tmp / "metadata.yaml", lambda out: out.write(text))
+        except OutputFileError as e:
+            raise _failure(e, target) from e
+        os.chmod(tmp, 0o777 & ~_umask())
+        if target.is_dir():
+            target.rmdir()  # an empty folder given as the target
+    else:
+        os.chmod(tmp, 0o666 & ~_umask())
+    os.replace(tmp, target)
 
 
 def _umask() -> int:
@@ -661,7 +736,7 @@ def _umask() -> int:
     return mask
 
 
-def _metadata(report: Any, scenario: Any, cm: Any, lethal_above: float) -> dict[str, str]:
+def _metadata(report: Any, scenario: Any, cm: Any, lethal_above: float, frame: LocalFrame | None) -> dict[str, str]:
     from .. import __version__
 
     out = {"scenario": str(report.scenario), "seed": str(report.seed), "planner": str(report.planner),
@@ -672,13 +747,17 @@ def _metadata(report: Any, scenario: Any, cm: Any, lethal_above: float) -> dict[
         ox, oy = cm.field.origin
         out["map_origin_xy_m"] = f"{float(ox)!r} {float(oy)!r}"
         out["map_resolution_m"] = repr(float(cm.field.resolution))
-    frame = getattr(scenario, "frame", None)  # a GIS frame, when the scenario keeps one
-    if frame is not None:
-        out["frame_origin"] = str(frame)
+    if frame is not None:  # the scenario's [frame]: where map's (0, 0) is on the Earth
+        out["frame_kind"] = frame.kind
+        if frame.origin_lonlat is not None:
+            out["frame_origin_lonlat"] = f"{frame.origin_lonlat[0]!r} {frame.origin_lonlat[1]!r}"
+        if frame.zone is not None:
+            out["frame_utm_zone"] = frame.zone
     return out
 
 
-def _add_report(bag: _Bag, report: Any, scenario: Any, measured: list[tuple[float, int, str, float]]) -> None:
+def _add_report(bag: _Bag, report: Any, scenario: Any, measured: list[tuple[float, int, str, float]],
+                frame: LocalFrame | None = None) -> None:
     from ..geometry.footprint import HUSKY
 
     tr = np.asarray(report.trajectory, dtype=float).reshape(-1, 6)
@@ -704,6 +783,10 @@ def _add_report(bag: _Bag, report: Any, scenario: Any, measured: list[tuple[floa
         corners = HUSKY.corners(float(x), float(y), float(yaw))
         bag.write("/footprint", t, {"header": _header(t), "polygon": {
             "points": [{"x": float(cx), "y": float(cy), "z": 0.0} for cx, cy in corners]}})
+    if frame is not None and len(tr):
+        lons, lats = frame.to_lonlat()(tr[:, 1], tr[:, 2])
+        for t, lon, lat in zip(tr[:, 0], lons, lats):
+            bag.write("/fix", float(t), pack_navsatfix(float(t), float(lon), float(lat)))
     if scenario is not None:
         bag.write("/obstacles", 0.0, _obstacle_markers(scenario))
         for k, (t, *_rest) in enumerate(measured):

@@ -125,6 +125,33 @@ class LocalFrame:
 
         return forward
 
+    def to_lonlat(self) -> Any:
+        """The inverse of :meth:`transformer` to WGS 84: a function ``(x_m, y_m) -> (lon, lat)``
+        (degrees) from this frame's metres (x east, y north, the false origin removed), for
+        outputs such as a GeoJSON of a mission or a ``NavSatFix``.
+
+        Examples
+        --------
+        >>> f = LocalFrame("local", (8.6012, 47.4120))
+        >>> lon, lat = f.to_lonlat()([0.0], [0.0])
+        >>> round(float(lon[0]), 6), round(float(lat[0]), 6)
+        (8.6012, 47.412)
+        """
+        from pyproj import CRS, Transformer
+
+        to_wgs84 = Transformer.from_crs(self.crs(), CRS.from_epsg(4326), always_xy=True)
+        dx = dy = 0.0
+        if self.kind == "utm" and self.origin_lonlat is not None:
+            dx, dy = Transformer.from_crs(CRS.from_epsg(4326), self.crs(), always_xy=True).transform(
+                *self.origin_lonlat)
+
+        def inverse(xs: Any, ys: Any) -> tuple[Any, Any]:
+            lon, lat = to_wgs84.transform(np.asarray(xs, dtype=float) + dx, np.asarray(ys, dtype=float) + dy,
+                                          errcheck=True)
+            return np.asarray(lon), np.asarray(lat)
+
+        return inverse
+
     def grid_convergence_deg(self) -> float:
         """The grid convergence at the frame's origin: the angle (degrees) from true north to the
         frame's y axis (grid north), positive when grid north lies east of true north (pyproj's
