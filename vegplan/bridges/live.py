@@ -1,0 +1,318 @@
+"""A mission served live over the Foxglove WebSocket protocol (``foxglove-sdk``), as it runs.
+
+:class:`LiveView` starts a Foxglove WebSocket server (loopback only unless told otherwise, port
+8765 by default) and :meth:`LiveView.publish` wraps a mission's event stream, passing every event
+through unchanged while it publishes the recording's topics (:mod:`vegplan.bridges.record`), in
+ROS 2 CDR with the ROS 2 Humble schemas (``ros2msg``), so that Foxglove (``ws://localhost:8765``)
+shows the robot drive, feel and replan:
+
+- ``/map`` at the start and every costmap change, ``/plan`` every (re)plan;
+- ``/tf``, ``/odom``, ``/footprint`` and, with a ``[frame]``, ``/fix`` at every
+  :class:`~vegplan.mission.Progress` event (run the mission with ``progress_every_s`` equal to
+  ``control_dt_s`` for the control rate, as ``vegplan run --live`` does). ``/odom``'s twist is
+  the speed and yaw rate between successive poses (the events do not carry the odometry);
+  there is no live ``/cmd_vel``;
+- ``/tf_static``, ``/robot_description``, ``/obstacles`` at the start;
+- ``/measured``, ``/measurements``, ``/measurements/TYPE/...`` at every measurement, and
+  ``/beliefs``, ``/beliefs/TYPE/mean|std`` at the start (the beliefs given) and after each
+  measurement (the measured type's belief; the whole table at the end).
+
+The latched topics (``/map``, ``/tf_static``, ``/robot_description``, ``/obstacles``) are sent
+again when a client subscribes to them, at the next event (or while :meth:`LiveView.hold`
+waits), so a viewer that connects late still gets the map and the robot model. Messages are
+stamped in simulated time (from 0 ns), as in the recording.
+
+A message is encoded only when a client is subscribed to its channel, and the control-rate
+ones are packed directly (:mod:`vegplan.bridges._cdr`): with a client subscribed to everything,
+``--live`` costs a kinematic ``field`` mission a few per cent of its wall time.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import struct
+import threading
+import time
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator, Mapping, cast
+
+from . import BridgeError
+from ._cdr import pack_footprint, pack_navsatfix, pack_odom, pack_tf
+from .nav2 import DEFAULT_LETHAL_ABOVE, occupancy_from_cost
+from .record import (_BASE_Z, _FLOAT64, LATCHED, MSGDEFS, TOPICS, _header, _measured_markers, _obstacle_markers,
+                     _path, _pose, _stamp, _static_transforms, _topic_token, qos_profile)
+
+if TYPE_CHECKING:
+    from ..beliefs import BeliefDB
+    from ..maps.gis import LocalFrame
+    from ..mission import Event
+    from ..scenario import Scenario
+
+__all__ = ["LiveView", "DEFAULT_PORT", "DEFAULT_HOST"]
+
+log = logging.getLogger(__name__)
+
+DEFAULT_PORT = 8765
+"""Foxglove's default WebSocket port."""
+DEFAULT_HOST = "127.0.0.1"
+"""The loopback address: the live view is not reachable from other machines unless asked."""
+
+
+def _ns(t_s: float) -> int:
+    return int(round(t_s * 1e9))
+
+
+class LiveView:
+    """A Foxglove WebSocket server publishing one mission (see the module notes).
+
+    Parameters
+    ----------
+    port : int
+        TCP port (0: any free port; :attr:`port` tells which).
+    host : str
+        Address to bind (default the loopback address).
+    scenario : Scenario, optional
+        The mission's scenario: ``/obstacles`` and ``/measured`` markers need it.
+    frame : LocalFrame, optional
+        The scenario's ``[frame]``: adds ``/fix`` (``sensor_msgs/msg/NavSatFix``).
+    beliefs : BeliefDB, optional
+        The beliefs the mission starts from, published at 0 s.
+    lethal_above : float
+        ``/map`` occupancy is 100 from this cost (costmap units).
+    pace : float, optional
+        Simulated seconds per wall second to hold the mission to (1: real time), so that a
+        viewer can follow it; None (default) runs as fast as the mission goes.
+
+    Raises
+    ------
+    BridgeError
+        When the server cannot be started (the port is taken, the address is not local).
+    """
+
+    def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, *, scenario: Scenario | None = None,
+                 frame: LocalFrame | None = None, beliefs: BeliefDB | None = None,
+                 lethal_above: float = DEFAULT_LETHAL_ABOVE, pace: float | None = None) -> None:
+        import foxglove
+
+        if pace is not None and not (math.isfinite(pace) and pace > 0):
+            raise BridgeError(f"live pace must be a positive number of simulated seconds per second, got {pace!r}")
+        occupancy_from_cost(0.0, lethal_above)  # a bad threshold fails now
+        self._fg = foxglove
+        self._ctx = foxglove.Context()
+        self._lock = threading.Lock()
+        self._pending: set[str] = set()
+        self._channels: dict[str, Any] = {}
+        self._encoders: dict[str, Callable[[Any], bytes]] = {}
+        self._latched: dict[str, tuple[int, bytes]] = {}
+        self._scenario, self._frame, self._pace = scenario, frame, pace
+        self._to_lonlat = frame.to_lonlat() if frame is not None else None
+        self._lethal_above = float(lethal_above)
+        self._beliefs: dict[str, dict[str, float]] = ({n: {"mean": float(beliefs[n].mean), "std": float(beliefs[n].std)}
+                                                       for n in beliefs} if beliefs is not None else {})
+        try:
+            self._server = foxglove.start_server(name="vegplan", host=host, port=int(port), context=self._ctx,
+                                                 server_listener=cast(Any, self))
+        except Exception as e:  # the SDK raises its own errors (port in use, bad address)
+            raise BridgeError(f"--live {port}: cannot serve on {host}:{port} ({' '.join(str(e).split())})") from None
+        self.host = host
+        self.messages = 0
+        log.info("live view on ws://%s:%d", host, self.port)
+
+    @property
+    def port(self) -> int:
+        """The TCP port the server listens on."""
+        return int(self._server.port)
+
+    @property
+    def url(self) -> str:
+        """``ws://HOST:PORT``, what Foxglove's "Open connection" takes."""
+        return f"ws://{'localhost' if self.host in ('127.0.0.1', '::1') else self.host}:{self.port}"
+
+    # -- foxglove.websocket.ServerListener ---------------------------------------------------------
+
+    def on_subscribe(self, client: Any, channel: Any) -> None:
+        """A client subscribed: a latched topic is sent again at the next event (the server's
+        thread only notes it)."""
+        if channel.topic in LATCHED:
+            with self._lock:
+                self._pending.add(channel.topic)
+
+    def on_unsubscribe(self, client: Any, channel: Any) -> None:
+        """A client unsubscribed (nothing to do)."""
+
+    # -- publishing ------------------------------------------------------------------------------
+
+    def _channel(self, topic: str, msgtype: str) -> Any:
+        ch = self._channels.get(topic)
+        if ch is None:
+            schema = self._fg.Schema(name=msgtype, encoding="ros2msg", data=MSGDEFS[msgtype].encode("utf-8"))
+            ch = self._fg.Channel(topic, schema=schema, message_encoding="cdr", context=self._ctx,
+                                  metadata={"offered_qos_profiles": qos_profile(topic in LATCHED)})
+            self._channels[topic] = ch
+        return ch
+
+    def _encode(self, msgtype: str, msg: Any) -> bytes:
+        enc = self._encoders.get(msgtype)
+        if enc is None:
+            from mcap_ros2._dynamic import serialize_dynamic
+
+            enc = self._encoders[msgtype] = serialize_dynamic(msgtype, MSGDEFS[msgtype])[msgtype]
+        return bytes(enc(msg))
+
+    def _send(self, topic: str, t_s: float, msg: Any, msgtype: str | None = None) -> None:
+        """Publish ``msg`` (bytes, or a dict or a callable giving one, encoded only when someone
+        listens; a latched topic is always encoded, to be sent again to late subscribers)."""
+        msgtype = msgtype or TOPICS[topic]
+        ch = self._channel(topic, msgtype)
+        latched = topic in LATCHED
+        if not latched and not ch.has_sinks():
+            return
+        if callable(msg):
+            msg = msg()
+        data = msg if isinstance(msg, bytes) else self._encode(msgtype, msg)
+        t = _ns(t_s)
+        if latched:
+            self._latched[topic] = (t, data)
+        ch.log(data, log_time=t)
+        self.messages += 1
+
+    def _resend(self) -> None:
+        if not self._pending:
+            return
+        with self._lock:
+            topics, self._pending = self._pending, set()
+        for topic in topics:
+            if topic in self._latched:
+                t, data = self._latched[topic]
+                self._channels[topic].log(data, log_time=t)
+
+    def _grid(self, field: Any, t_s: float) -> None:
+        rows, cols = field.shape
+        head = self._encode(TOPICS["/map"], {
+            "header": _header(t_s),
+            "info": {"map_load_time": _stamp(t_s), "resolution": float(field.resolution), "width": cols,
+                     "height": rows, "origin": _pose(field.origin[0], field.origin[1], 0.0)},
+            "data": []})
+        occ = occupancy_from_cost(field.costs, self._lethal_above)
+        self._send("/map", t_s, b"".join((head[:-4], struct.pack("<I", occ.size), occ.tobytes())))
+
+    def _send_beliefs(self, t_s: float, names: Iterable[str]) -> None:
+        self._send("/beliefs", t_s, lambda: {"data": json.dumps({"t_s": t_s, "beliefs": self._beliefs},
+                                                                sort_keys=True)})
+        for name in names:
+            b, tok = self._beliefs[name], _topic_token(name)
+            self._send(f"/beliefs/{tok}/mean", t_s, {"data": b["mean"]}, _FLOAT64)
+            self._send(f"/beliefs/{tok}/std", t_s, {"data": b["std"]}, _FLOAT64)
+
+    def publish(self, events: Iterable[Event]) -> Iterator[Event]:
+        """Pass a mission's events through, publishing each as it comes (see the module notes).
+
+        Parameters
+        ----------
+        events : iterable of Event
+            A mission's events (:func:`vegplan.mission.iter_mission`).
+
+        Returns
+        -------
+        iterator of Event
+            The same events, unchanged.
+        """
+        from ..geometry.footprint import HUSKY
+        from ..mission import Ended, Measured, Planned, Progress
+
+        for topic, msgtype in TOPICS.items():  # advertised at once: a client may subscribe before they carry data
+            if topic != "/fix" or self._frame is not None:
+                self._channel(topic, msgtype)
+        names = set(self._beliefs) | (set(self._scenario.types) if self._scenario is not None else set())
+        for name in sorted(names):
+            tok = _topic_token(name)
+            for key in ("beliefs/{}/mean", "beliefs/{}/std", "measurements/{}/measured_slowdown",
+                        "measurements/{}/true_slowdown"):
+                self._channel("/" + key.format(tok), _FLOAT64)
+        urdf, statics = _static_transforms()
+        self._send("/robot_description", 0.0, {"data": urdf})
+        self._send("/tf_static", 0.0, {"transforms": statics})
+        if self._scenario is not None:
+            self._send("/obstacles", 0.0, _obstacle_markers(self._scenario))
+        if self._beliefs:
+            self._send_beliefs(0.0, sorted(self._beliefs))
+        last_field: Any = None
+        last_version: int | None = None
+        prev: tuple[float, float, float, float] | None = None
+        measured: list[tuple[int, str, float]] = []
+        wall0 = time.perf_counter()
+        for ev in events:
+            self._resend()
+            if isinstance(ev, Progress):
+                t, p = ev.t_s, ev.pose
+                v = w = 0.0
+                if prev is not None and t > prev[0]:
+                    dt = t - prev[0]
+                    dx, dy = p.x - prev[1], p.y - prev[2]
+                    v = (dx * math.cos(p.yaw) + dy * math.sin(p.yaw)) / dt
+                    w = math.remainder(p.yaw - prev[3], math.tau) / dt
+                prev = (t, p.x, p.y, p.yaw)
+                self._send("/tf", t, lambda: pack_tf(t, p.x, p.y, _BASE_Z, p.yaw))
+                self._send("/odom", t, lambda: pack_odom(t, p.x, p.y, p.yaw, v, w))
+                self._send("/footprint", t, lambda: pack_footprint(t, HUSKY.corners(p.x, p.y, p.yaw)))
+                if self._to_lonlat is not None:
+                    self._send("/fix", t, lambda: pack_navsatfix(t, *(float(c[0]) for c in
+                                                                     self._to_lonlat([p.x], [p.y]))))
+                if self._pace is not None:
+                    lag = t / self._pace - (time.perf_counter() - wall0)
+                    if lag > 0:
+                        time.sleep(lag)
+            elif isinstance(ev, Planned):
+                f = ev.field
+                if f is not None and (f is not last_field or f.version != last_version):
+                    self._grid(f, ev.t_s)
+                    last_field, last_version = f, f.version
+                self._send("/plan", ev.t_s, lambda: _path(ev.path, ev.t_s))
+            elif isinstance(ev, Measured):
+                m = ev.measurement
+                measured.append((int(m.obstacle), ev.type, float(m.slowdown)))
+                if self._scenario is not None:
+                    self._send("/measured", ev.t_s, lambda: _measured_markers(self._scenario, measured, ev.t_s))
+                rec = {"t_s": ev.t_s, "obstacle": int(m.obstacle), "type": ev.type,
+                       "measured_slowdown": float(m.slowdown), "true_slowdown": float(ev.true_slowdown),
+                       "std": float(m.std), "blocked": bool(m.blocked),
+                       "belief_before": {"mean": ev.belief_before.mean, "std": ev.belief_before.std},
+                       "belief_after": {"mean": ev.belief_after.mean, "std": ev.belief_after.std},
+                       "changed_cells": int(ev.changed_cells)}
+                self._send("/measurements", ev.t_s, lambda: {"data": json.dumps(rec, sort_keys=True)})
+                tok = _topic_token(ev.type)
+                self._send(f"/measurements/{tok}/measured_slowdown", ev.t_s, {"data": float(m.slowdown)}, _FLOAT64)
+                self._send(f"/measurements/{tok}/true_slowdown", ev.t_s, {"data": float(ev.true_slowdown)}, _FLOAT64)
+                self._beliefs[ev.type] = {"mean": float(ev.belief_after.mean), "std": float(ev.belief_after.std)}
+                self._send_beliefs(ev.t_s, [ev.type])
+            elif isinstance(ev, Ended):
+                t_end = float(ev.report.time_driven_s)
+                cm = ev.costmap
+                if cm is not None and (cm.field is not last_field or cm.field.version != last_version):
+                    self._grid(cm.field, t_end)
+                final: Mapping[str, Any] = ev.report.beliefs
+                self._beliefs = {n: {"mean": float(final[n].mean), "std": float(final[n].std)} for n in final}
+                self._send_beliefs(t_end, sorted(self._beliefs))
+            yield ev
+
+    def hold(self, seconds: float) -> None:
+        """Keep serving for ``seconds`` (wall time), sending the latched topics to clients that
+        subscribe meanwhile (after the mission, so that a viewer can look at its end)."""
+        end = time.perf_counter() + max(0.0, float(seconds))
+        while time.perf_counter() < end:
+            self._resend()
+            time.sleep(min(0.05, max(0.0, end - time.perf_counter())))
+
+    def close(self) -> None:
+        """Stop the server (clients are disconnected)."""
+        try:
+            self._server.stop()
+        except Exception:  # pragma: no cover - already stopped
+            log.debug("stopping the live view failed", exc_info=True)
+
+    def __enter__(self) -> LiveView:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
