@@ -10,6 +10,7 @@ internal error. Subcommands are added by functions taking the subparsers object 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import math
 import os
@@ -22,7 +23,7 @@ import numpy as np
 
 from .cli_common import (DEBUG_ENV, EXIT_NO_PATH, EXIT_OK, ExitCode, Parser,
                          UsageError, add_command, check_png, common_options, debug_enabled, debug_traceback,
-                         debug_wanted, err, one_line, parse_options, print_json, report_outputs, seconds_arg,
+                         debug_wanted, err, one_line, parse_options, port_arg, print_json, report_outputs, seconds_arg,
                          seed_arg, set_debug, show_warning, write_output)
 from .errors import VegplanError
 
@@ -128,28 +129,85 @@ def _progress(line: str) -> None:
     sys.stderr.flush()
 
 
+def _run_outputs(args: argparse.Namespace, plot: Path | None) -> dict[str, str]:
+    """Check every output file of ``run`` before the mission starts (creatable, not a folder, a
+    name the system takes) and that no two name one file (or one lies in the ``--record``
+    folder); returns ``{option: path}``."""
+    from ._io import check_output_path
+
+    outputs: dict[str, str] = {}
+    if args.beliefs is not None:
+        outputs["--beliefs"] = args.beliefs
+    if plot is not None:
+        outputs["--plot"] = args.plot
+    if args.record:
+        outputs["--record"] = args.record
+    if args.geojson is not None:
+        outputs["--geojson"] = args.geojson
+    for flag, path in outputs.items():
+        if not path:
+            raise UsageError(f"{flag} {path!r}: not a usable file name")
+        folder = flag == "--record" and path.endswith(("/", os.sep))
+        check_output_path(path, flag, folder=folder, error=UsageError)
+        parent = Path(path).parent if not folder else Path(path.rstrip("/" + os.sep) or ".").parent
+        if not parent.is_dir():
+            raise UsageError(f"{flag} {path}: folder {parent} does not exist")
+    keys = {flag: os.path.realpath(os.path.abspath(path)) for flag, path in outputs.items()}
+    flags = list(keys)
+    for i, a in enumerate(flags):
+        for b in flags[i + 1:]:
+            same = keys[a] == keys[b]
+            if not same and os.path.exists(keys[a]) and os.path.exists(keys[b]):
+                try:
+                    same = os.path.samefile(keys[a], keys[b])
+                except OSError:
+                    same = False
+            inside = [(f, g) for f, g in ((a, b), (b, a)) if f == "--record" and keys[g].startswith(keys[f] + os.sep)]
+            if same:
+                raise UsageError(f"{a} {outputs[a]} and {b} {outputs[b]} name one file: give each output its own")
+            if inside:
+                f, g = inside[0]
+                raise UsageError(f"{g} {outputs[g]} lies inside the rosbag2 folder {f} {outputs[f]}: write it elsewhere")
+    return outputs
+
+
+_RESERVED_OPTIONS = frozenset({"self", "name"})  # make_planner(name, **options) cannot pass these
+
+
+def _check_option_names(flag: str, kind: str, name: str, options: dict[str, Any]) -> None:
+    bad = sorted(_RESERVED_OPTIONS & set(options))
+    if bad:
+        raise UsageError(f"{flag} {bad[0]}={options[bad[0]]!r}: {kind} {name} has no option {bad[0]!r}")
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from .beliefs import BeliefDB
-    from .mission import Bounded, Ended, Measured, MissionConfig, Planned, Progress, iter_mission
+    from .mission import Ended, MissionConfig, iter_mission
     from .registry import get_registry
     from .scenario import load_scenario
 
     plot = None if args.no_plot else check_png(args.plot)
-    if args.beliefs is not None:  # it is written at the end: refuse what cannot be before driving
-        bp = Path(args.beliefs)
-        if "\0" in args.beliefs or not args.beliefs:
-            raise UsageError(f"--beliefs {args.beliefs!r}: not a usable file name")
-        if not bp.parent.is_dir():
-            raise UsageError(f"--beliefs {args.beliefs}: folder {bp.parent} does not exist")
+    _run_outputs(args, plot)
     options = parse_options(args.option)
     sim_options = parse_options(args.sim_option)
     learner_options = parse_options(args.learner_option)
+    _check_option_names("-o", "planner", args.planner, options)
+    _check_option_names("--sim-option", "simulator", args.sim, sim_options)
+    _check_option_names("--learner-option", "learner", args.learner, learner_options)
     reg = get_registry()
     reg.simulator(args.sim)  # unknown names fail before anything runs
     reg.learner(args.learner)
     if "seeded" in reg.planner(args.planner).spec.capabilities:
         options.setdefault("seed", args.seed)
     scenario = load_scenario(args.scenario)
+    frame = None
+    if args.geojson is not None or args.record or args.live is not None:
+        from .bridges.geojson import scenario_frame
+
+        frame = scenario_frame(scenario if Path(args.scenario).is_file() else args.scenario)
+        if args.geojson is not None and frame is None:
+            raise UsageError(f"--geojson {args.geojson}: scenario {scenario.name} has no [frame], so there is no "
+                             "longitude/latitude to write (add a [frame] to the scenario)")
     # the file a first mission will write: start from the priors while there is none
     beliefs = BeliefDB.load(args.beliefs) if args.beliefs is not None and Path(args.beliefs).exists() else None
     try:
@@ -159,23 +217,77 @@ def cmd_run(args: argparse.Namespace) -> int:
                                learner_options=learner_options)
     except ValueError as e:
         raise UsageError(str(e).replace("mission time_limit_s", "--time-limit").replace("mission seed", "--seed")) from None
-    events = iter_mission(config)
+    if args.live is not None:  # the live view's poses at the control rate
+        config = dataclasses.replace(config, progress_every_s=config.control_dt_s)
+    ended: list[Ended] = []
+
+    def tap(evs: Any) -> Any:  # keeps the Ended event, should an output downstream fail at the end
+        for ev in evs:
+            if isinstance(ev, Ended):
+                ended.append(ev)
+            yield ev
+
+    events = tap(iter_mission(config))
+    live = None
+    if args.live is not None:
+        from .bridges.live import LiveView
+
+        start_beliefs = scenario.prior_beliefs().merged(beliefs) if beliefs is not None else scenario.prior_beliefs()
+        live = LiveView(args.live, args.live_host, scenario=scenario, frame=frame, beliefs=start_beliefs,
+                        pace=args.live_pace)
+        events = live.publish(events)
     if args.record:
         from .bridges.record import record_mission
 
-        events = record_mission(events, args.record)  # a bad path fails here, before the robot moves
+        events = record_mission(events, args.record, frame=frame)  # a bad path fails here, before the robot moves
+    try:
+        return _drive(args, scenario, config, events, ended, plot, frame, live)
+    finally:
+        if live is not None:
+            live.close()
+
+
+def _drive(args: argparse.Namespace, scenario: Any, config: Any, events: Any, ended: list[Any], plot: Path | None,
+           frame: Any, live: Any) -> int:
+    from .bridges.record import RecordError
+    from .mission import Progress
+
     quiet = args.quiet or args.json
     how_learns = f"learner {args.learner}" if args.baseline == "learning" else args.baseline
     if not quiet:
         _progress(f"vegplan run: {scenario.name} with {args.planner} on {args.sim} ({how_learns}), seed {args.seed}")
+    if live is not None and not quiet:
+        _progress(f"vegplan run: live view on {live.url} (Foxglove: Open connection, Foxglove WebSocket)")
     report = None
     final = None
-    for ev in events:
-        if isinstance(ev, Ended):
-            report, final = ev.report, ev.costmap
-        elif quiet:
-            continue
-        elif isinstance(ev, Planned):
+    failures: list[tuple[str, BaseException]] = []
+    last_said = -1
+    try:
+        for ev in events:
+            _show(ev, scenario, quiet, last_said)
+            if isinstance(ev, Progress):
+                last_said = int(ev.t_s + 1e-6) // 5
+    except RecordError as e:  # the mission ran to its end; only its recording is lost
+        if not ended:
+            raise
+        failures.append(("--record", e))
+    if ended:
+        report, final = ended[-1].report, ended[-1].costmap
+    if live is not None and args.live_hold > 0:
+        if not quiet:
+            _progress(f"vegplan run: serving the live view {args.live_hold:g} s more (Ctrl-C stops)")
+        live.hold(args.live_hold)
+    return _finish_run(args, scenario, config, report, final, failures, plot, frame)
+
+
+def _show(ev: Any, scenario: Any, quiet: bool, last_said: int) -> None:
+    """Print a progress line for ``ev`` (stderr), unless ``quiet``."""
+    from .mission import Bounded, Measured, Planned, Progress
+
+    if quiet:
+        return
+    if True:  # one branch per event type
+        if isinstance(ev, Planned):
             r = ev.result
             how = " (repaired)" if r.extras.get("repaired") else ""
             cost = f"cost {r.cost:.2f}" if r.ok else r.status.value
@@ -192,12 +304,17 @@ def cmd_run(args: argparse.Namespace) -> int:
             ids = ", ".join(f"{scenario.obstacles[j].id} ({t})" for j, t in zip(bd.obstacles, ev.types))
             _progress(f"  t {ev.t_s:6.1f} s  felt {ids} at once: each at most slowdown {bd.slowdown:.3f}"
                       f"{'' if ev.changed_cells else ' (nothing to learn)'}")
-        elif isinstance(ev, Progress) and int(round(ev.t_s)) % 5 == 0:
+        elif isinstance(ev, Progress) and int(ev.t_s + 1e-6) % 5 == 0 and int(ev.t_s + 1e-6) // 5 != last_said:
             _progress(f"  t {ev.t_s:6.1f} s  at ({ev.pose.x:.1f}, {ev.pose.y:.1f}), {ev.distance_m:.1f} m driven, "
                       f"{ev.to_goal_m:.1f} m to the goal")
+
+
+def _finish_run(args: argparse.Namespace, scenario: Any, config: Any, report: Any, final: Any,
+                failures: list[tuple[str, BaseException]], plot: Path | None, frame: Any) -> int:
+    """Write the outputs left (beliefs, picture, GeoJSON), print the report, give the exit code."""
+    how_learns = f"learner {args.learner}" if args.baseline == "learning" else args.baseline
     if report is None:
         raise RuntimeError("the mission ended without an Ended event")
-    failures: list[tuple[str, BaseException]] = []
     if args.beliefs and config.baseline == "learning":
         failed_save = write_output("--beliefs", lambda: report.beliefs.save(args.beliefs))
         if failed_save is not None:
@@ -212,6 +329,14 @@ def cmd_run(args: argparse.Namespace) -> int:
         failed_plot = write_output("--plot", lambda: plot_mission(plot, scenario, field, report, title=title))
         if failed_plot is not None:
             failures.append(("--plot", failed_plot))
+    if args.geojson is not None and frame is not None:
+        from .bridges.geojson import write_mission_geojson
+
+        costs = [final.obstacle_cost(j) for j in range(len(scenario.obstacles))] if final is not None else None
+        failed_geo = write_output("--geojson", lambda: write_mission_geojson(args.geojson, report, scenario, frame,
+                                                                              costs))
+        if failed_geo is not None:
+            failures.append(("--geojson", failed_geo))
     failed = {what for what, _ in failures}
     if args.json:
         print_json(report.to_dict())
@@ -232,6 +357,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"picture       {plot}")
         if args.beliefs and config.baseline == "learning" and "--beliefs" not in failed:
             print(f"beliefs       {args.beliefs}")
+        if args.record and "--record" not in failed:
+            print(f"recording     {args.record}")
+        if args.geojson is not None and "--geojson" not in failed:
+            print(f"geojson       {args.geojson}")
     sys.stdout.flush()
     return report_outputs(failures, EXIT_OK if report.reached else EXIT_NO_PATH)
 
@@ -294,6 +423,18 @@ def add_run_command(sub: Any) -> None:
     rn.add_argument("--record", metavar="FILE.mcap|DIR/",
                     help="record the mission with ROS 2 messages: an MCAP file, or a rosbag2 folder (a name ending "
                          "in /) (/map, /plan, /tf, /odom, /robot_description, markers, beliefs, ...)")
+    rn.add_argument("--geojson", metavar="FILE",
+                    help="with a scenario [frame]: write the driven path, the plans and the obstacles with their "
+                         "learned costs as GeoJSON in longitude/latitude")
+    rn.add_argument("--live", nargs="?", type=port_arg, const=8765, default=None, metavar="PORT",
+                    help="serve the mission as it runs over the Foxglove WebSocket protocol "
+                         "(ws://localhost:PORT, default 8765; the same topics as --record)")
+    rn.add_argument("--live-host", default="127.0.0.1", metavar="ADDRESS",
+                    help="address the live view binds (default 127.0.0.1: this machine only)")
+    rn.add_argument("--live-pace", type=seconds_arg, default=None, metavar="X",
+                    help="hold the mission to X simulated seconds per second (1: real time) so it can be watched")
+    rn.add_argument("--live-hold", type=float, default=0.0, metavar="S",
+                    help="keep serving the live view S seconds after the mission ends")
     rn.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
 
 

@@ -23,7 +23,7 @@ from typing import Any, Callable, Sequence
 from .errors import OutputFileError, VegplanError
 from .specs import parse_option_value
 
-__all__ = ["ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_OUTPUT", "UsageError", "DEBUG_ENV", "Parser", "one_line", "err", "seed_arg", "seconds_arg",
+__all__ = ["ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_OUTPUT", "UsageError", "DEBUG_ENV", "Parser", "one_line", "err", "seed_arg", "port_arg", "seconds_arg",
            "parse_options", "check_png", "write_output", "report_outputs", "print_json", "common_options",
            "add_command", "debug_wanted", "set_debug", "debug_enabled", "debug_traceback", "show_warning"]
 
@@ -88,6 +88,17 @@ def seed_arg(text: str) -> int:
         raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {text!r}") from None
     if not 0 <= v < 2**63:
         raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {text}")
+    return v
+
+
+def port_arg(text: str) -> int:
+    """A TCP port: an integer in [0, 65535] (0: any free port)."""
+    try:
+        v = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a TCP port, an integer in [0, 65535], got {text!r}") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a TCP port, an integer in [0, 65535], got {text}")
     return v
 
 
