@@ -133,6 +133,9 @@ def check_png(path: str | None) -> Path | None:
         raise UsageError(f"--plot {path!r}: a file name cannot contain a NUL byte")
     if p.suffix.lower() != ".png":
         raise UsageError(f"--plot {path}: the picture is written as PNG; give a file name ending in .png")
+    from ._io import check_output_path
+
+    check_output_path(path, "--plot", folder=False, error=UsageError)  # names the system takes, ...
     if not p.parent.is_dir():
         raise UsageError(f"--plot {path}: folder {p.parent} does not exist")
     if p.is_dir():

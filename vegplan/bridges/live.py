@@ -23,8 +23,11 @@ waits), so a viewer that connects late still gets the map and the robot model. M
 stamped in simulated time (from 0 ns), as in the recording.
 
 A message is encoded only when a client is subscribed to its channel, and the control-rate
-ones are packed directly (:mod:`vegplan.bridges._cdr`): with a client subscribed to everything,
-``--live`` costs a kinematic ``field`` mission a few per cent of its wall time.
+ones are packed directly (:mod:`vegplan.bridges._cdr`). Measured (2 shared cores): with no
+client, ``--live`` costs a kinematic ``field`` mission little; with a client subscribed to every
+channel the mission took 2.3 times as long (305 ms against 131 ms, median of 9): about 30 us per
+``Channel.log`` call in foxglove-sdk, three per control step, and the generic encoding of the
+markers and plans. That misses the 10 % target.
 """
 
 from __future__ import annotations

@@ -1,0 +1,108 @@
+"""``vegplan run``'s outputs: refused before the mission when unusable (exit 2, one line naming
+them), and never the cause of a lost result (a recording that fails on a full disk, or under a
+file size limit, exits 4 with the report printed and the beliefs saved)."""
+
+import json
+import os
+import resource
+import subprocess
+import sys
+
+import pytest
+
+from vegplan.cli import main
+
+RUN = ["run", "field", "--sim", "kinematic", "-q"]
+
+
+def one_error_line(capsys):
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("vegplan: error:"), err
+    return err[0]
+
+
+@pytest.mark.parametrize("a, b", [
+    (["--record", "x.mcap"], ["--beliefs", "x.mcap"]),
+    (["--beliefs", "b.png"], ["--plot", "b.png"]),
+    (["--geojson", "g.json"], ["--beliefs", "./g.json"]),
+    (["--plot", "mission.png"], ["--record", "sub/../mission.png"]),
+])
+def test_two_outputs_naming_one_file_are_refused_before_the_mission(tmp_path, monkeypatch, capsys, a, b):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sub").mkdir()
+    assert main(RUN + a + b) == 2
+    line = one_error_line(capsys)
+    assert a[0] in line and b[0] in line and "one file" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sub"]  # nothing ran, nothing written
+
+
+def test_an_output_inside_the_rosbag2_folder_is_refused(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bag").mkdir()
+    assert main(RUN + ["--record", "bag/", "--plot", "bag/m.png"]) == 2
+    assert "inside the rosbag2 folder" in one_error_line(capsys)
+
+
+@pytest.mark.parametrize("flag, suffix", [("--beliefs", ".json"), ("--plot", ".png"), ("--record", ".mcap"),
+                                          ("--record", "/"), ("--geojson", ".json")])
+def test_names_over_the_system_limit_are_user_errors(tmp_path, capsys, flag, suffix):
+    long = str(tmp_path / ("a" * 300)) + suffix
+    assert main(RUN + ["--no-plot"] * (flag != "--plot") + [flag, long]) == 2
+    assert flag in one_error_line(capsys)
+    nested = str(tmp_path / ("b" * 300) / "x") + suffix
+    assert main(RUN + ["--no-plot"] * (flag != "--plot") + [flag, nested]) == 2
+    assert flag in one_error_line(capsys)
+
+
+@pytest.mark.parametrize("args, needle", [(["-o", "self=1"], "-o self=1"), (["-o", "name=1"], "-o name=1"),
+                                          (["--sim-option", "self=1"], "--sim-option self=1"),
+                                          (["--learner-option", "name=x"], "--learner-option name=")])
+def test_reserved_option_names_are_user_errors(capsys, args, needle):
+    assert main(RUN + ["--no-plot"] + args) == 2
+    assert needle in one_error_line(capsys)
+
+
+def test_geojson_without_a_frame_is_a_user_error(tmp_path, capsys):
+    assert main(RUN + ["--no-plot", "--geojson", str(tmp_path / "g.json")]) == 2
+    assert "[frame]" in one_error_line(capsys)
+
+
+def _limit_file_size(limit_bytes):
+    def pre():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+    return pre
+
+
+@pytest.mark.parametrize("record", ["run.mcap", "bag/"])
+def test_a_recording_over_the_file_size_limit_keeps_the_result(tmp_path, record):
+    """``ulimit -f``: the recording cannot be written; the report is printed, the beliefs saved, exit 4."""
+    out = subprocess.run([sys.executable, "-m", "vegplan", *RUN, "--no-plot", "--json", "--record", record,
+                          "--beliefs", "b.json"], cwd=tmp_path, capture_output=True, text=True, timeout=120,
+                         preexec_fn=_limit_file_size(40_000))
+    assert out.returncode == 4, out.stderr
+    report = json.loads(out.stdout)
+    assert report["reached"] is True
+    err = out.stderr.strip().splitlines()
+    assert err == [f"vegplan: error: --record: cannot write {record.rstrip('/')}: File too large"], err
+    saved = json.loads((tmp_path / "b.json").read_text())
+    assert "grass" in json.dumps(saved)
+    assert sorted(os.listdir(tmp_path)) == ["b.json"]  # no recording, no temporary file left
+
+
+def test_a_full_disk_keeps_the_result(tmp_path):
+    """A small tmpfs filled by the recording, where one can be mounted (else the test is skipped)."""
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)], capture_output=True)
+    if r.returncode != 0:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        out = subprocess.run([sys.executable, "-m", "vegplan", *RUN, "--no-plot", "--json", "--record",
+                              str(mnt / "run.mcap"), "--beliefs", str(mnt / "b.json")],
+                             capture_output=True, text=True, timeout=120)
+        assert out.returncode == 4, out.stderr
+        assert json.loads(out.stdout)["reached"] is True
+        assert "No space left on device" in out.stderr and len(out.stderr.strip().splitlines()) == 1
+        assert (mnt / "b.json").exists() and sorted(os.listdir(mnt)) == ["b.json"]
+    finally:
+        subprocess.run(["umount", str(mnt)], capture_output=True)
