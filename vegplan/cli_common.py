@@ -23,7 +23,7 @@ from typing import Any, Callable, Sequence
 from .errors import OutputFileError, VegplanError
 from .specs import parse_option_value
 
-__all__ = ["ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_OUTPUT", "UsageError", "DEBUG_ENV", "Parser", "one_line", "err", "seed_arg", "seconds_arg",
+__all__ = ["ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_OUTPUT", "UsageError", "DEBUG_ENV", "Parser", "one_line", "err", "seed_arg", "port_arg", "seconds_arg",
            "parse_options", "check_png", "write_output", "report_outputs", "print_json", "common_options",
            "add_command", "debug_wanted", "set_debug", "debug_enabled", "debug_traceback", "show_warning"]
 
@@ -91,6 +91,17 @@ def seed_arg(text: str) -> int:
     return v
 
 
+def port_arg(text: str) -> int:
+    """A TCP port: an integer in [0, 65535] (0: any free port)."""
+    try:
+        v = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a TCP port, an integer in [0, 65535], got {text!r}") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a TCP port, an integer in [0, 65535], got {text}")
+    return v
+
+
 def seconds_arg(text: str) -> float:
     try:
         v = float(text)
@@ -122,6 +133,9 @@ def check_png(path: str | None) -> Path | None:
         raise UsageError(f"--plot {path!r}: a file name cannot contain a NUL byte")
     if p.suffix.lower() != ".png":
         raise UsageError(f"--plot {path}: the picture is written as PNG; give a file name ending in .png")
+    from ._io import check_output_path
+
+    check_output_path(path, "--plot", folder=False, error=UsageError)  # names the system takes, ...
     if not p.parent.is_dir():
         raise UsageError(f"--plot {path}: folder {p.parent} does not exist")
     if p.is_dir():
