@@ -106,3 +106,22 @@ def test_a_full_disk_keeps_the_result(tmp_path):
         assert (mnt / "b.json").exists() and sorted(os.listdir(mnt)) == ["b.json"]
     finally:
         subprocess.run(["umount", str(mnt)], capture_output=True)
+
+
+@pytest.mark.parametrize("delay_s", [0.2, 0.4, 0.8])
+def test_ctrl_c_during_start_up_is_one_line_and_exit_130(delay_s, tmp_path):
+    """``import vegplan`` is lazy, so ``vegplan``'s own handler is in place within a few tens of
+    milliseconds: an interrupt while the scenario, the registry or the planner load is exit 130."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "vegplan", "run", "--sim", "kinematic", "--no-plot", "-q"],
+                         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # as from a terminal
+    time.sleep(delay_s)
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130 and "Traceback" not in err, (p.returncode, err)
+    assert err.strip().splitlines()[-1] == "vegplan: interrupted"

@@ -20,22 +20,38 @@ Examples
 
 from __future__ import annotations
 
+import importlib
 import logging
-from typing import TYPE_CHECKING
-
-from .beliefs import Belief, BeliefDB, InstanceCosts, bayes_update
-from .costs import FREE, LETHAL, GridCostField, time_multiplier
-from .errors import (BeliefFileError, PlannerOptionError, PluginError, ScenarioError,
-                     UnknownPlannerError, VegplanError)
-from .hookspecs import hookimpl
-from .planner import Planner
-from .registry import get_registry, make_planner, make_simulator
-from .scenario import Obstacle, ObstacleType, Scenario, builtin_scenarios, load_scenario
-from .specs import PlannerSpec, SimulatorSpec
-from .types import PlanResult, PlanStatus, Pose
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from .beliefs import Belief, BeliefDB, InstanceCosts, bayes_update
     from .costmap import ScenarioCostmap, costmap_for
+    from .costs import FREE, LETHAL, GridCostField, time_multiplier
+    from .errors import (BeliefFileError, PlannerOptionError, PluginError, ScenarioError,
+                         UnknownPlannerError, VegplanError)
+    from .hookspecs import hookimpl
+    from .planner import Planner
+    from .registry import get_registry, make_planner, make_simulator
+    from .scenario import Obstacle, ObstacleType, Scenario, builtin_scenarios, load_scenario
+    from .specs import PlannerSpec, SimulatorSpec
+    from .types import PlanResult, PlanStatus, Pose
+
+# Every public name loads its module on first use: `import vegplan` (and `vegplan.cli`, which the
+# `vegplan` command imports before it can catch Ctrl-C) stays cheap, and the costmap's compiled
+# kernels load only with the costmap.
+_WHERE = {
+    **dict.fromkeys(("Belief", "BeliefDB", "InstanceCosts", "bayes_update"), "beliefs"),
+    **dict.fromkeys(("ScenarioCostmap", "costmap_for"), "costmap"),
+    **dict.fromkeys(("FREE", "LETHAL", "GridCostField", "time_multiplier"), "costs"),
+    **dict.fromkeys(("BeliefFileError", "PlannerOptionError", "PluginError", "ScenarioError", "UnknownPlannerError",
+                     "VegplanError"), "errors"),
+    "hookimpl": "hookspecs", "Planner": "planner",
+    **dict.fromkeys(("get_registry", "make_planner", "make_simulator"), "registry"),
+    **dict.fromkeys(("Obstacle", "ObstacleType", "Scenario", "builtin_scenarios", "load_scenario"), "scenario"),
+    **dict.fromkeys(("PlannerSpec", "SimulatorSpec"), "specs"),
+    **dict.fromkeys(("PlanResult", "PlanStatus", "Pose"), "types"),
+}
 
 __version__ = "0.1.0"
 
@@ -55,10 +71,13 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
-    # the costmap's kernels are compiled (numba): loaded on first use, not with the registry
-    if name in ("ScenarioCostmap", "costmap_for"):
-        from . import costmap
-
-        return getattr(costmap, name)
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        value = getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+        globals()[name] = value  # once loaded, an ordinary attribute
+        return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))

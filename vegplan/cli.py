@@ -19,8 +19,6 @@ import warnings
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-import numpy as np
-
 from .cli_common import (DEBUG_ENV, EXIT_NO_PATH, EXIT_OK, ExitCode, Parser,
                          UsageError, add_command, check_png, common_options, debug_enabled, debug_traceback,
                          debug_wanted, err, one_line, parse_options, port_arg, print_json, report_outputs, seconds_arg,
@@ -97,6 +95,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
         options.setdefault("seed", args.seed)  # one seed for the whole run
     planner = make_planner(args.planner, **options)
     warm_s = warm_up(planner)
+    import numpy as np
+
     rng = np.random.default_rng(args.seed)
     state = InstanceCosts.draw(beliefs, scenario.obstacle_types(), rng)
     cm = costmap_for(scenario, state)
