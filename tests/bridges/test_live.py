@@ -79,7 +79,7 @@ def test_a_client_on_loopback_sees_the_mission_and_every_message_decodes(tmp_pat
     path = "tests/data/geo/geo_field.toml"
     sc = load_scenario(path)
     frame = scenario_frame(path)
-    live = LiveView(0, scenario=sc, frame=frame, beliefs=sc.prior_beliefs())
+    live = LiveView(0, scenario=sc, frame=frame, beliefs=sc.prior_beliefs(), max_pose_hz=1e9)  # every step
     assert live.host == "127.0.0.1"
     result: dict = {}
     client = threading.Thread(target=lambda: result.update(zip(("chans", "got"), asyncio.run(_watch(live.port, 6.0)))))

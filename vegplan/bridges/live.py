@@ -86,6 +86,11 @@ class LiveView:
     pace : float, optional
         Simulated seconds per wall second to hold the mission to (1: real time), so that a
         viewer can follow it; None (default) runs as fast as the mission goes.
+    max_pose_hz : float
+        Unpaced, the robot's pose (``/tf``, ``/odom``, ``/footprint``, ``/fix``) goes out at most
+        this often per wall-clock second (default 30: a mission runs many times faster than real
+        time, and each message costs tens of microseconds once a client listens); paced, at every
+        control step. The last pose is always sent.
 
     Raises
     ------
@@ -95,7 +100,8 @@ class LiveView:
 
     def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST, *, scenario: Scenario | None = None,
                  frame: LocalFrame | None = None, beliefs: BeliefDB | None = None,
-                 lethal_above: float = DEFAULT_LETHAL_ABOVE, pace: float | None = None) -> None:
+                 lethal_above: float = DEFAULT_LETHAL_ABOVE, pace: float | None = None,
+                 max_pose_hz: float = 30.0) -> None:
         import foxglove
 
         if pace is not None and not (math.isfinite(pace) and pace > 0):
@@ -108,7 +114,10 @@ class LiveView:
         self._channels: dict[str, Any] = {}
         self._encoders: dict[str, Callable[[Any], bytes]] = {}
         self._latched: dict[str, tuple[int, bytes]] = {}
+        if not (math.isfinite(max_pose_hz) and max_pose_hz > 0):
+            raise BridgeError(f"live max_pose_hz must be a positive number of messages per second, got {max_pose_hz!r}")
         self._scenario, self._frame, self._pace = scenario, frame, pace
+        self._pose_gap_s = 1.0 / float(max_pose_hz)
         self._to_lonlat = frame.to_lonlat() if frame is not None else None
         self._lethal_above = float(lethal_above)
         self._beliefs: dict[str, dict[str, float]] = ({n: {"mean": float(beliefs[n].mean), "std": float(beliefs[n].std)}
@@ -245,6 +254,7 @@ class LiveView:
         prev: tuple[float, float, float, float] | None = None
         measured: list[tuple[int, str, float]] = []
         wall0 = time.perf_counter()
+        last_pose_wall = -math.inf
         for ev in events:
             self._resend()
             if isinstance(ev, Progress):
@@ -256,6 +266,11 @@ class LiveView:
                     v = (dx * math.cos(p.yaw) + dy * math.sin(p.yaw)) / dt
                     w = math.remainder(p.yaw - prev[3], math.tau) / dt
                 prev = (t, p.x, p.y, p.yaw)
+                now = time.perf_counter()
+                if self._pace is None and now - last_pose_wall < self._pose_gap_s:
+                    yield ev  # unpaced, a mission outruns any viewer: poses at most max_pose_hz a wall second
+                    continue
+                last_pose_wall = now
                 self._send("/tf", t, lambda: pack_tf(t, p.x, p.y, _BASE_Z, p.yaw))
                 self._send("/odom", t, lambda: pack_odom(t, p.x, p.y, p.yaw, v, w))
                 self._send("/footprint", t, lambda: pack_footprint(t, HUSKY.corners(p.x, p.y, p.yaw)))
@@ -291,6 +306,15 @@ class LiveView:
                 self._send_beliefs(ev.t_s, [ev.type])
             elif isinstance(ev, Ended):
                 t_end = float(ev.report.time_driven_s)
+                tr = ev.report.trajectory
+                if len(tr):  # the last pose, whether or not its step was sent
+                    te, xe, ye, yawe = (float(v) for v in tr[-1, :4])
+                    self._send("/tf", te, lambda: pack_tf(te, xe, ye, _BASE_Z, yawe))
+                    self._send("/odom", te, lambda: pack_odom(te, xe, ye, yawe, 0.0, 0.0))
+                    self._send("/footprint", te, lambda: pack_footprint(te, HUSKY.corners(xe, ye, yawe)))
+                    if self._to_lonlat is not None:
+                        self._send("/fix", te, lambda: pack_navsatfix(te, *(float(c[0]) for c in
+                                                                           self._to_lonlat([xe], [ye]))))
                 cm = ev.costmap
                 if cm is not None and (cm.field is not last_field or cm.field.version != last_version):
                     self._grid(cm.field, t_end)
