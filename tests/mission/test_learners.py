@@ -198,3 +198,21 @@ def test_learners_are_registered_and_an_unknown_one_is_a_clear_error():
         make_learner("papr")
     with pytest.raises(Exception, match="optimism"):
         make_learner("explore", optimism=-1)
+
+
+def test_a_bound_of_one_type_is_a_draw_of_its_maximum():
+    """Two unmeasured grass patches at once: each is capped by the sample, and the type takes the
+    sample as its largest of two draws (less the expected excess of a maximum, 0.5642 sigma)."""
+    from vegplan.mission.learners import _EMAX
+
+    rng = np.random.default_rng(0)
+    assert _EMAX[2] == pytest.approx(1 / math.sqrt(math.pi), abs=1e-4)  # E[max of 2 standard normals]
+    x = rng.standard_normal((200000, 3)).max(axis=1).mean()
+    assert _EMAX[3] == pytest.approx(x, abs=0.01)
+    lrn = ExploreLearner(prior_weight=1.0)
+    s = lrn.start(BeliefDB({"grass": Belief(30.0, 10.0)}), ("grass",) * 3, rng)
+    spread = s.nig["grass"].spread
+    s, changed, info = lrn.observe(s, BoundEvidence((0, 1), 50.0, 4.0), rng)
+    want = NIG.from_gaussian(30.0, 10.0).posterior([50.0 - spread * _EMAX[2]], [1.0], conflict=0.0)
+    assert s.nig["grass"] == want and info["bounded_types"] == ["grass"]
+    assert list(s.cap[:2]) == [54.0, 54.0] and s.cap[2] == math.inf

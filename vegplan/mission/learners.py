@@ -62,6 +62,13 @@ __all__ = ["PointEvidence", "BoundEvidence", "Evidence", "Learner", "PaperLearne
            "ExploreState", "DEFAULT_LEARNER", "vegplan_learners"]
 
 DEFAULT_LEARNER = "explore"
+
+def _phi_cdf(z: float) -> float:
+    return 0.5 * math.erfc(-z / math.sqrt(2.0))
+
+
+# E[max of n standard normals], n = 0..8 (beyond: sqrt(2 ln n))
+_EMAX = (0.0, 0.0, 0.5642, 0.8463, 1.0294, 1.1630, 1.2672, 1.3522, 1.4236)
 """The learner a mission uses unless told otherwise."""
 
 
@@ -224,6 +231,9 @@ class ExploreLearner:
     spread_weight : float
         What the prior's std is worth as the spread between instances, in measurements
         (``alpha - 1`` of the spread's inverse-gamma prior).
+    optimism_decay : float
+        ``optimism`` is multiplied by ``(kappa_start / kappa) ** optimism_decay``: 0 keeps it (the
+        bound shrinks as the mean's std, ``1 / sqrt(kappa)``), 0.5 makes it shrink as ``1 / kappa``.
     refine_s : float
         While the robot stays in a measured patch, every further ``refine_s`` seconds of samples
         refine its measurement (0: measured once).
@@ -238,10 +248,11 @@ class ExploreLearner:
     def __init__(self, optimism: float = 2.0, prior_weight: float = 0.25, gate_z: float = 4.0,
                  repaint_rel: float = 0.02, solid_cost: float = 240.0, bounds: bool = True,
                  window_s: float = 0.5, conflict: float = 0.0, spread_weight: float = 1.0,
-                 same_type: str = "bound", refine_s: float = 1.0) -> None:
+                 same_type: str = "bound", refine_s: float = 1.0, optimism_decay: float = 0.0) -> None:
         for n, v, lo in (("optimism", optimism, 0.0), ("prior_weight", prior_weight, 1e-6), ("gate_z", gate_z, 1e-6),
                          ("repaint_rel", repaint_rel, 0.0), ("window_s", window_s, 1e-6), ("conflict", conflict, 0.0),
-                         ("spread_weight", spread_weight, 1e-6)):
+                         ("spread_weight", spread_weight, 1e-6),
+                         ("optimism_decay", optimism_decay, 0.0)):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < lo:
                 raise ValueError(f"explore learner option {n} must be a finite number >= {lo:g}, got {v!r}")
         if isinstance(solid_cost, bool) or not isinstance(solid_cost, (int, float)) or not FREE <= solid_cost <= LETHAL:
@@ -254,6 +265,7 @@ class ExploreLearner:
         self.use_bounds = bool(bounds)
         self.conflict = float(conflict)
         self.spread_weight = float(spread_weight)
+        self.optimism_decay = float(optimism_decay)
         self.meter_options: Mapping[str, Any] = {"bounds": self.use_bounds, "window_s": float(window_s),
                                                  "same_type": same_type, "refine_s": float(refine_s)}
 
@@ -265,7 +277,10 @@ class ExploreLearner:
             # measured solid, or believed near-lethal (a trunk, a rock, or a type a blocked robot
             # taught a mean of 254 in an earlier mission): optimism does not try every one
             return LETHAL
-        return float(min(max(n.lower_bound(self.optimism), FREE), LETHAL - 1.0))
+        k = self.optimism
+        if self.optimism_decay > 0:  # optimism spent faster than the mean's std shrinks
+            k *= (state.prior[t].kappa / n.kappa) ** self.optimism_decay if t in state.prior else 1.0
+        return float(min(max(n.lower_bound(k), FREE), LETHAL - 1.0))
 
     def _costs(self, state: ExploreState) -> np.ndarray:
         painted = np.array([state.painted[t] for t in state.types], dtype=float)
@@ -331,16 +346,57 @@ class ExploreLearner:
             if not self.use_bounds:
                 return state, np.empty(0, dtype=np.int64), {}
             u = float(min(max(evidence.cost, FREE), LETHAL))
-            for j in evidence.obstacles:
-                j = int(j)
-                t = state.types[j]
-                if np.isnan(measured[j]) and self.type_cost(state, t) < LETHAL:  # solids are not bounded
+            info_max: dict[str, Any] = {}
+            open_ = [int(j) for j in evidence.obstacles if np.isnan(measured[int(j)])
+                     and self.type_cost(state, state.types[int(j)]) < LETHAL]
+            kinds = {state.types[j] for j in open_}
+            if len(kinds) == 1 and len(open_) >= 2:
+                # instances of one type: the worst of them set the speed, so the sample is the type's
+                # largest of n draws: fused as one draw of the type, less the expected excess of a
+                # maximum (without it, "each at most" alone biases the type low, bound after bound)
+                (t,) = kinds
+                n_open = len(open_)
+                excess = _EMAX[n_open] if n_open < len(_EMAX) else math.sqrt(2.0 * math.log(n_open))
+                points[t] = points[t] + ((u - nig[t].spread * excess, 1.0, -1),)
+                nig[t] = self._posterior(state.prior[t], points[t], caps[t])
+                for j in open_:
                     cap[j] = min(cap[j], u + evidence.cost_std)
-                    if t not in touched:
-                        caps[t] = caps[t] + ((u, float(evidence.cost_std)),)
-                        nig[t] = self._posterior(state.prior[t], points[t], caps[t])
-                        touched.add(t)
-            info = {"bounded_types": sorted(touched)}
+                touched.add(t)
+                open_ = []
+            if len(open_) >= 2:
+                # of several types: one of them set the speed. The one most likely to (its density at
+                # the sample times the others' chance of being below it) takes the sample as a draw of
+                # its type, by that probability; the others are bounded by it
+                w = []
+                for j in open_:
+                    n_j = nig[state.types[j]]
+                    sd = math.hypot(n_j.predictive_std, evidence.cost_std)
+                    z = (u - n_j.mu) / sd
+                    w.append((-0.5 * z * z - math.log(sd), j))
+                logp = {j: lp + sum(math.log(max(_phi_cdf((u - nig[state.types[k]].mu) /
+                                                           math.hypot(nig[state.types[k]].predictive_std,
+                                                                      evidence.cost_std)), 1e-300))
+                                    for k in open_ if k != j) for lp, j in w}
+                top = max(logp.values())
+                total = sum(math.exp(v - top) for v in logp.values())
+                best = max(open_, key=lambda j: (logp[j], -j))
+                p_best = 1.0 / total
+                if p_best >= 0.5:
+                    t = state.types[best]
+                    points[t] = points[t] + ((u, p_best, -1),)
+                    nig[t] = self._posterior(state.prior[t], points[t], caps[t])
+                    cap[best] = min(cap[best], u + evidence.cost_std)
+                    touched.add(t)
+                    open_ = [j for j in open_ if state.types[j] != t]
+                    info_max = {"max_type": t, "max_probability": p_best}
+            for j in open_:  # each costs at most the sample (solids are not bounded)
+                t = state.types[j]
+                cap[j] = min(cap[j], u + evidence.cost_std)
+                if t not in touched:
+                    caps[t] = caps[t] + ((u, float(evidence.cost_std)),)
+                    nig[t] = self._posterior(state.prior[t], points[t], caps[t])
+                    touched.add(t)
+            info = {"bounded_types": sorted(touched), **info_max}
         else:
             raise TypeError(f"evidence must be a PointEvidence or a BoundEvidence, got {type(evidence).__name__}")
         new = replace(state, nig=nig, counts=counts, measured=_readonly(measured), cap=_readonly(cap),
