@@ -267,7 +267,8 @@ class ExploreLearner:
         self.spread_weight = float(spread_weight)
         self.optimism_decay = float(optimism_decay)
         self.meter_options: Mapping[str, Any] = {"bounds": self.use_bounds, "window_s": float(window_s),
-                                                 "same_type": same_type, "refine_s": float(refine_s)}
+                                                 "same_type": same_type, "refine_s": float(refine_s),
+                                                 "min_samples": 6}  # a grazed patch: 0.3 s at least
 
     # -- what to plan on --------------------------------------------------------------------
     def type_cost(self, state: ExploreState, t: str) -> float:
