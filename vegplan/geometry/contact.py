@@ -1,16 +1,24 @@
 """Contact sensing: which obstacles the oriented robot footprint overlaps, and by how much.
 
-The simulators and the mission loop ask this every control step. A spatial index finds the
-obstacles the footprint touches (shapely's STRtree by default, or FCL's broad phase through
+The simulators ask this every control step (and the mission loop reads their answer, through
+:attr:`vegplan.mission.simulator.Proprioception.overlaps`). A spatial index finds the obstacles the
+footprint touches (shapely's STRtree by default, or FCL's broad phase through
 :class:`~vegplan.geometry.collision.CollisionWorld`); shapely then computes the exact overlap area
 for those few only.
+
+Building a sensor costs about 10 us per obstacle (vectorised: shapely 2's array functions and a
+numpy grid), so a process keeps the few it built last (:func:`shared_sensor`): the runs of one
+scenario in a bench worker, or successive missions, share one.
 """
 
 from __future__ import annotations
 
+import logging
 import math
-from typing import Literal, Sequence
+from collections import OrderedDict
+from typing import Callable, Literal, Sequence, Union
 
+import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
@@ -18,10 +26,48 @@ from ..types import Pose
 from .collision import CollisionWorld
 from .footprint import HUSKY, Footprint
 
-__all__ = ["ContactSensor"]
+__all__ = ["ContactSensor", "LazyContactSensor", "shared_sensor", "polygon_array"]
+
+log = logging.getLogger(__name__)
 
 _CELL_M = 1.0  # m, side of the coarse grid that answers "nothing near" on open ground
-_MAX_CELLS = 250_000
+_MAX_GRID_CELLS = 1 << 26  # bytes of the open-ground grid at most (64 MiB); coarser cells beyond
+_EMPTY_HOLES = np.empty(0, dtype=object)
+_SHARED_MAX = 4  # sensors kept by shared_sensor
+
+PolygonLike = Union[Polygon, Sequence[Sequence[float]]]
+
+
+def polygon_array(polygons: Sequence[PolygonLike]) -> np.ndarray:
+    """Normalized shapely polygons (an object array) from polygons or vertex sequences.
+
+    Parameters
+    ----------
+    polygons : sequence of shapely.Polygon or of ``[(x, y), ...]`` (m)
+        Vertex sequences are not closed (the first vertex is not repeated); they are built with
+        shapely 2's array functions (no per-polygon Python cost beyond reading the vertices).
+
+    Returns
+    -------
+    numpy.ndarray of shapely.Polygon
+        ``shapely.normalize`` of each, in the order given.
+    """
+    if len(polygons) == 0:
+        return np.empty(0, dtype=object)
+    if all(isinstance(p, Polygon) for p in polygons):
+        geoms = np.empty(len(polygons), dtype=object)
+        geoms[:] = list(polygons)
+    else:
+        verts = [np.asarray(p.exterior.coords)[:-1] if isinstance(p, Polygon) else p for p in polygons]
+        counts = np.fromiter((len(v) for v in verts), dtype=np.intp, count=len(verts))
+        coords = np.asarray([xy for v in verts for xy in v], dtype=float).reshape(-1, 2)
+        # close each ring, as Polygon(vertices) does
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        closed = np.insert(coords, np.cumsum(counts), coords[starts], axis=0)
+        idx = np.repeat(np.arange(len(verts)), counts + 1)
+        rings = shapely.linearrings(closed, indices=idx)
+        geoms = shapely.polygons(rings)
+    return shapely.normalize(geoms)
 
 
 class ContactSensor:
@@ -29,7 +75,7 @@ class ContactSensor:
 
     Parameters
     ----------
-    polygons : sequence of shapely.Polygon
+    polygons : sequence of shapely.Polygon or of vertex sequences
         Obstacles (m); a result's keys are indices into this sequence.
     footprint : Footprint
         The robot's rectangular footprint (default :data:`~vegplan.geometry.HUSKY`).
@@ -42,11 +88,13 @@ class ContactSensor:
 
     Notes
     -----
-    On open ground a query is a set lookup: a coarse 1 m grid of the cells within the footprint's
-    circumradius of some obstacle's bounding box is built once. Only obstacles with a strictly positive overlap area are reported: a footprint that merely
-    touches an obstacle's edge is not in contact. An obstacle that contains the whole footprint
-    (the common case deep in a patch) is recognised by a prepared ``contains`` test and given the
-    footprint's area without computing the intersection.
+    On open ground a query is one byte lookup: a coarse grid (1 m cells; coarser only beyond
+    64 Mi cells) marks the cells within the footprint's circumradius of some obstacle's bounding
+    box, built once with numpy whatever the number of obstacles. Only obstacles with a strictly
+    positive overlap area are reported: a footprint that merely touches an obstacle's edge is
+    not in contact. An obstacle that contains the whole footprint (the common case deep in a
+    patch) is recognised by a prepared ``contains`` test and given the footprint's area without
+    computing the intersection.
 
     Examples
     --------
@@ -58,20 +106,48 @@ class ContactSensor:
     {}
     """
 
-    def __init__(self, polygons: Sequence[Polygon], footprint: Footprint = HUSKY,
+    def __init__(self, polygons: Sequence[PolygonLike], footprint: Footprint = HUSKY,
                  broad_phase: Literal["strtree", "fcl"] = "strtree") -> None:
         if broad_phase not in ("strtree", "fcl"):
             raise ValueError(f"broad_phase must be 'strtree' or 'fcl', got {broad_phase!r}")
         self.footprint = footprint
         self.broad_phase = broad_phase
-        self._polygons = [shapely.normalize(Polygon(p)) for p in polygons]
-        for p in self._polygons:
-            shapely.prepare(p)
-        self._tree = shapely.STRtree(self._polygons)
+        geoms = polygon_array(polygons)
+        shapely.prepare(geoms)
+        self._polygons: list[Polygon] = geoms.tolist()
+        self._tree = shapely.STRtree(geoms)
         self._world = CollisionWorld(self._polygons, footprint) if broad_phase == "fcl" else None
         self._hl, self._hw = 0.5 * footprint.length, 0.5 * footprint.width
         self._area = footprint.length * footprint.width
-        self._near = _near_cells([p.bounds for p in self._polygons], footprint.circumradius)
+        self._cell = _CELL_M
+        self._near, self._near_i0, self._near_j0, self._near_w, self._near_h = b"", 0, 0, 0, 0
+        if len(geoms):
+            self._build_near(shapely.bounds(geoms), footprint.circumradius)
+
+    def _build_near(self, bounds: np.ndarray, r: float) -> None:
+        """The grid of the cells within ``r`` (m) of some polygon's bounding box (``bounds``:
+        ``(n, 4)`` xmin, ymin, xmax, ymax): a footprint centred elsewhere overlaps nothing."""
+        cell = _CELL_M
+        while True:
+            i0 = np.floor((bounds[:, 0] - r) / cell).astype(np.int64)
+            j0 = np.floor((bounds[:, 1] - r) / cell).astype(np.int64)
+            i1 = np.floor((bounds[:, 2] + r) / cell).astype(np.int64)
+            j1 = np.floor((bounds[:, 3] + r) / cell).astype(np.int64)
+            oi, oj = int(i0.min()), int(j0.min())
+            w, h = int(i1.max()) - oi + 1, int(j1.max()) - oj + 1
+            if w * h <= _MAX_GRID_CELLS:
+                break
+            cell *= 2.0
+        # rectangles marked through a 2-D difference array and its prefix sums
+        diff = np.zeros((h + 1, w + 1), dtype=np.int32)
+        a, b, c, d = j0 - oj, i0 - oi, j1 - oj + 1, i1 - oi + 1
+        np.add.at(diff, (a, b), 1)
+        np.add.at(diff, (a, d), -1)
+        np.add.at(diff, (c, b), -1)
+        np.add.at(diff, (c, d), 1)
+        grid = np.cumsum(np.cumsum(diff, axis=0), axis=1)[:h, :w] > 0
+        self._cell = cell
+        self._near, self._near_i0, self._near_j0, self._near_w, self._near_h = grid.tobytes(), oi, oj, w, h
 
     def __len__(self) -> int:
         return len(self._polygons)
@@ -80,13 +156,24 @@ class ContactSensor:
     def polygons(self) -> tuple[Polygon, ...]:
         return tuple(self._polygons)
 
+    def near(self, x: float, y: float) -> bool:
+        """False if a footprint centred at ``(x, y)`` (m) cannot overlap any obstacle."""
+        i = math.floor(x / self._cell) - self._near_i0
+        j = math.floor(y / self._cell) - self._near_j0
+        return 0 <= i < self._near_w and 0 <= j < self._near_h and self._near[j * self._near_w + i] != 0
+
     def footprint_polygon(self, pose: Pose | Sequence[float]) -> Polygon:
         """The footprint at ``pose`` (``Pose`` or ``(x, y, yaw)``, m and rad) as a polygon."""
         x, y, yaw = _xyyaw(pose)
+        return self._footprint(x, y, yaw)
+
+    def _footprint(self, x: float, y: float, yaw: float) -> Polygon:
         c, s = math.cos(yaw), math.sin(yaw)
         hl, hw = self._hl, self._hw
-        return Polygon([(x + c * hl - s * hw, y + s * hl + c * hw), (x - c * hl - s * hw, y - s * hl + c * hw),
-                        (x - c * hl + s * hw, y - s * hl - c * hw), (x + c * hl + s * hw, y + s * hl - c * hw)])
+        ring = shapely.lib.linearrings(np.array(
+            [(x + c * hl - s * hw, y + s * hl + c * hw), (x - c * hl - s * hw, y - s * hl + c * hw),
+             (x - c * hl + s * hw, y - s * hl - c * hw), (x + c * hl + s * hw, y + s * hl - c * hw)]), np.intc(0))
+        return shapely.lib.polygons(ring, _EMPTY_HOLES)
 
     def overlaps(self, pose: Pose | Sequence[float]) -> dict[int, float]:
         """Obstacle index -> overlap area (m^2) of the footprint at ``pose`` with that obstacle.
@@ -103,38 +190,105 @@ class ContactSensor:
         """
         if not self._polygons:
             return {}
-        if self._near is not None:
-            x, y, _ = _xyyaw(pose)
-            if (math.floor(x / _CELL_M), math.floor(y / _CELL_M)) not in self._near:
-                return {}
-        fp = self.footprint_polygon(pose)
+        x, y, yaw = _xyyaw(pose)
+        return self.overlaps_xyyaw(x, y, yaw)
+
+    def overlaps_xyyaw(self, x: float, y: float, yaw: float) -> dict[int, float]:
+        """:meth:`overlaps` at the pose ``(x, y, yaw)`` (m, m, rad; finite floats, not checked)."""
+        if not self._near:
+            return {}
+        i = math.floor(x / self._cell) - self._near_i0
+        j = math.floor(y / self._cell) - self._near_j0
+        if not (0 <= i < self._near_w and 0 <= j < self._near_h and self._near[j * self._near_w + i]):
+            return {}
+        fp = self._footprint(x, y, yaw)
         if self._world is not None:
-            x, y, yaw = _xyyaw(pose)
             cand: Sequence[int] = self._world.overlapping(x, y, yaw)
         else:
             cand = sorted(self._tree.query(fp, predicate="intersects").tolist())
         out: dict[int, float] = {}
-        for i in cand:
-            p = self._polygons[i]
+        for k in cand:
+            p = self._polygons[k]
             a = self._area if p.contains(fp) else fp.intersection(p).area
             if a > 0.0:
-                out[int(i)] = float(a)
+                out[int(k)] = float(a)
         return out
 
 
-def _near_cells(bounds: Sequence[tuple[float, float, float, float]], r: float) -> set[tuple[int, int]] | None:
-    """The ``_CELL_M`` grid cells within ``r`` of some polygon's bounding box (a footprint centred
-    elsewhere overlaps nothing), or None when that set would be too large to be worth it."""
-    ranges = []
-    total = 0
-    for xmin, ymin, xmax, ymax in bounds:
-        i0, i1 = math.floor((xmin - r) / _CELL_M), math.floor((xmax + r) / _CELL_M)
-        j0, j1 = math.floor((ymin - r) / _CELL_M), math.floor((ymax + r) / _CELL_M)
-        total += (i1 - i0 + 1) * (j1 - j0 + 1)
-        if total > _MAX_CELLS:
-            return None
-        ranges.append((i0, i1, j0, j1))
-    return {(i, j) for i0, i1, j0, j1 in ranges for i in range(i0, i1 + 1) for j in range(j0, j1 + 1)}
+class LazyContactSensor:
+    """A :class:`ContactSensor` built (through :func:`shared_sensor`) at its first query.
+
+    Parameters
+    ----------
+    polygons : callable returning a sequence of vertex sequences
+        The obstacles (m), asked for only when the first query comes.
+    footprint : Footprint
+    broad_phase : {"strtree", "fcl"}
+
+    Examples
+    --------
+    >>> s = LazyContactSensor(lambda: [((0.0, -1.0), (1.0, -1.0), (1.0, 1.0), (0.0, 1.0))])
+    >>> s.built
+    False
+    >>> sorted(s.overlaps((0.0, 0.0, 0.0)))
+    [0]
+    """
+
+    def __init__(self, polygons: Callable[[], Sequence[Sequence[Sequence[float]]]], footprint: Footprint = HUSKY,
+                 broad_phase: Literal["strtree", "fcl"] = "strtree") -> None:
+        self._make = polygons
+        self.footprint = footprint
+        self.broad_phase = broad_phase
+        self._sensor: ContactSensor | None = None
+
+    @property
+    def built(self) -> bool:
+        """True once the sensor was built."""
+        return self._sensor is not None
+
+    def overlaps(self, pose: Pose | Sequence[float]) -> dict[int, float]:
+        """As :meth:`ContactSensor.overlaps`."""
+        if self._sensor is None:
+            self._sensor = shared_sensor(self._make(), self.footprint, self.broad_phase)
+        return self._sensor.overlaps(pose)
+
+
+_shared: "OrderedDict[tuple, ContactSensor]" = OrderedDict()
+
+
+def shared_sensor(polygons: Sequence[Sequence[Sequence[float]]], footprint: Footprint = HUSKY,
+                  broad_phase: Literal["strtree", "fcl"] = "strtree") -> ContactSensor:
+    """A :class:`ContactSensor` over these obstacles, the one built before in this process if any.
+
+    The process keeps the last few sensors (4), keyed by the obstacles' vertices (compared by
+    value, so a scenario unpickled afresh finds its sensor), the footprint and the broad phase.
+    A forked child (a bench run) inherits its parent's.
+
+    Parameters
+    ----------
+    polygons : sequence of vertex sequences
+        Each obstacle's vertices ``[(x, y), ...]`` (m), not closed, e.g. ``Obstacle.vertices``.
+    footprint : Footprint
+    broad_phase : {"strtree", "fcl"}
+
+    Returns
+    -------
+    ContactSensor
+        Shared: do not mutate it.
+    """
+    verts = tuple(p if isinstance(p, tuple) and all(isinstance(xy, tuple) for xy in p)
+                  else tuple(tuple(float(v) for v in xy) for xy in p) for p in polygons)
+    key = (verts, footprint, broad_phase)
+    sensor = _shared.get(key)
+    if sensor is not None:
+        _shared.move_to_end(key)
+        return sensor
+    sensor = ContactSensor(verts, footprint, broad_phase)
+    _shared[key] = sensor
+    while len(_shared) > _SHARED_MAX:
+        _shared.popitem(last=False)
+    log.debug("contact sensor built: %d obstacles, broad phase %s", len(verts), broad_phase)
+    return sensor
 
 
 def _xyyaw(pose: Pose | Sequence[float]) -> tuple[float, float, float]:

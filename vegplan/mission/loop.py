@@ -420,9 +420,9 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
     planner = make_planner(config.planner, **dict(config.planner_options))
     warm_up(planner)
     sim = make_simulator(config.simulator, **dict(config.simulator_options))
-    from ..geometry.contact import ContactSensor  # FCL: loaded only when a mission runs
+    from ..geometry.contact import LazyContactSensor  # FCL: built only for a simulator that does not sense contact
 
-    sensor = ContactSensor([o.polygon for o in scenario.obstacles], broad_phase="fcl")
+    sensor = LazyContactSensor(lambda: [o.vertices for o in scenario.obstacles], broad_phase="fcl")
     # a blockage is blamed on what the robot believes costliest: the costmap's current instance costs
     meter_opts = {**(dict(learner.meter_options) if learner is not None else {}), **dict(config.meter_options)}
     meter: SlowdownMeter | PerfectMeter
@@ -486,7 +486,7 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
             elif obs.t_s - anchor[0] >= config.stuck_after_s:
                 end = MissionEnd.STUCK
                 break
-            overlaps = sensor.overlaps(obs.pose)
+            overlaps = obs.overlaps if obs.overlaps is not None else sensor.overlaps(obs.pose)
             m = meter.feed(obs, overlaps)
             # held by an obstacle planned lethal (the disk raster lets the box's corners graze
             # it): back off for a second and replan from there, a few times at most

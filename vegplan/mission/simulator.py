@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -62,6 +62,12 @@ class Proprioception:
         ``achieved_mps`` when the wheels slip.
     commanded_radps : float
         The turn rate commanded over the step (rad/s); a slowdown meter skips turning samples.
+    overlaps : Mapping of int to float, optional
+        The simulator's own contact sensing at ``pose``: obstacle index -> overlap area (m^2) of
+        the robot's footprint with that obstacle, only the positive ones, in increasing index
+        order, exactly as :meth:`vegplan.geometry.ContactSensor.overlaps` gives them. The mission
+        loop reads it instead of querying the pose again; None (a simulator that does not sense
+        contact) makes the loop query its own sensor.
     """
 
     t_s: float
@@ -70,6 +76,7 @@ class Proprioception:
     achieved_mps: float
     wheel_mps: float
     commanded_radps: float = 0.0
+    overlaps: Mapping[int, float] | None = None
 
 
 @dataclass(frozen=True, eq=False)  # holds an array

@@ -96,7 +96,7 @@ import numpy as np
 from shapely.geometry import Polygon
 
 from ..geometry.collision import convex_parts
-from ..geometry.contact import ContactSensor
+from ..geometry.contact import ContactSensor, shared_sensor
 from ..geometry.footprint import HUSKY
 from ..mission.simulator import Command, Proprioception, SimWorld, limit_command, wrap_angle
 from ..types import Pose, as_pose
@@ -453,7 +453,8 @@ class BulletSimulator:
         self._k_max = 0.8 * _mass(cid, self._husky) / self._h
         key = id(world.scenario)
         if self._sensor is None or self._sensor_key != key:
-            self._sensor = ContactSensor([o.polygon for o in world.scenario.obstacles], HUSKY)
+            # shared by the simulators of this process (a bench worker's runs of one scenario)
+            self._sensor = shared_sensor([o.vertices for o in world.scenario.obstacles], HUSKY)
             self._sensor_key = key
         self._world = world
         self._slow = np.asarray(world.true_slowdowns, dtype=float)
@@ -485,7 +486,7 @@ class BulletSimulator:
         self._substep = 0
         self._over: dict[int, float] = {}
         self._update_contacts()
-        return Proprioception(0.0, self.pose, 0.0, 0.0, 0.0)
+        return Proprioception(0.0, self.pose, 0.0, 0.0, 0.0, overlaps=self._over)
 
     def _inset(self, poly: Polygon) -> Polygon:
         inset = poly.buffer(-self.solid_inset_m) if self.solid_inset_m > 0 else poly
@@ -539,6 +540,7 @@ class BulletSimulator:
     def _update_contacts(self) -> None:
         assert self._sensor is not None
         self._over = self._sensor.overlaps(self.pose)
+        self._over_substep = self._substep
         s_now = max((float(self._slow[i]) for i in self._over if i in self._veg), default=0.0)
         if s_now != self._s_now:
             self._k_gain = 1.0  # the servo starts afresh in each new slowdown
@@ -589,7 +591,11 @@ class BulletSimulator:
             achieved += float(self._rng.normal(0.0, self.odometry_noise_mps))
         js = pb.getJointStates(h, WHEEL_JOINTS, physicsClientId=cid)
         wheel = WHEEL_RADIUS_M * sum(j[1] for j in js) / 4.0
-        return Proprioception(self._t, pose, v_cmd, achieved, wheel, w_cmd)
+        # the contact at the step's end pose: the drag's last check when it was made there (the
+        # drag's own state is left alone otherwise)
+        assert self._sensor is not None
+        over = self._over if self._over_substep == self._substep else self._sensor.overlaps(pose)
+        return Proprioception(self._t, pose, v_cmd, achieved, wheel, w_cmd, over)
 
     def close(self) -> None:
         """Disconnect the physics server; the simulator may not be stepped again."""

@@ -37,7 +37,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
-from ..geometry.contact import ContactSensor
+from ..geometry.contact import ContactSensor, shared_sensor
 from ..geometry.footprint import HUSKY, Footprint
 from ..mission.simulator import Command, Proprioception, SimWorld, limit_command, wrap_angle
 from ..types import Pose, as_pose
@@ -104,23 +104,26 @@ class KinematicSimulator:
         if self._closed:
             raise RuntimeError("simulator is closed")
         start = as_pose(start, "start")
-        polys = [o.polygon for o in world.scenario.obstacles]
         key = (id(world.scenario), self.footprint)
         if self._sensor is None or self._sensor_key != key:
-            self._sensor = ContactSensor(polys, self.footprint)
+            # shared by the simulators of this process (a bench worker's runs of one scenario)
+            self._sensor = shared_sensor([o.vertices for o in world.scenario.obstacles], self.footprint)
             self._sensor_key = key
         self._world = world
         self._polys = self._sensor.polygons
-        self._slow = np.asarray(world.true_slowdowns, dtype=float)
-        self._solid = self._slow >= 1.0
-        self._any_solid = bool(self._solid.any())
+        slow = np.asarray(world.true_slowdowns, dtype=float)
+        # plain floats: the step reads them a few times per substep
+        self._slow: list[float] = slow.tolist()
+        self._solid: list[bool] = (slow >= 1.0).tolist()
+        self._veg_slow = [s if not solid else 0.0 for s, solid in zip(self._slow, self._solid)]
+        self._any_solid = any(self._solid)
         self._rng = np.random.default_rng(seed)
         self._x, self._y, self._yaw = start.x, start.y, wrap_angle(start.yaw)
         self._v = 0.0
         self._w = 0.0
         self._t = 0.0
         self._over = self._sensor.overlaps((self._x, self._y, self._yaw))
-        return Proprioception(0.0, Pose(self._x, self._y, self._yaw), 0.0, 0.0, 0.0)
+        return Proprioception(0.0, Pose(self._x, self._y, self._yaw), 0.0, 0.0, 0.0, overlaps=self._over)
 
     def step(self, command: Command, dt_s: float) -> Proprioception:
         """Apply ``command`` (m/s, rad/s) for ``dt_s`` s; return the sensing at the end of the step."""
@@ -132,33 +135,38 @@ class KinematicSimulator:
         h = dt_s / n
         along = 0.0
         wheel = 0.0
+        query = self._sensor.overlaps_xyyaw
+        veg_slow = self._veg_slow
+        dv = self.max_accel_mps2 * h
+        dw = self.max_alpha_radps2 * h
+        v, w, x0, y0, yaw0, over = self._v, self._w, self._x, self._y, self._yaw, self._over
         for _ in range(n):
-            dv = self.max_accel_mps2 * h
-            self._v = min(max(v_tgt, self._v - dv), self._v + dv)
-            dw = self.max_alpha_radps2 * h
-            self._w = min(max(w_tgt, self._w - dw), self._w + dw)
+            v = min(max(v_tgt, v - dv), v + dv)
+            w = min(max(w_tgt, w - dw), w + dw)
             s = 0.0
-            for i in self._over:
-                if not self._solid[i] and self._slow[i] > s:
-                    s = float(self._slow[i])
-            v_body = self._v * (1.0 - s)
-            yaw0 = self._yaw
-            yaw1 = yaw0 + self._w * h
-            mid = yaw0 + 0.5 * self._w * h
-            dx, dy = v_body * h * math.cos(mid), v_body * h * math.sin(mid)
-            x1, y1 = self._x + dx, self._y + dy
-            over1 = self._sensor.overlaps((x1, y1, yaw1))
+            for i in over:
+                if veg_slow[i] > s:
+                    s = veg_slow[i]
+            v_body = v * (1.0 - s)
+            yaw1 = yaw0 + w * h
+            mid = yaw0 + 0.5 * w * h
+            cm, sm = math.cos(mid), math.sin(mid)
+            dx, dy = v_body * h * cm, v_body * h * sm
+            x1, y1 = x0 + dx, y0 + dy
+            over1 = query(x1, y1, yaw1)
             if self._any_solid:
+                self._x, self._y, self._yaw, self._over = x0, y0, yaw0, over
                 x1, y1, yaw1, over1 = self._resolve_solids(dx, dy, yaw1, over1)
-            along += (x1 - self._x) * math.cos(mid) + (y1 - self._y) * math.sin(mid)
-            wheel += self._v
-            self._x, self._y, self._yaw = x1, y1, wrap_angle(yaw1)
-            self._over = over1
+            along += (x1 - x0) * cm + (y1 - y0) * sm
+            wheel += v
+            x0, y0, yaw0 = x1, y1, wrap_angle(yaw1)
+            over = over1
+        self._v, self._w, self._x, self._y, self._yaw, self._over = v, w, x0, y0, yaw0, over
         self._t += dt_s
         achieved = along / dt_s
         if self.odometry_noise_mps > 0:
             achieved += float(self._rng.normal(0.0, self.odometry_noise_mps))
-        return Proprioception(self._t, Pose(self._x, self._y, self._yaw), v_cmd, achieved, wheel / n, w_cmd)
+        return Proprioception(self._t, Pose(x0, y0, yaw0), v_cmd, achieved, wheel / n, w_cmd, over)
 
     def close(self) -> None:
         """Release the contact sensor; the simulator may not be stepped again."""
