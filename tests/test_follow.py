@@ -111,3 +111,52 @@ def test_no_path_and_bad_paths():
     f.set_path(np.array([[2.0, 0.0]]))
     poses, _ = drive(f, Pose(0.0, 0.0, 0.0))
     assert f.done and poses[-1].x == pytest.approx(2.0, abs=f.goal_tolerance_m)
+
+
+# -- the plain-float follower against the vectorised form it replaced ---------------------------
+
+def _np_point_at(pts, cum, s):
+    if s >= cum[-1]:
+        return pts[-1]
+    if s <= 0.0:
+        return pts[0]
+    i = int(np.searchsorted(cum, s, side="right")) - 1
+    t = (s - cum[i]) / (cum[i + 1] - cum[i])
+    return pts[i] + t * (pts[i + 1] - pts[i])
+
+
+def _np_project(pts, cum, x, y, s_lo, s_hi):
+    if len(pts) == 1:
+        return 0.0
+    i0 = max(int(np.searchsorted(cum, s_lo, side="right")) - 1, 0)
+    i1 = min(int(np.searchsorted(cum, s_hi, side="left")), len(pts) - 1)
+    a, b = pts[i0:i1], pts[i0 + 1:i1 + 1]
+    if len(a) == 0:
+        return min(max(s_lo, 0.0), float(cum[-1]))
+    d = b - a
+    c0, c1 = cum[i0:i1], cum[i0 + 1:i1 + 1]
+    seg = c1 - c0
+    t = np.clip(((x - a[:, 0]) * d[:, 0] + (y - a[:, 1]) * d[:, 1]) / (seg * seg), 0.0, 1.0)
+    s = np.clip(c0 + t * seg, np.maximum(s_lo, c0), np.minimum(s_hi, c1))
+    q = a + ((s - c0) / seg)[:, None] * d
+    k = int(np.argmin((q[:, 0] - x) ** 2 + (q[:, 1] - y) ** 2))
+    return float(s[k])
+
+
+def test_projection_and_lookahead_are_bit_for_bit_the_vectorised_ones():
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        n = int(rng.integers(1, 40))
+        # grid-like paths (as the planners give) and random ones, with repeated points
+        steps = rng.choice([-0.1, 0.0, 0.1], size=(n, 2)) if trial % 2 else rng.normal(0, 1.0, (n, 2))
+        path = np.cumsum(steps, axis=0)
+        f = PurePursuit()
+        f.set_path(path)
+        pts, cum = f._pts, f._cum
+        for _ in range(40):
+            x, y = rng.normal(path.mean(axis=0), 1.5)
+            s_lo = float(rng.uniform(-0.5, cum[-1] + 0.5))
+            s_hi = s_lo + float(rng.uniform(0.0, 3.0))
+            assert f._project(x, y, s_lo, s_hi) == _np_project(pts, cum, x, y, s_lo, s_hi)
+            s = float(rng.uniform(-0.5, cum[-1] + 0.5))
+            assert tuple(f._point_at(s)) == tuple(float(v) for v in _np_point_at(pts, cum, s))

@@ -29,6 +29,7 @@ pursuit curvature ``2 sin(alpha) / d`` for a lookahead point at distance ``d``):
 from __future__ import annotations
 
 import math
+from bisect import bisect_left, bisect_right
 
 import numpy as np
 
@@ -95,6 +96,10 @@ class PurePursuit:
         self.search_m = max(float(search_m), float(lookahead_m))
         self._pts: np.ndarray | None = None
         self._cum = np.zeros(1)
+        # the same as plain floats: a command reads a few of them (numpy costs ~1 us per call)
+        self._px: list[float] = []
+        self._py: list[float] = []
+        self._cuml: list[float] = [0.0]
         self._s: float | None = None
         self._done = False
 
@@ -123,6 +128,8 @@ class PurePursuit:
         pts = pts[keep]
         self._pts = pts
         self._cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+        self._px, self._py = pts[:, 0].tolist(), pts[:, 1].tolist()
+        self._cuml = self._cum.tolist()
         self._s = None
         self._done = False
 
@@ -147,36 +154,47 @@ class PurePursuit:
         return self._pts is None or self._done
 
     # -- geometry ------------------------------------------------------------------------------
-    def _point_at(self, s: float) -> np.ndarray:
-        pts, cum = self._pts, self._cum
-        assert pts is not None
+    def _point_at(self, s: float) -> tuple[float, float]:
+        """The path point (m) at arc length ``s`` (m), clamped to the ends."""
+        px, py, cum = self._px, self._py, self._cuml
         if s >= cum[-1]:
-            return pts[-1]
+            return px[-1], py[-1]
         if s <= 0.0:
-            return pts[0]
-        i = int(np.searchsorted(cum, s, side="right")) - 1
+            return px[0], py[0]
+        i = bisect_right(cum, s) - 1
         t = (s - cum[i]) / (cum[i + 1] - cum[i])
-        return pts[i] + t * (pts[i + 1] - pts[i])
+        return px[i] + t * (px[i + 1] - px[i]), py[i] + t * (py[i + 1] - py[i])
 
     def _project(self, x: float, y: float, s_lo: float, s_hi: float) -> float:
-        """Arc length of the closest point to ``(x, y)`` on the path between ``s_lo`` and ``s_hi``."""
-        pts, cum = self._pts, self._cum
-        assert pts is not None
-        if len(pts) == 1:
+        """Arc length of the closest point to ``(x, y)`` on the path between ``s_lo`` and ``s_hi``.
+
+        Plain floats, operation for operation what the vectorised form computes (clip is
+        ``min(max(v, lo), hi)``, the first closest segment wins), so the result is bit for bit
+        the same.
+        """
+        px, py, cum = self._px, self._py, self._cuml
+        n = len(px)
+        if n == 1:
             return 0.0
-        i0 = max(int(np.searchsorted(cum, s_lo, side="right")) - 1, 0)
-        i1 = min(int(np.searchsorted(cum, s_hi, side="left")), len(pts) - 1)
-        a, b = pts[i0:i1], pts[i0 + 1:i1 + 1]
-        if len(a) == 0:
-            return min(max(s_lo, 0.0), float(cum[-1]))
-        d = b - a
-        c0, c1 = cum[i0:i1], cum[i0 + 1:i1 + 1]
-        seg = c1 - c0
-        t = np.clip(((x - a[:, 0]) * d[:, 0] + (y - a[:, 1]) * d[:, 1]) / (seg * seg), 0.0, 1.0)
-        s = np.clip(c0 + t * seg, np.maximum(s_lo, c0), np.minimum(s_hi, c1))
-        q = a + ((s - c0) / seg)[:, None] * d
-        k = int(np.argmin((q[:, 0] - x) ** 2 + (q[:, 1] - y) ** 2))
-        return float(s[k])
+        i0 = max(bisect_right(cum, s_lo) - 1, 0)
+        i1 = min(bisect_left(cum, s_hi), n - 1)
+        if i1 <= i0:
+            return min(max(s_lo, 0.0), cum[-1])
+        best_d = math.inf
+        best_s = 0.0
+        for k in range(i0, i1):
+            ax, ay = px[k], py[k]
+            dx, dy = px[k + 1] - ax, py[k + 1] - ay
+            c0, c1 = cum[k], cum[k + 1]
+            seg = c1 - c0
+            t = min(max(((x - ax) * dx + (y - ay) * dy) / (seg * seg), 0.0), 1.0)
+            s = min(max(c0 + t * seg, max(s_lo, c0)), min(s_hi, c1))
+            f = (s - c0) / seg
+            ex, ey = ax + f * dx - x, ay + f * dy - y
+            d2 = ex * ex + ey * ey
+            if d2 < best_d:
+                best_d, best_s = d2, s
+        return best_s
 
     # -- control -------------------------------------------------------------------------------
     def command(self, pose: Pose) -> Command:
@@ -187,8 +205,8 @@ class PurePursuit:
         if self._pts is None or self._done:
             return Command(0.0, 0.0)
         x, y = pose.x, pose.y
-        end = self._pts[-1]
-        total = float(self._cum[-1])
+        end = (self._px[-1], self._py[-1])
+        total = self._cuml[-1]
         if self._s is None:
             self._s = self._project(x, y, 0.0, total)
         else:
@@ -199,7 +217,7 @@ class PurePursuit:
             self._done = True
             return Command(0.0, 0.0)
         target = end if final else self._point_at(self._s + self.lookahead_m)
-        dx, dy = float(target[0]) - x, float(target[1]) - y
+        dx, dy = target[0] - x, target[1] - y
         dist = math.hypot(dx, dy)
         alpha = wrap_angle(math.atan2(dy, dx) - pose.yaw) if dist > 1e-12 else 0.0
         if abs(alpha) > self.turn_in_place_rad:
