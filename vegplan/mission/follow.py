@@ -182,18 +182,26 @@ class PurePursuit:
             return min(max(s_lo, 0.0), cum[-1])
         best_d = math.inf
         best_s = 0.0
-        for k in range(i0, i1):
-            ax, ay = px[k], py[k]
-            dx, dy = px[k + 1] - ax, py[k + 1] - ay
-            c0, c1 = cum[k], cum[k + 1]
+        # min(a, b) and max(a, b) written out (the builtins cost more than the arithmetic)
+        ax, ay, c0 = px[i0], py[i0], cum[i0]
+        for k in range(i0 + 1, i1 + 1):
+            bx, by, c1 = px[k], py[k], cum[k]
+            dx, dy = bx - ax, by - ay
             seg = c1 - c0
-            t = min(max(((x - ax) * dx + (y - ay) * dy) / (seg * seg), 0.0), 1.0)
-            s = min(max(c0 + t * seg, max(s_lo, c0)), min(s_hi, c1))
+            t = ((x - ax) * dx + (y - ay) * dy) / (seg * seg)
+            t = 0.0 if 0.0 > t else t
+            t = 1.0 if 1.0 < t else t
+            s = c0 + t * seg
+            lo = c0 if c0 > s_lo else s_lo
+            hi = c1 if c1 < s_hi else s_hi
+            s = lo if lo > s else s
+            s = hi if hi < s else s
             f = (s - c0) / seg
             ex, ey = ax + f * dx - x, ay + f * dy - y
             d2 = ex * ex + ey * ey
             if d2 < best_d:
                 best_d, best_s = d2, s
+            ax, ay, c0 = bx, by, c1
         return best_s
 
     # -- control -------------------------------------------------------------------------------
