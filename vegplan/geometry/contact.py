@@ -81,16 +81,20 @@ class ContactSensor:
         The robot's rectangular footprint (default :data:`~vegplan.geometry.HUSKY`).
     broad_phase : {"strtree", "fcl"}
         How the obstacles the footprint touches are found before their areas are computed:
-        shapely's STRtree with its exact ``intersects`` predicate (the default: ~5 us a query
-        here), or FCL's broad- and narrow-phase (through
-        :class:`~vegplan.geometry.collision.CollisionWorld`, box against convex prisms: ~20 to
-        50 us). Both give the same result.
+        ``"strtree"`` (the default; the name is kept from the STRtree it replaced): the polygons
+        listed by the grid cell of the footprint's centre whose bounding box meets the
+        footprint's, then shapely's prepared ``intersects``; or ``"fcl"``, FCL's broad- and
+        narrow-phase (through :class:`~vegplan.geometry.collision.CollisionWorld`, box against
+        convex prisms: ~20 to 50 us). Both give the same result, that of the STRtree's exact
+        ``intersects`` predicate before (``tests/sim/test_sensing.py``).
 
     Notes
     -----
     On open ground a query is one byte lookup: a coarse grid (1 m cells; coarser only beyond
     64 Mi cells) marks the cells within the footprint's circumradius of some obstacle's bounding
-    box, built once with numpy whatever the number of obstacles. Only obstacles with a strictly
+    box, built once with numpy whatever the number of obstacles, and lists those obstacles per
+    cell. Near obstacles a query costs about 5 us plus about 10 us per partial overlap (shapely's
+    intersection). Only obstacles with a strictly
     positive overlap area are reported: a footprint that merely touches an obstacle's edge is
     not in contact. An obstacle that contains the whole footprint (the common case deep in a
     patch) is recognised by a prepared ``contains`` test and given the footprint's area without
@@ -115,18 +119,23 @@ class ContactSensor:
         geoms = polygon_array(polygons)
         shapely.prepare(geoms)
         self._polygons: list[Polygon] = geoms.tolist()
-        self._tree = shapely.STRtree(geoms)
         self._world = CollisionWorld(self._polygons, footprint) if broad_phase == "fcl" else None
         self._hl, self._hw = 0.5 * footprint.length, 0.5 * footprint.width
         self._area = footprint.length * footprint.width
         self._cell = _CELL_M
         self._near, self._near_i0, self._near_j0, self._near_w, self._near_h = b"", 0, 0, 0, 0
+        self._cand_start: list[int] = [0]
+        self._cand: list[int] = []
+        bounds = shapely.bounds(geoms).reshape(-1, 4)
+        self._bounds: list[tuple[float, float, float, float]] = [tuple(b) for b in bounds.tolist()]
         if len(geoms):
-            self._build_near(shapely.bounds(geoms), footprint.circumradius)
+            self._build_near(bounds, footprint.circumradius)
 
     def _build_near(self, bounds: np.ndarray, r: float) -> None:
         """The grid of the cells within ``r`` (m) of some polygon's bounding box (``bounds``:
-        ``(n, 4)`` xmin, ymin, xmax, ymax): a footprint centred elsewhere overlaps nothing."""
+        ``(n, 4)`` xmin, ymin, xmax, ymax): a footprint centred elsewhere overlaps nothing. Each
+        marked cell also lists those polygons (compressed rows: ``_cand_start``, ``_cand``), the
+        only candidates of a footprint centred in it."""
         cell = _CELL_M
         while True:
             i0 = np.floor((bounds[:, 0] - r) / cell).astype(np.int64)
@@ -135,19 +144,24 @@ class ContactSensor:
             j1 = np.floor((bounds[:, 3] + r) / cell).astype(np.int64)
             oi, oj = int(i0.min()), int(j0.min())
             w, h = int(i1.max()) - oi + 1, int(j1.max()) - oj + 1
-            if w * h <= _MAX_GRID_CELLS:
+            ni, nj = i1 - i0 + 1, j1 - j0 + 1
+            if w * h <= _MAX_GRID_CELLS and int((ni * nj).sum()) <= _MAX_GRID_CELLS:
                 break
             cell *= 2.0
-        # rectangles marked through a 2-D difference array and its prefix sums
-        diff = np.zeros((h + 1, w + 1), dtype=np.int32)
-        a, b, c, d = j0 - oj, i0 - oi, j1 - oj + 1, i1 - oi + 1
-        np.add.at(diff, (a, b), 1)
-        np.add.at(diff, (a, d), -1)
-        np.add.at(diff, (c, b), -1)
-        np.add.at(diff, (c, d), 1)
-        grid = np.cumsum(np.cumsum(diff, axis=0), axis=1)[:h, :w] > 0
+        # every (cell, polygon) pair, vectorised: polygon k covers ni[k] x nj[k] cells
+        per = ni * nj
+        owner = np.repeat(np.arange(len(bounds)), per)
+        local = np.arange(int(per.sum())) - np.repeat(np.cumsum(per) - per, per)
+        ci = i0[owner] - oi + local % ni[owner]
+        cj = j0[owner] - oj + local // ni[owner]
+        flat = cj * w + ci
+        order = np.argsort(flat, kind="stable")  # polygons in increasing index within a cell
+        counts = np.bincount(flat, minlength=w * h)
+        self._cand_start = np.concatenate([[0], np.cumsum(counts)]).tolist()
+        self._cand = owner[order].tolist()
         self._cell = cell
-        self._near, self._near_i0, self._near_j0, self._near_w, self._near_h = grid.tobytes(), oi, oj, w, h
+        self._near, self._near_i0, self._near_j0, self._near_w, self._near_h = \
+            (counts > 0).tobytes(), oi, oj, w, h
 
     def __len__(self) -> int:
         return len(self._polygons)
@@ -201,15 +215,32 @@ class ContactSensor:
         j = math.floor(y / self._cell) - self._near_j0
         if not (0 <= i < self._near_w and 0 <= j < self._near_h and self._near[j * self._near_w + i]):
             return {}
-        fp = self._footprint(x, y, yaw)
+        c, s = math.cos(yaw), math.sin(yaw)
+        hl, hw = self._hl, self._hw
+        corners = ((x + c * hl - s * hw, y + s * hl + c * hw), (x - c * hl - s * hw, y - s * hl + c * hw),
+                   (x - c * hl + s * hw, y - s * hl - c * hw), (x + c * hl + s * hw, y + s * hl - c * hw))
         if self._world is not None:
             cand: Sequence[int] = self._world.overlapping(x, y, yaw)
         else:
-            cand = sorted(self._tree.query(fp, predicate="intersects").tolist())
+            # the cell's polygons whose bounding box meets the footprint's
+            xs, ys = [p[0] for p in corners], [p[1] for p in corners]
+            fx0, fx1, fy0, fy1 = min(xs), max(xs), min(ys), max(ys)
+            cell = j * self._near_w + i
+            bb = self._bounds
+            cand = [k for k in self._cand[self._cand_start[cell]:self._cand_start[cell + 1]]
+                    if bb[k][0] <= fx1 and bb[k][2] >= fx0 and bb[k][1] <= fy1 and bb[k][3] >= fy0]
+            if not cand:
+                return {}
+        fp = shapely.lib.polygons(shapely.lib.linearrings(np.array(corners), np.intc(0)), _EMPTY_HOLES)
         out: dict[int, float] = {}
         for k in cand:
             p = self._polygons[k]
-            a = self._area if p.contains(fp) else fp.intersection(p).area
+            if p.contains(fp):  # prepared
+                a = self._area
+            elif p.intersects(fp):  # prepared: what the STRtree's predicate did
+                a = fp.intersection(p).area
+            else:
+                continue
             if a > 0.0:
                 out[int(k)] = float(a)
         return out
