@@ -158,3 +158,25 @@ def test_pybullet_overlaps_are_those_at_the_step_end_pose():
     finally:
         sim.close()
     assert touched > 10
+
+
+def test_one_contact_world_per_scenario_in_a_process():
+    """Simulators of the same scenario, even unpickled afresh (a bench worker's runs), share the
+    sensor a bench worker's warm-up built; its forked runs inherit it."""
+    import pickle
+
+    from vegplan.bench.request import RunKey
+    from vegplan.bench.run import RunTask, _warm
+    from vegplan.geometry import contact
+
+    sc = generate_scenario(6, size_m=(30.0, 30.0), density=9.0, belts=2)
+    contact._shared.clear()
+    _warm(RunTask(RunKey(sc.name, "dstar_lite", "dstar_lite", "{}", "mission", 0, 0, "learning", "kinematic"), sc))
+    assert len(contact._shared) == 1
+    (built,) = contact._shared.values()
+    sims = []
+    for copy in (sc, pickle.loads(pickle.dumps(sc))):
+        sim = KinematicSimulator()
+        sim.reset(SimWorld.draw(copy, np.random.default_rng(0)), copy.start, seed=0)
+        sims.append(sim)
+    assert sims[0]._sensor is built and sims[1]._sensor is built

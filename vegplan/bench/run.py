@@ -343,6 +343,15 @@ def _warm(task: RunTask) -> None:
             sim.close()
         except Exception:  # noqa: BLE001 - the run itself will report what is wrong
             log.debug("warm-up of simulator %s failed", k.simulator, exc_info=True)
+    if k.mode != "query" and k.simulator:
+        # the contact world of the scenario, built once per worker (the simulators of every run of
+        # this scenario share it: forked children inherit it)
+        try:
+            from ..geometry.contact import shared_sensor
+
+            shared_sensor([o.vertices for o in task.scenario.obstacles])
+        except Exception:  # noqa: BLE001 - the run itself will report what is wrong
+            log.debug("contact sensor warm-up failed", exc_info=True)
     if ("costmap",) not in _warmed:
         _warmed.add(("costmap",))
         try:
