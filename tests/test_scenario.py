@@ -186,3 +186,81 @@ def test_true_slowdowns_are_seeded_and_solid_types_stop():
     assert solid.any() and np.all(a[solid] == 1.0) and np.all(a[~solid] < 1.0)
     grass = np.array([o.type == "grass" for o in s.obstacles])
     assert abs(a[grass].mean() - s.types["grass"].true_slowdown_mean) < 0.03
+
+
+# -- start-up at scale: the cell cap first, the obstacles' checks vectorised -------------------
+
+def test_a_map_over_the_cell_cap_is_refused_before_its_obstacles_are_read(tmp_path):
+    head = MINIMAL.split("[[obstacles]]")[0].replace("resolution = 0.5", "resolution = 0.0001")
+    # obstacles that are not even TOML: only a parse of the head can answer
+    p = tmp_path / "huge.toml"
+    p.write_text(head + "[[obstacles]]\ntype = = broken\n")
+    with pytest.raises(ScenarioError, match=r"resolution: 0.0001 m gives 6e\+09 cells \(at most 5e\+07\)"):
+        load_scenario(p)
+    # and a map within the cap with the same broken obstacles is a TOML error, as before
+    p.write_text(head.replace("resolution = 0.0001", "resolution = 0.5") + "[[obstacles]]\ntype = = broken\n")
+    with pytest.raises(ScenarioError, match="not valid TOML"):
+        load_scenario(p)
+
+
+def _checked_error(data):
+    """The error the obstacle-by-obstacle path gives (the reference for the vectorised one)."""
+    from vegplan.scenario import _Ctx, _obstacle, _obstacle_type
+
+    ctx = _Ctx("s.toml")
+    types = {n: _obstacle_type(ctx, n, d) for n, d in data["types"].items()}
+    for i, d in enumerate(data["obstacles"]):
+        try:
+            _obstacle(ctx, i, d, types)
+        except ScenarioError as e:
+            return str(e)
+    return None
+
+
+def test_vectorised_obstacle_checks_report_what_the_checked_path_reports():
+    import tomllib
+
+    from vegplan.scenario import parse_scenario
+
+    base = tomllib.loads(MINIMAL)
+    good = {"type": "grass", "polygon": [[4.0, 1.0], [5.0, 1.0], [5.0, 2.0], [4.0, 2.0]]}
+    bad = [
+        {"type": "grass", "polygon": [[4.0, 1.0], [5.0, 2.0], [5.0, 1.0], [4.0, 2.0]]},      # a bow tie
+        {"type": "grass", "polygon": [[4.0, 1.0], [5.0, 1.0], [6.0, 1.0]]},                  # no area
+        {"type": "grass", "polygon": [[4.0, 1.0], [5.0, 1.0], [5.0, 2.0], [4.0, 1.0]]},      # closed: 2 left
+        {"type": "grass", "polygon": [[4.0, 1.0], [5.0, math.nan], [5.0, 2.0]]},
+        {"type": "grass", "polygon": [[4.0, 1.0], [5.0, 1e8], [5.0, 2.0]]},
+        {"type": "grass", "polygon": [[4.0, 1.0], [5.0, True], [5.0, 2.0]]},
+        {"type": "grass", "polygon": [[4.0, 1.0], [5.0, "1"], [5.0, 2.0]]},
+        {"type": "grass", "polygon": [[4.0, 1.0], [5.0, 1.0, 0.0], [5.0, 2.0]]},
+        {"type": "grass", "polygon": [[4.0, 1.0], [10 ** 400, 1.0], [5.0, 2.0]]},
+        {"type": "grass", "polygon": "no"},
+        {"type": "moss", "polygon": good["polygon"]},
+        {"type": "grass", "polygon": good["polygon"], "colour": "red"},
+        {"type": "grass", "circle": {"center": [5.0, 3.0], "radius": -1.0}},
+        {"polygon": good["polygon"]},
+    ]
+    rng = np.random.default_rng(0)
+    for trial in range(120):
+        n = int(rng.integers(1, 8))
+        obs = [dict(good) for _ in range(n)]
+        for k in rng.choice(n, size=int(rng.integers(0, min(n, 3) + 1)), replace=False):
+            obs[int(k)] = dict(bad[int(rng.integers(len(bad)))])
+        data = {**base, "obstacles": obs}
+        want = _checked_error(data)
+        if want is None:
+            parse_scenario(data, "s.toml")
+        else:
+            with pytest.raises(ScenarioError) as e:
+                parse_scenario(data, "s.toml")
+            assert str(e.value) == want
+
+
+def test_obstacles_read_on_the_fast_path_are_those_of_the_checked_path():
+    from vegplan.scenario import _Ctx, _obstacle
+
+    s = load_scenario("field")
+    ctx = _Ctx("x")
+    for i, o in enumerate(s.obstacles):
+        again = _obstacle(ctx, i, {"id": o.id, "type": o.type, "polygon": [list(v) for v in o.vertices]}, s.types)
+        assert again == o

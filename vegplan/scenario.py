@@ -378,6 +378,20 @@ def _circle(ctx: _Ctx, where: str, v: Any) -> tuple[tuple[float, float], ...]:
 
 
 def _obstacle(ctx: _Ctx, i: int, d: Any, types: Mapping[str, ObstacleType]) -> Obstacle:
+    where, oid, tname = _obstacle_head(ctx, i, d, types)
+    if "polygon" in d:
+        raw = d["polygon"]
+        if not isinstance(raw, list):
+            raise ctx.fail(f"{where}.polygon", "must be a list of [x, y] points")
+        verts = [ctx.point(p, f"{where}.polygon[{j}]") for j, p in enumerate(raw)]
+        verts_t = _check_polygon(ctx, f"{where}.polygon", verts)
+    else:
+        verts_t = _circle(ctx, f"{where}.circle", d["circle"])
+    return Obstacle(oid or f"{tname}-{i}", tname, verts_t)
+
+
+def _obstacle_head(ctx: _Ctx, i: int, d: Any, types: Mapping[str, ObstacleType]) -> tuple[str, str | None, str]:
+    """An obstacle entry's checks but for its shape: where it is (for messages), id, type."""
     where = f"obstacles[{i}]"
     if not isinstance(d, dict):
         raise ctx.fail(where, "must be a table")
@@ -395,15 +409,89 @@ def _obstacle(ctx: _Ctx, i: int, d: Any, types: Mapping[str, ObstacleType]) -> O
     if len(shapes) != 1:
         raise ctx.fail(where, "needs exactly one of 'polygon' or 'circle'")
     ctx.keys(d, {"id", "type", "polygon", "circle"}, where)
-    if "polygon" in d:
-        raw = d["polygon"]
-        if not isinstance(raw, list):
-            raise ctx.fail(f"{where}.polygon", "must be a list of [x, y] points")
-        verts = [ctx.point(p, f"{where}.polygon[{j}]") for j, p in enumerate(raw)]
-        verts_t = _check_polygon(ctx, f"{where}.polygon", verts)
-    else:
-        verts_t = _circle(ctx, f"{where}.circle", d["circle"])
-    return Obstacle(oid or f"{tname}-{i}", tname, verts_t)
+    return where, oid, tname
+
+
+_NUMBER_TYPES = (int, float)
+
+
+def _fast_vertices(raw: Any) -> tuple[tuple[float, float], ...] | None:
+    """The vertices of a ``polygon`` entry when every point is a ``[x, y]`` of plain ints or
+    floats (no bool) and, closing vertex dropped, there are at least 3; else None (the checked
+    path, :func:`_obstacle`, then reports what is wrong). Finiteness, the coordinate limit and the
+    geometry are checked for all obstacles at once (:func:`_check_polygons`)."""
+    if not isinstance(raw, list):
+        return None
+    try:
+        verts = [(float(x), float(y)) for x, y in raw
+                 if type(x) in _NUMBER_TYPES and type(y) in _NUMBER_TYPES]  # noqa: E721 - bool excluded
+    except (TypeError, ValueError, OverflowError):  # not pairs, or an int too large for a float
+        return None
+    if len(verts) != len(raw) or any(type(p) not in (list, tuple) for p in raw):
+        return None
+    if len(verts) >= 2 and verts[0] == verts[-1]:
+        verts = verts[:-1]
+    return tuple(verts) if len(verts) >= 3 else None
+
+
+def _polygon_array(vertices: Sequence[Sequence[tuple[float, float]]]) -> np.ndarray:
+    """Shapely polygons (an object array) of vertex sequences (not closed), built at once."""
+    if not vertices:
+        return np.empty(0, dtype=object)
+    counts = np.fromiter((len(v) for v in vertices), dtype=np.intp, count=len(vertices))
+    coords = np.asarray([xy for v in vertices for xy in v], dtype=float).reshape(-1, 2)
+    starts = np.cumsum(counts) - counts
+    closed = np.insert(coords, np.cumsum(counts), coords[starts], axis=0)
+    return shapely.polygons(shapely.linearrings(closed, indices=np.repeat(np.arange(len(vertices)), counts + 1)))
+
+
+def _check_polygons(vertices: Sequence[tuple[tuple[float, float], ...]]) -> tuple[int | None, np.ndarray]:
+    """The first index whose vertices :func:`_obstacle` would refuse (coordinates beyond the
+    limit or not finite, a degenerate or non-simple polygon), or None; and the polygons."""
+    polys = _polygon_array(vertices)
+    if not len(polys):
+        return None, polys
+    coords, idx = shapely.get_coordinates(polys, return_index=True)
+    bad_xy = ~np.all(np.isfinite(coords) & (np.abs(coords) <= MAX_COORDINATE_M), axis=1)
+    bad = np.zeros(len(polys), dtype=bool)
+    bad[idx[bad_xy]] = True
+    bad |= shapely.area(shapely.convex_hull(polys)) <= 1e-12
+    bad |= ~shapely.is_valid(polys)
+    bad |= shapely.area(polys) <= 1e-12
+    first = np.flatnonzero(bad)
+    return (int(first[0]) if len(first) else None), polys
+
+
+def _obstacles(ctx: _Ctx, raw_obs: list[Any], types: Mapping[str, ObstacleType]) -> tuple[list[Obstacle], np.ndarray]:
+    """:func:`_obstacle` for every entry, the polygons' checks vectorised (the same errors, for
+    the same first offending entry), and their shapely polygons."""
+    fast: list[tuple[tuple[float, float], ...]] = []
+    out: list[Obstacle] = []
+    error: ScenarioError | None = None
+    for i, d in enumerate(raw_obs):
+        verts = _fast_vertices(d.get("polygon")) if isinstance(d, dict) and "circle" not in d else None
+        if verts is None:  # the checked path: a circle, or something to report
+            try:
+                o = _obstacle(ctx, i, d, types)
+            except ScenarioError as e:
+                error = e
+                break
+        else:
+            try:
+                _, oid, tname = _obstacle_head(ctx, i, d, types)
+            except ScenarioError as e:
+                error = e
+                break
+            o = Obstacle(oid or f"{tname}-{i}", tname, verts)
+        fast.append(o.vertices)
+        out.append(o)
+    first, polys = _check_polygons(fast)
+    if first is not None:  # the checked path raises what it would have raised
+        _obstacle(ctx, first, raw_obs[first], types)
+        raise AssertionError(f"obstacles[{first}]: refused by the vectorised check only")  # pragma: no cover
+    if error is not None:
+        raise error
+    return out, polys
 
 
 def read_geojson_obstacles(path: str | Path, types: Mapping[str, ObstacleType] | Sequence[str],
@@ -548,20 +636,8 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise ctx.fail("description", "must be a string")
-    b = ctx.table(data, "bounds")
-    ctx.keys(b, {"xmin", "ymin", "xmax", "ymax"}, "bounds")
-    bounds = tuple(ctx.coordinate(b, k, "bounds") for k in ("xmin", "ymin", "xmax", "ymax"))
-    if not (bounds[2] > bounds[0] and bounds[3] > bounds[1]):
-        raise ctx.fail("bounds", f"needs xmax > xmin and ymax > ymin, got {bounds}")
+    bounds, res = _grid_checks(ctx, data)  # the cell cap before any obstacle is built
     width, height = bounds[2] - bounds[0], bounds[3] - bounds[1]
-    res = ctx.number(data, "resolution", "")
-    if not MIN_RESOLUTION_M <= res <= min(width, height):
-        raise ctx.fail("resolution", f"must be between {MIN_RESOLUTION_M:g} m and the map's smaller side "
-                                     f"({min(width, height):g} m), got {res!r}")
-    cells = (width / res) * (height / res)
-    if cells > MAX_CELLS:
-        raise ctx.fail("resolution", f"{res} m gives {cells:.3g} cells (at most {MAX_CELLS:.3g}); "
-                                     "use a coarser resolution")
     radius = ctx.number(data, "footprint_radius", "", HUSKY_HALF_WIDTH)
     diagonal = math.hypot(width, height)
     if not 0 <= radius <= diagonal:
@@ -576,7 +652,8 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
     raw_obs = data.get("obstacles", [])
     if not isinstance(raw_obs, list):
         raise ctx.fail("obstacles", "must be an array of tables ([[obstacles]])")
-    obstacles = [_obstacle(ctx, i, d, types) for i, d in enumerate(raw_obs)]
+    obstacles, polys = _obstacles(ctx, raw_obs, types)
+    obstacles = list(obstacles)
     static = None
     if "static_map" in data:  # a Nav2 map under the vegetation
         from .maps.nav2 import static_layer_from_toml
@@ -613,9 +690,13 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
         if not (bounds[0] <= pose.x < bounds[2] and bounds[1] <= pose.y < bounds[3]):
             raise ctx.fail(key, f"({pose.x}, {pose.y}) is outside the bounds {bounds}")
         pt = shapely.Point(pose.x, pose.y)
-        for o in obstacles:
-            if types[o.type].solid and o.polygon.intersects(pt):
-                raise ctx.fail(key, f"({pose.x}, {pose.y}) is inside solid obstacle {_short(o.id)} ({_key(o.type)})")
+        solid = np.fromiter((types[o.type].solid for o in obstacles), dtype=bool, count=len(obstacles))
+        if len(polys) < len(obstacles):  # GIS vegetation after the file's own obstacles
+            polys = np.concatenate([polys, _polygon_array([o.vertices for o in obstacles[len(polys):]])])
+        hit: np.ndarray = np.flatnonzero(solid & shapely.intersects(polys, pt)) if len(obstacles) else np.empty(0, int)
+        if len(hit):
+            o = obstacles[int(hit[0])]
+            raise ctx.fail(key, f"({pose.x}, {pose.y}) is inside solid obstacle {_short(o.id)} ({_key(o.type)})")
     return Scenario(name, bounds, res, start, goal, types, tuple(obstacles), radius, desc, source,  # type: ignore[arg-type]
                     static)
 
@@ -657,6 +738,47 @@ def load_scenario(name_or_path: str | Path = DEFAULT_SCENARIO) -> Scenario:
     return _load_file(p, str(p))
 
 
+def _grid_checks(ctx: _Ctx, data: Mapping[str, Any]) -> tuple[tuple[float, ...], float]:
+    """The bounds and the resolution, checked (the cell cap included): ``(bounds, resolution)``."""
+    b = ctx.table(data, "bounds")
+    ctx.keys(b, {"xmin", "ymin", "xmax", "ymax"}, "bounds")
+    bounds = tuple(ctx.coordinate(b, k, "bounds") for k in ("xmin", "ymin", "xmax", "ymax"))
+    if not (bounds[2] > bounds[0] and bounds[3] > bounds[1]):
+        raise ctx.fail("bounds", f"needs xmax > xmin and ymax > ymin, got {bounds}")
+    width, height = bounds[2] - bounds[0], bounds[3] - bounds[1]
+    res = ctx.number(data, "resolution", "")
+    if not MIN_RESOLUTION_M <= res <= min(width, height):
+        raise ctx.fail("resolution", f"must be between {MIN_RESOLUTION_M:g} m and the map's smaller side "
+                                     f"({min(width, height):g} m), got {res!r}")
+    cells = (width / res) * (height / res)
+    if cells > MAX_CELLS:
+        raise ctx.fail("resolution", f"{res} m gives {cells:.3g} cells (at most {MAX_CELLS:.3g}); "
+                                     "use a coarser resolution")
+    return bounds, res
+
+
+def _refuse_early(raw: bytes, source: str) -> None:
+    """Refuse a file whose grid is over the cell cap before parsing its obstacles: the part before
+    the first ``[[obstacles]]`` header is a TOML document of its own (a table cannot be reopened
+    later), so its bounds and resolution, when it has them, are the file's. Anything unclear
+    (no such header, the head not TOML, no bounds or resolution there) is left to the full parse."""
+    cut = raw.find(b"\n[[obstacles]]")
+    if cut < 0:
+        return
+    try:
+        head = tomllib.loads(raw[:cut + 1].decode("utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError, ValueError):
+        return
+    if not isinstance(head.get("bounds"), dict) or "resolution" not in head:
+        return
+    try:
+        _grid_checks(_Ctx(source), head)
+    except ScenarioError as e:
+        if "cells (at most" in str(e):
+            raise
+    return
+
+
 def _load_file(p: Path, source: str) -> Scenario:
     if p.suffix.lower() in (".geojson", ".json"):
         raise ScenarioError(f"{source}: a scenario is a .toml file; GeoJSON vegetation goes into one with "
@@ -664,6 +786,7 @@ def _load_file(p: Path, source: str) -> Scenario:
     if "\0" in source:
         raise ScenarioError(f"{source!r}: a scenario path cannot contain a NUL byte")
     raw = read_input(p, "scenario file", error=ScenarioError)
+    _refuse_early(raw, source)
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
