@@ -18,7 +18,7 @@ from shapely.geometry import Polygon
 
 from .footprint import HUSKY, Footprint
 
-__all__ = ["Footprint", "HUSKY", "CollisionWorld", "convex_parts"]
+__all__ = ["Footprint", "HUSKY", "CollisionWorld", "convex_parts", "convex_parts_all"]
 
 _PRISM_HALF_HEIGHT = 1.0  # m; the world is planar, the prism only has to contain the footprint
 _MAX_CONTACTS = 100_000
@@ -37,24 +37,100 @@ def convex_parts(poly: Polygon) -> list[np.ndarray]:
     return [np.asarray(t.exterior.coords)[:-1] for t in shapely.get_parts(tris)]
 
 
+def convex_parts_all(polygons: Sequence[Polygon] | np.ndarray) -> list[list[np.ndarray]]:
+    """:func:`convex_parts` of every polygon, computed at once with shapely 2's array functions.
+
+    Returns
+    -------
+    list of list of (k, 2) numpy.ndarray
+        Per polygon, its convex parts' vertices (m), exactly those :func:`convex_parts` gives.
+    """
+    geoms = np.empty(len(polygons), dtype=object)
+    geoms[:] = list(polygons)
+    if not len(geoms):
+        return []
+    geoms = shapely.normalize(geoms)
+    hulls = shapely.convex_hull(geoms)
+    area = shapely.area(geoms)
+    convex = (np.abs(shapely.area(hulls) - area) <= 1e-12 * np.maximum(1.0, area)) \
+        & (shapely.get_type_id(hulls) == shapely.GeometryType.POLYGON)
+    out: list[list[np.ndarray]] = [[] for _ in range(len(geoms))]
+    ci = np.flatnonzero(convex)
+    if len(ci):
+        xy, idx = shapely.get_coordinates(shapely.get_exterior_ring(hulls[ci]), return_index=True)
+        for k, ring in zip(ci, np.split(xy, np.flatnonzero(np.diff(idx)) + 1)):
+            out[int(k)] = [ring[:-1]]
+    ni = np.flatnonzero(~convex)
+    if len(ni):
+        tris, owner = shapely.get_parts(shapely.constrained_delaunay_triangles(geoms[ni]), return_index=True)
+        if len(tris):
+            xy, idx = shapely.get_coordinates(shapely.get_exterior_ring(tris), return_index=True)
+            for k, ring in zip(owner, np.split(xy, np.flatnonzero(np.diff(idx)) + 1)):
+                out[int(ni[k])].append(ring[:-1])
+    for k in ni:  # a degenerate hull (not a polygon): the one-by-one path, which raises as before
+        if not out[int(k)] and shapely.get_type_id(hulls[k]) != shapely.GeometryType.POLYGON:
+            out[int(k)] = convex_parts(geoms[k])
+    return out
+
+
+_FACES: dict[int, np.ndarray] = {}
+
+
+def _faces(n: int) -> np.ndarray:
+    """The face list of an n-sided prism (bottom, top, then the sides), as FCL's ``Convex`` wants."""
+    f = _FACES.get(n)
+    if f is None:
+        faces: list[int] = [n, *range(n - 1, -1, -1), n, *range(n, 2 * n)]
+        for i in range(n):
+            j = (i + 1) % n
+            faces += [4, i, j, n + j, n + i]
+        f = _FACES[n] = np.array(faces, dtype=np.int64)
+    return f
+
+
 def _prism(xy: np.ndarray) -> fcl.Convex:
     """An FCL convex prism over a convex polygon (counter-clockwise or not)."""
     xy = np.asarray(xy, dtype=float)
     if _signed_area(xy) < 0:
         xy = xy[::-1]
     n = len(xy)
-    verts = np.vstack([np.column_stack([xy, np.full(n, -_PRISM_HALF_HEIGHT)]),
-                       np.column_stack([xy, np.full(n, _PRISM_HALF_HEIGHT)])])
-    faces: list[int] = [n, *range(n - 1, -1, -1), n, *range(n, 2 * n)]
-    for i in range(n):
-        j = (i + 1) % n
-        faces += [4, i, j, n + j, n + i]
-    return fcl.Convex(verts, n + 2, np.array(faces, dtype=np.int64))
+    verts = np.empty((2 * n, 3))
+    verts[:n, :2] = xy
+    verts[n:, :2] = xy
+    verts[:n, 2] = -_PRISM_HALF_HEIGHT
+    verts[n:, 2] = _PRISM_HALF_HEIGHT
+    return fcl.Convex(verts, n + 2, _faces(n))
+
+
+def _prisms(parts: list[list[np.ndarray]]) -> list[tuple[int, fcl.Convex]]:
+    """``(polygon index, prism)`` of every convex part, in order; the vertices of all the parts
+    with the same number of sides are oriented and lifted at once (FCL's ``Convex`` itself, about
+    10 us each, is what remains per part)."""
+    flat = [(i, part) for i, ps in enumerate(parts) for part in ps]
+    by_n: dict[int, list[int]] = {}
+    for k, (_, part) in enumerate(flat):
+        by_n.setdefault(len(part), []).append(k)
+    out: list[tuple[int, fcl.Convex] | None] = [None] * len(flat)
+    for n, ks in by_n.items():
+        xy = np.stack([flat[k][1] for k in ks]).astype(float)  # (m, n, 2)
+        x, y = xy[:, :, 0], xy[:, :, 1]
+        area2 = np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
+        xy[area2 < 0] = xy[area2 < 0, ::-1]  # counter-clockwise
+        verts = np.empty((len(ks), 2 * n, 3))
+        verts[:, :n, :2] = xy
+        verts[:, n:, :2] = xy
+        verts[:, :n, 2] = -_PRISM_HALF_HEIGHT
+        verts[:, n:, 2] = _PRISM_HALF_HEIGHT
+        faces = _faces(n)
+        for j, k in enumerate(ks):
+            out[k] = (flat[k][0], fcl.Convex(verts[j], n + 2, faces))
+    return [o for o in out if o is not None]
 
 
 def _signed_area(xy: np.ndarray) -> float:
+    """Twice-halved shoelace area (m^2), positive counter-clockwise (no ``np.roll``: a slice)."""
     x, y = xy[:, 0], xy[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    return 0.5 * float(np.dot(x[:-1], y[1:]) + x[-1] * y[0] - np.dot(x[1:], y[:-1]) - x[0] * y[-1])
 
 
 class CollisionWorld:
@@ -81,11 +157,9 @@ class CollisionWorld:
         self.footprint = footprint
         self._owner: dict[int, int] = {}
         self._objects: list[fcl.CollisionObject] = []
-        for i, poly in enumerate(polygons):
-            for part in convex_parts(poly):
-                geom = _prism(part)
-                self._owner[id(geom)] = i
-                self._objects.append(fcl.CollisionObject(geom, fcl.Transform()))
+        for i, geom in _prisms(convex_parts_all(polygons)):
+            self._owner[id(geom)] = i
+            self._objects.append(fcl.CollisionObject(geom, fcl.Transform()))
         self._n = len(polygons)
         self._manager = fcl.DynamicAABBTreeCollisionManager()
         if self._objects:
