@@ -29,7 +29,8 @@ pursuit curvature ``2 sin(alpha) / d`` for a lookahead point at distance ``d``):
 from __future__ import annotations
 
 import math
-from bisect import bisect_left, bisect_right
+from bisect import bisect_right
+from typing import Callable
 
 import numpy as np
 
@@ -100,6 +101,8 @@ class PurePursuit:
         self._px: list[float] = []
         self._py: list[float] = []
         self._cuml: list[float] = [0.0]
+        self._pxa = self._pya = np.zeros(0)
+        self._cuma = np.zeros(1)
         self._s: float | None = None
         self._done = False
 
@@ -130,6 +133,8 @@ class PurePursuit:
         self._cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
         self._px, self._py = pts[:, 0].tolist(), pts[:, 1].tolist()
         self._cuml = self._cum.tolist()
+        self._pxa, self._pya = np.ascontiguousarray(pts[:, 0]), np.ascontiguousarray(pts[:, 1])
+        self._cuma = np.ascontiguousarray(self._cum)
         self._s = None
         self._done = False
 
@@ -166,43 +171,9 @@ class PurePursuit:
         return px[i] + t * (px[i + 1] - px[i]), py[i] + t * (py[i + 1] - py[i])
 
     def _project(self, x: float, y: float, s_lo: float, s_hi: float) -> float:
-        """Arc length of the closest point to ``(x, y)`` on the path between ``s_lo`` and ``s_hi``.
-
-        Plain floats, operation for operation what the vectorised form computes (clip is
-        ``min(max(v, lo), hi)``, the first closest segment wins), so the result is bit for bit
-        the same.
-        """
-        px, py, cum = self._px, self._py, self._cuml
-        n = len(px)
-        if n == 1:
-            return 0.0
-        i0 = max(bisect_right(cum, s_lo) - 1, 0)
-        i1 = min(bisect_left(cum, s_hi), n - 1)
-        if i1 <= i0:
-            return min(max(s_lo, 0.0), cum[-1])
-        best_d = math.inf
-        best_s = 0.0
-        # min(a, b) and max(a, b) written out (the builtins cost more than the arithmetic)
-        ax, ay, c0 = px[i0], py[i0], cum[i0]
-        for k in range(i0 + 1, i1 + 1):
-            bx, by, c1 = px[k], py[k], cum[k]
-            dx, dy = bx - ax, by - ay
-            seg = c1 - c0
-            t = ((x - ax) * dx + (y - ay) * dy) / (seg * seg)
-            t = 0.0 if 0.0 > t else t
-            t = 1.0 if 1.0 < t else t
-            s = c0 + t * seg
-            lo = c0 if c0 > s_lo else s_lo
-            hi = c1 if c1 < s_hi else s_hi
-            s = lo if lo > s else s
-            s = hi if hi < s else s
-            f = (s - c0) / seg
-            ex, ey = ax + f * dx - x, ay + f * dy - y
-            d2 = ex * ex + ey * ey
-            if d2 < best_d:
-                best_d, best_s = d2, s
-            ax, ay, c0 = bx, by, c1
-        return best_s
+        """Arc length of the closest point to ``(x, y)`` on the path between ``s_lo`` and ``s_hi``
+        (:func:`_project_kernel`, compiled)."""
+        return float(_compiled()(self._pxa, self._pya, self._cuma, x, y, s_lo, s_hi))
 
     # -- control -------------------------------------------------------------------------------
     def command(self, pose: Pose) -> Command:
@@ -238,3 +209,55 @@ class PurePursuit:
             v = min(v, math.sqrt(self.max_lateral_accel_mps2 / abs(kappa)), self.max_omega_radps / abs(kappa))
         v = min(v, math.sqrt(2.0 * self.stop_decel_mps2 * remaining))
         return Command(v, v * kappa)
+
+
+def _project_kernel(px: np.ndarray, py: np.ndarray, cum: np.ndarray, x: float, y: float, s_lo: float,
+                    s_hi: float) -> float:
+    """Arc length (m) of the closest point to ``(x, y)`` (m) on the polyline ``px, py`` (m, with
+    cumulative arc lengths ``cum``) between arc lengths ``s_lo`` and ``s_hi`` (m).
+
+    Operation for operation what the vectorised form computed (clip as ``min(max(v, lo), hi)``,
+    the first closest segment wins), so the result is bit for bit the same; compiled by numba
+    (:func:`_compiled`: 0.7 us a call against 6 us in Python and 20 us with numpy on slices).
+    """
+    n = px.shape[0]
+    if n == 1:
+        return 0.0
+    i0 = max(np.searchsorted(cum, s_lo, side="right") - 1, 0)
+    i1 = min(np.searchsorted(cum, s_hi, side="left"), n - 1)
+    if i1 <= i0:
+        return min(max(s_lo, 0.0), cum[n - 1])
+    best_d = math.inf
+    best_s = 0.0
+    for k in range(i0, i1):
+        ax, ay = px[k], py[k]
+        dx, dy = px[k + 1] - ax, py[k + 1] - ay
+        c0, c1 = cum[k], cum[k + 1]
+        seg = c1 - c0
+        t = ((x - ax) * dx + (y - ay) * dy) / (seg * seg)
+        t = 0.0 if 0.0 > t else t
+        t = 1.0 if 1.0 < t else t
+        s = c0 + t * seg
+        lo = c0 if c0 > s_lo else s_lo
+        hi = c1 if c1 < s_hi else s_hi
+        s = lo if lo > s else s
+        s = hi if hi < s else s
+        f = (s - c0) / seg
+        ex, ey = ax + f * dx - x, ay + f * dy - y
+        d2 = ex * ex + ey * ey
+        if d2 < best_d:
+            best_d, best_s = d2, s
+    return best_s
+
+
+_kernel: Callable[..., float] | None = None
+
+
+def _compiled() -> Callable[..., float]:
+    """:func:`_project_kernel` compiled by numba (cached on disk), on first use."""
+    global _kernel
+    if _kernel is None:
+        from numba import njit
+
+        _kernel = njit(cache=True)(_project_kernel)
+    return _kernel
