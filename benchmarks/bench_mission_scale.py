@@ -5,16 +5,27 @@ Each row is one learning mission (D* Lite, seed 0) on a field from
 across the way, so that every path crosses vegetation and trees), run in its own subprocess so
 that its peak RSS is its own. It reports, in wall-clock seconds:
 
-- start-up by part: ``generate`` (the field), ``costmap`` (``costmap_for``, raster included),
-  ``planner`` (made and warmed up), ``sim_reset`` (PyBullet: the ground and the Husky ``load``, the
-  solids' bodies ``solids``, the drag calibration ``calibrate``, done before and not counted in the
-  reset), ``sensor`` (the mission's FCL contact sensor);
-- in the loop: ``sim_step`` (``Simulator.step``, PyBullet's own contact checks of the vegetation
-  drag included, which are also given alone as ``sim_contact``), ``contact`` (the mission's
-  ``ContactSensor.overlaps``), ``follower`` (``PurePursuit.command``), ``planning`` (every
-  ``plan`` call), ``updates`` (``InstanceCosts.observe`` and ``ScenarioCostmap.update``);
+- start-up by part: ``generate`` (the field), ``load`` (the field written as TOML and read back
+  with ``load_scenario``: the TOML parse and the checks, as a user's file; the writing is not
+  counted), ``costmap`` (``costmap_for``, raster included), ``planner`` (made and warmed up),
+  ``sim_reset`` (PyBullet: the ground and the Husky ``load``, the solids' bodies ``solids``, the
+  drag calibration ``calibrate``, done before and not counted in the reset), ``sensor`` (the
+  contact sensor the simulator builds in its first reset, included in ``sim_reset``; the mission
+  builds none of its own: it reads the simulator's ``Proprioception.overlaps``); ``startup`` is
+  load + costmap + planner + sim_reset;
+- in the loop: ``sim_step`` (``Simulator.step``, its contact queries included), ``contact``
+  (every ``ContactSensor`` query: the simulator's, one per control step, PyBullet's drag checks
+  at ``contact_hz`` and the kinematic simulator's solid bisections included; ``contact_pct`` its
+  share of the loop), ``follower`` (``PurePursuit.command``), ``planning`` (every ``plan`` call),
+  ``updates`` (the learner's ``observe`` and ``ScenarioCostmap.update``);
 - the real-time factor (simulated time driven / wall time of the loop, and / the whole mission
   with its start-up), and peak RSS.
+
+A third table, ``--worker``, runs ``field`` missions (kinematic, D* Lite) one after another in
+this process, as a bench worker does (the contact world shared), for the learners ``explore`` and
+``paper``: the wall time per mission (min and median of 7 after a warm-up), the shares of contact
+sensing and of the follower, and the median over that of a fixed pure-Python reference loop timed
+between the missions (a ratio that the shared machine's load moves less).
 
 The parts are timed by wrapping the public functions the mission loop calls (nothing in the
 library is changed); the wrappers' own cost is about 1 us per call.
@@ -28,6 +39,7 @@ process (the machine is shared and noisy)::
     .venv/bin/python benchmarks/bench_mission_scale.py                # every row (many minutes)
     .venv/bin/python benchmarks/bench_mission_scale.py --rows 400x400:pybullet --json out.json
     .venv/bin/python benchmarks/bench_mission_scale.py --steps        # the substep table only
+    .venv/bin/python benchmarks/bench_mission_scale.py --worker       # the field-mission table only
 """
 
 from __future__ import annotations
@@ -89,12 +101,24 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
     sc = generate_scenario(seed, size_m=(width, height), density=DENSITY, belts=BELTS, resolution=resolution)
     t_gen = time.perf_counter() - t_gen
 
+    import tempfile
+    from pathlib import Path
+
     import vegplan.costmap as costmap_mod
     import vegplan.mission.loop as mission
-    from vegplan.beliefs import InstanceCosts
+    from vegplan.generate import write_scenario
+    from vegplan.mission.learners import ExploreLearner, PaperLearner
     from vegplan.mission.follow import PurePursuit
     from vegplan.geometry.contact import ContactSensor
     from vegplan.mission.simulator import SimWorld
+    from vegplan.scenario import load_scenario
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "field.toml"
+        write_scenario(path, sc)
+        t_load = time.perf_counter()
+        sc = load_scenario(path)
+        t_load = time.perf_counter() - t_load
 
     clock = _Clock()
     calibrate_s = 0.0
@@ -104,7 +128,6 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
         calibrate_s = BulletSimulator().warm_up()  # once per process: not a part of any mission
         clock.wrap(BulletSimulator, "step", "sim_step")
         clock.wrap(BulletSimulator, "reset", "sim_reset")
-        clock.wrap(BulletSimulator, "_update_contacts", "sim_contact")
     else:
         from vegplan.sim.kinematic import KinematicSimulator
 
@@ -113,28 +136,11 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
     clock.wrap(mission, "costmap_for", "costmap")
     clock.wrap(mission, "make_planner", "planner")
     clock.wrap(mission, "warm_up", "planner")
-    orig_init = ContactSensor.__init__
-
-    def sensor_init(self: Any, *a: Any, **k: Any) -> None:
-        t0 = time.perf_counter()
-        orig_init(self, *a, **k)
-        if k.get("broad_phase") == "fcl":  # the mission's own sensor (the simulators' use strtree)
-            clock.s["sensor"] = clock.s.get("sensor", 0.0) + time.perf_counter() - t0
-
-    ContactSensor.__init__ = sensor_init  # type: ignore[method-assign]
-    orig_overlaps = ContactSensor.overlaps
-
-    def overlaps(self: Any, pose: Any) -> dict[int, float]:
-        t0 = time.perf_counter()
-        try:
-            return orig_overlaps(self, pose)
-        finally:
-            if self.broad_phase == "fcl":
-                clock.s["contact"] = clock.s.get("contact", 0.0) + time.perf_counter() - t0
-
-    ContactSensor.overlaps = overlaps  # type: ignore[method-assign]
+    clock.wrap(ContactSensor, "__init__", "sensor")
+    clock.wrap(ContactSensor, "overlaps_xyyaw", "contact")  # every query ends here
     clock.wrap(PurePursuit, "command", "follower")
-    clock.wrap(InstanceCosts, "observe", "updates")
+    clock.wrap(ExploreLearner, "observe", "updates")
+    clock.wrap(PaperLearner, "observe", "updates")
     clock.wrap(costmap_mod.ScenarioCostmap, "update", "updates")
     plan_s = [0.0]
     orig_plan = mission._plan
@@ -171,10 +177,12 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
         "cells": int(round(width / resolution) * round(height / resolution)),
         "end": report.end.value, "sim_time_s": report.time_driven_s, "distance_m": report.distance_m,
         "replans": report.replans, "measurements": len(report.measurements),
-        "generate_s": t_gen, "costmap_s": s.get("costmap", 0.0), "planner_s": s.get("planner", 0.0),
+        "generate_s": t_gen, "load_s": t_load, "costmap_s": s.get("costmap", 0.0), "planner_s": s.get("planner", 0.0),
         "calibrate_s": calibrate_s, "sim_reset_s": s.get("sim_reset", 0.0), "sensor_s": s.get("sensor", 0.0),
-        "sim_step_s": s.get("sim_step", 0.0), "sim_contact_s": s.get("sim_contact", 0.0),
-        "contact_s": s.get("contact", 0.0), "follower_s": s.get("follower", 0.0), "planning_s": plan_s[0],
+        "startup_s": t_load + s.get("costmap", 0.0) + s.get("planner", 0.0) + s.get("sim_reset", 0.0),
+        "sim_step_s": s.get("sim_step", 0.0), "contact_s": s.get("contact", 0.0),
+        "contact_pct": 100.0 * s.get("contact", 0.0) / max(loop, 1e-9),
+        "follower_s": s.get("follower", 0.0), "planning_s": plan_s[0],
         "updates_s": s.get("updates", 0.0), "loop_s": loop, "mission_wall_s": wall,
         "rtf_loop": report.time_driven_s / max(loop, 1e-9), "rtf_mission": report.time_driven_s / max(wall, 1e-9),
         "peak_rss_mb": _peak_rss_bytes() / 2**20,
@@ -221,10 +229,51 @@ def step_table(sides: list[float], seed: int, max_convex_solids: int) -> list[di
     return rows
 
 
+def worker_table(runs: int = 7) -> list[dict[str, Any]]:
+    """``field`` missions one after another in this process, as in a bench worker (see the module)."""
+    import statistics
+
+    import vegplan.mission.loop as mission
+    from vegplan.geometry.contact import ContactSensor
+    from vegplan.mission.follow import PurePursuit
+    from vegplan.scenario import load_scenario
+
+    clock = _Clock()
+    clock.wrap(ContactSensor, "overlaps_xyyaw", "contact")
+    clock.wrap(PurePursuit, "command", "follower")
+
+    def reference() -> float:
+        t0 = time.perf_counter()
+        x = 0
+        for i in range(200_000):
+            x += i * i
+        return time.perf_counter() - t0
+
+    sc = load_scenario("field")
+    rows = []
+    for learner in ("explore", "paper"):
+        mission.run_mission(mission.MissionConfig(sc, simulator="kinematic", seed=0, learner=learner))  # warm-up
+        walls, refs, contact, follower = [], [], [], []
+        for i in range(runs):
+            refs.append(reference())
+            clock.s.clear()
+            t0 = time.perf_counter()
+            mission.run_mission(mission.MissionConfig(sc, simulator="kinematic", seed=i % 3, learner=learner))
+            walls.append(time.perf_counter() - t0)
+            contact.append(clock.s.get("contact", 0.0) / walls[-1])
+            follower.append(clock.s.get("follower", 0.0) / walls[-1])
+        med = statistics.median(walls)
+        rows.append({"learner": learner, "min_ms": 1e3 * min(walls), "median_ms": 1e3 * med,
+                     "contact_pct": 100.0 * statistics.median(contact), "follower_pct": 100.0 * statistics.median(follower),
+                     "reference_ms": 1e3 * statistics.median(refs), "over_reference": med / statistics.median(refs)})
+    return rows
+
+
 _COLS = [("size", "{:>9}"), ("sim", "{:>9}"), ("obstacles", "{:6d}"), ("solids", "{:5d}"), ("end", "{:>10}"),
-         ("sim_time_s", "{:7.1f}"), ("generate_s", "{:6.2f}"), ("costmap_s", "{:6.2f}"), ("planner_s", "{:6.2f}"),
-         ("calibrate_s", "{:6.2f}"), ("sim_reset_s", "{:6.2f}"), ("sensor_s", "{:6.2f}"), ("sim_step_s", "{:7.2f}"),
-         ("sim_contact_s", "{:6.2f}"), ("contact_s", "{:6.2f}"), ("follower_s", "{:6.2f}"),
+         ("sim_time_s", "{:7.1f}"), ("generate_s", "{:6.2f}"), ("load_s", "{:6.2f}"), ("costmap_s", "{:6.2f}"),
+         ("planner_s", "{:6.2f}"), ("calibrate_s", "{:6.2f}"), ("sim_reset_s", "{:6.2f}"), ("sensor_s", "{:6.2f}"),
+         ("startup_s", "{:6.2f}"), ("sim_step_s", "{:7.2f}"), ("contact_s", "{:6.2f}"), ("contact_pct", "{:5.1f}"),
+         ("follower_s", "{:6.2f}"),
          ("planning_s", "{:7.2f}"), ("updates_s", "{:7.2f}"), ("rtf_loop", "{:6.1f}"), ("rtf_mission", "{:6.1f}"),
          ("peak_rss_mb", "{:7.0f}")]
 
@@ -256,6 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--steps", action="store_true", help="only the substep table")
     ap.add_argument("--no-steps", action="store_true", help="skip the substep table")
+    ap.add_argument("--worker", action="store_true", help="only the field-mission (bench worker) table")
     ap.add_argument("--max-convex-solids", type=int, default=4000,
                     help="largest solid count stepped with convex bodies (they get slow)")
     ap.add_argument("--solids", choices=("mesh", "convex"), default="mesh",
@@ -270,6 +320,16 @@ def main(argv: list[str] | None = None) -> int:
                                  a.sim_time_limit)))
         return 0
     out: dict[str, Any] = {"resolution_m": a.resolution, "seed": a.seed, "density": DENSITY, "belts": BELTS}
+    if not a.steps:
+        out["worker"] = worker_table()
+        print("field missions in one process (kinematic, D* Lite), ms per mission:")
+        print("learner min_ms median_ms contact_% follower_% reference_ms median/reference")
+        for r in out["worker"]:
+            print(f"{r['learner']} {r['min_ms']:.1f} {r['median_ms']:.1f} {r['contact_pct']:.1f} "
+                  f"{r['follower_pct']:.1f} {r['reference_ms']:.1f} {r['over_reference']:.2f}")
+    if a.worker:
+        a.steps = True
+        a.no_steps = True
     if not a.steps:
         specs = a.rows or (QUICK if a.quick else [f"{w:g}x{h:g}:{s}" for w, h in SIZES for s in SIMS])
         rows = []
