@@ -223,8 +223,8 @@ def _project_kernel(px: np.ndarray, py: np.ndarray, cum: np.ndarray, x: float, y
     n = px.shape[0]
     if n == 1:
         return 0.0
-    i0 = max(np.searchsorted(cum, s_lo, side="right") - 1, 0)
-    i1 = min(np.searchsorted(cum, s_hi, side="left"), n - 1)
+    i0 = max(int(np.searchsorted(cum, s_lo, side="right")) - 1, 0)
+    i1 = min(int(np.searchsorted(cum, s_hi, side="left")), n - 1)
     if i1 <= i0:
         return min(max(s_lo, 0.0), cum[n - 1])
     best_d = math.inf
