@@ -43,7 +43,8 @@ substeps as ``dt_s`` needs (the remainder carries over to the next step).
 Vegetation
 ----------
 While the footprint overlaps vegetation (checked with a :class:`~vegplan.geometry.ContactSensor`
-``contact_hz`` times a second), every substep applies a horizontal drag ``-k v`` to the base with
+``contact_hz`` times a second; a step's ``Proprioception.overlaps``, what the mission's meter reads,
+is that check when it fell on the step's last substep, else one query at the step's end pose), every substep applies a horizontal drag ``-k v`` to the base with
 ``k = F_eff(s) / (v_cmd (1 - s))``, where ``s`` is the largest true slowdown of the overlapped
 obstacles and ``v_cmd`` the current (limited) forward command, floored at 0.1 m/s. With a 40 N m
 motor the traction is friction-limited, so the robot settles where traction balances drag,

@@ -21,7 +21,10 @@ The model, per integration substep of at most ``max_substep_s``:
   lowers the overlap.
 - **Sensing.** ``achieved_mps`` is the displacement along the heading over the step divided by
   its duration, plus Gaussian noise of ``odometry_noise_mps`` (from the generator seeded by
-  ``reset``); the pose itself stays exact. ``wheel_mps`` is the mean wheel speed.
+  ``reset``); the pose itself stays exact. ``wheel_mps`` is the mean wheel speed. ``overlaps`` is
+  the contact query the last substep made at the step's end pose (obstacle index -> overlap area,
+  m^2): the mission's meter reads it, so that a control step costs one contact query. The contact
+  sensor is shared by the simulators of a process (:func:`vegplan.geometry.contact.shared_sensor`).
 
 Deterministic for a seed; a step is one contact query per substep (a few microseconds on open
 ground, tens near obstacles).
