@@ -157,7 +157,7 @@ class KinematicSimulator:
             dx, dy = v_body * h * cm, v_body * h * sm
             x1, y1 = x0 + dx, y0 + dy
             over1 = query(x1, y1, yaw1)
-            if self._any_solid:
+            if self._any_solid and over1:  # no overlap at all: no solid is pressed into
                 self._x, self._y, self._yaw, self._over = x0, y0, yaw0, over
                 x1, y1, yaw1, over1 = self._resolve_solids(dx, dy, yaw1, over1)
             along += (x1 - x0) * cm + (y1 - y0) * sm
