@@ -264,3 +264,41 @@ def test_obstacles_read_on_the_fast_path_are_those_of_the_checked_path():
     for i, o in enumerate(s.obstacles):
         again = _obstacle(ctx, i, {"id": o.id, "type": o.type, "polygon": [list(v) for v in o.vertices]}, s.types)
         assert again == o
+
+
+def test_obstacles_in_vegplans_layout_read_as_tomllib_reads_them(tmp_path):
+    """The [[obstacles]] blocks vegplan writes skip tomllib: the same data, and any other layout
+    (comments, other keys, numbers TOML writes otherwise, CRLF) goes through tomllib."""
+    import tomllib
+
+    from vegplan.generate import generate_scenario, scenario_to_toml
+    from vegplan.scenario import _fast_obstacles, _head
+
+    texts = [scenario_to_toml(generate_scenario(s, size_m=(30.0, 20.0), density=4.0, belts=2)) for s in (1, 2)]
+    texts.append(scenario_to_toml(load_scenario("field")))
+    for text in texts:
+        head, at = _head(text)
+        fast = _fast_obstacles(text, at)
+        assert fast is not None and {**head, "obstacles": fast} == tomllib.loads(text)
+        assert all(type(v) is type(w) for o, p in zip(fast, tomllib.loads(text)["obstacles"])
+                   for a, b in zip(o["polygon"], p["polygon"]) for v, w in zip(a, b))
+    text = texts[0]
+    head, at = _head(text)
+    first = text.index("polygon = [[", at) + len("polygon = [[")
+    for bad in (text[:first] + "01.5" + text[first + 1:],          # not TOML
+                text[:first] + "+" + text[first:],                 # TOML, another layout
+                text[:first] + "1_0" + text[first + 1:],
+                text.replace('type = "grass"', 'type = "gr\\u0061ss"', 1),
+                text.replace("\n", "\r\n"),
+                text + "# a comment\n",
+                text + "[types.moss]\nprior_mean = 1.0\n",
+                text.replace('type = "grass"\n', 'type = "grass"\ncolour = "red"\n', 1),
+                text[:first] + "1" * 30 + text[first + 1:]):
+        h = _head(bad)
+        assert h is None or _fast_obstacles(bad, h[1]) is None
+    # a file in vegplan's layout loads as tomllib would have it
+    p = tmp_path / "g.toml"
+    p.write_text(texts[0])
+    from vegplan.scenario import parse_scenario
+
+    assert load_scenario(p).obstacles == parse_scenario(tomllib.loads(texts[0]), str(p)).obstacles

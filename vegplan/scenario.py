@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import reprlib
 import tomllib
 from dataclasses import dataclass, field
@@ -758,26 +759,63 @@ def _grid_checks(ctx: _Ctx, data: Mapping[str, Any]) -> tuple[tuple[float, ...],
     return bounds, res
 
 
-def _refuse_early(raw: bytes, source: str) -> None:
-    """Refuse a file whose grid is over the cell cap before parsing its obstacles: the part before
-    the first ``[[obstacles]]`` header is a TOML document of its own (a table cannot be reopened
-    later), so its bounds and resolution, when it has them, are the file's. Anything unclear
-    (no such header, the head not TOML, no bounds or resolution there) is left to the full parse."""
-    cut = raw.find(b"\n[[obstacles]]")
+def _head(text: str) -> tuple[dict[str, Any], int] | None:
+    """The TOML before the first ``[[obstacles]]`` header, parsed, and where that header starts;
+    None without such a header or when the head is not TOML by itself. The head is a document of
+    its own (a table cannot be reopened later), so what it defines is the file's."""
+    cut = text.find("\n[[obstacles]]\n")
     if cut < 0:
-        return
+        return None
     try:
-        head = tomllib.loads(raw[:cut + 1].decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError, ValueError):
-        return
-    if not isinstance(head.get("bounds"), dict) or "resolution" not in head:
+        return tomllib.loads(text[:cut + 1]), cut + 1
+    except (tomllib.TOMLDecodeError, RecursionError, ValueError):
+        return None
+
+
+def _refuse_early(head: dict[str, Any] | None, source: str) -> None:
+    """Refuse a file whose grid is over the cell cap from its head (:func:`_head`), before its
+    obstacles are parsed. Anything unclear (no head, no bounds or resolution in it, another
+    error) is left to the full parse."""
+    if head is None or not isinstance(head.get("bounds"), dict) or "resolution" not in head:
         return
     try:
         _grid_checks(_Ctx(source), head)
     except ScenarioError as e:
         if "cells (at most" in str(e):
             raise
-    return
+
+
+# the [[obstacles]] blocks as vegplan writes them (vegplan.generate.write_scenario): a strict
+# subset of TOML whose meaning is plain; a file with anything else is parsed by tomllib
+_NUM = r"-?(?:0|[1-9][0-9]{0,15})(?:\.[0-9]+)?(?:[eE][+-]?[0-9]{1,2})?"
+_PAIR = rf"\[{_NUM}, {_NUM}\]"
+_BLOCK = re.compile(rf'\[\[obstacles\]\]\n(?:id = "([A-Za-z0-9_.:-]*)"\n)?type = "([A-Za-z0-9_.:-]+)"\n'
+                    rf"polygon = \[({_PAIR}(?:, {_PAIR})*)\]\n\n*")
+_NUM_RE = re.compile(_NUM)
+
+
+def _number(s: str) -> int | float:
+    return float(s) if "." in s or "e" in s or "E" in s else int(s)
+
+
+def _fast_obstacles(text: str, start: int) -> list[dict[str, Any]] | None:
+    """The ``[[obstacles]]`` array of tables from ``start`` to the end of ``text``, what tomllib
+    would give, when every block has the form vegplan writes (``id``, ``type``, ``polygon`` of
+    numbers, in that order, one per line); else None."""
+    out: list[dict[str, Any]] = []
+    pos, end, match = start, len(text), _BLOCK.match
+    while pos < end:
+        m = match(text, pos)
+        if m is None:
+            return None
+        nums = _NUM_RE.findall(m.group(3))
+        vals = [_number(v) for v in nums]
+        d: dict[str, Any] = {} if m.group(1) is None else {"id": m.group(1)}
+        d["type"] = m.group(2)
+        d["polygon"] = [[vals[k], vals[k + 1]] for k in range(0, len(vals), 2)]
+        out.append(d)
+        pos = m.end()
+    return out
 
 
 def _load_file(p: Path, source: str) -> Scenario:
@@ -787,11 +825,17 @@ def _load_file(p: Path, source: str) -> Scenario:
     if "\0" in source:
         raise ScenarioError(f"{source!r}: a scenario path cannot contain a NUL byte")
     raw = read_input(p, "scenario file", error=ScenarioError)
-    _refuse_early(raw, source)
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise ScenarioError(f"{source}: not a UTF-8 text file") from None
+    head = _head(text)
+    _refuse_early(None if head is None else head[0], source)  # before any obstacle is read
+    fast = None if head is None or "obstacles" in head[0] else _fast_obstacles(text, head[1])
+    if fast is not None:  # vegplan's own layout: no tomllib over the obstacles (4 s at 44,100)
+        return parse_scenario({**head[0], "obstacles": fast}, source, p.parent)  # type: ignore[index]
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{source}: not valid TOML ({e})") from None
     except RecursionError:
