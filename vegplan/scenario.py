@@ -456,10 +456,12 @@ def _check_polygons(vertices: Sequence[tuple[tuple[float, float], ...]]) -> tupl
     bad_xy = ~np.all(np.isfinite(coords) & (np.abs(coords) <= MAX_COORDINATE_M), axis=1)
     bad = np.zeros(len(polys), dtype=bool)
     bad[idx[bad_xy]] = True
-    with np.errstate(invalid="ignore"):  # NaN coordinates are flagged above already
-        bad |= shapely.area(shapely.convex_hull(polys)) <= 1e-12
-        bad |= ~shapely.is_valid(polys)
-        bad |= shapely.area(polys) <= 1e-12
+    ok = ~bad  # GEOS refuses infinite coordinates outright: the geometry checks see only finite ones
+    with np.errstate(invalid="ignore"):
+        geom_bad = shapely.area(shapely.convex_hull(polys[ok])) <= 1e-12
+        geom_bad |= ~shapely.is_valid(polys[ok])
+        geom_bad |= shapely.area(polys[ok]) <= 1e-12
+    bad[np.flatnonzero(ok)[geom_bad]] = True
     first = np.flatnonzero(bad)
     return (int(first[0]) if len(first) else None), polys
 
