@@ -34,10 +34,10 @@ ops = st.lists(st.one_of(
 ), min_size=1, max_size=12)
 
 
-@pytest.mark.parametrize("settle_all", [True, False])
+@pytest.mark.parametrize("settle", ["lazy", "eager", "none"])
 @settings(max_examples=120, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10**6), operations=ops)
-def test_repair_equals_fresh_astar(settle_all, seed, operations):
+def test_repair_equals_fresh_astar(settle, seed, operations):
     """After any sequence of cost changes and start moves, D* Lite's repaired answer costs what a
     fresh A* on the same field costs."""
     f = random_grid(seed, shape=(18, 22), lethal=0.15)
@@ -45,7 +45,7 @@ def test_repair_equals_fresh_astar(settle_all, seed, operations):
     f.set_costs([goal_cell[0]], [goal_cell[1]], 0.0)
     start_cell = (0, 0)
     f.set_costs([0], [0], 0.0)
-    d = DStarLitePlanner(restart_fraction=1.0, settle_all=settle_all)  # always repair: repair is under test
+    d = DStarLitePlanner(restart_fraction=1.0, settle=settle)  # always repair: repair is under test
     goal = f.cell_center(*goal_cell)
     last = d.plan(f, f.cell_center(*start_cell), goal)
     for kind, s, k, flag in operations:
@@ -154,13 +154,13 @@ def test_warm_up_leaves_the_search_state_alone():
     assert math.isclose(r.cost, AStarPlanner().plan(f, f.cell_center(0, 0), f.cell_center(29, 29)).cost, rel_tol=1e-9)
 
 
-@pytest.mark.parametrize("settle_all", [True, False])
+@pytest.mark.parametrize("settle", ["lazy", "eager", "none"])
 @pytest.mark.parametrize("delta", [40.0, 250.0, -60.0])
-def test_obstacle_cost_change_near_the_robot(delta, settle_all):
+def test_obstacle_cost_change_near_the_robot(delta, settle):
     """A disk obstacle on the path near the robot changes cost: repaired answer equals A*, and
     a raise goes through the invalidation pass."""
     f = random_grid(21, shape=(150, 150), lethal=0.0)
-    d = DStarLitePlanner(settle_all=settle_all)
+    d = DStarLitePlanner(settle=settle)
     goal = f.cell_center(149, 149)
     first = d.plan(f, f.cell_center(0, 0), goal)
     robot = first.path[8]

@@ -15,7 +15,7 @@ from vegplan.generate import random_scenario
 from vegplan.plugins.astar.planner import AStarPlanner
 from vegplan.plugins.dstar_lite.planner import DStarLitePlanner
 
-MODES = [(rf, sa) for rf in (0.0, "auto", 1.0) for sa in (True, False)]
+MODES = [(rf, st) for rf in (0.0, "auto", 1.0) for st in ("lazy", "eager", "none")]
 CHECKED = {"replans": 0}
 
 
@@ -27,28 +27,28 @@ def _no_warnings(caplog):
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING], caplog.text
 
 
-@pytest.mark.parametrize("restart_fraction, settle_all", MODES)
+@pytest.mark.parametrize("restart_fraction, settle", MODES)
 @pytest.mark.parametrize("kind", ["field", "boxed_in", "resistance_zone", "strips"])
-def test_builtin_scenarios_replans_equal_fresh_astar(kind, restart_fraction, settle_all):
+def test_builtin_scenarios_replans_equal_fresh_astar(kind, restart_fraction, settle):
     for seed in range(3):
         n, bad = run_sequence(scenario_for(kind, seed), seed, 10, restart_fraction=restart_fraction,
-                              settle_all=settle_all)
+                              settle=settle)
         CHECKED["replans"] += n
         assert not bad, (kind, seed, bad)
 
 
-@pytest.mark.parametrize("restart_fraction, settle_all", MODES)
+@pytest.mark.parametrize("restart_fraction, settle", MODES)
 @settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 10**6), width=st.floats(10.0, 30.0), density=st.floats(0.02, 0.15),
        patch=st.floats(0.5, 3.0), resolution=st.sampled_from([0.1, 0.2, 0.25]))
-def test_random_polygon_fields_replans_equal_fresh_astar(restart_fraction, settle_all, seed, width, density, patch,
+def test_random_polygon_fields_replans_equal_fresh_astar(restart_fraction, settle, seed, width, density, patch,
                                                          resolution):
     """Random fields as users map them: whole patches of one cost, overlaps, solids inside
     vegetation; redraws that change a large part of the map at once; start moves between."""
     height = 0.75 * width
     s = random_scenario(seed, (width, height), max(1, int(density * width * height)), resolution,
                         patch_radius_m=patch)
-    n, bad = run_sequence(s, seed, 8, restart_fraction=restart_fraction, settle_all=settle_all)
+    n, bad = run_sequence(s, seed, 8, restart_fraction=restart_fraction, settle=settle)
     CHECKED["replans"] += n
     assert not bad, bad
 
@@ -64,9 +64,9 @@ def test_auto_restarts_on_a_redraw_and_repairs_one_obstacle():
     rng = np.random.default_rng(5)
     state = InstanceCosts.draw(s.prior_beliefs(), s.obstacle_types(), rng)
     cm = costmap_for(s, state)
-    d = DStarLitePlanner()  # auto
+    d = DStarLitePlanner()  # auto, lazy: the first search stops at the start
     first = d.plan(cm.field, s.start, s.goal)
-    assert first.extras["settled"] and not first.extras["repaired"]
+    assert not first.extras["settled"] and not first.extras["repaired"]
     # one obstacle's cost changes: a repair
     i = next(k for k, t in enumerate(s.obstacle_types()) if t == "bush")
     costs = state.costs.copy()
@@ -93,6 +93,18 @@ def test_restart_fraction_validated(bad):
 
 
 def test_settle_all_must_be_a_boolean():
-    assert DStarLitePlanner(settle_all="no").settle_all is False
+    assert DStarLitePlanner(settle_all="no").settle == "none"
+    assert DStarLitePlanner(settle_all="yes").settle == "eager"
     with pytest.raises(ValueError, match="settle_all"):
         DStarLitePlanner(settle_all="sometimes")
+
+
+def test_settle_is_lazy_by_default_and_validated():
+    assert DStarLitePlanner().settle == "lazy"
+    assert DStarLitePlanner(settle="EAGER").settle == "eager"
+    assert DStarLitePlanner(settle="none", settle_all=False).settle == "none"
+    for bad in ("sometimes", "", 1, True):
+        with pytest.raises(ValueError, match="settle must be one of lazy, eager, none"):
+            DStarLitePlanner(settle=bad)
+    with pytest.raises(ValueError, match="contradicts"):
+        DStarLitePlanner(settle="lazy", settle_all=True)

@@ -11,9 +11,23 @@ cell is expanded twice, and every cell whose value came through it has its succe
 instead, the cells a raise reaches (within the start's key, where the search will need them) are
 invalidated in one pass (:func:`_apply_changes`), which keeps D* Lite's invariants. And when the
 start's cost rises, a search that stopped as soon as the start was settled must sweep the band of
-its whole frontier between the old and the new start key, which with the octile heuristic on
-costly ground is a tenth of a search from scratch: so the first search goes on until every
-reachable cell is settled (``settle_all``), and a map without a frontier has no such band.
+its frontier between the old and the new start key, which with the octile heuristic on costly
+ground can be a tenth of a search from scratch or more.
+
+Settling, by default, is lazy (``settle="lazy"``): the first search of a goal is goal-directed and
+stops at the start, as A* does, so the first plan costs what A*'s does (about 1x at 4M and 16M
+cells, against 9x to 15x when it settled the whole map); the map is then settled only as far as
+later searches need it, the band a raise sweeps included, which is the part of eager settling that
+repair needed. ``settle="eager"`` settles every reachable cell in the first call instead (a
+repair after a raise near the robot then expands tens of cells instead of thousands: 1.6 to 2.4 ms
+against 12 to 80 ms at 4M cells, for a 3 s first plan instead of 0.2 s). In a mission a belief
+update repaints a fifth of the map and D* Lite searches afresh, goal-directed, whatever the mode
+(every replan of the built-in missions does), so the eager first search mostly bought one thing:
+ties. Which of several optimal paths is returned depends on which cells are settled; a lazy search
+therefore goes on through the start's tie plateau (the cells whose first key equals the start's,
+within the tolerance) and returns, to the bit, the path a settled map gives (see ``_compute``'s
+``plateau``). A search from scratch runs in :func:`_fresh`, on a heap without slots, then hands
+D* Lite its state.
 """
 
 from __future__ import annotations
@@ -29,7 +43,8 @@ from numba import njit
 
 from vegplan.costs import ChangeCursor, GridCostField
 from vegplan.planner import polyline_length, resolve_endpoints
-from vegplan.plugins._gridkernels import DC, DR, INF, _sift_down, neighbours, octile, pop, push, rekey, remove
+from vegplan.plugins._gridkernels import (DC, DR, INF, SQRT2, _before, _sift_down, neighbours, octile, pop, push, rekey,
+                                         remove)
 from vegplan.specs import check_heuristic_weight, parse_bool
 from vegplan.types import PlanResult, PlanStatus, Pose
 
@@ -46,6 +61,9 @@ at 2 %, 1.0x at 5 % (12 fresh expansions per changed cell), 1.2x at 10 %. With
 below the expansions its last fresh search needed to reach the start, and otherwise searches
 afresh (goal-directed, not settling). Changes scattered cell by cell, the worst case for repair,
 cost 1.4x a fresh search already at 0.5 %; belief updates change whole obstacles."""
+
+SETTLE_MODES = ("lazy", "eager", "none")
+"""The values of the ``settle`` option (see :class:`DStarLitePlanner`)."""
 
 _KEY_TOL = 1e-9
 """Relative tolerance under which a key counts as equal to the start's (see ``_compute``)."""
@@ -96,7 +114,8 @@ def _min_succ(m, gr, cell, ncols, res, nb_c, nb_w):
 
 
 @njit(cache=True)
-def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhaust=False, deep=False):
+def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhaust=False, deep=False,
+             plateau=False):
     """ComputeShortestPath; returns (heap size, expansions). With ``exhaust`` it runs until the
     queue is empty (every reachable cell settled) instead of stopping once the start is.
 
@@ -109,7 +128,15 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhau
     equals the start's before the start; the deep order dives through it. Which cell of a tie
     goes first does not matter to a search from scratch (a cell leaves the queue with its
     optimal value whatever the order), and the state it leaves meets D* Lite's invariants; its
-    queue must be re-keyed to the standard order (:func:`_standard_keys`) before a repair."""
+    queue must be re-keyed to the standard order (:func:`_standard_keys`) before a repair.
+
+    ``plateau`` (with ``deep``) stops as the standard order does instead: only once no cell's first
+    key is within the tolerance of the start's, the tie plateau expanded. A cell on an optimal path
+    from the start has a first key at most the start's (plus rounding), so every such cell is then
+    expanded with the value an exhaustive search gives it (the expansions so far are a prefix of
+    that search's, in the same order), and the path followed from the start (the first neighbour,
+    in a fixed order, of least ``c + g``) is the one a settled map gives: a cell left unexpanded has
+    ``g`` inf, at least its settled value, and is never on it."""
     sgn = -1.0 if deep else 1.0
     w = w * (1.0 + _TIE) if deep else w  # deep: smaller h first, above the rounding of the sums
     ncols = m.shape[1]
@@ -128,7 +155,10 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhau
             # before the start (a larger g); stopping at a tie leaves the start within the
             # tolerance of its optimum (every value is the cost of a real path)
             tol = _KEY_TOL * max(1.0, ks1)
-            top_less = ks1 == INF or t1 < ks1 - tol or (t1 <= ks1 + tol and t2 < ks2)
+            if plateau:  # through the whole tie plateau, as the standard order's rule below
+                top_less = ks1 == INF or t1 <= ks1 + tol
+            else:
+                top_less = ks1 == INF or t1 < ks1 - tol or (t1 <= ks1 + tol and t2 < ks2)
         else:
             # A cell on an optimal path from the start has k1 equal to the start's in exact
             # arithmetic (g + h along a straight run of open ground), and its smaller k2 must get it
@@ -165,6 +195,188 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhau
             if top != goal:
                 gr[top, 1] = _min_succ(m, gr, top, ncols, res, sc_c, sc_w)
             size = _update_vertex(gr, hc, hk1, hk2, pos, size, top, sr, sc, ncols, km, res, w, tl, sgn)
+    return size, expansions
+
+
+@njit(cache=True, inline="always")
+def _lazy_sift_down(lk, lc, i, size, c, k1, k2):
+    while True:
+        j = 2 * i + 1
+        if j >= size:
+            break
+        if j + 1 < size and _before(lk[j + 1, 0], lk[j + 1, 1], lc[j + 1], lk[j, 0], lk[j, 1], lc[j]):
+            j += 1
+        if _before(lk[j, 0], lk[j, 1], lc[j], k1, k2, c):
+            lc[i] = lc[j]
+            lk[i, 0] = lk[j, 0]
+            lk[i, 1] = lk[j, 1]
+            i = j
+        else:
+            break
+    lc[i] = c
+    lk[i, 0] = k1
+    lk[i, 1] = k2
+
+
+@njit(cache=True, inline="always")
+def _lazy_push(lk, lc, size, c, k1, k2):
+    """Push onto the heap of :func:`_fresh`, which has no slots: a cell may sit in it more than
+    once."""
+    i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        if _before(k1, k2, c, lk[p, 0], lk[p, 1], lc[p]):
+            lc[i] = lc[p]
+            lk[i, 0] = lk[p, 0]
+            lk[i, 1] = lk[p, 1]
+            i = p
+        else:
+            break
+    lc[i] = c
+    lk[i, 0] = k1
+    lk[i, 1] = k2
+    return size + 1
+
+
+@njit(cache=True, inline="always")
+def _lazy_pop(lk, lc, size):
+    """Drop the minimum of the heap of :func:`_fresh`; returns the new size."""
+    size -= 1
+    if size > 0:
+        _lazy_sift_down(lk, lc, 0, size, lc[size], lk[size, 0], lk[size, 1])
+    return size
+
+
+@njit(cache=True, inline="always")
+def _live(gr, c, k2):
+    """Whether an entry ``(c, key)`` of the heap of :func:`_fresh` is current: its cell is
+    inconsistent and the entry carries its value (``k2 = -rhs``; each improvement of rhs pushes a
+    new entry)."""
+    return gr[c, 0] != gr[c, 1] and -k2 == gr[c, 1]
+
+
+@njit(cache=True)
+def _compact(lk, lc, size, gr):
+    """Keep the current entries of the heap of :func:`_fresh` (one per queued cell) and restore
+    heap order bottom-up; returns the new size."""
+    n = 0
+    for i in range(size):
+        if _live(gr, lc[i], lk[i, 1]):
+            lc[n] = lc[i]
+            lk[n, 0] = lk[i, 0]
+            lk[n, 1] = lk[i, 1]
+            n += 1
+    for i in range(n // 2 - 1, -1, -1):
+        _lazy_sift_down(lk, lc, i, n, lc[i], lk[i, 0], lk[i, 1])
+    return n
+
+
+@njit(cache=True)
+def _fresh(m, res, sr, sc, goal, w, gr, hc, hk1, hk2, pos, tl, plateau, lk, lc):
+    """A search from scratch, as ``_compute(..., deep=True, plateau=plateau)`` after a reset does it
+    (the goal's rhs 0, ``km`` 0, every other cell untouched): the same cells expanded in the same
+    order (the same total order of keys), the same g and rhs, and the state it leaves is D* Lite's
+    (``pos`` and ``tl`` as ``_update_vertex`` keeps them, the queue an indexed heap in the deep
+    order). It is faster: while it runs, the heap has no slots (a cell improved is pushed again and
+    its old entry skipped when it comes up, as A* does), so a sift moves no ``pos`` entries; the
+    slots are written once at the end, for the cells still queued, and the two keys of an entry
+    sit side by side (``lk``, with the cells in ``lc``), which made it as fast per expansion as
+    A*'s: 1.2x to 1.5x slower with ``_compute``'s indexed heap at 4M and 16M cells. ``lk`` and
+    ``lc`` need room for more than ``n`` entries (``2 n + 1`` in the planner): when they fill, the
+    entries no longer current are dropped (at most ``n`` are current); their pages are touched
+    only as far as the heap grows. Returns (heap size, expansions)."""
+    nrows, ncols = m.shape
+    s = sr * ncols + sc
+    wt = w * (1.0 + _TIE)
+    room = lc.size
+    half = 0.5 * res  # the move costs exactly as neighbours() prices them
+    diag = SQRT2 * half
+    gr[goal, 1] = 0.0
+    size = _lazy_push(lk, lc, 0, goal, wt * octile(sr, sc, goal // ncols, goal % ncols, res), -0.0)
+    nt = tl[0]
+    expansions = 0
+    while size > 0:
+        top, t1, t2 = lc[0], lk[0, 0], lk[0, 1]
+        if not _live(gr, top, t2):
+            size = _lazy_pop(lk, lc, size)
+            continue
+        # the stopping rule of _compute's deep order, against the start's key (h = 0 there)
+        vs = gr[s, 1]
+        if vs != INF and gr[s, 0] == vs:
+            tol = _KEY_TOL * max(1.0, vs)
+            if plateau:
+                top_less = t1 <= vs + tol
+            else:
+                top_less = t1 < vs - tol or (t1 <= vs + tol and t2 < -vs)
+            if not top_less:
+                break
+        expansions += 1
+        size = _lazy_pop(lk, lc, size)
+        gu = gr[top, 1]
+        gr[top, 0] = gu
+        ur = top // ncols
+        uc = top - ur * ncols
+        ma = m[ur, uc]
+        if ma == INF:
+            continue
+        mn = m[ur - 1, uc] if ur > 0 else INF
+        ms = m[ur + 1, uc] if ur + 1 < nrows else INF
+        mw = m[ur, uc - 1] if uc > 0 else INF
+        me = m[ur, uc + 1] if uc + 1 < ncols else INF
+        for k in range(8):  # the moves of neighbours(): no corner cutting
+            if k == 0:
+                if mn == INF:
+                    continue
+                p, wc, pr, pc = top - ncols, half * (ma + mn), ur - 1, uc
+            elif k == 1:
+                if ms == INF:
+                    continue
+                p, wc, pr, pc = top + ncols, half * (ma + ms), ur + 1, uc
+            elif k == 2:
+                if mw == INF:
+                    continue
+                p, wc, pr, pc = top - 1, half * (ma + mw), ur, uc - 1
+            elif k == 3:
+                if me == INF:
+                    continue
+                p, wc, pr, pc = top + 1, half * (ma + me), ur, uc + 1
+            elif k == 4:
+                if mn == INF or mw == INF or m[ur - 1, uc - 1] == INF:
+                    continue
+                p, wc, pr, pc = top - ncols - 1, diag * (ma + m[ur - 1, uc - 1]), ur - 1, uc - 1
+            elif k == 5:
+                if mn == INF or me == INF or m[ur - 1, uc + 1] == INF:
+                    continue
+                p, wc, pr, pc = top - ncols + 1, diag * (ma + m[ur - 1, uc + 1]), ur - 1, uc + 1
+            elif k == 6:
+                if ms == INF or mw == INF or m[ur + 1, uc - 1] == INF:
+                    continue
+                p, wc, pr, pc = top + ncols - 1, diag * (ma + m[ur + 1, uc - 1]), ur + 1, uc - 1
+            else:
+                if ms == INF or me == INF or m[ur + 1, uc + 1] == INF:
+                    continue
+                p, wc, pr, pc = top + ncols + 1, diag * (ma + m[ur + 1, uc + 1]), ur + 1, uc + 1
+            v = wc + gu
+            rp = gr[p, 1]
+            if v < rp and p != goal:
+                if rp == INF:  # first queued since the reset: remember to reset it
+                    nt += 1
+                    tl[nt] = p
+                gr[p, 1] = v
+                # (an expanded cell improved, by rounding, is queued again: g > rhs)
+                if size >= room:
+                    size = _compact(lk, lc, size, gr)
+                size = _lazy_push(lk, lc, size, p, v + wt * octile(sr, sc, pr, pc, res), -v)
+    tl[0] = nt
+    # D* Lite's bookkeeping: a queued cell holds its slot, a cell queued before and not now -2
+    for i in range(1, nt + 1):
+        pos[tl[i]] = -2
+    size = _compact(lk, lc, size, gr)
+    for i in range(size):
+        hc[i] = lc[i]
+        hk1[i] = lk[i, 0]
+        hk2[i] = lk[i, 1]
+        pos[lc[i]] = i
     return size, expansions
 
 
@@ -353,31 +565,38 @@ class DStarLitePlanner:
         fifth of a dense map) restarts and the change of one obstacle repairs. A number in
         ``[0, 1]``: repair when at most that fraction of the grid's cells changed (``1``: always
         repair, ``0``: always start over).
-    settle_all : bool
-        (``true/false/yes/no/1/0``.) After the first search for a goal, keep expanding until every reachable cell is settled
-        (default True). That search then costs the whole map (about 1.5x a goal-directed one on
-        open maps, more on large ones), and a later repair after a cost *increase* on the way
-        about a fifth: when the start's cost rises, a search stopped at the start must sweep the
-        whole band of its frontier between the old and the new start key, which with the octile
-        heuristic on costly ground is a tenth of a search from scratch; a settled map has no such
-        frontier. Searches afresh forced later by large changes are goal-directed: settling
-        again would cost many times a fresh A* at each belief update. Measured in
-        ``benchmarks/bench_grid.py`` and ``benchmarks/bench_scale.py``. A settled map is exact
-        whatever ``heuristic_weight``.
+    settle : {"lazy", "eager", "none"}
+        How much of the map the first search of a goal settles. ``"lazy"`` (default): it stops at
+        the start once every cell whose first key ties with the start's is expanded (a plateau on
+        open ground), and the rest is settled only as later searches need it; its path is the one
+        a settled map gives. ``"eager"``: it goes on until every reachable cell is settled, which
+        costs the whole map (9x to 15x A* at 4M and 16M cells in ``benchmarks/bench_scale.py``)
+        and makes a repair after a cost *increase* near the robot local (no frontier band to
+        sweep; ``benchmarks/bench_grid.py``); a settled map is exact whatever
+        ``heuristic_weight``. ``"none"``: it stops as soon as the start is settled, diving through
+        the tie plateau like A* (on open ground a few hundred cells instead of the plateau's tens
+        of thousands); among optimal paths it may return another one. Searches afresh forced later
+        by large changes are goal-directed in every mode: settling again would cost many times a
+        fresh A* at each belief update.
+    settle_all : bool, optional
+        (``true/false/yes/no/1/0``.) The earlier name: true is ``settle="eager"``, false
+        ``settle="none"``; given with a different ``settle`` it is an error.
 
     Notes
     -----
     State between calls: 44 bytes per cell mapped (g and rhs side by side, two heap keys: 8 each;
-    heap cell, heap slot and the list of cells touched: 4 each), plus 5 bytes per cell of scratch
-    once it has repaired; resident are g, rhs, the slots and what the heap and the lists reach (about
-    25 bytes per cell). Starting over resets only the cells the previous search touched (in one
+    heap cell, heap slot and the list of cells touched: 4 each), 40 more for the heap of a search
+    from scratch (room for 2 entries per cell: 16 bytes of keys and 4 of cell each), plus 5 bytes
+    per cell of scratch once it has repaired; resident are g, rhs, the slots and what the heaps and
+    the lists reach (about 25 bytes per cell). Starting over resets only the cells the previous search touched (in one
     sweep of the arrays when that was most of the map).
     It starts over when the field object, its shape or the goal cell changes. Key comparisons
     against the start's key allow a relative rounding tolerance of 1e-9, erring towards
     expanding (``_compute``). A search from scratch breaks ties between equal keys towards the
     start, as A* does towards the goal, so that on open ground it goes straight through the cells
     whose octile paths all cost the same instead of expanding every one of them; repairs use D*
-    Lite's own order. ``extras`` reports ``repaired`` (bool), ``settled`` (bool),
+    Lite's own order. ``extras`` reports ``repaired`` (bool), ``settled`` (bool: this call settled
+    every reachable cell, ``settle="eager"``),
     ``changed_cells``, ``invalidated`` and ``km``.
 
     Examples
@@ -397,7 +616,7 @@ class DStarLitePlanner:
     name = "dstar_lite"
 
     def __init__(self, heuristic_weight: float = 1.0, restart_fraction: float | str = "auto",
-                 settle_all: bool = True) -> None:
+                 settle_all: bool | None = None, settle: str | None = None) -> None:
         w = check_heuristic_weight(heuristic_weight)
         rf: float | str = "auto"
         if restart_fraction is not None and restart_fraction != "auto":
@@ -407,10 +626,18 @@ class DStarLitePlanner:
                 rf = math.nan
             if not 0.0 <= rf <= 1.0:  # NaN too
                 raise ValueError(f"restart_fraction must be 'auto' or a number in [0, 1], got {restart_fraction!r}")
-        settle_all = parse_bool(settle_all, "settle_all")
+        mode = None if settle is None else (settle.strip().lower() if isinstance(settle, str) else settle)
+        if mode is not None and mode not in SETTLE_MODES:
+            raise ValueError(f"settle must be one of {', '.join(SETTLE_MODES)}, got {settle!r}")
+        if settle_all is not None:
+            eager = parse_bool(settle_all, "settle_all")
+            if mode is not None and mode != ("eager" if eager else "none"):
+                raise ValueError(f"settle_all={settle_all!r} contradicts settle={settle!r} (settle_all true is "
+                                 "settle=eager, false is settle=none)")
+            mode = "eager" if eager else "none"
         self.heuristic_weight = w
         self.restart_fraction = rf
-        self.settle_all = bool(settle_all)
+        self.settle: str = mode or "lazy"
         self._field_ref: weakref.ref[GridCostField] | None = None
         self._shape: tuple[int, int] | None = None
         self._goal = -1
@@ -428,7 +655,7 @@ class DStarLitePlanner:
         planner so that this one's state is untouched; returns the seconds taken."""
         t0 = time.perf_counter()
         f = GridCostField(np.zeros((3, 3)))
-        p = DStarLitePlanner(restart_fraction=1.0)
+        p = DStarLitePlanner(restart_fraction=1.0, settle="eager")  # every kernel's signature, compiled
         p.plan(f, (0.5, 0.5), (2.5, 2.5))
         f.set_costs([1], [1], 100.0)
         p.plan(f, (0.5, 1.5), (2.5, 2.5))  # a repair
@@ -449,9 +676,12 @@ class DStarLitePlanner:
             self._hk1 = np.empty(n)
             self._hk2 = np.empty(n)
             self._hc = np.empty(n, dtype=np.int32)
+            # the heap of a search from scratch (_fresh), room for 2 n entries: only mapped
+            self._lk = np.empty((2 * n + 1, 2))
+            self._lc = np.empty(2 * n + 1, dtype=np.int32)
         else:
             _reset(self._gr, self._pos, self._tl)  # costs what the last search touched, not the map
-        self._gr[goal, 1] = 0.0
+        self._gr[goal, 1] = 0.0  # (and the goal queued by _fresh)
         self._tl[0] = 1
         self._tl[1] = goal
         self._km = 0.0
@@ -500,7 +730,8 @@ class DStarLitePlanner:
                 # costs changed since a search from scratch: its queue is re-keyed to D* Lite's own
                 # order, which the repair needs. With the start moved and nothing changed, the queue
                 # holds only the frontier of that search (every value the cost of a path found), and
-                # the search goes on in its order: the tie plateau it dived through stays unexpanded
+                # the search goes on in its order: with settle="none" the tie plateau it dived
+                # through stays unexpanded
                 _standard_keys(self._gr, self._hc, self._hk1, self._hk2, self._pos, self._size, self._last[0],
                                self._last[1], ncols, self._km, res, w)
                 self._deep = False
@@ -516,20 +747,24 @@ class DStarLitePlanner:
                                                          self._tl, self._mark, self._buf)
         else:
             self._start_over(field, gcell)
-            self._size = push(self._hc, self._hk1, self._hk2, self._pos, 0, gcell, w * octile(sr, sc, gr, gc, res), 0.0)
         self._last = (sr, sc)
         fresh = not repaired  # a search from scratch, in the deep tie-break (see _compute)
         self._deep = fresh or self._deep
-        self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
-                                   self._hk2, self._pos, self._size, self._tl, False, self._deep)
+        plateau = self.settle != "none"  # through the start's tie plateau: the path a settled map gives
+        if fresh:
+            self._size, exp = _fresh(m, res, sr, sc, gcell, w, self._gr, self._hc, self._hk1, self._hk2, self._pos,
+                                     self._tl, plateau, self._lk, self._lc)
+        else:
+            self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
+                                       self._hk2, self._pos, self._size, self._tl, False, self._deep, plateau)
         settled = False
         if fresh:
             self._fresh_expansions = exp
-            if self.settle_all and not same_goal:
+            if self.settle == "eager" and not same_goal:
                 # settle every reachable cell now, so that a later cost increase is not followed by
                 # a sweep along the whole search frontier (see the class notes)
                 self._size, more = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
-                                            self._hk2, self._pos, self._size, self._tl, True, True)
+                                            self._hk2, self._pos, self._size, self._tl, True, True, True)
                 exp += more
                 settled = True
         extras = {"repaired": repaired, "settled": settled, "changed_cells": changed, "invalidated": invalidated,
