@@ -70,19 +70,25 @@ def bench_astar_vs_scipy(n: int, repeats: int) -> dict:
 
 
 def bench_dstar_first(n: int, repeats: int) -> dict:
-    """The first (fresh) D* Lite search, which settles the whole map, against A* on the same field."""
+    """The first (fresh) D* Lite search against A* on the same field: lazy (the default, stopping at
+    the start) and eager (settling the whole map)."""
     f = GridCostField(np.random.default_rng(1).uniform(0, 200, (n, n)))
     s, g = f.cell_center(0, 0), f.cell_center(n - 1, n - 1)
-    td = ta = math.inf
+    ta = math.inf
+    td = {"lazy": math.inf, "eager": math.inf}
+    rd = {}
     astar = AStarPlanner()
     for _ in range(repeats):
-        t, rd = best_of(lambda: DStarLitePlanner().plan(f, s, g), 1)
-        td = min(td, t)
+        for mode in td:
+            t, rd[mode] = best_of(lambda: DStarLitePlanner(settle=mode).plan(f, s, g), 1)
+            td[mode] = min(td[mode], t)
         t, ra = best_of(lambda: astar.plan(f, s, g), 1)
         ta = min(ta, t)
-    return {"dstar_first_s": td, "dstar_first_expansions": rd.expansions, "astar_s": ta,
-            "astar_expansions": ra.expansions, "ratio_dstar_over_astar": td / ta,
-            "dstar_expansions_per_s": rd.expansions / td}
+    out = {"astar_s": ta, "astar_expansions": ra.expansions}
+    for mode in td:
+        out[mode] = {"dstar_first_s": td[mode], "dstar_first_expansions": rd[mode].expansions,
+                     "ratio_dstar_over_astar": td[mode] / ta, "dstar_expansions_per_s": rd[mode].expansions / td[mode]}
+    return out
 
 
 def disk_cells(n: int, centre: tuple[int, int], area_fraction: float):
@@ -92,12 +98,12 @@ def disk_cells(n: int, centre: tuple[int, int], area_fraction: float):
     return rr[inside], cc[inside]
 
 
-def bench_dstar_repair(n: int, repeats: int) -> list[dict]:
+def bench_dstar_repair(n: int, repeats: int, settle: str = "lazy") -> list[dict]:
     """One obstacle (a disk covering 1 % of the map) on the robot's path changes cost after the
     robot has moved along its path; D* Lite repairs, A* plans from scratch on the same field.
     Two placements: the robot has just driven into the obstacle (the mission's case: contact is
     what triggers the measurement), and the obstacle lies a little ahead (its edge 0.02 n cells
-    away)."""
+    away). ``settle``: how D* Lite's first search settled the map (lazy: as far as the start)."""
     out = []
     base = np.random.default_rng(1).uniform(0, 200, (n, n))
     radius = math.sqrt(0.01 * n * n / math.pi)
@@ -115,7 +121,7 @@ def bench_dstar_repair(n: int, repeats: int) -> list[dict]:
             for _ in range(repeats):
                 f = GridCostField(base)
                 goal = f.cell_center(n - 1, n - 1)
-                d = DStarLitePlanner()
+                d = DStarLitePlanner(settle=settle)
                 first = d.plan(f, f.cell_center(0, 0), goal)
                 k = max(2, n // 50)
                 robot = first.path[k]
@@ -129,7 +135,8 @@ def bench_dstar_repair(n: int, repeats: int) -> list[dict]:
                 t, ra = best_of(lambda: astar.plan(f, robot, goal), 1)
                 ta = min(ta, t)
                 assert math.isclose(rd.cost, ra.cost, rel_tol=1e-9) and rd.extras["repaired"]
-            out.append({"placement": where, "case": label, "changed_cells": int(rows.size), "dstar_repair_s": td,
+            out.append({"settle": settle, "placement": where, "case": label, "changed_cells": int(rows.size),
+                        "dstar_repair_s": td,
                         "astar_scratch_s": ta, "speedup": ta / td, "dstar_expansions": rd.expansions,
                         "astar_expansions": ra.expansions, "dstar_initial_expansions": first.expansions})
     return out
@@ -151,9 +158,10 @@ def _changes(rng, n: int, frac: float, kind: str):
     return np.nonzero(mask)
 
 
-def bench_restart_threshold(n: int, repeats: int) -> list[dict]:
+def bench_restart_threshold(n: int, repeats: int, settle: str = "lazy") -> list[dict]:
     """Repair time against a fresh D* Lite search, for a growing fraction of changed cells, both
-    scattered (the worst case for repair) and as obstacles (what a belief update does)."""
+    scattered (the worst case for repair) and as obstacles (what a belief update does), after a
+    first search that settled the map as ``settle`` says."""
     base = np.random.default_rng(2).uniform(0, 200, (n, n))
     rows_out = []
     for kind in ("obstacles", "scattered"):
@@ -161,7 +169,7 @@ def bench_restart_threshold(n: int, repeats: int) -> list[dict]:
             tr = tf = math.inf
             for rep in range(repeats):
                 f = GridCostField(base)
-                d = DStarLitePlanner(restart_fraction=1.0)
+                d = DStarLitePlanner(restart_fraction=1.0, settle=settle)
                 s, g = f.cell_center(0, 0), f.cell_center(n - 1, n - 1)
                 d.plan(f, s, g)
                 rng = np.random.default_rng(rep)
@@ -169,11 +177,11 @@ def bench_restart_threshold(n: int, repeats: int) -> list[dict]:
                 f.set_costs(rows, cols, rng.uniform(0, 200, rows.size))
                 t, _ = best_of(lambda: d.plan(f, s, g), 1)
                 tr = min(tr, t)
-                # what 'auto' would restart with: a goal-directed search, not settling the map
-                t, fresh = best_of(lambda: DStarLitePlanner(settle_all=False).plan(f, s, g), 1)
+                # what 'auto' would restart with: a goal-directed search (lazy), not settling the map
+                t, fresh = best_of(lambda: DStarLitePlanner(settle="lazy").plan(f, s, g), 1)
                 tf = min(tf, t)
             ratio = tr / tf
-            rows_out.append({"kind": kind, "changed_fraction": frac, "changed_cells": int(rows.size),
+            rows_out.append({"settle": settle, "kind": kind, "changed_fraction": frac, "changed_cells": int(rows.size),
                              "repair_s": tr, "fresh_s": tf, "repair_over_fresh": ratio,
                              "fresh_expansions": fresh.expansions,
                              # a repair costs about this many fresh-search expansions per changed cell
@@ -207,7 +215,8 @@ def bench_memory(n: int) -> dict:
     d.plan(f, s, g)
     f.set_costs([n // 2], [n // 2], 250.0)
     d.plan(f, s, g)  # a repair allocates its scratch
-    held = sum(a.nbytes for a in (d._gr, d._hk1, d._hk2, d._pos, d._hc))
+    arrays = [d._gr, d._hk1, d._hk2, d._pos, d._hc, d._tl] + [getattr(d, k) for k in ("_lk", "_lc") if hasattr(d, k)]
+    held = sum(a.nbytes for a in arrays)  # mapped; resident only as far as the search reached
     scratch = d._mark.nbytes + d._buf.nbytes
     cells = n * n
     return {"grid": f"{n}x{n}", "astar_peak_bytes_per_cell": peak / cells,
@@ -225,8 +234,10 @@ def main() -> None:
     warm_up()
     results = {"astar_vs_scipy": bench_astar_vs_scipy(n, rep),
                "dstar_first": bench_dstar_first(n, rep),
-               "dstar_repair": bench_dstar_repair(n, rep),
-               "dstar_restart_threshold": bench_restart_threshold(n // 2 if not args.quick else n, max(1, rep // 2)),
+               "dstar_repair": bench_dstar_repair(n, rep) + bench_dstar_repair(n, rep, "eager"),
+               "dstar_restart_threshold": [r for mode in ("lazy", "eager") for r in
+                                           bench_restart_threshold(n // 2 if not args.quick else n, max(1, rep // 2),
+                                                                   mode)],
                "jit": bench_jit(), "memory": bench_memory(mem_n)}
     a = results["astar_vs_scipy"]
     print(f"A* vs scipy Dijkstra, {a['grid']} random costs, corner to corner:")
@@ -236,18 +247,21 @@ def main() -> None:
     print(f"  the paper's 148,523 expansions (10.1 s there): {a['paper_148523_expansions_s'] * 1e3:.1f} ms here "
           f"({a['paper_speedup']:.0f}x faster)")
     df = results["dstar_first"]
-    print(f"D* Lite first search, settling the map: {df['dstar_first_s'] * 1e3:.1f} ms ({df['dstar_first_expansions']} "
-          f"expansions, {df['dstar_expansions_per_s'] / 1e6:.2f} M/s), {df['ratio_dstar_over_astar']:.2f}x A*'s "
-          f"{df['astar_s'] * 1e3:.1f} ms")
+    for mode, what in (("lazy", "stopping at the start (default)"), ("eager", "settling the map")):
+        r = df[mode]
+        print(f"D* Lite first search, {what}: {r['dstar_first_s'] * 1e3:.1f} ms ({r['dstar_first_expansions']} "
+              f"expansions, {r['dstar_expansions_per_s'] / 1e6:.2f} M/s), {r['ratio_dstar_over_astar']:.2f}x A*'s "
+              f"{df['astar_s'] * 1e3:.1f} ms ({df['astar_expansions']} expansions)")
     print("D* Lite repair after one obstacle (1 % of the map) near the robot changed, vs A* from scratch:")
     for r in results["dstar_repair"]:
-        print(f"  {r['placement']:16s} {r['case']:16s} {r['changed_cells']} cells: repair {r['dstar_repair_s'] * 1e3:.1f} ms "
-              f"({r['dstar_expansions']} exp) vs A* {r['astar_scratch_s'] * 1e3:.1f} ms ({r['astar_expansions']} exp): "
-              f"{r['speedup']:.1f}x")
+        print(f"  {r['settle']:5s} {r['placement']:16s} {r['case']:16s} {r['changed_cells']} cells: repair "
+              f"{r['dstar_repair_s'] * 1e3:.1f} ms ({r['dstar_expansions']} exp) vs A* "
+              f"{r['astar_scratch_s'] * 1e3:.1f} ms ({r['astar_expansions']} exp): {r['speedup']:.1f}x")
     print("D* Lite restart threshold: repair time / fresh search time, by kind and amount of change")
     for r in results["dstar_restart_threshold"]:
-        print(f"  {r['kind']:9s} {r['changed_fraction']:6.1%} changed: {r['repair_over_fresh']:.2f} of a goal-directed fresh search, "
-              f"{r['expansions_per_changed_cell']:.1f} fresh expansions per changed cell")
+        print(f"  {r['settle']:5s} {r['kind']:9s} {r['changed_fraction']:6.1%} changed: {r['repair_over_fresh']:.2f} "
+              f"of a goal-directed fresh search, {r['expansions_per_changed_cell']:.1f} fresh expansions per "
+              "changed cell")
     j = results["jit"]
     print(f"JIT: first call in a new process {j['first_call_with_disk_cache_s']:.2f} s with the disk cache, "
           f"{j['first_call_compiling_s']:.2f} s compiling")

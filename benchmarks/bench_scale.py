@@ -2,7 +2,8 @@
 
 For each row (its own subprocess, so that peak RSS is the row's): scenario generation, the
 costmap build (``costmap_for``, raster included), the raster alone, one ``InstanceCosts.observe``
-plus ``ScenarioCostmap.update``, a fresh A* from start to goal, D* Lite's first search, its replan
+plus ``ScenarioCostmap.update``, a fresh A* from start to goal, D* Lite's first search (the default,
+lazy: goal-directed; and ``settle="eager"``, settling the whole map, where the tree has it), its replan
 after an observe (the observed obstacle: the first obstacle on the current path, the robot standing
 at its edge), its repair after a change to one obstacle's cells (the next obstacle on the path, cost
 up by 40), and peak RSS per cell. Times are the best of interleaved repeats and are also given as
@@ -90,7 +91,7 @@ def _first_obstacle_on(path: np.ndarray, cm, scenario, field, skip=()) -> tuple[
     return None
 
 
-def run_row(width: float, height: float, res: float, n_obs: int, repeats: int, seed: int) -> dict:
+def run_row(width: float, height: float, res: float, n_obs: int, repeats: int, seed: int, eager: bool = True) -> dict:
     from vegplan import costmap_for, make_planner
     from vegplan.beliefs import InstanceCosts
     from vegplan.geometry import obstacle_cells
@@ -107,8 +108,8 @@ def run_row(width: float, height: float, res: float, n_obs: int, repeats: int, s
         out["rss_costmap"] = _maxrss()
         field = cm.field
         astar = make_planner("astar")
-        best = dict(astar_s=math.inf, update_s=math.inf, dstar_first_s=math.inf, dstar_replan_s=math.inf,
-                    dstar_repair_s=math.inf, astar_after_s=math.inf, astar_repair_s=math.inf)
+        best = dict(astar_s=math.inf, update_s=math.inf, dstar_first_s=math.inf, dstar_first_eager_s=math.inf,
+                    dstar_replan_s=math.inf, dstar_repair_s=math.inf, astar_after_s=math.inf, astar_repair_s=math.inf)
         notes: list[str] = []
         for rep in range(reps):
             cm.update(state0)  # the same field for every repeat
@@ -126,6 +127,16 @@ def run_row(width: float, height: float, res: float, n_obs: int, repeats: int, s
             except Exception as e:  # the lead rewrites D* Lite meanwhile: report, do not stop
                 notes.append(f"dstar first: {type(e).__name__}: {e}")
                 d, path = None, ra.path
+            if eager:
+                try:  # the first search settling the whole map, as D* Lite's before lazy settling
+                    de = make_planner("dstar_lite", settle="eager")
+                except Exception as e:  # a tree without the option
+                    notes.append(f"dstar eager: {type(e).__name__}: {e}")
+                else:
+                    t, _ = _timed(lambda: de.plan(field, scn.start, scn.goal))
+                    best["dstar_first_eager_s"] = min(best["dstar_first_eager_s"], t)
+                    de = None
+                    gc.collect()
             hit = _first_obstacle_on(path, cm, scn, field)
             if hit is None:
                 notes.append("no obstacle on the path")
@@ -197,7 +208,7 @@ def run_row(width: float, height: float, res: float, n_obs: int, repeats: int, s
                 "costmap_rss_bytes_per_cell": (out.pop("rss_costmap") - base) / cells,
                 "peak_rss_bytes_per_cell": (peak - base) / cells, "baseline_rss_mb": base / 2**20})
     a = out["astar_s"]
-    for k in ("load_s", "raster_s", "update_s", "dstar_first_s"):
+    for k in ("load_s", "raster_s", "update_s", "dstar_first_s", "dstar_first_eager_s"):
         out[k.replace("_s", "_over_astar")] = out[k] / a if out.get(k) is not None else None
     # a replan and a repair against a fresh A* of the same query (from the robot, on the same field)
     for k, ref in (("dstar_replan_s", "astar_after_s"), ("dstar_repair_s", "astar_repair_s")):
@@ -261,7 +272,8 @@ def _fmt(v, spec=".3f"):
 
 def table(results: list[dict]) -> str:
     head = ("| field | res (m) | cells | obstacles | gen (s) | load (s) | raster (s) | observe+update (s) | A* (s) "
-            "| D* first (s) | D* replan (s) | D* repair (s) | costmap RSS (B/cell) | peak RSS (B/cell) |")
+            "| D* first (s) | D* first, eager (s) | D* replan (s) | D* repair (s) | costmap RSS (B/cell) "
+            "| peak RSS (B/cell) |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in results:
         if "error" in r:
@@ -273,7 +285,8 @@ def table(results: list[dict]) -> str:
             return f"{_fmt(r.get(k))} ({_fmt(ratio, '.2f')}x)"
         lines.append(f"| {r['size_m']} m | {r['resolution_m']} | {r['cells'] / 1e6:.2f}M | {r['obstacles']} "
                      f"| {_fmt(r['gen_s'], '.2f')} | {rt('load_s')} | {rt('raster_s')} | {rt('update_s')} "
-                     f"| {_fmt(r['astar_s'])} | {rt('dstar_first_s')} | {rt('dstar_replan_s')} | {rt('dstar_repair_s')} "
+                     f"| {_fmt(r['astar_s'])} | {rt('dstar_first_s')} | {rt('dstar_first_eager_s')} "
+                     f"| {rt('dstar_replan_s')} | {rt('dstar_repair_s')} "
                      f"| {_fmt(r['costmap_rss_bytes_per_cell'], '.1f')} | {_fmt(r['peak_rss_bytes_per_cell'], '.1f')} |")
     return "\n".join(lines)
 
@@ -285,6 +298,9 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="repeats per row (2 on the 16M-cell rows)")
     ap.add_argument("--max-cells", type=float, default=math.inf, help="skip rows with more cells than this")
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--no-eager", action="store_true",
+                    help="skip D* Lite's eager first search (settling the whole map: 2 to 9 s a repeat at 4M to "
+                         "16M cells)")
     ap.add_argument("--memory", action="store_true",
                     help="measure peak RSS of the costmap and D* Lite alone, per row (no timings)")
     ap.add_argument("--row", nargs=4, type=float, metavar=("W", "H", "RES", "N"), help=argparse.SUPPRESS)
@@ -292,7 +308,7 @@ def main() -> None:
     if args.row:
         w, h, res, n = args.row
         out = (memory_row(w, h, res, int(n), args.seed) if args.memory
-               else run_row(w, h, res, int(n), args.repeats, args.seed))
+               else run_row(w, h, res, int(n), args.repeats, args.seed, not args.no_eager))
         print(json.dumps(out))
         return
     rows = QUICK_ROWS if args.quick else ROWS
@@ -319,7 +335,7 @@ def main() -> None:
             continue
         reps = 1 if args.quick else (min(args.repeats, 2) if cells > 8e6 else args.repeats)
         cmd = [sys.executable, __file__, "--row", str(w), str(h), str(res), str(n), "--repeats", str(reps),
-               "--seed", str(args.seed)]
+               "--seed", str(args.seed)] + (["--no-eager"] if args.no_eager else [])
         p = subprocess.run(cmd, capture_output=True, text=True)
         if p.returncode != 0:
             r = {"size_m": f"{w:g} x {h:g}", "resolution_m": res, "obstacles": n,
