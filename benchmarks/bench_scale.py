@@ -111,8 +111,21 @@ def run_row(width: float, height: float, res: float, n_obs: int, repeats: int, s
         best = dict(astar_s=math.inf, update_s=math.inf, dstar_first_s=math.inf, dstar_first_eager_s=math.inf,
                     dstar_replan_s=math.inf, dstar_repair_s=math.inf, astar_after_s=math.inf, astar_repair_s=math.inf)
         notes: list[str] = []
+        d = None
         for rep in range(reps):
             cm.update(state0)  # the same field for every repeat
+            d = None  # (one D* Lite at a time: the peak RSS is one planner's)
+            gc.collect()
+            if eager:
+                try:  # the first search settling the whole map, as D* Lite's before lazy settling
+                    de = make_planner("dstar_lite", settle="eager")
+                except Exception as e:  # a tree without the option
+                    notes.append(f"dstar eager: {type(e).__name__}: {e}")
+                else:
+                    t, _ = _timed(lambda: de.plan(field, scn.start, scn.goal))
+                    best["dstar_first_eager_s"] = min(best["dstar_first_eager_s"], t)
+                    del de
+                    gc.collect()
             t, ra = _timed(lambda: astar.plan(field, scn.start, scn.goal))
             best["astar_s"] = min(best["astar_s"], t)
             out["astar_cost"], out["astar_expansions"] = ra.cost, ra.expansions
@@ -127,16 +140,6 @@ def run_row(width: float, height: float, res: float, n_obs: int, repeats: int, s
             except Exception as e:  # the lead rewrites D* Lite meanwhile: report, do not stop
                 notes.append(f"dstar first: {type(e).__name__}: {e}")
                 d, path = None, ra.path
-            if eager:
-                try:  # the first search settling the whole map, as D* Lite's before lazy settling
-                    de = make_planner("dstar_lite", settle="eager")
-                except Exception as e:  # a tree without the option
-                    notes.append(f"dstar eager: {type(e).__name__}: {e}")
-                else:
-                    t, _ = _timed(lambda: de.plan(field, scn.start, scn.goal))
-                    best["dstar_first_eager_s"] = min(best["dstar_first_eager_s"], t)
-                    de = None
-                    gc.collect()
             hit = _first_obstacle_on(path, cm, scn, field)
             if hit is None:
                 notes.append("no obstacle on the path")

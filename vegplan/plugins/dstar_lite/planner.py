@@ -15,19 +15,19 @@ its frontier between the old and the new start key, which with the octile heuris
 ground can be a tenth of a search from scratch or more.
 
 Settling, by default, is lazy (``settle="lazy"``): the first search of a goal is goal-directed and
-stops at the start, as A* does, so the first plan costs what A*'s does (about 1x at 4M and 16M
-cells, against 9x to 15x when it settled the whole map); the map is then settled only as far as
-later searches need it, the band a raise sweeps included, which is the part of eager settling that
-repair needed. ``settle="eager"`` settles every reachable cell in the first call instead (a
-repair after a raise near the robot then expands tens of cells instead of thousands: 1.6 to 2.4 ms
-against 12 to 80 ms at 4M cells, for a 3 s first plan instead of 0.2 s). In a mission a belief
-update repaints a fifth of the map and D* Lite searches afresh, goal-directed, whatever the mode
-(every replan of the built-in missions does), so the eager first search mostly bought one thing:
-ties. Which of several optimal paths is returned depends on which cells are settled; a lazy search
-therefore goes on through the start's tie plateau (the cells whose first key equals the start's,
-within the tolerance) and returns, to the bit, the path a settled map gives (see ``_compute``'s
-``plateau``). A search from scratch runs in :func:`_fresh`, on a heap without slots, then hands
-D* Lite its state.
+stops at the start, as A* does, so the first plan costs what A*'s does (1.04x and 1.13x A*'s at 4M
+and 16M cells in ``benchmarks/bench_scale.py``, against 14x and 12x when it settled the whole
+map). The map is then settled only as far as later searches need it, the band a raise sweeps
+included, which is the part of eager settling that a repair needed. ``settle="eager"`` settles
+every reachable cell in the first call instead: a repair after a raise near the robot then expands
+hundreds of cells instead of up to tens of thousands (1.6 to 5 ms against 2 to 80 ms at 4M cells),
+for a first plan of 1.6 s instead of 0.11 s. In a mission a belief update repaints a fifth of the
+map and D* Lite searches afresh, goal-directed, whatever the mode (every replan of the built-in
+missions does), so the eager first search mostly bought one thing: ties. Which of several optimal
+paths is returned depends on which cells are settled; a lazy search therefore goes on through the
+start's tie plateau (the cells whose first key equals the start's, within the tolerance) and
+returns, to the bit, the path a settled map gives (see ``_compute``'s ``plateau``). A search from
+scratch runs in :func:`_fresh`, on a heap without slots, then hands D* Lite its state.
 """
 
 from __future__ import annotations
@@ -280,8 +280,8 @@ def _fresh(m, res, sr, sc, goal, w, gr, hc, hk1, hk2, pos, tl, plateau, lk, lc):
     order). It is faster: while it runs, the heap has no slots (a cell improved is pushed again and
     its old entry skipped when it comes up, as A* does), so a sift moves no ``pos`` entries; the
     slots are written once at the end, for the cells still queued, and the two keys of an entry
-    sit side by side (``lk``, with the cells in ``lc``), which made it as fast per expansion as
-    A*'s: 1.2x to 1.5x slower with ``_compute``'s indexed heap at 4M and 16M cells. ``lk`` and
+    sit side by side (``lk``, with the cells in ``lc``): about as fast per expansion as A*, where
+    with ``_compute``'s indexed heap the first plan took 1.2x to 1.5x A*'s at 4M and 16M cells. ``lk`` and
     ``lc`` need room for more than ``n`` entries (``2 n + 1`` in the planner): when they fill, the
     entries no longer current are dropped (at most ``n`` are current); their pages are touched
     only as far as the heap grows. Returns (heap size, expansions)."""
@@ -570,7 +570,7 @@ class DStarLitePlanner:
         the start once every cell whose first key ties with the start's is expanded (a plateau on
         open ground), and the rest is settled only as later searches need it; its path is the one
         a settled map gives. ``"eager"``: it goes on until every reachable cell is settled, which
-        costs the whole map (9x to 15x A* at 4M and 16M cells in ``benchmarks/bench_scale.py``)
+        costs the whole map (12x to 14x A* at 4M and 16M cells in ``benchmarks/bench_scale.py``)
         and makes a repair after a cost *increase* near the robot local (no frontier band to
         sweep; ``benchmarks/bench_grid.py``); a settled map is exact whatever
         ``heuristic_weight``. ``"none"``: it stops as soon as the start is settled, diving through
