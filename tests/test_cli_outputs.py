@@ -124,8 +124,7 @@ def test_ctrl_c_during_start_up_is_one_line_and_exit_130(delay_s, tmp_path):
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)
     assert "Traceback" not in err, err
-    if p.returncode == -signal.SIGINT:  # the interpreter's own start-up (a loaded machine) or shutdown
-        assert err == ""
-        return
-    assert p.returncode == 130, (p.returncode, err)
-    assert err.strip().splitlines()[-1] == "vegplan: interrupted"
+    # 130 and one line; or, rarely, the interpreter's own start-up or shutdown took the signal
+    # (killed by it: nothing printed, or the one line already out)
+    assert p.returncode in (130, -signal.SIGINT), (p.returncode, err)
+    assert err.strip() in ("vegplan: interrupted", "") and (err.strip() or p.returncode != 130)

@@ -44,8 +44,11 @@ def _reference_overlaps(polygons: list[Polygon], world: CollisionWorld, x: float
 
 @pytest.mark.parametrize("case", REFERENCE, ids=lambda c: f"{c['scenario']}-{c['seed']}-{c['learner']}")
 def test_missions_are_those_recorded_before_the_simulator_sensed_for_the_mission(case):
-    """Recorded when the mission still queried an FCL sensor of its own at every pose (the
-    commit before this one): the same seed gives the same mission, measurement for measurement."""
+    """Recorded when the mission still queried an FCL sensor of its own at every pose, and found
+    the same, bit for bit, after the simulators sensed for the mission (merge 925d7c6); re-recorded
+    once since, when D* Lite's lazy first search took another of two equal-cost paths in one of them
+    (generate:1, paper: 63.25 -> 62.95 s). The same seed gives the same mission, measurement for
+    measurement."""
     sc = _scenario(case["scenario"])
     kw = {"time_limit_s": 300.0} if case["scenario"].startswith("generate:") else {}
     r = run_mission(MissionConfig(sc, simulator="kinematic", seed=case["seed"], learner=case["learner"], **kw))
