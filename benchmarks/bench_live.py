@@ -2,7 +2,7 @@
 WebSocket client (``websockets``, in another process) subscribed to every channel, against the
 same mission without; median of N alternated runs in one process.
 
-    python benchmarks/bench_live.py [N]
+    python benchmarks/bench_live.py [N] [kinematic|pybullet]
 """
 import asyncio, json, statistics, sys, threading, time
 import websockets
@@ -11,6 +11,7 @@ from vegplan.mission import MissionConfig, iter_mission
 from vegplan.scenario import load_scenario
 
 N = int(sys.argv[1]) if len(sys.argv) > 1 else 7
+SIM = sys.argv[2] if len(sys.argv) > 2 else "kinematic"
 sc = load_scenario("field")
 live = LiveView(0, scenario=sc, beliefs=sc.prior_beliefs())
 stop = threading.Event(); received = [0]
@@ -48,8 +49,8 @@ asyncio.run(main())
 """
 proc = subprocess.Popen([sys.executable, "-c", CLIENT, str(live.port)], stdout=subprocess.PIPE, text=True)
 time.sleep(1.0)
-base_cfg = MissionConfig(sc, simulator="kinematic")
-live_cfg = MissionConfig(sc, simulator="kinematic", progress_every_s=base_cfg.control_dt_s)
+base_cfg = MissionConfig(sc, simulator=SIM)
+live_cfg = MissionConfig(sc, simulator=SIM, progress_every_s=base_cfg.control_dt_s)
 def once(cfg, with_live):
     t0 = time.perf_counter()
     evs = iter_mission(cfg)

@@ -9,6 +9,7 @@ import struct
 import threading
 import time
 
+import numpy as np
 import pytest
 
 from vegplan.bridges import _cdr
@@ -133,3 +134,15 @@ def test_the_port_taken_is_a_one_line_error():
             LiveView(a.port)
     finally:
         a.close()
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 7, 120])
+def test_the_fast_path_packer_gives_the_generic_encoders_bytes(n):
+    """/plan packed by hand (struct) is byte for byte what mcap_ros2's generic encoder writes."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from vegplan.bridges.record import MSGDEFS, _path, _path_bytes
+
+    enc = serialize_dynamic("nav_msgs/msg/Path", MSGDEFS["nav_msgs/msg/Path"])["nav_msgs/msg/Path"]
+    p = np.random.default_rng(n).uniform(-60.0, 60.0, (n, 2))
+    assert _path_bytes(p, 12.345) == bytes(enc(_path(p if n else None, 12.345)))

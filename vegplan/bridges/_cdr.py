@@ -14,7 +14,7 @@ import math
 import struct
 from typing import Any
 
-__all__ = ["pack_tf", "pack_odom", "pack_footprint", "pack_navsatfix", "stamp"]
+__all__ = ["pack_tf", "pack_odom", "pack_footprint", "pack_navsatfix", "pack_path", "stamp"]
 
 
 class _Layout:
@@ -166,3 +166,26 @@ def pack_navsatfix(t_s: float, lon: float, lat: float, altitude: float = 0.0) ->
     sec, nsec = stamp(t_s)
     return _NAVSATFIX.pack(_ENCAP, sec, nsec, *_string(_BASE_B), _STATUS_FIX, _SERVICE_GPS, lat, lon, altitude,
                            *_Z9, _COV_UNKNOWN)
+
+
+# -- nav_msgs/msg/Path in frame map, every pose stamped alike ---------------------------------------
+# Offsets from the data's start (after the encapsulation header): the header and the pose count
+# end at 20; the first PoseStamped's stamp and "map" end at 36, so its doubles start at 40 (4 bytes
+# of padding); it ends at 96, a multiple of 8, and every later pose is 16 + 56 = 72 bytes unpadded.
+_PATH_HEAD = struct.Struct("<4siII4sI")
+_POSE_FIRST = struct.Struct("<iII4s4x7d")
+_POSE_NEXT = struct.Struct("<iII4s7d")
+
+
+def pack_path(t_s: float, xs: Any, ys: Any, yaws: Any) -> bytes:
+    """``/plan`` (frame ``map``): poses at ``xs``, ``ys`` (m) heading ``yaws`` (rad), all stamped
+    ``t_s``; the bytes the generic encoder gives for the same message."""
+    sec, nsec = stamp(t_s)
+    n = len(xs)
+    out = [_PATH_HEAD.pack(_ENCAP, sec, nsec, 4, _MAP_B, n)]
+    for k, (x, y, a) in enumerate(zip(xs, ys, yaws)):
+        a = float(a)
+        packer = _POSE_FIRST if k == 0 else _POSE_NEXT
+        out.append(packer.pack(sec, nsec, 4, _MAP_B, float(x), float(y), 0.0, 0.0, 0.0,
+                               math.sin(a / 2.0), math.cos(a / 2.0)))
+    return b"".join(out)

@@ -44,7 +44,7 @@ from . import BridgeError
 from ._cdr import pack_footprint, pack_navsatfix, pack_odom, pack_tf
 from .nav2 import DEFAULT_LETHAL_ABOVE, occupancy_from_cost
 from .record import (_BASE_Z, _FLOAT64, LATCHED, MSGDEFS, TOPICS, _header, _measured_markers, _obstacle_markers,
-                     _path, _pose, _stamp, _static_transforms, _topic_token, qos_profile)
+                     _path_bytes, _pose, _stamp, _static_transforms, _topic_token, qos_profile)
 
 if TYPE_CHECKING:
     from ..beliefs import BeliefDB
@@ -286,11 +286,15 @@ class LiveView:
                 if f is not None and (f is not last_field or f.version != last_version):
                     self._grid(f, ev.t_s)
                     last_field, last_version = f, f.version
-                self._send("/plan", ev.t_s, lambda: _path(ev.path, ev.t_s))
+                self._send("/plan", ev.t_s, lambda: _path_bytes(ev.path, ev.t_s))
             elif isinstance(ev, Measured):
                 m = ev.measurement
-                measured.append((int(m.obstacle), ev.type, float(m.slowdown)))
-                if self._scenario is not None:
+                refined = getattr(m, "refined", False)
+                if refined:  # the same instance measured again: its value, not a new marker
+                    measured = [(i, t, float(m.slowdown) if i == int(m.obstacle) else v) for i, t, v in measured]
+                else:
+                    measured.append((int(m.obstacle), ev.type, float(m.slowdown)))
+                if self._scenario is not None and (not refined or self._pace is not None):
                     self._send("/measured", ev.t_s, lambda: _measured_markers(self._scenario, measured, ev.t_s))
                 rec = {"t_s": ev.t_s, "obstacle": int(m.obstacle), "type": ev.type,
                        "measured_slowdown": float(m.slowdown), "true_slowdown": float(ev.true_slowdown),

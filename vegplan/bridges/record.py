@@ -327,6 +327,19 @@ def _path(path: np.ndarray | None, t_s: float) -> dict[str, Any]:
     return {"header": _header(t_s), "poses": poses}
 
 
+def _path_bytes(path: np.ndarray | None, t_s: float) -> bytes:
+    """:func:`_path` encoded at once (``_cdr.pack_path``: the same bytes, tested)."""
+    from ._cdr import pack_path
+
+    if path is None or not len(path):
+        return pack_path(t_s, (), (), ())
+    p = np.asarray(path, dtype=float)
+    d = np.diff(p, axis=0)
+    yaws = np.arctan2(d[:, 1], d[:, 0]) if len(d) else np.zeros(0)
+    yaws = np.append(yaws, yaws[-1] if len(yaws) else 0.0)
+    return pack_path(t_s, p[:, 0], p[:, 1], yaws)
+
+
 def _json(obj: Any) -> dict[str, str]:
     return {"data": json.dumps(obj, sort_keys=True, allow_nan=True)}
 
