@@ -344,10 +344,13 @@ def _finish_run(args: argparse.Namespace, scenario: Any, config: Any, report: An
     else:
         d = report.to_dict()
         med = d["planning"]["replan_median_s"]
+        n_obs = len({m["obstacle"] for m in report.measurements})
+        refined_note = (f" of {n_obs} obstacles (later ones refine a measurement)"
+                        if n_obs != len(report.measurements) else "")
         print(f"scenario      {scenario.name}\nplanner       {args.planner} on {args.sim} ({how_learns})\n"
               f"end           {report.end.value} ({'goal reached' if report.reached else 'goal not reached'})\n"
               f"time driven   {report.time_driven_s:.1f} s\ndistance      {report.distance_m:.1f} m\n"
-              f"measurements  {len(report.measurements)}\nreplans       {report.replans}"
+              f"measurements  {len(report.measurements)}{refined_note}\nreplans       {report.replans}"
               + (f" (median {med * 1e3:.1f} ms, max {d['planning']['replan_max_s'] * 1e3:.1f} ms)" if med is not None
                  else "") + f"\nwall time     {report.wall_s:.1f} s")
         for name, b in report.beliefs.items():
