@@ -110,8 +110,11 @@ def test_explore_plans_unmeasured_instances_at_a_lower_bound_and_trees_lethal():
     s = lrn.start(PRIORS, TYPES, np.random.default_rng(0))
     costs = lrn.planned_costs(s)
     assert costs[:3] == pytest.approx([230.0 - 2 * 15.0] * 3)
-    assert costs[3] == pytest.approx(140.0 - 2 * 40.0)
-    assert list(costs[4:]) == [254.0, 254.0]  # 250 - 1.645 * 6 >= 240: believed solid, never tried
+    assert costs[3] == pytest.approx(140.0)  # believed cheaper than explore_above (150): planned at its mean
+    assert ExploreLearner(optimism=2.0, prior_weight=1.0, explore_above=0.0).planned_costs(
+        ExploreLearner(prior_weight=1.0, explore_above=0.0).start(PRIORS, TYPES, np.random.default_rng(0)))[3] == \
+        pytest.approx(140.0 - 2 * 40.0)
+    assert list(costs[4:]) == [254.0, 254.0]  # a mean of 250 >= 240: believed solid, never tried
 
 
 def test_a_measurement_far_from_a_pessimistic_belief_is_gated_and_the_type_repainted():

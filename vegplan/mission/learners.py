@@ -22,7 +22,8 @@ Built in (registered through the ``vegplan_learners`` hook like a third party's)
 - ``explore`` (the default): vegplan's own. Each type's belief is a Normal-Inverse-Gamma
   (:mod:`vegplan.conjugate`: the uncertainty of the type's mean apart from the spread between
   its instances). An unmeasured instance is planned at a lower confidence bound of its type's
-  mean, ``mu - k * mean_std`` (``k`` = ``optimism``), which shrinks as the type is measured:
+  mean, ``mu - k * mean_std`` (``k`` = ``optimism``), for the types believed costly
+  (``explore_above``), which shrinks as the type is measured:
   the robot tries what it believes costly but is unsure of, and stops trying once it knows.
   Types measured solid, or believed solid (mean at least ``solid_cost`` = 240 and never
   measured passable), stay lethal. Planned costs are stable (no resampling): a
@@ -231,6 +232,13 @@ class ExploreLearner:
     spread_weight : float
         What the prior's std is worth as the spread between instances, in measurements
         (``alpha - 1`` of the spread's inverse-gamma prior).
+    explore_above : float
+        Only types believed at least this costly (costmap units; default 150, a time multiplier of
+        2.4) are planned optimistically; cheaper ones at their mean. A crude value of information:
+        driving through a type believed cheap teaches it anyway, and trying it sooner gains
+        little, while a type believed costly is avoided, so never learnt, unless it is tried
+        (chosen by ``benchmarks/bench_learning.py``: first-mission median 1.056 at 0, 1.040 at
+        100, 1.029 at 150; with right priors 1.050, 1.013, 1.000).
     optimism_decay : float
         ``optimism`` is multiplied by ``(kappa_start / kappa) ** optimism_decay``: 0 keeps it (the
         bound shrinks as the mean's std, ``1 / sqrt(kappa)``), 0.5 makes it shrink as ``1 / kappa``.
@@ -248,11 +256,12 @@ class ExploreLearner:
     def __init__(self, optimism: float = 2.0, prior_weight: float = 0.25, gate_z: float = 4.0,
                  repaint_rel: float = 0.02, solid_cost: float = 240.0, bounds: bool = True,
                  window_s: float = 0.5, conflict: float = 0.0, spread_weight: float = 1.0,
-                 same_type: str = "bound", refine_s: float = 1.0, optimism_decay: float = 0.0) -> None:
+                 same_type: str = "bound", refine_s: float = 1.0, optimism_decay: float = 0.0,
+                 explore_above: float = 150.0) -> None:
         for n, v, lo in (("optimism", optimism, 0.0), ("prior_weight", prior_weight, 1e-6), ("gate_z", gate_z, 1e-6),
                          ("repaint_rel", repaint_rel, 0.0), ("window_s", window_s, 1e-6), ("conflict", conflict, 0.0),
                          ("spread_weight", spread_weight, 1e-6),
-                         ("optimism_decay", optimism_decay, 0.0)):
+                         ("optimism_decay", optimism_decay, 0.0), ("explore_above", explore_above, 0.0)):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < lo:
                 raise ValueError(f"explore learner option {n} must be a finite number >= {lo:g}, got {v!r}")
         if isinstance(solid_cost, bool) or not isinstance(solid_cost, (int, float)) or not FREE <= solid_cost <= LETHAL:
@@ -266,6 +275,7 @@ class ExploreLearner:
         self.conflict = float(conflict)
         self.spread_weight = float(spread_weight)
         self.optimism_decay = float(optimism_decay)
+        self.explore_above = float(explore_above)
         self.meter_options: Mapping[str, Any] = {"bounds": self.use_bounds, "window_s": float(window_s),
                                                  "same_type": same_type, "refine_s": float(refine_s),
                                                  "min_samples": 6}  # a grazed patch: 0.3 s at least
@@ -278,7 +288,7 @@ class ExploreLearner:
             # measured solid, or believed near-lethal (a trunk, a rock, or a type a blocked robot
             # taught a mean of 254 in an earlier mission): optimism does not try every one
             return LETHAL
-        k = self.optimism
+        k = self.optimism if n.mu >= self.explore_above else 0.0  # cheap types: trying them gains little
         if self.optimism_decay > 0:  # optimism spent faster than the mean's std shrinks
             k *= (state.prior[t].kappa / n.kappa) ** self.optimism_decay if t in state.prior else 1.0
         return float(min(max(n.lower_bound(k), FREE), LETHAL - 1.0))
