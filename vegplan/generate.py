@@ -183,6 +183,11 @@ def wrong_priors(types: Mapping[str, ObstacleType], how: str,
     return out
 
 
+MIN_PATCH_RADIUS_M = 0.01
+"""The smallest patch radius (m) :func:`generate_scenario` takes: below it a patch's polygon can
+round to zero area, which the loader refuses (a hypothesis case had 3.35e-282 m)."""
+
+
 def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), density: float = 4.0,
                       mix: Mapping[str, float] | None = None, priors: str = "right", belts: int = 0,
                       resolution: float = 0.2, patch_radius_m: float = 2.0, clearance_m: float = 1.5,
@@ -245,9 +250,9 @@ def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), 
         raise ValueError(f"density {density:g} per 100 m^2 on {w:g} m x {h:g} m is {expected:.3g} obstacles, more than "
                          f"the {MAX_OBSTACLES:,} a generated scenario may have")
     patch_radius_m = _finite(patch_radius_m, "patch radius")
-    if not 0 < patch_radius_m <= min(w, h):
-        raise ValueError(f"patch radius must be > 0 and at most the field's smaller side ({min(w, h):g} m), "
-                         f"got {patch_radius_m:g}")
+    if not MIN_PATCH_RADIUS_M <= patch_radius_m <= min(w, h):  # smaller blobs come out degenerate
+        raise ValueError(f"patch radius must be at least {MIN_PATCH_RADIUS_M:g} m and at most the field's smaller "
+                         f"side ({min(w, h):g} m), got {patch_radius_m:g}")
     clearance_m = _finite(clearance_m, "clearance")
     if not 0 <= clearance_m <= max(w, h):
         raise ValueError(f"clearance must be between 0 and the field's larger side ({max(w, h):g} m), got {clearance_m:g}")

@@ -51,7 +51,10 @@ def test_missions_are_those_recorded_before_the_simulator_sensed_for_the_mission
     measurement."""
     sc = _scenario(case["scenario"])
     kw = {"time_limit_s": 300.0} if case["scenario"].startswith("generate:") else {}
-    r = run_mission(MissionConfig(sc, simulator="kinematic", seed=case["seed"], learner=case["learner"], **kw))
+    # recorded when explore tried every type optimistically (explore_above 0, its default then)
+    opts = {"explore_above": 0.0} if case["learner"] == "explore" else {}
+    r = run_mission(MissionConfig(sc, simulator="kinematic", seed=case["seed"], learner=case["learner"],
+                                  learner_options=opts, **kw))
     assert (r.end.value, r.replans) == (case["end"], case["replans"])
     assert r.time_driven_s == pytest.approx(case["time_driven_s"], abs=1e-9)
     assert r.distance_m == pytest.approx(case["distance_m"], abs=1e-9)
