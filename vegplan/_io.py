@@ -27,7 +27,8 @@ from typing import IO, Any, Callable
 
 from .errors import InputFileError, OutputFileError, VegplanError
 
-__all__ = ["atomic_write", "read_input", "read_json_input", "short_error", "check_output_path", "MAX_INPUT_BYTES"]
+__all__ = ["atomic_write", "read_input", "read_json_input", "short_error", "short_repr", "check_output_path",
+           "MAX_INPUT_BYTES"]
 
 MAX_INPUT_BYTES = 256 * 2**20
 """Largest input file read (scenario TOML, GeoJSON, belief JSON, map image): 256 MiB."""
@@ -177,6 +178,18 @@ def short_error(e: BaseException | str, limit: int = 120) -> str:
     text = " ".join(str(e).split())
     if "integer string conversion" in text:
         return "an integer with more digits than Python converts"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def short_repr(v: Any, limit: int = 80) -> str:
+    """A value's repr on one line of at most ``limit`` characters, for an error message (a huge
+    integer by its number of digits, a value whose repr fails by its type)."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**30:
+        return f"<an integer of about {int(v.bit_length() * 0.30103) + 1} digits>"
+    try:
+        text = " ".join(repr(v).split())
+    except Exception:  # noqa: BLE001 - a value whose repr fails cannot be named in full
+        return f"<{type(v).__name__}>"
     return text if len(text) <= limit else text[:limit - 3] + "..."
 
 

@@ -46,6 +46,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from .._io import short_repr as _short
 from ..errors import BridgeError
 from .static import MAX_COORDINATE_M
 
@@ -174,17 +175,6 @@ MAX_DEGREES_FROM_MERIDIAN = 6.0
 frame's origin longitude), in degrees of longitude: a UTM zone is 6 degrees wide (its scale error
 reaches 0.1 % about 2.5 degrees out, 1 % about 8 degrees out), and far beyond it the transverse
 Mercator folds (171 degrees away a polygon comes out mirrored)."""
-
-
-def _short(v: Any, limit: int = 80) -> str:
-    """A bounded, one-line repr of a value for an error message."""
-    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**30:
-        return f"<an integer of about {int(v.bit_length() * 0.30103) + 1} digits>"
-    try:
-        text = " ".join(repr(v).split())
-    except Exception:  # noqa: BLE001 - a value whose repr fails cannot be named in full
-        return f"<{type(v).__name__}>"
-    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def crs_member_name(data: Mapping[str, Any], where: str) -> str | None:

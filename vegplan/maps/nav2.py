@@ -30,6 +30,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .._io import short_repr as _short
 from ..costs import LETHAL
 from ..errors import BridgeError, ScenarioError
 from .static import MAX_COORDINATE_M, StaticLayer
@@ -90,17 +91,6 @@ def cost_from_occupancy(occupancy: np.ndarray, unknown_cost: float = 0.0) -> np.
 
 def _fail(where: str, field: str, msg: str) -> BridgeError:
     return BridgeError(f"{where}: {field}: {msg}" if field else f"{where}: {msg}")
-
-
-def _short(v: Any) -> str:
-    """A bounded, one-line repr of a value for an error message."""
-    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**30:
-        return f"<an integer of about {int(v.bit_length() * 0.30103) + 1} digits>"
-    try:
-        text = " ".join(repr(v).split())
-    except Exception:  # noqa: BLE001 - a value whose repr fails cannot be named in full
-        return f"<{type(v).__name__}>"
-    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _finite(v: Any) -> bool:
