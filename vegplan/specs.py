@@ -8,7 +8,7 @@ import math
 import numbers
 import re
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, ClassVar
 
 __all__ = ["PlannerSpec", "SimulatorSpec", "LearnerSpec", "load_factory", "CAPABILITIES", "parse_bool", "check_seed",
            "check_time_limit", "check_heuristic_weight", "MAX_SEED", "MAX_TIME_LIMIT_S", "MAX_HEURISTIC_WEIGHT"]
@@ -122,7 +122,22 @@ def _validate(kind: str, name: Any, factory: Any, summary: Any, capabilities: An
 
 
 @dataclass(frozen=True)
-class PlannerSpec:
+class _PluginSpec:
+    """The fields every plugin specification has, checked once for all kinds (:attr:`kind`)."""
+
+    kind: ClassVar[str] = "plugin"
+
+    name: str
+    factory: str | Callable[..., Any]
+    summary: str = ""
+    capabilities: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "capabilities",
+                           _validate(self.kind, self.name, self.factory, self.summary, self.capabilities))
+
+
+class PlannerSpec(_PluginSpec):
     """A planner offered by a plugin.
 
     Attributes
@@ -138,43 +153,20 @@ class PlannerSpec:
         Tags from :data:`CAPABILITIES` (others are allowed, for plugins' own use).
     """
 
-    name: str
-    factory: str | Callable[..., Any]
-    summary: str = ""
-    capabilities: tuple[str, ...] = field(default=())
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "capabilities",
-                           _validate("planner", self.name, self.factory, self.summary, self.capabilities))
+    kind: ClassVar[str] = "planner"
 
 
-@dataclass(frozen=True)
-class SimulatorSpec:
+class SimulatorSpec(_PluginSpec):
     """A simulator offered by a plugin (same fields as :class:`PlannerSpec`)."""
 
-    name: str
-    factory: str | Callable[..., Any]
-    summary: str = ""
-    capabilities: tuple[str, ...] = field(default=())
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "capabilities",
-                           _validate("simulator", self.name, self.factory, self.summary, self.capabilities))
+    kind: ClassVar[str] = "simulator"
 
 
-@dataclass(frozen=True)
-class LearnerSpec:
+class LearnerSpec(_PluginSpec):
     """A learner offered by a plugin (same fields as :class:`PlannerSpec`): what a mission
     believes, plans on and how it fuses a measurement (:mod:`vegplan.mission.learners`)."""
 
-    name: str
-    factory: str | Callable[..., Any]
-    summary: str = ""
-    capabilities: tuple[str, ...] = field(default=())
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "capabilities",
-                           _validate("learner", self.name, self.factory, self.summary, self.capabilities))
+    kind: ClassVar[str] = "learner"
 
 
 def load_factory(factory: str | Callable[..., Any]) -> Callable[..., Any]:
