@@ -344,9 +344,8 @@ class SlowdownMeter:
         else:
             self._track.clear()
         # a settled, steady sample?
-        if (obs.t_s - self._t_start >= self.settle_s - 1e-9 and obs.t_s - self._steady_since >= self.steady_s - 1e-9
-                and obs.commanded_mps >= self.min_command_mps):
-            sample = min(max(1.0 - obs.achieved_mps / obs.commanded_mps, 0.0), 1.0)
+        if obs.t_s - self._t_start >= self.settle_s - 1e-9 and self._steady(obs):
+            sample = _slowdown(obs)
             self._lone_seen = self._lone_seen or len(cur) == 1
             owner = self._owner(touched, cur, sample)
             if owner is not None:  # a sample another obstacle may explain is dropped
@@ -370,9 +369,7 @@ class SlowdownMeter:
         if self._bound_s[key] < self.window_s - 1e-9 or len(own) < self.min_samples:
             return None
         self._bound_done.add(key)
-        s = np.asarray([v for v, _ in own])
-        std = float(s.std(ddof=1)) if len(s) > 1 else 0.0
-        return Bound(tuple(sorted(key)), float(s.mean()), max(std, self.min_std), len(s), own[0][1], own[-1][1])
+        return Bound(tuple(sorted(key)), *self._summary(own))
 
     def _owner(self, touched: list[int], cur: dict[int, float], sample: float) -> int | None:
         """The obstacle this sample measures, or None when another may have set the speed."""
@@ -404,15 +401,13 @@ class SlowdownMeter:
         own = self._owned.get(k, [])
         if len(own) < self.min_samples:
             return None  # too little attributable: it stays unmeasured, a later contact may measure it
-        s = np.asarray([v for v, _ in own])
-        t = [t for _, t in own]
-        std = float(s.std(ddof=1)) if len(s) > 1 else 0.0
+        summary = self._summary(own)
         self._measured.add(k)
-        self._known[k] = float(s.mean())
+        self._known[k] = summary[0]
         if self.refine_s > 0:
             self._refining[k] = list(own)
             self._refine_due[k] = self.refine_s
-        return Measurement(k, float(s.mean()), max(std, self.min_std), len(s), t[0], t[-1], blocked=False)
+        return Measurement(k, *summary, blocked=False)
 
     def _refine(self, obs: Proprioception, touched: list[int], cur: dict[int, float], dt: float
                 ) -> Measurement | None:
@@ -422,20 +417,32 @@ class SlowdownMeter:
         if len(touched) != 1 or cur or touched[0] not in self._refining:
             return None
         k = touched[0]
-        if not (obs.t_s - self._steady_since >= self.steady_s - 1e-9 and obs.commanded_mps >= self.min_command_mps):
+        if not self._steady(obs):
             return None
-        sample = min(max(1.0 - obs.achieved_mps / obs.commanded_mps, 0.0), 1.0)
         own = self._refining[k]
-        own.append((sample, obs.t_s))
+        own.append((_slowdown(obs), obs.t_s))
         self._refine_due[k] -= dt
         if self._refine_due[k] > 1e-9:
             return None
         self._refine_due[k] = self.refine_s
+        summary = self._summary(own)
+        self._known[k] = summary[0]
+        return Measurement(k, *summary, blocked=False, refined=True)
+
+    def _steady(self, obs: Proprioception) -> bool:
+        """The command has been steady for ``steady_s`` and is a command to move."""
+        return obs.t_s - self._steady_since >= self.steady_s - 1e-9 and obs.commanded_mps >= self.min_command_mps
+
+    def _summary(self, own: list[tuple[float, float]]) -> tuple[float, float, int, float, float]:
+        """Mean, std (at least ``min_std``), count, first and last time of ``(sample, t_s)`` pairs."""
         s = np.asarray([v for v, _ in own])
         std = float(s.std(ddof=1)) if len(s) > 1 else 0.0
-        self._known[k] = float(s.mean())
-        return Measurement(k, float(s.mean()), max(std, self.min_std), len(s), own[0][1], own[-1][1],
-                           blocked=False, refined=True)
+        return float(s.mean()), max(std, self.min_std), len(s), own[0][1], own[-1][1]
+
+
+def _slowdown(obs: Proprioception) -> float:
+    """A sample: ``clamp(1 - achieved / commanded, 0, 1)`` (commanded speed > 0)."""
+    return min(max(1.0 - obs.achieved_mps / obs.commanded_mps, 0.0), 1.0)
 
 
 class PerfectMeter:
