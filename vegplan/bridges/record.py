@@ -316,14 +316,20 @@ def _transform(t_s: float, parent: str, child: str, xyz: Iterable[float], q: dic
             "transform": {"translation": {"x": x, "y": y, "z": z}, "rotation": q}}
 
 
+def _path_poses(path: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """A path's points ``(N, 2)`` (m) and the heading of each (rad): towards the next point, the
+    last one keeping the one before."""
+    if path is None or not len(path):
+        return np.zeros((0, 2)), np.zeros(0)
+    p = np.asarray(path, dtype=float)
+    d = np.diff(p, axis=0)
+    yaws = np.arctan2(d[:, 1], d[:, 0]) if len(d) else np.zeros(0)
+    return p, np.append(yaws, yaws[-1] if len(yaws) else 0.0)
+
+
 def _path(path: np.ndarray | None, t_s: float) -> dict[str, Any]:
-    poses = []
-    if path is not None and len(path):
-        p = np.asarray(path, dtype=float)
-        d = np.diff(p, axis=0)
-        yaws = np.arctan2(d[:, 1], d[:, 0]) if len(d) else np.zeros(0)
-        yaws = np.append(yaws, yaws[-1] if len(yaws) else 0.0)
-        poses = [{"header": _header(t_s), "pose": _pose(x, y, a)} for (x, y), a in zip(p, yaws)]
+    p, yaws = _path_poses(path)
+    poses = [{"header": _header(t_s), "pose": _pose(x, y, a)} for (x, y), a in zip(p, yaws)]
     return {"header": _header(t_s), "poses": poses}
 
 
@@ -331,12 +337,7 @@ def _path_bytes(path: np.ndarray | None, t_s: float) -> bytes:
     """:func:`_path` encoded at once (``_cdr.pack_path``: the same bytes, tested)."""
     from ._cdr import pack_path
 
-    if path is None or not len(path):
-        return pack_path(t_s, (), (), ())
-    p = np.asarray(path, dtype=float)
-    d = np.diff(p, axis=0)
-    yaws = np.arctan2(d[:, 1], d[:, 0]) if len(d) else np.zeros(0)
-    yaws = np.append(yaws, yaws[-1] if len(yaws) else 0.0)
+    p, yaws = _path_poses(path)
     return pack_path(t_s, p[:, 0], p[:, 1], yaws)
 
 
