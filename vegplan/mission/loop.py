@@ -427,7 +427,7 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
     meter_opts = {**(dict(learner.meter_options) if learner is not None else {}), **dict(config.meter_options)}
     meter: SlowdownMeter | PerfectMeter
     if config.meter == "perfect":
-        meter = PerfectMeter(world.true_slowdowns, **meter_opts)
+        meter = PerfectMeter(world.true_slowdowns, min_std=meter_opts.get("min_std", 0.02))  # knows, needs no rules
     else:
         meter = SlowdownMeter(**{"blame": cm.obstacle_cost, "kind": types.__getitem__, **meter_opts})
     follower = PurePursuit(speed_mps=config.speed_mps)

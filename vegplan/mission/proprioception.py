@@ -458,7 +458,7 @@ class PerfectMeter:
         The std it reports (slowdown units).
     """
 
-    def __init__(self, true_slowdowns: "np.ndarray | list[float]", min_std: float = 0.02, **_: object) -> None:
+    def __init__(self, true_slowdowns: "np.ndarray | list[float]", min_std: float = 0.02) -> None:
         self._truth = np.asarray(true_slowdowns, dtype=float)
         self.min_std = float(min_std)
         self._measured: set[int] = set()
