@@ -493,10 +493,12 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
             stall.append((obs.t_s, obs.pose.x, obs.pose.y, cmd.v_mps))
             while stall and stall[0][0] < obs.t_s - _STALL_S - 1e-6:
                 stall.popleft()
-            if backing <= 0.0 and backed < _MAX_BACK_OFFS and m is None and obs.t_s - stall[0][0] >= _STALL_S - 1e-9 \
-                    and all(c >= 0.1 for *_, c in stall) \
+            # (the cheap and rarely true tests first: this runs at every control step)
+            if backing <= 0.0 and backed < _MAX_BACK_OFFS and m is None \
+                    and any(cm.obstacle_cost(j) >= LETHAL for j, a in overlaps.items() if a > 0.0) \
+                    and obs.t_s - stall[0][0] >= _STALL_S - 1e-9 \
                     and math.hypot(obs.pose.x - stall[0][1], obs.pose.y - stall[0][2]) < 0.2 * _STALL_S * stall[0][3] \
-                    and any(cm.obstacle_cost(j) >= LETHAL for j, a in overlaps.items() if a > 0.0):
+                    and all(c >= 0.1 for *_, c in stall):
                 backing, backed = _BACK_OFF_S, backed + 1
                 stall.clear()
             elif backing <= 0.0 < backed and prev_backing > 0.0:
