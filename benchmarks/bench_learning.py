@@ -26,6 +26,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 from vegplan.generate import PRIORS as ALL_PRIORS
+from vegplan.bench.campaign import run_campaign
 from vegplan.generate import generate_scenario, generate_site
 from vegplan.mission import MissionConfig, run_mission
 
@@ -93,37 +94,18 @@ def campaigns(a, methods, opts) -> list[dict]:
     sites = [(p, s) for p in a.kinds for s in range(a.sites)]
     per_site = {(p, s): generate_site(100 * ALL_PRIORS.index(p) + s, a.missions, size_m=(40.0, 30.0), density=9.0,
                                       priors=p, belts=3 if s % 2 else 0) for p, s in sites}
-    # the oracle of every mission, in parallel; each learner's campaign is a chain (beliefs carried)
-    oracle_jobs = [(sc, "oracle", a.sim, opts, None) for site in sites for sc in per_site[site]]
-    with ProcessPoolExecutor(a.jobs) as ex:
-        oracle = list(ex.map(one, oracle_jobs, chunksize=2))
-        chains = list(ex.map(_chain, [(per_site[site], m, a.sim, opts) for site in sites for m in methods]))
+    with ProcessPoolExecutor(a.jobs) as ex:  # the oracle of every mission, and each learner's chain, in parallel
+        runs = {site: run_campaign(per_site[site], methods, simulator=a.sim, time_limit_s=400.0, executor=ex,
+                                   learner_options={"explore": opts}) for site in sites}
     rows = []
-    for m_i, m in enumerate(methods):
-        for k in range(a.missions):
+    for m in methods:
+        for k in range(1, a.missions + 1):
             for group in ("all",) + a.kinds:
-                reg = []
-                for s_i, site in enumerate(sites):
-                    if group not in ("all", site[0]):
-                        continue
-                    o = oracle[s_i * a.missions + k]
-                    r = chains[s_i * len(methods) + m_i][k]
-                    if o["reached"]:
-                        reg.append(r["time"] / o["time"] if r["reached"] else math.inf)
-                rows.append({"method": m, "mission": k + 1, "priors": group, "median": statistics.median(reg),
+                reg = [r["regret"] for site in sites if group in ("all", site[0]) for r in runs[site]
+                       if r["learner"] == m and r["mission"] == k and not math.isnan(r["regret"])]
+                rows.append({"method": m, "mission": k, "priors": group, "median": statistics.median(reg),
                              "worst": max(reg), "sites": len(reg)})
     return rows
-
-
-def _chain(args):
-    scenarios, method, sim, opts = args
-    beliefs = None
-    out = []
-    for sc in scenarios:
-        r = one((sc, method, sim, opts, beliefs))
-        beliefs = r.pop("beliefs")
-        out.append(r)
-    return out
 
 
 def main() -> None:

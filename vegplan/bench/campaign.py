@@ -35,20 +35,20 @@ CAMPAIGN_COLUMNS = ("learner", "planner", "seed", "mission", "scenario", "reache
 def _mission(args: tuple[Any, ...]) -> dict[str, Any]:
     from ..mission import MissionConfig, run_mission
 
-    scenario, planner, options, sim, baseline, learner, seed, beliefs, limit = args
+    scenario, planner, options, sim, baseline, learner, learner_options, seed, beliefs, limit = args
     r = run_mission(MissionConfig(scenario, planner=planner, planner_options=options, simulator=sim,
-                                  baseline=baseline, learner=learner, seed=seed, beliefs=beliefs,
-                                  time_limit_s=limit))
+                                  baseline=baseline, learner=learner, learner_options=learner_options, seed=seed,
+                                  beliefs=beliefs, time_limit_s=limit))
     return {"reached": r.reached, "time_driven_s": r.time_driven_s, "measurements": len(r.measurements),
             "bounds": len(r.bounds), "beliefs": r.beliefs}
 
 
 def _chain(args: tuple[Any, ...]) -> list[dict[str, Any]]:
-    scenarios, planner, options, sim, learner, seed, limit = args
+    scenarios, planner, options, sim, learner, learner_options, seed, limit = args
     beliefs = None
     out = []
     for sc in scenarios:
-        r = _mission((sc, planner, options, sim, "learning", learner, seed, beliefs, limit))
+        r = _mission((sc, planner, options, sim, "learning", learner, learner_options, seed, beliefs, limit))
         beliefs = r.pop("beliefs")
         out.append(r)
     return out
@@ -56,7 +56,8 @@ def _chain(args: tuple[Any, ...]) -> list[dict[str, Any]]:
 
 def run_campaign(scenarios: Sequence[Any], learners: Sequence[str], *, seeds: int = 1,
                  planner: PlannerEntry | None = None, simulator: str = "kinematic", time_limit_s: float = 600.0,
-                 executor: cf.Executor | None = None) -> list[dict[str, Any]]:
+                 executor: cf.Executor | None = None,
+                 learner_options: Mapping[str, Mapping[str, Any]] | None = None) -> list[dict[str, Any]]:
     """Run every learner's campaign over ``scenarios`` (in order) for seeds ``0 .. seeds - 1``.
 
     Parameters
@@ -74,6 +75,8 @@ def run_campaign(scenarios: Sequence[Any], learners: Sequence[str], *, seeds: in
         Simulated seconds per mission.
     executor : concurrent.futures.Executor, optional
         Runs the chains and the oracle missions in parallel (default: in this process).
+    learner_options : mapping of str to mapping, optional
+        Options of each learner, by name.
 
     Returns
     -------
@@ -83,15 +86,17 @@ def run_campaign(scenarios: Sequence[Any], learners: Sequence[str], *, seeds: in
     entry = planner or PlannerEntry("dstar_lite", "dstar_lite")
     opts = entry.option_dict
     scs = list(scenarios)
-    oracle_jobs = [(sc, entry.planner, opts, simulator, "oracle", "paper", seed, None, time_limit_s)
+    lopts = dict(learner_options or {})
+    no_options: dict[str, Any] = {}
+    oracle_jobs = [(sc, entry.planner, opts, simulator, "oracle", "paper", no_options, seed, None, time_limit_s)
                    for seed in range(seeds) for sc in scs]
-    chain_jobs = [(scs, entry.planner, opts, simulator, learner, seed, time_limit_s)
+    chain_jobs = [(scs, entry.planner, opts, simulator, learner, dict(lopts.get(learner, {})), seed, time_limit_s)
                   for learner in learners for seed in range(seeds)]
     run = executor.map if executor is not None else map
     oracle = list(run(_mission, oracle_jobs))
     chains = list(run(_chain, chain_jobs))
     rows = []
-    for c, (_, _, _, _, learner, seed, _) in enumerate(chain_jobs):
+    for c, (_, _, _, _, learner, _, seed, _) in enumerate(chain_jobs):
         for k, r in enumerate(chains[c]):
             o = oracle[seed * len(scs) + k]
             regret = (r["time_driven_s"] / o["time_driven_s"] if r["reached"] else math.inf) if o["reached"] \
