@@ -13,6 +13,7 @@ true costs and priors, new layouts), four missions each with the learner's belie
 mission to mission, and reports regret by mission index.
 
     python benchmarks/bench_learning.py [--fields 6] [--learners explore,paper] [--sim kinematic]
+                                        [--first K]
                                         [--campaign] [--sites 4] [--missions 4] [-o k=v ...] [--json FILE]
 """
 
@@ -60,7 +61,7 @@ def _q(v: list[float], q: float) -> float:
 
 
 def first_missions(a, methods, opts) -> list[dict]:
-    worlds = [(p, b, k) for p in a.kinds for b in BELTS for k in range(a.fields)]
+    worlds = [(p, b, k) for p in a.kinds for b in BELTS for k in range(a.first, a.first + a.fields)]
     jobs = [(field(p, b, k), m, a.sim, opts, None, a.planner) for (p, b, k) in worlds for m in methods + ["oracle"]]
     with ProcessPoolExecutor(a.jobs) as ex:
         out = list(ex.map(one, jobs, chunksize=2))
@@ -91,7 +92,7 @@ def first_missions(a, methods, opts) -> list[dict]:
 
 
 def campaigns(a, methods, opts) -> list[dict]:
-    sites = [(p, s) for p in a.kinds for s in range(a.sites)]
+    sites = [(p, s) for p in a.kinds for s in range(a.first, a.first + a.sites)]
     per_site = {(p, s): generate_site(100 * ALL_PRIORS.index(p) + s, a.missions, size_m=(40.0, 30.0), density=9.0,
                                       priors=p, belts=3 if s % 2 else 0) for p, s in sites}
     with ProcessPoolExecutor(a.jobs) as ex:  # the oracle of every mission, and each learner's chain, in parallel
@@ -115,6 +116,9 @@ def main() -> None:
     ap.add_argument("--no-perfect", action="store_true", help="leave out the perfect-meter upper bound")
     ap.add_argument("--sim", default="kinematic")
     ap.add_argument("--planner", default="dstar_lite", help="first missions: the planner (default dstar_lite)")
+    ap.add_argument("--first", type=int, default=0, help="index of the first field (or site) of each kind: "
+                    "fields 0-5 and sites 0-3 were the ones the learner's options were chosen on, so a held-out "
+                    "measurement starts beyond them (for example --first 50; sites must stay below 100)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--campaign", action="store_true")
     ap.add_argument("--sites", type=int, default=4, help="campaign: sites per kind of prior")

@@ -40,10 +40,11 @@ __all__ = [
 ]
 
 BELIEF_FILE_FORMAT = "vegplan-beliefs"
-_FILE_VERSION = 2
+_FILE_VERSION = 3
 """Version written. 1: each type's ``mean``, ``std``, ``observations``; 2 adds, for beliefs kept
-as a Normal-Inverse-Gamma (:mod:`vegplan.conjugate`), ``kappa``, ``alpha`` and ``beta``. Both load."""
-_READ_VERSIONS = (1, 2)
+as a Normal-Inverse-Gamma (:mod:`vegplan.conjugate`), ``kappa``, ``alpha`` and ``beta``; 3 adds
+``missions`` (how many missions planned on the belief; written when not 0). All three load."""
+_READ_VERSIONS = (1, 2, 3)
 
 
 def bayes_update(mean: float, std: float, obs: float, obs_std: float | None = None) -> tuple[float, float]:
@@ -128,18 +129,24 @@ class Belief:
         mean and the spread between its instances kept apart), when the belief is one; ``mean``
         is then its ``mu`` and ``std`` an unmeasured instance's predictive std. None for the
         seed paper's Gaussian belief.
+    missions : int
+        How many missions have planned on it (a learner counts them, to tell a type it has
+        never tried in earlier missions from one it meets for the first time).
     """
 
     mean: float
     std: float
     observations: int = 0
     nig: NIG | None = None
+    missions: int = 0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.mean) and math.isfinite(self.std)) or self.std < 0:
             raise ValueError(f"a belief needs a finite mean and a finite std >= 0, got N({self.mean}, {self.std})")
         if self.nig is not None and not isinstance(self.nig, NIG):
             raise TypeError(f"a belief's nig must be a NIG or None, got {type(self.nig).__name__}")
+        if isinstance(self.missions, bool) or not isinstance(self.missions, int) or self.missions < 0:
+            raise ValueError(f"a belief's missions must be a non-negative integer, got {self.missions!r}")
 
     @classmethod
     def of_nig(cls, nig: NIG, observations: int = 0) -> "Belief":
@@ -227,6 +234,8 @@ class BeliefDB(Mapping[str, Belief]):
             e: dict[str, Any] = {"mean": b.mean, "std": b.std, "observations": b.observations}
             if b.nig is not None:
                 e.update(kappa=b.nig.kappa, alpha=b.nig.alpha, beta=b.nig.beta)
+            if b.missions:
+                e["missions"] = b.missions
             return e
 
         return {"format": BELIEF_FILE_FORMAT, "version": _FILE_VERSION,
@@ -248,7 +257,7 @@ class BeliefDB(Mapping[str, Belief]):
         version = data.get("version")
         if isinstance(version, bool) or version not in _READ_VERSIONS:
             raise BeliefFileError(f"{source}: field 'version' must be one of {list(_READ_VERSIONS)} (this vegplan "
-                                  f"reads belief files of versions 1 and 2), got {_short(version)}")
+                                  f"reads belief files of versions 1 to 3), got {_short(version)}")
         nig_keys = ("kappa", "alpha", "beta") if version >= 2 else ()
         types = data.get("types")
         if not isinstance(types, dict):
@@ -278,7 +287,10 @@ class BeliefDB(Mapping[str, Belief]):
             n = entry.get("observations", 0)
             if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n < 2**63:
                 raise BeliefFileError(f"{where}.observations must be a non-negative integer, got {_short(n)}")
-            unknown = set(entry) - {"mean", "std", "observations", *nig_keys}
+            m = entry.get("missions", 0) if version >= 3 else 0
+            if isinstance(m, bool) or not isinstance(m, int) or not 0 <= m < 2**63:
+                raise BeliefFileError(f"{where}.missions must be a non-negative integer, got {_short(m)}")
+            unknown = set(entry) - {"mean", "std", "observations", *nig_keys, *(("missions",) if version >= 3 else ())}
             if unknown:
                 raise BeliefFileError(f"{where}: unknown keys {_short(sorted(unknown))}")
             nig = None
@@ -299,7 +311,7 @@ class BeliefDB(Mapping[str, Belief]):
                 except ValueError:
                     raise BeliefFileError(f"{where}: kappa must be > 0, alpha > 1 and beta > 0, got "
                                           f"{p['kappa']!r}, {p['alpha']!r}, {p['beta']!r}") from None
-            out[name] = Belief(vals["mean"], vals["std"], n, nig)
+            out[name] = Belief(vals["mean"], vals["std"], n, nig, m)
         return cls(out)
 
     @classmethod

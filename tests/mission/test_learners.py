@@ -154,19 +154,97 @@ def test_a_solid_stays_lethal_and_a_bound_caps_the_overlapped():
     assert info["bounded_types"] == ["grass"] and s.nig["grass"].mu < 230.0 and 0 in changed
 
 
-def test_explore_beliefs_round_trip_through_a_version_2_file(tmp_path):
+def test_explore_beliefs_round_trip_through_a_version_3_file(tmp_path):
     lrn = ExploreLearner(prior_weight=1.0)
     s = lrn.start(PRIORS, TYPES, np.random.default_rng(0))
     s, _, _ = lrn.observe(s, PointEvidence(3, 80.0, 5.0), np.random.default_rng(0))
     db = lrn.beliefs(s)
     db.save(tmp_path / "b.json")
     data = json.loads((tmp_path / "b.json").read_text())
-    assert data["version"] == 2 and set(data["types"]["bush"]) == {"mean", "std", "observations", "kappa", "alpha",
-                                                                    "beta"}
+    assert data["version"] == 3 and set(data["types"]["bush"]) == {"mean", "std", "observations", "kappa", "alpha",
+                                                                    "beta", "missions"}
+    assert data["types"]["bush"]["missions"] == 1  # this mission planned on it
     back = BeliefDB.load(tmp_path / "b.json")
     assert back == db and back["bush"].nig == s.nig["bush"]
     s2 = lrn.start(back, TYPES, np.random.default_rng(0))  # a later mission starts from the NIG itself
-    assert s2.nig["bush"] == s.nig["bush"]
+    assert s2.nig["bush"] == s.nig["bush"] and s2.missions["bush"] == 1
+    assert lrn.beliefs(s2)["bush"].missions == 2
+
+
+def test_a_version_2_file_loads_without_missions_and_bad_missions_are_refused(tmp_path):
+    from vegplan.errors import BeliefFileError
+
+    p = tmp_path / "v2.json"
+    p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 2,
+                             "types": {"grass": {"mean": 20.0, "std": 15.0, "observations": 1, "kappa": 1.0,
+                                                 "alpha": 2.0, "beta": 100.0}}}))
+    assert BeliefDB.load(p)["grass"].missions == 0
+    p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 2,
+                             "types": {"grass": {"mean": 20.0, "std": 15.0, "missions": 2}}}))
+    with pytest.raises(BeliefFileError, match=r"types.grass: unknown keys \['missions'\]"):
+        BeliefDB.load(p)  # missions are version 3's
+    for bad in (-1, 1.5, True, "2"):
+        p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 3,
+                                 "types": {"grass": {"mean": 20.0, "std": 15.0, "missions": bad}}}))
+        with pytest.raises(BeliefFileError, match=r"v2.json: types.grass.missions must be a non-negative integer"):
+            BeliefDB.load(p)
+
+
+T2 = ("grass", "grass", "bush", "rock")
+
+
+def test_a_cheap_believed_type_never_measured_in_earlier_missions_is_tried():
+    # grass believed 140 +- 40, below explore_above: planned at its mean in a first mission; once an
+    # earlier mission planned on it without measuring it, at mu - campaign_optimism * mean_std
+    lrn = ExploreLearner(prior_weight=1.0, campaign_optimism=1.0)
+    priors = BeliefDB({"grass": Belief(140.0, 40.0), "bush": Belief(60.0, 20.0), "rock": Belief(240.0, 10.0)})
+    s1 = lrn.start(priors, T2, np.random.default_rng(0))
+    assert list(lrn.planned_costs(s1)) == [140.0, 140.0, 60.0, 254.0]
+    carried = lrn.beliefs(s1)
+    assert carried["grass"].missions == 1 and carried["grass"].observations == 0
+    s2 = lrn.start(carried, T2, np.random.default_rng(0))
+    n = s2.nig["grass"]
+    assert lrn.planned_costs(s2)[0] == pytest.approx(140.0 - 1.0 * n.mean_std) == pytest.approx(100.0)
+    assert lrn.planned_costs(s2)[3] == 254.0  # a rock stays lethal
+    s3, _, _ = lrn.observe(s2, PointEvidence(0, 130.0, 5.0), np.random.default_rng(0))
+    assert lrn.planned_costs(s3)[1] == pytest.approx(s3.nig["grass"].mu)  # measured: planned at its mean
+    off = ExploreLearner(prior_weight=1.0, campaign_optimism=0.0)
+    assert off.planned_costs(off.start(carried, T2, np.random.default_rng(0)))[0] == 140.0
+
+
+def test_overlapped_instances_are_planned_at_their_expected_cost_given_the_worst():
+    # two unmeasured types overlapped; the sample is the worse one's cost. Reference: numerical
+    # integration of E[c_j | max(c_1, c_2) = u] over the two predictive Gaussians
+    from math import erf, exp, pi, sqrt
+
+    lrn = ExploreLearner(prior_weight=1.0, explore_above=254.0)
+    priors = BeliefDB({"grass": Belief(40.0, 10.0), "bush": Belief(70.0, 20.0), "rock": Belief(240.0, 10.0)})
+    s = lrn.start(priors, T2, np.random.default_rng(0))
+    u, noise = 80.0, 0.0
+    s2, changed, _ = lrn.observe(s, BoundEvidence((0, 2), u, noise), np.random.default_rng(0))
+    sd = {t: s.nig[t].predictive_std for t in ("grass", "bush")}
+    mu = {t: s.nig[t].mu for t in ("grass", "bush")}
+
+    def pdf(x, m, q):
+        return exp(-0.5 * ((x - m) / q) ** 2) / (q * sqrt(2 * pi))
+
+    def cdf(x, m, q):
+        return 0.5 * (1 + erf((x - m) / (q * sqrt(2))))
+
+    xs = np.linspace(-200.0, u, 200001)
+    for j, (a, b) in ((0, ("grass", "bush")), (2, ("bush", "grass"))):
+        # density of "max = u": a at u and b below, or b at u and a below
+        p_a = pdf(u, mu[a], sd[a]) * cdf(u, mu[b], sd[b])
+        p_b = pdf(u, mu[b], sd[b]) * cdf(u, mu[a], sd[a])
+        below = np.array([pdf(x, mu[a], sd[a]) for x in xs])
+        e_below = float((xs * below).sum() / below.sum())
+        expected = (p_a * u + p_b * e_below) / (p_a + p_b)
+        assert lrn.planned_costs(s2)[j] == pytest.approx(expected, abs=1e-3)
+    assert 0 in changed and 2 in changed
+    off = ExploreLearner(prior_weight=1.0, explore_above=254.0, instance_bounds=False)
+    s_off = off.start(priors, T2, np.random.default_rng(0))
+    s_off, _, _ = off.observe(s_off, BoundEvidence((0, 2), u, noise), np.random.default_rng(0))
+    assert off.planned_costs(s_off)[0] == 40.0  # at its type's cost (moved by less than repaint_rel)
 
 
 def test_an_old_belief_file_loads_and_an_unknown_version_is_refused(tmp_path):
@@ -177,8 +255,8 @@ def test_an_old_belief_file_loads_and_an_unknown_version_is_refused(tmp_path):
                              "types": {"grass": {"mean": 20.0, "std": 15.0, "observations": 3}}}))
     db = BeliefDB.load(p)
     assert db["grass"] == Belief(20.0, 15.0, 3) and db["grass"].nig is None
-    p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 3, "types": {}}))
-    with pytest.raises(BeliefFileError, match=r"old.json: field 'version' must be one of \[1, 2\].*got 3"):
+    p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 4, "types": {}}))
+    with pytest.raises(BeliefFileError, match=r"old.json: field 'version' must be one of \[1, 2, 3\].*got 4"):
         BeliefDB.load(p)
     p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 1,
                              "types": {"grass": {"mean": 20.0, "std": 15.0, "kappa": 1.0}}}))

@@ -54,7 +54,7 @@ from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 import numpy as np
 
 from ..beliefs import Belief, BeliefDB, InstanceCosts
-from ..conjugate import NIG
+from ..conjugate import NIG, _inverse_mills
 from ..costs import FREE, LETHAL, time_multiplier
 from ..hookspecs import hookimpl
 from ..specs import LearnerSpec
@@ -175,6 +175,11 @@ class ExploreState:
         Each type's measurements fused so far: (cost, weight, instance).
     caps : dict of str to tuple of (float, float)
         Each type's upper bounds fused so far: (bound, its std), costmap units.
+    missions : dict of str to int
+        Missions that planned on each type's belief before this one (from the belief file).
+    guess : numpy.ndarray or None
+        Each unmeasured instance's expected cost given the overlapped samples it was part of
+        (costmap units; NaN: none), which it is planned at instead of its type's cost.
     """
 
     types: tuple[str, ...]
@@ -190,6 +195,8 @@ class ExploreState:
     prior: dict[str, NIG] = field(default_factory=dict)
     points: dict[str, tuple[tuple[float, float, int], ...]] = field(default_factory=dict)
     caps: dict[str, tuple[tuple[float, float], ...]] = field(default_factory=dict)
+    missions: dict[str, int] = field(default_factory=dict)
+    guess: np.ndarray | None = None
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -242,6 +249,17 @@ class ExploreLearner:
     optimism_decay : float
         ``optimism`` is multiplied by ``(kappa_start / kappa) ** optimism_decay``: 0 keeps it (the
         bound shrinks as the mean's std, ``1 / sqrt(kappa)``), 0.5 makes it shrink as ``1 / kappa``.
+    campaign_optimism : float
+        ``k`` for a type believed cheaper than ``explore_above`` that earlier missions (the belief
+        file's ``missions``) planned on and never measured: in a campaign it is worth trying
+        once (default 1, chosen by ``benchmarks/bench_learning.py --campaign`` on held-out
+        sites: worst mission-2 regret 1.168 at 0, 1.080 at 1, 1.080 at 2 with a mission-2
+        median of 1.010; 0: never).
+    instance_bounds : bool
+        Plan an instance that was part of an overlapped sample at its expected cost given the
+        sample (:meth:`_given_max`: the chance it was the worst times the sample, plus its mean
+        below the sample otherwise), instead of its type's cost: a patch of costly bushes that
+        the robot felt together, without a point measurement of any, is avoided next.
     refine_s : float
         While the robot stays in a measured patch, every further ``refine_s`` seconds of samples
         refine its measurement (0: measured once).
@@ -257,11 +275,13 @@ class ExploreLearner:
                  repaint_rel: float = 0.02, solid_cost: float = 240.0, bounds: bool = True,
                  window_s: float = 0.5, conflict: float = 0.0, spread_weight: float = 1.0,
                  same_type: str = "bound", refine_s: float = 1.0, optimism_decay: float = 0.0,
-                 explore_above: float = 150.0) -> None:
+                 explore_above: float = 150.0, campaign_optimism: float = 1.0,
+                 instance_bounds: bool = True) -> None:
         for n, v, lo in (("optimism", optimism, 0.0), ("prior_weight", prior_weight, 1e-6), ("gate_z", gate_z, 1e-6),
                          ("repaint_rel", repaint_rel, 0.0), ("window_s", window_s, 1e-6), ("conflict", conflict, 0.0),
                          ("spread_weight", spread_weight, 1e-6),
-                         ("optimism_decay", optimism_decay, 0.0), ("explore_above", explore_above, 0.0)):
+                         ("optimism_decay", optimism_decay, 0.0), ("explore_above", explore_above, 0.0),
+                         ("campaign_optimism", campaign_optimism, 0.0)):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < lo:
                 raise ValueError(f"explore learner option {n} must be a finite number >= {lo:g}, got {v!r}")
         if isinstance(solid_cost, bool) or not isinstance(solid_cost, (int, float)) or not FREE <= solid_cost <= LETHAL:
@@ -276,6 +296,8 @@ class ExploreLearner:
         self.spread_weight = float(spread_weight)
         self.optimism_decay = float(optimism_decay)
         self.explore_above = float(explore_above)
+        self.campaign_optimism = float(campaign_optimism)
+        self.instance_bounds = bool(instance_bounds)
         self.meter_options: Mapping[str, Any] = {"bounds": self.use_bounds, "window_s": float(window_s),
                                                  "same_type": same_type, "refine_s": float(refine_s),
                                                  "min_samples": 6}  # a grazed patch: 0.3 s at least
@@ -288,13 +310,20 @@ class ExploreLearner:
             # measured solid, or believed near-lethal (a trunk, a rock, or a type a blocked robot
             # taught a mean of 254 in an earlier mission): optimism does not try every one
             return LETHAL
-        k = self.optimism if n.mu >= self.explore_above else 0.0  # cheap types: trying them gains little
+        k = self.optimism
+        if n.mu < self.explore_above:
+            # a type believed cheap: trying it gains little in one mission, but a type that earlier
+            # missions planned on and never measured may be much cheaper still, and every later
+            # mission gains if it is (a campaign's value of information)
+            k = self.campaign_optimism if state.counts.get(t, 0) == 0 and state.missions.get(t, 0) >= 1 else 0.0
         if self.optimism_decay > 0:  # optimism spent faster than the mean's std shrinks
             k *= (state.prior[t].kappa / n.kappa) ** self.optimism_decay if t in state.prior else 1.0
         return float(min(max(n.lower_bound(k), FREE), LETHAL - 1.0))
 
     def _costs(self, state: ExploreState) -> np.ndarray:
         painted = np.array([state.painted[t] for t in state.types], dtype=float)
+        if state.guess is not None:
+            painted = np.where(np.isnan(state.guess), painted, state.guess)
         planned = np.minimum(painted, state.cap)
         return np.where(np.isnan(state.measured), planned, state.measured)
 
@@ -312,7 +341,8 @@ class ExploreLearner:
         state = ExploreState(types, nig, counts, _readonly(np.full(n, np.nan)), _readonly(np.full(n, np.inf)),
                              frozenset(), frozenset(), {}, _readonly(np.zeros(n)),
                              {t: b for t, b in beliefs.items() if t not in used}, dict(nig),
-                             {t: () for t in nig}, {t: () for t in nig})
+                             {t: () for t in nig}, {t: () for t in nig},
+                             {t: beliefs[t].missions for t in nig})
         painted = {t: self.type_cost(state, t) for t in nig}
         state = replace(state, painted=painted)
         return replace(state, costs=_readonly(self._costs(state)))
@@ -328,6 +358,7 @@ class ExploreLearner:
         counts = dict(state.counts)
         measured = state.measured.copy()
         cap = state.cap.copy()
+        guess = None if state.guess is None else state.guess.copy()
         solid, passable = set(state.solid), set(state.passable)
         info: dict[str, Any] = {}
         touched: set[str] = set()
@@ -360,6 +391,8 @@ class ExploreLearner:
             info_max: dict[str, Any] = {}
             open_ = [int(j) for j in evidence.obstacles if np.isnan(measured[int(j)])
                      and self.type_cost(state, state.types[int(j)]) < LETHAL]
+            if self.instance_bounds and len(open_) >= 2:
+                guess = self._given_max(state, open_, u, float(evidence.cost_std), guess)
             kinds = {state.types[j] for j in open_}
             if len(kinds) == 1 and len(open_) >= 2:
                 # instances of one type: the worst of them set the speed, so the sample is the type's
@@ -411,7 +444,8 @@ class ExploreLearner:
         else:
             raise TypeError(f"evidence must be a PointEvidence or a BoundEvidence, got {type(evidence).__name__}")
         new = replace(state, nig=nig, counts=counts, measured=_readonly(measured), cap=_readonly(cap),
-                      solid=frozenset(solid), passable=frozenset(passable), points=points, caps=caps)
+                      solid=frozenset(solid), passable=frozenset(passable), points=points, caps=caps,
+                      guess=None if guess is None else _readonly(guess))
         painted = dict(state.painted)
         for t in touched:
             c = self.type_cost(new, t)
@@ -424,6 +458,34 @@ class ExploreLearner:
         changed = np.flatnonzero(costs != state.costs)
         return replace(new, costs=_readonly(costs)), changed, info
 
+    def _given_max(self, state: ExploreState, open_: list[int], u: float, noise: float,
+                   guess: np.ndarray | None) -> np.ndarray:
+        """Each overlapped instance's expected cost given that the worst of them cost ``u``.
+
+        Instance ``j`` (``N(m_j, s_j^2)``: its earlier guess or its type's mean, the type's
+        predictive std) is the worst with probability ``P_j``, proportional to its density at
+        ``u`` times the others' chance of being below it; otherwise it is below ``u``. So
+        ``E[c_j] = P_j u + (1 - P_j) E[c_j | c_j <= u]`` (a truncated Gaussian's mean).
+        """
+        out = np.full(len(state.types), np.nan) if guess is None else guess
+        ms, ss = [], []
+        for j in open_:
+            n = state.nig[state.types[j]]
+            ms.append(n.mu if np.isnan(out[j]) else float(out[j]))
+            ss.append(math.hypot(n.predictive_std, noise))
+        zs = [(u - m) / s for m, s in zip(ms, ss)]
+        logc = [math.log(max(_phi_cdf(z), 1e-300)) for z in zs]
+        total_c = sum(logc)
+        logp = [-0.5 * z * z - math.log(s) + total_c - lc for z, s, lc in zip(zs, ss, logc)]
+        top = max(logp)
+        w = [math.exp(v - top) for v in logp]
+        norm = sum(w)
+        for j, m, s, z, wj in zip(open_, ms, ss, zs, w):
+            p = wj / norm
+            below = m - s * _inverse_mills(z)
+            out[j] = min(max(p * u + (1.0 - p) * below, FREE), LETHAL - 1.0)
+        return out
+
     def _posterior(self, prior: NIG, points: tuple[tuple[float, float, int], ...],
                    caps: tuple[tuple[float, float], ...]) -> NIG:
         """A type's belief from its starting one, its measurements, then its upper bounds."""
@@ -435,7 +497,8 @@ class ExploreLearner:
     def beliefs(self, state: ExploreState) -> BeliefDB:
         out: dict[str, Belief] = dict(state.others)
         for t, n in state.nig.items():
-            out[t] = Belief.of_nig(n, state.counts.get(t, 0))
+            b = Belief.of_nig(n, state.counts.get(t, 0))
+            out[t] = replace(b, missions=state.missions.get(t, 0) + 1)
         return BeliefDB(out)
 
 
