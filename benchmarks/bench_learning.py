@@ -95,9 +95,15 @@ def campaigns(a, methods, opts) -> list[dict]:
     sites = [(p, s) for p in a.kinds for s in range(a.first, a.first + a.sites)]
     per_site = {(p, s): generate_site(100 * ALL_PRIORS.index(p) + s, a.missions, size_m=(40.0, 30.0), density=9.0,
                                       priors=p, belts=3 if s % 2 else 0) for p, s in sites}
+    plain = [m for m in methods if "+" not in m]
+    perfect = [m.partition("+")[0] for m in methods if m.endswith("+perfect")]
     with ProcessPoolExecutor(a.jobs) as ex:  # the oracle of every mission, and each learner's chain, in parallel
-        runs = {site: run_campaign(per_site[site], methods, simulator=a.sim, time_limit_s=400.0, executor=ex,
+        runs = {site: run_campaign(per_site[site], plain, simulator=a.sim, time_limit_s=400.0, executor=ex,
                                    learner_options={"explore": opts}) for site in sites}
+        for site in sites if perfect else ():  # the perfect instant meter: the upper bound
+            rows = run_campaign(per_site[site], perfect, simulator=a.sim, time_limit_s=400.0, executor=ex,
+                                learner_options={"explore": opts}, meter="perfect")
+            runs[site] += [{**r, "learner": r["learner"] + "+perfect"} for r in rows]
     rows = []
     for m in methods:
         for k in range(1, a.missions + 1):
@@ -132,7 +138,7 @@ def main() -> None:
     learners = [m.strip() for m in a.learners.split(",") if m.strip()]
     t0 = time.perf_counter()
     if a.campaign:
-        rows = campaigns(a, learners, opts)
+        rows = campaigns(a, learners + ([] if a.no_perfect else [f"{m}+perfect" for m in learners]), opts)
         print(f"{a.sim}, campaigns of {a.missions} missions, {a.sites} sites per prior kind, "
               f"{time.perf_counter() - t0:.0f} s, explore options {opts}\n")
         print("| learner | mission | priors | sites | median regret | worst |")

@@ -118,7 +118,7 @@ def test_explore_plans_unmeasured_instances_at_a_lower_bound_and_trees_lethal():
 
 
 def test_a_measurement_far_from_a_pessimistic_belief_is_gated_and_the_type_repainted():
-    lrn = ExploreLearner(prior_weight=1.0)
+    lrn = ExploreLearner(prior_weight=1.0, gate_prior=True)
     s = lrn.start(PRIORS, TYPES, np.random.default_rng(0))
     s2, changed, info = lrn.observe(s, PointEvidence(0, 30.0, 5.0), np.random.default_rng(0))
     z = abs(30.0 - 230.0) / NIG.from_gaussian(230.0, 15.0).predictive_std
@@ -129,6 +129,23 @@ def test_a_measurement_far_from_a_pessimistic_belief_is_gated_and_the_type_repai
     assert list(changed) == [0, 1, 2]  # the measured one and the type's others (its bound moved)
     c = lrn.planned_costs(s2)
     assert c[0] == 30.0 and c[1] == c[2] == pytest.approx(s2.nig["grass"].lower_bound(2.0))
+
+
+def test_by_default_only_a_measured_belief_gates_an_outlier():
+    # a prior alone does not make the first measurement an outlier (that is what a wrong prior looks
+    # like); once measurements back the belief, one far from it is gated
+    lrn = ExploreLearner(prior_weight=1.0)
+    s = lrn.start(PRIORS, TYPES, np.random.default_rng(0))
+    s, _, info = lrn.observe(s, PointEvidence(0, 30.0, 5.0), np.random.default_rng(0))
+    w = 225.0 / (225.0 + 5.0 ** 2)  # full weight, but for the sample's standard error against the spread
+    assert info["gated"] is False and info["z"] > 4.0
+    assert s.nig["grass"].mu == pytest.approx((230.0 + w * 30.0) / (1.0 + w))
+    s, _, info = lrn.observe(s, PointEvidence(1, 32.0, 5.0), np.random.default_rng(0))
+    before = s.nig["grass"]
+    z = abs(250.0 - before.mu) / before.predictive_std
+    s, _, info = lrn.observe(s, PointEvidence(2, 250.0, 5.0), np.random.default_rng(0))
+    assert z > 4.0 and info == {"z": pytest.approx(z), "gated": True}
+    assert s.nig["grass"].mu < 0.5 * (before.mu + 250.0)  # fused with a reduced weight
 
 
 def test_a_small_move_repaints_only_the_measured_instance():

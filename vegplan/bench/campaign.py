@@ -35,20 +35,20 @@ CAMPAIGN_COLUMNS = ("learner", "planner", "seed", "mission", "scenario", "reache
 def _mission(args: tuple[Any, ...]) -> dict[str, Any]:
     from ..mission import MissionConfig, run_mission
 
-    scenario, planner, options, sim, baseline, learner, learner_options, seed, beliefs, limit = args
+    scenario, planner, options, sim, baseline, learner, learner_options, seed, beliefs, limit, meter = args
     r = run_mission(MissionConfig(scenario, planner=planner, planner_options=options, simulator=sim,
                                   baseline=baseline, learner=learner, learner_options=learner_options, seed=seed,
-                                  beliefs=beliefs, time_limit_s=limit))
+                                  beliefs=beliefs, time_limit_s=limit, meter=meter))
     return {"reached": r.reached, "time_driven_s": r.time_driven_s, "measurements": len(r.measurements),
             "bounds": len(r.bounds), "beliefs": r.beliefs}
 
 
 def _chain(args: tuple[Any, ...]) -> list[dict[str, Any]]:
-    scenarios, planner, options, sim, learner, learner_options, seed, limit = args
+    scenarios, planner, options, sim, learner, learner_options, seed, limit, meter = args
     beliefs = None
     out = []
     for sc in scenarios:
-        r = _mission((sc, planner, options, sim, "learning", learner, learner_options, seed, beliefs, limit))
+        r = _mission((sc, planner, options, sim, "learning", learner, learner_options, seed, beliefs, limit, meter))
         beliefs = r.pop("beliefs")
         out.append(r)
     return out
@@ -57,7 +57,8 @@ def _chain(args: tuple[Any, ...]) -> list[dict[str, Any]]:
 def run_campaign(scenarios: Sequence[Any], learners: Sequence[str], *, seeds: int = 1,
                  planner: PlannerEntry | None = None, simulator: str = "kinematic", time_limit_s: float = 600.0,
                  executor: cf.Executor | None = None,
-                 learner_options: Mapping[str, Mapping[str, Any]] | None = None) -> list[dict[str, Any]]:
+                 learner_options: Mapping[str, Mapping[str, Any]] | None = None,
+                 meter: str = "proprioception") -> list[dict[str, Any]]:
     """Run every learner's campaign over ``scenarios`` (in order) for seeds ``0 .. seeds - 1``.
 
     Parameters
@@ -77,6 +78,9 @@ def run_campaign(scenarios: Sequence[Any], learners: Sequence[str], *, seeds: in
         Runs the chains and the oracle missions in parallel (default: in this process).
     learner_options : mapping of str to mapping, optional
         Options of each learner, by name.
+    meter : str
+        The learners' meter (:class:`~vegplan.mission.MissionConfig`'s ``meter``): ``proprioception``,
+        or ``perfect`` for the perfect-instant-meter upper bound.
 
     Returns
     -------
@@ -88,15 +92,15 @@ def run_campaign(scenarios: Sequence[Any], learners: Sequence[str], *, seeds: in
     scs = list(scenarios)
     lopts = dict(learner_options or {})
     no_options: dict[str, Any] = {}
-    oracle_jobs = [(sc, entry.planner, opts, simulator, "oracle", "paper", no_options, seed, None, time_limit_s)
-                   for seed in range(seeds) for sc in scs]
-    chain_jobs = [(scs, entry.planner, opts, simulator, learner, dict(lopts.get(learner, {})), seed, time_limit_s)
-                  for learner in learners for seed in range(seeds)]
+    oracle_jobs = [(sc, entry.planner, opts, simulator, "oracle", "paper", no_options, seed, None, time_limit_s,
+                    "proprioception") for seed in range(seeds) for sc in scs]
+    chain_jobs = [(scs, entry.planner, opts, simulator, learner, dict(lopts.get(learner, {})), seed, time_limit_s,
+                   meter) for learner in learners for seed in range(seeds)]
     run = executor.map if executor is not None else map
     oracle = list(run(_mission, oracle_jobs))
     chains = list(run(_chain, chain_jobs))
     rows = []
-    for c, (_, _, _, _, learner, _, seed, _) in enumerate(chain_jobs):
+    for c, (_, _, _, _, learner, _, seed, _, _) in enumerate(chain_jobs):
         for k, r in enumerate(chains[c]):
             o = oracle[seed * len(scs) + k]
             regret = (r["time_driven_s"] / o["time_driven_s"] if r["reached"] else math.inf) if o["reached"] \

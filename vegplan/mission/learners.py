@@ -30,9 +30,11 @@ Built in (registered through the ``vegplan_learners`` hook like a third party's)
   measurement repaints the type's other instances only when it moves the type's time multiplier
   by more than ``repaint_rel``, so a replan changes the costmap where the belief changed. Samples
   taken while several unmeasured obstacles overlap are upper bounds (the worst sets the speed):
-  each instance is capped and each type's mean updated by moment matching. A measurement more
-  than ``gate_z`` predictive sigmas from its type's belief is fused with a reduced weight
-  ``(gate_z / z)^2`` (an inflated sigma) and reported. Every measurement also counts for
+  each instance is capped and each type's mean updated by moment matching, and the overlapped
+  instances are planned at their expected cost given the sample. A measurement more than
+  ``gate_z`` predictive sigmas from a belief that measurements back is fused with a reduced
+  weight ``(gate_z / z)^2`` (an inflated sigma) and reported. A type believed cheap that
+  earlier missions planned on and never measured is tried (``campaign_optimism``). Every measurement also counts for
   ``spread^2 / (spread^2 + se^2)`` of one, ``se`` the standard error of its samples' mean: a short
   or unsteady contact teaches less.
 
@@ -220,6 +222,12 @@ class ExploreLearner:
     gate_z : float
         A measurement farther than this many predictive sigmas from its type's belief is fused
         with weight ``(gate_z / z)^2`` and reported as gated.
+    gate_prior : bool
+        Gate measurements against a belief no measurement backs yet (a scenario's prior) too.
+        Default False: the first measurement of a type far from its prior is what a wrong prior
+        looks like, not an outlier (``benchmarks/bench_learning.py``: first-mission median with
+        optimistic priors 1.030 -> 1.034 on the fields the options were chosen on, 1.043 -> 1.040
+        held out; pessimistic 1.107 -> 1.095).
     repaint_rel : float
         A type's unmeasured instances are repainted only when its planned time multiplier moves
         by more than this fraction.
@@ -276,7 +284,7 @@ class ExploreLearner:
                  window_s: float = 0.5, conflict: float = 0.0, spread_weight: float = 1.0,
                  same_type: str = "bound", refine_s: float = 1.0, optimism_decay: float = 0.0,
                  explore_above: float = 150.0, campaign_optimism: float = 1.0,
-                 instance_bounds: bool = True) -> None:
+                 instance_bounds: bool = True, gate_prior: bool = False) -> None:
         for n, v, lo in (("optimism", optimism, 0.0), ("prior_weight", prior_weight, 1e-6), ("gate_z", gate_z, 1e-6),
                          ("repaint_rel", repaint_rel, 0.0), ("window_s", window_s, 1e-6), ("conflict", conflict, 0.0),
                          ("spread_weight", spread_weight, 1e-6),
@@ -298,6 +306,7 @@ class ExploreLearner:
         self.explore_above = float(explore_above)
         self.campaign_optimism = float(campaign_optimism)
         self.instance_bounds = bool(instance_bounds)
+        self.gate_prior = bool(gate_prior)
         self.meter_options: Mapping[str, Any] = {"bounds": self.use_bounds, "window_s": float(window_s),
                                                  "same_type": same_type, "refine_s": float(refine_s),
                                                  "min_samples": 6}  # a grazed patch: 0.3 s at least
@@ -374,7 +383,8 @@ class ExploreLearner:
             (solid if evidence.blocked else passable).add(t)
             prior = nig[t]
             z = abs(y - prior.mu) / prior.predictive_std
-            weight = 1.0 if z <= self.gate_z else (self.gate_z / z) ** 2
+            gate = z > self.gate_z and (self.gate_prior or counts.get(t, 0) > 0)
+            weight = (self.gate_z / z) ** 2 if gate else 1.0
             if not evidence.blocked:  # a noisy mean (a short or unsteady contact) counts for less
                 se2 = float(evidence.cost_std) ** 2 / max(int(evidence.samples), 1)
                 weight *= prior.spread ** 2 / (prior.spread ** 2 + se2)
@@ -382,7 +392,7 @@ class ExploreLearner:
             nig[t] = self._posterior(state.prior[t], points[t], caps[t])
             counts[t] = counts.get(t, 0) + 1
             measured[i] = y
-            info = {"z": float(z), "gated": z > self.gate_z}
+            info = {"z": float(z), "gated": gate}
             touched.add(t)
         elif isinstance(evidence, BoundEvidence):
             if not self.use_bounds:
