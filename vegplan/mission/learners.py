@@ -258,11 +258,14 @@ class ExploreLearner:
         ``optimism`` is multiplied by ``(kappa_start / kappa) ** optimism_decay``: 0 keeps it (the
         bound shrinks as the mean's std, ``1 / sqrt(kappa)``), 0.5 makes it shrink as ``1 / kappa``.
     campaign_optimism : float
-        ``k`` for a type believed cheaper than ``explore_above`` that earlier missions (the belief
-        file's ``missions``) planned on and never measured: in a campaign it is worth trying
-        once (default 1, chosen by ``benchmarks/bench_learning.py --campaign`` on held-out
-        sites: worst mission-2 regret 1.168 at 0, 1.080 at 1, 1.080 at 2 with a mission-2
-        median of 1.010; 0: never).
+        Added to ``k`` once per earlier mission (the belief file's ``missions``) that planned on
+        a type and never measured it, whatever its mean: in a campaign, trying such a type once
+        pays in every later mission if it is cheaper than believed, and the longer it has gone
+        untried the more optimistic its bound (0: never). Default 1, chosen on 120 campaigns
+        (sites 0-11 and 20-31 of each kind of prior: ``benchmarks/bench_learning.py --campaign
+        --sites 12``, and again with ``--first 20``): missions 2 to 4 above regret 1.08, 22 at
+        0, 13 at 0.5, 14 at 1; worst of missions 2, 3, 4: 1.200, 1.190, 1.254 at 0 and 1.154,
+        1.154, 1.141 at 1; medians within 0.002 of each other.
     instance_bounds : bool
         Plan an instance that was part of an overlapped sample at its expected cost given the
         sample (:meth:`_given_max`: the chance it was the worst times the sample, plus its mean
@@ -319,12 +322,11 @@ class ExploreLearner:
             # measured solid, or believed near-lethal (a trunk, a rock, or a type a blocked robot
             # taught a mean of 254 in an earlier mission): optimism does not try every one
             return LETHAL
-        k = self.optimism
-        if n.mu < self.explore_above:
-            # a type believed cheap: trying it gains little in one mission, but a type that earlier
-            # missions planned on and never measured may be much cheaper still, and every later
-            # mission gains if it is (a campaign's value of information)
-            k = self.campaign_optimism if state.counts.get(t, 0) == 0 and state.missions.get(t, 0) >= 1 else 0.0
+        # a type believed cheap: trying it gains little in one mission (k 0); but a type that earlier
+        # missions planned on and never measured may be much cheaper still, and every later mission
+        # gains if it is (a campaign's value of information): the longer untried, the more optimistic
+        untried = state.missions.get(t, 0) if state.counts.get(t, 0) == 0 else 0
+        k = (self.optimism if n.mu >= self.explore_above else 0.0) + self.campaign_optimism * untried
         if self.optimism_decay > 0:  # optimism spent faster than the mean's std shrinks
             k *= (state.prior[t].kappa / n.kappa) ** self.optimism_decay if t in state.prior else 1.0
         return float(min(max(n.lower_bound(k), FREE), LETHAL - 1.0))
