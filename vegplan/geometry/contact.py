@@ -2,9 +2,11 @@
 
 The simulators ask this every control step (and the mission loop reads their answer, through
 :attr:`vegplan.mission.simulator.Proprioception.overlaps`). A spatial index finds the obstacles the
-footprint touches (shapely's STRtree by default, or FCL's broad phase through
-:class:`~vegplan.geometry.collision.CollisionWorld`); shapely then computes the exact overlap area
-for those few only.
+footprint may touch (a numpy grid and bounding boxes by default, or FCL's broad phase through
+:class:`~vegplan.geometry.collision.CollisionWorld`); for those few, a compiled clip of the polygon
+by the footprint (:func:`~vegplan.geometry.boxclip.box_overlap`) gives the overlap area and the
+clearance between the two boundaries, and shapely (GEOS) decides only what that leaves in doubt
+(a footprint touching an edge, a sliver, a polygon with holes).
 
 Building a sensor costs about 10 us per obstacle (vectorised: shapely 2's array functions and a
 numpy grid), so a process keeps the few it built last (:func:`shared_sensor`): the runs of one
@@ -23,6 +25,7 @@ import shapely
 from shapely.geometry import Polygon
 
 from ..types import Pose
+from .boxclip import box_overlap
 from .collision import CollisionWorld
 from .footprint import HUSKY, Footprint
 
@@ -34,6 +37,7 @@ _CELL_M = 1.0  # m, side of the coarse grid that answers "nothing near" on open 
 _MAX_GRID_CELLS = 1 << 26  # bytes of the open-ground grid at most (64 MiB); coarser cells beyond
 _EMPTY_HOLES = np.empty(0, dtype=object)
 _SHARED_MAX = 4  # sensors kept by shared_sensor
+_DOUBT = 1e-9  # of the largest coordinate (m), at least 1e-9: what float error cannot reach (see Notes)
 
 PolygonLike = Union[Polygon, Sequence[Sequence[float]]]
 
@@ -83,7 +87,7 @@ class ContactSensor:
         How the obstacles the footprint touches are found before their areas are computed:
         ``"strtree"`` (the default; the name is kept from the STRtree it replaced): the polygons
         listed by the grid cell of the footprint's centre whose bounding box meets the
-        footprint's, then shapely's prepared ``intersects``; or ``"fcl"``, FCL's broad- and
+        footprint's (padded by ``tol``, see the Notes), then the tests of the Notes; or ``"fcl"``, FCL's broad- and
         narrow-phase (through :class:`~vegplan.geometry.collision.CollisionWorld`, box against
         convex prisms: ~20 to 50 us). Both give the same result, that of the STRtree's exact
         ``intersects`` predicate before (``tests/sim/test_sensing.py``).
@@ -93,12 +97,24 @@ class ContactSensor:
     On open ground a query is one byte lookup: a coarse grid (1 m cells; coarser only beyond
     64 Mi cells) marks the cells within the footprint's circumradius of some obstacle's bounding
     box, built once with numpy whatever the number of obstacles, and lists those obstacles per
-    cell. Near obstacles a query costs about 5 us plus about 10 us per partial overlap (shapely's
-    intersection). Only obstacles with a strictly
-    positive overlap area are reported: a footprint that merely touches an obstacle's edge is
-    not in contact. An obstacle that contains the whole footprint (the common case deep in a
-    patch) is recognised by a prepared ``contains`` test and given the footprint's area without
-    computing the intersection.
+    cell. Only obstacles with a strictly positive overlap area are reported: a footprint that
+    merely touches an obstacle's edge is not in contact. The result is shapely's: the obstacles
+    whose exact intersection with the footprint has a positive area, each with that area (the
+    footprint's own, ``length * width``, for an obstacle that contains it), as the sensor computed
+    it before with prepared ``contains`` and ``intersects`` and ``intersection`` (the areas of
+    partial overlaps now agree to about 1e-14 m^2, not bit for bit; ``tests/test_contact_fast.py``).
+
+    Near obstacles, per candidate obstacle (about 1 to 3 us against about 10 to 20 us through
+    GEOS), with ``tol`` 1e-9 of the obstacles' largest coordinate and at least 1e-9 (m or m^2:
+    float error, about 1e-16 of the coordinates, cannot reach it):
+
+    - the polygon's ring is clipped by the footprint in its frame
+      (:func:`~vegplan.geometry.boxclip.box_overlap`: area and clearance). With the boundaries
+      apart by more than ``tol`` the footprint is wholly inside (its own area), wholly outside,
+      or holds the whole polygon (the clipped area); with them touching or crossing, an area
+      more than ``tol`` from both 0 and the footprint's is a partial overlap beyond doubt.
+    - **what is left** (boundaries within ``tol`` and an area within ``tol`` of 0 or of the
+      footprint's, or a polygon that is invalid or has holes) goes to GEOS, as before.
 
     Examples
     --------
@@ -126,8 +142,22 @@ class ContactSensor:
         self._near, self._near_i0, self._near_j0, self._near_w, self._near_h = b"", 0, 0, 0, 0
         self._cand_start: list[int] = [0]
         self._cand: list[int] = []
+        # the fast path's rings (valid polygons without holes; others take GEOS's path every time)
+        xy, owner = shapely.get_coordinates(shapely.get_exterior_ring(geoms), return_index=True)
+        keep = np.ones(len(xy), dtype=bool)  # drop each ring's closing vertex
+        keep[np.flatnonzero(np.diff(owner, append=-1))] = False
+        self._xs = np.ascontiguousarray(xy[keep, 0], dtype=np.float64)
+        self._ys = np.ascontiguousarray(xy[keep, 1], dtype=np.float64)
+        counts = np.bincount(owner[keep], minlength=len(geoms))
+        self._ring_start: list[int] = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64).tolist()
+        self._fast: list[bool] = (shapely.is_valid(geoms) & (shapely.get_num_interior_rings(geoms) == 0)
+                                  & (counts >= 3)).tolist()
         bounds = shapely.bounds(geoms).reshape(-1, 4)
         self._bounds: list[tuple[float, float, float, float]] = [tuple(b) for b in bounds.tolist()]
+        # a clearance (m) or area (m^2) within this of a decision is left to GEOS: float error in the
+        # footprint's corners and the clip is about 1e-16 of the coordinates, far below it
+        extent = float(np.abs(bounds).max()) if len(geoms) else 1.0
+        self._doubt = _DOUBT * max(1.0, extent)
         if len(geoms):
             self._build_near(bounds, footprint.circumradius)
 
@@ -217,32 +247,48 @@ class ContactSensor:
             return {}
         c, s = math.cos(yaw), math.sin(yaw)
         hl, hw = self._hl, self._hw
-        corners = ((x + c * hl - s * hw, y + s * hl + c * hw), (x - c * hl - s * hw, y - s * hl + c * hw),
-                   (x - c * hl + s * hw, y - s * hl - c * hw), (x + c * hl + s * hw, y + s * hl - c * hw))
         if self._world is not None:
             cand: Sequence[int] = self._world.overlapping(x, y, yaw)
         else:
-            # the cell's polygons whose bounding box meets the footprint's
-            xs, ys = [p[0] for p in corners], [p[1] for p in corners]
-            fx0, fx1, fy0, fy1 = min(xs), max(xs), min(ys), max(ys)
+            # the cell's polygons whose bounding box meets the footprint's (padded: a superset of
+            # those meeting the bounding box of the footprint's rounded corners)
+            ex = abs(c) * hl + abs(s) * hw + self._doubt
+            ey = abs(s) * hl + abs(c) * hw + self._doubt
+            fx0, fx1, fy0, fy1 = x - ex, x + ex, y - ey, y + ey
             cell = j * self._near_w + i
             bb = self._bounds
             cand = [k for k in self._cand[self._cand_start[cell]:self._cand_start[cell + 1]]
                     if bb[k][0] <= fx1 and bb[k][2] >= fx0 and bb[k][1] <= fy1 and bb[k][3] >= fy0]
             if not cand:
                 return {}
-        fp = shapely.lib.polygons(shapely.lib.linearrings(np.array(corners), np.intc(0)), _EMPTY_HOLES)
         out: dict[int, float] = {}
+        fast, starts = self._fast, self._ring_start
+        area, doubt = self._area, self._doubt
+        fp = None
         for k in cand:
+            if fast[k]:
+                a, gap, inner = box_overlap(self._xs, self._ys, starts[k], starts[k + 1], x, y, c, s, hl, hw)
+                if gap > doubt:  # the boundaries apart: inside, outside, or the polygon within the footprint
+                    if not inner:
+                        if a > 0.5 * area:
+                            out[k] = area
+                        continue
+                    if a > doubt:
+                        out[k] = a
+                        continue
+                elif doubt < a < area - doubt:  # a partial overlap, beyond doubt
+                    out[k] = a
+                    continue
+            # touching, a sliver, or a polygon the fast path does not take: GEOS decides
+            if fp is None:
+                fp = self._footprint(x, y, yaw)
             p = self._polygons[k]
             if p.contains(fp):  # prepared
-                a = self._area
+                out[k] = area
             elif p.intersects(fp):  # prepared: what the STRtree's predicate did
                 a = fp.intersection(p).area
-            else:
-                continue
-            if a > 0.0:
-                out[int(k)] = float(a)
+                if a > 0.0:
+                    out[k] = float(a)
         return out
 
 

@@ -26,8 +26,8 @@ The model, per integration substep of at most ``max_substep_s``:
   m^2): the mission's meter reads it, so that a control step costs one contact query. The contact
   sensor is shared by the simulators of a process (:func:`vegplan.geometry.contact.shared_sensor`).
 
-Deterministic for a seed; a step is one contact query per substep (a few microseconds on open
-ground, tens near obstacles).
+Deterministic for a seed; a step is one contact query per substep (under a microsecond on open
+ground, one to a few near obstacles).
 """
 
 from __future__ import annotations
