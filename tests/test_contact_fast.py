@@ -1,4 +1,4 @@
-"""The contact sensor's fast path (a compiled clip) against shapely's exact answer.
+"""The contact sensor's fast path (compiled clip, clearance anchors) against shapely's exact answer.
 
 The oracle is what the sensor computed before it had a fast path, straight from shapely (GEOS)
 for every polygon: a polygon that contains the footprint overlaps it by the footprint's area
@@ -10,7 +10,8 @@ hold every overlap larger than 1e-7 m^2.
 
 Poses are drawn where mistakes would be: on and across polygon edges (a footprint corner or side
 on the boundary), inside and outside by small clearances, in overlapping patches, concave
-polygons, polygons smaller than the footprint and polygons with holes.
+polygons, polygons smaller than the footprint and polygons with holes; and along drives, which is
+where the clearance anchors decide most queries.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from shapely.geometry import Point, Polygon, box
 
 from vegplan.generate import generate_scenario
 from vegplan.geometry import HUSKY, ContactSensor
+from vegplan.geometry import contact
 from vegplan.geometry.boxclip import box_overlap
 from vegplan.geometry.contact import polygon_array
 from vegplan.scenario import load_scenario
@@ -146,6 +148,49 @@ def test_far_from_the_origin(offset):
     sensor, held = ContactSensor(polys), _held(polys)
     for pose in _poses_near_edges(polys, np.random.default_rng(6), 1500):
         _assert_same(sensor.overlaps(pose), _oracle(held, *pose), pose, abs_m2=1e-14 * offset)
+
+
+def test_fast_path_matches_shapely_along_drives(monkeypatch):
+    """Small steps and turns, as the simulators query: where the clearance anchors decide."""
+    polys = _world()
+    sensor, held = ContactSensor(polys), _held(polys)
+    clips = [0]
+
+    def counted(*a):
+        clips[0] += 1
+        return box_overlap(*a)
+
+    monkeypatch.setattr(contact, "box_overlap", counted)
+    rng = np.random.default_rng(1)
+    contacts = 0
+    for _ in range(40):
+        x, y, yaw = rng.uniform(-7, 7), rng.uniform(-7, 7), rng.uniform(-math.pi, math.pi)
+        w = rng.uniform(-1.5, 1.5)
+        for _ in range(150):
+            yaw += w * 0.05
+            x, y = x + 0.05 * math.cos(yaw), y + 0.05 * math.sin(yaw)
+            want = _oracle(held, x, y, yaw)
+            _assert_same(sensor.overlaps((x, y, yaw)), want, (x, y, yaw))
+            contacts += len(want)
+    assert contacts > 2000 and clips[0] < contacts  # the anchors decided some
+    # straight through the middle of a patch: a clip when the last one's clearance is used up
+    sensor, clips[0] = ContactSensor([box(-10.0, -3.0, 10.0, 3.0)]), 0
+    for i in range(300):
+        assert sensor.overlaps((-7.0 + 0.05 * i, 0.1, 0.01)) == {0: AREA}
+    assert clips[0] <= 10
+
+
+def test_anchors_from_anywhere_do_not_change_answers():
+    """Anchors left by earlier queries (in any order, any pose) give the answer a fresh sensor gives."""
+    polys = _world()
+    warm, rng, held = ContactSensor(polys), np.random.default_rng(2), _held(polys)
+    poses = _poses_near_edges(polys, rng, 1500)
+    for pose in poses:
+        warm.overlaps(pose)
+    for pose in [poses[int(i)] for i in rng.permutation(len(poses))]:
+        cold = ContactSensor(polys)
+        _assert_same(warm.overlaps(pose), cold.overlaps(pose), pose)
+        _assert_same(warm.overlaps(pose), _oracle(held, *pose), pose)
 
 
 def test_touching_an_edge_is_no_contact_and_equal_shapes_are_contained():

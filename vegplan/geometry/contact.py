@@ -108,7 +108,12 @@ class ContactSensor:
     GEOS), with ``tol`` 1e-9 of the obstacles' largest coordinate and at least 1e-9 (m or m^2:
     float error, about 1e-16 of the coordinates, cannot reach it):
 
-    - the polygon's ring is clipped by the footprint in its frame
+    - **still inside or outside.** When a query found the footprint wholly inside or wholly
+      outside a polygon with a clearance ``g`` (m) between their boundaries, that pose is kept for
+      the polygon; a later footprint whose centre moved less than ``g - tol`` less
+      ``circumradius * |yaw change|`` has no point that moved as far as ``g``, so it is inside or
+      outside as well, and no geometry is computed.
+    - **otherwise** the polygon's ring is clipped by the footprint in its frame
       (:func:`~vegplan.geometry.boxclip.box_overlap`: area and clearance). With the boundaries
       apart by more than ``tol`` the footprint is wholly inside (its own area), wholly outside,
       or holds the whole polygon (the clipped area); with them touching or crossing, an area
@@ -142,6 +147,7 @@ class ContactSensor:
         self._near, self._near_i0, self._near_j0, self._near_w, self._near_h = b"", 0, 0, 0, 0
         self._cand_start: list[int] = [0]
         self._cand: list[int] = []
+        self._r = footprint.circumradius
         # the fast path's rings (valid polygons without holes; others take GEOS's path every time)
         xy, owner = shapely.get_coordinates(shapely.get_exterior_ring(geoms), return_index=True)
         keep = np.ones(len(xy), dtype=bool)  # drop each ring's closing vertex
@@ -152,6 +158,8 @@ class ContactSensor:
         self._ring_start: list[int] = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64).tolist()
         self._fast: list[bool] = (shapely.is_valid(geoms) & (shapely.get_num_interior_rings(geoms) == 0)
                                   & (counts >= 3)).tolist()
+        # per polygon, a pose whose footprint was wholly inside or outside it, by a clearance
+        self._anchors: list[tuple[float, float, float, float, bool] | None] = [None] * len(geoms)
         bounds = shapely.bounds(geoms).reshape(-1, 4)
         self._bounds: list[tuple[float, float, float, float]] = [tuple(b) for b in bounds.tolist()]
         # a clearance (m) or area (m^2) within this of a decision is left to GEOS: float error in the
@@ -262,16 +270,24 @@ class ContactSensor:
             if not cand:
                 return {}
         out: dict[int, float] = {}
-        fast, starts = self._fast, self._ring_start
-        area, doubt = self._area, self._doubt
+        anchors, fast, starts = self._anchors, self._fast, self._ring_start
+        area, r, doubt = self._area, self._r, self._doubt
         fp = None
         for k in cand:
+            an = anchors[k]
+            if an is not None and math.hypot(x - an[0], y - an[1]) + r * abs(yaw - an[2]) < an[3]:
+                # no point of the footprint moved as far as its clearance from the polygon's boundary
+                if an[4]:
+                    out[k] = area
+                continue
             if fast[k]:
                 a, gap, inner = box_overlap(self._xs, self._ys, starts[k], starts[k + 1], x, y, c, s, hl, hw)
                 if gap > doubt:  # the boundaries apart: inside, outside, or the polygon within the footprint
                     if not inner:
-                        if a > 0.5 * area:
+                        inside = a > 0.5 * area
+                        if inside:
                             out[k] = area
+                        anchors[k] = (x, y, yaw, gap - doubt, inside)
                         continue
                     if a > doubt:
                         out[k] = a
