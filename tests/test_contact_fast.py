@@ -249,3 +249,18 @@ def test_scenario_fields_match_shapely(scenario):
         near = sorted(int(i) for i in tree.query(fp))
         want = {near[i]: a for i, a in _oracle([held[k] for k in near], *pose).items()}
         _assert_same(sensor.overlaps(pose), want, pose)
+
+
+def test_an_empty_or_non_finite_polygon_is_a_clear_error_not_a_hang():
+    square = box(0.0, 0.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match=r"polygon 1 is empty or has a non-finite coordinate: POLYGON EMPTY"):
+        ContactSensor([square, Polygon()])
+    with pytest.raises(ValueError, match=r"polygon 0 is empty or has a non-finite coordinate"):
+        ContactSensor([[(0.0, 0.0), (float("inf"), 0.0), (1.0, 1.0)]])
+    assert list(ContactSensor([square]).overlaps((0.5, 0.5, 0.0))) == [0]  # a good one still senses
+    from vegplan.geometry.collision import CollisionWorld
+
+    with pytest.raises(ValueError, match=r"polygon 1 must be a non-empty shapely Polygon.*POLYGON EMPTY"):
+        CollisionWorld([square, Polygon()])
+    with pytest.raises(ValueError, match=r"polygon 0 .*got \[\(0, 0\)\]"):
+        CollisionWorld([[(0, 0)]])

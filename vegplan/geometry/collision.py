@@ -154,6 +154,10 @@ class CollisionWorld:
     """
 
     def __init__(self, polygons: Sequence[Polygon], footprint: Footprint = HUSKY) -> None:
+        for i, p in enumerate(polygons):
+            if not isinstance(p, Polygon) or p.is_empty or not all(map(math.isfinite, p.bounds)):
+                raise ValueError(f"polygon {i} must be a non-empty shapely Polygon with finite coordinates, "
+                                 f"got {getattr(p, 'wkt', repr(p))[:80]}")
         self.footprint = footprint
         self._owner: dict[int, int] = {}
         self._objects: list[fcl.CollisionObject] = []

@@ -55,6 +55,11 @@ def polygon_array(polygons: Sequence[PolygonLike]) -> np.ndarray:
     -------
     numpy.ndarray of shapely.Polygon
         ``shapely.normalize`` of each, in the order given.
+
+    Raises
+    ------
+    ValueError
+        For an empty polygon or one with a non-finite coordinate (its index named).
     """
     if len(polygons) == 0:
         return np.empty(0, dtype=object)
@@ -71,6 +76,10 @@ def polygon_array(polygons: Sequence[PolygonLike]) -> np.ndarray:
         idx = np.repeat(np.arange(len(verts)), counts + 1)
         rings = shapely.linearrings(closed, indices=idx)
         geoms = shapely.polygons(rings)
+    bounds = shapely.bounds(geoms).reshape(-1, 4)
+    bad = np.flatnonzero(shapely.is_empty(geoms) | ~np.isfinite(bounds).all(axis=1))
+    if len(bad):  # an empty polygon has NaN bounds, which no grid or tree can place
+        raise ValueError(f"polygon {int(bad[0])} is empty or has a non-finite coordinate: {geoms[bad[0]].wkt[:80]}")
     return shapely.normalize(geoms)
 
 
