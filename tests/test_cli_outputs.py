@@ -128,3 +128,31 @@ def test_ctrl_c_during_start_up_is_one_line_and_exit_130(delay_s, tmp_path):
     # (killed by it: nothing printed, or the one line already out)
     assert p.returncode in (130, -signal.SIGINT), (p.returncode, err)
     assert err.strip() in ("vegplan: interrupted", "") and (err.strip() or p.returncode != 130)
+
+
+def test_an_interrupt_swallowed_by_a_c_callback_still_ends_the_command_quietly():
+    """Python loses a KeyboardInterrupt raised inside a ctypes callback (numba's compiler calls back
+    so): printed as "Exception ignored", and the command ran on. The CLI's guard counts the
+    interrupt, keeps it quiet, and raises it at the next safe point."""
+    import subprocess
+    import sys
+
+    code = """if True:
+        import ctypes, os, signal
+        from vegplan.cli_common import interrupt_guard, check_interrupted
+        def cb():
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(10000):
+                pass
+        with interrupt_guard() as g:
+            ctypes.CFUNCTYPE(None)(cb)()
+            print("swallowed", g.interrupted)
+            try:
+                check_interrupted()
+            except KeyboardInterrupt:
+                print("raised")
+        print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+    """
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.stdout.split() == ["swallowed", "True", "raised", "True"], (r.stdout, r.stderr)
+    assert r.stderr == ""

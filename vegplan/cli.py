@@ -22,7 +22,7 @@ from typing import Any, Callable, Sequence
 from .cli_common import (DEBUG_ENV, EXIT_NO_PATH, EXIT_OK, ExitCode, Parser,
                          UsageError, add_command, check_png, common_options, debug_enabled, debug_traceback,
                          debug_wanted, err, one_line, parse_options, port_arg, print_json, report_outputs, seconds_arg,
-                         seed_arg, set_debug, show_warning, write_output)
+                         seed_arg, set_debug, show_warning, write_output, interrupt_guard, check_interrupted)
 from .errors import VegplanError
 
 __all__ = ["main", "build_parser", "COMMANDS", "ExitCode", "UsageError", "parse_options"]
@@ -223,6 +223,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     def tap(evs: Any) -> Any:  # keeps the Ended event, should an output downstream fail at the end
         for ev in evs:
+            check_interrupted()
             if isinstance(ev, Ended):
                 ended.append(ev)
             yield ev
@@ -494,7 +495,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         warnings.simplefilter("default")
         warnings.showwarning = show_warning
         try:
-            return int(_main(argv))
+            with interrupt_guard() as guard:
+                code = int(_main(argv))
+            if guard.interrupted:  # an interrupt swallowed on its way (see check_interrupted)
+                raise KeyboardInterrupt
+            return code
         except KeyboardInterrupt:
             err("interrupted")
             return ExitCode.INTERRUPTED

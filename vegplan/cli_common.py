@@ -15,6 +15,7 @@ import json
 import logging
 import math
 import os
+import signal
 import sys
 import traceback
 from pathlib import Path
@@ -23,7 +24,7 @@ from typing import Any, Callable, Sequence
 from .errors import OutputFileError, VegplanError
 from .specs import parse_option_value
 
-__all__ = ["ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_OUTPUT", "UsageError", "DEBUG_ENV", "Parser", "one_line", "err", "seed_arg", "port_arg", "seconds_arg",
+__all__ = ["interrupt_guard", "check_interrupted", "ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE", "EXIT_INTERNAL", "EXIT_OUTPUT", "UsageError", "DEBUG_ENV", "Parser", "one_line", "err", "seed_arg", "port_arg", "seconds_arg",
            "parse_options", "check_png", "write_output", "report_outputs", "print_json", "common_options",
            "add_command", "debug_wanted", "set_debug", "debug_enabled", "debug_traceback", "show_warning"]
 
@@ -225,3 +226,60 @@ def debug_traceback(e: BaseException) -> None:
 def show_warning(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
                   line: str | None = None) -> None:
     sys.stderr.write(f"vegplan: warning: {one_line(str(message))}\n")
+
+
+class _Interrupts:
+    """Interrupts (SIGINT) taken while :func:`interrupt_guard` was in place."""
+
+    count = 0
+
+
+def _on_interrupt(signum: int, frame: Any) -> None:
+    _Interrupts.count += 1
+    raise KeyboardInterrupt
+
+
+def check_interrupted() -> None:
+    """Raise ``KeyboardInterrupt`` if an interrupt came and was swallowed on its way.
+
+    Python raises an interrupt where the main thread happens to be; when that is a callback from
+    C (numba's compiler calls back into Python through ctypes), the exception is printed as
+    "ignored" and lost, and the command would run on. Long loops call this at safe points.
+    """
+    if _Interrupts.count:
+        raise KeyboardInterrupt
+
+
+class interrupt_guard:
+    """A context in which SIGINT is counted as well as raised (see :func:`check_interrupted`);
+    ``interrupted`` tells, on the way out, whether one came. Python's default handler is
+    restored after; a SIGINT that was ignored (``SIG_IGN``) stays ignored."""
+
+    def __enter__(self) -> "interrupt_guard":
+        self._previous = signal.getsignal(signal.SIGINT)
+        self._unraisable = sys.unraisablehook
+        previous_hook = self._unraisable
+
+        def hook(u: Any) -> None:  # the swallowed interrupt: counted, not printed as "ignored"
+            if u.exc_type is not KeyboardInterrupt:
+                previous_hook(u)
+
+        sys.unraisablehook = hook
+        _Interrupts.count = 0
+        if self._previous is signal.default_int_handler:
+            try:
+                signal.signal(signal.SIGINT, _on_interrupt)
+            except ValueError:  # not the main thread: leave Python's handler alone
+                self._previous = None
+        else:
+            self._previous = None
+        return self
+
+    @property
+    def interrupted(self) -> bool:
+        return _Interrupts.count > 0
+
+    def __exit__(self, *exc: object) -> None:
+        sys.unraisablehook = self._unraisable
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
