@@ -314,3 +314,17 @@ def test_a_bound_of_one_type_is_a_draw_of_its_maximum():
     want = NIG.from_gaussian(30.0, 10.0).posterior([50.0 - spread * _EMAX[2]], [1.0], conflict=0.0)
     assert s.nig["grass"] == want and info["bounded_types"] == ["grass"]
     assert list(s.cap[:2]) == [54.0, 54.0] and s.cap[2] == math.inf
+
+
+def test_a_vague_near_lethal_prior_is_tried_but_trees_and_types_measured_blocked_stay_lethal():
+    lrn = ExploreLearner()
+    priors = BeliefDB({"grass": Belief(245.0, 30.0), "bush": Belief(60.0, 20.0), "rock": Belief(240.0, 10.0)})
+    s = lrn.start(priors, T2, np.random.default_rng(0))
+    c = lrn.planned_costs(s)
+    n = s.nig["grass"]
+    assert c[0] == pytest.approx(max(n.lower_bound(2.0), 0.0)) and c[0] < 254.0  # a guess, tried
+    assert c[3] == 254.0  # a rock (spread 10) is believed solid
+    s, _, _ = lrn.observe(s, PointEvidence(0, 254.0, 0.0, blocked=True), np.random.default_rng(0))
+    assert list(lrn.planned_costs(s)[:2]) == [254.0, 254.0]  # measured solid
+    later = lrn.start(lrn.beliefs(s), T2, np.random.default_rng(0))  # a later mission: solid by its mean
+    assert later.nig["grass"].mu >= 240.0 and list(lrn.planned_costs(later)[:2]) == [254.0, 254.0]

@@ -235,6 +235,11 @@ class ExploreLearner:
         A type never measured passable is believed solid, and planned lethal, when its belief's
         mean is at least this (costmap units): the built-in trees (250) and rocks (240), and a
         type measured blocked (its mean goes to 254, and stays there in a belief file).
+    solid_spread : float
+        A type never measured is believed solid from its mean only when its spread between
+        instances is at most this (costmap units): the built-in trees (std 6) and rocks (10)
+        are; a prior of N(245, 30) is a guess, planned optimistically like any costly type (a
+        random prior on a held-out field believed grass 243 +- 30: regret 1.170 so, 1.062 tried).
     bounds : bool
         Use samples of several overlapped obstacles as upper bounds.
     window_s : float
@@ -287,12 +292,12 @@ class ExploreLearner:
                  window_s: float = 0.5, conflict: float = 0.0, spread_weight: float = 1.0,
                  same_type: str = "bound", refine_s: float = 1.0, optimism_decay: float = 0.0,
                  explore_above: float = 150.0, campaign_optimism: float = 1.0,
-                 instance_bounds: bool = True, gate_prior: bool = False) -> None:
+                 instance_bounds: bool = True, gate_prior: bool = False, solid_spread: float = 15.0) -> None:
         for n, v, lo in (("optimism", optimism, 0.0), ("prior_weight", prior_weight, 1e-6), ("gate_z", gate_z, 1e-6),
                          ("repaint_rel", repaint_rel, 0.0), ("window_s", window_s, 1e-6), ("conflict", conflict, 0.0),
                          ("spread_weight", spread_weight, 1e-6),
                          ("optimism_decay", optimism_decay, 0.0), ("explore_above", explore_above, 0.0),
-                         ("campaign_optimism", campaign_optimism, 0.0)):
+                         ("campaign_optimism", campaign_optimism, 0.0), ("solid_spread", solid_spread, 0.0)):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < lo:
                 raise ValueError(f"explore learner option {n} must be a finite number >= {lo:g}, got {v!r}")
         if isinstance(solid_cost, bool) or not isinstance(solid_cost, (int, float)) or not FREE <= solid_cost <= LETHAL:
@@ -310,6 +315,7 @@ class ExploreLearner:
         self.campaign_optimism = float(campaign_optimism)
         self.instance_bounds = bool(instance_bounds)
         self.gate_prior = bool(gate_prior)
+        self.solid_spread = float(solid_spread)
         self.meter_options: Mapping[str, Any] = {"bounds": self.use_bounds, "window_s": float(window_s),
                                                  "same_type": same_type, "refine_s": float(refine_s),
                                                  "min_samples": 6}  # a grazed patch: 0.3 s at least
@@ -318,9 +324,11 @@ class ExploreLearner:
     def type_cost(self, state: ExploreState, t: str) -> float:
         """The cost planned for an unmeasured instance of type ``t`` (costmap units)."""
         n = state.nig[t]
-        if t not in state.passable and (t in state.solid or n.mu >= self.solid_cost):
-            # measured solid, or believed near-lethal (a trunk, a rock, or a type a blocked robot
-            # taught a mean of 254 in an earlier mission): optimism does not try every one
+        if t not in state.passable and (t in state.solid or (
+                n.mu >= self.solid_cost and (n.spread <= self.solid_spread or state.counts.get(t, 0) > 0))):
+            # measured solid, or believed near-lethal with confidence (a trunk, a rock, or a type a
+            # blocked robot taught a mean of 254 in an earlier mission): optimism does not try
+            # every one. A prior near-lethal but vague (a spread wider than solid_spread) is tried
             return LETHAL
         # a type believed cheap: trying it gains little in one mission (k 0); but a type that earlier
         # missions planned on and never measured may be much cheaper still, and every later mission
