@@ -24,8 +24,8 @@ import numpy as np
 from numba import njit
 
 from .beliefs import InstanceCosts
-from .costs import LETHAL, GridCostField, _rows_cols_of
-from .geometry.raster import obstacle_cells_packed
+from .costs import LETHAL, GridCostField, _check_costs, _empty_grid, _rows_cols_of
+from .geometry.raster import pack_vertices, rings_raster
 from .maps.static import StaticLayer
 from .scenario import Scenario
 
@@ -33,47 +33,65 @@ __all__ = ["CellChanges", "ScenarioCostmap", "StaticLayer", "costmap_for"]
 
 
 @njit(cache=True)
-def _paint_all(cells, offsets, obs_costs, out):
-    """``out[cell] = max(out[cell], cost)`` over every obstacle's cells."""
-    for o in range(offsets.size - 1):
-        v = obs_costs[o]
-        for p in range(offsets[o], offsets[o + 1]):
-            c = cells[p]
-            if v > out[c]:
-                out[c] = v
+def _sort_spans(start, length, owner, nrows, ncols):
+    """The spans sorted by first cell, stably (a least-significant-digit radix sort: by column,
+    then by row, each pass a stable counting sort), and the offsets ``(nrows + 1,)`` of each
+    row's spans in them: the order ``np.argsort(start, kind="stable")`` gives, in linear time."""
+    n = start.size
+    cnt = np.zeros(max(ncols, nrows) + 1, dtype=np.int64)
+    for k in range(n):
+        cnt[start[k] % ncols + 1] += 1
+    for j in range(ncols):
+        cnt[j + 1] += cnt[j]
+    by_col = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        j = start[k] % ncols
+        by_col[cnt[j]] = k
+        cnt[j] += 1
+    row_off = np.zeros(nrows + 1, dtype=np.int64)
+    for k in range(n):
+        row_off[start[k] // ncols + 1] += 1
+    for r in range(nrows):
+        row_off[r + 1] += row_off[r]
+    pos = row_off[:-1].copy()
+    s = np.empty(n, dtype=start.dtype)
+    ln = np.empty(n, dtype=length.dtype)
+    ow = np.empty(n, dtype=owner.dtype)
+    for q in range(n):
+        k = by_col[q]
+        r = start[k] // ncols
+        d = pos[r]
+        pos[r] += 1
+        s[d] = start[k]
+        ln[d] = length[k]
+        ow[d] = owner[k]
+    return s, ln, ow, row_off
 
 
 @njit(cache=True)
-def _row_spans(cells, offsets, ncols):
-    """Every obstacle's cells as row spans (runs of consecutive cells within one row), sorted by
-    first cell: ``(start, length, owner)``, one entry per span (a span never runs on into the
-    next row). Each obstacle's cells are sorted, so its spans come out in order; a stable sort by
-    first cell then orders them all."""
-    n = offsets.size - 1
-    nspan = 0
-    for o in range(n):
-        for p in range(offsets[o], offsets[o + 1]):
-            c = cells[p]
-            if p == offsets[o] or c != cells[p - 1] + 1 or c % ncols == 0:
-                nspan += 1
-    start = np.empty(nspan, dtype=cells.dtype)
-    length = np.empty(nspan, dtype=np.int32)
-    owner = np.empty(nspan, dtype=np.int32)
-    k = 0
-    for o in range(n):
-        p = offsets[o]
-        while p < offsets[o + 1]:
-            c = cells[p]
-            q = p + 1
-            while q < offsets[o + 1] and cells[q] == cells[q - 1] + 1 and cells[q] % ncols != 0:
-                q += 1
-            start[k] = c
-            length[k] = q - p
-            owner[k] = o
-            k += 1
-            p = q
-    order = np.argsort(start, kind="mergesort")
-    return start[order], length[order], owner[order]
+def _paint_rows(row_off, sstart, slen, sowner, obs_costs, base, ncols, flat, mult):
+    """Fill ``flat`` (every cell) with the base (static layer, or 0) raised to the max cost over
+    the obstacles covering each cell, and ``mult`` with its time multiplier (``time_multiplier``,
+    bit for bit), row by row from the sorted spans: each cell is written once in each array, in
+    order."""
+    has_base = base.size > 0
+    for r in range(row_off.size - 1):
+        c0 = r * ncols
+        if has_base:
+            for c in range(c0, c0 + ncols):
+                flat[c] = base[c]
+        else:
+            for c in range(c0, c0 + ncols):
+                flat[c] = 0.0
+        for k in range(row_off[r], row_off[r + 1]):
+            v = obs_costs[sowner[k]]
+            s = sstart[k]
+            for c in range(s, s + slen[k]):
+                if v > flat[c]:
+                    flat[c] = v
+        for c in range(c0, c0 + ncols):
+            v = flat[c]
+            mult[c] = np.inf if v >= 254.0 else 254.0 / (254.0 - v)
 
 
 @njit(cache=True)
@@ -245,16 +263,16 @@ class ScenarioCostmap:
         if static is not None and not isinstance(static, StaticLayer):
             raise TypeError(f"static must be a StaticLayer, got {type(static).__name__}")
         self.static = static
-        self._cells, self._offsets = obstacle_cells_packed([o.polygon for o in scenario.obstacles], shape,
-                                                           scenario.resolution, scenario.origin,
-                                                           scenario.footprint_radius)
+        coords, voff = pack_vertices([o.vertices for o in scenario.obstacles])
+        raster = rings_raster(coords, voff, shape, scenario.resolution, scenario.origin, scenario.footprint_radius)
+        self._cells, self._offsets = raster.cells, raster.offsets
         self._cells.setflags(write=False)
         n = self._offsets.size - 1
         self.cells = [self._cells[self._offsets[i]:self._offsets[i + 1]] for i in range(n)]
         # the same cells as row spans sorted by position, for the row-by-row update
         nrows, ncols = shape
-        self._sstart, self._slen, self._sowner = _row_spans(self._cells, self._offsets, ncols)
-        self._row_off = np.searchsorted(self._sstart, np.arange(nrows + 1, dtype=np.int64) * ncols)
+        self._sstart, self._slen, self._sowner, self._row_off = _sort_spans(
+            raster.span_start, raster.span_length, raster.span_owner, nrows, ncols)
         lo, hi = self._offsets[:-1], self._offsets[1:]
         full = hi > lo  # obstacles with cells on the grid; the others cover no row
         self._row_lo = np.zeros(n, dtype=np.int64)
@@ -271,13 +289,16 @@ class ScenarioCostmap:
             self._base = static.resample(shape, scenario.resolution, scenario.origin,
                                          max(0.0, scenario.footprint_radius - static.grown_by_m)).reshape(-1)
             self._base.setflags(write=False)
-            flat = self._base.copy()
         else:
             self._base = np.empty(0)
-            flat = np.zeros(ncells)
-        _paint_all(self._cells, self._offsets, self._costs, flat)
+        # costs and multipliers each written once, row by row (no zeroed grid painted over, no
+        # grid-sized temporaries): the first touch of a grid's pages is much of the cost
+        flat, mult = _empty_grid(ncells), _empty_grid(ncells)
+        _paint_rows(self._row_off, self._sstart, self._slen, self._sowner, self._costs, self._base, ncols, flat, mult)
+        if static is not None:  # the obstacles' costs are checked; the layer's are not
+            _check_costs(flat, "costs")
         self.field = GridCostField._adopt(flat.reshape(shape), scenario.resolution, scenario.origin,
-                                          [np.asarray(o.vertices) for o in scenario.obstacles], self._costs)
+                                          (coords, voff), self._costs, multipliers=mult.reshape(shape))
         self._version = self.field.version  # what update() last wrote: the field must not move on its own
 
     def _check(self, costs: Sequence[float] | np.ndarray) -> np.ndarray:

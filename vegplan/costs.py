@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 import weakref
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 
@@ -56,6 +56,22 @@ def _multipliers_of(c: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore"):
         np.divide(LETHAL, m, out=m)
     return m
+
+
+def _empty_grid(n: int, dtype: Any = np.float64) -> np.ndarray:
+    """``np.empty(n, dtype)`` without numpy's transparent-huge-page advice (``madvise``), for the
+    grid-sized arrays a costmap build writes once: on the 2-core VM these were measured on, the
+    first touch of 392 MB (one float64 array of a 49M-cell grid) took 0.42 to 0.45 s in 4 KiB
+    pages and 0.47 to 2.6 s advised huge (3.2 GB: 1.1 to 2.2 s against 3.5 to 11.5 s). Falls
+    back to a plain ``np.empty`` where numpy has no such switch."""
+    switch = getattr(getattr(getattr(np, "_core", None), "multiarray", None), "_set_madvise_hugepage", None)
+    if switch is None:
+        return np.empty(n, dtype=dtype)
+    before = switch(False)
+    try:
+        return np.empty(n, dtype=dtype)
+    finally:
+        switch(before)
 
 
 def _rows_cols_of(flat: np.ndarray, ncols: int) -> tuple[np.ndarray, np.ndarray]:
@@ -171,14 +187,37 @@ class GridCostField:
 
     @classmethod
     def _adopt(cls, costs: np.ndarray, resolution: float, origin: tuple[float, float],
-               polygons: Sequence[np.ndarray] | None = None,
-               polygon_costs: np.ndarray | None = None) -> "GridCostField":
+               polygons: Sequence[np.ndarray] | tuple[np.ndarray, np.ndarray] | None = None,
+               polygon_costs: np.ndarray | None = None, *,
+               multipliers: np.ndarray | None = None) -> "GridCostField":
         """Internal: a field that takes ``costs`` (float64, C-contiguous, validated by the caller's
-        construction) without copying it; saves a grid-sized copy when building large costmaps."""
-        obj = cls(np.zeros((1, 1)), resolution, origin, polygons, polygon_costs)
-        _check_costs(costs, "costs")
+        construction) without copying it; saves a grid-sized copy when building large costmaps.
+
+        ``polygons`` may also come packed, ``(coords, offsets)`` as
+        :func:`vegplan.geometry.raster.pack_vertices` gives them: the field then holds views of
+        ``coords`` (checked at once, with the constructor's error). ``multipliers``, when given,
+        are ``time_multiplier(costs)`` computed by a caller that vouches for ``costs`` being in
+        ``[0, 254]``: neither is checked or computed again."""
+        packed = isinstance(polygons, tuple) and len(polygons) == 2 and isinstance(polygons[1], np.ndarray) \
+            and polygons[1].ndim == 1 and isinstance(polygons[0], np.ndarray) and polygons[0].ndim == 2
+        obj = cls(np.zeros((1, 1)), resolution, origin, None if packed else polygons,
+                  None if packed else polygon_costs)
+        if packed:
+            coords, offsets = np.asarray(polygons[0], dtype=float), polygons[1]  # type: ignore[index]
+            n = offsets.size - 1
+            bad = np.diff(offsets) < 3
+            if coords.size:
+                nonfinite = ~np.all(np.isfinite(coords), axis=1)
+                bad[np.searchsorted(offsets, np.flatnonzero(nonfinite), side="right") - 1] = True
+            if bad.any():
+                raise ValueError(f"polygons[{int(np.argmax(bad))}] needs at least 3 finite vertices (m)")
+            obj._polygons = tuple(coords[offsets[i]:offsets[i + 1]] for i in range(n))
+            obj.set_polygon_costs(np.zeros(n) if polygon_costs is None else polygon_costs)
+        if multipliers is None:
+            _check_costs(costs, "costs")
+            multipliers = _multipliers_of(costs)
         obj._costs = costs
-        obj._m = _multipliers_of(costs)
+        obj._m = multipliers
         obj._flat_dtype = np.int32 if costs.size < 2**31 else np.int64
         return obj
 

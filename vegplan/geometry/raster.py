@@ -12,13 +12,16 @@ centres whose distance rounds differently at exactly ``radius`` (the tests hold 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from itertools import chain
+from typing import NamedTuple, Sequence
 
 import numpy as np
 import shapely
 from numba import njit
 
-__all__ = ["obstacle_cells", "obstacle_cells_packed"]
+from ..costs import _empty_grid
+
+__all__ = ["PackedRaster", "obstacle_cells", "obstacle_cells_packed", "pack_vertices", "rings_raster"]
 
 
 def _edges(polygons: Sequence[shapely.Geometry]) -> tuple[np.ndarray, np.ndarray]:
@@ -40,14 +43,27 @@ def _edges(polygons: Sequence[shapely.Geometry]) -> tuple[np.ndarray, np.ndarray
 
 
 @njit(cache=True)
-def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out):
-    """Write each polygon's cells (sorted flat indices) into ``out``; return the offsets per
-    polygon. ``boxes[i] = (r0, r1, c0, c1)`` (inclusive; empty if r1 < r0) bounds its candidates."""
+def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out, sstart, slen, sowner):
+    """Write each polygon's cells (sorted flat indices) into ``out``, and the same cells as row
+    spans (runs of consecutive cells within one row, polygon by polygon, each polygon's in order)
+    into ``sstart``, ``slen``, ``sowner`` (first cell, length, polygon); return the offsets per
+    polygon and the number of spans. The arrays are long enough (see :func:`_packed`).
+    ``boxes[i] = (r0, r1, c0, c1)`` (inclusive; empty if r1 < r0) bounds its candidates.
+
+    Along each row of cell centres: the edges' crossings of the row (the even-odd rule, as PNPOLY:
+    a centre is inside when an odd number of crossings lie to its right), sorted, are walked once
+    left to right; a centre outside is tested against the edges within ``r`` of the row, skipping
+    those whose x extent +- (r + a cell) misses it (the test could not pass: its distance along x
+    alone exceeds r by a cell), the edge that last passed first. Each test is the same arithmetic
+    as the plain per-centre loop, so the cells are those of that loop, bit for bit."""
     n = boxes.shape[0]
     offsets = np.zeros(n + 1, dtype=np.int64)
     xs = np.empty(64)
     near = np.empty(64, dtype=np.int64)
+    nlo = np.empty(64)
+    nhi = np.empty(64)
     k = 0
+    ns = 0
     r = math.sqrt(r2)
     for i in range(n):
         e0, e1 = eoff[i], eoff[i + 1]
@@ -55,29 +71,47 @@ def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out):
         if xs.size < ne:
             xs = np.empty(2 * ne)
             near = np.empty(2 * ne, dtype=np.int64)
+            nlo = np.empty(2 * ne)
+            nhi = np.empty(2 * ne)
         r0, r1, c0, c1 = boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3]
         for row in range(r0, r1 + 1):
             y = oy + (row + 0.5) * res
-            # crossings of the row of centres (even-odd rule, as PNPOLY) and the edges within reach
             nx = 0
             nn = 0
             for e in range(e0, e1):
                 xa, ya, xb, yb = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
                 if (ya > y) != (yb > y):
-                    xs[nx] = (xb - xa) * (y - ya) / (yb - ya) + xa
-                    nx += 1
+                    xc = (xb - xa) * (y - ya) / (yb - ya) + xa
+                    if xc == xc:  # a NaN crossing is never to the right of a centre
+                        xs[nx] = xc
+                        nx += 1
                 if min(ya, yb) - r <= y <= max(ya, yb) + r:
                     near[nn] = e
+                    nlo[nn] = min(xa, xb) - r - res
+                    nhi[nn] = max(xa, xb) + r + res
                     nn += 1
+            for a in range(1, nx):  # insertion sort: a row crosses few edges
+                v = xs[a]
+                b = a - 1
+                while b >= 0 and xs[b] > v:
+                    xs[b + 1] = xs[b]
+                    b -= 1
+                xs[b + 1] = v
+            p = 0
+            last = 0
+            prev = -2  # the column of the last cell written in this row
             for col in range(c0, c1 + 1):
                 x = ox + (col + 0.5) * res
-                inside = False
-                for j in range(nx):
-                    if x < xs[j]:
-                        inside = not inside
-                hit = inside
+                while p < nx and not x < xs[p]:
+                    p += 1
+                hit = (nx - p) % 2 == 1  # the crossings from p on lie to the right of x
                 if not hit:
-                    for j in range(nn):
+                    for jj in range(nn):
+                        j = jj + last
+                        if j >= nn:
+                            j -= nn
+                        if x < nlo[j] or x > nhi[j]:
+                            continue
                         e = near[j]
                         xa, ya, xb, yb = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
                         dx, dy = xb - xa, yb - ya
@@ -90,34 +124,82 @@ def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out):
                         qx, qy = px - t * dx, py - t * dy
                         if qx * qx + qy * qy <= r2:
                             hit = True
+                            last = j
                             break
                 if hit:
-                    out[k] = row * ncols + col
+                    c = row * ncols + col
+                    out[k] = c
                     k += 1
+                    if col == prev + 1:
+                        slen[ns - 1] += 1
+                    else:
+                        sstart[ns] = c
+                        slen[ns] = 1
+                        sowner[ns] = i
+                        ns += 1
+                    prev = col
         offsets[i + 1] = k
-    return offsets
+    return offsets, ns
 
 
-def obstacle_cells_packed(polygons: Sequence[shapely.Geometry], shape: tuple[int, int], resolution: float,
-                       origin: tuple[float, float], radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """The cells of every polygon in one array: ``cells[offsets[i]:offsets[i + 1]]`` are polygon
-    ``i``'s.
+class PackedRaster(NamedTuple):
+    """Every polygon's cells in one array, and the same cells as row spans.
 
-    Parameters are those of :func:`obstacle_cells`.
-
-    Returns
-    -------
-    (cells, offsets) : (numpy.ndarray, numpy.ndarray)
-        Sorted flat indices ``row * cols + col`` per polygon, concatenated (``int32`` when the grid
-        has fewer than 2**31 cells, else ``int64``), and ``int64`` offsets ``(n + 1,)``.
+    Attributes
+    ----------
+    cells : numpy.ndarray
+        Sorted flat indices ``row * cols + col`` per polygon, concatenated: polygon ``i``'s are
+        ``cells[offsets[i]:offsets[i + 1]]`` (``int32`` when the grid has fewer than 2**31 cells,
+        else ``int64``).
+    offsets : numpy.ndarray
+        ``(n + 1,)`` ``int64``.
+    span_start, span_length, span_owner : numpy.ndarray
+        The cells as row spans (runs of consecutive cells within one row; a span never runs on
+        into the next row), polygon by polygon and in order within each: first flat cell (the
+        dtype of ``cells``), length in cells (``int32``) and polygon index (``int32``).
     """
+
+    cells: np.ndarray
+    offsets: np.ndarray
+    span_start: np.ndarray
+    span_length: np.ndarray
+    span_owner: np.ndarray
+
+
+def pack_vertices(vertices: Sequence[Sequence[Sequence[float]]]) -> tuple[np.ndarray, np.ndarray]:
+    """Polygons' vertex sequences as one ``(N, 2)`` float array (m) and ``(n + 1,)`` ``int64``
+    offsets into it: polygon ``i``'s vertices are ``coords[offsets[i]:offsets[i + 1]]``."""
+    n = len(vertices)
+    counts = np.fromiter((len(v) for v in vertices), dtype=np.int64, count=n)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=offsets[1:])
+    total = int(offsets[-1])
+    try:
+        flat = np.fromiter(chain.from_iterable(chain.from_iterable(vertices)), dtype=np.float64, count=2 * total)
+    except ValueError:  # a vertex that is not a pair
+        flat = np.asarray([xy for v in vertices for xy in v], dtype=np.float64).reshape(-1)
+    return flat.reshape(total, 2), offsets
+
+
+def _ring_edges(coords: np.ndarray, voff: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_edges` of ``Polygon(v)`` for open rings of at least 3 vertices each (the caller
+    checks): edge ``j`` of a polygon joins its vertices ``j`` and ``j + 1``, the last one back
+    to the first, as shapely closes the ring."""
+    nxt = np.arange(1, coords.shape[0] + 1, dtype=np.int64)
+    if voff.size > 1:
+        nxt[voff[1:] - 1] = voff[:-1]
+    edges = np.empty((coords.shape[0], 4))
+    edges[:, :2] = coords
+    edges[:, 2:] = coords[nxt] if coords.shape[0] else coords
+    return edges, voff
+
+
+def _boxes(bounds: np.ndarray, shape: tuple[int, int], res: float, ox: float, oy: float,
+           rad: float) -> np.ndarray:
+    """The candidate cells of each polygon: centres within its bounds +- ``rad``, as
+    ``(r0, r1, c0, c1)`` (inclusive; ``r1 = -1`` when none)."""
     rows, cols = shape
-    ox, oy = origin
-    res = float(resolution)
-    rad = float(radius)
-    n = len(polygons)
-    edges, eoff = _edges(polygons)
-    bounds = shapely.bounds(np.asarray(list(polygons), dtype=object)).reshape(n, 4) if n else np.empty((0, 4))
+    n = bounds.shape[0]
     boxes = np.empty((n, 4), dtype=np.int64)
     with np.errstate(invalid="ignore"):
         ok = np.all(np.isfinite(bounds), axis=1)
@@ -130,11 +212,86 @@ def obstacle_cells_packed(polygons: Sequence[shapely.Geometry], shape: tuple[int
     boxes[~ok, 1] = -1
     empty = (boxes[:, 1] < boxes[:, 0]) | (boxes[:, 3] < boxes[:, 2])
     boxes[empty, 0], boxes[empty, 1] = 0, -1
-    room = int(np.sum(np.where(empty, 0, (boxes[:, 1] - boxes[:, 0] + 1) * (boxes[:, 3] - boxes[:, 2] + 1))))
+    return boxes
+
+
+def _packed(edges: np.ndarray, eoff: np.ndarray, bounds: np.ndarray, shape: tuple[int, int], resolution: float,
+            origin: tuple[float, float], radius: float) -> PackedRaster:
+    rows, cols = shape
+    ox, oy = float(origin[0]), float(origin[1])
+    res = float(resolution)
+    rad = float(radius)
+    boxes = _boxes(bounds, shape, res, ox, oy, rad)
+    nrow = boxes[:, 1] - boxes[:, 0] + 1  # 0 for an empty box
+    width = boxes[:, 3] - boxes[:, 2] + 1
+    room = int(np.sum(nrow * width))
+    span_room = int(np.sum(nrow * ((width + 1) // 2)))  # a span and the gap after it: 2 cells
     dtype = np.int32 if rows * cols < 2**31 else np.int64
-    buf = np.empty(room, dtype=dtype)  # an upper bound: only the pages written become resident
-    offsets = _raster(edges, eoff, boxes, cols, res, float(ox), float(oy), rad * rad, buf)
-    return buf[:offsets[-1]].copy(), offsets
+    # upper bounds: only the pages written become resident
+    buf = _empty_grid(room, dtype)
+    start, length, owner = _empty_grid(span_room, dtype), _empty_grid(span_room, np.int32), _empty_grid(span_room, np.int32)
+    offsets, ns = _raster(edges, eoff, boxes, cols, res, ox, oy, rad * rad, buf, start, length, owner)
+    for a, k in ((buf, int(offsets[-1])), (start, ns), (length, ns), (owner, ns)):
+        a.resize(k, refcheck=False)  # in place (a realloc: no copy); nothing else refers to them
+    return PackedRaster(buf, offsets, start, length, owner)
+
+
+def rings_raster(coords: np.ndarray, vertex_offsets: np.ndarray, shape: tuple[int, int], resolution: float,
+                 origin: tuple[float, float], radius: float) -> PackedRaster:
+    """:func:`obstacle_cells_packed` of the polygons ``Polygon(coords[vertex_offsets[i]:vertex_offsets[i + 1]])``,
+    and their row spans, without building shapely polygons.
+
+    Parameters
+    ----------
+    coords : numpy.ndarray
+        ``(N, 2)`` vertices (m) of every polygon, concatenated; each ring open (its first vertex
+        not repeated), as :func:`pack_vertices` gives them.
+    vertex_offsets : numpy.ndarray
+        ``(n + 1,)`` offsets of each polygon's vertices in ``coords``.
+    shape, resolution, origin, radius
+        As in :func:`obstacle_cells` (cells, m, m, m).
+
+    Returns
+    -------
+    PackedRaster
+        The cells, bit for bit those of :func:`obstacle_cells_packed` on the shapely polygons.
+    """
+    coords = np.ascontiguousarray(coords, dtype=np.float64).reshape(-1, 2)
+    voff = np.asarray(vertex_offsets, dtype=np.int64)
+    n = voff.size - 1
+    starts = voff[:-1]
+    plain = not n or (int(np.diff(voff).min()) >= 3 and not np.all(coords[starts] == coords[voff[1:] - 1], axis=1).any())
+    if not plain:  # a short or closed ring: shapely's rules (and errors) decide
+        polys = [shapely.Polygon(coords[voff[i]:voff[i + 1]]) for i in range(n)]
+        edges, eoff = _edges(polys)
+        bounds = shapely.bounds(np.asarray(polys, dtype=object)).reshape(n, 4)
+    else:
+        edges, eoff = _ring_edges(coords, voff)
+        bounds = np.empty((n, 4))
+        if n:
+            bounds[:, :2] = np.minimum.reduceat(coords, starts, axis=0)
+            bounds[:, 2:] = np.maximum.reduceat(coords, starts, axis=0)
+    return _packed(edges, eoff, bounds, shape, resolution, origin, radius)
+
+
+def obstacle_cells_packed(polygons: Sequence[shapely.Geometry], shape: tuple[int, int], resolution: float,
+                          origin: tuple[float, float], radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """The cells of every polygon in one array: ``cells[offsets[i]:offsets[i + 1]]`` are polygon
+    ``i``'s.
+
+    Parameters are those of :func:`obstacle_cells`.
+
+    Returns
+    -------
+    (cells, offsets) : (numpy.ndarray, numpy.ndarray)
+        Sorted flat indices ``row * cols + col`` per polygon, concatenated (``int32`` when the grid
+        has fewer than 2**31 cells, else ``int64``), and ``int64`` offsets ``(n + 1,)``.
+    """
+    n = len(polygons)
+    edges, eoff = _edges(polygons)
+    bounds = shapely.bounds(np.asarray(list(polygons), dtype=object)).reshape(n, 4) if n else np.empty((0, 4))
+    packed = _packed(edges, eoff, bounds, shape, resolution, origin, radius)
+    return packed.cells, packed.offsets
 
 
 def obstacle_cells(polygons: Sequence[shapely.Polygon], shape: tuple[int, int], resolution: float,
