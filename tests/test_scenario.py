@@ -302,3 +302,21 @@ def test_obstacles_in_vegplans_layout_read_as_tomllib_reads_them(tmp_path):
     from vegplan.scenario import parse_scenario
 
     assert load_scenario(p).obstacles == parse_scenario(tomllib.loads(texts[0]), str(p)).obstacles
+
+
+def test_numbers_in_every_form_vegplans_layout_admits_read_as_tomllib_reads_them():
+    """Ints (signed zero, 16 digits, beyond 2**53), floats with fractions and exponents (either
+    case, signed, without a fraction): the same values and the same types as tomllib's."""
+    import tomllib
+
+    from vegplan.scenario import _fast_obstacles
+
+    text = ('[[obstacles]]\nid = "a"\ntype = "grass"\npolygon = [[0, 1.5], [-0, -0.0], [1e5, 2E-3], '
+            '[1.25e+10, 1234567890123456], [-3, 0.1], [0.30000000000000004, 9007199254740993], '
+            '[1.7976931348623157e30, 4.9e-99]]\n\n[[obstacles]]\ntype = "bush"\npolygon = [[1, 2], [3, 4], [5, 6]]\n')
+    fast, want = _fast_obstacles(text, 0), tomllib.loads(text)["obstacles"]
+    assert fast is not None and fast == want
+    for o, p in zip(fast, want):
+        assert list(o) == list(p)
+        for a, b in zip(o["polygon"], p["polygon"]):
+            assert [type(v) for v in a] == [type(w) for w in b] and [repr(v) for v in a] == [repr(w) for w in b]

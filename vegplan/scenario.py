@@ -63,6 +63,7 @@ import reprlib
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
+from itertools import chain
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping, Sequence
@@ -414,6 +415,7 @@ def _obstacle_head(ctx: _Ctx, i: int, d: Any, types: Mapping[str, ObstacleType])
 
 
 _NUMBER_TYPES = (int, float)
+_POLYGON_ENTRY_KEYS = frozenset({"id", "type", "polygon"})
 
 
 def _fast_vertices(raw: Any) -> tuple[tuple[float, float], ...] | None:
@@ -440,7 +442,11 @@ def _polygon_array(vertices: Sequence[Sequence[tuple[float, float]]]) -> np.ndar
     if not vertices:
         return np.empty(0, dtype=object)
     counts = np.fromiter((len(v) for v in vertices), dtype=np.intp, count=len(vertices))
-    coords = np.asarray([xy for v in vertices for xy in v], dtype=float).reshape(-1, 2)
+    try:
+        coords = np.fromiter(chain.from_iterable(chain.from_iterable(vertices)), dtype=float,
+                             count=2 * int(counts.sum())).reshape(-1, 2)
+    except ValueError:  # a vertex that is not a pair
+        coords = np.asarray([xy for v in vertices for xy in v], dtype=float).reshape(-1, 2)
     starts = np.cumsum(counts) - counts
     closed = np.insert(coords, np.cumsum(counts), coords[starts], axis=0)
     return shapely.polygons(shapely.linearrings(closed, indices=np.repeat(np.arange(len(vertices)), counts + 1)))
@@ -481,11 +487,15 @@ def _obstacles(ctx: _Ctx, raw_obs: list[Any], types: Mapping[str, ObstacleType])
                 error = e
                 break
         else:
-            try:
-                _, oid, tname = _obstacle_head(ctx, i, d, types)
-            except ScenarioError as e:
-                error = e
-                break
+            oid, tname = d.get("id"), d.get("type")
+            # what _obstacle_head accepts, without its message context (a polygon entry: no circle)
+            if not (type(tname) is str and tname in types and (oid is None or (type(oid) is str and oid))
+                    and d.keys() <= _POLYGON_ENTRY_KEYS):
+                try:
+                    _, oid, tname = _obstacle_head(ctx, i, d, types)
+                except ScenarioError as e:
+                    error = e
+                    break
             o = Obstacle(oid or f"{tname}-{i}", tname, verts)
         fast.append(o.vertices)
         out.append(o)
@@ -793,30 +803,28 @@ _NUM = r"-?(?:0|[1-9][0-9]{0,15})(?:\.[0-9]+)?(?:[eE][+-]?[0-9]{1,2})?"
 _PAIR = rf"\[{_NUM}, {_NUM}\]"
 _BLOCK = re.compile(rf'\[\[obstacles\]\]\n(?:id = "([A-Za-z0-9_.:-]*)"\n)?type = "([A-Za-z0-9_.:-]+)"\n'
                     rf"polygon = \[({_PAIR}(?:, {_PAIR})*)\]\n\n*")
-_NUM_RE = re.compile(_NUM)
-
-
-def _number(s: str) -> int | float:
-    return float(s) if "." in s or "e" in s or "E" in s else int(s)
-
-
 def _fast_obstacles(text: str, start: int) -> list[dict[str, Any]] | None:
     """The ``[[obstacles]]`` array of tables from ``start`` to the end of ``text``, what tomllib
     would give, when every block has the form vegplan writes (``id``, ``type``, ``polygon`` of
-    numbers, in that order, one per line); else None."""
+    numbers, in that order, one per line); else None.
+
+    The polygons, once every block has matched, are read in one ``json.loads``: the numbers the
+    blocks admit (``_NUM``) are JSON numbers, which json reads as tomllib does (an int without a
+    fraction or exponent, else ``float`` of the text)."""
     out: list[dict[str, Any]] = []
+    polygons: list[str] = []
     pos, end, match = start, len(text), _BLOCK.match
     while pos < end:
         m = match(text, pos)
         if m is None:
             return None
-        nums = _NUM_RE.findall(m.group(3))
-        vals = [_number(v) for v in nums]
-        d: dict[str, Any] = {} if m.group(1) is None else {"id": m.group(1)}
-        d["type"] = m.group(2)
-        d["polygon"] = [[vals[k], vals[k + 1]] for k in range(0, len(vals), 2)]
-        out.append(d)
+        oid, tname, poly = m.group(1, 2, 3)
+        out.append({"type": tname} if oid is None else {"id": oid, "type": tname})
+        polygons.append(poly)
         pos = m.end()
+    if out:
+        for d, p in zip(out, json.loads("[[" + "],[".join(polygons) + "]]")):
+            d["polygon"] = p
     return out
 
 
