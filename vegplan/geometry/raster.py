@@ -52,10 +52,12 @@ def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out, sstart, slen, sowne
 
     Along each row of cell centres: the edges' crossings of the row (the even-odd rule, as PNPOLY:
     a centre is inside when an odd number of crossings lie to its right), sorted, are walked once
-    left to right; a centre outside is tested against the edges within ``r`` of the row, skipping
-    those whose x extent +- (r + a cell) misses it (the test could not pass: its distance along x
-    alone exceeds r by a cell), the edge that last passed first. Each test is the same arithmetic
-    as the plain per-centre loop, so the cells are those of that loop, bit for bit."""
+    left to right; a centre outside within ``r`` (less a rounding slack) of a crossing along the
+    row is taken at once (the crossing is a point of an edge, which would pass the test); any
+    other centre outside is tested against the edges within ``r`` of the row, skipping those whose
+    x extent +- (r + a cell) misses it (the test could not pass: its distance along x alone
+    exceeds r by a cell), the edge that last passed first. Each test is the same arithmetic as the
+    plain per-centre loop, so the cells are those of that loop, bit for bit."""
     n = boxes.shape[0]
     offsets = np.zeros(n + 1, dtype=np.int64)
     xs = np.empty(64)
@@ -105,6 +107,12 @@ def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out, sstart, slen, sowne
                 while p < nx and not x < xs[p]:
                     p += 1
                 hit = (nx - p) % 2 == 1  # the crossings from p on lie to the right of x
+                if not hit and r > 0.0:
+                    # a crossing is a point of an edge (within rounding, far below ``slack``): a
+                    # centre that near one along the row is within r of that edge, which the test
+                    # below would find
+                    slack = r - 1e-12 * (abs(x) + abs(y) + 1e3)
+                    hit = (p < nx and xs[p] - x <= slack) or (p > 0 and x - xs[p - 1] <= slack)
                 if not hit:
                     for jj in range(nn):
                         j = jj + last
