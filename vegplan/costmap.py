@@ -298,7 +298,8 @@ class ScenarioCostmap:
         if static is not None:  # the obstacles' costs are checked; the layer's are not
             _check_costs(flat, "costs")
         self.field = GridCostField._adopt(flat.reshape(shape), scenario.resolution, scenario.origin,
-                                          (coords, voff), self._costs, multipliers=mult.reshape(shape))
+                                          None, self._costs, packed_polygons=(coords, voff),
+                                          multipliers=mult.reshape(shape))
         self._version = self.field.version  # what update() last wrote: the field must not move on its own
 
     def _check(self, costs: Sequence[float] | np.ndarray) -> np.ndarray:

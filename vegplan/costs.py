@@ -187,23 +187,24 @@ class GridCostField:
 
     @classmethod
     def _adopt(cls, costs: np.ndarray, resolution: float, origin: tuple[float, float],
-               polygons: Sequence[np.ndarray] | tuple[np.ndarray, np.ndarray] | None = None,
+               polygons: Sequence[np.ndarray] | None = None,
                polygon_costs: np.ndarray | None = None, *,
+               packed_polygons: tuple[np.ndarray, np.ndarray] | None = None,
                multipliers: np.ndarray | None = None) -> "GridCostField":
         """Internal: a field that takes ``costs`` (float64, C-contiguous, validated by the caller's
         construction) without copying it; saves a grid-sized copy when building large costmaps.
 
-        ``polygons`` may also come packed, ``(coords, offsets)`` as
-        :func:`vegplan.geometry.raster.pack_vertices` gives them: the field then holds views of
+        ``packed_polygons``, instead of ``polygons``: ``(coords, offsets)`` as
+        :func:`vegplan.geometry.raster.pack_vertices` gives them; the field then holds views of
         ``coords`` (checked at once, with the constructor's error). ``multipliers``, when given,
         are ``time_multiplier(costs)`` computed by a caller that vouches for ``costs`` being in
         ``[0, 254]``: neither is checked or computed again."""
-        packed = isinstance(polygons, tuple) and len(polygons) == 2 and isinstance(polygons[1], np.ndarray) \
-            and polygons[1].ndim == 1 and isinstance(polygons[0], np.ndarray) and polygons[0].ndim == 2
-        obj = cls(np.zeros((1, 1)), resolution, origin, None if packed else polygons,
-                  None if packed else polygon_costs)
-        if packed:
-            coords, offsets = np.asarray(polygons[0], dtype=float), polygons[1]  # type: ignore[index]
+        if packed_polygons is not None and polygons is not None:
+            raise ValueError("give polygons or packed_polygons, not both")
+        packed = packed_polygons is not None
+        obj = cls(np.zeros((1, 1)), resolution, origin, polygons, None if packed else polygon_costs)
+        if packed_polygons is not None:
+            coords, offsets = np.asarray(packed_polygons[0], dtype=float), np.asarray(packed_polygons[1])
             n = offsets.size - 1
             bad = np.diff(offsets) < 3
             if coords.size:

@@ -55,15 +55,16 @@ def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out, sstart, slen, sowne
     left to right; a centre outside within ``r`` (less a rounding slack) of a crossing along the
     row is taken at once (the crossing is a point of an edge, which would pass the test); any
     other centre outside is tested against the edges within ``r`` of the row, skipping those whose
-    x extent +- (r + a cell) misses it (the test could not pass: its distance along x alone
-    exceeds r by a cell), the edge that last passed first. Each test is the same arithmetic as the
-    plain per-centre loop, so the cells are those of that loop, bit for bit."""
+    bounding box lies farther than ``r`` (plus a rounding slack) from it (the segment lies in its
+    box: the test could not pass), the edge that last passed first. Each test is the same
+    arithmetic as the plain per-centre loop, so the cells are those of that loop, bit for bit."""
     n = boxes.shape[0]
     offsets = np.zeros(n + 1, dtype=np.int64)
     xs = np.empty(64)
     near = np.empty(64, dtype=np.int64)
     nlo = np.empty(64)
     nhi = np.empty(64)
+    ndy = np.empty(64)
     k = 0
     ns = 0
     r = math.sqrt(r2)
@@ -75,6 +76,7 @@ def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out, sstart, slen, sowne
             near = np.empty(2 * ne, dtype=np.int64)
             nlo = np.empty(2 * ne)
             nhi = np.empty(2 * ne)
+            ndy = np.empty(2 * ne)
         r0, r1, c0, c1 = boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3]
         for row in range(r0, r1 + 1):
             y = oy + (row + 0.5) * res
@@ -89,8 +91,9 @@ def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out, sstart, slen, sowne
                         nx += 1
                 if min(ya, yb) - r <= y <= max(ya, yb) + r:
                     near[nn] = e
-                    nlo[nn] = min(xa, xb) - r - res
-                    nhi[nn] = max(xa, xb) + r + res
+                    nlo[nn] = min(xa, xb)  # the edge's box: x from nlo to nhi, ndy off the row
+                    nhi[nn] = max(xa, xb)
+                    ndy[nn] = max(min(ya, yb) - y, y - max(ya, yb), 0.0)
                     nn += 1
             for a in range(1, nx):  # insertion sort: a row crosses few edges
                 v = xs[a]
@@ -99,26 +102,40 @@ def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out, sstart, slen, sowne
                     xs[b + 1] = xs[b]
                     b -= 1
                 xs[b + 1] = v
+            if nn == 0:  # no edge within r of the row (none crosses it): no cell
+                continue
+            # the columns within r + a cell, along x, of some near edge's box: the others pass no
+            # test (inside centres lie between crossings, which are points of near edges)
+            lo_x, hi_x = nlo[0], nhi[0]
+            for j in range(1, nn):
+                lo_x = min(lo_x, nlo[j])
+                hi_x = max(hi_x, nhi[j])
+            ca, cb = c0, c1
+            if math.isfinite(lo_x) and math.isfinite(hi_x):  # else the whole box (no shortcut)
+                ca = max(c0, int(math.floor((lo_x - r - res - ox) / res - 0.5)))
+                cb = min(c1, int(math.ceil((hi_x + r + res - ox) / res - 0.5)))
             p = 0
             last = 0
             prev = -2  # the column of the last cell written in this row
-            for col in range(c0, c1 + 1):
+            for col in range(ca, cb + 1):
                 x = ox + (col + 0.5) * res
                 while p < nx and not x < xs[p]:
                     p += 1
                 hit = (nx - p) % 2 == 1  # the crossings from p on lie to the right of x
+                # rounding, in any distance computed here, stays far below this slack (m)
+                slack = 1e-12 * (abs(x) + abs(y) + 1e3)
                 if not hit and r > 0.0:
-                    # a crossing is a point of an edge (within rounding, far below ``slack``): a
-                    # centre that near one along the row is within r of that edge, which the test
-                    # below would find
-                    slack = r - 1e-12 * (abs(x) + abs(y) + 1e3)
-                    hit = (p < nx and xs[p] - x <= slack) or (p > 0 and x - xs[p - 1] <= slack)
+                    # a crossing is a point of an edge (within rounding): a centre that near one
+                    # along the row is within r of that edge, which the test below would find
+                    hit = (p < nx and xs[p] - x <= r - slack) or (p > 0 and x - xs[p - 1] <= r - slack)
                 if not hit:
+                    reach2 = (r + slack) * (r + slack)
                     for jj in range(nn):
                         j = jj + last
                         if j >= nn:
                             j -= nn
-                        if x < nlo[j] or x > nhi[j]:
+                        bx = max(nlo[j] - x, x - nhi[j], 0.0)
+                        if bx * bx + ndy[j] * ndy[j] > reach2:
                             continue
                         e = near[j]
                         xa, ya, xb, yb = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
@@ -182,10 +199,9 @@ def pack_vertices(vertices: Sequence[Sequence[Sequence[float]]]) -> tuple[np.nda
     offsets = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(counts, out=offsets[1:])
     total = int(offsets[-1])
-    try:
-        flat = np.fromiter(chain.from_iterable(chain.from_iterable(vertices)), dtype=np.float64, count=2 * total)
-    except ValueError:  # a vertex that is not a pair
-        flat = np.asarray([xy for v in vertices for xy in v], dtype=np.float64).reshape(-1)
+    if total and set(map(len, chain.from_iterable(vertices))) != {2}:
+        raise ValueError("polygon vertices must be (x, y) pairs (m)")
+    flat = np.fromiter(chain.from_iterable(chain.from_iterable(vertices)), dtype=np.float64, count=2 * total)
     return flat.reshape(total, 2), offsets
 
 
