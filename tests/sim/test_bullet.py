@@ -331,3 +331,17 @@ def test_a_gentle_turn_in_a_zone_keeps_the_zone_slowdown(sim, omega):
     obs = [sim.step(Command(1.0, omega), DT) for _ in range(100)]
     slow = 1.0 - np.mean([o.achieved_mps for o in obs if o.t_s > 2.0])
     assert slow == pytest.approx(s, abs=0.012)
+
+
+def test_the_same_mission_whether_solids_are_one_mesh_or_a_body_per_part():
+    """Bullet's overlapping pairs are sorted: without it, the Husky's box merely overlapping the
+    mesh's (no contact anywhere) reordered the solver, and two of `field`'s grass measurements
+    moved by 0.009 slowdown between the two worlds."""
+    from vegplan.mission import MissionConfig, run_mission
+
+    runs = [run_mission(MissionConfig("field", simulator="pybullet", learner="paper", seed=0,
+                                      simulator_options={"solids": solids, "drag_servo_s": 0.0}))
+            for solids in ("mesh", "convex")]
+    a, b = ([(m["id"], m["measured_slowdown"], m["t_s"]) for m in r.measurements] for r in runs)
+    assert len(a) == 3 and a == b
+    assert runs[0].time_driven_s == runs[1].time_driven_s and runs[0].end == runs[1].end

@@ -237,6 +237,10 @@ def _load_husky(cid: int, physics_hz: float, lateral_friction_scale: float, x: f
         pb.setAdditionalSearchPath(pybullet_data.getDataPath(), physicsClientId=cid)
         pb.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
         pb.setTimeStep(1.0 / physics_hz, physicsClientId=cid)
+        # overlapping pairs sorted: the same physics whether the solids are one mesh, tiles or one
+        # body per part (unsorted, the mere overlap of the Husky's box with a far mesh's reordered
+        # the solver and moved a grass measurement by 0.009 slowdown on `field`)
+        pb.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=cid)
         _load_ground(cid, ground)
         h = pb.loadURDF("husky/husky.urdf", [x, y, _SPAWN_Z_M],
                         pb.getQuaternionFromEuler([0.0, 0.0, yaw]), physicsClientId=cid)
