@@ -63,7 +63,6 @@ import reprlib
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
-from itertools import chain
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping, Sequence
@@ -76,6 +75,7 @@ from ._io import read_input
 from .beliefs import Belief, BeliefDB
 from .errors import ScenarioError
 from .geometry.footprint import HUSKY
+from .geometry.polygons import polygons_of_vertices
 from .types import Pose
 
 __all__ = [
@@ -437,31 +437,10 @@ def _fast_vertices(raw: Any) -> tuple[tuple[float, float], ...] | None:
     return tuple(verts) if len(verts) >= 3 else None
 
 
-def _polygon_array(vertices: Sequence[Sequence[tuple[float, float]]]) -> np.ndarray:
-    """Shapely polygons (an object array) of vertex sequences (not closed), built at once."""
-    if not vertices:
-        return np.empty(0, dtype=object)
-    counts = np.fromiter((len(v) for v in vertices), dtype=np.intp, count=len(vertices))
-    try:
-        coords = np.fromiter(chain.from_iterable(chain.from_iterable(vertices)), dtype=float,
-                             count=2 * int(counts.sum())).reshape(-1, 2)
-    except ValueError:  # a vertex that is not a pair
-        coords = np.asarray([xy for v in vertices for xy in v], dtype=float).reshape(-1, 2)
-    starts = np.cumsum(counts) - counts
-    closed = np.insert(coords, np.cumsum(counts), coords[starts], axis=0)
-    if not np.isfinite(closed).all():  # a NaN ring reads as not closed to from_ragged_array
-        return shapely.polygons(shapely.linearrings(closed, indices=np.repeat(np.arange(len(vertices)), counts + 1)))
-    ring_offsets = np.zeros(len(vertices) + 1, dtype=np.int64)
-    np.cumsum(counts + 1, out=ring_offsets[1:])
-    # one exterior ring per polygon: the same polygons as linearrings + polygons, built 6x faster
-    return shapely.from_ragged_array(shapely.GeometryType.POLYGON, closed,
-                                     (ring_offsets, np.arange(len(vertices) + 1, dtype=np.int64)))
-
-
 def _check_polygons(vertices: Sequence[tuple[tuple[float, float], ...]]) -> tuple[int | None, np.ndarray]:
     """The first index whose vertices :func:`_obstacle` would refuse (coordinates beyond the
     limit or not finite, a degenerate or non-simple polygon), or None; and the polygons."""
-    polys = _polygon_array(vertices)
+    polys = polygons_of_vertices(vertices)
     if not len(polys):
         return None, polys
     coords, idx = shapely.get_coordinates(polys, return_index=True)
@@ -712,7 +691,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
         pt = shapely.Point(pose.x, pose.y)
         solid = np.fromiter((types[o.type].solid for o in obstacles), dtype=bool, count=len(obstacles))
         if len(polys) < len(obstacles):  # GIS vegetation after the file's own obstacles
-            polys = np.concatenate([polys, _polygon_array([o.vertices for o in obstacles[len(polys):]])])
+            polys = np.concatenate([polys, polygons_of_vertices([o.vertices for o in obstacles[len(polys):]])])
         hit: np.ndarray = np.flatnonzero(solid & shapely.intersects(polys, pt)) if len(obstacles) else np.empty(0, int)
         if len(hit):
             o = obstacles[int(hit[0])]

@@ -28,6 +28,7 @@ from ..types import Pose
 from .boxclip import box_overlap
 from .collision import CollisionWorld
 from .footprint import HUSKY, Footprint
+from .polygons import polygons_of_vertices
 
 __all__ = ["ContactSensor", "LazyContactSensor", "shared_sensor", "polygon_array"]
 
@@ -67,15 +68,8 @@ def polygon_array(polygons: Sequence[PolygonLike]) -> np.ndarray:
         geoms = np.empty(len(polygons), dtype=object)
         geoms[:] = list(polygons)
     else:
-        verts = [np.asarray(p.exterior.coords)[:-1] if isinstance(p, Polygon) else p for p in polygons]
-        counts = np.fromiter((len(v) for v in verts), dtype=np.intp, count=len(verts))
-        coords = np.asarray([xy for v in verts for xy in v], dtype=float).reshape(-1, 2)
-        # close each ring, as Polygon(vertices) does
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        closed = np.insert(coords, np.cumsum(counts), coords[starts], axis=0)
-        idx = np.repeat(np.arange(len(verts)), counts + 1)
-        rings = shapely.linearrings(closed, indices=idx)
-        geoms = shapely.polygons(rings)
+        geoms = polygons_of_vertices([np.asarray(p.exterior.coords)[:-1] if isinstance(p, Polygon) else p
+                                      for p in polygons])
     bounds = shapely.bounds(geoms).reshape(-1, 4)
     bad = np.flatnonzero(shapely.is_empty(geoms) | ~np.isfinite(bounds).all(axis=1))
     if len(bad):  # an empty polygon has NaN bounds, which no grid or tree can place
