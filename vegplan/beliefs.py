@@ -149,9 +149,9 @@ class Belief:
             raise ValueError(f"a belief's missions must be a non-negative integer, got {self.missions!r}")
 
     @classmethod
-    def of_nig(cls, nig: NIG, observations: int = 0) -> "Belief":
+    def of_nig(cls, nig: NIG, observations: int = 0, missions: int = 0) -> "Belief":
         """The belief holding ``nig``: mean ``mu``, std the predictive std of an instance."""
-        return cls(nig.mu, nig.predictive_std, observations, nig)
+        return cls(nig.mu, nig.predictive_std, observations, nig, missions)
 
     def to_nig(self, weight: float = 1.0) -> NIG:
         """This belief as a NIG: its own state if it has one, else seeded from ``N(mean, std)``

@@ -65,14 +65,25 @@ __all__ = ["PointEvidence", "BoundEvidence", "Evidence", "Learner", "PaperLearne
            "ExploreState", "DEFAULT_LEARNER", "vegplan_learners"]
 
 DEFAULT_LEARNER = "explore"
+"""The learner a mission uses unless told otherwise."""
+
 
 def _phi_cdf(z: float) -> float:
     return 0.5 * math.erfc(-z / math.sqrt(2.0))
 
 
+def _log_worst(means: Sequence[float], stds: Sequence[float], u: float) -> list[float]:
+    """For overlapped instances ``N(means[j], stds[j]^2)`` (costmap units) of which the worst cost
+    ``u``: the log of each one's chance of being that worst (unnormalised), its density at ``u``
+    times the others' chance of being below it."""
+    zs = [(u - m) / s for m, s in zip(means, stds)]
+    below = [math.log(max(_phi_cdf(z), 1e-300)) for z in zs]
+    return [-0.5 * z * z - math.log(s) + sum(b for k, b in enumerate(below) if k != j)
+            for j, (z, s) in enumerate(zip(zs, stds))]
+
+
 # E[max of n standard normals], n = 0..8 (beyond: sqrt(2 ln n))
 _EMAX = (0.0, 0.0, 0.5642, 0.8463, 1.0294, 1.1630, 1.2672, 1.3522, 1.4236)
-"""The learner a mission uses unless told otherwise."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -431,18 +442,11 @@ class ExploreLearner:
                 # of several types: one of them set the speed. The one most likely to (its density at
                 # the sample times the others' chance of being below it) takes the sample as a draw of
                 # its type, by that probability; the others are bounded by it
-                w = []
-                for j in open_:
-                    n_j = nig[state.types[j]]
-                    sd = math.hypot(n_j.predictive_std, evidence.cost_std)
-                    z = (u - n_j.mu) / sd
-                    w.append((-0.5 * z * z - math.log(sd), j))
-                logp = {j: lp + sum(math.log(max(_phi_cdf((u - nig[state.types[k]].mu) /
-                                                           math.hypot(nig[state.types[k]].predictive_std,
-                                                                      evidence.cost_std)), 1e-300))
-                                    for k in open_ if k != j) for lp, j in w}
-                top = max(logp.values())
-                total = sum(math.exp(v - top) for v in logp.values())
+                lw = _log_worst([nig[state.types[j]].mu for j in open_],
+                                [math.hypot(nig[state.types[j]].predictive_std, evidence.cost_std) for j in open_], u)
+                logp = dict(zip(open_, lw))
+                top = max(lw)
+                total = sum(math.exp(v - top) for v in lw)
                 best = max(open_, key=lambda j: (logp[j], -j))
                 p_best = 1.0 / total
                 if p_best >= 0.5:
@@ -493,16 +497,13 @@ class ExploreLearner:
             n = state.nig[state.types[j]]
             ms.append(n.mu if np.isnan(out[j]) else float(out[j]))
             ss.append(math.hypot(n.predictive_std, noise))
-        zs = [(u - m) / s for m, s in zip(ms, ss)]
-        logc = [math.log(max(_phi_cdf(z), 1e-300)) for z in zs]
-        total_c = sum(logc)
-        logp = [-0.5 * z * z - math.log(s) + total_c - lc for z, s, lc in zip(zs, ss, logc)]
+        logp = _log_worst(ms, ss, u)
         top = max(logp)
         w = [math.exp(v - top) for v in logp]
         norm = sum(w)
-        for j, m, s, z, wj in zip(open_, ms, ss, zs, w):
+        for j, m, s, wj in zip(open_, ms, ss, w):
             p = wj / norm
-            below = m - s * _inverse_mills(z)
+            below = m - s * _inverse_mills((u - m) / s)
             out[j] = min(max(p * u + (1.0 - p) * below, FREE), LETHAL - 1.0)
         return out
 
@@ -517,8 +518,7 @@ class ExploreLearner:
     def beliefs(self, state: ExploreState) -> BeliefDB:
         out: dict[str, Belief] = dict(state.others)
         for t, n in state.nig.items():
-            b = Belief.of_nig(n, state.counts.get(t, 0))
-            out[t] = replace(b, missions=state.missions.get(t, 0) + 1)
+            out[t] = Belief.of_nig(n, state.counts.get(t, 0), state.missions.get(t, 0) + 1)
         return BeliefDB(out)
 
 
