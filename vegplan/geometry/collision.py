@@ -154,10 +154,16 @@ class CollisionWorld:
     """
 
     def __init__(self, polygons: Sequence[Polygon], footprint: Footprint = HUSKY) -> None:
-        for i, p in enumerate(polygons):
-            if not isinstance(p, Polygon) or p.is_empty or not all(map(math.isfinite, p.bounds)):
-                raise ValueError(f"polygon {i} must be a non-empty shapely Polygon with finite coordinates, "
-                                 f"got {getattr(p, 'wkt', repr(p))[:80]}")
+        bad = next((i for i, p in enumerate(polygons) if not isinstance(p, Polygon)), None)
+        if bad is None and len(polygons):  # the geometry tests at once, not a property call each
+            geoms = np.empty(len(polygons), dtype=object)
+            geoms[:] = list(polygons)
+            wrong = np.flatnonzero(shapely.is_empty(geoms) | ~np.isfinite(shapely.bounds(geoms)).all(axis=1))
+            bad = int(wrong[0]) if len(wrong) else None
+        if bad is not None:
+            p = polygons[bad]
+            raise ValueError(f"polygon {bad} must be a non-empty shapely Polygon with finite coordinates, "
+                             f"got {getattr(p, 'wkt', repr(p))[:80]}")
         self.footprint = footprint
         self._owner: dict[int, int] = {}
         self._objects: list[fcl.CollisionObject] = []
