@@ -71,8 +71,26 @@ LETHAL_COST = 254.0
 """Costmap units of slowdown 1 (Nav2's lethal)."""
 
 
+class _InCostUnits:
+    """``cost`` and ``cost_std`` of a ``slowdown`` and ``std``, in costmap units (``254 *``)."""
+
+    __slots__ = ()
+    slowdown: float
+    std: float
+
+    @property
+    def cost(self) -> float:
+        """The slowdown in costmap units (``254 * slowdown``)."""
+        return LETHAL_COST * self.slowdown
+
+    @property
+    def cost_std(self) -> float:
+        """Its standard deviation, costmap units (``254 * std``)."""
+        return LETHAL_COST * self.std
+
+
 @dataclass(frozen=True, slots=True)
-class Measurement:
+class Measurement(_InCostUnits):
     """A measured slowdown of one obstacle instance.
 
     Attributes
@@ -103,19 +121,9 @@ class Measurement:
     blocked: bool = False
     refined: bool = False
 
-    @property
-    def cost(self) -> float:
-        """The measured cost, costmap units (``254 * slowdown``)."""
-        return LETHAL_COST * self.slowdown
-
-    @property
-    def cost_std(self) -> float:
-        """Its standard deviation, costmap units (``254 * std``)."""
-        return LETHAL_COST * self.std
-
 
 @dataclass(frozen=True, slots=True)
-class Bound:
+class Bound(_InCostUnits):
     """Several unmeasured obstacles overlapped while the robot moved steadily: each costs at most
     what was felt (the worst of them set the speed).
 
@@ -136,16 +144,6 @@ class Bound:
     samples: int
     t0_s: float
     t1_s: float
-
-    @property
-    def cost(self) -> float:
-        """The bound, costmap units (``254 * slowdown``)."""
-        return LETHAL_COST * self.slowdown
-
-    @property
-    def cost_std(self) -> float:
-        """Its standard deviation, costmap units."""
-        return LETHAL_COST * self.std
 
 
 class SlowdownMeter:
