@@ -88,20 +88,6 @@ def _faces(n: int) -> np.ndarray:
     return f
 
 
-def _prism(xy: np.ndarray) -> fcl.Convex:
-    """An FCL convex prism over a convex polygon (counter-clockwise or not)."""
-    xy = np.asarray(xy, dtype=float)
-    if _signed_area(xy) < 0:
-        xy = xy[::-1]
-    n = len(xy)
-    verts = np.empty((2 * n, 3))
-    verts[:n, :2] = xy
-    verts[n:, :2] = xy
-    verts[:n, 2] = -_PRISM_HALF_HEIGHT
-    verts[n:, 2] = _PRISM_HALF_HEIGHT
-    return fcl.Convex(verts, n + 2, _faces(n))
-
-
 def _prisms(parts: list[list[np.ndarray]]) -> list[tuple[int, fcl.Convex]]:
     """``(polygon index, prism)`` of every convex part, in order; the vertices of all the parts
     with the same number of sides are oriented and lifted at once (FCL's ``Convex`` itself, about
@@ -125,12 +111,6 @@ def _prisms(parts: list[list[np.ndarray]]) -> list[tuple[int, fcl.Convex]]:
         for j, k in enumerate(ks):
             out[k] = (flat[k][0], fcl.Convex(verts[j], n + 2, faces))
     return [o for o in out if o is not None]
-
-
-def _signed_area(xy: np.ndarray) -> float:
-    """Twice-halved shoelace area (m^2), positive counter-clockwise (no ``np.roll``: a slice)."""
-    x, y = xy[:, 0], xy[:, 1]
-    return 0.5 * float(np.dot(x[:-1], y[1:]) + x[-1] * y[0] - np.dot(x[1:], y[:-1]) - x[0] * y[-1])
 
 
 class CollisionWorld:
