@@ -153,10 +153,10 @@ class Belief:
         """The belief holding ``nig``: mean ``mu``, std the predictive std of an instance."""
         return cls(nig.mu, nig.predictive_std, observations, nig, missions)
 
-    def to_nig(self, weight: float = 1.0) -> NIG:
+    def to_nig(self, weight: float = 1.0, alpha: float = 2.0) -> NIG:
         """This belief as a NIG: its own state if it has one, else seeded from ``N(mean, std)``
-        (:meth:`NIG.from_gaussian`, worth ``weight`` measurements)."""
-        return self.nig if self.nig is not None else NIG.from_gaussian(self.mean, self.std, weight)
+        (:meth:`NIG.from_gaussian`, worth ``weight`` measurements, the spread's ``alpha``)."""
+        return self.nig if self.nig is not None else NIG.from_gaussian(self.mean, self.std, weight, alpha)
 
     def updated(self, obs: float, obs_std: float | None = None) -> "Belief":
         """The posterior after observing ``obs`` (see :func:`bayes_update`)."""

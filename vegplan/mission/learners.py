@@ -363,9 +363,7 @@ class ExploreLearner:
         if missing:
             raise ValueError(f"no belief for obstacle types {missing}")
         used = set(types)
-        nig = {t: b.nig if b.nig is not None else NIG.from_gaussian(b.mean, b.std, self.prior_weight,
-                                                                     1.0 + self.spread_weight)
-               for t, b in beliefs.items() if t in used}
+        nig = {t: b.to_nig(self.prior_weight, 1.0 + self.spread_weight) for t, b in beliefs.items() if t in used}
         counts = {t: beliefs[t].observations for t in nig}
         n = len(types)
         state = ExploreState(types, nig, counts, _readonly(np.full(n, np.nan)), _readonly(np.full(n, np.inf)),
