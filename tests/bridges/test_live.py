@@ -83,9 +83,12 @@ def test_a_client_on_loopback_sees_the_mission_and_every_message_decodes(tmp_pat
     live = LiveView(0, scenario=sc, frame=frame, beliefs=sc.prior_beliefs(), max_pose_hz=1e9)  # every step
     assert live.host == "127.0.0.1"
     result: dict = {}
-    client = threading.Thread(target=lambda: result.update(zip(("chans", "got"), asyncio.run(_watch(live.port, 6.0)))))
+    client = threading.Thread(target=lambda: result.update(zip(("chans", "got"), asyncio.run(_watch(live.port, 25.0)))))
     client.start()
-    time.sleep(1.0)  # the client connects and subscribes
+    deadline = time.monotonic() + 20.0  # the client connects and subscribes to every topic (advertised at once)
+    while live.subscribed() != frozenset(live._channels) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert live.subscribed() == frozenset(live._channels), "the client did not subscribe to every topic"
     report = None
     try:
         for ev in live.publish(iter_mission(MissionConfig(sc, simulator="kinematic", progress_every_s=0.05))):

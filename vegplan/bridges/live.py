@@ -129,7 +129,25 @@ class LiveView:
             raise BridgeError(f"--live {port}: cannot serve on {host}:{port} ({' '.join(str(e).split())})") from None
         self.host = host
         self.messages = 0
+        self._advertise()  # at once: a viewer connecting now sees every topic before the mission starts
         log.info("live view on ws://%s:%d", host, self.port)
+
+    def _advertise(self) -> None:
+        """Every topic the mission will carry, advertised before it carries data, so that a client
+        can subscribe before the first message (idempotent)."""
+        for topic, msgtype in TOPICS.items():
+            if topic != "/fix" or self._frame is not None:
+                self._channel(topic, msgtype)
+        names = set(self._beliefs) | (set(self._scenario.types) if self._scenario is not None else set())
+        for name in sorted(names):
+            tok = _topic_token(name)
+            for key in ("beliefs/{}/mean", "beliefs/{}/std", "measurements/{}/measured_slowdown",
+                        "measurements/{}/true_slowdown"):
+                self._channel("/" + key.format(tok), _FLOAT64)
+
+    def subscribed(self) -> frozenset[str]:
+        """The advertised topics at least one client is subscribed to now."""
+        return frozenset(t for t, ch in self._channels.items() if ch.has_sinks())
 
     @property
     def port(self) -> int:
@@ -233,15 +251,7 @@ class LiveView:
         from ..geometry.footprint import HUSKY
         from ..mission import Ended, Measured, Planned, Progress
 
-        for topic, msgtype in TOPICS.items():  # advertised at once: a client may subscribe before they carry data
-            if topic != "/fix" or self._frame is not None:
-                self._channel(topic, msgtype)
-        names = set(self._beliefs) | (set(self._scenario.types) if self._scenario is not None else set())
-        for name in sorted(names):
-            tok = _topic_token(name)
-            for key in ("beliefs/{}/mean", "beliefs/{}/std", "measurements/{}/measured_slowdown",
-                        "measurements/{}/true_slowdown"):
-                self._channel("/" + key.format(tok), _FLOAT64)
+        self._advertise()
         urdf, statics = _static_transforms()
         self._send("/robot_description", 0.0, {"data": urdf})
         self._send("/tf_static", 0.0, {"transforms": statics})
