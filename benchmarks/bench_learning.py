@@ -26,8 +26,11 @@ import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
 
+import numpy as np
+
 from vegplan.generate import PRIORS as ALL_PRIORS
 from vegplan.bench.campaign import run_campaign
+from vegplan.bench.report import paired_comparison
 from vegplan.generate import generate_scenario, generate_site
 from vegplan.mission import MissionConfig, run_mission
 
@@ -68,14 +71,12 @@ def first_missions(a, methods, opts) -> list[dict]:
     res = {(w, m): out[i * (len(methods) + 1) + j] for i, w in enumerate(worlds)
            for j, m in enumerate(methods + ["oracle"])}
     rows = []
+    regret = {(w, m): (res[(w, m)]["time"] / res[(w, "oracle")]["time"] if res[(w, m)]["reached"] else math.inf)
+              for w in worlds for m in methods if res[(w, "oracle")]["reached"]}
     for group in ("all",) + a.kinds:
         ws = [w for w in worlds if group in ("all", w[0])]
         for m in methods:
-            reg = []
-            for w in ws:
-                o, r = res[(w, "oracle")], res[(w, m)]
-                if o["reached"]:
-                    reg.append(r["time"] / o["time"] if r["reached"] else math.inf)
+            reg = [regret[(w, m)] for w in ws if (w, m) in regret]
             n = len(ws)
             rows.append({"priors": group, "method": m, "fields": n, "median": statistics.median(reg),
                          "worst": max(reg), "p90": _q(reg, 0.9),
@@ -88,7 +89,38 @@ def first_missions(a, methods, opts) -> list[dict]:
                          "replan_median_ms": 1e3 * statistics.median(
                              [res[(w, m)]["replan_median_s"] for w in ws if res[(w, m)]["replan_median_s"]] or
                              [math.nan])})
+    pairs = _pairs(methods, [("first", g, [(w, None) for w in worlds if g in ("all", w[0])]) for g in ("all",) + a.kinds],
+                   regret)
+    return rows, pairs
+
+
+def _pairs(methods, groups, regret) -> list[dict]:
+    """Each learner against ``paper`` (and each ``+perfect`` against its own learner), world by
+    world: :func:`vegplan.bench.report.paired_comparison`, one seeded generator."""
+    rng = np.random.default_rng(0)
+    vs = [(m, "paper") for m in methods if m not in ("paper", "prior-only") and "+" not in m and "paper" in methods]
+    vs += [(m, "paper+perfect") for m in methods if m.endswith("+perfect") and m != "paper+perfect"
+           and "paper+perfect" in methods]
+    rows = []
+    for m, ref in vs:
+        for what, group, keys in groups:
+            ks = [k for k, _ in keys if (k, m) in regret and (k, ref) in regret]
+            r = paired_comparison([regret[(k, m)] for k in ks], [regret[(k, ref)] for k in ks], rng=rng)
+            rows.append({"method": m, "against": ref, "mission": what, "priors": group, **r})
     return rows
+
+
+def _print_pairs(pairs) -> None:
+    if not pairs:
+        return
+    print("\nPaired by world (a - b; interval: 90 % bootstrap of the median difference; p: two-sided sign test)\n")
+    print("| a | b | mission | priors | pairs | median a | median b | median a - b | interval | a better | b better |"
+          " p |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for r in pairs:
+        print(f"| {r['method']} | {r['against']} | {r['mission']} | {r['priors']} | {r['n']} | {r['median_a']:.3f} | "
+              f"{r['median_b']:.3f} | {r['diff_median']:+.4f} | [{r['diff_lo']:+.4f}, {r['diff_hi']:+.4f}] | "
+              f"{r['wins']} | {r['losses']} | {r['sign_p']:.3f} |")
 
 
 def campaigns(a, methods, opts) -> list[dict]:
@@ -112,7 +144,11 @@ def campaigns(a, methods, opts) -> list[dict]:
                        if r["learner"] == m and r["mission"] == k and not math.isnan(r["regret"])]
                 rows.append({"method": m, "mission": k, "priors": group, "median": statistics.median(reg),
                              "worst": max(reg), "sites": len(reg)})
-    return rows
+    regret = {((site, r["mission"]), r["learner"]): r["regret"] for site in sites for r in runs[site]
+              if not math.isnan(r["regret"])}
+    pairs = _pairs(methods, [(k, g, [((site, k), None) for site in sites if g in ("all", site[0])])
+                             for k in range(1, a.missions + 1) for g in ("all",) + a.kinds], regret)
+    return rows, pairs
 
 
 def main() -> None:
@@ -138,7 +174,7 @@ def main() -> None:
     learners = [m.strip() for m in a.learners.split(",") if m.strip()]
     t0 = time.perf_counter()
     if a.campaign:
-        rows = campaigns(a, learners + ([] if a.no_perfect else [f"{m}+perfect" for m in learners]), opts)
+        rows, pairs = campaigns(a, learners + ([] if a.no_perfect else [f"{m}+perfect" for m in learners]), opts)
         print(f"{a.sim}, campaigns of {a.missions} missions, {a.sites} sites per prior kind, "
               f"{time.perf_counter() - t0:.0f} s, explore options {opts}\n")
         print("| learner | mission | priors | sites | median regret | worst |")
@@ -148,7 +184,7 @@ def main() -> None:
                   f"{r['worst']:.3f} |")
     else:
         methods = learners + ["prior-only"] + ([] if a.no_perfect else [f"{m}+perfect" for m in learners])
-        rows = first_missions(a, methods, opts)
+        rows, pairs = first_missions(a, methods, opts)
         print(f"{a.sim}, {a.planner}, first missions, {a.fields} fields per prior kind and belt setting, "
               f"{time.perf_counter() - t0:.0f} s, explore options {opts}\n")
         print("| priors | method | fields | median regret | p90 | worst | measurements | bounds | gated | replans |"
@@ -158,9 +194,10 @@ def main() -> None:
             print(f"| {r['priors']} | {r['method']} | {r['fields']} | {r['median']:.3f} | {r['p90']:.3f} | "
                   f"{r['worst']:.3f} | {r['measurements']:.1f} | {r['bounds']:.1f} | {r['gated']:.1f} | "
                   f"{r['replans']:.1f} | {r['repaired']:.0%} | {r['replan_median_ms']:.2f} |")
+    _print_pairs(pairs)
     if a.json:
         with open(a.json, "w") as fh:
-            json.dump(rows, fh, indent=2, default=str)
+            json.dump({"rows": rows, "paired": pairs}, fh, indent=2, default=str)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ import numpy as np
 from .._io import atomic_write
 from .run import RunRecord
 
-__all__ = ["regrets", "summarize", "format_table", "write_csv", "write_json", "SUMMARY_COLUMNS"]
+__all__ = ["regrets", "paired_comparison", "summarize", "format_table", "write_csv", "write_json", "SUMMARY_COLUMNS"]
 
 
 def _world(rec: RunRecord) -> tuple[str, str, int, str]:
@@ -42,6 +42,62 @@ def regrets(records: Iterable[RunRecord]) -> dict[str, float]:
         o = oracle.get(_world(r))
         if r.success and o is not None and o > 0:
             out[r.key.id] = r.time_driven_s / o
+    return out
+
+
+def paired_comparison(a: Sequence[float], b: Sequence[float], *, rng: np.random.Generator,
+                      resamples: int = 2000, level: float = 0.9) -> dict[str, Any]:
+    """Compare two methods' regrets on the same worlds, pair by pair.
+
+    Medians of each method over a group hide that the worlds are shared: the paired differences
+    ``a - b`` say how often, and by how much, ``a`` is better on the same world, which is what
+    "no worse than" means on chaotic missions whose regret scatters by several percent.
+
+    Parameters
+    ----------
+    a, b : sequence of float
+        Regret of each method on the same worlds, in the same order (``inf`` where the goal was
+        not reached: it loses to any finite regret and ties with ``inf``).
+    rng : numpy.random.Generator
+        Draws the bootstrap resamples.
+    resamples : int
+        Bootstrap resamples of the pairs.
+    level : float
+        Coverage of the percentile interval of the median difference.
+
+    Returns
+    -------
+    dict
+        ``n`` pairs; ``median_a`` and ``median_b``; ``diff_median`` (median of ``a - b``, inf and
+        inf counted as 0) with its bootstrap interval ``diff_lo``, ``diff_hi``; ``wins`` (``a``
+        lower), ``losses``, ``ties``; ``sign_p``, the two-sided sign test's p-value of wins against
+        losses (1 when there are none).
+    """
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(f"paired regrets must be two sequences of one length, got {x.shape} and {y.shape}")
+    if np.isnan(x).any() or np.isnan(y).any():
+        raise ValueError("paired regrets must not be NaN (inf marks a mission that did not reach the goal)")
+    if not 0.0 < level < 1.0 or resamples < 1:
+        raise ValueError(f"level must be in (0, 1) and resamples at least 1, got {level!r} and {resamples!r}")
+    with np.errstate(invalid="ignore"):
+        d = np.where(x == y, 0.0, x - y)  # inf - inf is a tie, not NaN
+    wins, losses = int((d < 0).sum()), int((d > 0).sum())
+    out: dict[str, Any] = {"n": int(d.size), "median_a": math.nan, "median_b": math.nan, "diff_median": math.nan,
+                           "diff_lo": math.nan, "diff_hi": math.nan, "wins": wins, "losses": losses,
+                           "ties": int(d.size) - wins - losses, "sign_p": 1.0}
+    if not d.size:
+        return out
+    with np.errstate(invalid="ignore"):  # a median between inf and inf
+        boot = np.median(d[rng.integers(0, d.size, size=(int(resamples), d.size))], axis=1)
+        lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
+        med = (float(np.median(x)), float(np.median(y)), float(np.median(d)))
+    m, k = wins + losses, min(wins, losses)
+    # exact two-sided binomial tail, in log space so that a thousand pairs do not overflow
+    logp = [math.lgamma(m + 1) - math.lgamma(i + 1) - math.lgamma(m - i + 1) - m * math.log(2) for i in range(k + 1)]
+    out.update(median_a=med[0], median_b=med[1], diff_median=med[2],
+               diff_lo=float(lo), diff_hi=float(hi),
+               sign_p=min(1.0, 2.0 * sum(math.exp(v) for v in logp)) if m else 1.0)
     return out
 
 
