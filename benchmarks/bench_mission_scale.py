@@ -11,8 +11,9 @@ that its peak RSS is its own. It reports, in wall-clock seconds:
   ``sim_reset`` (PyBullet: the ground and the Husky ``load``, the solids' bodies ``solids``, the
   drag calibration ``calibrate``, done before and not counted in the reset), ``sensor`` (the
   contact sensor the simulator builds in its first reset, included in ``sim_reset``; the mission
-  builds none of its own: it reads the simulator's ``Proprioception.overlaps``); ``startup`` is
-  load + costmap + planner + sim_reset;
+  builds none of its own: it reads the simulator's ``Proprioception.overlaps``), ``voi`` (the
+  learner's value of information before the first plan: its coarse route raster and an A* per
+  type weighed); ``startup`` is load + costmap + planner + sim_reset + voi;
 - in the loop: ``sim_step`` (``Simulator.step``, its contact queries included), ``contact``
   (every ``ContactSensor`` query: the simulator's, one per control step, PyBullet's drag checks
   at ``contact_hz`` and the kinematic simulator's solid bisections included; ``contact_pct`` its
@@ -140,6 +141,7 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
     clock.wrap(ContactSensor, "overlaps_xyyaw", "contact")  # every query ends here
     clock.wrap(PurePursuit, "command", "follower")
     clock.wrap(ExploreLearner, "observe", "updates")
+    clock.wrap(ExploreLearner, "consider", "voi")  # its route probe: a raster and an A* per type weighed
     clock.wrap(PaperLearner, "observe", "updates")
     clock.wrap(costmap_mod.ScenarioCostmap, "update", "updates")
     plan_s = [0.0]
@@ -179,7 +181,8 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
         "replans": report.replans, "measurements": len(report.measurements),
         "generate_s": t_gen, "load_s": t_load, "costmap_s": s.get("costmap", 0.0), "planner_s": s.get("planner", 0.0),
         "calibrate_s": calibrate_s, "sim_reset_s": s.get("sim_reset", 0.0), "sensor_s": s.get("sensor", 0.0),
-        "startup_s": t_load + s.get("costmap", 0.0) + s.get("planner", 0.0) + s.get("sim_reset", 0.0),
+        "voi_s": s.get("voi", 0.0),
+        "startup_s": t_load + s.get("costmap", 0.0) + s.get("planner", 0.0) + s.get("sim_reset", 0.0) + s.get("voi", 0.0),
         "sim_step_s": s.get("sim_step", 0.0), "contact_s": s.get("contact", 0.0),
         "contact_pct": 100.0 * s.get("contact", 0.0) / max(loop, 1e-9),
         "follower_s": s.get("follower", 0.0), "planning_s": plan_s[0],
@@ -271,7 +274,7 @@ def worker_table(runs: int = 7) -> list[dict[str, Any]]:
 
 _COLS = [("size", "{:>9}"), ("sim", "{:>9}"), ("obstacles", "{:6d}"), ("solids", "{:5d}"), ("end", "{:>10}"),
          ("sim_time_s", "{:7.1f}"), ("generate_s", "{:6.2f}"), ("load_s", "{:6.2f}"), ("costmap_s", "{:6.2f}"),
-         ("planner_s", "{:6.2f}"), ("calibrate_s", "{:6.2f}"), ("sim_reset_s", "{:6.2f}"), ("sensor_s", "{:6.2f}"),
+         ("planner_s", "{:6.2f}"), ("calibrate_s", "{:6.2f}"), ("sim_reset_s", "{:6.2f}"), ("sensor_s", "{:6.2f}"), ("voi_s", "{:6.2f}"),
          ("startup_s", "{:6.2f}"), ("sim_step_s", "{:7.2f}"), ("contact_s", "{:6.2f}"), ("contact_pct", "{:5.1f}"),
          ("follower_s", "{:6.2f}"),
          ("planning_s", "{:7.2f}"), ("updates_s", "{:7.2f}"), ("rtf_loop", "{:6.1f}"), ("rtf_mission", "{:6.1f}"),

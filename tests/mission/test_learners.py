@@ -328,3 +328,80 @@ def test_a_vague_near_lethal_prior_is_tried_but_trees_and_types_measured_blocked
     assert list(lrn.planned_costs(s)[:2]) == [254.0, 254.0]  # measured solid
     later = lrn.start(lrn.beliefs(s), T2, np.random.default_rng(0))  # a later mission: solid by its mean
     assert later.nig["grass"].mu >= 240.0 and list(lrn.planned_costs(later)[:2]) == [254.0, 254.0]
+
+
+# -- value of information ------------------------------------------------------------------------
+
+def _voi_scenario(wall_y: tuple[float, float], true_slowdown: float = 0.1):
+    """20 m x 14 m, start (2, 7) and goal (18, 7); a grass wall x 7-13 across ``wall_y``
+    (believed 140 +- 40, truly ``true_slowdown``), and a bush off the way."""
+    from vegplan.scenario import parse_scenario
+
+    d = {"name": "voi", "resolution": 0.1, "bounds": {"xmin": 0.0, "ymin": 0.0, "xmax": 20.0, "ymax": 14.0},
+         "start": {"x": 2.0, "y": 7.0, "yaw": 0.0}, "goal": {"x": 18.0, "y": 7.0, "yaw": 0.0},
+         "types": {"grass": {"prior_mean": 140.0, "prior_std": 40.0, "true_slowdown_mean": true_slowdown,
+                             "true_slowdown_std": 0.0},
+                   "bush": {"prior_mean": 140.0, "prior_std": 40.0, "true_slowdown_mean": 0.1,
+                            "true_slowdown_std": 0.0}},
+         "obstacles": [{"id": "wall", "type": "grass", "polygon": [[7.0, wall_y[0]], [13.0, wall_y[0]],
+                                                                    [13.0, wall_y[1]], [7.0, wall_y[1]]]},
+                       {"id": "bush", "type": "bush", "polygon": [[15.0, 12.0], [16.0, 12.0], [16.0, 13.0],
+                                                                   [15.0, 13.0]]}]}
+    return parse_scenario(d, "voi.toml")
+
+
+def _route_through(detour: float, straight: float, on_route: list[int]):
+    """An independent route cost: the cheaper of a detour of ``detour`` m at multiplier 1 and a
+    straight line of ``straight`` m crossing 1 m of each obstacle in ``on_route``."""
+    from vegplan.costs import time_multiplier
+
+    def cost(c):
+        return min(detour, straight - len(on_route) + sum(float(time_multiplier(c[i])) for i in on_route))
+    return cost
+
+
+def test_consider_tries_a_type_only_where_trying_it_cuts_the_route_by_voi():
+    lrn = ExploreLearner(prior_weight=1.0)  # voi 0.1, voi_optimism 6
+    types = ("grass", "grass", "bush", "tree")
+    s = lrn.start(PRIORS, types, np.random.default_rng(0))
+    assert s.trying == frozenset() and list(lrn.planned_costs(s)[:3]) == [200.0, 200.0, 140.0]
+    # both grass instances lie across the way: at 230 - 6 * 15 = 140 (a multiplier of 2.23 instead of
+    # 3.39 at the plain bound 200), the straight route costs 16 - 2 + 2 * 2.23 = 18.5 against 20.8:
+    # 11 % less, so grass is tried; the bush is off the way (nothing gained), the tree is solid
+    tried = lrn.consider(s, _route_through(25.0, 16.0, [0, 1]))
+    assert tried.trying == frozenset({"grass"})
+    assert list(lrn.planned_costs(tried)) == [pytest.approx(140.0)] * 2 + [140.0, 254.0]
+    # a gain of less than voi: a detour of 19.5 m against 20.8 (straight, plain) and 18.5 (tried)
+    assert lrn.consider(s, _route_through(19.5, 16.0, [0, 1])).trying == frozenset()
+    assert ExploreLearner(prior_weight=1.0, voi=0.0).consider(s, _route_through(25.0, 16.0, [0, 1])) is s
+    # no route at all unless a type is tried: tried if that opens one
+    assert lrn.consider(s, lambda c: math.inf if c[0] > 150 else 10.0).trying == frozenset({"grass"})
+    # once felt, a tried type is planned as any other (here at its mean, below explore_above)
+    m, _, _ = lrn.observe(tried, PointEvidence(0, 30.0, 2.0, samples=20), np.random.default_rng(0))
+    assert lrn.planned_costs(m)[1] == pytest.approx(m.nig["grass"].mu)
+    # a measured type is not weighed again, and a route probe that sees no gain leaves the state as it was
+    assert lrn.consider(m, _route_through(25.0, 16.0, [1])).trying == frozenset()
+
+
+def test_a_costly_looking_wall_across_the_way_is_tried_and_learnt_one_to_the_side_is_not():
+    from vegplan.mission import MissionConfig, run_mission
+
+    # believed 140 (a multiplier of 2.2), straight through costs about 16 + 6 x 1.2 = 23.4 against
+    # 22.2 round the wall's end: the plain learner goes round; tried (at 0), straight is 16
+    across = _voi_scenario((1.0, 13.0))
+    tried = run_mission(MissionConfig(across, simulator="kinematic"))
+    plain = run_mission(MissionConfig(across, simulator="kinematic", learner_options={"voi": 0.0}))
+    oracle = run_mission(MissionConfig(across, simulator="kinematic", baseline="oracle"))
+    assert tried.reached and plain.reached
+    assert [m["type"] for m in tried.measurements][:1] == ["grass"] and not plain.measurements
+    assert tried.beliefs["grass"].mean < 60.0  # truly 25.4 (slowdown 0.1), believed 140
+    assert tried.time_driven_s < 0.95 * plain.time_driven_s
+    assert tried.time_driven_s < 1.05 * oracle.time_driven_s
+    # the same wall, truly costly (slowdown 0.6, cost 152): tried, learnt, and still the robot arrives
+    costly = run_mission(MissionConfig(_voi_scenario((1.0, 13.0), 0.6), simulator="kinematic"))
+    assert costly.reached and costly.measurements[0]["type"] == "grass"
+    assert costly.beliefs["grass"].mean > 120.0
+    # a short wall, passed at its end for almost nothing: not worth a try, never touched
+    short = _voi_scenario((9.0, 11.0))
+    side = run_mission(MissionConfig(short, simulator="kinematic"))
+    assert side.reached and not side.measurements and not side.bounds

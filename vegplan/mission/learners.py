@@ -12,7 +12,11 @@ worker and a test can all drive it and the state pickles (DESIGN "A shape for le
   planned cost moved, ``info`` what the learner wants reported (for example that a measurement
   was gated as an outlier);
 - ``beliefs(state) -> BeliefDB``: what is written back to a belief file;
-- ``meter_options``: options of the slowdown meter this learner wants (its evidence).
+- ``meter_options``: options of the slowdown meter this learner wants (its evidence);
+- optionally ``consider(state, route_cost) -> state``: called once before the mission's first
+  plan with ``route_cost(costs) -> float``, the planned route's cost from the start to the goal
+  if the obstacles cost ``costs`` (costmap units), ``inf`` when there is none, so that the
+  learner can weigh what trying a type would gain (a value of information).
 
 Built in (registered through the ``vegplan_learners`` hook like a third party's):
 
@@ -34,7 +38,11 @@ Built in (registered through the ``vegplan_learners`` hook like a third party's)
   instances are planned at their expected cost given the sample. A measurement more than
   ``gate_z`` predictive sigmas from a belief that measurements back is fused with a reduced
   weight ``(gate_z / z)^2`` (an inflated sigma) and reported. A type believed cheap that
-  earlier missions planned on and never measured is tried (``campaign_optimism``). Every measurement also counts for
+  earlier missions planned on and never measured is tried (``campaign_optimism``). A type never
+  measured is also tried, at the bolder bound ``k`` = ``voi_optimism``, when planning it there cuts
+  the route's planned cost by at least ``voi`` (a value of information, weighed before the first
+  plan: a type believed costly that lies across the way is worth a try, one off to the side is
+  not). Every measurement also counts for
   ``spread^2 / (spread^2 + se^2)`` of one, ``se`` the standard error of its samples' mean: a short
   or unsteady contact teaches less.
 
@@ -49,9 +57,10 @@ and check them with :func:`vegplan.mission.testing.check_learner`.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
+from typing import Any, Callable, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -61,8 +70,10 @@ from ..costs import FREE, LETHAL, time_multiplier
 from ..hookspecs import hookimpl
 from ..specs import LearnerSpec
 
-__all__ = ["PointEvidence", "BoundEvidence", "Evidence", "Learner", "PaperLearner", "ExploreLearner",
+__all__ = ["PointEvidence", "BoundEvidence", "Evidence", "Learner", "RouteCost", "PaperLearner", "ExploreLearner",
            "ExploreState", "DEFAULT_LEARNER", "vegplan_learners"]
+
+log = logging.getLogger(__name__)
 
 DEFAULT_LEARNER = "explore"
 """The learner a mission uses unless told otherwise."""
@@ -130,6 +141,14 @@ class Learner(Protocol):
 
     def beliefs(self, state: Any) -> BeliefDB: ...
 
+    # optional: consider(state, route_cost: Callable[[np.ndarray], float]) -> state (module notes)
+
+
+RouteCost = Callable[[np.ndarray], float]
+"""``route_cost(costs)``: the planned route's cost (metres times the time multiplier: seconds at
+1 m/s) from the start to the goal if the obstacles cost ``costs`` (costmap units, one per
+obstacle), ``inf`` if there is no route."""
+
 
 # -- the seed paper's loop ---------------------------------------------------------------------
 
@@ -193,6 +212,8 @@ class ExploreState:
     guess : numpy.ndarray or None
         Each unmeasured instance's expected cost given the overlapped samples it was part of
         (costmap units; NaN: none), which it is planned at instead of its type's cost.
+    trying : frozenset of str
+        Never-measured types :meth:`ExploreLearner.consider` chose to try at ``voi_optimism``.
     """
 
     types: tuple[str, ...]
@@ -210,6 +231,7 @@ class ExploreState:
     caps: dict[str, tuple[tuple[float, float], ...]] = field(default_factory=dict)
     missions: dict[str, int] = field(default_factory=dict)
     guess: np.ndarray | None = None
+    trying: frozenset[str] = frozenset()
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -265,9 +287,9 @@ class ExploreLearner:
         (``alpha - 1`` of the spread's inverse-gamma prior).
     explore_above : float
         Only types believed at least this costly (costmap units; default 150, a time multiplier of
-        2.4) are planned optimistically; cheaper ones at their mean. A crude value of information:
-        driving through a type believed cheap teaches it anyway, and trying it sooner gains
-        little, while a type believed costly is avoided, so never learnt, unless it is tried
+        2.4) are planned optimistically; cheaper ones at their mean, unless ``voi`` finds them
+        worth a try. Driving through a type believed cheap teaches it anyway, and trying it sooner
+        gains little, while a type believed costly is avoided, so never learnt, unless it is tried
         (chosen by ``benchmarks/bench_learning.py``: first-mission median 1.056 at 0, 1.040 at
         100, 1.029 at 150; with right priors 1.050, 1.013, 1.000).
     optimism_decay : float
@@ -290,6 +312,18 @@ class ExploreLearner:
     refine_s : float
         While the robot stays in a measured patch, every further ``refine_s`` seconds of samples
         refine its measurement (0: measured once).
+    voi : float
+        Value of information: before the first plan (:meth:`consider`), a type never measured is
+        tried at ``voi_optimism`` when that cuts the planned route's cost by at least this fraction
+        (0: never; then only ``explore_above`` and ``campaign_optimism`` decide). Default 0.1, chosen
+        by ``benchmarks/bench_learning.py`` on first missions of fields 0-33 of each kind of prior
+        (median regret 1.036 at 0, 1.035 at 0.05, 1.033 at 0.07, 1.033 at 0.1, 1.032 at 0.15 with
+        ``voi_optimism`` 2; with right priors 1.001, 1.012, 1.003, 1.002, 1.001; swapped 1.073, 1.046,
+        1.045, 1.051, 1.055).
+    voi_optimism : float
+        ``k`` of a type :meth:`consider` chose to try, until it is felt (default 6: first-mission
+        median 1.033 at 2, 1.028 at 4, 1.024 at 6, 1.026 at 8 on the same fields; with pessimistic
+        priors 1.076, 1.063, 1.022, 1.032).
     same_type : str
         The meter's rule for several overlapped instances of one type
         (:class:`~vegplan.mission.proprioception.SlowdownMeter`): ``bound`` (default: an upper
@@ -303,12 +337,14 @@ class ExploreLearner:
                  window_s: float = 0.5, conflict: float = 0.0, spread_weight: float = 1.0,
                  same_type: str = "bound", refine_s: float = 1.0, optimism_decay: float = 0.0,
                  explore_above: float = 150.0, campaign_optimism: float = 1.0,
-                 instance_bounds: bool = True, gate_prior: bool = False, solid_spread: float = 15.0) -> None:
+                 instance_bounds: bool = True, gate_prior: bool = False, solid_spread: float = 15.0,
+                 voi: float = 0.1, voi_optimism: float = 6.0) -> None:
         for n, v, lo in (("optimism", optimism, 0.0), ("prior_weight", prior_weight, 1e-6), ("gate_z", gate_z, 1e-6),
                          ("repaint_rel", repaint_rel, 0.0), ("window_s", window_s, 1e-6), ("conflict", conflict, 0.0),
                          ("spread_weight", spread_weight, 1e-6),
                          ("optimism_decay", optimism_decay, 0.0), ("explore_above", explore_above, 0.0),
-                         ("campaign_optimism", campaign_optimism, 0.0), ("solid_spread", solid_spread, 0.0)):
+                         ("campaign_optimism", campaign_optimism, 0.0), ("solid_spread", solid_spread, 0.0),
+                         ("voi", voi, 0.0), ("voi_optimism", voi_optimism, 0.0)):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < lo:
                 raise ValueError(f"explore learner option {n} must be a finite number >= {lo:g}, got {v!r}")
         if isinstance(solid_cost, bool) or not isinstance(solid_cost, (int, float)) or not FREE <= solid_cost <= LETHAL:
@@ -327,6 +363,10 @@ class ExploreLearner:
         self.instance_bounds = bool(instance_bounds)
         self.gate_prior = bool(gate_prior)
         self.solid_spread = float(solid_spread)
+        if voi >= 1.0:
+            raise ValueError(f"explore learner option voi must be a fraction of the route's cost below 1, got {voi!r}")
+        self.voi = float(voi)
+        self.voi_optimism = float(voi_optimism)
         self.meter_options: Mapping[str, Any] = {"bounds": self.use_bounds, "window_s": float(window_s),
                                                  "same_type": same_type, "refine_s": float(refine_s),
                                                  "min_samples": 6}  # a grazed patch: 0.3 s at least
@@ -345,7 +385,13 @@ class ExploreLearner:
         # missions planned on and never measured may be much cheaper still, and every later mission
         # gains if it is (a campaign's value of information): the longer untried, the more optimistic
         untried = state.missions.get(t, 0) if state.counts.get(t, 0) == 0 else 0
-        k = (self.optimism if n.mu >= self.explore_above else 0.0) + self.campaign_optimism * untried
+        if t in state.trying and state.counts.get(t, 0) == 0 and (
+                sum(p[1] for p in state.points[t] if p[2] < 0) < 0.5):
+            # chosen by consider() and not yet felt (a measurement, or an overlapped sample it most
+            # likely set): tried boldly; once felt, planned as any other type
+            k = self.voi_optimism + self.campaign_optimism * untried
+        else:
+            k = (self.optimism if n.mu >= self.explore_above else 0.0) + self.campaign_optimism * untried
         if self.optimism_decay > 0:  # optimism spent faster than the mean's std shrinks
             k *= (state.prior[t].kappa / n.kappa) ** self.optimism_decay if t in state.prior else 1.0
         return float(min(max(n.lower_bound(k), FREE), LETHAL - 1.0))
@@ -377,6 +423,46 @@ class ExploreLearner:
 
     def planned_costs(self, state: ExploreState) -> np.ndarray:
         return np.array(state.costs)
+
+    def consider(self, state: ExploreState, route_cost: RouteCost) -> ExploreState:
+        """Choose the never-measured types worth trying (a value of information).
+
+        A type is tried at the bold bound ``mu - voi_optimism * mean_std`` when planning its
+        instances there, the others as they are, cuts the route's planned cost by at least the
+        fraction ``voi`` (or gives a route where there was none). One route per such type, on the
+        costs the robot plans on otherwise.
+
+        Parameters
+        ----------
+        state : ExploreState
+        route_cost : callable
+            ``route_cost(costs) -> float`` (:data:`RouteCost`).
+
+        Returns
+        -------
+        ExploreState
+            With :attr:`ExploreState.trying` set and the chosen types repainted.
+        """
+        if self.voi <= 0:
+            return state
+        plain = replace(state, trying=frozenset())
+        plain = replace(plain, painted={t: self.type_cost(plain, t) for t in state.nig})
+        r0 = float(route_cost(self._costs(plain)))
+        chosen = []
+        for t in sorted(state.nig):
+            if state.counts.get(t, 0) > 0:
+                continue
+            trial = replace(plain, trying=frozenset({t}))
+            c = self.type_cost(trial, t)
+            if c >= plain.painted[t]:  # lethal, or no bolder than it is planned already
+                continue
+            rt = float(route_cost(self._costs(replace(trial, painted={**plain.painted, t: c}))))
+            if math.isfinite(rt) and (not math.isfinite(r0) or rt <= (1.0 - self.voi) * r0):
+                chosen.append(t)
+        log.debug("value of information: route cost %.1f; trying %s", r0, chosen or "none")
+        new = replace(state, trying=frozenset(chosen))
+        new = replace(new, painted={t: self.type_cost(new, t) for t in state.nig})
+        return replace(new, costs=_readonly(self._costs(new)))
 
     # -- what was felt ----------------------------------------------------------------------
     def observe(self, state: ExploreState, evidence: Evidence, rng: np.random.Generator

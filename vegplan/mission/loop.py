@@ -28,13 +28,14 @@ run on the same world and compare directly (regret = time driven / the oracle's)
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from collections import deque
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any, Callable, Iterator, Mapping
 
 import numpy as np
 
@@ -388,6 +389,35 @@ def _plan(planner: Any, name: str, cm: ScenarioCostmap, pose: Pose, goal: tuple[
     return res, path
 
 
+_PROBE_CELLS = 250_000
+"""The value-of-information routes (:func:`_route_probe`) are planned on at most this many cells."""
+
+
+def _route_probe(scenario: Scenario, costs: np.ndarray) -> Callable[[np.ndarray], float]:
+    """``route_cost(costs)`` for a learner's ``consider``: A*'s route cost from the start to the
+    goal on the scenario's costmap with those obstacle costs. A map of more cells than
+    ``_PROBE_CELLS`` is weighed on coarser cells (700 x 700 m at 0.1 m: 1.4 m cells), which is
+    enough to tell whether a type lies across the way, at a small cost in start-up."""
+    built: list[tuple[ScenarioCostmap, Any]] = []  # on the first call: a learner may not ask
+
+    def route_cost(c: np.ndarray) -> float:
+        if not built:
+            from ..costmap import costmap_for as probe_costmap  # the mission's own costmap is another
+            from ..registry import make_planner as probe_planner
+
+            rows, cols = scenario.grid_shape
+            sc = scenario
+            if rows * cols > _PROBE_CELLS:
+                sc = dataclasses.replace(scenario, resolution=scenario.resolution * math.sqrt(rows * cols / _PROBE_CELLS))
+            built.append((probe_costmap(sc, costs), probe_planner("astar")))
+        cm, planner = built[0]
+        cm.update(c)
+        res, _ = _plan(planner, "astar", cm, scenario.start, scenario.goal.xy)
+        return float(res.cost) if res.ok else math.inf
+
+    return route_cost
+
+
 def iter_mission(config: MissionConfig) -> Iterator[Event]:
     """Run a mission, yielding its events; the last is :class:`Ended`.
 
@@ -416,6 +446,10 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
         drawn = InstanceCosts.draw(beliefs, types, rng_draw)
         costs = baseline.initial(drawn, world)
         current = drawn.beliefs
+    consider = getattr(learner, "consider", None)
+    if learner is not None and consider is not None:  # the learner weighs what trying a type would gain
+        lstate = consider(lstate, _route_probe(scenario, costs))
+        costs = np.asarray(learner.planned_costs(lstate), dtype=float)
     cm = costmap_for(scenario, costs)
     planner = make_planner(config.planner, **dict(config.planner_options))
     warm_up(planner)

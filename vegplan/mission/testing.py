@@ -87,11 +87,43 @@ def check_beliefs_write_back(name: str) -> None:
     assert again.end.value in ("goal", "no_path", "stuck", "time_limit")
 
 
+def check_consider_keeps_solids_lethal(name: str) -> None:
+    """A learner with the optional ``consider(state, route_cost)``: however much a route probe
+    says trying would gain, an instance measured solid and a type believed solid stay lethal,
+    planned costs stay in [0, 254], and the same probe gives the same state (a learner without
+    ``consider`` passes)."""
+    lrn = make_learner(name)
+    consider = getattr(lrn, "consider", None)
+    if consider is None:
+        return
+    beliefs = BeliefDB({"grass": Belief(230.0, 15.0), "rock": Belief(200.0, 30.0), "tree": Belief(250.0, 6.0)})
+    types = ("grass", "rock", "grass", "rock", "tree")
+    rng = np.random.default_rng(0)
+    s = lrn.start(beliefs, types, rng)
+    s, _, _ = lrn.observe(s, PointEvidence(1, LETHAL, 5.0, blocked=True), rng)
+    calls: list[np.ndarray] = []
+
+    def eager(costs: np.ndarray) -> float:  # every cost cut is a shorter route
+        calls.append(np.array(costs, dtype=float))
+        assert costs.shape == (len(types),), f"learner {name!r}: a route probe got {costs.shape} costs"
+        return float(np.sum(costs)) + 1.0
+
+    a = consider(s, eager)
+    b = consider(s, eager)
+    for costs in [lrn.planned_costs(a)] + calls:
+        assert costs[1] >= LETHAL and costs[4] >= LETHAL, \
+            f"learner {name!r}: consider planned a solid passable (costs {list(costs)})"
+        assert np.all((costs >= 0) & (costs <= LETHAL)), f"learner {name!r}: consider planned costs out of [0, 254]"
+    assert np.array_equal(lrn.planned_costs(a), lrn.planned_costs(b)), \
+        f"learner {name!r}: the same route probe gave two states"
+
+
 LEARNER_CHECKS: dict[str, Callable[[str], None]] = {
     "beliefs_move_towards_the_truth": check_beliefs_move_towards_the_truth,
     "a_solid_stays_lethal": check_a_solid_stays_lethal,
     "same_seed_same_mission": check_same_seed_same_mission,
     "beliefs_write_back": check_beliefs_write_back,
+    "consider_keeps_solids_lethal": check_consider_keeps_solids_lethal,
 }
 """The learner contract: check name -> function of a learner name."""
 
