@@ -330,6 +330,26 @@ def test_a_vague_near_lethal_prior_is_tried_but_trees_and_types_measured_blocked
     assert later.nig["grass"].mu >= 240.0 and list(lrn.planned_costs(later)[:2]) == [254.0, 254.0]
 
 
+
+def test_a_trunk_grazed_at_speed_is_reported_not_learnt():
+    # the footprint sliding along a trunk it presses into by a sliver reads almost no slowdown: a
+    # "measurement" of a type believed solid, 18 sigmas below its belief, is not what driving through
+    # it costs. Before, one such graze taught trees 69 (all of them then planned passable, regret 1.37
+    # on campaign site 5 with right priors)
+    lrn = ExploreLearner()
+    priors = BeliefDB({"grass": Belief(245.0, 30.0), "bush": Belief(60.0, 20.0), "rock": Belief(250.0, 6.0)})
+    s = lrn.start(priors, T2, np.random.default_rng(0))
+    after, changed, info = lrn.observe(s, PointEvidence(3, 7.6, 2.0, samples=10), np.random.default_rng(0))
+    assert after is s and len(changed) == 0 and info["graze"] and info["gated"] and info["z"] > 4.0
+    assert lrn.planned_costs(after)[3] == 254.0 and lrn.beliefs(after)["rock"] == lrn.beliefs(s)["rock"]
+    # a vague near-lethal prior (spread 30) is a guess: the same reading teaches it
+    g, changed, info = lrn.observe(s, PointEvidence(0, 7.6, 2.0, samples=10), np.random.default_rng(0))
+    assert "graze" not in info and g.nig["grass"].mu < 100.0 and 0 in list(changed)
+    # and a type believed solid that blocks the robot is measured as usual
+    b, _, info = lrn.observe(s, PointEvidence(3, 254.0, 0.0, blocked=True), np.random.default_rng(0))
+    assert "graze" not in info and b.counts["rock"] == 1 and lrn.planned_costs(b)[3] == 254.0
+
+
 # -- value of information ------------------------------------------------------------------------
 
 def _voi_scenario(wall_y: tuple[float, float], true_slowdown: float = 0.1):

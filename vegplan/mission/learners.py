@@ -485,9 +485,15 @@ class ExploreLearner:
             if evidence.refined and not np.isnan(measured[i]):  # replaces the instance's earlier point
                 points[t] = tuple(p for p in points[t] if p[2] != i)
                 counts[t] = counts.get(t, 0) - 1
-            (solid if evidence.blocked else passable).add(t)
             prior = nig[t]
             z = abs(y - prior.mu) / prior.predictive_std
+            # a type believed solid felt passable, far from its belief: a graze (the footprint
+            # sliding along a trunk it presses into by a sliver reads almost no slowdown), gated,
+            # and neither the instance nor the type planned passable for it
+            graze = not evidence.blocked and z > self.gate_z and self.type_cost(state, t) >= LETHAL
+            if graze:  # it says nothing of what driving through would cost: reported, not fused
+                return state, np.empty(0, dtype=np.int64), {"z": float(z), "gated": True, "graze": True}
+            (solid if evidence.blocked else passable).add(t)
             gate = z > self.gate_z and (self.gate_prior or counts.get(t, 0) > 0)
             weight = (self.gate_z / z) ** 2 if gate else 1.0
             if not evidence.blocked:  # a noisy mean (a short or unsteady contact) counts for less
