@@ -16,23 +16,27 @@ def test_learner_contract(check, learner):
 
 
 def test_a_campaigns_beliefs_converge_and_its_fourth_mission_is_no_slower_than_its_first():
-    """Six pessimistic sites (grass and bush believed near-lethal), four fields each: with the
+    """Ten pessimistic sites (grass and bush believed near-lethal), four fields each: with the
     beliefs carried, explore's grass belief ends far nearer the truth than the prior, and the
-    fourth missions take no longer in all than the same fields driven as first missions (with
-    the value of information, a first mission on a pessimistic field is often within 4 % of the
-    oracle's, so a sum over six sites, not three: fourth 0.4 % slower over sites 2-4, 2.4 % faster
-    over 2-7)."""
+    fourth missions (and missions 2 to 4) take no longer in all than the same fields driven as
+    first missions. A sum over ten sites: with the value of information a first mission on a
+    pessimistic field is often within 4 % of the oracle's, and one site's fourth mission scatters
+    by as much (sites 2 to 11: fourth missions 10.27 against 10.38 in regret summed, missions 2
+    to 4 30.48 against 30.98)."""
     from vegplan.mission import MissionConfig, run_mission
 
-    carried = fresh = 0.0
-    for site in (2, 3, 4, 5, 6, 7):
+    carried = fresh = carried4 = fresh4 = 0.0
+    for site in range(2, 12):
         fields = generate_site(site, 4, size_m=(40.0, 30.0), density=9.0, priors="pessimistic", belts=3)
         beliefs = None
-        for sc in fields:
+        for k, sc in enumerate(fields):
             rep = run_mission(MissionConfig(sc, simulator="kinematic", learner="explore", beliefs=beliefs))
             beliefs = rep.beliefs
-        carried += rep.time_driven_s
-        fresh += run_mission(MissionConfig(fields[-1], simulator="kinematic", learner="explore")).time_driven_s
+            if k:
+                first = run_mission(MissionConfig(sc, simulator="kinematic", learner="explore")).time_driven_s
+                carried, fresh = carried + rep.time_driven_s, fresh + first
+        carried4, fresh4 = carried4 + rep.time_driven_s, fresh4 + first
         prior, truth = fields[0].types["grass"].prior_mean, rep.true_costs["grass"]
         assert abs(beliefs["grass"].mean - truth) < 0.25 * abs(prior - truth), (site, beliefs["grass"], truth)
+    assert carried4 <= fresh4, (carried4, fresh4)
     assert carried <= fresh, (carried, fresh)

@@ -307,13 +307,20 @@ def test_a_bound_of_one_type_is_a_draw_of_its_maximum():
     assert _EMAX[2] == pytest.approx(1 / math.sqrt(math.pi), abs=1e-4)  # E[max of 2 standard normals]
     x = rng.standard_normal((200000, 3)).max(axis=1).mean()
     assert _EMAX[3] == pytest.approx(x, abs=0.01)
-    lrn = ExploreLearner(prior_weight=1.0)
+    lrn = ExploreLearner(prior_weight=1.0, reattribute=False)  # one sample, judged once
     s = lrn.start(BeliefDB({"grass": Belief(30.0, 10.0)}), ("grass",) * 3, rng)
     spread = s.nig["grass"].spread
     s, changed, info = lrn.observe(s, BoundEvidence((0, 1), 50.0, 4.0), rng)
     want = NIG.from_gaussian(30.0, 10.0).posterior([50.0 - spread * _EMAX[2]], [1.0], conflict=0.0)
     assert s.nig["grass"] == want and info["bounded_types"] == ["grass"]
     assert list(s.cap[:2]) == [54.0, 54.0] and s.cap[2] == math.inf
+    # judged again after fusing it (the default), by the measurements alone (none: the prior), the
+    # same draw: the same belief
+    again, _, _ = ExploreLearner(prior_weight=1.0).observe(
+        ExploreLearner(prior_weight=1.0).start(BeliefDB({"grass": Belief(30.0, 10.0)}), ("grass",) * 3, rng),
+        BoundEvidence((0, 1), 50.0, 4.0), rng)
+    assert again.nig["grass"] == want
+
 
 
 def test_a_vague_near_lethal_prior_is_tried_but_trees_and_types_measured_blocked_stay_lethal():
@@ -329,6 +336,40 @@ def test_a_vague_near_lethal_prior_is_tried_but_trees_and_types_measured_blocked
     later = lrn.start(lrn.beliefs(s), T2, np.random.default_rng(0))  # a later mission: solid by its mean
     assert later.nig["grass"].mu >= 240.0 and list(lrn.planned_costs(later)[:2]) == [254.0, 254.0]
 
+
+def test_an_overlapped_sample_is_judged_again_with_what_is_believed_later():
+    """A grass and a bush patch felt together at 90 while grass (140 +- 40) is believed far costlier
+    than bush (20 +- 15): grass most likely set the speed and takes the draw. Grass measured at 30
+    and another bush at 85 later make the sample the bush's: judged again by the measurements,
+    bush takes the draw and grass is capped by it."""
+    from scipy.stats import norm
+
+    types = ("grass", "bush", "grass", "bush")
+    priors = BeliefDB({"grass": Belief(140.0, 40.0), "bush": Belief(20.0, 15.0)})
+    rng = np.random.default_rng(0)
+    for reattribute in (False, True):
+        lrn = ExploreLearner(reattribute=reattribute)
+        s = lrn.start(priors, types, rng)
+        s, _, info = lrn.observe(s, BoundEvidence((0, 1), 90.0, 4.0), rng)
+        assert info["max_type"] == "grass"
+        s, _, _ = lrn.observe(s, PointEvidence(2, 30.0, 2.0, samples=20), rng)
+        s, _, _ = lrn.observe(s, PointEvidence(3, 85.0, 2.0, samples=20), rng)
+        grass_draws = [p for p in s.points["grass"] if p[2] < 0]
+        bush_draws = [p for p in s.points["bush"] if p[2] < 0]
+        if not reattribute:
+            assert len(grass_draws) == 1 and not bush_draws and s.caps["grass"] == ()
+            continue
+        assert not grass_draws and len(bush_draws) == 1 and s.caps["grass"] == ((90.0, 4.0),)
+        # its weight: the chance bush was the worse of the two, f_b(u) F_g(u) / (f_b F_g + f_g F_b),
+        # by the beliefs the measurements alone give (each type's prior and its one measurement)
+        g = lrn._posterior(s.prior["grass"], ((30.0, s.points["grass"][0][1], 2),), ())
+        b = lrn._posterior(s.prior["bush"], ((85.0, s.points["bush"][0][1], 3),), ())
+        sg, sb = math.hypot(g.predictive_std, 4.0), math.hypot(b.predictive_std, 4.0)
+        fb, fg = norm.pdf(90.0, b.mu, sb), norm.pdf(90.0, g.mu, sg)
+        Fb, Fg = norm.cdf(90.0, b.mu, sb), norm.cdf(90.0, g.mu, sg)
+        assert bush_draws[0][0] == 90.0
+        assert bush_draws[0][1] == pytest.approx(fb * Fg / (fb * Fg + fg * Fb), rel=1e-9)
+        assert s.nig["bush"].mu > b.mu and s.nig["grass"].mu < g.mu  # the draw raises bush, the cap lowers grass
 
 
 def test_a_trunk_grazed_at_speed_is_reported_not_learnt():

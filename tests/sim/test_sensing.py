@@ -51,9 +51,11 @@ def test_missions_are_those_recorded_before_the_simulator_sensed_for_the_mission
     measurement."""
     sc = _scenario(case["scenario"])
     kw = {"time_limit_s": 300.0} if case["scenario"].startswith("generate:") else {}
-    # recorded when explore tried every type optimistically (explore_above 0, its default then) and
-    # before it planned overlapped instances at their expected cost given the sample (instance_bounds)
-    opts = {"explore_above": 0.0, "instance_bounds": False} if case["learner"] == "explore" else {}
+    # recorded when explore tried every type optimistically (explore_above 0, its default then),
+    # before it planned overlapped instances at their expected cost given the sample (instance_bounds),
+    # weighed a value of information (voi) and judged overlapped samples again (reattribute)
+    opts = ({"explore_above": 0.0, "instance_bounds": False, "voi": 0.0, "reattribute": False}
+            if case["learner"] == "explore" else {})
     r = run_mission(MissionConfig(sc, simulator="kinematic", seed=case["seed"], learner=case["learner"],
                                   learner_options=opts, **kw))
     assert (r.end.value, r.replans) == (case["end"], case["replans"])

@@ -214,6 +214,9 @@ class ExploreState:
         (costmap units; NaN: none), which it is planned at instead of its type's cost.
     trying : frozenset of str
         Never-measured types :meth:`ExploreLearner.consider` chose to try at ``voi_optimism``.
+    samples : tuple of (tuple of int, float, float)
+        Every overlapped sample so far: the unmeasured instances it covered, its value and std
+        (costmap units), judged again after each observation (``reattribute``).
     """
 
     types: tuple[str, ...]
@@ -232,6 +235,7 @@ class ExploreState:
     missions: dict[str, int] = field(default_factory=dict)
     guess: np.ndarray | None = None
     trying: frozenset[str] = frozenset()
+    samples: tuple[tuple[tuple[int, ...], float, float], ...] = ()
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -312,6 +316,15 @@ class ExploreLearner:
     refine_s : float
         While the robot stays in a measured patch, every further ``refine_s`` seconds of samples
         refine its measurement (0: measured once).
+    reattribute : bool
+        After every observation, judge each overlapped sample of the mission again: which type
+        most likely set the speed, by what the measurements say now (default True). A bush and a
+        grass patch felt together while grass was believed the costlier give grass the draw;
+        grass measured cheap and bush costly since make it the bush's. Chosen on 240 campaigns
+        (sites 0-11, 20-31 and 40-63 of each kind of prior): missions 2 to 4 above regret 1.08, 19
+        without, 15 with; medians of missions 2 to 4 1.0063, 1.0012, 1.0025 without, 1.0060,
+        1.0012, 1.0013 with; first missions of fields 0-67 much the same (median 1.0246 without,
+        1.0251 with).
     voi : float
         Value of information: before the first plan (:meth:`consider`), a type never measured is
         tried at ``voi_optimism`` when that cuts the planned route's cost by at least this fraction
@@ -338,7 +351,7 @@ class ExploreLearner:
                  same_type: str = "bound", refine_s: float = 1.0, optimism_decay: float = 0.0,
                  explore_above: float = 150.0, campaign_optimism: float = 1.0,
                  instance_bounds: bool = True, gate_prior: bool = False, solid_spread: float = 15.0,
-                 voi: float = 0.1, voi_optimism: float = 6.0) -> None:
+                 voi: float = 0.1, voi_optimism: float = 6.0, reattribute: bool = True) -> None:
         for n, v, lo in (("optimism", optimism, 0.0), ("prior_weight", prior_weight, 1e-6), ("gate_z", gate_z, 1e-6),
                          ("repaint_rel", repaint_rel, 0.0), ("window_s", window_s, 1e-6), ("conflict", conflict, 0.0),
                          ("spread_weight", spread_weight, 1e-6),
@@ -367,6 +380,7 @@ class ExploreLearner:
             raise ValueError(f"explore learner option voi must be a fraction of the route's cost below 1, got {voi!r}")
         self.voi = float(voi)
         self.voi_optimism = float(voi_optimism)
+        self.reattribute = bool(reattribute)
         self.meter_options: Mapping[str, Any] = {"bounds": self.use_bounds, "window_s": float(window_s),
                                                  "same_type": same_type, "refine_s": float(refine_s),
                                                  "min_samples": 6}  # a grazed patch: 0.3 s at least
@@ -469,6 +483,7 @@ class ExploreLearner:
                 ) -> tuple[ExploreState, np.ndarray, Mapping[str, Any]]:
         nig = dict(state.nig)
         points, caps = dict(state.points), dict(state.caps)
+        samples = state.samples
         counts = dict(state.counts)
         measured = state.measured.copy()
         cap = state.cap.copy()
@@ -514,52 +529,47 @@ class ExploreLearner:
                      and self.type_cost(state, state.types[int(j)]) < LETHAL]
             if self.instance_bounds and len(open_) >= 2:
                 guess = self._given_max(state, open_, u, float(evidence.cost_std), guess)
-            kinds = {state.types[j] for j in open_}
-            if len(kinds) == 1 and len(open_) >= 2:
-                # instances of one type: the worst of them set the speed, so the sample is the type's
-                # largest of n draws: fused as one draw of the type, less the expected excess of a
-                # maximum (without it, "each at most" alone biases the type low, bound after bound)
-                (t,) = kinds
-                n_open = len(open_)
-                excess = _EMAX[n_open] if n_open < len(_EMAX) else math.sqrt(2.0 * math.log(n_open))
-                points[t] = points[t] + ((u - nig[t].spread * excess, 1.0, -1),)
-                nig[t] = self._posterior(state.prior[t], points[t], caps[t])
-                for j in open_:
-                    cap[j] = min(cap[j], u + evidence.cost_std)
-                touched.add(t)
-                open_ = []
-            if len(open_) >= 2:
-                # of several types: one of them set the speed. The one most likely to (its density at
-                # the sample times the others' chance of being below it) takes the sample as a draw of
-                # its type, by that probability; the others are bounded by it
-                lw = _log_worst([nig[state.types[j]].mu for j in open_],
-                                [math.hypot(nig[state.types[j]].predictive_std, evidence.cost_std) for j in open_], u)
-                logp = dict(zip(open_, lw))
-                top = max(lw)
-                total = sum(math.exp(v - top) for v in lw)
-                best = max(open_, key=lambda j: (logp[j], -j))
-                p_best = 1.0 / total
-                if p_best >= 0.5:
-                    t = state.types[best]
-                    points[t] = points[t] + ((u, p_best, -1),)
-                    nig[t] = self._posterior(state.prior[t], points[t], caps[t])
-                    cap[best] = min(cap[best], u + evidence.cost_std)
-                    touched.add(t)
-                    open_ = [j for j in open_ if state.types[j] != t]
-                    info_max = {"max_type": t, "max_probability": p_best}
             for j in open_:  # each costs at most the sample (solids are not bounded)
-                t = state.types[j]
                 cap[j] = min(cap[j], u + evidence.cost_std)
-                if t not in touched:
-                    caps[t] = caps[t] + ((u, float(evidence.cost_std)),)
-                    nig[t] = self._posterior(state.prior[t], points[t], caps[t])
-                    touched.add(t)
+            draw, capped, info_max = self._attribute(nig, state.types, open_, u, float(evidence.cost_std))
+            if draw is not None:
+                t, value, weight = draw
+                points[t] = points[t] + ((value, weight, -1),)
+                nig[t] = self._posterior(state.prior[t], points[t], caps[t])
+                touched.add(t)
+            for t in capped:
+                caps[t] = caps[t] + ((u, float(evidence.cost_std)),)
+                nig[t] = self._posterior(state.prior[t], points[t], caps[t])
+                touched.add(t)
+            if open_:
+                samples = samples + ((tuple(open_), u, float(evidence.cost_std)),)
             info = {"bounded_types": sorted(touched), **info_max}
         else:
             raise TypeError(f"evidence must be a PointEvidence or a BoundEvidence, got {type(evidence).__name__}")
+        if self.reattribute and samples:
+            # who set the speed in each overlapped sample is judged again by what the measurements
+            # say now (not by the draws, which would vouch for themselves): a bush and a grass
+            # patch felt together while grass was believed the costlier, then grass measured cheap
+            # and bush costly, make the sample the bush's
+            measured_only = {t: self._posterior(state.prior[t], tuple(p for p in points[t] if p[2] >= 0), ())
+                             for t in nig}
+            draws: dict[str, tuple[tuple[float, float, int], ...]] = {t: () for t in nig}
+            caps = {t: () for t in nig}
+            for ids, uu, ss in samples:
+                d, capped, _ = self._attribute(measured_only, state.types, list(ids), uu, ss)
+                if d is not None:
+                    draws[d[0]] = draws[d[0]] + ((d[1], d[2], -1),)
+                for t in capped:
+                    caps[t] = caps[t] + ((uu, ss),)
+            for t in nig:
+                points[t] = tuple(p for p in points[t] if p[2] >= 0) + draws[t]
+                n = self._posterior(state.prior[t], points[t], caps[t])
+                if n != nig[t]:
+                    touched.add(t)
+                nig[t] = n
         new = replace(state, nig=nig, counts=counts, measured=_readonly(measured), cap=_readonly(cap),
                       solid=frozenset(solid), passable=frozenset(passable), points=points, caps=caps,
-                      guess=None if guess is None else _readonly(guess))
+                      guess=None if guess is None else _readonly(guess), samples=samples)
         painted = dict(state.painted)
         for t in touched:
             c = self.type_cost(new, t)
@@ -571,6 +581,55 @@ class ExploreLearner:
         costs = self._costs(new)
         changed = np.flatnonzero(costs != state.costs)
         return replace(new, costs=_readonly(costs)), changed, info
+
+    @staticmethod
+    def _attribute(nig: Mapping[str, NIG], types: Sequence[str], open_: list[int], u: float, noise: float
+                   ) -> tuple[tuple[str, float, float] | None, list[str], dict[str, Any]]:
+        """What one overlapped sample of the unmeasured instances ``open_`` at ``u`` (costmap
+        units, std ``noise``) says of their types, given the beliefs ``nig``.
+
+        Returns
+        -------
+        draw : (type, value, weight) or None
+            A draw of the type that most likely set the speed.
+        capped : list of str
+            The other types, each bounded above by ``u``.
+        info : dict
+            ``max_type`` and ``max_probability`` when a type of several took the draw.
+        """
+        kinds = {types[j] for j in open_}
+        if len(kinds) == 1 and len(open_) >= 2:
+            # instances of one type: the worst of them set the speed, so the sample is the type's
+            # largest of n draws: fused as one draw of the type, less the expected excess of a
+            # maximum (without it, "each at most" alone biases the type low, bound after bound)
+            (t,) = kinds
+            n_open = len(open_)
+            excess = _EMAX[n_open] if n_open < len(_EMAX) else math.sqrt(2.0 * math.log(n_open))
+            return (t, u - nig[t].spread * excess, 1.0), [], {}
+        draw = None
+        info: dict[str, Any] = {}
+        rest = list(open_)
+        if len(open_) >= 2:
+            # of several types: one of them set the speed. The one most likely to (its density at
+            # the sample times the others' chance of being below it) takes the sample as a draw of
+            # its type, by that probability; the others are bounded by it
+            lw = _log_worst([nig[types[j]].mu for j in open_],
+                            [math.hypot(nig[types[j]].predictive_std, noise) for j in open_], u)
+            logp = dict(zip(open_, lw))
+            top = max(lw)
+            total = sum(math.exp(v - top) for v in lw)
+            best = max(open_, key=lambda j: (logp[j], -j))
+            p_best = 1.0 / total
+            if p_best >= 0.5:
+                t = types[best]
+                draw = (t, u, p_best)
+                rest = [j for j in open_ if types[j] != t]
+                info = {"max_type": t, "max_probability": p_best}
+        capped: list[str] = []
+        for j in rest:
+            if types[j] not in capped:
+                capped.append(types[j])
+        return draw, capped, info
 
     def _given_max(self, state: ExploreState, open_: list[int], u: float, noise: float,
                    guess: np.ndarray | None) -> np.ndarray:
