@@ -46,6 +46,13 @@ def test_a_mission_that_did_not_reach_the_goal_loses_and_two_tie():
     r = paired_comparison([math.inf, math.inf, 1.0], [1.3, math.inf, 1.2], rng=np.random.default_rng(0))
     assert (r["wins"], r["losses"], r["ties"]) == (1, 1, 1)
     assert r["diff_median"] == 0.0
+    # misses on both sides: no NaN in the median or the interval (inf and -inf do not average)
+    r = paired_comparison([math.inf, 1.0, 1.1, 1.0, math.inf], [1.0, math.inf, 1.0, 1.2, 1.1],
+                          rng=np.random.default_rng(0))
+    assert not any(math.isnan(r[k]) for k in ("median_a", "median_b", "diff_median", "diff_lo", "diff_hi"))
+    assert r["diff_lo"] <= r["diff_median"] <= r["diff_hi"]
+    r = paired_comparison([math.inf, 1.0], [1.0, math.inf], rng=np.random.default_rng(0))
+    assert r["diff_median"] == -math.inf and (r["wins"], r["losses"]) == (1, 1)
 
 
 def test_bad_pairs_are_refused():

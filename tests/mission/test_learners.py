@@ -466,3 +466,48 @@ def test_a_costly_looking_wall_across_the_way_is_tried_and_learnt_one_to_the_sid
     short = _voi_scenario((9.0, 11.0))
     side = run_mission(MissionConfig(short, simulator="kinematic"))
     assert side.reached and not side.measurements and not side.bounds
+
+
+def test_the_route_probe_weighs_a_large_map_on_coarser_cells_and_snaps_lethal_ends():
+    """Above 250,000 cells the value of information plans on coarser cells, obstacles grown by half
+    a cell's diagonal so that a trunk smaller than a cell still blocks; a goal on a trunk is moved
+    to the nearest passable cell; with nothing to weigh no route is planned at all."""
+    from vegplan.costmap import costmap_for
+    from vegplan.mission.loop import _route_probe
+    from vegplan.registry import make_planner
+    from vegplan.scenario import parse_scenario
+
+    def scenario(goal, trees):
+        return parse_scenario({
+            "name": "probe", "resolution": 0.1, "bounds": {"xmin": 0.0, "ymin": 0.0, "xmax": 200.0, "ymax": 50.0},
+            "start": {"x": 2.0, "y": 25.0, "yaw": 0.0}, "goal": {"x": goal[0], "y": goal[1], "yaw": 0.0},
+            "types": {"grass": {"prior_mean": 140.0, "prior_std": 40.0, "true_slowdown_mean": 0.1},
+                      "tree": {"prior_mean": 250.0, "prior_std": 6.0, "true_slowdown_mean": 1.0}},
+            "obstacles": [{"id": "grass", "type": "grass", "polygon": [[20, 5], [30, 5], [30, 45], [20, 45]]}] + [
+                {"id": f"tree-{i}", "type": "tree", "polygon": [[x, y], [x + 0.2, y], [x + 0.2, y + 0.2], [x, y + 0.2]]}
+                for i, (x, y) in enumerate(trees)]}, "probe.toml")
+
+    # a row of small trunks 0.6 m apart across the map at x = 45: the Husky (0.67 m wide) cannot pass
+    trees = [(45.0, 0.1 + 0.6 * k) for k in range(84)]
+    sc = scenario((58.0, 25.0), trees)
+    assert sc.grid_shape[0] * sc.grid_shape[1] == 1_000_000  # weighed on 0.2 m cells
+    costs = np.array([140.0] + [254.0] * len(trees))
+    probe = _route_probe(sc, costs)
+    fine = make_planner("astar").plan(costmap_for(sc, costs).field, sc.start.xy, sc.goal.xy)
+    assert not fine.ok and probe(costs) == math.inf  # the wall of trunks holds on the coarse cells too
+    open_sc = scenario((58.0, 25.0), trees[:40])  # a gap above y = 24
+    probe = _route_probe(open_sc, costs[:41])
+    fine = make_planner("astar").plan(costmap_for(open_sc, costs[:41]).field, open_sc.start.xy, open_sc.goal.xy)
+    assert fine.ok and probe(costs[:41]) == pytest.approx(fine.cost, rel=0.1)
+    cheap = costs[:41].copy()
+    cheap[0] = 0.0
+    assert probe(cheap) < probe(costs[:41])  # the grass planned cheaper: a cheaper route through it
+    # a goal 0.35 m from a trunk: free for the 0.335 m disk, lethal once grown by half a 0.2 m cell's
+    # diagonal more: moved to the nearest passable cell, and the route found
+    near_trunk = scenario((45.55, 2.0), trees[:40])
+    assert math.isfinite(_route_probe(near_trunk, costs[:41])(costs[:41]))
+
+    lrn = ExploreLearner()
+    calls = []
+    s = lrn.start(BeliefDB({"tree": Belief(250.0, 6.0)}), ("tree",), np.random.default_rng(0))
+    assert lrn.consider(s, lambda c: calls.append(c) or 1.0) is s and not calls  # trees only: nothing to weigh

@@ -88,10 +88,15 @@ def paired_comparison(a: Sequence[float], b: Sequence[float], *, rng: np.random.
                            "ties": int(d.size) - wins - losses, "sign_p": 1.0}
     if not d.size:
         return out
-    with np.errstate(invalid="ignore"):  # a median between inf and inf
-        boot = np.median(d[rng.integers(0, d.size, size=(int(resamples), d.size))], axis=1)
-        lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2])
-        med = (float(np.median(x)), float(np.median(y)), float(np.median(d)))
+    def median(a: np.ndarray, axis: int | None = None) -> Any:
+        # the lower median where infinities take part (inf and -inf do not average), else numpy's
+        if np.isfinite(a).all():
+            return np.median(a, axis=axis)
+        return np.quantile(a, 0.5, axis=axis, method="inverted_cdf")
+
+    boot = median(d[rng.integers(0, d.size, size=(int(resamples), d.size))], axis=1)
+    lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2], method="inverted_cdf")
+    med = (float(median(x)), float(median(y)), float(median(d)))
     m, k = wins + losses, min(wins, losses)
     # exact two-sided binomial tail, in log space so that a thousand pairs do not overflow
     logp = [math.lgamma(m + 1) - math.lgamma(i + 1) - math.lgamma(m - i + 1) - m * math.log(2) for i in range(k + 1)]

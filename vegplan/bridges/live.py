@@ -129,7 +129,11 @@ class LiveView:
             raise BridgeError(f"--live {port}: cannot serve on {host}:{port} ({' '.join(str(e).split())})") from None
         self.host = host
         self.messages = 0
-        self._advertise()  # at once: a viewer connecting now sees every topic before the mission starts
+        try:
+            self._advertise()  # at once: a viewer connecting now sees every topic before the mission starts
+        except BaseException:
+            self._server.stop()
+            raise
         log.info("live view on ws://%s:%d", host, self.port)
 
     def _advertise(self) -> None:

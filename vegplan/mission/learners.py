@@ -216,7 +216,10 @@ class ExploreState:
         Never-measured types :meth:`ExploreLearner.consider` chose to try at ``voi_optimism``.
     samples : tuple of (tuple of int, float, float)
         Every overlapped sample so far: the unmeasured instances it covered, its value and std
-        (costmap units), judged again after each observation (``reattribute``).
+        (costmap units), judged again after each measurement (``reattribute``).
+    felt : frozenset of str
+        Types that took an overlapped sample's draw at least once (felt, so no longer tried at
+        ``voi_optimism``, however the sample is judged later).
     """
 
     types: tuple[str, ...]
@@ -236,6 +239,7 @@ class ExploreState:
     guess: np.ndarray | None = None
     trying: frozenset[str] = frozenset()
     samples: tuple[tuple[tuple[int, ...], float, float], ...] = ()
+    felt: frozenset[str] = frozenset()
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -399,8 +403,7 @@ class ExploreLearner:
         # missions planned on and never measured may be much cheaper still, and every later mission
         # gains if it is (a campaign's value of information): the longer untried, the more optimistic
         untried = state.missions.get(t, 0) if state.counts.get(t, 0) == 0 else 0
-        if t in state.trying and state.counts.get(t, 0) == 0 and (
-                sum(p[1] for p in state.points[t] if p[2] < 0) < 0.5):
+        if t in state.trying and t not in state.felt and state.counts.get(t, 0) == 0:
             # chosen by consider() and not yet felt (a measurement, or an overlapped sample it most
             # likely set): tried boldly; once felt, planned as any other type
             k = self.voi_optimism + self.campaign_optimism * untried
@@ -457,15 +460,14 @@ class ExploreLearner:
         ExploreState
             With :attr:`ExploreState.trying` set and the chosen types repainted.
         """
-        if self.voi <= 0:
+        cands = [t for t in sorted(state.nig) if state.counts.get(t, 0) == 0 and self.type_cost(state, t) < LETHAL]
+        if self.voi <= 0 or not cands:  # nothing to weigh: no route is planned
             return state
         plain = replace(state, trying=frozenset())
         plain = replace(plain, painted={t: self.type_cost(plain, t) for t in state.nig})
         r0 = float(route_cost(self._costs(plain)))
         chosen = []
-        for t in sorted(state.nig):
-            if state.counts.get(t, 0) > 0:
-                continue
+        for t in cands:
             trial = replace(plain, trying=frozenset({t}))
             c = self.type_cost(trial, t)
             if c >= plain.painted[t]:  # lethal, or no bolder than it is planned already
@@ -473,6 +475,9 @@ class ExploreLearner:
             rt = float(route_cost(self._costs(replace(trial, painted={**plain.painted, t: c}))))
             if math.isfinite(rt) and (not math.isfinite(r0) or rt <= (1.0 - self.voi) * r0):
                 chosen.append(t)
+        if not math.isfinite(r0):
+            log.info("value of information: no route from the start to the goal on the planned costs; trying %s",
+                     chosen or "none")
         log.debug("value of information: route cost %.1f; trying %s", r0, chosen or "none")
         new = replace(state, trying=frozenset(chosen))
         new = replace(new, painted={t: self.type_cost(new, t) for t in state.nig})
@@ -483,7 +488,7 @@ class ExploreLearner:
                 ) -> tuple[ExploreState, np.ndarray, Mapping[str, Any]]:
         nig = dict(state.nig)
         points, caps = dict(state.points), dict(state.caps)
-        samples = state.samples
+        samples, felt = state.samples, set(state.felt)
         counts = dict(state.counts)
         measured = state.measured.copy()
         cap = state.cap.copy()
@@ -531,12 +536,15 @@ class ExploreLearner:
                 guess = self._given_max(state, open_, u, float(evidence.cost_std), guess)
             for j in open_:  # each costs at most the sample (solids are not bounded)
                 cap[j] = min(cap[j], u + evidence.cost_std)
-            draw, capped, info_max = self._attribute(nig, state.types, open_, u, float(evidence.cost_std))
+            # judged by the measurements alone when samples are judged again later (the same basis)
+            basis = self._measured_only(state.prior, points) if self.reattribute else nig
+            draw, capped, info_max = self._attribute(basis, state.types, open_, u, float(evidence.cost_std))
             if draw is not None:
                 t, value, weight = draw
                 points[t] = points[t] + ((value, weight, -1),)
                 nig[t] = self._posterior(state.prior[t], points[t], caps[t])
                 touched.add(t)
+                felt.add(t)
             for t in capped:
                 caps[t] = caps[t] + ((u, float(evidence.cost_std)),)
                 nig[t] = self._posterior(state.prior[t], points[t], caps[t])
@@ -546,19 +554,27 @@ class ExploreLearner:
             info = {"bounded_types": sorted(touched), **info_max}
         else:
             raise TypeError(f"evidence must be a PointEvidence or a BoundEvidence, got {type(evidence).__name__}")
-        if self.reattribute and samples:
+        if self.reattribute and samples and isinstance(evidence, PointEvidence):
             # who set the speed in each overlapped sample is judged again by what the measurements
             # say now (not by the draws, which would vouch for themselves): a bush and a grass
             # patch felt together while grass was believed the costlier, then grass measured cheap
-            # and bush costly, make the sample the bush's
-            measured_only = {t: self._posterior(state.prior[t], tuple(p for p in points[t] if p[2] >= 0), ())
-                             for t in nig}
+            # and bush costly, make the sample the bush's. Only a measurement changes that basis
+            measured_only = self._measured_only(state.prior, points)
             draws: dict[str, tuple[tuple[float, float, int], ...]] = {t: () for t in nig}
             caps = {t: () for t in nig}
             for ids, uu, ss in samples:
-                d, capped, _ = self._attribute(measured_only, state.types, list(ids), uu, ss)
+                # instances measured since are known: one measured at the sample explains it (the
+                # others were below it); one measured below it did not set the speed. A type
+                # measured solid since is not bounded and takes no draw
+                known = [j for j in ids if not np.isnan(measured[j])]
+                rest = [j for j in ids if np.isnan(measured[j]) and state.types[j] not in solid]
+                if any(measured[j] >= uu - 2.0 * ss for j in known):
+                    d, capped = None, list(dict.fromkeys(state.types[j] for j in rest))
+                else:
+                    d, capped, _ = self._attribute(measured_only, state.types, rest, uu, ss)
                 if d is not None:
                     draws[d[0]] = draws[d[0]] + ((d[1], d[2], -1),)
+                    felt.add(d[0])
                 for t in capped:
                     caps[t] = caps[t] + ((uu, ss),)
             for t in nig:
@@ -569,7 +585,7 @@ class ExploreLearner:
                 nig[t] = n
         new = replace(state, nig=nig, counts=counts, measured=_readonly(measured), cap=_readonly(cap),
                       solid=frozenset(solid), passable=frozenset(passable), points=points, caps=caps,
-                      guess=None if guess is None else _readonly(guess), samples=samples)
+                      guess=None if guess is None else _readonly(guess), samples=samples, felt=frozenset(felt))
         painted = dict(state.painted)
         for t in touched:
             c = self.type_cost(new, t)
@@ -581,6 +597,11 @@ class ExploreLearner:
         costs = self._costs(new)
         changed = np.flatnonzero(costs != state.costs)
         return replace(new, costs=_readonly(costs)), changed, info
+
+    def _measured_only(self, prior: Mapping[str, NIG], points: Mapping[str, tuple[tuple[float, float, int], ...]]
+                       ) -> dict[str, NIG]:
+        """Each type's belief from its starting one and its measurements alone (no draws, no caps)."""
+        return {t: self._posterior(prior[t], tuple(p for p in points[t] if p[2] >= 0), ()) for t in points}
 
     @staticmethod
     def _attribute(nig: Mapping[str, NIG], types: Sequence[str], open_: list[int], u: float, noise: float

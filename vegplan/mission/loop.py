@@ -389,6 +389,16 @@ def _plan(planner: Any, name: str, cm: ScenarioCostmap, pose: Pose, goal: tuple[
     return res, path
 
 
+def _logged(history: dict[str, list[tuple[float, float, float]]], before: BeliefDB, after: BeliefDB, t_s: float,
+            always: tuple[str, ...]) -> BeliefDB:
+    """Append ``(t_s, mean, std)`` to the history of every type whose belief moved (a learner may
+    move types besides the one felt), and of those in ``always``; returns ``after``."""
+    for t, h in history.items():
+        if t in after and (t in always or t not in before or after[t] != before[t]):
+            h.append((t_s, after[t].mean, after[t].std))
+    return after
+
+
 _PROBE_CELLS = 250_000
 """The value-of-information routes (:func:`_route_probe`) are planned on at most this many cells."""
 
@@ -408,11 +418,23 @@ def _route_probe(scenario: Scenario, costs: np.ndarray) -> Callable[[np.ndarray]
             rows, cols = scenario.grid_shape
             sc = scenario
             if rows * cols > _PROBE_CELLS:
-                sc = dataclasses.replace(scenario, resolution=scenario.resolution * math.sqrt(rows * cols / _PROBE_CELLS))
+                # coarser cells, and obstacles grown by half a cell's diagonal more, so that a
+                # trunk smaller than a cell still covers one (and no gap opens that is not there)
+                cell = scenario.resolution * math.sqrt(rows * cols / _PROBE_CELLS)
+                sc = dataclasses.replace(scenario, resolution=cell,
+                                         footprint_radius=scenario.footprint_radius + cell / math.sqrt(2.0))
             built.append((probe_costmap(sc, costs), probe_planner("astar")))
         cm, planner = built[0]
         cm.update(c)
-        res, _ = _plan(planner, "astar", cm, scenario.start, scenario.goal.xy)
+        f = cm.field
+        ends = []
+        for x, y in (scenario.start.xy, scenario.goal.xy):  # an end on a lethal cell: the nearest passable one
+            r, k = f.world_to_cell(x, y)
+            ok = f.in_bounds(r, k) and f.costs[r, k] < LETHAL
+            ends.append((x, y) if ok else _nearest_free(cm, x, y, max(1.5, 2.0 * f.resolution)))
+        if ends[0] is None or ends[1] is None:
+            return math.inf
+        res = checked_plan_result(planner.plan(f, ends[0], ends[1]), "astar")
         return float(res.cost) if res.ok else math.inf
 
     return route_cost
@@ -550,9 +572,7 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
                                                          rng_redraw)
                     if len(changed):
                         changed_cells = len(cm.update(learner.planned_costs(lstate), changed))
-                        current = learner.beliefs(lstate)
-                        for tname in sorted(set(btypes)):
-                            history[tname].append((obs.t_s, current[tname].mean, current[tname].std))
+                    current = _logged(history, current, learner.beliefs(lstate), obs.t_s, ())
                 bounds.append({"obstacles": list(m.obstacles), "types": list(btypes), "t_s": obs.t_s,
                                "bound_slowdown": m.slowdown, "std": m.std, "samples": m.samples,
                                "true_slowdowns": [float(world.true_slowdowns[j]) for j in m.obstacles],
@@ -574,9 +594,8 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
                     lstate, changed, info = learner.observe(
                         lstate, PointEvidence(m.obstacle, m.cost, m.cost_std, m.blocked, m.samples, m.refined),
                         rng_redraw)
-                    current = learner.beliefs(lstate)
+                    current = _logged(history, current, learner.beliefs(lstate), obs.t_s, (tname,))
                     changed_cells = len(cm.update(learner.planned_costs(lstate), changed))
-                    history[tname].append((obs.t_s, current[tname].mean, current[tname].std))
                 after = current[tname]
                 record = {
                     "obstacle": m.obstacle, "id": scenario.obstacles[m.obstacle].id, "type": tname,

@@ -111,7 +111,7 @@ def check_consider_keeps_solids_lethal(name: str) -> None:
     a = consider(s, eager)
     b = consider(s, eager)
     for costs in [lrn.planned_costs(a)] + calls:
-        assert costs[1] >= LETHAL and costs[4] >= LETHAL, \
+        assert costs[1] >= LETHAL and costs[3] >= LETHAL and costs[4] >= LETHAL, \
             f"learner {name!r}: consider planned a solid passable (costs {list(costs)})"
         assert np.all((costs >= 0) & (costs <= LETHAL)), f"learner {name!r}: consider planned costs out of [0, 254]"
     assert np.array_equal(lrn.planned_costs(a), lrn.planned_costs(b)), \
