@@ -340,8 +340,8 @@ def test_a_vague_near_lethal_prior_is_tried_but_trees_and_types_measured_blocked
 def test_an_overlapped_sample_is_judged_again_with_what_is_believed_later():
     """A grass and a bush patch felt together at 90 while grass (140 +- 40) is believed far costlier
     than bush (20 +- 15): grass most likely set the speed and takes the draw. Grass measured at 30
-    and another bush at 85 later make the sample the bush's: judged again by the measurements,
-    bush takes the draw and grass is capped by it."""
+    and another bush at 85 later make the sample the bush's: judged again by the measurements
+    (and upper bounds, not the draws), bush takes the draw and grass is capped by it."""
     from scipy.stats import norm
 
     types = ("grass", "bush", "grass", "bush")
@@ -361,9 +361,11 @@ def test_an_overlapped_sample_is_judged_again_with_what_is_believed_later():
             continue
         assert not grass_draws and len(bush_draws) == 1 and s.caps["grass"] == ((90.0, 4.0),)
         # its weight: the chance bush was the worse of the two, f_b(u) F_g(u) / (f_b F_g + f_g F_b),
-        # by the beliefs the measurements alone give (each type's prior and its one measurement)
+        # by the beliefs the measurements and the upper bounds give, without the draws: grass from
+        # its prior and its measurement; bush from its prior, its measurement and the bound the
+        # judgement before (grass still the likelier then: bush believed 20 +- 15) put on it
         g = lrn._posterior(s.prior["grass"], ((30.0, s.points["grass"][0][1], 2),), ())
-        b = lrn._posterior(s.prior["bush"], ((85.0, s.points["bush"][0][1], 3),), ())
+        b = lrn._posterior(s.prior["bush"], ((85.0, s.points["bush"][0][1], 3),), ((90.0, 4.0),))
         sg, sb = math.hypot(g.predictive_std, 4.0), math.hypot(b.predictive_std, 4.0)
         fb, fg = norm.pdf(90.0, b.mu, sb), norm.pdf(90.0, g.mu, sg)
         Fb, Fg = norm.cdf(90.0, b.mu, sb), norm.cdf(90.0, g.mu, sg)

@@ -321,14 +321,16 @@ class ExploreLearner:
         While the robot stays in a measured patch, every further ``refine_s`` seconds of samples
         refine its measurement (0: measured once).
     reattribute : bool
-        After every observation, judge each overlapped sample of the mission again: which type
-        most likely set the speed, by what the measurements say now (default True). A bush and a
-        grass patch felt together while grass was believed the costlier give grass the draw;
-        grass measured cheap and bush costly since make it the bush's. Chosen on 240 campaigns
-        (sites 0-11, 20-31 and 40-63 of each kind of prior): missions 2 to 4 above regret 1.08, 19
-        without, 15 with; medians of missions 2 to 4 1.0063, 1.0012, 1.0025 without, 1.0060,
-        1.0012, 1.0013 with; first missions of fields 0-67 much the same (median 1.0246 without,
-        1.0251 with).
+        After every measurement, judge each overlapped sample of the mission again: which type
+        most likely set the speed, by what the measurements and upper bounds say now, not the
+        draws (default True). A bush and a grass patch felt together while grass was believed the
+        costlier give grass the draw; grass measured cheap and bush costly since make it the
+        bush's (on first missions of fields 0-33 with swapped priors, 32 of 68 such draws went to
+        the type that had not set the speed). On 240 campaigns (sites 0-11, 20-31 and 40-63 of
+        each kind of prior): missions 2 to 4 above regret 1.08, 19 of 720 without, 13 with;
+        medians of missions 2 to 4 1.0063, 1.0012, 1.0025 without and 1.0073, 1.0012, 1.0013
+        with (paired, 22 against 22, 27 against 24, 24 against 19 missions: no difference by a
+        sign test); first missions of fields 0-67 1.0246 without, 1.0254 with.
     voi : float
         Value of information: before the first plan (:meth:`consider`), a type never measured is
         tried at ``voi_optimism`` when that cuts the planned route's cost by at least this fraction
@@ -537,7 +539,7 @@ class ExploreLearner:
             for j in open_:  # each costs at most the sample (solids are not bounded)
                 cap[j] = min(cap[j], u + evidence.cost_std)
             # judged by the measurements alone when samples are judged again later (the same basis)
-            basis = self._measured_only(state.prior, points) if self.reattribute else nig
+            basis = self._measured_only(state.prior, points, caps) if self.reattribute else nig
             draw, capped, info_max = self._attribute(basis, state.types, open_, u, float(evidence.cost_std))
             if draw is not None:
                 t, value, weight = draw
@@ -556,10 +558,10 @@ class ExploreLearner:
             raise TypeError(f"evidence must be a PointEvidence or a BoundEvidence, got {type(evidence).__name__}")
         if self.reattribute and samples and isinstance(evidence, PointEvidence):
             # who set the speed in each overlapped sample is judged again by what the measurements
-            # say now (not by the draws, which would vouch for themselves): a bush and a grass
+            # and upper bounds say now (not by the draws, which would vouch for themselves): a bush and a grass
             # patch felt together while grass was believed the costlier, then grass measured cheap
             # and bush costly, make the sample the bush's. Only a measurement changes that basis
-            measured_only = self._measured_only(state.prior, points)
+            measured_only = self._measured_only(state.prior, points, caps)
             draws: dict[str, tuple[tuple[float, float, int], ...]] = {t: () for t in nig}
             caps = {t: () for t in nig}
             for ids, uu, ss in samples:
@@ -598,10 +600,11 @@ class ExploreLearner:
         changed = np.flatnonzero(costs != state.costs)
         return replace(new, costs=_readonly(costs)), changed, info
 
-    def _measured_only(self, prior: Mapping[str, NIG], points: Mapping[str, tuple[tuple[float, float, int], ...]]
-                       ) -> dict[str, NIG]:
-        """Each type's belief from its starting one and its measurements alone (no draws, no caps)."""
-        return {t: self._posterior(prior[t], tuple(p for p in points[t] if p[2] >= 0), ()) for t in points}
+    def _measured_only(self, prior: Mapping[str, NIG], points: Mapping[str, tuple[tuple[float, float, int], ...]],
+                       caps: Mapping[str, tuple[tuple[float, float], ...]]) -> dict[str, NIG]:
+        """Each type's belief from its starting one, its measurements and its upper bounds, without
+        the draws (which would vouch for themselves)."""
+        return {t: self._posterior(prior[t], tuple(p for p in points[t] if p[2] >= 0), caps[t]) for t in points}
 
     @staticmethod
     def _attribute(nig: Mapping[str, NIG], types: Sequence[str], open_: list[int], u: float, noise: float
