@@ -564,6 +564,7 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
                     end = MissionEnd.NO_PATH
                     break
             prev_backing = backing
+            why: str | None = None  # a replan the evidence calls for
             if isinstance(m, Bound):
                 btypes = tuple(types[j] for j in m.obstacles)
                 changed_cells = 0
@@ -578,12 +579,7 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
                                "true_slowdowns": [float(world.true_slowdowns[j]) for j in m.obstacles],
                                "changed_cells": changed_cells})
                 yield Bounded(obs.t_s, obs.pose, m, btypes, changed_cells)
-                if changed_cells:
-                    ev = replan(obs.pose, obs.t_s, "bound")
-                    yield ev
-                    if not ev.result.ok:
-                        end = MissionEnd.NO_PATH
-                        break
+                why = "bound" if changed_cells else None
             elif m is not None:
                 tname = types[m.obstacle]
                 truth = float(world.true_slowdowns[m.obstacle])
@@ -610,12 +606,13 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
                 record.update(info)  # e.g. whether the learner gated it as an outlier
                 measurements.append(record)
                 yield Measured(obs.t_s, obs.pose, m, tname, truth, before, after, changed_cells)
-                if changed_cells:
-                    ev = replan(obs.pose, obs.t_s, "measurement")
-                    yield ev
-                    if not ev.result.ok:
-                        end = MissionEnd.NO_PATH
-                        break
+                why = "measurement" if changed_cells else None
+            if why is not None:  # the evidence changed the costmap: plan again from here
+                ev = replan(obs.pose, obs.t_s, why)
+                yield ev
+                if not ev.result.ok:
+                    end = MissionEnd.NO_PATH
+                    break
             if obs.t_s >= next_progress:
                 next_progress += config.progress_every_s
                 yield Progress(obs.t_s, obs.pose, distance, math.hypot(obs.pose.x - goal[0], obs.pose.y - goal[1]))
