@@ -34,6 +34,7 @@ from typing import Callable
 
 import numpy as np
 
+from .._checks import check_numbers
 from .simulator import Command, wrap_angle
 from ..types import Pose
 
@@ -80,12 +81,10 @@ class PurePursuit:
                  max_lateral_accel_mps2: float = 0.6, stop_decel_mps2: float = 0.5,
                  turn_in_place_rad: float = 1.2, turn_gain: float = 2.0, goal_tolerance_m: float = 0.15,
                  search_m: float = 2.0) -> None:
-        for name, v in (("speed_mps", speed_mps), ("lookahead_m", lookahead_m), ("max_omega_radps", max_omega_radps),
-                        ("max_lateral_accel_mps2", max_lateral_accel_mps2), ("stop_decel_mps2", stop_decel_mps2),
-                        ("turn_in_place_rad", turn_in_place_rad), ("turn_gain", turn_gain),
-                        ("goal_tolerance_m", goal_tolerance_m), ("search_m", search_m)):
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        check_numbers((("speed_mps", speed_mps), ("lookahead_m", lookahead_m), ("max_omega_radps", max_omega_radps),
+                       ("max_lateral_accel_mps2", max_lateral_accel_mps2), ("stop_decel_mps2", stop_decel_mps2),
+                       ("turn_in_place_rad", turn_in_place_rad), ("turn_gain", turn_gain),
+                       ("goal_tolerance_m", goal_tolerance_m), ("search_m", search_m)), strict=True)
         self.speed_mps = float(speed_mps)
         self.lookahead_m = float(lookahead_m)
         self.max_omega_radps = float(max_omega_radps)

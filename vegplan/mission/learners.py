@@ -64,6 +64,7 @@ from typing import Any, Callable, Mapping, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from .._checks import check_numbers
 from ..beliefs import Belief, BeliefDB, InstanceCosts
 from ..conjugate import NIG, _inverse_mills
 from ..costs import FREE, LETHAL, time_multiplier
@@ -358,14 +359,12 @@ class ExploreLearner:
                  explore_above: float = 150.0, campaign_optimism: float = 1.0,
                  instance_bounds: bool = True, gate_prior: bool = False, solid_spread: float = 15.0,
                  voi: float = 0.1, voi_optimism: float = 6.0, reattribute: bool = True) -> None:
-        for n, v, lo in (("optimism", optimism, 0.0), ("prior_weight", prior_weight, 1e-6), ("gate_z", gate_z, 1e-6),
-                         ("repaint_rel", repaint_rel, 0.0), ("window_s", window_s, 1e-6), ("conflict", conflict, 0.0),
-                         ("spread_weight", spread_weight, 1e-6),
-                         ("optimism_decay", optimism_decay, 0.0), ("explore_above", explore_above, 0.0),
-                         ("campaign_optimism", campaign_optimism, 0.0), ("solid_spread", solid_spread, 0.0),
-                         ("voi", voi, 0.0), ("voi_optimism", voi_optimism, 0.0)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < lo:
-                raise ValueError(f"explore learner option {n} must be a finite number >= {lo:g}, got {v!r}")
+        check_numbers((("prior_weight", prior_weight), ("gate_z", gate_z), ("window_s", window_s),
+                       ("spread_weight", spread_weight)), strict=True, prefix="explore learner option ")
+        check_numbers((("optimism", optimism), ("repaint_rel", repaint_rel), ("conflict", conflict),
+                       ("optimism_decay", optimism_decay), ("explore_above", explore_above),
+                       ("campaign_optimism", campaign_optimism), ("solid_spread", solid_spread), ("voi", voi),
+                       ("voi_optimism", voi_optimism), ("refine_s", refine_s)), prefix="explore learner option ")
         if isinstance(solid_cost, bool) or not isinstance(solid_cost, (int, float)) or not FREE <= solid_cost <= LETHAL:
             raise ValueError(f"explore learner option solid_cost must be in [0, 254] (costmap units), got {solid_cost!r}")
         self.optimism = float(optimism)

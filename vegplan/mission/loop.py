@@ -39,6 +39,7 @@ from typing import Any, Callable, Iterator, Mapping
 
 import numpy as np
 
+from .._checks import check_numbers
 from .baselines import get_baseline
 from ..beliefs import Belief, BeliefDB, InstanceCosts, warn_unknown_types
 from ..costmap import ScenarioCostmap, costmap_for
@@ -137,11 +138,9 @@ class MissionConfig:
     meter: str = "proprioception"
 
     def __post_init__(self) -> None:
-        for name in ("speed_mps", "control_dt_s", "goal_tolerance_m", "time_limit_s", "stuck_after_s",
-                     "progress_every_s"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ValueError(f"mission {name} must be a positive finite number, got {v!r}")
+        check_numbers(((name, getattr(self, name)) for name in ("speed_mps", "control_dt_s", "goal_tolerance_m",
+                                                                 "time_limit_s", "stuck_after_s", "progress_every_s")),
+                      strict=True, prefix="mission ")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**63:
             raise ValueError(f"mission seed must be an integer in [0, 2**63), got {self.seed!r}")
         for name in ("planner", "simulator", "baseline", "learner"):

@@ -63,6 +63,7 @@ from typing import Callable, Hashable, Mapping
 
 import numpy as np
 
+from .._checks import check_numbers
 from .simulator import Proprioception, wrap_angle
 
 __all__ = ["Measurement", "Bound", "SlowdownMeter", "PerfectMeter", "LETHAL_COST"]
@@ -205,15 +206,11 @@ class SlowdownMeter:
                  min_samples: int = 3, attribution_margin: float = 0.05,
                  blame: Callable[[int], float] | None = None, kind: Callable[[int], Hashable] | None = None,
                  bounds: bool = False, same_type: str = "most", refine_s: float = 0.0) -> None:
-        for n, v in (("settle_s", settle_s), ("steady_s", steady_s), ("min_std", min_std),
-                     ("steady_tol", steady_tol)):
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{n} must be finite and >= 0, got {v!r}")
-        for n, v in (("window_s", window_s), ("blocked_after_s", blocked_after_s),
-                     ("min_progress_m", min_progress_m), ("min_command_mps", min_command_mps),
-                     ("max_turn_radps", max_turn_radps)):
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{n} must be finite and > 0, got {v!r}")
+        check_numbers((("settle_s", settle_s), ("steady_s", steady_s), ("min_std", min_std),
+                       ("steady_tol", steady_tol)))
+        check_numbers((("window_s", window_s), ("blocked_after_s", blocked_after_s),
+                       ("min_progress_m", min_progress_m), ("min_command_mps", min_command_mps),
+                       ("max_turn_radps", max_turn_radps)), strict=True)
         if int(min_samples) < 1:
             raise ValueError(f"min_samples must be >= 1, got {min_samples!r}")
         self.settle_s = float(settle_s)

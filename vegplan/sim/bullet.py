@@ -96,6 +96,7 @@ from typing import Iterator
 import numpy as np
 from shapely.geometry import Polygon
 
+from .._checks import check_numbers
 from ..geometry.collision import convex_parts
 from ..geometry.contact import ContactSensor, shared_sensor
 from ..geometry.footprint import HUSKY
@@ -377,20 +378,13 @@ class BulletSimulator:
             raise ValueError(f"solids must be 'mesh' or 'convex', got {solids!r}")
         if not (math.isfinite(ground_margin_m) and ground_margin_m >= 0):
             raise ValueError(f"ground_margin_m must be finite and >= 0, got {ground_margin_m!r}")
-        if not (math.isfinite(odometry_noise_mps) and odometry_noise_mps >= 0):
-            raise ValueError(f"odometry_noise_mps must be finite and >= 0, got {odometry_noise_mps!r}")
-        for n, v in (("physics_hz", physics_hz), ("wheel_torque_nm", wheel_torque_nm),
-                     ("max_speed_mps", max_speed_mps), ("max_accel_mps2", max_accel_mps2),
-                     ("max_omega_radps", max_omega_radps), ("max_alpha_radps2", max_alpha_radps2),
-                     ("contact_hz", contact_hz), ("lateral_friction_scale", lateral_friction_scale)):
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{n} must be finite and > 0, got {v!r}")
-        if not (math.isfinite(solid_inset_m) and solid_inset_m >= 0):
-            raise ValueError(f"solid_inset_m must be finite and >= 0, got {solid_inset_m!r}")
-        for n, v in (("yaw_gain", yaw_gain), ("turn_assist", turn_assist), ("max_turn_assist_nm", max_turn_assist_nm),
-                     ("drag_servo_s", drag_servo_s)):
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{n} must be finite and >= 0, got {v!r}")
+        check_numbers([("odometry_noise_mps", odometry_noise_mps)])
+        check_numbers((("physics_hz", physics_hz), ("wheel_torque_nm", wheel_torque_nm),
+                       ("max_speed_mps", max_speed_mps), ("max_accel_mps2", max_accel_mps2),
+                       ("max_omega_radps", max_omega_radps), ("max_alpha_radps2", max_alpha_radps2),
+                       ("contact_hz", contact_hz), ("lateral_friction_scale", lateral_friction_scale)), strict=True)
+        check_numbers((("solid_inset_m", solid_inset_m), ("yaw_gain", yaw_gain), ("turn_assist", turn_assist),
+                       ("max_turn_assist_nm", max_turn_assist_nm), ("drag_servo_s", drag_servo_s)))
         self.odometry_noise_mps = float(odometry_noise_mps)
         self.physics_hz = float(physics_hz)
         self.wheel_torque_nm = float(wheel_torque_nm)

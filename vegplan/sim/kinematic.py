@@ -40,6 +40,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from .._checks import check_numbers
 from ..geometry.contact import ContactSensor, shared_sensor
 from ..geometry.footprint import HUSKY, Footprint
 from ..mission.simulator import Command, Proprioception, SimWorld, limit_command, wrap_angle
@@ -76,14 +77,11 @@ class KinematicSimulator:
     def __init__(self, odometry_noise_mps: float = 0.02, max_speed_mps: float = 1.0, max_accel_mps2: float = 3.0,
                  max_omega_radps: float = 2.0, max_alpha_radps2: float = 6.0, solid_contact_m2: float = 0.003,
                  max_pushout_m: float = 0.2, max_substep_s: float = 0.05, footprint: Footprint = HUSKY) -> None:
-        if not (math.isfinite(odometry_noise_mps) and odometry_noise_mps >= 0):
-            raise ValueError(f"odometry_noise_mps must be finite and >= 0, got {odometry_noise_mps!r}")
-        for n, v in (("max_speed_mps", max_speed_mps), ("max_accel_mps2", max_accel_mps2),
-                     ("max_omega_radps", max_omega_radps), ("max_alpha_radps2", max_alpha_radps2),
-                     ("solid_contact_m2", solid_contact_m2), ("max_pushout_m", max_pushout_m),
-                     ("max_substep_s", max_substep_s)):
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{n} must be finite and > 0, got {v!r}")
+        check_numbers([("odometry_noise_mps", odometry_noise_mps)])
+        check_numbers((("max_speed_mps", max_speed_mps), ("max_accel_mps2", max_accel_mps2),
+                       ("max_omega_radps", max_omega_radps), ("max_alpha_radps2", max_alpha_radps2),
+                       ("solid_contact_m2", solid_contact_m2), ("max_pushout_m", max_pushout_m),
+                       ("max_substep_s", max_substep_s)), strict=True)
         self.odometry_noise_mps = float(odometry_noise_mps)
         self.max_speed_mps = float(max_speed_mps)
         self.max_accel_mps2 = float(max_accel_mps2)
