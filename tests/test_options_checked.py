@@ -53,3 +53,10 @@ def test_the_cli_names_a_bool_simulator_option_and_writes_nothing(tmp_path):
     assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr
     assert "max_speed_mps must be a finite number > 0, got True" in r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("option", ["bounds", "instance_bounds", "gate_prior", "reattribute"])
+def test_the_learners_switches_are_true_or_false(option):
+    with pytest.raises(ValueError, match=rf"{option} must be true or false, got 'yes'"):
+        ExploreLearner(**{option: "yes"})
+    ExploreLearner(**{option: False})

@@ -414,7 +414,7 @@ def add_run_command(sub: Any) -> None:
                     help=f"how the robot learns (see `vegplan plugins`): explore (vegplan's) or paper (the seed "
                          f"paper's loop); default {DEFAULT_LEARNER}")
     rn.add_argument("--learner-option", action="append", default=[], metavar="KEY=VALUE",
-                    help="learner option, repeatable (explore: optimism, prior_weight, gate_z, ...)")
+                    help="learner option, repeatable (explore: optimism, voi, voi_optimism, prior_weight, ...)")
     rn.add_argument("--seed", type=seed_arg, default=0,
                     help="seed of the world, the draws and the noise (an integer in [0, 2**63), default 0)")
     rn.add_argument("--beliefs", metavar="FILE",

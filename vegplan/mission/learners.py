@@ -381,6 +381,10 @@ class ExploreLearner:
         self.instance_bounds = bool(instance_bounds)
         self.gate_prior = bool(gate_prior)
         self.solid_spread = float(solid_spread)
+        for n, b in (("bounds", bounds), ("instance_bounds", instance_bounds), ("gate_prior", gate_prior),
+                     ("reattribute", reattribute)):
+            if not isinstance(b, (bool, np.bool_)):
+                raise ValueError(f"explore learner option {n} must be true or false, got {b!r}")
         if voi >= 1.0:
             raise ValueError(f"explore learner option voi must be a fraction of the route's cost below 1, got {voi!r}")
         self.voi = float(voi)
