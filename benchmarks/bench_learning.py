@@ -89,14 +89,15 @@ def first_missions(a, methods, opts) -> list[dict]:
                          "replan_median_ms": 1e3 * statistics.median(
                              [res[(w, m)]["replan_median_s"] for w in ws if res[(w, m)]["replan_median_s"]] or
                              [math.nan])})
-    pairs = _pairs(methods, [("first", g, [(w, None) for w in worlds if g in ("all", w[0])]) for g in ("all",) + a.kinds],
+    pairs = _pairs(methods, [("first", g, [w for w in worlds if g in ("all", w[0])]) for g in ("all",) + a.kinds],
                    regret)
     return rows, pairs
 
 
 def _pairs(methods, groups, regret) -> list[dict]:
-    """Each learner against ``paper`` (and each ``+perfect`` against its own learner), world by
-    world: :func:`vegplan.bench.report.paired_comparison`, one seeded generator."""
+    """Each learner against ``paper`` (and each learner's ``+perfect`` against ``paper+perfect``),
+    world by world over the worlds of each group: :func:`vegplan.bench.report.paired_comparison`,
+    one seeded generator."""
     rng = np.random.default_rng(0)
     vs = [(m, "paper") for m in methods if m not in ("paper", "prior-only") and "+" not in m and "paper" in methods]
     vs += [(m, "paper+perfect") for m in methods if m.endswith("+perfect") and m != "paper+perfect"
@@ -104,7 +105,7 @@ def _pairs(methods, groups, regret) -> list[dict]:
     rows = []
     for m, ref in vs:
         for what, group, keys in groups:
-            ks = [k for k, _ in keys if (k, m) in regret and (k, ref) in regret]
+            ks = [k for k in keys if (k, m) in regret and (k, ref) in regret]
             r = paired_comparison([regret[(k, m)] for k in ks], [regret[(k, ref)] for k in ks], rng=rng)
             rows.append({"method": m, "against": ref, "mission": what, "priors": group, **r})
     return rows
@@ -136,18 +137,17 @@ def campaigns(a, methods, opts) -> list[dict]:
             rows = run_campaign(per_site[site], perfect, simulator=a.sim, time_limit_s=400.0, executor=ex,
                                 learner_options={"explore": opts}, meter="perfect")
             runs[site] += [{**r, "learner": r["learner"] + "+perfect"} for r in rows]
-    rows = []
-    for m in methods:
-        for k in range(1, a.missions + 1):
-            for group in ("all",) + a.kinds:
-                reg = [r["regret"] for site in sites if group in ("all", site[0]) for r in runs[site]
-                       if r["learner"] == m and r["mission"] == k and not math.isnan(r["regret"])]
-                rows.append({"method": m, "mission": k, "priors": group, "median": statistics.median(reg),
-                             "worst": max(reg), "sites": len(reg)})
     regret = {((site, r["mission"]), r["learner"]): r["regret"] for site in sites for r in runs[site]
               if not math.isnan(r["regret"])}
-    pairs = _pairs(methods, [(k, g, [((site, k), None) for site in sites if g in ("all", site[0])])
-                             for k in range(1, a.missions + 1) for g in ("all",) + a.kinds], regret)
+    groups = [(k, g, [(site, k) for site in sites if g in ("all", site[0])])
+              for k in range(1, a.missions + 1) for g in ("all",) + a.kinds]
+    rows = []
+    for m in methods:
+        for k, group, keys in groups:
+            reg = [regret[(key, m)] for key in keys if (key, m) in regret]
+            rows.append({"method": m, "mission": k, "priors": group, "median": statistics.median(reg),
+                         "worst": max(reg), "sites": len(reg)})
+    pairs = _pairs(methods, groups, regret)
     return rows, pairs
 
 

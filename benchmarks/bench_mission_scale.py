@@ -12,8 +12,9 @@ that its peak RSS is its own. It reports, in wall-clock seconds:
   drag calibration ``calibrate``, done before and not counted in the reset), ``sensor`` (the
   contact sensor the simulator builds in its first reset, included in ``sim_reset``; the mission
   builds none of its own: it reads the simulator's ``Proprioception.overlaps``), ``voi`` (the
-  learner's value of information before the first plan: its coarse route raster and an A* per
-  type weighed); ``startup`` is load + costmap + planner + sim_reset + voi;
+  learner's value of information before the first plan: an A* per type weighed; its coarse route
+  raster and planner are in ``costmap`` and ``planner``); ``startup`` is load + costmap + planner +
+  sim_reset + voi;
 - in the loop: ``sim_step`` (``Simulator.step``, its contact queries included), ``contact``
   (every ``ContactSensor`` query: the simulator's, one per control step, PyBullet's drag checks
   at ``contact_hz`` and the kinematic simulator's solid bisections included; ``contact_pct`` its
@@ -76,18 +77,25 @@ class _Clock:
     def __init__(self) -> None:
         self.s: dict[str, float] = {}
         self.n: dict[str, int] = {}
+        self._inner: list[float] = []  # per timed call running now: the time of the parts timed inside it
 
-    def wrap(self, owner: Any, attr: str, part: str) -> None:
-        """Replace ``owner.attr`` (a function or method) with a timed copy."""
+    def wrap(self, owner: Any, attr: str, part: str, exclusive: bool = False) -> None:
+        """Replace ``owner.attr`` (a function or method) with a timed copy; an ``exclusive`` part
+        leaves out the time of the parts timed inside it (they are counted as themselves)."""
         fn = getattr(owner, attr)
 
         @functools.wraps(fn)
         def timed(*a: Any, **k: Any) -> Any:
             t0 = time.perf_counter()
+            self._inner.append(0.0)
             try:
                 return fn(*a, **k)
             finally:
-                self.s[part] = self.s.get(part, 0.0) + time.perf_counter() - t0
+                dt = time.perf_counter() - t0
+                inner = self._inner.pop()
+                if self._inner:
+                    self._inner[-1] += dt
+                self.s[part] = self.s.get(part, 0.0) + (dt - inner if exclusive else dt)
                 self.n[part] = self.n.get(part, 0) + 1
 
         setattr(owner, attr, timed)
@@ -141,7 +149,8 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
     clock.wrap(ContactSensor, "overlaps_xyyaw", "contact")  # every query ends here
     clock.wrap(PurePursuit, "command", "follower")
     clock.wrap(ExploreLearner, "observe", "updates")
-    clock.wrap(ExploreLearner, "consider", "voi")  # its route probe: a raster and an A* per type weighed
+    # its route probe's raster and planner are counted in costmap and planner: voi is the rest (A* per type)
+    clock.wrap(ExploreLearner, "consider", "voi", exclusive=True)
     clock.wrap(PaperLearner, "observe", "updates")
     clock.wrap(costmap_mod.ScenarioCostmap, "update", "updates")
     plan_s = [0.0]

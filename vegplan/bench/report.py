@@ -88,11 +88,12 @@ def paired_comparison(a: Sequence[float], b: Sequence[float], *, rng: np.random.
                            "ties": int(d.size) - wins - losses, "sign_p": 1.0}
     if not d.size:
         return out
-    def median(a: np.ndarray, axis: int | None = None) -> Any:
+
+    def median(v: np.ndarray, axis: int | None = None) -> Any:
         # the lower median where infinities take part (inf and -inf do not average), else numpy's
-        if np.isfinite(a).all():
-            return np.median(a, axis=axis)
-        return np.quantile(a, 0.5, axis=axis, method="inverted_cdf")
+        if np.isfinite(v).all():
+            return np.median(v, axis=axis)
+        return np.quantile(v, 0.5, axis=axis, method="inverted_cdf")
 
     boot = median(d[rng.integers(0, d.size, size=(int(resamples), d.size))], axis=1)
     lo, hi = np.quantile(boot, [(1 - level) / 2, (1 + level) / 2], method="inverted_cdf")

@@ -84,14 +84,18 @@ def _phi_cdf(z: float) -> float:
     return 0.5 * math.erfc(-z / math.sqrt(2.0))
 
 
-def _log_worst(means: Sequence[float], stds: Sequence[float], u: float) -> list[float]:
+def _p_worst(means: Sequence[float], stds: Sequence[float], u: float) -> list[float]:
     """For overlapped instances ``N(means[j], stds[j]^2)`` (costmap units) of which the worst cost
-    ``u``: the log of each one's chance of being that worst (unnormalised), its density at ``u``
-    times the others' chance of being below it."""
+    ``u``: each one's chance of being that worst, proportional to its density at ``u`` times the
+    others' chance of being below it (computed in logs)."""
     zs = [(u - m) / s for m, s in zip(means, stds)]
     below = [math.log(max(_phi_cdf(z), 1e-300)) for z in zs]
-    return [-0.5 * z * z - math.log(s) + sum(b for k, b in enumerate(below) if k != j)
+    logs = [-0.5 * z * z - math.log(s) + sum(b for k, b in enumerate(below) if k != j)
             for j, (z, s) in enumerate(zip(zs, stds))]
+    top = max(logs)
+    w = [math.exp(v - top) for v in logs]
+    norm = sum(w)
+    return [x / norm for x in w]
 
 
 # E[max of n standard normals], n = 0..8 (beyond: sqrt(2 ln n))
@@ -367,6 +371,12 @@ class ExploreLearner:
                        ("voi_optimism", voi_optimism), ("refine_s", refine_s)), prefix="explore learner option ")
         if isinstance(solid_cost, bool) or not isinstance(solid_cost, (int, float)) or not FREE <= solid_cost <= LETHAL:
             raise ValueError(f"explore learner option solid_cost must be in [0, 254] (costmap units), got {solid_cost!r}")
+        for n, b in (("bounds", bounds), ("instance_bounds", instance_bounds), ("gate_prior", gate_prior),
+                     ("reattribute", reattribute)):
+            if not isinstance(b, (bool, np.bool_)):
+                raise ValueError(f"explore learner option {n} must be true or false, got {b!r}")
+        if voi >= 1.0:
+            raise ValueError(f"explore learner option voi must be a fraction of the route's cost below 1, got {voi!r}")
         self.optimism = float(optimism)
         self.prior_weight = float(prior_weight)
         self.gate_z = float(gate_z)
@@ -381,12 +391,6 @@ class ExploreLearner:
         self.instance_bounds = bool(instance_bounds)
         self.gate_prior = bool(gate_prior)
         self.solid_spread = float(solid_spread)
-        for n, b in (("bounds", bounds), ("instance_bounds", instance_bounds), ("gate_prior", gate_prior),
-                     ("reattribute", reattribute)):
-            if not isinstance(b, (bool, np.bool_)):
-                raise ValueError(f"explore learner option {n} must be true or false, got {b!r}")
-        if voi >= 1.0:
-            raise ValueError(f"explore learner option voi must be a fraction of the route's cost below 1, got {voi!r}")
         self.voi = float(voi)
         self.voi_optimism = float(voi_optimism)
         self.reattribute = bool(reattribute)
@@ -640,23 +644,16 @@ class ExploreLearner:
             # of several types: one of them set the speed. The one most likely to (its density at
             # the sample times the others' chance of being below it) takes the sample as a draw of
             # its type, by that probability; the others are bounded by it
-            lw = _log_worst([nig[types[j]].mu for j in open_],
-                            [math.hypot(nig[types[j]].predictive_std, noise) for j in open_], u)
-            logp = dict(zip(open_, lw))
-            top = max(lw)
-            total = sum(math.exp(v - top) for v in lw)
-            best = max(open_, key=lambda j: (logp[j], -j))
-            p_best = 1.0 / total
+            p = dict(zip(open_, _p_worst([nig[types[j]].mu for j in open_],
+                                         [math.hypot(nig[types[j]].predictive_std, noise) for j in open_], u)))
+            best = max(open_, key=lambda j: (p[j], -j))
+            p_best = p[best]
             if p_best >= 0.5:
                 t = types[best]
                 draw = (t, u, p_best)
                 rest = [j for j in open_ if types[j] != t]
                 info = {"max_type": t, "max_probability": p_best}
-        capped: list[str] = []
-        for j in rest:
-            if types[j] not in capped:
-                capped.append(types[j])
-        return draw, capped, info
+        return draw, list(dict.fromkeys(types[j] for j in rest)), info
 
     def _given_max(self, state: ExploreState, open_: list[int], u: float, noise: float,
                    guess: np.ndarray | None) -> np.ndarray:
@@ -673,12 +670,7 @@ class ExploreLearner:
             n = state.nig[state.types[j]]
             ms.append(n.mu if np.isnan(out[j]) else float(out[j]))
             ss.append(math.hypot(n.predictive_std, noise))
-        logp = _log_worst(ms, ss, u)
-        top = max(logp)
-        w = [math.exp(v - top) for v in logp]
-        norm = sum(w)
-        for j, m, s, wj in zip(open_, ms, ss, w):
-            p = wj / norm
+        for j, m, s, p in zip(open_, ms, ss, _p_worst(ms, ss, u)):
             below = m - s * _inverse_mills((u - m) / s)
             out[j] = min(max(p * u + (1.0 - p) * below, FREE), LETHAL - 1.0)
         return out

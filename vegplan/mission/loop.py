@@ -411,9 +411,6 @@ def _route_probe(scenario: Scenario, costs: np.ndarray) -> Callable[[np.ndarray]
 
     def route_cost(c: np.ndarray) -> float:
         if not built:
-            from ..costmap import costmap_for as probe_costmap  # the mission's own costmap is another
-            from ..registry import make_planner as probe_planner
-
             rows, cols = scenario.grid_shape
             sc = scenario
             if rows * cols > _PROBE_CELLS:
@@ -422,7 +419,7 @@ def _route_probe(scenario: Scenario, costs: np.ndarray) -> Callable[[np.ndarray]
                 cell = scenario.resolution * math.sqrt(rows * cols / _PROBE_CELLS)
                 sc = dataclasses.replace(scenario, resolution=cell,
                                          footprint_radius=scenario.footprint_radius + cell / math.sqrt(2.0))
-            built.append((probe_costmap(sc, costs), probe_planner("astar")))
+            built.append((costmap_for(sc, costs), make_planner("astar")))
         cm, planner = built[0]
         cm.update(c)
         f = cm.field
