@@ -16,6 +16,7 @@ from its static cost instead of 0.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Sequence
@@ -379,6 +380,96 @@ class ScenarioCostmap:
             f._record(affected)
         self._version = f.version
         return CellChanges(affected, f.shape[1])
+
+    def grow(self, indices: Sequence[int] | np.ndarray, radius_m: float) -> CellChanges:
+        """Rasterise the obstacles ``indices`` again with the disk ``radius_m`` (m) instead of the
+        scenario's ``footprint_radius``, and return the cells whose cost changed.
+
+        The mission loop grows a solid by the footprint's circumradius after the robot's box was
+        held by it: the inscribed disk plans paths that the box's corners cannot follow past it.
+        The obstacles keep their costs; from now on they cover their grown cells, in this call's
+        repaint and in every later :meth:`update` (a grown cell's cost is the max over the obstacles
+        covering it, as any other's). Cells are only added: a radius at or below the one an
+        obstacle has changes nothing. The field's polygons (for planners that read them) are not
+        grown.
+
+        Parameters
+        ----------
+        indices : array_like of int
+            Obstacle indices.
+        radius_m : float
+            Disk radius (m): a cell is covered when its centre lies within it of the polygon.
+
+        Returns
+        -------
+        CellChanges
+            The newly covered cells whose cost rose, as :meth:`update` reports them (and records
+            them in the field's change record).
+        """
+        if self.field.version != self._version:
+            raise ValueError("this costmap's field was changed directly (field.set_costs) since the last update; "
+                             "a ScenarioCostmap's field is written by its update and grow only")
+        n = len(self.cells)
+        idx = np.unique(np.asarray(indices, dtype=np.int64).ravel())
+        if idx.size and (idx[0] < 0 or idx[-1] >= n):
+            raise ValueError(f"obstacle indices out of range for {n} obstacles")
+        radius = float(radius_m)
+        if not (math.isfinite(radius) and radius >= 0.0):
+            raise ValueError(f"radius_m must be a finite number >= 0, got {radius_m!r}")
+        f = self.field
+        shape, ncols = f.shape, f.shape[1]
+        coords, voff = pack_vertices([self.scenario.obstacles[int(i)].vertices for i in idx])
+        raster = rings_raster(coords, voff, shape, self.scenario.resolution, self.scenario.origin, radius)
+        grown = []  # (index, its new sorted cells) of the obstacles that gain cells
+        for q, i in enumerate(idx):
+            old = self.cells[i]
+            new = np.union1d(old, raster.cells[raster.offsets[q]:raster.offsets[q + 1]]).astype(self._cells.dtype)
+            if new.size > old.size:
+                grown.append((int(i), new))
+        if not grown:
+            return CellChanges(_readonly(np.empty(0, dtype=f._flat_dtype)), ncols)
+        # the cells, offsets and sorted spans rebuilt with the grown obstacles' cells (rare: a
+        # few times in a mission; linear in the costmap's spans and cells)
+        sizes = np.diff(self._offsets)
+        parts: list[np.ndarray] = []
+        keep = np.ones(self._sowner.size, dtype=bool)
+        add_start, add_len, add_owner = [], [], []
+        prev = 0
+        for i, new in grown:
+            parts.append(self._cells[self._offsets[prev]:self._offsets[i]])
+            parts.append(new)
+            prev = i + 1
+            sizes[i] = new.size
+            keep &= self._sowner != i
+            # the runs of consecutive cells within a row are its spans
+            brk = np.nonzero((np.diff(new) != 1) | (np.diff(new // ncols) != 0))[0] + 1
+            first = np.concatenate(([0], brk))
+            add_start.append(new[first].astype(self._sstart.dtype))
+            add_len.append(np.diff(np.concatenate((first, [new.size]))).astype(self._slen.dtype))
+            add_owner.append(np.full(first.size, i, dtype=self._sowner.dtype))
+            self._row_lo[i], self._row_hi[i] = int(new[0]) // ncols, int(new[-1]) // ncols
+        parts.append(self._cells[self._offsets[prev]:])
+        cells = np.concatenate(parts)
+        cells.setflags(write=False)
+        offsets = np.zeros(n + 1, dtype=self._offsets.dtype)
+        np.cumsum(sizes, out=offsets[1:])
+        self._cells, self._offsets = cells, offsets
+        self.cells = [cells[offsets[i]:offsets[i + 1]] for i in range(n)]
+        self._sstart, self._slen, self._sowner, self._row_off = _sort_spans(
+            np.concatenate([self._sstart[keep], *add_start]), np.concatenate([self._slen[keep], *add_len]),
+            np.concatenate([self._sowner[keep], *add_owner]), shape[0], ncols)
+        changed = np.array([i for i, _ in grown], dtype=np.int64)
+        affected = np.empty(int(sizes[changed].sum()), dtype=f._flat_dtype)
+        flat, mult = f._costs.reshape(-1), f._m.reshape(-1)
+        k = _update_rows(changed, self._row_lo, self._row_hi, self._row_off, self._sstart, self._slen,
+                         self._sowner, self._costs, flat, mult, self._base, ncols, self._flag, self._rowflag,
+                         self._rmark, self._rnew, affected)
+        affected.resize(k, refcheck=False)
+        _readonly(affected)
+        if k:
+            f._record(affected)
+        self._version = f.version
+        return CellChanges(affected, ncols)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

@@ -350,20 +350,81 @@ def _streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, np.ra
             int(sim.generate_state(1)[0]))
 
 
-def _nearest_free(cm: ScenarioCostmap, x: float, y: float, reach_m: float = 1.5) -> tuple[float, float] | None:
-    """The centre of the passable cell nearest to ``(x, y)`` within ``reach_m`` (m), or None."""
+def _solids_near(scenario: Scenario, cm: ScenarioCostmap, pose: Pose, reach_m: float) -> list[int]:
+    """Indices of the obstacles planned lethal within ``reach_m`` (m) of the robot's centre."""
+    import shapely
+
+    lethal = np.nonzero(cm.obstacle_costs >= LETHAL)[0]
+    if not lethal.size:
+        return []
+    polys = np.array([scenario.obstacles[int(j)].polygon for j in lethal], dtype=object)
+    d = shapely.distance(polys, shapely.Point(pose.x, pose.y))
+    return [int(j) for j in lethal[d <= reach_m]]
+
+
+def _turn_held(stall: deque[tuple[float, float, float, float, float, float]], pose: Pose) -> bool:
+    """Whether the robot was told to turn on the spot throughout ``stall`` (entries ``t, x, y, v,
+    yaw, omega``) and turned by less than a fifth of that: a box corner held by a solid (the
+    kinematic simulator refuses a turn that presses into one)."""
+    t0, x0, y0, _, yaw0, w0 = stall[0]
+    if not all(abs(e[3]) < 0.1 and abs(e[5]) >= 0.1 for e in stall):
+        return False
+    turned = abs(math.remainder(pose.yaw - yaw0, math.tau))
+    return turned < 0.2 * (stall[-1][0] - t0) * abs(w0) and math.hypot(pose.x - x0, pose.y - y0) < 0.05
+
+
+def _nearest_free(cm: ScenarioCostmap, x: float, y: float, reach_m: float = 1.5,
+                  goal: tuple[float, float] | None = None) -> tuple[float, float] | None:
+    """The centre of the passable cell nearest to ``(x, y)`` within ``reach_m`` (m), or None.
+
+    A cell in a pocket is passed over: one whose passable area, within ``reach_m`` + 2 m, neither
+    reaches that window's edge (where it is not the grid's) nor holds ``goal``. The planners move
+    8-connected without cutting corners, so the cells connect as 4-neighbours. A solid grown by
+    the box's circumradius can close such a pocket round a robot it held. Only when every cell
+    within reach is in a pocket is the nearest of those returned.
+    """
     f = cm.field
     r0, c0 = f.world_to_cell(x, y)
     k = int(math.ceil(reach_m / f.resolution))
+    w = k + int(math.ceil(2.0 / f.resolution))
     rows, cols = f.shape
-    rr, cc = np.mgrid[max(0, r0 - k):min(rows, r0 + k + 1), max(0, c0 - k):min(cols, c0 + k + 1)]
-    ok = f.costs[rr, cc] < LETHAL
-    if not ok.any():
+    ra, rb, ca, cb = max(0, r0 - w), min(rows, r0 + w + 1), max(0, c0 - w), min(cols, c0 + w + 1)
+    free = f.costs[ra:rb, ca:cb] < LETHAL
+    rr, cc = np.mgrid[ra:rb, ca:cb]
+    near = free & (np.abs(rr - r0) <= k) & (np.abs(cc - c0) <= k)
+    if not near.any():
         return None
-    pts = f.cell_centers(rr[ok], cc[ok])
+    out = np.zeros_like(free)  # the free cells joined to the window's open edges or the goal
+    if ra > 0:
+        out[0] = free[0]
+    if rb < rows:
+        out[-1] |= free[-1]
+    if ca > 0:
+        out[:, 0] |= free[:, 0]
+    if cb < cols:
+        out[:, -1] |= free[:, -1]
+    if goal is not None:
+        gr, gc = f.world_to_cell(*goal)
+        if ra <= gr < rb and ca <= gc < cb:
+            out[gr - ra, gc - ca] = free[gr - ra, gc - ca]
+    while True:  # grown 4-connected within the free cells (a few window widths at most)
+        grown = out.copy()
+        grown[1:] |= out[:-1]
+        grown[:-1] |= out[1:]
+        grown[:, 1:] |= out[:, :-1]
+        grown[:, :-1] |= out[:, 1:]
+        grown &= free
+        if np.array_equal(grown, out):
+            break
+        out = grown
+    pts = f.cell_centers(rr[near], cc[near])
     d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
-    j = int(np.argmin(d))
-    return (float(pts[j, 0]), float(pts[j, 1])) if d[j] <= reach_m else None
+    d[d > reach_m] = np.inf
+    if not np.isfinite(d).any():
+        return None
+    d_open = np.where(out[near], d, np.inf)
+    j = int(np.argmin(d_open)) if np.isfinite(d_open).any() else int(np.argmin(d))
+    return (float(pts[j, 0]), float(pts[j, 1]))
 
 
 def _plan(planner: Any, name: str, cm: ScenarioCostmap, pose: Pose, goal: tuple[float, float]
@@ -374,7 +435,7 @@ def _plan(planner: Any, name: str, cm: ScenarioCostmap, pose: Pose, goal: tuple[
     res = checked_plan_result(planner.plan(cm.field, pose.xy, goal), name)
     prefix = None
     if res.status is PlanStatus.INVALID_START:
-        near = _nearest_free(cm, pose.x, pose.y)
+        near = _nearest_free(cm, pose.x, pose.y, goal=goal)
         if near is not None:
             res = checked_plan_result(planner.plan(cm.field, near, goal), name)
             prefix = np.array([pose.xy])
@@ -515,8 +576,9 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
             end = MissionEnd.NO_PATH
         next_progress = config.progress_every_s
         anchor = (obs.t_s, obs.pose.x, obs.pose.y)  # for the stuck test
-        stall: deque[tuple[float, float, float, float]] = deque()
+        stall: deque[tuple[float, float, float, float, float, float]] = deque()  # t, x, y, v, yaw, omega
         backing, backed, prev_backing = 0.0, 0, 0.0
+        grown: set[int] = set()  # solids planned grown by the box's circumradius since they held it
         while end is None:
             if math.hypot(obs.pose.x - goal[0], obs.pose.y - goal[1]) <= config.goal_tolerance_m:
                 end = MissionEnd.GOAL
@@ -541,18 +603,28 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
             overlaps = obs.overlaps if obs.overlaps is not None else sensor.overlaps(obs.pose)
             m = meter.feed(obs, overlaps)
             # held by an obstacle planned lethal (the disk raster lets the box's corners graze
-            # it): back off for a second and replan from there, a few times at most
-            stall.append((obs.t_s, obs.pose.x, obs.pose.y, cmd.v_mps))
+            # it), driving on or turning on the spot: back off for a second and replan from
+            # there, a few times at most
+            stall.append((obs.t_s, obs.pose.x, obs.pose.y, cmd.v_mps, obs.pose.yaw, cmd.omega_radps))
             while stall and stall[0][0] < obs.t_s - _STALL_S - 1e-6:
                 stall.popleft()
             # (the cheap and rarely true tests first: this runs at every control step)
             if backing <= 0.0 and backed < _MAX_BACK_OFFS and m is None \
                     and any(cm.obstacle_cost(j) >= LETHAL for j, a in overlaps.items() if a > 0.0) \
                     and obs.t_s - stall[0][0] >= _STALL_S - 1e-9 \
-                    and math.hypot(obs.pose.x - stall[0][1], obs.pose.y - stall[0][2]) < 0.2 * _STALL_S * stall[0][3] \
-                    and all(c >= 0.1 for *_, c in stall):
+                    and (math.hypot(obs.pose.x - stall[0][1], obs.pose.y - stall[0][2]) < 0.2 * _STALL_S * stall[0][3]
+                         and all(e[3] >= 0.1 for e in stall) or _turn_held(stall, obs.pose)):
                 backing, backed = _BACK_OFF_S, backed + 1
                 stall.clear()
+                # the disk raster let the path pass the solid closer than the box can turn: from
+                # now on the solids it could turn into are planned grown by the box's circumradius,
+                # so the replan after the back-off goes round them (otherwise it is the same path,
+                # into the same trunk)
+                reach = max(scenario.footprint_radius, sensor.footprint.circumradius)
+                held = [j for j in _solids_near(scenario, cm, obs.pose, reach + 0.2) if j not in grown]
+                if held:
+                    grown.update(held)
+                    cm.grow(held, reach)
             elif backing <= 0.0 < backed and prev_backing > 0.0:
                 ev = replan(obs.pose, obs.t_s, "backed off")
                 yield ev
