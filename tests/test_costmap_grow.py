@@ -82,3 +82,56 @@ def test_dstar_lite_repairs_a_growth_to_a_fresh_astar_cost():
     fresh = make_planner("astar").plan(cm.field, s.start, s.goal)
     assert again.ok and fresh.ok
     assert again.cost == pytest.approx(fresh.cost, rel=1e-9) and again.cost > first.cost
+
+
+def test_grow_stays_exact_for_obstacles_across_the_grid_edges_on_a_static_layer():
+    """Obstacles crossing the grid's edges, one just off it (cells only once grown) and one far
+    off it (never any), on a static layer."""
+    import dataclasses
+
+    from vegplan.maps.static import StaticLayer
+    from vegplan.scenario import Obstacle
+
+    base = generate_scenario(5, size_m=(24.0, 16.0), density=9.0, belts=2)
+    s = dataclasses.replace(base, bounds=(2.0, 1.5, 22.0, 14.5), obstacles=base.obstacles + (
+        Obstacle("off-near", "tree", ((22.2, 5.0), (22.6, 5.0), (22.6, 5.4))),
+        Obstacle("off-far", "tree", ((40.0, 5.0), (41.0, 5.0), (41.0, 6.0)))))
+    rng = np.random.default_rng(7)
+    rows, cols = s.grid_shape
+    layer = StaticLayer(np.where(rng.random((rows, cols)) < 0.05, 120.0, 0.0), s.resolution, s.origin)
+    costs = np.round(rng.uniform(0, 254, len(s.obstacles)) / 60.0) * 60.0
+    costs[-2:] = 254.0
+    cm = costmap_for(s, costs, static=layer)
+    radii = {i: s.footprint_radius for i in range(len(s.obstacles))}
+
+    def expect():
+        out = np.asarray(layer.resample((rows, cols), s.resolution, s.origin, s.footprint_radius), float).reshape(-1)
+        for i, o in enumerate(s.obstacles):
+            (c,) = obstacle_cells([o.polygon], s.grid_shape, s.resolution, s.origin, radii[i])
+            np.maximum.at(out, c, costs[i])
+        return out.reshape(s.grid_shape)
+
+    np.testing.assert_array_equal(cm.field.costs, expect())
+    edge = [i for i, o in enumerate(s.obstacles[:-2]) if not shapely.box(*s.bounds).contains(o.polygon)]
+    assert edge
+    for pick, r in ((edge[:3], 0.6), ([len(s.obstacles) - 2, len(s.obstacles) - 1], 0.5), (edge[1:5], 0.9)):
+        before = cm.field.costs.copy()
+        got_r, got_c = cm.grow(pick, r)
+        for i in pick:
+            radii[i] = max(radii[i], r)
+        np.testing.assert_array_equal(cm.field.costs, expect())
+        assert sorted(map(tuple, np.argwhere(before != cm.field.costs).tolist())) == sorted(
+            zip(got_r.tolist(), got_c.tolist()))
+        costs = costs.copy()
+        costs[rng.choice(len(costs) - 2, size=20, replace=False)] = rng.uniform(0, 254, 20).round(-1)
+        cm.update(costs)
+        np.testing.assert_array_equal(cm.field.costs, expect())
+    assert len(cm.cells[-2]) > 0 and len(cm.cells[-1]) == 0
+
+
+def test_grow_refuses_indices_that_are_not_integers():
+    s = load_scenario("field")
+    cm = costmap_for(s, np.full(len(s.obstacles), 254.0))
+    for bad in ([True, False], [2.7]):
+        with pytest.raises(ValueError, match="integers"):
+            cm.grow(bad, 0.6)

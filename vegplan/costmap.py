@@ -410,7 +410,10 @@ class ScenarioCostmap:
             raise ValueError("this costmap's field was changed directly (field.set_costs) since the last update; "
                              "a ScenarioCostmap's field is written by its update and grow only")
         n = len(self.cells)
-        idx = np.unique(np.asarray(indices, dtype=np.int64).ravel())
+        raw = np.asarray(indices).ravel()
+        if raw.size and (raw.dtype == bool or not np.issubdtype(raw.dtype, np.integer)):
+            raise ValueError(f"obstacle indices must be integers, got {raw.dtype} values")
+        idx = np.unique(raw.astype(np.int64))
         if idx.size and (idx[0] < 0 or idx[-1] >= n):
             raise ValueError(f"obstacle indices out of range for {n} obstacles")
         radius = float(radius_m)
@@ -429,37 +432,42 @@ class ScenarioCostmap:
         if not grown:
             return CellChanges(_readonly(np.empty(0, dtype=f._flat_dtype)), ncols)
         # the cells, offsets and sorted spans rebuilt with the grown obstacles' cells (rare: a
-        # few times in a mission; linear in the costmap's spans and cells)
+        # few times in a mission; linear in the costmap's spans and cells), all in locals until
+        # the repaint's output is allocated: a MemoryError leaves the costmap as it was
         sizes = np.diff(self._offsets)
         parts: list[np.ndarray] = []
-        keep = np.ones(self._sowner.size, dtype=bool)
+        is_grown = np.zeros(n, dtype=bool)
         add_start, add_len, add_owner = [], [], []
+        row_lo, row_hi = self._row_lo.copy(), self._row_hi.copy()
         prev = 0
         for i, new in grown:
             parts.append(self._cells[self._offsets[prev]:self._offsets[i]])
             parts.append(new)
             prev = i + 1
             sizes[i] = new.size
-            keep &= self._sowner != i
+            is_grown[i] = True
             # the runs of consecutive cells within a row are its spans
             brk = np.nonzero((np.diff(new) != 1) | (np.diff(new // ncols) != 0))[0] + 1
             first = np.concatenate(([0], brk))
             add_start.append(new[first].astype(self._sstart.dtype))
             add_len.append(np.diff(np.concatenate((first, [new.size]))).astype(self._slen.dtype))
             add_owner.append(np.full(first.size, i, dtype=self._sowner.dtype))
-            self._row_lo[i], self._row_hi[i] = int(new[0]) // ncols, int(new[-1]) // ncols
+            row_lo[i], row_hi[i] = int(new[0]) // ncols, int(new[-1]) // ncols
         parts.append(self._cells[self._offsets[prev]:])
         cells = np.concatenate(parts)
         cells.setflags(write=False)
         offsets = np.zeros(n + 1, dtype=self._offsets.dtype)
         np.cumsum(sizes, out=offsets[1:])
-        self._cells, self._offsets = cells, offsets
-        self.cells = [cells[offsets[i]:offsets[i + 1]] for i in range(n)]
-        self._sstart, self._slen, self._sowner, self._row_off = _sort_spans(
-            np.concatenate([self._sstart[keep], *add_start]), np.concatenate([self._slen[keep], *add_len]),
-            np.concatenate([self._sowner[keep], *add_owner]), shape[0], ncols)
+        keep = ~is_grown[self._sowner]
+        spans = _sort_spans(np.concatenate([self._sstart[keep], *add_start]),
+                            np.concatenate([self._slen[keep], *add_len]),
+                            np.concatenate([self._sowner[keep], *add_owner]), shape[0], ncols)
         changed = np.array([i for i, _ in grown], dtype=np.int64)
         affected = np.empty(int(sizes[changed].sum()), dtype=f._flat_dtype)
+        self._cells, self._offsets = cells, offsets
+        self.cells = [cells[offsets[i]:offsets[i + 1]] for i in range(n)]
+        self._sstart, self._slen, self._sowner, self._row_off = spans
+        self._row_lo, self._row_hi = row_lo, row_hi
         flat, mult = f._costs.reshape(-1), f._m.reshape(-1)
         k = _update_rows(changed, self._row_lo, self._row_hi, self._row_off, self._sstart, self._slen,
                          self._sowner, self._costs, flat, mult, self._base, ncols, self._flag, self._rowflag,

@@ -92,3 +92,25 @@ def test_a_robot_wedged_between_two_trunks_backs_off_and_goes_round(monkeypatch)
     t0 = time.perf_counter()
     again = loop.run_mission(cfg)
     assert again.end is loop.MissionEnd.STUCK, (again.end, time.perf_counter() - t0)
+
+
+def test_far_off_the_grid_there_is_no_nearest_free_cell():
+    s = load_scenario("field")
+    cm = costmap_for(s, np.zeros(len(s.obstacles)))
+    assert loop._nearest_free(cm, -5.0, 15.0) is None and loop._nearest_free(cm, 15.0, 1e4) is None
+    assert loop._nearest_free(cm, -1.0, 5.0) is not None  # within reach of the grid
+
+
+def test_a_solid_next_to_the_goal_is_not_grown_over_it():
+    s = load_scenario("field")
+    gx, gy = s.goal.xy
+    tree = Obstacle("t", "tree", ((gx + 0.45, gy - 0.1), (gx + 0.65, gy - 0.1), (gx + 0.65, gy + 0.1), (gx + 0.45, gy + 0.1)))
+    far = Obstacle("u", "tree", ((gx - 3.0, gy - 0.1), (gx - 2.8, gy - 0.1), (gx - 2.8, gy + 0.1)))
+    s = dataclasses.replace(s, obstacles=(tree, far))
+    cm = costmap_for(s, np.full(2, 254.0))
+    pose = Pose(gx + 0.3, gy - 0.9, 0.0)
+    assert loop._solids_near(s, cm, pose, 1.0) == [0]
+    assert loop._solids_near(s, cm, pose, 1.0, spare=(s.goal.xy, HUSKY.circumradius)) == []
+    assert loop._solids_near(s, cm, Pose(gx - 2.5, gy, 0.0), 1.0, spare=(s.goal.xy, HUSKY.circumradius)) == [1]
+    cm.grow([0], HUSKY.circumradius)  # what sparing it avoids
+    assert cm.field.is_lethal(*cm.field.world_to_cell(gx, gy))

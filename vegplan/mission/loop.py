@@ -350,16 +350,23 @@ def _streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, np.ra
             int(sim.generate_state(1)[0]))
 
 
-def _solids_near(scenario: Scenario, cm: ScenarioCostmap, pose: Pose, reach_m: float) -> list[int]:
-    """Indices of the obstacles planned lethal within ``reach_m`` (m) of the robot's centre."""
+def _solids_near(scenario: Scenario, cm: ScenarioCostmap, pose: Pose, reach_m: float,
+                 spare: tuple[tuple[float, float], float] | None = None) -> list[int]:
+    """Indices of the obstacles planned lethal within ``reach_m`` (m) of the robot's centre;
+    with ``spare = (point, radius_m)``, not those that, grown by ``radius_m``, would cover the
+    point's cell (the goal: grown over, it could not be reached)."""
     import shapely
 
     lethal = np.nonzero(cm.obstacle_costs >= LETHAL)[0]
     if not lethal.size:
         return []
     polys = np.array([scenario.obstacles[int(j)].polygon for j in lethal], dtype=object)
-    d = shapely.distance(polys, shapely.Point(pose.x, pose.y))
-    return [int(j) for j in lethal[d <= reach_m]]
+    near = shapely.distance(polys, shapely.Point(pose.x, pose.y)) <= reach_m
+    if spare is not None:
+        (px, py), radius = spare
+        # the point's cell centre lies within half a cell's diagonal of it
+        near &= shapely.distance(polys, shapely.Point(px, py)) > radius + cm.field.resolution / math.sqrt(2.0)
+    return [int(j) for j in lethal[near]]
 
 
 def _turn_held(stall: deque[tuple[float, float, float, float, float, float]], pose: Pose) -> bool:
@@ -389,6 +396,8 @@ def _nearest_free(cm: ScenarioCostmap, x: float, y: float, reach_m: float = 1.5,
     w = k + int(math.ceil(2.0 / f.resolution))
     rows, cols = f.shape
     ra, rb, ca, cb = max(0, r0 - w), min(rows, r0 + w + 1), max(0, c0 - w), min(cols, c0 + w + 1)
+    if ra >= rb or ca >= cb:  # far off the grid
+        return None
     free = f.costs[ra:rb, ca:cb] < LETHAL
     rr, cc = np.mgrid[ra:rb, ca:cb]
     near = free & (np.abs(rr - r0) <= k) & (np.abs(cc - c0) <= k)
@@ -621,7 +630,8 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
                 # so the replan after the back-off goes round them (otherwise it is the same path,
                 # into the same trunk)
                 reach = max(scenario.footprint_radius, sensor.footprint.circumradius)
-                held = [j for j in _solids_near(scenario, cm, obs.pose, reach + 0.2) if j not in grown]
+                held = [j for j in _solids_near(scenario, cm, obs.pose, reach + 0.2, spare=(goal, reach))
+                        if j not in grown]
                 if held:
                     grown.update(held)
                     cm.grow(held, reach)
