@@ -81,6 +81,11 @@ def edit(text, old, new):
     ("true_slowdown_mean = 0.1", "true_slowdown_mean = 1.5", r"true_slowdown_mean: must be in \[0, 1\]"),
     ('id = "g"', 'id = "g"\ncolour = "red"', "unknown keys"),
     ("[4.0, 6.0]]", "[4.0, inf]]", "finite"),
+    # a radius whose 32-gon collapses: underflow, or rounded into the centre (found by the fuzz test)
+    ("radius = 0.3", "radius = 5e-324", r"obstacles\[1\]\.circle\.radius: 5e-324 is too small"),
+    ("center = [2.0, 5.0], radius = 0.3", "center = [2.0, 5.0], radius = 1e-9", "circle.radius: 1e-09 is too small"),
+    # a NaN first vertex: GEOS refused its ring as not closed, a GEOSException (found by the fuzz test)
+    ("polygon = [[4.0, 0.0],", "polygon = [[nan, 0.0],", r"obstacles\[0\] \(id 'g'\)\.polygon\[0\]: .*finite"),
 ])
 def test_validation_names_file_and_item(tmp_path, old, new, match):
     p = write(tmp_path, edit(MINIMAL, old, new))

@@ -376,7 +376,12 @@ def _circle(ctx: _Ctx, where: str, v: Any) -> tuple[tuple[float, float], ...]:
     if max(abs(cx), abs(cy)) + r > MAX_COORDINATE_M:
         raise ctx.fail(where, f"reaches beyond +-{MAX_COORDINATE_M:g} m")
     a = np.linspace(0.0, 2 * math.pi, _CIRCLE_VERTICES, endpoint=False)
-    return tuple((cx + r * math.cos(t), cy + r * math.sin(t)) for t in a)
+    verts = tuple((cx + r * math.cos(t), cy + r * math.sin(t)) for t in a)
+    poly = Polygon(verts)  # a radius of 5e-324, or tiny beside the centre, collapses the 32-gon
+    if poly.convex_hull.area <= 1e-12 or not poly.is_valid or poly.area <= 1e-12:
+        raise ctx.fail(f"{where}.radius", f"{r!r} is too small: the circle's {_CIRCLE_VERTICES}-gon at "
+                       f"({cx:g}, {cy:g}) is degenerate (zero area or vertices rounded together)")
+    return verts
 
 
 def _obstacle(ctx: _Ctx, i: int, d: Any, types: Mapping[str, ObstacleType]) -> Obstacle:
@@ -440,14 +445,18 @@ def _fast_vertices(raw: Any) -> tuple[tuple[float, float], ...] | None:
 def _check_polygons(vertices: Sequence[tuple[tuple[float, float], ...]]) -> tuple[int | None, np.ndarray]:
     """The first index whose vertices :func:`_obstacle` would refuse (coordinates beyond the
     limit or not finite, a degenerate or non-simple polygon), or None; and the polygons."""
-    polys = polygons_of_vertices(vertices)
-    if not len(polys):
-        return None, polys
-    coords, idx = shapely.get_coordinates(polys, return_index=True)
+    if not vertices:
+        return None, np.empty(0, dtype=object)
+    counts = np.fromiter((len(v) for v in vertices), dtype=np.intp, count=len(vertices))
+    coords = np.fromiter((c for v in vertices for xy in v for c in xy), dtype=float,
+                         count=2 * int(counts.sum())).reshape(-1, 2)
     bad_xy = ~np.all(np.isfinite(coords) & (np.abs(coords) <= MAX_COORDINATE_M), axis=1)
-    bad = np.zeros(len(polys), dtype=bool)
-    bad[idx[bad_xy]] = True
-    ok = ~bad  # GEOS refuses infinite coordinates outright: the geometry checks see only finite ones
+    bad = np.add.reduceat(bad_xy, np.cumsum(counts) - counts) > 0  # every entry has 3 vertices or more
+    if bad.any():  # GEOS refuses such rings outright (a NaN first vertex: "not closed"): a stand-in
+        stand_in = ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0))
+        vertices = [stand_in if b else v for v, b in zip(vertices, bad)]
+    polys = polygons_of_vertices(vertices)
+    ok = ~bad  # the geometry checks see only finite coordinates within the limit
     with np.errstate(invalid="ignore"):
         geom_bad = shapely.area(shapely.convex_hull(polys[ok])) <= 1e-12
         geom_bad |= ~shapely.is_valid(polys[ok])
