@@ -102,8 +102,8 @@ class _Clock:
 
 
 def run_row(width: float, height: float, sim_name: str, resolution: float, seed: int, solids: str = "mesh",
-            sim_time_limit_s: float | None = None) -> dict[str, Any]:
-    """One mission, timed by part (see the module)."""
+            sim_time_limit_s: float | None = None, sim_options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """One mission, timed by part (see the module); ``sim_options`` go to the simulator."""
     t_gen = time.perf_counter()
     from vegplan.generate import generate_scenario
 
@@ -165,7 +165,7 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
 
     mission._plan = timed_plan  # type: ignore[assignment]
 
-    options = {"solids": solids} if sim_name == "pybullet" else {}
+    options = {**({"solids": solids} if sim_name == "pybullet" else {}), **(sim_options or {})}
     cfg = mission.MissionConfig(sc, planner="dstar_lite", simulator=sim_name, seed=seed, simulator_options=options,
                                 time_limit_s=sim_time_limit_s or 3.0 * width + 120.0, stuck_after_s=20.0)
     t0 = time.perf_counter()
@@ -183,7 +183,7 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
     world = SimWorld.draw(sc, np.random.default_rng(0))
     row: dict[str, Any] = {
         "size": f"{width:g}x{height:g}", "sim": sim_name if sim_name != "pybullet" or solids == "mesh"
-        else f"pb-{solids}", "resolution_m": resolution,
+        else f"pb-{solids}", "sim_options": dict(sim_options or {}), "resolution_m": resolution,
         "obstacles": len(sc.obstacles), "solids": int(np.sum(world.true_slowdowns >= 1.0)),
         "cells": int(round(width / resolution) * round(height / resolution)),
         "end": report.end.value, "sim_time_s": report.time_driven_s, "distance_m": report.distance_m,
@@ -324,12 +324,22 @@ def main(argv: list[str] | None = None) -> int:
                     help="PyBullet's solids: meshes (default) or the former convex bodies, to measure before/after")
     ap.add_argument("--sim-time-limit", type=float, metavar="S",
                     help="end each mission after S s of simulated time (default 3 x the width + 120 s)")
+    ap.add_argument("--sim-option", action="append", default=[], metavar="KEY=VALUE",
+                    help="simulator option for every row, repeatable (e.g. contact_hz=120)")
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     ap.add_argument("--row", nargs=3, metavar=("W", "H", "SIM"), help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
+    from vegplan.specs import parse_option_value
+
+    sim_options = {}
+    for kv in a.sim_option:
+        if "=" not in kv:
+            ap.error(f"--sim-option needs KEY=VALUE, got {kv!r}")
+        k, v = kv.split("=", 1)
+        sim_options[k] = parse_option_value(v)
     if a.row:  # a child: one row, JSON on stdout
         print(json.dumps(run_row(float(a.row[0]), float(a.row[1]), a.row[2], a.resolution, a.seed, a.solids,
-                                 a.sim_time_limit)))
+                                 a.sim_time_limit, sim_options)))
         return 0
     out: dict[str, Any] = {"resolution_m": a.resolution, "seed": a.seed, "density": DENSITY, "belts": BELTS}
     if not a.steps:
@@ -350,6 +360,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"row {spec} ...", file=sys.stderr, flush=True)
             p = subprocess.run([sys.executable, __file__, "--row", str(w), str(h), sim, "--resolution",
                                 str(a.resolution), "--seed", str(a.seed), "--solids", a.solids]
+                               + [f"--sim-option={kv}" for kv in a.sim_option]
                                + (["--sim-time-limit", str(a.sim_time_limit)] if a.sim_time_limit else []),
                                capture_output=True, text=True)
             if p.returncode != 0:

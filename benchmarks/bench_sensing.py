@@ -5,6 +5,7 @@ learner (the learner chooses its meter's options: ``explore`` asks for the same-
 three belts), seeds 0 and 1.
 
     python benchmarks/bench_sensing.py [--sims pybullet,kinematic] [--learners paper,explore] [--fields 4]
+                                       [--pybullet-option contact_hz=120 ...]
 
 For the figures before the simulator's drag servo and the meter's same-type fallback, run it on an
 older checkout with ``--learners paper`` (a vegplan without learners runs the paper's loop).
@@ -18,6 +19,7 @@ import statistics
 from vegplan.generate import generate_scenario
 from vegplan.mission import MissionConfig, run_mission
 from vegplan.scenario import load_scenario
+from vegplan.specs import parse_option_value
 
 BUILTINS = ("field", "resistance_zone", "boxed_in", "strips")
 
@@ -28,22 +30,31 @@ def main() -> None:
     ap.add_argument("--learners", default="paper,explore")
     ap.add_argument("--fields", type=int, default=4)
     ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--pybullet-option", action="append", default=[], metavar="KEY=VALUE",
+                    help="PyBullet simulator option, repeatable (e.g. contact_hz=60, drag_servo_s=0)")
     a = ap.parse_args()
+    pb_options = {}
+    for kv in a.pybullet_option:
+        if "=" not in kv:
+            ap.error(f"--pybullet-option needs KEY=VALUE, got {kv!r}")
+        k, v = kv.split("=", 1)
+        pb_options[k] = parse_option_value(v)
     worlds = [(n, load_scenario(n)) for n in BUILTINS] + [
         (f"random-{s}", generate_scenario(s, size_m=(40.0, 30.0), density=9.0, belts=3)) for s in range(a.fields)]
-    print("| simulator | learner | worlds | measurements | mean bias | median | min | max |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    print("| simulator | learner | worlds | measurements | mean bias | median | min | max | mean abs |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for sim in a.sims.split(","):
         for learner in a.learners.split(","):
             errs: dict[str, list[float]] = {"built-ins": [], "generated": []}
             for name, sc in worlds:
                 for seed in range(a.seeds):
+                    opts = {"simulator_options": pb_options} if sim == "pybullet" and pb_options else {}
                     try:
-                        cfg = MissionConfig(sc, simulator=sim, learner=learner, seed=seed)
+                        cfg = MissionConfig(sc, simulator=sim, learner=learner, seed=seed, **opts)
                     except TypeError:  # a vegplan before learners (for a before/after): its loop is paper's
                         if learner != "paper":
                             raise
-                        cfg = MissionConfig(sc, simulator=sim, seed=seed)
+                        cfg = MissionConfig(sc, simulator=sim, seed=seed, **opts)
                     r = run_mission(cfg)
                     group = "built-ins" if name in BUILTINS else "generated"
                     final = {m["obstacle"]: m for m in r.measurements}  # a refinement replaces the earlier one
@@ -51,7 +62,8 @@ def main() -> None:
                                     if not m["blocked"]]
             for group, e in (*errs.items(), ("all", errs["built-ins"] + errs["generated"])):
                 print(f"| {sim} | {learner} | {group} | {len(e)} | {statistics.fmean(e):+.4f} | "
-                      f"{statistics.median(e):+.4f} | {min(e):+.4f} | {max(e):+.4f} |")
+                      f"{statistics.median(e):+.4f} | {min(e):+.4f} | {max(e):+.4f} | "
+                      f"{statistics.fmean(abs(x) for x in e):.4f} |")
 
 
 if __name__ == "__main__":

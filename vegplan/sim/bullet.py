@@ -335,7 +335,12 @@ class BulletSimulator:
     max_speed_mps, max_accel_mps2, max_omega_radps, max_alpha_radps2 : float
         Command limits (m/s, m/s^2, rad/s, rad/s^2), as the Husky's velocity smoother.
     contact_hz : float
-        How often (Hz) the footprint's vegetation contacts are checked.
+        How often (Hz) the footprint's vegetation contacts are checked for the drag (120: every
+        second substep at 240 Hz). With the drag servo off, ``field``'s measurements (seed 0) at
+        120 Hz are those of a check at every substep to 1e-4, while at 60 Hz one moved by 0.007;
+        with the servo on, the mean absolute sensing error is the same at both rates (0.0049 and
+        0.0054, ``benchmarks/bench_sensing.py --sims pybullet --pybullet-option contact_hz=...``).
+        The checks are 1.3 % of a 400 m x 400 m mission's loop at 120 Hz and 0.7 % at 60 Hz.
     solid_inset_m : float
         How much smaller (m) the solid bodies are than their polygons.
     lateral_friction_scale : float
@@ -370,7 +375,7 @@ class BulletSimulator:
 
     def __init__(self, odometry_noise_mps: float = 0.02, physics_hz: float = 240.0, wheel_torque_nm: float = 40.0,
                  max_speed_mps: float = 1.0, max_accel_mps2: float = 3.0, max_omega_radps: float = 2.0,
-                 max_alpha_radps2: float = 6.0, contact_hz: float = 60.0, solid_inset_m: float = 0.025,
+                 max_alpha_radps2: float = 6.0, contact_hz: float = 120.0, solid_inset_m: float = 0.025,
                  lateral_friction_scale: float = 1.0, yaw_gain: float = 3.0, turn_assist: float = 300.0,
                  max_turn_assist_nm: float = 250.0, solids: str = "mesh", ground_margin_m: float = 10.0,
                  drag_servo_s: float = 0.15) -> None:
