@@ -114,3 +114,15 @@ def test_a_solid_next_to_the_goal_is_not_grown_over_it():
     assert loop._solids_near(s, cm, Pose(gx - 2.5, gy, 0.0), 1.0, spare=(s.goal.xy, HUSKY.circumradius)) == [1]
     cm.grow([0], HUSKY.circumradius)  # what sparing it avoids
     assert cm.field.is_lethal(*cm.field.world_to_cell(gx, gy))
+
+
+def test_back_offs_are_counted_by_place():
+    b = loop._BackOffs()
+    for k in range(loop._MAX_BACK_OFFS):
+        assert b.may(10.0 + 0.1 * k, 5.0)
+        b.start(10.0 + 0.1 * k, 5.0)
+    assert not b.may(10.5, 5.0) and not b.may(10.5 + loop._BACK_OFF_PLACE_M - 0.1, 5.0)
+    far = 10.4 + loop._BACK_OFF_PLACE_M + 0.1  # held again, 5 m on: a new place
+    assert b.may(far, 5.0)
+    b.start(far, 5.0)
+    assert b.count == 1 and b.may(far, 5.0)

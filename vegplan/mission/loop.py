@@ -332,7 +332,8 @@ Event = Planned | Measured | Bounded | Progress | Ended
 _STALL_S = 1.5  # s commanded forward at a fifth of the speed or less, touching a lethal obstacle: held
 _BACK_OFF_S = 1.0  # s of reversing
 _BACK_OFF_MPS = 0.3
-_MAX_BACK_OFFS = 5
+_MAX_BACK_OFFS = 5  # in one place: the count starts again _BACK_OFF_PLACE_M away
+_BACK_OFF_PLACE_M = 5.0
 
 METERS = ("proprioception", "perfect")
 """The meters a mission can use (:attr:`MissionConfig.meter`)."""
@@ -348,6 +349,30 @@ def _streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, np.ra
     truth, draws, redraws, sim = np.random.SeedSequence(int(seed)).spawn(4)
     return (np.random.default_rng(truth), np.random.default_rng(draws), np.random.default_rng(redraws),
             int(sim.generate_state(1)[0]))
+
+
+class _BackOffs:
+    """The back-offs of a mission, counted by place: at most :data:`_MAX_BACK_OFFS` in a row
+    within :data:`_BACK_OFF_PLACE_M` (m) of each other. A mission across a farm may be held in many
+    places; held over and over in one, it ends as stuck."""
+
+    def __init__(self) -> None:
+        self.count = 0  # in the current place
+        self.at = (math.inf, math.inf)  # where the last one began
+
+    def _new_place(self, x: float, y: float) -> bool:
+        return math.hypot(x - self.at[0], y - self.at[1]) > _BACK_OFF_PLACE_M
+
+    def may(self, x: float, y: float) -> bool:
+        """Whether a robot held at ``(x, y)`` (m) may back off."""
+        return self.count < _MAX_BACK_OFFS or self._new_place(x, y)
+
+    def start(self, x: float, y: float) -> None:
+        """Count a back-off beginning at ``(x, y)`` (m)."""
+        if self._new_place(x, y):
+            self.count = 0
+        self.count += 1
+        self.at = (x, y)
 
 
 def _solids_near(scenario: Scenario, cm: ScenarioCostmap, pose: Pose, reach_m: float,
@@ -586,7 +611,8 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
         next_progress = config.progress_every_s
         anchor = (obs.t_s, obs.pose.x, obs.pose.y)  # for the stuck test
         stall: deque[tuple[float, float, float, float, float, float]] = deque()  # t, x, y, v, yaw, omega
-        backing, backed, prev_backing = 0.0, 0, 0.0
+        backing, prev_backing = 0.0, 0.0
+        backoffs = _BackOffs()
         grown: set[int] = set()  # solids planned grown by the box's circumradius since they held it
         while end is None:
             if math.hypot(obs.pose.x - goal[0], obs.pose.y - goal[1]) <= config.goal_tolerance_m:
@@ -618,12 +644,13 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
             while stall and stall[0][0] < obs.t_s - _STALL_S - 1e-6:
                 stall.popleft()
             # (the cheap and rarely true tests first: this runs at every control step)
-            if backing <= 0.0 and backed < _MAX_BACK_OFFS and m is None \
+            if backing <= 0.0 and m is None and backoffs.may(obs.pose.x, obs.pose.y) \
                     and any(cm.obstacle_cost(j) >= LETHAL for j, a in overlaps.items() if a > 0.0) \
                     and obs.t_s - stall[0][0] >= _STALL_S - 1e-9 \
                     and (math.hypot(obs.pose.x - stall[0][1], obs.pose.y - stall[0][2]) < 0.2 * _STALL_S * stall[0][3]
                          and all(e[3] >= 0.1 for e in stall) or _turn_held(stall, obs.pose)):
-                backing, backed = _BACK_OFF_S, backed + 1
+                backing = _BACK_OFF_S
+                backoffs.start(obs.pose.x, obs.pose.y)
                 stall.clear()
                 # the disk raster let the path pass the solid closer than the box can turn: from
                 # now on the solids it could turn into are planned grown by the box's circumradius,
@@ -635,7 +662,7 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
                 if held:
                     grown.update(held)
                     cm.grow(held, reach)
-            elif backing <= 0.0 < backed and prev_backing > 0.0:
+            elif backing <= 0.0 < prev_backing:
                 ev = replan(obs.pose, obs.t_s, "backed off")
                 yield ev
                 if not ev.result.ok:
