@@ -329,14 +329,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     ap.add_argument("--row", nargs=3, metavar=("W", "H", "SIM"), help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
-    from vegplan.specs import parse_option_value
+    from vegplan.cli_common import UsageError, parse_options
 
-    sim_options = {}
-    for kv in a.sim_option:
-        if "=" not in kv:
-            ap.error(f"--sim-option needs KEY=VALUE, got {kv!r}")
-        k, v = kv.split("=", 1)
-        sim_options[k] = parse_option_value(v)
+    try:
+        sim_options = parse_options(a.sim_option)
+    except UsageError as e:
+        ap.error(f"--sim-option: {e}")
     if a.row:  # a child: one row, JSON on stdout
         print(json.dumps(run_row(float(a.row[0]), float(a.row[1]), a.row[2], a.resolution, a.seed, a.solids,
                                  a.sim_time_limit, sim_options)))

@@ -19,7 +19,7 @@ import statistics
 from vegplan.generate import generate_scenario
 from vegplan.mission import MissionConfig, run_mission
 from vegplan.scenario import load_scenario
-from vegplan.specs import parse_option_value
+from vegplan.cli_common import UsageError, parse_options
 
 BUILTINS = ("field", "resistance_zone", "boxed_in", "strips")
 
@@ -33,12 +33,10 @@ def main() -> None:
     ap.add_argument("--pybullet-option", action="append", default=[], metavar="KEY=VALUE",
                     help="PyBullet simulator option, repeatable (e.g. contact_hz=60, drag_servo_s=0)")
     a = ap.parse_args()
-    pb_options = {}
-    for kv in a.pybullet_option:
-        if "=" not in kv:
-            ap.error(f"--pybullet-option needs KEY=VALUE, got {kv!r}")
-        k, v = kv.split("=", 1)
-        pb_options[k] = parse_option_value(v)
+    try:
+        pb_options = parse_options(a.pybullet_option)
+    except UsageError as e:
+        ap.error(f"--pybullet-option: {e}")
     worlds = [(n, load_scenario(n)) for n in BUILTINS] + [
         (f"random-{s}", generate_scenario(s, size_m=(40.0, 30.0), density=9.0, belts=3)) for s in range(a.fields)]
     print("| simulator | learner | worlds | measurements | mean bias | median | min | max | mean abs |")
