@@ -353,14 +353,22 @@ def _check_polygon(ctx: _Ctx, where: str, verts: list[tuple[float, float]]) -> t
         verts = verts[:-1]
     if len(verts) < 3:
         raise ctx.fail(where, f"a polygon needs at least 3 distinct vertices, got {len(verts)}")
-    poly = Polygon(verts)
-    if poly.convex_hull.area <= 1e-12:
-        raise ctx.fail(where, "polygon is degenerate (zero area)")
-    if not poly.is_valid:
-        raise ctx.fail(where, f"polygon is not simple ({shapely.is_valid_reason(poly)})")
-    if poly.area <= 1e-12:
-        raise ctx.fail(where, "polygon is degenerate (zero area)")
+    problem = _polygon_problem(Polygon(verts))
+    if problem is not None:
+        raise ctx.fail(where, f"polygon is {problem}")
     return tuple(verts)
+
+
+def _polygon_problem(poly: Polygon) -> str | None:
+    """What makes ``poly`` unusable as an obstacle (degenerate, or not simple), or None; the
+    vectorised twin is :func:`_check_polygons`."""
+    if poly.convex_hull.area <= 1e-12:
+        return "degenerate (zero area)"
+    if not poly.is_valid:
+        return f"not simple ({shapely.is_valid_reason(poly)})"
+    if poly.area <= 1e-12:
+        return "degenerate (zero area)"
+    return None
 
 
 def _circle(ctx: _Ctx, where: str, v: Any) -> tuple[tuple[float, float], ...]:
@@ -377,8 +385,8 @@ def _circle(ctx: _Ctx, where: str, v: Any) -> tuple[tuple[float, float], ...]:
         raise ctx.fail(where, f"reaches beyond +-{MAX_COORDINATE_M:g} m")
     a = np.linspace(0.0, 2 * math.pi, _CIRCLE_VERTICES, endpoint=False)
     verts = tuple((cx + r * math.cos(t), cy + r * math.sin(t)) for t in a)
-    poly = Polygon(verts)  # a radius of 5e-324, or tiny beside the centre, collapses the 32-gon
-    if poly.convex_hull.area <= 1e-12 or not poly.is_valid or poly.area <= 1e-12:
+    # a radius of 5e-324, or tiny beside the centre, collapses the 32-gon
+    if _polygon_problem(Polygon(verts)) is not None:
         raise ctx.fail(f"{where}.radius", f"{r!r} is too small: the circle's {_CIRCLE_VERTICES}-gon at "
                        f"({cx:g}, {cy:g}) is degenerate (zero area or vertices rounded together)")
     return verts
@@ -445,18 +453,21 @@ def _fast_vertices(raw: Any) -> tuple[tuple[float, float], ...] | None:
 def _check_polygons(vertices: Sequence[tuple[tuple[float, float], ...]]) -> tuple[int | None, np.ndarray]:
     """The first index whose vertices :func:`_obstacle` would refuse (coordinates beyond the
     limit or not finite, a degenerate or non-simple polygon), or None; and the polygons."""
-    if not vertices:
-        return None, np.empty(0, dtype=object)
-    counts = np.fromiter((len(v) for v in vertices), dtype=np.intp, count=len(vertices))
-    coords = np.fromiter((c for v in vertices for xy in v for c in xy), dtype=float,
-                         count=2 * int(counts.sum())).reshape(-1, 2)
-    bad_xy = ~np.all(np.isfinite(coords) & (np.abs(coords) <= MAX_COORDINATE_M), axis=1)
-    bad = np.add.reduceat(bad_xy, np.cumsum(counts) - counts) > 0  # every entry has 3 vertices or more
-    if bad.any():  # GEOS refuses such rings outright (a NaN first vertex: "not closed"): a stand-in
+    bad = np.zeros(len(vertices), dtype=bool)
+    try:
+        polys = polygons_of_vertices(vertices)
+    except shapely.errors.GEOSException:  # a ring GEOS cannot close (a NaN first vertex): stand-ins for
+        # the entries with coordinates beyond the limit or not finite (only on this rare path, per vertex)
+        bad[:] = [not all(math.isfinite(c) and abs(c) <= MAX_COORDINATE_M for xy in v for c in xy)
+                  for v in vertices]
         stand_in = ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0))
-        vertices = [stand_in if b else v for v, b in zip(vertices, bad)]
-    polys = polygons_of_vertices(vertices)
-    ok = ~bad  # the geometry checks see only finite coordinates within the limit
+        polys = polygons_of_vertices([stand_in if b else v for v, b in zip(vertices, bad)])
+    if not len(polys):
+        return None, polys
+    coords, idx = shapely.get_coordinates(polys, return_index=True)
+    bad_xy = ~np.all(np.isfinite(coords) & (np.abs(coords) <= MAX_COORDINATE_M), axis=1)
+    bad[idx[bad_xy]] = True
+    ok = ~bad  # GEOS refuses infinite coordinates outright: the geometry checks see only finite ones
     with np.errstate(invalid="ignore"):
         geom_bad = shapely.area(shapely.convex_hull(polys[ok])) <= 1e-12
         geom_bad |= ~shapely.is_valid(polys[ok])
