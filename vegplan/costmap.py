@@ -303,6 +303,25 @@ class ScenarioCostmap:
                                           multipliers=mult.reshape(shape))
         self._version = self.field.version  # what update() last wrote: the field must not move on its own
 
+    def _check_written_here(self) -> None:
+        if self.field.version != self._version:
+            # a repaint trusts the field to hold the max over the obstacles: cells edited behind
+            # its back would be overwritten without being reported or recorded
+            raise ValueError("this costmap's field was changed directly (field.set_costs) since the last update; "
+                             "a ScenarioCostmap's field is written by its update and grow only "
+                             "(use field.copy() for a field of your own)")
+
+    def _indices(self, raw_indices: Sequence[int] | np.ndarray, what: str) -> np.ndarray:
+        """``raw_indices`` as int64 obstacle indices, checked: integers (not bools), in range."""
+        raw = np.asarray(raw_indices).ravel()
+        if raw.size and (raw.dtype == bool or not np.issubdtype(raw.dtype, np.integer)):
+            raise ValueError(f"{what} must be integers, got {raw.dtype} values")
+        idx = raw.astype(np.int64)
+        n = len(self.cells)
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            raise ValueError(f"{what} out of range for {n} obstacles")
+        return idx
+
     def _check(self, costs: Sequence[float] | np.ndarray) -> np.ndarray:
         c = np.array(costs, dtype=float, copy=True).ravel()
         if c.shape != (len(self.cells),):
@@ -343,23 +362,10 @@ class ScenarioCostmap:
             unpacks them); the field's change record gets the same cells (one new version, or none
             if nothing changed).
         """
-        if self.field.version != self._version:
-            # the repaint trusts the field to hold the max over the obstacles: cells edited behind
-            # its back would be overwritten without being reported or recorded
-            raise ValueError("this costmap's field was changed directly (field.set_costs) since the last update; "
-                             "a ScenarioCostmap's field is written by ScenarioCostmap.update only "
-                             "(use field.copy() for a field of your own)")
+        self._check_written_here()
         new = self._check(obstacle_costs.costs if isinstance(obstacle_costs, InstanceCosts) else obstacle_costs)
-        n = len(self.cells)
-        if changed is None:
-            changed_idx = np.nonzero(new != self._costs)[0]
-        else:
-            raw = np.asarray(changed).ravel()
-            if raw.size and (raw.dtype == bool or not np.issubdtype(raw.dtype, np.integer)):
-                raise ValueError(f"changed obstacle indices must be integers, got {raw.dtype} values")
-            changed_idx = raw.astype(np.int64)
-        if changed_idx.size and (changed_idx.min() < 0 or changed_idx.max() >= n):
-            raise ValueError(f"changed obstacle indices out of range for {n} obstacles")
+        changed_idx = (np.nonzero(new != self._costs)[0] if changed is None
+                       else self._indices(changed, "changed obstacle indices"))
         f = self.field
         # sized by an upper bound (the changed obstacles' cells), filled by the kernel and shrunk
         # in place (a realloc, no copy: a copy of a million cells to fresh pages took up to 30 ms);
@@ -406,16 +412,9 @@ class ScenarioCostmap:
             The newly covered cells whose cost rose, as :meth:`update` reports them (and records
             them in the field's change record).
         """
-        if self.field.version != self._version:
-            raise ValueError("this costmap's field was changed directly (field.set_costs) since the last update; "
-                             "a ScenarioCostmap's field is written by its update and grow only")
+        self._check_written_here()
         n = len(self.cells)
-        raw = np.asarray(indices).ravel()
-        if raw.size and (raw.dtype == bool or not np.issubdtype(raw.dtype, np.integer)):
-            raise ValueError(f"obstacle indices must be integers, got {raw.dtype} values")
-        idx = np.unique(raw.astype(np.int64))
-        if idx.size and (idx[0] < 0 or idx[-1] >= n):
-            raise ValueError(f"obstacle indices out of range for {n} obstacles")
+        idx = np.unique(self._indices(indices, "obstacle indices"))
         radius = float(radius_m)
         if not (math.isfinite(radius) and radius >= 0.0):
             raise ValueError(f"radius_m must be a finite number >= 0, got {radius_m!r}")

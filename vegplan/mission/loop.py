@@ -382,10 +382,12 @@ def _solids_near(scenario: Scenario, cm: ScenarioCostmap, pose: Pose, reach_m: f
     point's cell (the goal: grown over, it could not be reached)."""
     import shapely
 
+    from ..geometry.polygons import polygons_of_vertices
+
     lethal = np.nonzero(cm.obstacle_costs >= LETHAL)[0]
     if not lethal.size:
         return []
-    polys = np.array([scenario.obstacles[int(j)].polygon for j in lethal], dtype=object)
+    polys = polygons_of_vertices([scenario.obstacles[int(j)].vertices for j in lethal])
     near = shapely.distance(polys, shapely.Point(pose.x, pose.y)) <= reach_m
     if spare is not None:
         (px, py), radius = spare
