@@ -10,6 +10,8 @@ import time
 
 import numpy as np
 
+import _results  # benchmarks/_results.py: writes this run's figures into docs/results.md
+
 from vegplan import load_scenario
 from vegplan.geometry import CollisionWorld, obstacle_cells
 
@@ -43,4 +45,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with _results.recorded("bench_geometry"):
+        main()

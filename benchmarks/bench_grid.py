@@ -23,6 +23,8 @@ import tracemalloc
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
+import _results  # benchmarks/_results.py: writes this run's figures into docs/results.md
+
 from vegplan import GridCostField
 from vegplan.costs import LETHAL
 from vegplan.plugins.astar.planner import AStarPlanner
@@ -275,4 +277,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with _results.recorded("bench_grid"):
+        main()

@@ -28,6 +28,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+import _results  # benchmarks/_results.py: writes this run's figures into docs/results.md
+
 from vegplan.generate import PRIORS as ALL_PRIORS
 from vegplan.bench.campaign import run_campaign
 from vegplan.bench.report import paired_comparison
@@ -201,4 +203,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with _results.recorded("bench_learning", modes=("--campaign",), markdown=True):
+        main()

@@ -6,6 +6,7 @@ same mission without; median of N alternated runs in one process.
 """
 import asyncio, json, statistics, sys, threading, time
 import websockets
+import _results  # benchmarks/_results.py: writes this run's figures into docs/results.md
 from vegplan.bridges.live import LiveView
 from vegplan.mission import MissionConfig, iter_mission
 from vegplan.scenario import load_scenario
@@ -62,5 +63,7 @@ for _ in range(N):
     b.append(once(base_cfg, False)); l.append(once(live_cfg, True))
 live.close(); received[0] = int(proc.communicate(timeout=10)[0].strip() or 0)
 mb, ml = statistics.median(b), statistics.median(l)
-print(f"without --live: median {mb*1e3:.0f} ms; with --live (client subscribed to all): median {ml*1e3:.0f} ms; "
-      f"ratio {ml/mb:.3f}; messages received {received[0]} ({received[0]/(N+1):.0f} per mission)")
+line = (f"without --live: median {mb*1e3:.0f} ms; with --live (client subscribed to all): median {ml*1e3:.0f} ms; "
+        f"ratio {ml/mb:.3f}; messages received {received[0]} ({received[0]/(N+1):.0f} per mission)")
+print(line)
+_results.write(f"bench_live-{SIM}", f"{SIM} field mission, median of {N}: {line}")

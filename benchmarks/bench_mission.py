@@ -23,6 +23,8 @@ import time
 
 import numpy as np
 
+import _results  # benchmarks/_results.py: writes this run's figures into docs/results.md
+
 from vegplan.generate import random_scenario
 from vegplan.mission import MissionConfig, run_mission
 
@@ -85,4 +87,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with _results.recorded("bench_mission", markdown=True):
+        main()

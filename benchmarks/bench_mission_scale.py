@@ -58,6 +58,8 @@ from typing import Any
 
 import numpy as np
 
+import _results  # benchmarks/_results.py: writes this run's figures into docs/results.md
+
 SIZES = [(40.0, 30.0), (100.0, 100.0), (200.0, 200.0), (400.0, 400.0), (700.0, 700.0)]
 SIMS = ("kinematic", "pybullet")
 QUICK = ["40x30:kinematic", "40x30:pybullet", "100x100:kinematic", "100x100:pybullet"]
@@ -384,4 +386,5 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    with _results.recorded("bench_mission_scale", modes=("--worker", "--steps")):
+        sys.exit(main())

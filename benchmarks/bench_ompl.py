@@ -26,6 +26,8 @@ import time
 
 import numpy as np
 
+import _results  # benchmarks/_results.py: writes this run's figures into docs/results.md
+
 from vegplan import GridCostField, InstanceCosts, costmap_for, load_scenario, make_planner
 from vegplan.plugins.astar.planner import AStarPlanner
 
@@ -166,4 +168,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with _results.recorded("bench_ompl", modes=("--overhead-only",)):
+        main()

@@ -37,6 +37,8 @@ from pathlib import Path
 
 import numpy as np
 
+import _results  # benchmarks/_results.py: writes this run's figures into docs/results.md
+
 ROWS = [  # (width m, height m, resolution m, obstacles): about 4,000 obstacles per 200 m x 200 m
     (40.0, 30.0, 0.2, 40), (40.0, 30.0, 0.1, 40),
     (100.0, 100.0, 0.2, 1000), (100.0, 100.0, 0.1, 1000),
@@ -365,4 +367,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with _results.recorded("bench_scale", modes=("--memory",), markdown=True):
+        main()

@@ -16,6 +16,8 @@ from __future__ import annotations
 import argparse
 import statistics
 
+import _results  # benchmarks/_results.py: writes this run's figures into docs/results.md
+
 from vegplan.generate import generate_scenario
 from vegplan.mission import MissionConfig, run_mission
 from vegplan.scenario import load_scenario
@@ -65,4 +67,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with _results.recorded("bench_sensing", markdown=True):
+        main()
