@@ -119,7 +119,7 @@ def recorded(name: str, *, modes: Sequence[str] = (), markdown: bool = False,
         return
     key = "-".join([name, *(m.lstrip("-") for m in modes if m in argv)])
     tee = _Tee(sys.stdout)
-    sys.stdout = tee  # type: ignore[assignment]
+    sys.stdout = tee
     try:
         yield
     except SystemExit as e:
