@@ -54,7 +54,7 @@ def test_every_topic_decodes_with_its_ros2_type(recorded):
             "/measurements": "std_msgs/msg/String", "/beliefs": "std_msgs/msg/String",
             "/tf": "tf2_msgs/msg/TFMessage", "/tf_static": "tf2_msgs/msg/TFMessage",
             "/robot_description": "std_msgs/msg/String", "/obstacles": "visualization_msgs/msg/MarkerArray",
-            "/measured": "visualization_msgs/msg/MarkerArray"}
+            "/measured": "visualization_msgs/msg/MarkerArray", "/clock": "rosgraph_msgs/msg/Clock"}
     fixed = {t: msgs[0][1] for t, msgs in topics.items() if t.count("/") == 1}
     assert fixed == want
     typed = {t for t in topics if t.count("/") > 1}

@@ -67,7 +67,7 @@ def test_rosbags_reads_every_message_with_its_humble_type(missions, name):
         "/odom": "nav_msgs/msg/Odometry", "/cmd_vel": "geometry_msgs/msg/TwistStamped",
         "/footprint": "geometry_msgs/msg/PolygonStamped", "/obstacles": "visualization_msgs/msg/MarkerArray",
         "/measured": "visualization_msgs/msg/MarkerArray", "/measurements": "std_msgs/msg/String",
-        "/beliefs": "std_msgs/msg/String"}
+        "/beliefs": "std_msgs/msg/String", "/clock": "rosgraph_msgs/msg/Clock"}
     # QoS on every channel: transient-local for the latched ones
     for topic, profiles in qos.items():
         assert len(profiles) == 1
@@ -101,8 +101,6 @@ def test_rosbags_reads_every_message_with_its_humble_type(missions, name):
         seen = link
         while seen != "base_link":
             seen = parents[seen]
-    for mesh in urdf.iter("mesh"):
-        assert mesh.get("filename").startswith("file://") and Path(mesh.get("filename")[7:]).exists()
     # /map: one per distinct costmap, streamed; occupancy as the Nav2 export
     distinct = [c for i, (v, c) in enumerate(maps) if i == 0 or v != maps[i - 1][0]]
     assert len(topics["/map"]) == len(distinct) >= 2
@@ -121,7 +119,12 @@ def test_rosbags_reads_every_message_with_its_humble_type(missions, name):
     assert len(set(colour.values())) == len(colour)
     measured = [e for e in events if isinstance(e, Measured)]
     assert len(topics["/measured"]) == len(measured) >= 1
-    last = topics["/measured"][-1][2].markers
+    shown = {}  # what a viewer holds at the end: each (ns, id) as last sent (ADD replaces)
+    for (_, _, arr), e in zip(topics["/measured"], measured):
+        assert {(m.ns, m.id) for m in arr.markers} == {("measured", e.measurement.obstacle),
+                                                      ("measured_label", e.measurement.obstacle)}
+        shown.update(((m.ns, m.id), m) for m in arr.markers)
+    last = list(shown.values())
     assert {m.id for m in last if m.ns == "measured"} == {e.measurement.obstacle for e in measured}
     assert all(m.type == 11 and len(m.points) % 3 == 0 and len(m.points) for m in last if m.ns == "measured")
     # typed numeric channels for plots

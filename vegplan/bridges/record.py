@@ -20,21 +20,26 @@ the previous file untouched.
 
 Frames, per REP-105: ``map`` (the scenario's frame, x east, y north, metres), ``odom`` (equal to
 ``map``: the simulated pose is the ground truth, so ``map -> odom`` is the identity) and
-``base_link`` (the robot; the Husky URDF's chassis, 0.14493 m above the ground point
-``base_footprint``).
+``base_link`` (the robot: the Husky's chassis, 0.14493 m above the ground point
+``base_footprint``). One tree: ``map -> odom -> base_link`` on ``/tf``, and below ``base_link``
+the robot model's joints on ``/tf_static``, each parent to child as the URDF has it.
+
+Playback: every stamp is simulated time from 0 s, and ``/clock`` carries it, so the nodes that
+read a replayed recording run with ``use_sim_time``.
 
 Topics (QoS: reliable, keep-all, volatile; the latched ones transient-local, depth 1)::
 
     /map                nav_msgs/msg/OccupancyGrid         the costmap at the start and each change (latched)
     /plan               nav_msgs/msg/Path                  every (re)plan; an empty path when none was found
+    /clock              rosgraph_msgs/msg/Clock            the simulated time: 0 s and every control step
     /tf                 tf2_msgs/msg/TFMessage             map -> odom, odom -> base_link, every control step
-    /tf_static          tf2_msgs/msg/TFMessage             the URDF's links under base_link (latched)
-    /robot_description  std_msgs/msg/String                the Husky URDF (pybullet_data) (latched)
+    /tf_static          tf2_msgs/msg/TFMessage             the URDF's joints under base_link (latched)
+    /robot_description  std_msgs/msg/String                the Husky URDF, of primitives (latched)
     /odom               nav_msgs/msg/Odometry              every control step, in odom
     /cmd_vel            geometry_msgs/msg/TwistStamped     every control step: the commanded speed
     /footprint          geometry_msgs/msg/PolygonStamped   every control step: the Husky's 0.99 x 0.67 m box
     /obstacles          visualization_msgs/msg/MarkerArray every obstacle's outline, coloured by type (latched)
-    /measured           visualization_msgs/msg/MarkerArray the instances measured so far, at each measurement
+    /measured           visualization_msgs/msg/MarkerArray the instance measured, at each measurement
     /measurements       std_msgs/msg/String                JSON, one per measurement
     /beliefs            std_msgs/msg/String                JSON, at 0 s and after each measurement
     /fix                sensor_msgs/msg/NavSatFix          every control step, with a [frame]: lon/lat (WGS 84)
@@ -55,12 +60,17 @@ replaced by ``_``.) The ``Float64`` channels are what Foxglove's Plot panel char
   next segment; frame ``map``.
 - ``/tf``: one message per control step with two transforms: ``map -> odom`` (identity) and
   ``odom -> base_link`` (x, y, 0.14493 m; yaw about z).
-- ``/tf_static``: at 0 s, every joint of the URDF below ``base_link`` at its zero position
-  (wheels, plates, IMU, ...) and ``base_link -> base_footprint`` (the URDF's chassis joint
-  inverted, since ``base_link`` is the frame the pose moves), so Foxglove's 3D panel can place
-  every link of ``/robot_description``. The URDF's mesh file names are made absolute
-  (``file://`` URLs into the installed ``pybullet_data``) so that Foxglove on the recording
-  machine finds them; ``$(optenv NAME default)`` left over from xacro takes its default.
+- ``/clock``: ``clock`` the simulated time, at 0 s and at every control step (the times of
+  ``/tf``); nothing in the recording comes after its last tick.
+- ``/robot_description``: the Husky of :func:`husky_urdf`, built of URDF primitives (a box
+  chassis, four cylinder wheels, a thin top plate) with the dimensions of the collision model of
+  ``pybullet_data``'s ``husky.urdf`` that the PyBullet simulator drives; it names no mesh and no
+  file or package URI, so it shows on any machine. Its root link is ``base_link`` (as in
+  Clearpath's Husky description) and ``base_footprint`` a fixed child 0.14493 m below.
+- ``/tf_static``: at 0 s, every joint of the URDF at its zero position, parent to child exactly
+  as the joint has it (``base_link -> base_footprint``, ``base_link -> front_left_wheel_link``,
+  ...), so that a viewer which adds the URDF's joints itself (Foxglove's 3D panel, a
+  ``robot_state_publisher``) builds the same tree, without a cycle.
 - ``/odom``: ``header.frame_id`` ``odom``, ``child_frame_id`` ``base_link``; ``pose.pose`` the
   robot's pose (z 0, yaw as a quaternion about z); ``twist.twist.linear.x`` the *achieved*
   speed (m/s, the body's speed along its heading, what the slowdown is measured from),
@@ -69,9 +79,13 @@ replaced by ``_``.) The ``Float64`` channels are what Foxglove's Plot panel char
   it, frame ``base_link``; ``twist.angular.z`` is 0 (the report does not keep the commanded turn).
 - ``/obstacles``: one ``LINE_STRIP`` per obstacle (namespace the type, id the obstacle's index),
   in its type's colour (a hex ``color`` of the scenario, else a colour per common type name).
-- ``/measured``: for every instance measured so far a filled ``TRIANGLE_LIST`` (namespace
-  ``measured``, id the obstacle's index) in its type's colour and a ``TEXT_VIEW_FACING`` label
-  (namespace ``measured_label``) with its type and measured slowdown.
+- ``/measured``: at each measurement, the instance measured, once: a filled ``TRIANGLE_LIST``
+  (namespace ``measured``, id the obstacle's index) in its type's colour and a
+  ``TEXT_VIEW_FACING`` label (namespace ``measured_label``, the same id) with its type and
+  measured slowdown; both ``ADD`` with lifetime 0, so a viewer keeps them, and an instance
+  measured again replaces its pair. Each array has unique (ns, id), and the topic grows by two
+  markers a measurement. A viewer that starts playback part-way shows the instances measured
+  from there on.
 - ``/measurements``: ``{"t_s", "obstacle", "id", "type", "true_slowdown", "measured_slowdown",
   "std", "samples", "blocked", "belief_before": {"mean", "std"}, "belief_after": {...},
   "changed_cells"}``: the report's measurement record.
@@ -93,8 +107,6 @@ import re
 import shutil
 import struct
 import tempfile
-import xml.etree.ElementTree as ET
-from importlib.util import find_spec
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, Callable, Iterable, Iterator
 
@@ -103,7 +115,7 @@ import numpy as np
 from .._io import atomic_write
 from ..errors import OutputFileError
 from . import BridgeError
-from ._cdr import pack_navsatfix
+from ._cdr import pack_footprint, pack_navsatfix, pack_odom, pack_tf, stamp
 from .nav2 import DEFAULT_LETHAL_ABOVE, occupancy_from_cost
 
 if TYPE_CHECKING:
@@ -111,7 +123,8 @@ if TYPE_CHECKING:
     from ..maps.gis import LocalFrame
     from ..mission import Event
 
-__all__ = ["record_mission", "RecordError", "check_record_path", "husky_urdf", "MSGDEFS", "TOPICS", "LATCHED", "qos_profile"]
+__all__ = ["CLOCK", "LATCHED", "MSGDEFS", "TOPICS", "RecordError", "check_record_path", "husky_urdf", "qos_profile",
+           "record_mission"]
 
 log = logging.getLogger(__name__)
 
@@ -182,6 +195,7 @@ _DEFS: dict[str, str] = {
     "nav_msgs/Odometry": ("std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\n"
                           "geometry_msgs/TwistWithCovariance twist\n"),
     "tf2_msgs/TFMessage": "geometry_msgs/TransformStamped[] transforms\n",
+    "rosgraph_msgs/Clock": "builtin_interfaces/Time clock\n",
     "sensor_msgs/CompressedImage": "std_msgs/Header header\nstring format\nuint8[] data\n",
     "visualization_msgs/UVCoordinate": "float32 u\nfloat32 v\n",
     "visualization_msgs/MeshFile": "string filename\nuint8[] data\n",
@@ -212,6 +226,7 @@ _DEPS: dict[str, list[str]] = {
     "nav_msgs/Path": ["std_msgs/Header", "geometry_msgs/PoseStamped"],
     "nav_msgs/Odometry": ["std_msgs/Header", "geometry_msgs/PoseWithCovariance", "geometry_msgs/TwistWithCovariance"],
     "tf2_msgs/TFMessage": ["geometry_msgs/TransformStamped"],
+    "rosgraph_msgs/Clock": ["builtin_interfaces/Time"],
     "sensor_msgs/CompressedImage": ["std_msgs/Header"],
     "visualization_msgs/Marker": ["std_msgs/Header", "geometry_msgs/Pose", "geometry_msgs/Vector3",
                                   "std_msgs/ColorRGBA", "builtin_interfaces/Duration", "geometry_msgs/Point",
@@ -260,7 +275,12 @@ LATCHED = frozenset({"/map", "/tf_static", "/robot_description", "/obstacles"})
 
 _FLOAT64 = "std_msgs/msg/Float64"
 
-MSGDEFS: dict[str, str] = {t: _msgdef(t.replace("/msg/", "/")) for t in sorted(set(TOPICS.values()) | {_FLOAT64})}
+CLOCK = ("/clock", "rosgraph_msgs/msg/Clock")
+"""The recording's clock topic and type: the simulated time at every control step (not in
+:data:`TOPICS`, which the live view advertises: a live client has the server's clock)."""
+
+MSGDEFS: dict[str, str] = {t: _msgdef(t.replace("/msg/", "/"))
+                           for t in sorted(set(TOPICS.values()) | {_FLOAT64, CLOCK[1]})}
 """The schema text of each message type (``ros2msg`` encoding)."""
 
 _MAP, _ODOM, _BASE = "map", "odom", "base_link"
@@ -341,6 +361,11 @@ def _path_bytes(path: np.ndarray | None, t_s: float) -> bytes:
     return pack_path(t_s, p[:, 0], p[:, 1], yaws)
 
 
+def _clock_bytes(t_s: float) -> bytes:
+    """``rosgraph_msgs/msg/Clock`` at ``t_s``, CDR (the encapsulation header, then ``sec``, ``nanosec``)."""
+    return struct.pack("<4siI", b"\x00\x01\x00\x00", *stamp(t_s))
+
+
 def _json(obj: Any) -> dict[str, str]:
     return {"data": json.dumps(obj, sort_keys=True, allow_nan=True)}
 
@@ -352,43 +377,95 @@ def _topic_token(name: str) -> str:
 
 
 # -- the robot model -----------------------------------------------------------------------------
+# The Husky as the simulator has it: pybullet_data's husky/husky.urdf (which vegplan.sim.bullet
+# loads) collides as a box chassis and four cylinder wheels; these are its numbers (m, rad).
+_CHASSIS_SIZE = (1.0074, 0.5709, 0.2675)  # the collision box, centred 0.12498 m above base_link
+_CHASSIS_Z = 0.12498
+_WHEEL_RADIUS, _WHEEL_WIDTH = 0.17775, 0.1143
+_WHEEL_X, _WHEEL_Y, _WHEEL_Z = 0.256, 0.2854, 0.03282  # wheel joints from base_link
+_IMU_XYZ, _IMU_RPY = (0.19, 0.0, 0.149), (0.0, -1.5708, 3.1416)
+_PLATE_THICKNESS = 0.006
+_COLOURS = {"dark_grey": "0.3 0.3 0.3 1.0", "black": "0.1 0.1 0.1 1.0", "yellow": "0.8 0.8 0.0 1.0"}
 
-def husky_urdf() -> tuple[str, list[tuple[str, str, tuple[float, float, float], dict[str, float]]]]:
-    """The Husky URDF of ``pybullet_data`` (found without importing pybullet) as text, mesh file
-    names made absolute ``file://`` URLs, and its joints as ``(parent, child, xyz (m), quaternion)``
-    at their zero position. Raises :class:`BridgeError` when ``pybullet_data`` is not installed."""
-    spec = find_spec("pybullet_data")
-    if spec is None or not spec.submodule_search_locations:
-        raise BridgeError("pybullet_data is not installed: no Husky URDF for /robot_description")
-    folder = Path(list(spec.submodule_search_locations)[0]) / "husky"
-    urdf = folder / "husky.urdf"
-    try:
-        text = urdf.read_text(encoding="utf-8")
-    except OSError as e:
-        raise BridgeError(f"{urdf}: cannot read the Husky URDF ({e.strerror or e})") from None
-    text = re.sub(r"\$\(optenv\s+\S+\s+([^)]*)\)", r"\1", text)  # xacro leftovers: their defaults
-    text = re.sub(r'filename="(?![a-z]+://)([^"]+)"', lambda m: f'filename="{(folder / m.group(1)).as_uri()}"', text)
-    joints = []
-    for j in ET.fromstring(text).iter("joint"):
-        parent, child, origin = j.find("parent"), j.find("child"), j.find("origin")
-        if parent is None or child is None:
-            continue
-        xyz = tuple(float(v) for v in (origin.get("xyz", "0 0 0") if origin is not None else "0 0 0").split())
-        rpy = tuple(float(v) for v in (origin.get("rpy", "0 0 0") if origin is not None else "0 0 0").split())
-        joints.append((parent.get("link", ""), child.get("link", ""), (xyz[0], xyz[1], xyz[2]), _quat_rpy(*rpy)))
-    return text, joints
+UrdfJoint = tuple[str, str, tuple[float, float, float], dict[str, float]]
+"""A joint of the robot model: ``(parent link, child link, xyz (m), rotation quaternion)``."""
+
+
+def _xyz(v: Iterable[float]) -> str:
+    return " ".join(repr(float(c)) for c in v)
+
+
+def _visual_and_collision(geometry: str, xyz: tuple[float, float, float], rpy: tuple[float, float, float],
+                          material: str) -> str:
+    origin = f'<origin xyz="{_xyz(xyz)}" rpy="{_xyz(rpy)}"/>'
+    return (f"    <visual>{origin}<geometry>{geometry}</geometry><material name=\"{material}\"/></visual>\n"
+            f"    <collision>{origin}<geometry>{geometry}</geometry></collision>\n")
+
+
+def _husky_parts() -> tuple[list[tuple[str, str]], list[tuple[str, str, str, tuple[float, float, float],
+                                                               tuple[float, float, float]]]]:
+    """The model's links ``(name, body XML)`` and joints ``(name, type, parent -> child as
+    "parent child", xyz, rpy)``, rooted at ``base_link`` (the frame ``/tf`` moves)."""
+    sx, sy, sz = _CHASSIS_SIZE
+    plate_z = _CHASSIS_Z + sz / 2 + _PLATE_THICKNESS / 2
+    links = [("base_link", _visual_and_collision(f'<box size="{_xyz(_CHASSIS_SIZE)}"/>', (0.0, 0.0, _CHASSIS_Z),
+                                                 (0.0, 0.0, 0.0), "black")),
+             ("base_footprint", ""), ("imu_link", ""),
+             ("top_plate_link", (f'    <visual><origin xyz="0.0 0.0 {plate_z!r}" rpy="0.0 0.0 0.0"/><geometry>'
+                                 f'<box size="{_xyz((sx, sy, _PLATE_THICKNESS))}"/></geometry>'
+                                 f'<material name="yellow"/></visual>\n'))]
+    joints = [("base_footprint_joint", "fixed", "base_link base_footprint", (0.0, 0.0, -_BASE_Z), (0.0, 0.0, 0.0)),
+              ("imu_joint", "fixed", "base_link imu_link", _IMU_XYZ, _IMU_RPY),
+              ("top_plate", "fixed", "base_link top_plate_link", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))]
+    wheel = f'<cylinder radius="{_WHEEL_RADIUS!r}" length="{_WHEEL_WIDTH!r}"/>'
+    for name, x, y in (("front_left", _WHEEL_X, _WHEEL_Y), ("front_right", _WHEEL_X, -_WHEEL_Y),
+                       ("rear_left", -_WHEEL_X, _WHEEL_Y), ("rear_right", -_WHEEL_X, -_WHEEL_Y)):
+        links.append((f"{name}_wheel_link", _visual_and_collision(wheel, (0.0, 0.0, 0.0), (1.570795, 0.0, 0.0),
+                                                                  "dark_grey")))
+        joints.append((f"{name}_wheel", "continuous", f"base_link {name}_wheel_link", (x, y, _WHEEL_Z),
+                       (0.0, 0.0, 0.0)))
+    return links, joints
+
+
+def husky_urdf() -> tuple[str, list[UrdfJoint]]:
+    """The robot model for ``/robot_description``: the simulated Husky built of URDF primitives
+    (a box chassis, cylinder wheels, a thin top plate), so that it shows on any machine (no mesh,
+    no file or package URI).
+
+    Returns
+    -------
+    urdf : str
+        The URDF text. Its root link is ``base_link`` (the frame ``/tf`` moves, as Clearpath's
+        Husky description has it) and ``base_footprint`` its child on the ground, 0.14493 m below;
+        the dimensions are those of the collision model of ``pybullet_data``'s ``husky.urdf``,
+        which the PyBullet simulator drives.
+    joints : list of (str, str, (float, float, float), dict)
+        Every joint as ``(parent, child, xyz (m), quaternion)`` at its zero position, in the
+        URDF's own direction (parent to child), as ``/tf_static`` publishes them.
+    """
+    links, joints = _husky_parts()
+    parts = ['<?xml version="1.0"?>\n<robot name="husky">\n']
+    parts += [f'  <material name="{n}"><color rgba="{c}"/></material>\n' for n, c in _COLOURS.items()]
+    for name, body in links:
+        parts.append(f'  <link name="{name}">\n{body}  </link>\n' if body else f'  <link name="{name}"/>\n')
+    out: list[UrdfJoint] = []
+    for name, kind, edge, xyz, rpy in joints:
+        parent, child = edge.split()
+        axis = '\n    <axis xyz="0 1 0"/>' if kind == "continuous" else ""
+        parts.append(f'  <joint name="{name}" type="{kind}">\n    <parent link="{parent}"/>\n'
+                     f'    <child link="{child}"/>\n    <origin xyz="{_xyz(xyz)}" rpy="{_xyz(rpy)}"/>{axis}\n'
+                     f'  </joint>\n')
+        out.append((parent, child, (float(xyz[0]), float(xyz[1]), float(xyz[2])), _quat_rpy(*rpy)))
+    parts.append("</robot>\n")
+    return "".join(parts), out
 
 
 def _static_transforms() -> tuple[str, list[dict[str, Any]]]:
+    """The URDF and ``/tf_static``'s transforms: every joint of it, parent to child as the URDF
+    says (REP 105), so that a viewer that adds the URDF's joints itself (Foxglove, a
+    ``robot_state_publisher``) builds the same tree."""
     text, joints = husky_urdf()
-    out = []
-    for parent, child, xyz, q in joints:
-        if child == _BASE and parent == "base_footprint":  # the pose moves base_link: invert this joint
-            out.append(_transform(0.0, _BASE, "base_footprint", (-xyz[0], -xyz[1], -xyz[2]),
-                                  {"x": -q["x"], "y": -q["y"], "z": -q["z"], "w": q["w"]}))
-        else:
-            out.append(_transform(0.0, parent, child, xyz, q))
-    return text, out
+    return text, [_transform(0.0, parent, child, xyz, q) for parent, child, xyz, q in joints]
 
 
 # -- markers ---------------------------------------------------------------------------------------
@@ -523,7 +600,7 @@ class _Bag:
         self._w.add_metadata(name, data)
 
     def finish(self) -> None:
-        self._w.finish()
+        self._w.finish()  # type: ignore[no-untyped-call]
 
 
 def _rosbag2_metadata(bag: _Bag, file_name: str) -> str:
@@ -545,7 +622,7 @@ def _rosbag2_metadata(bag: _Bag, file_name: str) -> str:
         "files": [{"path": file_name, "starting_time": {"nanoseconds_since_epoch": start},
                    "duration": {"nanoseconds": duration}, "message_count": total}],
     }}
-    return yaml.safe_dump(info, sort_keys=False, width=1000)
+    return str(yaml.safe_dump(info, sort_keys=False, width=1000))
 
 
 def _is_folder_target(path: str | os.PathLike[str]) -> bool:
@@ -780,31 +857,24 @@ def _add_report(bag: _Bag, report: Any, scenario: Any, measured: list[tuple[floa
         dt = np.diff(tr[:, 0])
         dyaw = np.angle(np.exp(1j * np.diff(tr[:, 3])))
         yaw_rate[1:] = np.where(dt > 0, dyaw / np.where(dt > 0, dt, 1.0), 0.0)
+    for t in np.unique(np.append(tr[:, 0], 0.0)):  # from 0 s, every control step
+        bag.write(CLOCK[0], float(t), _clock_bytes(float(t)), CLOCK[1])
     for k, (t, x, y, yaw, cmd, ach) in enumerate(tr):
-        bag.write("/tf", t, {"transforms": [
-            _transform(t, _MAP, _ODOM, (0.0, 0.0, 0.0), dict(_IDENTITY)),
-            _transform(t, _ODOM, _BASE, (x, y, _BASE_Z), _quat(float(yaw)))]})
-        bag.write("/odom", t, {
-            "header": _header(t, _ODOM), "child_frame_id": _BASE,
-            "pose": {"pose": _pose(x, y, yaw), "covariance": _ZERO36},
-            "twist": {"twist": {"linear": {"x": float(ach), "y": 0.0, "z": 0.0},
-                                "angular": {"x": 0.0, "y": 0.0, "z": float(yaw_rate[k])}},
-                      "covariance": _ZERO36},
-        })
+        t, yaw = float(t), float(yaw)
+        bag.write("/tf", t, pack_tf(t, float(x), float(y), _BASE_Z, yaw))
+        bag.write("/odom", t, pack_odom(t, float(x), float(y), yaw, float(ach), float(yaw_rate[k])))
         bag.write("/cmd_vel", t, {"header": _header(t, _BASE),
                                   "twist": {"linear": {"x": float(cmd), "y": 0.0, "z": 0.0},
                                             "angular": {"x": 0.0, "y": 0.0, "z": 0.0}}})
-        corners = HUSKY.corners(float(x), float(y), float(yaw))
-        bag.write("/footprint", t, {"header": _header(t), "polygon": {
-            "points": [{"x": float(cx), "y": float(cy), "z": 0.0} for cx, cy in corners]}})
+        bag.write("/footprint", t, pack_footprint(t, HUSKY.corners(float(x), float(y), yaw)))
     if frame is not None and len(tr):
         lons, lats = frame.to_lonlat()(tr[:, 1], tr[:, 2])
         for t, lon, lat in zip(tr[:, 0], lons, lats):
             bag.write("/fix", float(t), pack_navsatfix(float(t), float(lon), float(lat)))
     if scenario is not None:
         bag.write("/obstacles", 0.0, _obstacle_markers(scenario))
-        for k, (t, *_rest) in enumerate(measured):
-            bag.write("/measured", t, _measured_markers(scenario, [m[1:] for m in measured[:k + 1]], t))
+        for t, idx, type_name, slowdown in measured:  # the instance measured, once: ADD replaces its (ns, id)
+            bag.write("/measured", t, _measured_markers(scenario, [(idx, type_name, slowdown)], t))
     for m in report.measurements:
         bag.write("/measurements", m["t_s"], _json(m))
         tok = _topic_token(m["type"])
