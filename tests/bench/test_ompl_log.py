@@ -1,12 +1,14 @@
 """The OMPL benchmark log: the ompl_benchmark_statistics script shipped with the ompl wheel turns
 it into a Planner Arena database, which reads back as the sweep's records."""
 
+import dataclasses
 import math
 import sqlite3
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import vegplan
@@ -76,20 +78,83 @@ def test_mission_logs_carry_regret_and_failures(tmp_path):
     planners = dict(con.execute("SELECT id, name FROM plannerConfigs"))
     assert sorted(planners.values()) == sorted(["astar", "astar[obstacle-layer]", "astar[oracle]", "w2",
                                                 "w2[obstacle-layer]", "w2[oracle]"])
-    rows = con.execute("SELECT plannerid, seed, solved, status, time_driven, regret FROM runs").fetchall()
+    rows = con.execute("SELECT plannerid, seed, solved, status, time_driven, regret, distance_driven, time, "
+                       "plan_time, replans, measurements FROM runs").fetchall()
     assert len(rows) == len(records) == 2 * 2 * 3
     by = {(r.key.label if r.key.baseline == "learning" else f"{r.key.label}[{r.key.baseline}]", r.key.seed): r
           for r in records}
     oracle = {(r.key.label, r.key.seed): r.time_driven_s for r in records if r.key.baseline == "oracle"}
-    for pid, seed, solved, status, driven, regret in rows:
+    failed = 0
+    for pid, seed, solved, status, driven, regret, distance, t, plan, replans, measurements in rows:
         r = by[(planners[pid], seed)]
         assert bool(solved) == r.success
+        assert t == pytest.approx(r.time_s, rel=1e-12) and plan == pytest.approx(r.time_s, rel=1e-12)
+        assert (replans, measurements) == (r.replans, r.measurements)
         if r.success:
             assert driven == pytest.approx(r.time_driven_s) and status == 6
+            assert distance == pytest.approx(r.length_m, rel=1e-12)
             assert regret == pytest.approx(r.time_driven_s / oracle[(r.key.label, seed)], rel=1e-12)
         else:  # boxed_in is walled off for a perception-only planner
+            failed += 1
             assert r.key.baseline == "obstacle-layer" and status == OMPL_STATUS["no_path"] and regret is None
+            # it never arrived: no time or distance to the goal (the record has 0.0 driven), not 0.0
+            assert r.time_driven_s == 0.0 and driven is None and distance is None
+            assert t is not None and t > 0  # the planning time it spent, as OMPL keeps a failed run's
+    assert failed == 4
     assert any(math.isclose(r, 1.0) for (r,) in con.execute("SELECT regret FROM runs WHERE regret IS NOT NULL"))
+    # no column means something else in mission mode: a query's solution columns are not there
+    columns = {c[1] for c in con.execute("PRAGMA table_info(runs)")}
+    assert {"time_driven", "distance_driven", "regret", "replan_time_median", "replan_time_max"} <= columns
+    assert not columns & {"path_cost", "solution_length", "setup_time", "memory"}
+    # Planner Arena's views still rank by solved, then time
+    best = {planners[p]: s for p, s in con.execute("SELECT plannerid, avg_solved FROM bestPlannerConfigs")}
+    assert best["astar[obstacle-layer]"] == 0.0 and best["astar"] == 1.0
+    # the Progress tab: each learning run's belief error and spread over simulated time
+    progress = con.execute("SELECT runs.plannerid, runs.seed, progress.time, belief_error, belief_std FROM progress "
+                           "INNER JOIN runs ON progress.runid = runs.id ORDER BY runs.id, progress.time").fetchall()
+    curves = {}
+    for pid, seed, t, err, std in progress:
+        curves.setdefault((planners[pid], seed), []).append((t, err, std))
+    assert set(curves) == {(p, seed) for p in ("astar", "w2") for seed in (0, 1)}  # baselines have none
+    for (name, seed), curve in curves.items():
+        r = by[(name, seed)]
+        history, truth = r.details["belief_history"], r.details["true_costs"]
+        times = sorted({p[0] for h in history.values() for p in h})
+        assert [t for t, _, _ in curve] == pytest.approx(times, rel=1e-12) and times[0] == 0.0
+        for t, err, std in curve:
+            now = {n: [p for p in h if p[0] <= t][-1] for n, h in history.items()}
+            assert err == pytest.approx(np.mean([abs(now[n][1] - truth[n]) for n in now]), rel=1e-12)
+            assert std == pytest.approx(np.mean([now[n][2] for n in now]), rel=1e-12)
+
+
+def test_a_failed_query_run_has_no_length_or_cost_whatever_its_record_holds(tmp_path):
+    records = [r for r in _sweep(tmp_path, "query") if r.key.scenario == "boxed_in"]
+    broken = [dataclasses.replace(r, status="no_path", outcome="no_path", success=False, length_m=0.0, cost=0.0)
+              if r.key.seed == 0 else r for r in records]
+    _, con = _arena(tmp_path, broken)
+    rows = con.execute("SELECT seed, solved, status, time, solution_length, path_cost FROM runs").fetchall()
+    assert len(rows) == len(records)
+    for seed, solved, status, t, length, cost in rows:
+        if seed == 0:
+            assert not solved and status == OMPL_STATUS["no_path"] and length is None and cost is None
+        else:
+            assert solved and length > 0 and cost > 0
+        assert t is not None
+    assert {c[1] for c in con.execute("PRAGMA table_info(runs)")}.isdisjoint({"time_driven", "regret"})
+
+
+def test_both_modes_in_one_database_keep_their_columns_apart(tmp_path):
+    records = _sweep(tmp_path / "q", "query") + _sweep(tmp_path / "m", "mission")
+    _, con = _arena(tmp_path, records)
+    rows = con.execute("SELECT experiments.name, path_cost, solution_length, time_driven, distance_driven, time "
+                       "FROM runs INNER JOIN experiments ON runs.experimentid = experiments.id").fetchall()
+    assert len(rows) == len(records)
+    for exp, cost, length, driven, distance, t in rows:
+        assert t is not None
+        if exp.endswith("-query"):
+            assert cost is not None and length is not None and driven is None and distance is None
+        else:
+            assert cost is None and length is None
 
 
 def _rrtstar_records(seeds=(1, 2)):

@@ -9,22 +9,41 @@ names and SQL types of the per-run properties, and one line of values per run. T
 Arena SQLite database (``ompl_benchmark_statistics LOG... -d results.db``).
 
 Planners are named by label (and, in mission mode, ``label[baseline]`` for baselines); each
-experiment's runs are its seeds x pairs. Per-run properties: ``time`` (s: as OMPL's
-Benchmark, the solve alone, which ``time_limit`` bounds, when the planner reports it apart, as
-``ompl_rrtstar``'s ``solve_time_s`` does; otherwise the planning time), ``setup time`` (s: the
-rest of the plan call, NaN when not reported), ``plan time`` (s: the whole plan call),
-``memory`` (MB: peak resident memory of the solve's process, NaN when not reported), ``solved``,
-``status`` (OMPL's planner status numbers: 6 exact solution, 4 timeout, 7 crash, 1/2 invalid
-start/goal, 9 infeasible: no path), ``states expanded``, ``solution length`` (m), ``path cost``
-(the vegplan cost model), ``seed``, ``pair``, ``wall time``; in mission mode also ``time driven``,
-``regret``, ``replans``, ``measurements``, ``replan time median`` (mission mode's ``time`` is
-the planning time of the mission, summed).
+experiment's runs are its seeds x pairs. Every property has one meaning wherever it appears: a
+column that would mean something else in mission mode has a mission name of its own. A value
+that does not exist is NULL in the database (``nan`` in the log), never 0: a failed run has no
+solution, so no length, cost or time driven.
 
-Progress properties (query mode, Planner Arena's "Progress" tab): for the runs whose record
-carries the planner's progress (``ompl_rrtstar``: its best cost each time it improved),
-``time`` (s since the solve started), ``best cost`` and ``iterations``, as OMPL's RRT* reports
-them. A run without progress gets one sample at its solve time with its path cost, so that every
-planner has a curve.
+Per-run properties of both modes: ``time`` (s, planning: as OMPL's Benchmark, the solve alone,
+which ``time_limit`` bounds, when the planner reports it apart, as ``ompl_rrtstar``'s
+``solve_time_s`` does, otherwise the plan call; in mission mode every plan of the mission summed;
+kept for a failed run, as OMPL keeps it, since the planner spent it), ``plan time`` (s: the whole
+plan calls), ``solved`` (the run reached its goal: a path to it, or the robot driven there),
+``status`` (OMPL's planner status numbers: 6 exact solution, 4 timeout, 7 crash, 8 abort: stuck,
+1/2 invalid start/goal, 9 infeasible: no path), ``states expanded`` (by all the run's plans),
+``seed``, ``pair``, ``wall time`` (s, the whole run).
+
+Query mode adds ``setup time`` (s: the rest of the plan call, NULL when not reported),
+``memory`` (MB: peak resident memory of the solve's process, NULL when not reported),
+``solution length`` (m) and ``path cost`` (the vegplan cost model), both NULL without a path.
+
+Mission mode adds, instead of a solution's length and cost, ``time driven`` (simulated s to the
+goal) and ``distance driven`` (m to the goal), both NULL when the robot did not reach it,
+``regret`` (time driven over the oracle's on the same world; NULL without one), ``replans``,
+``measurements``, ``replan time median`` and ``replan time max`` (s, wall; NULL without replans).
+
+Progress properties (Planner Arena's "Progress" tab), a curve per run over ``time``, the run's
+own clock from its start:
+
+- query mode, for the runs whose record carries the planner's progress (``ompl_rrtstar``: its
+  best cost each time it improved): ``time`` (s of the solve), ``best cost`` and ``iterations``,
+  as OMPL's RRT* reports them. A run without progress gets one sample at its solve time with its
+  path cost, so that every planner has a curve;
+- mission mode, for the runs that learn (not the baselines, whose plans do not follow a belief):
+  ``time`` (simulated s of the mission), ``belief error`` (costmap units: the mean over the
+  scenario's types of ``|belief mean - true cost|``) and ``belief std`` (the mean of the types'
+  standard deviations), at the start and after every belief update, from the record's belief
+  history: how fast each planner's missions learn the vegetation.
 
 These per-run values come from the record's ``details`` under :data:`DETAILS_KEY`, which
 :func:`arena_details` makes from a :class:`~vegplan.types.PlanResult`.
@@ -69,15 +88,17 @@ def _val(v: Any) -> str:
     return str(v)
 
 
-_QUERY_PROPS = (("time", "REAL"), ("setup time", "REAL"), ("plan time", "REAL"), ("memory", "REAL"),
-                ("solved", "BOOLEAN"), ("status", "ENUM"), ("states expanded", "INTEGER"),
-                ("solution length", "REAL"), ("path cost", "REAL"), ("seed", "INTEGER"), ("pair", "INTEGER"),
-                ("wall time", "REAL"))
-_MISSION_PROPS = _QUERY_PROPS + (("time driven", "REAL"), ("regret", "REAL"), ("replans", "INTEGER"),
-                                 ("measurements", "INTEGER"), ("replan time median", "REAL"))
+_COMMON_PROPS = (("time", "REAL"), ("plan time", "REAL"), ("solved", "BOOLEAN"), ("status", "ENUM"),
+                 ("states expanded", "INTEGER"), ("seed", "INTEGER"), ("pair", "INTEGER"), ("wall time", "REAL"))
+_QUERY_PROPS = _COMMON_PROPS + (("setup time", "REAL"), ("memory", "REAL"), ("solution length", "REAL"),
+                                ("path cost", "REAL"))
+_MISSION_PROPS = _COMMON_PROPS + (("time driven", "REAL"), ("distance driven", "REAL"), ("regret", "REAL"),
+                                  ("replans", "INTEGER"), ("measurements", "INTEGER"),
+                                  ("replan time median", "REAL"), ("replan time max", "REAL"))
 
 
 _PROGRESS_PROPS = (("time", "REAL"), ("best cost", "REAL"), ("iterations", "INTEGER"))
+_MISSION_PROGRESS_PROPS = (("time", "REAL"), ("belief error", "REAL"), ("belief std", "REAL"))
 
 
 def _arena(r: RunRecord) -> dict[str, Any]:
@@ -100,8 +121,76 @@ def _progress_line(r: RunRecord) -> str:
     return "".join(out)
 
 
+def _learns(r: RunRecord) -> bool:
+    return r.key.baseline.partition(":")[0] == "learning"
+
+
+def _mission_progress_line(r: RunRecord) -> str:
+    """A learning mission's belief error and spread over simulated time, ``time,belief error,belief
+    std,;`` at the start and after each update (from the record's ``belief_history`` and
+    ``true_costs``); empty for a baseline or a record without them."""
+    d = r.details if isinstance(r.details, dict) else {}
+    history, truth = d.get("belief_history") or {}, d.get("true_costs") or {}
+    types = [t for t in history if t in truth and history[t]]
+    if not _learns(r) or not types:
+        return ""
+    out = []
+    for t in sorted({float(p[0]) for name in types for p in history[name]}):
+        now = [[p for p in history[name] if float(p[0]) <= t] for name in types]
+        if not all(now):  # a type not yet in the history at t
+            continue
+        err = [abs(float(h[-1][1]) - float(truth[name])) for h, name in zip(now, types)]
+        std = [float(h[-1][2]) for h in now]
+        out.append(f"{_val(t)},{_val(sum(err) / len(err))},{_val(sum(std) / len(std))},;")
+    return "".join(out)
+
+
+def _run_values(r: RunRecord, mode: str, regret: dict[str, float]) -> list[Any]:
+    """One run's values, in the order of the mode's properties; NaN for what it does not have."""
+    a = _arena(r)
+    solve = a.get("solve_time_s", r.time_s) if mode == "query" else r.time_s
+    vals: list[Any] = [solve, r.time_s, r.success, _status(r), r.expansions, r.key.seed, r.key.pair, r.wall_s]
+    if mode == "query":
+        return vals + [a.get("setup_time_s", math.nan), a.get("memory_mb", math.nan),
+                       r.length_m if r.success else math.nan, r.cost if r.success else math.nan]
+    arrived = r.success
+    return vals + [r.time_driven_s if arrived else math.nan, r.length_m if arrived else math.nan,
+                   regret.get(r.key.id, math.nan) if arrived else math.nan, r.replans, r.measurements,
+                   r.replan_median_s, r.replan_max_s]
+
+
 def _one_line(s: str) -> str:
     return re.sub(r"[\r\n]+", " ", s).strip()
+
+
+def _planner_block(name: str, rs: list[RunRecord], mode: str, regret: dict[str, float]) -> list[str]:
+    """One planner's part of a log: its common properties, its runs, their progress, and ``.``."""
+    props = _MISSION_PROPS if mode == "mission" else _QUERY_PROPS
+    out: list[str] = []
+    k = rs[0].key
+    common = {"planner": k.planner, **json.loads(k.options)}
+    if mode == "mission":
+        common.update(baseline=k.baseline, simulator=k.simulator)
+    common.pop("seed", None)  # a per-run property here
+    out.append(name)
+    out.append(f"{len(common)} common properties")
+    out += [f"{_one_line(str(a))} = {_one_line(json.dumps(b) if not isinstance(b, str) else b)}"
+            for a, b in common.items()]
+    out.append(f"{len(props)} properties for each run")
+    out += [f"{n} {t}" for n, t in props]
+    out.append(f"{len(rs)} runs")
+    ordered = sorted(rs, key=lambda r: (r.key.seed, r.key.pair))
+    out += ["".join(f"{_val(v)}; " for v in _run_values(r, mode, regret)) for r in ordered]
+    progress = ([_progress_line(r) for r in ordered] if mode == "query"
+                else [_mission_progress_line(r) for r in ordered])
+    if any(progress):
+        pprops = _PROGRESS_PROPS if mode == "query" else _MISSION_PROGRESS_PROPS
+        out.append(f"{len(pprops)} progress properties for each run")
+        out += [f"{n} {t}" for n, t in pprops]
+        out.append(f"{len(ordered)} runs")
+        out += progress
+    out.append(".")
+    return out
 
 
 def ompl_log_text(experiment: str, records: Sequence[RunRecord], *, setup: str = "", time_limit_s: float = 0.0,
@@ -110,7 +199,6 @@ def ompl_log_text(experiment: str, records: Sequence[RunRecord], *, setup: str =
     from .. import __version__
 
     mode = records[0].key.mode if records else "query"
-    props = _MISSION_PROPS if mode == "mission" else _QUERY_PROPS
     regret = regret or {}
     by_planner: dict[str, list[RunRecord]] = defaultdict(list)
     for r in records:
@@ -127,35 +215,7 @@ def ompl_log_text(experiment: str, records: Sequence[RunRecord], *, setup: str =
            f"{total!r} seconds spent to collect the data", "1 enum type", "status|" + "|".join(_ENUM),
            f"{len(by_planner)} planners"]
     for name, rs in by_planner.items():
-        k = rs[0].key
-        common = {"planner": k.planner, **json.loads(k.options)}
-        if mode == "mission":
-            common.update(baseline=k.baseline, simulator=k.simulator)
-        common.pop("seed", None)  # a per-run property here
-        out.append(name)
-        out.append(f"{len(common)} common properties")
-        out += [f"{_one_line(str(a))} = {_one_line(json.dumps(b) if not isinstance(b, str) else b)}"
-                for a, b in common.items()]
-        out.append(f"{len(props)} properties for each run")
-        out += [f"{n} {t}" for n, t in props]
-        out.append(f"{len(rs)} runs")
-        ordered = sorted(rs, key=lambda r: (r.key.seed, r.key.pair))
-        for r in ordered:
-            a = _arena(r)
-            solve = a.get("solve_time_s", r.time_s) if mode == "query" else r.time_s
-            vals: list[Any] = [solve, a.get("setup_time_s", math.nan), r.time_s, a.get("memory_mb", math.nan),
-                               r.success, _status(r), r.expansions, r.length_m, r.cost, r.key.seed, r.key.pair,
-                               r.wall_s]
-            if mode == "mission":
-                vals += [r.time_driven_s, regret.get(r.key.id, math.nan), r.replans, r.measurements,
-                         r.replan_median_s]
-            out.append("".join(f"{_val(v)}; " for v in vals))
-        if mode == "query":
-            out.append(f"{len(_PROGRESS_PROPS)} progress properties for each run")
-            out += [f"{n} {t}" for n, t in _PROGRESS_PROPS]
-            out.append(f"{len(ordered)} runs")
-            out += [_progress_line(r) for r in ordered]
-        out.append(".")
+        out += _planner_block(name, rs, mode, regret)
     return "\n".join(out) + "\n"
 
 
