@@ -47,8 +47,8 @@ DEFAULT_TYPES: Mapping[str, ObstacleType] = {
 _MIX = {"grass": 0.55, "bush": 0.3, "tree": 0.1, "rock": 0.05}
 
 MAX_OBSTACLES = 100_000
-"""Most obstacles a generated scenario may have (density x area / 100): loading takes about
-0.15 ms per obstacle, so 15 s at the cap."""
+"""Most obstacles a generated scenario may have (density x area / 100), so that loading one stays
+quick."""
 MAX_DRAWS_PER_OBSTACLE = 200
 """A random field gives up (an error, not a hang) after this many draws per obstacle asked for, plus
 10,000: where hardly any point keeps clear of the start and the goal, the field is too small."""
@@ -185,7 +185,7 @@ def wrong_priors(types: Mapping[str, ObstacleType], how: str,
 
 MIN_PATCH_RADIUS_M = 0.01
 """The smallest patch radius (m) :func:`generate_scenario` takes: below it a patch's polygon can
-round to zero area, which the loader refuses (a hypothesis case had 3.35e-282 m)."""
+round to zero area, which the loader refuses."""
 
 
 def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), density: float = 4.0,
@@ -228,50 +228,12 @@ def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), 
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) < MAX_SEED:
         raise ValueError(f"seed must be an integer in [0, 2**63), got {seed!r}")
-    w, h = (_finite(v, "size") for v in size_m)
-    if not (w > 4.0 and h > 2.0):
-        raise ValueError(f"size must be finite, wider than 4 m and taller than 2 m, got {w:g} x {h:g}")
-    if max(w, h) > MAX_COORDINATE_M / 2:
-        raise ValueError(f"size must be at most {MAX_COORDINATE_M / 2:g} m a side (scenario coordinates stay within "
-                         f"+-{MAX_COORDINATE_M:g} m), got {w:g} x {h:g}")
-    resolution = _finite(resolution, "resolution")
-    if not MIN_RESOLUTION_M <= resolution <= min(w, h):
-        raise ValueError(f"resolution must be between {MIN_RESOLUTION_M:g} m and the field's smaller side "
-                         f"({min(w, h):g} m), got {resolution:g}")
-    cells = (w / resolution) * (h / resolution)
-    if cells > MAX_CELLS:
-        raise ValueError(f"{w:g} m x {h:g} m at {resolution:g} m is {cells:.3g} cells, more than the {MAX_CELLS:.3g} a "
-                         "scenario may have: use a coarser resolution or a smaller size")
-    density = _finite(density, "density")
-    if density < 0:
-        raise ValueError(f"density must be >= 0 obstacles per 100 m^2, got {density:g}")
-    expected = density * w * h / 100.0
-    if not expected <= MAX_OBSTACLES:
-        raise ValueError(f"density {density:g} per 100 m^2 on {w:g} m x {h:g} m is {expected:.3g} obstacles, more than "
-                         f"the {MAX_OBSTACLES:,} a generated scenario may have")
-    patch_radius_m = _finite(patch_radius_m, "patch radius")
-    if not MIN_PATCH_RADIUS_M <= patch_radius_m <= min(w, h):  # smaller blobs come out degenerate
-        raise ValueError(f"patch radius must be at least {MIN_PATCH_RADIUS_M:g} m and at most the field's smaller "
-                         f"side ({min(w, h):g} m), got {patch_radius_m:g}")
-    clearance_m = _finite(clearance_m, "clearance")
-    if not 0 <= clearance_m <= max(w, h):
-        raise ValueError(f"clearance must be between 0 and the field's larger side ({max(w, h):g} m), got {clearance_m:g}")
-    if isinstance(belts, bool) or not isinstance(belts, (int, np.integer)) or not 0 <= belts <= 1000:
-        raise ValueError(f"belts must be an integer in [0, 1000], got {belts!r}")
-    if name is not None:
-        if not isinstance(name, str) or not name:
-            raise ValueError(f"name must be a non-empty string, got {name!r}")
-        try:
-            name.encode("utf-8")
-        except UnicodeEncodeError:
-            raise ValueError(f"name must be text that UTF-8 can encode, got {name!r}") from None
-    if mix is not None:
-        unknown = set(mix) - set(DEFAULT_TYPES)
-        if unknown:
-            raise ValueError(f"unknown types in the mix: {sorted(unknown)}; known: {', '.join(DEFAULT_TYPES)}")
-        if any(not math.isfinite(v) or v < 0 for v in mix.values()) or not 0 < sum(mix.values()) < math.inf:
-            raise ValueError(f"the mix needs non-negative weights, one at least positive, got {dict(mix)}")
-        mix = {k: v for k, v in mix.items() if v > 0}
+    w, h = _check_size(size_m)
+    resolution = _check_resolution(resolution, w, h)
+    density = _check_density(density, w, h)
+    patch_radius_m, clearance_m = _check_patch_and_clearance(patch_radius_m, clearance_m, w, h)
+    _check_belts_and_name(belts, name)
+    mix = _check_mix(mix)
     seq = np.random.SeedSequence(int(seed))
     field_seq, prior_seq = seq.spawn(2)
     used = {k: t for k, t in DEFAULT_TYPES.items() if mix is None or k in mix}
@@ -286,6 +248,80 @@ def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), 
     desc = (f"random field {w:g} m x {h:g} m, {n} obstacles ({density:g} per 100 m^2), priors {priors}"
             + (f", {belts} belts" if belts else "") + f"; vegplan generate seed {seed}")
     return dataclasses.replace(s, description=desc)
+
+
+def _check_size(size_m: tuple[float, float]) -> tuple[float, float]:
+    """The field's width and height (m), finite, above 4 m x 2 m and within the coordinate range."""
+    w, h = (_finite(v, "size") for v in size_m)
+    if not (w > 4.0 and h > 2.0):
+        raise ValueError(f"size must be finite, wider than 4 m and taller than 2 m, got {w:g} x {h:g}")
+    if max(w, h) > MAX_COORDINATE_M / 2:
+        raise ValueError(f"size must be at most {MAX_COORDINATE_M / 2:g} m a side (scenario coordinates stay within "
+                         f"+-{MAX_COORDINATE_M:g} m), got {w:g} x {h:g}")
+    return w, h
+
+
+def _check_resolution(resolution: float, w: float, h: float) -> float:
+    """The cell side (m), between :data:`MIN_RESOLUTION_M` and the smaller side, within the cell cap."""
+    resolution = _finite(resolution, "resolution")
+    if not MIN_RESOLUTION_M <= resolution <= min(w, h):
+        raise ValueError(f"resolution must be between {MIN_RESOLUTION_M:g} m and the field's smaller side "
+                         f"({min(w, h):g} m), got {resolution:g}")
+    cells = (w / resolution) * (h / resolution)
+    if cells > MAX_CELLS:
+        raise ValueError(f"{w:g} m x {h:g} m at {resolution:g} m is {cells:.3g} cells, more than the {MAX_CELLS:.3g} a "
+                         "scenario may have: use a coarser resolution or a smaller size")
+    return resolution
+
+
+def _check_density(density: float, w: float, h: float) -> float:
+    """Obstacles per 100 m^2, non-negative and giving at most :data:`MAX_OBSTACLES` obstacles."""
+    density = _finite(density, "density")
+    if density < 0:
+        raise ValueError(f"density must be >= 0 obstacles per 100 m^2, got {density:g}")
+    expected = density * w * h / 100.0
+    if not expected <= MAX_OBSTACLES:
+        raise ValueError(f"density {density:g} per 100 m^2 on {w:g} m x {h:g} m is {expected:.3g} obstacles, more than "
+                         f"the {MAX_OBSTACLES:,} a generated scenario may have")
+    return density
+
+
+def _check_patch_and_clearance(patch_radius_m: float, clearance_m: float, w: float,
+                               h: float) -> tuple[float, float]:
+    """The patch radius and the clearance (m), as floats within the field's sides."""
+    patch_radius_m = _finite(patch_radius_m, "patch radius")
+    if not MIN_PATCH_RADIUS_M <= patch_radius_m <= min(w, h):  # smaller blobs come out degenerate
+        raise ValueError(f"patch radius must be at least {MIN_PATCH_RADIUS_M:g} m and at most the field's smaller "
+                         f"side ({min(w, h):g} m), got {patch_radius_m:g}")
+    clearance_m = _finite(clearance_m, "clearance")
+    if not 0 <= clearance_m <= max(w, h):
+        raise ValueError(f"clearance must be between 0 and the field's larger side ({max(w, h):g} m), got {clearance_m:g}")
+    return patch_radius_m, clearance_m
+
+
+def _check_belts_and_name(belts: int, name: str | None) -> None:
+    """Belts an integer in 0..1000; a name, when given, non-empty text that UTF-8 can encode."""
+    if isinstance(belts, bool) or not isinstance(belts, (int, np.integer)) or not 0 <= belts <= 1000:
+        raise ValueError(f"belts must be an integer in [0, 1000], got {belts!r}")
+    if name is not None:
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"name must be a non-empty string, got {name!r}")
+        try:
+            name.encode("utf-8")
+        except UnicodeEncodeError:
+            raise ValueError(f"name must be text that UTF-8 can encode, got {name!r}") from None
+
+
+def _check_mix(mix: Mapping[str, float] | None) -> dict[str, float] | None:
+    """The mix's positive weights of known types, or None for the default mix."""
+    if mix is None:
+        return None
+    unknown = set(mix) - set(DEFAULT_TYPES)
+    if unknown:
+        raise ValueError(f"unknown types in the mix: {sorted(unknown)}; known: {', '.join(DEFAULT_TYPES)}")
+    if any(not math.isfinite(v) or v < 0 for v in mix.values()) or not 0 < sum(mix.values()) < math.inf:
+        raise ValueError(f"the mix needs non-negative weights, one at least positive, got {dict(mix)}")
+    return {k: v for k, v in mix.items() if v > 0}
 
 
 def _finite(v: object, what: str) -> float:

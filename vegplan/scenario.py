@@ -63,6 +63,7 @@ import reprlib
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
+from importlib.resources.abc import Traversable
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Mapping, Sequence
@@ -329,12 +330,14 @@ def _obstacle_type(ctx: _Ctx, name: str, d: Any) -> ObstacleType:
         raise ctx.fail(f"{where}.prior_mean", f"must be in [0, 254] (costmap units), got {mean}")
     if std < 0.0:
         raise ctx.fail(f"{where}.prior_std", f"must be >= 0, got {std}")
+    std += 0.0  # -0.0 is 0: numpy's normal refuses a negative-signed scale
     smean = ctx.number(d, "true_slowdown_mean", where)
     sstd = ctx.number(d, "true_slowdown_std", where, 0.0)
     if not 0.0 <= smean <= 1.0:
         raise ctx.fail(f"{where}.true_slowdown_mean", f"must be in [0, 1], got {smean}")
     if sstd < 0.0:
         raise ctx.fail(f"{where}.true_slowdown_std", f"must be >= 0, got {sstd}")
+    sstd += 0.0
     color = d.get("color")
     if color is not None:
         from .plot.colors import is_color  # matplotlib is imported only for a colour that is not hex
@@ -533,72 +536,18 @@ def read_geojson_obstacles(path: str | Path, types: Mapping[str, ObstacleType] |
     """
     p = Path(path)
     ctx = _Ctx(str(p))
-    raw = read_input(p, "GeoJSON file", error=ScenarioError)
-    try:
-        data = json.loads(raw.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise ctx.fail("", "not a UTF-8 text file (GeoJSON is JSON)") from None
-    except json.JSONDecodeError as e:
-        raise ctx.fail("", f"not valid JSON (line {e.lineno}: {e.msg})") from None
-    except RecursionError:
-        raise ctx.fail("", "JSON nested too deeply") from None
-    except ValueError as e:  # e.g. an integer with more digits than Python converts
-        raise ctx.fail("", f"not usable JSON ({_short(str(e))})") from None
+    data = _read_json(ctx, read_input(p, "GeoJSON file", error=ScenarioError))
     if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
         raise ctx.fail("", "expected a GeoJSON FeatureCollection")
     if "crs" in data:
-        from .errors import BridgeError
-        from .maps.gis import crs_member_name
-
-        try:
-            crs_name = crs_member_name(data, str(p))
-        except BridgeError as e:
-            raise ScenarioError(str(e)) from None
-        raise ctx.fail("crs", f"names {_short(crs_name)}, but {scenario or 'the scenario'} has no [frame], so the "
-                              "coordinates would be read as metres and land in the wrong place: add a [frame] "
-                              "(kind = 'local' or 'utm') to project them, or remove the crs member if they are "
-                              "metres of the scenario's frame")
+        _refuse_crs_member(ctx, data, str(p), scenario)
     feats = data.get("features")
     if not isinstance(feats, list):
         raise ctx.fail("features", "must be a list")
     known = set(types)
     out: list[Obstacle] = []
     for i, f in enumerate(feats):
-        where = f"features[{i}]"
-        if not isinstance(f, dict):
-            raise ctx.fail(where, "must be a Feature object")
-        props = f.get("properties") or {}
-        if not isinstance(props, dict):
-            raise ctx.fail(f"{where}.properties", "must be an object")
-        tname = props.get("type")
-        if not isinstance(tname, str) or tname not in known:
-            raise ctx.fail(f"{where}.properties.type",
-                           f"unknown obstacle type {_short(tname)}; known: {_short(sorted(known))}")
-        geom = f.get("geometry")
-        if not isinstance(geom, dict) or geom.get("type") not in ("Polygon", "MultiPolygon"):
-            raise ctx.fail(f"{where}.geometry", "must be a Polygon or MultiPolygon")
-        coords = geom.get("coordinates")
-        parts = [coords] if geom["type"] == "Polygon" else coords
-        if not isinstance(parts, list):
-            raise ctx.fail(f"{where}.geometry.coordinates", "must be a list")
-        base_id = props.get("id")
-        if base_id is not None and (isinstance(base_id, bool) or not isinstance(base_id, (str, int))
-                                    or base_id == ""):
-            raise ctx.fail(f"{where}.properties.id", f"must be a non-empty string or an integer, got {_short(base_id)}")
-        for k, rings in enumerate(parts):
-            pw = f"{where}.geometry" + (f".coordinates[{k}]" if geom["type"] == "MultiPolygon" else "")
-            if not isinstance(rings, list) or not rings:
-                raise ctx.fail(pw, "must be a list of linear rings")
-            if len(rings) > 1:
-                raise ctx.fail(pw, "polygons with holes are not supported; split the polygon")
-            ring = rings[0]
-            if not isinstance(ring, list):
-                raise ctx.fail(pw, "ring must be a list of positions")
-            verts = [ctx.point(pt[:2] if isinstance(pt, list) else pt, f"{pw}[{j}]") for j, pt in enumerate(ring)]
-            verts_t = _check_polygon(ctx, pw, verts)
-            oid = (f"{base_id}" if len(parts) == 1 else f"{base_id}.{k}") if base_id is not None \
-                else f"{tname}-{start_index + len(out)}"
-            out.append(Obstacle(str(oid), tname, verts_t))
+        out += _feature_obstacles(ctx, f"features[{i}]", f, known, start_index + len(out))
     if out and all(abs(x) <= 180.0 and abs(y) <= 90.0 for o in out for x, y in o.vertices) \
             and max(o.polygon.area for o in out) < 1e-4:
         import warnings
@@ -607,6 +556,86 @@ def read_geojson_obstacles(path: str | Path, types: Mapping[str, ObstacleType] |
                       f"smaller than 1 cm^2 as metres), but they are read as metres of the scenario's frame: give "
                       f"the scenario vegetation_crs = \"EPSG:4326\" and a [frame] to project them", UserWarning,
                       stacklevel=2)
+    return out
+
+
+def _read_json(ctx: _Ctx, raw: bytes) -> Any:
+    """The JSON document in ``raw``, or a ScenarioError naming the file."""
+    try:
+        return json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ctx.fail("", "not a UTF-8 text file (GeoJSON is JSON)") from None
+    except json.JSONDecodeError as e:
+        raise ctx.fail("", f"not valid JSON (line {e.lineno}: {e.msg})") from None
+    except RecursionError:
+        raise ctx.fail("", "JSON nested too deeply") from None
+    except ValueError as e:  # e.g. an integer with more digits than Python converts
+        raise ctx.fail("", f"not usable JSON ({_short(str(e))})") from None
+
+
+def _refuse_crs_member(ctx: _Ctx, data: Mapping[str, Any], file: str, scenario: str | None) -> None:
+    """A collection with a ``crs`` member, read as metres of a scenario without a frame: an error."""
+    from .errors import BridgeError
+    from .maps.gis import crs_member_name
+
+    try:
+        crs_name = crs_member_name(data, file)
+    except BridgeError as e:
+        raise ScenarioError(str(e)) from None
+    raise ctx.fail("crs", f"names {_short(crs_name)}, but {scenario or 'the scenario'} has no [frame], so the "
+                          "coordinates would be read as metres and land in the wrong place: add a [frame] "
+                          "(kind = 'local' or 'utm') to project them, or remove the crs member if they are "
+                          "metres of the scenario's frame")
+
+
+def _feature_head(ctx: _Ctx, where: str, f: Any, known: set[str]) -> tuple[str, str, list[Any], Any]:
+    """A feature's checks but for its rings: its type name, geometry type, parts and id."""
+    if not isinstance(f, dict):
+        raise ctx.fail(where, "must be a Feature object")
+    props = f.get("properties") or {}
+    if not isinstance(props, dict):
+        raise ctx.fail(f"{where}.properties", "must be an object")
+    tname = props.get("type")
+    if not isinstance(tname, str) or tname not in known:
+        raise ctx.fail(f"{where}.properties.type",
+                       f"unknown obstacle type {_short(tname)}; known: {_short(sorted(known))}")
+    geom = f.get("geometry")
+    if not isinstance(geom, dict) or geom.get("type") not in ("Polygon", "MultiPolygon"):
+        raise ctx.fail(f"{where}.geometry", "must be a Polygon or MultiPolygon")
+    coords = geom.get("coordinates")
+    parts = [coords] if geom["type"] == "Polygon" else coords
+    if not isinstance(parts, list):
+        raise ctx.fail(f"{where}.geometry.coordinates", "must be a list")
+    base_id = props.get("id")
+    if base_id is not None and (isinstance(base_id, bool) or not isinstance(base_id, (str, int))
+                                or base_id == ""):
+        raise ctx.fail(f"{where}.properties.id", f"must be a non-empty string or an integer, got {_short(base_id)}")
+    return tname, geom["type"], parts, base_id
+
+
+def _outer_ring(ctx: _Ctx, pw: str, rings: Any) -> tuple[tuple[float, float], ...]:
+    """The checked vertices of a GeoJSON polygon's rings, which must be its outer ring alone."""
+    if not isinstance(rings, list) or not rings:
+        raise ctx.fail(pw, "must be a list of linear rings")
+    if len(rings) > 1:
+        raise ctx.fail(pw, "polygons with holes are not supported; split the polygon")
+    ring = rings[0]
+    if not isinstance(ring, list):
+        raise ctx.fail(pw, "ring must be a list of positions")
+    verts = [ctx.point(pt[:2] if isinstance(pt, list) else pt, f"{pw}[{j}]") for j, pt in enumerate(ring)]
+    return _check_polygon(ctx, pw, verts)
+
+
+def _feature_obstacles(ctx: _Ctx, where: str, f: Any, known: set[str], index: int) -> list[Obstacle]:
+    """The obstacles of one feature (one per polygon part); unnamed ones numbered from ``index``."""
+    tname, gtype, parts, base_id = _feature_head(ctx, where, f, known)
+    out: list[Obstacle] = []
+    for k, rings in enumerate(parts):
+        pw = f"{where}.geometry" + (f".coordinates[{k}]" if gtype == "MultiPolygon" else "")
+        verts_t = _outer_ring(ctx, pw, rings)
+        oid = (f"{base_id}" if len(parts) == 1 else f"{base_id}.{k}") if base_id is not None \
+            else f"{tname}-{index + len(out)}"
+        out.append(Obstacle(str(oid), tname, verts_t))
     return out
 
 
@@ -642,19 +671,7 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
         With a message naming ``source`` and the offending item.
     """
     ctx = _Ctx(source)
-    if not isinstance(data, Mapping):
-        raise ctx.fail("", f"a scenario is a table of keys, got {type(data).__name__}")
-    known = {"name", "description", "resolution", "footprint_radius", "bounds", "start", "goal",
-             "types", "obstacles", "vegetation_geojson", "vegetation_crs", "frame", "static_map"}
-    unknown = set(data) - known
-    if unknown:
-        raise ctx.fail("", f"unknown top-level keys {_short(sorted(unknown))}")
-    name = data.get("name", Path(source).stem)
-    if not isinstance(name, str) or not name:
-        raise ctx.fail("name", f"must be a non-empty string, got {_short(name)}")
-    desc = data.get("description", "")
-    if not isinstance(desc, str):
-        raise ctx.fail("description", "must be a string")
+    name, desc = _name_and_description(ctx, data, source)
     bounds, res = _grid_checks(ctx, data)  # the cell cap before any obstacle is built
     width, height = bounds[2] - bounds[0], bounds[3] - bounds[1]
     radius = ctx.number(data, "footprint_radius", "", HUSKY_HALF_WIDTH)
@@ -678,49 +695,90 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
         from .maps.nav2 import static_layer_from_toml
 
         static = static_layer_from_toml(data["static_map"], base_dir, source)
-    projected = None
+    vegetation = _file_vegetation(ctx, data, base_dir, source, types, len(obstacles))
+    if vegetation is not None:
+        geo, file = vegetation
+        _warn_misplaced(geo, bounds, res, file)
+        obstacles += geo
+    _check_ids(ctx, obstacles)
+    if len(polys) < len(obstacles):  # the file's vegetation after its own obstacles
+        polys = np.concatenate([polys, polygons_of_vertices([o.vertices for o in obstacles[len(polys):]])])
+    for key, pose in (("start", start), ("goal", goal)):
+        _check_pose_clear(ctx, key, pose, bounds, types, obstacles, polys)
+    return Scenario(name, bounds, res, start, goal, types, tuple(obstacles), radius, desc, source,  # type: ignore[arg-type]
+                    static)
+
+
+_TOP_LEVEL_KEYS = frozenset({"name", "description", "resolution", "footprint_radius", "bounds", "start", "goal",
+                             "types", "obstacles", "vegetation_geojson", "vegetation_crs", "frame", "static_map"})
+
+
+def _name_and_description(ctx: _Ctx, data: Any, source: str) -> tuple[str, str]:
+    """The top-level keys checked (a table, no unknown key); the scenario's name and description."""
+    if not isinstance(data, Mapping):
+        raise ctx.fail("", f"a scenario is a table of keys, got {type(data).__name__}")
+    unknown = set(data) - _TOP_LEVEL_KEYS
+    if unknown:
+        raise ctx.fail("", f"unknown top-level keys {_short(sorted(unknown))}")
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str) or not name:
+        raise ctx.fail("name", f"must be a non-empty string, got {_short(name)}")
+    desc = data.get("description", "")
+    if not isinstance(desc, str):
+        raise ctx.fail("description", "must be a string")
+    return name, desc
+
+
+def _file_vegetation(ctx: _Ctx, data: Mapping[str, Any], base_dir: Path | None, source: str,
+                     types: Mapping[str, ObstacleType], index: int) -> tuple[list[Obstacle], str] | None:
+    """The vegetation of the ``vegetation_geojson`` file (projected from its CRS when the scenario
+    has a ``[frame]``), unnamed polygons numbered from ``index``, and how to name the file in a
+    warning; None without such vegetation."""
     if "vegetation_crs" in data or "frame" in data:  # GIS vegetation, projected to metres
         from .maps.gis import vegetation_from_toml
 
         projected = vegetation_from_toml(data, base_dir, source, types)  # validates the frame first
-    if projected is not None:
-        geo: list[Obstacle] = []
-        for p in projected:
-            verts = _check_polygon(ctx, f"vegetation_geojson: {p.id or p.type}", list(p.vertices))
-            geo.append(Obstacle(p.id or f"{p.type}-{len(obstacles) + len(geo)}", p.type, verts))
-        _warn_misplaced(geo, bounds, res, f"{source}: vegetation_geojson {data['vegetation_geojson']}")
-        obstacles += geo
-    elif "vegetation_geojson" in data:
-        g = data["vegetation_geojson"]
-        if not isinstance(g, str) or not g:
-            raise ctx.fail("vegetation_geojson", "must be a file path")
-        gp = Path(g)
-        if not gp.is_absolute() and base_dir is not None:
-            gp = base_dir / gp
-        geo = read_geojson_obstacles(gp, types, start_index=len(obstacles), scenario=source)
-        _warn_misplaced(geo, bounds, res, str(gp))
-        obstacles += geo
+        if projected is not None:
+            geo: list[Obstacle] = []
+            for p in projected:
+                verts = _check_polygon(ctx, f"vegetation_geojson: {p.id or p.type}", list(p.vertices))
+                geo.append(Obstacle(p.id or f"{p.type}-{index + len(geo)}", p.type, verts))
+            return geo, f"{source}: vegetation_geojson {data['vegetation_geojson']}"
+    if "vegetation_geojson" not in data:
+        return None
+    g = data["vegetation_geojson"]
+    if not isinstance(g, str) or not g:
+        raise ctx.fail("vegetation_geojson", "must be a file path")
+    gp = Path(g)
+    if not gp.is_absolute() and base_dir is not None:
+        gp = base_dir / gp
+    return read_geojson_obstacles(gp, types, start_index=index, scenario=source), str(gp)
+
+
+def _check_ids(ctx: _Ctx, obstacles: Sequence[Obstacle]) -> None:
+    """Every obstacle id once only."""
     seen: dict[str, int] = {}
     for i, o in enumerate(obstacles):
         if o.id in seen:
             raise ctx.fail(f"obstacles[{i}]", f"duplicate id {_short(o.id)} (also obstacles[{seen[o.id]}])")
         seen[o.id] = i
-    for key, pose in (("start", start), ("goal", goal)):
-        if not (bounds[0] <= pose.x < bounds[2] and bounds[1] <= pose.y < bounds[3]):
-            raise ctx.fail(key, f"({pose.x}, {pose.y}) is outside the bounds {bounds}")
-        pt = shapely.Point(pose.x, pose.y)
-        solid = np.fromiter((types[o.type].solid for o in obstacles), dtype=bool, count=len(obstacles))
-        if len(polys) < len(obstacles):  # GIS vegetation after the file's own obstacles
-            polys = np.concatenate([polys, polygons_of_vertices([o.vertices for o in obstacles[len(polys):]])])
-        hit: np.ndarray = np.flatnonzero(solid & shapely.intersects(polys, pt)) if len(obstacles) else np.empty(0, int)
-        if len(hit):
-            o = obstacles[int(hit[0])]
-            raise ctx.fail(key, f"({pose.x}, {pose.y}) is inside solid obstacle {_short(o.id)} ({_key(o.type)})")
-    return Scenario(name, bounds, res, start, goal, types, tuple(obstacles), radius, desc, source,  # type: ignore[arg-type]
-                    static)
 
 
-def _builtin_dir():
+def _check_pose_clear(ctx: _Ctx, key: str, pose: Pose, bounds: tuple[float, ...], types: Mapping[str, ObstacleType],
+                      obstacles: Sequence[Obstacle], polys: np.ndarray) -> None:
+    """The start or the goal (``key``) inside the bounds and outside every solid obstacle."""
+    if not (bounds[0] <= pose.x < bounds[2] and bounds[1] <= pose.y < bounds[3]):
+        raise ctx.fail(key, f"({pose.x}, {pose.y}) is outside the bounds {bounds}")
+    if not obstacles:
+        return
+    solid = np.fromiter((types[o.type].solid for o in obstacles), dtype=bool, count=len(obstacles))
+    hit = np.flatnonzero(solid & shapely.intersects(polys, shapely.Point(pose.x, pose.y)))
+    if len(hit):
+        o = obstacles[int(hit[0])]
+        raise ctx.fail(key, f"({pose.x}, {pose.y}) is inside solid obstacle {_short(o.id)} ({_key(o.type)})")
+
+
+def _builtin_dir() -> Traversable:
     return resources.files("vegplan") / "scenarios"
 
 

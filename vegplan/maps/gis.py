@@ -267,93 +267,131 @@ def project_feature_collection(data: Mapping[str, Any], frame: LocalFrame, crs: 
         A FeatureCollection with the same features and properties, coordinates in metres of the
         frame, and no ``crs`` member.
     """
-    from pyproj import CRS, Transformer
-    from pyproj.exceptions import CRSError, ProjError
-
     if not isinstance(data, dict) or data.get("type") != "FeatureCollection":
         raise BridgeError(f"{source}: expected a GeoJSON FeatureCollection")
-    src_crs = crs if crs is not None else _crs_of(data, source)
-    what = "vegetation_crs" if crs is not None else "crs"
-    if not isinstance(src_crs, str) or len(src_crs) > MAX_CRS_TEXT:
-        raise BridgeError(f"{source}: {what}: must be a CRS name such as 'EPSG:4326', got {_short(src_crs)}")
-    try:
-        source_crs = CRS.from_user_input(src_crs)
-    except (CRSError, ValueError, TypeError):
-        raise BridgeError(f"{source}: {what}: unknown coordinate reference system {_short(src_crs)}") from None
-    try:
-        forward = frame.transformer(source_crs)
-        to_lonlat = Transformer.from_crs(source_crs, CRS.from_epsg(4326), always_xy=True)
-        from_lonlat = Transformer.from_crs(CRS.from_epsg(4326), source_crs, always_xy=True)
-    except (CRSError, ProjError) as e:
-        raise BridgeError(f"{source}: {what}: cannot project {_short(src_crs)} to the scenario's frame "
-                          f"({_short(str(e), 120)}); an engineering or local CRS has no tie to the Earth") from None
-    geographic = bool(source_crs.is_geographic)
-    meridian = _central_meridian(frame)
-    frame_name = f"zone {frame.zone}" if frame.kind == "utm" else f"the local frame about {frame.origin_lonlat}"
+    projection = _Projection.build(data, frame, crs, source)
     feats = data.get("features")
     if not isinstance(feats, list):
         raise BridgeError(f"{source}: features: must be a list")
-    out_feats = []
-    for i, f in enumerate(feats):
-        where = f"{source}: features[{i}].geometry"
-        geom = f.get("geometry") if isinstance(f, dict) else None
-        gtype = geom.get("type") if isinstance(geom, dict) else None
-        if not isinstance(geom, dict) or not isinstance(gtype, str) or gtype not in ("Polygon", "MultiPolygon"):
-            raise BridgeError(f"{where}: must be a Polygon or MultiPolygon, got type {_short(gtype)}")
-        polys = [geom.get("coordinates")] if gtype == "Polygon" else geom.get("coordinates")
-        if not isinstance(polys, list):
-            raise BridgeError(f"{where}.coordinates: must be a list")
-        new_polys = []
-        for k, rings in enumerate(polys):
-            if not isinstance(rings, list):
-                raise BridgeError(f"{where}.coordinates[{k}]: must be a list of rings")
-            new_rings = []
-            for j, ring in enumerate(rings):
-                rw = f"{where}.coordinates" + (f"[{k}]" if gtype == "MultiPolygon" else "") + f"[{j}]"
-                xs, ys = _ring_xy(ring, rw)
-                if geographic and xs and not (all(-180.0 <= v <= 180.0 for v in xs)
-                                              and all(-90.0 <= v <= 90.0 for v in ys)):
-                    raise BridgeError(f"{rw}: {_short(src_crs)} is longitude/latitude: longitudes must be in "
-                                      f"[-180, 180] and latitudes in [-90, 90], got x in [{min(xs):g}, {max(xs):g}], "
-                                      f"y in [{min(ys):g}, {max(ys):g}]")
-                try:
-                    lon, lat = to_lonlat.transform(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float),
-                                                   errcheck=True)
-                    px, py = forward(xs, ys)
-                except ProjError as e:
-                    raise BridgeError(f"{rw}: cannot project ({_short(str(e), 120)})") from None
-                lon, lat = np.atleast_1d(lon), np.atleast_1d(lat)
-                px, py = np.atleast_1d(px), np.atleast_1d(py)
-                if lon.size and not geographic:  # outside a projection's domain, the inverse does not come back
-                    with np.errstate(invalid="ignore"):
-                        bx, by = (np.atleast_1d(v) for v in from_lonlat.transform(lon, lat))
-                    ax, ay = np.asarray(xs), np.asarray(ys)
-                    tol = 1e-3 + 1e-9 * np.maximum(np.abs(ax), np.abs(ay))
-                    bad = ~((np.abs(bx - ax) <= tol) & (np.abs(by - ay) <= tol))
-                    if bad.any():
-                        m = int(np.argmax(bad))
-                        raise BridgeError(f"{rw}[{m}]: ({xs[m]:g}, {ys[m]:g}) lies outside the domain of "
-                                          f"{_short(src_crs)} (it does not project to a place on the Earth and back)")
-                if lon.size:
-                    off = np.abs((lon - meridian + 180.0) % 360.0 - 180.0)
-                    m = int(np.argmax(off))
-                    if not np.all(np.isfinite(off)) or off[m] > MAX_DEGREES_FROM_MERIDIAN:
-                        raise BridgeError(
-                            f"{rw}: longitude {float(lon[m]):.6g} lies {float(off[m]):.4g} degrees from the central "
-                            f"meridian ({meridian:g}) of {frame_name}, more than the {MAX_DEGREES_FROM_MERIDIAN:g} "
-                            f"a transverse Mercator stays true over (the polygon would come out distorted or "
-                            f"mirrored); this point is in UTM zone {_utm_zone_of(float(lon[m]), float(lat[m]))}")
-                if px.size and not (np.all(np.isfinite(px)) and np.all(np.isfinite(py))
-                                    and max(np.abs(px).max(), np.abs(py).max()) <= MAX_COORDINATE_M):
-                    raise BridgeError(f"{rw}: projected to the frame, the coordinates reach beyond "
-                                      f"+-{MAX_COORDINATE_M:g} m (the scenario's limit)")
-                new_rings.append([[float(a), float(b)] for a, b in zip(px, py)])
-            new_polys.append(new_rings)
-        g = {"type": gtype, "coordinates": new_polys[0] if gtype == "Polygon" else new_polys}
-        out_feats.append({**f, "geometry": g})
+    out_feats = [_project_feature(f, f"{source}: features[{i}].geometry", projection) for i, f in enumerate(feats)]
     out = {k: v for k, v in data.items() if k not in ("crs", "features", "bbox")}
     out["features"] = out_feats
     return out
+
+
+@dataclass(frozen=True)
+class _Projection:
+    """What projecting one collection to a frame needs: the CRS as given (for messages), the
+    transforms, and the frame's central meridian."""
+
+    src_crs: str
+    forward: Any
+    to_lonlat: Any
+    from_lonlat: Any
+    geographic: bool
+    meridian: float
+    frame_name: str
+
+    @classmethod
+    def build(cls, data: Mapping[str, Any], frame: LocalFrame, crs: str | None, source: str) -> "_Projection":
+        from pyproj import CRS, Transformer
+        from pyproj.exceptions import CRSError, ProjError
+
+        src_crs = crs if crs is not None else _crs_of(data, source)
+        what = "vegetation_crs" if crs is not None else "crs"
+        if not isinstance(src_crs, str) or len(src_crs) > MAX_CRS_TEXT:
+            raise BridgeError(f"{source}: {what}: must be a CRS name such as 'EPSG:4326', got {_short(src_crs)}")
+        try:
+            source_crs = CRS.from_user_input(src_crs)
+        except (CRSError, ValueError, TypeError):
+            raise BridgeError(f"{source}: {what}: unknown coordinate reference system {_short(src_crs)}") from None
+        try:
+            forward = frame.transformer(source_crs)
+            to_lonlat = Transformer.from_crs(source_crs, CRS.from_epsg(4326), always_xy=True)
+            from_lonlat = Transformer.from_crs(CRS.from_epsg(4326), source_crs, always_xy=True)
+        except (CRSError, ProjError) as e:
+            raise BridgeError(f"{source}: {what}: cannot project {_short(src_crs)} to the scenario's frame "
+                              f"({_short(str(e), 120)}); an engineering or local CRS has no tie to the Earth") from None
+        frame_name = f"zone {frame.zone}" if frame.kind == "utm" else f"the local frame about {frame.origin_lonlat}"
+        return cls(src_crs, forward, to_lonlat, from_lonlat, bool(source_crs.is_geographic),
+                   _central_meridian(frame), frame_name)
+
+
+def _project_feature(f: Any, where: str, projection: _Projection) -> dict[str, Any]:
+    """One feature with its Polygon or MultiPolygon projected (:func:`_project_ring`)."""
+    geom = f.get("geometry") if isinstance(f, dict) else None
+    gtype = geom.get("type") if isinstance(geom, dict) else None
+    if not isinstance(geom, dict) or not isinstance(gtype, str) or gtype not in ("Polygon", "MultiPolygon"):
+        raise BridgeError(f"{where}: must be a Polygon or MultiPolygon, got type {_short(gtype)}")
+    polys = [geom.get("coordinates")] if gtype == "Polygon" else geom.get("coordinates")
+    if not isinstance(polys, list):
+        raise BridgeError(f"{where}.coordinates: must be a list")
+    new_polys = []
+    for k, rings in enumerate(polys):
+        if not isinstance(rings, list):
+            raise BridgeError(f"{where}.coordinates[{k}]: must be a list of rings")
+        part = f"{where}.coordinates" + (f"[{k}]" if gtype == "MultiPolygon" else "")
+        new_polys.append([_project_ring(ring, f"{part}[{j}]", projection) for j, ring in enumerate(rings)])
+    g = {"type": gtype, "coordinates": new_polys[0] if gtype == "Polygon" else new_polys}
+    return {**f, "geometry": g}
+
+
+def _project_ring(ring: Any, rw: str, projection: _Projection) -> list[list[float]]:
+    """One ring's positions in metres of the frame, refused (naming ``rw``) where they cannot land
+    in the right place."""
+    from pyproj.exceptions import ProjError
+
+    src_crs = projection.src_crs
+    xs, ys = _ring_xy(ring, rw)
+    if projection.geographic and xs and not (all(-180.0 <= v <= 180.0 for v in xs)
+                                             and all(-90.0 <= v <= 90.0 for v in ys)):
+        raise BridgeError(f"{rw}: {_short(src_crs)} is longitude/latitude: longitudes must be in "
+                          f"[-180, 180] and latitudes in [-90, 90], got x in [{min(xs):g}, {max(xs):g}], "
+                          f"y in [{min(ys):g}, {max(ys):g}]")
+    try:
+        lon, lat = projection.to_lonlat.transform(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float),
+                                                  errcheck=True)
+        px, py = projection.forward(xs, ys)
+    except ProjError as e:
+        raise BridgeError(f"{rw}: cannot project ({_short(str(e), 120)})") from None
+    lon, lat = np.atleast_1d(lon), np.atleast_1d(lat)
+    px, py = np.atleast_1d(px), np.atleast_1d(py)
+    if lon.size and not projection.geographic:  # outside a projection's domain, the inverse does not come back
+        _check_round_trip(xs, ys, lon, lat, rw, projection)
+    if lon.size:
+        _check_meridian(lon, lat, rw, projection)
+    if px.size and not (np.all(np.isfinite(px)) and np.all(np.isfinite(py))
+                        and max(np.abs(px).max(), np.abs(py).max()) <= MAX_COORDINATE_M):
+        raise BridgeError(f"{rw}: projected to the frame, the coordinates reach beyond "
+                          f"+-{MAX_COORDINATE_M:g} m (the scenario's limit)")
+    return [[float(a), float(b)] for a, b in zip(px, py)]
+
+
+def _check_round_trip(xs: list[float], ys: list[float], lon: np.ndarray, lat: np.ndarray, rw: str,
+                      projection: _Projection) -> None:
+    """Positions of a projected CRS that do not come back from longitude/latitude: an error."""
+    with np.errstate(invalid="ignore"):
+        bx, by = (np.atleast_1d(v) for v in projection.from_lonlat.transform(lon, lat))
+    ax, ay = np.asarray(xs), np.asarray(ys)
+    tol = 1e-3 + 1e-9 * np.maximum(np.abs(ax), np.abs(ay))
+    bad = ~((np.abs(bx - ax) <= tol) & (np.abs(by - ay) <= tol))
+    if bad.any():
+        m = int(np.argmax(bad))
+        raise BridgeError(f"{rw}[{m}]: ({xs[m]:g}, {ys[m]:g}) lies outside the domain of "
+                          f"{_short(projection.src_crs)} (it does not project to a place on the Earth and back)")
+
+
+def _check_meridian(lon: np.ndarray, lat: np.ndarray, rw: str, projection: _Projection) -> None:
+    """Longitudes farther than :data:`MAX_DEGREES_FROM_MERIDIAN` from the frame's meridian: an error."""
+    meridian = projection.meridian
+    off = np.abs((lon - meridian + 180.0) % 360.0 - 180.0)
+    m = int(np.argmax(off))
+    if not np.all(np.isfinite(off)) or off[m] > MAX_DEGREES_FROM_MERIDIAN:
+        raise BridgeError(
+            f"{rw}: longitude {float(lon[m]):.6g} lies {float(off[m]):.4g} degrees from the central "
+            f"meridian ({meridian:g}) of {projection.frame_name}, more than the {MAX_DEGREES_FROM_MERIDIAN:g} "
+            f"a transverse Mercator stays true over (the polygon would come out distorted or "
+            f"mirrored); this point is in UTM zone {_utm_zone_of(float(lon[m]), float(lat[m]))}")
 
 
 def read_projected_geojson(path: str | os.PathLike[str], frame: LocalFrame, crs: str | None = None) -> dict[str, Any]:
@@ -365,6 +403,18 @@ def read_projected_geojson(path: str | os.PathLike[str], frame: LocalFrame, crs:
     return project_feature_collection(data, frame, crs, str(path))
 
 
+class _Fail:
+    """Builds the ScenarioError ``<source>: <field>: <msg>``."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def __call__(self, field: str, msg: str) -> Exception:
+        from ..errors import ScenarioError
+
+        return ScenarioError(f"{self.source}: {field}: {msg}")
+
+
 def frame_from_toml(data: Mapping[str, Any], source: str) -> tuple[LocalFrame, str | None] | None:
     """The frame and CRS a scenario's ``[frame]`` table and ``vegetation_crs`` key give, or None
     when it has neither (GeoJSON in metres).
@@ -374,27 +424,13 @@ def frame_from_toml(data: Mapping[str, Any], source: str) -> tuple[LocalFrame, s
     ScenarioError
         Naming ``source`` and the field.
     """
-    from ..errors import ScenarioError
-
-    def fail(field: str, msg: str) -> ScenarioError:
-        return ScenarioError(f"{source}: {field}: {msg}")
-
+    fail = _Fail(source)
     has_crs, has_frame = "vegetation_crs" in data, "frame" in data
     if not (has_crs or has_frame):
         return None
     crs = data.get("vegetation_crs")
     if has_crs:
-        from pyproj import CRS
-        from pyproj.exceptions import CRSError
-
-        if not isinstance(crs, str) or not crs or len(crs) > MAX_CRS_TEXT:
-            raise fail("vegetation_crs", f"must be a CRS name such as 'EPSG:4326', got {_short(crs)}")
-        try:
-            CRS.from_user_input(crs)
-        except (CRSError, ValueError):
-            raise fail("vegetation_crs", f"unknown coordinate reference system {crs!r}") from None
-        if not has_frame:
-            raise fail("frame", "missing: vegetation_crs needs a [frame] (kind = 'local' or 'utm') to project to")
+        _check_vegetation_crs(crs, has_frame, fail)
     if "vegetation_geojson" not in data:
         raise fail("vegetation_crs" if has_crs else "frame", "given without vegetation_geojson")
     t = data["frame"]
@@ -406,7 +442,36 @@ def frame_from_toml(data: Mapping[str, Any], source: str) -> tuple[LocalFrame, s
     kind = t.get("kind")
     if kind not in ("local", "utm"):
         raise fail("frame.kind", f"must be 'local' or 'utm', got {kind!r}")
-    origin = t.get("origin_lonlat")
+    origin = _frame_origin(t.get("origin_lonlat"), kind, fail)
+    zone = _frame_zone(t.get("zone"), kind, fail)
+    frame = LocalFrame(kind, tuple(origin) if origin is not None else None, str(zone) if kind == "utm" else None)
+    if kind == "utm":
+        _check_utm_origin(frame, origin, fail)
+        import logging
+
+        logging.getLogger(__name__).info(
+            "%s: frame: UTM zone %s: y is grid north, %+.4f degrees from true north at the origin", source,
+            frame.zone, frame.grid_convergence_deg())
+    return frame, crs
+
+
+def _check_vegetation_crs(crs: Any, has_frame: bool, fail: _Fail) -> None:
+    """``vegetation_crs`` a CRS pyproj knows, given with a ``[frame]``."""
+    from pyproj import CRS
+    from pyproj.exceptions import CRSError
+
+    if not isinstance(crs, str) or not crs or len(crs) > MAX_CRS_TEXT:
+        raise fail("vegetation_crs", f"must be a CRS name such as 'EPSG:4326', got {_short(crs)}")
+    try:
+        CRS.from_user_input(crs)
+    except (CRSError, ValueError):
+        raise fail("vegetation_crs", f"unknown coordinate reference system {crs!r}") from None
+    if not has_frame:
+        raise fail("frame", "missing: vegetation_crs needs a [frame] (kind = 'local' or 'utm') to project to")
+
+
+def _frame_origin(origin: Any, kind: str, fail: _Fail) -> Any:
+    """``frame.origin_lonlat``: [longitude, latitude] in degrees, required for a local frame."""
     if origin is not None:
         if not (isinstance(origin, list) and len(origin) == 2 and all(
                 not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v) for v in origin)):
@@ -416,7 +481,11 @@ def frame_from_toml(data: Mapping[str, Any], source: str) -> tuple[LocalFrame, s
                                               f"got {origin!r}")
     elif kind == "local":
         raise fail("frame.origin_lonlat", "missing (a local frame is centred on it)")
-    zone = t.get("zone")
+    return origin
+
+
+def _frame_zone(zone: Any, kind: str, fail: _Fail) -> Any:
+    """``frame.zone``: a UTM zone such as '32N' for a utm frame, absent otherwise."""
     if kind == "utm":
         if not isinstance(zone, (str, int)) or isinstance(zone, bool):
             raise fail("frame.zone", f"must be a UTM zone such as '32N', got {zone!r}")
@@ -425,20 +494,18 @@ def frame_from_toml(data: Mapping[str, Any], source: str) -> tuple[LocalFrame, s
             raise fail("frame.zone", f"must be 1..60 followed by N or S, such as '32N'; got {zone!r}")
     elif zone is not None:
         raise fail("frame.zone", "is for kind = 'utm' only")
-    frame = LocalFrame(kind, tuple(origin) if origin is not None else None, str(zone) if kind == "utm" else None)
-    if kind == "utm" and origin is not None:
-        off = abs((origin[0] - _central_meridian(frame) + 180.0) % 360.0 - 180.0)
-        if off > MAX_DEGREES_FROM_MERIDIAN:
-            raise fail("frame.origin_lonlat", f"longitude {origin[0]:g} lies {off:.4g} degrees from the central "
-                                              f"meridian of zone {frame.zone} ({_central_meridian(frame):g}); "
-                                              f"it is in zone {_utm_zone_of(origin[0], origin[1])}")
-    if kind == "utm":
-        import logging
+    return zone
 
-        logging.getLogger(__name__).info(
-            "%s: frame: UTM zone %s: y is grid north, %+.4f degrees from true north at the origin", source,
-            frame.zone, frame.grid_convergence_deg())
-    return frame, crs
+
+def _check_utm_origin(frame: LocalFrame, origin: Any, fail: _Fail) -> None:
+    """A UTM frame's false origin within reach of its zone's central meridian."""
+    if origin is None:
+        return
+    off = abs((origin[0] - _central_meridian(frame) + 180.0) % 360.0 - 180.0)
+    if off > MAX_DEGREES_FROM_MERIDIAN:
+        raise fail("frame.origin_lonlat", f"longitude {origin[0]:g} lies {off:.4g} degrees from the central "
+                                          f"meridian of zone {frame.zone} ({_central_meridian(frame):g}); "
+                                          f"it is in zone {_utm_zone_of(origin[0], origin[1])}")
 
 
 @dataclass(frozen=True)
@@ -483,29 +550,37 @@ def vegetation_from_toml(data: Mapping[str, Any], base_dir: str | os.PathLike[st
     known = set(types)
     out: list[ProjectedPolygon] = []
     for i, f in enumerate(fc["features"]):
-        props = f.get("properties") or {}
-        where = f"{source}: vegetation_geojson: {gp}: features[{i}]"
-        if not isinstance(props, dict):
-            raise ScenarioError(f"{where}.properties: must be an object, got {_short(props)}")
-        tname = props.get("type")
-        if not isinstance(tname, str) or tname not in known:
-            raise ScenarioError(f"{where}.properties.type: unknown obstacle type {_short(tname)}; "
-                                f"known: {sorted(known)}")
-        geom = f["geometry"]
-        parts = [geom["coordinates"]] if geom["type"] == "Polygon" else geom["coordinates"]
-        base_id = props.get("id")
-        if base_id is not None and (isinstance(base_id, bool) or not isinstance(base_id, (str, int))
-                                    or base_id == ""):
-            raise ScenarioError(f"{where}.properties.id: must be a non-empty string or an integer, "
-                                f"got {_short(base_id)}")
-        for k, rings in enumerate(parts):
-            if len(rings) != 1:
-                raise ScenarioError(f"{where}.geometry: polygons with holes are not supported; split the polygon")
-            ring = [tuple(p) for p in rings[0]]
-            if len(ring) >= 2 and ring[0] == ring[-1]:
-                ring = ring[:-1]
-            if len(ring) < 3:
-                raise ScenarioError(f"{where}.geometry: a polygon needs at least 3 distinct vertices")
-            oid = None if base_id is None else (str(base_id) if len(parts) == 1 else f"{base_id}.{k}")
-            out.append(ProjectedPolygon(str(props["type"]), oid, tuple((float(x), float(y)) for x, y in ring)))
+        out += _projected_polygons(f, f"{source}: vegetation_geojson: {gp}: features[{i}]", known)
+    return out
+
+
+def _projected_polygons(f: Mapping[str, Any], where: str, known: set[str]) -> list[ProjectedPolygon]:
+    """A projected feature's polygons (one per part), its type and id checked."""
+    from ..errors import ScenarioError
+
+    props = f.get("properties") or {}
+    if not isinstance(props, dict):
+        raise ScenarioError(f"{where}.properties: must be an object, got {_short(props)}")
+    tname = props.get("type")
+    if not isinstance(tname, str) or tname not in known:
+        raise ScenarioError(f"{where}.properties.type: unknown obstacle type {_short(tname)}; "
+                            f"known: {sorted(known)}")
+    geom = f["geometry"]
+    parts = [geom["coordinates"]] if geom["type"] == "Polygon" else geom["coordinates"]
+    base_id = props.get("id")
+    if base_id is not None and (isinstance(base_id, bool) or not isinstance(base_id, (str, int))
+                                or base_id == ""):
+        raise ScenarioError(f"{where}.properties.id: must be a non-empty string or an integer, "
+                            f"got {_short(base_id)}")
+    out: list[ProjectedPolygon] = []
+    for k, rings in enumerate(parts):
+        if len(rings) != 1:
+            raise ScenarioError(f"{where}.geometry: polygons with holes are not supported; split the polygon")
+        ring = [tuple(p) for p in rings[0]]
+        if len(ring) >= 2 and ring[0] == ring[-1]:
+            ring = ring[:-1]
+        if len(ring) < 3:
+            raise ScenarioError(f"{where}.geometry: a polygon needs at least 3 distinct vertices")
+        oid = None if base_id is None else (str(base_id) if len(parts) == 1 else f"{base_id}.{k}")
+        out.append(ProjectedPolygon(str(props["type"]), oid, tuple((float(x), float(y)) for x, y in ring)))
     return out

@@ -143,6 +143,33 @@ def read_nav2_map(yaml_path: str | os.PathLike[str], *, unknown_cost: float = 0.
     meta = read_yaml_input(p, "map YAML file", error=BridgeError)
     if not isinstance(meta, dict):
         raise _fail(src, "", "a map YAML must be a mapping with image, resolution, origin, ...")
+    image, res, origin = _map_placement(meta, src)
+    occ_t, free_t, mode, negate, grown = _map_decoding(meta, src)
+    ip = Path(image)
+    if not ip.is_absolute():
+        ip = p.parent / ip
+    try:
+        im = open_image(ip, "map image", error=BridgeError)
+    except BridgeError as e:
+        raise _fail(src, "image", str(e)) from None
+    w, h = im.size
+    if max(abs(origin[0]) + w * res, abs(origin[1]) + h * res) > MAX_COORDINATE_M:
+        raise _fail(src, "resolution", f"{w} x {h} pixels of {res:g} m from origin {_short(meta['origin'])} reach "
+                                       f"beyond +-{MAX_COORDINATE_M:g} m")
+    grey, alpha, has_alpha = _grey_and_alpha(im, ip, src)
+    if mode == "trinary" and has_alpha:  # map_server averages the opacity in, as a fourth channel
+        grey = (3.0 * grey + alpha) / 4.0
+    occ = decode_pixels(np.rint(grey * 255.0), mode, negate=bool(negate), free_thresh=free_t,
+                        occupied_thresh=occ_t, opaque=alpha >= 1.0, shade=grey)
+    costs = cost_from_occupancy(occ[::-1], float(unknown_cost))  # image rows run top-down
+    log.info("read Nav2 map %s: %d x %d at %g m, %d lethal cells", src, costs.shape[1], costs.shape[0], res,
+             int((costs >= LETHAL).sum()))
+    return StaticLayer(costs, res, (float(origin[0]), float(origin[1])), outside_cost=float(unknown_cost),
+                       grown_by_m=float(grown))
+
+
+def _map_placement(meta: Mapping[str, Any], src: str) -> tuple[str, float, list[float]]:
+    """A map YAML's ``image``, ``resolution`` (m per pixel) and ``origin`` ``[x, y, 0]``, checked."""
     image = meta.get("image")
     if not isinstance(image, str) or not image:
         raise _fail(src, "image", f"must be an image file name, got {_short(image)}")
@@ -157,6 +184,12 @@ def read_nav2_map(yaml_path: str | os.PathLike[str], *, unknown_cost: float = 0.
         raise _fail(src, "origin", f"a rotated map (yaw {origin[2]}) is not supported; yaw must be 0")
     if max(abs(origin[0]), abs(origin[1])) > MAX_COORDINATE_M:
         raise _fail(src, "origin", f"must lie within +-{MAX_COORDINATE_M:g} m, got {_short(meta['origin'])}")
+    return image, res, origin
+
+
+def _map_decoding(meta: Mapping[str, Any], src: str) -> tuple[float, float, str, Any, float]:
+    """How a map YAML says its pixels decode: ``occupied_thresh``, ``free_thresh``, ``mode``,
+    ``negate``, and the footprint radius vegplan's exporter grew it by (``vegplan_grown_by_m``)."""
     occ_t = _number(meta, "occupied_thresh", src)
     free_t = _number(meta, "free_thresh", src)
     if not (0.0 <= free_t < occ_t <= 1.0):
@@ -171,17 +204,12 @@ def read_nav2_map(yaml_path: str | os.PathLike[str], *, unknown_cost: float = 0.
     grown = meta.get("vegplan_grown_by_m", 0.0)  # written by vegplan's exporter; map_server ignores it
     if isinstance(grown, bool) or not isinstance(grown, (int, float)) or not (math.isfinite(grown) and grown >= 0):
         raise _fail(src, "vegplan_grown_by_m", f"must be a number of metres >= 0, got {_short(grown)}")
-    ip = Path(image)
-    if not ip.is_absolute():
-        ip = p.parent / ip
-    try:
-        im = open_image(ip, "map image", error=BridgeError)
-    except BridgeError as e:
-        raise _fail(src, "image", str(e)) from None
-    w, h = im.size
-    if max(abs(origin[0]) + w * res, abs(origin[1]) + h * res) > MAX_COORDINATE_M:
-        raise _fail(src, "resolution", f"{w} x {h} pixels of {res:g} m from origin {_short(meta['origin'])} reach "
-                                       f"beyond +-{MAX_COORDINATE_M:g} m")
+    return occ_t, free_t, mode, negate, float(grown)
+
+
+def _grey_and_alpha(im: Any, ip: Path, src: str) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The opened map image decoded: its grey level and opacity per pixel (0..1), and whether it
+    has an alpha channel at all."""
     try:
         with im:
             im.load()
@@ -200,15 +228,7 @@ def read_nav2_map(yaml_path: str | os.PathLike[str], *, unknown_cost: float = 0.
         raise _fail(src, "image", f"{ip}: not enough memory to decode {im.size[0]} x {im.size[1]} pixels") from None
     except Exception as e:  # noqa: BLE001 - pillow raises what its format plugins raise (truncated data, ...)
         raise _fail(src, "image", f"cannot decode image {ip} ({_short(str(e)) or type(e).__name__})") from None
-    if mode == "trinary" and has_alpha:  # map_server averages the opacity in, as a fourth channel
-        grey = (3.0 * grey + alpha) / 4.0
-    occ = decode_pixels(np.rint(grey * 255.0), mode, negate=bool(negate), free_thresh=free_t,
-                        occupied_thresh=occ_t, opaque=alpha >= 1.0, shade=grey)
-    costs = cost_from_occupancy(occ[::-1], float(unknown_cost))  # image rows run top-down
-    log.info("read Nav2 map %s: %d x %d at %g m, %d lethal cells", src, costs.shape[1], costs.shape[0], res,
-             int((costs >= LETHAL).sum()))
-    return StaticLayer(costs, res, (float(origin[0]), float(origin[1])), outside_cost=float(unknown_cost),
-                       grown_by_m=float(grown))
+    return grey, alpha, has_alpha
 
 
 def static_layer_from_toml(value: Any, base_dir: str | os.PathLike[str] | None, source: str) -> StaticLayer:

@@ -82,7 +82,7 @@ class StaticLayer:
     @property
     def shape(self) -> tuple[int, int]:
         """``(rows, cols)`` of the layer."""
-        return self.costs.shape  # type: ignore[return-value]
+        return (int(self.costs.shape[0]), int(self.costs.shape[1]))
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
