@@ -30,11 +30,12 @@ def test_mypy_clean():
     ("fcl", "vegplan/geometry/"),
     ("ompl", "vegplan/plugins/ompl_rrtstar/"),
     ("pybullet", "vegplan/sim/"),
-    ("matplotlib", "vegplan/plot/"),
+    ("matplotlib", ("vegplan/plot/", "vegplan/colors.py")),
 ])
 def test_heavy_imports_stay_in_their_place(module, allowed):
     """DESIGN's layering: only geometry imports fcl, only the OMPL plugin imports ompl, only the
-    simulators import pybullet, only the plotting edge imports matplotlib."""
+    simulators import pybullet, only the plotting edge imports matplotlib (and the colour check,
+    for a colour name that is not hex)."""
     import re
 
     pattern = re.compile(rf"^\s*(import {module}\b|from {module}\b)", re.M)

@@ -27,7 +27,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("values and cost model", ("vegplan.errors", "vegplan.types", "vegplan.costs", "vegplan.specs", "vegplan._io",
                                "vegplan._checks", "vegplan.beliefs", "vegplan.conjugate", "vegplan.movingai",
                                # colour names as matplotlib reads them: a leaf the scenario's check uses
-                               "vegplan.plot.colors")),
+                               "vegplan.colors")),
     ("geometry", ("vegplan.geometry",)),
     ("scenario and costmap", ("vegplan.maps", "vegplan.scenario", "vegplan.costmap", "vegplan.generate")),
     ("registry and planners", ("vegplan.hookspecs", "vegplan.registry", "vegplan.planner", "vegplan.plugins",

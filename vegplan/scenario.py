@@ -340,7 +340,7 @@ def _obstacle_type(ctx: _Ctx, name: str, d: Any) -> ObstacleType:
     sstd += 0.0
     color = d.get("color")
     if color is not None:
-        from .plot.colors import is_color  # matplotlib is imported only for a colour that is not hex
+        from .colors import is_color  # matplotlib is imported only for a colour that is not hex
 
         if not isinstance(color, str):
             raise ctx.fail(f"{where}.color", f"must be a string, got {_short(color)}")
@@ -905,7 +905,7 @@ def _load_file(p: Path, source: str) -> Scenario:
     head = _head(text)
     _refuse_early(None if head is None else head[0], source)  # before any obstacle is read
     fast = None if head is None or "obstacles" in head[0] else _fast_obstacles(text, head[1])
-    if fast is not None:  # vegplan's own layout: no tomllib over the obstacles (4 s at 44,100)
+    if fast is not None:  # vegplan's own layout: no tomllib over the obstacles
         return parse_scenario({**head[0], "obstacles": fast}, source, p.parent)  # type: ignore[index]
     try:
         data = tomllib.loads(text)
