@@ -1,9 +1,8 @@
-import sys
-from pathlib import Path
+"""Fixtures for every test. The helper modules beside this file (``grid_cases``,
+``reference_dijkstra``, ``plugin_dist``) import by name: pytest's ``pythonpath`` setting in
+pyproject.toml puts ``tests/`` on the path."""
 
 import pytest
-
-sys.path.insert(0, str(Path(__file__).parent))
 
 
 @pytest.fixture(autouse=True)

@@ -39,7 +39,7 @@ def test_the_scenario_colour_wins_and_unknown_names_get_distinct_fallbacks():
     assert colours["tree"] == natural_colour("tree") and colours["rock"] == natural_colour("rock")
     assert colours["gizmo"] in _FALLBACK and colours["widget"] in _FALLBACK
     assert len(set(colours.values())) == len(colours)
-    # a grass without a colour is green (it used to be the palette's first colour, blue)
+    # a grass without a colour is green, not the palette's first colour (blue)
     types["grass"] = dataclasses.replace(types["grass"], color=None)
     h, _, _ = hsv(_type_colours(dataclasses.replace(base, types=types))["grass"])
     assert 70 <= h <= 160

@@ -1,9 +1,10 @@
-"""Issue 10: a broken plugin is warned about, kept as data, and breaks nothing else."""
+"""Broken plugins (an import that exits or raises a BaseException, a misspelt hook, a name claimed
+twice, factories that cannot load, raise, exit or return None): each is warned about and kept as
+data in the registry, named in one-line errors, and breaks nothing else.
+"""
 
 from __future__ import annotations
 
-import contextlib
-import io
 import textwrap
 import warnings
 
@@ -13,7 +14,11 @@ from plugin_dist import activate, dijkstra_plugin_source, make_dist
 from vegplan import PluginError
 from vegplan.registry import PluginWarning, build_registry, get_registry
 
+from ..hostile import cli
+
+
 SPEC = "from vegplan import PlannerSpec, hookimpl\n"
+
 
 BROKEN = {
     "vp-test-exits": ("vp_test_exits", "import sys\nsys.exit(3)\n"),
@@ -63,15 +68,6 @@ def broken_plugins(tmp_path, monkeypatch):
     get_registry.cache_clear()
 
 
-def cli(*argv):
-    from vegplan.cli import main
-
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(list(argv))
-    return code, out.getvalue(), err.getvalue()
-
-
 def test_broken_plugins_are_skipped_and_kept_as_data(broken_plugins):
     with pytest.warns(PluginWarning) as record:
         reg = build_registry()
@@ -116,21 +112,3 @@ def test_cli_with_broken_plugins(broken_plugins):
     code, out, err = cli("plan", "boxed_in", "--planner", "returns-none")
     assert code == 2 and "plan() returned NoneType, not a PlanResult" in err and "vp-test-factories" in err
     assert "Traceback" not in err
-
-
-def test_ompl_says_what_stopped_it_and_refuses_unusable_shared_options():
-    import numpy as np
-
-    from vegplan import GridCostField, PlannerOptionError, make_planner
-
-    f = GridCostField(np.zeros((10, 10)), 0.5)
-    p = make_planner("ompl_rrtstar", iterations=200, seed=3, space="r2")
-    try:
-        r = p.plan(f, (0.5, 0.5), (4.5, 4.5))
-    finally:
-        p.close()
-    assert r.extras["stopped_by"] == "iterations"
-    for bad in ({"seed": -1}, {"seed": 2**64}, {"time_limit": 1e300}, {"simplify": "maybe"}):
-        with pytest.raises(PlannerOptionError):
-            make_planner("ompl_rrtstar", **bad)
-    assert make_planner("ompl_rrtstar", simplify="no").simplify is False

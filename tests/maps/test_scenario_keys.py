@@ -1,4 +1,4 @@
-"""The bridges' scenario keys, end to end: a scenario file standing on a Nav2 map (static_map) and
+"""The map keys of a scenario, end to end: a scenario file standing on a Nav2 map (static_map) and
 one whose vegetation is GIS data in longitude/latitude, loaded, rasterised, planned and driven."""
 
 import json
@@ -10,11 +10,12 @@ import shapely
 from PIL import Image
 from shapely.geometry import Polygon
 
-from test_gis import GEOD, ORIGIN, field_geojson
 from vegplan import costmap_for, load_scenario, make_planner
 from vegplan.costs import LETHAL
 from vegplan.errors import ScenarioError
 from vegplan.mission import MissionConfig, run_mission
+
+from .test_gis import GEOD, ORIGIN, field_geojson
 
 HEADER = """
 name = "{name}"

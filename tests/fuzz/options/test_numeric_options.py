@@ -1,6 +1,10 @@
 """Every part's numeric options are refused alike when they are not a finite real number in range:
-a bool (``--sim-option max_speed_mps=true`` ran at 1 m/s before), a string (a TypeError from
-``math.isfinite`` that named no option), NaN, infinity, an int beyond a float, a negative."""
+a bool (``--sim-option max_speed_mps=true``), a string, NaN, infinity, an int beyond a float, a
+negative; the message names the option. Switches are true or false; OMPL refuses shared options
+it cannot use and says what stopped its solve.
+"""
+
+from __future__ import annotations
 
 import math
 import subprocess
@@ -15,6 +19,7 @@ from vegplan.mission.learners import ExploreLearner
 from vegplan.mission.loop import MissionConfig
 from vegplan.mission.proprioception import SlowdownMeter
 from vegplan.sim.kinematic import KinematicSimulator
+
 
 BAD = [True, "fast", None, math.nan, math.inf, -math.inf, 10**400, -1.0, [1.0]]
 
@@ -60,3 +65,21 @@ def test_the_learners_switches_are_true_or_false(option):
     with pytest.raises(ValueError, match=rf"{option} must be true or false, got 'yes'"):
         ExploreLearner(**{option: "yes"})
     ExploreLearner(**{option: False})
+
+
+def test_ompl_says_what_stopped_it_and_refuses_unusable_shared_options():
+    import numpy as np
+
+    from vegplan import GridCostField, PlannerOptionError, make_planner
+
+    f = GridCostField(np.zeros((10, 10)), 0.5)
+    p = make_planner("ompl_rrtstar", iterations=200, seed=3, space="r2")
+    try:
+        r = p.plan(f, (0.5, 0.5), (4.5, 4.5))
+    finally:
+        p.close()
+    assert r.extras["stopped_by"] == "iterations"
+    for bad in ({"seed": -1}, {"seed": 2**64}, {"time_limit": 1e300}, {"simplify": "maybe"}):
+        with pytest.raises(PlannerOptionError):
+            make_planner("ompl_rrtstar", **bad)
+    assert make_planner("ompl_rrtstar", simplify="no").simplify is False
