@@ -1,6 +1,9 @@
 """Fixtures for every test. The helper modules beside this file (``grid_cases``,
 ``reference_dijkstra``, ``plugin_dist``) import by name: pytest's ``pythonpath`` setting in
-pyproject.toml puts ``tests/`` on the path."""
+pyproject.toml puts ``tests/`` on the path.
+
+Tests that take more than 5 s on their own are marked ``slow``: ``pytest -m "not slow"`` is the
+quick loop while working; CI (``pytest``) runs every test and prints the 20 slowest."""
 
 import pytest
 

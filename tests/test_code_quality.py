@@ -20,6 +20,7 @@ def test_pyflakes_clean():
     assert out.returncode == 0, out.stdout + out.stderr
 
 
+@pytest.mark.slow  # mypy from a cold cache, as on a clean clone
 def test_mypy_clean():
     pytest.importorskip("mypy")
     out = subprocess.run([sys.executable, "-m", "mypy", "vegplan"], cwd=ROOT, capture_output=True, text=True)
