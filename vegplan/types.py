@@ -124,7 +124,7 @@ class PlanResult:
         object.__setattr__(self, "path", _readonly(self.path))
         object.__setattr__(self, "extras", MappingProxyType(dict(self.extras)))
 
-    def __reduce__(self):  # a mappingproxy does not pickle: rebuild through the constructor
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:  # a mappingproxy does not pickle: rebuild it
         return (PlanResult, (self.status, np.array(self.path), self.cost, self.length, self.expansions, self.time_s,
                              dict(self.extras)))
 

@@ -150,6 +150,7 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
+    from matplotlib.colors import Normalize
 
     xmin, ymin, xmax, ymax = field.bounds
     types = [t for t in scenario.types if t in report.belief_history]
@@ -165,7 +166,7 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
     tr = np.asarray(report.trajectory)
     if len(tr) > 1:
         seg = np.stack([tr[:-1, 1:3], tr[1:, 1:3]], axis=1)
-        lc = LineCollection(list(seg), cmap="plasma", norm=plt.Normalize(0.0, max(1e-6, float(tr[:, 4].max()))), lw=3.0)
+        lc = LineCollection(list(seg), cmap="plasma", norm=Normalize(0.0, max(1e-6, float(tr[:, 4].max()))), lw=3.0)
         lc.set_array(tr[1:, 5])
         ax.add_collection(lc)
         fig.colorbar(lc, ax=ax, fraction=0.03, pad=0.01, label="achieved speed (m/s)")
