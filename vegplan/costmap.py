@@ -479,6 +479,119 @@ class ScenarioCostmap:
         return CellChanges(affected, ncols)
 
 
+    # -- queries ------------------------------------------------------------------------------
+
+    def nearest_free(self, x: float, y: float, reach_m: float = 1.5,
+                     goal: tuple[float, float] | None = None) -> tuple[float, float] | None:
+        """The centre of the passable cell nearest to ``(x, y)`` within ``reach_m`` (m), or None.
+
+        A cell in a pocket is passed over: one whose passable area, within ``reach_m`` + 2 m,
+        neither reaches that window's edge (where it is not the grid's) nor holds ``goal``. The
+        planners move 8-connected without cutting corners, so the cells connect as 4-neighbours.
+        A solid grown by the box's circumradius can close such a pocket round a robot it held.
+        Only when every cell within reach is in a pocket is the nearest of those returned.
+
+        Parameters
+        ----------
+        x, y : float
+            The point (m).
+        reach_m : float
+            How far (m) to look.
+        goal : tuple of float, optional
+            A point (m) whose cell counts as open (a pocket holding the goal is not one).
+
+        Returns
+        -------
+        tuple of float or None
+            The cell centre (m); None when no passable cell lies within reach (far off the grid).
+        """
+        f = self.field
+        r0, c0 = f.world_to_cell(x, y)
+        k = int(math.ceil(reach_m / f.resolution))
+        w = k + int(math.ceil(2.0 / f.resolution))
+        rows, cols = f.shape
+        ra, rb, ca, cb = max(0, r0 - w), min(rows, r0 + w + 1), max(0, c0 - w), min(cols, c0 + w + 1)
+        if ra >= rb or ca >= cb:  # far off the grid
+            return None
+        free = f.costs[ra:rb, ca:cb] < LETHAL
+        rr, cc = np.mgrid[ra:rb, ca:cb]
+        near = free & (np.abs(rr - r0) <= k) & (np.abs(cc - c0) <= k)
+        if not near.any():
+            return None
+        seeds = _window_edges(free, (ra > 0, rb < rows, ca > 0, cb < cols))
+        if goal is not None:
+            gr, gc = f.world_to_cell(*goal)
+            if ra <= gr < rb and ca <= gc < cb:
+                seeds[gr - ra, gc - ca] = free[gr - ra, gc - ca]
+        out = _flood4(seeds, free)
+        pts = f.cell_centers(rr[near], cc[near])
+        d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
+        d[d > reach_m] = np.inf
+        if not np.isfinite(d).any():
+            return None
+        d_open = np.where(out[near], d, np.inf)
+        j = int(np.argmin(d_open)) if np.isfinite(d_open).any() else int(np.argmin(d))
+        return (float(pts[j, 0]), float(pts[j, 1]))
+
+    def lethal_near(self, x: float, y: float, reach_m: float,
+                    spare: tuple[tuple[float, float], float] | None = None) -> list[int]:
+        """Indices of the obstacles planned lethal (current cost 254) within ``reach_m`` (m) of
+        ``(x, y)``, by their polygons; with ``spare = (point, radius_m)``, not those that, grown by
+        ``radius_m`` (:meth:`grow`), would cover the point's cell (the goal: grown over, it
+        could not be reached).
+
+        Returns
+        -------
+        list of int
+            Obstacle indices, increasing.
+        """
+        import shapely
+
+        from .geometry.polygons import polygons_of_vertices
+
+        lethal = np.nonzero(self._costs >= LETHAL)[0]
+        if not lethal.size:
+            return []
+        polys = polygons_of_vertices([self.scenario.obstacles[int(j)].vertices for j in lethal])
+        near = shapely.distance(polys, shapely.Point(x, y)) <= reach_m
+        if spare is not None:
+            (px, py), radius = spare
+            # the point's cell centre lies within half a cell's diagonal of it
+            near &= shapely.distance(polys, shapely.Point(px, py)) > radius + self.field.resolution / math.sqrt(2.0)
+        return [int(j) for j in lethal[near]]
+
+
+def _window_edges(free: np.ndarray, open_sides: tuple[bool, bool, bool, bool]) -> np.ndarray:
+    """The free cells on the window's sides that are open (top, bottom, left, right: inside the
+    grid, so that the free space goes on beyond them)."""
+    out = np.zeros_like(free)
+    top, bottom, left, right = open_sides
+    if top:
+        out[0] = free[0]
+    if bottom:
+        out[-1] |= free[-1]
+    if left:
+        out[:, 0] |= free[:, 0]
+    if right:
+        out[:, -1] |= free[:, -1]
+    return out
+
+
+def _flood4(seeds: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The ``free`` cells 4-connected to ``seeds`` within ``free`` (a few window widths of steps)."""
+    out = seeds
+    while True:
+        grown = out.copy()
+        grown[1:] |= out[:-1]
+        grown[:-1] |= out[1:]
+        grown[:, 1:] |= out[:, :-1]
+        grown[:, :-1] |= out[:, 1:]
+        grown &= free
+        if np.array_equal(grown, out):
+            return out
+        out = grown
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a

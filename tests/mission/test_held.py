@@ -9,6 +9,8 @@ import numpy as np
 import shapely
 
 import vegplan.mission.loop as loop
+from vegplan.costmap import ScenarioCostmap
+from vegplan.mission import recovery
 from vegplan import costmap_for, load_scenario
 from vegplan.generate import generate_scenario
 from vegplan.geometry import HUSKY
@@ -32,7 +34,7 @@ def test_the_nearest_free_cell_is_not_one_in_a_pocket():
     assert cm.field.is_lethal(*cm.field.world_to_cell(x, y))
     inner = (10.1 + s.footprint_radius, 9.0)  # about 0.3 m away, inside
     assert not cm.field.is_lethal(*cm.field.world_to_cell(*inner))
-    got = loop._nearest_free(cm, x, y, goal=s.goal.xy)
+    got = cm.nearest_free(x, y, goal=s.goal.xy)
     assert got is not None and got[0] < 10.0 - s.footprint_radius + 0.1  # outside the pocket's west wall
     assert np.hypot(got[0] - x, got[1] - y) <= 1.5
     astar = make_planner("astar")
@@ -41,17 +43,17 @@ def test_the_nearest_free_cell_is_not_one_in_a_pocket():
     # with every cell in reach in the pocket, the nearest of them is still given
     s2 = dataclasses.replace(s, obstacles=_box_walls(6.0, 4.0, 14.0, 14.0, 0.1))
     cm2 = costmap_for(s2, np.full(4, 254.0))
-    got2 = loop._nearest_free(cm2, 6.15, 9.0, reach_m=0.5, goal=s2.goal.xy)
+    got2 = cm2.nearest_free(6.15, 9.0, reach_m=0.5, goal=s2.goal.xy)
     assert got2 is not None and got2[0] > 6.1
 
 
 def test_turn_held_is_a_turn_on_the_spot_that_does_not_turn():
     st = deque((0.05 * k, 1.0, 2.0, 0.0, 0.3, -0.8) for k in range(31))
-    assert loop._turn_held(st, Pose(1.0, 2.0, 0.31))
-    assert not loop._turn_held(st, Pose(1.0, 2.0, 0.3 - 0.8 * 1.5 * 0.5))  # turning, slowly
-    assert not loop._turn_held(st, Pose(1.2, 2.0, 0.3))  # moved
-    assert not loop._turn_held(deque((0.05 * k, 1.0, 2.0, 0.5, 0.3, -0.8) for k in range(31)), Pose(1.0, 2.0, 0.3))
-    assert not loop._turn_held(deque((0.05 * k, 1.0, 2.0, 0.0, 0.3, 0.0) for k in range(31)), Pose(1.0, 2.0, 0.3))
+    assert recovery.turn_held(st, Pose(1.0, 2.0, 0.31))
+    assert not recovery.turn_held(st, Pose(1.0, 2.0, 0.3 - 0.8 * 1.5 * 0.5))  # turning, slowly
+    assert not recovery.turn_held(st, Pose(1.2, 2.0, 0.3))  # moved
+    assert not recovery.turn_held(deque((0.05 * k, 1.0, 2.0, 0.5, 0.3, -0.8) for k in range(31)), Pose(1.0, 2.0, 0.3))
+    assert not recovery.turn_held(deque((0.05 * k, 1.0, 2.0, 0.0, 0.3, 0.0) for k in range(31)), Pose(1.0, 2.0, 0.3))
 
 
 def _wedge(goal_y, start_y):
@@ -68,13 +70,13 @@ def _wedge(goal_y, start_y):
 def test_a_robot_wedged_between_two_trunks_backs_off_and_goes_round(monkeypatch):
     s = _wedge(200.0, 199.75)
     grown: list[tuple[list[int], float]] = []
-    orig = loop.ScenarioCostmap.grow
+    orig = ScenarioCostmap.grow
 
     def spy(self, indices, radius_m):
         grown.append((list(indices), radius_m))
         return orig(self, indices, radius_m)
 
-    monkeypatch.setattr(loop.ScenarioCostmap, "grow", spy)
+    monkeypatch.setattr(ScenarioCostmap, "grow", spy)
     cfg = loop.MissionConfig(s, simulator="kinematic", seed=0, stuck_after_s=20.0, time_limit_s=200.0)
     reasons, end = [], None
     for ev in loop.iter_mission(cfg):
@@ -88,7 +90,7 @@ def test_a_robot_wedged_between_two_trunks_backs_off_and_goes_round(monkeypatch)
     trunks = {j for js, _ in grown for j in js}
     assert trunks and all(s.types[s.obstacles[j].type].solid for j in trunks)
     # the same mission without the growth was held there until it gave up (measured: stuck)
-    monkeypatch.setattr(loop.ScenarioCostmap, "grow", lambda self, i, r: orig(self, [], r))
+    monkeypatch.setattr(ScenarioCostmap, "grow", lambda self, i, r: orig(self, [], r))
     t0 = time.perf_counter()
     again = loop.run_mission(cfg)
     assert again.end is loop.MissionEnd.STUCK, (again.end, time.perf_counter() - t0)
@@ -97,8 +99,8 @@ def test_a_robot_wedged_between_two_trunks_backs_off_and_goes_round(monkeypatch)
 def test_far_off_the_grid_there_is_no_nearest_free_cell():
     s = load_scenario("field")
     cm = costmap_for(s, np.zeros(len(s.obstacles)))
-    assert loop._nearest_free(cm, -5.0, 15.0) is None and loop._nearest_free(cm, 15.0, 1e4) is None
-    assert loop._nearest_free(cm, -1.0, 5.0) is not None  # within reach of the grid
+    assert cm.nearest_free(-5.0, 15.0) is None and cm.nearest_free(15.0, 1e4) is None
+    assert cm.nearest_free(-1.0, 5.0) is not None  # within reach of the grid
 
 
 def test_a_solid_next_to_the_goal_is_not_grown_over_it():
@@ -109,20 +111,20 @@ def test_a_solid_next_to_the_goal_is_not_grown_over_it():
     s = dataclasses.replace(s, obstacles=(tree, far))
     cm = costmap_for(s, np.full(2, 254.0))
     pose = Pose(gx + 0.3, gy - 0.9, 0.0)
-    assert loop._solids_near(s, cm, pose, 1.0) == [0]
-    assert loop._solids_near(s, cm, pose, 1.0, spare=(s.goal.xy, HUSKY.circumradius)) == []
-    assert loop._solids_near(s, cm, Pose(gx - 2.5, gy, 0.0), 1.0, spare=(s.goal.xy, HUSKY.circumradius)) == [1]
+    assert cm.lethal_near(pose.x, pose.y, 1.0) == [0]
+    assert cm.lethal_near(pose.x, pose.y, 1.0, spare=(s.goal.xy, HUSKY.circumradius)) == []
+    assert cm.lethal_near(gx - 2.5, gy, 1.0, spare=(s.goal.xy, HUSKY.circumradius)) == [1]
     cm.grow([0], HUSKY.circumradius)  # what sparing it avoids
     assert cm.field.is_lethal(*cm.field.world_to_cell(gx, gy))
 
 
 def test_back_offs_are_counted_by_place():
-    b = loop._BackOffs()
-    for k in range(loop._MAX_BACK_OFFS):
+    b = recovery.BackOffs()
+    for k in range(recovery.MAX_BACK_OFFS):
         assert b.may(10.0 + 0.1 * k, 5.0)
         b.start(10.0 + 0.1 * k, 5.0)
-    assert not b.may(10.5, 5.0) and not b.may(10.5 + loop._BACK_OFF_PLACE_M - 0.1, 5.0)
-    far = 10.4 + loop._BACK_OFF_PLACE_M + 0.1  # held again, 5 m on: a new place
+    assert not b.may(10.5, 5.0) and not b.may(10.5 + recovery.BACK_OFF_PLACE_M - 0.1, 5.0)
+    far = 10.4 + recovery.BACK_OFF_PLACE_M + 0.1  # held again, 5 m on: a new place
     assert b.may(far, 5.0)
     b.start(far, 5.0)
     assert b.count == 1 and b.may(far, 5.0)

@@ -1,7 +1,14 @@
 """The learning mission (seed paper, section 3) and everything it is made of.
 
-- :mod:`vegplan.mission.loop`: the loop itself, :func:`iter_mission` / :func:`run_mission`, its
-  :class:`MissionConfig`, events and :class:`MissionReport`;
+- :mod:`vegplan.mission.loop`: the loop itself, a :class:`Mission` stepped one control tick at a
+  time, and its drivers :func:`iter_mission` / :func:`run_mission`;
+- :mod:`vegplan.mission.config`: :class:`MissionConfig` and :class:`MissionEnd`;
+- :mod:`vegplan.mission.events`: the events a mission yields, its :class:`MissionReport`, and the
+  :class:`ReportBuilder` folding the events into it;
+- :mod:`vegplan.mission.core`: sensing and learning as one core (:class:`LearningCore`), fed
+  time-stamped proprioception by a simulator, a bag or a robot;
+- :mod:`vegplan.mission.recovery`: backing off a solid that holds the robot;
+- :mod:`vegplan.mission.probe`: the route probe a learner weighs its value of information with;
 - :mod:`vegplan.mission.learners`: what the robot believes, plans on and how it fuses what it
   felt (``explore``, vegplan's, and ``paper``, the seed's), plugins through a hook;
 - :mod:`vegplan.mission.simulator`: the simulator protocol (Gymnasium-like ``reset`` / ``step``)
@@ -25,22 +32,34 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from .baselines import BASELINES, Baseline, UnknownBaselineError, get_baseline
+    from .config import METERS, MissionConfig, MissionEnd
+    from .core import CoreUpdate, LearningCore
+    from .events import (Bounded, Ended, Event, Measured, MissionReport, MissionTimings, Planned, Progress,
+                         ReportBuilder)
     from .learners import BoundEvidence, Learner, PointEvidence
-    from .loop import (Bounded, Ended, Event, Measured, MissionConfig, MissionEnd, MissionReport, Planned, Progress,
-                       iter_mission, run_mission)
+    from .loop import Mission, iter_mission, run_mission
+    from .probe import RouteProbe
+    from .recovery import HeldRecovery
     from .simulator import Command, Proprioception, SimWorld, Simulator
 
 _WHERE = {
-    **dict.fromkeys(("Bounded", "Ended", "Event", "Measured", "MissionConfig", "MissionEnd", "MissionReport",
-                     "Planned", "Progress", "iter_mission", "run_mission"), "loop"),
+    **dict.fromkeys(("Mission", "iter_mission", "run_mission"), "loop"),
+    **dict.fromkeys(("METERS", "MissionConfig", "MissionEnd"), "config"),
+    **dict.fromkeys(("Bounded", "Ended", "Event", "Measured", "MissionReport", "MissionTimings", "Planned",
+                     "Progress", "ReportBuilder"), "events"),
+    **dict.fromkeys(("CoreUpdate", "LearningCore"), "core"),
+    **dict.fromkeys(("HeldRecovery",), "recovery"),
+    **dict.fromkeys(("RouteProbe",), "probe"),
     **dict.fromkeys(("BASELINES", "Baseline", "UnknownBaselineError", "get_baseline"), "baselines"),
     **dict.fromkeys(("BoundEvidence", "Learner", "PointEvidence"), "learners"),
     **dict.fromkeys(("Command", "Proprioception", "SimWorld", "Simulator"), "simulator"),
 }
 
-__all__ = ["BASELINES", "Baseline", "Bounded", "BoundEvidence", "Command", "Ended", "Event", "Learner", "Measured",
-           "MissionConfig", "MissionEnd", "MissionReport", "Planned", "PointEvidence", "Progress", "Proprioception",
-           "SimWorld", "Simulator", "UnknownBaselineError", "get_baseline", "iter_mission", "run_mission"]
+__all__ = ["BASELINES", "Baseline", "Bounded", "BoundEvidence", "Command", "CoreUpdate", "Ended", "Event",
+           "HeldRecovery", "Learner", "LearningCore", "METERS", "Measured", "Mission", "MissionConfig", "MissionEnd",
+           "MissionReport", "MissionTimings", "Planned", "PointEvidence", "Progress", "Proprioception",
+           "ReportBuilder", "RouteProbe", "SimWorld", "Simulator", "UnknownBaselineError", "get_baseline",
+           "iter_mission", "run_mission"]
 
 
 def __getattr__(name: str) -> Any:

@@ -1,21 +1,24 @@
 """The learning mission: plan, drive, feel the vegetation, learn its cost, replan (seed paper, 3).
 
-:func:`iter_mission` runs one mission and yields what happens as events (:class:`Planned`,
-:class:`Measured`, :class:`Progress`, and last :class:`Ended` with the :class:`MissionReport`);
+A :class:`Mission` advances one control tick per :meth:`Mission.step` and returns the events of
+that tick (:class:`~vegplan.mission.events.Planned`, ``Measured``, ``Bounded``, ``Progress``, and
+last ``Ended`` with the :class:`~vegplan.mission.events.MissionReport`), as a Gymnasium
+environment's ``step`` does. :func:`iter_mission` drives it and yields the events;
 :func:`run_mission` runs it to the end and returns the report. Nothing here prints or plots: the
 command line turns the events into progress lines and pictures.
 
-The loop, for a :class:`MissionConfig`:
+The mission, for a :class:`~vegplan.mission.config.MissionConfig`:
 
 1. scenario -> beliefs (the scenario's priors, or given ones, e.g. from a belief file) -> the
    hidden world (true slowdowns drawn from each type's true distribution, never seen by the
-   planner) -> instance costs drawn from the beliefs (or what the baseline believes, see
-   :mod:`vegplan.mission.baselines`) -> costmap -> first plan;
-2. every control step (``control_dt_s`` of simulated time) the path follower commands the robot,
-   the simulator moves it, the FCL footprint is checked against the obstacle polygons and the
-   slowdown meter is fed;
-3. at each measurement (a learning baseline only): ``InstanceCosts.observe`` fixes the instance's
-   cost, fuses it into its type's belief and redraws the type's untouched instances;
+   planner) -> the learning core (:class:`~vegplan.mission.core.LearningCore`: the learner's
+   first instance costs, or what the baseline believes, see :mod:`vegplan.mission.baselines`)
+   -> the learner's value of information (:mod:`vegplan.mission.probe`) -> costmap -> first plan;
+2. every control step (``control_dt_s`` of simulated time) the path follower commands the robot
+   (or :mod:`vegplan.mission.recovery` backs it off a solid that holds it), the simulator moves
+   it, and its proprioception feeds the core's slowdown meter (the simulator's contact sensing,
+   or the core's own);
+3. at each measurement or bound the core fuses it into the learner (a learning baseline only);
    ``ScenarioCostmap.update`` applies exactly the changed cells; the planner replans from the
    current pose (D* Lite repairs its search);
 4. until the goal (within ``goal_tolerance_m``) or an end: no path, stuck, time limit.
@@ -24,322 +27,47 @@ Randomness: one ``seed`` gives four independent streams (numpy ``SeedSequence.sp
 hidden truth, the initial draws, the redraws, and the simulator's noise. The truth and the
 initial draws therefore do not depend on the baseline or the planner: missions with one seed
 run on the same world and compare directly (regret = time driven / the oracle's).
+
+The names the recorder, the live view and the command line import from here (the config, the
+events and the report) live in :mod:`vegplan.mission.config` and :mod:`vegplan.mission.events`,
+and are re-exported.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import enum
 import math
-from collections import deque
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Callable, Iterator, Mapping
+from typing import Any, Iterator
 
 import numpy as np
 
-from .._checks import check_numbers
-from .baselines import get_baseline
-from ..beliefs import Belief, BeliefDB, InstanceCosts, warn_unknown_types
+from ..beliefs import InstanceCosts, warn_unknown_types
 from ..costmap import ScenarioCostmap, costmap_for
-from ..costs import LETHAL, GridCostField
-from .follow import PurePursuit
+from ..costs import LETHAL
 from ..planner import warm_up
-from .learners import DEFAULT_LEARNER, BoundEvidence, PointEvidence
-from .proprioception import Bound, Measurement, PerfectMeter, SlowdownMeter
 from ..registry import checked_plan_result, make_learner, make_planner, make_simulator
 from ..scenario import Scenario, load_scenario
-from .simulator import Command, Proprioception, SimWorld
 from ..types import PlanResult, PlanStatus, Pose
+from .baselines import get_baseline
+from .config import METERS, MissionConfig, MissionEnd
+from .core import CoreUpdate, LearningCore
+from .events import (Bounded, Ended, Event, Measured, MissionReport, MissionTimings, Planned, Progress,
+                     ReportBuilder)
+from .follow import PurePursuit
+from .probe import PROBE_CELLS as _PROBE_CELLS
+from .probe import RouteProbe
+from .probe import route_probe as _route_probe
+from .proprioception import Bound, Measurement
+from .recovery import HeldRecovery, Recovery
+from .simulator import Command, Proprioception, SimWorld
 
-__all__ = ["MissionConfig", "MissionEnd", "Planned", "Measured", "Bounded", "Progress", "Ended", "MissionReport",
-           "METERS",
-           "iter_mission", "run_mission"]
+__all__ = ["MissionConfig", "MissionEnd", "Planned", "Measured", "Bounded", "Progress", "Ended", "Event",
+           "MissionReport", "MissionTimings", "ReportBuilder", "METERS", "Mission", "iter_mission", "run_mission"]
 
+# kept importable from here: ScenarioCostmap, costmap_for, make_planner, make_simulator, make_learner,
+# _route_probe and _PROBE_CELLS (the route probe, now in .probe)
+_REEXPORTED = (ScenarioCostmap, _route_probe, _PROBE_CELLS)
 
-class MissionEnd(str, enum.Enum):
-    """Why a mission ended."""
-
-    GOAL = "goal"
-    NO_PATH = "no_path"
-    STUCK = "stuck"
-    TIME_LIMIT = "time_limit"
-
-    def __str__(self) -> str:
-        return self.value
-
-
-@dataclass(frozen=True)
-class MissionConfig:
-    """Everything a mission needs, as names and plain values (so that it pickles).
-
-    Attributes
-    ----------
-    scenario : str or Scenario
-        A built-in scenario name, a scenario file path, or a :class:`Scenario`.
-    planner : str
-        A registered planner (``vegplan plugins``).
-    planner_options : mapping
-        Keyword options of the planner.
-    simulator : str
-        A registered simulator (``kinematic``, ``pybullet``).
-    simulator_options : mapping
-        Keyword options of the simulator.
-    baseline : str
-        ``learning`` (vegplan's loop), ``obstacle-layer``, ``prior-only`` or ``oracle``.
-    seed : int
-        Seed of everything random (see the module notes).
-    beliefs : BeliefDB, optional
-        Starting beliefs; types the scenario has and these lack take the scenario's priors.
-    speed_mps : float
-        Cruise speed commanded by the path follower (m/s).
-    control_dt_s : float
-        Control period (s of simulated time).
-    goal_tolerance_m : float
-        The goal is reached within this distance (m).
-    time_limit_s : float
-        Simulated time (s) after which the mission ends unfinished.
-    stuck_after_s : float
-        The mission ends as stuck after this long (s) with less than 0.25 m of progress.
-    progress_every_s : float
-        Simulated seconds between :class:`Progress` events.
-    meter_options : mapping
-        Keyword options of the :class:`~vegplan.mission.proprioception.SlowdownMeter`; they
-        override the ones the learner asks for (its ``meter_options``).
-    learner : str
-        A registered learner (``vegplan plugins``): ``explore`` (vegplan's) or ``paper`` (the
-        seed paper's loop); used when the baseline learns.
-    learner_options : mapping
-        Keyword options of the learner.
-    meter : str
-        ``proprioception`` (the slowdown meter) or ``perfect`` (a benchmark's upper bound: the
-        true slowdown of every obstacle at first touch, see
-        :class:`~vegplan.mission.proprioception.PerfectMeter`).
-    """
-
-    scenario: str | Scenario = "field"
-    planner: str = "dstar_lite"
-    planner_options: Mapping[str, Any] = field(default_factory=dict)
-    simulator: str = "pybullet"
-    simulator_options: Mapping[str, Any] = field(default_factory=dict)
-    baseline: str = "learning"
-    seed: int = 0
-    beliefs: BeliefDB | None = None
-    speed_mps: float = 1.0
-    control_dt_s: float = 0.05
-    goal_tolerance_m: float = 0.3
-    time_limit_s: float = 600.0
-    stuck_after_s: float = 20.0
-    progress_every_s: float = 1.0
-    meter_options: Mapping[str, Any] = field(default_factory=dict)
-    learner: str = DEFAULT_LEARNER
-    learner_options: Mapping[str, Any] = field(default_factory=dict)
-    meter: str = "proprioception"
-
-    def __post_init__(self) -> None:
-        check_numbers(((name, getattr(self, name)) for name in ("speed_mps", "control_dt_s", "goal_tolerance_m",
-                                                                 "time_limit_s", "stuck_after_s", "progress_every_s")),
-                      strict=True, prefix="mission ")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**63:
-            raise ValueError(f"mission seed must be an integer in [0, 2**63), got {self.seed!r}")
-        for name in ("planner", "simulator", "baseline", "learner"):
-            if not isinstance(getattr(self, name), str):
-                raise ValueError(f"mission {name} must be a name, got {getattr(self, name)!r}")
-        if self.meter not in METERS:
-            raise ValueError(f"mission meter must be one of {', '.join(METERS)}, got {self.meter!r}")
-        for name in ("planner_options", "simulator_options", "meter_options", "learner_options"):
-            opts = getattr(self, name)
-            if not isinstance(opts, Mapping) or not all(isinstance(k, str) for k in opts):
-                raise ValueError(f"mission {name} must be a mapping of option names to values, got {opts!r}")
-        if self.beliefs is not None and not isinstance(self.beliefs, BeliefDB):
-            raise ValueError(f"mission beliefs must be a BeliefDB or None, got {type(self.beliefs).__name__}")
-        if not isinstance(self.scenario, (str, Path, Scenario)):
-            raise ValueError(f"mission scenario must be a name, a path or a Scenario, got {self.scenario!r}")
-        get_baseline(self.baseline)  # an unknown name fails here, before anything runs
-
-
-# -- events ------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Planned:
-    """The planner (re)planned. ``reason``: ``start``, ``measurement``, ``bound`` or ``backed off``
-    (the robot was held by an obstacle planned lethal and reversed a second). ``path`` is what the
-    robot follows (from its pose to the exact goal); ``field`` is the live costmap the plan was
-    made on (read it while handling the event: the loop changes it later)."""
-
-    t_s: float
-    pose: Pose
-    result: PlanResult
-    reason: str
-    path: np.ndarray | None = None
-    field: GridCostField | None = None
-
-
-@dataclass(frozen=True)
-class Measured:
-    """The robot measured an obstacle (and, when learning, updated its beliefs)."""
-
-    t_s: float
-    pose: Pose
-    measurement: Measurement
-    type: str
-    true_slowdown: float
-    belief_before: Belief
-    belief_after: Belief
-    changed_cells: int
-
-
-@dataclass(frozen=True)
-class Bounded:
-    """The robot felt several unmeasured obstacles at once: each costs at most ``bound.cost``
-    (the learner, if it uses bounds, capped them and updated their types)."""
-
-    t_s: float
-    pose: Pose
-    bound: Bound
-    types: tuple[str, ...]
-    changed_cells: int
-
-
-@dataclass(frozen=True)
-class Progress:
-    """A periodic update while driving."""
-
-    t_s: float
-    pose: Pose
-    distance_m: float
-    to_goal_m: float
-
-
-@dataclass(frozen=True, eq=False)
-class MissionReport:
-    """What a mission did.
-
-    Attributes
-    ----------
-    scenario, planner, simulator, baseline : str
-    seed : int
-    reached : bool
-        True when the robot ended within the goal tolerance.
-    end : MissionEnd
-    time_driven_s : float
-        Simulated time from the start to the end (s).
-    distance_m : float
-        Distance driven (m).
-    replans : int
-        Plans after the first.
-    plan_times_s, plan_expansions : tuple
-        Wall time (s) and expansions of every plan, the first included.
-    measurements : tuple of dict
-        Every measurement: obstacle index and id, type, true and measured slowdown (and std),
-        whether blocked, time, belief before and after (costmap units).
-    beliefs : BeliefDB
-        The beliefs at the end.
-    belief_history : dict of str to list of (t_s, mean, std)
-        Each type's belief over the mission (costmap units), starting at t = 0.
-    true_costs : dict of str to float
-        Each type's true mean cost (``254 x true_slowdown_mean``).
-    trajectory : numpy.ndarray
-        ``(N, 6)``: t (s), x, y (m), yaw (rad), commanded and achieved speed (m/s).
-    plans : tuple of numpy.ndarray
-        Every planned path (``(K, 2)``, m).
-    wall_s : float
-        Wall time of the whole mission (s), set-up included.
-    learner : str
-        The learner (empty for a baseline that does not learn).
-    bounds : tuple of dict
-        Every bound felt: obstacles, types, bound slowdown and std, samples, time, changed cells.
-    plan_repaired : tuple
-        Per plan, whether an incremental planner repaired its search (True) or searched afresh
-        (False); None for a planner that does not say.
-    """
-
-    scenario: str
-    planner: str
-    simulator: str
-    baseline: str
-    seed: int
-    reached: bool
-    end: MissionEnd
-    time_driven_s: float
-    distance_m: float
-    replans: int
-    plan_times_s: tuple[float, ...]
-    plan_expansions: tuple[int, ...]
-    measurements: tuple[dict[str, Any], ...]
-    beliefs: BeliefDB
-    belief_history: dict[str, list[tuple[float, float, float]]]
-    true_costs: dict[str, float]
-    trajectory: np.ndarray
-    plans: tuple[np.ndarray, ...]
-    wall_s: float = 0.0
-    learner: str = ""
-    bounds: tuple[dict[str, Any], ...] = ()
-    plan_repaired: tuple[bool | None, ...] = ()
-
-    @property
-    def planning_s(self) -> float:
-        """Planning time over the whole mission (s), first plan included."""
-        return float(sum(self.plan_times_s))
-
-    @property
-    def replan_median_s(self) -> float | None:
-        """Median planning time of the replans (s), the first plan left out; None without any."""
-        return float(np.median(self.plan_times_s[1:])) if len(self.plan_times_s) > 1 else None
-
-    @property
-    def replan_max_s(self) -> float | None:
-        """Longest replan (s), the first plan left out; None without any."""
-        return float(max(self.plan_times_s[1:])) if len(self.plan_times_s) > 1 else None
-
-    def to_dict(self, *, trajectory: bool = False) -> dict[str, Any]:
-        """A JSON-ready summary (the trajectory and plans only on request)."""
-        out: dict[str, Any] = {
-            "scenario": self.scenario, "planner": self.planner, "simulator": self.simulator,
-            "baseline": self.baseline, "learner": self.learner, "seed": self.seed, "reached": self.reached,
-            "end": self.end.value,
-            "time_driven_s": self.time_driven_s, "distance_m": self.distance_m, "replans": self.replans,
-            "planning": {
-                "times_s": list(self.plan_times_s), "expansions": list(self.plan_expansions),
-                "total_s": self.planning_s, "replan_median_s": self.replan_median_s,
-                "replan_max_s": self.replan_max_s,
-            },
-            "measurements": list(self.measurements),
-            "bounds": list(self.bounds),
-            "beliefs": {k: {"mean": b.mean, "std": b.std, "observations": b.observations}
-                        for k, b in self.beliefs.items()},
-            "true_costs": dict(self.true_costs),
-            "wall_s": self.wall_s,
-        }
-        if trajectory:
-            out["trajectory"] = self.trajectory.tolist()
-            out["plans"] = [p.tolist() for p in self.plans]
-        return out
-
-
-@dataclass(frozen=True)
-class Ended:
-    """The mission ended; ``report`` says how, ``costmap`` is the costmap at the end (what the
-    robot believed last: for pictures)."""
-
-    report: MissionReport
-    costmap: ScenarioCostmap | None = None
-
-
-Event = Planned | Measured | Bounded | Progress | Ended
-
-_STALL_S = 1.5  # s commanded forward at a fifth of the speed or less, touching a lethal obstacle: held
-_BACK_OFF_S = 1.0  # s of reversing
-_BACK_OFF_MPS = 0.3
-_MAX_BACK_OFFS = 5  # in one place: the count starts again _BACK_OFF_PLACE_M away
-_BACK_OFF_PLACE_M = 5.0
-
-METERS = ("proprioception", "perfect")
-"""The meters a mission can use (:attr:`MissionConfig.meter`)."""
-
-
-# -- the loop ----------------------------------------------------------------------------------
 
 def _resolve_scenario(s: str | Scenario) -> Scenario:
     return s if isinstance(s, Scenario) else load_scenario(s)
@@ -351,118 +79,6 @@ def _streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, np.ra
             int(sim.generate_state(1)[0]))
 
 
-class _BackOffs:
-    """The back-offs of a mission, counted by place: at most :data:`_MAX_BACK_OFFS` in a row
-    within :data:`_BACK_OFF_PLACE_M` (m) of each other. A mission across a farm may be held in many
-    places; held over and over in one, it ends as stuck."""
-
-    def __init__(self) -> None:
-        self.count = 0  # in the current place
-        self.at = (math.inf, math.inf)  # where the last one began
-
-    def _new_place(self, x: float, y: float) -> bool:
-        return math.hypot(x - self.at[0], y - self.at[1]) > _BACK_OFF_PLACE_M
-
-    def may(self, x: float, y: float) -> bool:
-        """Whether a robot held at ``(x, y)`` (m) may back off."""
-        return self.count < _MAX_BACK_OFFS or self._new_place(x, y)
-
-    def start(self, x: float, y: float) -> None:
-        """Count a back-off beginning at ``(x, y)`` (m)."""
-        if self._new_place(x, y):
-            self.count = 0
-        self.count += 1
-        self.at = (x, y)
-
-
-def _solids_near(scenario: Scenario, cm: ScenarioCostmap, pose: Pose, reach_m: float,
-                 spare: tuple[tuple[float, float], float] | None = None) -> list[int]:
-    """Indices of the obstacles planned lethal within ``reach_m`` (m) of the robot's centre;
-    with ``spare = (point, radius_m)``, not those that, grown by ``radius_m``, would cover the
-    point's cell (the goal: grown over, it could not be reached)."""
-    import shapely
-
-    from ..geometry.polygons import polygons_of_vertices
-
-    lethal = np.nonzero(cm.obstacle_costs >= LETHAL)[0]
-    if not lethal.size:
-        return []
-    polys = polygons_of_vertices([scenario.obstacles[int(j)].vertices for j in lethal])
-    near = shapely.distance(polys, shapely.Point(pose.x, pose.y)) <= reach_m
-    if spare is not None:
-        (px, py), radius = spare
-        # the point's cell centre lies within half a cell's diagonal of it
-        near &= shapely.distance(polys, shapely.Point(px, py)) > radius + cm.field.resolution / math.sqrt(2.0)
-    return [int(j) for j in lethal[near]]
-
-
-def _turn_held(stall: deque[tuple[float, float, float, float, float, float]], pose: Pose) -> bool:
-    """Whether the robot was told to turn on the spot throughout ``stall`` (entries ``t, x, y, v,
-    yaw, omega``) and turned by less than a fifth of that: a box corner held by a solid (the
-    kinematic simulator refuses a turn that presses into one)."""
-    t0, x0, y0, _, yaw0, w0 = stall[0]
-    if not all(abs(e[3]) < 0.1 and abs(e[5]) >= 0.1 for e in stall):
-        return False
-    turned = abs(math.remainder(pose.yaw - yaw0, math.tau))
-    return turned < 0.2 * (stall[-1][0] - t0) * abs(w0) and math.hypot(pose.x - x0, pose.y - y0) < 0.05
-
-
-def _nearest_free(cm: ScenarioCostmap, x: float, y: float, reach_m: float = 1.5,
-                  goal: tuple[float, float] | None = None) -> tuple[float, float] | None:
-    """The centre of the passable cell nearest to ``(x, y)`` within ``reach_m`` (m), or None.
-
-    A cell in a pocket is passed over: one whose passable area, within ``reach_m`` + 2 m, neither
-    reaches that window's edge (where it is not the grid's) nor holds ``goal``. The planners move
-    8-connected without cutting corners, so the cells connect as 4-neighbours. A solid grown by
-    the box's circumradius can close such a pocket round a robot it held. Only when every cell
-    within reach is in a pocket is the nearest of those returned.
-    """
-    f = cm.field
-    r0, c0 = f.world_to_cell(x, y)
-    k = int(math.ceil(reach_m / f.resolution))
-    w = k + int(math.ceil(2.0 / f.resolution))
-    rows, cols = f.shape
-    ra, rb, ca, cb = max(0, r0 - w), min(rows, r0 + w + 1), max(0, c0 - w), min(cols, c0 + w + 1)
-    if ra >= rb or ca >= cb:  # far off the grid
-        return None
-    free = f.costs[ra:rb, ca:cb] < LETHAL
-    rr, cc = np.mgrid[ra:rb, ca:cb]
-    near = free & (np.abs(rr - r0) <= k) & (np.abs(cc - c0) <= k)
-    if not near.any():
-        return None
-    out = np.zeros_like(free)  # the free cells joined to the window's open edges or the goal
-    if ra > 0:
-        out[0] = free[0]
-    if rb < rows:
-        out[-1] |= free[-1]
-    if ca > 0:
-        out[:, 0] |= free[:, 0]
-    if cb < cols:
-        out[:, -1] |= free[:, -1]
-    if goal is not None:
-        gr, gc = f.world_to_cell(*goal)
-        if ra <= gr < rb and ca <= gc < cb:
-            out[gr - ra, gc - ca] = free[gr - ra, gc - ca]
-    while True:  # grown 4-connected within the free cells (a few window widths at most)
-        grown = out.copy()
-        grown[1:] |= out[:-1]
-        grown[:-1] |= out[1:]
-        grown[:, 1:] |= out[:, :-1]
-        grown[:, :-1] |= out[:, 1:]
-        grown &= free
-        if np.array_equal(grown, out):
-            break
-        out = grown
-    pts = f.cell_centers(rr[near], cc[near])
-    d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
-    d[d > reach_m] = np.inf
-    if not np.isfinite(d).any():
-        return None
-    d_open = np.where(out[near], d, np.inf)
-    j = int(np.argmin(d_open)) if np.isfinite(d_open).any() else int(np.argmin(d))
-    return (float(pts[j, 0]), float(pts[j, 1]))
-
-
 def _plan(planner: Any, name: str, cm: ScenarioCostmap, pose: Pose, goal: tuple[float, float]
           ) -> tuple[PlanResult, np.ndarray]:
     """Plan from ``pose`` to ``goal``; the path to follow starts at the robot and ends exactly at
@@ -471,7 +87,7 @@ def _plan(planner: Any, name: str, cm: ScenarioCostmap, pose: Pose, goal: tuple[
     res = checked_plan_result(planner.plan(cm.field, pose.xy, goal), name)
     prefix = None
     if res.status is PlanStatus.INVALID_START:
-        near = _nearest_free(cm, pose.x, pose.y, goal=goal)
+        near = cm.nearest_free(pose.x, pose.y, goal=goal)
         if near is not None:
             res = checked_plan_result(planner.plan(cm.field, near, goal), name)
             prefix = np.array([pose.xy])
@@ -485,56 +101,271 @@ def _plan(planner: Any, name: str, cm: ScenarioCostmap, pose: Pose, goal: tuple[
     return res, path
 
 
-def _logged(history: dict[str, list[tuple[float, float, float]]], before: BeliefDB, after: BeliefDB, t_s: float,
-            always: tuple[str, ...]) -> BeliefDB:
-    """Append ``(t_s, mean, std)`` to the history of every type whose belief moved (a learner may
-    move types besides the one felt), and of those in ``always``; returns ``after``."""
-    for t, h in history.items():
-        if t in after and (t in always or t not in before or after[t] != before[t]):
-            h.append((t_s, after[t].mean, after[t].std))
-    return after
+class _Clock:
+    """The wall time of a mission's parts (s), for :class:`MissionTimings`."""
+
+    def __init__(self) -> None:
+        self.t0 = time.perf_counter()
+        self.s: dict[str, float] = {}
+
+    def add(self, part: str, seconds: float) -> None:
+        self.s[part] = self.s.get(part, 0.0) + seconds
+
+    def since(self, part: str, t0: float) -> float:
+        """Count the time since ``t0`` to ``part``; returns now."""
+        now = time.perf_counter()
+        self.s[part] = self.s.get(part, 0.0) + (now - t0)
+        return now
 
 
-_PROBE_CELLS = 250_000
-"""The value-of-information routes (:func:`_route_probe`) are planned on at most this many cells."""
+class Mission:
+    """One mission, a control tick at a time.
 
+    Set-up happens here (the scenario, the learner, the costmap, the planner and the simulator
+    are made; nothing is driven): a bad name or option fails before the robot moves. Then
+    :meth:`reset` puts the robot at the start and plans, and every :meth:`step` advances one
+    control tick; both return the events of what they did, the last of a mission being
+    :class:`~vegplan.mission.events.Ended`. The simulator is closed when the mission ends (or by
+    :meth:`close`, which a mission stopped early needs; a ``with`` block calls it).
 
-def _route_probe(scenario: Scenario, costs: np.ndarray) -> Callable[[np.ndarray], float]:
-    """``route_cost(costs)`` for a learner's ``consider``: A*'s route cost from the start to the
-    goal on the scenario's costmap with those obstacle costs. A map of more cells than
-    ``_PROBE_CELLS`` is weighed on coarser cells (700 x 700 m at 0.1 m: 1.4 m cells), which is
-    enough to tell whether a type lies across the way, at a small cost in start-up."""
-    built: list[tuple[ScenarioCostmap, Any]] = []  # on the first call: a learner may not ask
+    Parameters
+    ----------
+    config : MissionConfig
 
-    def route_cost(c: np.ndarray) -> float:
-        if not built:
-            rows, cols = scenario.grid_shape
-            sc = scenario
-            if rows * cols > _PROBE_CELLS:
-                # coarser cells, and obstacles grown by half a cell's diagonal more, so that a
-                # trunk smaller than a cell still covers one (and no gap opens that is not there)
-                cell = scenario.resolution * math.sqrt(rows * cols / _PROBE_CELLS)
-                sc = dataclasses.replace(scenario, resolution=cell,
-                                         footprint_radius=scenario.footprint_radius + cell / math.sqrt(2.0))
-            built.append((costmap_for(sc, costs), make_planner("astar")))
-        cm, planner = built[0]
-        cm.update(c)
-        f = cm.field
-        ends = []
-        for x, y in (scenario.start.xy, scenario.goal.xy):  # an end on a lethal cell: the nearest passable one
-            r, k = f.world_to_cell(x, y)
-            ok = f.in_bounds(r, k) and f.costs[r, k] < LETHAL
-            ends.append((x, y) if ok else _nearest_free(cm, x, y, max(1.5, 2.0 * f.resolution)))
-        if ends[0] is None or ends[1] is None:
-            return math.inf
-        res = checked_plan_result(planner.plan(f, ends[0], ends[1]), "astar")
-        return float(res.cost) if res.ok else math.inf
+    Raises
+    ------
+    VegplanError
+        For an unknown scenario, planner, simulator, learner or baseline, or bad options.
 
-    return route_cost
+    Examples
+    --------
+    >>> with Mission(MissionConfig("field", simulator="kinematic", seed=0)) as m:
+    ...     events = m.reset()
+    ...     while not m.done:
+    ...         events = m.step()
+    >>> m.report.end.value
+    'goal'
+    """
+
+    def __init__(self, config: MissionConfig) -> None:
+        self._clock = clock = _Clock()
+        self.config = config
+        self.scenario = scenario = _resolve_scenario(config.scenario)
+        baseline = get_baseline(config.baseline)
+        beliefs = scenario.prior_beliefs()
+        if config.beliefs is not None:
+            warn_unknown_types(config.beliefs, scenario.types, "mission beliefs")
+            beliefs = beliefs.merged(config.beliefs)
+        rng_truth, rng_draw, rng_redraw, self._sim_seed = _streams(config.seed)
+        self.world = world = SimWorld.draw(scenario, rng_truth)
+        learner = make_learner(config.learner, **dict(config.learner_options)) if baseline.learns else None
+        opts = {"meter": config.meter, "meter_options": config.meter_options, "true_slowdowns": world.true_slowdowns}
+        if learner is not None:
+            self.core = LearningCore(scenario, learner, beliefs, rng=rng_redraw, start_rng=rng_draw, **opts)
+        else:  # a baseline: what it believes at the start, never updated
+            drawn = InstanceCosts.draw(beliefs, scenario.obstacle_types(), rng_draw)
+            self.core = LearningCore(scenario, None, drawn.beliefs, rng=rng_redraw,
+                                     planned_costs=baseline.initial(drawn, world), **opts)
+        self._weigh()
+        t = time.perf_counter()
+        self.costmap = costmap_for(scenario, self.core.planned_costs)
+        t = clock.since("costmap", t)
+        self.planner = make_planner(config.planner, **dict(config.planner_options))
+        warm_up(self.planner)
+        clock.since("planner", t)
+        self.simulator = make_simulator(config.simulator, **dict(config.simulator_options))
+        self.follower = PurePursuit(speed_mps=config.speed_mps)
+        self.recovery = HeldRecovery(config.control_dt_s)
+        self.goal = scenario.goal.xy
+        self.builder = ReportBuilder(scenario, config.planner, config.simulator, config.baseline, int(config.seed),
+                                     config.learner if learner is not None else "")
+        self.obs: Proprioception | None = None
+        self.end: MissionEnd | None = None
+        self.report: MissionReport | None = None
+        self.timings: MissionTimings | None = None
+        self._closed = False
+        self._next_progress = config.progress_every_s
+        self._anchor = (0.0, math.inf, math.inf)  # for the stuck test: (t, x, y) of the last progress
+        self._events: list[Event] = []
+
+    def _weigh(self) -> None:
+        """The learner's value of information before the first plan (if it weighs)."""
+        if getattr(self.core.learner, "consider", None) is None:
+            return
+        probe = RouteProbe(self.scenario, self.core.planned_costs)
+        t = time.perf_counter()
+        self.core.consider(probe)
+        self._clock.add("voi", time.perf_counter() - t - probe.costmap_s - probe.planner_s)
+        self._clock.add("costmap", probe.costmap_s)
+        self._clock.add("planner", probe.planner_s)
+
+    # -- the driver's interface -------------------------------------------------------------------
+
+    @property
+    def done(self) -> bool:
+        """True once the mission ended (its :class:`Ended` event was returned)."""
+        return self.report is not None
+
+    def __enter__(self) -> Mission:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the simulator (again: nothing)."""
+        if not self._closed:
+            self._closed = True
+            self.simulator.close()
+
+    def reset(self) -> list[Event]:
+        """Put the robot at the start and plan: ``[Planned]``, with :class:`Ended` after it when
+        there is no path (or the robot starts at the goal)."""
+        if self.obs is not None:
+            raise RuntimeError("a mission is reset once")
+        self._events = []
+        t = time.perf_counter()
+        obs = self.simulator.reset(self.world, self.scenario.start, seed=self._sim_seed)
+        self._clock.since("sim_reset", t)
+        self._clock.add("setup", time.perf_counter() - self._clock.t0)
+        self.obs = obs
+        self.builder.sample(obs)
+        self._anchor = (obs.t_s, obs.pose.x, obs.pose.y)
+        if self._replan(obs, "start"):
+            self._check_end(obs)
+        return self._events
+
+    def step(self) -> list[Event]:
+        """Advance one control tick; its events (often none), :class:`Ended` last when the
+        mission ends in it."""
+        if self.obs is None:
+            raise RuntimeError("reset the mission before its first step")
+        if self.done:
+            raise RuntimeError("the mission has ended")
+        self._events = []
+        cmd, obs = self._drive()
+        if self._stuck(obs):
+            self._finish(MissionEnd.STUCK)
+            return self._events
+        evidence = self.core.sense(obs)
+        action = self.recovery.observe(obs.t_s, obs.pose, cmd, evidence=evidence is not None,
+                                       touching_lethal=self._touching_lethal)
+        if action is Recovery.BACK_OFF:
+            self._grow_held(obs.pose)
+        elif action is Recovery.BACKED_OFF and not self._replan(obs, "backed off"):
+            return self._events
+        if evidence is not None:
+            why = self._fuse(evidence, obs)
+            if why is not None and not self._replan(obs, why):  # the costmap changed: plan again from here
+                return self._events
+        if obs.t_s >= self._next_progress:
+            self._next_progress += self.config.progress_every_s
+            self._emit(Progress(obs.t_s, obs.pose, self.builder.distance_m,
+                                math.hypot(obs.pose.x - self.goal[0], obs.pose.y - self.goal[1])))
+        self._check_end(obs)
+        return self._events
+
+    # -- one tick's parts -------------------------------------------------------------------------
+
+    def _emit(self, ev: Event) -> None:
+        self.builder.add(ev)
+        self._events.append(ev)
+
+    def _drive(self) -> tuple[Command, Proprioception]:
+        """Command the robot (backing off, or following the path) and move it one tick."""
+        assert self.obs is not None
+        t = time.perf_counter()
+        cmd = self.recovery.command()
+        if cmd is None:
+            cmd = self.follower.command(self.obs.pose) if not self.follower.done else Command(0.0, 0.0)
+            t = self._clock.since("follower", t)
+        obs = self.simulator.step(cmd, self.config.control_dt_s)
+        self._clock.since("sim_step", t)
+        self.obs = obs
+        self.builder.sample(obs)
+        return cmd, obs
+
+    def _stuck(self, obs: Proprioception) -> bool:
+        """Whether the robot made less than 0.25 m of progress for ``stuck_after_s``."""
+        t0, x0, y0 = self._anchor
+        if math.hypot(obs.pose.x - x0, obs.pose.y - y0) >= 0.25:
+            self._anchor = (obs.t_s, obs.pose.x, obs.pose.y)
+            return False
+        return obs.t_s - t0 >= self.config.stuck_after_s
+
+    def _touching_lethal(self) -> bool:
+        cm = self.costmap
+        return any(cm.obstacle_cost(j) >= LETHAL for j, a in self.core.overlaps.items() if a > 0.0)
+
+    def _grow_held(self, pose: Pose) -> None:
+        """Held by a solid the disk raster let the path pass closer than the box can turn: from
+        now on the solids it could turn into are planned grown by the box's circumradius, so the
+        replan after the back-off goes round them (otherwise it is the same path, into the same
+        trunk)."""
+        reach = max(self.scenario.footprint_radius, self.core.footprint.circumradius)
+        held = self.recovery.to_grow(self.costmap, pose, reach, self.goal)
+        if held:
+            self.costmap.grow(held, reach)
+
+    def _fuse(self, evidence: Measurement | Bound, obs: Proprioception) -> str | None:
+        """Fuse the evidence, update the costmap, emit the event; the replan's reason if the
+        costmap changed."""
+        u: CoreUpdate = self.core.fuse(evidence, obs.t_s)
+        t = time.perf_counter()
+        changed_cells = len(self.costmap.update(self.core.planned_costs, u.changed)) if u.costs_updated else 0
+        fuse_s = u.fuse_s + (time.perf_counter() - t)
+        self._clock.add("fuse", fuse_s)
+        truth = self.world.true_slowdowns
+        if isinstance(evidence, Bound):
+            self._emit(Bounded(obs.t_s, obs.pose, evidence, u.types, changed_cells,
+                               tuple(float(truth[j]) for j in evidence.obstacles), fuse_s))
+            return "bound" if changed_cells else None
+        self._emit(Measured(obs.t_s, obs.pose, evidence, u.types[0], float(truth[evidence.obstacle]),
+                            u.belief_before, u.belief_after, changed_cells, u.info, fuse_s))
+        return "measurement" if changed_cells else None
+
+    def _replan(self, obs: Proprioception, reason: str) -> bool:
+        """Plan from the robot's pose and emit :class:`Planned`; without a path the mission ends
+        (False)."""
+        t = time.perf_counter()
+        res, path = _plan(self.planner, self.config.planner, self.costmap, obs.pose, self.goal)
+        self._clock.since("planning", t)
+        if res.ok:
+            self.follower.set_path(path)
+        self._emit(Planned(obs.t_s, obs.pose, res, reason, path if res.ok else None, self.costmap.field))
+        if not res.ok:
+            self._finish(MissionEnd.NO_PATH)
+        return res.ok
+
+    def _check_end(self, obs: Proprioception) -> None:
+        if math.hypot(obs.pose.x - self.goal[0], obs.pose.y - self.goal[1]) <= self.config.goal_tolerance_m:
+            self._finish(MissionEnd.GOAL)
+        elif obs.t_s >= self.config.time_limit_s:
+            self._finish(MissionEnd.TIME_LIMIT)
+
+    def _finish(self, end: MissionEnd) -> None:
+        """End the mission: close the simulator, build the report, emit :class:`Ended`."""
+        self.end = end
+        self.close()
+        wall = time.perf_counter() - self._clock.t0
+        self._clock.add("sense", self.core.sense_s)
+        s = self._clock.s
+        self.timings = MissionTimings(
+            setup_s=s.get("setup", 0.0), costmap_s=s.get("costmap", 0.0), planner_s=s.get("planner", 0.0),
+            sim_reset_s=s.get("sim_reset", 0.0), voi_s=s.get("voi", 0.0), sim_step_s=s.get("sim_step", 0.0),
+            follower_s=s.get("follower", 0.0), sense_s=s.get("sense", 0.0), fuse_s=s.get("fuse", 0.0),
+            planning_s=s.get("planning", 0.0), wall_s=wall)
+        self.report = self.builder.build(end, beliefs=self.core.beliefs, belief_history=self.core.history,
+                                         wall_s=wall)
+        self._events.append(Ended(self.report, self.costmap, self.timings))
 
 
 def iter_mission(config: MissionConfig) -> Iterator[Event]:
     """Run a mission, yielding its events; the last is :class:`Ended`.
+
+    A short driver over :class:`Mission`: ``reset`` and then ``step`` until it is done. Nothing
+    runs before the first event is asked for; a consumer that stops early closes the simulator
+    (with the generator).
 
     Raises
     ------
@@ -542,200 +373,13 @@ def iter_mission(config: MissionConfig) -> Iterator[Event]:
         For an unknown scenario, planner, simulator or baseline, or bad options (before the
         robot moves).
     """
-    wall0 = time.perf_counter()
-    scenario = _resolve_scenario(config.scenario)
-    baseline = get_baseline(config.baseline)
-    beliefs = scenario.prior_beliefs()
-    if config.beliefs is not None:
-        warn_unknown_types(config.beliefs, scenario.types, "mission beliefs")
-        beliefs = beliefs.merged(config.beliefs)
-    rng_truth, rng_draw, rng_redraw, sim_seed = _streams(config.seed)
-    world = SimWorld.draw(scenario, rng_truth)
-    types = scenario.obstacle_types()
-    learner = make_learner(config.learner, **dict(config.learner_options)) if baseline.learns else None
-    if learner is not None:
-        lstate = learner.start(beliefs, types, rng_draw)
-        costs = np.asarray(learner.planned_costs(lstate), dtype=float)
-        current = learner.beliefs(lstate)
-    else:  # a baseline: what it believes at the start, never updated
-        drawn = InstanceCosts.draw(beliefs, types, rng_draw)
-        costs = baseline.initial(drawn, world)
-        current = drawn.beliefs
-    consider = getattr(learner, "consider", None)
-    if learner is not None and consider is not None:  # the learner weighs what trying a type would gain
-        lstate = consider(lstate, _route_probe(scenario, costs))
-        costs = np.asarray(learner.planned_costs(lstate), dtype=float)
-    cm = costmap_for(scenario, costs)
-    planner = make_planner(config.planner, **dict(config.planner_options))
-    warm_up(planner)
-    sim = make_simulator(config.simulator, **dict(config.simulator_options))
-    from ..geometry.contact import LazyContactSensor  # FCL: built only for a simulator that does not sense contact
-
-    sensor = LazyContactSensor(lambda: [o.vertices for o in scenario.obstacles], broad_phase="fcl")
-    # a blockage is blamed on what the robot believes costliest: the costmap's current instance costs
-    meter_opts = {**(dict(learner.meter_options) if learner is not None else {}), **dict(config.meter_options)}
-    meter: SlowdownMeter | PerfectMeter
-    if config.meter == "perfect":
-        meter = PerfectMeter(world.true_slowdowns, min_std=meter_opts.get("min_std", 0.02))  # knows, needs no rules
-    else:
-        meter = SlowdownMeter(**{"blame": cm.obstacle_cost, "kind": types.__getitem__, **meter_opts})
-    follower = PurePursuit(speed_mps=config.speed_mps)
-    goal = scenario.goal.xy
-    history = {t: [(0.0, b.mean, b.std)] for t, b in current.items() if t in scenario.types}
-    plan_times: list[float] = []
-    plan_exp: list[int] = []
-    plan_repaired: list[bool | None] = []
-    plans: list[np.ndarray] = []
-    measurements: list[dict[str, Any]] = []
-    bounds: list[dict[str, Any]] = []
-    traj: list[tuple[float, float, float, float, float, float]] = []
-    distance = 0.0
-    end: MissionEnd | None = None
-
-    def replan(pose: Pose, t_s: float, reason: str) -> Planned:
-        res, path = _plan(planner, config.planner, cm, pose, goal)
-        plan_times.append(res.time_s)
-        plan_exp.append(int(res.expansions))
-        rep = res.extras.get("repaired") if isinstance(res.extras, Mapping) else None
-        plan_repaired.append(None if rep is None else bool(rep))
-        if res.ok:
-            plans.append(path)
-            follower.set_path(path)
-        return Planned(t_s, pose, res, reason, path if res.ok else None, cm.field)
-
+    mission = Mission(config)
     try:
-        obs: Proprioception = sim.reset(world, scenario.start, seed=sim_seed)
-        traj.append((obs.t_s, obs.pose.x, obs.pose.y, obs.pose.yaw, 0.0, 0.0))
-        ev = replan(obs.pose, obs.t_s, "start")
-        yield ev
-        if not ev.result.ok:
-            end = MissionEnd.NO_PATH
-        next_progress = config.progress_every_s
-        anchor = (obs.t_s, obs.pose.x, obs.pose.y)  # for the stuck test
-        stall: deque[tuple[float, float, float, float, float, float]] = deque()  # t, x, y, v, yaw, omega
-        backing, prev_backing = 0.0, 0.0
-        backoffs = _BackOffs()
-        grown: set[int] = set()  # solids planned grown by the box's circumradius since they held it
-        while end is None:
-            if math.hypot(obs.pose.x - goal[0], obs.pose.y - goal[1]) <= config.goal_tolerance_m:
-                end = MissionEnd.GOAL
-                break
-            if obs.t_s >= config.time_limit_s:
-                end = MissionEnd.TIME_LIMIT
-                break
-            if backing > 0.0:  # backing off a solid it is held by, straight back
-                cmd = Command(-_BACK_OFF_MPS, 0.0)
-                backing -= config.control_dt_s
-            else:
-                cmd = follower.command(obs.pose) if not follower.done else Command(0.0, 0.0)
-            prev = obs
-            obs = sim.step(cmd, config.control_dt_s)
-            distance += math.hypot(obs.pose.x - prev.pose.x, obs.pose.y - prev.pose.y)
-            traj.append((obs.t_s, obs.pose.x, obs.pose.y, obs.pose.yaw, obs.commanded_mps, obs.achieved_mps))
-            if math.hypot(obs.pose.x - anchor[1], obs.pose.y - anchor[2]) >= 0.25:
-                anchor = (obs.t_s, obs.pose.x, obs.pose.y)
-            elif obs.t_s - anchor[0] >= config.stuck_after_s:
-                end = MissionEnd.STUCK
-                break
-            overlaps = obs.overlaps if obs.overlaps is not None else sensor.overlaps(obs.pose)
-            m = meter.feed(obs, overlaps)
-            # held by an obstacle planned lethal (the disk raster lets the box's corners graze
-            # it), driving on or turning on the spot: back off for a second and replan from
-            # there, a few times at most
-            stall.append((obs.t_s, obs.pose.x, obs.pose.y, cmd.v_mps, obs.pose.yaw, cmd.omega_radps))
-            while stall and stall[0][0] < obs.t_s - _STALL_S - 1e-6:
-                stall.popleft()
-            # (the cheap and rarely true tests first: this runs at every control step)
-            if backing <= 0.0 and m is None and backoffs.may(obs.pose.x, obs.pose.y) \
-                    and any(cm.obstacle_cost(j) >= LETHAL for j, a in overlaps.items() if a > 0.0) \
-                    and obs.t_s - stall[0][0] >= _STALL_S - 1e-9 \
-                    and (math.hypot(obs.pose.x - stall[0][1], obs.pose.y - stall[0][2]) < 0.2 * _STALL_S * stall[0][3]
-                         and all(e[3] >= 0.1 for e in stall) or _turn_held(stall, obs.pose)):
-                backing = _BACK_OFF_S
-                backoffs.start(obs.pose.x, obs.pose.y)
-                stall.clear()
-                # the disk raster let the path pass the solid closer than the box can turn: from
-                # now on the solids it could turn into are planned grown by the box's circumradius,
-                # so the replan after the back-off goes round them (otherwise it is the same path,
-                # into the same trunk)
-                reach = max(scenario.footprint_radius, sensor.footprint.circumradius)
-                held = [j for j in _solids_near(scenario, cm, obs.pose, reach + 0.2, spare=(goal, reach))
-                        if j not in grown]
-                if held:
-                    grown.update(held)
-                    cm.grow(held, reach)
-            elif backing <= 0.0 < prev_backing:
-                ev = replan(obs.pose, obs.t_s, "backed off")
-                yield ev
-                if not ev.result.ok:
-                    end = MissionEnd.NO_PATH
-                    break
-            prev_backing = backing
-            why: str | None = None  # a replan the evidence calls for
-            if isinstance(m, Bound):
-                btypes = tuple(types[j] for j in m.obstacles)
-                changed_cells = 0
-                if learner is not None:
-                    lstate, changed, _ = learner.observe(lstate, BoundEvidence(m.obstacles, m.cost, m.cost_std),
-                                                         rng_redraw)
-                    if len(changed):
-                        changed_cells = len(cm.update(learner.planned_costs(lstate), changed))
-                    current = _logged(history, current, learner.beliefs(lstate), obs.t_s, ())
-                bounds.append({"obstacles": list(m.obstacles), "types": list(btypes), "t_s": obs.t_s,
-                               "bound_slowdown": m.slowdown, "std": m.std, "samples": m.samples,
-                               "true_slowdowns": [float(world.true_slowdowns[j]) for j in m.obstacles],
-                               "changed_cells": changed_cells})
-                yield Bounded(obs.t_s, obs.pose, m, btypes, changed_cells)
-                why = "bound" if changed_cells else None
-            elif m is not None:
-                tname = types[m.obstacle]
-                truth = float(world.true_slowdowns[m.obstacle])
-                before = current[tname]  # a baseline that does not learn keeps its beliefs
-                changed_cells = 0
-                info: Mapping[str, Any] = {}
-                if learner is not None:
-                    lstate, changed, info = learner.observe(
-                        lstate, PointEvidence(m.obstacle, m.cost, m.cost_std, m.blocked, m.samples, m.refined),
-                        rng_redraw)
-                    current = _logged(history, current, learner.beliefs(lstate), obs.t_s, (tname,))
-                    changed_cells = len(cm.update(learner.planned_costs(lstate), changed))
-                after = current[tname]
-                record = {
-                    "obstacle": m.obstacle, "id": scenario.obstacles[m.obstacle].id, "type": tname,
-                    "t_s": obs.t_s, "true_slowdown": truth,
-                    "measured_slowdown": m.slowdown, "std": m.std, "samples": m.samples, "blocked": m.blocked,
-                    "belief_before": {"mean": before.mean, "std": before.std},
-                    "belief_after": {"mean": after.mean, "std": after.std},
-                    "changed_cells": changed_cells,
-                }
-                if m.refined:
-                    record["refined"] = True
-                record.update(info)  # e.g. whether the learner gated it as an outlier
-                measurements.append(record)
-                yield Measured(obs.t_s, obs.pose, m, tname, truth, before, after, changed_cells)
-                why = "measurement" if changed_cells else None
-            if why is not None:  # the evidence changed the costmap: plan again from here
-                ev = replan(obs.pose, obs.t_s, why)
-                yield ev
-                if not ev.result.ok:
-                    end = MissionEnd.NO_PATH
-                    break
-            if obs.t_s >= next_progress:
-                next_progress += config.progress_every_s
-                yield Progress(obs.t_s, obs.pose, distance, math.hypot(obs.pose.x - goal[0], obs.pose.y - goal[1]))
+        yield from mission.reset()
+        while not mission.done:
+            yield from mission.step()
     finally:
-        sim.close()
-    report = MissionReport(
-        scenario=scenario.name, planner=config.planner, simulator=config.simulator, baseline=config.baseline,
-        seed=int(config.seed), reached=end is MissionEnd.GOAL, end=end, time_driven_s=float(obs.t_s),
-        distance_m=distance, replans=max(0, len(plan_times) - 1), plan_times_s=tuple(plan_times),
-        plan_expansions=tuple(plan_exp), measurements=tuple(measurements), beliefs=current,
-        belief_history=history,
-        true_costs={n: LETHAL * t.true_slowdown_mean for n, t in scenario.types.items()},
-        trajectory=np.array(traj, dtype=float).reshape(-1, 6), plans=tuple(plans),
-        wall_s=time.perf_counter() - wall0, learner=config.learner if learner is not None else "",
-        bounds=tuple(bounds), plan_repaired=tuple(plan_repaired))
-    yield Ended(report, cm)
+        mission.close()
 
 
 def run_mission(config: MissionConfig) -> MissionReport:
