@@ -1,6 +1,7 @@
 import dataclasses
 
 import numpy as np
+import pytest
 
 from vegplan import costmap_for, load_scenario
 from vegplan.beliefs import InstanceCosts
@@ -292,3 +293,34 @@ def test_obstacles_off_the_grid_or_none_at_all():
     none = dc.replace(s, obstacles=())
     cm = costmap_for(none, [])
     assert len(cm.update([])) == 0 and not cm.field.costs.any()
+
+
+def test_nearest_free_and_lethal_near_are_costmap_queries():
+    """The queries the mission asks of its costmap: the passable cell nearest to a point (a cell
+    centre), and the obstacles planned lethal near one (by their polygons, increasing)."""
+    import dataclasses
+
+    from vegplan.scenario import Obstacle
+
+    s = load_scenario("field")
+    sq = lambda i, x, y, h: Obstacle(i, "tree", ((x - h, y - h), (x + h, y - h), (x + h, y + h), (x - h, y + h)))  # noqa: E731
+    s = dataclasses.replace(s, obstacles=(sq("a", 10.0, 10.0, 0.5), sq("b", 12.0, 10.0, 0.5), sq("c", 20.0, 10.0, 0.5)))
+    cm = costmap_for(s, np.array([254.0, 254.0, 100.0]))
+    f = cm.field
+    got = cm.nearest_free(10.0, 10.0)
+    assert got is not None and not f.is_lethal(*f.world_to_cell(*got))
+    r, c = f.world_to_cell(*got)
+    assert np.allclose(f.cell_centers(np.array([r]), np.array([c]))[0], got)  # a cell centre
+    # nearest: no passable cell centre is closer
+    rr, cc = np.nonzero(f.costs < 254.0)
+    pts = f.cell_centers(rr, cc)
+    assert np.hypot(got[0] - 10.0, got[1] - 10.0) == pytest.approx(np.hypot(pts[:, 0] - 10.0, pts[:, 1] - 10.0).min())
+    assert cm.nearest_free(10.0, 10.0, reach_m=0.1) is None  # nothing passable so near
+    on_open = cm.nearest_free(5.1, 5.1)  # open ground: the point's own cell
+    assert on_open == pytest.approx((5.1, 5.1))
+    assert cm.lethal_near(11.0, 10.0, 0.6) == [0, 1]
+    assert cm.lethal_near(11.0, 10.0, 0.4) == []
+    assert cm.lethal_near(20.0, 10.0, 5.0) == []  # obstacle c is planned at 100, not lethal
+    cm.update(np.array([254.0, 254.0, 254.0]))
+    assert cm.lethal_near(20.0, 10.0, 5.0) == [2]
+    assert costmap_for(s, np.zeros(3)).lethal_near(11.0, 10.0, 5.0) == []

@@ -52,7 +52,7 @@ class MissionConfig:
     baseline : str
         ``learning`` (vegplan's loop), ``obstacle-layer``, ``prior-only`` or ``oracle``.
     seed : int
-        Seed of everything random (see the module notes).
+        Seed of everything random (see :mod:`vegplan.mission.loop`).
     beliefs : BeliefDB, optional
         Starting beliefs; types the scenario has and these lack take the scenario's priors.
     speed_mps : float
@@ -106,6 +106,15 @@ class MissionConfig:
                       strict=True, prefix="mission ")
         if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or not 0 <= self.seed < 2**63:
             raise ValueError(f"mission seed must be an integer in [0, 2**63), got {self.seed!r}")
+        self._check_names()
+        if self.beliefs is not None and not isinstance(self.beliefs, BeliefDB):
+            raise ValueError(f"mission beliefs must be a BeliefDB or None, got {type(self.beliefs).__name__}")
+        if not isinstance(self.scenario, (str, Path, Scenario)):
+            raise ValueError(f"mission scenario must be a name, a path or a Scenario, got {self.scenario!r}")
+        get_baseline(self.baseline)  # an unknown name fails here, before anything runs
+
+    def _check_names(self) -> None:
+        """The plugins are names, the meter a known one, the options mappings keyed by names."""
         for name in ("planner", "simulator", "baseline", "learner"):
             if not isinstance(getattr(self, name), str):
                 raise ValueError(f"mission {name} must be a name, got {getattr(self, name)!r}")
@@ -115,8 +124,3 @@ class MissionConfig:
             opts = getattr(self, name)
             if not isinstance(opts, Mapping) or not all(isinstance(k, str) for k in opts):
                 raise ValueError(f"mission {name} must be a mapping of option names to values, got {opts!r}")
-        if self.beliefs is not None and not isinstance(self.beliefs, BeliefDB):
-            raise ValueError(f"mission beliefs must be a BeliefDB or None, got {type(self.beliefs).__name__}")
-        if not isinstance(self.scenario, (str, Path, Scenario)):
-            raise ValueError(f"mission scenario must be a name, a path or a Scenario, got {self.scenario!r}")
-        get_baseline(self.baseline)  # an unknown name fails here, before anything runs

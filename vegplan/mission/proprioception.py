@@ -291,8 +291,7 @@ class SlowdownMeter:
         """
         dt = self._update_steadiness(obs)
         self._prev = obs
-        touched = [int(i) for i, a in overlaps.items() if a > 0.0]
-        cur = {int(i): float(a) for i, a in overlaps.items() if a > 0.0 and int(i) not in self._measured}
+        touched, cur = self._split(overlaps)
         if self._refining:
             r = self._refine(obs, touched, cur, dt)
             if r is not None:
@@ -302,57 +301,80 @@ class SlowdownMeter:
                 return None
             self._t_start = obs.t_s
         elif not cur:
-            m = self._emit_leader(obs.t_s)
-            self._reset_contact()
-            return m
+            return self._end_contact(obs.t_s)
+        self._note_overlaps(cur)
+        if self._leader() not in cur:  # the contact with the leader ended, others go on
+            return self._end_contact(obs.t_s)
+        if obs.commanded_mps >= self.min_command_mps:
+            blocked = self._blocked(obs, touched, cur)
+            if blocked is not None:
+                return blocked
+        else:
+            self._track.clear()
+        if obs.t_s - self._t_start >= self.settle_s - 1e-9 and self._steady(obs):  # a settled, steady sample
+            return self._sample(obs, touched, cur, dt)
+        return None
+
+    def _split(self, overlaps: Mapping[int, float]) -> tuple[list[int], dict[int, float]]:
+        """The obstacles touched (indices), and the unmeasured ones among them with their areas."""
+        touched = [int(i) for i, a in overlaps.items() if a > 0.0]
+        cur = {int(i): float(a) for i, a in overlaps.items() if a > 0.0 and int(i) not in self._measured}
+        return touched, cur
+
+    def _note_overlaps(self, cur: dict[int, float]) -> None:
+        """Each overlapped unmeasured obstacle's largest overlap, and the order they were entered."""
         for i, a in cur.items():
             if a > self._max_area.get(i, 0.0):
                 self._max_area[i] = a
             if i not in self._entered:
                 self._entered[i] = len(self._entered)
-        leader = self._leader()
-        if leader not in cur:  # the contact with the leader ended, others go on
-            m = self._emit_leader(obs.t_s)
-            self._reset_contact()
-            return m
-        # blocked?
-        if obs.commanded_mps >= self.min_command_mps:
-            self._track.append((obs.t_s, obs.pose.x, obs.pose.y))
-            while len(self._track) > 1 and self._track[1][0] <= obs.t_s - self.blocked_after_s:
-                self._track.popleft()
-            t0, x0, y0 = self._track[0]
-            if obs.t_s - t0 >= self.blocked_after_s - 1e-9 and \
-                    math.hypot(obs.pose.x - x0, obs.pose.y - y0) < self.min_progress_m:
-                if any(self._known.get(j, 0.0) >= 1.0 - self.attribution_margin for j in touched):
-                    self._track.clear()  # held by an obstacle already measured solid: nothing new
-                else:
-                    blame = self.blame
-                    if blame is not None:
-                        k = max(cur, key=lambda i: (blame(i), self._entered[i], cur[i]))
-                    else:
-                        k = max(cur, key=lambda i: (self._entered[i], cur[i]))
-                    self._measured.add(k)
-                    self._known[k] = 1.0
-                    m = Measurement(k, 1.0, self.min_std, len(self._track), t0, obs.t_s, blocked=True)
-                    self._reset_contact()
-                    return m
+
+    def _end_contact(self, t_s: float) -> Measurement | None:
+        """The contact (with its leader) ended: the leader's measurement if it has enough samples."""
+        m = self._emit_leader(t_s)
+        self._reset_contact()
+        return m
+
+    def _blocked(self, obs: Proprioception, touched: list[int], cur: dict[int, float]) -> Measurement | None:
+        """Track the robot's progress while commanded to move; a blocked measurement (slowdown 1)
+        of the obstacle to blame once it made none for ``blocked_after_s``."""
+        self._track.append((obs.t_s, obs.pose.x, obs.pose.y))
+        while len(self._track) > 1 and self._track[1][0] <= obs.t_s - self.blocked_after_s:
+            self._track.popleft()
+        t0, x0, y0 = self._track[0]
+        if not (obs.t_s - t0 >= self.blocked_after_s - 1e-9
+                and math.hypot(obs.pose.x - x0, obs.pose.y - y0) < self.min_progress_m):
+            return None
+        if any(self._known.get(j, 0.0) >= 1.0 - self.attribution_margin for j in touched):
+            self._track.clear()  # held by an obstacle already measured solid: nothing new
+            return None
+        blame = self.blame
+        if blame is not None:
+            k = max(cur, key=lambda i: (blame(i), self._entered[i], cur[i]))
         else:
-            self._track.clear()
-        # a settled, steady sample?
-        if obs.t_s - self._t_start >= self.settle_s - 1e-9 and self._steady(obs):
-            sample = _slowdown(obs)
-            self._lone_seen = self._lone_seen or len(cur) == 1
-            owner = self._owner(touched, cur, sample)
-            if owner is not None:  # a sample another obstacle may explain is dropped
-                self._owned.setdefault(owner, []).append((sample, obs.t_s))
-                self._owned_s[owner] = self._owned_s.get(owner, 0.0) + dt
-                if owner == self._leader() and self._owned_s[owner] >= self.window_s - 1e-9 \
-                        and len(self._owned[owner]) >= self.min_samples:
-                    m = self._emit_leader(obs.t_s)
-                    self._reset_contact()
-                    return m
-            elif self.bounds and len(cur) > 1:
-                return self._bound_sample(frozenset(cur), sample, obs.t_s, dt)
+            k = max(cur, key=lambda i: (self._entered[i], cur[i]))
+        self._measured.add(k)
+        self._known[k] = 1.0
+        m = Measurement(k, 1.0, self.min_std, len(self._track), t0, obs.t_s, blocked=True)
+        self._reset_contact()
+        return m
+
+    def _sample(self, obs: Proprioception, touched: list[int], cur: dict[int, float], dt: float
+                ) -> Measurement | Bound | None:
+        """A settled, steady sample: its owner's (the leader's measurement once ``window_s`` of
+        them are in), a bound's (with ``bounds``), or dropped when another obstacle may explain it."""
+        sample = _slowdown(obs)
+        self._lone_seen = self._lone_seen or len(cur) == 1
+        owner = self._owner(touched, cur, sample)
+        if owner is not None:
+            self._owned.setdefault(owner, []).append((sample, obs.t_s))
+            self._owned_s[owner] = self._owned_s.get(owner, 0.0) + dt
+            if owner == self._leader() and self._owned_s[owner] >= self.window_s - 1e-9 \
+                    and len(self._owned[owner]) >= self.min_samples:
+                return self._end_contact(obs.t_s)
+            return None
+        if self.bounds and len(cur) > 1:
+            return self._bound_sample(frozenset(cur), sample, obs.t_s, dt)
         return None
 
     def _bound_sample(self, key: frozenset[int], sample: float, t_s: float, dt: float) -> Bound | None:
