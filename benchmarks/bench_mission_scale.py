@@ -12,13 +12,13 @@ that its peak RSS is its own. It reports, in wall-clock seconds:
   drag calibration ``calibrate``, done before and not counted in the reset), ``sensor`` (the
   contact sensor the simulator builds in its first reset, included in ``sim_reset``; the mission
   builds none of its own: it reads the simulator's ``Proprioception.overlaps``), ``voi`` (the
-  learner's value of information before the first plan: an A* per type weighed; its coarse route
-  raster and planner are in ``costmap`` and ``planner``); ``startup`` is load + costmap + planner +
-  sim_reset + voi;
+  learner's value of information before the first plan: an A* per type weighed; its route
+  probe's coarse raster and planner are in ``costmap`` and ``planner``); ``startup`` is load +
+  costmap + planner + sim_reset + voi;
 - in the loop: ``sim_step`` (``Simulator.step``, its contact queries included), ``contact``
   (every ``ContactSensor`` query: the simulator's, one per control step, PyBullet's drag checks
   at ``contact_hz`` and the kinematic simulator's solid bisections included; ``contact_pct`` its
-  share of the loop), ``follower`` (``PurePursuit.command``), ``planning`` (every ``plan`` call),
+  share of the loop), ``follower`` (``PurePursuit.command``), ``planning`` (every plan),
   ``updates`` (the learner's ``observe`` and ``ScenarioCostmap.update``);
 - the real-time factor (simulated time driven / wall time of the loop, and / the whole mission
   with its start-up), and peak RSS.
@@ -29,8 +29,12 @@ this process, as a bench worker does (the contact world shared), for the learner
 sensing and of the follower, and the median over that of a fixed pure-Python reference loop timed
 between the missions (a ratio that the shared machine's load moves less).
 
-The parts are timed by wrapping the public functions the mission loop calls (nothing in the
-library is changed); the wrappers' own cost is about 1 us per call.
+The mission's parts are read from the timings its events carry (``Ended.timings``, a
+:class:`vegplan.mission.MissionTimings`; ``Measured.fuse_s``): nothing in the mission is patched.
+Contact sensing happens inside the simulator plugin, where no mission event can see it: the
+``contact`` and ``sensor`` columns alone time the geometry's public ``ContactSensor`` (its
+``__init__`` and ``overlaps_xyyaw``, where every query ends) by wrapping them (a wrapper's own
+cost is small beside a query's).
 
 A second table, ``--steps``, measures PyBullet's time per 240 Hz substep as the number of solid
 obstacles grows, with the solids built as static triangle meshes (``solids="mesh"``, the default)
@@ -72,30 +76,23 @@ def _peak_rss_bytes() -> int:
 
 
 class _Clock:
-    """Accumulated wall time and call counts per part."""
+    """Accumulated wall time and call counts per part, of the functions wrapped."""
 
     def __init__(self) -> None:
         self.s: dict[str, float] = {}
         self.n: dict[str, int] = {}
-        self._inner: list[float] = []  # per timed call running now: the time of the parts timed inside it
 
-    def wrap(self, owner: Any, attr: str, part: str, exclusive: bool = False) -> None:
-        """Replace ``owner.attr`` (a function or method) with a timed copy; an ``exclusive`` part
-        leaves out the time of the parts timed inside it (they are counted as themselves)."""
+    def wrap(self, owner: Any, attr: str, part: str) -> None:
+        """Replace ``owner.attr`` (a function or method) with a timed copy."""
         fn = getattr(owner, attr)
 
         @functools.wraps(fn)
         def timed(*a: Any, **k: Any) -> Any:
             t0 = time.perf_counter()
-            self._inner.append(0.0)
             try:
                 return fn(*a, **k)
             finally:
-                dt = time.perf_counter() - t0
-                inner = self._inner.pop()
-                if self._inner:
-                    self._inner[-1] += dt
-                self.s[part] = self.s.get(part, 0.0) + (dt - inner if exclusive else dt)
+                self.s[part] = self.s.get(part, 0.0) + (time.perf_counter() - t0)
                 self.n[part] = self.n.get(part, 0) + 1
 
         setattr(owner, attr, timed)
@@ -113,12 +110,9 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
     import tempfile
     from pathlib import Path
 
-    import vegplan.costmap as costmap_mod
-    import vegplan.mission.loop as mission
     from vegplan.generate import write_scenario
-    from vegplan.mission.learners import ExploreLearner, PaperLearner
-    from vegplan.mission.follow import PurePursuit
     from vegplan.geometry.contact import ContactSensor
+    from vegplan.mission import Ended, MissionConfig, iter_mission
     from vegplan.mission.simulator import SimWorld
     from vegplan.scenario import load_scenario
 
@@ -135,50 +129,21 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
         from vegplan.sim.bullet import BulletSimulator
 
         calibrate_s = BulletSimulator().warm_up()  # once per process: not a part of any mission
-        clock.wrap(BulletSimulator, "step", "sim_step")
-        clock.wrap(BulletSimulator, "reset", "sim_reset")
-    else:
-        from vegplan.sim.kinematic import KinematicSimulator
-
-        clock.wrap(KinematicSimulator, "step", "sim_step")
-        clock.wrap(KinematicSimulator, "reset", "sim_reset")
-    clock.wrap(mission, "costmap_for", "costmap")
-    clock.wrap(mission, "make_planner", "planner")
-    clock.wrap(mission, "warm_up", "planner")
-    clock.wrap(ContactSensor, "__init__", "sensor")
+    clock.wrap(ContactSensor, "__init__", "sensor")  # inside the simulator: no event sees them
     clock.wrap(ContactSensor, "overlaps_xyyaw", "contact")  # every query ends here
-    clock.wrap(PurePursuit, "command", "follower")
-    clock.wrap(ExploreLearner, "observe", "updates")
-    # its route probe's raster and planner are counted in costmap and planner: voi is the rest (A* per type)
-    clock.wrap(ExploreLearner, "consider", "voi", exclusive=True)
-    clock.wrap(PaperLearner, "observe", "updates")
-    clock.wrap(costmap_mod.ScenarioCostmap, "update", "updates")
-    plan_s = [0.0]
-    orig_plan = mission._plan
-
-    def timed_plan(*a: Any, **k: Any) -> Any:
-        t0 = time.perf_counter()
-        try:
-            return orig_plan(*a, **k)
-        finally:
-            plan_s[0] += time.perf_counter() - t0
-
-    mission._plan = timed_plan  # type: ignore[assignment]
 
     options = {**({"solids": solids} if sim_name == "pybullet" else {}), **(sim_options or {})}
-    cfg = mission.MissionConfig(sc, planner="dstar_lite", simulator=sim_name, seed=seed, simulator_options=options,
-                                time_limit_s=sim_time_limit_s or 3.0 * width + 120.0, stuck_after_s=20.0)
+    cfg = MissionConfig(sc, planner="dstar_lite", simulator=sim_name, seed=seed, simulator_options=options,
+                        time_limit_s=sim_time_limit_s or 3.0 * width + 120.0, stuck_after_s=20.0)
     t0 = time.perf_counter()
-    loop_t0 = None
-    report = None
-    for ev in mission.iter_mission(cfg):
-        if loop_t0 is None:  # the first event (the first plan) comes right after start-up
-            loop_t0 = time.perf_counter() - plan_s[0]
-        if isinstance(ev, mission.Ended):
-            report = ev.report
+    end = None
+    for ev in iter_mission(cfg):
+        if isinstance(ev, Ended):
+            end = ev
     wall = time.perf_counter() - t0
-    assert report is not None and loop_t0 is not None
-    loop = time.perf_counter() - loop_t0
+    assert end is not None and end.timings is not None
+    report, t = end.report, end.timings
+    loop = t.loop_s
     s = clock.s
     world = SimWorld.draw(sc, np.random.default_rng(0))
     row: dict[str, Any] = {
@@ -188,14 +153,14 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
         "cells": int(round(width / resolution) * round(height / resolution)),
         "end": report.end.value, "sim_time_s": report.time_driven_s, "distance_m": report.distance_m,
         "replans": report.replans, "measurements": len(report.measurements),
-        "generate_s": t_gen, "load_s": t_load, "costmap_s": s.get("costmap", 0.0), "planner_s": s.get("planner", 0.0),
-        "calibrate_s": calibrate_s, "sim_reset_s": s.get("sim_reset", 0.0), "sensor_s": s.get("sensor", 0.0),
-        "voi_s": s.get("voi", 0.0),
-        "startup_s": t_load + s.get("costmap", 0.0) + s.get("planner", 0.0) + s.get("sim_reset", 0.0) + s.get("voi", 0.0),
-        "sim_step_s": s.get("sim_step", 0.0), "contact_s": s.get("contact", 0.0),
+        "generate_s": t_gen, "load_s": t_load, "costmap_s": t.costmap_s, "planner_s": t.planner_s,
+        "calibrate_s": calibrate_s, "sim_reset_s": t.sim_reset_s, "sensor_s": s.get("sensor", 0.0),
+        "voi_s": t.voi_s,
+        "startup_s": t_load + t.costmap_s + t.planner_s + t.sim_reset_s + t.voi_s,
+        "sim_step_s": t.sim_step_s, "contact_s": s.get("contact", 0.0),
         "contact_pct": 100.0 * s.get("contact", 0.0) / max(loop, 1e-9),
-        "follower_s": s.get("follower", 0.0), "planning_s": plan_s[0],
-        "updates_s": s.get("updates", 0.0), "loop_s": loop, "mission_wall_s": wall,
+        "follower_s": t.follower_s, "planning_s": t.planning_s,
+        "updates_s": t.fuse_s, "loop_s": loop, "mission_wall_s": wall,
         "rtf_loop": report.time_driven_s / max(loop, 1e-9), "rtf_mission": report.time_driven_s / max(wall, 1e-9),
         "peak_rss_mb": _peak_rss_bytes() / 2**20,
     }
@@ -245,14 +210,21 @@ def worker_table(runs: int = 7) -> list[dict[str, Any]]:
     """``field`` missions one after another in this process, as in a bench worker (see the module)."""
     import statistics
 
-    import vegplan.mission.loop as mission
     from vegplan.geometry.contact import ContactSensor
-    from vegplan.mission.follow import PurePursuit
+    from vegplan.mission import Ended, MissionConfig, iter_mission
     from vegplan.scenario import load_scenario
 
     clock = _Clock()
-    clock.wrap(ContactSensor, "overlaps_xyyaw", "contact")
-    clock.wrap(PurePursuit, "command", "follower")
+    clock.wrap(ContactSensor, "overlaps_xyyaw", "contact")  # inside the simulator: no event sees it
+
+    def mission(cfg: Any) -> Any:
+        """Run it; its Ended event."""
+        end = None
+        for ev in iter_mission(cfg):
+            if isinstance(ev, Ended):
+                end = ev
+        assert end is not None and end.timings is not None
+        return end
 
     def reference() -> float:
         t0 = time.perf_counter()
@@ -264,16 +236,16 @@ def worker_table(runs: int = 7) -> list[dict[str, Any]]:
     sc = load_scenario("field")
     rows = []
     for learner in ("explore", "paper"):
-        mission.run_mission(mission.MissionConfig(sc, simulator="kinematic", seed=0, learner=learner))  # warm-up
+        mission(MissionConfig(sc, simulator="kinematic", seed=0, learner=learner))  # warm-up
         walls, refs, contact, follower = [], [], [], []
         for i in range(runs):
             refs.append(reference())
             clock.s.clear()
             t0 = time.perf_counter()
-            mission.run_mission(mission.MissionConfig(sc, simulator="kinematic", seed=i % 3, learner=learner))
+            end = mission(MissionConfig(sc, simulator="kinematic", seed=i % 3, learner=learner))
             walls.append(time.perf_counter() - t0)
             contact.append(clock.s.get("contact", 0.0) / walls[-1])
-            follower.append(clock.s.get("follower", 0.0) / walls[-1])
+            follower.append(end.timings.follower_s / walls[-1])
         med = statistics.median(walls)
         rows.append({"learner": learner, "min_ms": 1e3 * min(walls), "median_ms": 1e3 * med,
                      "contact_pct": 100.0 * statistics.median(contact), "follower_pct": 100.0 * statistics.median(follower),

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import numpy as np
 from numba import njit
@@ -34,7 +34,8 @@ __all__ = ["CellChanges", "ScenarioCostmap", "StaticLayer", "costmap_for"]
 
 
 @njit(cache=True)
-def _sort_spans(start, length, owner, nrows, ncols):
+def _sort_spans(start: np.ndarray, length: np.ndarray, owner: np.ndarray, nrows: int, ncols: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The spans sorted by first cell, stably (a least-significant-digit radix sort: by column,
     then by row, each pass a stable counting sort), and the offsets ``(nrows + 1,)`` of each
     row's spans in them: the order ``np.argsort(start, kind="stable")`` gives, in linear time."""
@@ -70,7 +71,8 @@ def _sort_spans(start, length, owner, nrows, ncols):
 
 
 @njit(cache=True)
-def _paint_rows(row_off, sstart, slen, sowner, obs_costs, base, ncols, flat, mult):
+def _paint_rows(row_off: np.ndarray, sstart: np.ndarray, slen: np.ndarray, sowner: np.ndarray, obs_costs: np.ndarray,
+                base: np.ndarray, ncols: int, flat: np.ndarray, mult: np.ndarray) -> None:
     """Fill ``flat`` (every cell) with the base (static layer, or 0) raised to the max cost over
     the obstacles covering each cell, and ``mult`` with its time multiplier (``time_multiplier``,
     bit for bit), row by row from the sorted spans: each cell is written once in each array, in
@@ -96,8 +98,10 @@ def _paint_rows(row_off, sstart, slen, sowner, obs_costs, base, ncols, flat, mul
 
 
 @njit(cache=True)
-def _update_rows(changed, row_lo, row_hi, row_off, sstart, slen, sowner, obs_costs, flat, mult, base, ncols,
-                 flag, rowflag, rmark, rnew, aff):
+def _update_rows(changed: np.ndarray, row_lo: np.ndarray, row_hi: np.ndarray, row_off: np.ndarray,
+                 sstart: np.ndarray, slen: np.ndarray, sowner: np.ndarray, obs_costs: np.ndarray, flat: np.ndarray,
+                 mult: np.ndarray, base: np.ndarray, ncols: int, flag: np.ndarray, rowflag: np.ndarray,
+                 rmark: np.ndarray, rnew: np.ndarray, aff: np.ndarray) -> int:
     """One update of the live costs ``flat`` and multipliers ``mult`` after the obstacles
     ``changed`` took their new costs ``obs_costs``, row by row over the rows they cover.
 
@@ -196,7 +200,7 @@ class CellChanges:
     def __len__(self) -> int:
         return int(self.flat.size)
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[np.ndarray]:
         yield self.rows
         yield self.cols
 
@@ -250,8 +254,7 @@ class ScenarioCostmap:
     (8 bytes per cell). An update goes row by row over the rows the changed obstacles cover: in
     each, their cells are repainted and the other obstacles' spans there raise them to the max
     over every obstacle covering them. Its cost is linear in those rows' spans and cells, and the
-    data of a row stays in cache throughout (a redraw of 2,122 grass patches, 1.25M of 4M cells:
-    about 16 ms, where painting obstacle by obstacle took 35 to 45).
+    data of a row stays in cache throughout (faster than painting obstacle by obstacle).
     """
 
     def __init__(self, scenario: Scenario, obstacle_costs: Sequence[float] | np.ndarray,
@@ -368,7 +371,7 @@ class ScenarioCostmap:
                        else self._indices(changed, "changed obstacle indices"))
         f = self.field
         # sized by an upper bound (the changed obstacles' cells), filled by the kernel and shrunk
-        # in place (a realloc, no copy: a copy of a million cells to fresh pages took up to 30 ms);
+        # in place (a realloc, no copy: a copy of a million cells to fresh pages is slow);
         # allocated before anything changes, so that a MemoryError leaves the costmap as it was
         room = int((self._offsets[changed_idx + 1] - self._offsets[changed_idx]).sum())
         affected = np.empty(room, dtype=f._flat_dtype)

@@ -96,7 +96,7 @@ class PurePursuit:
         self.search_m = max(float(search_m), float(lookahead_m))
         self._pts: np.ndarray | None = None
         self._cum = np.zeros(1)
-        # the same as plain floats: a command reads a few of them (numpy costs ~1 us per call)
+        # the same as plain floats: a command reads a few of them (a numpy scalar read is slower)
         self._px: list[float] = []
         self._py: list[float] = []
         self._cuml: list[float] = [0.0]
@@ -217,7 +217,7 @@ def _project_kernel(px: np.ndarray, py: np.ndarray, cum: np.ndarray, x: float, y
 
     Operation for operation what the vectorised form computed (clip as ``min(max(v, lo), hi)``,
     the first closest segment wins), so the result is bit for bit the same; compiled by numba
-    (:func:`_compiled`: 0.7 us a call against 6 us in Python and 20 us with numpy on slices).
+    (:func:`_compiled`: faster than Python and than numpy on slices, at this size).
     """
     n = px.shape[0]
     if n == 1:

@@ -159,7 +159,7 @@ class Mission:
         rng_truth, rng_draw, rng_redraw, self._sim_seed = _streams(config.seed)
         self.world = world = SimWorld.draw(scenario, rng_truth)
         learner = make_learner(config.learner, **dict(config.learner_options)) if baseline.learns else None
-        opts = {"meter": config.meter, "meter_options": config.meter_options, "true_slowdowns": world.true_slowdowns}
+        opts: dict[str, Any] = {"meter": config.meter, "meter_options": config.meter_options, "true_slowdowns": world.true_slowdowns}
         if learner is not None:
             self.core = LearningCore(scenario, learner, beliefs, rng=rng_redraw, start_rng=rng_draw, **opts)
         else:  # a baseline: what it believes at the start, never updated

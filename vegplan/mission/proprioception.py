@@ -18,8 +18,8 @@ Semantics
   (``Proprioception.commanded_radps``) and the heading's rate (from consecutive poses) below
   ``max_turn_radps`` over that time. Turning and slowing (for a curve, a stop) reset the
   steadiness clock: a skid-steer robot straining to turn in vegetation is slower than the
-  vegetation alone would make it (in the PyBullet Husky a 0.2 rad/s command in a zone of
-  slowdown 0.15 costs another 10 to 15 % of speed, hence the strict default of 0.1 rad/s).
+  vegetation alone would make it (in the PyBullet Husky a turn command of 0.2 rad/s in a zone
+  slows it noticeably more than the zone alone, hence the strict default of 0.1 rad/s).
 - **Attribution.** Where obstacles overlap, the worst of them sets the speed (that is how the
   simulators, and vegetation, behave), so a sample says something about one obstacle only when it
   cannot come from another: the footprint overlaps that obstacle alone, or every other obstacle it
@@ -155,9 +155,9 @@ class SlowdownMeter:
     settle_s : float
         Time (s) skipped at the start of a contact.
     window_s : float
-        Seconds of samples after which a measurement is emitted while still in contact (default
-        1 s: measured by ``benchmarks/bench_learning.py``, a shorter window lets the planner react
-        while the robot is still inside the patch; 3 s gave a higher median regret).
+        Seconds of samples after which a measurement is emitted while still in contact (a
+        shorter window lets the planner react while the robot is still inside the patch; the
+        default was chosen with ``benchmarks/bench_learning.py``).
     blocked_after_s : float
         Time (s) without progress, while commanded to move, after which the robot is blocked.
     min_progress_m : float
@@ -196,7 +196,7 @@ class SlowdownMeter:
         ``most`` (default, the seed loop's meter): a sample of several overlapped unmeasured
         instances of one type goes to the one overlapped most; ``fallback``: only while the
         contact has had no sample of an instance alone (the worst of several reads high for the
-        one overlapped most: +0.0145 slowdown on generated fields); ``bound``: never, such a
+        one overlapped most); ``bound``: never, such a
         sample is a :class:`Bound` of them all (with ``bounds``) or dropped.
     """
 
