@@ -54,19 +54,17 @@ from .core import CoreUpdate, LearningCore
 from .events import (Bounded, Ended, Event, Measured, MissionReport, MissionTimings, Planned, Progress,
                      ReportBuilder)
 from .follow import PurePursuit
-from .probe import PROBE_CELLS as _PROBE_CELLS
+from .probe import PROBE_CELLS as _PROBE_CELLS  # noqa: F401  (re-exported: the route probe was here)
 from .probe import RouteProbe
-from .probe import route_probe as _route_probe
+from .probe import route_probe as _route_probe  # noqa: F401  (re-exported)
 from .proprioception import Bound, Measurement
 from .recovery import HeldRecovery, Recovery
 from .simulator import Command, Proprioception, SimWorld
 
 __all__ = ["MissionConfig", "MissionEnd", "Planned", "Measured", "Bounded", "Progress", "Ended", "Event",
            "MissionReport", "MissionTimings", "ReportBuilder", "METERS", "Mission", "iter_mission", "run_mission"]
-
-# kept importable from here: ScenarioCostmap, costmap_for, make_planner, make_simulator, make_learner,
-# _route_probe and _PROBE_CELLS (the route probe, now in .probe)
-_REEXPORTED = (ScenarioCostmap, _route_probe, _PROBE_CELLS)
+# The mission makes its planner, simulator and learner with the make_* looked up in this module
+# (tests replace them here), and the config, events and report stay importable from here.
 
 
 def _resolve_scenario(s: str | Scenario) -> Scenario:

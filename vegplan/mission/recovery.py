@@ -24,7 +24,7 @@ from __future__ import annotations
 import enum
 import math
 from collections import deque
-from typing import Callable, Collection, NamedTuple
+from typing import Callable, Collection, Iterable, NamedTuple, Sequence
 
 from ..costmap import ScenarioCostmap
 from ..types import Pose
@@ -58,7 +58,7 @@ class Stall(NamedTuple):
     omega_radps: float
 
 
-def turn_held(stall: Collection[Stall] | deque[tuple[float, float, float, float, float, float]], pose: Pose) -> bool:
+def turn_held(stall: Iterable[Sequence[float]], pose: Pose) -> bool:
     """Whether the robot was told to turn on the spot throughout ``stall`` (entries ``t, x, y, v,
     yaw, omega``) and turned by less than a fifth of that, within 5 cm: a box corner held by a
     solid (the kinematic simulator refuses a turn that presses into one)."""
