@@ -105,7 +105,9 @@ def test_back_offs_in_one_place_are_limited_and_start_again_elsewhere():
 def test_the_solids_grown_are_the_lethal_ones_near_not_grown_yet_and_not_over_the_goal():
     s = load_scenario("field")
     gx, gy = s.goal.xy
-    sq = lambda i, x, y, h: Obstacle(i, "tree", ((x - h, y - h), (x + h, y - h), (x + h, y + h), (x - h, y + h)))  # noqa: E731
+    def sq(i, x, y, h):
+        return Obstacle(i, "tree", ((x - h, y - h), (x + h, y - h), (x + h, y + h), (x - h, y + h)))
+
     s = dataclasses.replace(s, obstacles=(sq("a", 10.0, 10.0, 0.1), sq("b", 10.6, 10.0, 0.1),
                                           sq("c", 14.0, 10.0, 0.1), sq("g", gx + 0.55, gy, 0.1)))
     cm = costmap_for(s, np.array([254.0, 254.0, 254.0, 254.0]))

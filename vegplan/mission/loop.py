@@ -157,7 +157,8 @@ class Mission:
         rng_truth, rng_draw, rng_redraw, self._sim_seed = _streams(config.seed)
         self.world = world = SimWorld.draw(scenario, rng_truth)
         learner = make_learner(config.learner, **dict(config.learner_options)) if baseline.learns else None
-        opts: dict[str, Any] = {"meter": config.meter, "meter_options": config.meter_options, "true_slowdowns": world.true_slowdowns}
+        opts: dict[str, Any] = {"meter": config.meter, "meter_options": config.meter_options,
+                                "true_slowdowns": world.true_slowdowns}
         if learner is not None:
             self.core = LearningCore(scenario, learner, beliefs, rng=rng_redraw, start_rng=rng_draw, **opts)
         else:  # a baseline: what it believes at the start, never updated
@@ -171,12 +172,12 @@ class Mission:
         self.planner = make_planner(config.planner, **dict(config.planner_options))
         warm_up(self.planner)
         clock.since("planner", t)
-        self.simulator = make_simulator(config.simulator, **dict(config.simulator_options))
         self.follower = PurePursuit(speed_mps=config.speed_mps)
         self.recovery = HeldRecovery(config.control_dt_s)
         self.goal = scenario.goal.xy
         self.builder = ReportBuilder(scenario, config.planner, config.simulator, config.baseline, int(config.seed),
                                      config.learner if learner is not None else "")
+        self.simulator = make_simulator(config.simulator, **dict(config.simulator_options))  # last: close() closes it
         self.obs: Proprioception | None = None
         self.end: MissionEnd | None = None
         self.report: MissionReport | None = None
