@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import numpy as np
 from numba import njit
@@ -34,7 +34,8 @@ __all__ = ["CellChanges", "ScenarioCostmap", "StaticLayer", "costmap_for"]
 
 
 @njit(cache=True)
-def _sort_spans(start, length, owner, nrows, ncols):
+def _sort_spans(start: np.ndarray, length: np.ndarray, owner: np.ndarray, nrows: int, ncols: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The spans sorted by first cell, stably (a least-significant-digit radix sort: by column,
     then by row, each pass a stable counting sort), and the offsets ``(nrows + 1,)`` of each
     row's spans in them: the order ``np.argsort(start, kind="stable")`` gives, in linear time."""
@@ -70,7 +71,8 @@ def _sort_spans(start, length, owner, nrows, ncols):
 
 
 @njit(cache=True)
-def _paint_rows(row_off, sstart, slen, sowner, obs_costs, base, ncols, flat, mult):
+def _paint_rows(row_off: np.ndarray, sstart: np.ndarray, slen: np.ndarray, sowner: np.ndarray, obs_costs: np.ndarray,
+                base: np.ndarray, ncols: int, flat: np.ndarray, mult: np.ndarray) -> None:
     """Fill ``flat`` (every cell) with the base (static layer, or 0) raised to the max cost over
     the obstacles covering each cell, and ``mult`` with its time multiplier (``time_multiplier``,
     bit for bit), row by row from the sorted spans: each cell is written once in each array, in
@@ -96,8 +98,10 @@ def _paint_rows(row_off, sstart, slen, sowner, obs_costs, base, ncols, flat, mul
 
 
 @njit(cache=True)
-def _update_rows(changed, row_lo, row_hi, row_off, sstart, slen, sowner, obs_costs, flat, mult, base, ncols,
-                 flag, rowflag, rmark, rnew, aff):
+def _update_rows(changed: np.ndarray, row_lo: np.ndarray, row_hi: np.ndarray, row_off: np.ndarray,
+                 sstart: np.ndarray, slen: np.ndarray, sowner: np.ndarray, obs_costs: np.ndarray, flat: np.ndarray,
+                 mult: np.ndarray, base: np.ndarray, ncols: int, flag: np.ndarray, rowflag: np.ndarray,
+                 rmark: np.ndarray, rnew: np.ndarray, aff: np.ndarray) -> int:
     """One update of the live costs ``flat`` and multipliers ``mult`` after the obstacles
     ``changed`` took their new costs ``obs_costs``, row by row over the rows they cover.
 
@@ -196,7 +200,7 @@ class CellChanges:
     def __len__(self) -> int:
         return int(self.flat.size)
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[np.ndarray]:
         yield self.rows
         yield self.cols
 
@@ -250,8 +254,7 @@ class ScenarioCostmap:
     (8 bytes per cell). An update goes row by row over the rows the changed obstacles cover: in
     each, their cells are repainted and the other obstacles' spans there raise them to the max
     over every obstacle covering them. Its cost is linear in those rows' spans and cells, and the
-    data of a row stays in cache throughout (a redraw of 2,122 grass patches, 1.25M of 4M cells:
-    about 16 ms, where painting obstacle by obstacle took 35 to 45).
+    data of a row stays in cache throughout (faster than painting obstacle by obstacle).
     """
 
     def __init__(self, scenario: Scenario, obstacle_costs: Sequence[float] | np.ndarray,
@@ -368,7 +371,7 @@ class ScenarioCostmap:
                        else self._indices(changed, "changed obstacle indices"))
         f = self.field
         # sized by an upper bound (the changed obstacles' cells), filled by the kernel and shrunk
-        # in place (a realloc, no copy: a copy of a million cells to fresh pages took up to 30 ms);
+        # in place (a realloc, no copy: a copy of a million cells to fresh pages is slow);
         # allocated before anything changes, so that a MemoryError leaves the costmap as it was
         room = int((self._offsets[changed_idx + 1] - self._offsets[changed_idx]).sum())
         affected = np.empty(room, dtype=f._flat_dtype)
@@ -477,6 +480,119 @@ class ScenarioCostmap:
             f._record(affected)
         self._version = f.version
         return CellChanges(affected, ncols)
+
+
+    # -- queries ------------------------------------------------------------------------------
+
+    def nearest_free(self, x: float, y: float, reach_m: float = 1.5,
+                     goal: tuple[float, float] | None = None) -> tuple[float, float] | None:
+        """The centre of the passable cell nearest to ``(x, y)`` within ``reach_m`` (m), or None.
+
+        A cell in a pocket is passed over: one whose passable area, within ``reach_m`` + 2 m,
+        neither reaches that window's edge (where it is not the grid's) nor holds ``goal``. The
+        planners move 8-connected without cutting corners, so the cells connect as 4-neighbours.
+        A solid grown by the box's circumradius can close such a pocket round a robot it held.
+        Only when every cell within reach is in a pocket is the nearest of those returned.
+
+        Parameters
+        ----------
+        x, y : float
+            The point (m).
+        reach_m : float
+            How far (m) to look.
+        goal : tuple of float, optional
+            A point (m) whose cell counts as open (a pocket holding the goal is not one).
+
+        Returns
+        -------
+        tuple of float or None
+            The cell centre (m); None when no passable cell lies within reach (far off the grid).
+        """
+        f = self.field
+        r0, c0 = f.world_to_cell(x, y)
+        k = int(math.ceil(reach_m / f.resolution))
+        w = k + int(math.ceil(2.0 / f.resolution))
+        rows, cols = f.shape
+        ra, rb, ca, cb = max(0, r0 - w), min(rows, r0 + w + 1), max(0, c0 - w), min(cols, c0 + w + 1)
+        if ra >= rb or ca >= cb:  # far off the grid
+            return None
+        free = f.costs[ra:rb, ca:cb] < LETHAL
+        rr, cc = np.mgrid[ra:rb, ca:cb]
+        near = free & (np.abs(rr - r0) <= k) & (np.abs(cc - c0) <= k)
+        if not near.any():
+            return None
+        seeds = _window_edges(free, (ra > 0, rb < rows, ca > 0, cb < cols))
+        if goal is not None:
+            gr, gc = f.world_to_cell(*goal)
+            if ra <= gr < rb and ca <= gc < cb:
+                seeds[gr - ra, gc - ca] = free[gr - ra, gc - ca]
+        out = _flood4(seeds, free)
+        pts = f.cell_centers(rr[near], cc[near])
+        d = np.hypot(pts[:, 0] - x, pts[:, 1] - y)
+        d[d > reach_m] = np.inf
+        if not np.isfinite(d).any():
+            return None
+        d_open = np.where(out[near], d, np.inf)
+        j = int(np.argmin(d_open)) if np.isfinite(d_open).any() else int(np.argmin(d))
+        return (float(pts[j, 0]), float(pts[j, 1]))
+
+    def lethal_near(self, x: float, y: float, reach_m: float,
+                    spare: tuple[tuple[float, float], float] | None = None) -> list[int]:
+        """Indices of the obstacles planned lethal (current cost 254) within ``reach_m`` (m) of
+        ``(x, y)``, by their polygons; with ``spare = (point, radius_m)``, not those that, grown by
+        ``radius_m`` (:meth:`grow`), would cover the point's cell (the goal: grown over, it
+        could not be reached).
+
+        Returns
+        -------
+        list of int
+            Obstacle indices, increasing.
+        """
+        import shapely
+
+        from .geometry.polygons import polygons_of_vertices
+
+        lethal = np.nonzero(self._costs >= LETHAL)[0]
+        if not lethal.size:
+            return []
+        polys = polygons_of_vertices([self.scenario.obstacles[int(j)].vertices for j in lethal])
+        near = shapely.distance(polys, shapely.Point(x, y)) <= reach_m
+        if spare is not None:
+            (px, py), radius = spare
+            # the point's cell centre lies within half a cell's diagonal of it
+            near &= shapely.distance(polys, shapely.Point(px, py)) > radius + self.field.resolution / math.sqrt(2.0)
+        return [int(j) for j in lethal[near]]
+
+
+def _window_edges(free: np.ndarray, open_sides: tuple[bool, bool, bool, bool]) -> np.ndarray:
+    """The free cells on the window's sides that are open (top, bottom, left, right: inside the
+    grid, so that the free space goes on beyond them)."""
+    out = np.zeros_like(free)
+    top, bottom, left, right = open_sides
+    if top:
+        out[0] = free[0]
+    if bottom:
+        out[-1] |= free[-1]
+    if left:
+        out[:, 0] |= free[:, 0]
+    if right:
+        out[:, -1] |= free[:, -1]
+    return out
+
+
+def _flood4(seeds: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The ``free`` cells 4-connected to ``seeds`` within ``free`` (a few window widths of steps)."""
+    out = seeds
+    while True:
+        grown = out.copy()
+        grown[1:] |= out[:-1]
+        grown[:-1] |= out[1:]
+        grown[:, 1:] |= out[:, :-1]
+        grown[:, :-1] |= out[:, 1:]
+        grown &= free
+        if np.array_equal(grown, out):
+            return out
+        out = grown
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

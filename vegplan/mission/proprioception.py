@@ -18,8 +18,8 @@ Semantics
   (``Proprioception.commanded_radps``) and the heading's rate (from consecutive poses) below
   ``max_turn_radps`` over that time. Turning and slowing (for a curve, a stop) reset the
   steadiness clock: a skid-steer robot straining to turn in vegetation is slower than the
-  vegetation alone would make it (in the PyBullet Husky a 0.2 rad/s command in a zone of
-  slowdown 0.15 costs another 10 to 15 % of speed, hence the strict default of 0.1 rad/s).
+  vegetation alone would make it (in the PyBullet Husky a turn command of 0.2 rad/s in a zone
+  slows it noticeably more than the zone alone, hence the strict default of 0.1 rad/s).
 - **Attribution.** Where obstacles overlap, the worst of them sets the speed (that is how the
   simulators, and vegetation, behave), so a sample says something about one obstacle only when it
   cannot come from another: the footprint overlaps that obstacle alone, or every other obstacle it
@@ -155,9 +155,9 @@ class SlowdownMeter:
     settle_s : float
         Time (s) skipped at the start of a contact.
     window_s : float
-        Seconds of samples after which a measurement is emitted while still in contact (default
-        1 s: measured by ``benchmarks/bench_learning.py``, a shorter window lets the planner react
-        while the robot is still inside the patch; 3 s gave a higher median regret).
+        Seconds of samples after which a measurement is emitted while still in contact (a
+        shorter window lets the planner react while the robot is still inside the patch; the
+        default was chosen with ``benchmarks/bench_learning.py``).
     blocked_after_s : float
         Time (s) without progress, while commanded to move, after which the robot is blocked.
     min_progress_m : float
@@ -196,7 +196,7 @@ class SlowdownMeter:
         ``most`` (default, the seed loop's meter): a sample of several overlapped unmeasured
         instances of one type goes to the one overlapped most; ``fallback``: only while the
         contact has had no sample of an instance alone (the worst of several reads high for the
-        one overlapped most: +0.0145 slowdown on generated fields); ``bound``: never, such a
+        one overlapped most); ``bound``: never, such a
         sample is a :class:`Bound` of them all (with ``bounds``) or dropped.
     """
 
@@ -291,8 +291,7 @@ class SlowdownMeter:
         """
         dt = self._update_steadiness(obs)
         self._prev = obs
-        touched = [int(i) for i, a in overlaps.items() if a > 0.0]
-        cur = {int(i): float(a) for i, a in overlaps.items() if a > 0.0 and int(i) not in self._measured}
+        touched, cur = self._split(overlaps)
         if self._refining:
             r = self._refine(obs, touched, cur, dt)
             if r is not None:
@@ -302,57 +301,80 @@ class SlowdownMeter:
                 return None
             self._t_start = obs.t_s
         elif not cur:
-            m = self._emit_leader(obs.t_s)
-            self._reset_contact()
-            return m
+            return self._end_contact(obs.t_s)
+        self._note_overlaps(cur)
+        if self._leader() not in cur:  # the contact with the leader ended, others go on
+            return self._end_contact(obs.t_s)
+        if obs.commanded_mps >= self.min_command_mps:
+            blocked = self._blocked(obs, touched, cur)
+            if blocked is not None:
+                return blocked
+        else:
+            self._track.clear()
+        if obs.t_s - self._t_start >= self.settle_s - 1e-9 and self._steady(obs):  # a settled, steady sample
+            return self._sample(obs, touched, cur, dt)
+        return None
+
+    def _split(self, overlaps: Mapping[int, float]) -> tuple[list[int], dict[int, float]]:
+        """The obstacles touched (indices), and the unmeasured ones among them with their areas."""
+        touched = [int(i) for i, a in overlaps.items() if a > 0.0]
+        cur = {int(i): float(a) for i, a in overlaps.items() if a > 0.0 and int(i) not in self._measured}
+        return touched, cur
+
+    def _note_overlaps(self, cur: dict[int, float]) -> None:
+        """Each overlapped unmeasured obstacle's largest overlap, and the order they were entered."""
         for i, a in cur.items():
             if a > self._max_area.get(i, 0.0):
                 self._max_area[i] = a
             if i not in self._entered:
                 self._entered[i] = len(self._entered)
-        leader = self._leader()
-        if leader not in cur:  # the contact with the leader ended, others go on
-            m = self._emit_leader(obs.t_s)
-            self._reset_contact()
-            return m
-        # blocked?
-        if obs.commanded_mps >= self.min_command_mps:
-            self._track.append((obs.t_s, obs.pose.x, obs.pose.y))
-            while len(self._track) > 1 and self._track[1][0] <= obs.t_s - self.blocked_after_s:
-                self._track.popleft()
-            t0, x0, y0 = self._track[0]
-            if obs.t_s - t0 >= self.blocked_after_s - 1e-9 and \
-                    math.hypot(obs.pose.x - x0, obs.pose.y - y0) < self.min_progress_m:
-                if any(self._known.get(j, 0.0) >= 1.0 - self.attribution_margin for j in touched):
-                    self._track.clear()  # held by an obstacle already measured solid: nothing new
-                else:
-                    blame = self.blame
-                    if blame is not None:
-                        k = max(cur, key=lambda i: (blame(i), self._entered[i], cur[i]))
-                    else:
-                        k = max(cur, key=lambda i: (self._entered[i], cur[i]))
-                    self._measured.add(k)
-                    self._known[k] = 1.0
-                    m = Measurement(k, 1.0, self.min_std, len(self._track), t0, obs.t_s, blocked=True)
-                    self._reset_contact()
-                    return m
+
+    def _end_contact(self, t_s: float) -> Measurement | None:
+        """The contact (with its leader) ended: the leader's measurement if it has enough samples."""
+        m = self._emit_leader(t_s)
+        self._reset_contact()
+        return m
+
+    def _blocked(self, obs: Proprioception, touched: list[int], cur: dict[int, float]) -> Measurement | None:
+        """Track the robot's progress while commanded to move; a blocked measurement (slowdown 1)
+        of the obstacle to blame once it made none for ``blocked_after_s``."""
+        self._track.append((obs.t_s, obs.pose.x, obs.pose.y))
+        while len(self._track) > 1 and self._track[1][0] <= obs.t_s - self.blocked_after_s:
+            self._track.popleft()
+        t0, x0, y0 = self._track[0]
+        if not (obs.t_s - t0 >= self.blocked_after_s - 1e-9
+                and math.hypot(obs.pose.x - x0, obs.pose.y - y0) < self.min_progress_m):
+            return None
+        if any(self._known.get(j, 0.0) >= 1.0 - self.attribution_margin for j in touched):
+            self._track.clear()  # held by an obstacle already measured solid: nothing new
+            return None
+        blame = self.blame
+        if blame is not None:
+            k = max(cur, key=lambda i: (blame(i), self._entered[i], cur[i]))
         else:
-            self._track.clear()
-        # a settled, steady sample?
-        if obs.t_s - self._t_start >= self.settle_s - 1e-9 and self._steady(obs):
-            sample = _slowdown(obs)
-            self._lone_seen = self._lone_seen or len(cur) == 1
-            owner = self._owner(touched, cur, sample)
-            if owner is not None:  # a sample another obstacle may explain is dropped
-                self._owned.setdefault(owner, []).append((sample, obs.t_s))
-                self._owned_s[owner] = self._owned_s.get(owner, 0.0) + dt
-                if owner == self._leader() and self._owned_s[owner] >= self.window_s - 1e-9 \
-                        and len(self._owned[owner]) >= self.min_samples:
-                    m = self._emit_leader(obs.t_s)
-                    self._reset_contact()
-                    return m
-            elif self.bounds and len(cur) > 1:
-                return self._bound_sample(frozenset(cur), sample, obs.t_s, dt)
+            k = max(cur, key=lambda i: (self._entered[i], cur[i]))
+        self._measured.add(k)
+        self._known[k] = 1.0
+        m = Measurement(k, 1.0, self.min_std, len(self._track), t0, obs.t_s, blocked=True)
+        self._reset_contact()
+        return m
+
+    def _sample(self, obs: Proprioception, touched: list[int], cur: dict[int, float], dt: float
+                ) -> Measurement | Bound | None:
+        """A settled, steady sample: its owner's (the leader's measurement once ``window_s`` of
+        them are in), a bound's (with ``bounds``), or dropped when another obstacle may explain it."""
+        sample = _slowdown(obs)
+        self._lone_seen = self._lone_seen or len(cur) == 1
+        owner = self._owner(touched, cur, sample)
+        if owner is not None:
+            self._owned.setdefault(owner, []).append((sample, obs.t_s))
+            self._owned_s[owner] = self._owned_s.get(owner, 0.0) + dt
+            if owner == self._leader() and self._owned_s[owner] >= self.window_s - 1e-9 \
+                    and len(self._owned[owner]) >= self.min_samples:
+                return self._end_contact(obs.t_s)
+            return None
+        if self.bounds and len(cur) > 1:
+            return self._bound_sample(frozenset(cur), sample, obs.t_s, dt)
         return None
 
     def _bound_sample(self, key: frozenset[int], sample: float, t_s: float, dt: float) -> Bound | None:
