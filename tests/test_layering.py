@@ -32,7 +32,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("scenario and costmap", ("vegplan.maps", "vegplan.scenario", "vegplan.costmap", "vegplan.generate")),
     ("registry and planners", ("vegplan.hookspecs", "vegplan.registry", "vegplan.planner", "vegplan.plugins",
                                "vegplan.testing")),
-    ("mission", ("vegplan.mission", "vegplan.sim")),
+    ("mission", ("vegplan.mission", "vegplan.sim", "vegplan.learners")),
     ("bench and bridges", ("vegplan.bench", "vegplan.bridges")),
     ("pictures", ("vegplan.plot",)),
     ("command line", ("vegplan.cli_common", "vegplan.cli", "vegplan.bench.cli", "vegplan.bridges.cli",

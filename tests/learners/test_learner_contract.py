@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from vegplan.generate import generate_site
-from vegplan.mission.testing import LEARNER_CHECKS
+from vegplan.learners.testing import LEARNER_CHECKS
 from vegplan.registry import get_registry
 
 
@@ -20,9 +20,8 @@ def test_a_campaigns_beliefs_converge_and_its_fourth_mission_is_no_slower_than_i
     beliefs carried, explore's grass belief ends far nearer the truth than the prior, and the
     fourth missions (and missions 2 to 4) take no longer in all than the same fields driven as
     first missions. A sum over ten sites: with the value of information a first mission on a
-    pessimistic field is often within 4 % of the oracle's, and one site's fourth mission scatters
-    by as much (sites 2 to 11: fourth missions 10.27 against 10.38 in regret summed, missions 2
-    to 4 30.48 against 30.98)."""
+    pessimistic field is often near the oracle's already, and one site's fourth mission scatters
+    by as much as carrying the beliefs gains."""
     from vegplan.mission import MissionConfig, run_mission
 
     carried = fresh = carried4 = fresh4 = 0.0

@@ -13,8 +13,8 @@ import pytest
 
 from vegplan.beliefs import Belief, BeliefDB
 from vegplan.conjugate import NIG, probit_moments
-from vegplan.mission.learners import BoundEvidence, ExploreLearner, PaperLearner, PointEvidence
-from vegplan.mission.loop import MissionConfig, run_mission
+from vegplan.learners import BoundEvidence, ExploreLearner, PaperLearner, PointEvidence
+from vegplan.mission import MissionConfig, run_mission
 from vegplan.registry import get_registry, make_learner
 
 REFERENCE = json.loads((Path(__file__).parents[1] / "data" / "paper_reference.json").read_text())
@@ -301,7 +301,7 @@ def test_learners_are_registered_and_an_unknown_one_is_a_clear_error():
 def test_a_bound_of_one_type_is_a_draw_of_its_maximum():
     """Two unmeasured grass patches at once: each is capped by the sample, and the type takes the
     sample as its largest of two draws (less the expected excess of a maximum, 0.5642 sigma)."""
-    from vegplan.mission.learners import _EMAX
+    from vegplan.learners._attribution import EMAX as _EMAX
 
     rng = np.random.default_rng(0)
     assert _EMAX[2] == pytest.approx(1 / math.sqrt(math.pi), abs=1e-4)  # E[max of 2 standard normals]
