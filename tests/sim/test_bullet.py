@@ -15,7 +15,7 @@ from vegplan.mission.follow import PurePursuit  # noqa: E402
 from vegplan.geometry import HUSKY, ContactSensor  # noqa: E402
 from vegplan.mission.proprioception import SlowdownMeter  # noqa: E402
 from vegplan.sim.bullet import BulletSimulator, calibrate_drag  # noqa: E402
-from vegplan.mission.simulator import Command, Simulator  # noqa: E402
+from vegplan.sim.base import Command, Simulator  # noqa: E402
 from vegplan.types import Pose  # noqa: E402
 
 from .conftest import world  # noqa: E402
@@ -202,7 +202,7 @@ def test_a_whole_process_prints_nothing_on_stdout():
     code = ("from shapely.geometry import box\n"
             "import numpy as np\n"
             "from vegplan.scenario import Obstacle, Scenario\n"
-            "from vegplan.mission.simulator import SimWorld, Command\n"
+            "from vegplan.sim.base import SimWorld, Command\n"
             "from vegplan.types import Pose\n"
             "import vegplan\n"
             "from tests.sim.conftest import world\n"
@@ -300,7 +300,7 @@ def test_a_built_in_mission_on_meshes_is_the_mission_on_convex_bodies(scenario):
 
 def test_mesh_solids_are_a_few_bodies():
     from vegplan.generate import generate_scenario
-    from vegplan.mission.simulator import SimWorld
+    from vegplan.sim.base import SimWorld
 
     sc = generate_scenario(3, size_m=(120.0, 60.0), density=9.0, belts=3)
     w = SimWorld.draw(sc, np.random.default_rng(0))

@@ -12,7 +12,7 @@ from vegplan.mission.follow import PurePursuit
 from vegplan.geometry import HUSKY
 from vegplan.mission.proprioception import SlowdownMeter
 from vegplan.sim.kinematic import KinematicSimulator
-from vegplan.mission.simulator import Command, Simulator
+from vegplan.sim.base import Command, Simulator
 from vegplan.types import Pose
 
 from .conftest import world

@@ -1,4 +1,12 @@
-"""vegplan's own simulators, registered through the ``vegplan_simulators`` hook.
+"""Simulators' home: their interface, their contract, vegplan's own simulators and their hook.
+
+- :mod:`vegplan.sim.base`: the :class:`~vegplan.sim.base.Simulator` protocol and its values
+  (:class:`~vegplan.sim.base.Command`, :class:`~vegplan.sim.base.Proprioception`,
+  :class:`~vegplan.sim.base.SimWorld`);
+- :mod:`vegplan.sim.testing`: the contract every simulator is held to
+  (:func:`~vegplan.sim.testing.check_simulator`);
+- this module: the ``vegplan_simulators`` hook, registering vegplan's own two simulators through
+  vegplan's entry point, as a third party's are:
 
 - ``kinematic`` (:class:`vegplan.sim.kinematic.KinematicSimulator`): a unicycle with the Husky's
   limits; exact, deterministic and fast, for tests and large sweeps.

@@ -32,9 +32,8 @@ wheels' lateral friction can be scaled (``lateral_friction_scale``, anisotropic 
 helps turning but makes the drag's steady speed depend on heading; default 1, off).
 
 The drag model has a flaw that this simulator corrects: in a zone the tyres slide at the friction
-limit, which leaves no friction for skid steering, so a robot in vegetation could not turn at all
-(measured: 0.02 rad/s for 0.3 commanded) and, straining, drove slower than the zone alone would
-make it. Real vegetation leaves the tyres gripping the soil. So a yaw-rate servo torque
+limit, which leaves no friction for skid steering, so a robot in vegetation could hardly turn at
+all and, straining, drove slower than the zone alone would make it. Real vegetation leaves the tyres gripping the soil. So a yaw-rate servo torque
 ``clip(turn_assist * (omega_cmd - omega_gyro), +-max_turn_assist_nm)`` (300 N m per rad/s, at most
 250 N m) acts on the base, always: in a zone of slowdown 0.15 a 0.6 rad/s command then turns the
 robot at about 0.4 rad/s, and in place on open ground at about 0.8 of the command. Set ``turn_assist=0`` for the bare physics. Physics runs at ``physics_hz`` (240 Hz); ``step(command, dt_s)`` runs as many
@@ -54,9 +53,8 @@ the explicit force to stay stable.
 The drag servo (``drag_servo_s``, 0.15 s): ``F_eff`` is calibrated driving straight, but in a
 zone the tyres slide at the friction limit, and any yaw rate (a path follower's small
 corrections, the yaw wobble of sliding tyres) spends part of that friction sideways, so the robot
-went slower than ``(1 - s) v_cmd``: at s = 0.1 a steady 0.02 rad/s turn read +0.012 of slowdown,
-0.05 rad/s +0.027 (both still sampled by the slowdown meter), and measurements in missions came
-out +0.009 above the law on average (up to +0.036). So while the forward command is not ramping,
+went slower than ``(1 - s) v_cmd``, even in gentle turns the slowdown meter still samples, and
+measurements in missions came out above the law. So while the forward command is not ramping,
 ``k`` is multiplied by a gain ``g <- g (v_forward / ((1 - s) v_cmd))^(h / drag_servo_s)``, kept
 within [0.8, 1.25] (a sharp turn, which the meter does not sample, is left slower, and the gain
 is back within a fraction of a second after it) and reset to 1 when the slowdown overlapped
@@ -67,7 +65,7 @@ Calibration of ``F_eff(s)`` (:func:`calibrate_drag`), once per process and per p
 robot straight at 1 m/s under drag ``k = F / (1 - s)`` and measure the steady speed (mean of the
 last 0.75 s of 2.25 s); update ``F <- F * v_measured / (1 - s)`` (since ``v = F_true / k``),
 starting from the traction measured at ``k = 2000``, for 3 rounds. ``F_eff`` is interpolated
-linearly in ``s`` between grid points. It takes about a second.
+linearly in ``s`` between grid points.
 
 Sensing
 -------
@@ -100,7 +98,7 @@ from .._checks import check_numbers
 from ..geometry.collision import convex_parts
 from ..geometry.contact import ContactSensor, shared_sensor
 from ..geometry.footprint import HUSKY
-from ..mission.simulator import Command, Proprioception, SimWorld, limit_command, wrap_angle
+from .base import Command, Proprioception, SimWorld, limit_command, wrap_angle
 from ..types import Pose, as_pose
 
 __all__ = ["BulletSimulator", "calibrate_drag", "quiet_stdout"]
@@ -336,11 +334,8 @@ class BulletSimulator:
         Command limits (m/s, m/s^2, rad/s, rad/s^2), as the Husky's velocity smoother.
     contact_hz : float
         How often (Hz) the footprint's vegetation contacts are checked for the drag (120: every
-        second substep at 240 Hz). With the drag servo off, ``field``'s measurements (seed 0) at
-        120 Hz are those of a check at every substep to 1e-4, while at 60 Hz one moved by 0.007;
-        with the servo on, the mean absolute sensing error is the same at both rates (0.0049 and
-        0.0054, ``benchmarks/bench_sensing.py --sims pybullet --pybullet-option contact_hz=...``).
-        The checks are 1.3 % of a 400 m x 400 m mission's loop at 120 Hz and 0.7 % at 60 Hz.
+        second substep at 240 Hz; chosen with ``benchmarks/bench_sensing.py --sims pybullet
+        --pybullet-option contact_hz=...``, which measures the sensing error and the time).
     solid_inset_m : float
         How much smaller (m) the solid bodies are than their polygons.
     lateral_friction_scale : float
@@ -419,8 +414,8 @@ class BulletSimulator:
 
     # -- calibration -----------------------------------------------------------------------------
     def warm_up(self) -> float:
-        """Calibrate the drag now (cached per process and settings, about 1.6 s the first time) so
-        that no mission pays it, e.g. before forking workers; returns the seconds taken."""
+        """Calibrate the drag now (cached per process and settings) so that no mission pays it,
+        e.g. before forking workers; returns the seconds taken."""
         t0 = time.perf_counter()
         self._calibration()
         return time.perf_counter() - t0
@@ -484,7 +479,6 @@ class BulletSimulator:
         self._w = 0.0
         self._t = 0.0
         self._t_phys = 0.0
-        self._k = 0.0
         self._k_gain = 1.0
         self._s_now = 0.0
         self._substep = 0

@@ -26,8 +26,7 @@ The model, per integration substep of at most ``max_substep_s``:
   m^2): the mission's meter reads it, so that a control step costs one contact query. The contact
   sensor is shared by the simulators of a process (:func:`vegplan.geometry.contact.shared_sensor`).
 
-Deterministic for a seed; a step is one contact query per substep (under a microsecond on open
-ground, one to a few near obstacles).
+Deterministic for a seed; a step is one contact query per substep.
 """
 
 from __future__ import annotations
@@ -43,7 +42,7 @@ from shapely.geometry import Polygon
 from .._checks import check_numbers
 from ..geometry.contact import ContactSensor, shared_sensor
 from ..geometry.footprint import HUSKY, Footprint
-from ..mission.simulator import Command, Proprioception, SimWorld, limit_command, wrap_angle
+from .base import Command, Proprioception, SimWorld, limit_command, wrap_angle
 from ..types import Pose, as_pose
 
 __all__ = ["KinematicSimulator"]
