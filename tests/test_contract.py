@@ -3,7 +3,7 @@
 import pytest
 
 from vegplan.registry import get_registry
-from vegplan.testing import CONTRACT_CHECKS, planner_factory
+from vegplan.plugins.testing import CONTRACT_CHECKS, planner_factory
 
 PLANNERS = get_registry().planner_names()
 CONTRACT_OPTIONS = {"ompl_rrtstar": {"time_limit": 10.0, "iterations": 300, "seed": 1}}
@@ -18,14 +18,14 @@ def test_contract(name, check):
 def test_reference_dijkstra_passes_the_contract():
     """The suite itself is exercised even before any planner is installed."""
     from reference_dijkstra import ReferenceDijkstra
-    from vegplan.testing import check_planner
+    from vegplan.plugins.testing import check_planner
 
     check_planner(ReferenceDijkstra, capabilities=("grid", "optimal"))
 
 
 def test_contract_suite_catches_a_wrong_cost():
     from reference_dijkstra import ReferenceDijkstra
-    from vegplan.testing import check_planner
+    from vegplan.plugins.testing import check_planner
     from vegplan.types import PlanResult
 
     class Liar(ReferenceDijkstra):

@@ -26,7 +26,7 @@ def test_third_party_distribution_is_discovered(third_party):
 
 
 def test_third_party_planner_passes_the_contract_suite(third_party):
-    from vegplan.testing import check_planner
+    from vegplan.plugins.testing import check_planner
 
     get_registry.cache_clear()
     check_planner("refdijkstra")
