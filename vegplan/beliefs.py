@@ -20,7 +20,7 @@ import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -199,10 +199,10 @@ class BeliefDB(Mapping[str, Belief]):
         except KeyError:
             raise KeyError(f"no belief for obstacle type {key!r}; known: {sorted(self._d)}") from None
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[str]:
         return iter(self._d)
 
-    def __reduce__(self):  # a mappingproxy does not pickle: rebuild from a plain dict
+    def __reduce__(self) -> tuple[Any, ...]:  # a mappingproxy does not pickle: rebuild from a plain dict
         return (BeliefDB, (dict(self._d),))
 
     def __len__(self) -> int:
@@ -249,70 +249,11 @@ class BeliefDB(Mapping[str, Belief]):
     @classmethod
     def from_json(cls, data: Any, source: str = "<data>") -> "BeliefDB":
         """Build from the structure :meth:`to_json` writes; errors name ``source`` and the field."""
-        if not isinstance(data, dict):
-            raise BeliefFileError(f"{source}: expected a JSON object at the top level")
-        if data.get("format") != BELIEF_FILE_FORMAT:
-            raise BeliefFileError(f"{source}: field 'format' must be {BELIEF_FILE_FORMAT!r}, "
-                                  f"got {_short(data.get('format'))}")
-        version = data.get("version")
-        if isinstance(version, bool) or version not in _READ_VERSIONS:
-            raise BeliefFileError(f"{source}: field 'version' must be one of {list(_READ_VERSIONS)} (this vegplan "
-                                  f"reads belief files of versions 1 to 3), got {_short(version)}")
-        nig_keys = ("kappa", "alpha", "beta") if version >= 2 else ()
+        version = _file_version(data, source)
         types = data.get("types")
         if not isinstance(types, dict):
             raise BeliefFileError(f"{source}: field 'types' must be an object of obstacle types")
-        out: dict[str, Belief] = {}
-        for name, entry in types.items():
-            shown = name if name.isprintable() and len(name) <= 60 else repr(name)[:60]
-            where = f"{source}: types.{shown}"
-            if not name.strip():
-                raise BeliefFileError(f"{source}: types: an obstacle type needs a non-empty name, got {name!r}")
-            if not isinstance(entry, dict):
-                raise BeliefFileError(f"{where} must be an object with 'mean' and 'std'")
-            vals = {}
-            for key in ("mean", "std"):
-                if key not in entry:
-                    raise BeliefFileError(f"{where}.{key} is missing")
-                v = entry[key]
-                try:
-                    fv = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) else math.nan
-                except OverflowError:
-                    fv = math.nan
-                if not math.isfinite(fv):
-                    raise BeliefFileError(f"{where}.{key} must be a finite number, got {_short(v)}")
-                vals[key] = fv
-            if vals["std"] < 0:
-                raise BeliefFileError(f"{where}.std must be >= 0, got {vals['std']!r}")
-            n = entry.get("observations", 0)
-            if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n < 2**63:
-                raise BeliefFileError(f"{where}.observations must be a non-negative integer, got {_short(n)}")
-            m = entry.get("missions", 0) if version >= 3 else 0
-            if isinstance(m, bool) or not isinstance(m, int) or not 0 <= m < 2**63:
-                raise BeliefFileError(f"{where}.missions must be a non-negative integer, got {_short(m)}")
-            unknown = set(entry) - {"mean", "std", "observations", *nig_keys, *(("missions",) if version >= 3 else ())}
-            if unknown:
-                raise BeliefFileError(f"{where}: unknown keys {_short(sorted(unknown))}")
-            nig = None
-            present = [k for k in nig_keys if k in entry]
-            if present:
-                if len(present) != 3:
-                    raise BeliefFileError(f"{where}: a NIG belief needs all of kappa, alpha and beta, got {present}")
-                p = {}
-                for key in nig_keys:
-                    v = entry[key]
-                    fv = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) and \
-                        abs(v) < 1e300 else math.nan
-                    if not math.isfinite(fv):
-                        raise BeliefFileError(f"{where}.{key} must be a finite number, got {_short(v)}")
-                    p[key] = fv
-                try:
-                    nig = NIG(vals["mean"], p["kappa"], p["alpha"], p["beta"])
-                except ValueError:
-                    raise BeliefFileError(f"{where}: kappa must be > 0, alpha > 1 and beta > 0, got "
-                                          f"{p['kappa']!r}, {p['alpha']!r}, {p['beta']!r}") from None
-            out[name] = Belief(vals["mean"], vals["std"], n, nig, m)
-        return cls(out)
+        return cls({name: _belief_entry(name, entry, source, version) for name, entry in types.items()})
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> "BeliefDB":
@@ -469,6 +410,85 @@ def warn_unknown_types(beliefs: Mapping[str, Belief], known: Iterable[str], sour
         warnings.warn(f"{source}: types not in the scenario, kept but unused: {', '.join(parts)}; "
                       f"the scenario's types: {', '.join(known)}", BeliefWarning, stacklevel=2)
     return extra
+
+
+# -- reading a belief file, field by field ---------------------------------------------------
+
+def _file_version(data: Any, source: str) -> int:
+    """The version of a belief file's top-level object, checked with its format."""
+    if not isinstance(data, dict):
+        raise BeliefFileError(f"{source}: expected a JSON object at the top level")
+    if data.get("format") != BELIEF_FILE_FORMAT:
+        raise BeliefFileError(f"{source}: field 'format' must be {BELIEF_FILE_FORMAT!r}, "
+                              f"got {_short(data.get('format'))}")
+    version = data.get("version")
+    if isinstance(version, bool) or version not in _READ_VERSIONS:
+        raise BeliefFileError(f"{source}: field 'version' must be one of {list(_READ_VERSIONS)} (this vegplan "
+                              f"reads belief files of versions 1 to 3), got {_short(version)}")
+    return int(version)
+
+
+def _belief_entry(name: str, entry: Any, source: str, version: int) -> Belief:
+    """One obstacle type's entry of a belief file of ``version``."""
+    shown = name if name.isprintable() and len(name) <= 60 else repr(name)[:60]
+    where = f"{source}: types.{shown}"
+    if not name.strip():
+        raise BeliefFileError(f"{source}: types: an obstacle type needs a non-empty name, got {name!r}")
+    if not isinstance(entry, dict):
+        raise BeliefFileError(f"{where} must be an object with 'mean' and 'std'")
+    mean, std = (_finite_entry(entry, key, where) for key in ("mean", "std"))
+    if std < 0:
+        raise BeliefFileError(f"{where}.std must be >= 0, got {std!r}")
+    n = _count_entry(entry, "observations", where)
+    m = _count_entry(entry, "missions", where) if version >= 3 else 0
+    nig_keys = ("kappa", "alpha", "beta") if version >= 2 else ()
+    unknown = set(entry) - {"mean", "std", "observations", *nig_keys, *(("missions",) if version >= 3 else ())}
+    if unknown:
+        raise BeliefFileError(f"{where}: unknown keys {_short(sorted(unknown))}")
+    return Belief(mean, std, n, _nig_entry(entry, nig_keys, mean, where), m)
+
+
+def _finite_entry(entry: dict[str, Any], key: str, where: str) -> float:
+    """A required finite number of an entry (``mean``, ``std``)."""
+    if key not in entry:
+        raise BeliefFileError(f"{where}.{key} is missing")
+    v = entry[key]
+    try:
+        fv = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) else math.nan
+    except OverflowError:
+        fv = math.nan
+    if not math.isfinite(fv):
+        raise BeliefFileError(f"{where}.{key} must be a finite number, got {_short(v)}")
+    return fv
+
+
+def _count_entry(entry: dict[str, Any], key: str, where: str) -> int:
+    """An optional count of an entry (``observations``, ``missions``): an integer in ``[0, 2**63)``."""
+    n = entry.get(key, 0)
+    if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n < 2**63:
+        raise BeliefFileError(f"{where}.{key} must be a non-negative integer, got {_short(n)}")
+    return n
+
+
+def _nig_entry(entry: dict[str, Any], nig_keys: tuple[str, ...], mean: float, where: str) -> NIG | None:
+    """An entry's Normal-Inverse-Gamma (``kappa``, ``alpha``, ``beta``: all or none), or None."""
+    present = [k for k in nig_keys if k in entry]
+    if not present:
+        return None
+    if len(present) != 3:
+        raise BeliefFileError(f"{where}: a NIG belief needs all of kappa, alpha and beta, got {present}")
+    p = {}
+    for key in nig_keys:
+        v = entry[key]
+        fv = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) and abs(v) < 1e300 else math.nan
+        if not math.isfinite(fv):
+            raise BeliefFileError(f"{where}.{key} must be a finite number, got {_short(v)}")
+        p[key] = fv
+    try:
+        return NIG(mean, p["kappa"], p["alpha"], p["beta"])
+    except ValueError:
+        raise BeliefFileError(f"{where}: kappa must be > 0, alpha > 1 and beta > 0, got "
+                              f"{p['kappa']!r}, {p['alpha']!r}, {p['beta']!r}") from None
 
 
 def _short(v: Any) -> str:
