@@ -31,7 +31,9 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("geometry", ("vegplan.geometry",)),
     ("scenario and costmap", ("vegplan.maps", "vegplan.scenario", "vegplan.costmap", "vegplan.generate")),
     ("registry and planners", ("vegplan.hookspecs", "vegplan.registry", "vegplan.planner", "vegplan.plugins",
-                               "vegplan.testing")),
+                               "vegplan.testing",
+                               # the simulators' and learners' interfaces, which the registry's make_* return
+                               "vegplan.sim.base", "vegplan.learners.base")),
     ("mission", ("vegplan.mission", "vegplan.sim", "vegplan.learners")),
     ("bench and bridges", ("vegplan.bench", "vegplan.bridges")),
     ("pictures", ("vegplan.plot",)),

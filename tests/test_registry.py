@@ -1,3 +1,4 @@
+import dataclasses
 import textwrap
 
 import pytest
@@ -189,3 +190,153 @@ def test_simulator_hook_is_collected(tmp_path, monkeypatch):
     assert reg.make_simulator("toy-sim", speed=2.0).speed == 2.0
     with pytest.raises(UnknownPlannerError, match="no simulator named 'toy'"):
         reg.simulator("toy")
+
+
+# -- a made object carries its spec (Gymnasium's env.spec); errors named for plugins ------------
+
+class _Slotted:
+    __slots__ = ("depth",)
+
+    def __init__(self, depth=2):
+        self.depth = depth
+
+    def plan(self, field, start, goal):
+        return ("planned", self.depth)
+
+
+class _Refuses:
+    name = "refuses"
+
+    def __init__(self, limit=1.0):
+        object.__setattr__(self, "limit", limit)
+
+    def __setattr__(self, key, value):
+        raise TypeError("read-only")
+
+    def plan(self, field, start, goal):
+        return self.limit
+
+
+class _OwnSpec:
+    name = "own"
+
+    def __init__(self):
+        self.spec = "mine"
+
+    def plan(self, field, start, goal):
+        return self.spec
+
+
+@dataclasses.dataclass(frozen=True)
+class _Frozen:
+    depth: int = 1
+
+    def plan(self, field, start, goal):
+        return self.depth
+
+
+class _Presets:
+    def __init__(self, algorithm="a", depth=1, **extra):
+        self.algorithm, self.depth, self.extra = algorithm, depth, extra
+
+    def plan(self, field, start, goal):
+        return None
+
+
+class _TestPlugin:
+    from vegplan.hookspecs import hookimpl
+
+    @staticmethod
+    @hookimpl
+    def vegplan_planners():
+        return [PlannerSpec("slotted", _Slotted), PlannerSpec("refuses", _Refuses), PlannerSpec("own", _OwnSpec),
+                PlannerSpec("frozen", _Frozen), PlannerSpec("plain", _Presets), PlannerSpec("preset-b", _Presets, options={"algorithm": "b"})]
+
+
+@pytest.fixture
+def test_registry():
+    return build_registry(autoload=False, plugins=[_TestPlugin()])
+
+
+def test_a_made_planner_carries_its_spec_with_every_option_it_was_made_with(test_registry):
+    p = test_registry.make_planner("plain", depth=3)
+    assert p.spec.name == "plain" and p.spec.factory is _Presets and isinstance(p.spec, PlannerSpec)
+    assert p.spec.options == {"algorithm": "a", "depth": 3}  # the given one, and the factory's default
+    again = test_registry.make_planner(p.spec.name, **p.spec.options)
+    assert (again.algorithm, again.depth) == (p.algorithm, p.depth)
+    assert test_registry.planner("plain").spec.options == {}  # the registered spec is left alone
+
+
+def test_a_preset_is_a_spec_with_default_options(test_registry):
+    b = test_registry.make_planner("preset-b")
+    assert (b.algorithm, b.spec.options) == ("b", {"algorithm": "b", "depth": 1})
+    c = test_registry.make_planner("preset-b", algorithm="c", colour="red")  # the user's win; **extra kept
+    assert c.algorithm == "c" and c.extra == {"colour": "red"}
+    assert c.spec.options == {"algorithm": "c", "depth": 1, "colour": "red"}
+    assert test_registry.planner("preset-b").to_dict()["options"] == {"algorithm": "b"}
+    assert "options" not in test_registry.planner("plain").to_dict()
+    with pytest.raises(ValueError, match="options must be a mapping"):
+        PlannerSpec("bad", "m:C", options={"not an identifier": 1})
+
+
+def test_objects_that_refuse_the_spec_are_carried(test_registry):
+    import pickle
+
+    from vegplan.registry import SpecCarrier, spec_of
+    from vegplan.types import PlanResult  # noqa: F401  (the protocol's types load)
+
+    for name in ("slotted", "refuses", "own"):
+        made = test_registry.make_planner(name)
+        assert isinstance(made, SpecCarrier), name
+        assert made.spec.name == name and spec_of(made) is made.spec
+        assert made.name == name  # its own name, or (slotted: it cannot take one) the registered one
+        assert made.plan(None, None, None) == made.unwrapped.plan(None, None, None)
+    slotted = test_registry.make_planner("slotted", depth=5)
+    assert slotted.depth == 5 and slotted.spec.options == {"depth": 5}
+    slotted.depth = 6  # set through to the object
+    assert slotted.unwrapped.depth == 6
+    with pytest.raises(AttributeError, match="fixed"):
+        slotted.spec = None
+    assert test_registry.make_planner("own").unwrapped.spec == "mine"  # its own spec is left alone
+    from vegplan.plugins.planner import Planner
+
+    assert isinstance(slotted, Planner)
+    back = pickle.loads(pickle.dumps(slotted))
+    assert isinstance(back, SpecCarrier) and back.depth == 6 and back.spec == slotted.spec
+    assert spec_of(object()) is None and spec_of(_OwnSpec()) is None
+    frozen = test_registry.make_planner("frozen", depth=4)  # takes it as its fields are set
+    assert type(frozen) is _Frozen and frozen.spec.options == {"depth": 4} and frozen == _Frozen(4)
+    assert hash(frozen) == hash(_Frozen(4))
+
+
+def test_built_in_plugins_carry_their_specs():
+    from vegplan.registry import make_learner, make_planner, make_simulator
+
+    sim = make_simulator("kinematic", odometry_noise_mps=0.0)
+    assert sim.spec.name == "kinematic" and sim.spec.options["odometry_noise_mps"] == 0.0
+    assert sim.spec.options["max_speed_mps"] == 1.0 and type(sim).__name__ == "KinematicSimulator"
+    lrn = make_learner("explore", gate_prior="yes")
+    assert lrn.spec.options["gate_prior"] is True  # as the factory got it, after the shared checks
+    assert make_learner("paper").spec.options == {}
+    p = make_planner("astar")
+    assert p.spec.kind == "planner" and dataclasses.replace(p.spec, options={}) == get_registry().planner("astar").spec
+
+
+def test_plugin_errors_have_general_names_and_the_old_ones_are_the_same_classes():
+    from vegplan import errors
+    from vegplan.registry import make_learner, make_simulator
+
+    assert errors.UnknownPlannerError is errors.UnknownPluginError
+    assert errors.PlannerOptionError is errors.PluginOptionError
+    with pytest.raises(UnknownPlannerError, match="no simulator named 'kinematik'.*Did you mean 'kinematic'"):
+        make_simulator("kinematik")
+    with pytest.raises(errors.UnknownPluginError, match="no learner named"):
+        make_learner("nope")
+    with pytest.raises(PlannerOptionError, match="learner 'explore'.*accepted options"):
+        make_learner("explore", no_such_option=1)
+    with pytest.raises(errors.PluginOptionError, match="simulator 'kinematic'"):
+        make_simulator("kinematic", max_speed_mps=-1.0)
+    try:
+        make_simulator("nope")
+    except KeyError as e:  # still a KeyError, and a VegplanError
+        assert isinstance(e, errors.VegplanError)

@@ -14,6 +14,8 @@ __all__ = [
     "BridgeError",
     "BeliefFileError",
     "PluginError",
+    "UnknownPluginError",
+    "PluginOptionError",
     "UnknownPlannerError",
     "PlannerOptionError",
     "InputFileError",
@@ -39,18 +41,29 @@ class BeliefFileError(VegplanError, ValueError):
 
 
 class PluginError(VegplanError):
-    """The plugin set is inconsistent (for example two plugins claim one planner name)."""
+    """The plugin set is inconsistent (for example two plugins claim one planner name), or a
+    plugin failed (its factory cannot be imported, its constructor raised)."""
 
 
-class UnknownPlannerError(VegplanError, KeyError):
-    """No installed planner (or simulator) has the requested name."""
+class UnknownPluginError(VegplanError, KeyError):
+    """No installed plugin of the kind asked for (planner, simulator or learner) has the requested
+    name; the message lists the installed ones, with a "did you mean"."""
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""
 
 
-class PlannerOptionError(VegplanError, TypeError):
-    """A planner was given an option it does not accept, or a value of the wrong kind."""
+class PluginOptionError(VegplanError, TypeError):
+    """A plugin (planner, simulator or learner) was given an option it does not accept, or a value
+    of the wrong kind; the message names the plugin and, for an unknown option, the accepted ones."""
+
+
+UnknownPlannerError = UnknownPluginError
+"""The earlier name of :class:`UnknownPluginError`, kept: the same class, so ``except
+UnknownPlannerError`` still catches an unknown simulator or learner too."""
+
+PlannerOptionError = PluginOptionError
+"""The earlier name of :class:`PluginOptionError`, kept (the same class)."""
 
 
 class InputFileError(VegplanError, ValueError):

@@ -1,4 +1,4 @@
-"""The plugin registry: discovery of planners and simulators through pluggy entry points.
+"""The plugin registry: discovery of planners, simulators and learners through pluggy entry points.
 
 Every planner, vegplan's own included, comes from the ``vegplan`` entry-point group, so the
 built-in ones are held to the same validation as third-party ones. Discovery is lazy: nothing is
@@ -23,6 +23,21 @@ factory sees them: an option named ``seed`` must be an integer in ``[0, 2**64)``
 ``time_limit`` (or ``time_limit_s``) a number of seconds in ``(0, 1e6]``, and a parameter annotated
 ``bool`` takes ``true/false/yes/no/1/0`` strictly (:func:`vegplan.specs.parse_bool`).
 
+Making a plugin (:func:`make_planner`, :func:`make_simulator`, :func:`make_learner`) returns it
+typed as its kind's protocol (:class:`~vegplan.plugins.planner.Planner`,
+:class:`~vegplan.sim.base.Simulator`, :class:`~vegplan.learners.base.Learner`; not checked when
+it is made: the contract checkers hold a plugin to it). The made object carries its spec, as a
+Gymnasium environment carries ``env.spec``: ``planner.spec`` is the registered specification
+(name, factory, summary, capabilities) with ``options`` every option its factory was called
+with: the specification's defaults, the user's options over them (after the checks above), and
+the factory's own defaults for the rest. So ``make_planner(p.spec.name, **p.spec.options)``
+makes the same planner again. A frozen dataclass takes its spec as dataclasses set their own
+fields (``object.__setattr__``; not a field, so neither compared nor hashed). An object that
+refuses a new attribute otherwise (``__slots__``, a ``__setattr__`` that raises) or already has a
+``spec`` of its own is returned wrapped in a :class:`SpecCarrier`, which carries the spec and
+hands every other attribute to the object (``carrier.unwrapped``); :func:`spec_of` reads the spec
+of either.
+
 Examples
 --------
 >>> from vegplan import registry
@@ -41,15 +56,19 @@ import logging
 import os
 import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Iterable, Literal
+from dataclasses import FrozenInstanceError, replace
+from typing import TYPE_CHECKING, Any, Iterable, Literal, cast
 
 import pluggy
 
 from . import hookspecs
-from .errors import PlannerOptionError, PluginError, UnknownPlannerError
+from .errors import PluginError, PluginOptionError, UnknownPluginError
 from .specs import LearnerSpec, PlannerSpec, SimulatorSpec, check_seed, check_time_limit, load_factory, parse_bool
 
 if TYPE_CHECKING:
+    from .learners.base import Learner
+    from .plugins.planner import Planner
+    from .sim.base import Simulator
     from .types import PlanResult
 
 __all__ = [
@@ -58,6 +77,8 @@ __all__ = [
     "PluginWarning",
     "Registered",
     "SkippedPlugin",
+    "SpecCarrier",
+    "spec_of",
     "Registry",
     "build_registry",
     "get_registry",
@@ -92,9 +113,13 @@ class Registered:
 
     def to_dict(self) -> dict[str, Any]:
         f = self.spec.factory
-        return {"name": self.spec.name, "kind": self.kind, "summary": self.spec.summary,
-                "capabilities": list(self.spec.capabilities), "distribution": self.distribution,
-                "plugin": self.plugin, "factory": f if isinstance(f, str) else repr(f)}
+        out: dict[str, Any] = {"name": self.spec.name, "kind": self.kind, "summary": self.spec.summary,
+                               "capabilities": list(self.spec.capabilities), "distribution": self.distribution,
+                               "plugin": self.plugin, "factory": f if isinstance(f, str) else repr(f)}
+        if self.spec.options:  # a preset's defaults
+            out["options"] = {k: v if isinstance(v, (str, int, float, bool, type(None))) else repr(v)
+                              for k, v in self.spec.options.items()}
+        return out
 
 
 @dataclass(frozen=True)
@@ -122,15 +147,23 @@ def _norm(dist: str) -> str:
 
 
 class Registry:
-    """The planners and simulators of a set of plugins.
+    """The planners, simulators and learners of a set of plugins.
 
     Build with :func:`build_registry` (or use the cached :func:`get_registry`).
+
+    Parameters
+    ----------
+    manager : pluggy.PluginManager
+        With the plugins registered.
+    sources : dict of str to str
+        Plugin name -> the distribution it came from.
+    skipped : iterable of SkippedPlugin
+        Plugins skipped before the hooks were called.
     """
 
     def __init__(self, manager: pluggy.PluginManager, sources: dict[str, str],
                  skipped: Iterable[SkippedPlugin] = ()) -> None:
         self.manager = manager
-        self._sources = sources
         self._planners: dict[str, Registered] = {}
         self._simulators: dict[str, Registered] = {}
         self._learners: dict[str, Registered] = {}
@@ -203,7 +236,7 @@ class Registry:
 
     def _get(self, table: dict[str, Registered], kind: str, name: str) -> Registered:
         if not isinstance(name, str):
-            raise UnknownPlannerError(f"a {kind} name is a string, got {name!r}")
+            raise UnknownPluginError(f"a {kind} name is a string, got {name!r}")
         try:
             return table[name]
         except KeyError:
@@ -214,28 +247,33 @@ class Registry:
         close = difflib.get_close_matches(name, known, n=1)
         hint = f" Did you mean {close[0]!r}?" if close else ""
         listing = ", ".join(known) if known else "none"
-        raise UnknownPlannerError(f"no {kind} named {name!r} is installed.{hint} Installed {kind}s: {listing}")
+        raise UnknownPluginError(f"no {kind} named {name!r} is installed.{hint} Installed {kind}s: {listing}")
 
     def planner(self, name: str) -> Registered:
-        """The registered planner ``name``; :class:`UnknownPlannerError` lists the known ones."""
+        """The registered planner ``name``; :class:`~vegplan.errors.UnknownPluginError` lists the
+        known ones."""
         return self._get(self._planners, "planner", name)
 
     def simulator(self, name: str) -> Registered:
+        """The registered simulator ``name`` (as :meth:`planner`)."""
         return self._get(self._simulators, "simulator", name)
 
-    def make_planner(self, name: str, **options: Any) -> Any:
-        """Instantiate planner ``name`` with ``options`` (keyword arguments of its factory)."""
-        return _instantiate(self.planner(name), options)
-
-    def make_simulator(self, name: str, **options: Any) -> Any:
-        return _instantiate(self.simulator(name), options)
-
     def learner(self, name: str) -> Registered:
+        """The registered learner ``name`` (as :meth:`planner`)."""
         return self._get(self._learners, "learner", name)
 
-    def make_learner(self, name: str, **options: Any) -> Any:
-        """Instantiate learner ``name`` with ``options`` (keyword arguments of its factory)."""
-        return _instantiate(self.learner(name), options)
+    def make_planner(self, name: str, **options: Any) -> Planner:
+        """Instantiate planner ``name`` with ``options`` (keyword arguments of its factory); it
+        carries its spec (module notes)."""
+        return cast("Planner", _instantiate(self.planner(name), options))
+
+    def make_simulator(self, name: str, **options: Any) -> Simulator:
+        """Instantiate simulator ``name`` with ``options``, as :meth:`make_planner`."""
+        return cast("Simulator", _instantiate(self.simulator(name), options))
+
+    def make_learner(self, name: str, **options: Any) -> Learner:
+        """Instantiate learner ``name`` with ``options``, as :meth:`make_planner`."""
+        return cast("Learner", _instantiate(self.learner(name), options))
 
 
 _BOOL_ANNOTATIONS = frozenset({"bool", "bool | None", "None | bool", "Optional[bool]", "typing.Optional[bool]"})
@@ -259,7 +297,7 @@ def _check_shared_options(reg: Registered, sig: inspect.Signature | None, option
                 if ann is bool or (isinstance(ann, str) and ann.replace(" ", "").replace("|", " | ") in _BOOL_ANNOTATIONS):
                     out[key] = parse_bool(value, key)
         except ValueError as e:
-            raise PlannerOptionError(f"{reg.kind} {reg.name!r}: {e}") from None
+            raise PluginOptionError(f"{reg.kind} {reg.name!r}: {e}") from None
     return out
 
 
@@ -276,12 +314,13 @@ def checked_plan_result(result: Any, planner: str) -> "PlanResult":
         return result
     try:
         who = _origin(get_registry().planner(planner))
-    except UnknownPlannerError:
+    except UnknownPluginError:
         who = f"planner {planner!r}"
     raise PluginError(f"{who}: plan() returned {type(result).__name__}, not a PlanResult")
 
 
-def _instantiate(reg: Registered, options: dict[str, Any]) -> Any:
+def _load(reg: Registered) -> tuple[Any, inspect.Signature | None]:
+    """The factory of ``reg`` and its signature (None when it has none to read)."""
     try:
         factory = load_factory(reg.spec.factory)
     except KeyboardInterrupt:
@@ -291,21 +330,113 @@ def _instantiate(reg: Registered, options: dict[str, Any]) -> Any:
     if not callable(factory):
         raise PluginError(f"{_origin(reg)}: its factory {reg.spec.factory!r} is not callable")
     try:
-        sig: inspect.Signature | None = inspect.signature(factory)
+        return factory, inspect.signature(factory)
     except (TypeError, ValueError):
-        sig = None
-    if sig is not None:
+        return factory, None
+
+
+def _bind(reg: Registered, sig: inspect.Signature | None, options: dict[str, Any]) -> None:
+    """A :class:`PluginOptionError` listing the accepted options when ``options`` do not fit ``sig``."""
+    if sig is None:
+        return
+    try:
+        sig.bind(**options)
+    except TypeError as e:
+        accepted = [p for p, v in sig.parameters.items() if v.kind in (v.KEYWORD_ONLY, v.POSITIONAL_OR_KEYWORD)]
+        raise PluginOptionError(f"{reg.kind} {reg.name!r}: {e}; accepted options: "
+                                f"{', '.join(accepted) if accepted else 'none'}") from None
+
+
+def _called_with(sig: inspect.Signature | None, options: dict[str, Any]) -> dict[str, Any]:
+    """Every option a factory of signature ``sig`` called with ``options`` uses: those, and its
+    keyword parameters' defaults for the rest (in the signature's order, then any ``**kwargs``)."""
+    if sig is None:
+        return dict(options)
+    out: dict[str, Any] = {}
+    for p, v in sig.parameters.items():
+        if p in options:
+            out[p] = options[p]
+        elif v.kind in (v.KEYWORD_ONLY, v.POSITIONAL_OR_KEYWORD) and v.default is not v.empty:
+            out[p] = v.default
+    out.update((k, v) for k, v in options.items() if k not in out)
+    return out
+
+
+class SpecCarrier:
+    """A made object that cannot carry its spec itself (``__slots__``, a ``__setattr__`` that
+    refuses, or a ``spec`` of its own), with its spec.
+
+    Every attribute but ``spec`` and ``unwrapped`` is the object's own (read and set through to
+    it), so a carrier meets its kind's protocol as the object does; special methods
+    (``__call__``, ``__len__``, ...) are not forwarded. It pickles as the object and the spec.
+
+    Attributes
+    ----------
+    unwrapped : object
+        The object made.
+    spec : PlannerSpec or SimulatorSpec or LearnerSpec
+        Its spec (module notes).
+    """
+
+    __slots__ = ("unwrapped", "spec")
+
+    def __init__(self, unwrapped: Any, spec: PlannerSpec | SimulatorSpec | LearnerSpec) -> None:
+        object.__setattr__(self, "unwrapped", unwrapped)
+        object.__setattr__(self, "spec", spec)
+
+    def __getattr__(self, name: str) -> Any:  # only for what the carrier itself lacks
+        inner = object.__getattribute__(self, "unwrapped")
         try:
-            sig.bind(**options)
-        except TypeError as e:
-            accepted = [p for p, v in sig.parameters.items() if v.kind in (v.KEYWORD_ONLY, v.POSITIONAL_OR_KEYWORD)]
-            raise PlannerOptionError(f"{reg.kind} {reg.name!r}: {e}; accepted options: "
-                                     f"{', '.join(accepted) if accepted else 'none'}") from None
+            return getattr(inner, name)
+        except AttributeError:
+            if name == "name":  # an object that could not be given its registered name
+                return object.__getattribute__(self, "spec").name
+            raise
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in SpecCarrier.__slots__:
+            raise AttributeError(f"a SpecCarrier's {name} is fixed")
+        setattr(self.unwrapped, name, value)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (SpecCarrier, (self.unwrapped, self.spec))
+
+    def __repr__(self) -> str:
+        return f"SpecCarrier({self.unwrapped!r}, spec={self.spec.kind} {self.spec.name!r})"
+
+
+def spec_of(obj: Any) -> PlannerSpec | SimulatorSpec | LearnerSpec | None:
+    """The spec a made object (or its :class:`SpecCarrier`) carries; None for an object not made
+    by the registry."""
+    spec = getattr(obj, "spec", None)
+    return spec if isinstance(spec, (PlannerSpec, SimulatorSpec, LearnerSpec)) else None
+
+
+def _with_spec(obj: Any, spec: PlannerSpec | SimulatorSpec | LearnerSpec) -> Any:
+    """``obj`` carrying ``spec`` as ``obj.spec``, or a :class:`SpecCarrier` of both."""
+    if getattr(obj, "spec", None) is not None and spec_of(obj) is None:
+        return SpecCarrier(obj, spec)  # a spec of its own, not to be overwritten
+    try:
+        obj.spec = spec
+        return obj
+    except FrozenInstanceError:  # as dataclasses set a frozen instance's fields (its __dict__ takes it)
+        if hasattr(obj, "__dict__"):
+            object.__setattr__(obj, "spec", spec)
+            return obj
+    except (AttributeError, TypeError):  # __slots__, or a __setattr__ that refuses
+        pass
+    return SpecCarrier(obj, spec)
+
+
+def _instantiate(reg: Registered, options: dict[str, Any]) -> Any:
+    factory, sig = _load(reg)
+    options = {**reg.spec.options, **options}
+    _bind(reg, sig, options)
     options = _check_shared_options(reg, sig, options)
     try:
         obj = factory(**options)
     except (TypeError, ValueError) as e:
-        raise PlannerOptionError(f"{reg.kind} {reg.name!r}: {' '.join(str(e).split())}") from None
+        raise PluginOptionError(f"{reg.kind} {reg.name!r}: {' '.join(str(e).split())}") from None
     except KeyboardInterrupt:
         raise
     except BaseException as e:  # a constructor that fails (or exits) is the plugin's fault: say whose
@@ -317,7 +448,7 @@ def _instantiate(reg: Registered, options: dict[str, Any]) -> Any:
             obj.name = reg.name
         except AttributeError:
             pass
-    return obj
+    return _with_spec(obj, replace(reg.spec, options=_called_with(sig, options)))
 
 
 def _entry_points() -> Iterable[md.EntryPoint]:
@@ -412,24 +543,34 @@ def get_registry() -> Registry:
     return build_registry()
 
 
-def make_planner(name: str, **options: Any) -> Any:
+def make_planner(name: str, **options: Any) -> Planner:
     """Make the installed planner ``name`` with ``options``.
+
+    Returns
+    -------
+    Planner
+        The planner, carrying its spec as ``planner.spec`` (module notes).
 
     Raises
     ------
-    UnknownPlannerError
+    UnknownPluginError
         If no such planner is installed (the message lists the installed ones).
-    PlannerOptionError
-        If an option is not accepted.
+        ``UnknownPlannerError`` is the same class.
+    PluginOptionError
+        If an option is not accepted (``PlannerOptionError`` is the same class).
+    PluginError
+        If the plugin is broken: its factory cannot be imported, or its constructor fails.
     """
     return get_registry().make_planner(name, **options)
 
 
-def make_simulator(name: str, **options: Any) -> Any:
-    """Make the installed simulator ``name`` with ``options``."""
+def make_simulator(name: str, **options: Any) -> Simulator:
+    """Make the installed simulator ``name`` with ``options`` (:mod:`vegplan.sim`); it carries
+    its spec as ``sim.spec``, and the errors are those of :func:`make_planner`."""
     return get_registry().make_simulator(name, **options)
 
 
-def make_learner(name: str, **options: Any) -> Any:
-    """Make the installed learner ``name`` with ``options`` (:mod:`vegplan.mission.learners`)."""
+def make_learner(name: str, **options: Any) -> Learner:
+    """Make the installed learner ``name`` with ``options`` (:mod:`vegplan.learners`); it
+    carries its spec as ``learner.spec``, and the errors are those of :func:`make_planner`."""
     return get_registry().make_learner(name, **options)

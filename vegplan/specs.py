@@ -8,7 +8,7 @@ import math
 import numbers
 import re
 from dataclasses import dataclass, field
-from typing import Any, Callable, ClassVar
+from typing import Any, Callable, ClassVar, Mapping
 
 __all__ = ["PlannerSpec", "SimulatorSpec", "LearnerSpec", "load_factory", "CAPABILITIES", "parse_bool", "check_seed",
            "check_time_limit", "check_heuristic_weight", "MAX_SEED", "MAX_TIME_LIMIT_S", "MAX_HEURISTIC_WEIGHT"]
@@ -121,6 +121,13 @@ def _validate(kind: str, name: Any, factory: Any, summary: Any, capabilities: An
     return caps
 
 
+def _options(kind: str, name: str, options: Any) -> dict[str, Any]:
+    if not isinstance(options, Mapping) or not all(isinstance(k, str) and k.isidentifier() for k in options):
+        raise ValueError(f"{kind} {name!r}: options must be a mapping of option names (identifiers) to values, "
+                         f"got {_short(options)}")
+    return dict(options)
+
+
 @dataclass(frozen=True)
 class _PluginSpec:
     """The fields every plugin specification has, checked once for all kinds (:attr:`kind`)."""
@@ -131,10 +138,12 @@ class _PluginSpec:
     factory: str | Callable[..., Any]
     summary: str = ""
     capabilities: tuple[str, ...] = field(default=())
+    options: Mapping[str, Any] = field(default_factory=dict, hash=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "capabilities",
                            _validate(self.kind, self.name, self.factory, self.summary, self.capabilities))
+        object.__setattr__(self, "options", _options(self.kind, self.name, self.options))
 
 
 class PlannerSpec(_PluginSpec):
@@ -151,6 +160,11 @@ class PlannerSpec(_PluginSpec):
         One line for ``vegplan plugins``.
     capabilities : tuple of str
         Tags from :data:`CAPABILITIES` (others are allowed, for plugins' own use).
+    options : mapping of str to value
+        Default options given to the factory, under the user's (a preset: the same class
+        registered twice under two names with different options). On the specification a made
+        object carries (``planner.spec``, :func:`vegplan.registry.make_planner`), every option
+        the factory was called with: these, the user's, and the factory's own defaults.
     """
 
     kind: ClassVar[str] = "planner"
@@ -177,4 +191,5 @@ def load_factory(factory: str | Callable[..., Any]) -> Callable[..., Any]:
     obj: Any = importlib.import_module(mod)
     for part in attr.split("."):
         obj = getattr(obj, part)
-    return obj
+    found: Callable[..., Any] = obj
+    return found
