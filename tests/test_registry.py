@@ -340,3 +340,56 @@ def test_plugin_errors_have_general_names_and_the_old_ones_are_the_same_classes(
         make_simulator("nope")
     except KeyError as e:  # still a KeyError, and a VegplanError
         assert isinstance(e, errors.VegplanError)
+
+
+def test_every_kind_has_a_checker_run_over_its_registry():
+    """datasette-style: each plugin kind the registry knows has a contract checker, and a test
+    parametrised over every registered plugin of that kind runs it."""
+    from pathlib import Path
+
+    from vegplan.learners.testing import LEARNER_CHECKS
+    from vegplan.plugins.testing import CONTRACT_CHECKS
+    from vegplan.sim.testing import SIMULATOR_CHECKS
+
+    tests = Path(__file__).parent
+    runs = {"planner": (CONTRACT_CHECKS, tests / "test_contract.py"),
+            "simulator": (SIMULATOR_CHECKS, tests / "sim" / "test_contract.py"),
+            "learner": (LEARNER_CHECKS, tests / "learners" / "test_learner_contract.py")}
+    from typing import get_args, get_type_hints
+
+    from vegplan.registry import Registered
+
+    assert set(get_args(get_type_hints(Registered)["kind"])) == set(runs)
+    for kind, (checks, test) in runs.items():
+        assert checks, f"no {kind} checks"
+        assert f"{kind}_names()" in test.read_text(), f"{test.name} does not run over every registered {kind}"
+        assert getattr(get_registry(), f"{kind}_names")(), f"no {kind} is registered"
+
+
+def test_the_learner_checker_catches_a_broken_learner(monkeypatch):
+    """A learner that forgets a solid: the contract says so."""
+    import numpy as np
+
+    from vegplan.hookspecs import hookimpl
+    from vegplan.learners.paper import PaperLearner
+    from vegplan.learners.testing import LEARNER_CHECKS, check_learner
+    from vegplan.specs import LearnerSpec
+
+    class Forgets(PaperLearner):
+        name = "forgets"
+
+        def planned_costs(self, state):
+            return np.minimum(super().planned_costs(state), 200.0)  # never lethal
+
+    class Plugin:
+        @staticmethod
+        @hookimpl
+        def vegplan_learners():
+            return [LearnerSpec("forgets", Forgets)]
+
+    reg = build_registry(autoload=False, plugins=[Plugin()])
+    monkeypatch.setattr("vegplan.registry.get_registry", lambda: reg)
+    with pytest.raises(AssertionError, match="an instance measured solid is not lethal"):
+        LEARNER_CHECKS["a_solid_stays_lethal"]("forgets")
+    with pytest.raises(AssertionError, match="learner contract check '.*' failed"):
+        check_learner("forgets")
