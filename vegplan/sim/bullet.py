@@ -161,7 +161,7 @@ with quiet_stdout():  # "pybullet build time: ..." is printed on import
 
 def _connect() -> int:
     with quiet_stdout():
-        cid = pb.connect(pb.DIRECT)
+        cid = int(pb.connect(pb.DIRECT))
     if cid < 0:
         raise RuntimeError("could not start a PyBullet physics server")
     return cid
@@ -185,14 +185,14 @@ def _load_ground(cid: int, extent: tuple[float, float, float, float] | None) -> 
     1) when ``extent`` is None, else a static box of the same material, thickness and top face
     centred at ``(cx, cy)`` with half sides ``(half_x, half_y)`` (m); return its body id."""
     if extent is None:
-        return pb.loadURDF("plane.urdf", physicsClientId=cid)
+        return int(pb.loadURDF("plane.urdf", physicsClientId=cid))
     cx, cy, hx, hy = extent
     shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=[hx, hy, 0.5 * _PLANE_THICKNESS_M],
                                     physicsClientId=cid)
     body = pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape,
                               basePosition=[cx, cy, -0.5 * _PLANE_THICKNESS_M], physicsClientId=cid)
     pb.changeDynamics(body, -1, lateralFriction=_PLANE_FRICTION, physicsClientId=cid)
-    return body
+    return int(body)
 
 
 def _covering_bounds(bounds: tuple[float, float, float, float], start: Pose
@@ -246,7 +246,7 @@ def _load_husky(cid: int, physics_hz: float, lateral_friction_scale: float, x: f
     if lateral_friction_scale != 1.0:
         for j in WHEEL_JOINTS:
             pb.changeDynamics(h, j, anisotropicFriction=[1.0, lateral_friction_scale, 1.0], physicsClientId=cid)
-    return h
+    return int(h)
 
 
 def _mass(cid: int, h: int) -> float:
@@ -559,23 +559,7 @@ class BulletSimulator:
             self._w = min(max(w_tgt, self._w - dw), self._w + dw)
             _drive(cid, h, self._v, self._w, self.wheel_torque_nm, self.yaw_gain, self.turn_assist,
                    self.max_turn_assist_nm)
-            if self._s_now > 0.0:
-                k = min(self.drag_coefficient(self._s_now, self._v) * self._k_gain, self._k_max)
-                (vx, vy, _), _w = pb.getBaseVelocity(h, physicsClientId=cid)
-                pos, q = pb.getBasePositionAndOrientation(h, physicsClientId=cid)
-                pb.applyExternalForce(h, -1, [-k * vx, -k * vy, 0.0], pos, pb.WORLD_FRAME, physicsClientId=cid)
-                if self.drag_servo_s > 0.0 and self._v >= _V_FLOOR_MPS and self._v == v_tgt:
-                    # traction lost to sideways sliding (turning, yaw wobble) slows the robot below
-                    # the target: scale k by (v_forward / v_target)^(h / tau), an integral servo,
-                    # only while the command is not ramping (no wind-up in accelerations)
-                    yaw = pb.getEulerFromQuaternion(q)[2]
-                    v_fwd = vx * math.cos(yaw) + vy * math.sin(yaw)
-                    v_goal = (1.0 - self._s_now) * self._v
-                    if v_fwd > 0.0 and v_goal > 0.0:
-                        g = self._k_gain * (v_fwd / v_goal) ** (hb / self.drag_servo_s)
-                        self._k_gain = min(max(g, 1.0 / _K_GAIN_MAX), _K_GAIN_MAX)
-            else:
-                self._k_gain = 1.0
+            self._drag(v_tgt)
             pb.stepSimulation(physicsClientId=cid)
             self._t_phys += hb
             self._substep += 1
@@ -594,6 +578,28 @@ class BulletSimulator:
         assert self._sensor is not None
         over = self._over if self._over_substep == self._substep else self._sensor.overlaps(pose)
         return Proprioception(self._t, pose, v_cmd, achieved, wheel, w_cmd, over)
+
+    def _drag(self, v_tgt: float) -> None:
+        """The vegetation's drag on the base for the coming substep, and the drag servo's gain
+        (module notes); ``v_tgt`` is the step's (limited) forward command, m/s."""
+        if self._s_now <= 0.0:
+            self._k_gain = 1.0
+            return
+        cid, h, hb = self._cid, self._husky, self._h
+        k = min(self.drag_coefficient(self._s_now, self._v) * self._k_gain, self._k_max)
+        (vx, vy, _), _w = pb.getBaseVelocity(h, physicsClientId=cid)
+        pos, q = pb.getBasePositionAndOrientation(h, physicsClientId=cid)
+        pb.applyExternalForce(h, -1, [-k * vx, -k * vy, 0.0], pos, pb.WORLD_FRAME, physicsClientId=cid)
+        if self.drag_servo_s > 0.0 and self._v >= _V_FLOOR_MPS and self._v == v_tgt:
+            # traction lost to sideways sliding (turning, yaw wobble) slows the robot below
+            # the target: scale k by (v_forward / v_target)^(h / tau), an integral servo,
+            # only while the command is not ramping (no wind-up in accelerations)
+            yaw = pb.getEulerFromQuaternion(q)[2]
+            v_fwd = vx * math.cos(yaw) + vy * math.sin(yaw)
+            v_goal = (1.0 - self._s_now) * self._v
+            if v_fwd > 0.0 and v_goal > 0.0:
+                g = self._k_gain * (v_fwd / v_goal) ** (hb / self.drag_servo_s)
+                self._k_gain = min(max(g, 1.0 / _K_GAIN_MAX), _K_GAIN_MAX)
 
     def close(self) -> None:
         """Disconnect the physics server; the simulator may not be stepped again."""

@@ -393,8 +393,10 @@ def check_close_twice(make: Factory) -> None:
             s.close()
         except Exception as e:  # noqa: BLE001  (any exception breaks the contract)
             raise AssertionError(f"a second close() of {what} raised {type(e).__name__}: {e}") from e
-    for what, call in (("step", lambda: sim.step(Command(0.5, 0.0), _DT_S)),
-                       ("reset", lambda: sim.reset(world, world.scenario.start, seed=CONTRACT_SEED))):
+    calls: tuple[tuple[str, Callable[[], object]], ...] = (
+        ("step", lambda: sim.step(Command(0.5, 0.0), _DT_S)),
+        ("reset", lambda: sim.reset(world, world.scenario.start, seed=CONTRACT_SEED)))
+    for what, call in calls:
         try:
             call()
         except RuntimeError:
