@@ -143,7 +143,7 @@ class _Opened:
         self._sims.append(sim)
         return sim
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, *_exc: object) -> None:
         for sim in self._sims:
             sim.close()
 
