@@ -31,8 +31,10 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("geometry", ("vegplan.geometry",)),
     ("scenario and costmap", ("vegplan.maps", "vegplan.scenario", "vegplan.costmap", "vegplan.generate")),
     ("registry and planners", ("vegplan.hookspecs", "vegplan.registry", "vegplan.planner", "vegplan.plugins",
-                               "vegplan.testing")),
-    ("mission", ("vegplan.mission", "vegplan.sim")),
+                               "vegplan.testing",
+                               # the simulators' and learners' interfaces, which the registry's make_* return
+                               "vegplan.sim.base", "vegplan.learners.base")),
+    ("mission", ("vegplan.mission", "vegplan.sim", "vegplan.learners")),
     ("bench and bridges", ("vegplan.bench", "vegplan.bridges")),
     ("pictures", ("vegplan.plot",)),
     ("command line", ("vegplan.cli_common", "vegplan.cli", "vegplan.bench.cli", "vegplan.bridges.cli",
