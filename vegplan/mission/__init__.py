@@ -9,20 +9,20 @@
   time-stamped proprioception by a simulator, a bag or a robot;
 - :mod:`vegplan.mission.recovery`: backing off a solid that holds the robot;
 - :mod:`vegplan.mission.probe`: the route probe a learner weighs its value of information with;
-- :mod:`vegplan.mission.learners`: what the robot believes, plans on and how it fuses what it
-  felt (``explore``, vegplan's, and ``paper``, the seed's), plugins through a hook;
-- :mod:`vegplan.mission.simulator`: the simulator protocol (Gymnasium-like ``reset`` / ``step``)
-  and its values (:class:`Command`, :class:`Proprioception`, :class:`SimWorld`); the simulators
-  themselves are plugins, vegplan's own in :mod:`vegplan.sim`;
 - :mod:`vegplan.mission.follow`: the pure-pursuit path follower;
 - :mod:`vegplan.mission.proprioception`: the slowdown meter (commanded minus achieved speed);
 - :mod:`vegplan.mission.baselines`: what a baseline believes and whether it learns;
-- :mod:`vegplan.mission.testing`: the contract every learner is held to.
+
+The plugin kinds a mission is made of live in their own homes: learners (what the robot
+believes, plans on and how it fuses what it felt) in :mod:`vegplan.learners`, simulators (the
+Gymnasium-like ``reset`` / ``step`` protocol, :class:`Command`, :class:`Proprioception`,
+:class:`SimWorld`) in :mod:`vegplan.sim`, planners in :mod:`vegplan.plugins`. The modules
+``vegplan.mission.learners``, ``vegplan.mission.simulator`` and ``vegplan.mission.testing`` are
+deprecated aliases of them, and the names below are re-exported here for convenience.
 
 Layering: this package sits above the registry and the planners (it makes them by name) and
 below the bench, the bridges and the command line (which run and record missions). The names
-below load their module on first use, so that plugin discovery (which imports
-:mod:`vegplan.mission.learners`) does not load the loop.
+below load their module on first use, so that importing the package loads nothing heavy.
 """
 
 from __future__ import annotations
@@ -36,11 +36,11 @@ if TYPE_CHECKING:
     from .core import CoreUpdate, LearningCore
     from .events import (Bounded, Ended, Event, Measured, MissionReport, MissionTimings, Planned, Progress,
                          ReportBuilder)
-    from .learners import BoundEvidence, Learner, PointEvidence
+    from ..learners.base import BoundEvidence, Learner, PointEvidence
     from .loop import Mission, iter_mission, run_mission
     from .probe import RouteProbe
     from .recovery import HeldRecovery
-    from .simulator import Command, Proprioception, SimWorld, Simulator
+    from ..sim.base import Command, Proprioception, SimWorld, Simulator
 
 _WHERE = {
     **dict.fromkeys(("Mission", "iter_mission", "run_mission"), "loop"),
@@ -51,8 +51,8 @@ _WHERE = {
     **dict.fromkeys(("HeldRecovery",), "recovery"),
     **dict.fromkeys(("RouteProbe",), "probe"),
     **dict.fromkeys(("BASELINES", "Baseline", "UnknownBaselineError", "get_baseline"), "baselines"),
-    **dict.fromkeys(("BoundEvidence", "Learner", "PointEvidence"), "learners"),
-    **dict.fromkeys(("Command", "Proprioception", "SimWorld", "Simulator"), "simulator"),
+    **dict.fromkeys(("BoundEvidence", "Learner", "PointEvidence"), "..learners.base"),
+    **dict.fromkeys(("Command", "Proprioception", "SimWorld", "Simulator"), "..sim.base"),
 }
 
 __all__ = ["BASELINES", "Baseline", "Bounded", "BoundEvidence", "Command", "CoreUpdate", "Ended", "Event",
@@ -64,5 +64,5 @@ __all__ = ["BASELINES", "Baseline", "Bounded", "BoundEvidence", "Command", "Core
 
 def __getattr__(name: str) -> Any:
     if name in _WHERE:
-        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
+        return getattr(importlib.import_module(_WHERE[name] if _WHERE[name].startswith(".") else f".{_WHERE[name]}", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -24,7 +24,7 @@ import numpy as np
 from ..beliefs import InstanceCosts
 from ..costs import LETHAL
 from ..errors import VegplanError
-from .simulator import SimWorld
+from ..sim.base import SimWorld
 
 __all__ = ["Baseline", "BASELINES", "get_baseline", "UnknownBaselineError"]
 

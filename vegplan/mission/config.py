@@ -13,7 +13,7 @@ from .._checks import check_numbers
 from ..beliefs import BeliefDB
 from ..scenario import Scenario
 from .baselines import get_baseline
-from .learners import DEFAULT_LEARNER
+from ..learners.base import DEFAULT_LEARNER
 
 __all__ = ["MissionConfig", "MissionEnd", "METERS"]
 

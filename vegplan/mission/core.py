@@ -2,7 +2,7 @@
 
 A :class:`LearningCore` is what the robot learns with, whoever feeds it. It knows no simulator and
 no planner: the mission loop (:mod:`vegplan.mission.loop`) feeds it the simulator's
-:class:`~vegplan.mission.simulator.Proprioception` every control tick; a learner over a recorded
+:class:`~vegplan.sim.base.Proprioception` every control tick; a learner over a recorded
 bag, or a live ROS 2 node, feeds it the same values built from messages. All of them run this
 code.
 
@@ -22,7 +22,7 @@ Feeding it from odometry and commands
 One sample per control period (the meter's time constants are in seconds: 10 to 50 Hz is right),
 in time order::
 
-    from vegplan.mission.simulator import Proprioception
+    from vegplan.sim.base import Proprioception
     from vegplan.types import Pose
 
     core = LearningCore(scenario, make_learner("explore"), scenario.prior_beliefs(),
@@ -55,9 +55,9 @@ import numpy as np
 
 from ..beliefs import Belief, BeliefDB
 from ..scenario import Scenario
-from .learners import BoundEvidence, Learner, PointEvidence
+from ..learners.base import BoundEvidence, Learner, PointEvidence
 from .proprioception import Bound, Measurement, PerfectMeter, SlowdownMeter
-from .simulator import Proprioception
+from ..sim.base import Proprioception
 
 __all__ = ["LearningCore", "CoreUpdate", "log_beliefs"]
 
@@ -215,7 +215,7 @@ class LearningCore:
     def consider(self, route_cost: Callable[[np.ndarray], float]) -> bool:
         """Let the learner weigh what trying a type would gain (its optional ``consider``), before
         the first plan; ``route_cost(costs)`` is the route's cost on those obstacle costs
-        (:data:`vegplan.mission.learners.RouteCost`). Returns whether the learner weighed (False:
+        (:data:`vegplan.learners.base.RouteCost`). Returns whether the learner weighed (False:
         no learner, or one without ``consider``)."""
         consider = getattr(self.learner, "consider", None)
         if self.learner is None or consider is None:

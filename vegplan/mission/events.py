@@ -5,7 +5,7 @@ events as they happen, and last :class:`Ended`, which carries the report. The co
 recorder (:mod:`vegplan.bridges.record`) and the live view (:mod:`vegplan.bridges.live`) read
 this one stream. :class:`ReportBuilder` folds it into the :class:`MissionReport`: the plans from
 :class:`Planned`, the measurements and bounds from :class:`Measured` and :class:`Bounded`, and
-the trajectory from the robot's :class:`~vegplan.mission.simulator.Proprioception` at every
+the trajectory from the robot's :class:`~vegplan.sim.base.Proprioception` at every
 control tick (too many to be events), with the beliefs and their history from the learning core
 (:class:`~vegplan.mission.core.LearningCore`) at the end.
 
@@ -29,7 +29,7 @@ from ..scenario import Scenario
 from ..types import PlanResult, Pose
 from .config import MissionEnd
 from .proprioception import Bound, Measurement
-from .simulator import Proprioception
+from ..sim.base import Proprioception
 
 __all__ = ["Planned", "Measured", "Bounded", "Progress", "Ended", "Event", "MissionReport", "MissionTimings",
            "ReportBuilder"]

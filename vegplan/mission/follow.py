@@ -1,7 +1,7 @@
 """Path following by pure pursuit, shared by every simulator (they differ only in physics).
 
 :class:`PurePursuit` turns a planned path (``(N, 2)`` metres) and the robot's pose into a velocity
-:class:`~vegplan.mission.simulator.Command`. It is pure: no I/O, no clock, no randomness; its only state is
+:class:`~vegplan.sim.base.Command`. It is pure: no I/O, no clock, no randomness; its only state is
 the path and the progress made along it.
 
 The rules, in order (``alpha`` is the heading error to the lookahead point, ``kappa`` the pure
@@ -35,7 +35,7 @@ from typing import Callable
 import numpy as np
 
 from .._checks import check_numbers
-from .simulator import Command, wrap_angle
+from ..sim.base import Command, wrap_angle
 from ..types import Pose
 
 __all__ = ["PurePursuit"]

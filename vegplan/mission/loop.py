@@ -44,7 +44,7 @@ import numpy as np
 from ..beliefs import InstanceCosts, warn_unknown_types
 from ..costmap import ScenarioCostmap, costmap_for
 from ..costs import LETHAL
-from ..planner import warm_up
+from ..plugins.planner import warm_up
 from ..registry import checked_plan_result, make_learner, make_planner, make_simulator
 from ..scenario import Scenario, load_scenario
 from ..types import PlanResult, PlanStatus, Pose
@@ -59,7 +59,7 @@ from .probe import RouteProbe
 from .probe import route_probe as _route_probe  # noqa: F401  (re-exported)
 from .proprioception import Bound, Measurement
 from .recovery import HeldRecovery, Recovery
-from .simulator import Command, Proprioception, SimWorld
+from ..sim.base import Command, Proprioception, SimWorld
 
 __all__ = ["MissionConfig", "MissionEnd", "Planned", "Measured", "Bounded", "Progress", "Ended", "Event",
            "MissionReport", "MissionTimings", "ReportBuilder", "METERS", "Mission", "iter_mission", "run_mission"]

@@ -1,6 +1,6 @@
 """The route probe: what a route from the start to the goal would cost on given obstacle costs.
 
-A learner's optional ``consider(state, route_cost)`` (:mod:`vegplan.mission.learners`) weighs, once
+A learner's optional ``consider(state, route_cost)`` (:mod:`vegplan.learners`) weighs, once
 before a mission's first plan, what trying a type would gain: it asks ``route_cost(costs)``, the
 cost of A*'s route from the scenario's start to its goal if the obstacles cost ``costs`` (costmap
 units, one per obstacle), ``inf`` when there is none. :class:`RouteProbe` answers it on a costmap

@@ -1,6 +1,6 @@
 """Measuring an obstacle's slowdown from proprioception (DESIGN "Cost model").
 
-A :class:`SlowdownMeter` is fed, every control step, the robot's :class:`~vegplan.mission.simulator.
+A :class:`SlowdownMeter` is fed, every control step, the robot's :class:`~vegplan.sim.base.
 Proprioception` and the obstacles its footprint overlaps (index -> area, m^2, as
 :meth:`vegplan.geometry.ContactSensor.overlaps` gives). It returns a :class:`Measurement` when it
 has measured an obstacle, else None. Pure python and numpy: no I/O.
@@ -64,7 +64,7 @@ from typing import Callable, Hashable, Mapping
 import numpy as np
 
 from .._checks import check_numbers
-from .simulator import Proprioception, wrap_angle
+from ..sim.base import Proprioception, wrap_angle
 
 __all__ = ["Measurement", "Bound", "SlowdownMeter", "PerfectMeter", "LETHAL_COST"]
 

@@ -28,7 +28,7 @@ from typing import Callable, Collection, Iterable, NamedTuple, Sequence
 
 from ..costmap import ScenarioCostmap
 from ..types import Pose
-from .simulator import Command
+from ..sim.base import Command
 
 __all__ = ["STALL_S", "BACK_OFF_S", "BACK_OFF_MPS", "MAX_BACK_OFFS", "BACK_OFF_PLACE_M", "Stall", "StallHistory",
            "BackOffs", "turn_held", "solids_to_grow", "Recovery", "HeldRecovery"]
