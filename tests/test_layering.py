@@ -35,7 +35,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("mission", ("vegplan.mission", "vegplan.sim")),
     ("bench and bridges", ("vegplan.bench", "vegplan.bridges")),
     ("pictures", ("vegplan.plot",)),
-    ("command line", ("vegplan.cli_common", "vegplan.cli", "vegplan.bench.cli", "vegplan.bridges.cli",
+    # the vegplan.cli package, one module per command; the old paths re-export from it
+    ("command line", ("vegplan.cli", "vegplan.cli_common", "vegplan.bench.cli", "vegplan.bridges.cli",
                       "vegplan.__main__")),
 ]
 FACADE = "vegplan"  # the package's own __init__: re-exports the public API, sits above what it re-exports
@@ -141,7 +142,7 @@ def test_every_module_has_a_layer():
 def test_layers_only_import_downward():
     """Values and cost model; geometry; scenario and costmap; registry and planners; mission;
     bench and bridges; pictures; command line. Nothing imports the command line's entry module
-    ``vegplan.cli`` (its helpers are in ``vegplan.cli_common``)."""
+    ``vegplan.cli`` but ``python -m`` (its helpers are in ``vegplan.cli.common``)."""
     graph = import_graph()
     upward = []
     for mod, deps in sorted(graph.items()):
@@ -153,7 +154,8 @@ def test_layers_only_import_downward():
             if layer_of(d) > layer_of(mod):
                 upward.append(f"{mod} ({LAYERS[layer_of(mod)][0]}) -> {d} ({LAYERS[layer_of(d)][0]})")
     assert not upward, "imports that reach up a layer:\n" + "\n".join(upward)
-    importers = sorted(m for m, deps in graph.items() if "vegplan.cli" in deps and m != "vegplan.__main__")
+    importers = sorted(m for m, deps in graph.items()
+                       if "vegplan.cli" in deps and m not in ("vegplan.__main__", "vegplan.cli.__main__"))
     assert not importers, f"only vegplan.__main__ may import vegplan.cli: {importers}"
 
 

@@ -49,16 +49,28 @@ def test_an_unreachable_scheduler_is_a_user_error(tmp_path):
     assert len(out.stderr.strip().splitlines()) == 1, out.stderr
 
 
-def test_the_bench_package_never_imports_dask():
-    """DESIGN: the command builds the executor; only its --cluster branch imports distributed."""
+def test_the_bench_package_imports_dask_only_to_connect_to_a_cluster():
+    """Only vegplan.bench.executors imports distributed, inside connect_cluster (the --cluster
+    branch); the command line never does; importing the package loads no Dask."""
+    import ast
     import re
+    import subprocess
+    import sys
     from pathlib import Path
 
     import vegplan.bench
+    import vegplan.cli
 
     pattern = re.compile(r"^\s*(import|from)\s+(dask|distributed)\b", re.M)
     folder = Path(vegplan.bench.__file__).parent
-    offenders = [p.name for p in folder.glob("*.py") if p.name != "cli.py" and pattern.search(p.read_text())]
+    files = list(folder.glob("*.py")) + list(Path(vegplan.cli.__file__).parent.glob("*.py"))
+    offenders = [p.name for p in files if p.name != "executors.py" and pattern.search(p.read_text())]
     assert not offenders
-    cli = (folder / "cli.py").read_text()
-    assert [m.group(0).strip() for m in pattern.finditer(cli)] == ["from distributed"]  # inside _executor only
+    source = (folder / "executors.py").read_text()
+    assert [m.group(0).strip() for m in pattern.finditer(source)] == ["from distributed"]
+    inside = [f.name for f in ast.walk(ast.parse(source)) if isinstance(f, ast.FunctionDef)
+              and any(isinstance(n, ast.ImportFrom) and n.module == "distributed" for n in ast.walk(f))]
+    assert inside == ["connect_cluster"]
+    code = "import sys, vegplan.bench, vegplan.cli; print(sorted(m for m in ('dask', 'distributed') if m in sys.modules))"
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=True).stdout.strip() == "[]"

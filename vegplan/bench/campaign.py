@@ -141,5 +141,5 @@ def summarize_campaign(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]
 class InlineExecutor(cf.Executor):
     """An executor that runs in this process (one job)."""
 
-    def map(self, fn: Any, *iterables: Any, timeout: float | None = None, chunksize: int = 1) -> Any:  # type: ignore[override]
+    def map(self, fn: Any, *iterables: Any, timeout: float | None = None, chunksize: int = 1) -> Any:
         return map(fn, *iterables)

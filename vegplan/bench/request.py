@@ -2,8 +2,9 @@
 
 A :class:`BenchRequest` names scenarios, planner entries (a label, a registered planner, its
 options: one planner may appear twice under two labels), a mode (``query``: one plan per world;
-``mission``: a whole learning mission per world and baseline), seeds and, in query mode, random
-start/goal pairs. :meth:`BenchRequest.expand` turns it into :class:`RunKey` values, one per run:
+``mission``: a whole learning mission per world and baseline; ``campaign``: the scenarios as one
+site's missions in order, the beliefs carried from each to the next), seeds and, in query mode,
+random start/goal pairs. :meth:`BenchRequest.expand` turns it into :class:`RunKey` values, one per run:
 scenarios x planners x seeds x pairs (query) or x baselines (mission). A key identifies a run in
 the result store: a sweep that is run again skips the keys it already holds.
 
@@ -26,10 +27,15 @@ from ..mission.baselines import get_baseline
 from ..errors import VegplanError
 from ..specs import parse_option_value
 
-__all__ = ["BenchError", "PlannerEntry", "RunKey", "BenchRequest", "parse_planners", "MODES"]
+__all__ = ["BenchError", "PlannerEntry", "RunKey", "BenchRequest", "parse_planners", "MODES", "SWEEP_MODES", "Mode"]
 
-MODES = ("query", "mission")
-Mode = Literal["query", "mission"]
+Mode = Literal["query", "mission", "campaign"]
+"""What a benchmark runs: one plan per world, a whole mission per world and baseline, or a
+campaign of missions (:mod:`vegplan.bench.campaign`)."""
+MODES: tuple[Mode, ...] = ("query", "mission", "campaign")
+"""Every :data:`Mode`."""
+SWEEP_MODES: tuple[Mode, ...] = ("query", "mission")
+"""The modes whose runs are keyed, stored and resumed (:meth:`BenchRequest.expand`)."""
 
 
 class BenchError(VegplanError, ValueError):
@@ -166,7 +172,8 @@ class BenchRequest:
         Scenario names (each must be unique; the command resolves files and built-ins to them).
     planners : tuple of PlannerEntry
     mode : str
-        ``query`` (default) or ``mission``.
+        ``query`` (default), ``mission`` or ``campaign`` (:data:`Mode`). A campaign runs one
+        planner, and is not expanded into run keys: :func:`vegplan.bench.run_bench` runs it.
     seeds : int
         Seeds ``0 .. seeds - 1``.
     pairs : int
@@ -176,12 +183,12 @@ class BenchRequest:
         Mission mode: ``learning`` and/or baselines; the ``oracle`` is always added, since
         regret is measured against it.
     simulator : str
-        Mission mode: the simulator (default ``kinematic``).
+        Mission and campaign modes: the simulator (default ``kinematic``).
     """
 
     scenarios: tuple[str, ...]
     planners: tuple[PlannerEntry, ...]
-    mode: str = "query"
+    mode: Mode = "query"
     seeds: int = 1
     pairs: int = 0
     baselines: tuple[str, ...] = ("learning",)
@@ -194,13 +201,17 @@ class BenchRequest:
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
-            raise BenchError(f"mode must be query or mission, got {self.mode!r}")
+            raise BenchError(f"mode must be query or mission, or campaign, got {self.mode!r}")
         if not self.scenarios:
             raise BenchError("no scenarios given")
         if len(set(self.scenarios)) != len(self.scenarios):
             raise BenchError(f"scenario names repeat: {list(self.scenarios)}")
         if not self.planners:
             raise BenchError("no planners given")
+        if self.mode == "campaign":
+            if len(self.planners) != 1:
+                raise BenchError(f"a campaign runs one planner, got {len(self.planners)} (--planners NAME)")
+            return
         for what, n, low in (("seeds", self.seeds, 1), ("pairs", self.pairs, 0)):
             if isinstance(n, bool) or not isinstance(n, int) or n < low:
                 raise BenchError(f"--{what} must be an integer >= {low}, got {n!r}")
@@ -232,7 +243,15 @@ class BenchRequest:
         return _canonical(opts)
 
     def expand(self) -> list[RunKey]:
-        """Every run of the sweep, in a stable order (scenario, planner, seed, pair or baseline)."""
+        """Every run of the sweep, in a stable order (scenario, planner, seed, pair or baseline).
+
+        Raises
+        ------
+        BenchError
+            For a campaign, whose missions are chained, not keyed runs.
+        """
+        if self.mode not in SWEEP_MODES:
+            raise BenchError("a campaign's missions are chained, not expanded into run keys: run it with run_bench")
         keys: list[RunKey] = []
         for sc in self.scenarios:
             for e in self.planners:

@@ -165,10 +165,6 @@ class ResultStore:
         with self._db:
             self._db.execute("INSERT OR REPLACE INTO scenarios (name, toml) VALUES (?, ?)", (name, toml))
 
-    def scenario_toml(self, name: str) -> str | None:
-        row = self._db.execute("SELECT toml FROM scenarios WHERE name = ?", (name,)).fetchone()
-        return None if row is None else str(row[0])
-
     def records(self, keys: Iterable[str] | None = None) -> Iterator[RunRecord]:
         """The recorded runs (all, or those with these key ids), in key order."""
         cols = _KEY_COLS + tuple(c for c, _ in _VAL_COLS)

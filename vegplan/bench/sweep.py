@@ -1,8 +1,8 @@
 """Run the tasks of a sweep on an executor, recording each run as it finishes.
 
-The executor is any :class:`concurrent.futures.Executor`: a process pool (the command's default),
-a Dask ``Client(address).get_executor()`` (``--cluster``), or None to run in this process. This
-package never imports Dask: the command builds the executor.
+The executor is any :class:`concurrent.futures.Executor`: a process pool, a Dask
+``Client(address).get_executor()``, or None to run in this process
+(:func:`vegplan.bench.executors.sweep_executor` opens the one a sweep asks for).
 """
 
 from __future__ import annotations

@@ -1,9 +1,8 @@
 """Fast CDR encoders for the messages sent at the control rate (``/tf``, ``/odom``,
 ``/footprint``, ``/fix``).
 
-The generic encoder of ``mcap_ros2`` walks a dict per field (about 30 us for a ``TFMessage``,
-70 us for an ``Odometry``); these pack one precomputed :class:`struct.Struct` each (a few us),
-since the frame names, hence the layout, are fixed. The bytes are those of the generic encoder
+The generic encoder of ``mcap_ros2`` walks a dict per field; these pack one precomputed
+:class:`struct.Struct` each, since the frame names, hence the layout, are fixed. The bytes are those of the generic encoder
 (``tests/bridges/test_live.py`` compares them): little-endian CDR with its 4-byte encapsulation
 header, every primitive aligned to its size relative to the end of the header.
 """

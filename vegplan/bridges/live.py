@@ -23,11 +23,10 @@ waits), so a viewer that connects late still gets the map and the robot model. M
 stamped in simulated time (from 0 ns), as in the recording.
 
 A message is encoded only when a client is subscribed to its channel, and the control-rate
-ones are packed directly (:mod:`vegplan.bridges._cdr`). Measured (2 shared cores): with no
-client, ``--live`` costs a kinematic ``field`` mission little; with a client subscribed to every
-channel the mission took 2.3 times as long (305 ms against 131 ms, median of 9): about 30 us per
-``Channel.log`` call in foxglove-sdk, three per control step, and the generic encoding of the
-markers and plans. That misses the 10 % target.
+ones are packed directly (:mod:`vegplan.bridges._cdr`). With no client, ``--live`` costs a
+mission little; with a client subscribed to every channel, foxglove-sdk's ``Channel.log`` (three
+calls per control step) and the generic encoding of the markers and plans slow a kinematic
+mission down severalfold.
 """
 
 from __future__ import annotations
@@ -38,6 +37,7 @@ import math
 import struct
 import threading
 import time
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator, Mapping, cast
 
 from . import BridgeError
@@ -66,6 +66,25 @@ def _ns(t_s: float) -> int:
     return int(round(t_s * 1e9))
 
 
+@dataclass
+class _Stream:
+    """What publishing one mission remembers from one event to the next."""
+
+    footprint: Any
+    """The robot's footprint (``/footprint``'s corners)."""
+    last_field: Any = None
+    """The costmap last sent on ``/map``, and its version then."""
+    last_version: int | None = None
+    prev: tuple[float, float, float, float] | None = None
+    """The last pose: (t_s, x, y, yaw)."""
+    measured: list[tuple[int, str, float]] = field(default_factory=list)
+    """(obstacle, type, measured slowdown) of every obstacle measured."""
+    wall0: float = field(default_factory=time.perf_counter)
+    """When publishing began (wall clock, s): the pace's origin."""
+    last_pose_wall: float = -math.inf
+    """When the last pose went out (wall clock, s)."""
+
+
 class LiveView:
     """A Foxglove WebSocket server publishing one mission (see the module notes).
 
@@ -89,8 +108,13 @@ class LiveView:
     max_pose_hz : float
         Unpaced, the robot's pose (``/tf``, ``/odom``, ``/footprint``, ``/fix``) goes out at most
         this often per wall-clock second (default 30: a mission runs many times faster than real
-        time, and each message costs tens of microseconds once a client listens); paced, at every
+        time, and each message costs time once a client listens); paced, at every
         control step. The last pose is always sent.
+
+    Attributes
+    ----------
+    messages : int
+        Messages published so far (a latched topic sent again to a late subscriber not counted).
 
     Raises
     ------
@@ -255,6 +279,22 @@ class LiveView:
         from ..geometry.footprint import HUSKY
         from ..mission import Ended, Measured, Planned, Progress
 
+        self._publish_start()
+        st = _Stream(footprint=HUSKY)
+        for ev in events:
+            self._resend()
+            if isinstance(ev, Progress):
+                self._on_progress(ev, st)
+            elif isinstance(ev, Planned):
+                self._on_planned(ev, st)
+            elif isinstance(ev, Measured):
+                self._on_measured(ev, st)
+            elif isinstance(ev, Ended):
+                self._on_ended(ev, st)
+            yield ev
+
+    def _publish_start(self) -> None:
+        """The topics of the start: the robot, its static transforms, the obstacles, the beliefs."""
         self._advertise()
         urdf, statics = _static_transforms()
         self._send("/robot_description", 0.0, {"data": urdf})
@@ -263,83 +303,84 @@ class LiveView:
             self._send("/obstacles", 0.0, _obstacle_markers(self._scenario))
         if self._beliefs:
             self._send_beliefs(0.0, sorted(self._beliefs))
-        last_field: Any = None
-        last_version: int | None = None
-        prev: tuple[float, float, float, float] | None = None
-        measured: list[tuple[int, str, float]] = []
-        wall0 = time.perf_counter()
-        last_pose_wall = -math.inf
-        for ev in events:
-            self._resend()
-            if isinstance(ev, Progress):
-                t, p = ev.t_s, ev.pose
-                v = w = 0.0
-                if prev is not None and t > prev[0]:
-                    dt = t - prev[0]
-                    dx, dy = p.x - prev[1], p.y - prev[2]
-                    v = (dx * math.cos(p.yaw) + dy * math.sin(p.yaw)) / dt
-                    w = math.remainder(p.yaw - prev[3], math.tau) / dt
-                prev = (t, p.x, p.y, p.yaw)
-                now = time.perf_counter()
-                if self._pace is None and now - last_pose_wall < self._pose_gap_s:
-                    yield ev  # unpaced, a mission outruns any viewer: poses at most max_pose_hz a wall second
-                    continue
-                last_pose_wall = now
-                self._send("/tf", t, lambda: pack_tf(t, p.x, p.y, _BASE_Z, p.yaw))
-                self._send("/odom", t, lambda: pack_odom(t, p.x, p.y, p.yaw, v, w))
-                self._send("/footprint", t, lambda: pack_footprint(t, HUSKY.corners(p.x, p.y, p.yaw)))
-                if self._to_lonlat is not None:
-                    self._send("/fix", t, lambda: pack_navsatfix(t, *(float(c[0]) for c in
-                                                                     self._to_lonlat([p.x], [p.y]))))
-                if self._pace is not None:
-                    lag = t / self._pace - (time.perf_counter() - wall0)
-                    if lag > 0:
-                        time.sleep(lag)
-            elif isinstance(ev, Planned):
-                f = ev.field
-                if f is not None and (f is not last_field or f.version != last_version):
-                    self._grid(f, ev.t_s)
-                    last_field, last_version = f, f.version
-                self._send("/plan", ev.t_s, lambda: _path_bytes(ev.path, ev.t_s))
-            elif isinstance(ev, Measured):
-                m = ev.measurement
-                refined = getattr(m, "refined", False)
-                if refined:  # the same instance measured again: its value, not a new marker
-                    measured = [(i, t, float(m.slowdown) if i == int(m.obstacle) else v) for i, t, v in measured]
-                else:
-                    measured.append((int(m.obstacle), ev.type, float(m.slowdown)))
-                if self._scenario is not None and (not refined or self._pace is not None):
-                    self._send("/measured", ev.t_s, lambda: _measured_markers(self._scenario, measured, ev.t_s))
-                rec = {"t_s": ev.t_s, "obstacle": int(m.obstacle), "type": ev.type,
-                       "measured_slowdown": float(m.slowdown), "true_slowdown": float(ev.true_slowdown),
-                       "std": float(m.std), "blocked": bool(m.blocked),
-                       "belief_before": {"mean": ev.belief_before.mean, "std": ev.belief_before.std},
-                       "belief_after": {"mean": ev.belief_after.mean, "std": ev.belief_after.std},
-                       "changed_cells": int(ev.changed_cells)}
-                self._send("/measurements", ev.t_s, lambda: {"data": json.dumps(rec, sort_keys=True)})
-                tok = _topic_token(ev.type)
-                self._send(f"/measurements/{tok}/measured_slowdown", ev.t_s, {"data": float(m.slowdown)}, _FLOAT64)
-                self._send(f"/measurements/{tok}/true_slowdown", ev.t_s, {"data": float(ev.true_slowdown)}, _FLOAT64)
-                self._beliefs[ev.type] = {"mean": float(ev.belief_after.mean), "std": float(ev.belief_after.std)}
-                self._send_beliefs(ev.t_s, [ev.type])
-            elif isinstance(ev, Ended):
-                t_end = float(ev.report.time_driven_s)
-                tr = ev.report.trajectory
-                if len(tr):  # the last pose, whether or not its step was sent
-                    te, xe, ye, yawe = (float(v) for v in tr[-1, :4])
-                    self._send("/tf", te, lambda: pack_tf(te, xe, ye, _BASE_Z, yawe))
-                    self._send("/odom", te, lambda: pack_odom(te, xe, ye, yawe, 0.0, 0.0))
-                    self._send("/footprint", te, lambda: pack_footprint(te, HUSKY.corners(xe, ye, yawe)))
-                    if self._to_lonlat is not None:
-                        self._send("/fix", te, lambda: pack_navsatfix(te, *(float(c[0]) for c in
-                                                                           self._to_lonlat([xe], [ye]))))
-                cm = ev.costmap
-                if cm is not None and (cm.field is not last_field or cm.field.version != last_version):
-                    self._grid(cm.field, t_end)
-                final: Mapping[str, Any] = ev.report.beliefs
-                self._beliefs = {n: {"mean": float(final[n].mean), "std": float(final[n].std)} for n in final}
-                self._send_beliefs(t_end, sorted(self._beliefs))
-            yield ev
+
+    def _send_pose(self, st: _Stream, t: float, x: float, y: float, yaw: float, v: float, w: float) -> None:
+        """``/tf``, ``/odom``, ``/footprint`` and (with a frame) ``/fix`` of the robot at ``t``."""
+        self._send("/tf", t, lambda: pack_tf(t, x, y, _BASE_Z, yaw))
+        self._send("/odom", t, lambda: pack_odom(t, x, y, yaw, v, w))
+        self._send("/footprint", t, lambda: pack_footprint(t, st.footprint.corners(x, y, yaw)))
+        to_lonlat = self._to_lonlat
+        if to_lonlat is not None:
+            self._send("/fix", t, lambda: pack_navsatfix(t, *(float(c[0]) for c in to_lonlat([x], [y]))))
+
+    def _on_progress(self, ev: Any, st: _Stream) -> None:
+        """The robot's pose, its speed and yaw rate since the last one; unpaced, at most
+        ``max_pose_hz`` a wall second (a mission outruns any viewer); paced, held to the pace."""
+        t, p = ev.t_s, ev.pose
+        v = w = 0.0
+        prev = st.prev
+        if prev is not None and t > prev[0]:
+            dt = t - prev[0]
+            dx, dy = p.x - prev[1], p.y - prev[2]
+            v = (dx * math.cos(p.yaw) + dy * math.sin(p.yaw)) / dt
+            w = math.remainder(p.yaw - prev[3], math.tau) / dt
+        st.prev = (t, p.x, p.y, p.yaw)
+        now = time.perf_counter()
+        if self._pace is None and now - st.last_pose_wall < self._pose_gap_s:
+            return
+        st.last_pose_wall = now
+        self._send_pose(st, t, p.x, p.y, p.yaw, v, w)
+        if self._pace is not None:
+            lag = t / self._pace - (time.perf_counter() - st.wall0)
+            if lag > 0:
+                time.sleep(lag)
+
+    def _on_planned(self, ev: Any, st: _Stream) -> None:
+        """``/map`` when the costmap changed since it was last sent, and ``/plan``."""
+        f = ev.field
+        if f is not None and (f is not st.last_field or f.version != st.last_version):
+            self._grid(f, ev.t_s)
+            st.last_field, st.last_version = f, f.version
+        self._send("/plan", ev.t_s, lambda: _path_bytes(ev.path, ev.t_s))
+
+    def _on_measured(self, ev: Any, st: _Stream) -> None:
+        """The measured markers, the measurement (JSON and per type), the type's new belief."""
+        m = ev.measurement
+        refined = getattr(m, "refined", False)
+        if refined:  # the same instance measured again: its value, not a new marker
+            st.measured = [(i, t, float(m.slowdown) if i == int(m.obstacle) else v) for i, t, v in st.measured]
+        else:
+            st.measured.append((int(m.obstacle), ev.type, float(m.slowdown)))
+        scenario = self._scenario
+        if scenario is not None and (not refined or self._pace is not None):
+            measured = st.measured
+            self._send("/measured", ev.t_s, lambda: _measured_markers(scenario, measured, ev.t_s))
+        rec = {"t_s": ev.t_s, "obstacle": int(m.obstacle), "type": ev.type,
+               "measured_slowdown": float(m.slowdown), "true_slowdown": float(ev.true_slowdown),
+               "std": float(m.std), "blocked": bool(m.blocked),
+               "belief_before": {"mean": ev.belief_before.mean, "std": ev.belief_before.std},
+               "belief_after": {"mean": ev.belief_after.mean, "std": ev.belief_after.std},
+               "changed_cells": int(ev.changed_cells)}
+        self._send("/measurements", ev.t_s, lambda: {"data": json.dumps(rec, sort_keys=True)})
+        tok = _topic_token(ev.type)
+        self._send(f"/measurements/{tok}/measured_slowdown", ev.t_s, {"data": float(m.slowdown)}, _FLOAT64)
+        self._send(f"/measurements/{tok}/true_slowdown", ev.t_s, {"data": float(ev.true_slowdown)}, _FLOAT64)
+        self._beliefs[ev.type] = {"mean": float(ev.belief_after.mean), "std": float(ev.belief_after.std)}
+        self._send_beliefs(ev.t_s, [ev.type])
+
+    def _on_ended(self, ev: Any, st: _Stream) -> None:
+        """The last pose (whether or not its step was sent), the final costmap, every belief."""
+        t_end = float(ev.report.time_driven_s)
+        tr = ev.report.trajectory
+        if len(tr):
+            te, xe, ye, yawe = (float(v) for v in tr[-1, :4])
+            self._send_pose(st, te, xe, ye, yawe, 0.0, 0.0)
+        cm = ev.costmap
+        if cm is not None and (cm.field is not st.last_field or cm.field.version != st.last_version):
+            self._grid(cm.field, t_end)
+        final: Mapping[str, Any] = ev.report.beliefs
+        self._beliefs = {n: {"mean": float(final[n].mean), "std": float(final[n].std)} for n in final}
+        self._send_beliefs(t_end, sorted(self._beliefs))
 
     def hold(self, seconds: float) -> None:
         """Keep serving for ``seconds`` (wall time), sending the latched topics to clients that

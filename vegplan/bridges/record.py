@@ -523,7 +523,7 @@ class _Bag:
         self._w.add_metadata(name, data)
 
     def finish(self) -> None:
-        self._w.finish()
+        self._w.finish()  # type: ignore[no-untyped-call]
 
 
 def _rosbag2_metadata(bag: _Bag, file_name: str) -> str:
@@ -545,7 +545,7 @@ def _rosbag2_metadata(bag: _Bag, file_name: str) -> str:
         "files": [{"path": file_name, "starting_time": {"nanoseconds_since_epoch": start},
                    "duration": {"nanoseconds": duration}, "message_count": total}],
     }}
-    return yaml.safe_dump(info, sort_keys=False, width=1000)
+    return str(yaml.safe_dump(info, sort_keys=False, width=1000))
 
 
 def _is_folder_target(path: str | os.PathLike[str]) -> bool:

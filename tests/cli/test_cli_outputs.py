@@ -139,7 +139,7 @@ def test_an_interrupt_swallowed_by_a_c_callback_still_ends_the_command_quietly()
 
     code = """if True:
         import ctypes, os, signal
-        from vegplan.cli_common import interrupt_guard, check_interrupted
+        from vegplan.cli.common import interrupt_guard, check_interrupted
         def cb():
             os.kill(os.getpid(), signal.SIGINT)
             for _ in range(10000):

@@ -5,7 +5,7 @@ import pytest
 
 from vegplan import load_scenario
 from vegplan.beliefs import Belief, BeliefDB, InstanceCosts
-from vegplan.bridges.cli import main
+from vegplan.cli.export import main
 from vegplan.bridges.nav2 import read_nav2_map
 from vegplan.costmap import costmap_for
 

@@ -8,7 +8,7 @@ import pytest
 
 import vegplan
 from bench_helpers import run_cmd
-from vegplan.bench.cli import main
+from vegplan.cli.bench import main
 
 
 def test_query_sweep_writes_table_csv_json_logs_and_pictures(out, capsys):
@@ -104,7 +104,7 @@ def test_user_errors_are_one_line_and_exit_2(tmp_path, args, message):
 
 def test_add_parsers_plugs_into_the_vegplan_command_line():
     """The two subcommands are vegplan's: they parse in its command line, with their functions."""
-    from vegplan.bench.cli import cmd_bench, cmd_generate
+    from vegplan.cli import cmd_bench, cmd_generate
     from vegplan.cli import build_parser
 
     parser = build_parser()

@@ -1,0 +1,301 @@
+"""What every ``vegplan`` subcommand shares: the exit status (:class:`ExitCode`), the one-line
+error report, the argument types, ``-o key=value`` parsing, the output-file checks, the ``-v`` /
+``--debug`` options and the interrupt guard.
+
+Each command module of :mod:`vegplan.cli` (``plugins``, ``scenarios``, ``plan``, ``run``,
+``bench``, ``generate``, ``export``) imports this module; none imports another command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import enum
+import json
+import logging
+import math
+import os
+import signal
+import sys
+import traceback
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+from ..errors import OutputFileError, VegplanError
+from ..specs import parse_option_value
+
+__all__ = ["interrupt_guard", "check_interrupted", "ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE",
+           "EXIT_INTERNAL", "EXIT_OUTPUT", "UsageError", "DEBUG_ENV", "Parser", "one_line", "err", "seed_arg",
+           "port_arg", "seconds_arg", "positive_arg", "parse_options", "check_png", "write_output", "report_outputs", "print_json", "common_options",
+           "add_command", "debug_wanted", "set_debug", "debug_enabled", "debug_traceback", "show_warning"]
+
+log = logging.getLogger("vegplan")
+
+DEBUG_ENV = "VEGPLAN_DEBUG"
+"""Set to a non-empty value other than ``0`` to print the traceback of an internal error."""
+
+
+class ExitCode(enum.IntEnum):
+    """The exit status of ``vegplan`` (as pytest's ``ExitCode``)."""
+
+    #: The command succeeded: ``plan`` found a path, ``run`` reached the goal.
+    OK = 0
+    #: The command ran and the answer is no: ``plan`` found no path (or the start or goal is
+    #: invalid), ``run`` did not reach the goal (no path, stuck, time limit).
+    NO_PATH = 1
+    #: A user error (bad option, unknown name, malformed or unreadable file): one line on stderr,
+    #: nothing computed, nothing written.
+    USAGE_ERROR = 2
+    #: An internal error: an exception vegplan (or a plugin) did not expect, i.e. a bug. One line
+    #: naming the exception; ``--debug`` or ``VEGPLAN_DEBUG=1`` adds the traceback.
+    INTERNAL_ERROR = 3
+    #: The result was computed and printed, but an output file (the ``--plot`` picture, the
+    #: ``--beliefs`` write-back) could not be written; the message names the file. Takes
+    #: precedence over ``NO_PATH`` (the printed result says whether a path was found).
+    OUTPUT_ERROR = 4
+    #: Interrupted (Ctrl-C).
+    INTERRUPTED = 130
+
+
+EXIT_OK, EXIT_NO_PATH, EXIT_USAGE = ExitCode.OK, ExitCode.NO_PATH, ExitCode.USAGE_ERROR
+EXIT_INTERNAL, EXIT_OUTPUT = ExitCode.INTERNAL_ERROR, ExitCode.OUTPUT_ERROR
+
+
+class UsageError(VegplanError):
+    """A command-line mistake."""
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose mistakes are one-line :class:`UsageError` s (not usage + error)."""
+
+    def error(self, message: str) -> Any:
+        # the top-level parser is "vegplan", which the error line already starts with
+        where = "" if self.prog == "vegplan" else f"{self.prog}: "
+        raise UsageError(f"{where}{message} (see {self.prog} --help)")
+
+
+def one_line(text: str) -> str:
+    """``text`` on one line, its runs of white space as single spaces."""
+    return " ".join(str(text).split())
+
+
+def err(msg: str) -> None:
+    """Write ``vegplan: MSG`` on one line of stderr."""
+    sys.stderr.write(f"vegplan: {one_line(msg)}\n")
+    sys.stderr.flush()
+
+
+def seed_arg(text: str) -> int:
+    try:
+        v = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {text!r}") from None
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {text}")
+    return v
+
+
+def port_arg(text: str) -> int:
+    """A TCP port: an integer in [0, 65535] (0: any free port)."""
+    try:
+        v = int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a TCP port, an integer in [0, 65535], got {text!r}") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a TCP port, an integer in [0, 65535], got {text}")
+    return v
+
+
+def seconds_arg(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive, finite number of seconds, got {text!r}")
+    return v
+
+
+def positive_arg(kind: Callable[[str], float], what: str) -> Callable[[str], Any]:
+    """An argparse type: a positive, finite number read by ``kind`` (``int``, ``float``), its
+    mistakes naming ``what`` (the option)."""
+    def conv(s: str) -> Any:
+        try:
+            v = kind(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{what} must be a number, got {s!r}") from None
+        if not (math.isfinite(v) and v > 0):
+            raise argparse.ArgumentTypeError(f"{what} must be > 0, got {s!r}")
+        return v
+    return conv
+
+
+def parse_options(pairs: Sequence[str]) -> dict[str, Any]:
+    """``["key=value", ...]`` to a dict; values are JSON literals where they parse (``3``,
+    ``0.5``, ``true``, ``"text"``), else plain strings."""
+    out: dict[str, Any] = {}
+    for item in pairs:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key.isidentifier():
+            raise UsageError(f"option {item!r} must look like key=value")
+        out[key] = parse_option_value(raw)
+    return out
+
+
+def check_png(path: str | None) -> Path | None:
+    if path is None:
+        return None
+    p = Path(path)
+    if "\0" in path:
+        raise UsageError(f"--plot {path!r}: a file name cannot contain a NUL byte")
+    if p.suffix.lower() != ".png":
+        raise UsageError(f"--plot {path}: the picture is written as PNG; give a file name ending in .png")
+    from .._io import check_output_path
+
+    check_output_path(path, "--plot", folder=False, error=UsageError)  # names the system takes, ...
+    if not p.parent.is_dir():
+        raise UsageError(f"--plot {path}: folder {p.parent} does not exist")
+    if p.is_dir():
+        raise UsageError(f"--plot {path}: is a folder")
+    return p
+
+
+def write_output(what: str, write: Callable[[], object]) -> BaseException | None:
+    """Run ``write`` (a picture, a belief file); its failure is returned, to be reported after the
+    result is printed."""
+    try:
+        write()
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except BaseException as e:
+        log.debug("%s failed", what, exc_info=True)
+        return e
+    return None
+
+
+def report_outputs(failures: Sequence[tuple[str, BaseException]], code: int) -> int:
+    """Report the output failures (after the result was printed) and the exit code they give."""
+    for what, e in failures:
+        if isinstance(e, OSError):
+            err(f"error: {what}: {e}" if isinstance(e, OutputFileError) else
+                 f"error: {what}: cannot write {e.filename or ''}: {e.strerror or e}")
+        else:
+            err(f"internal error: {what} failed: {type(e).__name__}: {e}")
+            debug_traceback(e)
+    if any(not isinstance(e, OSError) for _, e in failures):
+        return ExitCode.INTERNAL_ERROR
+    return ExitCode.OUTPUT_ERROR if failures else code
+
+
+def print_json(obj: Any) -> None:
+    sys.stdout.write(json.dumps(obj, indent=2) + "\n")
+
+
+def common_options(parser: argparse.ArgumentParser, top: bool) -> None:
+    """``-v`` and ``--debug``, accepted before or after the subcommand."""
+    d: dict[str, Any] = {} if top else {"default": argparse.SUPPRESS}
+    parser.add_argument("-v", "--verbose", action="count", help="more log output (-vv for debug)",
+                        **({"default": 0} if top else d))
+    parser.add_argument("--debug", action="store_true", help=f"print the traceback of an internal error "
+                        f"(or set {DEBUG_ENV}=1)", **({"default": False} if top else d))
+
+
+def add_command(sub: Any, name: str, func: Callable[[argparse.Namespace], int], help: str) -> argparse.ArgumentParser:
+    """Add subcommand ``name`` running ``func(args) -> exit code``, with the common options."""
+    sp: argparse.ArgumentParser = sub.add_parser(name, help=help, description=help)
+    common_options(sp, top=False)
+    sp.set_defaults(func=func)
+    return sp
+
+
+def debug_wanted(argv: Sequence[str]) -> bool:
+    env = os.environ.get(DEBUG_ENV, "")
+    if env and env.strip().lower() not in ("0", "false", "no"):
+        return True
+    for a in argv:
+        if a == "--":
+            break
+        if a == "--debug":
+            return True
+    return False
+
+
+_DEBUG = False
+
+
+def set_debug(on: bool) -> None:
+    """Print the traceback of internal errors from now on (``--debug``)."""
+    global _DEBUG
+    _DEBUG = bool(on)
+
+
+def debug_enabled() -> bool:
+    """Whether ``--debug`` (or ``VEGPLAN_DEBUG``) is in force."""
+    return _DEBUG
+
+
+def debug_traceback(e: BaseException) -> None:
+    if _DEBUG:
+        traceback.print_exception(e, file=sys.stderr)
+
+
+def show_warning(message: Any, category: type[Warning], filename: str, lineno: int, file: Any = None,
+                  line: str | None = None) -> None:
+    sys.stderr.write(f"vegplan: warning: {one_line(str(message))}\n")
+
+
+class _Interrupts:
+    """Interrupts (SIGINT) taken while :func:`interrupt_guard` was in place."""
+
+    count = 0
+
+
+def _on_interrupt(signum: int, frame: Any) -> None:
+    _Interrupts.count += 1
+    raise KeyboardInterrupt
+
+
+def check_interrupted() -> None:
+    """Raise ``KeyboardInterrupt`` if an interrupt came and was swallowed on its way.
+
+    Python raises an interrupt where the main thread happens to be; when that is a callback from
+    C (numba's compiler calls back into Python through ctypes), the exception is printed as
+    "ignored" and lost, and the command would run on. Long loops call this at safe points.
+    """
+    if _Interrupts.count:
+        raise KeyboardInterrupt
+
+
+class interrupt_guard:
+    """A context in which SIGINT is counted as well as raised (see :func:`check_interrupted`);
+    ``interrupted`` tells, on the way out, whether one came. Python's default handler is
+    restored after; a SIGINT that was ignored (``SIG_IGN``) stays ignored."""
+
+    def __enter__(self) -> "interrupt_guard":
+        self._previous = signal.getsignal(signal.SIGINT)
+        self._unraisable = sys.unraisablehook
+        previous_hook = self._unraisable
+
+        def hook(u: Any) -> None:  # the swallowed interrupt: counted, not printed as "ignored"
+            if u.exc_type is not KeyboardInterrupt:
+                previous_hook(u)
+
+        sys.unraisablehook = hook
+        _Interrupts.count = 0
+        if self._previous is signal.default_int_handler:
+            try:
+                signal.signal(signal.SIGINT, _on_interrupt)
+            except ValueError:  # not the main thread: leave Python's handler alone
+                self._previous = None
+        else:
+            self._previous = None
+        return self
+
+    @property
+    def interrupted(self) -> bool:
+        return _Interrupts.count > 0
+
+    def __exit__(self, *exc: object) -> None:
+        sys.unraisablehook = self._unraisable
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)

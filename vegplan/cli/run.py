@@ -1,0 +1,373 @@
+"""``vegplan run``: a whole learning mission in a simulator, with its progress on stderr, its
+report on stdout, and its outputs (picture, beliefs, recording, GeoJSON, live view)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import sys
+from pathlib import Path
+from typing import Any, Iterator
+
+from .common import (EXIT_NO_PATH, EXIT_OK, UsageError, add_command, check_interrupted, check_png,
+                     parse_options, port_arg, print_json, report_outputs, seconds_arg, seed_arg, write_output)
+
+__all__ = ["add_parser", "cmd_run"]
+
+Failures = list[tuple[str, BaseException]]
+"""The outputs that could not be written: (option, the exception), reported after the result."""
+
+
+def _progress(line: str) -> None:
+    sys.stderr.write(line + "\n")
+    sys.stderr.flush()
+
+
+def _output_paths(args: argparse.Namespace, plot: Path | None) -> dict[str, str]:
+    """``{option: path}`` of every output file ``run`` will write."""
+    outputs: dict[str, str] = {}
+    if args.beliefs is not None:
+        outputs["--beliefs"] = args.beliefs
+    if plot is not None:
+        outputs["--plot"] = args.plot
+    if args.record:
+        outputs["--record"] = args.record
+    if args.geojson is not None:
+        outputs["--geojson"] = args.geojson
+    return outputs
+
+
+def _check_distinct(outputs: dict[str, str]) -> None:
+    """No two outputs name one file, and none lies in the ``--record`` folder."""
+    keys = {flag: os.path.realpath(os.path.abspath(path)) for flag, path in outputs.items()}
+    flags = list(keys)
+    for i, a in enumerate(flags):
+        for b in flags[i + 1:]:
+            same = keys[a] == keys[b]
+            if not same and os.path.exists(keys[a]) and os.path.exists(keys[b]):
+                try:
+                    same = os.path.samefile(keys[a], keys[b])
+                except OSError:
+                    same = False
+            inside = [(f, g) for f, g in ((a, b), (b, a)) if f == "--record" and keys[g].startswith(keys[f] + os.sep)]
+            if same:
+                raise UsageError(f"{a} {outputs[a]} and {b} {outputs[b]} name one file: give each output its own")
+            if inside:
+                f, g = inside[0]
+                raise UsageError(f"{g} {outputs[g]} lies inside the rosbag2 folder {f} {outputs[f]}: write it elsewhere")
+
+
+def _run_outputs(args: argparse.Namespace, plot: Path | None) -> dict[str, str]:
+    """Check every output file of ``run`` before the mission starts (creatable, not a folder, a
+    name the system takes) and that no two name one file (or one lies in the ``--record``
+    folder); returns ``{option: path}``."""
+    from .._io import check_output_path
+
+    outputs = _output_paths(args, plot)
+    for flag, path in outputs.items():
+        if not path:
+            raise UsageError(f"{flag} {path!r}: not a usable file name")
+        folder = flag == "--record" and path.endswith(("/", os.sep))
+        check_output_path(path, flag, folder=folder, error=UsageError)
+        parent = Path(path).parent if not folder else Path(path.rstrip("/" + os.sep) or ".").parent
+        if not parent.is_dir():
+            raise UsageError(f"{flag} {path}: folder {parent} does not exist")
+    _check_distinct(outputs)
+    return outputs
+
+
+_RESERVED_OPTIONS = frozenset({"self", "name"})  # make_planner(name, **options) cannot pass these
+
+
+def _check_option_names(flag: str, kind: str, name: str, options: dict[str, Any]) -> None:
+    bad = sorted(_RESERVED_OPTIONS & set(options))
+    if bad:
+        raise UsageError(f"{flag} {bad[0]}={options[bad[0]]!r}: {kind} {name} has no option {bad[0]!r}")
+
+
+def _how_learns(args: argparse.Namespace) -> str:
+    return f"learner {args.learner}" if args.baseline == "learning" else args.baseline
+
+
+def _options(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The planner's, the simulator's and the learner's options, their names checked against the
+    registry before anything runs."""
+    from ..registry import get_registry
+
+    options = parse_options(args.option)
+    sim_options = parse_options(args.sim_option)
+    learner_options = parse_options(args.learner_option)
+    _check_option_names("-o", "planner", args.planner, options)
+    _check_option_names("--sim-option", "simulator", args.sim, sim_options)
+    _check_option_names("--learner-option", "learner", args.learner, learner_options)
+    reg = get_registry()
+    reg.simulator(args.sim)  # unknown names fail before anything runs
+    reg.learner(args.learner)
+    if "seeded" in reg.planner(args.planner).spec.capabilities:
+        options.setdefault("seed", args.seed)
+    return options, sim_options, learner_options
+
+
+def _config(args: argparse.Namespace, scenario: Any, beliefs: Any,
+            options: tuple[dict[str, Any], dict[str, Any], dict[str, Any]]) -> Any:
+    """The mission's :class:`~vegplan.mission.MissionConfig` (its mistakes named by option)."""
+    from ..mission import MissionConfig
+
+    planner_options, sim_options, learner_options = options
+    try:
+        config = MissionConfig(scenario, planner=args.planner, planner_options=planner_options, simulator=args.sim,
+                               simulator_options=sim_options, baseline=args.baseline, seed=args.seed,
+                               beliefs=beliefs, time_limit_s=args.time_limit, learner=args.learner,
+                               learner_options=learner_options)
+    except ValueError as e:
+        raise UsageError(str(e).replace("mission time_limit_s", "--time-limit").replace("mission seed", "--seed")) from None
+    if args.live is not None:  # the live view's poses at the control rate
+        config = dataclasses.replace(config, progress_every_s=config.control_dt_s)
+    return config
+
+
+def _frame(args: argparse.Namespace, scenario: Any) -> Any:
+    """The scenario's ``[frame]`` when an output needs it (None otherwise, or without one)."""
+    if args.geojson is None and not args.record and args.live is None:
+        return None
+    from ..bridges.geojson import scenario_frame
+
+    frame = scenario_frame(scenario if Path(args.scenario).is_file() else args.scenario)
+    if args.geojson is not None and frame is None:
+        raise UsageError(f"--geojson {args.geojson}: scenario {scenario.name} has no [frame], so there is no "
+                         "longitude/latitude to write (add a [frame] to the scenario)")
+    return frame
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run the mission, streaming its events through the live view and the recorder."""
+    from ..beliefs import BeliefDB
+    from ..mission import Ended, iter_mission
+    from ..scenario import load_scenario
+
+    plot = None if args.no_plot else check_png(args.plot)
+    _run_outputs(args, plot)
+    options = _options(args)
+    scenario = load_scenario(args.scenario)
+    frame = _frame(args, scenario)
+    # the file a first mission will write: start from the priors while there is none
+    beliefs = BeliefDB.load(args.beliefs) if args.beliefs is not None and Path(args.beliefs).exists() else None
+    config = _config(args, scenario, beliefs, options)
+    ended: list[Ended] = []
+
+    def tap(evs: Any) -> Iterator[Any]:  # keeps the Ended event, should an output downstream fail at the end
+        for ev in evs:
+            check_interrupted()
+            if isinstance(ev, Ended):
+                ended.append(ev)
+            yield ev
+
+    events: Any = tap(iter_mission(config))
+    live = None
+    if args.live is not None:
+        from ..bridges.live import LiveView
+
+        start_beliefs = scenario.prior_beliefs().merged(beliefs) if beliefs is not None else scenario.prior_beliefs()
+        live = LiveView(args.live, args.live_host, scenario=scenario, frame=frame, beliefs=start_beliefs,
+                        pace=args.live_pace)
+        events = live.publish(events)
+    if args.record:
+        from ..bridges.record import record_mission
+
+        events = record_mission(events, args.record, frame=frame)  # a bad path fails here, before the robot moves
+    try:
+        return _drive(args, scenario, config, events, ended, plot, frame, live)
+    finally:
+        if live is not None:
+            live.close()
+
+
+def _drive(args: argparse.Namespace, scenario: Any, config: Any, events: Any, ended: list[Any], plot: Path | None,
+           frame: Any, live: Any) -> int:
+    """Drive the mission through its events (progress lines on stderr), then finish it."""
+    from ..bridges.record import RecordError
+    from ..mission import Progress
+
+    quiet = args.quiet or args.json
+    if not quiet:
+        _progress(f"vegplan run: {scenario.name} with {args.planner} on {args.sim} ({_how_learns(args)}), "
+                  f"seed {args.seed}")
+    if live is not None and not quiet:
+        _progress(f"vegplan run: live view on {live.url} (Foxglove: Open connection, Foxglove WebSocket)")
+    report = None
+    final = None
+    failures: Failures = []
+    last_said = -1
+    try:
+        for ev in events:
+            if not quiet:
+                _show(ev, scenario, last_said)
+            if isinstance(ev, Progress):
+                last_said = int(ev.t_s + 1e-6) // 5
+    except RecordError as e:  # the mission ran to its end; only its recording is lost
+        if not ended:
+            raise
+        failures.append(("--record", e))
+    if ended:
+        report, final = ended[-1].report, ended[-1].costmap
+    if live is not None and args.live_hold > 0:
+        if not quiet:
+            _progress(f"vegplan run: serving the live view {args.live_hold:g} s more (Ctrl-C stops)")
+        live.hold(args.live_hold)
+    return _finish_run(args, scenario, config, report, final, failures, plot, frame)
+
+
+def _show(ev: Any, scenario: Any, last_said: int) -> None:
+    """Print a progress line for ``ev`` (stderr): one branch per event type."""
+    from ..mission import Bounded, Measured, Planned, Progress
+
+    if isinstance(ev, Planned):
+        r = ev.result
+        how = " (repaired)" if r.extras.get("repaired") else ""
+        cost = f"cost {r.cost:.2f}" if r.ok else r.status.value
+        _progress(f"  t {ev.t_s:6.1f} s  plan ({ev.reason}): {cost}, {r.expansions} expansions, "
+                  f"{r.time_s * 1e3:.1f} ms{how}")
+    elif isinstance(ev, Measured):
+        m = ev.measurement
+        _progress(f"  t {ev.t_s:6.1f} s  {'refined' if m.refined else 'measured'} "
+                  f"{scenario.obstacles[m.obstacle].id} ({ev.type}): slowdown "
+                  f"{m.slowdown:.3f} (true {ev.true_slowdown:.3f}){' blocked' if m.blocked else ''}; belief "
+                  f"N({ev.belief_before.mean:.1f}, {ev.belief_before.std:.1f}) -> "
+                  f"N({ev.belief_after.mean:.1f}, {ev.belief_after.std:.1f})")
+    elif isinstance(ev, Bounded):
+        bd = ev.bound
+        ids = ", ".join(f"{scenario.obstacles[j].id} ({t})" for j, t in zip(bd.obstacles, ev.types))
+        _progress(f"  t {ev.t_s:6.1f} s  felt {ids} at once: each at most slowdown {bd.slowdown:.3f}"
+                  f"{'' if ev.changed_cells else ' (nothing to learn)'}")
+    elif isinstance(ev, Progress) and int(ev.t_s + 1e-6) % 5 == 0 and int(ev.t_s + 1e-6) // 5 != last_said:
+        _progress(f"  t {ev.t_s:6.1f} s  at ({ev.pose.x:.1f}, {ev.pose.y:.1f}), {ev.distance_m:.1f} m driven, "
+                  f"{ev.to_goal_m:.1f} m to the goal")
+
+
+def _saves_beliefs(args: argparse.Namespace, config: Any) -> bool:
+    return bool(args.beliefs) and config.baseline == "learning"
+
+
+def _write_outputs(args: argparse.Namespace, scenario: Any, config: Any, report: Any, final: Any,
+                   plot: Path | None, frame: Any) -> Failures:
+    """Write the outputs left once the mission ended: the beliefs, the picture, the GeoJSON."""
+    failures: Failures = []
+
+    def write(what: str, how: Any) -> None:
+        failed = write_output(what, how)
+        if failed is not None:
+            failures.append((what, failed))
+
+    if _saves_beliefs(args, config):
+        write("--beliefs", lambda: report.beliefs.save(args.beliefs))
+    if plot is not None and final is not None:
+        from ..plot.mission import plot_mission
+
+        title = (f"{scenario.name}: {args.planner} on {args.sim}, {_how_learns(args)}, seed {args.seed}: "
+                 f"{report.end.value} after {report.time_driven_s:.1f} s, {report.distance_m:.1f} m, "
+                 f"{len(report.measurements)} measurements, {report.replans} replans")
+        field = final.field
+        write("--plot", lambda: plot_mission(plot, scenario, field, report, title=title))
+    if args.geojson is not None and frame is not None:
+        from ..bridges.geojson import write_mission_geojson
+
+        costs = [final.obstacle_cost(j) for j in range(len(scenario.obstacles))] if final is not None else None
+        write("--geojson", lambda: write_mission_geojson(args.geojson, report, scenario, frame, costs))
+    return failures
+
+
+def _report_text(args: argparse.Namespace, scenario: Any, report: Any) -> str:
+    """The mission's report as ``vegplan run`` prints it (without the output files)."""
+    d = report.to_dict()
+    med = d["planning"]["replan_median_s"]
+    n_obs = len({m["obstacle"] for m in report.measurements})
+    refined_note = (f" of {n_obs} obstacles (later ones refine a measurement)"
+                    if n_obs != len(report.measurements) else "")
+    replans = (f" (median {med * 1e3:.1f} ms, max {d['planning']['replan_max_s'] * 1e3:.1f} ms)"
+               if med is not None else "")
+    lines = [f"scenario      {scenario.name}", f"planner       {args.planner} on {args.sim} ({_how_learns(args)})",
+             f"end           {report.end.value} ({'goal reached' if report.reached else 'goal not reached'})",
+             f"time driven   {report.time_driven_s:.1f} s", f"distance      {report.distance_m:.1f} m",
+             f"measurements  {len(report.measurements)}{refined_note}", f"replans       {report.replans}{replans}",
+             f"wall time     {report.wall_s:.1f} s"]
+    for name, b in report.beliefs.items():
+        if name in scenario.types:
+            lines.append(f"belief        {name:8s} N({b.mean:.1f}, {b.std:.1f})  true {report.true_costs[name]:.1f}"
+                         f"  ({b.observations} observations)")
+    return "\n".join(lines)
+
+
+def _written_text(args: argparse.Namespace, config: Any, plot: Path | None, failed: set[str]) -> list[str]:
+    """A line per output file written."""
+    written = [("picture", "--plot", plot if plot is not None else None),
+               ("beliefs", "--beliefs", args.beliefs if _saves_beliefs(args, config) else None),
+               ("recording", "--record", args.record or None), ("geojson", "--geojson", args.geojson)]
+    return [f"{label:14s}{path}" for label, flag, path in written if path is not None and flag not in failed]
+
+
+def _finish_run(args: argparse.Namespace, scenario: Any, config: Any, report: Any, final: Any,
+                failures: Failures, plot: Path | None, frame: Any) -> int:
+    """Write the outputs left (beliefs, picture, GeoJSON), print the report, give the exit code."""
+    if report is None:
+        raise RuntimeError("the mission ended without an Ended event")
+    failures = failures + _write_outputs(args, scenario, config, report, final, plot, frame)
+    if args.json:
+        print_json(report.to_dict())
+    else:
+        print(_report_text(args, scenario, report))
+        for line in _written_text(args, config, plot, {what for what, _ in failures}):
+            print(line)
+    sys.stdout.flush()
+    return report_outputs(failures, EXIT_OK if report.reached else EXIT_NO_PATH)
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    """Add ``run`` to the ``vegplan`` subparsers."""
+    from ..mission.baselines import BASELINES
+    from ..mission.learners import DEFAULT_LEARNER
+    from ..scenario import DEFAULT_SCENARIO
+
+    rn = add_command(sub, "run", cmd_run, "run a whole learning mission in a simulator")
+    rn.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO,
+                    help=f"built-in scenario name or .toml file (default {DEFAULT_SCENARIO})")
+    rn.add_argument("--planner", default="dstar_lite", help="planner name (default dstar_lite)")
+    rn.add_argument("--sim", default="pybullet", help="simulator: pybullet (default) or kinematic")
+    rn.add_argument("--baseline", default="learning",
+                    help=f"learning (default), or a baseline: {', '.join(b for b in BASELINES if b != 'learning')}")
+    rn.add_argument("-o", "--option", action="append", default=[], metavar="KEY=VALUE",
+                    help="planner option, repeatable (values are JSON literals or strings)")
+    rn.add_argument("--sim-option", action="append", default=[], metavar="KEY=VALUE",
+                    help="simulator option, repeatable")
+    rn.add_argument("--learner", default=DEFAULT_LEARNER,
+                    help=f"how the robot learns (see `vegplan plugins`): explore (vegplan's) or paper (the seed "
+                         f"paper's loop); default {DEFAULT_LEARNER}")
+    rn.add_argument("--learner-option", action="append", default=[], metavar="KEY=VALUE",
+                    help="learner option, repeatable (explore: optimism, voi, voi_optimism, prior_weight, ...)")
+    rn.add_argument("--seed", type=seed_arg, default=0,
+                    help="seed of the world, the draws and the noise (an integer in [0, 2**63), default 0)")
+    rn.add_argument("--beliefs", metavar="FILE",
+                    help="belief database (JSON) to start from if it exists; the learned beliefs are written back")
+    rn.add_argument("--time-limit", type=seconds_arg, default=600.0, metavar="S",
+                    help="simulated seconds before the mission gives up (default 600)")
+    rn.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    rn.add_argument("--plot", metavar="FILE.png", default="mission.png",
+                    help="picture of the mission (default mission.png)")
+    rn.add_argument("--no-plot", action="store_true", help="write no picture")
+    rn.add_argument("--record", metavar="FILE.mcap|DIR/",
+                    help="record the mission with ROS 2 messages: an MCAP file, or a rosbag2 folder (a name ending "
+                         "in /) (/map, /plan, /tf, /odom, /robot_description, markers, beliefs, ...)")
+    rn.add_argument("--geojson", metavar="FILE",
+                    help="with a scenario [frame]: write the driven path, the plans and the obstacles with their "
+                         "learned costs as GeoJSON in longitude/latitude")
+    rn.add_argument("--live", nargs="?", type=port_arg, const=8765, default=None, metavar="PORT",
+                    help="serve the mission as it runs over the Foxglove WebSocket protocol "
+                         "(ws://localhost:PORT, default 8765; the same topics as --record)")
+    rn.add_argument("--live-host", default="127.0.0.1", metavar="ADDRESS",
+                    help="address the live view binds (default 127.0.0.1: this machine only)")
+    rn.add_argument("--live-pace", type=seconds_arg, default=None, metavar="X",
+                    help="hold the mission to X simulated seconds per second (1: real time) so it can be watched")
+    rn.add_argument("--live-hold", type=float, default=0.0, metavar="S",
+                    help="keep serving the live view S seconds after the mission ends")
+    rn.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
+    return rn
