@@ -280,7 +280,9 @@ def test_grown_map_gets_no_inflation_layer_and_an_ungrown_one_gets_nav2_inflatio
     assert p["plugins"] == ["static_layer", "inflation_layer"]
     assert p["inflation_layer"]["plugin"] == "nav2_costmap_2d::InflationLayer"
     assert p["inflation_layer"]["inflation_radius"] == 0.4 == p["robot_radius"]
-    assert yaml.safe_load(raw.params.read_text())["map_server"]["ros__parameters"]["yaml_filename"] == "map.yaml"
+    # absolute: a relative yaml_filename resolves from map_server's working directory
+    assert yaml.safe_load(raw.params.read_text())["map_server"]["ros__parameters"]["yaml_filename"] == \
+        str((tmp_path / "b" / "map.yaml").resolve())
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, 254.5, float("nan"), True])

@@ -11,8 +11,10 @@ from vegplan.costmap import costmap_for
 
 
 def test_export_writes_the_costmap_vegplan_plan_starts_from(tmp_path, capsys):
+    """With ``--learner paper``: the seed paper's draws, as ``vegplan plan --seed`` draws them (the
+    default learner's export is tested in tests/bridges/test_nav2_export.py)."""
     out = tmp_path / "maps" / "field"
-    assert main(["export", "field", "--format", "nav2", "-o", str(out), "--seed", "3"]) == 0
+    assert main(["export", "field", "--format", "nav2", "-o", str(out), "--seed", "3", "--learner", "paper"]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["map.pgm", "map.yaml", "nav2_params.yaml"]
     assert "map.yaml" in capsys.readouterr().out
     s = load_scenario("field")
@@ -22,7 +24,7 @@ def test_export_writes_the_costmap_vegplan_plan_starts_from(tmp_path, capsys):
     np.testing.assert_array_equal(got >= 254, want >= 250)  # the default --lethal-above
     assert np.all(np.abs(got - want)[want < 250] < 2.54)
     # another seed draws other costs
-    assert main(["export", "field", "-o", str(tmp_path / "b"), "--seed", "4"]) == 0
+    assert main(["export", "field", "-o", str(tmp_path / "b"), "--seed", "4", "--learner", "paper"]) == 0
     assert not np.array_equal(read_nav2_map(tmp_path / "b" / "map.yaml").costs, got)
 
 

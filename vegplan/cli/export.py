@@ -1,19 +1,23 @@
 """The ``vegplan export`` command: a scenario's costmap as a Nav2 ``map_server`` map.
 
-``vegplan export SCENARIO --format nav2 -o DIR [--beliefs FILE] [--seed N] [--mean] [--name NAME]
-[--lethal-above C] [--no-inflate]`` writes ``DIR/NAME.pgm``, ``DIR/NAME.yaml`` and
+``vegplan export SCENARIO --format nav2 -o DIR [--learner NAME] [--beliefs FILE] [--seed N] [--mean]
+[--name NAME] [--lethal-above C] [--no-inflate] [--nav2-params BASE]`` writes ``DIR/NAME.pgm``, ``DIR/NAME.yaml`` and
 ``DIR/nav2_params.yaml`` (see :mod:`vegplan.bridges.nav2`): cells of cost ``C`` (default 250)
 or more are exported lethal; ``--no-inflate`` exports the obstacles as drawn (a costmap with
 ``footprint_radius`` 0) for use under Nav2's own inflation layer, which the parameter file then
 configures; by default the obstacles are grown by the scenario's ``footprint_radius``, as vegplan
 plans on them, and the parameter file has no inflation layer.
 
-The costmap exported is the one ``vegplan plan SCENARIO --seed N [--beliefs FILE]`` plans on
-and a mission starts from: each obstacle's cost drawn from its type's belief with the seed
-(numpy ``default_rng(N)``, as ``vegplan plan`` draws), the beliefs being the scenario's priors,
-or those of ``--beliefs FILE`` (learned by ``vegplan run --beliefs FILE``; types it lacks take
-the priors). With ``--mean`` every obstacle takes its type's belief mean instead (the expected
-costmap, no draw). A scenario's static map, when it has one, lies under the obstacles.
+The costmap exported is the one a mission plans its first path on
+(:func:`vegplan.bridges.nav2.export_costs`): the planned costs of ``--learner NAME`` (default the
+default learner, ``explore``) started from the scenario's priors, or those of ``--beliefs FILE``
+(learned by ``vegplan run --beliefs FILE``; types it lacks take the priors), with ``--seed N``;
+every solid obstacle, and every type the learner believes solid, lethal. ``--learner paper`` gives
+the seed paper's draws, as before (each obstacle's cost drawn from its type's belief with the seed,
+as ``vegplan plan`` draws), and ``--mean`` (which implies ``--learner paper``) every obstacle at
+its type's belief mean. ``--nav2-params BASE`` writes ``nav2_params.yaml`` as the parameter file
+BASE with vegplan's parameters merged in (vegplan's keys win), instead of the overlay alone. A
+scenario's static map, when it has one, lies under the obstacles.
 
 Exit status 0, or 2 on a user error (one line on stderr). :func:`add_parser` adds the subcommand
 to vegplan's parser; :func:`main` runs it alone.
@@ -63,7 +67,14 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                     help="a belief database (JSON) to draw the costs from instead of the priors")
     ex.add_argument("--seed", type=seed_arg, default=0,
                     help="seed of the cost draws (an integer in [0, 2**63), default 0, as vegplan plan)")
-    ex.add_argument("--mean", action="store_true", help="every obstacle at its type's belief mean (no draw)")
+    ex.add_argument("--mean", action="store_true",
+                    help="every obstacle at its type's belief mean (no draw; the paper learner's, implies --learner paper)")
+    ex.add_argument("--learner", metavar="NAME", default=None,
+                    help="the learner whose planned costs are exported (default the default learner, explore; "
+                         "'paper' for the seed paper's draws)")
+    ex.add_argument("--nav2-params", metavar="BASE", default=None,
+                    help="a Nav2 parameter file (e.g. nav2_bringup's params/nav2_params.yaml) to merge vegplan's "
+                         "parameters into; the result is written as nav2_params.yaml")
     ex.add_argument("--lethal-above", type=_lethal_arg, default=DEFAULT_LETHAL_ABOVE, metavar="C",
                     help=f"cells of cost C or more (costmap units, in (0, 254]) are exported lethal, occupancy 100 "
                          f"(default {DEFAULT_LETHAL_ABOVE:g})")
@@ -81,29 +92,22 @@ def add_parsers(subparsers: Any) -> None:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """Run ``vegplan export`` for parsed arguments; returns the exit status."""
-    from ..beliefs import BeliefDB, InstanceCosts
+    from ..beliefs import BeliefDB
     from ..costmap import costmap_for
     from ..scenario import load_scenario
-    import numpy as np
 
     from .._io import check_output_path
     from ..bridges import BridgeError
-    from ..bridges.nav2 import write_nav2_map
+    from ..bridges.nav2 import check_map_name, export_costs, load_nav2_params, write_nav2_map
 
     out = Path(args.output)
     check_output_path(out, "-o", folder=True, error=BridgeError)  # before the scenario is loaded and drawn
     name = str(args.name)
-    if not name or "/" in name or name.startswith("."):
-        raise BridgeError(f"--name {name!r}: must be a plain file stem such as 'map'")
+    check_map_name(name, what="--name")
+    base = load_nav2_params(args.nav2_params) if args.nav2_params else None
     scenario = load_scenario(args.scenario)
-    beliefs = scenario.prior_beliefs()
-    if args.beliefs:
-        beliefs = beliefs.merged(BeliefDB.load(args.beliefs))
-    types = scenario.obstacle_types()
-    if args.mean:
-        costs = np.array([min(max(beliefs[t].mean, 0.0), 254.0) for t in types], dtype=float)
-    else:
-        costs = InstanceCosts.draw(beliefs, types, np.random.default_rng(args.seed)).costs
+    costs = export_costs(scenario, learner=args.learner, beliefs=BeliefDB.load(args.beliefs) if args.beliefs else None,
+                         seed=args.seed, mean=args.mean)
     grown_by = 0.0 if args.no_inflate else float(scenario.footprint_radius)
     raster = dataclasses.replace(scenario, footprint_radius=0.0) if args.no_inflate else scenario
     cm = costmap_for(raster, costs)
@@ -113,14 +117,25 @@ def cmd_export(args: argparse.Namespace) -> int:
         except OSError as e:
             raise BridgeError(f"-o {args.output}: cannot create the folder ({e.strerror or e})") from None
     files = write_nav2_map(cm.field, out, name, lethal_above=args.lethal_above, grown_by_m=grown_by,
-                           robot_radius_m=float(scenario.footprint_radius))
+                           robot_radius_m=float(scenario.footprint_radius), base_params=base)
     sys.stdout.write(f"map      {files.yaml}\nimage    {files.image}\nparams   {files.params}\n"
                      f"size     {cm.field.shape[1]} x {cm.field.shape[0]} cells at {cm.field.resolution} m\n"
-                     f"costs    {'belief means' if args.mean else f'drawn with seed {args.seed}'} from "
-                     f"{args.beliefs or 'the priors'}\n"
+                     f"costs    {_costs_line(args)} from {args.beliefs or 'the priors'}\n"
                      f"lethal   cost >= {args.lethal_above:g}; obstacles "
                      f"{'as drawn (for Nav2 inflation)' if args.no_inflate else f'grown by {grown_by:g} m'}\n")
     return 0
+
+
+def _costs_line(args: argparse.Namespace) -> str:
+    from ..bridges.nav2 import PAPER_LEARNER
+    from ..mission.learners import DEFAULT_LEARNER
+
+    if args.mean:
+        return "belief means (paper learner)"
+    name = args.learner or DEFAULT_LEARNER
+    if name == PAPER_LEARNER:
+        return f"paper learner, drawn with seed {args.seed}"
+    return f"planned by learner {name} (seed {args.seed}), solids lethal"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
