@@ -98,6 +98,7 @@ def lethal_solids(s, costs, tmp_path, trinary):
     """``{type: (lethal instances, instances)}`` of the solids Nav2 reads lethal over every cell."""
     files = write_nav2_map(costmap_for(s, costs).field, tmp_path, "m")
     nav2 = nav2_costmap(files, trinary)
+    np.testing.assert_array_equal(nav2_costmap(files, trinary, decode=jazzy_scale), nav2)  # Jazzy reads it alike
     count: dict[str, list[int]] = {}
     for _, t, covered, inside in solid_cells(s):
         assert covered.any() and not (inside & ~covered).any()
