@@ -22,7 +22,8 @@ PACKAGE = ROOT / "vegplan"
 
 # The layers, bottom first. A module belongs to the first layer with a matching prefix (longest
 # match first, so that ``vegplan.bench.cli`` is command line while ``vegplan.bench`` is not). A
-# module may import its own layer and the layers below, never a layer above.
+# module may import its own layer and the layers below, never a layer above. An entry ending in
+# ``$`` names one module alone (a package's ``__init__``, not its submodules).
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("values and cost model", ("vegplan.errors", "vegplan.types", "vegplan.costs", "vegplan.specs", "vegplan._io",
                                "vegplan._checks", "vegplan.beliefs", "vegplan.conjugate", "vegplan.movingai",
@@ -32,9 +33,10 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("scenario and costmap", ("vegplan.maps", "vegplan.scenario", "vegplan.costmap", "vegplan.generate")),
     ("registry and planners", ("vegplan.hookspecs", "vegplan.registry", "vegplan.planner", "vegplan.plugins",
                                "vegplan.testing",
-                               # the simulators' and learners' interfaces, which the registry's make_* return
-                               "vegplan.sim.base", "vegplan.learners.base")),
-    ("mission", ("vegplan.mission", "vegplan.sim", "vegplan.learners")),
+                               # the simulators' and learners' homes: interfaces, built-ins, hooks, typed make_*
+                               "vegplan.sim", "vegplan.learners")),
+    # the learner contract runs missions
+    ("mission", ("vegplan.mission", "vegplan.learners.testing")),
     ("bench and bridges", ("vegplan.bench", "vegplan.bridges")),
     ("pictures", ("vegplan.plot",)),
     # the vegplan.cli package, one module per command; the old paths re-export from it
@@ -112,7 +114,8 @@ def layer_of(mod: str) -> int:
     best = (-1, -1)
     for rank, (_, prefixes) in enumerate(LAYERS):
         for p in prefixes:
-            if (mod == p or mod.startswith(p + ".")) and len(p) > best[0]:
+            exact = p.endswith("$")
+            if (mod == p.rstrip("$") or not exact and mod.startswith(p + ".")) and len(p) > best[0]:
                 best = (len(p), rank)
     return best[1]
 

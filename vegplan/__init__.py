@@ -28,13 +28,18 @@ if TYPE_CHECKING:
     from .beliefs import Belief, BeliefDB, InstanceCosts, bayes_update
     from .costmap import ScenarioCostmap, costmap_for
     from .costs import FREE, LETHAL, GridCostField, time_multiplier
-    from .errors import (BeliefFileError, PlannerOptionError, PluginError, ScenarioError,
-                         UnknownPlannerError, VegplanError)
+    from .errors import (BeliefFileError, PlannerOptionError, PluginError, PluginOptionError, ScenarioError,
+                         UnknownPlannerError, UnknownPluginError, VegplanError)
     from .hookspecs import hookimpl
-    from .planner import Planner
-    from .registry import get_registry, make_planner, make_simulator
+    from .learners import make_learner
+    from .learners.base import Learner
+    from .plugins import make_planner
+    from .plugins.planner import Planner
+    from .registry import get_registry
     from .scenario import Obstacle, ObstacleType, Scenario, builtin_scenarios, load_scenario
-    from .specs import PlannerSpec, SimulatorSpec
+    from .sim import make_simulator
+    from .sim.base import Simulator
+    from .specs import LearnerSpec, PlannerSpec, SimulatorSpec
     from .types import PlanResult, PlanStatus, Pose
 
 # Every public name loads its module on first use: `import vegplan` (and `vegplan.cli`, which the
@@ -44,12 +49,13 @@ _WHERE = {
     **dict.fromkeys(("Belief", "BeliefDB", "InstanceCosts", "bayes_update"), "beliefs"),
     **dict.fromkeys(("ScenarioCostmap", "costmap_for"), "costmap"),
     **dict.fromkeys(("FREE", "LETHAL", "GridCostField", "time_multiplier"), "costs"),
-    **dict.fromkeys(("BeliefFileError", "PlannerOptionError", "PluginError", "ScenarioError", "UnknownPlannerError",
-                     "VegplanError"), "errors"),
-    "hookimpl": "hookspecs", "Planner": "planner",
-    **dict.fromkeys(("get_registry", "make_planner", "make_simulator"), "registry"),
+    **dict.fromkeys(("BeliefFileError", "PlannerOptionError", "PluginError", "PluginOptionError", "ScenarioError",
+                     "UnknownPlannerError", "UnknownPluginError", "VegplanError"), "errors"),
+    "hookimpl": "hookspecs", "Planner": "plugins.planner", "make_planner": "plugins",
+    "Simulator": "sim.base", "make_simulator": "sim", "Learner": "learners.base", "make_learner": "learners",
+    "get_registry": "registry",
     **dict.fromkeys(("Obstacle", "ObstacleType", "Scenario", "builtin_scenarios", "load_scenario"), "scenario"),
-    **dict.fromkeys(("PlannerSpec", "SimulatorSpec"), "specs"),
+    **dict.fromkeys(("LearnerSpec", "PlannerSpec", "SimulatorSpec"), "specs"),
     **dict.fromkeys(("PlanResult", "PlanStatus", "Pose"), "types"),
 }
 
@@ -63,11 +69,11 @@ __all__ = [
     "Belief", "BeliefDB", "InstanceCosts", "bayes_update",
     "ScenarioCostmap", "costmap_for",
     "FREE", "LETHAL", "GridCostField", "time_multiplier",
-    "BeliefFileError", "PlannerOptionError", "PluginError", "ScenarioError", "UnknownPlannerError",
-    "VegplanError",
-    "hookimpl", "Planner", "get_registry", "make_planner", "make_simulator",
+    "BeliefFileError", "PlannerOptionError", "PluginError", "PluginOptionError", "ScenarioError",
+    "UnknownPlannerError", "UnknownPluginError", "VegplanError",
+    "hookimpl", "Planner", "Simulator", "Learner", "get_registry", "make_planner", "make_simulator", "make_learner",
     "Obstacle", "ObstacleType", "Scenario", "builtin_scenarios", "load_scenario",
-    "PlannerSpec", "SimulatorSpec", "PlanResult", "PlanStatus", "Pose",
+    "LearnerSpec", "PlannerSpec", "SimulatorSpec", "PlanResult", "PlanStatus", "Pose",
 ]
 
 

@@ -24,9 +24,12 @@ factory sees them: an option named ``seed`` must be an integer in ``[0, 2**64)``
 ``bool`` takes ``true/false/yes/no/1/0`` strictly (:func:`vegplan.specs.parse_bool`).
 
 Making a plugin (:func:`make_planner`, :func:`make_simulator`, :func:`make_learner`) returns it
-typed as its kind's protocol (:class:`~vegplan.plugins.planner.Planner`,
-:class:`~vegplan.sim.base.Simulator`, :class:`~vegplan.learners.base.Learner`; not checked when
-it is made: the contract checkers hold a plugin to it). The made object carries its spec, as a
+as its factory made it. The registry knows plugins only by their specs, so that it stands below
+every plugin kind's home; each home has the same function typed with its kind's protocol
+(:func:`vegplan.plugins.make_planner` returns a :class:`~vegplan.plugins.planner.Planner`,
+:func:`vegplan.sim.make_simulator` a :class:`~vegplan.sim.base.Simulator`,
+:func:`vegplan.learners.make_learner` a :class:`~vegplan.learners.base.Learner`; not checked when
+it is made: the contract checkers hold a plugin to it), and :mod:`vegplan` re-exports those. The made object carries its spec, as a
 Gymnasium environment carries ``env.spec``: ``planner.spec`` is the registered specification
 (name, factory, summary, capabilities) with ``options`` every option its factory was called
 with: the specification's defaults, the user's options over them (after the checks above), and
@@ -57,7 +60,7 @@ import os
 import warnings
 from dataclasses import dataclass
 from dataclasses import FrozenInstanceError, replace
-from typing import TYPE_CHECKING, Any, Iterable, Literal, cast
+from typing import TYPE_CHECKING, Any, Iterable, Literal
 
 import pluggy
 
@@ -66,9 +69,6 @@ from .errors import PluginError, PluginOptionError, UnknownPluginError
 from .specs import LearnerSpec, PlannerSpec, SimulatorSpec, check_seed, check_time_limit, load_factory, parse_bool
 
 if TYPE_CHECKING:
-    from .learners.base import Learner
-    from .plugins.planner import Planner
-    from .sim.base import Simulator
     from .types import PlanResult
 
 __all__ = [
@@ -262,18 +262,18 @@ class Registry:
         """The registered learner ``name`` (as :meth:`planner`)."""
         return self._get(self._learners, "learner", name)
 
-    def make_planner(self, name: str, **options: Any) -> Planner:
+    def make_planner(self, name: str, **options: Any) -> Any:
         """Instantiate planner ``name`` with ``options`` (keyword arguments of its factory); it
-        carries its spec (module notes)."""
-        return cast("Planner", _instantiate(self.planner(name), options))
+        carries its spec (module notes). Typed as the protocol by :func:`vegplan.plugins.make_planner`."""
+        return _instantiate(self.planner(name), options)
 
-    def make_simulator(self, name: str, **options: Any) -> Simulator:
+    def make_simulator(self, name: str, **options: Any) -> Any:
         """Instantiate simulator ``name`` with ``options``, as :meth:`make_planner`."""
-        return cast("Simulator", _instantiate(self.simulator(name), options))
+        return _instantiate(self.simulator(name), options)
 
-    def make_learner(self, name: str, **options: Any) -> Learner:
+    def make_learner(self, name: str, **options: Any) -> Any:
         """Instantiate learner ``name`` with ``options``, as :meth:`make_planner`."""
-        return cast("Learner", _instantiate(self.learner(name), options))
+        return _instantiate(self.learner(name), options)
 
 
 _BOOL_ANNOTATIONS = frozenset({"bool", "bool | None", "None | bool", "Optional[bool]", "typing.Optional[bool]"})
@@ -543,8 +543,13 @@ def get_registry() -> Registry:
     return build_registry()
 
 
-def make_planner(name: str, **options: Any) -> Planner:
+def make_planner(name: str, **options: Any) -> Any:
     """Make the installed planner ``name`` with ``options``.
+
+    The registry knows plugins only by their specs, so that it stands below every plugin kind's
+    home; each home has the same function typed with its protocol: :func:`vegplan.plugins.make_planner`
+    (a :class:`~vegplan.plugins.planner.Planner`), :func:`vegplan.sim.make_simulator`,
+    :func:`vegplan.learners.make_learner`, re-exported by :mod:`vegplan`.
 
     Returns
     -------
@@ -564,13 +569,13 @@ def make_planner(name: str, **options: Any) -> Planner:
     return get_registry().make_planner(name, **options)
 
 
-def make_simulator(name: str, **options: Any) -> Simulator:
+def make_simulator(name: str, **options: Any) -> Any:
     """Make the installed simulator ``name`` with ``options`` (:mod:`vegplan.sim`); it carries
     its spec as ``sim.spec``, and the errors are those of :func:`make_planner`."""
     return get_registry().make_simulator(name, **options)
 
 
-def make_learner(name: str, **options: Any) -> Learner:
+def make_learner(name: str, **options: Any) -> Any:
     """Make the installed learner ``name`` with ``options`` (:mod:`vegplan.learners`); it
     carries its spec as ``learner.spec``, and the errors are those of :func:`make_planner`."""
     return get_registry().make_learner(name, **options)

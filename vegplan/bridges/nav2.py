@@ -157,7 +157,7 @@ def export_costs(scenario: Scenario, *, learner: str | None = None, beliefs: Bel
     """
     from ..costs import FREE
     from ..mission.learners import DEFAULT_LEARNER
-    from ..registry import make_learner
+    from ..learners import make_learner
 
     name = learner if learner is not None else (PAPER_LEARNER if mean else DEFAULT_LEARNER)
     if mean and name != PAPER_LEARNER:

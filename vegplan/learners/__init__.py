@@ -37,7 +37,7 @@ if TYPE_CHECKING:
     from .explore import ExploreLearner, ExploreState
     from .paper import PaperLearner
 
-__all__ = ["PointEvidence", "BoundEvidence", "Evidence", "Learner", "RouteCost", "LearnerSpec", "PaperLearner",
+__all__ = ["make_learner", "PointEvidence", "BoundEvidence", "Evidence", "Learner", "RouteCost", "LearnerSpec", "PaperLearner",
            "ExploreLearner", "ExploreState", "DEFAULT_LEARNER", "vegplan_learners"]
 
 _WHERE = {
@@ -45,6 +45,25 @@ _WHERE = {
     **dict.fromkeys(("ExploreLearner", "ExploreState"), "explore"),
     "PaperLearner": "paper",
 }
+
+
+def make_learner(name: str, **options: Any) -> Learner:
+    """Make the installed learner ``name`` with ``options`` (keyword arguments of its factory).
+
+    Returns
+    -------
+    Learner
+        The learner, carrying its spec as ``learner.spec`` (:mod:`vegplan.registry`).
+
+    Raises
+    ------
+    UnknownPluginError, PluginOptionError, PluginError
+        As :func:`vegplan.plugins.make_planner`.
+    """
+    from ..registry import get_registry
+
+    learner: Learner = get_registry().make_learner(name, **options)
+    return learner
 
 
 def __getattr__(name: str) -> Any:

@@ -24,7 +24,7 @@ from ..beliefs import Belief, BeliefDB
 from ..costs import LETHAL
 from ..generate import generate_scenario
 from ..mission import MissionConfig, run_mission
-from ..registry import make_learner
+from . import make_learner
 from ..scenario import Scenario
 from .base import PointEvidence
 

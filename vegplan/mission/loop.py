@@ -45,7 +45,10 @@ from ..beliefs import InstanceCosts, warn_unknown_types
 from ..costmap import ScenarioCostmap, costmap_for
 from ..costs import LETHAL
 from ..plugins.planner import warm_up
-from ..registry import checked_plan_result, make_learner, make_planner, make_simulator
+from ..learners import make_learner
+from ..plugins import make_planner
+from ..registry import checked_plan_result
+from ..sim import make_simulator
 from ..scenario import Scenario, load_scenario
 from ..types import PlanResult, PlanStatus, Pose
 from .baselines import get_baseline

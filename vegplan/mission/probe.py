@@ -18,7 +18,8 @@ import numpy as np
 
 from ..costmap import ScenarioCostmap, costmap_for
 from ..costs import LETHAL
-from ..registry import checked_plan_result, make_planner
+from ..plugins import make_planner
+from ..registry import checked_plan_result
 from ..scenario import Scenario
 
 __all__ = ["RouteProbe", "route_probe", "PROBE_CELLS"]

@@ -10,3 +10,41 @@
 
 Importing this package imports no planner.
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .planner import Planner
+
+__all__ = ["make_planner"]
+
+
+def make_planner(name: str, **options: Any) -> Planner:
+    """Make the installed planner ``name`` with ``options`` (keyword arguments of its factory).
+
+    Returns
+    -------
+    Planner
+        The planner, carrying its spec as ``planner.spec`` (:mod:`vegplan.registry`).
+
+    Raises
+    ------
+    UnknownPluginError
+        If no such planner is installed (the message lists the installed ones).
+        ``UnknownPlannerError`` is the same class.
+    PluginOptionError
+        If an option is not accepted (``PlannerOptionError`` is the same class).
+    PluginError
+        If the plugin is broken: its factory cannot be imported, or its constructor fails.
+
+    Examples
+    --------
+    >>> make_planner("astar").spec.name
+    'astar'
+    """
+    from ..registry import get_registry
+
+    planner: Planner = get_registry().make_planner(name, **options)
+    return planner

@@ -248,7 +248,7 @@ class _NamedFactory:
         self._name, self._options = name, options
 
     def __call__(self) -> Any:
-        from ..registry import make_planner
+        from . import make_planner
 
         return make_planner(self._name, **self._options)
 

@@ -20,10 +20,34 @@ imports neither simulator.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 from ..hookspecs import hookimpl
 from ..specs import SimulatorSpec
 
-__all__ = ["vegplan_simulators"]
+if TYPE_CHECKING:
+    from .base import Simulator
+
+__all__ = ["make_simulator", "vegplan_simulators"]
+
+
+def make_simulator(name: str, **options: Any) -> Simulator:
+    """Make the installed simulator ``name`` with ``options`` (keyword arguments of its factory).
+
+    Returns
+    -------
+    Simulator
+        The simulator, carrying its spec as ``sim.spec`` (:mod:`vegplan.registry`).
+
+    Raises
+    ------
+    UnknownPluginError, PluginOptionError, PluginError
+        As :func:`vegplan.plugins.make_planner`.
+    """
+    from ..registry import get_registry
+
+    sim: Simulator = get_registry().make_simulator(name, **options)
+    return sim
 
 
 @hookimpl

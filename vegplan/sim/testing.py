@@ -427,7 +427,7 @@ class _NamedFactory:
         self._name, self._options = name, options
 
     def __call__(self) -> Any:
-        from ..registry import make_simulator
+        from . import make_simulator
 
         return make_simulator(self._name, **self._options)
 
