@@ -7,7 +7,7 @@ import pytest
 
 from bench_helpers import run_cmd
 from vegplan.bench import ResultStore
-from vegplan.bench.cli import main
+from vegplan.cli.bench import main
 
 distributed = pytest.importorskip("distributed")
 

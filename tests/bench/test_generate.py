@@ -8,7 +8,7 @@ import pytest
 
 import vegplan
 from bench_helpers import run_cmd
-from vegplan.bench.cli import main
+from vegplan.cli.bench import main
 from vegplan.generate import DEFAULT_TYPES, generate_scenario, random_scenario, scenario_to_toml, write_scenario
 
 

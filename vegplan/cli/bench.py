@@ -19,10 +19,13 @@ import os
 import sys
 import warnings
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 from ..errors import VegplanError
 from .common import ExitCode, positive_arg
+
+if TYPE_CHECKING:
+    from ..bench import BenchResult, RunRecord
 
 __all__ = ["add_parser", "add_parsers", "main", "cmd_bench"]
 
@@ -55,7 +58,7 @@ class _Bar:
         self.bar = tqdm(total=todo, unit="run", desc="vegplan bench", disable=self.quiet, file=sys.stderr,
                         dynamic_ncols=True, smoothing=0.1)
 
-    def recorded(self, record: Any) -> None:
+    def recorded(self, record: RunRecord) -> None:
         self.failures += record.status in ("crashed", "timeout")
         self.bar.set_postfix(failures=self.failures, refresh=False)
         self.bar.update(1)
@@ -77,7 +80,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from .._io import check_output_path
     from ..bench import BenchError, BenchInterrupted, checked_request, load_scenarios, parse_planners, run_bench
 
-    if args.jobs < 1:
+    if args.jobs < 1:  # the arguments first, before any scenario loads (run_bench checks them too)
         raise BenchError(f"--jobs must be >= 1, got {args.jobs}")
     out = Path(args.out)
     check_output_path(out, "--out", folder=True, error=BenchError)
@@ -106,7 +109,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return EXIT_OK if result.complete else EXIT_INCOMPLETE
 
 
-def _show_sweep(args: argparse.Namespace, result: Any, pictures: Sequence[Path]) -> None:
+def _show_sweep(args: argparse.Namespace, result: BenchResult, pictures: Sequence[Path]) -> None:
     """Print a sweep's summary: JSON, or the table and where the files are."""
     from ..bench.report import format_table
 
@@ -115,6 +118,7 @@ def _show_sweep(args: argparse.Namespace, result: Any, pictures: Sequence[Path])
                                     default=lambda o: None).replace("NaN", "null") + "\n")
         return
     res, out = result.sweep, result.out_dir
+    assert res is not None  # a sweep's result
     print(format_table(result.summary))
     print(f"\n{res.executed} runs executed ({res.failed} crashed or timed out), {res.skipped} already recorded"
           + (f", {res.lost} lost (run again)" if res.lost else "") + f", {result.wall_s:.1f} s wall")
@@ -124,7 +128,7 @@ def _show_sweep(args: argparse.Namespace, result: Any, pictures: Sequence[Path])
         print(f"pictures  {', '.join(str(p) for p in pictures)}")
 
 
-def _show_campaign(args: argparse.Namespace, result: Any) -> int:
+def _show_campaign(args: argparse.Namespace, result: BenchResult) -> int:
     """Draw a campaign's picture and print its summary (JSON, or a Markdown table)."""
     picture = None
     if not args.no_plot:
@@ -228,7 +232,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     except KeyboardInterrupt:
         return EXIT_INTERRUPTED
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

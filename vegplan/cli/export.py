@@ -137,7 +137,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as e:
         sys.stderr.write(f"vegplan: error: {e.filename or ''}: {e.strerror or e}\n")
         return 2
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
