@@ -299,7 +299,8 @@ def run_bench(request: BenchRequest, out_dir: str | os.PathLike[str], *,
     if missing:
         raise BenchError(f"scenarios {missing} are not given (scenarios= has {sorted(scenarios)})")
     if request.mode == "campaign":
-        return _run_campaign(request, out, scenarios, jobs=jobs, sim_time_limit_s=sim_time_limit_s)
+        return _run_campaign(request, out, scenarios, jobs=jobs, sim_time_limit_s=sim_time_limit_s,
+                             shown=os.fspath(out_dir))
     _check_counts(request)
     limit = time_limit_s if time_limit_s is not None else (60.0 if request.mode == "query" else 600.0)
     tasks = [RunTask(k, scenarios[k.scenario], limit, sim_time_limit_s) for k in request.expand()]
@@ -378,8 +379,9 @@ def _write_sweep(result: BenchResult, *, setup: str, time_limit_s: float) -> Ben
 
 
 def _run_campaign(request: BenchRequest, out: Path, scenarios: Mapping[str, Scenario], *, jobs: int,
-                  sim_time_limit_s: float) -> BenchResult:
-    """The campaign of a request (``mode="campaign"``): run, then write its rows and summary."""
+                  sim_time_limit_s: float, shown: str) -> BenchResult:
+    """The campaign of a request (``mode="campaign"``): run, then write its rows and summary
+    (``shown``: the folder as given, for the messages)."""
     import concurrent.futures as cf
 
     from .campaign import InlineExecutor, run_campaign, summarize_campaign, write_campaign
@@ -390,11 +392,11 @@ def _run_campaign(request: BenchRequest, out: Path, scenarios: Mapping[str, Scen
 
         learners = (DEFAULT_LEARNER,)
     if out.exists() and not out.is_dir():
-        raise BenchError(f"--out {out}: exists and is not a folder")
+        raise BenchError(f"--out {shown}: exists and is not a folder")
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise BenchError(f"--out {out}: cannot create the folder ({e.strerror or e})") from None
+        raise BenchError(f"--out {shown}: cannot create the folder ({e.strerror or e})") from None
     t0 = time.perf_counter()
     seeds = request.seeds
     n = max(1, min(int(jobs), len(learners) * seeds + len(request.scenarios) * seeds))

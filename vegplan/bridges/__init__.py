@@ -5,7 +5,10 @@
   :mod:`vegplan.maps.nav2`, below the scenario, and is re-exported here;
 - :mod:`vegplan.bridges.record`: a mission recorded as MCAP with ROS 2 messages (Foxglove,
   ``ros2 bag``);
-- :mod:`vegplan.bridges.cli`: the ``vegplan export`` command.
+- :mod:`vegplan.bridges.live`: a mission served live over the Foxglove WebSocket protocol;
+- :mod:`vegplan.bridges.geojson`: a mission's path and obstacles as GeoJSON.
+
+The ``vegplan export`` command is :mod:`vegplan.cli.export`.
 
 This package and :mod:`vegplan.maps` (the readers of the map files a scenario stands on: Nav2
 maps and GIS vegetation) are the only places in vegplan that import the format libraries
