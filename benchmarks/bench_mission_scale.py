@@ -303,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     ap.add_argument("--row", nargs=3, metavar=("W", "H", "SIM"), help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
-    from vegplan.cli_common import UsageError, parse_options
+    from vegplan.cli.common import UsageError, parse_options
 
     try:
         sim_options = parse_options(a.sim_option)

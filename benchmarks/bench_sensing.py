@@ -21,7 +21,7 @@ import _results  # benchmarks/_results.py: writes this run's figures into docs/r
 from vegplan.generate import generate_scenario
 from vegplan.mission import MissionConfig, run_mission
 from vegplan.scenario import load_scenario
-from vegplan.cli_common import UsageError, parse_options
+from vegplan.cli.common import UsageError, parse_options
 
 BUILTINS = ("field", "resistance_zone", "boxed_in", "strips")
 

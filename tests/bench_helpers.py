@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def bench_cmd(*args: str) -> list[str]:
     """The command line of ``vegplan bench`` run through the bench module (``vegplan bench`` is the
     same parser inside ``vegplan.cli``)."""
-    return [sys.executable, "-m", "vegplan.bench.cli", *args]
+    return [sys.executable, "-m", "vegplan.cli", *args]
 
 
 def run_cmd(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:

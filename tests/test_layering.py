@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "vegplan"
 
 # The layers, bottom first. A module belongs to the first layer with a matching prefix (longest
-# match first, so that ``vegplan.bench.cli`` is command line while ``vegplan.bench`` is not). A
+# match first, so that ``vegplan.learners.testing`` is mission while ``vegplan.learners`` is not). A
 # module may import its own layer and the layers below, never a layer above. An entry ending in
 # ``$`` names one module alone (a package's ``__init__``, not its submodules).
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
@@ -40,7 +40,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("bench and bridges", ("vegplan.bench", "vegplan.bridges")),
     ("pictures", ("vegplan.plot",)),
     # the vegplan.cli package, one module per command; the old paths re-export from it
-    ("command line", ("vegplan.cli", "vegplan.cli_common", "vegplan.bench.cli", "vegplan.bridges.cli",
+    ("command line", ("vegplan.cli", "vegplan.cli_common",
                       "vegplan.__main__")),
 ]
 FACADE = "vegplan"  # the package's own __init__: re-exports the public API, sits above what it re-exports
@@ -183,7 +183,7 @@ def test_format_libraries_stay_in_the_bridges_and_map_readers(module):
 def test_importing_vegplan_and_the_bridges_loads_no_format_library():
     """They load when used (yaml is left out: numba imports it when it is installed)."""
     code = ("import sys, vegplan, vegplan.costmap, vegplan.bridges.nav2, vegplan.bridges.record, vegplan.maps.gis;"
-            "import vegplan.maps.nav2, vegplan.bridges.cli, vegplan.mission, vegplan.plot.mission;"
+            "import vegplan.maps.nav2, vegplan.cli.export, vegplan.mission, vegplan.plot.mission;"
             "print(sorted(m for m in ('mcap', 'mcap_ros2', 'pyproj', 'PIL', 'matplotlib') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     assert out.stdout.strip() == "[]"

@@ -3,7 +3,7 @@
 The command parses its arguments into a :class:`~vegplan.bench.BenchRequest`, runs it with
 :func:`vegplan.bench.run_bench` (which spreads the runs: local processes or a Dask cluster),
 shows a progress bar, draws the pictures (:mod:`vegplan.plot.bench`) and prints the table.
-:func:`main` runs ``bench`` and ``generate`` on their own (``python -m vegplan.bench.cli bench ...``).
+:func:`main` runs ``bench`` and ``generate`` on their own.
 
 Exit status of ``bench``: 0 when every run of the sweep is recorded (runs that crashed or timed
 out are recorded outcomes), 1 when some were lost with their worker (run the command again), 2

@@ -180,7 +180,7 @@ def test_kill_9_of_a_sweep_leaves_no_worker_running(tmp_path):
     the sweep.)"""
     import subprocess
 
-    cmd = [sys.executable, "-m", "vegplan.bench.cli", "bench", "boxed_in", "field", "--mode", "mission",
+    cmd = [sys.executable, "-m", "vegplan.cli", "bench", "boxed_in", "field", "--mode", "mission",
            "--planners", "astar", "--seeds", "20", "--jobs", "2", "--no-plot", "-q", "--out", str(tmp_path / "b")]
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
