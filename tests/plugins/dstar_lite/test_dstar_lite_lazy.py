@@ -76,7 +76,7 @@ def test_the_fast_search_from_scratch_leaves_the_state_of_the_reference_one(smal
     new = DStarLitePlanner(heuristic_weight=w)
     new._start_over(f, gcell)
     if small_heap:
-        new._lk, new._lc = np.empty((f.multipliers.size + 1, 2)), np.empty(f.multipliers.size + 1, dtype=np.int32)
+        new._lk, new._lc = np.empty(2 * (f.multipliers.size + 1)), np.empty(f.multipliers.size + 1, dtype=np.int32)
     nsize, nexp = dl._fresh(f.multipliers, f.resolution, s[0], s[1], gcell, w, new._gr, new._hc, new._hk1, new._hk2,
                             new._pos, new._tl, plateau, new._lk, new._lc)
     assert (nsize, nexp) == (rsize, rexp)

@@ -12,7 +12,7 @@ from numba import njit
 
 from vegplan.costs import GridCostField
 from vegplan.planner import polyline_length, resolve_endpoints
-from vegplan.plugins._gridkernels import INF, SQRT2, octile
+from vegplan.plugins._gridkernels import INF, SQRT2, cell_sides, lazy_pop, lazy_push, move, octile
 from vegplan.specs import check_heuristic_weight
 from vegplan.types import PlanResult, PlanStatus, Pose
 
@@ -26,61 +26,19 @@ log = logging.getLogger(__name__)
 TIE = 1e-12
 
 
-# A binary min-heap of (key, cell) with lazy deletion (a 4-ary heap measured no faster here).
-@njit(cache=True, inline="always")
-def _hpush(hk, hc, size, k, c):
-    i = size
-    while i > 0:
-        p = (i - 1) >> 1
-        if k < hk[p]:
-            hk[i] = hk[p]
-            hc[i] = hc[p]
-            i = p
-        else:
-            break
-    hk[i] = k
-    hc[i] = c
-    return size + 1
-
-
-@njit(cache=True, inline="always")
-def _hpop(hk, hc, size):
-    c0 = hc[0]
-    size -= 1
-    k = hk[size]
-    c = hc[size]
-    i = 0
-    while True:
-        j = 2 * i + 1
-        if j >= size:
-            break
-        if j + 1 < size and hk[j + 1] < hk[j]:
-            j += 1
-        if hk[j] < k:
-            hk[i] = hk[j]
-            hc[i] = hc[j]
-            i = j
-        else:
-            break
-    if size > 0:
-        hk[i] = k
-        hc[i] = c
-    return c0, size
-
-
 @njit(cache=True)
-def _astar(m, res, sr, sc, gr, gc, weight, node, hk, hc, touched, ntouched):
-    """A* from (sr, sc) to (gr, gc) over multipliers ``m``, with a binary heap and lazy deletion
-    (a cell may sit in the heap more than once; stale entries are skipped when popped).
+def _astar(m, res, sr, sc, gr, gc, weight, node, lk, lc, touched, ntouched):
+    """A* from (sr, sc) to (gr, gc) over multipliers ``m``, on the shared lazy heap keyed on f
+    alone (a cell may sit in the heap more than once; stale entries are skipped when popped).
 
     ``node[cell] = (g, parent)``, side by side so that a neighbour costs one cache line; a closed
     cell's g is stored as ``-1 - g`` (its g is never needed again: a consistent heuristic never
     reopens). ``g`` is inf for every cell but the ``touched[:ntouched]`` of the previous search,
     which are reset first: a call costs what it expands, not the size of the grid. Returns (goal
     cost, expansions, cells touched); the cost is inf if the goal is unreachable, -1 if the heap
-    (``hk.size`` entries) ran out of room.
+    (``lc.size`` entries) ran out of room.
     """
-    nrows, ncols = m.shape
+    ncols = m.shape[1]
     for i in range(ntouched):
         node[touched[i], 0] = INF
     s = sr * ncols + sc
@@ -90,13 +48,14 @@ def _astar(m, res, sr, sc, gr, gc, weight, node, hk, hc, touched, ntouched):
     touched[0] = s
     nt = 1
     hw = weight * (1.0 + TIE)
-    size = _hpush(hk, hc, 0, hw * octile(sr, sc, gr, gc, res), s)
-    cap = hk.size
+    size = lazy_push(lk, lc, 0, s, hw * octile(sr, sc, gr, gc, res), 0.0, False)
     expansions = 0
+    cap = lc.size
     half = 0.5 * res
     diag = SQRT2 * half
     while size > 0:
-        u, size = _hpop(hk, hc, size)
+        u = lc[0]
+        size = lazy_pop(lk, lc, size, False)
         gu = node[u, 0]
         if gu < 0.0:
             continue  # already closed: a stale entry
@@ -106,45 +65,11 @@ def _astar(m, res, sr, sc, gr, gc, weight, node, hk, hc, touched, ntouched):
             return gu, expansions, nt
         ur = u // ncols
         uc = u - ur * ncols
-        ma = m[ur, uc]
-        # the four side neighbours first: their passability decides the diagonals (no corner cutting)
-        mn = m[ur - 1, uc] if ur > 0 else INF
-        ms = m[ur + 1, uc] if ur + 1 < nrows else INF
-        mw = m[ur, uc - 1] if uc > 0 else INF
-        me = m[ur, uc + 1] if uc + 1 < ncols else INF
-        for k in range(8):
-            if k == 0:
-                if mn == INF:
-                    continue
-                v, wc, vr, vc = u - ncols, half * (ma + mn), ur - 1, uc
-            elif k == 1:
-                if ms == INF:
-                    continue
-                v, wc, vr, vc = u + ncols, half * (ma + ms), ur + 1, uc
-            elif k == 2:
-                if mw == INF:
-                    continue
-                v, wc, vr, vc = u - 1, half * (ma + mw), ur, uc - 1
-            elif k == 3:
-                if me == INF:
-                    continue
-                v, wc, vr, vc = u + 1, half * (ma + me), ur, uc + 1
-            elif k == 4:
-                if mn == INF or mw == INF or m[ur - 1, uc - 1] == INF:
-                    continue
-                v, wc, vr, vc = u - ncols - 1, diag * (ma + m[ur - 1, uc - 1]), ur - 1, uc - 1
-            elif k == 5:
-                if mn == INF or me == INF or m[ur - 1, uc + 1] == INF:
-                    continue
-                v, wc, vr, vc = u - ncols + 1, diag * (ma + m[ur - 1, uc + 1]), ur - 1, uc + 1
-            elif k == 6:
-                if ms == INF or mw == INF or m[ur + 1, uc - 1] == INF:
-                    continue
-                v, wc, vr, vc = u + ncols - 1, diag * (ma + m[ur + 1, uc - 1]), ur + 1, uc - 1
-            else:
-                if ms == INF or me == INF or m[ur + 1, uc + 1] == INF:
-                    continue
-                v, wc, vr, vc = u + ncols + 1, diag * (ma + m[ur + 1, uc + 1]), ur + 1, uc + 1
+        sides = cell_sides(m, ur, uc)
+        for k in range(8):  # the shared moves: 8-connected, no corner cutting
+            wc, v, vr, vc = move(m, u, ur, uc, k, sides, half, diag)
+            if wc == INF:
+                continue
             ng = gu + wc
             gv = node[v, 0]
             if ng < gv:  # a closed neighbour holds a negative g: never improved
@@ -155,7 +80,7 @@ def _astar(m, res, sr, sc, gr, gc, weight, node, hk, hc, touched, ntouched):
                 node[v, 1] = u
                 if size >= cap:
                     return -1.0, expansions, nt
-                size = _hpush(hk, hc, size, ng + hw * octile(vr, vc, gr, gc, res), v)
+                size = lazy_push(lk, lc, size, v, ng + hw * octile(vr, vc, gr, gc, res), 0.0, False)
     return INF, expansions, nt
 
 
@@ -198,8 +123,8 @@ class _Work:
 
     def grow(self, room: int) -> None:
         # np.empty only maps memory: heap pages are touched as the heap grows
-        self.hk = np.empty(room)
-        self.hc = np.empty(room, dtype=np.int32)
+        self.lk = np.empty(room)  # the shared lazy heap, keyed on f alone
+        self.lc = np.empty(room, dtype=np.int32)
 
 
 def astar_search(multipliers: np.ndarray, resolution: float, start: tuple[int, int], goal: tuple[int, int],
@@ -230,7 +155,7 @@ def astar_search(multipliers: np.ndarray, resolution: float, start: tuple[int, i
     work = _Work.for_size(work, n)
     while True:
         cost, exp, work.ntouched = _astar(m, float(resolution), start[0], start[1], goal[0], goal[1],
-                                          float(heuristic_weight), work.node, work.hk, work.hc, work.touched,
+                                          float(heuristic_weight), work.node, work.lk, work.lc, work.touched,
                                           work.ntouched)
         if cost != -1.0:
             break

@@ -43,8 +43,9 @@ from numba import njit
 
 from vegplan.costs import ChangeCursor, GridCostField
 from vegplan.planner import polyline_length, resolve_endpoints
-from vegplan.plugins._gridkernels import (DC, DR, INF, SQRT2, _before, _sift_down, neighbours, octile, pop, push, rekey,
-                                         remove)
+from vegplan.plugins._gridkernels import (DC, DR, INF, SQRT2, _sift_down, cell_sides, lazy_key,
+                                         lazy_pop, lazy_push, lazy_set, lazy_sift_down, move, neighbours, octile,
+                                         pop, push, rekey, remove)
 from vegplan.specs import check_heuristic_weight, parse_bool
 from vegplan.types import PlanResult, PlanStatus, Pose
 
@@ -199,55 +200,6 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhau
 
 
 @njit(cache=True, inline="always")
-def _lazy_sift_down(lk, lc, i, size, c, k1, k2):
-    while True:
-        j = 2 * i + 1
-        if j >= size:
-            break
-        if j + 1 < size and _before(lk[j + 1, 0], lk[j + 1, 1], lc[j + 1], lk[j, 0], lk[j, 1], lc[j]):
-            j += 1
-        if _before(lk[j, 0], lk[j, 1], lc[j], k1, k2, c):
-            lc[i] = lc[j]
-            lk[i, 0] = lk[j, 0]
-            lk[i, 1] = lk[j, 1]
-            i = j
-        else:
-            break
-    lc[i] = c
-    lk[i, 0] = k1
-    lk[i, 1] = k2
-
-
-@njit(cache=True, inline="always")
-def _lazy_push(lk, lc, size, c, k1, k2):
-    """Push onto the heap of :func:`_fresh`, which has no slots: a cell may sit in it more than
-    once."""
-    i = size
-    while i > 0:
-        p = (i - 1) >> 1
-        if _before(k1, k2, c, lk[p, 0], lk[p, 1], lc[p]):
-            lc[i] = lc[p]
-            lk[i, 0] = lk[p, 0]
-            lk[i, 1] = lk[p, 1]
-            i = p
-        else:
-            break
-    lc[i] = c
-    lk[i, 0] = k1
-    lk[i, 1] = k2
-    return size + 1
-
-
-@njit(cache=True, inline="always")
-def _lazy_pop(lk, lc, size):
-    """Drop the minimum of the heap of :func:`_fresh`; returns the new size."""
-    size -= 1
-    if size > 0:
-        _lazy_sift_down(lk, lc, 0, size, lc[size], lk[size, 0], lk[size, 1])
-    return size
-
-
-@njit(cache=True, inline="always")
 def _live(gr, c, k2):
     """Whether an entry ``(c, key)`` of the heap of :func:`_fresh` is current: its cell is
     inconsistent and the entry carries its value (``k2 = -rhs``; each improvement of rhs pushes a
@@ -261,14 +213,42 @@ def _compact(lk, lc, size, gr):
     heap order bottom-up; returns the new size."""
     n = 0
     for i in range(size):
-        if _live(gr, lc[i], lk[i, 1]):
-            lc[n] = lc[i]
-            lk[n, 0] = lk[i, 0]
-            lk[n, 1] = lk[i, 1]
+        k1, k2 = lazy_key(lk, i, True)
+        if _live(gr, lc[i], k2):
+            lazy_set(lk, lc, n, lc[i], k1, k2, True)
             n += 1
     for i in range(n // 2 - 1, -1, -1):
-        _lazy_sift_down(lk, lc, i, n, lc[i], lk[i, 0], lk[i, 1])
+        k1, k2 = lazy_key(lk, i, True)
+        lazy_sift_down(lk, lc, i, n, lc[i], k1, k2, True)
     return n
+
+
+@njit(cache=True, inline="always")
+def _fresh_done(gr, s, t1, t2, plateau):
+    """The stopping rule of ``_compute``'s deep order, for the top key ``(t1, t2)`` against the
+    start ``s``'s key (``h`` is 0 there): the start is consistent and the top is not below it."""
+    vs = gr[s, 1]
+    if vs == INF or gr[s, 0] != vs:
+        return False
+    tol = _KEY_TOL * max(1.0, vs)
+    if plateau:
+        return not t1 <= vs + tol
+    return not (t1 < vs - tol or (t1 <= vs + tol and t2 < -vs))
+
+
+@njit(cache=True)
+def _hand_over(gr, hc, hk1, hk2, pos, tl, lk, lc, size):
+    """Leave D* Lite's state after :func:`_fresh`: a queued cell holds its slot in the indexed heap
+    (the current entries of the lazy one, in heap order), a cell queued before and not now -2.
+    Returns the indexed heap's size."""
+    for i in range(1, tl[0] + 1):
+        pos[tl[i]] = -2
+    size = _compact(lk, lc, size, gr)
+    for i in range(size):
+        hc[i] = lc[i]
+        hk1[i], hk2[i] = lazy_key(lk, i, True)
+        pos[lc[i]] = i
+    return size
 
 
 @njit(cache=True)
@@ -277,85 +257,42 @@ def _fresh(m, res, sr, sc, goal, w, gr, hc, hk1, hk2, pos, tl, plateau, lk, lc):
     (the goal's rhs 0, ``km`` 0, every other cell untouched): the same cells expanded in the same
     order (the same total order of keys), the same g and rhs, and the state it leaves is D* Lite's
     (``pos`` and ``tl`` as ``_update_vertex`` keeps them, the queue an indexed heap in the deep
-    order). It is faster: while it runs, the heap has no slots (a cell improved is pushed again and
-    its old entry skipped when it comes up, as A* does), so a sift moves no ``pos`` entries; the
-    slots are written once at the end, for the cells still queued, and the two keys of an entry
-    sit side by side (``lk``, with the cells in ``lc``): about as fast per expansion as A*, where
-    with ``_compute``'s indexed heap the first plan took 1.2x to 1.5x A*'s at 4M and 16M cells. ``lk`` and
-    ``lc`` need room for more than ``n`` entries (``2 n + 1`` in the planner): when they fill, the
-    entries no longer current are dropped (at most ``n`` are current); their pages are touched
-    only as far as the heap grows. Returns (heap size, expansions)."""
-    nrows, ncols = m.shape
+    order). It is faster: while it runs, the queue is the shared lazy heap (a cell improved is
+    pushed again and its old entry skipped when it comes up, as A* does), so a sift moves no
+    ``pos`` entries; the slots are written once at the end, for the cells still queued, and the two
+    keys of an entry sit side by side (``lk``, with the cells in ``lc``). ``lk`` and ``lc`` need
+    room for more than ``n`` entries (``2 n + 1`` in the planner): when they fill, the entries no
+    longer current are dropped (at most ``n`` are current); their pages are touched only as far
+    as the heap grows. Returns (heap size, expansions)."""
+    ncols = m.shape[1]
     s = sr * ncols + sc
     wt = w * (1.0 + _TIE)
     room = lc.size
-    half = 0.5 * res  # the move costs exactly as neighbours() prices them
+    half = 0.5 * res
     diag = SQRT2 * half
     gr[goal, 1] = 0.0
-    size = _lazy_push(lk, lc, 0, goal, wt * octile(sr, sc, goal // ncols, goal % ncols, res), -0.0)
+    size = lazy_push(lk, lc, 0, goal, wt * octile(sr, sc, goal // ncols, goal % ncols, res), -0.0, True)
     nt = tl[0]
     expansions = 0
     while size > 0:
-        top, t1, t2 = lc[0], lk[0, 0], lk[0, 1]
+        top = lc[0]
+        t1, t2 = lazy_key(lk, 0, True)
         if not _live(gr, top, t2):
-            size = _lazy_pop(lk, lc, size)
+            size = lazy_pop(lk, lc, size, True)
             continue
-        # the stopping rule of _compute's deep order, against the start's key (h = 0 there)
-        vs = gr[s, 1]
-        if vs != INF and gr[s, 0] == vs:
-            tol = _KEY_TOL * max(1.0, vs)
-            if plateau:
-                top_less = t1 <= vs + tol
-            else:
-                top_less = t1 < vs - tol or (t1 <= vs + tol and t2 < -vs)
-            if not top_less:
-                break
+        if _fresh_done(gr, s, t1, t2, plateau):
+            break
         expansions += 1
-        size = _lazy_pop(lk, lc, size)
+        size = lazy_pop(lk, lc, size, True)
         gu = gr[top, 1]
         gr[top, 0] = gu
         ur = top // ncols
         uc = top - ur * ncols
-        ma = m[ur, uc]
-        if ma == INF:
-            continue
-        mn = m[ur - 1, uc] if ur > 0 else INF
-        ms = m[ur + 1, uc] if ur + 1 < nrows else INF
-        mw = m[ur, uc - 1] if uc > 0 else INF
-        me = m[ur, uc + 1] if uc + 1 < ncols else INF
-        for k in range(8):  # the moves of neighbours(): no corner cutting
-            if k == 0:
-                if mn == INF:
-                    continue
-                p, wc, pr, pc = top - ncols, half * (ma + mn), ur - 1, uc
-            elif k == 1:
-                if ms == INF:
-                    continue
-                p, wc, pr, pc = top + ncols, half * (ma + ms), ur + 1, uc
-            elif k == 2:
-                if mw == INF:
-                    continue
-                p, wc, pr, pc = top - 1, half * (ma + mw), ur, uc - 1
-            elif k == 3:
-                if me == INF:
-                    continue
-                p, wc, pr, pc = top + 1, half * (ma + me), ur, uc + 1
-            elif k == 4:
-                if mn == INF or mw == INF or m[ur - 1, uc - 1] == INF:
-                    continue
-                p, wc, pr, pc = top - ncols - 1, diag * (ma + m[ur - 1, uc - 1]), ur - 1, uc - 1
-            elif k == 5:
-                if mn == INF or me == INF or m[ur - 1, uc + 1] == INF:
-                    continue
-                p, wc, pr, pc = top - ncols + 1, diag * (ma + m[ur - 1, uc + 1]), ur - 1, uc + 1
-            elif k == 6:
-                if ms == INF or mw == INF or m[ur + 1, uc - 1] == INF:
-                    continue
-                p, wc, pr, pc = top + ncols - 1, diag * (ma + m[ur + 1, uc - 1]), ur + 1, uc - 1
-            else:
-                if ms == INF or me == INF or m[ur + 1, uc + 1] == INF:
-                    continue
-                p, wc, pr, pc = top + ncols + 1, diag * (ma + m[ur + 1, uc + 1]), ur + 1, uc + 1
+        sides = cell_sides(m, ur, uc)
+        for k in range(8):  # the shared moves, as neighbours() prices them (symmetric)
+            wc, p, pr, pc = move(m, top, ur, uc, k, sides, half, diag)
+            if wc == INF:
+                continue
             v = wc + gu
             rp = gr[p, 1]
             if v < rp and p != goal:
@@ -366,18 +303,9 @@ def _fresh(m, res, sr, sc, goal, w, gr, hc, hk1, hk2, pos, tl, plateau, lk, lc):
                 # (an expanded cell improved, by rounding, is queued again: g > rhs)
                 if size >= room:
                     size = _compact(lk, lc, size, gr)
-                size = _lazy_push(lk, lc, size, p, v + wt * octile(sr, sc, pr, pc, res), -v)
+                size = lazy_push(lk, lc, size, p, v + wt * octile(sr, sc, pr, pc, res), -v, True)
     tl[0] = nt
-    # D* Lite's bookkeeping: a queued cell holds its slot, a cell queued before and not now -2
-    for i in range(1, nt + 1):
-        pos[tl[i]] = -2
-    size = _compact(lk, lc, size, gr)
-    for i in range(size):
-        hc[i] = lc[i]
-        hk1[i] = lk[i, 0]
-        hk2[i] = lk[i, 1]
-        pos[lc[i]] = i
-    return size, expansions
+    return _hand_over(gr, hc, hk1, hk2, pos, tl, lk, lc, size), expansions
 
 
 @njit(cache=True)
@@ -677,7 +605,7 @@ class DStarLitePlanner:
             self._hk2 = np.empty(n)
             self._hc = np.empty(n, dtype=np.int32)
             # the heap of a search from scratch (_fresh), room for 2 n entries: only mapped
-            self._lk = np.empty((2 * n + 1, 2))
+            self._lk = np.empty(2 * (2 * n + 1))  # two keys per entry, side by side
             self._lc = np.empty(2 * n + 1, dtype=np.int32)
         else:
             _reset(self._gr, self._pos, self._tl)  # costs what the last search touched, not the map
