@@ -245,3 +245,58 @@ def test_field_pickles_with_its_record_but_not_its_cursors():
     h = g.change_cursor()
     g.set_costs([0], [0], 5.0)
     assert h.read()[0].tolist() == [0] and cur.read()[0].tolist() == [1, 2]  # each reads its own field
+
+
+def _oracle_segments(f, rng, n):
+    """Segments of every kind: anywhere (also off the grid), between cell centres, along grid
+    lines, through cell corners, from and to cell edges, and zero-length ones."""
+    x0, y0, x1, y1 = f.bounds
+    res = f.resolution
+    rows, cols = f.shape
+    for i in range(n):
+        kind = i % 5
+        if kind == 0:
+            p = rng.uniform((x0 - 1, y0 - 1), (x1 + 1, y1 + 1))
+            q = rng.uniform((x0 - 1, y0 - 1), (x1 + 1, y1 + 1))
+        else:
+            a = rng.integers((0, 0), (rows, cols))
+            b = a + rng.integers(-4, 5, 2)
+            p, q = np.array(f.cell_center(*a)), np.array(f.cell_center(*b))
+            if kind == 2:  # along grid lines and through corners
+                p, q = p + res / 2, q + res / 2
+            elif kind == 3:  # from a cell edge
+                p = p + (res / 2, 0.0)
+            elif kind == 4 and i % 10 == 4:
+                q = p
+        yield p, q
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_segment_cost_matches_the_numpy_oracle(seed):
+    """The compiled line integral (the one implementation) against the numpy version it
+    replaced, on random per-cell costs and on a polygon costmap (plateaus of equal cost)."""
+    from oracles.segment import path_cost as oracle_path_cost
+    from oracles.segment import segment_cost as oracle_segment_cost
+
+    from vegplan.beliefs import InstanceCosts
+    from vegplan.costmap import costmap_for
+    from vegplan.generate import random_scenario
+
+    rng = np.random.default_rng(seed)
+    c = rng.uniform(0, 250, (30, 40))
+    c[rng.random(c.shape) < 0.15] = LETHAL
+    sc = random_scenario(seed, size_m=(12.0, 8.0), n_obstacles=15, resolution=0.2)
+    state = InstanceCosts.draw(sc.prior_beliefs(), sc.obstacle_types(), rng)
+    fields = [GridCostField(c, 0.3, (-2.0, 1.5)), costmap_for(sc, state).field]
+    finite = 0
+    for f in fields:
+        m = np.ascontiguousarray(f.multipliers)
+        for p, q in _oracle_segments(f, rng, 3000):
+            want = oracle_segment_cost(m, f.resolution, f.origin, p, q)
+            got = f.segment_cost(p, q)
+            assert got == want or math.isclose(got, want, rel_tol=1e-12, abs_tol=1e-12), (p, q, got, want)
+            finite += math.isfinite(want)
+        path = np.array([f.cell_center(1, 1), f.cell_center(1, 5), f.cell_center(6, 9), f.cell_center(7, 2)])
+        assert f.path_cost(path) == pytest.approx(oracle_path_cost(m, f.resolution, f.origin, path), rel=1e-12)
+        assert f.path_cost(path[:1]) == oracle_path_cost(m, f.resolution, f.origin, path[:1])
+    assert finite > 2000

@@ -25,9 +25,6 @@ FREE: float = 0.0
 """Costmap value of open ground."""
 SQRT2: float = math.sqrt(2.0)
 
-# Breakpoints of a segment closer than this (as a fraction of the segment) are one crossing.
-_T_EPS = 1e-9
-
 
 def time_multiplier(cost: float | np.ndarray) -> float | np.ndarray:
     """Time multiplier ``m(c) = 254 / (254 - c)`` of a costmap value, ``inf`` for ``c >= 254``.
@@ -363,7 +360,9 @@ class GridCostField:
         """Line integral of the time multiplier along the straight segment ``p -> q`` (m).
 
         The multiplier is piecewise constant over cells, so the integral is exact: the sum over
-        the cells the segment crosses of (length inside the cell) * m(cell). A segment that runs
+        the cells the segment crosses of (length inside the cell) * m(cell), computed by the
+        compiled kernel that the sampling planner's motion costs use too
+        (``vegplan._costkernels.segment_integral``). A segment that runs
         along a cell edge takes the larger multiplier of the two cells; one that passes through a
         cell corner is infinite if any of the four cells at that corner is lethal (no squeezing
         between diagonal obstacles, as on the grid). Leaving the grid is infinite.
@@ -373,66 +372,11 @@ class GridCostField:
         float
             Seconds at 1 m/s (metres of open ground).
         """
+        from vegplan._costkernels import segment_integral  # numba loads when a segment is first priced
+
         ox, oy = self._origin
-        res = self._res
-        u0, v0 = (p[0] - ox) / res, (p[1] - oy) / res
-        u1, v1 = (q[0] - ox) / res, (q[1] - oy) / res
-        du, dv = u1 - u0, v1 - v0
-        length = math.hypot(q[0] - p[0], q[1] - p[1])
-        rows, cols = self.shape
-        if length == 0.0:
-            r, c = int(math.floor(v0)), int(math.floor(u0))
-            return 0.0 if self.in_bounds(r, c) and self._m[r, c] < math.inf else math.inf
-        ts = [np.array([0.0, 1.0])]
-        col_t: np.ndarray = np.empty(0)
-        row_t: np.ndarray = np.empty(0)
-        if du != 0.0:
-            k = np.arange(math.floor(min(u0, u1)) + 1, math.ceil(max(u0, u1)))
-            col_t = (k - u0) / du
-            ts.append(col_t)
-        if dv != 0.0:
-            k = np.arange(math.floor(min(v0, v1)) + 1, math.ceil(max(v0, v1)))
-            row_t = (k - v0) / dv
-            ts.append(row_t)
-        t = np.unique(np.concatenate(ts))
-        t = t[(t >= 0.0) & (t <= 1.0)]
-        # merge breakpoints that are one crossing up to rounding
-        keep = np.concatenate([[True], np.diff(t) > _T_EPS])
-        t = t[keep]
-        t[-1] = 1.0
-        total = 0.0
-        m = self._m
-        for a, b in zip(t[:-1], t[1:]):
-            tm = 0.5 * (a + b)
-            um, vm = u0 + tm * du, v0 + tm * dv
-            c, r = int(math.floor(um)), int(math.floor(vm))
-            if not (0 <= r < rows and 0 <= c < cols):
-                return math.inf
-            mm = m[r, c]
-            # running along a cell edge: take the worse side
-            if dv == 0.0 and abs(vm - round(vm)) < 1e-12:
-                r2 = int(round(vm)) - 1
-                mm = max(mm, m[r2, c]) if 0 <= r2 < rows else math.inf
-            if du == 0.0 and abs(um - round(um)) < 1e-12:
-                c2 = int(round(um)) - 1
-                mm = max(mm, m[r, c2]) if 0 <= c2 < cols else math.inf
-            if mm == math.inf:
-                return math.inf
-            total += (b - a) * length * mm
-        # corners: a column crossing and a row crossing at the same t
-        if col_t.size and row_t.size:
-            d = np.abs(col_t[:, None] - row_t[None, :])
-            for i in np.nonzero(d <= _T_EPS)[0]:
-                tc = col_t[i]
-                if tc <= _T_EPS or tc >= 1.0 - _T_EPS:
-                    continue
-                kc = int(round(u0 + tc * du))
-                kr = int(round(v0 + tc * dv))
-                for rr in (kr - 1, kr):
-                    for cc in (kc - 1, kc):
-                        if self.is_lethal(rr, cc):
-                            return math.inf
-        return float(total)
+        return float(segment_integral(self._m, self._res, float(ox), float(oy), float(p[0]), float(p[1]),
+                                      float(q[0]), float(q[1])))
 
     def path_cost(self, path: np.ndarray | Sequence[Sequence[float]]) -> float:
         """Cost of a polyline ``(N, 2)`` (m): the sum of :meth:`segment_cost` over its segments.
@@ -440,17 +384,15 @@ class GridCostField:
         A single point costs 0 if it is on a passable cell, ``inf`` otherwise; an empty path
         costs ``inf``.
         """
-        pts = np.asarray(path, dtype=float).reshape(-1, 2)
+        from vegplan._costkernels import path_integral
+
+        pts = np.ascontiguousarray(np.asarray(path, dtype=float).reshape(-1, 2))
         if len(pts) == 0:
             return math.inf
         if len(pts) == 1:
             return self.segment_cost(pts[0], pts[0])
-        total = 0.0
-        for p, q in zip(pts[:-1], pts[1:]):
-            total += self.segment_cost(p, q)
-            if total == math.inf:
-                break
-        return total
+        ox, oy = self._origin
+        return float(path_integral(self._m, self._res, float(ox), float(oy), pts))
 
     # -- changes ----------------------------------------------------------------------------
     def set_costs(self, rows: Iterable[int] | np.ndarray, cols: Iterable[int] | np.ndarray,
