@@ -261,15 +261,7 @@ class ContactSensor:
         if self._world is not None:
             cand: Sequence[int] = self._world.overlapping(x, y, yaw)
         else:
-            # the cell's polygons whose bounding box meets the footprint's (padded: a superset of
-            # those meeting the bounding box of the footprint's rounded corners)
-            ex = abs(c) * hl + abs(s) * hw + self._doubt
-            ey = abs(s) * hl + abs(c) * hw + self._doubt
-            fx0, fx1, fy0, fy1 = x - ex, x + ex, y - ey, y + ey
-            cell = j * self._near_w + i
-            bb = self._bounds
-            cand = [k for k in self._cand[self._cand_start[cell]:self._cand_start[cell + 1]]
-                    if bb[k][0] <= fx1 and bb[k][2] >= fx0 and bb[k][1] <= fy1 and bb[k][3] >= fy0]
+            cand = self._box_candidates(j * self._near_w + i, x, y, c, s)
             if not cand:
                 return {}
         out: dict[int, float] = {}
@@ -309,6 +301,18 @@ class ContactSensor:
                 if a > 0.0:
                     out[k] = float(a)
         return out
+
+
+    def _box_candidates(self, cell: int, x: float, y: float, c: float, s: float) -> list[int]:
+        """The polygons listed for broad-phase ``cell`` whose bounding box meets the footprint's at
+        ``(x, y)`` heading ``(cos, sin) = (c, s)`` (padded: a superset of those meeting the bounding
+        box of the footprint's rounded corners)."""
+        ex = abs(c) * self._hl + abs(s) * self._hw + self._doubt
+        ey = abs(s) * self._hl + abs(c) * self._hw + self._doubt
+        fx0, fx1, fy0, fy1 = x - ex, x + ex, y - ey, y + ey
+        bb = self._bounds
+        return [k for k in self._cand[self._cand_start[cell]:self._cand_start[cell + 1]]
+                if bb[k][0] <= fx1 and bb[k][2] >= fx0 and bb[k][1] <= fy1 and bb[k][3] >= fy0]
 
 
 class LazyContactSensor:

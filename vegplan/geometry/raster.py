@@ -42,6 +42,131 @@ def _edges(polygons: Sequence[shapely.Geometry]) -> tuple[np.ndarray, np.ndarray
     return edges, offsets
 
 
+@njit(cache=True, inline="always")
+def _row_edges(edges, e0, e1, y, r, xs, near, nlo, nhi, ndy):
+    """For the row of centres at ``y``: the x of the edges' crossings of it into ``xs`` (NaN ones
+    left out) and the edges within ``r`` of it into ``near`` (with their boxes: x from ``nlo`` to
+    ``nhi``, ``ndy`` off the row); returns how many of each."""
+    nx = 0
+    nn = 0
+    for e in range(e0, e1):
+        xa, ya, xb, yb = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        if (ya > y) != (yb > y):
+            xc = (xb - xa) * (y - ya) / (yb - ya) + xa
+            if xc == xc:  # a NaN crossing is never to the right of a centre
+                xs[nx] = xc
+                nx += 1
+        if min(ya, yb) - r <= y <= max(ya, yb) + r:
+            near[nn] = e
+            nlo[nn] = min(xa, xb)
+            nhi[nn] = max(xa, xb)
+            ndy[nn] = max(min(ya, yb) - y, y - max(ya, yb), 0.0)
+            nn += 1
+    return nx, nn
+
+
+@njit(cache=True, inline="always")
+def _sort_prefix(xs, nx):
+    """Insertion sort of ``xs[:nx]``: a row crosses few edges."""
+    for a in range(1, nx):
+        v = xs[a]
+        b = a - 1
+        while b >= 0 and xs[b] > v:
+            xs[b + 1] = xs[b]
+            b -= 1
+        xs[b + 1] = v
+
+
+@njit(cache=True, inline="always")
+def _columns(nlo, nhi, nn, c0, c1, r, res, ox):
+    """The columns within ``r`` + a cell, along x, of some near edge's box (the others pass no
+    test: inside centres lie between crossings, which are points of near edges), within
+    ``c0..c1``; the whole box when a box is not finite."""
+    lo_x, hi_x = nlo[0], nhi[0]
+    for j in range(1, nn):
+        lo_x = min(lo_x, nlo[j])
+        hi_x = max(hi_x, nhi[j])
+    if not (math.isfinite(lo_x) and math.isfinite(hi_x)):
+        return c0, c1
+    return (max(c0, int(math.floor((lo_x - r - res - ox) / res - 0.5))),
+            min(c1, int(math.ceil((hi_x + r + res - ox) / res - 0.5))))
+
+
+@njit(cache=True, inline="always")
+def _near_edge(edges, near, nlo, nhi, ndy, nn, last, x, y, r2, reach2):
+    """Whether the centre ``(x, y)`` is within ``sqrt(r2)`` of a near edge, the edge that last
+    passed (``last``) tried first and edges whose box lies beyond ``sqrt(reach2)`` skipped; returns
+    ``(hit, last)``."""
+    for jj in range(nn):
+        j = jj + last
+        if j >= nn:
+            j -= nn
+        bx = max(nlo[j] - x, x - nhi[j], 0.0)
+        if bx * bx + ndy[j] * ndy[j] > reach2:
+            continue
+        e = near[j]
+        xa, ya, xb, yb = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        dx, dy = xb - xa, yb - ya
+        px, py = x - xa, y - ya
+        ll = dx * dx + dy * dy
+        t = 0.0
+        if ll > 0.0:
+            t = (px * dx + py * dy) / ll
+            t = min(max(t, 0.0), 1.0)
+        qx, qy = px - t * dx, py - t * dy
+        if qx * qx + qy * qy <= r2:
+            return True, j
+    return False, last
+
+
+@njit(cache=True, inline="always")
+def _emit(c, col, prev, i, out, k, sstart, slen, sowner, ns):
+    """Write cell ``c`` (column ``col``) of polygon ``i``: into ``out[k]``, and onto the current
+    span when it follows the previous cell written in the row (column ``prev``); returns
+    ``(k, ns)``."""
+    out[k] = c
+    if col == prev + 1:
+        slen[ns - 1] += 1
+        return k + 1, ns
+    sstart[ns] = c
+    slen[ns] = 1
+    sowner[ns] = i
+    return k + 1, ns + 1
+
+
+@njit(cache=True, inline="always")
+def _row_cells(edges, row, c0, c1, ncols, res, ox, oy, r, r2, i, e0, e1, scratch, out, k, sstart, slen, sowner, ns):
+    """Polygon ``i``'s cells in row ``row`` (columns ``c0..c1``), written by :func:`_emit`;
+    returns ``(k, ns)``."""
+    xs, near, nlo, nhi, ndy = scratch
+    y = oy + (row + 0.5) * res
+    nx, nn = _row_edges(edges, e0, e1, y, r, xs, near, nlo, nhi, ndy)
+    _sort_prefix(xs, nx)
+    if nn == 0:  # no edge within r of the row (none crosses it): no cell
+        return k, ns
+    ca, cb = _columns(nlo, nhi, nn, c0, c1, r, res, ox)
+    p = 0
+    last = 0
+    prev = -2  # the column of the last cell written in this row
+    for col in range(ca, cb + 1):
+        x = ox + (col + 0.5) * res
+        while p < nx and not x < xs[p]:
+            p += 1
+        hit = (nx - p) % 2 == 1  # the crossings from p on lie to the right of x
+        # rounding, in any distance computed here, stays far below this slack (m)
+        slack = 1e-12 * (abs(x) + abs(y) + 1e3)
+        if not hit and r > 0.0:
+            # a crossing is a point of an edge (within rounding): a centre that near one
+            # along the row is within r of that edge, which the test below would find
+            hit = (p < nx and xs[p] - x <= r - slack) or (p > 0 and x - xs[p - 1] <= r - slack)
+        if not hit:
+            hit, last = _near_edge(edges, near, nlo, nhi, ndy, nn, last, x, y, r2, (r + slack) * (r + slack))
+        if hit:
+            k, ns = _emit(row * ncols + col, col, prev, i, out, k, sstart, slen, sowner, ns)
+            prev = col
+    return k, ns
+
+
 @njit(cache=True)
 def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out, sstart, slen, sowner):
     """Write each polygon's cells (sorted flat indices) into ``out``, and the same cells as row
@@ -60,109 +185,20 @@ def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out, sstart, slen, sowne
     arithmetic as the plain per-centre loop, so the cells are those of that loop, bit for bit."""
     n = boxes.shape[0]
     offsets = np.zeros(n + 1, dtype=np.int64)
-    xs = np.empty(64)
-    near = np.empty(64, dtype=np.int64)
-    nlo = np.empty(64)
-    nhi = np.empty(64)
-    ndy = np.empty(64)
+    room = 64
+    scratch = (np.empty(room), np.empty(room, dtype=np.int64), np.empty(room), np.empty(room), np.empty(room))
     k = 0
     ns = 0
     r = math.sqrt(r2)
     for i in range(n):
         e0, e1 = eoff[i], eoff[i + 1]
-        ne = e1 - e0
-        if xs.size < ne:
-            xs = np.empty(2 * ne)
-            near = np.empty(2 * ne, dtype=np.int64)
-            nlo = np.empty(2 * ne)
-            nhi = np.empty(2 * ne)
-            ndy = np.empty(2 * ne)
-        r0, r1, c0, c1 = boxes[i, 0], boxes[i, 1], boxes[i, 2], boxes[i, 3]
-        for row in range(r0, r1 + 1):
-            y = oy + (row + 0.5) * res
-            nx = 0
-            nn = 0
-            for e in range(e0, e1):
-                xa, ya, xb, yb = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
-                if (ya > y) != (yb > y):
-                    xc = (xb - xa) * (y - ya) / (yb - ya) + xa
-                    if xc == xc:  # a NaN crossing is never to the right of a centre
-                        xs[nx] = xc
-                        nx += 1
-                if min(ya, yb) - r <= y <= max(ya, yb) + r:
-                    near[nn] = e
-                    nlo[nn] = min(xa, xb)  # the edge's box: x from nlo to nhi, ndy off the row
-                    nhi[nn] = max(xa, xb)
-                    ndy[nn] = max(min(ya, yb) - y, y - max(ya, yb), 0.0)
-                    nn += 1
-            for a in range(1, nx):  # insertion sort: a row crosses few edges
-                v = xs[a]
-                b = a - 1
-                while b >= 0 and xs[b] > v:
-                    xs[b + 1] = xs[b]
-                    b -= 1
-                xs[b + 1] = v
-            if nn == 0:  # no edge within r of the row (none crosses it): no cell
-                continue
-            # the columns within r + a cell, along x, of some near edge's box: the others pass no
-            # test (inside centres lie between crossings, which are points of near edges)
-            lo_x, hi_x = nlo[0], nhi[0]
-            for j in range(1, nn):
-                lo_x = min(lo_x, nlo[j])
-                hi_x = max(hi_x, nhi[j])
-            ca, cb = c0, c1
-            if math.isfinite(lo_x) and math.isfinite(hi_x):  # else the whole box (no shortcut)
-                ca = max(c0, int(math.floor((lo_x - r - res - ox) / res - 0.5)))
-                cb = min(c1, int(math.ceil((hi_x + r + res - ox) / res - 0.5)))
-            p = 0
-            last = 0
-            prev = -2  # the column of the last cell written in this row
-            for col in range(ca, cb + 1):
-                x = ox + (col + 0.5) * res
-                while p < nx and not x < xs[p]:
-                    p += 1
-                hit = (nx - p) % 2 == 1  # the crossings from p on lie to the right of x
-                # rounding, in any distance computed here, stays far below this slack (m)
-                slack = 1e-12 * (abs(x) + abs(y) + 1e3)
-                if not hit and r > 0.0:
-                    # a crossing is a point of an edge (within rounding): a centre that near one
-                    # along the row is within r of that edge, which the test below would find
-                    hit = (p < nx and xs[p] - x <= r - slack) or (p > 0 and x - xs[p - 1] <= r - slack)
-                if not hit:
-                    reach2 = (r + slack) * (r + slack)
-                    for jj in range(nn):
-                        j = jj + last
-                        if j >= nn:
-                            j -= nn
-                        bx = max(nlo[j] - x, x - nhi[j], 0.0)
-                        if bx * bx + ndy[j] * ndy[j] > reach2:
-                            continue
-                        e = near[j]
-                        xa, ya, xb, yb = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
-                        dx, dy = xb - xa, yb - ya
-                        px, py = x - xa, y - ya
-                        ll = dx * dx + dy * dy
-                        t = 0.0
-                        if ll > 0.0:
-                            t = (px * dx + py * dy) / ll
-                            t = min(max(t, 0.0), 1.0)
-                        qx, qy = px - t * dx, py - t * dy
-                        if qx * qx + qy * qy <= r2:
-                            hit = True
-                            last = j
-                            break
-                if hit:
-                    c = row * ncols + col
-                    out[k] = c
-                    k += 1
-                    if col == prev + 1:
-                        slen[ns - 1] += 1
-                    else:
-                        sstart[ns] = c
-                        slen[ns] = 1
-                        sowner[ns] = i
-                        ns += 1
-                    prev = col
+        if room < e1 - e0:
+            room = 2 * (e1 - e0)
+            scratch = (np.empty(room), np.empty(room, dtype=np.int64), np.empty(room), np.empty(room),
+                       np.empty(room))
+        for row in range(boxes[i, 0], boxes[i, 1] + 1):
+            k, ns = _row_cells(edges, row, boxes[i, 2], boxes[i, 3], ncols, res, ox, oy, r, r2, i, e0, e1, scratch,
+                               out, k, sstart, slen, sowner, ns)
         offsets[i + 1] = k
     return offsets, ns
 

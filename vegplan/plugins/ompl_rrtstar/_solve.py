@@ -133,18 +133,13 @@ def solve(problem: dict[str, Any], m: np.ndarray, world: Any = None,
 
     objective = Objective(si)
     gx, gy, gyaw = problem["goal"]
-    sx, sy, syaw = problem["start"]
-    if not pose_free(sx, sy, syaw):
-        return {"invalid": "start"}
     tol = float(opts["goal_tolerance"])
     goal_yaw_free = se2 and not problem["goal_has_yaw"]
-    if se2 and not goal_yaw_free and not pose_free(gx, gy, gyaw):
-        return {"invalid": "goal"}
     yaws = [i * 2 * math.pi / 16 - math.pi for i in range(16)]
-    if goal_yaw_free and not any(pose_free(gx, gy, a) for a in yaws):
-        return {"invalid": "goal"}
-    if not se2 and not pose_free(gx, gy, 0.0):
-        return {"invalid": "goal"}
+    bad = _invalid_end(problem, se2, goal_yaw_free, yaws, pose_free)
+    if bad is not None:
+        return {"invalid": bad}
+    sx, sy, syaw = problem["start"]
 
     class Goal(ob.GoalSampleableRegion):
         """Within ``tol`` metres of the goal position; any heading unless the goal gave one."""
@@ -182,48 +177,14 @@ def solve(problem: dict[str, Any], m: np.ndarray, world: Any = None,
     pdef.setGoal(goal)
     pdef.setOptimizationObjective(objective)
 
-    planner = getattr(og, opts["algorithm"])(si)
-    if opts["range"] is not None and hasattr(planner, "setRange"):
-        planner.setRange(float(opts["range"]))
-    if hasattr(planner, "setGoalBias"):
-        planner.setGoalBias(float(opts["goal_bias"]))
-    planner.setProblemDefinition(pdef)
-    planner.setup()
-
-    limit_iter = opts["iterations"]
-    time_limit = float(opts["time_limit"])
-    progress: list[tuple[float, int, float]] = []
-    state: dict[str, Any] = {"it": 0, "best": INF, "stopped_by": None, "first": None}
-    t0 = time.perf_counter()
-
-    def stop() -> bool:
-        state["it"] += 1
-        it = state["it"]
-        if it % 16 == 0 or it < 16:
-            best = planner.bestCost().value()
-            if best < state["best"]:
-                state["best"] = best
-                el = time.perf_counter() - t0
-                if state["first"] is None:
-                    state["first"] = el
-                progress.append((el, it, best))
-        if limit_iter is not None and it > limit_iter:
-            state["stopped_by"] = "iterations"
-            return True
-        if time.perf_counter() - t0 >= time_limit:
-            state["stopped_by"] = "time"
-            return True
-        if orphaned is not None and it % 64 == 0 and orphaned():
-            state["stopped_by"] = "orphaned"
-            return True
-        return False
-
-    planner.solve(ob.PlannerTerminationCondition(stop))
-    solve_time = time.perf_counter() - t0
-    out: dict[str, Any] = {"progress": progress, "motion_cost_calls": calls[0], "solve_time_s": solve_time,
+    planner = _make_planner(si, pdef, opts)
+    stopper = _Stopper(planner, opts["iterations"], float(opts["time_limit"]), orphaned)
+    planner.solve(ob.PlannerTerminationCondition(stopper))
+    solve_time = time.perf_counter() - stopper.t0
+    out: dict[str, Any] = {"progress": stopper.progress, "motion_cost_calls": calls[0], "solve_time_s": solve_time,
                            "memory_mb": _peak_rss_mb(),
-                           "iterations": state["it"] - 1, "first_solution_s": state["first"],
-                           "stopped_by": state["stopped_by"], "algorithm": opts["algorithm"]}
+                           "iterations": stopper.it - 1, "first_solution_s": stopper.first,
+                           "stopped_by": stopper.stopped_by, "algorithm": opts["algorithm"]}
     if not pdef.hasExactSolution():
         return out
     path = pdef.getSolutionPath()
@@ -233,22 +194,96 @@ def solve(problem: dict[str, Any], m: np.ndarray, world: Any = None,
         simplified = og.PathGeometric(path)
         og.PathSimplifier(si, goal, objective).simplify(simplified, 1.0)
         spts = _points(simplified, get)
-        if _cost(m, res, ox, oy, spts) < _cost(m, res, ox, oy, pts):
+        out["simplified"] = _cost(m, res, ox, oy, spts) < _cost(m, res, ox, oy, pts)
+        if out["simplified"]:
             pts = spts
-            out["simplified"] = True
-        else:
-            out["simplified"] = False
-    # end exactly at the goal point when the last straight step there is valid
-    last = pts[-1]
-    if (last[0], last[1]) != (gx, gy):
-        ax, ay, aa = last
-        if segment_integral(m, res, ox, oy, ax, ay, gx, gy) != INF and (
-                world is None or all(not world.overlapping(ax + t * (gx - ax), ay + t * (gy - ay), aa)
-                                     for t in np.linspace(0, 1, max(2, int(math.hypot(gx - ax, gy - ay) / step) + 1)))):
-            pts.append((gx, gy, aa))
+    _end_at_goal(pts, (gx, gy), m, (res, ox, oy), world, step)
     out["path"] = [(p[0], p[1]) for p in pts]
     out["poses"] = [tuple(p) for p in pts]
     return out
+
+
+def _invalid_end(problem: dict[str, Any], se2: bool, goal_yaw_free: bool, yaws: list[float],
+                 pose_free: Callable[[float, float, float], bool]) -> str | None:
+    """``"start"`` or ``"goal"`` when that end is not a free pose (a goal without a heading: free
+    at one of ``yaws`` at least), else ``None``."""
+    gx, gy, gyaw = problem["goal"]
+    if not pose_free(*problem["start"]):
+        return "start"
+    if se2 and not goal_yaw_free and not pose_free(gx, gy, gyaw):
+        return "goal"
+    if goal_yaw_free and not any(pose_free(gx, gy, a) for a in yaws):
+        return "goal"
+    if not se2 and not pose_free(gx, gy, 0.0):
+        return "goal"
+    return None
+
+
+def _make_planner(si: Any, pdef: Any, opts: dict[str, Any]) -> Any:
+    """The OMPL planner ``opts["algorithm"]`` with its range and goal bias, set up on ``pdef``."""
+    planner = getattr(og, opts["algorithm"])(si)
+    if opts["range"] is not None and hasattr(planner, "setRange"):
+        planner.setRange(float(opts["range"]))
+    if hasattr(planner, "setGoalBias"):
+        planner.setGoalBias(float(opts["goal_bias"]))
+    planner.setProblemDefinition(pdef)
+    planner.setup()
+    return planner
+
+
+class _Stopper:
+    """The solve's termination condition (called by OMPL once per iteration): records the best
+    cost's progress and stops at the iteration budget, the time limit, or when orphaned."""
+
+    def __init__(self, planner: Any, limit_iter: int | None, time_limit: float,
+                 orphaned: Callable[[], bool] | None) -> None:
+        self.planner, self.limit_iter, self.time_limit, self.orphaned = planner, limit_iter, time_limit, orphaned
+        self.progress: list[tuple[float, int, float]] = []
+        self.it = 0
+        self.best = INF
+        self.stopped_by: str | None = None
+        self.first: float | None = None
+        self.t0 = time.perf_counter()
+
+    def _record(self) -> None:
+        best = self.planner.bestCost().value()
+        if best < self.best:
+            self.best = best
+            el = time.perf_counter() - self.t0
+            if self.first is None:
+                self.first = el
+            self.progress.append((el, self.it, best))
+
+    def __call__(self) -> bool:
+        self.it += 1
+        it = self.it
+        if it % 16 == 0 or it < 16:
+            self._record()
+        if self.limit_iter is not None and it > self.limit_iter:
+            self.stopped_by = "iterations"
+            return True
+        if time.perf_counter() - self.t0 >= self.time_limit:
+            self.stopped_by = "time"
+            return True
+        if self.orphaned is not None and it % 64 == 0 and self.orphaned():
+            self.stopped_by = "orphaned"
+            return True
+        return False
+
+
+def _end_at_goal(pts: list[tuple[float, float, float]], goal: tuple[float, float], m: np.ndarray,
+                 grid: tuple[float, float, float], world: Any, step: float) -> None:
+    """Append the goal point to ``pts`` when the path ends elsewhere and the last straight step
+    there is valid (finite cost; no collision at the poses ``step`` m apart along it)."""
+    gx, gy = goal
+    res, ox, oy = grid
+    ax, ay, aa = pts[-1]
+    if (ax, ay) == (gx, gy) or segment_integral(m, res, ox, oy, ax, ay, gx, gy) == INF:
+        return
+    n = max(2, int(math.hypot(gx - ax, gy - ay) / step) + 1)
+    if world is None or all(not world.overlapping(ax + t * (gx - ax), ay + t * (gy - ay), aa)
+                            for t in np.linspace(0, 1, n)):
+        pts.append((gx, gy, aa))
 
 
 def _peak_rss_mb() -> float:

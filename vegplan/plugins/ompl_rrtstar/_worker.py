@@ -294,6 +294,23 @@ def _zygote_entry(conn: Any, buf: mmap.mmap, parent_pid: int, me: Zygote) -> Non
 
 
 def _zygote_main(conn: Any, buf: mmap.mmap, parent_pid: int, me: Zygote) -> None:
+    _zygote_prepare(me)
+    from vegplan.plugins.ompl_rrtstar import _solve
+
+    server = _ZygoteServer(conn, buf, parent_pid, _solve)
+    try:
+        server.spare = server.fork()  # the first solve's child, forked ahead
+        while True:
+            msg = server.next_request()
+            if msg is None or not server.serve(msg):
+                return
+    finally:
+        server.close()
+
+
+def _zygote_prepare(me: Zygote) -> None:
+    """In a new zygote: forget the other zygotes the fork copied, and import and compile what the
+    solves need, so that no child pays for it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the planner's process decides about ^C
     for other in list(_LIVE):
         if other is not me:
@@ -311,61 +328,93 @@ def _zygote_main(conn: Any, buf: mmap.mmap, parent_pid: int, me: Zygote) -> None
 
     import vegplan.geometry.collision  # noqa: F401
 
-    worlds: OrderedDict[str, Any] = OrderedDict()
-    spare: _Child | None = None
-    exiting: list[_Child] = []  # children that answered, reaped as they finish exiting
-    try:
-        spare = _Child(conn, buf, worlds, _solve.solve)  # the first solve's child, forked ahead
+
+class _ZygoteServer:
+    """The zygote's state between requests: the collision worlds it holds, the spare child
+    forked ahead of the next request, and the children that answered and are exiting."""
+
+    def __init__(self, conn: Any, buf: mmap.mmap, parent_pid: int, solve_module: Any) -> None:
+        self.conn, self.buf, self.parent_pid, self.solve_module = conn, buf, parent_pid, solve_module
+        self.worlds: OrderedDict[str, Any] = OrderedDict()
+        self.spare: _Child | None = None
+        self.exiting: list[_Child] = []  # children that answered, reaped as they finish exiting
+
+    def fork(self) -> _Child:
+        return _Child(self.conn, self.buf, self.worlds, self.solve_module.solve)
+
+    def reap_exited(self) -> None:
+        self.exiting = [c for c in self.exiting if not c.reap(block=False)]
+
+    def next_request(self) -> Any:
+        """The next message from the planner, ``None`` once it is gone."""
         while True:
             try:
-                if not conn.poll(_PARENT_CHECK_S):
-                    exiting = [c for c in exiting if not c.reap(block=False)]
-                    if os.getppid() != parent_pid:
-                        return
+                if not self.conn.poll(_PARENT_CHECK_S):
+                    self.reap_exited()
+                    if os.getppid() != self.parent_pid:
+                        return None
                     continue
-                msg = conn.recv()
+                return self.conn.recv()
             except (EOFError, OSError):
-                return
-            if msg.get("op") != "solve":
-                return
-            rid = msg["id"]
-            spec = msg["world"]
-            if isinstance(spec, str) and spec not in worlds:  # never happens: the planner tracks it
-                conn.send((rid, "error", f"KeyError: collision world {spec} is not cached", {}))
-                continue
-            digest, polygons = (None, None) if spec is None else (spec, None) if isinstance(spec, str) else spec
-            if digest is not None and digest in worlds:
-                worlds.move_to_end(digest)
-            if spare is None or (digest is not None and polygons is None and digest not in spare.worlds):
-                if spare is not None:
-                    spare.discard()
-                spare = _Child(conn, buf, worlds, _solve.solve)
-            fresh = digest is not None and digest not in spare.worlds
-            how = None if digest is None else "built" if fresh else "cached"
-            child, spare = spare, None
-            # a world the child lacks it builds itself from the polygons: no fork on this path
-            answer = child.run(msg["problem"], digest, polygons if fresh else None, conn, parent_pid)
-            if answer is None:  # the planner's process went away while the child solved
-                return
+                return None
+
+    def serve(self, msg: dict[str, Any]) -> bool:
+        """Answer one request; ``False`` when the zygote should end."""
+        if msg.get("op") != "solve":
+            return False
+        rid = msg["id"]
+        spec = msg["world"]
+        if isinstance(spec, str) and spec not in self.worlds:  # never happens: the planner tracks it
+            self.conn.send((rid, "error", f"KeyError: collision world {spec} is not cached", {}))
+            return True
+        digest, polygons = (None, None) if spec is None else (spec, None) if isinstance(spec, str) else spec
+        if digest is not None and digest in self.worlds:
+            self.worlds.move_to_end(digest)
+        child, how, fresh = self._take_child(digest, polygons)
+        # a world the child lacks it builds itself from the polygons: no fork on this path
+        answer = child.run(msg["problem"], digest, polygons if fresh else None, self.conn, self.parent_pid)
+        if answer is None:  # the planner's process went away while the child solved
+            return False
+        try:
+            self.conn.send((rid, *answer, {"collision_world": how}))
+        except OSError:
+            return False
+        finally:
+            self._after_solve(child, digest, polygons)
+        return True
+
+    def _take_child(self, digest: str | None, polygons: Any) -> tuple[_Child, str | None, bool]:
+        """The child for a request (the spare, or a new one when the spare lacks a cached world
+        it needs), how the request's world comes (``None``, ``"built"`` or ``"cached"``), and
+        whether the child builds it."""
+        spare = self.spare
+        if spare is None or (digest is not None and polygons is None and digest not in spare.worlds):
+            if spare is not None:
+                spare.discard()
+            spare = self.spare = self.fork()
+        fresh = digest is not None and digest not in spare.worlds
+        how = None if digest is None else "built" if fresh else "cached"
+        self.spare = None
+        return spare, how, fresh
+
+    def _after_solve(self, child: _Child, digest: str | None, polygons: Any) -> None:
+        """Cache a world sent with its polygons, fork the next spare (off the critical path) and
+        reap the children that have exited."""
+        if digest is not None and polygons is not None and digest not in self.worlds:
             try:
-                conn.send((rid, *answer, {"collision_world": how}))
-            except OSError:
-                return
-            finally:
-                if digest is not None and polygons is not None and digest not in worlds:
-                    try:
-                        worlds[digest] = _solve.build_world(polygons)  # for the solves to come
-                    except Exception:  # the child reported it; the next request says again
-                        log.debug("building a collision world failed", exc_info=True)
-                    while len(worlds) > _WORLD_CACHE:
-                        worlds.popitem(last=False)
-                spare = _Child(conn, buf, worlds, _solve.solve)  # the next one, off the critical path
-                exiting.append(child)
-                exiting = [c for c in exiting if not c.reap(block=False)]
-    finally:
-        if spare is not None:
-            spare.discard()
-        for c in exiting:
+                self.worlds[digest] = self.solve_module.build_world(polygons)  # for the solves to come
+            except Exception:  # the child reported it; the next request says again
+                log.debug("building a collision world failed", exc_info=True)
+            while len(self.worlds) > _WORLD_CACHE:
+                self.worlds.popitem(last=False)
+        self.spare = self.fork()
+        self.exiting.append(child)
+        self.reap_exited()
+
+    def close(self) -> None:
+        if self.spare is not None:
+            self.spare.discard()
+        for c in self.exiting:
             c.reap()
 
 
