@@ -181,11 +181,6 @@ class CollisionWorld:
                                              np.array([x, y, 0.0])))
         return self._query(self._box)
 
-    def collides(self, x: float, y: float, yaw: float, among: frozenset[int] | None = None) -> bool:
-        """True if the footprint at ``(x, y, yaw)`` overlaps any obstacle (or any in ``among``)."""
-        hits = self.overlapping(x, y, yaw)
-        return bool(hits) if among is None else any(h in among for h in hits)
-
     def disk_overlapping(self, x: float, y: float, radius: float) -> tuple[int, ...]:
         """Indices of the obstacles a disk of ``radius`` (m) at ``(x, y)`` overlaps (an FCL
         cylinder against the prisms: the independent oracle for the grid raster)."""
