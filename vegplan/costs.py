@@ -57,9 +57,8 @@ def _multipliers_of(c: np.ndarray) -> np.ndarray:
 
 def _empty_grid(n: int, dtype: Any = np.float64) -> np.ndarray:
     """``np.empty(n, dtype)`` without numpy's transparent-huge-page advice (``madvise``), for the
-    grid-sized arrays a costmap build writes once: on the 2-core VM these were measured on, the
-    first touch of 392 MB (one float64 array of a 49M-cell grid) took 0.42 to 0.45 s in 4 KiB
-    pages and 0.47 to 2.6 s advised huge (3.2 GB: 1.1 to 2.2 s against 3.5 to 11.5 s). Falls
+    grid-sized arrays a costmap build writes once: on a small VM the first touch of such an
+    array was slower, and much more variable, advised huge than in 4 KiB pages. Falls
     back to a plain ``np.empty`` where numpy has no such switch."""
     switch = getattr(getattr(getattr(np, "_core", None), "multiarray", None), "_set_madvise_hugepage", None)
     if switch is None:

@@ -30,6 +30,6 @@ def polygons_of_vertices(vertices: Sequence[Sequence[Sequence[float]] | np.ndarr
         return shapely.polygons(shapely.linearrings(closed, indices=np.repeat(np.arange(len(vertices)), counts + 1)))
     ring_offsets = np.zeros(len(vertices) + 1, dtype=np.int64)
     np.cumsum(counts + 1, out=ring_offsets[1:])
-    # one exterior ring per polygon: the same polygons as linearrings + polygons, built 6x faster
+    # one exterior ring per polygon: the same polygons as linearrings + polygons, built in one call
     return shapely.from_ragged_array(shapely.GeometryType.POLYGON, closed,
                                      (ring_offsets, np.arange(len(vertices) + 1, dtype=np.int64)))

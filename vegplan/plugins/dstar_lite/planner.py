@@ -15,13 +15,12 @@ its frontier between the old and the new start key, which with the octile heuris
 ground can be a tenth of a search from scratch or more.
 
 Settling, by default, is lazy (``settle="lazy"``): the first search of a goal is goal-directed and
-stops at the start, as A* does, so the first plan costs what A*'s does (1.04x and 1.13x A*'s at 4M
-and 16M cells in ``benchmarks/bench_scale.py``, against 14x and 12x when it settled the whole
-map). The map is then settled only as far as later searches need it, the band a raise sweeps
+stops at the start, as A* does, so the first plan costs about what A*'s does, where settling the
+whole map costs many times more (``benchmarks/bench_scale.py`` measures both). The map is then settled only as far as later searches need it, the band a raise sweeps
 included, which is the part of eager settling that a repair needed. ``settle="eager"`` settles
 every reachable cell in the first call instead: a repair after a raise near the robot then expands
-hundreds of cells instead of up to tens of thousands (1.6 to 5 ms against 2 to 80 ms at 4M cells),
-for a first plan of 1.6 s instead of 0.11 s. In a mission a belief update repaints a fifth of the
+hundreds of cells instead of up to tens of thousands, for a first plan that settles the whole map
+(``benchmarks/bench_grid.py``, ``benchmarks/bench_scale.py``). In a mission a belief update repaints a fifth of the
 map and D* Lite searches afresh, goal-directed, whatever the mode (every replan of the built-in
 missions does), so the eager first search mostly bought one thing: ties. Which of several optimal
 paths is returned depends on which cells are settled; a lazy search therefore goes on through the
@@ -55,13 +54,14 @@ log = logging.getLogger(__name__)
 
 REPAIR_EXPANSIONS_PER_CHANGED_CELL = 12.0
 """What repairing costs per changed cell, in expansions of a fresh goal-directed search. Measured
-by ``benchmarks/bench_grid.py`` (restart threshold) on a settled 500 x 500 random-cost map with
-obstacle-shaped changes: repair costs 0.2x a fresh search at 0.5 to 1 % of the cells changed, 0.6x
-at 2 %, 1.0x at 5 % (12 fresh expansions per changed cell), 1.2x at 10 %. With
+by ``benchmarks/bench_grid.py`` (restart threshold) on a settled random-cost map with
+obstacle-shaped changes, where repairing costs as much as a fresh search at about this many fresh
+expansions per changed cell. With
 ``restart_fraction="auto"`` the planner repairs while ``changed cells x`` this constant stays
 below the expansions its last fresh search needed to reach the start, and otherwise searches
-afresh (goal-directed, not settling). Changes scattered cell by cell, the worst case for repair,
-cost 1.4x a fresh search already at 0.5 %; belief updates change whole obstacles."""
+afresh (goal-directed, not settling). Changes scattered cell by cell are the worst case for
+repair (it costs more than a fresh search already at small fractions); belief updates change whole
+obstacles."""
 
 SETTLE_MODES = ("lazy", "eager", "none")
 """The values of the ``settle`` option (see :class:`DStarLitePlanner`)."""
@@ -257,7 +257,7 @@ def _fresh(m, res, sr, sc, goal, w, gr, hc, hk1, hk2, pos, tl, plateau, lk, lc):
     (the goal's rhs 0, ``km`` 0, every other cell untouched): the same cells expanded in the same
     order (the same total order of keys), the same g and rhs, and the state it leaves is D* Lite's
     (``pos`` and ``tl`` as ``_update_vertex`` keeps them, the queue an indexed heap in the deep
-    order). It is faster: while it runs, the queue is the shared lazy heap (a cell improved is
+    order). It is cheaper: while it runs, the queue is the shared lazy heap (a cell improved is
     pushed again and its old entry skipped when it comes up, as A* does), so a sift moves no
     ``pos`` entries; the slots are written once at the end, for the cells still queued, and the two
     keys of an entry sit side by side (``lk``, with the cells in ``lc``). ``lk`` and ``lc`` need
@@ -313,7 +313,7 @@ def _reset(gr, pos, tl):
     """Undo a search: every cell queued since the last reset (listed in ``tl[1:tl[0] + 1]``) gets
     g = rhs = inf and leaves the heap; the others never left that state. Costs what was touched;
     when that is most of the map (after a search that settled it), one sequential sweep over the
-    arrays is cheaper than the list's scattered writes (8 ms against 30 at 4M cells)."""
+    arrays is cheaper than the list's scattered writes."""
     if 4 * tl[0] > pos.size:
         gr[:] = INF
         pos[:] = -1
@@ -498,7 +498,7 @@ class DStarLitePlanner:
         the start once every cell whose first key ties with the start's is expanded (a plateau on
         open ground), and the rest is settled only as later searches need it; its path is the one
         a settled map gives. ``"eager"``: it goes on until every reachable cell is settled, which
-        costs the whole map (12x to 14x A* at 4M and 16M cells in ``benchmarks/bench_scale.py``)
+        costs the whole map (many times a goal-directed search: ``benchmarks/bench_scale.py``)
         and makes a repair after a cost *increase* near the robot local (no frontier band to
         sweep; ``benchmarks/bench_grid.py``); a settled map is exact whatever
         ``heuristic_weight``. ``"none"``: it stops as soon as the start is settled, diving through

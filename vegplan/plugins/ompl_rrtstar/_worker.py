@@ -2,7 +2,7 @@
 
 OMPL's ``RNG.setSeed`` takes effect only before any other OMPL randomness in a process, so a
 reproducible solve needs a process whose OMPL random state is untouched. Forking one from the
-planner's own process costs 30-60 ms (a fork of a large process, ``import ompl``, the FCL world of
+planner's own process is costly (a fork of a large process, ``import ompl``, the FCL world of
 lethal polygons rebuilt); here a small *zygote* is forked once per planner instead. It imports
 ``ompl`` and the compiled kernels (touching no OMPL random numbers), keeps the FCL collision
 worlds of the lethal polygon sets it has seen (a few, least recently used first out), and forks a
@@ -29,9 +29,8 @@ Costs and caveats: the zygote is forked from the planner's process at its first 
 shares (copy-on-write) that process's memory as it was then; pages the planner's process later
 frees or rewrites stay with the zygote until it ends (close the planner to release them). If that
 process used OMPL's random numbers itself before the first solve, seeds are not honoured (as with
-any fork of it). Measured here (2 cores, ``benchmarks/bench_ompl.py --overhead-only``): 2-6 ms
-per solve outside OMPL's ``solve()`` on ``field``, against 32-41 ms when each solve forked the
-planner's process and imported ``ompl``; ~45-90 ms once per planner to start the zygote.
+any fork of it). ``benchmarks/bench_ompl.py --overhead-only`` measures the time per solve outside
+OMPL's ``solve()`` and the start of the zygote.
 
 Only Unix (``os.fork``); the planner falls back to a spawned process per solve elsewhere.
 """
