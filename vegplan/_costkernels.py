@@ -14,6 +14,7 @@ numba is imported with this module, which the cost model imports only when a seg
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -23,13 +24,13 @@ _T_EPS = 1e-9
 
 
 @njit(cache=True, inline="always")
-def _lethal(m, r, c):
+def _lethal(m: np.ndarray, r: int, c: int) -> Any:
     nr, nc = m.shape
     return r < 0 or r >= nr or c < 0 or c >= nc or m[r, c] == INF
 
 
 @njit(cache=True, inline="always")
-def _first_line(u0, du):
+def _first_line(u0: float, du: float) -> tuple[float, float, float]:
     """The first grid line ``k`` a coordinate starting at ``u0`` crosses moving by ``du``, the
     step to the next one, and the segment parameter ``t`` of the crossing (``inf`` if none)."""
     if du > 0.0:
@@ -42,7 +43,7 @@ def _first_line(u0, du):
 
 
 @njit(cache=True)
-def segment_integral(m, res, ox, oy, x0, y0, x1, y1):
+def segment_integral(m: np.ndarray, res: float, ox: float, oy: float, x0: float, y0: float, x1: float, y1: float) -> float:
     """Cost (s at 1 m/s) of the straight motion (x0, y0) -> (x1, y1) in metres over the time
     multipliers ``m`` (rows along y) of a grid with cell side ``res`` and origin ``(ox, oy)``."""
     nr, nc = m.shape
@@ -109,7 +110,7 @@ def segment_integral(m, res, ox, oy, x0, y0, x1, y1):
 
 
 @njit(cache=True)
-def path_integral(m, res, ox, oy, xy):
+def path_integral(m: np.ndarray, res: float, ox: float, oy: float, xy: np.ndarray) -> float:
     """Sum of :func:`segment_integral` over the segments of an ``(N, 2)`` polyline."""
     total = 0.0
     for i in range(xy.shape[0] - 1):

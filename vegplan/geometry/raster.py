@@ -43,7 +43,8 @@ def _edges(polygons: Sequence[shapely.Geometry]) -> tuple[np.ndarray, np.ndarray
 
 
 @njit(cache=True, inline="always")
-def _row_edges(edges, e0, e1, y, r, xs, near, nlo, nhi, ndy):
+def _row_edges(edges: np.ndarray, e0: int, e1: int, y: float, r: float, xs: np.ndarray, near: np.ndarray,
+               nlo: np.ndarray, nhi: np.ndarray, ndy: np.ndarray) -> tuple[int, int]:
     """For the row of centres at ``y``: the x of the edges' crossings of it into ``xs`` (NaN ones
     left out) and the edges within ``r`` of it into ``near`` (with their boxes: x from ``nlo`` to
     ``nhi``, ``ndy`` off the row); returns how many of each."""
@@ -66,7 +67,7 @@ def _row_edges(edges, e0, e1, y, r, xs, near, nlo, nhi, ndy):
 
 
 @njit(cache=True, inline="always")
-def _sort_prefix(xs, nx):
+def _sort_prefix(xs: np.ndarray, nx: int) -> None:
     """Insertion sort of ``xs[:nx]``: a row crosses few edges."""
     for a in range(1, nx):
         v = xs[a]
@@ -78,7 +79,7 @@ def _sort_prefix(xs, nx):
 
 
 @njit(cache=True, inline="always")
-def _columns(nlo, nhi, nn, c0, c1, r, res, ox):
+def _columns(nlo: np.ndarray, nhi: np.ndarray, nn: int, c0: int, c1: int, r: float, res: float, ox: float) -> tuple[int, int]:
     """The columns within ``r`` + a cell, along x, of some near edge's box (the others pass no
     test: inside centres lie between crossings, which are points of near edges), within
     ``c0..c1``; the whole box when a box is not finite."""
@@ -93,7 +94,8 @@ def _columns(nlo, nhi, nn, c0, c1, r, res, ox):
 
 
 @njit(cache=True, inline="always")
-def _near_edge(edges, near, nlo, nhi, ndy, nn, last, x, y, r2, reach2):
+def _near_edge(edges: np.ndarray, near: np.ndarray, nlo: np.ndarray, nhi: np.ndarray, ndy: np.ndarray, nn: int,
+               last: int, x: float, y: float, r2: float, reach2: float) -> tuple[bool, int]:
     """Whether the centre ``(x, y)`` is within ``sqrt(r2)`` of a near edge, the edge that last
     passed (``last``) tried first and edges whose box lies beyond ``sqrt(reach2)`` skipped; returns
     ``(hit, last)``."""
@@ -120,7 +122,8 @@ def _near_edge(edges, near, nlo, nhi, ndy, nn, last, x, y, r2, reach2):
 
 
 @njit(cache=True, inline="always")
-def _emit(c, col, prev, i, out, k, sstart, slen, sowner, ns):
+def _emit(c: int, col: int, prev: int, i: int, out: np.ndarray, k: int, sstart: np.ndarray, slen: np.ndarray,
+          sowner: np.ndarray, ns: int) -> tuple[int, int]:
     """Write cell ``c`` (column ``col``) of polygon ``i``: into ``out[k]``, and onto the current
     span when it follows the previous cell written in the row (column ``prev``); returns
     ``(k, ns)``."""
@@ -135,7 +138,9 @@ def _emit(c, col, prev, i, out, k, sstart, slen, sowner, ns):
 
 
 @njit(cache=True, inline="always")
-def _row_cells(edges, row, c0, c1, ncols, res, ox, oy, r, r2, i, e0, e1, scratch, out, k, sstart, slen, sowner, ns):
+def _row_cells(edges: np.ndarray, row: int, c0: int, c1: int, ncols: int, res: float, ox: float, oy: float, r: float,
+               r2: float, i: int, e0: int, e1: int, scratch: tuple[np.ndarray, ...], out: np.ndarray, k: int,
+               sstart: np.ndarray, slen: np.ndarray, sowner: np.ndarray, ns: int) -> tuple[int, int]:
     """Polygon ``i``'s cells in row ``row`` (columns ``c0..c1``), written by :func:`_emit`;
     returns ``(k, ns)``."""
     xs, near, nlo, nhi, ndy = scratch
@@ -168,7 +173,8 @@ def _row_cells(edges, row, c0, c1, ncols, res, ox, oy, r, r2, i, e0, e1, scratch
 
 
 @njit(cache=True)
-def _raster(edges, eoff, boxes, ncols, res, ox, oy, r2, out, sstart, slen, sowner):
+def _raster(edges: np.ndarray, eoff: np.ndarray, boxes: np.ndarray, ncols: int, res: float, ox: float, oy: float,
+            r2: float, out: np.ndarray, sstart: np.ndarray, slen: np.ndarray, sowner: np.ndarray) -> tuple[np.ndarray, int]:
     """Write each polygon's cells (sorted flat indices) into ``out``, and the same cells as row
     spans (runs of consecutive cells within one row, polygon by polygon, each polygon's in order)
     into ``sstart``, ``slen``, ``sowner`` (first cell, length, polygon); return the offsets per

@@ -26,6 +26,7 @@ oracles of these kernels are in ``tests/oracles/``.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -45,7 +46,7 @@ NB_ORDER = np.array([0, 4, 5, 1, 6, 7, 2, 3], dtype=np.int64)
 
 
 @njit(cache=True, inline="always")
-def _before(a1, a2, ac, b1, b2, bc):
+def _before(a1: float, a2: float, ac: int, b1: float, b2: float, bc: int) -> bool:
     if a1 != b1:
         return a1 < b1
     if a2 != b2:
@@ -54,7 +55,7 @@ def _before(a1, a2, ac, b1, b2, bc):
 
 
 @njit(cache=True, inline="always")
-def _put(hc, hk1, hk2, pos, i, c, k1, k2):
+def _put(hc: np.ndarray, hk1: np.ndarray, hk2: np.ndarray, pos: np.ndarray, i: int, c: int, k1: float, k2: float) -> None:
     """Place cell ``c`` with key ``(k1, k2)`` in slot ``i``."""
     hc[i] = c
     hk1[i] = k1
@@ -63,7 +64,7 @@ def _put(hc, hk1, hk2, pos, i, c, k1, k2):
 
 
 @njit(cache=True)
-def _sift_up(hc, hk1, hk2, pos, i, c, k1, k2):
+def _sift_up(hc: np.ndarray, hk1: np.ndarray, hk2: np.ndarray, pos: np.ndarray, i: int, c: int, k1: float, k2: float) -> int:
     while i > 0:
         p = (i - 1) >> 1
         if _before(k1, k2, c, hk1[p], hk2[p], hc[p]):
@@ -76,7 +77,8 @@ def _sift_up(hc, hk1, hk2, pos, i, c, k1, k2):
 
 
 @njit(cache=True)
-def _sift_down(hc, hk1, hk2, pos, i, size, c, k1, k2):
+def _sift_down(hc: np.ndarray, hk1: np.ndarray, hk2: np.ndarray, pos: np.ndarray, i: int, size: int, c: int,
+               k1: float, k2: float) -> None:
     while True:
         j = 2 * i + 1
         if j >= size:
@@ -92,14 +94,14 @@ def _sift_down(hc, hk1, hk2, pos, i, size, c, k1, k2):
 
 
 @njit(cache=True)
-def push(hc, hk1, hk2, pos, size, cell, k1, k2):
+def push(hc: np.ndarray, hk1: np.ndarray, hk2: np.ndarray, pos: np.ndarray, size: int, cell: int, k1: float, k2: float) -> int:
     """Insert ``cell`` with key ``(k1, k2)``; returns the new size."""
     _sift_up(hc, hk1, hk2, pos, size, cell, k1, k2)
     return size + 1
 
 
 @njit(cache=True)
-def pop(hc, hk1, hk2, pos, size):
+def pop(hc: np.ndarray, hk1: np.ndarray, hk2: np.ndarray, pos: np.ndarray, size: int) -> tuple[int, int]:
     """Remove the minimum; returns ``(cell, new_size)``."""
     top = hc[0]
     pos[top] = -2
@@ -110,7 +112,7 @@ def pop(hc, hk1, hk2, pos, size):
 
 
 @njit(cache=True)
-def remove(hc, hk1, hk2, pos, size, cell):
+def remove(hc: np.ndarray, hk1: np.ndarray, hk2: np.ndarray, pos: np.ndarray, size: int, cell: int) -> int:
     """Remove ``cell`` (which must be in the heap); returns the new size."""
     i = pos[cell]
     pos[cell] = -2
@@ -124,7 +126,8 @@ def remove(hc, hk1, hk2, pos, size, cell):
 
 
 @njit(cache=True)
-def rekey(hc, hk1, hk2, pos, size, cell, k1, k2):
+def rekey(hc: np.ndarray, hk1: np.ndarray, hk2: np.ndarray, pos: np.ndarray, size: int, cell: int, k1: float,
+          k2: float) -> None:
     """Give ``cell`` (in the heap) the key ``(k1, k2)`` and restore heap order."""
     i = pos[cell]
     if _before(k1, k2, cell, hk1[i], hk2[i], cell):  # the key fell: it can only move up
@@ -134,7 +137,7 @@ def rekey(hc, hk1, hk2, pos, size, cell, k1, k2):
 
 
 @njit(cache=True, inline="always")
-def cell_sides(m, r, c):
+def cell_sides(m: np.ndarray, r: int, c: int) -> tuple[float, float, float, float, float]:
     """Multipliers ``(m(r, c), north, south, west, east)`` of cell ``(r, c)`` and its four side
     neighbours (rows along y: north is row ``r - 1``), ``inf`` off the grid."""
     nrows, ncols = m.shape
@@ -143,7 +146,7 @@ def cell_sides(m, r, c):
 
 
 @njit(cache=True, inline="always")
-def _diagonal(m, r, c, ma, ms1, ms2, diag):
+def _diagonal(m: np.ndarray, r: int, c: int, ma: float, ms1: float, ms2: float, diag: float) -> float:
     """Cost of the diagonal move to ``(r, c)`` whose two side cells have multipliers ``ms1`` and
     ``ms2``: ``inf`` when either is lethal (no corner cutting) or the target is."""
     if ms1 == INF or ms2 == INF:
@@ -153,7 +156,8 @@ def _diagonal(m, r, c, ma, ms1, ms2, diag):
 
 
 @njit(cache=True, inline="always")
-def move(m, cell, r, c, k, sides, half, diag):
+def move(m: np.ndarray, cell: int, r: int, c: int, k: int, sides: tuple[float, float, float, float, float],
+         half: float, diag: float) -> tuple[float, int, int, int]:
     """Move ``k`` (0..7, the order of ``MOVE_DR``/``MOVE_DC``) out of ``cell``, priced by the shared
     cost model: ``(cost, target, target row, target column)``.
 
@@ -194,7 +198,7 @@ def move(m, cell, r, c, k, sides, half, diag):
 
 
 @njit(cache=True, inline="always")
-def neighbours(m, cell, ncols, res, nb_c, nb_w):
+def neighbours(m: np.ndarray, cell: int, ncols: int, res: float, nb_c: np.ndarray, nb_w: np.ndarray) -> int:
     """Fill ``nb_c``/``nb_w`` with the passable 8-neighbours of ``cell`` and the costs of the moves
     to them (symmetric, no corner cutting, priced by :func:`move`), in the order of
     ``NB_ORDER``; returns how many there are."""
@@ -216,7 +220,7 @@ def neighbours(m, cell, ncols, res, nb_c, nb_w):
 
 
 @njit(cache=True, inline="always")
-def _lazy_before(lk, lc, i, k1, k2, c, ties):
+def _lazy_before(lk: np.ndarray, lc: np.ndarray, i: int, k1: float, k2: float, c: int, ties: bool) -> Any:
     """Whether entry ``i`` of a lazy heap goes before the key ``(k1, k2, c)``: on ``k1`` alone
     (ties: no), or with ``ties`` lexicographically on ``(k1, k2, cell)``."""
     if not ties:
@@ -225,7 +229,7 @@ def _lazy_before(lk, lc, i, k1, k2, c, ties):
 
 
 @njit(cache=True, inline="always")
-def _lazy_entries_before(lk, lc, i, j, ties):
+def _lazy_entries_before(lk: np.ndarray, lc: np.ndarray, i: int, j: int, ties: bool) -> Any:
     """Whether entry ``i`` of a lazy heap goes before entry ``j`` (see :func:`_lazy_before`)."""
     if not ties:
         return lk[i] < lk[j]
@@ -233,7 +237,7 @@ def _lazy_entries_before(lk, lc, i, j, ties):
 
 
 @njit(cache=True, inline="always")
-def _lazy_key_before(lk, lc, i, k1, k2, c, ties):
+def _lazy_key_before(lk: np.ndarray, lc: np.ndarray, i: int, k1: float, k2: float, c: int, ties: bool) -> Any:
     """Whether the key ``(k1, k2, c)`` goes before entry ``i`` (see :func:`_lazy_before`)."""
     if not ties:
         return k1 < lk[i]
@@ -241,7 +245,7 @@ def _lazy_key_before(lk, lc, i, k1, k2, c, ties):
 
 
 @njit(cache=True, inline="always")
-def lazy_key(lk, i, ties):
+def lazy_key(lk: np.ndarray, i: int, ties: bool) -> tuple[float, float]:
     """The key ``(k1, k2)`` of entry ``i`` of a lazy heap (``k2`` 0 without ``ties``)."""
     if not ties:
         return lk[i], 0.0
@@ -249,7 +253,7 @@ def lazy_key(lk, i, ties):
 
 
 @njit(cache=True, inline="always")
-def lazy_set(lk, lc, i, c, k1, k2, ties):
+def lazy_set(lk: np.ndarray, lc: np.ndarray, i: int, c: int, k1: float, k2: float, ties: bool) -> None:
     """Write the entry ``(c, k1, k2)`` into slot ``i`` of a lazy heap."""
     lc[i] = c
     if not ties:
@@ -260,14 +264,14 @@ def lazy_set(lk, lc, i, c, k1, k2, ties):
 
 
 @njit(cache=True, inline="always")
-def _lazy_move(lk, lc, i, j, ties):
+def _lazy_move(lk: np.ndarray, lc: np.ndarray, i: int, j: int, ties: bool) -> None:
     """Copy entry ``j`` into slot ``i``."""
     k1, k2 = lazy_key(lk, j, ties)
     lazy_set(lk, lc, i, lc[j], k1, k2, ties)
 
 
 @njit(cache=True, inline="always")
-def lazy_sift_down(lk, lc, i, size, c, k1, k2, ties):
+def lazy_sift_down(lk: np.ndarray, lc: np.ndarray, i: int, size: int, c: int, k1: float, k2: float, ties: bool) -> None:
     """Place the entry ``(c, k1, k2)`` at slot ``i`` or below, restoring heap order under it."""
     while True:
         j = 2 * i + 1
@@ -284,7 +288,7 @@ def lazy_sift_down(lk, lc, i, size, c, k1, k2, ties):
 
 
 @njit(cache=True, inline="always")
-def lazy_push(lk, lc, size, c, k1, k2, ties):
+def lazy_push(lk: np.ndarray, lc: np.ndarray, size: int, c: int, k1: float, k2: float, ties: bool) -> int:
     """Push cell ``c`` with key ``k1`` (and ``k2`` with ``ties``) onto a lazy heap; returns the new
     size (the caller keeps ``size < lc.size``)."""
     i = size
@@ -300,7 +304,7 @@ def lazy_push(lk, lc, size, c, k1, k2, ties):
 
 
 @njit(cache=True, inline="always")
-def lazy_pop(lk, lc, size, ties):
+def lazy_pop(lk: np.ndarray, lc: np.ndarray, size: int, ties: bool) -> int:
     """Drop the minimum of a lazy heap (``lc[0]``, read it first); returns the new size."""
     size -= 1
     if size > 0:
@@ -310,7 +314,7 @@ def lazy_pop(lk, lc, size, ties):
 
 
 @njit(cache=True, inline="always")
-def octile(r0, c0, r1, c1, res):
+def octile(r0: int, c0: int, r1: int, c1: int, res: float) -> float:
     """Octile distance (m) between two cells: admissible since every multiplier is >= 1."""
     dr = abs(r0 - r1)
     dc = abs(c0 - c1)
