@@ -94,82 +94,24 @@ def _columns(nlo: np.ndarray, nhi: np.ndarray, nn: int, c0: int, c1: int, r: flo
 
 
 @njit(cache=True, inline="always")
-def _near_edge(edges: np.ndarray, near: np.ndarray, nlo: np.ndarray, nhi: np.ndarray, ndy: np.ndarray, nn: int,
-               last: int, x: float, y: float, r2: float, reach2: float) -> tuple[bool, int]:
-    """Whether the centre ``(x, y)`` is within ``sqrt(r2)`` of a near edge, the edge that last
-    passed (``last``) tried first and edges whose box lies beyond ``sqrt(reach2)`` skipped; returns
-    ``(hit, last)``."""
-    for jj in range(nn):
-        j = jj + last
-        if j >= nn:
-            j -= nn
-        bx = max(nlo[j] - x, x - nhi[j], 0.0)
-        if bx * bx + ndy[j] * ndy[j] > reach2:
-            continue
-        e = near[j]
-        xa, ya, xb, yb = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
-        dx, dy = xb - xa, yb - ya
-        px, py = x - xa, y - ya
-        ll = dx * dx + dy * dy
-        t = 0.0
-        if ll > 0.0:
-            t = (px * dx + py * dy) / ll
-            t = min(max(t, 0.0), 1.0)
-        qx, qy = px - t * dx, py - t * dy
-        if qx * qx + qy * qy <= r2:
-            return True, j
-    return False, last
-
-
-@njit(cache=True, inline="always")
-def _emit(c: int, col: int, prev: int, i: int, out: np.ndarray, k: int, sstart: np.ndarray, slen: np.ndarray,
-          sowner: np.ndarray, ns: int) -> tuple[int, int]:
-    """Write cell ``c`` (column ``col``) of polygon ``i``: into ``out[k]``, and onto the current
-    span when it follows the previous cell written in the row (column ``prev``); returns
-    ``(k, ns)``."""
-    out[k] = c
-    if col == prev + 1:
-        slen[ns - 1] += 1
-        return k + 1, ns
-    sstart[ns] = c
-    slen[ns] = 1
-    sowner[ns] = i
-    return k + 1, ns + 1
-
-
-@njit(cache=True, inline="always")
-def _row_cells(edges: np.ndarray, row: int, c0: int, c1: int, ncols: int, res: float, ox: float, oy: float, r: float,
-               r2: float, i: int, e0: int, e1: int, scratch: tuple[np.ndarray, ...], out: np.ndarray, k: int,
-               sstart: np.ndarray, slen: np.ndarray, sowner: np.ndarray, ns: int) -> tuple[int, int]:
-    """Polygon ``i``'s cells in row ``row`` (columns ``c0..c1``), written by :func:`_emit`;
-    returns ``(k, ns)``."""
-    xs, near, nlo, nhi, ndy = scratch
-    y = oy + (row + 0.5) * res
-    nx, nn = _row_edges(edges, e0, e1, y, r, xs, near, nlo, nhi, ndy)
-    _sort_prefix(xs, nx)
-    if nn == 0:  # no edge within r of the row (none crosses it): no cell
-        return k, ns
-    ca, cb = _columns(nlo, nhi, nn, c0, c1, r, res, ox)
-    p = 0
-    last = 0
-    prev = -2  # the column of the last cell written in this row
-    for col in range(ca, cb + 1):
-        x = ox + (col + 0.5) * res
-        while p < nx and not x < xs[p]:
-            p += 1
-        hit = (nx - p) % 2 == 1  # the crossings from p on lie to the right of x
-        # rounding, in any distance computed here, stays far below this slack (m)
-        slack = 1e-12 * (abs(x) + abs(y) + 1e3)
-        if not hit and r > 0.0:
-            # a crossing is a point of an edge (within rounding): a centre that near one
-            # along the row is within r of that edge, which the test below would find
-            hit = (p < nx and xs[p] - x <= r - slack) or (p > 0 and x - xs[p - 1] <= r - slack)
-        if not hit:
-            hit, last = _near_edge(edges, near, nlo, nhi, ndy, nn, last, x, y, r2, (r + slack) * (r + slack))
-        if hit:
-            k, ns = _emit(row * ncols + col, col, prev, i, out, k, sstart, slen, sowner, ns)
-            prev = col
-    return k, ns
+def _edge_within(edges: np.ndarray, near: np.ndarray, nlo: np.ndarray, nhi: np.ndarray, ndy: np.ndarray, j: int,
+                 x: float, y: float, r2: float, reach2: float) -> bool:
+    """Whether the centre ``(x, y)`` is within ``sqrt(r2)`` of near edge ``j`` (``False`` at once
+    when the edge's box lies beyond ``sqrt(reach2)``)."""
+    bx = max(nlo[j] - x, x - nhi[j], 0.0)
+    if bx * bx + ndy[j] * ndy[j] > reach2:
+        return False
+    e = near[j]
+    xa, ya, xb, yb = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+    dx, dy = xb - xa, yb - ya
+    px, py = x - xa, y - ya
+    ll = dx * dx + dy * dy
+    t = 0.0
+    if ll > 0.0:
+        t = (px * dx + py * dy) / ll
+        t = min(max(t, 0.0), 1.0)
+    qx, qy = px - t * dx, py - t * dy
+    return bool(qx * qx + qy * qy <= r2)
 
 
 @njit(cache=True)
@@ -192,7 +134,8 @@ def _raster(edges: np.ndarray, eoff: np.ndarray, boxes: np.ndarray, ncols: int, 
     n = boxes.shape[0]
     offsets = np.zeros(n + 1, dtype=np.int64)
     room = 64
-    scratch = (np.empty(room), np.empty(room, dtype=np.int64), np.empty(room), np.empty(room), np.empty(room))
+    xs, near, nlo, nhi, ndy = (np.empty(room), np.empty(room, dtype=np.int64), np.empty(room), np.empty(room),
+                               np.empty(room))
     k = 0
     ns = 0
     r = math.sqrt(r2)
@@ -200,11 +143,53 @@ def _raster(edges: np.ndarray, eoff: np.ndarray, boxes: np.ndarray, ncols: int, 
         e0, e1 = eoff[i], eoff[i + 1]
         if room < e1 - e0:
             room = 2 * (e1 - e0)
-            scratch = (np.empty(room), np.empty(room, dtype=np.int64), np.empty(room), np.empty(room),
-                       np.empty(room))
+            xs, near, nlo, nhi, ndy = (np.empty(room), np.empty(room, dtype=np.int64), np.empty(room), np.empty(room),
+                                       np.empty(room))
+        c0, c1 = boxes[i, 2], boxes[i, 3]
         for row in range(boxes[i, 0], boxes[i, 1] + 1):
-            k, ns = _row_cells(edges, row, boxes[i, 2], boxes[i, 3], ncols, res, ox, oy, r, r2, i, e0, e1, scratch,
-                               out, k, sstart, slen, sowner, ns)
+            y = oy + (row + 0.5) * res
+            nx, nn = _row_edges(edges, e0, e1, y, r, xs, near, nlo, nhi, ndy)
+            _sort_prefix(xs, nx)
+            if nn == 0:  # no edge within r of the row (none crosses it): no cell
+                continue
+            ca, cb = _columns(nlo, nhi, nn, c0, c1, r, res, ox)
+            p = 0
+            last = 0
+            prev = -2  # the column of the last cell written in this row
+            for col in range(ca, cb + 1):
+                x = ox + (col + 0.5) * res
+                while p < nx and not x < xs[p]:
+                    p += 1
+                hit = (nx - p) % 2 == 1  # the crossings from p on lie to the right of x
+                # rounding, in any distance computed here, stays far below this slack (m)
+                slack = 1e-12 * (abs(x) + abs(y) + 1e3)
+                if not hit and r > 0.0:
+                    # a crossing is a point of an edge (within rounding): a centre that near one
+                    # along the row is within r of that edge, which the test below would find
+                    hit = (p < nx and xs[p] - x <= r - slack) or (p > 0 and x - xs[p - 1] <= r - slack)
+                if not hit:
+                    reach2 = (r + slack) * (r + slack)
+                    for jj in range(nn):  # the edge that last passed first
+                        j = jj + last
+                        if j >= nn:
+                            j -= nn
+                        if _edge_within(edges, near, nlo, nhi, ndy, j, x, y, r2, reach2):
+                            hit = True
+                            last = j
+                            break
+                if hit:
+                    c = row * ncols + col
+                    out[k] = c
+                    k += 1
+                    if col == prev + 1:
+                        slen[ns - 1] += 1
+                    else:
+                        sstart[ns] = c
+                        slen[ns] = 1
+                        sowner[ns] = i
+                        ns += 1
+                    prev = col
+
         offsets[i + 1] = k
     return offsets, ns
 
