@@ -15,13 +15,12 @@ its frontier between the old and the new start key, which with the octile heuris
 ground can be a tenth of a search from scratch or more.
 
 Settling, by default, is lazy (``settle="lazy"``): the first search of a goal is goal-directed and
-stops at the start, as A* does, so the first plan costs what A*'s does (1.04x and 1.13x A*'s at 4M
-and 16M cells in ``benchmarks/bench_scale.py``, against 14x and 12x when it settled the whole
-map). The map is then settled only as far as later searches need it, the band a raise sweeps
+stops at the start, as A* does, so the first plan costs about what A*'s does, where settling the
+whole map costs many times more (``benchmarks/bench_scale.py`` measures both). The map is then settled only as far as later searches need it, the band a raise sweeps
 included, which is the part of eager settling that a repair needed. ``settle="eager"`` settles
 every reachable cell in the first call instead: a repair after a raise near the robot then expands
-hundreds of cells instead of up to tens of thousands (1.6 to 5 ms against 2 to 80 ms at 4M cells),
-for a first plan of 1.6 s instead of 0.11 s. In a mission a belief update repaints a fifth of the
+hundreds of cells instead of up to tens of thousands, for a first plan that settles the whole map
+(``benchmarks/bench_grid.py``, ``benchmarks/bench_scale.py``). In a mission a belief update repaints a fifth of the
 map and D* Lite searches afresh, goal-directed, whatever the mode (every replan of the built-in
 missions does), so the eager first search mostly bought one thing: ties. Which of several optimal
 paths is returned depends on which cells are settled; a lazy search therefore goes on through the
@@ -43,8 +42,9 @@ from numba import njit
 
 from vegplan.costs import ChangeCursor, GridCostField
 from vegplan.planner import polyline_length, resolve_endpoints
-from vegplan.plugins._gridkernels import (DC, DR, INF, SQRT2, _before, _sift_down, neighbours, octile, pop, push, rekey,
-                                         remove)
+from vegplan.plugins._gridkernels import (DC, DR, INF, SQRT2, _sift_down, cell_sides, lazy_key,
+                                         lazy_pop, lazy_push, lazy_set, lazy_sift_down, move, neighbours, octile,
+                                         pop, push, rekey, remove)
 from vegplan.specs import check_heuristic_weight, parse_bool
 from vegplan.types import PlanResult, PlanStatus, Pose
 
@@ -54,13 +54,14 @@ log = logging.getLogger(__name__)
 
 REPAIR_EXPANSIONS_PER_CHANGED_CELL = 12.0
 """What repairing costs per changed cell, in expansions of a fresh goal-directed search. Measured
-by ``benchmarks/bench_grid.py`` (restart threshold) on a settled 500 x 500 random-cost map with
-obstacle-shaped changes: repair costs 0.2x a fresh search at 0.5 to 1 % of the cells changed, 0.6x
-at 2 %, 1.0x at 5 % (12 fresh expansions per changed cell), 1.2x at 10 %. With
+by ``benchmarks/bench_grid.py`` (restart threshold) on a settled random-cost map with
+obstacle-shaped changes, where repairing costs as much as a fresh search at about this many fresh
+expansions per changed cell. With
 ``restart_fraction="auto"`` the planner repairs while ``changed cells x`` this constant stays
 below the expansions its last fresh search needed to reach the start, and otherwise searches
-afresh (goal-directed, not settling). Changes scattered cell by cell, the worst case for repair,
-cost 1.4x a fresh search already at 0.5 %; belief updates change whole obstacles."""
+afresh (goal-directed, not settling). Changes scattered cell by cell are the worst case for
+repair (it costs more than a fresh search already at small fractions); belief updates change whole
+obstacles."""
 
 SETTLE_MODES = ("lazy", "eager", "none")
 """The values of the ``settle`` option (see :class:`DStarLitePlanner`)."""
@@ -199,55 +200,6 @@ def _compute(m, res, sr, sc, goal, km, w, gr, hc, hk1, hk2, pos, size, tl, exhau
 
 
 @njit(cache=True, inline="always")
-def _lazy_sift_down(lk, lc, i, size, c, k1, k2):
-    while True:
-        j = 2 * i + 1
-        if j >= size:
-            break
-        if j + 1 < size and _before(lk[j + 1, 0], lk[j + 1, 1], lc[j + 1], lk[j, 0], lk[j, 1], lc[j]):
-            j += 1
-        if _before(lk[j, 0], lk[j, 1], lc[j], k1, k2, c):
-            lc[i] = lc[j]
-            lk[i, 0] = lk[j, 0]
-            lk[i, 1] = lk[j, 1]
-            i = j
-        else:
-            break
-    lc[i] = c
-    lk[i, 0] = k1
-    lk[i, 1] = k2
-
-
-@njit(cache=True, inline="always")
-def _lazy_push(lk, lc, size, c, k1, k2):
-    """Push onto the heap of :func:`_fresh`, which has no slots: a cell may sit in it more than
-    once."""
-    i = size
-    while i > 0:
-        p = (i - 1) >> 1
-        if _before(k1, k2, c, lk[p, 0], lk[p, 1], lc[p]):
-            lc[i] = lc[p]
-            lk[i, 0] = lk[p, 0]
-            lk[i, 1] = lk[p, 1]
-            i = p
-        else:
-            break
-    lc[i] = c
-    lk[i, 0] = k1
-    lk[i, 1] = k2
-    return size + 1
-
-
-@njit(cache=True, inline="always")
-def _lazy_pop(lk, lc, size):
-    """Drop the minimum of the heap of :func:`_fresh`; returns the new size."""
-    size -= 1
-    if size > 0:
-        _lazy_sift_down(lk, lc, 0, size, lc[size], lk[size, 0], lk[size, 1])
-    return size
-
-
-@njit(cache=True, inline="always")
 def _live(gr, c, k2):
     """Whether an entry ``(c, key)`` of the heap of :func:`_fresh` is current: its cell is
     inconsistent and the entry carries its value (``k2 = -rhs``; each improvement of rhs pushes a
@@ -261,14 +213,42 @@ def _compact(lk, lc, size, gr):
     heap order bottom-up; returns the new size."""
     n = 0
     for i in range(size):
-        if _live(gr, lc[i], lk[i, 1]):
-            lc[n] = lc[i]
-            lk[n, 0] = lk[i, 0]
-            lk[n, 1] = lk[i, 1]
+        k1, k2 = lazy_key(lk, i, True)
+        if _live(gr, lc[i], k2):
+            lazy_set(lk, lc, n, lc[i], k1, k2, True)
             n += 1
     for i in range(n // 2 - 1, -1, -1):
-        _lazy_sift_down(lk, lc, i, n, lc[i], lk[i, 0], lk[i, 1])
+        k1, k2 = lazy_key(lk, i, True)
+        lazy_sift_down(lk, lc, i, n, lc[i], k1, k2, True)
     return n
+
+
+@njit(cache=True, inline="always")
+def _fresh_done(gr, s, t1, t2, plateau):
+    """The stopping rule of ``_compute``'s deep order, for the top key ``(t1, t2)`` against the
+    start ``s``'s key (``h`` is 0 there): the start is consistent and the top is not below it."""
+    vs = gr[s, 1]
+    if vs == INF or gr[s, 0] != vs:
+        return False
+    tol = _KEY_TOL * max(1.0, vs)
+    if plateau:
+        return not t1 <= vs + tol
+    return not (t1 < vs - tol or (t1 <= vs + tol and t2 < -vs))
+
+
+@njit(cache=True)
+def _hand_over(gr, hc, hk1, hk2, pos, tl, lk, lc, size):
+    """Leave D* Lite's state after :func:`_fresh`: a queued cell holds its slot in the indexed heap
+    (the current entries of the lazy one, in heap order), a cell queued before and not now -2.
+    Returns the indexed heap's size."""
+    for i in range(1, tl[0] + 1):
+        pos[tl[i]] = -2
+    size = _compact(lk, lc, size, gr)
+    for i in range(size):
+        hc[i] = lc[i]
+        hk1[i], hk2[i] = lazy_key(lk, i, True)
+        pos[lc[i]] = i
+    return size
 
 
 @njit(cache=True)
@@ -277,85 +257,42 @@ def _fresh(m, res, sr, sc, goal, w, gr, hc, hk1, hk2, pos, tl, plateau, lk, lc):
     (the goal's rhs 0, ``km`` 0, every other cell untouched): the same cells expanded in the same
     order (the same total order of keys), the same g and rhs, and the state it leaves is D* Lite's
     (``pos`` and ``tl`` as ``_update_vertex`` keeps them, the queue an indexed heap in the deep
-    order). It is faster: while it runs, the heap has no slots (a cell improved is pushed again and
-    its old entry skipped when it comes up, as A* does), so a sift moves no ``pos`` entries; the
-    slots are written once at the end, for the cells still queued, and the two keys of an entry
-    sit side by side (``lk``, with the cells in ``lc``): about as fast per expansion as A*, where
-    with ``_compute``'s indexed heap the first plan took 1.2x to 1.5x A*'s at 4M and 16M cells. ``lk`` and
-    ``lc`` need room for more than ``n`` entries (``2 n + 1`` in the planner): when they fill, the
-    entries no longer current are dropped (at most ``n`` are current); their pages are touched
-    only as far as the heap grows. Returns (heap size, expansions)."""
-    nrows, ncols = m.shape
+    order). It is cheaper: while it runs, the queue is the shared lazy heap (a cell improved is
+    pushed again and its old entry skipped when it comes up, as A* does), so a sift moves no
+    ``pos`` entries; the slots are written once at the end, for the cells still queued, and the two
+    keys of an entry sit side by side (``lk``, with the cells in ``lc``). ``lk`` and ``lc`` need
+    room for more than ``n`` entries (``2 n + 1`` in the planner): when they fill, the entries no
+    longer current are dropped (at most ``n`` are current); their pages are touched only as far
+    as the heap grows. Returns (heap size, expansions)."""
+    ncols = m.shape[1]
     s = sr * ncols + sc
     wt = w * (1.0 + _TIE)
     room = lc.size
-    half = 0.5 * res  # the move costs exactly as neighbours() prices them
+    half = 0.5 * res
     diag = SQRT2 * half
     gr[goal, 1] = 0.0
-    size = _lazy_push(lk, lc, 0, goal, wt * octile(sr, sc, goal // ncols, goal % ncols, res), -0.0)
+    size = lazy_push(lk, lc, 0, goal, wt * octile(sr, sc, goal // ncols, goal % ncols, res), -0.0, True)
     nt = tl[0]
     expansions = 0
     while size > 0:
-        top, t1, t2 = lc[0], lk[0, 0], lk[0, 1]
+        top = lc[0]
+        t1, t2 = lazy_key(lk, 0, True)
         if not _live(gr, top, t2):
-            size = _lazy_pop(lk, lc, size)
+            size = lazy_pop(lk, lc, size, True)
             continue
-        # the stopping rule of _compute's deep order, against the start's key (h = 0 there)
-        vs = gr[s, 1]
-        if vs != INF and gr[s, 0] == vs:
-            tol = _KEY_TOL * max(1.0, vs)
-            if plateau:
-                top_less = t1 <= vs + tol
-            else:
-                top_less = t1 < vs - tol or (t1 <= vs + tol and t2 < -vs)
-            if not top_less:
-                break
+        if _fresh_done(gr, s, t1, t2, plateau):
+            break
         expansions += 1
-        size = _lazy_pop(lk, lc, size)
+        size = lazy_pop(lk, lc, size, True)
         gu = gr[top, 1]
         gr[top, 0] = gu
         ur = top // ncols
         uc = top - ur * ncols
-        ma = m[ur, uc]
-        if ma == INF:
-            continue
-        mn = m[ur - 1, uc] if ur > 0 else INF
-        ms = m[ur + 1, uc] if ur + 1 < nrows else INF
-        mw = m[ur, uc - 1] if uc > 0 else INF
-        me = m[ur, uc + 1] if uc + 1 < ncols else INF
-        for k in range(8):  # the moves of neighbours(): no corner cutting
-            if k == 0:
-                if mn == INF:
-                    continue
-                p, wc, pr, pc = top - ncols, half * (ma + mn), ur - 1, uc
-            elif k == 1:
-                if ms == INF:
-                    continue
-                p, wc, pr, pc = top + ncols, half * (ma + ms), ur + 1, uc
-            elif k == 2:
-                if mw == INF:
-                    continue
-                p, wc, pr, pc = top - 1, half * (ma + mw), ur, uc - 1
-            elif k == 3:
-                if me == INF:
-                    continue
-                p, wc, pr, pc = top + 1, half * (ma + me), ur, uc + 1
-            elif k == 4:
-                if mn == INF or mw == INF or m[ur - 1, uc - 1] == INF:
-                    continue
-                p, wc, pr, pc = top - ncols - 1, diag * (ma + m[ur - 1, uc - 1]), ur - 1, uc - 1
-            elif k == 5:
-                if mn == INF or me == INF or m[ur - 1, uc + 1] == INF:
-                    continue
-                p, wc, pr, pc = top - ncols + 1, diag * (ma + m[ur - 1, uc + 1]), ur - 1, uc + 1
-            elif k == 6:
-                if ms == INF or mw == INF or m[ur + 1, uc - 1] == INF:
-                    continue
-                p, wc, pr, pc = top + ncols - 1, diag * (ma + m[ur + 1, uc - 1]), ur + 1, uc - 1
-            else:
-                if ms == INF or me == INF or m[ur + 1, uc + 1] == INF:
-                    continue
-                p, wc, pr, pc = top + ncols + 1, diag * (ma + m[ur + 1, uc + 1]), ur + 1, uc + 1
+        sides = cell_sides(m, ur, uc)
+        for k in range(8):  # the shared moves, as neighbours() prices them (symmetric)
+            wc, p, pr, pc = move(m, top, ur, uc, k, sides, half, diag)
+            if wc == INF:
+                continue
             v = wc + gu
             rp = gr[p, 1]
             if v < rp and p != goal:
@@ -366,18 +303,9 @@ def _fresh(m, res, sr, sc, goal, w, gr, hc, hk1, hk2, pos, tl, plateau, lk, lc):
                 # (an expanded cell improved, by rounding, is queued again: g > rhs)
                 if size >= room:
                     size = _compact(lk, lc, size, gr)
-                size = _lazy_push(lk, lc, size, p, v + wt * octile(sr, sc, pr, pc, res), -v)
+                size = lazy_push(lk, lc, size, p, v + wt * octile(sr, sc, pr, pc, res), -v, True)
     tl[0] = nt
-    # D* Lite's bookkeeping: a queued cell holds its slot, a cell queued before and not now -2
-    for i in range(1, nt + 1):
-        pos[tl[i]] = -2
-    size = _compact(lk, lc, size, gr)
-    for i in range(size):
-        hc[i] = lc[i]
-        hk1[i] = lk[i, 0]
-        hk2[i] = lk[i, 1]
-        pos[lc[i]] = i
-    return size, expansions
+    return _hand_over(gr, hc, hk1, hk2, pos, tl, lk, lc, size), expansions
 
 
 @njit(cache=True)
@@ -385,7 +313,7 @@ def _reset(gr, pos, tl):
     """Undo a search: every cell queued since the last reset (listed in ``tl[1:tl[0] + 1]``) gets
     g = rhs = inf and leaves the heap; the others never left that state. Costs what was touched;
     when that is most of the map (after a search that settled it), one sequential sweep over the
-    arrays is cheaper than the list's scattered writes (8 ms against 30 at 4M cells)."""
+    arrays is cheaper than the list's scattered writes."""
     if 4 * tl[0] > pos.size:
         gr[:] = INF
         pos[:] = -1
@@ -570,7 +498,7 @@ class DStarLitePlanner:
         the start once every cell whose first key ties with the start's is expanded (a plateau on
         open ground), and the rest is settled only as later searches need it; its path is the one
         a settled map gives. ``"eager"``: it goes on until every reachable cell is settled, which
-        costs the whole map (12x to 14x A* at 4M and 16M cells in ``benchmarks/bench_scale.py``)
+        costs the whole map (many times a goal-directed search: ``benchmarks/bench_scale.py``)
         and makes a repair after a cost *increase* near the robot local (no frontier band to
         sweep; ``benchmarks/bench_grid.py``); a settled map is exact whatever
         ``heuristic_weight``. ``"none"``: it stops as soon as the start is settled, diving through
@@ -677,7 +605,7 @@ class DStarLitePlanner:
             self._hk2 = np.empty(n)
             self._hc = np.empty(n, dtype=np.int32)
             # the heap of a search from scratch (_fresh), room for 2 n entries: only mapped
-            self._lk = np.empty((2 * n + 1, 2))
+            self._lk = np.empty(2 * (2 * n + 1))  # two keys per entry, side by side
             self._lc = np.empty(2 * n + 1, dtype=np.int32)
         else:
             _reset(self._gr, self._pos, self._tl)  # costs what the last search touched, not the map
