@@ -29,7 +29,7 @@ from vegplan import GridCostField
 from vegplan.costs import LETHAL
 from vegplan.plugins.astar.planner import AStarPlanner
 from vegplan.plugins.dstar_lite.planner import DStarLitePlanner
-from vegplan.testing import grid_graph
+from vegplan.plugins.testing import grid_graph
 
 PAPER_EXPANSIONS, PAPER_SECONDS = 148_523, 10.123
 

@@ -115,7 +115,7 @@ def run_row(width: float, height: float, sim_name: str, resolution: float, seed:
     from vegplan.generate import write_scenario
     from vegplan.geometry.contact import ContactSensor
     from vegplan.mission import Ended, MissionConfig, iter_mission
-    from vegplan.mission.simulator import SimWorld
+    from vegplan.sim.base import SimWorld
     from vegplan.scenario import load_scenario
 
     with tempfile.TemporaryDirectory() as d:
@@ -173,7 +173,7 @@ def step_table(sides: list[float], seed: int, max_convex_solids: int) -> list[di
     """PyBullet's time per substep (ms) with the solids as meshes and as convex bodies, one process."""
     from vegplan.generate import generate_scenario
     from vegplan.sim.bullet import BulletSimulator
-    from vegplan.mission.simulator import Command, SimWorld
+    from vegplan.sim.base import Command, SimWorld
 
     BulletSimulator().warm_up()
     rows = []

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from vegplan.costs import LETHAL, GridCostField
-from vegplan.testing import reference_costs as scipy_costs  # noqa: F401  (the scipy oracle)
+from vegplan.plugins.testing import reference_costs as scipy_costs  # noqa: F401  (the scipy oracle)
 
 MOVINGAI = Path(__file__).parent / "data" / "movingai"
 

@@ -20,6 +20,34 @@ def test_pyflakes_clean():
     assert out.returncode == 0, out.stdout + out.stderr
 
 
+MAX_COMPLEXITY = 25  # radon's cyclomatic complexity of any one function (nested functions apart)
+
+
+def test_no_function_is_too_complex():
+    """No function, method or compiled kernel of the package has a cyclomatic complexity above
+    :data:`MAX_COMPLEXITY` (radon's count, as the maintainers measure it)."""
+    pytest.importorskip("radon")
+    from radon.complexity import cc_visit
+    from radon.visitors import Class
+
+    too_complex = []
+    for path in sorted((ROOT / "vegplan").rglob("*.py")):
+        for block in cc_visit(path.read_text(encoding="utf-8")):
+            for b in [block, *block.methods] if isinstance(block, Class) else [block]:
+                if not isinstance(b, Class) and b.complexity > MAX_COMPLEXITY:
+                    too_complex.append(f"{path.relative_to(ROOT)}:{b.lineno} {b.fullname} ({b.complexity})")
+    assert not too_complex, "functions above complexity 25:\n" + "\n".join(too_complex)
+
+
+def test_the_complexity_check_can_fail():
+    pytest.importorskip("radon")
+    from radon.complexity import cc_visit
+
+    branches = "\n".join(f"    if x == {i}:\n        return {i}" for i in range(MAX_COMPLEXITY + 1))
+    (block,) = cc_visit(f"def f(x):\n{branches}\n    return -1\n")
+    assert block.complexity > MAX_COMPLEXITY
+
+
 @pytest.mark.slow  # mypy from a cold cache, as on a clean clone
 def test_mypy_clean():
     pytest.importorskip("mypy")

@@ -9,7 +9,7 @@ import numpy as np
 import vegplan
 from vegplan.beliefs import Belief, BeliefDB, InstanceCosts
 from vegplan.mission import MissionConfig, run_mission
-from vegplan.mission.simulator import Command, Proprioception, SimWorld
+from vegplan.sim.base import Command, Proprioception, SimWorld
 from vegplan.types import PlanResult, Pose
 
 

@@ -178,7 +178,7 @@ class SimulatorSpec(_PluginSpec):
 
 class LearnerSpec(_PluginSpec):
     """A learner offered by a plugin (same fields as :class:`PlannerSpec`): what a mission
-    believes, plans on and how it fuses a measurement (:mod:`vegplan.mission.learners`)."""
+    believes, plans on and how it fuses a measurement (:mod:`vegplan.learners`)."""
 
     kind: ClassVar[str] = "learner"
 

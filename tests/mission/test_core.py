@@ -10,9 +10,9 @@ import pytest
 from vegplan import load_scenario
 from vegplan.beliefs import BeliefDB
 from vegplan.mission.core import LearningCore
-from vegplan.mission.learners import PaperLearner
+from vegplan.learners import PaperLearner
 from vegplan.mission.proprioception import Measurement
-from vegplan.mission.simulator import Proprioception
+from vegplan.sim.base import Proprioception
 from vegplan.scenario import Obstacle
 from vegplan.types import Pose
 

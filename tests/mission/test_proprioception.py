@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vegplan.mission.proprioception import Measurement, SlowdownMeter
-from vegplan.mission.simulator import Proprioception
+from vegplan.sim.base import Proprioception
 from vegplan.types import Pose
 
 DT = 0.05

@@ -10,7 +10,7 @@ from vegplan import costmap_for, load_scenario
 from vegplan.geometry import HUSKY
 from vegplan.mission.recovery import (BACK_OFF_MPS, BACK_OFF_PLACE_M, MAX_BACK_OFFS, STALL_S, HeldRecovery, Recovery,
                                       StallHistory, solids_to_grow)
-from vegplan.mission.simulator import Command
+from vegplan.sim.base import Command
 from vegplan.scenario import Obstacle
 from vegplan.types import Pose
 

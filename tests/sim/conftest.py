@@ -5,7 +5,7 @@ import pytest
 from shapely.geometry import box
 
 from vegplan.scenario import Obstacle, ObstacleType, Scenario
-from vegplan.mission.simulator import SimWorld
+from vegplan.sim.base import SimWorld
 from vegplan.types import Pose
 
 TYPES = {

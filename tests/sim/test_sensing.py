@@ -16,7 +16,7 @@ from vegplan.generate import generate_scenario
 from vegplan.geometry.collision import CollisionWorld
 from vegplan.geometry.footprint import HUSKY
 from vegplan.mission.loop import MissionConfig, run_mission
-from vegplan.mission.simulator import Command, Proprioception, SimWorld
+from vegplan.sim.base import Command, Proprioception, SimWorld
 from vegplan.scenario import load_scenario
 from vegplan.sim.kinematic import KinematicSimulator
 

@@ -223,7 +223,7 @@ _QUERY_STATUS = {"exact": "ok", "no_path": "no_path", "timeout": "timeout", "inv
 def _run_query(task: RunTask, t0: float) -> RunRecord:
     from ..beliefs import InstanceCosts
     from ..costmap import costmap_for
-    from ..planner import warm_up
+    from ..plugins.planner import warm_up
     from ..registry import make_planner
 
     k, s = task.key, task.scenario
@@ -271,7 +271,7 @@ _MISSION_STATUS = {"goal": "ok", "no_path": "no_path", "stuck": "stuck", "time_l
 def _run_mission(task: RunTask, t0: float) -> RunRecord:
     from ..mission import MissionConfig, run_mission
 
-    from ..mission.learners import DEFAULT_LEARNER
+    from ..learners.base import DEFAULT_LEARNER
 
     k = task.key
     baseline, _, learner = k.baseline.partition(":")  # learning:<learner>
@@ -319,7 +319,7 @@ _warmed: set[tuple[str, ...]] = set()
 
 def _warm(task: RunTask) -> None:
     """JIT-compile and cache what the run needs, once per process, so forked children inherit it."""
-    from ..planner import warm_up
+    from ..plugins.planner import warm_up
     from ..registry import make_planner
 
     k = task.key

@@ -388,7 +388,7 @@ def _run_campaign(request: BenchRequest, out: Path, scenarios: Mapping[str, Scen
 
     learners = request.learners
     if not learners:
-        from ..mission.learners import DEFAULT_LEARNER
+        from ..learners.base import DEFAULT_LEARNER
 
         learners = (DEFAULT_LEARNER,)
     if out.exists() and not out.is_dir():

@@ -156,7 +156,7 @@ def export_costs(scenario: Scenario, *, learner: str | None = None, beliefs: Bel
     True
     """
     from ..costs import FREE
-    from ..mission.learners import DEFAULT_LEARNER
+    from ..learners.base import DEFAULT_LEARNER
     from ..learners import make_learner
 
     name = learner if learner is not None else (PAPER_LEARNER if mean else DEFAULT_LEARNER)

@@ -128,7 +128,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 def _costs_line(args: argparse.Namespace) -> str:
     from ..bridges.nav2 import PAPER_LEARNER
-    from ..mission.learners import DEFAULT_LEARNER
+    from ..learners.base import DEFAULT_LEARNER
 
     if args.mean:
         return "belief means (paper learner)"

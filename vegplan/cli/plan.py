@@ -17,7 +17,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     """Draw the instance costs from the beliefs with ``--seed``, plan once, print the result."""
     from ..beliefs import BeliefDB, InstanceCosts, warn_unknown_types
     from ..costmap import costmap_for
-    from ..planner import warm_up
+    from ..plugins.planner import warm_up
     from ..registry import checked_plan_result, get_registry, make_planner
     from ..scenario import load_scenario
 

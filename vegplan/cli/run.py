@@ -325,7 +325,7 @@ def _finish_run(args: argparse.Namespace, scenario: Any, config: Any, report: An
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Add ``run`` to the ``vegplan`` subparsers."""
     from ..mission.baselines import BASELINES
-    from ..mission.learners import DEFAULT_LEARNER
+    from ..learners.base import DEFAULT_LEARNER
     from ..scenario import DEFAULT_SCENARIO
 
     rn = add_command(sub, "run", cmd_run, "run a whole learning mission in a simulator")

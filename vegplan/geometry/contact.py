@@ -1,7 +1,7 @@
 """Contact sensing: which obstacles the oriented robot footprint overlaps, and by how much.
 
 The simulators ask this every control step (and the mission loop reads their answer, through
-:attr:`vegplan.mission.simulator.Proprioception.overlaps`). A spatial index finds the obstacles the
+:attr:`vegplan.sim.base.Proprioception.overlaps`). A spatial index finds the obstacles the
 footprint may touch (a numpy grid and bounding boxes by default, or FCL's broad phase through
 :class:`~vegplan.geometry.collision.CollisionWorld`); for those few, a compiled clip of the polygon
 by the footprint (:func:`~vegplan.geometry.boxclip.box_overlap`) gives the overlap area and the

@@ -16,7 +16,7 @@ Every simulator is held to the contract of :mod:`vegplan.sim.testing` (:func:`~v
 check_simulator`, run by vegplan's tests over every registered simulator): one seed gives one
 trajectory, ``reset`` really resets, commands are held to the simulator's limits, time advances by
 ``dt_s``, sensing is finite and well formed, and ``close`` may be called twice. This module was
-``vegplan.mission.simulator``, which re-exports it.
+``vegplan.mission.simulator``, a deprecated alias.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ import pytest
 
 from vegplan._checks import check_numbers
 from vegplan.mission.follow import PurePursuit
-from vegplan.mission.learners import ExploreLearner
+from vegplan.learners import ExploreLearner
 from vegplan.mission.loop import MissionConfig
 from vegplan.mission.proprioception import SlowdownMeter
 from vegplan.sim.kinematic import KinematicSimulator

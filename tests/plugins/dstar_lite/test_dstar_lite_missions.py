@@ -16,7 +16,6 @@ from vegplan.plugins.astar.planner import AStarPlanner
 from vegplan.plugins.dstar_lite.planner import DStarLitePlanner
 
 MODES = [(rf, st) for rf in (0.0, "auto", 1.0) for st in ("lazy", "eager", "none")]
-CHECKED = {"replans": 0}
 
 
 @pytest.fixture(autouse=True)
@@ -33,7 +32,7 @@ def test_builtin_scenarios_replans_equal_fresh_astar(kind, restart_fraction, set
     for seed in range(3):
         n, bad = run_sequence(scenario_for(kind, seed), seed, 10, restart_fraction=restart_fraction,
                               settle=settle)
-        CHECKED["replans"] += n
+        assert n >= 1, (kind, seed, "no replan was compared with a fresh A*")
         assert not bad, (kind, seed, bad)
 
 
@@ -49,14 +48,8 @@ def test_random_polygon_fields_replans_equal_fresh_astar(restart_fraction, settl
     s = random_scenario(seed, (width, height), max(1, int(density * width * height)), resolution,
                         patch_radius_m=patch)
     n, bad = run_sequence(s, seed, 8, restart_fraction=restart_fraction, settle=settle)
-    CHECKED["replans"] += n
+    assert n >= 1, "no replan was compared with a fresh A*"
     assert not bad, bad
-
-
-def test_report_replans_checked(capsys):
-    """Not a check: tells how many replans the tests above compared with A* (run last)."""
-    with capsys.disabled():
-        print(f"\n[dstar_lite] replans checked against a fresh A*: {CHECKED['replans']}")
 
 
 def test_auto_restarts_on_a_redraw_and_repairs_one_obstacle():

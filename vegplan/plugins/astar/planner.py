@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from vegplan.costs import GridCostField
-from vegplan.planner import polyline_length, resolve_endpoints
+from vegplan.plugins.planner import polyline_length, resolve_endpoints
 from vegplan.plugins._gridkernels import INF, SQRT2, cell_sides, lazy_pop, lazy_push, move, octile
 from vegplan.specs import check_heuristic_weight
 from vegplan.types import PlanResult, PlanStatus, Pose

@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit
 
 from vegplan.costs import ChangeCursor, GridCostField
-from vegplan.planner import polyline_length, resolve_endpoints
+from vegplan.plugins.planner import polyline_length, resolve_endpoints
 from vegplan.plugins._gridkernels import (DC, DR, INF, SQRT2, _sift_down, cell_sides, lazy_key,
                                          lazy_pop, lazy_push, lazy_set, lazy_sift_down, move, neighbours, octile,
                                          pop, push, rekey, remove)

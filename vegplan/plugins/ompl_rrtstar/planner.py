@@ -36,7 +36,7 @@ import numpy as np
 
 from vegplan.costs import GridCostField
 from vegplan.errors import PlannerOptionError
-from vegplan.planner import polyline_length, resolve_endpoints
+from vegplan.plugins.planner import polyline_length, resolve_endpoints
 from vegplan.types import PlanResult, PlanStatus, Pose, as_pose
 from vegplan.specs import check_seed, check_time_limit, parse_bool
 
