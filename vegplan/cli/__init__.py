@@ -33,7 +33,7 @@ import warnings
 from typing import Any, Callable, Sequence
 
 from ..errors import VegplanError
-from . import bench, export, generate, plan, plugins, run, scenarios
+from . import bench, export, generate, learn, plan, plugins, run, scenarios
 from .bench import cmd_bench
 from .common import (DEBUG_ENV, ExitCode, Parser, UsageError, common_options, debug_enabled, debug_traceback,
                      debug_wanted, err, interrupt_guard, parse_options, set_debug, show_warning)
@@ -63,7 +63,7 @@ def _add_export(sub: Any) -> None:
 
 
 COMMANDS: list[Callable[[Any], Any]] = [plugins.add_parser, scenarios.add_parser, plan.add_parser, run.add_parser,
-                                        _add_bench, _add_generate, _add_export]
+                                        _add_bench, _add_generate, _add_export, learn.add_parser]
 """The functions adding each subcommand to the subparsers object, in ``--help`` order."""
 
 

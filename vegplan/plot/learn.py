@@ -1,0 +1,88 @@
+"""The picture of what was learnt from bags (``vegplan learn --plot``): matplotlib, headless; an
+edge module, imported only when a picture is asked for."""
+
+from __future__ import annotations
+
+import io
+import os
+from typing import Any
+
+import numpy as np
+
+from .._io import atomic_write
+from .mission import _draw_costmap, _start_goal_axes
+
+__all__ = ["plot_learning"]
+
+
+def plot_learning(path_file: str | os.PathLike[str], learning: Any, title: str = "") -> None:
+    """Save a PNG of a :class:`vegplan.bridges.bag.BagLearning`: the costmap of the learnt belief
+    means, the obstacles by type, the driven path coloured by the measured slowdown
+    (``1 - achieved / commanded`` where the command is at least 0.1 m/s forward), each measurement
+    marked at the obstacle it measured, and a panel per type with its belief (mean +- sigma,
+    costmap units) over the campaign's time.
+
+    Parameters
+    ----------
+    path_file : path
+        Output file (written atomically).
+    learning : BagLearning
+    title : str
+        The figure's title (default the scenario's name and the learner).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    from ..costmap import costmap_for
+
+    scenario = learning.scenario
+    costs = [learning.beliefs[t].mean if t in learning.beliefs else 0.0 for t in scenario.obstacle_types()]
+    field = costmap_for(scenario, np.asarray(costs, dtype=float)).field
+    types = [t for t in scenario.types if t in learning.history]
+    fig = plt.figure(figsize=(14, max(7.0, 2.2 * max(1, len(types)) + 1.0)), dpi=100, layout="constrained")
+    grid = fig.add_gridspec(max(1, len(types)), 2, width_ratios=[2.6, 1])
+    ax = fig.add_subplot(grid[:, 0])
+    colours = _draw_costmap(fig, ax, scenario, field, "learnt cost, belief mean (costmap units)", alpha=0.35)
+    tr = learning.trajectory()
+    if len(tr) > 1:
+        cmd, ach = tr[:, 4], tr[:, 5]
+        slow = np.where(cmd >= 0.1, np.clip(1.0 - ach / np.where(cmd >= 0.1, cmd, 1.0), 0.0, 1.0), np.nan)
+        jump = np.hypot(*np.diff(tr[:, 1:3], axis=0).T) < 1.0  # no segment across a gap
+        seg = np.stack([tr[:-1, 1:3], tr[1:, 1:3]], axis=1)[jump]
+        lc = LineCollection(list(seg), cmap="viridis", norm=plt.Normalize(0.0, 1.0), lw=3.0)
+        lc.set_array(slow[1:][jump])
+        ax.add_collection(lc)
+        fig.colorbar(lc, ax=ax, fraction=0.03, pad=0.01, label="measured slowdown (1 - achieved / commanded)")
+    if learning.measurements:
+        cent = {m.obstacle: np.asarray(scenario.obstacles[m.obstacle].vertices, dtype=float).mean(axis=0)
+                for m in learning.measurements}
+        pts = np.array(list(cent.values()))
+        ax.plot(pts[:, 0], pts[:, 1], "x", color="#e91e63", ms=9, mew=2.2, label="measured")
+    _start_goal_axes(ax, scenario, field)
+    fig.suptitle(title or f"{scenario.name}: learnt with {learning.learner} from {len(learning.bags)} bag(s)",
+                 fontsize=10, wrap=True)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=5, fontsize=8, frameon=False)
+    t_end = max(float(tr[-1, 0]) if len(tr) else 0.0, 1.0)
+    for k, name in enumerate(types):
+        bx = fig.add_subplot(grid[k, 1])
+        h = np.array(learning.history[name], dtype=float).reshape(-1, 3)
+        t = np.append(h[:, 0], t_end)
+        mean, std = np.append(h[:, 1], h[-1, 1]), np.append(h[:, 2], h[-1, 2])
+        bx.step(t, mean, where="post", color=colours[name], lw=2, label="belief mean")
+        bx.fill_between(t, mean - std, mean + std, step="post", color=colours[name], alpha=0.25, label="+- sigma")
+        bx.set_xlim(0, t_end)
+        bx.set_ylim(-5, 260)
+        bx.set_title(f"{name}: {learning.measurements_of(name)} measurement(s)", fontsize=9)
+        bx.set_ylabel("cost", fontsize=8)
+        bx.tick_params(labelsize=7)
+        if k == len(types) - 1:
+            bx.set_xlabel("campaign time (s)", fontsize=8)
+        if k == 0:
+            bx.legend(fontsize=7, loc="best")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", bbox_inches="tight")
+    plt.close(fig)
+    atomic_write(path_file, lambda fh: fh.write(buf.getvalue()))
