@@ -49,6 +49,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -320,35 +321,166 @@ class _Raw:
     fix: list[tuple[float, float]] = field(default_factory=list)  # lon, lat
 
 
+# Fast readers of the three high-rate messages (odometry, commands, transforms) straight from
+# their bytes: ROS 2 CDR (little-endian, aligned from after the 4-byte encapsulation header) and
+# ROS 1 (packed). They return None for what they do not read (big-endian CDR), and the caller
+# falls back to rosbags' deserializer; a short or malformed message raises struct.error.
+_U32 = struct.Struct("<I")
+_I32U32 = struct.Struct("<iI")
+_D = struct.Struct("<d")
+_D7 = struct.Struct("<7d")
+
+
+class _Bytes:
+    """A cursor over one message's bytes (``ros1``: packed; else CDR, aligned from offset 4)."""
+
+    __slots__ = ("b", "o", "base", "align")
+
+    def __init__(self, data: bytes, ros1: bool) -> None:
+        self.b, self.o, self.base, self.align = data, 0 if ros1 else 4, 0 if ros1 else 4, not ros1
+
+    def pad(self, n: int) -> None:
+        if self.align:
+            self.o += (-(self.o - self.base)) % n
+
+    def u32(self) -> int:
+        self.pad(4)
+        (v,) = _U32.unpack_from(self.b, self.o)
+        self.o += 4
+        return int(v)
+
+    def stamp_ns(self) -> int:
+        self.pad(4)
+        sec, nsec = _I32U32.unpack_from(self.b, self.o)
+        self.o += 8
+        return int(sec) * 1_000_000_000 + int(nsec)
+
+    def string(self) -> str:
+        n = self.u32()
+        raw = self.b[self.o:self.o + n]
+        if len(raw) != n:
+            raise struct.error("string past the end of the message")
+        self.o += n
+        return raw.rstrip(b"\0").decode("utf-8", "replace")
+
+    def header(self, ros1: bool) -> tuple[int, str]:
+        if ros1:
+            self.o += 4  # seq
+        return self.stamp_ns(), self.string()
+
+    def doubles(self, st: struct.Struct) -> tuple[float, ...]:
+        self.pad(8)
+        v = st.unpack_from(self.b, self.o)
+        self.o += st.size
+        return tuple(v)
+
+
+def _cdr_ok(data: bytes, ros1: bool) -> bool:
+    return ros1 or (len(data) >= 4 and data[1] == 1)  # CDR little-endian
+
+
+def _fast_odom(data: bytes, ros1: bool) -> tuple[int, str, tuple[float, float, float, float]] | None:
+    if not _cdr_ok(data, ros1):
+        return None
+    o = 4  # ROS 1: past seq; CDR: past the encapsulation header
+    sec, nsec = _I32U32.unpack_from(data, o)
+    (n,) = _U32.unpack_from(data, o + 8)
+    o += 12
+    frame = data[o:o + n]
+    o += n
+    if not ros1:
+        o += (-o) % 4  # (o - 4) % 4 == o % 4
+    (n,) = _U32.unpack_from(data, o)
+    o += 4 + n
+    if not ros1:
+        o += (-(o - 4)) % 8
+    px, py, _, qx, qy, qz, qw = _D7.unpack_from(data, o)
+    (vx,) = _D.unpack_from(data, o + 56 + 36 * 8)  # past the pose covariance
+    return (int(sec) * 1_000_000_000 + int(nsec), frame.rstrip(b"\0").decode("utf-8", "replace").lstrip("/"),
+            (px, py, _yaw_q(qx, qy, qz, qw), vx))
+
+
+_TWIST = struct.Struct("<6d")
+
+
+def _fast_cmd(data: bytes, ros1: bool, stamped: bool) -> tuple[int, float, float] | None:
+    if not _cdr_ok(data, ros1):
+        return None
+    if not stamped:
+        lx, _, _, _, _, az = _TWIST.unpack_from(data, 0 if ros1 else 4)
+        return 0, lx, az
+    c = _Bytes(data, ros1)
+    stamp = c.header(ros1)[0]
+    lx, _, _, _, _, az = c.doubles(_TWIST)
+    return stamp, lx, az
+
+
+def _fast_tf(data: bytes, ros1: bool) -> list[tuple[int, str, str, float, float, float]] | None:
+    if not _cdr_ok(data, ros1):
+        return None
+    c = _Bytes(data, ros1)
+    out = []
+    for _ in range(c.u32()):
+        stamp, parent = c.header(ros1)
+        child = c.string()
+        tx, ty, _, qx, qy, qz, qw = c.doubles(_D7)
+        out.append((stamp, _frame_id(parent), _frame_id(child), tx, ty, _yaw_q(qx, qy, qz, qw)))
+    return out
+
+
+def _yaw_q(x: float, y: float, z: float, w: float) -> float:
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _slow_odom(msg: Any) -> tuple[int, str, tuple[float, float, float, float]]:
+    p = msg.pose.pose
+    return (_stamp_ns(msg.header), _frame_id(msg.header.frame_id),
+            (p.position.x, p.position.y, _yaw(p.orientation), msg.twist.twist.linear.x))
+
+
+def _slow_cmd(msg: Any, stamped: bool) -> tuple[int, float, float]:
+    tw = msg.twist if stamped else msg
+    return (_stamp_ns(msg.header) if stamped else 0), tw.linear.x, tw.angular.z
+
+
+def _slow_tf(msg: Any) -> list[tuple[int, str, str, float, float, float]]:
+    out = []
+    for tr in msg.transforms:
+        tt = tr.transform
+        out.append((_stamp_ns(tr.header), _frame_id(tr.header.frame_id), _frame_id(tr.child_frame_id),
+                    tt.translation.x, tt.translation.y, _yaw(tt.rotation)))
+    return out
+
+
 def _read_messages(reader: Any, conns: dict[str, list[Any]], map_frame: str) -> _Raw:
     raw = _Raw()
     by_id = {id(c): kind for kind, cs in conns.items() for c in cs}
     raw.cmd_stamped = any(c.msgtype.endswith("TwistStamped") for c in conns["cmd"])
-    deser = reader.deserialize
+    ros1, stamped, deser = not reader.is2, raw.cmd_stamped, reader.deserialize
     for conn, rx, data in reader.messages(connections=[c for cs in conns.values() for c in cs]):
         kind = by_id[id(conn)]
-        msg: Any = deser(data, conn.msgtype)
         if kind == "odom":
-            p = msg.pose.pose
+            od = _fast_odom(data, ros1) or _slow_odom(deser(data, conn.msgtype))
             raw.odom_rx.append(rx)
-            raw.odom_hdr.append(_stamp_ns(msg.header))
-            raw.odom.append((p.position.x, p.position.y, _yaw(p.orientation), msg.twist.twist.linear.x))
-            raw.odom_frame = raw.odom_frame or _frame_id(msg.header.frame_id)
+            raw.odom_hdr.append(od[0])
+            raw.odom.append(od[2])
+            raw.odom_frame = raw.odom_frame or od[1]
         elif kind == "cmd":
-            tw = msg.twist if raw.cmd_stamped else msg
+            cm = _fast_cmd(data, ros1, stamped) or _slow_cmd(deser(data, conn.msgtype), stamped)
             raw.cmd_rx.append(rx)
-            raw.cmd_hdr.append(_stamp_ns(msg.header) if raw.cmd_stamped else 0)
-            raw.cmd.append((tw.linear.x, tw.angular.z))
+            raw.cmd_hdr.append(cm[0])
+            raw.cmd.append(cm[1:])
         elif kind == "tf":
-            for tr in msg.transforms:
-                if _frame_id(tr.header.frame_id) == map_frame:
-                    tt = tr.transform
-                    raw.tf.setdefault(_frame_id(tr.child_frame_id), []).append(
-                        (rx, _stamp_ns(tr.header), tt.translation.x, tt.translation.y, _yaw(tt.rotation)))
-        elif kind == "fix" and math.isfinite(msg.latitude) and math.isfinite(msg.longitude):
-            raw.fix_rx.append(rx)
-            raw.fix_hdr.append(_stamp_ns(msg.header))
-            raw.fix.append((msg.longitude, msg.latitude))
+            trs = _fast_tf(data, ros1)
+            for stamp, parent, child, tx, ty, tyaw in (trs if trs is not None else _slow_tf(deser(data, conn.msgtype))):
+                if parent == map_frame:
+                    raw.tf.setdefault(child, []).append((rx, stamp, tx, ty, tyaw))
+        else:
+            msg: Any = deser(data, conn.msgtype)
+            if math.isfinite(msg.latitude) and math.isfinite(msg.longitude):
+                raw.fix_rx.append(rx)
+                raw.fix_hdr.append(_stamp_ns(msg.header))
+                raw.fix.append((msg.longitude, msg.latitude))
     return raw
 
 
@@ -539,7 +671,7 @@ def _load(scenario: Scenario | str | os.PathLike[str]) -> Scenario:
         return scenario
     from ..scenario import load_scenario
 
-    return load_scenario(scenario)
+    return load_scenario(Path(scenario) if not isinstance(scenario, str) else scenario)
 
 
 def _campaign(tracks: list[BagTrack], gap_s: float) -> tuple[list[BagTrack], list[float]]:

@@ -75,12 +75,15 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     return lp
 
 
+def _fmt(b: Any) -> str:
+    return "-" if b is None else f"N({b.mean:.1f}, {b.std:.1f})"
+
+
 def _table(r: Any) -> list[str]:
     lines = [f"{'type':10s} {'measured':>8s}  {'before':>16s}  {'after':>16s}  {'time in type':>12s}"]
     for t in r.types():
         b, a = r.beliefs_before.get(t), r.beliefs.get(t)
-        fmt = (lambda x: "-" if x is None else f"N({x.mean:.1f}, {x.std:.1f})")
-        lines.append(f"{t:10s} {r.measurements_of(t):8d}  {fmt(b):>16s}  {fmt(a):>16s}  "
+        lines.append(f"{t:10s} {r.measurements_of(t):8d}  {_fmt(b):>16s}  {_fmt(a):>16s}  "
                      f"{r.time_in_type_s.get(t, 0.0):10.1f} s")
     return lines
 

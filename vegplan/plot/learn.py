@@ -35,6 +35,7 @@ def plot_learning(path_file: str | os.PathLike[str], learning: Any, title: str =
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
+    from matplotlib.colors import Normalize
 
     from ..costmap import costmap_for
 
@@ -52,7 +53,7 @@ def plot_learning(path_file: str | os.PathLike[str], learning: Any, title: str =
         slow = np.where(cmd >= 0.1, np.clip(1.0 - ach / np.where(cmd >= 0.1, cmd, 1.0), 0.0, 1.0), np.nan)
         jump = np.hypot(*np.diff(tr[:, 1:3], axis=0).T) < 1.0  # no segment across a gap
         seg = np.stack([tr[:-1, 1:3], tr[1:, 1:3]], axis=1)[jump]
-        lc = LineCollection(list(seg), cmap="viridis", norm=plt.Normalize(0.0, 1.0), lw=3.0)
+        lc = LineCollection(list(seg), cmap="viridis", norm=Normalize(0.0, 1.0), lw=3.0)
         lc.set_array(slow[1:][jump])
         ax.add_collection(lc)
         fig.colorbar(lc, ax=ax, fraction=0.03, pad=0.01, label="measured slowdown (1 - achieved / commanded)")
