@@ -136,16 +136,23 @@ def _tf(ts: Any, t_s: float, parent: str, child: str, x: float, y: float, yaw: f
 
 def write_bag(path: str | Path, drive: Drive, *, storage: str = "mcap", stamped: bool = False,
               cmd_topic: str = "/cmd_vel", odom_topic: str = "/odom", header_stamps: bool = True,
-              map_to_odom: tuple[float, float, float] | None = None, extra: Sequence[tuple[str, str]] = ()) -> Path:
+              map_to_odom: tuple[float, float, float] | None = None, extra: Sequence[tuple[str, str]] = (),
+              fixes: tuple[Any, np.ndarray, np.ndarray, np.ndarray] | None = None) -> Path:
     """Write ``drive`` with rosbags' writer: ``storage`` ``sqlite3`` or ``mcap`` (rosbag2) or ``ros1``.
 
     ``stamped`` writes ``TwistStamped`` commands; ``header_stamps=False`` leaves every header
-    stamp 0 (receive times only); ``map_to_odom`` adds ``/tf`` ``map -> odom`` at 1 Hz (x, y, yaw).
+    stamp 0 (receive times only); ``map_to_odom`` adds ``/tf`` ``map -> odom`` at 1 Hz (x, y, yaw);
+    ``fixes = (frame, t, x, y)`` adds ``/fix`` (NavSatFix) of the positions ``x, y`` (m, in the
+    :class:`vegplan.maps.gis.LocalFrame` ``frame``) at times ``t``.
     """
     from rosbags.typesys import Stores, get_typestore
 
     ros1 = storage == "ros1"
     ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+    if "tf2_msgs/msg/TFMessage" not in ts.types:  # Noetic's store has no tf2_msgs
+        from rosbags.typesys import get_types_from_msg
+
+        ts.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", "tf2_msgs/msg/TFMessage"))
     path = Path(path)
     if ros1:
         from rosbags.rosbag1 import Writer as W1
@@ -174,6 +181,15 @@ def write_bag(path: str | Path, drive: Drive, *, storage: str = "mcap", stamped:
         for t in np.arange(drive.odom_t[0], drive.odom_t[-1] + 1.0, 1.0):
             msgs.append((float(t), "/tf", _tf(ts, float(t) if header_stamps else 0.0, "map", "odom", *map_to_odom, ros1),
                          "tf2_msgs/msg/TFMessage"))
+    if fixes is not None:
+        frame, ft, fx, fy = fixes
+        lon, lat = frame.to_lonlat()(fx, fy)
+        for t, lo, la in zip(ft, lon, lat):
+            st = ts.types["sensor_msgs/msg/NavSatStatus"](status=0, service=1)
+            msgs.append((float(t), "/fix", ts.types["sensor_msgs/msg/NavSatFix"](
+                header=_header(ts, float(t), "gps", ros1), status=st, latitude=float(la), longitude=float(lo),
+                altitude=400.0, position_covariance=np.zeros(9), position_covariance_type=0),
+                "sensor_msgs/msg/NavSatFix"))
     for topic, msgtype in extra:
         msgs.append((float(drive.odom_t[0]), topic, ts.types[msgtype](data="x"), msgtype))
     msgs.sort(key=lambda m: m[0])
@@ -184,3 +200,14 @@ def write_bag(path: str | Path, drive: Drive, *, storage: str = "mcap", stamped:
         for t, topic, msg, msgtype in msgs:
             writer.write(conns[topic], int(round(t * 1e9)), ser(msg, msgtype))
     return path
+
+
+GEO_SCENARIO = SCENARIO.replace('resolution = 0.1\n', 'resolution = 0.1\nvegetation_geojson = "veg.json"\n') + """
+[frame]
+kind = "local"
+origin_lonlat = [8.6012, 47.4120]
+"""
+GEO_VEGETATION = ('{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"type": "rock", '
+                  '"id": "rock-1"}, "geometry": {"type": "Polygon", "coordinates": '
+                  '[[[8.60144, 47.41195], [8.60158, 47.41195], [8.60158, 47.41196], [8.60144, 47.41196], '
+                  '[8.60144, 47.41195]]]}}]}')  # a rock near (18.5, -3.5) m, in longitude and latitude

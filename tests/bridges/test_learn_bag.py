@@ -110,15 +110,68 @@ def test_unstamped_headers_fall_back_to_receive_times(tmp_path, scenario_file):
     assert r.bags[0].stamps == "receive" and r.measurements
 
 
-def test_the_pose_from_tf_map_to_odom(tmp_path, scenario_file):
+@pytest.mark.parametrize("storage", ["sqlite3", "ros1"])
+def test_the_pose_from_tf_map_to_odom(tmp_path, scenario_file, storage):
     """Odometry 10 m off, map -> odom puts it back: the same measurements as odometry in the map."""
     drive = bd.straight_drive()
     shifted = dataclasses.replace(drive, x=drive.x - 10.0, y=drive.y + 3.0)
-    p = _bag(tmp_path, "drive", shifted, map_to_odom=(10.0, -3.0, 0.0))
+    p = _bag(tmp_path, "drive", shifted, storage, map_to_odom=(10.0, -3.0, 0.0))
     r = learn_from_bags([p], scenario_file)
     assert r.bags[0].pose_source == "tf"
     assert r.beliefs["grass"] == learn_from_bags([_bag(tmp_path, "plain", drive)], scenario_file).beliefs["grass"]
     assert np.allclose(r.bags[0].x, drive.x)
+
+
+def test_the_pose_from_fix_with_the_scenario_frame(tmp_path):
+    """Odometry turned by 0.5 rad and 3 m off; 5 Hz fixes of the true track: the pose from /fix."""
+    from vegplan.maps.gis import LocalFrame
+
+    (tmp_path / "veg.json").write_text(bd.GEO_VEGETATION)
+    sc = tmp_path / "geo.toml"
+    sc.write_text(bd.GEO_SCENARIO)
+    drive = bd.straight_drive()
+    c, s = np.cos(0.5), np.sin(0.5)
+    odom = dataclasses.replace(drive, x=c * drive.x - s * drive.y + 3.0, y=s * drive.x + c * drive.y,
+                               yaw=drive.yaw + 0.5)
+    ft = np.arange(drive.odom_t[0], drive.odom_t[-1], 0.2)
+    fixes = (LocalFrame("local", (8.6012, 47.4120)), ft, np.interp(ft, drive.odom_t, drive.x),
+             np.interp(ft, drive.odom_t, drive.y))
+    p = _bag(tmp_path, "drive", odom, fixes=fixes)
+    r = learn_from_bags([p], sc, pose="fix")
+    b = r.bags[0]
+    assert b.pose_source == "fix"
+    assert np.allclose(b.yaw, 0.0, atol=1e-3) and np.allclose(b.y, 0.0, atol=0.01)
+    assert np.allclose(b.x, np.interp(b.t_s, drive.odom_t - drive.odom_t[0], drive.x), atol=0.02)
+    assert r.measurements and all(abs(m.slowdown - 0.4) < 1e-9 for m in r.measurements)
+    plain = learn_from_bags([_bag(tmp_path, "plain", drive)], sc)
+    assert r.beliefs["grass"].mean == pytest.approx(plain.beliefs["grass"].mean, abs=1.0)
+    with pytest.raises(Exception, match="fewer than two"):
+        learn_from_bags([_bag(tmp_path, "nofix", odom)], sc, pose="fix")
+
+
+@pytest.mark.parametrize("storage", ["mcap", "ros1"])
+def test_the_fast_readers_agree_with_rosbags_deserializer(tmp_path, storage):
+    from vegplan.bridges import bag as B
+
+    drive = bd.straight_drive(odom_hz=10.0)
+    for stamped in (False, True):
+        p = _bag(tmp_path, f"d{stamped}", drive, storage, stamped=stamped, map_to_odom=(1.0, 2.0, 0.3))
+        reader = B._open(p)
+        try:
+            n = 0
+            for conn, _, data in reader.messages():
+                msg = reader.deserialize(data, conn.msgtype)
+                ros1 = not reader.is2
+                if conn.topic == "/odom":
+                    assert B._fast_odom(data, ros1) == B._slow_odom(msg)
+                elif conn.topic == "/cmd_vel":
+                    assert B._fast_cmd(data, ros1, stamped) == B._slow_cmd(msg, stamped)
+                else:
+                    assert B._fast_tf(data, ros1) == B._slow_tf(msg)
+                n += 1
+            assert n > 100
+        finally:
+            reader.close()
 
 
 def test_a_gap_ends_the_contact_and_is_not_bridged(tmp_path, scenario_file):
