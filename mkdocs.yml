@@ -19,6 +19,7 @@ nav:
       - Mission events: events.md
       - Command line: cli.md
       - Bridges: bridges.md
+      - Learning from bags: learn.md
       - Benchmarks: benchmarks.md
   - Plugins:
       - Writing plugins: plugins.md
