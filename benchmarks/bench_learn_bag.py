@@ -66,7 +66,7 @@ def write(folder: Path, d: dict[str, np.ndarray], storage: str) -> Path:
         cmd_ns = np.round(d["cmd_t"] * 1e9).astype(np.int64)
         j = 0
         for t, x, y, yaw, v in zip(d["t"], d["x"], d["y"], d["yaw"], d["v"]):
-            ns = int(round(t * 1e9))
+            ns = round(t * 1e9)
             while j < len(cmd_ns) and cmd_ns[j] <= ns:
                 w.write(cmd, int(cmd_ns[j]), tw)
                 j += 1

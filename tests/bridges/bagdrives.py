@@ -4,9 +4,10 @@ independent of vegplan's recorder: the tests of ``vegplan learn`` and its benchm
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -97,7 +98,7 @@ def straight_drive(odom_hz: float = 50.0, cmd_hz: float = 20.0, t0: float = 1_70
 
 
 def _time(ts: Any, t_s: float) -> Any:
-    ns = int(round(t_s * 1e9))
+    ns = round(t_s * 1e9)
     return ts.types["builtin_interfaces/msg/Time"](sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
@@ -137,13 +138,15 @@ def _tf(ts: Any, t_s: float, parent: str, child: str, x: float, y: float, yaw: f
 def write_bag(path: str | Path, drive: Drive, *, storage: str = "mcap", stamped: bool = False,
               cmd_topic: str = "/cmd_vel", odom_topic: str = "/odom", header_stamps: bool = True,
               map_to_odom: tuple[float, float, float] | None = None, extra: Sequence[tuple[str, str]] = (),
-              fixes: tuple[Any, np.ndarray, np.ndarray, np.ndarray] | None = None) -> Path:
+              fixes: tuple[Any, np.ndarray, np.ndarray, np.ndarray] | None = None, late_s: float = 0.0,
+              jitter_s: float = 0.0) -> Path:
     """Write ``drive`` with rosbags' writer: ``storage`` ``sqlite3`` or ``mcap`` (rosbag2) or ``ros1``.
 
     ``stamped`` writes ``TwistStamped`` commands; ``header_stamps=False`` leaves every header
     stamp 0 (receive times only); ``map_to_odom`` adds ``/tf`` ``map -> odom`` at 1 Hz (x, y, yaw);
     ``fixes = (frame, t, x, y)`` adds ``/fix`` (NavSatFix) of the positions ``x, y`` (m, in the
-    :class:`vegplan.maps.gis.LocalFrame` ``frame``) at times ``t``.
+    :class:`vegplan.maps.gis.LocalFrame` ``frame``) at times ``t``; ``late_s`` and ``jitter_s``
+    delay the receive times (by ``late_s`` plus uniform noise up to ``jitter_s``) behind the stamps.
     """
     from rosbags.typesys import Stores, get_typestore
 
@@ -192,13 +195,15 @@ def write_bag(path: str | Path, drive: Drive, *, storage: str = "mcap", stamped:
                 "sensor_msgs/msg/NavSatFix"))
     for topic, msgtype in extra:
         msgs.append((float(drive.odom_t[0]), topic, ts.types[msgtype](data="x"), msgtype))
+    rng = np.random.default_rng(0)
+    msgs = [(t + late_s + jitter_s * float(rng.random()), *rest) for t, *rest in msgs]
     msgs.sort(key=lambda m: m[0])
     with writer:
         conns: dict[str, Any] = {}
         for topic, msgtype in {(m[1], m[3]) for m in msgs}:
             conns[topic] = writer.add_connection(topic, msgtype, typestore=ts)
         for t, topic, msg, msgtype in msgs:
-            writer.write(conns[topic], int(round(t * 1e9)), ser(msg, msgtype))
+            writer.write(conns[topic], round(t * 1e9), ser(msg, msgtype))
     return path
 
 

@@ -14,10 +14,10 @@ import pytest
 pytest.importorskip("rosbags")
 
 sys.path.insert(0, str(Path(__file__).parent))
-import bagdrives as bd  # noqa: E402
+import bagdrives as bd
 
-from vegplan.bridges.bag import learn_from_bags, read_bag  # noqa: E402
-from vegplan.cli import main  # noqa: E402
+from vegplan.bridges.bag import learn_from_bags, read_bag
+from vegplan.cli import main
 
 LETHAL = 254.0
 
@@ -91,17 +91,18 @@ def test_twist_stamped_uses_the_header_stamps(tmp_path, scenario_file):
 
 
 def test_header_stamps_win_over_late_receive_times(tmp_path, scenario_file):
-    """Receive times 0.3 s late and jittered: the header stamps are used, the drive reads the same."""
+    """Receive times 0.3 s late and jittered by up to 40 ms (messages arrive out of step): the header
+    stamps are used, and the drive reads as if received on time."""
     drive = bd.straight_drive()
     a = learn_from_bags([_bag(tmp_path, "a", drive, stamped=True)], scenario_file)
-    rng = np.random.default_rng(0)
-    late = dataclasses.replace(drive, odom_t=drive.odom_t, cmd_t=drive.cmd_t)
-    p = _bag(tmp_path, "b", late, stamped=True)
-    track = read_bag(p)
-    assert track.stamps == "header"
-    del rng
-    b = learn_from_bags([p], scenario_file)
-    assert a.beliefs["grass"] == b.beliefs["grass"]
+    late = _bag(tmp_path, "b", drive, stamped=True, late_s=0.3, jitter_s=0.04)
+    b = learn_from_bags([late], scenario_file)
+    assert b.bags[0].stamps == "header"
+    assert b.beliefs["grass"] == a.beliefs["grass"]
+    assert np.array_equal(b.bags[0].t_s, a.bags[0].t_s)
+    # without headers, the jittered receive times are all there is: still read, still measured
+    c = learn_from_bags([_bag(tmp_path, "c", drive, late_s=0.3, jitter_s=0.04)], scenario_file)
+    assert c.bags[0].stamps == "receive" and c.measurements
 
 
 def test_unstamped_headers_fall_back_to_receive_times(tmp_path, scenario_file):
@@ -251,16 +252,14 @@ def test_a_drive_off_the_vegetation_changes_nothing(tmp_path, scenario_file, cap
     assert main(["learn", str(p), "--scenario", str(scenario_file), "--beliefs", str(beliefs)]) == 0
     out = capsys.readouterr().out
     assert "never touched" in out and not beliefs.exists()
-    beliefs.write_text("{}")  # not even a file that is there is touched
-    before = beliefs.stat().st_mtime_ns
-    from vegplan.beliefs import BeliefDB
     from vegplan.scenario import load_scenario
 
-    load_scenario(scenario_file).prior_beliefs().save(beliefs)
+    load_scenario(scenario_file).prior_beliefs().save(beliefs)  # a file that is there is not touched either
     before, text = beliefs.stat().st_mtime_ns, beliefs.read_text()
-    assert main(["learn", str(p), "--scenario", str(scenario_file), "--beliefs", str(beliefs)]) == 0
+    assert main(["learn", str(p), "--scenario", str(scenario_file), "--beliefs", str(beliefs), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["touched"] is False and d["beliefs_file"] is None
     assert beliefs.stat().st_mtime_ns == before and beliefs.read_text() == text
-    assert isinstance(BeliefDB.load(beliefs), BeliefDB)
 
 
 @pytest.mark.parametrize("content", [b"", b"not a bag at all\x00\x01" * 50])

@@ -50,9 +50,10 @@ import logging
 import math
 import os
 import struct
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -60,8 +61,18 @@ from ..beliefs import Belief, BeliefDB
 from ..errors import BridgeError
 from ..scenario import Scenario
 
-__all__ = ["BagTrack", "BagLearning", "LearntMeasurement", "read_bag", "learn_from_bags", "DEFAULT_CMD_TOPIC",
-           "DEFAULT_ODOM_TOPIC", "DEFAULT_TF_TOPIC", "DEFAULT_FIX_TOPIC", "POSE_SOURCES"]
+__all__ = [
+    "DEFAULT_CMD_TOPIC",
+    "DEFAULT_FIX_TOPIC",
+    "DEFAULT_ODOM_TOPIC",
+    "DEFAULT_TF_TOPIC",
+    "POSE_SOURCES",
+    "BagLearning",
+    "BagTrack",
+    "LearntMeasurement",
+    "learn_from_bags",
+    "read_bag",
+]
 
 log = logging.getLogger(__name__)
 
@@ -265,7 +276,7 @@ def _open(path: Path) -> Any:
     reader = AnyReader([path], default_typestore=_typestore(path))
     try:
         reader.open()
-    except Exception as e:  # rosbags' reader errors, sqlite3, struct and decoding errors of a corrupt file
+    except Exception as e:  # noqa: BLE001 - rosbags raises what its storages raise (sqlite3, struct, lz4, ...)
         raise BridgeError(f"{path}: not a readable bag ({type(e).__name__}: {_short(e)})") from None
     return reader
 
@@ -334,7 +345,7 @@ _D7 = struct.Struct("<7d")
 class _Bytes:
     """A cursor over one message's bytes (``ros1``: packed; else CDR, aligned from offset 4)."""
 
-    __slots__ = ("b", "o", "base", "align")
+    __slots__ = ("align", "b", "base", "o")
 
     def __init__(self, data: bytes, ros1: bool) -> None:
         self.b, self.o, self.base, self.align = data, 0 if ros1 else 4, 0 if ros1 else 4, not ros1
@@ -546,7 +557,7 @@ def read_bag(path: str | os.PathLike[str], *, cmd_topic: str = DEFAULT_CMD_TOPIC
             raw = _read_messages(reader, conns, _frame_id(map_frame))
         except BridgeError:
             raise
-        except Exception as e:  # a corrupt message or chunk
+        except Exception as e:  # noqa: BLE001 - a corrupt message or chunk: rosbags, struct, decompression errors
             raise BridgeError(f"{p}: not a readable bag ({type(e).__name__}: {_short(e)})") from None
     finally:
         reader.close()

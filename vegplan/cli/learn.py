@@ -25,8 +25,16 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .common import ExitCode, check_png, common_options, parse_options, print_json, report_outputs, seed_arg, \
-    write_output
+from .common import (
+    ExitCode,
+    check_png,
+    common_options,
+    parse_options,
+    print_json,
+    report_outputs,
+    seed_arg,
+    write_output,
+)
 
 __all__ = ["add_parser", "cmd_learn"]
 
@@ -35,8 +43,7 @@ log = logging.getLogger(__name__)
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Add ``learn`` to an ``argparse`` subparsers object."""
-    from ..bridges.bag import (DEFAULT_CMD_TOPIC, DEFAULT_FIX_TOPIC, DEFAULT_ODOM_TOPIC, DEFAULT_TF_TOPIC,
-                               POSE_SOURCES)
+    from ..bridges.bag import DEFAULT_CMD_TOPIC, DEFAULT_FIX_TOPIC, DEFAULT_ODOM_TOPIC, DEFAULT_TF_TOPIC, POSE_SOURCES
     from ..mission.learners import DEFAULT_LEARNER
 
     lp: argparse.ArgumentParser = sub.add_parser(
