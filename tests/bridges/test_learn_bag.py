@@ -97,7 +97,7 @@ def test_header_stamps_win_over_late_receive_times(tmp_path, scenario_file):
     a = learn_from_bags([_bag(tmp_path, "a", drive, stamped=True)], scenario_file)
     late = _bag(tmp_path, "b", drive, stamped=True, late_s=0.3, jitter_s=0.04)
     b = learn_from_bags([late], scenario_file)
-    assert b.bags[0].stamps == "header"
+    assert b.bags[0].stamps == read_bag(late).stamps == "header"
     assert b.beliefs["grass"] == a.beliefs["grass"]
     assert np.array_equal(b.bags[0].t_s, a.bags[0].t_s)
     # without headers, the jittered receive times are all there is: still read, still measured

@@ -806,6 +806,8 @@ def learn_from_bags(paths: Iterable[str | os.PathLike[str]], scenario: Scenario 
     from ..registry import make_learner
 
     sc = _load(scenario)
+    name = learner or DEFAULT_LEARNER
+    fresh = make_learner(name, **dict(learner_options or {}))  # a wrong name fails before any bag is read
     paths = [Path(p) for p in paths]
     if not paths:
         raise BridgeError("no bag to learn from")
@@ -818,14 +820,15 @@ def learn_from_bags(paths: Iterable[str | os.PathLike[str]], scenario: Scenario 
                        map_frame=map_frame, pose=pose, frame=frame, cmd_timeout_s=cmd_timeout_s, gap_s=gap_s)
               for p in paths]
     tracks, offsets = _campaign(tracks, gap_s)
-    name = learner or DEFAULT_LEARNER
     start = sc.prior_beliefs() if beliefs is None else sc.prior_beliefs().merged(beliefs)
     feeder = _Feeder(sc)
     now, before = start, None
     for k, (b, o) in enumerate(zip(tracks, offsets)):
         # each bag as one mission, started from the beliefs the bags before it left
         _, draws, redraws, _ = np.random.SeedSequence(int(seed) + k).spawn(4)  # a mission's streams
-        feeder.core = core = LearningCore(sc, make_learner(name, **dict(learner_options or {})), now,
+        if k:  # a fresh learner per bag, as every mission makes its own
+            fresh = make_learner(name, **dict(learner_options or {}))
+        feeder.core = core = LearningCore(sc, fresh, now,
                                           rng=np.random.default_rng(redraws), start_rng=np.random.default_rng(draws),
                                           meter_options=meter_options, t0_s=o)
         before = core.beliefs if before is None else before

@@ -30,6 +30,7 @@ from .common import (
     check_png,
     common_options,
     parse_options,
+    positive_arg,
     print_json,
     report_outputs,
     seed_arg,
@@ -71,9 +72,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
                     help="where the pose comes from: tf (map -> odom composed with the odometry), odom (the "
                          "odometry frame as the map frame), fix (NavSatFix with the scenario's [frame]); auto "
                          "(default): tf where the bag has map -> odom, else odom")
-    lp.add_argument("--cmd-timeout", type=float, default=0.5, metavar="S",
+    lp.add_argument("--cmd-timeout", type=positive_arg(float, "--cmd-timeout"), default=0.5, metavar="S",
                     help="a command older than S seconds counts as zero (default 0.5)")
-    lp.add_argument("--gap", type=float, default=0.5, metavar="S",
+    lp.add_argument("--gap", type=positive_arg(float, "--gap"), default=0.5, metavar="S",
                     help="odometry silent for more than S seconds is a gap (default 0.5)")
     lp.add_argument("--json", action="store_true", help="print the result as one JSON object")
     lp.add_argument("--plot", metavar="FILE.png", help="draw the driven path, the measurements and the beliefs")
