@@ -36,8 +36,8 @@ def _bag(tmp_path: Path, name: str, drive: bd.Drive, storage: str = "mcap", **kw
 def _direct(scenario_file: Path, drive: bd.Drive) -> object:
     """The same drive fed to the mission's core by hand (constant command, odometry's stamps)."""
     from vegplan.mission.core import LearningCore
-    from vegplan.mission.simulator import Proprioception
-    from vegplan.registry import make_learner
+    from vegplan.sim.base import Proprioception
+    from vegplan.learners import make_learner
     from vegplan.scenario import load_scenario
     from vegplan.types import Pose
 

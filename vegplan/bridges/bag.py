@@ -2,7 +2,7 @@
 
 :func:`learn_from_bags` reads recorded drives (rosbag2 folders in sqlite3 or mcap storage, single
 ``.mcap`` files, ROS 1 ``.bag`` files; through ``rosbags``) and feeds what they hold, as
-:class:`~vegplan.mission.simulator.Proprioception` samples, to the mission's own learning core
+:class:`~vegplan.sim.base.Proprioception` samples, to the mission's own learning core
 (:class:`~vegplan.mission.core.LearningCore`): the same slowdown meter, contact sensing and
 learner as a mission. :func:`read_bag` reads one bag into a :class:`BagTrack` of samples.
 
@@ -721,7 +721,7 @@ class _Feeder:
 
     def reset(self, t_s: float, pose: Any) -> None:
         """A gap: end the contact (a sample touching nothing, commanded to stand)."""
-        from ..mission.simulator import Proprioception
+        from ..sim.base import Proprioception
 
         self._note(self.core.feed(Proprioception(t_s, pose, 0.0, 0.0, 0.0, 0.0, overlaps={})), "")
 
@@ -739,7 +739,7 @@ class _Feeder:
             self.bounds += 1
 
     def feed(self, b: BagTrack, offset: float, near: np.ndarray) -> None:
-        from ..mission.simulator import Proprioception
+        from ..sim.base import Proprioception
         from ..types import Pose
 
         t = b.t_s + offset
@@ -802,8 +802,8 @@ def learn_from_bags(paths: Iterable[str | os.PathLike[str]], scenario: Scenario 
         A bag that cannot be read or has no usable topics (see :func:`read_bag`).
     """
     from ..mission.core import LearningCore
-    from ..mission.learners import DEFAULT_LEARNER
-    from ..registry import make_learner
+    from ..learners.base import DEFAULT_LEARNER
+    from ..learners import make_learner
 
     sc = _load(scenario)
     name = learner or DEFAULT_LEARNER

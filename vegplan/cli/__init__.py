@@ -10,6 +10,7 @@ One module per command, each with ``add_parser(subparsers)`` and a ``cmd_*(args)
 - :mod:`~vegplan.cli.bench`: ``vegplan bench`` (the sweep itself is :func:`vegplan.bench.run_bench`);
 - :mod:`~vegplan.cli.generate`: ``vegplan generate``;
 - :mod:`~vegplan.cli.export`: ``vegplan export``;
+- :mod:`~vegplan.cli.learn`: ``vegplan learn`` (the learning is :func:`vegplan.bridges.bag.learn_from_bags`);
 - :mod:`~vegplan.cli.common`: what they share: :class:`ExitCode`, the one-line errors, the
   argument types, ``-o key=value`` parsing, the output checks.
 
@@ -39,13 +40,14 @@ from .common import (DEBUG_ENV, ExitCode, Parser, UsageError, common_options, de
                      debug_wanted, err, interrupt_guard, parse_options, set_debug, show_warning)
 from .export import cmd_export
 from .generate import cmd_generate
+from .learn import cmd_learn
 from .plan import cmd_plan
 from .plugins import cmd_plugins
 from .run import cmd_run
 from .scenarios import cmd_scenarios
 
 __all__ = ["main", "build_parser", "COMMANDS", "ExitCode", "UsageError", "parse_options", "cmd_plugins",
-           "cmd_scenarios", "cmd_plan", "cmd_run", "cmd_bench", "cmd_generate", "cmd_export"]
+           "cmd_scenarios", "cmd_plan", "cmd_run", "cmd_bench", "cmd_generate", "cmd_export", "cmd_learn"]
 
 log = logging.getLogger("vegplan")
 
@@ -72,7 +74,7 @@ def _handlers() -> dict[str, Callable[[argparse.Namespace], int]]:
     ``vegplan.cli.cmd_run`` (a test, an application embedding the command line) replaces what
     ``vegplan run`` does."""
     return {"plugins": cmd_plugins, "scenarios": cmd_scenarios, "plan": cmd_plan, "run": cmd_run,
-            "bench": cmd_bench, "generate": cmd_generate, "export": cmd_export}
+            "bench": cmd_bench, "generate": cmd_generate, "export": cmd_export, "learn": cmd_learn}
 
 
 _EPILOG = """\

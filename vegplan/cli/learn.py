@@ -45,7 +45,7 @@ log = logging.getLogger(__name__)
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Add ``learn`` to an ``argparse`` subparsers object."""
     from ..bridges.bag import DEFAULT_CMD_TOPIC, DEFAULT_FIX_TOPIC, DEFAULT_ODOM_TOPIC, DEFAULT_TF_TOPIC, POSE_SOURCES
-    from ..mission.learners import DEFAULT_LEARNER
+    from ..learners.base import DEFAULT_LEARNER
 
     lp: argparse.ArgumentParser = sub.add_parser(
         "learn", help="learn vegetation costs from a robot's bags (rosbag2, mcap, ROS 1)",
