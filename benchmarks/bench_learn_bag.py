@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+import _results  # benchmarks/_results.py: writes this run's figures into docs/results.md
+
 
 def mow(hours: float, odom_hz: float = 50.0, cmd_hz: float = 20.0) -> dict[str, np.ndarray]:
     """The drive: rows 2 m apart across the field, turning at each end, for ``hours``."""
@@ -111,4 +113,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with _results.recorded("bench_learn_bag"):
+        main()

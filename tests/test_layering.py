@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "vegplan"
 
 # The layers, bottom first. A module belongs to the first layer with a matching prefix (longest
-# match first, so that ``vegplan.learners.testing`` is mission while ``vegplan.learners`` is not). A
+# match first, so that ``vegplan.sim.base`` finds its layer before ``vegplan.sim``). A
 # module may import its own layer and the layers below, never a layer above. An entry ending in
 # ``$`` names one module alone (a package's ``__init__``, not its submodules).
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
@@ -36,8 +36,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
                                "vegplan.testing",
                                # the simulators' and learners' homes: interfaces, built-ins, hooks, typed make_*
                                "vegplan.sim", "vegplan.learners")),
-    # the learner contract runs missions
-    ("mission", ("vegplan.mission", "vegplan.learners.testing")),
+    ("mission", ("vegplan.mission",)),
     ("bench and bridges", ("vegplan.bench", "vegplan.bridges")),
     ("pictures", ("vegplan.plot",)),
     # the vegplan.cli package, one module per command; the old paths re-export from it

@@ -2,8 +2,10 @@
 :mod:`vegplan.plugins.testing` is for planners and :mod:`vegplan.sim.testing` for simulators).
 
 Each check takes a learner name (a registered learner) and raises ``AssertionError`` with a
-message when the learner breaks the contract. They run whole missions on the kinematic simulator
-(a few seconds in all)::
+message when the learner breaks the contract. They drive the learner itself, as Gymnasium's
+``check_env`` steps an environment: a stream of evidence in, planned costs and beliefs out, in
+milliseconds and without a mission (a learner in whole missions is tested by vegplan's own tests,
+``tests/learners/test_learner_missions.py``, on every registered learner)::
 
     import pytest
     from vegplan.learners.testing import LEARNER_CHECKS
@@ -15,6 +17,7 @@ message when the learner breaks the contract. They run whole missions on the kin
 
 from __future__ import annotations
 
+import json
 import pickle
 from typing import Callable
 
@@ -22,33 +25,48 @@ import numpy as np
 
 from ..beliefs import Belief, BeliefDB
 from ..costs import LETHAL
-from ..generate import generate_scenario
-from ..mission import MissionConfig, run_mission
 from . import make_learner
-from ..scenario import Scenario
 from .base import PointEvidence
 
 __all__ = ["LEARNER_CHECKS", "check_learner", "check_beliefs_move_towards_the_truth", "check_a_solid_stays_lethal",
-           "check_same_seed_same_mission", "check_beliefs_write_back", "check_consider_keeps_solids_lethal"]
+           "check_same_seed_same_state", "check_beliefs_write_back", "check_consider_keeps_solids_lethal"]
 
 
-def _world(prior: str = "swapped") -> Scenario:
-    return generate_scenario(11, size_m=(30.0, 20.0), density=9.0, priors=prior, belts=2)
+def _evidence_stream() -> tuple[BeliefDB, tuple[str, ...], list[PointEvidence], dict[str, float]]:
+    """Priors, the instances' types, a stream of measurements and the true cost of each type:
+    grass believed cheaper and bush costlier than they are, both measured twice."""
+    beliefs = BeliefDB({"grass": Belief(20.0, 15.0), "bush": Belief(150.0, 30.0)})
+    types = ("grass", "bush", "grass", "bush", "grass")
+    truth = {"grass": 60.0, "bush": 95.0}
+    stream = [PointEvidence(0, 58.0, 5.0), PointEvidence(1, 97.0, 8.0), PointEvidence(2, 62.0, 5.0),
+              PointEvidence(3, 93.0, 8.0)]
+    return beliefs, types, stream, truth
+
+
+def _drive(name: str, seed: int) -> list[tuple[np.ndarray, dict[str, tuple[float, float]]]]:
+    """The planned costs and beliefs after each measurement of :func:`_evidence_stream`."""
+    lrn = make_learner(name)
+    beliefs, types, stream, _ = _evidence_stream()
+    rng = np.random.default_rng(seed)
+    s = lrn.start(beliefs, types, rng)
+    out = []
+    for ev in stream:
+        s, _, _ = lrn.observe(s, ev, rng)
+        out.append((np.array(lrn.planned_costs(s), dtype=float),
+                    {t: (b.mean, b.std) for t, b in lrn.beliefs(s).items()}))
+    return out
 
 
 def check_beliefs_move_towards_the_truth(name: str) -> None:
-    """Over a mission on a field with grass and bush priors swapped, every type measured (passable)
-    ends closer to its true mean cost than its prior was."""
-    sc = _world("swapped")
-    r = run_mission(MissionConfig(sc, simulator="kinematic", learner=name, seed=3))
-    counted = {t: sum(m["type"] == t and not m["blocked"] for m in r.measurements) for t in sc.types}
-    moved = [t for t, n in counted.items() if n >= 1]
-    assert moved, f"learner {name!r}: no type was measured on the test field ({counted})"
-    for t in moved:
-        prior, truth = sc.types[t].prior_mean, r.true_costs[t]
-        assert abs(r.beliefs[t].mean - truth) < abs(prior - truth), \
-            f"learner {name!r}: {t} believed {r.beliefs[t].mean:.1f} after {counted[t]} measurements; " \
-            f"prior {prior:.1f}, true {truth:.1f}"
+    """Measurements of grass believed too cheap and of bush believed too costly move each type's
+    belief towards its measured cost: every type ends closer to its true cost than its prior was."""
+    beliefs, _, _, truth = _evidence_stream()
+    final = _drive(name, 3)[-1][1]
+    for t, true_cost in truth.items():
+        prior = beliefs[t].mean
+        assert abs(final[t][0] - true_cost) < abs(prior - true_cost), \
+            f"learner {name!r}: {t} believed {final[t][0]:.1f} after two measurements near {true_cost:.0f}; " \
+            f"prior {prior:.1f}"
 
 
 def check_a_solid_stays_lethal(name: str) -> None:
@@ -67,26 +85,35 @@ def check_a_solid_stays_lethal(name: str) -> None:
     assert np.all((lrn.planned_costs(s) >= 0) & (lrn.planned_costs(s) <= LETHAL))
 
 
-def check_same_seed_same_mission(name: str) -> None:
-    """Two missions with one seed are the same mission; the state pickles (bench workers)."""
-    sc = _world("pessimistic")
-    a = run_mission(MissionConfig(sc, simulator="kinematic", learner=name, seed=5))
-    b = run_mission(MissionConfig(sc, simulator="kinematic", learner=name, seed=5))
-    assert a.time_driven_s == b.time_driven_s and a.measurements == b.measurements and a.beliefs == b.beliefs, \
-        f"learner {name!r}: one seed gave two missions"
+def check_same_seed_same_state(name: str) -> None:
+    """One seed and one stream of evidence give the same planned costs and beliefs after every
+    measurement; the state pickles (bench workers carry it)."""
+    a, b = _drive(name, 5), _drive(name, 5)
+    for k, ((ca, ba), (cb, bb)) in enumerate(zip(a, b)):
+        assert np.array_equal(ca, cb) and ba == bb, f"learner {name!r}: one seed gave two states at measurement {k}"
     lrn = make_learner(name)
-    s = lrn.start(sc.prior_beliefs(), sc.obstacle_types(), np.random.default_rng(0))
+    beliefs, types, stream, _ = _evidence_stream()
+    rng = np.random.default_rng(0)
+    s, _, _ = lrn.observe(lrn.start(beliefs, types, rng), stream[0], rng)
     back = pickle.loads(pickle.dumps(s))
     assert np.array_equal(lrn.planned_costs(back), lrn.planned_costs(s)), f"learner {name!r}: state does not pickle"
 
 
 def check_beliefs_write_back(name: str) -> None:
-    """``beliefs(state)`` covers every type it started with, and a second mission can start from it."""
-    sc = _world("random")
-    r = run_mission(MissionConfig(sc, simulator="kinematic", learner=name, seed=1))
-    assert set(sc.types) <= set(r.beliefs), f"learner {name!r}: beliefs lack types {set(sc.types) - set(r.beliefs)}"
-    again = run_mission(MissionConfig(sc, simulator="kinematic", learner=name, seed=2, beliefs=r.beliefs))
-    assert again.end.value in ("goal", "no_path", "stuck", "time_limit")
+    """``beliefs(state)`` covers every type it started with, survives the belief file's JSON, and
+    a new start from it plans costs in [0, 254] for every instance."""
+    lrn = make_learner(name)
+    beliefs, types, stream, _ = _evidence_stream()
+    rng = np.random.default_rng(1)
+    s = lrn.start(beliefs, types, rng)
+    for ev in stream:
+        s, _, _ = lrn.observe(s, ev, rng)
+    learnt = lrn.beliefs(s)
+    assert set(beliefs) <= set(learnt), f"learner {name!r}: beliefs lack types {set(beliefs) - set(learnt)}"
+    back = BeliefDB.from_json(json.loads(json.dumps(learnt.to_json())))
+    again = lrn.planned_costs(lrn.start(back, types, np.random.default_rng(2)))
+    assert len(again) == len(types) and np.all((again >= 0) & (again <= LETHAL)), \
+        f"learner {name!r}: a start from the written-back beliefs planned {list(again)}"
 
 
 def check_consider_keeps_solids_lethal(name: str) -> None:
@@ -123,7 +150,7 @@ def check_consider_keeps_solids_lethal(name: str) -> None:
 LEARNER_CHECKS: dict[str, Callable[[str], None]] = {
     "beliefs_move_towards_the_truth": check_beliefs_move_towards_the_truth,
     "a_solid_stays_lethal": check_a_solid_stays_lethal,
-    "same_seed_same_mission": check_same_seed_same_mission,
+    "same_seed_same_state": check_same_seed_same_state,
     "beliefs_write_back": check_beliefs_write_back,
     "consider_keeps_solids_lethal": check_consider_keeps_solids_lethal,
 }
