@@ -152,6 +152,7 @@ class Progress:
     pose: Pose
     distance_m: float
     to_goal_m: float
+    command: tuple[float, float] = (0.0, 0.0)  # the (forward m/s, turn rad/s) commanded over the last tick
 
 
 @dataclass(frozen=True, eq=False)

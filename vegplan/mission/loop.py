@@ -263,7 +263,8 @@ class Mission:
         if obs.t_s >= self._next_progress:
             self._next_progress += self.config.progress_every_s
             self._emit(Progress(obs.t_s, obs.pose, self.builder.distance_m,
-                                math.hypot(obs.pose.x - self.goal[0], obs.pose.y - self.goal[1])))
+                                math.hypot(obs.pose.x - self.goal[0], obs.pose.y - self.goal[1]),
+                                (obs.commanded_mps, obs.commanded_radps)))
         self._check_end(obs)
         return self._events
 
