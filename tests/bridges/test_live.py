@@ -102,7 +102,7 @@ def test_a_client_on_loopback_sees_the_mission_and_every_message_decodes(tmp_pat
     chans, got = result["chans"], result["got"]
     assert {c["schemaEncoding"] for c in chans.values()} == {"ros2msg"}
     assert {c["encoding"] for c in chans.values()} == {"cdr"}
-    for topic in ("/map", "/plan", "/tf", "/odom", "/footprint", "/fix", "/obstacles", "/tf_static",
+    for topic in ("/map", "/plan", "/tf", "/odom", "/cmd_vel", "/footprint", "/fix", "/obstacles", "/tf_static",
                   "/robot_description", "/measured", "/measurements", "/beliefs", "/beliefs/grass/mean"):
         assert got.get(topic), f"nothing received on {topic}"
     store = get_typestore(Stores.ROS2_HUMBLE)

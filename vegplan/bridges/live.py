@@ -7,20 +7,34 @@ ROS 2 CDR with the ROS 2 Humble schemas (``ros2msg``), so that Foxglove (``ws://
 shows the robot drive, feel and replan:
 
 - ``/map`` at the start and every costmap change, ``/plan`` every (re)plan;
-- ``/tf``, ``/odom``, ``/footprint`` and, with a ``[frame]``, ``/fix`` at every
+- ``/tf``, ``/odom``, ``/cmd_vel``, ``/footprint`` and, with a ``[frame]``, ``/fix`` at every
   :class:`~vegplan.mission.Progress` event (run the mission with ``progress_every_s`` equal to
   ``control_dt_s`` for the control rate, as ``vegplan run --live`` does). ``/odom``'s twist is
   the speed and yaw rate between successive poses (the events do not carry the odometry);
-  there is no live ``/cmd_vel``;
+  ``/cmd_vel`` (``geometry_msgs/msg/TwistStamped``, frame ``base_link``) the forward speed
+  (``twist.linear.x``, m/s) and turn rate (``twist.angular.z``, rad/s) commanded over the last
+  control step (:attr:`Progress.command <vegplan.mission.Progress>`), as the recording's;
 - ``/tf_static``, ``/robot_description``, ``/obstacles`` at the start;
 - ``/measured``, ``/measurements``, ``/measurements/TYPE/...`` at every measurement, and
   ``/beliefs``, ``/beliefs/TYPE/mean|std`` at the start (the beliefs given) and after each
   measurement (the measured type's belief; the whole table at the end).
 
-The latched topics (``/map``, ``/tf_static``, ``/robot_description``, ``/obstacles``) are sent
-again when a client subscribes to them, at the next event (or while :meth:`LiveView.hold`
-waits), so a viewer that connects late still gets the map and the robot model. Messages are
-stamped in simulated time (from 0 ns), as in the recording.
+The topics that carry a state rather than a stream (the latched ``/map``, ``/tf_static``,
+``/robot_description``, ``/obstacles``, and ``/beliefs``, ``/beliefs/TYPE/mean|std``, ``/plan``,
+``/measured``) send their last message again when a client subscribes to them, at the next
+event (or while :meth:`LiveView.hold` waits), so a viewer that connects late still gets the
+map, the robot model, the current plan and the latest beliefs (those at 0 s, when nothing has
+been measured yet). Messages are stamped in simulated time (from 0 ns), as in the recording.
+
+Clients. foxglove-sdk's server (0.30) accepts a WebSocket handshake only when the client offers
+the subprotocol ``foxglove.sdk.v1`` (it answers any other with HTTP 400), and it drops the
+connection on a client's Close frame without answering it. The live view therefore listens
+itself, on the port asked for, and relays each connection to the SDK's server on a private
+loopback port: a handshake offering ``foxglove.sdk.v1`` or ``foxglove.websocket.v1`` (the
+Foxglove WebSocket protocol's own name, which Lichtblick, Foxglove Studio up to 1.87 and the
+``@foxglove/ws-protocol`` clients offer) is accepted with the subprotocol offered
+(``foxglove.sdk.v1`` when both are), any other with HTTP 400; frames pass unchanged (the wire
+protocol is the same), and a client's Close is answered with a Close carrying its status code.
 
 A message is encoded only when a client is subscribed to its channel, and the control-rate
 ones are packed directly (:mod:`vegplan.bridges._cdr`). With no client, ``--live`` costs a
@@ -31,6 +45,7 @@ mission down severalfold.
 
 from __future__ import annotations
 
+import asyncio
 import json
 import logging
 import math
@@ -41,7 +56,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator, Mapping, cast
 
 from . import BridgeError
-from ._cdr import pack_footprint, pack_navsatfix, pack_odom, pack_tf
+from ._cdr import _ENCAP, _Layout, pack_footprint, pack_navsatfix, pack_odom, pack_tf, stamp
 from .nav2 import DEFAULT_LETHAL_ABOVE, occupancy_from_cost
 from .record import (_BASE_Z, _FLOAT64, LATCHED, MSGDEFS, TOPICS, _header, _measured_markers, _obstacle_markers,
                      _path_bytes, _pose, _stamp, _static_transforms, _topic_token, qos_profile)
@@ -52,7 +67,7 @@ if TYPE_CHECKING:
     from ..mission import Event
     from ..scenario import Scenario
 
-__all__ = ["LiveView", "DEFAULT_PORT", "DEFAULT_HOST"]
+__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "SUBPROTOCOLS", "LiveView", "pack_cmd_vel"]
 
 log = logging.getLogger(__name__)
 
@@ -62,8 +77,215 @@ DEFAULT_HOST = "127.0.0.1"
 """The loopback address: the live view is not reachable from other machines unless asked."""
 
 
+SUBPROTOCOLS = ("foxglove.sdk.v1", "foxglove.websocket.v1")
+"""The WebSocket subprotocols the live view accepts, in order of preference."""
+_SDK_SUBPROTOCOL = "foxglove.sdk.v1"
+"""The only one foxglove-sdk's server accepts (``rust/foxglove/src/websocket/handshake.rs``)."""
+_STATE = LATCHED | {"/beliefs", "/plan", "/measured"}
+"""Topics whose last message a late subscriber gets (with ``/beliefs/TYPE/...``)."""
+
+_tw = _Layout()
+_tw.header("base_link")
+_tw.f64(6)
+_TWIST = _tw.build()
+_BASE_B = b"base_link\0"
+
+
 def _ns(t_s: float) -> int:
     return int(round(t_s * 1e9))
+
+
+def _is_state(topic: str) -> bool:
+    return topic in _STATE or topic.startswith("/beliefs/")
+
+
+def pack_cmd_vel(t_s: float, v: float, w: float) -> bytes:
+    """``/cmd_vel`` (``geometry_msgs/msg/TwistStamped``, frame ``base_link``) at ``t_s``: forward
+    speed ``v`` (m/s) and turn rate ``w`` (rad/s), in CDR (the generic encoder's bytes)."""
+    sec, nsec = stamp(t_s)
+    return _TWIST.pack(_ENCAP, sec, nsec, len(_BASE_B), _BASE_B, v, 0.0, 0.0, 0.0, 0.0, w)
+
+
+# -- the front: accepts both subprotocols, answers Close, relays to foxglove-sdk's server ---------
+
+_OP_CLOSE = 0x8
+_HEAD_LIMIT = 64 * 1024
+_REFUSED = b"Missing expected sec-websocket-protocol header"
+_RELAY_ERRORS = (asyncio.IncompleteReadError, asyncio.LimitOverrunError, ConnectionError, OSError)
+
+
+def _offered(head: bytes) -> list[str]:
+    """The subprotocols an HTTP upgrade request offers (every ``Sec-WebSocket-Protocol`` header)."""
+    out: list[str] = []
+    for line in head.decode("latin-1").split("\r\n")[1:]:
+        name, _, value = line.partition(":")
+        if name.strip().lower() == "sec-websocket-protocol":
+            out += [v.strip() for v in value.split(",") if v.strip()]
+    return out
+
+
+def _with_protocol(head: bytes, protocol: str) -> bytes:
+    """An HTTP head (request or response) with its ``Sec-WebSocket-Protocol`` set to ``protocol``."""
+    lines = [ln for ln in head.decode("latin-1").split("\r\n") if ln]
+    kept = [lines[0]] + [ln for ln in lines[1:] if ln.partition(":")[0].strip().lower() != "sec-websocket-protocol"]
+    return ("\r\n".join([*kept, f"Sec-WebSocket-Protocol: {protocol}"]) + "\r\n\r\n").encode("latin-1")
+
+
+async def _read_frame(reader: asyncio.StreamReader) -> tuple[int, bytes, bytes]:
+    """One WebSocket frame: its opcode, its bytes as read, and its payload (unmasked for a
+    control frame, whose payload is at most 125 bytes)."""
+    head = await reader.readexactly(2)
+    n = head[1] & 0x7F
+    ext = b""
+    if n == 126:
+        ext = await reader.readexactly(2)
+        n = struct.unpack(">H", ext)[0]
+    elif n == 127:
+        ext = await reader.readexactly(8)
+        n = struct.unpack(">Q", ext)[0]
+    mask = await reader.readexactly(4) if head[1] & 0x80 else b""
+    payload = await reader.readexactly(n)
+    op = head[0] & 0x0F
+    body = bytes(b ^ mask[i % 4] for i, b in enumerate(payload)) if mask and op >= 0x8 else payload
+    return op, b"".join((head, ext, mask, payload)), body
+
+
+def _close_frame(body: bytes) -> bytes:
+    """The server's Close answering a client's Close of payload ``body``: its status code echoed."""
+    code = body[:2]
+    return bytes((0x80 | _OP_CLOSE, len(code))) + code
+
+
+class _Front:
+    """A loopback-facing WebSocket front (its own thread and event loop) relaying each connection
+    to foxglove-sdk's server at ``127.0.0.1:inner_port`` (see the module notes).
+
+    Raises
+    ------
+    OSError
+        When ``host:port`` cannot be bound.
+    """
+
+    def __init__(self, host: str, port: int, inner_port: int) -> None:
+        self._inner = int(inner_port)
+        self._conns: set[asyncio.Task[None]] = set()
+        self._loop = asyncio.new_event_loop()
+        self._thread = threading.Thread(target=self._loop.run_forever, name="vegplan-live-front", daemon=True)
+        self._thread.start()
+        start = asyncio.start_server(self._serve, host, int(port), limit=_HEAD_LIMIT)
+        try:
+            self._server = asyncio.run_coroutine_threadsafe(start, self._loop).result(10.0)
+        except BaseException:
+            self._stop_loop()
+            raise
+        self.port = int(self._server.sockets[0].getsockname()[1])
+
+    async def _serve(self, creader: asyncio.StreamReader, cwriter: asyncio.StreamWriter) -> None:
+        task = asyncio.current_task()
+        if task is not None:
+            self._conns.add(cast("asyncio.Task[None]", task))
+        try:
+            await self._connection(creader, cwriter)
+        except _RELAY_ERRORS + (asyncio.TimeoutError,):
+            log.debug("live view: a connection ended abruptly", exc_info=True)
+        finally:
+            cwriter.close()
+            if task is not None:
+                self._conns.discard(cast("asyncio.Task[None]", task))
+
+    async def _connection(self, creader: asyncio.StreamReader, cwriter: asyncio.StreamWriter) -> None:
+        """The handshake (the subprotocol chosen, the SDK's server offered its own), then the relay."""
+        head = await asyncio.wait_for(creader.readuntil(b"\r\n\r\n"), 10.0)
+        offered = _offered(head)
+        chosen = next((p for p in SUBPROTOCOLS if p in offered), None)
+        if chosen is None:
+            log.info("live view: refused a client offering the subprotocols %s (accepted: %s)",
+                     offered or "none", ", ".join(SUBPROTOCOLS))
+            cwriter.write(b"HTTP/1.1 400 Bad Request\r\nContent-Type: text/plain\r\nConnection: close\r\n"
+                          b"Content-Length: %d\r\n\r\n%s" % (len(_REFUSED), _REFUSED))
+            await cwriter.drain()
+            return
+        sreader, swriter = await asyncio.open_connection("127.0.0.1", self._inner, limit=_HEAD_LIMIT)
+        try:
+            swriter.write(_with_protocol(head, _SDK_SUBPROTOCOL))
+            response = await asyncio.wait_for(sreader.readuntil(b"\r\n\r\n"), 10.0)
+            upgraded = response.split(b" ", 2)[1:2] == [b"101"]
+            cwriter.write(_with_protocol(response, chosen) if upgraded else response)
+            await cwriter.drain()
+            if upgraded:
+                await _relay(creader, cwriter, sreader, swriter)
+        finally:
+            swriter.close()
+
+    def _stop_loop(self) -> None:
+        self._loop.call_soon_threadsafe(self._loop.stop)
+        self._thread.join(5.0)
+        if not self._thread.is_alive():
+            self._loop.close()
+
+    def close(self) -> None:
+        """Stop listening, let the connections finish their Close (1 s at most), stop the thread."""
+        async def shut() -> None:
+            self._server.close()
+            conns = list(self._conns)
+            if conns:
+                _, pending = await asyncio.wait(conns, timeout=1.0)
+                for c in pending:
+                    c.cancel()
+                await asyncio.gather(*pending, return_exceptions=True)
+            await asyncio.sleep(0.05)  # the sockets closed (a transport closes in a later callback)
+
+        try:
+            asyncio.run_coroutine_threadsafe(shut(), self._loop).result(5.0)
+        except Exception:  # pragma: no cover - the loop is gone
+            log.debug("stopping the live view's front failed", exc_info=True)
+        self._stop_loop()
+
+
+async def _relay(creader: asyncio.StreamReader, cwriter: asyncio.StreamWriter,
+                 sreader: asyncio.StreamReader, swriter: asyncio.StreamWriter) -> None:
+    """Frames both ways, unchanged, until either side closes; a client's Close is answered."""
+    closing = False  # a Close went to the client: nothing more goes after it
+
+    async def down() -> None:  # the SDK's server -> the client
+        nonlocal closing
+        while not closing:
+            op, frame, _ = await _read_frame(sreader)
+            if closing:
+                return
+            cwriter.write(frame)
+            closing = op == _OP_CLOSE
+            await cwriter.drain()
+
+    async def up() -> None:  # the client -> the SDK's server
+        nonlocal closing
+        while True:
+            op, frame, body = await _read_frame(creader)
+            if op == _OP_CLOSE:
+                if not closing:
+                    closing = True
+                    cwriter.write(_close_frame(body))
+                    await cwriter.drain()
+                swriter.write(frame)  # the SDK's server then drops the connection
+                return
+            swriter.write(frame)
+            await swriter.drain()
+
+    tasks = [asyncio.ensure_future(_quietly(down())), asyncio.ensure_future(_quietly(up()))]
+    try:
+        _, pending = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
+        if pending and closing:  # the server closed: the client's answer, briefly
+            await asyncio.wait(pending, timeout=1.0)
+    finally:
+        for t in tasks:
+            t.cancel()
+
+
+async def _quietly(coro: Any) -> None:
+    try:
+        await coro
+    except _RELAY_ERRORS:
+        pass
 
 
 @dataclass
@@ -137,7 +359,7 @@ class LiveView:
         self._pending: set[str] = set()
         self._channels: dict[str, Any] = {}
         self._encoders: dict[str, Callable[[Any], bytes]] = {}
-        self._latched: dict[str, tuple[int, bytes]] = {}
+        self._latest: dict[str, tuple[int, str, Any]] = {}
         if not (math.isfinite(max_pose_hz) and max_pose_hz > 0):
             raise BridgeError(f"live max_pose_hz must be a positive number of messages per second, got {max_pose_hz!r}")
         self._scenario, self._frame, self._pace = scenario, frame, pace
@@ -146,17 +368,24 @@ class LiveView:
         self._lethal_above = float(lethal_above)
         self._beliefs: dict[str, dict[str, float]] = ({n: {"mean": float(beliefs[n].mean), "std": float(beliefs[n].std)}
                                                        for n in beliefs} if beliefs is not None else {})
-        try:
-            self._server = foxglove.start_server(name="vegplan", host=host, port=int(port), context=self._ctx,
+        try:  # the SDK's server on a private loopback port, behind the front (see the module notes)
+            self._server = foxglove.start_server(name="vegplan", host="127.0.0.1", port=0, context=self._ctx,
                                                  server_listener=cast(Any, self))
-        except Exception as e:  # the SDK raises its own errors (port in use, bad address)
+        except Exception as e:  # the SDK raises its own errors
+            raise BridgeError(f"--live {port}: cannot start the Foxglove server ({' '.join(str(e).split())})") from None
+        try:
+            front = _Front(host, int(port), int(self._server.port))
+        except Exception as e:  # the port in use, a bad address
+            self._server.stop()
             raise BridgeError(f"--live {port}: cannot serve on {host}:{port} ({' '.join(str(e).split())})") from None
+        self._front: _Front | None = front
+        self._port = front.port
         self.host = host
         self.messages = 0
         try:
             self._advertise()  # at once: a viewer connecting now sees every topic before the mission starts
         except BaseException:
-            self._server.stop()
+            self.close()
             raise
         log.info("live view on ws://%s:%d", host, self.port)
 
@@ -180,7 +409,7 @@ class LiveView:
     @property
     def port(self) -> int:
         """The TCP port the server listens on."""
-        return int(self._server.port)
+        return self._port
 
     @property
     def url(self) -> str:
@@ -190,9 +419,9 @@ class LiveView:
     # -- foxglove.websocket.ServerListener ---------------------------------------------------------
 
     def on_subscribe(self, client: Any, channel: Any) -> None:
-        """A client subscribed: a latched topic is sent again at the next event (the server's
-        thread only notes it)."""
-        if channel.topic in LATCHED:
+        """A client subscribed: a state topic's last message is sent again at the next event (the
+        server's thread only notes it)."""
+        if _is_state(channel.topic):
             with self._lock:
                 self._pending.add(channel.topic)
 
@@ -218,20 +447,25 @@ class LiveView:
             enc = self._encoders[msgtype] = serialize_dynamic(msgtype, MSGDEFS[msgtype])[msgtype]
         return bytes(enc(msg))
 
-    def _send(self, topic: str, t_s: float, msg: Any, msgtype: str | None = None) -> None:
-        """Publish ``msg`` (bytes, or a dict or a callable giving one, encoded only when someone
-        listens; a latched topic is always encoded, to be sent again to late subscribers)."""
-        msgtype = msgtype or TOPICS[topic]
-        ch = self._channel(topic, msgtype)
-        latched = topic in LATCHED
-        if not latched and not ch.has_sinks():
-            return
+    def _data(self, msgtype: str, msg: Any) -> bytes:
         if callable(msg):
             msg = msg()
-        data = msg if isinstance(msg, bytes) else self._encode(msgtype, msg)
+        return msg if isinstance(msg, bytes) else self._encode(msgtype, msg)
+
+    def _send(self, topic: str, t_s: float, msg: Any, msgtype: str | None = None) -> None:
+        """Publish ``msg`` (bytes, or a dict or a callable giving one, encoded only when someone
+        listens; a latched topic is always sent; a state topic's last message is kept, to be sent
+        again to late subscribers, and encoded then if it was not)."""
+        msgtype = msgtype or TOPICS[topic]
+        ch = self._channel(topic, msgtype)
         t = _ns(t_s)
-        if latched:
-            self._latched[topic] = (t, data)
+        if topic not in LATCHED and not ch.has_sinks():
+            if _is_state(topic):
+                self._latest[topic] = (t, msgtype, msg)
+            return
+        data = self._data(msgtype, msg)
+        if _is_state(topic):
+            self._latest[topic] = (t, msgtype, data)
         ch.log(data, log_time=t)
         self.messages += 1
 
@@ -240,9 +474,11 @@ class LiveView:
             return
         with self._lock:
             topics, self._pending = self._pending, set()
-        for topic in topics:
-            if topic in self._latched:
-                t, data = self._latched[topic]
+        for topic in sorted(topics):
+            if topic in self._latest:
+                t, msgtype, msg = self._latest[topic]
+                data = self._data(msgtype, msg)
+                self._latest[topic] = (t, msgtype, data)
                 self._channels[topic].log(data, log_time=t)
 
     def _grid(self, field: Any, t_s: float) -> None:
@@ -304,10 +540,13 @@ class LiveView:
         if self._beliefs:
             self._send_beliefs(0.0, sorted(self._beliefs))
 
-    def _send_pose(self, st: _Stream, t: float, x: float, y: float, yaw: float, v: float, w: float) -> None:
-        """``/tf``, ``/odom``, ``/footprint`` and (with a frame) ``/fix`` of the robot at ``t``."""
+    def _send_pose(self, st: _Stream, t: float, x: float, y: float, yaw: float, v: float, w: float,
+                   cmd: tuple[float, float]) -> None:
+        """``/tf``, ``/odom``, ``/cmd_vel``, ``/footprint`` and (with a frame) ``/fix`` of the robot
+        at ``t``; ``cmd`` the (forward m/s, turn rad/s) commanded."""
         self._send("/tf", t, lambda: pack_tf(t, x, y, _BASE_Z, yaw))
         self._send("/odom", t, lambda: pack_odom(t, x, y, yaw, v, w))
+        self._send("/cmd_vel", t, lambda: pack_cmd_vel(t, float(cmd[0]), float(cmd[1])))
         self._send("/footprint", t, lambda: pack_footprint(t, st.footprint.corners(x, y, yaw)))
         to_lonlat = self._to_lonlat
         if to_lonlat is not None:
@@ -329,7 +568,7 @@ class LiveView:
         if self._pace is None and now - st.last_pose_wall < self._pose_gap_s:
             return
         st.last_pose_wall = now
-        self._send_pose(st, t, p.x, p.y, p.yaw, v, w)
+        self._send_pose(st, t, p.x, p.y, p.yaw, v, w, getattr(ev, "command", (0.0, 0.0)))
         if self._pace is not None:
             lag = t / self._pace - (time.perf_counter() - st.wall0)
             if lag > 0:
@@ -353,7 +592,7 @@ class LiveView:
             st.measured.append((int(m.obstacle), ev.type, float(m.slowdown)))
         scenario = self._scenario
         if scenario is not None and (not refined or self._pace is not None):
-            measured = st.measured
+            measured = list(st.measured)  # as it is now, should it be encoded later
             self._send("/measured", ev.t_s, lambda: _measured_markers(scenario, measured, ev.t_s))
         rec = {"t_s": ev.t_s, "obstacle": int(m.obstacle), "type": ev.type,
                "measured_slowdown": float(m.slowdown), "true_slowdown": float(ev.true_slowdown),
@@ -373,8 +612,8 @@ class LiveView:
         t_end = float(ev.report.time_driven_s)
         tr = ev.report.trajectory
         if len(tr):
-            te, xe, ye, yawe = (float(v) for v in tr[-1, :4])
-            self._send_pose(st, te, xe, ye, yawe, 0.0, 0.0)
+            te, xe, ye, yawe, cmd = (float(v) for v in tr[-1, :5])
+            self._send_pose(st, te, xe, ye, yawe, 0.0, 0.0, (cmd, 0.0))
         cm = ev.costmap
         if cm is not None and (cm.field is not st.last_field or cm.field.version != st.last_version):
             self._grid(cm.field, t_end)
@@ -383,19 +622,22 @@ class LiveView:
         self._send_beliefs(t_end, sorted(self._beliefs))
 
     def hold(self, seconds: float) -> None:
-        """Keep serving for ``seconds`` (wall time), sending the latched topics to clients that
-        subscribe meanwhile (after the mission, so that a viewer can look at its end)."""
+        """Keep serving for ``seconds`` (wall time), sending the state topics' last messages to
+        clients that subscribe meanwhile (after the mission, so that a viewer can look at its end)."""
         end = time.perf_counter() + max(0.0, float(seconds))
         while time.perf_counter() < end:
             self._resend()
             time.sleep(min(0.05, max(0.0, end - time.perf_counter())))
 
     def close(self) -> None:
-        """Stop the server (clients are disconnected)."""
+        """Stop the server (clients get a Close and are disconnected)."""
         try:
             self._server.stop()
         except Exception:  # pragma: no cover - already stopped
             log.debug("stopping the live view failed", exc_info=True)
+        front, self._front = getattr(self, "_front", None), None  # once, whichever thread closes
+        if front is not None:
+            front.close()
 
     def __enter__(self) -> LiveView:
         return self
