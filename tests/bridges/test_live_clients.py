@@ -220,3 +220,92 @@ def test_the_cmd_vel_packer_gives_the_generic_encoders_bytes(t, v, w):
                             MSGDEFS["geometry_msgs/msg/TwistStamped"])["geometry_msgs/msg/TwistStamped"]
     assert pack_cmd_vel(t, v, w) == bytes(enc({"header": _header(t, "base_link"), "twist": {
         "linear": {"x": v, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": w}}}))
+
+
+def test_a_client_that_stops_reading_holds_up_neither_the_mission_nor_the_close():
+    """A subscribed client that reads nothing for a while: the mission runs to its end, closing
+    takes a bounded time, and the client, reading again, gets the backlog and then a Close."""
+    from vegplan.bridges.live import LiveView
+    from vegplan.mission import Ended, MissionConfig, iter_mission
+    from vegplan.scenario import load_scenario
+
+    sc = load_scenario("tests/data/geo/geo_field.toml")
+    live = LiveView(0, scenario=sc, beliefs=sc.prior_beliefs(), max_pose_hz=1e9)
+    subscribed, closed, result = threading.Event(), threading.Event(), {}
+
+    async def lazy():
+        async with websockets.connect(f"ws://127.0.0.1:{live.port}", subprotocols=[SPEC], max_size=None,
+                                      max_queue=1, open_timeout=5, close_timeout=2) as ws:
+            while True:
+                d = json.loads(await asyncio.wait_for(ws.recv(), 5))
+                if d.get("op") == "advertise":
+                    await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                        {"id": c["id"], "channelId": c["id"]} for c in d["channels"]]}))
+                    break
+            subscribed.set()
+            await asyncio.get_running_loop().run_in_executor(None, closed.wait, 30.0)  # reads nothing meanwhile
+            n = 0
+            with pytest.raises(websockets.ConnectionClosed):
+                while True:
+                    await asyncio.wait_for(ws.recv(), 10)
+                    n += 1
+            result.update(n=n, close=ws.protocol.close_rcvd)
+
+    client = threading.Thread(target=lambda: asyncio.run(lazy()))
+    client.start()
+    try:
+        assert subscribed.wait(20)
+        deadline = time.monotonic() + 10.0
+        while not live.subscribed() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        config = MissionConfig(sc, simulator="kinematic", progress_every_s=0.05)
+        ended = [ev for ev in live.publish(iter_mission(config)) if isinstance(ev, Ended)]
+        assert ended
+    finally:
+        t0 = time.monotonic()
+        live.close()
+        took = time.monotonic() - t0
+        closed.set()
+        client.join(20)
+    assert took < 5.0
+    assert not client.is_alive()
+    assert result["n"] > 0 and result["close"] is not None
+
+
+@pytest.mark.parametrize("headers, chosen", [
+    (["Sec-WebSocket-Protocol: foxglove.websocket.v1"], SPEC),
+    (["sec-websocket-protocol: x.other", "SEC-WEBSOCKET-PROTOCOL: foxglove.websocket.v1 , foxglove.sdk.v1"], SDK),
+    (["Sec-WebSocket-Protocol: foxglove.websocket.v1", "Sec-WebSocket-Protocol: foxglove.sdk.v1"], SDK),
+    ([], None), (["Sec-WebSocket-Protocol: foxglove.websocket.v10"], None)])
+def test_a_handshake_by_hand(live, headers, chosen):
+    """The HTTP upgrade written by hand (RFC 6455 section 4): the subprotocol may come in several
+    headers, in any case; the answer is 101 with the RFC's accept key and one subprotocol, or 400."""
+    import base64
+    import hashlib
+    import os
+    import socket
+
+    key = base64.b64encode(os.urandom(16)).decode()
+    request = "\r\n".join(["GET / HTTP/1.1", f"Host: 127.0.0.1:{live.port}", "Upgrade: websocket",
+                           "Connection: Upgrade", f"Sec-WebSocket-Key: {key}", "Sec-WebSocket-Version: 13",
+                           *headers, "", ""]).encode()
+    with socket.create_connection(("127.0.0.1", live.port), timeout=5) as s:
+        s.sendall(request)
+        response = b""
+        while b"\r\n\r\n" not in response:
+            chunk = s.recv(4096)
+            if not chunk:
+                break
+            response += chunk
+    head = response.split(b"\r\n\r\n")[0].decode("latin-1").split("\r\n")
+    fields = {}
+    for line in head[1:]:
+        name, _, value = line.partition(":")
+        fields.setdefault(name.strip().lower(), []).append(value.strip())
+    if chosen is None:
+        assert head[0].split()[1] == "400"
+        return
+    assert head[0].split()[1] == "101"
+    accept = base64.b64encode(hashlib.sha1((key + "258EAFA5-E914-47DA-95CA-C5AB0DC85B11").encode()).digest()).decode()
+    assert fields["sec-websocket-accept"] == [accept]
+    assert fields["sec-websocket-protocol"] == [chosen]

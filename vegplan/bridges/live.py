@@ -188,6 +188,8 @@ class _Front:
             await self._connection(creader, cwriter)
         except _RELAY_ERRORS + (asyncio.TimeoutError,):
             log.debug("live view: a connection ended abruptly", exc_info=True)
+        except asyncio.CancelledError:  # the live view closing: the connection ends here, quietly
+            pass
         finally:
             cwriter.close()
             if task is not None:
