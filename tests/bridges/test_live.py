@@ -83,7 +83,8 @@ def test_a_client_on_loopback_sees_the_mission_and_every_message_decodes(tmp_pat
     live = LiveView(0, scenario=sc, frame=frame, beliefs=sc.prior_beliefs(), max_pose_hz=1e9)  # every step
     assert live.host == "127.0.0.1"
     result: dict = {}
-    client = threading.Thread(target=lambda: result.update(zip(("chans", "got"), asyncio.run(_watch(live.port, 25.0)))))
+    # the client listens until the live view closes (180 s at most: a cold numba cache compiles first)
+    client = threading.Thread(target=lambda: result.update(zip(("chans", "got"), asyncio.run(_watch(live.port, 180)))))
     client.start()
     deadline = time.monotonic() + 20.0  # the client connects and subscribes to every topic (advertised at once)
     while live.subscribed() != frozenset(live._channels) and time.monotonic() < deadline:

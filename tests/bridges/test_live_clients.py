@@ -147,7 +147,7 @@ def test_a_client_that_joins_late_gets_the_beliefs_and_the_state_then_cmd_vel():
     live = LiveView(0, scenario=sc, beliefs=priors, max_pose_hz=1e9)
     ready, stop, result = threading.Event(), threading.Event(), {}
     client = threading.Thread(target=lambda: result.update(zip(("chans", "got"), asyncio.run(
-        _watch(live.port, [SPEC], ready, stop, 40.0)))))
+        _watch(live.port, [SPEC], ready, stop, 180.0)))))
     report = None
     try:
         events = live.publish(iter_mission(MissionConfig(sc, simulator="kinematic", progress_every_s=0.05)))
