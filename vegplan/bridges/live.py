@@ -38,7 +38,7 @@ protocol is the same), and a client's Close is answered with a Close carrying it
 
 A message is encoded only when a client is subscribed to its channel, and the control-rate
 ones are packed directly (:mod:`vegplan.bridges._cdr`). With no client, ``--live`` costs a
-mission little; with a client subscribed to every channel, foxglove-sdk's ``Channel.log`` (three
+mission little; with a client subscribed to every channel, foxglove-sdk's ``Channel.log`` (four
 calls per control step) and the generic encoding of the markers and plans slow a kinematic
 mission down severalfold.
 """
