@@ -298,3 +298,27 @@ def test_a_recorded_mission_learnt_back_gives_the_mission_beliefs(tmp_path, caps
     for t in a:
         assert b[t]["mean"] == pytest.approx(a[t]["mean"], abs=max(2.0, 0.1 * a[t]["std"])), t
         assert b[t]["std"] == pytest.approx(a[t]["std"], rel=0.1), t
+
+
+def test_a_folder_that_is_not_a_bag_and_a_bag_given_twice_are_one_line_errors(tmp_path):
+    """rosbags refuses a folder without metadata.yaml, or a file of another suffix, when its reader
+    is made: a user error (exit 2), as a truncated bag is; a bag given twice would count twice."""
+    import subprocess
+    import sys
+
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "notes.yaml").write_text("a: 1\n")
+    for bag in ("empty", "notes.yaml"):
+        out = subprocess.run([sys.executable, "-m", "vegplan", "learn", bag, "--scenario", "field"], cwd=tmp_path,
+                             capture_output=True, text=True)
+        assert out.returncode == 2, out.stderr
+        assert out.stderr.count("\n") == 1 and bag in out.stderr and "Traceback" not in out.stderr, out.stderr
+    from vegplan.bridges import BridgeError
+    from vegplan.bridges.bag import _check_distinct
+
+    folder = tmp_path / "rec"
+    folder.mkdir()
+    for pair in ([folder, folder], [folder, folder / "rec_0.mcap"], [folder / "x.mcap", folder]):
+        with pytest.raises(BridgeError, match="the same bag"):
+            _check_distinct(pair)
+    _check_distinct([folder, tmp_path / "other"])

@@ -273,12 +273,24 @@ def _open(path: Path) -> Any:
 
     if not path.exists():
         raise BridgeError(f"{path}: no such bag (a rosbag2 folder, an .mcap or a ROS 1 .bag file)")
-    reader = AnyReader([path], default_typestore=_typestore(path))
-    try:
+    try:  # rosbags checks the folder's metadata or the file's suffix when the reader is made
+        reader = AnyReader([path], default_typestore=_typestore(path))
         reader.open()
     except Exception as e:  # noqa: BLE001 - rosbags raises what its storages raise (sqlite3, struct, lz4, ...)
         raise BridgeError(f"{path}: not a readable bag ({type(e).__name__}: {_short(e)})") from None
     return reader
+
+
+def _check_distinct(paths: Sequence[Path]) -> None:
+    """Refuse a bag given twice, under one name or as a folder and a file in it: learnt twice, its
+    measurements would count twice."""
+    seen: list[tuple[Path, Path]] = []
+    for p in paths:
+        r = p.resolve()
+        for q, rq in seen:
+            if r == rq or rq in r.parents or r in rq.parents:
+                raise BridgeError(f"{q} and {p} are the same bag: learnt twice, its measurements would count twice")
+        seen.append((p, r))
 
 
 def _short(e: BaseException) -> str:
@@ -811,6 +823,7 @@ def learn_from_bags(paths: Iterable[str | os.PathLike[str]], scenario: Scenario 
     paths = [Path(p) for p in paths]
     if not paths:
         raise BridgeError("no bag to learn from")
+    _check_distinct(paths)
     frame = None
     if pose == "fix":
         from .geojson import scenario_frame
