@@ -13,7 +13,6 @@ An edge module, as :mod:`vegplan.plot.mission`: nothing in the core imports it.
 
 from __future__ import annotations
 
-import io
 import logging
 import math
 import os
@@ -23,10 +22,10 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from .._io import atomic_write
 from ..bench.report import regrets
 from ..bench.run import RunRecord
 from ..scenario import Scenario
+from .mission import save_png
 
 __all__ = ["plot_boxes", "plot_paths", "plot_regret", "plot_beliefs", "plot_sweep", "plot_campaign"]
 
@@ -43,11 +42,7 @@ def _plt() -> Any:
 
 
 def _save(fig: Any, path: str | os.PathLike[str]) -> None:
-    plt = _plt()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    plt.close(fig)
-    atomic_write(path, lambda fh: fh.write(buf.getvalue()))
+    save_png(fig, path)
 
 
 def _name(r: RunRecord) -> str:

@@ -3,14 +3,12 @@ edge module, imported only when a picture is asked for."""
 
 from __future__ import annotations
 
-import io
 import os
 from typing import Any
 
 import numpy as np
 
-from .._io import atomic_write
-from .mission import _draw_costmap, _start_goal_axes
+from .mission import _draw_costmap, _start_goal_axes, belief_panel, save_png
 
 __all__ = ["plot_learning"]
 
@@ -68,22 +66,7 @@ def plot_learning(path_file: str | os.PathLike[str], learning: Any, title: str =
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=5, fontsize=8, frameon=False)
     t_end = max(float(tr[-1, 0]) if len(tr) else 0.0, 1.0)
     for k, name in enumerate(types):
-        bx = fig.add_subplot(grid[k, 1])
-        h = np.array(learning.history[name], dtype=float).reshape(-1, 3)
-        t = np.append(h[:, 0], t_end)
-        mean, std = np.append(h[:, 1], h[-1, 1]), np.append(h[:, 2], h[-1, 2])
-        bx.step(t, mean, where="post", color=colours[name], lw=2, label="belief mean")
-        bx.fill_between(t, mean - std, mean + std, step="post", color=colours[name], alpha=0.25, label="+- sigma")
-        bx.set_xlim(0, t_end)
-        bx.set_ylim(-5, 260)
-        bx.set_title(f"{name}: {learning.measurements_of(name)} measurement(s)", fontsize=9)
-        bx.set_ylabel("cost", fontsize=8)
-        bx.tick_params(labelsize=7)
-        if k == len(types) - 1:
-            bx.set_xlabel("campaign time (s)", fontsize=8)
-        if k == 0:
-            bx.legend(fontsize=7, loc="best")
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    plt.close(fig)
-    atomic_write(path_file, lambda fh: fh.write(buf.getvalue()))
+        belief_panel(fig.add_subplot(grid[k, 1]), learning.history[name], t_end, colours[name],
+                     f"{name}: {learning.measurements_of(name)} measurement(s)",
+                     xlabel="campaign time (s)" if k == len(types) - 1 else None, legend=k == 0)
+    save_png(fig, path_file)

@@ -125,10 +125,7 @@ def plot_plan(path_file: str | os.PathLike[str], scenario: Scenario, field: Grid
     _start_goal_axes(ax, scenario, field)
     ax.set_title(title or scenario.name)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=7, fontsize=8, frameon=False)  # never over the map
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", bbox_inches="tight")
-    plt.close(fig)
-    atomic_write(path_file, lambda fh: fh.write(buf.getvalue()))
+    save_png(fig, path_file)
 
 
 def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: GridCostField, report: Any,
@@ -187,24 +184,41 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=5, fontsize=8, frameon=False)
     t_end = max(float(report.time_driven_s), 1.0)  # a mission that never moved still gets a readable axis
     for k, name in enumerate(types):
-        bx = fig.add_subplot(grid[k, 1])
-        h = np.array(report.belief_history[name], dtype=float).reshape(-1, 3)
-        t = np.append(h[:, 0], t_end)
-        mean = np.append(h[:, 1], h[-1, 1])
-        std = np.append(h[:, 2], h[-1, 2])
-        bx.step(t, mean, where="post", color=colours[name], lw=2, label="belief mean")
-        bx.fill_between(t, mean - std, mean + std, step="post", color=colours[name], alpha=0.25, label="+- sigma")
-        bx.axhline(report.true_costs.get(name, np.nan), color="k", ls="--", lw=1, label="true")
-        bx.set_xlim(0, t_end)
-        bx.ticklabel_format(axis="x", useOffset=False)
-        bx.set_ylim(-5, 260)
-        bx.set_title(f"{name}: {len(h) - 1} measurement(s)", fontsize=9)
-        bx.set_ylabel("cost", fontsize=8)
-        bx.tick_params(labelsize=7)
-        if k == len(types) - 1:
-            bx.set_xlabel("time (s)", fontsize=8)
-        if k == 0:
-            bx.legend(fontsize=7, loc="best")
+        history = report.belief_history[name]
+        belief_panel(fig.add_subplot(grid[k, 1]), history, t_end, colours[name],
+                     f"{name}: {len(history) - 1} measurement(s)", truth=report.true_costs.get(name, np.nan),
+                     xlabel="time (s)" if k == len(types) - 1 else None, legend=k == 0)
+    save_png(fig, path_file)
+
+
+def belief_panel(bx: Any, history: Sequence[tuple[float, float, float]], t_end: float, colour: str, title: str, *,
+                 truth: float | None = None, xlabel: str | None = None, legend: bool = False) -> None:
+    """One type's belief over time on the axes ``bx``: the mean (costmap units) as steps from each
+    ``(t_s, mean, std)`` of ``history`` to ``t_end`` (s), +- sigma shaded, the true cost dashed
+    when given."""
+    h = np.array(history, dtype=float).reshape(-1, 3)
+    t = np.append(h[:, 0], t_end)
+    mean, std = np.append(h[:, 1], h[-1, 1]), np.append(h[:, 2], h[-1, 2])
+    bx.step(t, mean, where="post", color=colour, lw=2, label="belief mean")
+    bx.fill_between(t, mean - std, mean + std, step="post", color=colour, alpha=0.25, label="+- sigma")
+    if truth is not None:
+        bx.axhline(truth, color="k", ls="--", lw=1, label="true")
+    bx.set_xlim(0, t_end)
+    bx.ticklabel_format(axis="x", useOffset=False)
+    bx.set_ylim(-5, 260)
+    bx.set_title(title, fontsize=9)
+    bx.set_ylabel("cost", fontsize=8)
+    bx.tick_params(labelsize=7)
+    if xlabel is not None:
+        bx.set_xlabel(xlabel, fontsize=8)
+    if legend:
+        bx.legend(fontsize=7, loc="best")
+
+
+def save_png(fig: Any, path_file: str | os.PathLike[str]) -> None:
+    """Write ``fig`` as a PNG at ``path_file`` atomically (a failed write leaves no file) and close it."""
+    import matplotlib.pyplot as plt
+
     buf = io.BytesIO()
     fig.savefig(buf, format="png", bbox_inches="tight")
     plt.close(fig)
