@@ -51,8 +51,9 @@ _WHERE = {
     **dict.fromkeys(("HeldRecovery",), "recovery"),
     **dict.fromkeys(("RouteProbe",), "probe"),
     **dict.fromkeys(("BASELINES", "Baseline", "UnknownBaselineError", "get_baseline"), "baselines"),
-    **dict.fromkeys(("BoundEvidence", "Learner", "PointEvidence"), "..learners.base"),
-    **dict.fromkeys(("Command", "Proprioception", "SimWorld", "Simulator"), "..sim.base"),
+    # each value is imported as f".{value}": ".learners.base" is vegplan.learners.base
+    **dict.fromkeys(("BoundEvidence", "Learner", "PointEvidence"), ".learners.base"),
+    **dict.fromkeys(("Command", "Proprioception", "SimWorld", "Simulator"), ".sim.base"),
 }
 
 __all__ = ["BASELINES", "Baseline", "Bounded", "BoundEvidence", "Command", "CoreUpdate", "Ended", "Event",
@@ -64,5 +65,5 @@ __all__ = ["BASELINES", "Baseline", "Bounded", "BoundEvidence", "Command", "Core
 
 def __getattr__(name: str) -> Any:
     if name in _WHERE:
-        return getattr(importlib.import_module(_WHERE[name] if _WHERE[name].startswith(".") else f".{_WHERE[name]}", __name__), name)
+        return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
