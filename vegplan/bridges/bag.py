@@ -203,6 +203,9 @@ class BagLearning:
         Per type, ``(t_s, mean, std)`` (campaign time, costmap units) of every belief change.
     touched : bool
         True when the path touched any obstacle of the scenario.
+    planned_costs : numpy.ndarray, optional
+        The cost of each obstacle (costmap units) the learner plans on after the last bag: what a
+        mission would plan its next path on (before solids are forced lethal for an export).
     """
 
     scenario: Scenario
@@ -216,6 +219,7 @@ class BagLearning:
     time_in_type_s: Mapping[str, float]
     history: Mapping[str, tuple[tuple[float, float, float], ...]]
     touched: bool
+    planned_costs: np.ndarray | None = None
 
     @property
     def learnt(self) -> bool:
@@ -671,6 +675,16 @@ def _from_fix(raw: _Raw, clock: str, t_ns: np.ndarray, x: np.ndarray, y: np.ndar
 # -- learning -----------------------------------------------------------------------------------
 
 
+def near_boxes(scenario: Scenario, radius: float) -> np.ndarray:
+    """``(N, 4)`` rows ``(xmin, ymin, xmax, ymax)`` (m): each obstacle's bounding box grown by
+    ``radius``. A footprint centred outside every box touches no obstacle."""
+    rows = []
+    for o in scenario.obstacles:
+        v = np.asarray(o.vertices, dtype=float)
+        rows.append((v[:, 0].min() - radius, v[:, 1].min() - radius, v[:, 0].max() + radius, v[:, 1].max() + radius))
+    return np.asarray(rows, dtype=float).reshape(-1, 4)
+
+
 def _prefilter(scenario: Scenario, radius: float, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """True for the samples whose footprint may touch an obstacle (within ``radius`` of its bounding
     box): the others' overlaps are empty without asking the contact sensor."""
@@ -679,11 +693,7 @@ def _prefilter(scenario: Scenario, radius: float, x: np.ndarray, y: np.ndarray) 
         return near
     from shapely import STRtree, box, points
 
-    boxes = []
-    for o in scenario.obstacles:
-        v = np.asarray(o.vertices, dtype=float)
-        boxes.append(box(v[:, 0].min() - radius, v[:, 1].min() - radius, v[:, 0].max() + radius,
-                         v[:, 1].max() + radius))
+    boxes = [box(*b) for b in near_boxes(scenario, radius).tolist()]
     hits = STRtree(boxes).query(points(np.column_stack([x, y])), predicate="intersects")
     near[np.unique(hits[0])] = True
     return near
@@ -722,6 +732,7 @@ class _Feeder:
         self.time_in: dict[str, float] = {t: 0.0 for t in scenario.types}
         self.touched = False
         self.history: dict[str, list[tuple[float, float, float]]] = {}
+        self._empty: dict[int, float] = {}  # the overlaps of a sample far from every obstacle
 
     def keep_history(self) -> None:
         """Add the current core's belief history (its first entry only for the first bag)."""
@@ -730,12 +741,6 @@ class _Feeder:
                 self.history[t].extend(h[1:])
             else:
                 self.history[t] = list(h)
-
-    def reset(self, t_s: float, pose: Any) -> None:
-        """A gap: end the contact (a sample touching nothing, commanded to stand)."""
-        from ..sim.base import Proprioception
-
-        self._note(self.core.feed(Proprioception(t_s, pose, 0.0, 0.0, 0.0, 0.0, overlaps={})), "")
 
     def _note(self, update: Any, bag: str) -> None:
         if update is None:
@@ -750,27 +755,42 @@ class _Feeder:
         else:
             self.bounds += 1
 
-    def feed(self, b: BagTrack, offset: float, near: np.ndarray) -> None:
+    def step(self, ts: float, x: float, y: float, yaw: float, cmd: float, ach: float, w: float, near: bool,
+             reset: bool, dt: float, bag: str) -> list[Any]:
+        """Feed one sample (campaign time ``ts``, s; pose m, rad; the command and the achieved speed
+        m/s, rad/s), after a reset sample when it starts a stretch after a gap; ``near`` says whether
+        its footprint may touch an obstacle, ``dt`` (s) the time since the previous sample of its
+        stretch. Returns the core's updates (:class:`~vegplan.mission.core.CoreUpdate`), in order."""
         from ..sim.base import Proprioception
         from ..types import Pose
 
+        pose = Pose(x, y, yaw)
+        out = []
+        if reset:
+            u = self.core.feed(Proprioception(ts - _GAP_RESET_S, pose, 0.0, 0.0, 0.0, 0.0, overlaps={}))
+            self._note(u, "")
+            if u is not None:
+                out.append(u)
+        u = self.core.feed(Proprioception(ts, pose, cmd, ach, ach, w, overlaps=None if near else self._empty))
+        self._note(u, bag)
+        if near and self.core.overlaps:
+            self.touched = True
+            for name in {self.types[i] for i in self.core.overlaps}:
+                self.time_in[name] += dt
+        if u is not None:
+            out.append(u)
+        return out
+
+    def feed(self, b: BagTrack, offset: float, near: np.ndarray) -> None:
         t = b.t_s + offset
         new_seg = np.concatenate([[False], np.diff(b.segment) > 0])
         dt = np.concatenate([[0.0], np.diff(t)])
         dt[new_seg] = 0.0
-        none_or_empty: dict[int, float] = {}
-        feed, note, types, time_in = self.core.feed, self._note, self.types, self.time_in
+        step, path = self.step, b.path
         rows = zip(t.tolist(), b.x.tolist(), b.y.tolist(), b.yaw.tolist(), b.commanded_mps.tolist(),
                    b.achieved_mps.tolist(), b.commanded_radps.tolist(), near.tolist(), new_seg.tolist(), dt.tolist())
         for ts, x, y, yaw, cmd, ach, w, nr, reset, d in rows:
-            pose = Pose(x, y, yaw)
-            if reset:
-                self.reset(ts - _GAP_RESET_S, pose)
-            note(feed(Proprioception(ts, pose, cmd, ach, ach, w, overlaps=None if nr else none_or_empty)), b.path)
-            if nr and self.core.overlaps:
-                self.touched = True
-                for name in {types[i] for i in self.core.overlaps}:
-                    time_in[name] += d
+            step(ts, x, y, yaw, cmd, ach, w, nr, reset, d, path)
 
 
 def learn_from_bags(paths: Iterable[str | os.PathLike[str]], scenario: Scenario | str | os.PathLike[str], *,
@@ -852,4 +872,5 @@ def learn_from_bags(paths: Iterable[str | os.PathLike[str]], scenario: Scenario 
     assert before is not None
     history = {t: tuple(h) for t, h in feeder.history.items()}
     return BagLearning(sc, name, tuple(tracks), tuple(offsets), before, now, tuple(feeder.measurements),
-                       feeder.bounds, dict(feeder.time_in), history, feeder.touched)
+                       feeder.bounds, dict(feeder.time_in), history, feeder.touched,
+                       np.array(feeder.core.planned_costs, dtype=float))

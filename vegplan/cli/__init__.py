@@ -11,6 +11,7 @@ One module per command, each with ``add_parser(subparsers)`` and a ``cmd_*(args)
 - :mod:`~vegplan.cli.generate`: ``vegplan generate``;
 - :mod:`~vegplan.cli.export`: ``vegplan export``;
 - :mod:`~vegplan.cli.learn`: ``vegplan learn`` (the learning is :func:`vegplan.bridges.bag.learn_from_bags`);
+- :mod:`~vegplan.cli.ros2`: ``vegplan ros2`` (the node is :mod:`vegplan.bridges.ros2`);
 - :mod:`~vegplan.cli.common`: what they share: :class:`ExitCode`, the one-line errors, the
   argument types, ``-o key=value`` parsing, the output checks.
 
@@ -34,7 +35,7 @@ import warnings
 from typing import Any, Callable, Sequence
 
 from ..errors import VegplanError
-from . import bench, export, generate, learn, plan, plugins, run, scenarios
+from . import bench, export, generate, learn, plan, plugins, ros2, run, scenarios
 from .bench import cmd_bench
 from .common import (DEBUG_ENV, ExitCode, Parser, UsageError, common_options, debug_enabled, debug_traceback,
                      debug_wanted, err, interrupt_guard, parse_options, set_debug, show_warning)
@@ -43,11 +44,12 @@ from .generate import cmd_generate
 from .learn import cmd_learn
 from .plan import cmd_plan
 from .plugins import cmd_plugins
+from .ros2 import cmd_ros2
 from .run import cmd_run
 from .scenarios import cmd_scenarios
 
 __all__ = ["main", "build_parser", "COMMANDS", "ExitCode", "UsageError", "parse_options", "cmd_plugins",
-           "cmd_scenarios", "cmd_plan", "cmd_run", "cmd_bench", "cmd_generate", "cmd_export", "cmd_learn"]
+           "cmd_scenarios", "cmd_plan", "cmd_run", "cmd_bench", "cmd_generate", "cmd_export", "cmd_learn", "cmd_ros2"]
 
 log = logging.getLogger("vegplan")
 
@@ -65,7 +67,8 @@ def _add_export(sub: Any) -> None:
 
 
 COMMANDS: list[Callable[[Any], Any]] = [plugins.add_parser, scenarios.add_parser, plan.add_parser, run.add_parser,
-                                        _add_bench, _add_generate, _add_export, learn.add_parser]
+                                        _add_bench, _add_generate, _add_export, learn.add_parser,
+                                        ros2.add_parser]
 """The functions adding each subcommand to the subparsers object, in ``--help`` order."""
 
 
@@ -74,7 +77,8 @@ def _handlers() -> dict[str, Callable[[argparse.Namespace], int]]:
     ``vegplan.cli.cmd_run`` (a test, an application embedding the command line) replaces what
     ``vegplan run`` does."""
     return {"plugins": cmd_plugins, "scenarios": cmd_scenarios, "plan": cmd_plan, "run": cmd_run,
-            "bench": cmd_bench, "generate": cmd_generate, "export": cmd_export, "learn": cmd_learn}
+            "bench": cmd_bench, "generate": cmd_generate, "export": cmd_export, "learn": cmd_learn,
+            "ros2": cmd_ros2}
 
 
 _EPILOG = """\
