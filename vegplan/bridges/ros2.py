@@ -333,6 +333,7 @@ class TopicLearner:
         self._last_ns: int | None = None
         self._prev_t: float | None = None
         self._prev_odom: tuple[int, float, float] | None = None  # t, x, y of the last finite odometry
+        self._last_pose: tuple[int, float, float] | None = None  # t, x, y of the last sample taken
         self._reset = False
         self._pose_source = ""
         self.cpu_s = 0.0
@@ -534,6 +535,22 @@ class TopicLearner:
             x, y, yaw = tx + c * x - s * y, ty + s * x + c * y, yaw + tyaw
         return x, y, float(np.angle(np.exp(1j * np.array([yaw])))[0]), switched
 
+    def _jumped(self, t: int, x: float, y: float) -> bool:
+        """True (counted) for odometry too far from both the previous message and the last sample
+        taken: a single bad pose is skipped, and after a real jump (odometry reset) the next message
+        goes on from the new pose; either way the contact ends."""
+        def far(prev: tuple[int, float, float] | None) -> bool:
+            return prev is not None and math.hypot(x - prev[1], y - prev[2]) > _JUMP_M + _JUMP_MPS * abs(t - prev[0]) * 1e-9
+
+        prev, self._prev_odom = self._prev_odom, (t, x, y)
+        if not (far(prev) and far(self._last_pose)):
+            return False
+        assert prev is not None
+        self._bad("odometry jump", f"{math.hypot(x - prev[1], y - prev[2]):.2f} m in "
+                                   f"{abs(t - prev[0]) * 1e-9:.3f} s: the contact ends there")
+        self._reset = True
+        return True
+
     def _time(self, t: int) -> float | None:
         """The sample time (s) of odometry at ``t`` (ns), or None when it is to be skipped."""
         if self._t0 is None:
@@ -564,16 +581,12 @@ class TopicLearner:
             self._bad("NaN or infinite odometry", f"pose ({x}, {y}, {yaw}), speed {v}")
             return
         t_ns = stamp if self.stamped else rx_ns
-        prev, self._prev_odom = self._prev_odom, (t_ns, x, y)
-        if prev is not None and math.hypot(x - prev[1], y - prev[2]) > _JUMP_M + _JUMP_MPS * abs(t_ns - prev[0]) * 1e-9:
-            self._bad("odometry jump", f"{math.hypot(x - prev[1], y - prev[2]):.2f} m in "
-                                       f"{abs(t_ns - prev[0]) * 1e-9:.3f} s: the contact ends there")
-            self._reset = True
+        if self._jumped(t_ns, x, y):
             return
         ts = self._time(t_ns)
         if ts is None:
             return
-        self._last_ns = t_ns
+        self._last_ns, self._last_pose = t_ns, (t_ns, x, y)
         if self.first_wall is None:
             self.first_wall = time.monotonic()
         cmd, w = self._cmds.at(t_ns, self.cmd_timeout_ns)

@@ -1,0 +1,369 @@
+"""``vegplan ros2``: the node's learning against ``vegplan learn`` on the same recording, its
+handling of hostile input, and, over DDS on loopback only, a robot process (a second participant)
+replaying a recorded mission to the node while a subscriber decodes what the node publishes with
+rosbags' typestore (not vegplan's types)."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import signal
+import struct
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+sys.path.insert(0, str(Path(__file__).parent))
+import bagdrives as bd
+import ros2ends as ends
+
+from vegplan.bridges import BridgeError
+from vegplan.bridges.bag import learn_from_bags
+from vegplan.bridges.ros2 import LOCALHOST_CONFIG, Topics, TopicLearner, check_topic_name, dds_config, domain_id
+from vegplan.cli import main
+
+SCENARIO = "resistance_zone"
+HERE = Path(__file__).parent
+ROOT = HERE.parents[1]
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A kinematic mission recorded as a rosbag2 folder (``/cmd_vel`` TwistStamped, ``/odom``, ``/tf``)."""
+    rec = tmp_path_factory.mktemp("rec") / "rec"
+    assert main(["run", SCENARIO, "--sim", "kinematic", "--record", f"{rec}/", "--no-plot", "-q"]) == 0
+    return rec
+
+
+@pytest.fixture(scope="module")
+def learnt(recording: Path):
+    """``vegplan learn`` on the recording: the reference."""
+    return learn_from_bags([recording], SCENARIO)
+
+
+def _feed(tl: TopicLearner, msgs: list[tuple[int, str, bytes]]) -> None:
+    for ts, topic, data in msgs:
+        if topic == "/cmd_vel":
+            tl.on_cmd(data, ts)
+        elif topic == "/odom":
+            tl.on_odom(data, ts)
+        else:
+            tl.on_tf(data, ts, static=topic == "/tf_static")
+
+
+def _grid(msg) -> np.ndarray:
+    return np.asarray(msg.data, dtype=np.int8).reshape(msg.info.height, msg.info.width)
+
+
+def _export_grid(tmp_path: Path, costs: np.ndarray) -> np.ndarray:
+    """The occupancy Nav2's map_server reads from ``vegplan export``'s files for these costs: the
+    PGM decoded with map_server's arithmetic, rows from the bottom."""
+    from PIL import Image
+
+    from vegplan.bridges.nav2 import write_nav2_map
+    from vegplan.costmap import costmap_for
+    from vegplan.maps.nav2 import decode_pixels
+    from vegplan.scenario import load_scenario
+
+    files = write_nav2_map(costmap_for(load_scenario(SCENARIO), costs).field, tmp_path, "m", params=False)
+    pixels = np.asarray(Image.open(files.image))
+    return decode_pixels(pixels, "scale")[::-1].astype(np.int8)
+
+
+def _forced(costs: np.ndarray) -> np.ndarray:
+    """Solids and lethal plans at 254, as the export forces them."""
+    from vegplan.scenario import load_scenario
+
+    sc = load_scenario(SCENARIO)
+    solid = np.array([sc.types[t].solid for t in sc.obstacle_types()])
+    c = np.clip(costs, 0.0, 254.0)
+    return np.where(solid | (c >= 254.0), 254.0, c)
+
+
+# -- without DDS ---------------------------------------------------------------------------------------
+
+
+def test_fed_the_recording_the_node_learns_what_vegplan_learn_learns(recording, learnt, tmp_path):
+    """Same messages, same beliefs (to the bit), same planned costs; the first grid is the export's."""
+    from vegplan.bridges.nav2 import export_costs
+    from vegplan.scenario import load_scenario
+
+    out: list[tuple[str, bytes]] = []
+    tl = TopicLearner(SCENARIO, lambda k, b: out.append((k, b)), stamped=True)
+    tl.start()
+    _feed(tl, ends.bag_messages(recording))
+    tl.finish()
+    assert learnt.measurements and tl.beliefs.to_json() == learnt.beliefs.to_json()
+    assert [m.t_s for m in tl.feeder.measurements] == [m.t_s for m in learnt.measurements]
+    np.testing.assert_array_equal(tl.core.planned_costs, learnt.planned_costs)
+    ts = ends.typestore()
+    grids = [ts.deserialize_cdr(b, "nav_msgs/msg/OccupancyGrid") for k, b in out if k == "costmap"]
+    first = _export_grid(tmp_path, export_costs(load_scenario(SCENARIO)))
+    np.testing.assert_array_equal(_grid(grids[0]), first)
+    np.testing.assert_array_equal(_grid(grids[-1]), _export_grid(tmp_path, _forced(learnt.planned_costs)))
+    assert not np.array_equal(first, _grid(grids[-1]))  # it learnt something the grid shows
+    beliefs = [json.loads(ts.deserialize_cdr(b, "std_msgs/msg/String").data) for k, b in out if k == "beliefs"]
+    assert beliefs[-1] == json.loads(json.dumps(learnt.beliefs.to_json()))
+    assert sum(k == "measurements" for k, _ in out) == len(learnt.measurements)
+
+
+def _msgs(ts, drive: bd.Drive) -> list[tuple[int, str, bytes]]:
+    """A drive's stamped commands and odometry as CDR bytes from rosbags' serializer, in time order."""
+    out = []
+    for t, v, w in zip(drive.cmd_t, drive.cmd_v, drive.cmd_w):
+        m = ts.types["geometry_msgs/msg/TwistStamped"](header=bd._header(ts, t, "base_link", False),
+                                                         twist=bd._twist(ts, float(v), float(w)))
+        out.append((round(t * 1e9), "/cmd_vel", bytes(ts.serialize_cdr(m, "geometry_msgs/msg/TwistStamped"))))
+    for t, x, y, yaw, v in zip(drive.odom_t, drive.x, drive.y, drive.yaw, drive.v):
+        m = bd._odometry(ts, float(t), float(x), float(y), float(yaw), float(v), False)
+        out.append((round(t * 1e9) + 1, "/odom", bytes(ts.serialize_cdr(m, "nav_msgs/msg/Odometry"))))
+    out.sort(key=lambda m: m[0])
+    return out
+
+
+def test_hostile_input_is_counted_logged_once_and_skipped(tmp_path, caplog):
+    """Malformed bytes, NaN twists and odometry, odometry out of order, repeated, jumping, /tf
+    without map -> odom, a clock that goes back: each counted, logged once, skipped; the drive
+    around them is still learnt, as the clean drive is."""
+    p = tmp_path / "one_zone.toml"
+    p.write_text(bd.SCENARIO)
+    ts = ends.typestore()
+    clean = _msgs(ts, bd.straight_drive())
+    ref = TopicLearner(p, lambda k, b: None, stamped=True)
+    _feed(ref, clean)
+    assert ref.feeder.measurements and not ref.bad
+
+    odom = [m for m in clean if m[1] == "/odom"]
+    t_mid, _, od_mid = odom[len(odom) // 2]
+    nan_cmd = ts.types["geometry_msgs/msg/TwistStamped"](header=bd._header(ts, 1e9, "base_link", False),
+                                                           twist=bd._twist(ts, math.nan, 0.0))
+    nan_odom = bd._odometry(ts, 1_700_000_000.5, math.nan, 0.0, 0.0, 1.0, False)
+    jump = bd._odometry(ts, 1_700_000_000.0 + 3.01, 50.0, 0.0, 0.0, 1.0, False)
+    tf_other = bd._tf(ts, 1_700_000_000.0, "odom", "base_link", 0.0, 0.0, 0.0, False)
+    back = bd._odometry(ts, 1_700_000_000.0 - 100.0, 0.1, 0.0, 0.0, 1.0, False)
+    hostile = [
+        (t_mid, "/odom", od_mid[:40]),  # truncated
+        (t_mid, "/cmd_vel", b"\x00\x01\x00\x00\x01"),  # too short
+        (t_mid, "/odom", bytes(ts.serialize_cdr(nan_odom, "nav_msgs/msg/Odometry"))),
+        (t_mid, "/cmd_vel", bytes(ts.serialize_cdr(nan_cmd, "geometry_msgs/msg/TwistStamped"))),
+        (t_mid, "/odom", od_mid),  # repeated: it was fed already below
+        (t_mid, "/odom", odom[len(odom) // 2 - 5][2]),  # 0.1 s out of order
+        (t_mid, "/tf", bytes(ts.serialize_cdr(tf_other, "tf2_msgs/msg/TFMessage"))),
+    ]
+    stream = []
+    for m in clean:
+        stream.append(m)
+        if m[2] is od_mid:
+            stream += hostile
+    cut = stream.index(odom[150])
+    stream.insert(cut, (0, "/odom", bytes(ts.serialize_cdr(jump, "nav_msgs/msg/Odometry"))))
+    caplog.set_level(logging.WARNING, logger="vegplan.bridges.ros2")
+    tl = TopicLearner(p, lambda k, b: None, stamped=True)
+    cmds = [m for m in clean if m[1] == "/cmd_vel"]
+    # the end again (repeated, 40 ms out of order), an old command, then 100 s back: a restart
+    _feed(tl, stream + [odom[-1], odom[-3], cmds[-3], (0, "/odom", bytes(ts.serialize_cdr(back, "nav_msgs/msg/Odometry")))])
+    assert tl.bad == {"malformed odometry": 1, "malformed command": 1, "NaN or infinite odometry": 1,
+                      "NaN or infinite twist": 1, "repeated odometry stamp": 2, "odometry out of order": 2,
+                      "/tf without map -> odom": 1, "odometry jump": 1, "clock went back": 1,
+                      "command out of order": 1}
+    for kind in tl.bad:
+        assert sum(kind in r.getMessage() for r in caplog.records) == 1, kind
+    assert len(tl.feeder.measurements) >= 1
+    assert tl.beliefs["grass"].mean == pytest.approx(ref.beliefs["grass"].mean, abs=3.0)
+
+
+def test_big_endian_cdr_is_read_too(tmp_path):
+    """A publisher sending big-endian CDR (allowed by DDS): read by rosbags' deserializer, same samples."""
+    p = tmp_path / "one_zone.toml"
+    p.write_text(bd.SCENARIO)
+    ts = ends.typestore()
+    clean = _msgs(ts, bd.straight_drive())
+    a = TopicLearner(p, lambda k, b: None, stamped=True)
+    _feed(a, clean)
+
+    def big(topic: str, data: bytes) -> bytes:
+        msgtype = "nav_msgs/msg/Odometry" if topic == "/odom" else "geometry_msgs/msg/TwistStamped"
+        return bytes(ts.serialize_cdr(ts.deserialize_cdr(data, msgtype), msgtype, little_endian=False))
+
+    b = TopicLearner(p, lambda k, b: None, stamped=True)
+    _feed(b, [(t, topic, big(topic, d)) for t, topic, d in clean])
+    assert not b.bad and b.beliefs.to_json() == a.beliefs.to_json()
+
+
+def test_topic_names_remaps_domain_and_discovery(monkeypatch):
+    assert check_topic_name("cmd_vel") == "/cmd_vel"
+    for bad in ("", "/a//b", "/a/", "1abc", "/a b", "/a-b", "~/x"):
+        with pytest.raises(BridgeError, match="not a ROS 2 topic name"):
+            check_topic_name(bad)
+    t = Topics().remapped({"/cmd_vel": "/husky/cmd_vel", "/vegplan/costmap": "/map2"})
+    assert (t.cmd_vel, t.costmap, t.costmap_updates, t.odom) == ("/husky/cmd_vel", "/map2", "/map2_updates", "/odom")
+    with pytest.raises(BridgeError, match="no such topic"):
+        Topics().remapped({"/scan": "/x"})
+    assert domain_id(None, {}) == 0 and domain_id(None, {"ROS_DOMAIN_ID": "42"}) == 42 and domain_id(7, {}) == 7
+    for env in ({"ROS_DOMAIN_ID": "x"}, {"ROS_DOMAIN_ID": "233"}):
+        with pytest.raises(BridgeError, match="ROS_DOMAIN_ID"):
+            domain_id(None, env)
+    assert dds_config("localhost", {}) == LOCALHOST_CONFIG
+    assert dds_config("localhost", {"CYCLONEDDS_URI": "file:///etc/my.xml"}) == f"file:///etc/my.xml,{LOCALHOST_CONFIG}"
+    assert dds_config("subnet", {"CYCLONEDDS_URI": "file:///etc/my.xml"}) is None  # Cyclone reads the user's own
+    for needle in ('address="127.0.0.1"', "<AllowMulticast>false</AllowMulticast>", '<Peer address="127.0.0.1"/>'):
+        assert needle in LOCALHOST_CONFIG
+
+
+def test_cli_user_errors_are_one_line(capsys, tmp_path):
+    for argv, needle in ((["-r", "/cmd_vel"], "FROM:=TO"), (["--domain-id", "500"], "--domain-id 500"),
+                         (["-r", "/nope:=/x"], "no such topic"), (["--lethal-above", "0"], "--lethal-above")):
+        assert main(["ros2", SCENARIO, "--params-file", str(tmp_path / "p.yaml"), *argv]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and err.count("\n") == 1, err
+
+
+# -- over DDS, loopback only ------------------------------------------------------------------------------
+
+
+def _domain(k: int) -> int:
+    return 120 + (os.getpid() % 50) * 2 + k  # 120..221: away from ROS 2's usual 0..101
+
+
+def _start_node(tmp_path: Path, domain: int, *extra: str) -> tuple[subprocess.Popen, Path, Path]:
+    out, err = tmp_path / "node.out", tmp_path / "node.err"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    env.pop("CYCLONEDDS_URI", None)
+    proc = subprocess.Popen([sys.executable, "-m", "vegplan", "ros2", SCENARIO, "--domain-id", str(domain),
+                             "--twist-stamped", "--params-file", str(tmp_path / "nav2.yaml"), "--json", *extra],
+                            stdout=out.open("wb"), stderr=err.open("wb"), env=env, cwd=tmp_path)
+    end = time.monotonic() + 60
+    while "listening" not in err.read_text(errors="replace"):
+        if proc.poll() is not None or time.monotonic() > end:
+            proc.kill()
+            pytest.fail(f"the node did not start: {err.read_text()}")
+        time.sleep(0.1)
+    return proc, out, err
+
+
+def _robot(recording: Path, domain: int, speed: float) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, str(HERE / "ros2ends.py"), "robot", str(recording), str(domain), str(speed)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+
+
+def _stop(proc: subprocess.Popen, sig: int, timeout_s: float = 30.0) -> int:
+    proc.send_signal(sig)
+    try:
+        return proc.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait(10)
+        pytest.fail("the node did not stop")
+
+
+@pytest.mark.slow
+def test_over_dds_a_robot_replaying_a_mission_feeds_the_node_and_nav2_would_get_the_grid(recording, learnt, tmp_path):
+    """A robot process replays the recorded mission at 8x; a subscriber decodes the node's topics
+    with rosbags: the grid is the export's, the updates applied to the first grid give the final
+    one, the beliefs are vegplan learn's, a late subscriber gets the latest grid; SIGTERM: exit 0."""
+    import yaml
+
+    from vegplan.bridges.nav2 import export_costs
+    from vegplan.scenario import load_scenario
+
+    domain = _domain(0)
+    beliefs = tmp_path / "beliefs.json"
+    node, out, err = _start_node(tmp_path, domain, "--beliefs", str(beliefs), "--full-above", "1", "--refresh", "0.5")
+    dp = ends.participant(domain)
+    try:
+        sub = ends.Subscriber(dp)
+        assert sub.wait_for(lambda s: s.got["costmap"] and s.got["beliefs"], 20), "no latched grid or beliefs"
+        robot = _robot(recording, domain, 8.0)
+        assert robot.wait(60) == 0, robot.stderr.read().decode()
+        n = len(learnt.measurements)
+        assert sub.wait_for(lambda s: len(s.got["measurements"]) >= n and len(s.got["costmap"]) >= 2, 20)
+        time.sleep(0.3)
+        sub.poll()
+        late = ends.Subscriber(dp, ("costmap",))  # joins after everything: transient-local
+        assert late.wait_for(lambda s: s.got["costmap"], 10)
+        assert _stop(node, signal.SIGTERM) == 0, err.read_text()
+    finally:
+        if node.poll() is None:
+            node.kill()
+        dp = None
+    summary = json.loads(out.read_text())
+    grids = [_grid(m) for m, _, _ in sub.got["costmap"]]
+    first = _export_grid(tmp_path, export_costs(load_scenario(SCENARIO)))
+    np.testing.assert_array_equal(grids[0], first)
+    state = grids[0].copy()
+    for u, _, _ in sub.got["updates"]:
+        state[u.y:u.y + u.height, u.x:u.x + u.width] = np.asarray(u.data, dtype=np.int8).reshape(u.height, u.width)
+    assert sub.got["updates"] and summary["costmap_updates"] == len(sub.got["updates"])
+    final = _export_grid(tmp_path, _forced(learnt.planned_costs))
+    np.testing.assert_array_equal(state, final)
+    np.testing.assert_array_equal(grids[-1], final)
+    np.testing.assert_array_equal(_grid(late.got["costmap"][-1][0]), final)
+    assert len(late.got["costmap"]) == 1
+    m0 = sub.got["costmap"][0][0]
+    assert (m0.header.frame_id, m0.info.resolution, m0.info.origin.orientation.w) == ("map", pytest.approx(0.1), 1.0)
+    ref = json.loads(json.dumps(learnt.beliefs.to_json()))
+    assert json.loads(sub.got["beliefs"][-1][0].data) == ref
+    assert json.loads(beliefs.read_text()) == ref
+    meas = [json.loads(m.data) for m, _, _ in sub.got["measurements"]]
+    assert [m["t_s"] for m in meas] == [m.t_s for m in learnt.measurements]
+    assert summary["measurements"] == len(meas) and summary["bad"] == {} and summary["beliefs_file"] == str(beliefs)
+    layer = yaml.safe_load((tmp_path / "nav2.yaml").read_text())["global_costmap"]["global_costmap"]["ros__parameters"]
+    assert layer["trinary_costmap"] is False and layer["static_layer"] == {
+        "plugin": "nav2_costmap_2d::StaticLayer", "map_subscribe_transient_local": True,
+        "map_topic": "/vegplan/costmap", "subscribe_to_updates": True}
+
+
+@pytest.mark.slow
+def test_sigint_while_messages_arrive_loses_nothing_measured_before(recording, tmp_path):
+    """SIGINT in the middle of a replay: exit 0, and every measurement published before it is in
+    the belief file (the file is the beliefs published last)."""
+    domain = _domain(1)
+    beliefs = tmp_path / "beliefs.json"
+    node, out, err = _start_node(tmp_path, domain, "--beliefs", str(beliefs))
+    dp = ends.participant(domain)
+    robot = None
+    try:
+        sub = ends.Subscriber(dp, ("beliefs", "measurements"))
+        robot = _robot(recording, domain, 4.0)
+        assert sub.wait_for(lambda s: len(s.got["measurements"]) >= 2, 40), "no measurement came"
+        assert _stop(node, signal.SIGINT) == 0, err.read_text()
+        assert robot.poll() is None  # the robot was still sending
+        sub.poll()
+    finally:
+        for p in (node, robot):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait(10)
+    summary = json.loads(out.read_text())
+    assert summary["measurements"] == len(sub.got["measurements"]) >= 2
+    assert json.loads(beliefs.read_text()) == json.loads(sub.got["beliefs"][-1][0].data)
+    grass = json.loads(beliefs.read_text())["types"]["grass"]
+    assert grass["observations"] >= 1
+
+
+def test_the_grid_bytes_decode_as_rosbags_reads_them():
+    """The node's own encoders against rosbags' deserializer, an odd frame name shifting the alignment."""
+    from vegplan.bridges._ros2msgs import pack_grid, pack_grid_update, pack_string
+
+    ts = ends.typestore()
+    occ = (np.arange(35) % 101).astype(np.int8).reshape(5, 7)
+    for frame in ("map", "odom_x", "a"):
+        b = pack_grid(3_000_000_007, frame, 0.05, (-1.25, 2.5), occ)
+        assert len(b) % 4 == 0 and b[:2] == b"\x00\x01"
+        m = ts.deserialize_cdr(b, "nav_msgs/msg/OccupancyGrid")
+        assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id) == (3, 7, frame)
+        assert (m.info.width, m.info.height, m.info.origin.position.x, m.info.origin.position.y) == (7, 5, -1.25, 2.5)
+        np.testing.assert_array_equal(_grid(m), occ)
+        u = ts.deserialize_cdr(pack_grid_update(5, frame, 2, 1, occ[1:3, 2:6]), "map_msgs/msg/OccupancyGridUpdate")
+        assert (u.x, u.y, u.width, u.height, u.header.frame_id) == (2, 1, 4, 2, frame)
+        np.testing.assert_array_equal(np.asarray(u.data).reshape(2, 4), occ[1:3, 2:6])
+    assert ts.deserialize_cdr(pack_string('{"a": "é"}'), "std_msgs/msg/String").data == '{"a": "é"}'
+    assert struct.unpack_from(">H", pack_string("ab"), 2)[0] == (-(4 + 4 + 3)) % 4  # padding in the options
