@@ -41,7 +41,11 @@ def _types() -> dict[str, Any]:
     """The Cyclone DDS types of :data:`MSG_TYPES` and the types they hold (made once, on first use:
     importing cyclonedds loads its C library)."""
     from cyclonedds.idl import make_idl_struct
-    from cyclonedds.idl.types import array, float32, float64, int8, int32, sequence, uint32
+    from cyclonedds.idl import types as idl
+
+    array: Any = idl.array  # subscripted at run time: array[float64, 36], sequence[int8]
+    sequence: Any = idl.sequence
+    float32, float64, int8, int32, uint32 = idl.float32, idl.float64, idl.int8, idl.int32, idl.uint32
 
     made: dict[str, Any] = {}
 

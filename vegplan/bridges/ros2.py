@@ -661,19 +661,19 @@ _POLICIES = {2: "durability", 11: "reliability", 4: "deadline", 8: "liveliness",
 
 
 class Ros2Node:
-    """The node's DDS participant around a :class:`TopicLearner`.
+    """The node's DDS participant: :meth:`open` it, build a :class:`TopicLearner` whose
+    ``publish`` is :meth:`publish`, :meth:`spin` it until told to stop, :meth:`close` it.
 
     Parameters
     ----------
-    learner : TopicLearner
-        What it feeds; its ``publish`` must be :meth:`publish` (build the learner with
-        ``publish=lambda k, b: node.publish(k, b)``, or pass ``None`` and call :meth:`attach`).
     topics : Topics
     domain : int
         The DDS domain (:func:`domain_id`).
     discovery : {"localhost", "subnet"}
     best_effort : bool
         Subscribe best-effort (matches every publisher, may lose messages) instead of reliable.
+    stamped : bool
+        ``/cmd_vel`` is ``geometry_msgs/TwistStamped`` (else ``Twist``).
     env : mapping, optional
         The environment (``CYCLONEDDS_URI``); default ``os.environ``.
 
@@ -689,7 +689,7 @@ class Ros2Node:
         self.topics, self.domain, self.discovery = topics, int(domain), discovery
         self.best_effort, self.stamped = bool(best_effort), bool(stamped)
         self.config = dds_config(discovery, os.environ if env is None else env)
-        self.learner: TopicLearner | None = None
+        self.participant: Any = None
         self._writers: dict[str, Any] = {}
         self._readers: dict[str, Any] = {}
         self._entities: list[Any] = []
