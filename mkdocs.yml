@@ -20,6 +20,7 @@ nav:
       - Command line: cli.md
       - Bridges: bridges.md
       - Learning from bags: learn.md
+      - A live ROS 2 node: ros2.md
       - Benchmarks: benchmarks.md
   - Plugins:
       - Writing plugins: plugins.md

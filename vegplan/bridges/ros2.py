@@ -677,6 +677,8 @@ class Ros2Node:
     env : mapping, optional
         The environment (``CYCLONEDDS_URI``); default ``os.environ``.
 
+    Notes
+    -----
     QoS, as each ROS 2 subscriber asks: the grid reliable and transient-local, depth 1 (Nav2's
     static layer with ``map_subscribe_transient_local``); its updates reliable, volatile, depth
     100 (the layer's default QoS); the beliefs reliable and transient-local, depth 1; the
