@@ -7,6 +7,8 @@ The node runs as ``vegplan ros2`` in its own process. A subscriber here stamps t
 ``/vegplan/costmap_updates`` (or whole ``/vegplan/costmap``) and ``/vegplan/measurements``
 message; the latency is its arrival minus the moment the odometry sample it is stamped with was
 written. The node's CPU (user + system, every thread, from ``/proc``) is read over the drive.
+The drive's change of row is a jump of 2 m (the mowing drive of ``bench_learn_bag.py``): the node
+counts it as an odometry jump, as it should.
 
     python benchmarks/bench_ros2.py [--seconds 20] [--repeat 3] [--domain-id N]
 

@@ -355,7 +355,9 @@ class TopicLearner:
 
         raster = self.scenario if inflate else replace(self.scenario, footprint_radius=0.0)
         self.grown_by_m = float(self.scenario.footprint_radius) if inflate else 0.0
-        cm = costmap_for(raster, self._export_costs())
+        costs = self._export_costs()
+        cm = costmap_for(raster, costs)
+        cm.update(costs, np.arange(len(costs)))  # the repaint's kernels made ready now, not at the first measurement
         return _Grid(cm, occupancy_from_cost(cm.field.costs, self.lethal_above))
 
     @property
