@@ -367,3 +367,55 @@ def test_the_grid_bytes_decode_as_rosbags_reads_them():
         np.testing.assert_array_equal(np.asarray(u.data).reshape(2, 4), occ[1:3, 2:6])
     assert ts.deserialize_cdr(pack_string('{"a": "é"}'), "std_msgs/msg/String").data == '{"a": "é"}'
     assert struct.unpack_from(">H", pack_string("ab"), 2)[0] == (-(4 + 4 + 3)) % 4  # padding in the options
+
+
+def test_a_cmd_vel_publisher_of_the_other_type_is_named_with_the_fix(caplog):
+    """Twist and TwistStamped never match in DDS: the node says which it sees and which option fits."""
+    from vegplan.bridges.ros2 import Ros2Node
+
+    domain = _domain(2)
+    node = Ros2Node(Topics(), domain=domain, discovery="localhost", stamped=False, env={}).open()
+    try:
+        from cyclonedds.domain import DomainParticipant
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.topic import Topic
+
+        dp = DomainParticipant(domain)  # the node's domain (its loopback configuration), a second participant
+        w = DataWriter(dp, Topic(dp, "rt/cmd_vel", ends.dds_type("geometry_msgs/msg/TwistStamped")), ends.qos())
+        caplog.set_level(logging.WARNING, logger="vegplan.bridges.ros2")
+        end = time.monotonic() + 10
+        while not caplog.records and time.monotonic() < end:
+            node.check_graph()
+            time.sleep(0.05)
+        node.check_graph()
+        msgs = [r.getMessage() for r in caplog.records]
+        assert msgs == ["/cmd_vel: a publisher sends geometry_msgs/msg/TwistStamped, which the node does not take "
+                        "(it takes geometry_msgs/msg/Twist); run with --twist-stamped"], msgs
+        del w, dp
+    finally:
+        node.close(linger_s=0.0)
+
+
+@pytest.mark.slow
+def test_kill_9_leaves_a_whole_belief_file_of_what_was_published(recording, tmp_path):
+    """``kill -9`` in the middle of a replay: the belief file is whole, the beliefs published last
+    or the ones before (the measurement being fused when it died)."""
+    domain = _domain(3)
+    beliefs = tmp_path / "beliefs.json"
+    node, out, err = _start_node(tmp_path, domain, "--beliefs", str(beliefs))
+    dp = ends.participant(domain)
+    robot = None
+    try:
+        sub = ends.Subscriber(dp, ("beliefs",))
+        robot = _robot(recording, domain, 4.0)
+        assert sub.wait_for(lambda s: len(s.got["beliefs"]) >= 3, 40), "no measurement came"
+        node.kill()
+        node.wait(10)
+        sub.poll()
+    finally:
+        for p in (node, robot):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait(10)
+    published = [json.loads(m.data) for m, _, _ in sub.got["beliefs"]]
+    assert json.loads(beliefs.read_text()) in published[-2:]

@@ -659,6 +659,7 @@ def _qos(reliable: bool, latched: bool, depth: int | None) -> Any:
                Policy.DataRepresentation(use_cdrv0_representation=True))
 
 
+_TYPE_POLICY = 24  # DDS_TYPE_CONSISTENCY_ENFORCEMENT_QOS_POLICY_ID: another type
 _POLICIES = {2: "durability", 11: "reliability", 4: "deadline", 8: "liveliness", 23: "data representation"}
 
 
@@ -697,16 +698,19 @@ class Ros2Node:
         self._writers: dict[str, Any] = {}
         self._readers: dict[str, Any] = {}
         self._entities: list[Any] = []
+        self._types: dict[str, str] = {}  # DDS topic name -> the DDS type the node takes there
+        self._told: set[tuple[str, str]] = set()
 
     def open(self) -> "Ros2Node":
         """Create the participant, the writers and the readers."""
+        from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
         from cyclonedds.core import DDSException
         from cyclonedds.domain import Domain, DomainParticipant
         from cyclonedds.pub import DataWriter
         from cyclonedds.sub import DataReader
         from cyclonedds.topic import Topic
 
-        from ._ros2msgs import dds_type
+        from ._ros2msgs import dds_type, dds_type_name
 
         cmd_type = "geometry_msgs/msg/TwistStamped" if self.stamped else "geometry_msgs/msg/Twist"
         outs = {"costmap": ("nav_msgs/msg/OccupancyGrid", True, 1), "costmap_updates":
@@ -725,6 +729,8 @@ class Ros2Node:
             for key, (msgtype, latched) in ins.items():
                 tp = Topic(dp, "rt" + names[key], dds_type(msgtype))
                 self._readers[key] = DataReader(dp, tp, _qos(latched or not self.best_effort, latched, None))
+                self._types["rt" + names[key]] = dds_type_name(msgtype)
+            self._publications = BuiltinDataReader(dp, BuiltinTopicDcpsPublication)
         except DDSException as e:
             self.close()
             raise BridgeError(f"cannot join DDS domain {self.domain} ({self.discovery} discovery): {e}") from None
@@ -747,10 +753,25 @@ class Ros2Node:
             return []
         return [d for d, info in got if info.valid_data]
 
-    def _check_qos(self) -> None:
+    def check_graph(self) -> None:
+        """Say (once each) when a publisher on a topic the node takes sends another type (it
+        cannot match: ``Twist`` against ``TwistStamped``), or offers QoS the node's
+        subscription cannot match."""
+        for s in self._publications.take(N=256):
+            want = self._types.get(getattr(s, "topic_name", None) or "")
+            got = getattr(s, "type_name", None)
+            if want is None or not got or got == want or (s.topic_name, got) in self._told:
+                continue
+            self._told.add((s.topic_name, got))
+            ros_got = got.replace("::msg::dds_::", "/msg/").rstrip("_")
+            hint = ""
+            if s.topic_name == "rt" + self.topics.cmd_vel:
+                hint = "; run with --twist-stamped" if got.endswith("TwistStamped_") else "; run without --twist-stamped"
+            log.warning("%s: a publisher sends %s, which the node does not take (it takes %s)%s", s.topic_name[2:],
+                        ros_got, want.replace("::msg::dds_::", "/msg/").rstrip("_"), hint)
         for key, r in self._readers.items():
             st = r.get_requested_incompatible_qos_status()
-            if st.total_count_change > 0:
+            if st.total_count_change > 0 and int(st.last_policy_id) != _TYPE_POLICY:  # a type: said above
                 policy = _POLICIES.get(int(st.last_policy_id), f"policy {st.last_policy_id}")
                 log.warning("%s: a publisher offers QoS this subscription cannot match (%s)%s",
                             self.topics.names()[key], policy,
@@ -778,7 +799,7 @@ class Ros2Node:
             now = time.monotonic()
             learner.tick(now)
             if now - last_check >= 1.0:
-                self._check_qos()
+                self.check_graph()
                 last_check = now
             if stopping:
                 return
