@@ -525,8 +525,13 @@ class TopicLearner:
         source = "tf" if rows else "odom"
         switched = bool(self._pose_source) and source != self._pose_source
         if source != self._pose_source:
-            log.info("poses from %s", f"{self.map_frame} -> {odom_frame} composed with the odometry" if rows else
-                     f"the odometry: no {self.map_frame} -> {odom_frame} heard, {odom_frame} is the map frame")
+            if rows:  # said loud only when it changes the frame the poses were in
+                (log.warning if switched else log.info)(
+                    "%s -> %s heard: poses in %s from now on%s", self.map_frame, odom_frame, self.map_frame,
+                    " (the contact ends there)" if switched else "")
+            else:
+                log.warning("no %s -> %s heard on /tf: the odometry frame %s is the map frame until one comes",
+                            self.map_frame, odom_frame, odom_frame)
             self._pose_source = source
         if rows:
             k = max(bisect.bisect_right([r[0] for r in rows], t) - 1, 0)
@@ -702,7 +707,18 @@ class Ros2Node:
         self._told: set[tuple[str, str]] = set()
 
     def open(self) -> "Ros2Node":
-        """Create the participant, the writers and the readers."""
+        """Create the participant, the writers and the readers.
+
+        Raises
+        ------
+        BridgeError
+            The ``cyclonedds`` package is missing, or the domain cannot be joined (a bad
+            ``CYCLONEDDS_URI``, no such interface).
+        """
+        try:
+            import cyclonedds  # noqa: F401 - a dependency, but a broken install should say so in one line
+        except ImportError as e:
+            raise BridgeError(f"vegplan ros2 needs the cyclonedds package (pip install cyclonedds): {e}") from None
         from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication
         from cyclonedds.core import DDSException
         from cyclonedds.domain import Domain, DomainParticipant
