@@ -10,7 +10,7 @@ written. The node's CPU (user + system, every thread, from ``/proc``) is read ov
 The drive's change of row is a jump of 2 m (the mowing drive of ``bench_learn_bag.py``): the node
 counts it as an odometry jump, as it should.
 
-    python benchmarks/bench_ros2.py [--seconds 20] [--repeat 3] [--domain-id N]
+    python benchmarks/bench_ros2.py [--seconds 45] [--repeat 3] [--domain-id N]
 
 Targets: the update within 50 ms at the median, at most 10 % of one core.
 """
@@ -42,6 +42,18 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _patchy(d: dict[str, np.ndarray]) -> np.ndarray:
+    """The achieved speed with each grass patch slowing the robot by its own amount (0.08 to 0.44),
+    so that each new patch measured changes the grid."""
+    from vegplan.scenario import load_scenario
+
+    sc = load_scenario("resistance_zone")
+    centres = np.array([np.asarray(o.vertices, dtype=float).mean(axis=0) for o in sc.obstacles if o.type == "grass"])
+    dist = np.hypot(centres[None, :, 0] - d["x"][:, None], centres[None, :, 1] - d["y"][:, None])
+    k = dist.argmin(axis=1)
+    return np.where(dist.min(axis=1) < 1.4, 1.0 - (0.08 + 0.04 * k), 1.0)
+
+
 def _messages(seconds: float) -> list[tuple[float, str, bytes]]:
     """The drive as (time from its start in s, topic, CDR bytes), in time order."""
     from rosbags.typesys import Stores, get_typestore
@@ -49,6 +61,7 @@ def _messages(seconds: float) -> list[tuple[float, str, bytes]]:
     ts = get_typestore(Stores.ROS2_HUMBLE)
     T = ts.types
     d = mow(seconds / 3600.0)
+    d["v"] = _patchy(d)
     t0 = d["t"][0]
     zero = np.zeros(36)
 
@@ -174,7 +187,7 @@ def _stamp(cdr: bytes) -> int:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=20.0, help="robot time of each drive (s, real time)")
+    ap.add_argument("--seconds", type=float, default=45.0, help="robot time of each drive (s, real time)")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--domain-id", type=int, default=150 + os.getpid() % 60)
     args = ap.parse_args()
