@@ -230,7 +230,7 @@ def test_cli_user_errors_are_one_line(capsys, tmp_path):
 
 
 def _domain(k: int) -> int:
-    return 120 + (os.getpid() % 50) * 2 + k  # 120..221: away from ROS 2's usual 0..101
+    return 120 + (os.getpid() % 18) * 6 + k  # 120..227, six per process: away from ROS 2's usual 0..101
 
 
 def _start_node(tmp_path: Path, domain: int, *extra: str) -> tuple[subprocess.Popen, Path, Path]:
@@ -419,3 +419,18 @@ def test_kill_9_leaves_a_whole_belief_file_of_what_was_published(recording, tmp_
                 p.wait(10)
     published = [json.loads(m.data) for m, _, _ in sub.got["beliefs"]]
     assert json.loads(beliefs.read_text()) in published[-2:]
+
+
+def test_a_users_cyclonedds_uri_is_read_under_the_loopback_settings(tmp_path):
+    """``CYCLONEDDS_URI`` is honoured: its file is read (a missing one is a one-line error naming
+    it), the loopback settings laid over it."""
+    from vegplan.bridges.ros2 import Ros2Node
+
+    user = tmp_path / "cyclonedds.xml"
+    user.write_text('<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"><Tracing><Verbosity>warning'
+                    '</Verbosity></Tracing></Domain></CycloneDDS>')
+    node = Ros2Node(Topics(), domain=_domain(4), env={"CYCLONEDDS_URI": user.as_uri()}).open()
+    node.close(linger_s=0.0)
+    missing = (tmp_path / "missing.xml").as_uri()
+    with pytest.raises(BridgeError, match=f"CYCLONEDDS_URI={missing}"):
+        Ros2Node(Topics(), domain=_domain(5), env={"CYCLONEDDS_URI": missing}).open()

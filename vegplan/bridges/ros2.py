@@ -698,7 +698,8 @@ class Ros2Node:
                  stamped: bool = False, env: Mapping[str, str] | None = None) -> None:
         self.topics, self.domain, self.discovery = topics, int(domain), discovery
         self.best_effort, self.stamped = bool(best_effort), bool(stamped)
-        self.config = dds_config(discovery, os.environ if env is None else env)
+        self._env = os.environ if env is None else env
+        self.config = dds_config(discovery, self._env)
         self.participant: Any = None
         self._writers: dict[str, Any] = {}
         self._readers: dict[str, Any] = {}
@@ -749,7 +750,9 @@ class Ros2Node:
             self._publications = BuiltinDataReader(dp, BuiltinTopicDcpsPublication)
         except DDSException as e:
             self.close()
-            raise BridgeError(f"cannot join DDS domain {self.domain} ({self.discovery} discovery): {e}") from None
+            uri = self._env.get("CYCLONEDDS_URI", "").strip()
+            raise BridgeError(f"cannot join DDS domain {self.domain} ({self.discovery} discovery"
+                              + (f", CYCLONEDDS_URI={uri}" if uri else "") + f"): {e}") from None
         return self
 
     def publish(self, key: str, data: bytes) -> None:
