@@ -434,3 +434,25 @@ def test_a_users_cyclonedds_uri_is_read_under_the_loopback_settings(tmp_path):
     missing = (tmp_path / "missing.xml").as_uri()
     with pytest.raises(BridgeError, match=f"CYCLONEDDS_URI={missing}"):
         Ros2Node(Topics(), domain=_domain(5), env={"CYCLONEDDS_URI": missing}).open()
+
+
+def test_a_localiser_map_to_odom_is_composed_as_vegplan_learn_composes_it(tmp_path):
+    """Odometry turned by 0.4 rad and shifted, ``map -> odom`` on /tf at 1 Hz putting it back:
+    the node's beliefs are ``vegplan learn``'s on the same bag, to the bit."""
+    p = tmp_path / "one_zone.toml"
+    p.write_text(bd.SCENARIO)
+    drive = bd.straight_drive()
+    import dataclasses
+
+    tx, ty, a = 1.5, -0.5, 0.4  # map -> odom
+    c, s = math.cos(a), math.sin(a)
+    dx, dy = drive.x - tx, drive.y - ty  # the odometry is the map pose seen from odom: R(-a) (p - t)
+    turned = dataclasses.replace(drive, x=c * dx + s * dy, y=-s * dx + c * dy, yaw=drive.yaw - a)
+    bag = bd.write_bag(tmp_path / "drive", turned, stamped=True, map_to_odom=(tx, ty, a))
+    ref = learn_from_bags([bag], p)
+    assert ref.bags[0].pose_source == "tf" and ref.measurements
+    np.testing.assert_allclose(ref.bags[0].x, drive.x, atol=1e-9)
+    tl = TopicLearner(p, lambda k, b: None, stamped=True)
+    _feed(tl, ends.bag_messages(bag))
+    assert tl.summary()["pose"] == "tf" and not tl.bad
+    assert tl.beliefs.to_json() == ref.beliefs.to_json()
