@@ -456,3 +456,17 @@ def test_a_localiser_map_to_odom_is_composed_as_vegplan_learn_composes_it(tmp_pa
     _feed(tl, ends.bag_messages(bag))
     assert tl.summary()["pose"] == "tf" and not tl.bad
     assert tl.beliefs.to_json() == ref.beliefs.to_json()
+
+
+def test_plain_twist_uses_the_receive_times_as_vegplan_learn_does(tmp_path):
+    """``Twist`` has no header: commands and odometry on the receive times (here the bag's), the
+    beliefs ``vegplan learn``'s on a bag of unstamped messages."""
+    p = tmp_path / "one_zone.toml"
+    p.write_text(bd.SCENARIO)
+    bag = bd.write_bag(tmp_path / "drive", bd.straight_drive(), stamped=False, header_stamps=False)
+    ref = learn_from_bags([bag], p)
+    assert ref.bags[0].stamps == "receive" and ref.measurements
+    tl = TopicLearner(p, lambda k, b: None, stamped=False)
+    _feed(tl, ends.bag_messages(bag))
+    assert tl.summary()["stamps"] == "receive" and not tl.bad
+    assert tl.beliefs.to_json() == ref.beliefs.to_json()
