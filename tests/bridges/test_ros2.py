@@ -426,11 +426,13 @@ def test_a_users_cyclonedds_uri_is_read_under_the_loopback_settings(tmp_path):
     it), the loopback settings laid over it."""
     from vegplan.bridges.ros2 import Ros2Node
 
-    user = tmp_path / "cyclonedds.xml"
-    user.write_text('<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"><Tracing><Verbosity>warning'
-                    '</Verbosity></Tracing></Domain></CycloneDDS>')
+    user, trace = tmp_path / "cyclonedds.xml", tmp_path / "trace.log"
+    user.write_text('<CycloneDDS xmlns="https://cdds.io/config"><Domain id="any"><Tracing><Verbosity>config'
+                    f'</Verbosity><OutputFile>{trace}</OutputFile></Tracing></Domain></CycloneDDS>')
     node = Ros2Node(Topics(), domain=_domain(4), env={"CYCLONEDDS_URI": user.as_uri()}).open()
     node.close(linger_s=0.0)
+    text = trace.read_text()  # the user's file was read: its trace file was written, with the loopback settings
+    assert "127.0.0.1" in text and "AllowMulticast" in text
     missing = (tmp_path / "missing.xml").as_uri()
     with pytest.raises(BridgeError, match=f"CYCLONEDDS_URI={missing}"):
         Ros2Node(Topics(), domain=_domain(5), env={"CYCLONEDDS_URI": missing}).open()
