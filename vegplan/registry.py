@@ -60,7 +60,7 @@ import os
 import warnings
 from dataclasses import dataclass
 from dataclasses import FrozenInstanceError, replace
-from typing import TYPE_CHECKING, Any, Iterable, Literal
+from typing import TYPE_CHECKING, Any, Iterable, Literal, Mapping
 
 import pluggy
 
@@ -85,6 +85,7 @@ __all__ = [
     "make_planner",
     "make_simulator",
     "make_learner",
+    "check_options",
 ]
 
 log = logging.getLogger(__name__)
@@ -262,16 +263,35 @@ class Registry:
         """The registered learner ``name`` (as :meth:`planner`)."""
         return self._get(self._learners, "learner", name)
 
-    def make_planner(self, name: str, **options: Any) -> Any:
+    def check_options(self, kind: Literal["planner", "simulator", "learner"], name: str,
+                      options: Mapping[str, Any]) -> dict[str, Any]:
+        """The options of the installed ``kind`` ``name`` (the user's, over its spec's presets)
+        checked against its option table, before anything is made or run: what its factory is
+        to take. Every entry point calls this (``vegplan run``, ``plan``, ``bench``, a mission's
+        config, :meth:`make_planner` and its kin).
+
+        Raises
+        ------
+        UnknownPluginError
+            No such plugin.
+        PluginOptionError
+            One line naming the plugin, the option and the value (an option it does not have,
+            a value of the wrong type or out of range).
+        """
+        reg = self._get({"planner": self._planners, "simulator": self._simulators,
+                         "learner": self._learners}[kind], kind, name)
+        return _checked_options(reg, dict(options))
+
+    def make_planner(self, name: str, /, **options: Any) -> Any:
         """Instantiate planner ``name`` with ``options`` (keyword arguments of its factory); it
         carries its spec (module notes). Typed as the protocol by :func:`vegplan.plugins.make_planner`."""
         return _instantiate(self.planner(name), options)
 
-    def make_simulator(self, name: str, **options: Any) -> Any:
+    def make_simulator(self, name: str, /, **options: Any) -> Any:
         """Instantiate simulator ``name`` with ``options``, as :meth:`make_planner`."""
         return _instantiate(self.simulator(name), options)
 
-    def make_learner(self, name: str, **options: Any) -> Any:
+    def make_learner(self, name: str, /, **options: Any) -> Any:
         """Instantiate learner ``name`` with ``options``, as :meth:`make_planner`."""
         return _instantiate(self.learner(name), options)
 
@@ -428,7 +448,18 @@ def _with_spec(obj: Any, spec: PlannerSpec | SimulatorSpec | LearnerSpec) -> Any
     return SpecCarrier(obj, spec)
 
 
+def _checked_options(reg: Registered, options: dict[str, Any]) -> dict[str, Any]:
+    """``options`` over the spec's presets, checked against its option table (one line naming
+    the plugin, the option and the value); as given when the spec declares none."""
+    try:
+        return reg.spec.check_options(options)
+    except ValueError as e:
+        raise PluginOptionError(" ".join(str(e).split())) from None
+
+
 def _instantiate(reg: Registered, options: dict[str, Any]) -> Any:
+    if reg.spec.option_table is not None:  # checked before the factory is even imported
+        options = _checked_options(reg, options)
     factory, sig = _load(reg)
     options = {**reg.spec.options, **options}
     _bind(reg, sig, options)
@@ -543,7 +574,7 @@ def get_registry() -> Registry:
     return build_registry()
 
 
-def make_planner(name: str, **options: Any) -> Any:
+def make_planner(name: str, /, **options: Any) -> Any:
     """Make the installed planner ``name`` with ``options``.
 
     The registry knows plugins only by their specs, so that it stands below every plugin kind's
@@ -569,13 +600,20 @@ def make_planner(name: str, **options: Any) -> Any:
     return get_registry().make_planner(name, **options)
 
 
-def make_simulator(name: str, **options: Any) -> Any:
+def make_simulator(name: str, /, **options: Any) -> Any:
     """Make the installed simulator ``name`` with ``options`` (:mod:`vegplan.sim`); it carries
     its spec as ``sim.spec``, and the errors are those of :func:`make_planner`."""
     return get_registry().make_simulator(name, **options)
 
 
-def make_learner(name: str, **options: Any) -> Any:
+def make_learner(name: str, /, **options: Any) -> Any:
     """Make the installed learner ``name`` with ``options`` (:mod:`vegplan.learners`); it
     carries its spec as ``learner.spec``, and the errors are those of :func:`make_planner`."""
     return get_registry().make_learner(name, **options)
+
+
+def check_options(kind: Literal["planner", "simulator", "learner"], name: str,
+                  options: Mapping[str, Any]) -> dict[str, Any]:
+    """The options of the installed ``kind`` ``name`` checked against its option table
+    (:meth:`Registry.check_options`), before anything runs."""
+    return get_registry().check_options(kind, name, options)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import importlib
 import json
 import math
@@ -10,8 +11,9 @@ import re
 from dataclasses import dataclass, field
 from typing import Any, Callable, ClassVar, Mapping
 
-__all__ = ["PlannerSpec", "SimulatorSpec", "LearnerSpec", "load_factory", "CAPABILITIES", "parse_bool", "check_seed",
-           "check_time_limit", "check_heuristic_weight", "MAX_SEED", "MAX_TIME_LIMIT_S", "MAX_HEURISTIC_WEIGHT"]
+__all__ = ["PlannerSpec", "SimulatorSpec", "LearnerSpec", "Option", "OPTION_TYPES", "check_options", "load_factory",
+           "CAPABILITIES", "parse_bool", "check_seed", "check_time_limit", "check_heuristic_weight", "MAX_SEED",
+           "MAX_TIME_LIMIT_S", "MAX_HEURISTIC_WEIGHT"]
 
 MAX_SEED = 2**64 - 1
 """Largest ``seed`` option (an unsigned 64-bit seed, as OMPL and numpy take)."""
@@ -99,6 +101,224 @@ def _short(v: Any) -> str:
     r = repr(v)
     return r if len(r) <= 60 else r[:57] + "..."
 
+
+OPTION_TYPES = ("float", "int", "bool", "str", "seed", "object")
+"""The types an :class:`Option` may declare. ``float``: a finite real number (not a bool);
+``int``: an integer (not a bool; an integral float such as ``3.0`` is taken as 3); ``bool``:
+:func:`parse_bool`; ``str``: a string, one of ``choices`` when given; ``seed``:
+:func:`check_seed`; ``object``: an instance of the class ``instance_of`` names (a library-only
+option, such as a footprint)."""
+
+
+def _bound(x: float) -> str:
+    return f"{x:g}"
+
+
+@dataclass(frozen=True)
+class Option:
+    """One option of a plugin, as its option table declares it: its name, type, range, default
+    and a one-line doc (``vegplan plugins --options`` shows the table).
+
+    Every entry point checks a plugin's options against its table before anything runs
+    (:func:`check_options`; :func:`vegplan.registry.make_planner` and its kin, ``vegplan run``,
+    ``plan``, ``bench``, a mission's :class:`~vegplan.mission.MissionConfig`): a value of the
+    wrong type or out of range is refused with one line naming the plugin, the option and the
+    value.
+
+    Attributes
+    ----------
+    name : str
+        The keyword its factory takes.
+    type : str
+        One of :data:`OPTION_TYPES`.
+    default : object
+        What the factory uses when the option is not given (shown in the table; a meta-test
+        holds it to the factory's own default).
+    doc : str
+        One line: what it is, with its unit.
+    low, high : float, optional
+        The range of a ``float`` or ``int`` (inclusive unless ``low_open`` / ``high_open``).
+    low_open, high_open : bool
+        Whether ``low`` / ``high`` themselves are refused.
+    choices : tuple, optional
+        The values a ``str`` option takes (compared after stripping and, with ``fold_case``,
+        lower-casing).
+    fold_case : bool
+        Compare a ``str`` option's value with ``choices`` case-insensitively.
+    optional : bool
+        ``None`` is accepted (meaning: the plugin's own default behaviour).
+    also : tuple of str
+        Strings accepted besides the type's values (``restart_fraction="auto"``).
+    instance_of : str
+        For an ``object`` option, ``"module:Class"`` of the instances it takes.
+    """
+
+    name: str
+    type: str
+    default: Any = None
+    doc: str = ""
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[Any, ...] = ()
+    fold_case: bool = False
+    optional: bool = False
+    also: tuple[str, ...] = ()
+    instance_of: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.isidentifier():
+            raise ValueError(f"option name must be an identifier, got {self.name!r}")
+        if self.type not in OPTION_TYPES:
+            raise ValueError(f"option {self.name}: type must be one of {', '.join(OPTION_TYPES)}, got {self.type!r}")
+        if self.type == "object" and not _FACTORY.match(self.instance_of or ""):
+            raise ValueError(f"option {self.name}: an object option names its class as instance_of='module:Class'")
+        object.__setattr__(self, "choices", tuple(self.choices))
+        object.__setattr__(self, "also", tuple(self.also))
+        if not isinstance(self.doc, str) or "\n" in self.doc:
+            raise ValueError(f"option {self.name}: doc must be one line of text")
+
+    # -- what it accepts -----------------------------------------------------------------------
+    def accepts(self) -> str:
+        """What the option takes, in words: ``a number in (0, 20]``, ``one of se2, r2``."""
+        if self.type in ("float", "int"):
+            what = "a number" if self.type == "float" else "an integer"
+            if self.low is not None and self.high is not None:
+                text = (f"{what} in {'(' if self.low_open else '['}{_bound(self.low)}, "
+                        f"{_bound(self.high)}{')' if self.high_open else ']'}")
+            elif self.low is not None:
+                text = f"{what} {'>' if self.low_open else '>='} {_bound(self.low)}"
+            elif self.high is not None:
+                text = f"{what} {'<' if self.high_open else '<='} {_bound(self.high)}"
+            else:
+                text = f"any finite {what[2:] if what.startswith('a ') else what[3:]}"
+        elif self.type == "bool":
+            text = "true or false"
+        elif self.type == "seed":
+            text = "an integer in [0, 2**64)"
+        elif self.type == "object":
+            text = f"a {self.instance_of.rpartition(':')[2]}"
+        elif self.choices:
+            text = "one of " + ", ".join(str(c) for c in self.choices)
+        else:
+            text = "a string"
+        extra = [repr(a) for a in self.also] + (["null"] if self.optional else [])
+        return " or ".join([*extra, text]) if extra else text
+
+    def _range_error(self, v: float) -> str | None:
+        """Which bound ``v`` (a finite number) breaks, in words, or None."""
+        lo, hi = self.low, self.high
+        if lo is not None and (v < lo or (self.low_open and v == lo)):
+            return f"{'>' if self.low_open else '>='} {_bound(lo)}"
+        if hi is not None and (v > hi or (self.high_open and v == hi)):
+            return f"{'<' if self.high_open else '<='} {_bound(hi)}"
+        return None
+
+    def _number(self, value: Any) -> Any:
+        if self.type == "int":
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise ValueError("an integer")
+            if not isinstance(value, numbers.Integral):
+                f = _real(value)
+                if not (math.isfinite(f) and f == int(f)):
+                    raise ValueError("an integer")
+                value = int(f)
+            v: Any = int(value)
+            x = float(v) if abs(v) < 2**1023 else math.copysign(math.inf, v)
+        else:
+            x = _real(value)
+            if not math.isfinite(x):
+                lo = self.low
+                raise ValueError("a finite number" + (f" {'>' if self.low_open else '>='} {_bound(lo)}"
+                                                      if lo is not None else ""))
+            v = x
+        broken = self._range_error(x)
+        if broken is not None:
+            raise ValueError(f"{'an integer' if self.type == 'int' else 'a finite number'} {broken}")
+        return v
+
+    def _string(self, value: Any) -> str:
+        if not isinstance(value, str):
+            raise ValueError(self.accepts())
+        v = value.strip().lower() if self.fold_case else value
+        if self.choices and v not in self.choices:
+            raise ValueError(self.accepts())
+        return v
+
+    def check(self, value: Any) -> Any:
+        """``value`` as the factory is to take it (a bool parsed, an int for an integral float);
+        else ``ValueError``: ``NAME must be ..., got VALUE (it takes ...)``."""
+        if value is None and self.optional:
+            return None
+        if isinstance(value, str) and self.also and value.strip().lower() in self.also:
+            return value.strip().lower()
+        try:
+            if self.type in ("float", "int"):
+                return self._number(value)
+            if self.type == "bool":
+                try:
+                    return parse_bool(value, self.name)
+                except ValueError:
+                    raise ValueError("true or false (true/false/yes/no/1/0)") from None
+            if self.type == "seed":
+                try:
+                    return check_seed(value, self.name)
+                except ValueError:
+                    raise ValueError("an integer in [0, 2**64)") from None
+            if self.type == "object":
+                cls = load_factory(self.instance_of)
+                if not isinstance(value, cls):  # type: ignore[arg-type]
+                    raise ValueError(self.accepts())
+                return value
+            return self._string(value)
+        except ValueError as e:
+            takes = "" if str(e) == self.accepts() else f" (it takes {self.accepts()})"
+            raise ValueError(f"{self.name} must be {e}, got {_short(value)}{takes}") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The entry as plain values (``vegplan plugins --json``)."""
+        default = self.default if isinstance(self.default, (str, int, float, bool, type(None))) else repr(self.default)
+        if isinstance(default, float) and not math.isfinite(default):
+            default = None
+        return {"name": self.name, "type": self.type, "default": default, "accepts": self.accepts(), "doc": self.doc}
+
+
+def check_options(kind: str, name: str, table: tuple[Option, ...], options: Mapping[str, Any]) -> dict[str, Any]:
+    """``options`` checked against a plugin's option ``table`` (:class:`Option` entries): the
+    values its factory is to take.
+
+    Raises
+    ------
+    ValueError
+        One line naming the plugin (``kind 'name'``), the option and the value: an option the
+        table does not have (listing those it has), or a value it refuses.
+
+    Examples
+    --------
+    >>> table = (Option("speed_mps", "float", 1.0, "cruise speed, m/s", low=0.0, low_open=True),)
+    >>> check_options("simulator", "toy", table, {"speed_mps": 2})
+    {'speed_mps': 2.0}
+    >>> check_options("simulator", "toy", table, {"speed_mps": -1})
+    Traceback (most recent call last):
+    ...
+    ValueError: simulator 'toy': speed_mps must be a finite number > 0, got -1 (it takes a number > 0)
+    """
+    entries = {o.name: o for o in table}
+    out: dict[str, Any] = {}
+    for key, value in options.items():
+        entry = entries.get(key) if isinstance(key, str) else None
+        if entry is None:
+            close = difflib.get_close_matches(str(key), list(entries), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            listing = ", ".join(entries) if entries else "none"
+            raise ValueError(f"{kind} {name!r} has no option {_short(key)}{hint}; accepted options: {listing}")
+        try:
+            out[key] = entry.check(value)
+        except ValueError as e:
+            raise ValueError(f"{kind} {name!r}: {e}") from None
+    return out
+
 CAPABILITIES = frozenset({"grid", "incremental", "anytime", "se2", "seeded", "optimal"})
 """Known capability tags. ``grid``: searches the cell graph; ``incremental``: repairs after cost
 changes; ``anytime``: improves with time; ``se2``: plans oriented poses; ``seeded``: accepts a
@@ -128,6 +348,24 @@ def _options(kind: str, name: str, options: Any) -> dict[str, Any]:
     return dict(options)
 
 
+def _table(kind: str, name: str, table: Any, options: Mapping[str, Any]) -> tuple[Option, ...] | None:
+    """The option table, checked: :class:`Option` entries, each name once, the preset's
+    ``options`` among them and accepted (None: the plugin declares no table)."""
+    if table is None:
+        return None
+    try:
+        entries = tuple(table)
+    except TypeError:
+        raise ValueError(f"{kind} {name!r}: option_table must be a sequence of Option, got {_short(table)}") from None
+    if not all(isinstance(o, Option) for o in entries):
+        raise ValueError(f"{kind} {name!r}: option_table must hold Option entries, got {_short(entries)}")
+    names = [o.name for o in entries]
+    if len(set(names)) != len(names):
+        raise ValueError(f"{kind} {name!r}: option_table declares an option twice: {names}")
+    check_options(kind, name, entries, options)  # a preset's defaults are options like the user's
+    return entries
+
+
 @dataclass(frozen=True)
 class _PluginSpec:
     """The fields every plugin specification has, checked once for all kinds (:attr:`kind`)."""
@@ -139,11 +377,23 @@ class _PluginSpec:
     summary: str = ""
     capabilities: tuple[str, ...] = field(default=())
     options: Mapping[str, Any] = field(default_factory=dict, hash=False)
+    option_table: tuple[Option, ...] | None = field(default=None, hash=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "capabilities",
                            _validate(self.kind, self.name, self.factory, self.summary, self.capabilities))
         object.__setattr__(self, "options", _options(self.kind, self.name, self.options))
+        object.__setattr__(self, "option_table", _table(self.kind, self.name, self.option_table, self.options))
+
+    def check_options(self, options: Mapping[str, Any]) -> dict[str, Any]:
+        """``options`` (the user's, over :attr:`options`) checked against :attr:`option_table`
+        (:func:`check_options`): the values the factory is to take. A spec without a table
+        returns them as given (the registry then checks what it can from the factory's
+        signature)."""
+        merged = {**self.options, **options}
+        if self.option_table is None:
+            return merged
+        return check_options(self.kind, self.name, self.option_table, merged)
 
 
 class PlannerSpec(_PluginSpec):
@@ -165,6 +415,12 @@ class PlannerSpec(_PluginSpec):
         registered twice under two names with different options). On the specification a made
         object carries (``planner.spec``, :func:`vegplan.registry.make_planner`), every option
         the factory was called with: these, the user's, and the factory's own defaults.
+    option_table : tuple of Option, optional
+        Every option the factory takes, with its type, range, default and a one-line doc
+        (:class:`Option`): checked before the factory is called, by every entry point, and
+        shown by ``vegplan plugins --options``. ``()``: the factory takes no option. None (a
+        plugin that declares no table): the registry checks what it can from the factory's
+        signature.
     """
 
     kind: ClassVar[str] = "planner"

@@ -7,7 +7,7 @@ import math
 import sys
 from typing import Any
 
-from .common import (EXIT_NO_PATH, EXIT_OK, add_command, check_png, parse_options, print_json, report_outputs,
+from .common import (EXIT_NO_PATH, EXIT_OK, UsageError, add_command, check_png, parse_options, print_json, report_outputs,
                      seed_arg, write_output)
 
 __all__ = ["add_parser", "cmd_plan"]
@@ -16,6 +16,7 @@ __all__ = ["add_parser", "cmd_plan"]
 def cmd_plan(args: argparse.Namespace) -> int:
     """Draw the instance costs from the beliefs with ``--seed``, plan once, print the result."""
     from ..beliefs import BeliefDB, InstanceCosts, warn_unknown_types
+    from ..errors import PluginOptionError
     from ..costmap import costmap_for
     from ..plugins.planner import warm_up
     from ..registry import checked_plan_result, get_registry, make_planner
@@ -23,15 +24,19 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     plot = check_png(args.plot)
     options = parse_options(args.option)
+    entry = get_registry().planner(args.planner)
+    if "seeded" in entry.spec.capabilities:
+        options.setdefault("seed", args.seed)  # one seed for the whole run
+    try:  # against the planner's option table, before the scenario loads
+        get_registry().check_options("planner", args.planner, options)
+    except PluginOptionError as e:
+        raise UsageError(f"-o: {e}") from None
     scenario = load_scenario(args.scenario)
     beliefs = scenario.prior_beliefs()
     if args.beliefs:
         loaded = BeliefDB.load(args.beliefs)
         warn_unknown_types(loaded, scenario.types, args.beliefs)
         beliefs = beliefs.merged(loaded)
-    entry = get_registry().planner(args.planner)
-    if "seeded" in entry.spec.capabilities:
-        options.setdefault("seed", args.seed)  # one seed for the whole run
     planner = make_planner(args.planner, **options)
     warm_s = warm_up(planner)
     import numpy as np

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import os
 import sys
 from pathlib import Path
@@ -77,13 +78,17 @@ def _run_outputs(args: argparse.Namespace, plot: Path | None) -> dict[str, str]:
     return outputs
 
 
-_RESERVED_OPTIONS = frozenset({"self", "name"})  # make_planner(name, **options) cannot pass these
+def _checked(flag: str, kind: str, name: str, options: dict[str, Any]) -> dict[str, Any]:
+    """``options`` of the installed ``kind`` ``name`` checked against its option table (one line
+    naming the flag, the plugin, the option and the value)."""
+    from ..errors import PluginOptionError
+    from ..registry import get_registry
 
-
-def _check_option_names(flag: str, kind: str, name: str, options: dict[str, Any]) -> None:
-    bad = sorted(_RESERVED_OPTIONS & set(options))
-    if bad:
-        raise UsageError(f"{flag} {bad[0]}={options[bad[0]]!r}: {kind} {name} has no option {bad[0]!r}")
+    try:
+        get_registry().check_options(kind, name, options)  # type: ignore[arg-type]
+    except PluginOptionError as e:
+        raise UsageError(f"{flag}: {e}") from None
+    return options
 
 
 def _how_learns(args: argparse.Namespace) -> str:
@@ -91,22 +96,53 @@ def _how_learns(args: argparse.Namespace) -> str:
 
 
 def _options(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
-    """The planner's, the simulator's and the learner's options, their names checked against the
-    registry before anything runs."""
+    """The planner's, the simulator's and the learner's options, checked against their option
+    tables before anything runs (the learner's too when a baseline that does not learn is chosen)."""
     from ..registry import get_registry
 
     options = parse_options(args.option)
     sim_options = parse_options(args.sim_option)
     learner_options = parse_options(args.learner_option)
-    _check_option_names("-o", "planner", args.planner, options)
-    _check_option_names("--sim-option", "simulator", args.sim, sim_options)
-    _check_option_names("--learner-option", "learner", args.learner, learner_options)
     reg = get_registry()
-    reg.simulator(args.sim)  # unknown names fail before anything runs
-    reg.learner(args.learner)
     if "seeded" in reg.planner(args.planner).spec.capabilities:
         options.setdefault("seed", args.seed)
+    _checked("-o", "planner", args.planner, options)
+    _checked("--sim-option", "simulator", args.sim, sim_options)
+    _checked("--learner-option", "learner", args.learner, learner_options)
     return options, sim_options, learner_options
+
+
+MAX_LIVE_HOLD_S = 86400.0
+"""Longest ``--live-hold`` (a day)."""
+LIVE_PACE_RANGE = (0.01, 1e6)
+"""``--live-pace``'s range (simulated seconds per wall second): below, a mission of minutes
+would take days; above, it is no pace at all."""
+
+
+def hold_arg(text: str) -> float:
+    """``--live-hold``: a finite number of seconds, 0 or more."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 0, got {text!r}")
+    return v
+
+
+def _check_live(args: argparse.Namespace) -> None:
+    """The live options: only with ``--live``, each in its range."""
+    if args.live is None:
+        given = [f for f, v, unset in (("--live-host", args.live_host, None), ("--live-pace", args.live_pace, None),
+                                       ("--live-hold", args.live_hold, None)) if v != unset]
+        if given:
+            raise UsageError(f"{given[0]} needs --live (the live view it sets is off)")
+        return
+    lo, hi = LIVE_PACE_RANGE
+    if args.live_pace is not None and not lo <= args.live_pace <= hi:
+        raise UsageError(f"--live-pace {args.live_pace:g}: must be in [{lo:g}, {hi:g}] simulated seconds per second")
+    if args.live_hold is not None and not 0.0 <= args.live_hold <= MAX_LIVE_HOLD_S:
+        raise UsageError(f"--live-hold {args.live_hold:g}: must be in [0, {MAX_LIVE_HOLD_S:g}] seconds")
 
 
 def _config(args: argparse.Namespace, scenario: Any, beliefs: Any,
@@ -146,6 +182,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..mission import Ended, iter_mission
     from ..scenario import load_scenario
 
+    _check_live(args)
     plot = None if args.no_plot else check_png(args.plot)
     _run_outputs(args, plot)
     options = _options(args)
@@ -169,7 +206,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         from ..bridges.live import LiveView
 
         start_beliefs = scenario.prior_beliefs().merged(beliefs) if beliefs is not None else scenario.prior_beliefs()
-        live = LiveView(args.live, args.live_host, scenario=scenario, frame=frame, beliefs=start_beliefs,
+        live = LiveView(args.live, args.live_host or "127.0.0.1", scenario=scenario, frame=frame, beliefs=start_beliefs,
                         pace=args.live_pace)
         events = live.publish(events)
     if args.record:
@@ -211,11 +248,13 @@ def _drive(args: argparse.Namespace, scenario: Any, config: Any, events: Any, en
         failures.append(("--record", e))
     if ended:
         report, final = ended[-1].report, ended[-1].costmap
-    if live is not None and args.live_hold > 0:
+    # the report, the beliefs and the other outputs first: a Ctrl-C in the hold loses none of them
+    code = _finish_run(args, scenario, config, report, final, failures, plot, frame)
+    if live is not None and args.live_hold:
         if not quiet:
             _progress(f"vegplan run: serving the live view {args.live_hold:g} s more (Ctrl-C stops)")
         live.hold(args.live_hold)
-    return _finish_run(args, scenario, config, report, final, failures, plot, frame)
+    return code
 
 
 def _show(ev: Any, scenario: Any, last_said: int) -> None:
@@ -363,11 +402,11 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     rn.add_argument("--live", nargs="?", type=port_arg, const=8765, default=None, metavar="PORT",
                     help="serve the mission as it runs over the Foxglove WebSocket protocol "
                          "(ws://localhost:PORT, default 8765; the same topics as --record)")
-    rn.add_argument("--live-host", default="127.0.0.1", metavar="ADDRESS",
+    rn.add_argument("--live-host", default=None, metavar="ADDRESS",
                     help="address the live view binds (default 127.0.0.1: this machine only)")
     rn.add_argument("--live-pace", type=seconds_arg, default=None, metavar="X",
                     help="hold the mission to X simulated seconds per second (1: real time) so it can be watched")
-    rn.add_argument("--live-hold", type=float, default=0.0, metavar="S",
+    rn.add_argument("--live-hold", type=hold_arg, default=None, metavar="S",
                     help="keep serving the live view S seconds after the mission ends")
     rn.add_argument("-q", "--quiet", action="store_true", help="no progress lines on stderr")
     return rn

@@ -13,6 +13,7 @@ from .._checks import check_numbers
 from ..beliefs import BeliefDB
 from ..scenario import Scenario
 from .baselines import get_baseline
+from .options import check_mission_options
 from ..learners.base import DEFAULT_LEARNER
 
 __all__ = ["MissionConfig", "MissionEnd", "METERS"]
@@ -112,6 +113,9 @@ class MissionConfig:
         if not isinstance(self.scenario, (str, Path, Scenario)):
             raise ValueError(f"mission scenario must be a name, a path or a Scenario, got {self.scenario!r}")
         get_baseline(self.baseline)  # an unknown name fails here, before anything runs
+        # every option against its plugin's table (the learner's too when the baseline does not learn)
+        check_mission_options(self.planner, self.planner_options, self.simulator, self.simulator_options,
+                              self.learner, self.learner_options, self.meter_options)
 
     def _check_names(self) -> None:
         """The plugins are names, the meter a known one, the options mappings keyed by names."""

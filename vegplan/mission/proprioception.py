@@ -64,9 +64,10 @@ from typing import Callable, Hashable, Mapping
 import numpy as np
 
 from .._checks import check_numbers
+from ..specs import Option
 from ..sim.base import Proprioception, wrap_angle
 
-__all__ = ["Measurement", "Bound", "SlowdownMeter", "PerfectMeter", "LETHAL_COST"]
+__all__ = ["Measurement", "Bound", "SlowdownMeter", "PerfectMeter", "LETHAL_COST", "METER_OPTIONS"]
 
 LETHAL_COST = 254.0
 """Costmap units of slowdown 1 (Nav2's lethal)."""
@@ -145,6 +146,38 @@ class Bound(_InCostUnits):
     samples: int
     t0_s: float
     t1_s: float
+
+
+def _meter_number(name: str, default: float, doc: str, low: float, high: float, low_open: bool = False) -> Option:
+    return Option(name, "float", default, doc, low=low, high=high, low_open=low_open)
+
+
+METER_OPTIONS = (
+    _meter_number("settle_s", 0.5, "time skipped at the start of a contact, s", 0.0, 1e4),
+    _meter_number("window_s", 1.0, "seconds of samples after which a measurement is emitted in contact", 0.0, 1e4,
+                  low_open=True),
+    _meter_number("blocked_after_s", 1.0, "time without progress, commanded to move, after which the robot is "
+                  "blocked, s", 0.0, 1e4, low_open=True),
+    _meter_number("min_progress_m", 0.05, "displacement below which the robot made no progress, m", 0.0, 100.0,
+                  low_open=True),
+    _meter_number("min_std", 0.02, "floor of a measurement's std, slowdown units", 0.0, 1.0),
+    _meter_number("min_command_mps", 0.1, "smallest commanded speed that gives samples, m/s", 0.0, 20.0,
+                  low_open=True),
+    _meter_number("steady_s", 0.5, "how long the command must have been steady for a sample, s", 0.0, 1e4),
+    _meter_number("steady_tol", 0.05, "relative change of the commanded speed that breaks steadiness", 0.0, 10.0),
+    _meter_number("max_turn_radps", 0.1, "heading rate above which the robot is turning, rad/s", 0.0, 100.0,
+                  low_open=True),
+    Option("min_samples", "int", 3, "fewest samples for a measurement when a contact ends", low=1, high=10**6),
+    _meter_number("attribution_margin", 0.05, "how much a sample must exceed measured obstacles' slowdowns to be "
+                  "a new one's, slowdown units", 0.0, 1.0),
+    Option("bounds", "bool", False, "emit upper bounds from samples no single obstacle explains"),
+    Option("same_type", "str", "most", "the rule for several overlapped instances of one type",
+           choices=("most", "fallback", "bound")),
+    _meter_number("refine_s", 0.0, "seconds of further samples that refine a measured obstacle (0: once)", 0.0, 1e4),
+)
+"""The option table of the slowdown meter (:class:`SlowdownMeter`'s options but its callables),
+what a mission's ``meter_options`` and a learner's ``meter_options`` may set; checked by
+:class:`~vegplan.mission.MissionConfig` before the mission starts."""
 
 
 class SlowdownMeter:

@@ -21,7 +21,7 @@ if TYPE_CHECKING:
 __all__ = ["make_planner"]
 
 
-def make_planner(name: str, **options: Any) -> Planner:
+def make_planner(name: str, /, **options: Any) -> Planner:
     """Make the installed planner ``name`` with ``options`` (keyword arguments of its factory).
 
     Returns

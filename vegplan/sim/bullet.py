@@ -95,6 +95,8 @@ import numpy as np
 from shapely.geometry import Polygon
 
 from .._checks import check_numbers
+from ..specs import check_options
+from . import PYBULLET_OPTIONS
 from ..geometry.collision import convex_parts
 from ..geometry.contact import ContactSensor, shared_sensor
 from ..geometry.footprint import HUSKY
@@ -374,10 +376,6 @@ class BulletSimulator:
                  lateral_friction_scale: float = 1.0, yaw_gain: float = 3.0, turn_assist: float = 300.0,
                  max_turn_assist_nm: float = 250.0, solids: str = "mesh", ground_margin_m: float = 10.0,
                  drag_servo_s: float = 0.15) -> None:
-        if solids not in ("mesh", "convex"):
-            raise ValueError(f"solids must be 'mesh' or 'convex', got {solids!r}")
-        if not (math.isfinite(ground_margin_m) and ground_margin_m >= 0):
-            raise ValueError(f"ground_margin_m must be finite and >= 0, got {ground_margin_m!r}")
         check_numbers([("odometry_noise_mps", odometry_noise_mps)])
         check_numbers((("physics_hz", physics_hz), ("wheel_torque_nm", wheel_torque_nm),
                        ("max_speed_mps", max_speed_mps), ("max_accel_mps2", max_accel_mps2),
@@ -385,6 +383,13 @@ class BulletSimulator:
                        ("contact_hz", contact_hz), ("lateral_friction_scale", lateral_friction_scale)), strict=True)
         check_numbers((("solid_inset_m", solid_inset_m), ("yaw_gain", yaw_gain), ("turn_assist", turn_assist),
                        ("max_turn_assist_nm", max_turn_assist_nm), ("drag_servo_s", drag_servo_s)))
+        check_options("simulator", self.name, PYBULLET_OPTIONS, dict(  # the ranges (a huge physics_hz would hang)
+            odometry_noise_mps=odometry_noise_mps, physics_hz=physics_hz, wheel_torque_nm=wheel_torque_nm,
+            max_speed_mps=max_speed_mps, max_accel_mps2=max_accel_mps2, max_omega_radps=max_omega_radps,
+            max_alpha_radps2=max_alpha_radps2, contact_hz=contact_hz, solid_inset_m=solid_inset_m,
+            lateral_friction_scale=lateral_friction_scale, yaw_gain=yaw_gain, turn_assist=turn_assist,
+            max_turn_assist_nm=max_turn_assist_nm, solids=solids, ground_margin_m=ground_margin_m,
+            drag_servo_s=drag_servo_s))
         self.odometry_noise_mps = float(odometry_noise_mps)
         self.physics_hz = float(physics_hz)
         self.wheel_torque_nm = float(wheel_torque_nm)

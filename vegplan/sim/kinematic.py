@@ -40,6 +40,8 @@ import shapely
 from shapely.geometry import Polygon
 
 from .._checks import check_numbers
+from ..specs import check_options
+from . import KINEMATIC_OPTIONS
 from ..geometry.contact import ContactSensor, shared_sensor
 from ..geometry.footprint import HUSKY, Footprint
 from .base import Command, Proprioception, SimWorld, limit_command, wrap_angle
@@ -81,6 +83,11 @@ class KinematicSimulator:
                        ("max_omega_radps", max_omega_radps), ("max_alpha_radps2", max_alpha_radps2),
                        ("solid_contact_m2", solid_contact_m2), ("max_pushout_m", max_pushout_m),
                        ("max_substep_s", max_substep_s)), strict=True)
+        values = dict(odometry_noise_mps=odometry_noise_mps, max_speed_mps=max_speed_mps, max_accel_mps2=max_accel_mps2,
+                      max_omega_radps=max_omega_radps, max_alpha_radps2=max_alpha_radps2,
+                      solid_contact_m2=solid_contact_m2, max_pushout_m=max_pushout_m, max_substep_s=max_substep_s,
+                      footprint=footprint)
+        check_options("simulator", self.name, KINEMATIC_OPTIONS, values)  # the ranges (a tiny substep would hang)
         self.odometry_noise_mps = float(odometry_noise_mps)
         self.max_speed_mps = float(max_speed_mps)
         self.max_accel_mps2 = float(max_accel_mps2)

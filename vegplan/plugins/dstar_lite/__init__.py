@@ -3,7 +3,19 @@
 from __future__ import annotations
 
 from vegplan.hookspecs import hookimpl
-from vegplan.specs import PlannerSpec
+from vegplan.plugins.astar import HEURISTIC_WEIGHT
+from vegplan.specs import Option, PlannerSpec
+
+OPTIONS = (
+    HEURISTIC_WEIGHT,
+    Option("restart_fraction", "float", "auto", "search afresh instead of repairing when more than this fraction "
+           "of the cells changed ('auto': measured)", low=0.0, high=1.0, also=("auto",), optional=True),
+    Option("settle_all", "bool", None, "the old name of settle: true is settle=eager, false settle=none",
+           optional=True),
+    Option("settle", "str", None, "how much of the first search is settled: lazy (default), eager or none",
+           choices=("lazy", "eager", "none"), fold_case=True, optional=True),
+)
+"""The option table of ``dstar_lite``."""
 
 
 @hookimpl
@@ -13,4 +25,5 @@ def vegplan_planners():
         factory="vegplan.plugins.dstar_lite.planner:DStarLitePlanner",
         summary="grid D* Lite (Koenig & Likhachev 2002, optimised): repairs its search after cost changes",
         capabilities=("grid", "optimal", "incremental"),
+        option_table=OPTIONS,
     )]

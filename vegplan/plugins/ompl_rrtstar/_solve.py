@@ -56,10 +56,12 @@ def solve(problem: dict[str, Any], m: np.ndarray, world: Any = None,
     def xy_free(x: float, y: float) -> bool:
         c = int(math.floor((x - ox) / res))
         r = int(math.floor((y - oy) / res))
-        return 0 <= r < nr and 0 <= c < nc and m[r, c] != INF
+        return 0 <= r < nr and 0 <= c < nc and bool(m[r, c] != INF)
 
     def pose_free(x: float, y: float, yaw: float) -> bool:
-        return xy_free(x, y) and (world is None or not world.overlapping(x, y, yaw))
+        # a Python bool, never numpy's: the wheel's BIT* refuses numpy.False_ from a validity
+        # checker with std::bad_cast (RRT* happens to accept it)
+        return xy_free(x, y) and (world is None or not bool(world.overlapping(x, y, yaw)))
 
     if se2:
         space = ob.SE2StateSpace()

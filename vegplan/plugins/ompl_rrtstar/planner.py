@@ -40,14 +40,13 @@ from vegplan.plugins.planner import polyline_length, resolve_endpoints
 from vegplan.types import PlanResult, PlanStatus, Pose, as_pose
 from vegplan.specs import check_seed, check_time_limit, parse_bool
 
+from . import ALGORITHMS, MAX_ITERATIONS  # the plugin's option table declares them
 from ._worker import WorkerDied, WorkerTimeout, Zygote, fork_available
 
 __all__ = ["OMPLRRTStarPlanner", "ALGORITHMS", "GoalToleranceError", "WorkerDied", "WorkerTimeout"]
 
 log = logging.getLogger(__name__)
 
-ALGORITHMS = ("RRTstar", "InformedRRTstar", "SORRTstar", "BITstar")
-"""The cost-aware OMPL planners this plugin drives."""
 
 _TWO_PI = 2.0 * math.pi
 
@@ -128,8 +127,9 @@ class OMPLRRTStarPlanner:
                  simplify: bool = False, space: str = "se2", algorithm: str = "RRTstar") -> None:
         if time_limit is not None:
             time_limit = check_time_limit(time_limit)  # the rule every planner's time_limit follows
-        if iterations is not None and (isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1):
-            raise ValueError(f"iterations must be a positive integer, got {iterations!r}")
+        if iterations is not None and (isinstance(iterations, bool) or not isinstance(iterations, int)
+                                       or not 1 <= iterations <= MAX_ITERATIONS):
+            raise ValueError(f"iterations must be an integer in [1, {MAX_ITERATIONS:g}], got {iterations!r}")
         if range is not None and not (isinstance(range, (int, float)) and math.isfinite(range) and range > 0):
             raise ValueError(f"range must be a positive number of metres, got {range!r}")
         if not (isinstance(goal_bias, (int, float)) and 0.0 <= goal_bias <= 1.0):
