@@ -117,6 +117,8 @@ class Registered:
         out: dict[str, Any] = {"name": self.spec.name, "kind": self.kind, "summary": self.spec.summary,
                                "capabilities": list(self.spec.capabilities), "distribution": self.distribution,
                                "plugin": self.plugin, "factory": f if isinstance(f, str) else repr(f)}
+        if self.spec.option_table is not None:  # its declared options (None: undeclared)
+            out["option_table"] = [o.to_dict() for o in self.spec.option_table]
         if self.spec.options:  # a preset's defaults
             out["options"] = {k: v if isinstance(v, (str, int, float, bool, type(None))) else repr(v)
                               for k, v in self.spec.options.items()}

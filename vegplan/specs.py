@@ -204,7 +204,7 @@ class Option:
         else:
             text = "a string"
         extra = [repr(a) for a in self.also] + (["null"] if self.optional else [])
-        return " or ".join([*extra, text]) if extra else text
+        return f"{text} (or {', '.join(extra)})" if extra else text
 
     def _range_error(self, v: float) -> str | None:
         """Which bound ``v`` (a finite number) breaks, in words, or None."""
@@ -225,7 +225,7 @@ class Option:
                     raise ValueError("an integer")
                 value = int(f)
             v: Any = int(value)
-            x = float(v) if abs(v) < 2**1023 else math.copysign(math.inf, v)
+            x = float(v) if abs(v) < 2**1023 else (math.inf if v > 0 else -math.inf)
         else:
             x = _real(value)
             if not math.isfinite(x):

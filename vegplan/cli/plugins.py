@@ -26,6 +26,8 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     for e in entries:
         caps = ", ".join(e["capabilities"]) or "-"
         print(f"{e['kind']:9s} {e['name']:16s} [{caps}] from {e['distribution']}: {one_line(e['summary'])}")
+        if args.options:
+            _print_table(e)
     for pr in problems:
         if pr["kind"] == "skipped":
             print(f"skipped   {pr['plugin']} from {pr['distribution']}: {one_line(pr['reason'])}")
@@ -34,8 +36,23 @@ def cmd_plugins(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _print_table(entry: dict[str, Any]) -> None:
+    """A plugin's option table, a line per option: name, type, default, what it takes, its doc."""
+    table = entry.get("option_table")
+    if table is None:
+        print("          (declares no option table: its factory's signature is all there is)")
+        return
+    if not table:
+        print("          (takes no options)")
+    for o in table:
+        default = "-" if o["default"] is None else o["default"]
+        print(f"          {o['name']:22s} {o['type']:6s} default {default!s:10s} {o['accepts']}: {one_line(o['doc'])}")
+
+
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Add ``plugins`` to the ``vegplan`` subparsers."""
     sp = add_command(sub, "plugins", cmd_plugins, "list installed planner, simulator and learner plugins (and skipped ones)")
-    sp.add_argument("--json", action="store_true", help="print a JSON list")
+    sp.add_argument("--json", action="store_true", help="print a JSON list (with each plugin's option table)")
+    sp.add_argument("--options", action="store_true",
+                    help="show each plugin's options: type, default, range and what each does")
     return sp
