@@ -305,9 +305,14 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     from vegplan.cli.common import UsageError, parse_options
 
+    from vegplan.errors import PluginOptionError
+    from vegplan.registry import check_options
+
     try:
         sim_options = parse_options(a.sim_option)
-    except UsageError as e:
+        for sim in SIMS:  # every row's simulator takes them: checked against each one's option table
+            check_options("simulator", sim, sim_options)
+    except (UsageError, PluginOptionError) as e:
         ap.error(f"--sim-option: {e}")
     if a.row:  # a child: one row, JSON on stdout
         print(json.dumps(run_row(float(a.row[0]), float(a.row[1]), a.row[2], a.resolution, a.seed, a.solids,

@@ -22,6 +22,8 @@ from vegplan.generate import generate_scenario
 from vegplan.mission import MissionConfig, run_mission
 from vegplan.scenario import load_scenario
 from vegplan.cli.common import UsageError, parse_options
+from vegplan.errors import PluginOptionError
+from vegplan.registry import check_options
 
 BUILTINS = ("field", "resistance_zone", "boxed_in", "strips")
 
@@ -37,7 +39,8 @@ def main() -> None:
     a = ap.parse_args()
     try:
         pb_options = parse_options(a.pybullet_option)
-    except UsageError as e:
+        check_options("simulator", "pybullet", pb_options)  # its option table: one line, before any mission
+    except (UsageError, PluginOptionError) as e:
         ap.error(f"--pybullet-option: {e}")
     worlds = [(n, load_scenario(n)) for n in BUILTINS] + [
         (f"random-{s}", generate_scenario(s, size_m=(40.0, 30.0), density=9.0, belts=3)) for s in range(a.fields)]

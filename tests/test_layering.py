@@ -25,7 +25,7 @@ PACKAGE = ROOT / "vegplan"
 # module may import its own layer and the layers below, never a layer above. An entry ending in
 # ``$`` names one module alone (a package's ``__init__``, not its submodules).
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
-    ("values and cost model", ("vegplan.errors", "vegplan.types", "vegplan.costs", "vegplan.specs", "vegplan._io",
+    ("values and cost model", ("vegplan.errors", "vegplan.types", "vegplan.costs", "vegplan.specs", "vegplan._io", "vegplan._json",
                                "vegplan._costkernels",  # the cost model's compiled line integral
                                "vegplan._checks", "vegplan.beliefs", "vegplan.conjugate", "vegplan.movingai",
                                # colour names as matplotlib reads them: a leaf the scenario's check uses

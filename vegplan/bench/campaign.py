@@ -16,13 +16,13 @@ number per learner). A campaign is not resumable: run it again to run it again.
 from __future__ import annotations
 
 import concurrent.futures as cf
-import json
 import math
 import statistics
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from .._io import atomic_write
+from .._json import strict_json
 from .report import write_csv
 from .request import PlannerEntry
 
@@ -117,8 +117,7 @@ def write_campaign(out: Path, rows: Sequence[Mapping[str, Any]], summary: Sequen
     """Write ``campaign.csv`` (the rows) and ``campaign.json`` (``meta``, the summary and the rows)
     into the folder ``out``, atomically; infinite regrets (goal not reached) are ``null`` in JSON."""
     write_csv(out / "campaign.csv", [dict(r) for r in rows])
-    data = json.dumps({**meta, "summary": list(summary), "rows": list(rows)}, indent=2)
-    data = data.replace("-Infinity", "null").replace("Infinity", "null").replace("NaN", "null")
+    data = strict_json({**meta, "summary": list(summary), "rows": list(rows)}, indent=2)  # in the object, not the text
     atomic_write(out / "campaign.json", lambda fh: fh.write(data.encode()))
     return out / "campaign.csv", out / "campaign.json"
 

@@ -27,7 +27,7 @@ from ..mission.baselines import get_baseline
 from ..errors import VegplanError
 from ..specs import parse_option_value
 
-__all__ = ["BenchError", "PlannerEntry", "RunKey", "BenchRequest", "parse_planners", "MODES", "SWEEP_MODES", "Mode"]
+__all__ = ["MAX_CAMPAIGN_SEEDS", "MAX_CAMPAIGN_MISSIONS", "BenchError", "PlannerEntry", "RunKey", "BenchRequest", "parse_planners", "MODES", "SWEEP_MODES", "Mode"]
 
 Mode = Literal["query", "mission", "campaign"]
 """What a benchmark runs: one plan per world, a whole mission per world and baseline, or a
@@ -36,6 +36,12 @@ MODES: tuple[Mode, ...] = ("query", "mission", "campaign")
 """Every :data:`Mode`."""
 SWEEP_MODES: tuple[Mode, ...] = ("query", "mission")
 """The modes whose runs are keyed, stored and resumed (:meth:`BenchRequest.expand`)."""
+
+
+MAX_CAMPAIGN_SEEDS = 100_000
+"""Most seeds (campaigns per learner) one campaign may have."""
+MAX_CAMPAIGN_MISSIONS = 1_000_000
+"""Most missions (learners and the oracle x seeds x scenarios) one campaign may run."""
 
 
 class BenchError(VegplanError, ValueError):
@@ -208,13 +214,15 @@ class BenchRequest:
             raise BenchError(f"scenario names repeat: {list(self.scenarios)}")
         if not self.planners:
             raise BenchError("no planners given")
-        if self.mode == "campaign":
-            if len(self.planners) != 1:
-                raise BenchError(f"a campaign runs one planner, got {len(self.planners)} (--planners NAME)")
-            return
         for what, n, low in (("seeds", self.seeds, 1), ("pairs", self.pairs, 0)):
             if isinstance(n, bool) or not isinstance(n, int) or n < low:
                 raise BenchError(f"--{what} must be an integer >= {low}, got {n!r}")
+        self._check_planner_options()
+        if len(set(self.learners)) != len(self.learners) or not all(isinstance(n, str) and n for n in self.learners):
+            raise BenchError(f"--learners must name each learner once, got {list(self.learners)}")
+        if self.mode == "campaign":
+            self._check_campaign()
+            return
         if self.mode == "mission":
             if self.pairs:
                 raise BenchError("--pairs is for query mode; a mission drives the scenario's own start and goal")
@@ -223,8 +231,36 @@ class BenchRequest:
                     get_baseline(b.partition(":")[0])
                 except VegplanError as e:
                     raise BenchError(str(e)) from None
-            if len(set(self.learners)) != len(self.learners) or not all(self.learners):
-                raise BenchError(f"--learners must name each learner once, got {list(self.learners)}")
+
+    def _check_planner_options(self) -> None:
+        """Each planner entry's options against its planner's option table (an installed one; an
+        unknown name is the registry's to refuse), before anything runs, in every mode."""
+        from ..errors import PluginOptionError
+        from ..registry import get_registry
+
+        reg = get_registry()
+        names = set(reg.planner_names())
+        for e in self.planners:
+            if e.planner in names:
+                try:
+                    reg.check_options("planner", e.planner, e.option_dict)
+                except PluginOptionError as err:
+                    raise BenchError(f"--planners {e.label}: {err}") from None
+
+    def _check_campaign(self) -> None:
+        """A campaign's own rules: one planner, no query or mission-mode options, a bounded number
+        of missions (each campaign's job list is held in memory)."""
+        if len(self.planners) != 1:
+            raise BenchError(f"a campaign runs one planner, got {len(self.planners)} (--planners NAME)")
+        if self.pairs:
+            raise BenchError("--pairs is for query mode; a campaign drives each scenario's own start and goal")
+        if tuple(self.baselines) not in ((), ("learning",)):
+            raise BenchError(f"--baselines is for mission mode, got {','.join(self.baselines)}; a campaign compares "
+                             "learners (--learners), each against the oracle")
+        missions = self.seeds * len(self.scenarios) * (max(len(self.learners), 1) + 1)  # + the oracle's
+        if self.seeds > MAX_CAMPAIGN_SEEDS or missions > MAX_CAMPAIGN_MISSIONS:
+            raise BenchError(f"--seeds {self.seeds}: the campaign would run {missions:,} missions, more than the "
+                             f"{MAX_CAMPAIGN_MISSIONS:,} one campaign may (seeds at most {MAX_CAMPAIGN_SEEDS:,})")
 
     @property
     def mission_baselines(self) -> tuple[str, ...]:

@@ -99,6 +99,7 @@ message definitions (``ros2msg``, dependencies appended as ROS 2 tooling writes 
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import math
@@ -370,10 +371,27 @@ def _json(obj: Any) -> dict[str, str]:
     return {"data": json.dumps(obj, sort_keys=True, allow_nan=True)}
 
 
+_TOKEN = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+_HASHED = re.compile(r"_h[0-9a-f]{12}$")
+
+
 def _topic_token(name: str) -> str:
-    """A ROS topic name token for an obstacle type name (letters, digits, ``_``; not a leading digit)."""
-    tok = re.sub(r"[^A-Za-z0-9_]", "_", str(name)) or "_"
-    return f"t_{tok}" if tok[0].isdigit() else tok
+    """A ROS topic name token for an obstacle type name: letters, digits and ``_``, starting
+    with a letter, one per name (deterministic, never shared by two names).
+
+    A name that is such a token already is its own token (``grass``, ``tall_grass``). Any other
+    (``tall grass``, ``tall-grass``, ``1bush``, ``Grasß``) is sanitised and suffixed with
+    ``_h`` and 12 hex digits of the SHA-256 of the name, so that two names that sanitise alike
+    get two topics; a plain name that happens to end like such a suffix is hashed too, so that no
+    plain name can take a hashed one's token.
+    """
+    text = str(name)
+    if _TOKEN.match(text) and not _HASHED.search(text):
+        return text
+    tok = re.sub(r"[^A-Za-z0-9_]", "_", text)
+    if not tok or not tok[0].isalpha():
+        tok = "t_" + tok
+    return f"{tok}_h{hashlib.sha256(text.encode('utf-8', 'surrogatepass')).hexdigest()[:12]}"
 
 
 # -- the robot model -----------------------------------------------------------------------------

@@ -13,7 +13,6 @@ for a user error, 130 when interrupted (what finished is kept; run the command a
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import sys
@@ -21,6 +20,7 @@ import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
+from .._json import strict_json
 from ..errors import VegplanError
 from .common import ExitCode, positive_arg
 
@@ -71,6 +71,12 @@ class _Bar:
             self.bar.close()
 
 
+_OUTPUTS = {"campaign": ("campaign.csv", "campaign.json"),
+            "query": ("results.sqlite", "runs.csv", "summary.csv", "summary.json"),
+            "mission": ("results.sqlite", "runs.csv", "summary.csv", "summary.json")}
+"""The files a bench of each mode writes into ``--out`` (the pictures of a sweep apart)."""
+
+
 def _names(text: str | None) -> tuple[str, ...]:
     return tuple(n.strip() for n in (text or "").split(",") if n.strip())
 
@@ -84,6 +90,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         raise BenchError(f"--jobs must be >= 1, got {args.jobs}")
     out = Path(args.out)
     check_output_path(out, "--out", folder=True, error=BenchError)
+    for name in _OUTPUTS[args.mode] + (() if args.no_plot or args.mode != "campaign" else ("campaign-regret.png",)):
+        check_output_path(out / name, "--out", folder=False, error=BenchError)  # each file, before any run
     scenarios = load_scenarios(args.scenario)
     request = checked_request(scenarios, parse_planners(args.planners, args.option), mode=args.mode,
                               seeds=args.seeds, pairs=args.pairs, baselines=_names(args.baselines),
@@ -114,8 +122,7 @@ def _show_sweep(args: argparse.Namespace, result: BenchResult, pictures: Sequenc
     from ..bench.report import format_table
 
     if args.json:
-        sys.stdout.write(json.dumps({"sweep": result.info, "summary": result.summary},
-                                    default=lambda o: None).replace("NaN", "null") + "\n")
+        sys.stdout.write(strict_json({"sweep": result.info, "summary": result.summary}) + "\n")
         return
     res, out = result.sweep, result.out_dir
     assert res is not None  # a sweep's result
@@ -137,8 +144,7 @@ def _show_campaign(args: argparse.Namespace, result: BenchResult) -> int:
         picture = result.out_dir / "campaign-regret.png"
         plot_campaign(picture, result.rows)
     if args.json:
-        sys.stdout.write(json.dumps({"summary": result.summary}).replace("Infinity", "null").replace("NaN", "null")
-                         + "\n")
+        sys.stdout.write(strict_json({"summary": result.summary}) + "\n")
         return EXIT_OK
     print("| learner | mission | campaigns | median regret | worst regret | measurements | bounds |")
     print("| --- | --- | --- | --- | --- | --- | --- |")

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import enum
-import json
 import logging
 import math
 import os
@@ -188,7 +187,10 @@ def report_outputs(failures: Sequence[tuple[str, BaseException]], code: int) -> 
 
 
 def print_json(obj: Any) -> None:
-    sys.stdout.write(json.dumps(obj, indent=2) + "\n")
+    """``obj`` on stdout as strict JSON (non-finite floats as ``null``, :mod:`vegplan._json`)."""
+    from .._json import strict_json
+
+    sys.stdout.write(strict_json(obj, indent=2) + "\n")
 
 
 def common_options(parser: argparse.ArgumentParser, top: bool) -> None:
