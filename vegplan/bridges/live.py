@@ -67,7 +67,8 @@ if TYPE_CHECKING:
     from ..mission import Event
     from ..scenario import Scenario
 
-__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "SUBPROTOCOLS", "LiveView", "pack_cmd_vel"]
+__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "SUBPROTOCOLS", "LiveView", "pack_cmd_vel", "route_foxglove_logging",
+           "FOXGLOVE_LOGGER"]
 
 log = logging.getLogger(__name__)
 
@@ -89,6 +90,56 @@ _tw.header("base_link")
 _tw.f64(6)
 _TWIST = _tw.build()
 _BASE_B = b"base_link\0"
+
+
+FOXGLOVE_LOGGER = "foxglove"
+"""The logger foxglove-sdk logs under (``foxglove.websocket.connected_client`` and the like)."""
+
+
+class _RateLimited(logging.Handler):
+    """foxglove-sdk's log records, at most ``burst`` every ``period_s`` seconds, handed on to the
+    root logger's handlers; the next record after a quiet spell says how many were dropped. A
+    client sending a flood of bad messages (one ERROR line each) then costs neither the terminal
+    nor the mission."""
+
+    def __init__(self, burst: int = 5, period_s: float = 10.0) -> None:
+        super().__init__()
+        self.burst, self.period_s = int(burst), float(period_s)
+        self._t0 = -math.inf
+        self._count = 0
+        self.dropped = 0
+        """Records dropped since the last one handed on."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        now = time.monotonic()
+        if now - self._t0 >= self.period_s:
+            self._t0, self._count = now, 0
+        self._count += 1
+        if self._count > self.burst:
+            self.dropped += 1
+            return
+        if self.dropped:
+            record.msg, record.args = f"{record.getMessage()} (and {self.dropped} more foxglove-sdk messages, " \
+                                      f"dropped: at most {self.burst} every {self.period_s:g} s)", ()
+            self.dropped = 0
+        for h in logging.getLogger().handlers:
+            if record.levelno >= h.level:
+                h.handle(record)
+
+
+def route_foxglove_logging(quiet: bool = False) -> logging.Handler:
+    """Route foxglove-sdk's logging through a rate limit (:class:`_RateLimited`, installed once);
+    ``quiet`` (``vegplan run -q``) silences it below CRITICAL, which the SDK never logs at.
+    Returns the handler."""
+    logger = logging.getLogger(FOXGLOVE_LOGGER)
+    handler = next((h for h in logger.handlers if isinstance(h, _RateLimited)), None)
+    if handler is None:
+        handler = _RateLimited()
+        logger.addHandler(handler)
+        logger.propagate = False  # its records reach the root's handlers through the limit only
+    if quiet:
+        logger.setLevel(logging.CRITICAL)
+    return handler
 
 
 def _ns(t_s: float) -> int:
@@ -352,6 +403,7 @@ class LiveView:
                  max_pose_hz: float = 30.0) -> None:
         import foxglove
 
+        route_foxglove_logging()  # before the SDK's server starts: its loggers are made then
         if pace is not None and not (math.isfinite(pace) and pace > 0):
             raise BridgeError(f"live pace must be a positive number of simulated seconds per second, got {pace!r}")
         occupancy_from_cost(0.0, lethal_above)  # a bad threshold fails now

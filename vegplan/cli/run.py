@@ -203,8 +203,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     events: Any = tap(iter_mission(config))
     live = None
     if args.live is not None:
-        from ..bridges.live import LiveView
+        from ..bridges.live import LiveView, route_foxglove_logging
 
+        route_foxglove_logging(quiet=args.quiet)  # -q silences foxglove-sdk; a flood is rate-limited
         start_beliefs = scenario.prior_beliefs().merged(beliefs) if beliefs is not None else scenario.prior_beliefs()
         live = LiveView(args.live, args.live_host or "127.0.0.1", scenario=scenario, frame=frame, beliefs=start_beliefs,
                         pace=args.live_pace)
