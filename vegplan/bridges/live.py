@@ -142,6 +142,10 @@ def route_foxglove_logging(quiet: bool = False) -> logging.Handler:
     return handler
 
 
+STOP_WAIT_S = 2.0
+"""Longest wait (s) for foxglove-sdk's server to stop before the live view drops its connections."""
+
+
 def _ns(t_s: float) -> int:
     return int(round(t_s * 1e9))
 
@@ -684,11 +688,20 @@ class LiveView:
             time.sleep(min(0.05, max(0.0, end - time.perf_counter())))
 
     def close(self) -> None:
-        """Stop the server (clients get a Close and are disconnected)."""
-        try:
-            self._server.stop()
-        except Exception:  # pragma: no cover - already stopped
-            log.debug("stopping the live view failed", exc_info=True)
+        """Stop the server (clients get a Close and are disconnected), in a bounded time: the
+        SDK's stop is waited for at most :data:`STOP_WAIT_S` (a viewer that stopped reading can
+        hold a graceful stop up), then the front drops every connection."""
+        def stop() -> None:
+            try:
+                self._server.stop()
+            except Exception:  # pragma: no cover - already stopped
+                log.debug("stopping the live view failed", exc_info=True)
+
+        stopper = threading.Thread(target=stop, name="vegplan-live-stop", daemon=True)
+        stopper.start()
+        stopper.join(STOP_WAIT_S)
+        if stopper.is_alive():
+            log.info("live view: the Foxglove server's stop is held up by a client; dropping the connections")
         front, self._front = getattr(self, "_front", None), None  # once, whichever thread closes
         if front is not None:
             front.close()
