@@ -27,6 +27,7 @@ from typing import Any
 
 from .common import (
     ExitCode,
+    UsageError,
     check_png,
     common_options,
     parse_options,
@@ -110,15 +111,30 @@ def _text(r: Any, beliefs_note: str) -> str:
     return "\n".join(lines)
 
 
+def _learner_options(args: argparse.Namespace) -> dict[str, Any]:
+    """``--learner-option`` values checked against the learner's option table, before any file is read."""
+    from ..errors import PluginOptionError
+    from ..learners.base import DEFAULT_LEARNER
+    from ..registry import check_options
+
+    options = parse_options(args.learner_option)
+    try:
+        check_options("learner", args.learner or DEFAULT_LEARNER, options)
+    except PluginOptionError as e:
+        raise UsageError(f"--learner-option: {e}") from None
+    return options
+
+
 def cmd_learn(args: argparse.Namespace) -> int:
     """Learn from the bags, write the beliefs and the picture, print the table."""
     from ..beliefs import BeliefDB
     from ..bridges.bag import learn_from_bags
 
     plot = check_png(args.plot)
+    learner_options = _learner_options(args)
     start = BeliefDB.load(args.beliefs) if args.beliefs is not None and Path(args.beliefs).exists() else None
     r = learn_from_bags(args.bags, args.scenario, beliefs=start, learner=args.learner,
-                        learner_options=parse_options(args.learner_option), seed=args.seed,
+                        learner_options=learner_options, seed=args.seed,
                         cmd_topic=args.cmd_topic, odom_topic=args.odom_topic, tf_topic=args.tf_topic,
                         fix_topic=args.fix_topic, map_frame=args.map_frame, pose=args.pose,
                         cmd_timeout_s=args.cmd_timeout, gap_s=args.gap)
