@@ -217,7 +217,6 @@ class BenchRequest:
         for what, n, low in (("seeds", self.seeds, 1), ("pairs", self.pairs, 0)):
             if isinstance(n, bool) or not isinstance(n, int) or n < low:
                 raise BenchError(f"--{what} must be an integer >= {low}, got {n!r}")
-        self._check_planner_options()
         if len(set(self.learners)) != len(self.learners) or not all(isinstance(n, str) and n for n in self.learners):
             raise BenchError(f"--learners must name each learner once, got {list(self.learners)}")
         if self.mode == "campaign":
@@ -232,9 +231,16 @@ class BenchRequest:
                 except VegplanError as e:
                     raise BenchError(str(e)) from None
 
-    def _check_planner_options(self) -> None:
+    def check_planner_options(self) -> None:
         """Each planner entry's options against its planner's option table (an installed one; an
-        unknown name is the registry's to refuse), before anything runs, in every mode."""
+        unknown name is the registry's to refuse), before anything runs: a campaign request does
+        it when it is made, ``vegplan bench`` in every mode.
+
+        Raises
+        ------
+        BenchError
+            Naming the entry, the planner, the option and the value.
+        """
         from ..errors import PluginOptionError
         from ..registry import get_registry
 
@@ -252,6 +258,7 @@ class BenchRequest:
         of missions (each campaign's job list is held in memory)."""
         if len(self.planners) != 1:
             raise BenchError(f"a campaign runs one planner, got {len(self.planners)} (--planners NAME)")
+        self.check_planner_options()  # a sweep's planners are made once by checked_request; a campaign's are not
         if self.pairs:
             raise BenchError("--pairs is for query mode; a campaign drives each scenario's own start and goal")
         if tuple(self.baselines) not in ((), ("learning",)):

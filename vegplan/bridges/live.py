@@ -244,7 +244,9 @@ class _Front:
         except _RELAY_ERRORS + (asyncio.TimeoutError,):
             log.debug("live view: a connection ended abruptly", exc_info=True)
         except asyncio.CancelledError:  # the live view closing: the connection ends here, quietly
-            pass
+            # at once: a viewer that stopped reading would keep a closed transport's unsent bytes,
+            # and its socket, waiting for ever
+            cwriter.transport.abort()
         finally:
             cwriter.close()
             if task is not None:

@@ -85,6 +85,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     """Run (or resume) a sweep or a campaign, then print its table and draw its pictures."""
     from .._io import check_output_path
     from ..bench import BenchError, BenchInterrupted, checked_request, load_scenarios, parse_planners, run_bench
+    from ..bench.request import BenchRequest
 
     if args.jobs < 1:  # the arguments first, before any scenario loads (run_bench checks them too)
         raise BenchError(f"--jobs must be >= 1, got {args.jobs}")
@@ -92,8 +93,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
     check_output_path(out, "--out", folder=True, error=BenchError)
     for name in _OUTPUTS[args.mode] + (() if args.no_plot or args.mode != "campaign" else ("campaign-regret.png",)):
         check_output_path(out / name, "--out", folder=False, error=BenchError)  # each file, before any run
+    planners = parse_planners(args.planners, args.option)
+    BenchRequest(("-",), planners, mode="query").check_planner_options()  # every mode's, before a scenario loads
     scenarios = load_scenarios(args.scenario)
-    request = checked_request(scenarios, parse_planners(args.planners, args.option), mode=args.mode,
+    request = checked_request(scenarios, planners, mode=args.mode,
                               seeds=args.seeds, pairs=args.pairs, baselines=_names(args.baselines),
                               simulator=args.sim, learners=_names(args.learners))
     setup = " ".join(["vegplan", *sys.argv[1:]]) if args.command_line is None else args.command_line

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import enum
+import json
 import logging
 import math
 import os
@@ -17,14 +18,14 @@ import signal
 import sys
 import traceback
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Literal, Sequence
 
 from ..errors import OutputFileError, VegplanError
 from ..specs import parse_option_value
 
 __all__ = ["interrupt_guard", "check_interrupted", "ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE",
            "EXIT_INTERNAL", "EXIT_OUTPUT", "UsageError", "DEBUG_ENV", "Parser", "one_line", "err", "seed_arg",
-           "port_arg", "seconds_arg", "positive_arg", "parse_options", "check_png", "write_output", "report_outputs", "print_json", "common_options",
+           "port_arg", "seconds_arg", "positive_arg", "parse_options", "check_plugin_options", "check_png", "write_output", "report_outputs", "print_json", "common_options",
            "add_command", "debug_wanted", "set_debug", "debug_enabled", "debug_traceback", "show_warning"]
 
 log = logging.getLogger("vegplan")
@@ -139,6 +140,28 @@ def parse_options(pairs: Sequence[str]) -> dict[str, Any]:
             raise UsageError(f"option {item!r} must look like key=value")
         out[key] = parse_option_value(raw)
     return out
+
+
+def check_plugin_options(flag: str, kind: Literal["planner", "simulator", "learner"], name: str,
+                         options: dict[str, Any]) -> dict[str, Any]:
+    """``options`` of the installed ``kind`` ``name`` checked against its option table before
+    anything runs; a refusal is a :class:`UsageError` naming the flag and the item
+    (``-o self=1: planner 'astar' has no option 'self'; ...``)."""
+    from ..errors import PluginOptionError
+    from ..registry import get_registry
+
+    reg = get_registry()
+    for key, value in options.items():  # one at a time, so that the message names the item given
+        try:
+            reg.check_options(kind, name, {key: value})
+        except PluginOptionError as e:
+            shown = value if isinstance(value, str) else json.dumps(value, default=repr)
+            raise UsageError(f"{flag} {key}={shown}: {e}") from None
+    try:
+        reg.check_options(kind, name, options)  # the presets with them
+    except PluginOptionError as e:
+        raise UsageError(f"{flag}: {e}") from None
+    return options
 
 
 def check_png(path: str | None) -> Path | None:

@@ -27,7 +27,7 @@ from typing import Any
 
 from .common import (
     ExitCode,
-    UsageError,
+    check_plugin_options,
     check_png,
     common_options,
     parse_options,
@@ -113,16 +113,10 @@ def _text(r: Any, beliefs_note: str) -> str:
 
 def _learner_options(args: argparse.Namespace) -> dict[str, Any]:
     """``--learner-option`` values checked against the learner's option table, before any file is read."""
-    from ..errors import PluginOptionError
     from ..learners.base import DEFAULT_LEARNER
-    from ..registry import check_options
 
-    options = parse_options(args.learner_option)
-    try:
-        check_options("learner", args.learner or DEFAULT_LEARNER, options)
-    except PluginOptionError as e:
-        raise UsageError(f"--learner-option: {e}") from None
-    return options
+    return check_plugin_options("--learner-option", "learner", args.learner or DEFAULT_LEARNER,
+                                parse_options(args.learner_option))
 
 
 def cmd_learn(args: argparse.Namespace) -> int:

@@ -7,8 +7,8 @@ import math
 import sys
 from typing import Any
 
-from .common import (EXIT_NO_PATH, EXIT_OK, UsageError, add_command, check_png, parse_options, print_json, report_outputs,
-                     seed_arg, write_output)
+from .common import (EXIT_NO_PATH, EXIT_OK, add_command, check_plugin_options, check_png, parse_options, print_json,
+                     report_outputs, seed_arg, write_output)
 
 __all__ = ["add_parser", "cmd_plan"]
 
@@ -16,7 +16,6 @@ __all__ = ["add_parser", "cmd_plan"]
 def cmd_plan(args: argparse.Namespace) -> int:
     """Draw the instance costs from the beliefs with ``--seed``, plan once, print the result."""
     from ..beliefs import BeliefDB, InstanceCosts, warn_unknown_types
-    from ..errors import PluginOptionError
     from ..costmap import costmap_for
     from ..plugins.planner import warm_up
     from ..registry import checked_plan_result, get_registry, make_planner
@@ -27,10 +26,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
     entry = get_registry().planner(args.planner)
     if "seeded" in entry.spec.capabilities:
         options.setdefault("seed", args.seed)  # one seed for the whole run
-    try:  # against the planner's option table, before the scenario loads
-        get_registry().check_options("planner", args.planner, options)
-    except PluginOptionError as e:
-        raise UsageError(f"-o: {e}") from None
+    check_plugin_options("-o", "planner", args.planner, options)  # before the scenario loads
     scenario = load_scenario(args.scenario)
     beliefs = scenario.prior_beliefs()
     if args.beliefs:

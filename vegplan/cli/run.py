@@ -11,8 +11,9 @@ import sys
 from pathlib import Path
 from typing import Any, Iterator
 
-from .common import (EXIT_NO_PATH, EXIT_OK, UsageError, add_command, check_interrupted, check_png,
-                     parse_options, port_arg, print_json, report_outputs, seconds_arg, seed_arg, write_output)
+from .common import (EXIT_NO_PATH, EXIT_OK, UsageError, add_command, check_interrupted, check_plugin_options,
+                     check_png, parse_options, port_arg, print_json, report_outputs, seconds_arg, seed_arg,
+                     write_output)
 
 __all__ = ["add_parser", "cmd_run"]
 
@@ -78,19 +79,6 @@ def _run_outputs(args: argparse.Namespace, plot: Path | None) -> dict[str, str]:
     return outputs
 
 
-def _checked(flag: str, kind: str, name: str, options: dict[str, Any]) -> dict[str, Any]:
-    """``options`` of the installed ``kind`` ``name`` checked against its option table (one line
-    naming the flag, the plugin, the option and the value)."""
-    from ..errors import PluginOptionError
-    from ..registry import get_registry
-
-    try:
-        get_registry().check_options(kind, name, options)  # type: ignore[arg-type]
-    except PluginOptionError as e:
-        raise UsageError(f"{flag}: {e}") from None
-    return options
-
-
 def _how_learns(args: argparse.Namespace) -> str:
     return f"learner {args.learner}" if args.baseline == "learning" else args.baseline
 
@@ -106,9 +94,9 @@ def _options(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any], 
     reg = get_registry()
     if "seeded" in reg.planner(args.planner).spec.capabilities:
         options.setdefault("seed", args.seed)
-    _checked("-o", "planner", args.planner, options)
-    _checked("--sim-option", "simulator", args.sim, sim_options)
-    _checked("--learner-option", "learner", args.learner, learner_options)
+    check_plugin_options("-o", "planner", args.planner, options)
+    check_plugin_options("--sim-option", "simulator", args.sim, sim_options)
+    check_plugin_options("--learner-option", "learner", args.learner, learner_options)
     return options, sim_options, learner_options
 
 
