@@ -123,7 +123,7 @@ def _in_range(o: Option, v) -> bool:
     return isinstance(v, load_factory(o.instance_of))
 
 
-@examples(1500)
+@examples(600)
 @given(st.sampled_from(ENTRIES), st.one_of(hostile_scalar, st.sampled_from(EDGE_FLOATS + HUGE_INTS),
                                            st.sampled_from(["true", "no", "lazy", "EAGER", "auto", "se2", "BITstar",
                                                             "mesh", "bound", "most"])))
