@@ -85,3 +85,19 @@ def test_the_rate_limit_says_how_many_it_dropped():
     msgs = [r.getMessage() for r in got.records]
     assert msgs[:2] == ["bad 0", "bad 1"] and len(msgs) == 3
     assert msgs[2].startswith("bad 7 (and 5 more foxglove-sdk messages, dropped")
+
+
+def test_a_client_is_read_at_a_bounded_rate_beyond_its_burst():
+    from vegplan.bridges import live
+
+    async def takes(n):
+        b = live._Bucket()
+        t0 = time.monotonic()
+        for _ in range(n):
+            await b.take()
+        return time.monotonic() - t0
+
+    burst = asyncio.run(takes(live.UPSTREAM_BURST))
+    beyond = asyncio.run(takes(live.UPSTREAM_BURST + 40))
+    assert burst < 0.1  # a viewer's few messages pass at once
+    assert beyond >= 40 / live.UPSTREAM_RATE * 0.9  # a flood waits in the client's socket

@@ -301,6 +301,31 @@ class _Front:
         self._stop_loop()
 
 
+UPSTREAM_BURST = 256
+"""Frames a client may send at once before :data:`UPSTREAM_RATE` applies (a viewer sends a few:
+subscriptions, their changes)."""
+UPSTREAM_RATE = 200.0
+"""Frames per second a client is read at beyond the burst: a flood of messages then waits in the
+client's socket instead of taking the mission's CPU (the relay and the SDK parse each one)."""
+
+
+class _Bucket:
+    """A token bucket of :data:`UPSTREAM_BURST` frames refilled at :data:`UPSTREAM_RATE` a second."""
+
+    def __init__(self) -> None:
+        self.tokens = float(UPSTREAM_BURST)
+        self.t = time.monotonic()
+
+    async def take(self) -> None:
+        now = time.monotonic()
+        self.tokens = min(float(UPSTREAM_BURST), self.tokens + (now - self.t) * UPSTREAM_RATE)
+        self.t = now
+        if self.tokens < 1.0:
+            await asyncio.sleep((1.0 - self.tokens) / UPSTREAM_RATE)
+            self.tokens, self.t = 1.0, time.monotonic()
+        self.tokens -= 1.0
+
+
 async def _relay(creader: asyncio.StreamReader, cwriter: asyncio.StreamWriter,
                  sreader: asyncio.StreamReader, swriter: asyncio.StreamWriter) -> None:
     """Frames both ways, unchanged, until either side closes; a client's Close is answered."""
@@ -316,9 +341,12 @@ async def _relay(creader: asyncio.StreamReader, cwriter: asyncio.StreamWriter,
             closing = op == _OP_CLOSE
             await cwriter.drain()
 
+    bucket = _Bucket()
+
     async def up() -> None:  # the client -> the SDK's server
         nonlocal closing
         while True:
+            await bucket.take()  # a client flooding messages is slowed by TCP, not served at its pace
             op, frame, body = await _read_frame(creader)
             if op == _OP_CLOSE:
                 if not closing:
