@@ -67,7 +67,8 @@ if TYPE_CHECKING:
     from ..mission import Event
     from ..scenario import Scenario
 
-__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "SUBPROTOCOLS", "LiveView", "pack_cmd_vel"]
+__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "SUBPROTOCOLS", "LiveView", "pack_cmd_vel", "route_foxglove_logging",
+           "FOXGLOVE_LOGGER"]
 
 log = logging.getLogger(__name__)
 
@@ -89,6 +90,60 @@ _tw.header("base_link")
 _tw.f64(6)
 _TWIST = _tw.build()
 _BASE_B = b"base_link\0"
+
+
+FOXGLOVE_LOGGER = "foxglove"
+"""The logger foxglove-sdk logs under (``foxglove.websocket.connected_client`` and the like)."""
+
+
+class _RateLimited(logging.Handler):
+    """foxglove-sdk's log records, at most ``burst`` every ``period_s`` seconds, handed on to the
+    root logger's handlers; the next record after a quiet spell says how many were dropped. A
+    client sending a flood of bad messages (one ERROR line each) then costs neither the terminal
+    nor the mission."""
+
+    def __init__(self, burst: int = 5, period_s: float = 10.0) -> None:
+        super().__init__()
+        self.burst, self.period_s = int(burst), float(period_s)
+        self._t0 = -math.inf
+        self._count = 0
+        self.dropped = 0
+        """Records dropped since the last one handed on."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        now = time.monotonic()
+        if now - self._t0 >= self.period_s:
+            self._t0, self._count = now, 0
+        self._count += 1
+        if self._count > self.burst:
+            self.dropped += 1
+            return
+        if self.dropped:
+            record.msg, record.args = f"{record.getMessage()} (and {self.dropped} more foxglove-sdk messages, " \
+                                      f"dropped: at most {self.burst} every {self.period_s:g} s)", ()
+            self.dropped = 0
+        for h in logging.getLogger().handlers:
+            if record.levelno >= h.level:
+                h.handle(record)
+
+
+def route_foxglove_logging(quiet: bool = False) -> logging.Handler:
+    """Route foxglove-sdk's logging through a rate limit (:class:`_RateLimited`, installed once);
+    ``quiet`` (``vegplan run -q``) silences it below CRITICAL, which the SDK never logs at.
+    Returns the handler."""
+    logger = logging.getLogger(FOXGLOVE_LOGGER)
+    handler = next((h for h in logger.handlers if isinstance(h, _RateLimited)), None)
+    if handler is None:
+        handler = _RateLimited()
+        logger.addHandler(handler)
+        logger.propagate = False  # its records reach the root's handlers through the limit only
+    if quiet:
+        logger.setLevel(logging.CRITICAL)
+    return handler
+
+
+STOP_WAIT_S = 2.0
+"""Longest wait (s) for foxglove-sdk's server to stop before the live view drops its connections."""
 
 
 def _ns(t_s: float) -> int:
@@ -189,7 +244,9 @@ class _Front:
         except _RELAY_ERRORS + (asyncio.TimeoutError,):
             log.debug("live view: a connection ended abruptly", exc_info=True)
         except asyncio.CancelledError:  # the live view closing: the connection ends here, quietly
-            pass
+            # at once: a viewer that stopped reading would keep a closed transport's unsent bytes,
+            # and its socket, waiting for ever
+            cwriter.transport.abort()
         finally:
             cwriter.close()
             if task is not None:
@@ -244,6 +301,31 @@ class _Front:
         self._stop_loop()
 
 
+UPSTREAM_BURST = 256
+"""Frames a client may send at once before :data:`UPSTREAM_RATE` applies (a viewer sends a few:
+subscriptions, their changes)."""
+UPSTREAM_RATE = 200.0
+"""Frames per second a client is read at beyond the burst: a flood of messages then waits in the
+client's socket instead of taking the mission's CPU (the relay and the SDK parse each one)."""
+
+
+class _Bucket:
+    """A token bucket of :data:`UPSTREAM_BURST` frames refilled at :data:`UPSTREAM_RATE` a second."""
+
+    def __init__(self) -> None:
+        self.tokens = float(UPSTREAM_BURST)
+        self.t = time.monotonic()
+
+    async def take(self) -> None:
+        now = time.monotonic()
+        self.tokens = min(float(UPSTREAM_BURST), self.tokens + (now - self.t) * UPSTREAM_RATE)
+        self.t = now
+        if self.tokens < 1.0:
+            await asyncio.sleep((1.0 - self.tokens) / UPSTREAM_RATE)
+            self.tokens, self.t = 1.0, time.monotonic()
+        self.tokens -= 1.0
+
+
 async def _relay(creader: asyncio.StreamReader, cwriter: asyncio.StreamWriter,
                  sreader: asyncio.StreamReader, swriter: asyncio.StreamWriter) -> None:
     """Frames both ways, unchanged, until either side closes; a client's Close is answered."""
@@ -259,9 +341,12 @@ async def _relay(creader: asyncio.StreamReader, cwriter: asyncio.StreamWriter,
             closing = op == _OP_CLOSE
             await cwriter.drain()
 
+    bucket = _Bucket()
+
     async def up() -> None:  # the client -> the SDK's server
         nonlocal closing
         while True:
+            await bucket.take()  # a client flooding messages is slowed by TCP, not served at its pace
             op, frame, body = await _read_frame(creader)
             if op == _OP_CLOSE:
                 if not closing:
@@ -352,6 +437,7 @@ class LiveView:
                  max_pose_hz: float = 30.0) -> None:
         import foxglove
 
+        route_foxglove_logging()  # before the SDK's server starts: its loggers are made then
         if pace is not None and not (math.isfinite(pace) and pace > 0):
             raise BridgeError(f"live pace must be a positive number of simulated seconds per second, got {pace!r}")
         occupancy_from_cost(0.0, lethal_above)  # a bad threshold fails now
@@ -632,11 +718,20 @@ class LiveView:
             time.sleep(min(0.05, max(0.0, end - time.perf_counter())))
 
     def close(self) -> None:
-        """Stop the server (clients get a Close and are disconnected)."""
-        try:
-            self._server.stop()
-        except Exception:  # pragma: no cover - already stopped
-            log.debug("stopping the live view failed", exc_info=True)
+        """Stop the server (clients get a Close and are disconnected), in a bounded time: the
+        SDK's stop is waited for at most :data:`STOP_WAIT_S` (a viewer that stopped reading can
+        hold a graceful stop up), then the front drops every connection."""
+        def stop() -> None:
+            try:
+                self._server.stop()
+            except Exception:  # pragma: no cover - already stopped
+                log.debug("stopping the live view failed", exc_info=True)
+
+        stopper = threading.Thread(target=stop, name="vegplan-live-stop", daemon=True)
+        stopper.start()
+        stopper.join(STOP_WAIT_S)
+        if stopper.is_alive():
+            log.info("live view: the Foxglove server's stop is held up by a client; dropping the connections")
         front, self._front = getattr(self, "_front", None), None  # once, whichever thread closes
         if front is not None:
             front.close()

@@ -7,8 +7,8 @@ import math
 import sys
 from typing import Any
 
-from .common import (EXIT_NO_PATH, EXIT_OK, add_command, check_png, parse_options, print_json, report_outputs,
-                     seed_arg, write_output)
+from .common import (EXIT_NO_PATH, EXIT_OK, add_command, check_plugin_options, check_png, parse_options, print_json,
+                     report_outputs, seed_arg, write_output)
 
 __all__ = ["add_parser", "cmd_plan"]
 
@@ -23,15 +23,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     plot = check_png(args.plot)
     options = parse_options(args.option)
+    entry = get_registry().planner(args.planner)
+    if "seeded" in entry.spec.capabilities:
+        options.setdefault("seed", args.seed)  # one seed for the whole run
+    check_plugin_options("-o", "planner", args.planner, options)  # before the scenario loads
     scenario = load_scenario(args.scenario)
     beliefs = scenario.prior_beliefs()
     if args.beliefs:
         loaded = BeliefDB.load(args.beliefs)
         warn_unknown_types(loaded, scenario.types, args.beliefs)
         beliefs = beliefs.merged(loaded)
-    entry = get_registry().planner(args.planner)
-    if "seeded" in entry.spec.capabilities:
-        options.setdefault("seed", args.seed)  # one seed for the whole run
     planner = make_planner(args.planner, **options)
     warm_s = warm_up(planner)
     import numpy as np
