@@ -28,6 +28,7 @@ from typing import Any
 from .common import (
     ExitCode,
     UsageError,
+    check_plugin_options,
     common_options,
     parse_options,
     positive_arg,
@@ -165,6 +166,10 @@ def cmd_ros2(args: argparse.Namespace) -> int:
 
     if not 0.0 < args.lethal_above <= 254.0:
         raise UsageError(f"--lethal-above {args.lethal_above:g}: must be a cost in (0, 254]")
+    from ..learners.base import DEFAULT_LEARNER
+
+    learner_options = check_plugin_options("--learner-option", "learner", args.learner or DEFAULT_LEARNER,
+                                           parse_options(args.learner_option))
     topics = Topics().remapped(_remaps(args.remap))
     domain = domain_id(args.domain_id, os.environ)
     if args.beliefs is not None:
@@ -175,7 +180,7 @@ def cmd_ros2(args: argparse.Namespace) -> int:
                     stamped=args.twist_stamped)
     save = (lambda b: b.save(args.beliefs)) if args.beliefs is not None else None
     learner = TopicLearner(args.scenario, node.publish, save=save, beliefs=start, learner=args.learner,
-                           learner_options=parse_options(args.learner_option), seed=args.seed,
+                           learner_options=learner_options, seed=args.seed,
                            stamped=args.twist_stamped, map_frame=args.map_frame, cmd_timeout_s=args.cmd_timeout,
                            gap_s=args.gap, lethal_above=args.lethal_above, inflate=not args.no_inflate,
                            full_above=args.full_above, refresh_s=args.refresh)
