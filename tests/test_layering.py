@@ -27,7 +27,8 @@ PACKAGE = ROOT / "vegplan"
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("values and cost model", ("vegplan.errors", "vegplan.types", "vegplan.costs", "vegplan.specs", "vegplan._io",
                                "vegplan._costkernels",  # the cost model's compiled line integral
-                               "vegplan._checks", "vegplan.beliefs", "vegplan.conjugate", "vegplan.movingai",
+                               "vegplan._checks", "vegplan.beliefs", "vegplan.beliefstore", "vegplan.conjugate",
+                               "vegplan.movingai",
                                # colour names as matplotlib reads them: a leaf the scenario's check uses
                                "vegplan.colors")),
     ("geometry", ("vegplan.geometry",)),

@@ -6,7 +6,14 @@
   (``/dev/zero``), a folder, a path with a NUL byte or a larger file is refused before it is read,
   so that a bad path can neither block nor exhaust memory.
 - :func:`check_output_path`: an output file or folder refused before any work when it cannot be
-  created (a NUL byte, a name too long, a file in the way, no writable folder above it).
+  created (an empty name, a NUL byte, a name too long, a file in the way, no writable folder above
+  it) or when what it names is not a regular file (a device such as ``/dev/null``, a FIFO, a
+  socket, a folder; through symbolic links): vegplan creates or replaces regular files only.
+- :func:`check_outputs`: every output of one run through :func:`check_output_path`, then no two
+  naming one file (through symbolic and hard links), none inside an output folder, and none naming
+  an input of the run (every file :func:`read_input` read inside :func:`inputs_read`, and the
+  inputs a command names itself, such as bags), unless it is the one input that output rewrites
+  (``--beliefs``).
 - :func:`read_json_input`: a user's JSON file through :func:`read_input`, decoded with the
   parser's failures (not UTF-8, malformed, nesting deeper than the recursion limit, integers with
   more digits than Python converts) turned into one-line errors naming the file.
@@ -18,20 +25,55 @@ imported.
 
 from __future__ import annotations
 
+import contextlib
 import errno as _errno
 import os
 import stat
 import tempfile
 from pathlib import Path
-from typing import IO, Any, Callable
+from typing import IO, Any, Callable, Collection, Iterable, Iterator, Mapping, NamedTuple
 
 from .errors import InputFileError, OutputFileError, VegplanError
 
 __all__ = ["atomic_write", "read_input", "read_json_input", "short_error", "short_repr", "check_output_path",
-           "MAX_INPUT_BYTES"]
+           "check_outputs", "inputs_read", "InputRead", "file_kind", "MAX_INPUT_BYTES"]
 
 MAX_INPUT_BYTES = 256 * 2**20
 """Largest input file read (scenario TOML, GeoJSON, belief JSON, map image): 256 MiB."""
+
+def file_kind(mode: int) -> str:
+    """What a file of ``st_mode`` ``mode`` is, for messages: ``"a regular file"``, ``"a folder"``,
+    ``"a FIFO (named pipe)"``, ``"a device"``, ``"a socket"``."""
+    if stat.S_ISREG(mode):
+        return "a regular file"
+    return ("a folder" if stat.S_ISDIR(mode) else "a FIFO (named pipe)" if stat.S_ISFIFO(mode)
+            else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+            else "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+
+
+class InputRead(NamedTuple):
+    """A file :func:`read_input` read."""
+
+    what: str
+    path: str
+    st_dev: int
+    st_ino: int
+
+
+_TRACKERS: list[list[InputRead]] = []
+
+
+@contextlib.contextmanager
+def inputs_read() -> Iterator[list[InputRead]]:
+    """A context in which every file :func:`read_input` reads (the scenario, its GeoJSON and
+    static map, a belief file) is appended to the list it gives, for :func:`check_outputs`."""
+    seen: list[InputRead] = []
+    _TRACKERS.append(seen)
+    try:
+        yield seen
+    finally:
+        _TRACKERS.remove(seen)
+
 
 def _umask() -> int:
     mask = os.umask(0)
@@ -63,6 +105,7 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
             target = Path(os.path.realpath(target))
     except OSError as e:
         raise OutputFileError(e.errno, e.strerror or str(e), str(path)) from e
+    _refuse_non_regular(target, str(path))
     folder = target.parent
     _remove_orphans(folder, target.name)
     try:
@@ -84,6 +127,19 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
         if isinstance(e, OSError) and not isinstance(e, OutputFileError):
             raise OutputFileError(e.errno, e.strerror or str(e), str(path)) from e
         raise
+
+
+def _refuse_non_regular(target: Path, shown: str) -> None:
+    """Refuse to replace anything but a regular file (``/dev/null`` as root, a FIFO, a socket)."""
+    try:
+        st = os.stat(target)
+    except FileNotFoundError:
+        return
+    except OSError as e:
+        raise OutputFileError(e.errno, e.strerror or str(e), shown) from e
+    if not stat.S_ISREG(st.st_mode):
+        raise OutputFileError(_errno.EEXIST, f"it is {file_kind(st.st_mode)}, and vegplan replaces only regular "
+                              "files", shown)
 
 
 def _remove_orphans(folder: Path, name: str) -> None:
@@ -148,10 +204,9 @@ def read_input(path: str | os.PathLike[str], what: str = "file", *,
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
-            kind = ("a folder" if stat.S_ISDIR(st.st_mode) else "a FIFO (named pipe)" if stat.S_ISFIFO(st.st_mode)
-                    else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)
-                    else "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
-            raise error(f"{name}: is {kind}, not a {what}")
+            raise error(f"{name}: is {file_kind(st.st_mode)}, not a {what}")
+        for seen in _TRACKERS:
+            seen.append(InputRead(what, name, st.st_dev, st.st_ino))
         if st.st_size > max_bytes:
             raise error(f"{name}: {what} is {st.st_size / 2**20:.0f} MiB, larger than the {max_bytes / 2**20:.0f} "
                         "MiB read at most")
@@ -227,8 +282,10 @@ def check_output_path(path: str | os.PathLike[str], what: str, *, folder: bool,
     ancestor that is not a writable folder. ``what`` names the option (``--out``) in messages;
     ``error`` is the :class:`~vegplan.errors.VegplanError` subclass raised (not an ``OSError``
     one)."""
-    path = Path(path)
-    text = str(path)
+    text = os.fspath(path)
+    if not text:
+        raise error(f"{what} '': an empty name is not a file name")
+    path = Path(text)
     if "\0" in text:
         raise error(f"{what} {text!r}: a path cannot contain a NUL byte")
     try:
@@ -247,6 +304,9 @@ def check_output_path(path: str | os.PathLike[str], what: str, *, folder: bool,
         if path.is_dir() if not folder else (path.exists() and not path.is_dir()):
             raise error(f"{what} {text}: " + ("is a folder, not a file" if not folder else
                                               "exists and is not a folder"))
+        if not folder and path.exists() and not path.is_file():  # through symbolic links
+            raise error(f"{what} {text}: is {file_kind(os.stat(path).st_mode)}; vegplan creates or replaces only "
+                        "regular files")
         parent = path if folder else path.parent
         while not parent.exists():
             if parent.is_symlink():
@@ -258,3 +318,90 @@ def check_output_path(path: str | os.PathLike[str], what: str, *, folder: bool,
             raise error(f"{what} {text}: cannot write in {parent} (permission denied)")
     except OSError as e:  # a path longer than the system takes, a loop of links, ...
         raise error(f"{what} {text[:200]}: unusable path ({e.strerror or e})") from None
+
+
+def _identity(path: str) -> tuple[Any, ...]:
+    """What names one file: its device and inode when it exists (through symbolic and hard
+    links), else its resolved absolute path (case-folded on a case-insensitive folder)."""
+    try:
+        st = os.stat(path)
+        return ("inode", st.st_dev, st.st_ino)
+    except (OSError, ValueError):
+        pass
+    real = os.path.realpath(os.path.abspath(path))
+    folder, name = os.path.split(real)
+    return ("path", os.path.join(folder, name.casefold() if _case_insensitive(folder) else name))
+
+
+def _case_insensitive(folder: str) -> bool:
+    """Whether ``folder``'s file system ignores case (macOS, Windows shares): its own name with
+    the case swapped names it too."""
+    head, tail = os.path.split(folder)
+    swapped = tail.swapcase()
+    if swapped == tail:
+        return False
+    try:
+        return os.path.samefile(folder, os.path.join(head, swapped))
+    except OSError:
+        return False
+
+
+def _inside(path: str, folder: str) -> bool:
+    real, top = os.path.realpath(os.path.abspath(path)), os.path.realpath(os.path.abspath(folder))
+    return real.startswith(top.rstrip(os.sep) + os.sep)
+
+
+def check_outputs(outputs: Mapping[str, str | os.PathLike[str]], *, folders: Collection[str] = (),
+                  inputs: Iterable[InputRead | tuple[str, str]] = (),
+                  rewrites: Mapping[str, str | os.PathLike[str]] | None = None,
+                  error: type[VegplanError] = VegplanError) -> None:
+    """Refuse, before any work, the outputs of one run that would destroy what they name.
+
+    Parameters
+    ----------
+    outputs : mapping of str to path
+        ``{what: path}`` of every output (``what`` names the option in messages: ``--geojson``).
+    folders : collection of str
+        The ``what`` of the outputs that are folders (a rosbag2 recording); a mapping gives each
+        a description for messages (``{"--record": "rosbag2 folder"}``).
+    inputs : iterable
+        The run's inputs: :class:`InputRead` (:func:`inputs_read`) or ``(what, path)``; an input
+        that is a folder (a rosbag2 bag) has no output inside it either.
+    rewrites : mapping of str to path, optional
+        ``{what: path}``: the output ``what`` may name the input ``path`` (``--beliefs``, read then
+        written back); no other output may.
+    error : type
+        The :class:`~vegplan.errors.VegplanError` subclass raised.
+
+    Raises
+    ------
+    VegplanError
+        (``error``) on one line naming the option and the path: every refusal of
+        :func:`check_output_path` (an empty name, a device, a FIFO, ...), two outputs naming one
+        file (through symbolic or hard links), an output inside an output folder or an input
+        folder, or an output naming an input of the run.
+    """
+    named = {what: os.fspath(p) for what, p in outputs.items()}
+    for what, text in named.items():
+        check_output_path(text, what, folder=what in folders, error=error)
+    ids = {what: _identity(text) for what, text in named.items()}
+    flags = list(named)
+    for i, a in enumerate(flags):
+        for b in flags[i + 1:]:
+            if ids[a] == ids[b]:
+                raise error(f"{a} {named[a]} and {b} {named[b]} name one file: give each output its own")
+            for f, g in ((a, b), (b, a)):
+                if f in folders and _inside(named[g], named[f]):
+                    kind = folders[f] if isinstance(folders, Mapping) else "output folder"
+                    raise error(f"{g} {named[g]} lies inside the {kind} {f} {named[f]}: write it elsewhere")
+    allowed = {what: _identity(os.fspath(p)) for what, p in (rewrites or {}).items()}
+    for entry in inputs:
+        what_in, path_in = (entry.what, entry.path) if isinstance(entry, InputRead) else (str(entry[0]), os.fspath(entry[1]))
+        key = ("inode", entry.st_dev, entry.st_ino) if isinstance(entry, InputRead) else _identity(path_in)
+        is_folder = os.path.isdir(path_in)
+        for what, text in named.items():
+            if ids[what] == key and allowed.get(what) != key:
+                raise error(f"{what} {text}: is the {what_in} {path_in} that this run reads; vegplan never writes "
+                            "over its inputs: give the output another name")
+            if is_folder and _inside(text, path_in):
+                raise error(f"{what} {text}: lies inside {what_in} {path_in} that this run reads: write it elsewhere")

@@ -14,8 +14,10 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import logging
 import operator
 import os
+import sys
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -29,7 +31,13 @@ from .conjugate import NIG
 from .costs import FREE, LETHAL
 from .errors import BeliefFileError
 
+log = logging.getLogger(__name__)
+
 __all__ = [
+    "MAX_COUNT",
+    "MAX_STD",
+    "NIG_LIMITS",
+    "MIN_SPREAD",
     "Belief",
     "bayes_update",
     "BeliefDB",
@@ -45,6 +53,27 @@ _FILE_VERSION = 3
 as a Normal-Inverse-Gamma (:mod:`vegplan.conjugate`), ``kappa``, ``alpha`` and ``beta``; 3 adds
 ``missions`` (how many missions planned on the belief; written when not 0). All three load."""
 _READ_VERSIONS = (1, 2, 3)
+
+MAX_COUNT = 2**63 - 1
+"""Largest ``observations`` or ``missions`` count: a :class:`Belief` saturates its counts here, so
+that a file written can always be read (the loader takes counts in ``[0, MAX_COUNT]``)."""
+
+MAX_STD = 1e6
+"""Largest standard deviation (costmap units) a belief file may hold. Costs lie in ``[0, 254]``:
+a Gaussian of this spread is flat over them to 1e-7, and its square (1e12) times every weight
+the learners use stays far inside a float; larger values (1e154 squares to infinity) would only
+crash a mission later. Saving clips a larger std here."""
+
+NIG_LIMITS = {"kappa": (1e-6, 1e12), "alpha": (1.0 + 1e-6, 1e12), "beta": (1e-12, 1e24)}
+"""``{parameter: (lowest, highest)}`` of a Normal-Inverse-Gamma belief in a file: ``kappa`` (a
+pseudo-count of measurements), ``alpha`` (> 1 for a finite spread: ``alpha - 1`` divides) and
+``beta`` (costmap units squared). Within them, and with the spread ``sqrt(beta / (alpha - 1))``
+in ``[MIN_SPREAD, MAX_STD]``, every product and quotient of the learners' updates (``kappa *
+mu^2``, ``1 / kappa``, ``beta / (alpha - 1)``, the probit update's ratios) stays finite and
+normal. Saving clips parameters outside them to the nearest limit."""
+
+MIN_SPREAD = 1e-6
+"""Smallest spread between instances (costmap units) of a NIG belief in a file."""
 
 
 def bayes_update(mean: float, std: float, obs: float, obs_std: float | None = None) -> tuple[float, float]:
@@ -147,6 +176,13 @@ class Belief:
             raise TypeError(f"a belief's nig must be a NIG or None, got {type(self.nig).__name__}")
         if isinstance(self.missions, bool) or not isinstance(self.missions, int) or self.missions < 0:
             raise ValueError(f"a belief's missions must be a non-negative integer, got {self.missions!r}")
+        if isinstance(self.observations, bool) or not isinstance(self.observations, (int, np.integer)) \
+                or self.observations < 0:
+            raise ValueError(f"a belief's observations must be a non-negative integer, got {self.observations!r}")
+        # counts saturate at MAX_COUNT (what a file holds); a std of -0.0 is 0 (and is written so)
+        object.__setattr__(self, "observations", min(int(self.observations), MAX_COUNT))
+        object.__setattr__(self, "missions", min(self.missions, MAX_COUNT))
+        object.__setattr__(self, "std", float(self.std) + 0.0)
 
     @classmethod
     def of_nig(cls, nig: NIG, observations: int = 0, missions: int = 0) -> "Belief":
@@ -241,9 +277,21 @@ class BeliefDB(Mapping[str, Belief]):
         return {"format": BELIEF_FILE_FORMAT, "version": _FILE_VERSION,
                 "types": {k: entry(b) for k, b in self._d.items()}}
 
+    def within_file_limits(self) -> "BeliefDB":
+        """This database with every value brought inside what a belief file may hold (the
+        limits :meth:`load` checks): means clipped to ``[0, 254]``, stds to :data:`MAX_STD`, NIG
+        parameters to :data:`NIG_LIMITS` (and the spread to ``[MIN_SPREAD, MAX_STD]``); counts
+        already saturate at :data:`MAX_COUNT`. A learner's update can leave them (a bound's
+        update can move a NIG's location below 0): what is saved is always loadable."""
+        return BeliefDB({k: _within_limits(b) for k, b in self._d.items()})
+
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write the database as JSON to ``path`` atomically (never a half-written file)."""
-        data = json.dumps(self.to_json(), indent=2, sort_keys=True).encode() + b"\n"
+        """Write the database as JSON to ``path`` atomically (never a half-written file), its
+        values brought inside the limits the loader checks (:meth:`within_file_limits`).
+
+        A file other missions may write at the same time is saved through
+        :class:`vegplan.beliefstore.SharedBeliefFile` (a lock and a merge of the evidence)."""
+        data = json.dumps(self.within_file_limits().to_json(), indent=2, sort_keys=True).encode() + b"\n"
         atomic_write(path, lambda fh: fh.write(data))
 
     @classmethod
@@ -437,8 +485,13 @@ def _belief_entry(name: str, entry: Any, source: str, version: int) -> Belief:
     if not isinstance(entry, dict):
         raise BeliefFileError(f"{where} must be an object with 'mean' and 'std'")
     mean, std = (_finite_entry(entry, key, where) for key in ("mean", "std"))
-    if std < 0:
+    if not FREE <= mean <= LETHAL:
+        raise BeliefFileError(f"{where}.mean must be a cost in [0, 254] (costmap units), got {mean!r}")
+    if std < 0 or math.copysign(1.0, std) < 0:
         raise BeliefFileError(f"{where}.std must be >= 0, got {std!r}")
+    if std > MAX_STD:
+        raise BeliefFileError(f"{where}.std must be at most {MAX_STD:g} (costmap units; costs lie in [0, 254]), "
+                              f"got {std!r}")
     n = _count_entry(entry, "observations", where)
     m = _count_entry(entry, "missions", where) if version >= 3 else 0
     nig_keys = ("kappa", "alpha", "beta") if version >= 2 else ()
@@ -459,14 +512,17 @@ def _finite_entry(entry: dict[str, Any], key: str, where: str) -> float:
         fv = math.nan
     if not math.isfinite(fv):
         raise BeliefFileError(f"{where}.{key} must be a finite number, got {_short(v)}")
+    if fv != 0.0 and abs(fv) < sys.float_info.min:
+        raise BeliefFileError(f"{where}.{key} must not be subnormal (below {sys.float_info.min:.3g} in size), "
+                              f"got {fv!r}")
     return fv
 
 
 def _count_entry(entry: dict[str, Any], key: str, where: str) -> int:
     """An optional count of an entry (``observations``, ``missions``): an integer in ``[0, 2**63)``."""
     n = entry.get(key, 0)
-    if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n < 2**63:
-        raise BeliefFileError(f"{where}.{key} must be a non-negative integer, got {_short(n)}")
+    if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n <= MAX_COUNT:
+        raise BeliefFileError(f"{where}.{key} must be an integer in [0, 2**63 - 1], got {_short(n)}")
     return n
 
 
@@ -479,16 +535,33 @@ def _nig_entry(entry: dict[str, Any], nig_keys: tuple[str, ...], mean: float, wh
         raise BeliefFileError(f"{where}: a NIG belief needs all of kappa, alpha and beta, got {present}")
     p = {}
     for key in nig_keys:
-        v = entry[key]
-        fv = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) and abs(v) < 1e300 else math.nan
-        if not math.isfinite(fv):
-            raise BeliefFileError(f"{where}.{key} must be a finite number, got {_short(v)}")
+        fv = _finite_entry(entry, key, where)
+        lo, hi = NIG_LIMITS[key]
+        if not lo <= fv <= hi:
+            raise BeliefFileError(f"{where}.{key} must be in [{lo!r}, {hi:g}], got {fv!r}")
         p[key] = fv
-    try:
-        return NIG(mean, p["kappa"], p["alpha"], p["beta"])
-    except ValueError:
-        raise BeliefFileError(f"{where}: kappa must be > 0, alpha > 1 and beta > 0, got "
-                              f"{p['kappa']!r}, {p['alpha']!r}, {p['beta']!r}") from None
+    spread = math.sqrt(p["beta"] / (p["alpha"] - 1.0))
+    if not MIN_SPREAD <= spread <= MAX_STD:
+        raise BeliefFileError(f"{where}: the spread sqrt(beta / (alpha - 1)) must be in [{MIN_SPREAD:g}, {MAX_STD:g}] "
+                              f"(costmap units), got {spread!r} (beta {p['beta']!r}, alpha {p['alpha']!r})")
+    return NIG(mean, p["kappa"], p["alpha"], p["beta"])
+
+
+def _within_limits(b: Belief) -> Belief:
+    """``b`` with its values clipped to what :func:`_belief_entry` accepts."""
+    mean = min(max(b.mean, FREE), LETHAL)
+    std = min(b.std, MAX_STD)
+    nig = b.nig
+    if nig is not None:
+        k, a, be = (min(max(v, NIG_LIMITS[key][0]), NIG_LIMITS[key][1])
+                    for key, v in (("kappa", nig.kappa), ("alpha", nig.alpha), ("beta", nig.beta)))
+        be = min(max(be, MIN_SPREAD ** 2 * (a - 1.0)), MAX_STD ** 2 * (a - 1.0))
+        be = min(max(be, NIG_LIMITS["beta"][0]), NIG_LIMITS["beta"][1])
+        nig = NIG(mean, k, a, be) if (mean, k, a, be) != (nig.mu, nig.kappa, nig.alpha, nig.beta) else nig
+    if (mean, std, nig) == (b.mean, b.std, b.nig):
+        return b
+    log.info("belief N(%g, %g) brought inside the belief file's limits", b.mean, b.std)
+    return Belief(mean, std, b.observations, nig, b.missions)
 
 
 def _short(v: Any) -> str:

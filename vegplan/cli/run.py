@@ -25,55 +25,36 @@ def _progress(line: str) -> None:
 
 
 def _output_paths(args: argparse.Namespace, plot: Path | None) -> dict[str, str]:
-    """``{option: path}`` of every output file ``run`` will write."""
+    """``{option: path}`` of every output file ``run`` will write (an empty name included: it is
+    refused, not ignored)."""
     outputs: dict[str, str] = {}
     if args.beliefs is not None:
         outputs["--beliefs"] = args.beliefs
     if plot is not None:
         outputs["--plot"] = args.plot
-    if args.record:
+    if args.record is not None:
         outputs["--record"] = args.record
     if args.geojson is not None:
         outputs["--geojson"] = args.geojson
     return outputs
 
 
-def _check_distinct(outputs: dict[str, str]) -> None:
-    """No two outputs name one file, and none lies in the ``--record`` folder."""
-    keys = {flag: os.path.realpath(os.path.abspath(path)) for flag, path in outputs.items()}
-    flags = list(keys)
-    for i, a in enumerate(flags):
-        for b in flags[i + 1:]:
-            same = keys[a] == keys[b]
-            if not same and os.path.exists(keys[a]) and os.path.exists(keys[b]):
-                try:
-                    same = os.path.samefile(keys[a], keys[b])
-                except OSError:
-                    same = False
-            inside = [(f, g) for f, g in ((a, b), (b, a)) if f == "--record" and keys[g].startswith(keys[f] + os.sep)]
-            if same:
-                raise UsageError(f"{a} {outputs[a]} and {b} {outputs[b]} name one file: give each output its own")
-            if inside:
-                f, g = inside[0]
-                raise UsageError(f"{g} {outputs[g]} lies inside the rosbag2 folder {f} {outputs[f]}: write it elsewhere")
-
-
-def _run_outputs(args: argparse.Namespace, plot: Path | None) -> dict[str, str]:
-    """Check every output file of ``run`` before the mission starts (creatable, not a folder, a
-    name the system takes) and that no two name one file (or one lies in the ``--record``
-    folder); returns ``{option: path}``."""
-    from .._io import check_output_path
+def _run_outputs(args: argparse.Namespace, plot: Path | None, inputs: Any = ()) -> dict[str, str]:
+    """Check every output file of ``run`` before the mission starts (:func:`vegplan._io.check_outputs`:
+    creatable, a regular file or new, no two naming one file, none inside the ``--record`` folder,
+    none naming an input of the run but ``--beliefs`` its own); returns ``{option: path}``."""
+    from .._io import check_outputs
 
     outputs = _output_paths(args, plot)
+    record = outputs.get("--record")
+    folders = {"--record": "rosbag2 folder"} if record and (record.endswith(("/", os.sep)) or os.path.isdir(record)) \
+        else {}
+    check_outputs(outputs, folders=folders, inputs=inputs, error=UsageError,
+                  rewrites={"--beliefs": args.beliefs} if args.beliefs else None)
     for flag, path in outputs.items():
-        if not path:
-            raise UsageError(f"{flag} {path!r}: not a usable file name")
-        folder = flag == "--record" and path.endswith(("/", os.sep))
-        check_output_path(path, flag, folder=folder, error=UsageError)
-        parent = Path(path).parent if not folder else Path(path.rstrip("/" + os.sep) or ".").parent
+        parent = Path(path.rstrip("/" + os.sep) or ".").parent if flag in folders else Path(path).parent
         if not parent.is_dir():
             raise UsageError(f"{flag} {path}: folder {parent} does not exist")
-    _check_distinct(outputs)
     return outputs
 
 
@@ -127,6 +108,16 @@ def _config(args: argparse.Namespace, scenario: Any, beliefs: Any,
     return config
 
 
+def _shared_beliefs(args: argparse.Namespace) -> Any:
+    """The ``--beliefs`` file as loaded (a :class:`~vegplan.beliefstore.SharedBeliefFile`: saved
+    back with a lock and a merge, should another mission save it meanwhile), or None without it."""
+    if args.beliefs is None:
+        return None
+    from ..beliefstore import SharedBeliefFile
+
+    return SharedBeliefFile.open(args.beliefs)
+
+
 def _frame(args: argparse.Namespace, scenario: Any) -> Any:
     """The scenario's ``[frame]`` when an output needs it (None otherwise, or without one)."""
     if args.geojson is None and not args.record and args.live is None:
@@ -142,17 +133,21 @@ def _frame(args: argparse.Namespace, scenario: Any) -> Any:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Run the mission, streaming its events through the live view and the recorder."""
-    from ..beliefs import BeliefDB
     from ..mission import Ended, iter_mission
     from ..scenario import load_scenario
+
+    from .._io import inputs_read
 
     plot = None if args.no_plot else check_png(args.plot)
     _run_outputs(args, plot)
     options = _options(args)
-    scenario = load_scenario(args.scenario)
-    frame = _frame(args, scenario)
-    # the file a first mission will write: start from the priors while there is none
-    beliefs = BeliefDB.load(args.beliefs) if args.beliefs is not None and Path(args.beliefs).exists() else None
+    with inputs_read() as inputs:  # every file the run reads: no output may name one
+        scenario = load_scenario(args.scenario)
+        frame = _frame(args, scenario)
+        # the file a first mission will write: start from the priors while there is none
+        shared = _shared_beliefs(args)
+    _run_outputs(args, plot, inputs)
+    beliefs = shared.loaded if shared is not None else None
     config = _config(args, scenario, beliefs, options)
     ended: list[Ended] = []
 
@@ -172,10 +167,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         live = LiveView(args.live, args.live_host, scenario=scenario, frame=frame, beliefs=start_beliefs,
                         pace=args.live_pace)
         events = live.publish(events)
-    if args.record:
+    if args.record is not None:
         from ..bridges.record import record_mission
 
         events = record_mission(events, args.record, frame=frame)  # a bad path fails here, before the robot moves
+    args.shared_beliefs = shared
     try:
         return _drive(args, scenario, config, events, ended, plot, frame, live)
     finally:
@@ -260,7 +256,8 @@ def _write_outputs(args: argparse.Namespace, scenario: Any, config: Any, report:
             failures.append((what, failed))
 
     if _saves_beliefs(args, config):
-        write("--beliefs", lambda: report.beliefs.save(args.beliefs))
+        shared = args.shared_beliefs
+        write("--beliefs", lambda: shared.save(report.beliefs, start=scenario.prior_beliefs()))
     if plot is not None and final is not None:
         from ..plot.mission import plot_mission
 
