@@ -1,5 +1,5 @@
 """``python -m vegplan``: the same as the ``vegplan`` command."""
 
-from vegplan.cli import main
+from vegplan_entry import main
 
 raise SystemExit(main())

@@ -76,7 +76,7 @@ from typing import TYPE_CHECKING, Any, Mapping, NamedTuple
 
 import numpy as np
 
-from .._io import atomic_write
+from .._io import atomic_write, check_outputs, read_input
 from ..costs import LETHAL, GridCostField
 from ..scenario import HUSKY_HALF_WIDTH
 from ..maps.nav2 import FREE_THRESH, OCCUPIED_THRESH, cost_from_occupancy, decode_pixels, read_nav2_map
@@ -195,6 +195,16 @@ def check_map_name(name: str, params: bool = True, what: str = "map name") -> st
     return name
 
 
+def map_outputs(directory: str | os.PathLike[str], name: str, params: bool = True) -> dict[str, Path]:
+    """``{what: path}`` of the files :func:`write_nav2_map` writes (for
+    :func:`vegplan._io.check_outputs`): the map image, the map YAML and the parameter file."""
+    folder = Path(directory)
+    out = {"the map image": folder / f"{name}.pgm", "the map YAML": folder / f"{name}.yaml"}
+    if params:
+        out["the parameter file"] = folder / PARAMS_FILE
+    return out
+
+
 def load_nav2_params(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Read a Nav2 parameter file (such as nav2_bringup's ``params/nav2_params.yaml``) to merge
     an export's parameters into (:func:`merge_nav2_params`).
@@ -208,10 +218,11 @@ def load_nav2_params(path: str | os.PathLike[str]) -> dict[str, Any]:
     import yaml
 
     p = Path(path)
+    raw = read_input(p, "Nav2 parameter file", error=BridgeError)  # a FIFO, a device: refused, never waited on
     try:
-        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise BridgeError(f"{p}: cannot read the Nav2 parameter file ({e.strerror or e})") from None
+        doc = yaml.safe_load(raw.decode("utf-8"))
+    except RecursionError:
+        raise BridgeError(f"{p}: not a YAML Nav2 parameter file (nested too deeply)") from None
     except (yaml.YAMLError, UnicodeDecodeError) as e:
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise BridgeError(f"{p}: not a YAML Nav2 parameter file ({first})") from None
@@ -393,6 +404,7 @@ def write_nav2_map(field: GridCostField, directory: str | os.PathLike[str], name
         raise BridgeError(f"grown_by_m must be a length >= 0 (m), got {grown_by_m!r}")
     if base_params is not None and not isinstance(base_params, Mapping):
         raise BridgeError(f"base_params must be a mapping of Nav2 node names, got {type(base_params).__name__}")
+    check_outputs(map_outputs(folder, name, params), error=BridgeError)  # one file each, regular or new
     img = pixel_from_occupancy(occupancy_from_cost(field.costs, limit))[::-1]  # first image row = top of the map
     buf = BytesIO()
     Image.fromarray(np.ascontiguousarray(img), mode="L").save(buf, format="PPM")  # binary P5 PGM for mode L

@@ -99,6 +99,7 @@ message definitions (``ros2msg``, dependencies appended as ROS 2 tooling writes 
 
 from __future__ import annotations
 
+import errno
 import json
 import logging
 import math
@@ -112,7 +113,7 @@ from typing import IO, TYPE_CHECKING, Any, Callable, Iterable, Iterator
 
 import numpy as np
 
-from .._io import atomic_write
+from .._io import atomic_write, check_output_path
 from ..errors import OutputFileError
 from . import BridgeError
 from ._cdr import pack_footprint, pack_navsatfix, pack_odom, pack_tf, stamp
@@ -648,6 +649,7 @@ def check_record_path(path: str | os.PathLike[str]) -> Path:
                           f"or a rosbag2 folder (a name ending in /)")
     if not p.parent.is_dir():
         raise BridgeError(f"--record {path}: folder {p.parent} does not exist")
+    check_output_path(p, "--record", folder=False, error=BridgeError)  # a FIFO, a device, a socket: refused
     return p
 
 
@@ -713,7 +715,8 @@ def _record(events: Iterable[Event], target: Path, folder: bool, lethal_above: f
             frame: LocalFrame | None) -> Iterator[Event]:
     from ..mission import Ended, Measured, Planned
 
-    parent = target.parent
+    real = Path(os.path.realpath(target))  # through a symbolic link (to a folder, to a file): the link stays
+    parent = real.parent  # the temporary beside what it replaces: one file system, one rename
     try:
         if folder:
             tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent))
@@ -769,8 +772,8 @@ def _record(events: Iterable[Event], target: Path, folder: bool, lethal_above: f
             elif isinstance(ev, Ended):
                 if failed is None:
                     try:
-                        _finish(bag, fh, ev, tmp, mcap_path, target, folder, lethal_above, last_field, last_version,
-                                measured, frame)
+                        _finish(bag, fh, ev, tmp, mcap_path, (target, real), folder, lethal_above, last_field,
+                                last_version, measured, frame)
                     except OSError as e:
                         drop(e)
                 if failed is not None:
@@ -792,10 +795,12 @@ def _record(events: Iterable[Event], target: Path, folder: bool, lethal_above: f
                 tmp.unlink(missing_ok=True)
 
 
-def _finish(bag: _Bag, fh: IO[bytes], ev: Any, tmp: Path, mcap_path: Path, target: Path, folder: bool,
+def _finish(bag: _Bag, fh: IO[bytes], ev: Any, tmp: Path, mcap_path: Path, targets: tuple[Path, Path], folder: bool,
             lethal_above: float, last_field: Any, last_version: int | None,
             measured: list[tuple[float, int, str, float]], frame: LocalFrame | None) -> None:
-    """Write what the report holds, close the MCAP and rename it (or its folder) into place."""
+    """Write what the report holds, close the MCAP and rename it (or its folder) into place:
+    ``targets`` is the path given and what it resolves to (through symbolic links)."""
+    target, real = targets
     cm = ev.costmap
     t_end = ev.report.time_driven_s
     if cm is not None and (cm.field is not last_field or cm.field.version != last_version):
@@ -814,11 +819,14 @@ def _finish(bag: _Bag, fh: IO[bytes], ev: Any, tmp: Path, mcap_path: Path, targe
         except OutputFileError as e:
             raise _failure(e, target) from e
         os.chmod(tmp, 0o777 & ~_umask())
-        if target.is_dir():
-            target.rmdir()  # an empty folder given as the target
+        if real.is_dir():
+            real.rmdir()  # an empty folder given as the target (a full one was refused at the start)
     else:
         os.chmod(tmp, 0o666 & ~_umask())
-    os.replace(tmp, target)
+        if real.exists() and not real.is_file():  # became a FIFO or a device meanwhile: never replaced
+            raise OutputFileError(errno.EEXIST, "it is not a regular file, and vegplan replaces only regular files",
+                                  str(target))
+    os.replace(tmp, real)
 
 
 def _umask() -> int:

@@ -36,8 +36,8 @@ from typing import Any, Callable, Sequence
 from ..errors import VegplanError
 from . import bench, export, generate, learn, plan, plugins, run, scenarios
 from .bench import cmd_bench
-from .common import (DEBUG_ENV, ExitCode, Parser, UsageError, common_options, debug_enabled, debug_traceback,
-                     debug_wanted, err, interrupt_guard, parse_options, set_debug, show_warning)
+from .common import (DEBUG_ENV, ExitCode, Parser, Terminated, UsageError, common_options, debug_enabled,
+                     debug_traceback, debug_wanted, err, guard_interrupted, interrupt_guard, parse_options, set_debug, show_warning)
 from .export import cmd_export
 from .generate import cmd_generate
 from .learn import cmd_learn
@@ -106,7 +106,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     anything unexpected exits 3 naming the exception (with the traceback under ``--debug`` or
     ``VEGPLAN_DEBUG=1``), an interrupt 130.
     """
-    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        return _guarded(list(sys.argv[1:] if argv is None else argv))
+    except KeyboardInterrupt as e:  # one that came before the guard was in place, or after it
+        err("terminated" if isinstance(e, Terminated) else "interrupted")
+        return ExitCode.TERMINATED if isinstance(e, Terminated) else ExitCode.INTERRUPTED
+
+
+def _guarded(argv: list[str]) -> int:
+    """:func:`main` with the interrupt guard and the error reports in place."""
     set_debug(debug_wanted(argv))
     with warnings.catch_warnings():
         warnings.simplefilter("default")
@@ -115,11 +123,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             with interrupt_guard() as guard:
                 code = int(_main(argv))
             if guard.interrupted:  # an interrupt swallowed on its way (see check_interrupted)
-                raise KeyboardInterrupt
+                raise Terminated if guard.terminated else KeyboardInterrupt
             return code
-        except KeyboardInterrupt:
-            err("interrupted")
-            return ExitCode.INTERRUPTED
+        except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (Terminated): cleaned up on the way here
+            err("terminated" if isinstance(e, Terminated) else "interrupted")
+            return ExitCode.TERMINATED if isinstance(e, Terminated) else ExitCode.INTERRUPTED
         except BrokenPipeError:  # the reader of stdout went away (`vegplan plugins | head -1`)
             try:
                 devnull = os.open(os.devnull, os.O_WRONLY)
@@ -131,6 +139,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             err(f"error: {e}")
             return ExitCode.USAGE_ERROR
         except BaseException as e:  # a bug (ours or a plugin's): one line, the traceback with --debug
+            if guard_interrupted():  # an interrupt broke an import half-way (numpy's ImportError): not a bug
+                err("interrupted")
+                return ExitCode.INTERRUPTED
             err(f"internal error: {type(e).__name__}: {e} (a bug in vegplan or a plugin"
                 + ("" if debug_enabled() else f"; --debug or {DEBUG_ENV}=1 shows the traceback") + ")")
             debug_traceback(e)

@@ -23,7 +23,7 @@ from typing import Any, Callable, Sequence
 from ..errors import OutputFileError, VegplanError
 from ..specs import parse_option_value
 
-__all__ = ["interrupt_guard", "check_interrupted", "ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE",
+__all__ = ["interrupt_guard", "guard_interrupted", "check_interrupted", "Terminated", "ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE",
            "EXIT_INTERNAL", "EXIT_OUTPUT", "UsageError", "DEBUG_ENV", "Parser", "one_line", "err", "seed_arg",
            "port_arg", "seconds_arg", "positive_arg", "parse_options", "check_png", "write_output", "report_outputs", "print_json", "common_options",
            "add_command", "debug_wanted", "set_debug", "debug_enabled", "debug_traceback", "show_warning"]
@@ -52,8 +52,11 @@ class ExitCode(enum.IntEnum):
     #: ``--beliefs`` write-back) could not be written; the message names the file. Takes
     #: precedence over ``NO_PATH`` (the printed result says whether a path was found).
     OUTPUT_ERROR = 4
-    #: Interrupted (Ctrl-C).
+    #: Interrupted (Ctrl-C, SIGINT).
     INTERRUPTED = 130
+    #: Terminated (SIGTERM: what systemd, docker and ``ros2 launch`` send), cleaned up as an
+    #: interrupt is.
+    TERMINATED = 143
 
 
 EXIT_OK, EXIT_NO_PATH, EXIT_USAGE = ExitCode.OK, ExitCode.NO_PATH, ExitCode.USAGE_ERROR
@@ -244,14 +247,30 @@ def show_warning(message: Any, category: type[Warning], filename: str, lineno: i
     sys.stderr.write(f"vegplan: warning: {one_line(str(message))}\n")
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM taken while :func:`interrupt_guard` was in place: raised where the program is,
+    as an interrupt is, so that every temporary file and half-written output is cleaned up on
+    the way out (``finally`` blocks, generators closed); the command exits 143."""
+
+
 class _Interrupts:
-    """Interrupts (SIGINT) taken while :func:`interrupt_guard` was in place."""
+    """Interrupts (SIGINT, SIGTERM) taken while :func:`interrupt_guard` was in place, and the
+    process that placed it (a child forked since dies of SIGTERM as before)."""
 
     count = 0
+    terminated = False
+    pid = 0
 
 
 def _on_interrupt(signum: int, frame: Any) -> None:
+    if signum == signal.SIGTERM and os.getpid() != _Interrupts.pid:  # a forked worker: the default, at once
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGTERM)
+        return
     _Interrupts.count += 1
+    if signum == signal.SIGTERM:
+        _Interrupts.terminated = True
+        raise Terminated
     raise KeyboardInterrupt
 
 
@@ -263,15 +282,29 @@ def check_interrupted() -> None:
     "ignored" and lost, and the command would run on. Long loops call this at safe points.
     """
     if _Interrupts.count:
-        raise KeyboardInterrupt
+        raise Terminated if _Interrupts.terminated else KeyboardInterrupt
+
+
+def guard_interrupted() -> bool:
+    """Whether an interrupt came since the last :func:`interrupt_guard` was entered."""
+    return _Interrupts.count > 0
 
 
 class interrupt_guard:
-    """A context in which SIGINT is counted as well as raised (see :func:`check_interrupted`);
-    ``interrupted`` tells, on the way out, whether one came. Python's default handler is
-    restored after; a SIGINT that was ignored (``SIG_IGN``) stays ignored."""
+    """A context in which SIGINT is counted as well as raised (see :func:`check_interrupted`),
+    and SIGTERM too, as :class:`Terminated`; ``interrupted`` (and ``terminated``) tell, on the way
+    out, whether one came. The previous handlers are restored after; a signal that was ignored
+    (``SIG_IGN``) or has a handler of the application's stays so."""
 
     def __enter__(self) -> "interrupt_guard":
+        _Interrupts.pid = os.getpid()
+        _Interrupts.terminated = False
+        self._previous_term: Any = None
+        try:
+            if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
+                self._previous_term = signal.signal(signal.SIGTERM, _on_interrupt)
+        except ValueError:  # not the main thread
+            self._previous_term = None
         self._previous = signal.getsignal(signal.SIGINT)
         self._unraisable = sys.unraisablehook
         previous_hook = self._unraisable
@@ -295,7 +328,13 @@ class interrupt_guard:
     def interrupted(self) -> bool:
         return _Interrupts.count > 0
 
+    @property
+    def terminated(self) -> bool:
+        return _Interrupts.terminated
+
     def __exit__(self, *exc: object) -> None:
         sys.unraisablehook = self._unraisable
         if self._previous is not None:
             signal.signal(signal.SIGINT, self._previous)
+        if self._previous_term is not None:
+            signal.signal(signal.SIGTERM, self._previous_term)

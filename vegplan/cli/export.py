@@ -96,18 +96,22 @@ def cmd_export(args: argparse.Namespace) -> int:
     from ..costmap import costmap_for
     from ..scenario import load_scenario
 
-    from .._io import check_output_path
+    from .._io import check_output_path, check_outputs, inputs_read
     from ..bridges import BridgeError
-    from ..bridges.nav2 import check_map_name, export_costs, load_nav2_params, write_nav2_map
+    from ..bridges.nav2 import check_map_name, export_costs, load_nav2_params, map_outputs, write_nav2_map
 
+    check_output_path(args.output, "-o", folder=True, error=BridgeError)  # before the scenario is loaded and drawn
     out = Path(args.output)
-    check_output_path(out, "-o", folder=True, error=BridgeError)  # before the scenario is loaded and drawn
     name = str(args.name)
     check_map_name(name, what="--name")
-    base = load_nav2_params(args.nav2_params) if args.nav2_params else None
-    scenario = load_scenario(args.scenario)
-    costs = export_costs(scenario, learner=args.learner, beliefs=BeliefDB.load(args.beliefs) if args.beliefs else None,
-                         seed=args.seed, mean=args.mean)
+    outputs = map_outputs(out, name)
+    check_outputs(outputs, error=BridgeError)  # one file each (hard and symbolic links, case), regular or new
+    with inputs_read() as inputs:  # the parameter file, the belief file, the scenario and its files
+        base = load_nav2_params(args.nav2_params) if args.nav2_params else None
+        scenario = load_scenario(args.scenario)
+        beliefs = BeliefDB.load(args.beliefs) if args.beliefs else None
+    check_outputs(outputs, inputs=inputs, error=BridgeError)  # none over an input
+    costs = export_costs(scenario, learner=args.learner, beliefs=beliefs, seed=args.seed, mean=args.mean)
     grown_by = 0.0 if args.no_inflate else float(scenario.footprint_radius)
     raster = dataclasses.replace(scenario, footprint_radius=0.0) if args.no_inflate else scenario
     cm = costmap_for(raster, costs)

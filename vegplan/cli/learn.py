@@ -27,6 +27,7 @@ from typing import Any
 
 from .common import (
     ExitCode,
+    UsageError,
     check_png,
     common_options,
     parse_options,
@@ -115,17 +116,29 @@ def cmd_learn(args: argparse.Namespace) -> int:
     from ..beliefs import BeliefDB
     from ..bridges.bag import learn_from_bags
 
+    from .._io import check_outputs, inputs_read
+    from ..beliefstore import SharedBeliefFile
+    from ..scenario import load_scenario
+
     plot = check_png(args.plot)
-    start = BeliefDB.load(args.beliefs) if args.beliefs is not None and Path(args.beliefs).exists() else None
-    r = learn_from_bags(args.bags, args.scenario, beliefs=start, learner=args.learner,
+    outputs = {flag: path for flag, path in (("--beliefs", args.beliefs), ("--plot", args.plot)) if path is not None}
+    bags = [("bag", b) for b in args.bags]
+    rewrites = {"--beliefs": args.beliefs} if args.beliefs else None
+    check_outputs(outputs, inputs=bags, rewrites=rewrites, error=UsageError)
+    with inputs_read() as inputs:  # the scenario and its files, the belief file: no output may name one
+        scenario = load_scenario(args.scenario)
+        shared = SharedBeliefFile.open(args.beliefs) if args.beliefs is not None else None
+    check_outputs(outputs, inputs=[*bags, *inputs], rewrites=rewrites, error=UsageError)
+    start = shared.loaded if shared is not None else None
+    r = learn_from_bags(args.bags, scenario, beliefs=start, learner=args.learner,
                         learner_options=parse_options(args.learner_option), seed=args.seed,
                         cmd_topic=args.cmd_topic, odom_topic=args.odom_topic, tf_topic=args.tf_topic,
                         fix_topic=args.fix_topic, map_frame=args.map_frame, pose=args.pose,
                         cmd_timeout_s=args.cmd_timeout, gap_s=args.gap)
     failures: list[tuple[str, BaseException]] = []
     written = None
-    if args.beliefs is not None and r.learnt:
-        e = write_output("--beliefs", lambda: r.beliefs.save(args.beliefs))
+    if shared is not None and r.learnt:
+        e = write_output("--beliefs", lambda: shared.save(r.beliefs, start=r.beliefs_before))
         if e is not None:
             failures.append(("--beliefs", e))
         else:

@@ -7,7 +7,7 @@ import math
 import sys
 from typing import Any
 
-from .common import (EXIT_NO_PATH, EXIT_OK, add_command, check_png, parse_options, print_json, report_outputs,
+from .common import (EXIT_NO_PATH, EXIT_OK, UsageError, add_command, check_png, parse_options, print_json, report_outputs,
                      seed_arg, write_output)
 
 __all__ = ["add_parser", "cmd_plan"]
@@ -15,6 +15,7 @@ __all__ = ["add_parser", "cmd_plan"]
 
 def cmd_plan(args: argparse.Namespace) -> int:
     """Draw the instance costs from the beliefs with ``--seed``, plan once, print the result."""
+    from .._io import check_outputs, inputs_read
     from ..beliefs import BeliefDB, InstanceCosts, warn_unknown_types
     from ..costmap import costmap_for
     from ..plugins.planner import warm_up
@@ -23,10 +24,13 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     plot = check_png(args.plot)
     options = parse_options(args.option)
-    scenario = load_scenario(args.scenario)
+    with inputs_read() as inputs:  # the scenario and its files, the belief file: --plot may name none
+        scenario = load_scenario(args.scenario)
+        loaded = BeliefDB.load(args.beliefs) if args.beliefs else None
+    if plot is not None:
+        check_outputs({"--plot": args.plot}, inputs=inputs, error=UsageError)
     beliefs = scenario.prior_beliefs()
-    if args.beliefs:
-        loaded = BeliefDB.load(args.beliefs)
+    if loaded is not None:
         warn_unknown_types(loaded, scenario.types, args.beliefs)
         beliefs = beliefs.merged(loaded)
     entry = get_registry().planner(args.planner)

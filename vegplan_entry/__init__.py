@@ -1,0 +1,58 @@
+"""The ``vegplan`` command's entry point: :func:`main`, which runs :func:`vegplan.cli.main`.
+
+Importing the package and its command line (logging, typing, the commands, argparse) takes tens
+of milliseconds before :func:`vegplan.cli.main` puts its interrupt guard in place. This module,
+a package of its own so that the console script imports it before ``vegplan`` itself, importing
+nothing but :mod:`os`, :mod:`signal` and :mod:`sys`, puts a handler in place at once: an interrupt (Ctrl-C, SIGINT) or a
+SIGTERM in that window ends the command quietly, ``vegplan: interrupted`` and exit 130 (143 for
+SIGTERM), with no traceback; nothing has been written yet. After the command, while the
+interpreter shuts down, an interrupt is ignored.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+__all__ = ["main"]
+
+
+def _quiet_exit(signum: int, frame: object) -> None:
+    try:
+        os.write(2, b"vegplan: terminated\n" if signum == signal.SIGTERM else b"vegplan: interrupted\n")
+    finally:
+        os._exit(128 + signum)
+
+
+def _install() -> None:
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            if signal.getsignal(sig) in (signal.default_int_handler, signal.SIG_DFL):
+                signal.signal(sig, _quiet_exit)
+        except (ValueError, OSError):  # not the main thread
+            pass
+
+
+def main() -> int:
+    """Run ``vegplan`` with :data:`sys.argv`; returns the exit status."""
+    _install()
+    from vegplan.cli import main as cli_main
+
+    for sig, default in ((signal.SIGINT, signal.default_int_handler), (signal.SIGTERM, signal.SIG_DFL)):
+        if signal.getsignal(sig) is _quiet_exit:  # the command's own guard takes over
+            signal.signal(sig, default)
+    try:
+        return int(cli_main())
+    finally:
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # the command is over: no traceback at shutdown
+        except (ValueError, OSError):
+            pass
+
+
+_install()  # at import: the console script imports this module before it calls main
+
+
+if __name__ == "__main__":
+    sys.exit(main())
