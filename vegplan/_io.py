@@ -353,7 +353,7 @@ def _inside(path: str, folder: str) -> bool:
 
 def check_outputs(outputs: Mapping[str, str | os.PathLike[str]], *, folders: Collection[str] = (),
                   inputs: Iterable[InputRead | tuple[str, str]] = (),
-                  rewrites: Mapping[str, str | os.PathLike[str]] | None = None,
+                  rewrites: Mapping[str, str] | None = None,
                   error: type[VegplanError] = VegplanError) -> None:
     """Refuse, before any work, the outputs of one run that would destroy what they name.
 
@@ -367,9 +367,10 @@ def check_outputs(outputs: Mapping[str, str | os.PathLike[str]], *, folders: Col
     inputs : iterable
         The run's inputs: :class:`InputRead` (:func:`inputs_read`) or ``(what, path)``; an input
         that is a folder (a rosbag2 bag) has no output inside it either.
-    rewrites : mapping of str to path, optional
-        ``{what: path}``: the output ``what`` may name the input ``path`` (``--beliefs``, read then
-        written back); no other output may.
+    rewrites : mapping of str to str, optional
+        ``{output: input kind}``: the output may name an input read as that kind and only as that
+        (``{"--beliefs": "belief file"}``: the belief file is read, then written back; were the
+        same file read as the scenario's GeoJSON too, it is refused).
     error : type
         The :class:`~vegplan.errors.VegplanError` subclass raised.
 
@@ -394,13 +395,13 @@ def check_outputs(outputs: Mapping[str, str | os.PathLike[str]], *, folders: Col
                 if f in folders and _inside(named[g], named[f]):
                     kind = folders[f] if isinstance(folders, Mapping) else "output folder"
                     raise error(f"{g} {named[g]} lies inside the {kind} {f} {named[f]}: write it elsewhere")
-    allowed = {what: _identity(os.fspath(p)) for what, p in (rewrites or {}).items()}
+    rewrites = rewrites or {}
     for entry in inputs:
         what_in, path_in = (entry.what, entry.path) if isinstance(entry, InputRead) else (str(entry[0]), os.fspath(entry[1]))
         key = ("inode", entry.st_dev, entry.st_ino) if isinstance(entry, InputRead) else _identity(path_in)
         is_folder = os.path.isdir(path_in)
         for what, text in named.items():
-            if ids[what] == key and allowed.get(what) != key:
+            if ids[what] == key and rewrites.get(what) != what_in:
                 raise error(f"{what} {text}: is the {what_in} {path_in} that this run reads; vegplan never writes "
                             "over its inputs: give the output another name")
             if is_folder and _inside(text, path_in):

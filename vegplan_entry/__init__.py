@@ -43,12 +43,23 @@ def main() -> int:
         if signal.getsignal(sig) is _quiet_exit:  # the command's own guard takes over
             signal.signal(sig, default)
     try:
-        return int(cli_main())
+        code = int(cli_main())
     finally:
         try:
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # the command is over: no traceback at shutdown
         except (ValueError, OSError):
             pass
+    if code in (128 + signal.SIGINT, 128 + signal.SIGTERM):
+        # cleaned up already (finally blocks, closed generators); leave now, with this status: an
+        # interrupt caught inside C code that runs Python source (PyRun_String) makes CPython kill
+        # itself with SIGINT at exit otherwise, whatever the status
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+    return code
 
 
 _install()  # at import: the console script imports this module before it calls main

@@ -83,7 +83,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.jobs < 1:  # the arguments first, before any scenario loads (run_bench checks them too)
         raise BenchError(f"--jobs must be >= 1, got {args.jobs}")
     out = Path(args.out)
-    check_output_path(out, "--out", folder=True, error=BenchError)
+    check_output_path(args.out, "--out", folder=True, error=BenchError)  # the name given: "" is no folder
     scenarios = load_scenarios(args.scenario)
     request = checked_request(scenarios, parse_planners(args.planners, args.option), mode=args.mode,
                               seeds=args.seeds, pairs=args.pairs, baselines=_names(args.baselines),

@@ -110,7 +110,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         base = load_nav2_params(args.nav2_params) if args.nav2_params else None
         scenario = load_scenario(args.scenario)
         beliefs = BeliefDB.load(args.beliefs) if args.beliefs else None
-    check_outputs(outputs, inputs=inputs, error=BridgeError)  # none over an input
+    check_outputs(outputs, inputs=inputs, error=BridgeError)  # none over an input, before anything is drawn
     costs = export_costs(scenario, learner=args.learner, beliefs=beliefs, seed=args.seed, mean=args.mean)
     grown_by = 0.0 if args.no_inflate else float(scenario.footprint_radius)
     raster = dataclasses.replace(scenario, footprint_radius=0.0) if args.no_inflate else scenario

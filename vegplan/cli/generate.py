@@ -88,6 +88,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     if not 0 <= args.seed or args.seed + args.count > 2**63:
         raise BenchError(f"--seed must be an integer in [0, 2**63 - count), got {args.seed}")
     single = args.count == 1 and out.suffix == ".toml"
+    _check_output_path(args.out, "OUT", folder=not single)  # the name given: "" is no file (Path("") is ".")
     made = single
     for seed, path in _targets(args, out, single):
         try:

@@ -123,10 +123,11 @@ def cmd_learn(args: argparse.Namespace) -> int:
     plot = check_png(args.plot)
     outputs = {flag: path for flag, path in (("--beliefs", args.beliefs), ("--plot", args.plot)) if path is not None}
     bags = [("bag", b) for b in args.bags]
-    rewrites = {"--beliefs": args.beliefs} if args.beliefs else None
+    rewrites = {"--beliefs": "belief file"}
     check_outputs(outputs, inputs=bags, rewrites=rewrites, error=UsageError)
     with inputs_read() as inputs:  # the scenario and its files, the belief file: no output may name one
         scenario = load_scenario(args.scenario)
+        check_outputs(outputs, inputs=[*bags, *inputs], rewrites=rewrites, error=UsageError)
         shared = SharedBeliefFile.open(args.beliefs) if args.beliefs is not None else None
     check_outputs(outputs, inputs=[*bags, *inputs], rewrites=rewrites, error=UsageError)
     start = shared.loaded if shared is not None else None

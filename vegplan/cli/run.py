@@ -49,8 +49,7 @@ def _run_outputs(args: argparse.Namespace, plot: Path | None, inputs: Any = ()) 
     record = outputs.get("--record")
     folders = {"--record": "rosbag2 folder"} if record and (record.endswith(("/", os.sep)) or os.path.isdir(record)) \
         else {}
-    check_outputs(outputs, folders=folders, inputs=inputs, error=UsageError,
-                  rewrites={"--beliefs": args.beliefs} if args.beliefs else None)
+    check_outputs(outputs, folders=folders, inputs=inputs, error=UsageError, rewrites={"--beliefs": "belief file"})
     for flag, path in outputs.items():
         parent = Path(path.rstrip("/" + os.sep) or ".").parent if flag in folders else Path(path).parent
         if not parent.is_dir():
@@ -144,6 +143,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     with inputs_read() as inputs:  # every file the run reads: no output may name one
         scenario = load_scenario(args.scenario)
         frame = _frame(args, scenario)
+        _run_outputs(args, plot, inputs)  # before the belief file is read: it may be the scenario's GeoJSON
         # the file a first mission will write: start from the priors while there is none
         shared = _shared_beliefs(args)
     _run_outputs(args, plot, inputs)
