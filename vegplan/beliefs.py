@@ -555,7 +555,8 @@ def _within_limits(b: Belief) -> Belief:
     if nig is not None:
         k, a, be = (min(max(v, NIG_LIMITS[key][0]), NIG_LIMITS[key][1])
                     for key, v in (("kappa", nig.kappa), ("alpha", nig.alpha), ("beta", nig.beta)))
-        be = min(max(be, MIN_SPREAD ** 2 * (a - 1.0)), MAX_STD ** 2 * (a - 1.0))
+        # the spread's limits with a margin of 1e-12: sqrt's rounding never takes it past them
+        be = min(max(be, MIN_SPREAD ** 2 * (a - 1.0) * (1.0 + 1e-12)), MAX_STD ** 2 * (a - 1.0) * (1.0 - 1e-12))
         be = min(max(be, NIG_LIMITS["beta"][0]), NIG_LIMITS["beta"][1])
         nig = NIG(mean, k, a, be) if (mean, k, a, be) != (nig.mu, nig.kappa, nig.alpha, nig.beta) else nig
     if (mean, std, nig) == (b.mean, b.std, b.nig):

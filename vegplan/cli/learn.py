@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from pathlib import Path
 from typing import Any
 
 from .common import (
@@ -113,7 +112,6 @@ def _text(r: Any, beliefs_note: str) -> str:
 
 def cmd_learn(args: argparse.Namespace) -> int:
     """Learn from the bags, write the beliefs and the picture, print the table."""
-    from ..beliefs import BeliefDB
     from ..bridges.bag import learn_from_bags
 
     from .._io import check_outputs, inputs_read
