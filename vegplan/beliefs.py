@@ -522,7 +522,7 @@ def _count_entry(entry: dict[str, Any], key: str, where: str) -> int:
     """An optional count of an entry (``observations``, ``missions``): an integer in ``[0, 2**63)``."""
     n = entry.get(key, 0)
     if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n <= MAX_COUNT:
-        raise BeliefFileError(f"{where}.{key} must be an integer in [0, 2**63 - 1], got {_short(n)}")
+        raise BeliefFileError(f"{where}.{key} must be a non-negative integer (at most 2**63 - 1), got {_short(n)}")
     return n
 
 
@@ -538,7 +538,8 @@ def _nig_entry(entry: dict[str, Any], nig_keys: tuple[str, ...], mean: float, wh
         fv = _finite_entry(entry, key, where)
         lo, hi = NIG_LIMITS[key]
         if not lo <= fv <= hi:
-            raise BeliefFileError(f"{where}.{key} must be in [{lo!r}, {hi:g}], got {fv!r}")
+            raise BeliefFileError(f"{where}.{key} must be in [{lo!r}, {hi:g}] (a NIG needs kappa > 0, alpha > 1 and "
+                                  f"beta > 0, within the limits a mission computes with), got {fv!r}")
         p[key] = fv
     spread = math.sqrt(p["beta"] / (p["alpha"] - 1.0))
     if not MIN_SPREAD <= spread <= MAX_STD:

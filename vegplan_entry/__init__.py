@@ -25,6 +25,9 @@ def _quiet_exit(signum: int, frame: object) -> None:
         os._exit(128 + signum)
 
 
+_quiet_exit._vegplan_placeholder = True  # type: ignore[attr-defined]  # vegplan.cli's guard replaces it
+
+
 def _install() -> None:
     for sig in (signal.SIGINT, signal.SIGTERM):
         try:
@@ -39,16 +42,11 @@ def main() -> int:
     _install()
     from vegplan.cli import main as cli_main
 
-    for sig, default in ((signal.SIGINT, signal.default_int_handler), (signal.SIGTERM, signal.SIG_DFL)):
-        if signal.getsignal(sig) is _quiet_exit:  # the command's own guard takes over
-            signal.signal(sig, default)
-    try:
+    code = 128 + signal.SIGINT
+    try:  # the command's guard replaces the handlers while it runs, and puts them back after
         code = int(cli_main())
     finally:
-        try:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)  # the command is over: no traceback at shutdown
-        except (ValueError, OSError):
-            pass
+        _on_the_way_out(code)
     if code in (128 + signal.SIGINT, 128 + signal.SIGTERM):
         # cleaned up already (finally blocks, closed generators); leave now, with this status: an
         # interrupt caught inside C code that runs Python source (PyRun_String) makes CPython kill
@@ -60,6 +58,20 @@ def main() -> int:
                 pass
         os._exit(code)
     return code
+
+
+def _on_the_way_out(code: int) -> None:
+    """The command is over (its outputs written or cleaned up): a signal now ends the process at
+    once with the command's status, with no traceback from the interpreter's shutdown."""
+    def leave(signum: int, frame: object) -> None:
+        os._exit(code)
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            if signal.getsignal(sig) is _quiet_exit:
+                signal.signal(sig, leave)
+        except (ValueError, OSError):
+            pass
 
 
 _install()  # at import: the console script imports this module before it calls main

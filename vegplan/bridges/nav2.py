@@ -218,6 +218,8 @@ def load_nav2_params(path: str | os.PathLike[str]) -> dict[str, Any]:
     import yaml
 
     p = Path(path)
+    if not os.path.lexists(p):
+        raise BridgeError(f"{p}: cannot read the Nav2 parameter file (No such file or directory)")
     raw = read_input(p, "Nav2 parameter file", error=BridgeError)  # a FIFO, a device: refused, never waited on
     try:
         doc = yaml.safe_load(raw.decode("utf-8"))

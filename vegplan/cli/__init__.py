@@ -126,6 +126,7 @@ def _guarded(argv: list[str]) -> int:
                 raise Terminated if guard.terminated else KeyboardInterrupt
             return code
         except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (Terminated): cleaned up on the way here
+            warnings.simplefilter("ignore", ResourceWarning)  # the files of an import it broke, closed as it goes
             err("terminated" if isinstance(e, Terminated) else "interrupted")
             return ExitCode.TERMINATED if isinstance(e, Terminated) else ExitCode.INTERRUPTED
         except BrokenPipeError:  # the reader of stdout went away (`vegplan plugins | head -1`)

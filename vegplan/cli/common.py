@@ -285,6 +285,12 @@ def check_interrupted() -> None:
         raise Terminated if _Interrupts.terminated else KeyboardInterrupt
 
 
+def _replaceable(handler: Any, default: Any) -> bool:
+    """Whether the guard may take ``handler``'s place: the default, or the ``vegplan`` script's
+    start-up handler (:mod:`vegplan_entry`)."""
+    return handler is default or handler == default or bool(getattr(handler, "_vegplan_placeholder", False))
+
+
 def guard_interrupted() -> bool:
     """Whether an interrupt came since the last :func:`interrupt_guard` was entered."""
     return _Interrupts.count > 0
@@ -301,7 +307,7 @@ class interrupt_guard:
         _Interrupts.terminated = False
         self._previous_term: Any = None
         try:
-            if signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
+            if _replaceable(signal.getsignal(signal.SIGTERM), signal.SIG_DFL):
                 self._previous_term = signal.signal(signal.SIGTERM, _on_interrupt)
         except ValueError:  # not the main thread
             self._previous_term = None
@@ -310,12 +316,12 @@ class interrupt_guard:
         previous_hook = self._unraisable
 
         def hook(u: Any) -> None:  # the swallowed interrupt: counted, not printed as "ignored"
-            if u.exc_type is not KeyboardInterrupt:
+            if not (isinstance(u.exc_type, type) and issubclass(u.exc_type, KeyboardInterrupt)):
                 previous_hook(u)
 
         sys.unraisablehook = hook
         _Interrupts.count = 0
-        if self._previous is signal.default_int_handler:
+        if _replaceable(self._previous, signal.default_int_handler):
             try:
                 signal.signal(signal.SIGINT, _on_interrupt)
             except ValueError:  # not the main thread: leave Python's handler alone

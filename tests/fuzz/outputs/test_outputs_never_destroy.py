@@ -220,9 +220,21 @@ def test_a_recording_into_a_symbolic_link_lands_where_it_points(tmp_path, kind):
 
 
 def _start(tmp_path: Path, *extra: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "vegplan", "run", "field", "--sim", "kinematic", "-q", "--no-plot",
-                             "--record", "run.mcap", "--beliefs", "b.json", *extra], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    """``vegplan run`` in a process, returned once vegplan's first line has run (its SIGTERM
+    handler is in place: before it, the interpreter's start-up takes the signal)."""
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "vegplan", "run", "field", "--sim", "kinematic", "-q", "--no-plot",
+                          "--record", "run.mcap", "--beliefs", "b.json", *extra], cwd=tmp_path,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and p.poll() is None:
+        caught = next(int(line.split()[1], 16) for line in Path(f"/proc/{p.pid}/status").read_text().splitlines()
+                      if line.startswith("SigCgt:"))
+        if caught >> (15 - 1) & 1:
+            break
+        time.sleep(0.002)
+    return p
 
 
 @pytest.mark.slow
