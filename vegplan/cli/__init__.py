@@ -140,9 +140,10 @@ def _guarded(argv: list[str]) -> int:
             err(f"error: {e}")
             return ExitCode.USAGE_ERROR
         except BaseException as e:  # a bug (ours or a plugin's): one line, the traceback with --debug
-            if guard_interrupted():  # an interrupt broke an import half-way (numpy's ImportError): not a bug
-                err("interrupted")
-                return ExitCode.INTERRUPTED
+            how = guard_interrupted()
+            if how:  # an interrupt broke an import half-way (numpy's ImportError): not a bug
+                err(how)
+                return ExitCode.TERMINATED if how == "terminated" else ExitCode.INTERRUPTED
             err(f"internal error: {type(e).__name__}: {e} (a bug in vegplan or a plugin"
                 + ("" if debug_enabled() else f"; --debug or {DEBUG_ENV}=1 shows the traceback") + ")")
             debug_traceback(e)

@@ -291,9 +291,12 @@ def _replaceable(handler: Any, default: Any) -> bool:
     return handler is default or handler == default or bool(getattr(handler, "_vegplan_placeholder", False))
 
 
-def guard_interrupted() -> bool:
-    """Whether an interrupt came since the last :func:`interrupt_guard` was entered."""
-    return _Interrupts.count > 0
+def guard_interrupted() -> str | None:
+    """``"terminated"`` (SIGTERM) or ``"interrupted"`` (SIGINT) when one came since the last
+    :func:`interrupt_guard` was entered, else None."""
+    if not _Interrupts.count:
+        return None
+    return "terminated" if _Interrupts.terminated else "interrupted"
 
 
 class interrupt_guard:
@@ -305,6 +308,7 @@ class interrupt_guard:
     def __enter__(self) -> "interrupt_guard":
         _Interrupts.pid = os.getpid()
         _Interrupts.terminated = False
+        _Interrupts.count = 0
         self._previous_term: Any = None
         try:
             if _replaceable(signal.getsignal(signal.SIGTERM), signal.SIG_DFL):
@@ -320,7 +324,14 @@ class interrupt_guard:
                 previous_hook(u)
 
         sys.unraisablehook = hook
-        _Interrupts.count = 0
+        self._excepthook = sys.excepthook
+        previous_excepthook = self._excepthook
+
+        def excepthook(kind: Any, value: Any, tb: Any) -> None:  # C code that prints what it runs (PyErr_Print)
+            if not (isinstance(kind, type) and issubclass(kind, KeyboardInterrupt)):
+                previous_excepthook(kind, value, tb)
+
+        sys.excepthook = excepthook
         if _replaceable(self._previous, signal.default_int_handler):
             try:
                 signal.signal(signal.SIGINT, _on_interrupt)
@@ -340,6 +351,7 @@ class interrupt_guard:
 
     def __exit__(self, *exc: object) -> None:
         sys.unraisablehook = self._unraisable
+        sys.excepthook = self._excepthook
         if self._previous is not None:
             signal.signal(signal.SIGINT, self._previous)
         if self._previous_term is not None:

@@ -283,11 +283,14 @@ def test_an_interrupt_in_the_first_50_ms_gives_no_traceback_from_vegplan(tmp_pat
         p = subprocess.Popen([*argv, "run", "--sim", "kinematic", "--no-plot", "-q"], cwd=tmp_path,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        sig = (signal.SIGINT, signal.SIGTERM)[i % 2]
         time.sleep(i * 0.0045)
-        p.send_signal(signal.SIGINT)
+        p.send_signal(sig)
         _, err = p.communicate(timeout=60)
         frames = [line for line in err.splitlines() if line.strip().startswith("File ")]
         assert not [f for f in frames if any(o in f for o in ours)], err
-        if p.returncode == 130:
-            assert err.strip() == "vegplan: interrupted", err
+        if p.returncode == 128 + sig:  # vegplan's handler took it: one line
+            assert err.strip() == ("vegplan: interrupted" if sig == signal.SIGINT else "vegplan: terminated"), err
+        else:  # the interpreter's start-up took it, before vegplan's first line: killed by it
+            assert p.returncode in (-sig, 1), (p.returncode, err)
         COUNTS["interrupts in the first 50 ms without a traceback of vegplan"] += 1
