@@ -136,3 +136,29 @@ def test_saved_file_has_the_usual_mode(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert (p.stat().st_mode & 0o777) == (0o666 & ~mask)
+
+
+def test_two_missions_saving_one_file_add_their_observations(tmp_path):
+    """Two missions load one file, each fuses its own measurement, both save: the file holds both,
+    with the Gaussian's precisions added (1/36 + 4/36 each: P = 9/36, mean 253 from 252 and 254)."""
+    from vegplan.beliefstore import SharedBeliefFile
+
+    p = tmp_path / "site.json"
+    BeliefDB({"tree": Belief(250.0, 6.0)}).save(p)
+    a, b = SharedBeliefFile.open(p), SharedBeliefFile.open(p)
+    a.save(a.loaded.updated("tree", 254.0))
+    b.save(b.loaded.updated("tree", 252.0))
+    tree = BeliefDB.load(p)["tree"]
+    assert tree.observations == 2
+    assert tree.std == pytest.approx(2.0)  # precision 1/36 + 4/36 + 4/36 = 1/4
+    assert tree.mean == pytest.approx((250.0 / 36 + 4 * 254.0 / 36 + 4 * 252.0 / 36) * 4)
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["site.json"]  # the lock file is gone
+
+
+def test_saving_keeps_a_file_loadable_whatever_the_values(tmp_path):
+    from vegplan.beliefs import MAX_COUNT, MAX_STD
+
+    db = BeliefDB({"grass": Belief(300.0, 1e9, 2**70, None, 2**70)})
+    db.save(tmp_path / "b.json")
+    g = BeliefDB.load(tmp_path / "b.json")["grass"]
+    assert (g.mean, g.std, g.observations, g.missions) == (254.0, MAX_STD, MAX_COUNT, MAX_COUNT)

@@ -54,27 +54,6 @@ as a Normal-Inverse-Gamma (:mod:`vegplan.conjugate`), ``kappa``, ``alpha`` and `
 ``missions`` (how many missions planned on the belief; written when not 0). All three load."""
 _READ_VERSIONS = (1, 2, 3)
 
-MAX_COUNT = 2**63 - 1
-"""Largest ``observations`` or ``missions`` count: a :class:`Belief` saturates its counts here, so
-that a file written can always be read (the loader takes counts in ``[0, MAX_COUNT]``)."""
-
-MAX_STD = 1e6
-"""Largest standard deviation (costmap units) a belief file may hold. Costs lie in ``[0, 254]``:
-a Gaussian of this spread is flat over them to 1e-7, and its square (1e12) times every weight
-the learners use stays far inside a float; larger values (1e154 squares to infinity) would only
-crash a mission later. Saving clips a larger std here."""
-
-NIG_LIMITS = {"kappa": (1e-6, 1e12), "alpha": (1.0 + 1e-6, 1e12), "beta": (1e-12, 1e24)}
-"""``{parameter: (lowest, highest)}`` of a Normal-Inverse-Gamma belief in a file: ``kappa`` (a
-pseudo-count of measurements), ``alpha`` (> 1 for a finite spread: ``alpha - 1`` divides) and
-``beta`` (costmap units squared). Within them, and with the spread ``sqrt(beta / (alpha - 1))``
-in ``[MIN_SPREAD, MAX_STD]``, every product and quotient of the learners' updates (``kappa *
-mu^2``, ``1 / kappa``, ``beta / (alpha - 1)``, the probit update's ratios) stays finite and
-normal. Saving clips parameters outside them to the nearest limit."""
-
-MIN_SPREAD = 1e-6
-"""Smallest spread between instances (costmap units) of a NIG belief in a file."""
-
 
 def bayes_update(mean: float, std: float, obs: float, obs_std: float | None = None) -> tuple[float, float]:
     """Fuse one Gaussian observation into a Gaussian belief (seed equations 1 to 3).
@@ -141,6 +120,29 @@ def bayes_update(mean: float, std: float, obs: float, obs_std: float | None = No
     post = min(max(post, lo), hi)  # a convex combination: rounding may not leave [lo, hi] (nor overflow)
     a, b = min(std, obs_std), max(std, obs_std)
     return post, a / math.sqrt(1.0 + (a / b) ** 2)
+
+
+# -- what a belief file may hold: the loader refuses the rest, saving clips to it --------------
+MAX_COUNT = 2**63 - 1
+"""Largest ``observations`` or ``missions`` count: a :class:`Belief` saturates its counts here, so
+that a file written can always be read (the loader takes counts in ``[0, MAX_COUNT]``)."""
+
+MAX_STD = 1e6
+"""Largest standard deviation (costmap units) a belief file may hold. Costs lie in ``[0, 254]``:
+a Gaussian of this spread is flat over them to 1e-7, and its square (1e12) times every weight
+the learners use stays far inside a float; larger values (1e154 squares to infinity) would only
+crash a mission later. Saving clips a larger std here."""
+
+NIG_LIMITS = {"kappa": (1e-6, 1e12), "alpha": (1.0 + 1e-6, 1e12), "beta": (1e-12, 1e24)}
+"""``{parameter: (lowest, highest)}`` of a Normal-Inverse-Gamma belief in a file: ``kappa`` (a
+pseudo-count of measurements), ``alpha`` (> 1 for a finite spread: ``alpha - 1`` divides) and
+``beta`` (costmap units squared). Within them, and with the spread ``sqrt(beta / (alpha - 1))``
+in ``[MIN_SPREAD, MAX_STD]``, every product and quotient of the learners' updates (``kappa *
+mu^2``, ``1 / kappa``, ``beta / (alpha - 1)``, the probit update's ratios) stays finite and
+normal. Saving clips parameters outside them to the nearest limit."""
+
+MIN_SPREAD = 1e-6
+"""Smallest spread between instances (costmap units) of a NIG belief in a file."""
 
 
 @dataclass(frozen=True, slots=True)
