@@ -146,7 +146,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         _run_outputs(args, plot, inputs)  # before the belief file is read: it may be the scenario's GeoJSON
         # the file a first mission will write: start from the priors while there is none
         shared = _shared_beliefs(args)
-    _run_outputs(args, plot, inputs)
+    _run_outputs(args, plot, inputs)  # and no other output over the belief file just read
     beliefs = shared.loaded if shared is not None else None
     config = _config(args, scenario, beliefs, options)
     ended: list[Ended] = []
@@ -171,7 +171,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         from ..bridges.record import record_mission
 
         events = record_mission(events, args.record, frame=frame)  # a bad path fails here, before the robot moves
-    args.shared_beliefs = shared
+    args.shared_beliefs = shared  # what _write_outputs saves the learnt beliefs through
     try:
         return _drive(args, scenario, config, events, ended, plot, frame, live)
     finally:
