@@ -121,6 +121,7 @@ class SharedBeliefFile:
             # a file changed meanwhile into one that is no belief file is refused, not merged over
             current = _read(self.path) if os.path.exists(self.path) else None
             merged = merge_belief_files(base, mine, current)
+            merged["types"] = {name: _within_limits(e) for name, e in merged["types"].items()}
             db = BeliefDB.from_json(merged, str(self.path)).within_file_limits()
             out = dict(merged)
             out["types"] = {**merged["types"], **_entries(db, merged["types"])}
@@ -128,6 +129,20 @@ class SharedBeliefFile:
             atomic_write(self.path, lambda fh: fh.write(data))
         self._base = out
         self.loaded = db
+
+
+def _within_limits(entry: Any) -> Any:
+    """A merged entry brought inside the loader's limits, as saving brings a mission's beliefs
+    (a merged NIG's predictive std may exceed them); an entry that is no belief is left as is,
+    for the loader to name."""
+    try:
+        nig = _nig(entry)
+        b = Belief(float(entry["mean"]), float(entry["std"]), int(entry.get("observations", 0)), nig,
+                   int(entry.get("missions", 0)))
+    except (KeyError, TypeError, ValueError, OverflowError, AttributeError):
+        return entry
+    (_, written), = BeliefDB({"t": b}).within_file_limits().to_json()["types"].items()
+    return {**entry, **written}
 
 
 def _entries(db: BeliefDB, raw: Mapping[str, Any]) -> dict[str, Any]:
@@ -255,8 +270,12 @@ def _from_natural(k: float, s1: float, a: float, s2: float) -> NIG | None:
 
 
 def _precision(mean: float, std: float) -> tuple[float, float]:
-    p = 1.0 / (std * std) if std > 0 else math.inf
-    return p, p * mean if std > 0 else math.inf
+    """``(1 / std^2, mean / std^2)``; infinite for a certain belief (a std whose square is 0)."""
+    sq = std * std
+    if not sq > 0:
+        return math.inf, math.inf
+    p = 1.0 / sq
+    return p, p * mean
 
 
 def _gaussian_gain(base: Mapping[str, Any], mine: Mapping[str, Any]) -> tuple[float, float] | None:

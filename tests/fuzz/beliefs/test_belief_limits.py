@@ -103,12 +103,20 @@ def test_every_accepted_extreme_drives_the_learners_and_is_written_back_loadable
     p = _file(tmp_path_factory.mktemp("b"), **entry)
     db = BeliefDB.load(p)
     COUNTS["extreme accepted belief files generated"] += 1
+    from vegplan.beliefstore import SharedBeliefFile
+
     for name in ("explore", "paper"):
         out = _learn(name, db)
         q = p.with_name(f"{name}.json")
         out.save(q)
         again = BeliefDB.load(q)  # the writer stays inside the loader's limits
         assert again["grass"].observations in (min(entry["observations"] + k, MAX_COUNT) for k in range(4))
+        shared = p.with_name(f"shared-{name}.json")  # and so does the merge of a shared file
+        shared.write_bytes(p.read_bytes())
+        f = SharedBeliefFile.open(shared)
+        f.save(out)
+        merged = BeliefDB.load(shared)
+        assert merged["grass"].observations == again["grass"].observations
     COUNTS["extreme accepted belief files learnt from and written back"] += 1
 
 

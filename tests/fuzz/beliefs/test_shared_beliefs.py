@@ -43,6 +43,7 @@ for y in [30.0 + i, 40.0 + 2 * i][: 1 + i % 2]:  # writer i: its own measurement
 for y in [250.0 - i, 245.0 + i, 252.0][: 1 + i % 3]:  # and of trees
     n = n.updated(y)
 mine = BeliefDB({**db, "grass": g, "tree": Belief.of_nig(n, t.observations + 1 + i % 3, t.missions + 1)})
+print("loaded", flush=True)
 random.seed(i)
 time.sleep(random.uniform(0.0, 0.3))
 if mode == "hold":  # take the lock and hang in it: killed with kill -9 there
@@ -89,10 +90,12 @@ def test_concurrent_writers_and_a_kill_9_lose_and_double_no_evidence(tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     holder = subprocess.Popen([sys.executable, "-c", WRITER, str(path), "99", "hold"], stdout=subprocess.PIPE,
                               text=True, env=env)
-    assert holder.stdout.readline().strip() == "locked"
+    assert holder.stdout.readline().strip() == "loaded" and holder.stdout.readline().strip() == "locked"
     writers = {i: subprocess.Popen([sys.executable, "-c", WRITER, str(path), str(i), "save"], stdout=subprocess.PIPE,
                                    stderr=subprocess.PIPE, text=True, env=env) for i in range(5)}
-    time.sleep(1.5)  # the writers load the file and wait for the lock
+    for w in writers.values():  # each has loaded the file as it was: the base of its merge
+        assert w.stdout.readline().strip() == "loaded"
+    time.sleep(0.5)  # and waits for the lock
     assert all(w.poll() is None for w in writers.values())  # none wrote past the lock
     holder.send_signal(signal.SIGKILL)
     holder.wait()
@@ -144,8 +147,8 @@ def test_two_missions_at_once_through_the_command_line(tmp_path):
         assert r.returncode == 0, err
         reports.append(json.loads(out))
     after = BeliefDB.load(b)
-    for t in before:
-        gained = [rep["beliefs"][t]["observations"] - before[t].observations for rep in reports]
+    for t in before:  # each run's own observations: the instances it measured (whenever it loaded the file)
+        gained = [sum(1 for m in rep["measurements"] if m["type"] == t and not m.get("refined")) for rep in reports]
         assert after[t].observations == before[t].observations + sum(gained), t
         assert after[t].missions == before[t].missions + 2, t
     assert sum(len(rep["measurements"]) for rep in reports) > 0
