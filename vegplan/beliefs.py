@@ -282,8 +282,8 @@ class BeliefDB(Mapping[str, Belief]):
     def within_file_limits(self) -> "BeliefDB":
         """This database with every value brought inside what a belief file may hold (the
         limits :meth:`load` checks): means clipped to ``[0, 254]``, stds to :data:`MAX_STD`, NIG
-        parameters to :data:`NIG_LIMITS` (and the spread to ``[MIN_SPREAD, MAX_STD]``); counts
-        already saturate at :data:`MAX_COUNT`. A learner's update can leave them (a bound's
+        parameters to :data:`NIG_LIMITS` (and the spread to ``[MIN_SPREAD, MAX_STD]``), subnormal
+        numbers to 0; counts already saturate at :data:`MAX_COUNT`. A learner's update can leave them (a bound's
         update can move a NIG's location below 0): what is saved is always loadable."""
         return BeliefDB({k: _within_limits(b) for k, b in self._d.items()})
 
@@ -552,8 +552,9 @@ def _nig_entry(entry: dict[str, Any], nig_keys: tuple[str, ...], mean: float, wh
 
 def _within_limits(b: Belief) -> Belief:
     """``b`` with its values clipped to what :func:`_belief_entry` accepts."""
-    mean = min(max(b.mean, FREE), LETHAL)
-    std = min(b.std, MAX_STD)
+    tiny = sys.float_info.min  # subnormal numbers are flushed to 0: the loader refuses them
+    mean = min(max(b.mean, FREE), LETHAL) if abs(b.mean) >= tiny else 0.0
+    std = min(b.std, MAX_STD) if b.std >= tiny else 0.0
     nig = b.nig
     if nig is not None:
         k, a, be = (min(max(v, NIG_LIMITS[key][0]), NIG_LIMITS[key][1])

@@ -158,3 +158,24 @@ def test_counts_saturate_and_what_is_saved_loads(tmp_path):
     assert got.mean == 0.0 and got.std == MAX_STD and got.nig is not None
     assert got.nig.kappa == NIG_LIMITS["kappa"][0] and got.nig.alpha == NIG_LIMITS["alpha"][0]
     assert MIN_SPREAD <= got.nig.spread <= MAX_STD
+
+
+@examples(100)
+@given(accepted_entries(), accepted_entries(), accepted_entries())
+def test_merging_any_three_accepted_files_writes_one_the_loader_accepts(tmp_path_factory, base, mine, current):
+    """A shared file's save merges what this mission loaded (``base``), learnt (``mine``) and finds
+    there now (``current``, another robot's): whatever the three hold within the limits, the merged
+    file loads and its counts add up (saturating)."""
+    from vegplan.beliefstore import SharedBeliefFile
+
+    d = tmp_path_factory.mktemp("m")
+    p = _file(d, **base)
+    f = SharedBeliefFile.open(p)
+    mine_db = BeliefDB.load(_file(d / "..", **mine).rename(d / "mine.json"))
+    p.write_bytes(_file(d / "..", **current).read_bytes())  # another robot saved meanwhile
+    f.save(mine_db)
+    got = BeliefDB.load(p)["grass"]
+    for key in ("observations", "missions"):
+        want = min(current.get(key, 0) + max(0, mine.get(key, 0) - base.get(key, 0)), MAX_COUNT)
+        assert getattr(got, key) == want, key
+    COUNTS["merges of three extreme belief files written loadable"] += 1
