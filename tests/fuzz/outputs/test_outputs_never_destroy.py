@@ -16,11 +16,13 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from vegplan._io import atomic_write, check_outputs, inputs_read, read_input
 from vegplan.errors import OutputFileError, VegplanError
 
-from ..hostile import COUNTS, cli, user_error
+from ..hostile import COUNTS, cli, examples, user_error
 
 GEO = Path(__file__).resolve().parents[2] / "data" / "geo"
 RUN = ["run", "boxed_in", "--sim", "kinematic", "-q"]
@@ -294,3 +296,26 @@ def test_an_interrupt_in_the_first_50_ms_gives_no_traceback_from_vegplan(tmp_pat
         else:  # the interpreter's start-up took it, before vegplan's first line: killed by it
             assert p.returncode in (-sig, 1), (p.returncode, err)
         COUNTS["interrupts in the first 50 ms without a traceback of vegplan"] += 1
+
+
+_names = st.lists(st.sampled_from(["a", "/", ".", "..", " ", "\n", "\0", "\udcff", "é", "x" * 200, "*", "~"]),
+                  max_size=6).map("".join)
+
+
+@examples(200)
+@given(st.dictionaries(st.sampled_from(["--a", "--b", "--c"]), _names, min_size=1, max_size=3))
+def test_check_outputs_refuses_in_one_line_or_accepts_any_name(tmp_path_factory, outputs):
+    """Whatever names a careless user types, the check refuses them with a one-line error or
+    accepts them; it never fails with an error of the system's (a name too long, a NUL byte, a
+    name the file system cannot encode)."""
+    d = tmp_path_factory.mktemp("o")
+    cwd = os.getcwd()
+    os.chdir(d)
+    try:
+        check_outputs(outputs, folders={"--c"}, inputs=[("bag", str(d))])
+        COUNTS["generated output names accepted"] += 1
+    except VegplanError as e:
+        assert "\n" not in str(e).strip() or "\n" in "".join(outputs.values()), str(e)
+        COUNTS["generated output names refused in one line"] += 1
+    finally:
+        os.chdir(cwd)
