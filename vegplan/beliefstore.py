@@ -45,6 +45,7 @@ import json
 import logging
 import math
 import os
+import stat
 import time
 from pathlib import Path
 from typing import Any, Mapping
@@ -335,11 +336,16 @@ class _Lock:
 
         deadline = time.monotonic() + LOCK_TIMEOUT_S
         while True:
-            try:
-                fd = os.open(self.lock_path, os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0), 0o666)
+            flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOFOLLOW", 0)
+            try:  # never through a symbolic link: a planted one could make vegplan create any file
+                fd = os.open(self.lock_path, flags | os.O_NONBLOCK, 0o666)
             except OSError as e:
                 raise OutputFileError(e.errno, f"cannot create its lock file {self.lock_path} "
                                       f"({e.strerror or e})", self.shown) from None
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                os.close(fd)
+                raise OutputFileError(errno.EEXIST, f"its lock file {self.lock_path} is not a regular file",
+                                      self.shown)
             try:
                 while True:
                     try:

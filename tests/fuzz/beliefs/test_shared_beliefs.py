@@ -213,3 +213,23 @@ def test_merge_rules_by_hand():
     assert out["b"]["observations"] == 2 and out["b"]["missions"] == 5  # a count mine lacks is not lowered
     p = 1 / 10.0 ** 2 + (1 / 5.0 ** 2 - 1 / 10.0 ** 2)
     assert out["b"]["std"] == pytest.approx(p ** -0.5) and out["b"]["mean"] == pytest.approx(110.0)
+
+
+@pytest.mark.parametrize("planted", ["symlink", "fifo", "folder"])
+def test_a_planted_lock_file_is_refused_not_followed(tmp_path, planted):
+    """``.FILE.lock`` made by someone else as a symbolic link (to a file vegplan would create), a
+    FIFO or a folder: the save is refused (exit 4, the report printed), nothing is created through
+    it, the belief file stays as it was."""
+    b = tmp_path / "b.json"
+    BeliefDB({"grass": Belief(20.0, 15.0)}).save(b)
+    before = b.read_bytes()
+    lock = tmp_path / ".b.json.lock"
+    if planted == "symlink":
+        lock.symlink_to(tmp_path / "created-through-the-link")
+    elif planted == "fifo":
+        os.mkfifo(lock)
+    else:
+        lock.mkdir()
+    code, out, err = cli("run", "field", "--sim", "kinematic", "-q", "--no-plot", "--beliefs", str(b))
+    assert code == 4 and "scenario      field" in out and "lock file" in err and err.count("\n") == 1, err
+    assert b.read_bytes() == before and not (tmp_path / "created-through-the-link").exists()
