@@ -9,7 +9,8 @@ quantities that updates add up in:
 - a Normal-Inverse-Gamma belief (:mod:`vegplan.conjugate`) in its natural parameters ``kappa``,
   ``kappa * mu``, ``alpha`` and ``2 beta + kappa mu^2``: a conjugate measurement adds ``1``,
   ``y``, ``1/2`` and ``y^2`` to them, so that two missions' measurements merged give exactly the
-  belief of one mission that made them all;
+  belief of one mission that made them all (the explore learner's other updates, upper bounds and
+  ``conflict < 1``, are merged in the same quantities: close to that, not exact);
 - a Gaussian belief (the seed paper's) in its precision ``1 / std^2`` and ``mean / std^2``;
 - the counts ``observations`` and ``missions`` by their increase (a count this mission does not
   keep, such as the ``missions`` of an ``explore`` file written back by a ``paper`` mission, is
