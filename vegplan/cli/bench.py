@@ -90,7 +90,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.jobs < 1:  # the arguments first, before any scenario loads (run_bench checks them too)
         raise BenchError(f"--jobs must be >= 1, got {args.jobs}")
     out = Path(args.out)
-    check_output_path(out, "--out", folder=True, error=BenchError)
+    check_output_path(args.out, "--out", folder=True, error=BenchError)  # the name given: "" is no folder
     for name in _OUTPUTS[args.mode] + (() if args.no_plot or args.mode != "campaign" else ("campaign-regret.png",)):
         check_output_path(out / name, "--out", folder=False, error=BenchError)  # each file, before any run
     planners = parse_planners(args.planners, args.option)

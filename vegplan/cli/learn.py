@@ -22,11 +22,11 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
-from pathlib import Path
 from typing import Any
 
 from .common import (
     ExitCode,
+    UsageError,
     check_plugin_options,
     check_png,
     common_options,
@@ -121,21 +121,33 @@ def _learner_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def cmd_learn(args: argparse.Namespace) -> int:
     """Learn from the bags, write the beliefs and the picture, print the table."""
-    from ..beliefs import BeliefDB
     from ..bridges.bag import learn_from_bags
+
+    from .._io import check_outputs, inputs_read
+    from ..beliefstore import SharedBeliefFile
+    from ..scenario import load_scenario
 
     plot = check_png(args.plot)
     learner_options = _learner_options(args)
-    start = BeliefDB.load(args.beliefs) if args.beliefs is not None and Path(args.beliefs).exists() else None
-    r = learn_from_bags(args.bags, args.scenario, beliefs=start, learner=args.learner,
+    outputs = {flag: path for flag, path in (("--beliefs", args.beliefs), ("--plot", args.plot)) if path is not None}
+    bags = [("bag", b) for b in args.bags]
+    rewrites = {"--beliefs": "belief file"}
+    check_outputs(outputs, inputs=bags, rewrites=rewrites, error=UsageError)
+    with inputs_read() as inputs:  # the scenario and its files, the belief file: no output may name one
+        scenario = load_scenario(args.scenario)
+        check_outputs(outputs, inputs=[*bags, *inputs], rewrites=rewrites, error=UsageError)
+        shared = SharedBeliefFile.open(args.beliefs) if args.beliefs is not None else None
+    check_outputs(outputs, inputs=[*bags, *inputs], rewrites=rewrites, error=UsageError)
+    start = shared.loaded if shared is not None else None
+    r = learn_from_bags(args.bags, scenario, beliefs=start, learner=args.learner,
                         learner_options=learner_options, seed=args.seed,
                         cmd_topic=args.cmd_topic, odom_topic=args.odom_topic, tf_topic=args.tf_topic,
                         fix_topic=args.fix_topic, map_frame=args.map_frame, pose=args.pose,
                         cmd_timeout_s=args.cmd_timeout, gap_s=args.gap)
     failures: list[tuple[str, BaseException]] = []
     written = None
-    if args.beliefs is not None and r.learnt:
-        e = write_output("--beliefs", lambda: r.beliefs.save(args.beliefs))
+    if shared is not None and r.learnt:
+        e = write_output("--beliefs", lambda: shared.save(r.beliefs, start=r.beliefs_before))
         if e is not None:
             failures.append(("--beliefs", e))
         else:
