@@ -33,8 +33,7 @@ from .types import Pose
 log = logging.getLogger(__name__)
 
 __all__ = ["DEFAULT_TYPES", "PRIORS", "random_scenario", "generate_scenario", "generate_site", "wrong_priors",
-           "scenario_to_toml",
-           "write_scenario"]
+           "scenario_to_toml", "write_scenario", "MapErrors", "parse_map_errors", "with_map_errors"]
 
 DEFAULT_TYPES: Mapping[str, ObstacleType] = {
     "grass": ObstacleType("grass", 20.0, 15.0, 0.12, 0.03, "#8bc34a"),
@@ -191,7 +190,8 @@ round to zero area, which the loader refuses."""
 def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), density: float = 4.0,
                       mix: Mapping[str, float] | None = None, priors: str = "right", belts: int = 0,
                       resolution: float = 0.2, patch_radius_m: float = 2.0, clearance_m: float = 1.5,
-                      name: str | None = None, prior_seed: int | None = None) -> Scenario:
+                      name: str | None = None, prior_seed: int | None = None,
+                      map_errors: MapErrors | None = None) -> Scenario:
     """A random vegetation scenario, as ``vegplan generate`` writes it.
 
     Parameters
@@ -213,6 +213,9 @@ def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), 
         Default ``random-<seed>``.
     prior_seed : int, optional
         Seed of the ``random`` priors' draw instead of ``seed`` (the fields of one site share it).
+    map_errors : MapErrors, optional
+        Make the robot's map wrong (:func:`with_map_errors`, drawn from ``seed``); the field
+        itself is the one drawn without them.
 
     Raises
     ------
@@ -247,7 +250,102 @@ def generate_scenario(seed: int, *, size_m: tuple[float, float] = (40.0, 30.0), 
     _warn_if_mix_missed(s, mix or {k: v for k, v in _MIX.items() if k in used})
     desc = (f"random field {w:g} m x {h:g} m, {n} obstacles ({density:g} per 100 m^2), priors {priors}"
             + (f", {belts} belts" if belts else "") + f"; vegplan generate seed {seed}")
+    if map_errors is not None and map_errors.any:
+        s = with_map_errors(s, map_errors, np.random.default_rng(np.random.SeedSequence([int(seed), 0xE770])))
+        desc += f"; map errors {map_errors}"
     return dataclasses.replace(s, description=desc)
+
+
+@dataclasses.dataclass(frozen=True)
+class MapErrors:
+    """How wrong a generated field's map is (:func:`with_map_errors`).
+
+    Attributes
+    ----------
+    mislabel : float
+        Fraction of the passable patches (grass, bush) the map calls another passable type.
+    unmapped : float
+        Fraction of the passable patches the map does not show (of those left labelled right).
+    offset : float
+        How far (m) the whole map is shifted, in a random direction.
+    """
+
+    mislabel: float = 0.0
+    unmapped: float = 0.0
+    offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        for k in ("mislabel", "unmapped"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+                raise ValueError(f"map errors: {k} must be a fraction in [0, 1], got {v!r}")
+        v = self.offset
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 100.0:
+            raise ValueError(f"map errors: offset must be a distance in [0, 100] m, got {v!r}")
+
+    @property
+    def any(self) -> bool:
+        """True when the map is wrong at all."""
+        return bool(self.mislabel or self.unmapped or self.offset)
+
+    def __str__(self) -> str:
+        return f"mislabel={self.mislabel:g},unmapped={self.unmapped:g},offset={self.offset:g}"
+
+
+def parse_map_errors(text: str) -> MapErrors:
+    """``mislabel=0.2,unmapped=0.1,offset=1.0`` (any of the three, in any order) as :class:`MapErrors`.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name, a value that is not a number, or one out of range.
+    """
+    kw: dict[str, float] = {}
+    for item in str(text).split(","):
+        k, sep, v = item.partition("=")
+        k = k.strip()
+        if not sep or k not in ("mislabel", "unmapped", "offset"):
+            raise ValueError(f"map errors must look like mislabel=0.2,unmapped=0.1,offset=1.0, got {text!r}")
+        try:
+            f = float(v)
+        except ValueError:
+            raise ValueError(f"map errors: {k} must be a number, got {v.strip()!r}") from None
+        if not math.isfinite(f):
+            raise ValueError(f"map errors: {k} must be finite, got {v.strip()!r}")
+        kw[k] = f
+    return MapErrors(**kw)
+
+
+def with_map_errors(scenario: Scenario, errors: MapErrors, rng: np.random.Generator) -> Scenario:
+    """``scenario`` with its map made wrong, the world unchanged: ``round(mislabel * n)`` of its ``n``
+    passable patches given another passable type in the map (``mapped_as``), ``round(unmapped * n)``
+    others left out of it (``mapped = false``), and the map shifted by ``offset`` m in a direction
+    drawn from ``rng`` (one that keeps the start and the goal clear of the shifted solids, if any of
+    64 draws does). Solids stay in the map as what they are."""
+    obs = list(scenario.obstacles)
+    passable = [t for t, ty in scenario.types.items() if not ty.solid]
+    cand = [i for i, o in enumerate(obs) if not scenario.types[o.type].solid]
+    n = len(cand)
+    order = [cand[int(k)] for k in rng.permutation(n)]
+    k_mis = int(round(errors.mislabel * n)) if len(passable) > 1 else 0
+    k_un = min(int(round(errors.unmapped * n)), n - k_mis)
+    for i in order[:k_mis]:
+        others = [t for t in passable if t != obs[i].type]
+        obs[i] = dataclasses.replace(obs[i], mapped_as=others[int(rng.integers(len(others)))])
+    for i in order[k_mis:k_mis + k_un]:
+        obs[i] = dataclasses.replace(obs[i], mapped=False)
+    offset = (0.0, 0.0)
+    if errors.offset > 0:
+        solids = [o.polygon for o in obs if o.mapped and scenario.types[o.type].solid]
+        import shapely
+
+        for _ in range(64):
+            a = float(rng.uniform(0.0, 2.0 * math.pi))
+            offset = (round(errors.offset * math.cos(a), 3), round(errors.offset * math.sin(a), 3))
+            pts = [shapely.Point(p.x - offset[0], p.y - offset[1]) for p in (scenario.start, scenario.goal)]
+            if not any(poly.intersects(pt) for poly in solids for pt in pts):
+                break
+    return dataclasses.replace(scenario, obstacles=tuple(obs), map_offset=offset, world_indices=None)
 
 
 def _check_size(size_m: tuple[float, float]) -> tuple[float, float]:
@@ -392,6 +490,8 @@ def scenario_to_toml(scenario: Scenario) -> str:
            f"xmin = {_num(xmin)}", f"ymin = {_num(ymin)}", f"xmax = {_num(xmax)}", f"ymax = {_num(ymax)}"]
     for key, p in (("start", s.start), ("goal", s.goal)):
         out += ["", f"[{key}]", f"x = {_num(p.x)}", f"y = {_num(p.y)}", f"yaw = {_num(p.yaw)}"]
+    if tuple(s.map_offset) != (0.0, 0.0):
+        out += ["", "[map]", f"offset = [{_num(s.map_offset[0])}, {_num(s.map_offset[1])}]"]
     for name, t in s.types.items():
         out += ["", f"[types.{_key(name)}]", f"prior_mean = {_num(t.prior_mean)}", f"prior_std = {_num(t.prior_std)}",
                 f"true_slowdown_mean = {_num(t.true_slowdown_mean)}",
@@ -400,7 +500,12 @@ def scenario_to_toml(scenario: Scenario) -> str:
             out.append(f"color = {_str(t.color)}")
     for o in s.obstacles:
         verts = ", ".join(f"[{_num(x)}, {_num(y)}]" for x, y in o.vertices)
-        out += ["", "[[obstacles]]", f"id = {_str(o.id)}", f"type = {_str(o.type)}", f"polygon = [{verts}]"]
+        out += ["", "[[obstacles]]", f"id = {_str(o.id)}", f"type = {_str(o.type)}"]
+        if o.mapped_as is not None:
+            out.append(f"mapped_as = {_str(o.mapped_as)}")
+        if not o.mapped:
+            out.append("mapped = false")
+        out.append(f"polygon = [{verts}]")
     return "\n".join(out) + "\n"
 
 

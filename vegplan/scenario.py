@@ -43,8 +43,14 @@ TOML layout (every length in metres, every cost in costmap units)::
     [[obstacles]]
     type = "grass"
     circle = { center = [8.0, 5.0], radius = 1.0 }   # a 32-gon
+    mapped_as = "bush"              # optional: what the robot's map calls it (its type is the truth)
+    mapped = true                   # optional: false for vegetation the robot's map does not show
+    [map]                           # optional: the robot's map is shifted from the world
+    offset = [0.5, -0.3]            # (m): a mapped polygon lies at its vertices plus this
 
-A type whose true slowdown mean is 1 is *solid* (a trunk, a rock, a wall).
+A type whose true slowdown mean is 1 is *solid* (a trunk, a rock, a wall). The simulators and the
+oracle use the world (the obstacles as they are); the planner, the learners and the baselines that
+plan on beliefs use the robot's map (:meth:`Scenario.map_view`).
 
 Validation refuses, with a message naming the file and the field: unknown keys in any table,
 wrong types, numbers that parse but cannot be used (not finite, integers too large for a float,
@@ -66,7 +72,7 @@ from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Mapping, Sequence
+from typing import Any, Container, Mapping, Sequence
 
 import numpy as np
 import shapely
@@ -176,11 +182,20 @@ class Obstacle:
     id: str
     type: str
     vertices: tuple[tuple[float, float], ...]
+    mapped_as: str | None = None
+    """The type the robot's map calls it, when the map is wrong about it (None: its ``type``)."""
+    mapped: bool = True
+    """False for an obstacle in the world that the robot's map does not show."""
 
     @property
     def polygon(self) -> Polygon:
         """The obstacle as a shapely polygon."""
         return Polygon(self.vertices)
+
+    @property
+    def map_type(self) -> str:
+        """The type the robot's map gives it (``mapped_as``, else ``type``)."""
+        return self.type if self.mapped_as is None else self.mapped_as
 
 
 @dataclass(frozen=True)
@@ -200,6 +215,12 @@ class Scenario:
     static_layer: Any = field(default=None, compare=False)
     """A :class:`vegplan.maps.static.StaticLayer` under the vegetation (walls and free ground from a Nav2
     map: the scenario key ``static_map``), or None."""
+    map_offset: tuple[float, float] = (0.0, 0.0)
+    """How far (m) the robot's map is shifted from the world (``[map] offset``): a mapped polygon
+    lies at its world vertices plus this."""
+    world_indices: tuple[int, ...] | None = field(default=None, compare=False)
+    """In a map view (:meth:`map_view`), the world obstacle each obstacle is (by index); None in
+    a scenario that is the world."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "types", MappingProxyType(dict(self.types)))
@@ -207,7 +228,7 @@ class Scenario:
 
     # a mappingproxy does not pickle; scenarios cross process boundaries (sweeps, workers)
     def __getstate__(self) -> dict[str, Any]:
-        return {**self.__dict__, "types": dict(self.types)}
+        return {**{k: v for k, v in self.__dict__.items() if k != "_map_view"}, "types": dict(self.types)}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         for k, v in state.items():
@@ -223,6 +244,34 @@ class Scenario:
     @property
     def origin(self) -> tuple[float, float]:
         return (self.bounds[0], self.bounds[1])
+
+    @property
+    def map_differs(self) -> bool:
+        """True when the robot's map is not the world: an obstacle mislabelled (``mapped_as``) or
+        missing (``mapped = false``), or the map shifted (``[map] offset``)."""
+        return self.map_offset != (0.0, 0.0) or any(o.mapped_as is not None or not o.mapped
+                                                     for o in self.obstacles)
+
+    def map_view(self) -> Scenario:
+        """The scenario as the robot's map shows it: the mapped obstacles only, each of the type the
+        map calls it, shifted by :attr:`map_offset`; :attr:`world_indices` says which world
+        obstacle each is. The simulators and the oracle use the world (this scenario); the planner,
+        the learners and the baselines that plan on beliefs use the map. Without a map error, the
+        scenario itself."""
+        cached = self.__dict__.get("_map_view")
+        if cached is not None:
+            return cached  # type: ignore[no-any-return]
+        if not self.map_differs:
+            return self
+        dx, dy = self.map_offset
+        keep = [i for i, o in enumerate(self.obstacles) if o.mapped]
+        obs = tuple(Obstacle(self.obstacles[i].id, self.obstacles[i].map_type,
+                             tuple((x + dx, y + dy) for x, y in self.obstacles[i].vertices)) for i in keep)
+        view = Scenario(self.name, self.bounds, self.resolution, self.start, self.goal, dict(self.types), obs,
+                        self.footprint_radius, self.description, self.source, self.static_layer, (0.0, 0.0),
+                        tuple(keep))
+        object.__setattr__(self, "_map_view", view)
+        return view
 
     def prior_beliefs(self) -> BeliefDB:
         """The prior belief of every type, as a :class:`~vegplan.beliefs.BeliefDB`."""
@@ -405,7 +454,22 @@ def _obstacle(ctx: _Ctx, i: int, d: Any, types: Mapping[str, ObstacleType]) -> O
         verts_t = _check_polygon(ctx, f"{where}.polygon", verts)
     else:
         verts_t = _circle(ctx, f"{where}.circle", d["circle"])
-    return Obstacle(oid or f"{tname}-{i}", tname, verts_t)
+    return Obstacle(oid or f"{tname}-{i}", tname, verts_t, *_map_fields(ctx, where, d, types))
+
+
+def _map_fields(ctx: _Ctx, where: str, d: Mapping[str, Any], types: Container[str]) -> tuple[str | None, bool]:
+    """An obstacle's ``mapped_as`` (a known type, or None) and ``mapped`` (a boolean), checked."""
+    mapped_as = d.get("mapped_as")
+    if mapped_as is not None and (not isinstance(mapped_as, str) or mapped_as not in types):
+        raise ctx.fail(f"{where}.mapped_as", f"unknown obstacle type {_short(mapped_as)}; known: "
+                                             f"{_short(sorted(types))}")
+    mapped = d.get("mapped", True)
+    if not isinstance(mapped, bool):
+        raise ctx.fail(f"{where}.mapped", f"must be true or false, got {_short(mapped)}")
+    if not mapped and mapped_as is not None:
+        raise ctx.fail(f"{where}.mapped_as", "an obstacle with mapped = false is not in the map, so the map "
+                                             "cannot call it anything")
+    return (None if mapped_as == d.get("type") else mapped_as), mapped
 
 
 def _obstacle_head(ctx: _Ctx, i: int, d: Any, types: Mapping[str, ObstacleType]) -> tuple[str, str | None, str]:
@@ -426,7 +490,7 @@ def _obstacle_head(ctx: _Ctx, i: int, d: Any, types: Mapping[str, ObstacleType])
     shapes = [k for k in ("polygon", "circle") if k in d]
     if len(shapes) != 1:
         raise ctx.fail(where, "needs exactly one of 'polygon' or 'circle'")
-    ctx.keys(d, {"id", "type", "polygon", "circle"}, where)
+    ctx.keys(d, {"id", "type", "polygon", "circle", "mapped_as", "mapped"}, where)
     return where, oid, tname
 
 
@@ -500,11 +564,14 @@ def _obstacles(ctx: _Ctx, raw_obs: list[Any], types: Mapping[str, ObstacleType])
             if not (type(tname) is str and tname in types and (oid is None or (type(oid) is str and oid))
                     and d.keys() <= _POLYGON_ENTRY_KEYS):
                 try:
-                    _, oid, tname = _obstacle_head(ctx, i, d, types)
+                    where, oid, tname = _obstacle_head(ctx, i, d, types)
+                    fields = _map_fields(ctx, where, d, types)
                 except ScenarioError as e:
                     error = e
                     break
-            o = Obstacle(oid or f"{tname}-{i}", tname, verts)
+            else:
+                fields = (None, True)
+            o = Obstacle(oid or f"{tname}-{i}", tname, verts, *fields)
         fast.append(o.vertices)
         out.append(o)
     first, polys = _check_polygons(fast)
@@ -629,13 +696,14 @@ def _outer_ring(ctx: _Ctx, pw: str, rings: Any) -> tuple[tuple[float, float], ..
 def _feature_obstacles(ctx: _Ctx, where: str, f: Any, known: set[str], index: int) -> list[Obstacle]:
     """The obstacles of one feature (one per polygon part); unnamed ones numbered from ``index``."""
     tname, gtype, parts, base_id = _feature_head(ctx, where, f, known)
+    fields = _map_fields(ctx, f"{where}.properties", f.get("properties") or {}, known)
     out: list[Obstacle] = []
     for k, rings in enumerate(parts):
         pw = f"{where}.geometry" + (f".coordinates[{k}]" if gtype == "MultiPolygon" else "")
         verts_t = _outer_ring(ctx, pw, rings)
         oid = (f"{base_id}" if len(parts) == 1 else f"{base_id}.{k}") if base_id is not None \
             else f"{tname}-{index + len(out)}"
-        out.append(Obstacle(str(oid), tname, verts_t))
+        out.append(Obstacle(str(oid), tname, verts_t, *fields))
     return out
 
 
@@ -705,12 +773,38 @@ def parse_scenario(data: Mapping[str, Any], source: str = "<data>", base_dir: Pa
         polys = np.concatenate([polys, polygons_of_vertices([o.vertices for o in obstacles[len(polys):]])])
     for key, pose in (("start", start), ("goal", goal)):
         _check_pose_clear(ctx, key, pose, bounds, types, obstacles, polys)
-    return Scenario(name, bounds, res, start, goal, types, tuple(obstacles), radius, desc, source,  # type: ignore[arg-type]
-                    static)
+    offset = _map_offset(ctx, data, diagonal)
+    out = Scenario(name, bounds, res, start, goal, types, tuple(obstacles), radius, desc, source,  # type: ignore[arg-type]
+                   static, offset)
+    if out.map_differs:  # the robot plans on its map: its start and goal must be clear there too
+        view = out.map_view()
+        vpolys = polygons_of_vertices([o.vertices for o in view.obstacles])
+        for key, pose in (("start", start), ("goal", goal)):
+            try:
+                _check_pose_clear(ctx, key, pose, bounds, types, view.obstacles, vpolys)
+            except ScenarioError as e:
+                raise ScenarioError(f"{e} in the robot's map (mapped_as, [map] offset)") from None
+    return out
+
+
+def _map_offset(ctx: _Ctx, data: Mapping[str, Any], diagonal: float) -> tuple[float, float]:
+    """The ``[map] offset`` (m), checked: within the map's diagonal; (0, 0) without one."""
+    if "map" not in data:
+        return (0.0, 0.0)
+    m = ctx.table(data, "map")
+    ctx.keys(m, {"offset"}, "map")
+    if "offset" not in m:
+        return (0.0, 0.0)
+    dx, dy = ctx.point(m["offset"], "map.offset")
+    if math.hypot(dx, dy) > diagonal:
+        raise ctx.fail("map.offset", f"shifts the map by {math.hypot(dx, dy):.6g} m, more than its diagonal "
+                                     f"({diagonal:.6g} m), got {_short(m['offset'])}")
+    return (dx + 0.0, dy + 0.0)
 
 
 _TOP_LEVEL_KEYS = frozenset({"name", "description", "resolution", "footprint_radius", "bounds", "start", "goal",
-                             "types", "obstacles", "vegetation_geojson", "vegetation_crs", "frame", "static_map"})
+                             "types", "obstacles", "vegetation_geojson", "vegetation_crs", "frame", "static_map",
+                             "map"})
 
 
 def _name_and_description(ctx: _Ctx, data: Any, source: str) -> tuple[str, str]:
@@ -865,11 +959,13 @@ def _refuse_early(head: dict[str, Any] | None, source: str) -> None:
 _NUM = r"-?(?:0|[1-9][0-9]{0,15})(?:\.[0-9]+)?(?:[eE][+-]?[0-9]{1,2})?"
 _PAIR = rf"\[{_NUM}, {_NUM}\]"
 _BLOCK = re.compile(rf'\[\[obstacles\]\]\n(?:id = "([A-Za-z0-9_.:-]*)"\n)?type = "([A-Za-z0-9_.:-]+)"\n'
+                    rf'(?:mapped_as = "([A-Za-z0-9_.:-]+)"\n)?(mapped = false\n)?'
                     rf"polygon = \[({_PAIR}(?:, {_PAIR})*)\]\n\n*")
 def _fast_obstacles(text: str, start: int) -> list[dict[str, Any]] | None:
     """The ``[[obstacles]]`` array of tables from ``start`` to the end of ``text``, what tomllib
-    would give, when every block has the form vegplan writes (``id``, ``type``, ``polygon`` of
-    numbers, in that order, one per line); else None.
+    would give, when every block has the form vegplan writes (``id``, ``type``, optionally
+    ``mapped_as`` and ``mapped = false``, ``polygon`` of numbers, in that order, one per line);
+    else None.
 
     The polygons, once every block has matched, are read in one ``json.loads``: the numbers the
     blocks admit (``_NUM``) are JSON numbers, which json reads as tomllib does (an int without a
@@ -881,8 +977,13 @@ def _fast_obstacles(text: str, start: int) -> list[dict[str, Any]] | None:
         m = match(text, pos)
         if m is None:
             return None
-        oid, tname, poly = m.group(1, 2, 3)
-        out.append({"type": tname} if oid is None else {"id": oid, "type": tname})
+        oid, tname, mapped_as, unmapped, poly = m.group(1, 2, 3, 4, 5)
+        d: dict[str, Any] = {"type": tname} if oid is None else {"id": oid, "type": tname}
+        if mapped_as is not None:
+            d["mapped_as"] = mapped_as
+        if unmapped is not None:
+            d["mapped"] = False
+        out.append(d)
         polygons.append(poly)
         pos = m.end()
     if out:

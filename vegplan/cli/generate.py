@@ -46,6 +46,15 @@ def _mix(s: str) -> dict[str, float]:
     return out
 
 
+def _map_errors(s: str) -> Any:
+    from ..generate import parse_map_errors
+
+    try:
+        return parse_map_errors(s)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def _targets(args: argparse.Namespace, out: Path, single: bool) -> list[tuple[int, Path]]:
     """``(seed, file)`` of each scenario to write."""
     from ..bench.request import BenchError
@@ -93,7 +102,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         try:
             s = generate_scenario(seed, size_m=args.size, density=args.density, mix=args.mix, priors=args.priors,
                                   belts=args.belts, resolution=args.resolution, patch_radius_m=args.patch_radius,
-                                  name=_name(args, seed, single), prior_seed=args.site)
+                                  name=_name(args, seed, single), prior_seed=args.site, map_errors=args.map_errors)
         except ValueError as e:  # every argument is checked before anything is drawn, or a file written
             raise BenchError(str(e)) from None
         if not made:  # the folder, once the first scenario is there to go in it
@@ -134,6 +143,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     g.add_argument("--resolution", type=positive_arg(float, "--resolution"), default=0.2, help="cell size in m (0.2)")
     g.add_argument("--patch-radius", type=positive_arg(float, "--patch-radius"), default=2.0,
                    help="mean radius of grass and bush patches in m (default 2)")
+    g.add_argument("--map-errors", type=_map_errors, default=None, metavar="KIND=V,...",
+                   help="make the robot's map wrong, the world as drawn: mislabel=F (a fraction of the grass and "
+                        "bush patches mapped as another type), unmapped=F (a fraction left out of the map), "
+                        "offset=M (the map shifted by M metres); e.g. mislabel=0.2,unmapped=0.1,offset=1.0")
     g.add_argument("--name", help="scenario name (default random-<seed>)")
     g.set_defaults(func=cmd_generate)
     return g

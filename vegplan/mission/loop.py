@@ -35,6 +35,7 @@ and are re-exported.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any, Iterator
@@ -151,17 +152,22 @@ class Mission:
     def __init__(self, config: MissionConfig) -> None:
         self._clock = clock = _Clock()
         self.config = config
-        self.scenario = scenario = _resolve_scenario(config.scenario)
+        self.world_scenario = world_scenario = _resolve_scenario(config.scenario)
         baseline = get_baseline(config.baseline)
+        # the simulator and the oracle run on the world; the planner and the learner on the map
+        self.scenario = scenario = world_scenario if baseline.name == "oracle" else world_scenario.map_view()
+        self._own_contact = scenario is not world_scenario  # the simulator's contacts are the world's
         beliefs = scenario.prior_beliefs()
         if config.beliefs is not None:
             warn_unknown_types(config.beliefs, scenario.types, "mission beliefs")
             beliefs = beliefs.merged(config.beliefs)
         rng_truth, rng_draw, rng_redraw, self._sim_seed = _streams(config.seed)
-        self.world = world = SimWorld.draw(scenario, rng_truth)
+        self.world = world = SimWorld.draw(world_scenario, rng_truth)
+        self._truth = (world.true_slowdowns if scenario.world_indices is None
+                       else world.true_slowdowns[list(scenario.world_indices)])  # by map obstacle
         learner = make_learner(config.learner, **dict(config.learner_options)) if baseline.learns else None
         opts: dict[str, Any] = {"meter": config.meter, "meter_options": config.meter_options,
-                                "true_slowdowns": world.true_slowdowns}
+                                "true_slowdowns": self._truth}
         if learner is not None:
             self.core = LearningCore(scenario, learner, beliefs, rng=rng_redraw, start_rng=rng_draw, **opts)
         else:  # a baseline: what it believes at the start, never updated
@@ -249,7 +255,7 @@ class Mission:
         if self._stuck(obs):
             self._finish(MissionEnd.STUCK)
             return self._events
-        evidence = self.core.sense(obs)
+        evidence = self.core.sense(dataclasses.replace(obs, overlaps=None) if self._own_contact else obs)
         action = self.recovery.observe(obs.t_s, obs.pose, cmd, evidence=evidence is not None,
                                        touching_lethal=self._touching_lethal)
         if action is Recovery.BACK_OFF:
@@ -318,7 +324,7 @@ class Mission:
         changed_cells = len(self.costmap.update(self.core.planned_costs, u.changed)) if u.costs_updated else 0
         fuse_s = u.fuse_s + (time.perf_counter() - t)
         self._clock.add("fuse", fuse_s)
-        truth = self.world.true_slowdowns
+        truth = self._truth
         if isinstance(evidence, Bound):
             self._emit(Bounded(obs.t_s, obs.pose, evidence, u.types, changed_cells,
                                tuple(float(truth[j]) for j in evidence.obstacles), fuse_s))
