@@ -9,7 +9,7 @@ import pytest
 
 from vegplan import ScenarioError, costmap_for, load_scenario
 from vegplan.geometry.footprint import HUSKY
-from vegplan.generate import MapErrors, generate_scenario, parse_map_errors, scenario_to_toml, write_scenario
+from vegplan.generate import MapErrors, generate_scenario, parse_map_errors, scenario_to_toml
 from vegplan.mission import MissionConfig, run_mission
 
 HEAD = """
