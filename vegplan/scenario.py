@@ -72,7 +72,7 @@ from importlib import resources
 from importlib.resources.abc import Traversable
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Container, Mapping, Sequence
+from typing import Any, Collection, Mapping, Sequence
 
 import numpy as np
 import shapely
@@ -457,7 +457,7 @@ def _obstacle(ctx: _Ctx, i: int, d: Any, types: Mapping[str, ObstacleType]) -> O
     return Obstacle(oid or f"{tname}-{i}", tname, verts_t, *_map_fields(ctx, where, d, types))
 
 
-def _map_fields(ctx: _Ctx, where: str, d: Mapping[str, Any], types: Container[str]) -> tuple[str | None, bool]:
+def _map_fields(ctx: _Ctx, where: str, d: Mapping[str, Any], types: Collection[str]) -> tuple[str | None, bool]:
     """An obstacle's ``mapped_as`` (a known type, or None) and ``mapped`` (a boolean), checked."""
     mapped_as = d.get("mapped_as")
     if mapped_as is not None and (not isinstance(mapped_as, str) or mapped_as not in types):
