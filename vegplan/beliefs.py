@@ -41,10 +41,16 @@ __all__ = [
 
 BELIEF_FILE_FORMAT = "vegplan-beliefs"
 _FILE_VERSION = 3
-"""Version written. 1: each type's ``mean``, ``std``, ``observations``; 2 adds, for beliefs kept
-as a Normal-Inverse-Gamma (:mod:`vegplan.conjugate`), ``kappa``, ``alpha`` and ``beta``; 3 adds
-``missions`` (how many missions planned on the belief; written when not 0). All three load."""
-_READ_VERSIONS = (1, 2, 3)
+"""Version written for beliefs of types alone. 1: each type's ``mean``, ``std``, ``observations``;
+2 adds, for beliefs kept as a Normal-Inverse-Gamma (:mod:`vegplan.conjugate`), ``kappa``, ``alpha``
+and ``beta``; 3 adds ``missions`` (how many missions planned on the belief; written when not 0).
+4 (:data:`_SITE_VERSION`) adds the ``site`` section. All four load."""
+_SITE_VERSION = 4
+"""Version written when the beliefs have a ``site`` section: what was learnt of the site itself
+rather than of its obstacle types, ``resistance`` (the learnt resistance cells,
+:class:`vegplan.learners.resistance.ResistanceCells`) and ``apart`` (obstacle instances learnt
+apart from their type: ``{id: {"type": TYPE, "cost": C}}``, costmap units)."""
+_READ_VERSIONS = (1, 2, 3, 4)
 
 
 def bayes_update(mean: float, std: float, obs: float, obs_std: float | None = None) -> tuple[float, float]:
@@ -182,9 +188,10 @@ class BeliefDB(Mapping[str, Belief]):
     253.2
     """
 
-    __slots__ = ("_d",)
+    __slots__ = ("_d", "_site")
 
-    def __init__(self, beliefs: Mapping[str, Belief] | Iterable[tuple[str, Belief]] = ()) -> None:
+    def __init__(self, beliefs: Mapping[str, Belief] | Iterable[tuple[str, Belief]] = (), *,
+                 site: Mapping[str, Any] | None = None) -> None:
         d = dict(beliefs)
         for k, v in d.items():
             if not isinstance(k, str) or not k:
@@ -192,6 +199,19 @@ class BeliefDB(Mapping[str, Belief]):
             if not isinstance(v, Belief):
                 raise TypeError(f"belief for {k!r} must be a Belief, got {type(v).__name__}")
         self._d = MappingProxyType(d)
+        self._site: Mapping[str, Any] = MappingProxyType(dict(site or {}))
+
+    @property
+    def site(self) -> Mapping[str, Any]:
+        """What was learnt of the site rather than of its types (plain JSON values, read-only):
+        ``resistance`` (learnt resistance cells) and ``apart`` (instances learnt apart from their
+        type), each when learnt; empty for beliefs of types alone."""
+        return self._site
+
+    def with_site(self, **sections: Any) -> "BeliefDB":
+        """A new database: these beliefs with ``site`` sections set (None removes one)."""
+        site = {**self._site, **sections}
+        return BeliefDB(self._d, site={k: v for k, v in site.items() if v is not None})
 
     def __getitem__(self, key: str) -> Belief:
         try:
@@ -203,6 +223,8 @@ class BeliefDB(Mapping[str, Belief]):
         return iter(self._d)
 
     def __reduce__(self) -> tuple[Any, ...]:  # a mappingproxy does not pickle: rebuild from a plain dict
+        if self._site:
+            return (_belief_db_with_site, (dict(self._d), dict(self._site)))
         return (BeliefDB, (dict(self._d),))
 
     def __len__(self) -> int:
@@ -213,7 +235,7 @@ class BeliefDB(Mapping[str, Belief]):
         return f"BeliefDB({{{inner}}})"
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, BeliefDB) and dict(self._d) == dict(other._d)
+        return isinstance(other, BeliefDB) and dict(self._d) == dict(other._d) and dict(self._site) == dict(other._site)
 
     def __hash__(self) -> int:
         return hash(tuple(sorted(self._d.items())))
@@ -225,8 +247,10 @@ class BeliefDB(Mapping[str, Belief]):
         return BeliefDB(d)
 
     def merged(self, other: Mapping[str, Belief]) -> "BeliefDB":
-        """A new database: this one with the entries of ``other`` taking precedence."""
-        return BeliefDB({**self._d, **other})
+        """A new database: this one with the entries of ``other`` taking precedence (its ``site``
+        sections too)."""
+        site = {**self._site, **(other.site if isinstance(other, BeliefDB) else {})}
+        return BeliefDB({**self._d, **other}, site=site)
 
     # -- files ------------------------------------------------------------------------------
     def to_json(self) -> dict[str, Any]:
@@ -238,8 +262,11 @@ class BeliefDB(Mapping[str, Belief]):
                 e["missions"] = b.missions
             return e
 
-        return {"format": BELIEF_FILE_FORMAT, "version": _FILE_VERSION,
-                "types": {k: entry(b) for k, b in self._d.items()}}
+        out: dict[str, Any] = {"format": BELIEF_FILE_FORMAT, "version": _SITE_VERSION if self._site else _FILE_VERSION,
+                               "types": {k: entry(b) for k, b in self._d.items()}}
+        if self._site:
+            out["site"] = json.loads(json.dumps(dict(self._site)))  # plain, detached copies
+        return out
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the database as JSON to ``path`` atomically (never a half-written file)."""
@@ -253,7 +280,9 @@ class BeliefDB(Mapping[str, Belief]):
         types = data.get("types")
         if not isinstance(types, dict):
             raise BeliefFileError(f"{source}: field 'types' must be an object of obstacle types")
-        return cls({name: _belief_entry(name, entry, source, version) for name, entry in types.items()})
+        beliefs = {name: _belief_entry(name, entry, source, version) for name, entry in types.items()}
+        site = _site_section(data, source, version)
+        return cls(beliefs, site=site) if site else cls(beliefs)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> "BeliefDB":
@@ -424,7 +453,7 @@ def _file_version(data: Any, source: str) -> int:
     version = data.get("version")
     if isinstance(version, bool) or version not in _READ_VERSIONS:
         raise BeliefFileError(f"{source}: field 'version' must be one of {list(_READ_VERSIONS)} (this vegplan "
-                              f"reads belief files of versions 1 to 3), got {_short(version)}")
+                              f"reads belief files of versions 1 to 4), got {_short(version)}")
     return int(version)
 
 
@@ -499,3 +528,78 @@ def _short(v: Any) -> str:
     r.maxstring = r.maxother = 60
     r.maxlevel = 3
     return r.repr(v)
+
+
+def _belief_db_with_site(beliefs: dict[str, Belief], site: dict[str, Any]) -> BeliefDB:
+    """Unpickling a :class:`BeliefDB` with a ``site``."""
+    return BeliefDB(beliefs, site=site)
+
+
+def _site_section(data: Mapping[str, Any], source: str, version: int) -> dict[str, Any]:
+    """A belief file's ``site`` section (version 4), checked; empty without one."""
+    if "site" not in data:
+        return {}
+    if version < _SITE_VERSION:
+        raise BeliefFileError(f"{source}: field 'site' needs version {_SITE_VERSION}, the file says {version}")
+    site = data["site"]
+    if not isinstance(site, dict):
+        raise BeliefFileError(f"{source}: field 'site' must be an object, got {_short(site)}")
+    unknown = set(site) - {"resistance", "apart"}
+    if unknown:
+        raise BeliefFileError(f"{source}: site: unknown fields {_short(sorted(unknown))}; allowed: ['apart', "
+                              "'resistance']")
+    out: dict[str, Any] = {}
+    if "resistance" in site:
+        out["resistance"] = _resistance_section(site["resistance"], f"{source}: site.resistance")
+    if "apart" in site:
+        out["apart"] = _apart_section(site["apart"], f"{source}: site.apart")
+    return out
+
+
+def _site_number(v: Any, where: str, lo: float, hi: float) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)) or not lo <= v <= hi:
+        raise BeliefFileError(f"{where}: must be a finite number in [{lo:g}, {hi:g}], got {_short(v)}")
+    return float(v)
+
+
+def _resistance_section(r: Any, where: str) -> dict[str, Any]:
+    """The learnt resistance cells of a belief file, checked (``cell_m``, ``origin``, ``kernel``,
+    ``min_cost``, ``cells`` as ``[i, j, cost, samples]``)."""
+    if not isinstance(r, dict):
+        raise BeliefFileError(f"{where}: must be an object, got {_short(r)}")
+    keys = {"cell_m", "origin", "kernel", "min_cost", "scenario", "cells"}
+    if set(r) != keys:
+        raise BeliefFileError(f"{where}: needs exactly the fields {sorted(keys)}, got {_short(sorted(r))}")
+    cell = _site_number(r["cell_m"], f"{where}.cell_m", 1e-3, 1e3)
+    o = r["origin"]
+    if not isinstance(o, list) or len(o) != 2:
+        raise BeliefFileError(f"{where}.origin: must be [x, y] in metres, got {_short(o)}")
+    origin = [_site_number(c, f"{where}.origin", -1e7, 1e7) for c in o]
+    if not isinstance(r["scenario"], str):
+        raise BeliefFileError(f"{where}.scenario: must be a string (a scenario's name), got {_short(r['scenario'])}")
+    cells = r["cells"]
+    if not isinstance(cells, list):
+        raise BeliefFileError(f"{where}.cells: must be a list of [i, j, cost, samples], got {_short(cells)}")
+    out = []
+    for n, c in enumerate(cells):
+        w = f"{where}.cells[{n}]"
+        if not isinstance(c, list) or len(c) != 4 or any(isinstance(v, bool) or not isinstance(v, int) for v in c[:2]) \
+                or any(abs(v) > 10**9 for v in c[:2]):
+            raise BeliefFileError(f"{w}: must be [i, j, cost, samples] with integer i, j, got {_short(c)}")
+        out.append([c[0], c[1], _site_number(c[2], w, 0.0, LETHAL), _site_number(c[3], w, 0.0, 1e12)])
+    return {"cell_m": cell, "origin": origin, "kernel": _site_number(r["kernel"], f"{where}.kernel", 0.0, 1.0),
+            "min_cost": _site_number(r["min_cost"], f"{where}.min_cost", 0.0, LETHAL), "scenario": r["scenario"],
+            "cells": out}
+
+
+def _apart_section(a: Any, where: str) -> dict[str, Any]:
+    """Instances learnt apart from their type: ``{id: {"type": TYPE, "cost": C}}``, checked."""
+    if not isinstance(a, dict):
+        raise BeliefFileError(f"{where}: must be an object of obstacle ids, got {_short(a)}")
+    out = {}
+    for k, v in a.items():
+        w = f"{where}.{_short(k)}"
+        if not isinstance(v, dict) or set(v) != {"type", "cost"} or not isinstance(v["type"], str) or not v["type"]:
+            raise BeliefFileError(f"{w}: must be {{\"type\": TYPE, \"cost\": C}}, got {_short(v)}")
+        out[k] = {"type": v["type"], "cost": _site_number(v["cost"], f"{w}.cost", 0.0, LETHAL)}
+    return out

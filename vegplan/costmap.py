@@ -336,7 +336,8 @@ class ScenarioCostmap:
     @property
     def static_costs(self) -> np.ndarray | None:
         """The static layer on this grid, ``(rows, cols)`` costmap units (read-only), or None."""
-        return self._base.reshape(self.field.shape) if self._base.size else None
+        base = getattr(self, "_static_base", self._base)
+        return base.reshape(self.field.shape) if base.size else None
 
     @property
     def obstacle_costs(self) -> np.ndarray:
@@ -389,6 +390,69 @@ class ScenarioCostmap:
             f._record(affected)
         self._version = f.version
         return CellChanges(affected, f.shape[1])
+
+    @property
+    def resistance(self) -> np.ndarray | None:
+        """The learnt resistance layer on this grid (``(rows, cols)``, costmap units, read-only), or
+        None before :meth:`set_resistance` was called."""
+        extra = getattr(self, "_extra", None)
+        if extra is None:
+            return None
+        v = extra.reshape(self.field.shape).view()
+        v.setflags(write=False)
+        return v
+
+    def set_resistance(self, flat_cells: Sequence[int] | np.ndarray, costs: Sequence[float] | np.ndarray
+                       ) -> CellChanges:
+        """Set the learnt resistance of cells (flat indices ``row * cols + col``) to ``costs``
+        (costmap units, ``[0, 254]``) and return the cells whose cost changed.
+
+        The resistance is a layer like the static one: a cell's cost is the max of the static
+        layer, the resistance and the obstacles covering it, in this repaint and in every later
+        :meth:`update` (the slowdowns no mapped obstacle explains, :mod:`vegplan.learners.resistance`).
+        A cell given twice takes its last value.
+        """
+        self._check_written_here()
+        f = self.field
+        n = f.shape[0] * f.shape[1]
+        idx = np.asarray(flat_cells, dtype=np.int64).ravel()
+        val = np.array(costs, dtype=float, copy=True).ravel()
+        if idx.shape != val.shape:
+            raise ValueError(f"need one cost per cell ({idx.size}), got {val.size}")
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            raise ValueError(f"resistance cells out of range for {n} cells")
+        if val.size and (not np.all(np.isfinite(val)) or val.min() < 0 or val.max() > LETHAL):
+            raise ValueError("resistance costs must be finite and in [0, 254] (costmap units)")
+        if getattr(self, "_extra", None) is None:
+            self._static_base = self._base
+            self._extra = np.zeros(n)
+        self._extra[idx] = val
+        base = self._extra.copy() if not self._static_base.size else np.maximum(self._static_base, self._extra)
+        base.setflags(write=False)
+        self._base = base
+        cells = np.unique(idx)
+        if not cells.size:
+            return CellChanges(_readonly(np.empty(0, dtype=f._flat_dtype)), f.shape[1])
+        # the obstacles' max over those cells: each obstacle's (sorted) cells searched for them
+        omax = np.zeros(cells.size)
+        hit = np.isin(self._cells, cells)
+        if hit.any():
+            pos = np.flatnonzero(hit)
+            owners = np.searchsorted(self._offsets, pos, side="right") - 1
+            np.maximum.at(omax, np.searchsorted(cells, self._cells[pos]), self._costs[owners])
+        new = np.maximum(base[cells], omax)
+        flat, mult = f._costs.reshape(-1), f._m.reshape(-1)
+        moved = new != flat[cells]
+        affected = cells[moved].astype(f._flat_dtype)
+        if affected.size:
+            v = new[moved]
+            flat[affected] = v
+            with np.errstate(divide="ignore"):
+                mult[affected] = np.where(v >= LETHAL, np.inf, LETHAL / (LETHAL - np.minimum(v, LETHAL - 1e-12)))
+            _readonly(affected)
+            f._record(affected)
+            self._version = f.version
+        return CellChanges(_readonly(affected), f.shape[1])
 
     def grow(self, indices: Sequence[int] | np.ndarray, radius_m: float) -> CellChanges:
         """Rasterise the obstacles ``indices`` again with the disk ``radius_m`` (m) instead of the

@@ -272,8 +272,8 @@ def test_an_old_belief_file_loads_and_an_unknown_version_is_refused(tmp_path):
                              "types": {"grass": {"mean": 20.0, "std": 15.0, "observations": 3}}}))
     db = BeliefDB.load(p)
     assert db["grass"] == Belief(20.0, 15.0, 3) and db["grass"].nig is None
-    p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 4, "types": {}}))
-    with pytest.raises(BeliefFileError, match=r"old.json: field 'version' must be one of \[1, 2, 3\].*got 4"):
+    p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 5, "types": {}}))
+    with pytest.raises(BeliefFileError, match=r"old.json: field 'version' must be one of \[1, 2, 3, 4\].*got 5"):
         BeliefDB.load(p)
     p.write_text(json.dumps({"format": "vegplan-beliefs", "version": 1,
                              "types": {"grass": {"mean": 20.0, "std": 15.0, "kappa": 1.0}}}))

@@ -159,6 +159,10 @@ class _Draft:
 class ExploreLearner:
     """vegplan's learner (see the module notes).
 
+    Besides the obstacle types, it asks the mission for a resistance map of the slowdowns no mapped
+    obstacle explains (:attr:`resistance`, :mod:`vegplan.learners.resistance`): vegetation the map
+    misses.
+
     The defaults were chosen with ``benchmarks/bench_learning.py`` (first missions, and campaigns
     of missions carrying their beliefs, on generated fields with right, wrong and random priors);
     its measured figures are in the documentation's results page, not here.
@@ -283,6 +287,9 @@ class ExploreLearner:
         self.voi = float(voi)
         self.voi_optimism = float(voi_optimism)
         self.reattribute = bool(reattribute)
+        self.resistance = True
+        """Learn a resistance map of the slowdowns no mapped obstacle explains (the learning core
+        keeps it, :class:`vegplan.learners.resistance.ResistanceLearner`)."""
         self.meter_options: Mapping[str, Any] = {"bounds": self.use_bounds, "window_s": float(window_s),
                                                  "same_type": same_type, "refine_s": float(refine_s),
                                                  "min_samples": 6}  # a grazed patch: 0.3 s at least

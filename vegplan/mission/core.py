@@ -56,6 +56,7 @@ import numpy as np
 from ..beliefs import Belief, BeliefDB
 from ..scenario import Scenario
 from ..learners.base import BoundEvidence, Learner, PointEvidence
+from ..learners.resistance import ResistanceCells, ResistanceLearner
 from .proprioception import Bound, Measurement, PerfectMeter, SlowdownMeter
 from ..sim.base import Proprioception
 
@@ -174,6 +175,17 @@ class LearningCore:
         self.sensor = LazyContactSensor(lambda: [o.vertices for o in scenario.obstacles], broad_phase="fcl")
         self.overlaps: Mapping[int, float] = {}
         self.sense_s = 0.0
+        self.resistance: ResistanceLearner | None = None
+        """The learnt resistance cells (slowdowns no mapped obstacle explains), for a learner that
+        asks for them (its ``resistance`` attribute true) with the proprioception meter; else None."""
+        self.resistance_changed: dict[tuple[int, int], float] = {}
+        """The resistance cells whose planned cost the last :meth:`sense` changed (their costs)."""
+        self.slowdown: float | None = None
+        """The last sample's slowdown when its command was steady (with :attr:`resistance`), else None."""
+        if learner is not None and getattr(learner, "resistance", False) and isinstance(self.meter, SlowdownMeter):
+            start = getattr(beliefs, "site", {}).get("resistance")
+            self.resistance = ResistanceLearner(scenario.bounds, scenario.name, start=None if start is None else
+                                                ResistanceCells.from_json(start))
 
     def _make_meter(self, name: str, options: Mapping[str, Any], true_slowdowns: Any) -> SlowdownMeter | PerfectMeter:
         opts = {**(dict(self.learner.meter_options) if self.learner is not None else {}), **dict(options)}
@@ -185,6 +197,16 @@ class LearningCore:
             raise ValueError(f"meter must be 'proprioception' or 'perfect', got {name!r}")
         # a blockage is blamed on what the robot believes costliest: the current planned costs
         return SlowdownMeter(**{"blame": self.planned_cost, "kind": self.types.__getitem__, **opts})
+
+    def rebase(self, scenario: Scenario) -> None:
+        """Sense contact against ``scenario`` from now on: the same obstacles (indices, types),
+        moved (a map found shifted, :mod:`vegplan.learners.offset`)."""
+        if scenario.obstacle_types() != self.types:
+            raise ValueError("a rebased scenario must have the same obstacles, of the same types")
+        from ..geometry.contact import LazyContactSensor
+
+        self.scenario = scenario
+        self.sensor = LazyContactSensor(lambda: [o.vertices for o in scenario.obstacles], broad_phase="fcl")
 
     # -- what it holds --------------------------------------------------------------------------
 
@@ -199,7 +221,10 @@ class LearningCore:
 
     @property
     def beliefs(self) -> BeliefDB:
-        """The current beliefs."""
+        """The current beliefs (with the learnt resistance cells, when there are any, in their
+        ``site``)."""
+        if self.resistance is not None and len(self.resistance.cells):
+            return self._beliefs.with_site(resistance=self.resistance.cells.to_json())
         return self._beliefs
 
     @property
@@ -237,6 +262,13 @@ class LearningCore:
         t0 = time.perf_counter()
         self.overlaps = sample.overlaps if sample.overlaps is not None else self.sensor.overlaps(sample.pose)
         evidence = self.meter.feed(sample, self.overlaps)
+        if self.resistance is not None:
+            assert isinstance(self.meter, SlowdownMeter)
+            steady = self.meter.steady(sample) and sample.commanded_mps > 0
+            self.slowdown = min(max(1.0 - sample.achieved_mps / sample.commanded_mps, 0.0), 1.0) if steady else None
+            self.resistance_changed = self.resistance.feed(
+                sample.t_s, sample.pose.x, sample.pose.y, sample.pose.yaw, sample.commanded_mps, self.slowdown,
+                not any(a > 0.0 for a in self.overlaps.values()))
         self.sense_s += time.perf_counter() - t0
         return evidence
 

@@ -36,6 +36,7 @@ and are re-exported.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 from typing import Any, Iterator
@@ -47,6 +48,7 @@ from ..costmap import ScenarioCostmap, costmap_for
 from ..costs import LETHAL
 from ..plugins.planner import warm_up
 from ..learners import make_learner
+from ..learners.offset import OffsetEstimator
 from ..plugins import make_planner
 from ..registry import checked_plan_result
 from ..sim import make_simulator
@@ -67,6 +69,7 @@ from ..sim.base import Command, Proprioception, SimWorld
 
 __all__ = ["MissionConfig", "MissionEnd", "Planned", "Measured", "Bounded", "Progress", "Ended", "Event",
            "MissionReport", "MissionTimings", "ReportBuilder", "METERS", "Mission", "iter_mission", "run_mission"]
+log = logging.getLogger(__name__)
 # The mission makes its planner, simulator and learner with the make_* looked up in this module
 # (tests replace them here), and the config, events and report stay importable from here.
 
@@ -177,6 +180,15 @@ class Mission:
         self._weigh()
         t = time.perf_counter()
         self.costmap = costmap_for(scenario, self.core.planned_costs)
+        if self.core.resistance is not None and self.core.resistance.planned:  # cells from a belief file
+            self.costmap.set_resistance(*self.core.resistance.grid_cells(
+                self.core.resistance.planned, self.costmap.field.shape, scenario.resolution, scenario.origin))
+        self.map = scenario
+        """The scenario the robot planned on at the start (its map, or the world for the oracle)."""
+        self.offset: OffsetEstimator | None = None
+        """With a learner that learns resistance cells: the estimate of a shifted map."""
+        if self.core.resistance is not None:
+            self.offset = _offset_estimator(self.costmap, scenario)
         t = clock.since("costmap", t)
         self.planner = make_planner(config.planner, **dict(config.planner_options))
         warm_up(self.planner)
@@ -256,6 +268,10 @@ class Mission:
             self._finish(MissionEnd.STUCK)
             return self._events
         evidence = self.core.sense(dataclasses.replace(obs, overlaps=None) if self._own_contact else obs)
+        if self.core.resistance_changed and not self._resist(obs):
+            return self._events
+        if self.offset is not None and not self._estimate_offset(obs):
+            return self._events
         action = self.recovery.observe(obs.t_s, obs.pose, cmd, evidence=evidence is not None,
                                        touching_lethal=self._touching_lethal)
         if action is Recovery.BACK_OFF:
@@ -304,7 +320,58 @@ class Mission:
 
     def _touching_lethal(self) -> bool:
         cm = self.costmap
-        return any(cm.obstacle_cost(j) >= LETHAL for j, a in self.core.overlaps.items() if a > 0.0)
+        if any(cm.obstacle_cost(j) >= LETHAL for j, a in self.core.overlaps.items() if a > 0.0):
+            return True
+        res = self.core.resistance
+        if res is None or not res.held_cells or self.obs is None:  # held by a solid the map does not show
+            return False
+        p = self.obs.pose
+        ahead = res.cells.key(p.x + res.front_m * math.cos(p.yaw), p.y + res.front_m * math.sin(p.yaw))
+        return res.planned.get(ahead, 0.0) >= LETHAL
+
+    def _estimate_offset(self, obs: Proprioception) -> bool:
+        """Feed the offset estimator; when its estimate moved, move the map by it and replan
+        (False: no path, the mission ended)."""
+        assert self.offset is not None and self.core.resistance is not None
+        if self.core.slowdown is not None:
+            self.offset.add(obs.pose.x, obs.pose.y, self.core.slowdown)
+        held = self.core.resistance.held_points
+        while len(self.offset._held) < len(held):
+            self.offset.add_held(*held[len(self.offset._held)])
+        est = self.offset.update(obs.t_s, self.core.planned_costs)
+        if est is None:
+            return True
+        log.info("the map looks shifted by (%.2f, %.2f) m from the world: moved back", *est)
+        dx, dy = est
+        moved = tuple(dataclasses.replace(o, vertices=tuple((x - dx, y - dy) for x, y in o.vertices))
+                      for o in self.map.obstacles)
+        self.scenario = dataclasses.replace(self.map, obstacles=moved)
+        self.core.rebase(self.scenario)
+        self._own_contact = True
+        t = time.perf_counter()
+        self.costmap = costmap_for(self.scenario, self.core.planned_costs)
+        res = self.core.resistance
+        if res.planned:
+            self.costmap.set_resistance(*res.grid_cells(res.planned, self.costmap.field.shape,
+                                                        self.scenario.resolution, self.scenario.origin))
+        if self.recovery.grown:
+            self.costmap.grow(sorted(self.recovery.grown), max(self.scenario.footprint_radius,
+                                                               self.core.footprint.circumradius))
+        self._clock.add("costmap", time.perf_counter() - t)
+        return self._replan(obs, "map shifted")
+
+    def _resist(self, obs: Proprioception) -> bool:
+        """Paint the resistance cells the core's last sense changed into the costmap, and replan
+        when any cell moved (False: no path, the mission ended)."""
+        res = self.core.resistance
+        assert res is not None
+        flat, costs = res.grid_cells(self.core.resistance_changed, self.costmap.field.shape,
+                                     self.scenario.resolution, self.scenario.origin)
+        self.core.resistance_changed = {}
+        t = time.perf_counter()
+        moved = len(self.costmap.set_resistance(flat, costs))
+        self._clock.add("fuse", time.perf_counter() - t)
+        return not moved or self._replan(obs, "resistance")
 
     def _grow_held(self, pose: Pose) -> None:
         """Held by a solid the disk raster let the path pass closer than the box can turn: from
@@ -367,6 +434,12 @@ class Mission:
         self.report = self.builder.build(end, beliefs=self.core.beliefs, belief_history=self.core.history,
                                          wall_s=wall)
         self._events.append(Ended(self.report, self.costmap, self.timings))
+
+
+def _offset_estimator(costmap: ScenarioCostmap, scenario: Scenario) -> OffsetEstimator:
+    """An offset estimator on the map's obstacle cells (as ``costmap`` rasterises them)."""
+    return OffsetEstimator(costmap.cells, costmap.field.shape, [scenario.types[o.type].solid for o in scenario.obstacles],
+                           scenario.resolution, scenario.origin)
 
 
 def iter_mission(config: MissionConfig) -> Iterator[Event]:

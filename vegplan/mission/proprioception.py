@@ -446,6 +446,11 @@ class SlowdownMeter:
         self._known[k] = summary[0]
         return Measurement(k, *summary, blocked=False, refined=True)
 
+    def steady(self, obs: Proprioception) -> bool:
+        """Whether ``obs``, the last sample fed, was taken under a steady command (the rule a
+        sample needs, see the module notes): for learners of what no obstacle explains."""
+        return self._steady(obs)
+
     def _steady(self, obs: Proprioception) -> bool:
         """The command has been steady for ``steady_s`` and is a command to move."""
         return obs.t_s - self._steady_since >= self.steady_s - 1e-9 and obs.commanded_mps >= self.min_command_mps

@@ -1,0 +1,218 @@
+"""Learning when the map is wrong: regret against the oracle on generated fields whose map is not the world.
+
+Fields come from :func:`vegplan.generate.generate_scenario` (40 m x 30 m, density 9 per 100 m^2,
+no belts and three belts across the way) with wrong priors (``swapped``, ``pessimistic``,
+``optimistic``, ``random``), seeds from 9000 on: no learner was tuned on them. Each field is run
+with its map right and with map errors (``vegplan generate --map-errors``) of each kind alone and
+together: ``mislabel`` (20 % of the grass and bush patches mapped as the other type), ``unmapped``
+(10 % left out of the map), ``offset`` (the map shifted 1 m), ``all`` (the three at once). The
+world is the same in each (the same seed), so the oracle, which plans on the world, is one run.
+
+Regret = time driven / the oracle's on the same world (inf when the goal was not reached), for
+``explore`` (vegplan's default learner), ``paper`` (the seed paper's loop) and ``prior-only``.
+
+- ``wrong - right``: explore's median regret on a wrong map minus its median on the same layouts
+  with the map right.
+- Unmapped patches: how many were driven through (the robot's box overlapped them for at least
+  a second of steady driving), how many of those were learnt (a learnt resistance cell on the
+  patch), and the mean absolute error (costmap units) of the learnt cells on those patches against
+  the patch's true cost.
+
+``--campaign`` runs campaigns with a jump instead: the fields of one site (same types and true
+costs, new layouts), four missions before the jump and four after, in which every passable type's
+true slowdown is multiplied by 1.8 (grass twice as costly after rain); the beliefs are carried.
+It reports each mission's regret, and whether the missions after the jump come back within 0.01
+of the pre-jump regret within two missions.
+
+    python benchmarks/bench_map_errors.py [--fields 4] [--sim kinematic] [--errors all,mislabel,...]
+    python benchmarks/bench_map_errors.py --campaign [--sites 6] [--sim kinematic]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import statistics
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+import _results  # benchmarks/_results.py: writes this run's figures into docs/results.md
+
+from vegplan.generate import MapErrors, generate_scenario
+from vegplan.mission import MissionConfig, run_mission
+
+WRONG_PRIORS = ("swapped", "pessimistic", "optimistic", "random")
+BELTS = (0, 3)
+ERRORS = {
+    "right": None,
+    "mislabel": MapErrors(mislabel=0.2),
+    "unmapped": MapErrors(unmapped=0.1),
+    "offset": MapErrors(offset=1.0),
+    "all": MapErrors(mislabel=0.2, unmapped=0.1, offset=1.0),
+}
+METHODS = ("explore", "paper", "prior-only")
+
+
+def field(prior: str, belts: int, k: int, errors: str):
+    return generate_scenario(9000 + 97 * k + 13 * belts + WRONG_PRIORS.index(prior), size_m=(40.0, 30.0),
+                             density=9.0, priors=prior, belts=belts, map_errors=ERRORS[errors])
+
+
+def one(job):
+    world, method, sim, beliefs = job
+    base = method if method in ("prior-only", "oracle") else "learning"
+    cfg = MissionConfig(world, simulator=sim, baseline=base, learner=method if base == "learning" else "paper",
+                        beliefs=beliefs, seed=0, time_limit_s=400.0)
+    r = run_mission(cfg)
+    out = {"reached": r.reached, "time": r.time_driven_s, "beliefs": r.beliefs}
+    if method == "explore":
+        out["unmapped"] = unmapped_learnt(world, r)
+    return out
+
+
+def unmapped_learnt(world, report) -> list[tuple[bool, bool, float]]:
+    """For each unmapped passable patch: driven through, learnt, and the mean absolute cost error
+    (costmap units) of the learnt resistance cells on it (NaN when none)."""
+    from shapely.geometry import Point
+
+    from vegplan.geometry.footprint import HUSKY
+
+    traj = report.trajectory
+    from vegplan.learners.resistance import ResistanceCells
+
+    section = report.beliefs.site.get("resistance")
+    cells = ResistanceCells.from_json(section) if section is not None else None
+    out = []
+    for o in world.obstacles:
+        if o.mapped or world.types[o.type].solid:
+            continue
+        poly = o.polygon
+        inside = poly.buffer(HUSKY.inradius)
+        dt = np.diff(traj[:, 0], prepend=traj[0, 0])
+        near = np.array([inside.contains(Point(x, y)) for x, y in traj[:, 1:3]]) if len(traj) else np.zeros(0, bool)
+        driven = bool(dt[near].sum() >= 1.0)
+        true_cost = 254.0 * world.types[o.type].true_slowdown_mean
+        errs = []
+        if cells is not None:
+            for (cx, cy), cost in cells.centres_and_costs():
+                if poly.buffer(0.5).contains(Point(cx, cy)) and cost > 0:
+                    errs.append(abs(cost - true_cost))
+        out.append((driven, bool(errs), float(np.mean(errs)) if errs else math.nan))
+    return out
+
+
+def first_missions(a) -> None:
+    worlds = [(p, b, k) for p in WRONG_PRIORS for b in BELTS for k in range(a.first, a.first + a.fields)]
+    kinds = ["right"] + [e for e in a.errors if e != "right"]
+    jobs, keys = [], []
+    for w in worlds:
+        jobs.append((field(*w, "right"), "oracle", a.sim, None))
+        keys.append((w, "right", "oracle"))
+        for e in kinds:
+            s = field(*w, e)
+            for m in METHODS:
+                jobs.append((s, m, a.sim, None))
+                keys.append((w, e, m))
+    with ProcessPoolExecutor(a.jobs) as ex:
+        res = dict(zip(keys, ex.map(one, jobs, chunksize=1)))
+
+    def regret(w, e, m):
+        o, r = res[(w, "right", "oracle")], res[(w, e, m)]
+        return r["time"] / o["time"] if r["reached"] else math.inf
+
+    print("| map | method | fields | median regret | p90 | worst |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    med = {}
+    for e in kinds:
+        for m in METHODS:
+            reg = sorted(regret(w, e, m) for w in worlds)
+            med[(e, m)] = statistics.median(reg)
+            p90 = reg[min(len(reg) - 1, int(0.9 * (len(reg) - 1) + 0.5))]
+            print(f"| {e} | {m} | {len(reg)} | {med[(e, m)]:.3f} | {p90:.3f} | {reg[-1]:.3f} |")
+    print()
+    for e in kinds[1:]:
+        print(f"explore, {e} map - right map, median regret: {med[(e, 'explore')] - med[('right', 'explore')]:+.3f}")
+    for e in kinds:
+        rows = [u for w in worlds for u in res[(w, e, "explore")].get("unmapped", [])]
+        if not rows:
+            continue
+        driven = [u for u in rows if u[0]]
+        learnt = [u for u in driven if u[1]]
+        errs = [u[2] for u in learnt]
+        print(f"unmapped patches ({e} map): {len(rows)}, driven through {len(driven)}, learnt {len(learnt)}, "
+              f"cost error of their cells {statistics.mean(errs) if errs else math.nan:.1f} costmap units (mean)")
+    worse = [(w, regret(w, "right", "explore") - regret(w, "right", "paper")) for w in worlds]
+    worse = [(w, d) for w, d in worse if d > 0.05]
+    print(f"right maps, explore slower than paper by more than 0.05: {len(worse)} of {len(worlds)} fields"
+          + "".join(f"; {w[0]} belts {w[1]} field {w[2]} ({d:+.3f})" for w, d in worse))
+
+
+def jumped(world, factor: float):
+    """``world`` with every passable type's true slowdown multiplied by ``factor`` (capped below 1)."""
+    types = {n: (t if t.solid else dataclasses.replace(t, true_slowdown_mean=min(0.95, t.true_slowdown_mean * factor)))
+             for n, t in world.types.items()}
+    return dataclasses.replace(world, types=types)
+
+
+def campaigns(a) -> None:
+    from vegplan.generate import generate_site
+
+    n = a.missions
+    rows: dict[str, list[list[float]]] = {m: [] for m in ("explore", "paper")}
+    for site in range(a.first, a.first + a.sites):
+        fields = generate_site(500 + site, 2 * n, size_m=(40.0, 30.0), density=9.0, priors="right",
+                               belts=3 if site % 2 else 0)
+        fields = fields[:n] + [jumped(f, 1.8) for f in fields[n:]]
+        with ProcessPoolExecutor(a.jobs) as ex:
+            oracle = list(ex.map(one, [(f, "oracle", a.sim, None) for f in fields]))
+        for m in rows:
+            beliefs, reg = None, []
+            for f, o in zip(fields, oracle):
+                r = one((f, m, a.sim, beliefs))
+                beliefs = r["beliefs"]
+                reg.append(r["time"] / o["time"] if r["reached"] else math.inf)
+            rows[m].append(reg)
+    print(f"| learner | {' | '.join(str(k + 1) for k in range(2 * n))} |")
+    print(f"| --- | {' | '.join('---' for _ in range(2 * n))} |")
+    for m, regs in rows.items():
+        meds = [statistics.median(r[k] for r in regs) for k in range(2 * n)]
+        print(f"| {m} (median) | {' | '.join(f'{v:.3f}' for v in meds)} |")
+        print(f"| {m} (worst) | {' | '.join(f'{max(r[k] for r in regs):.3f}' for k in range(2 * n))} |")
+    print(f"\nthe jump: true costs of grass and bush x1.8 from mission {n + 1}")
+    for m, regs in rows.items():
+        pre = statistics.median(statistics.median(r[k] for r in regs) for k in range(1, n))
+        back = [k + 1 for k in range(n, 2 * n) if statistics.median(r[k] for r in regs) <= pre + 0.01]
+        first_back = back[0] - n if back else None
+        print(f"{m}: pre-jump median regret (missions 2-{n}) {pre:.3f}; back within 0.01 "
+              + (f"at the {first_back}. mission after the jump" if first_back else "in none of the missions after it"))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fields", type=int, default=4, help="fields per kind of wrong prior and belt setting")
+    ap.add_argument("--first", type=int, default=0)
+    ap.add_argument("--sim", default="kinematic")
+    ap.add_argument("--errors", default="mislabel,unmapped,offset,all")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--campaign", action="store_true")
+    ap.add_argument("--sites", type=int, default=6)
+    ap.add_argument("--missions", type=int, default=4, help="campaign: missions before the jump (as many after)")
+    ap.add_argument("--quick", action="store_true", help="a smoke test: one field per kind (nothing recorded)")
+    a = ap.parse_args()
+    a.errors = [e for e in a.errors.split(",") if e]
+    if a.quick:
+        a.fields, a.sites, a.missions = 1, 1, 2
+    t0 = time.perf_counter()
+    if a.campaign:
+        campaigns(a)
+    else:
+        first_missions(a)
+    print(f"\n{a.sim}, {time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    with _results.recorded("bench_map_errors", modes=("--campaign",), markdown=True):
+        main()

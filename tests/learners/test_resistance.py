@@ -1,0 +1,171 @@
+"""Resistance cells (slowdowns no mapped obstacle explains), the shifted-map estimate, and the
+belief file's site section (version 4)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from vegplan import costmap_for, load_scenario
+from vegplan.beliefs import Belief, BeliefDB
+from vegplan.errors import BeliefFileError
+from vegplan.learners.offset import OffsetEstimator
+from vegplan.learners.resistance import LETHAL_CELL, ResistanceCells, ResistanceLearner
+from vegplan.mission import MissionConfig, run_mission
+from vegplan.scenario import parse_scenario
+
+BOUNDS = (0.0, 0.0, 20.0, 6.0)
+
+
+def _drive(learner, x0, x1, y, slowdown, t0=0.0, dt=0.05, clear=True):
+    """Feed samples along y at 1 m/s from x0 to x1 with a constant slowdown; the changes."""
+    changed = {}
+    t, x = t0, x0
+    while x < x1:
+        changed.update(learner.feed(t, x, y, 0.0, 1.0, slowdown, clear))
+        t += dt
+        x += dt
+    return changed, t
+
+
+def test_a_slowed_stretch_becomes_costly_cells_and_their_neighbours_half():
+    r = ResistanceLearner(BOUNDS)
+    changed, _ = _drive(r, 2.0, 6.0, 3.5, 0.3)
+    # settle 0.6 s: samples from x = 2.6 m; cells 2 (x in [2, 3)) to 5 get 8 or more samples
+    cost = 254.0 * 0.3
+    assert r.planned[(3, 3)] == pytest.approx(cost) and r.planned[(5, 3)] == pytest.approx(cost)
+    assert r.planned[(4, 4)] == pytest.approx(0.5 * cost) and r.planned[(4, 2)] == pytest.approx(0.5 * cost)
+    assert (3, 3) in changed and (4, 4) in changed
+    # the cell of the first 0.4 m of samples (x 2.6-3.0, 8 samples) counts too; none before it
+    assert (1, 3) not in r.cells.cells and r.cells.own_cost((2, 3)) == pytest.approx(cost)
+
+
+def test_free_ground_noise_is_no_resistance_and_unsteady_or_covered_samples_count_for_nothing():
+    r = ResistanceLearner(BOUNDS)
+    rng = np.random.default_rng(0)
+    t = 0.0
+    for k in range(300):
+        r.feed(t, 1.0 + 0.05 * k, 3.5, 0.0, 1.0, float(abs(rng.normal(0.0, 0.02))), True)
+        t += 0.05
+    assert all(v == 0.0 for v in r.planned.values()) and len(r.cells) > 5
+    r2 = ResistanceLearner(BOUNDS)
+    _drive(r2, 2.0, 6.0, 3.5, None)           # not steady
+    _drive(r2, 2.0, 6.0, 3.5, 0.5, 20.0, clear=False)   # a mapped obstacle under the footprint
+    assert r2.samples == 0 and not r2.planned
+
+
+def test_held_with_nothing_mapped_makes_the_cell_ahead_lethal():
+    r = ResistanceLearner(BOUNDS)
+    changed = {}
+    for k in range(40):  # commanded 1 m/s, not moving, facing +y
+        changed.update(r.feed(0.05 * k, 5.5, 2.5, math.pi / 2, 1.0, None, True))
+    assert r.planned[(5, 3)] == LETHAL_CELL and changed[(5, 3)] == LETHAL_CELL
+    assert r.held_points[0] == pytest.approx((5.5, 3.2))
+
+
+def test_grid_cells_are_the_costmap_cells_whose_centres_lie_in_the_cell():
+    r = ResistanceLearner(BOUNDS)
+    flat, val = r.grid_cells({(2, 1): 50.0}, (30, 100), 0.2, (0.0, 0.0))
+    rows, cols = np.divmod(flat, 100)
+    assert sorted(set(cols)) == list(range(10, 15)) and sorted(set(rows)) == list(range(5, 10))
+    assert len(flat) == 25 and np.all(val == 50.0)
+
+
+def test_costmap_resistance_is_a_layer_under_the_obstacles():
+    s = load_scenario("field")
+    cm = costmap_for(s, [50.0] * len(s.obstacles))
+    under = cm.cells[0][:2]
+    free = np.flatnonzero(cm.field.costs.reshape(-1) == 0)[:2]
+    ch = cm.set_resistance(np.concatenate([under, free]), [80.0, 20.0, 100.0, 254.0])
+    c = cm.field.costs.reshape(-1)
+    assert list(c[under]) == [80.0, 50.0] and list(c[free]) == [100.0, 254.0]
+    assert len(ch) == 3  # the cell kept at its obstacle's 50 did not change
+    m = cm.field.multipliers.reshape(-1)
+    assert m[free[0]] == pytest.approx(254.0 / 154.0) and math.isinf(m[free[1]])
+    cm.update([10.0] * len(s.obstacles))  # the obstacles get cheaper: the layer stays under them
+    assert list(c[under]) == [80.0, 20.0] and list(c[free]) == [100.0, 254.0]
+    cm.set_resistance(np.concatenate([under, free]), [0.0] * 4)
+    assert list(c[under]) == [10.0, 10.0] and list(c[free]) == [0.0, 0.0] and cm.static_costs is None
+    with pytest.raises(ValueError, match="resistance costs must be finite and in"):
+        cm.set_resistance([0], [300.0])
+
+
+CORRIDOR = {"bounds": {"xmin": 0, "ymin": 0, "xmax": 20, "ymax": 6}, "resolution": 0.2, "start": {"x": 1, "y": 3},
+            "goal": {"x": 19, "y": 3},
+            "types": {"bush": {"prior_mean": 120, "prior_std": 20, "true_slowdown_mean": 0.5}}}
+
+
+def test_an_unmapped_patch_is_learnt_kept_and_avoided_the_next_mission():
+    """A bush patch (slowdown 0.5: 127 costmap units) the map does not show, across most of a
+    corridor: the first mission is slowed in it and learns its cells; the second, starting from
+    the belief file, plans round it from the start and is within 3 % of the oracle."""
+    s = parse_scenario({**CORRIDOR, "obstacles": [{"id": "hidden", "type": "bush", "mapped": False,
+                                                   "polygon": [[8, 0], [12, 0], [12, 4], [8, 4]]}]}, "corridor")
+    cfg = dict(simulator="kinematic", seed=0)
+    oracle = run_mission(MissionConfig(s, baseline="oracle", **cfg)).time_driven_s
+    first = run_mission(MissionConfig(s, **cfg))
+    cells = ResistanceCells.from_json(first.beliefs.site["resistance"])
+    inside = [c for k, (c, n) in cells.cells.items() if 8 <= cells.centre(k)[0] <= 12 and cells.centre(k)[1] < 4]
+    assert len(inside) >= 4 and all(abs(c - 127.0) < 15.0 for c in inside)
+    again = BeliefDB.from_json(json.loads(json.dumps(first.beliefs.to_json())))
+    second = run_mission(MissionConfig(s, beliefs=again, **cfg))
+    assert first.time_driven_s > 1.1 * oracle and second.time_driven_s < 1.03 * oracle
+    # paper learns no resistance: its beliefs have no site section
+    assert not run_mission(MissionConfig(s, learner="paper", **cfg)).beliefs.site
+
+
+def _square(x, y, t="bush", side=2.0):
+    return {"type": t, "polygon": [[x, y], [x + side, y], [x + side, y + side], [x, y + side]]}
+
+
+def test_the_offset_estimator_finds_a_shift_from_where_the_robot_was_slowed():
+    """Map squares; the world is the map shifted back by (0.5, -0.25): samples along lines at
+    every 0.05 m, slowed where the world has a square under the footprint (disk of the costmap's
+    radius). The estimate is the shift, to a grid step."""
+    field = {**CORRIDOR, "bounds": {"xmin": 0, "ymin": 0, "xmax": 30, "ymax": 20}, "goal": {"x": 29, "y": 3},
+             "obstacles": [_square(4, 2), _square(10, 8), _square(16, 3), _square(22, 12), _square(6, 14)]}
+    m = parse_scenario(field, "map")
+    cm = costmap_for(m, [100.0] * len(m.obstacles))
+    est = OffsetEstimator(cm.cells, cm.field.shape, [False] * 5, m.resolution, m.origin)
+    shift = np.array([0.5, -0.25])
+    world = [o.polygon for o in m.obstacles]
+    import shapely
+
+    world = [shapely.affinity.translate(p, -shift[0], -shift[1]).buffer(m.footprint_radius) for p in world]
+    for y in np.arange(1.0, 19.0, 1.1):
+        for x in np.arange(0.5, 29.5, 0.05):
+            inside = any(p.contains(shapely.Point(x, y)) for p in world)
+            est.add(x, y, 0.4 if inside else 0.01)
+    assert est.update(10.0, np.full(5, 100.0)) is not None
+    assert est.estimate == pytest.approx(tuple(shift), abs=0.13)
+    # a right map: nothing to estimate
+    right = OffsetEstimator(cm.cells, cm.field.shape, [False] * 5, m.resolution, m.origin)
+    for y in np.arange(1.0, 19.0, 1.1):
+        for x in np.arange(0.5, 29.5, 0.05):
+            right.add(x, y, 0.4 if right._lookup(right.covered, np.array([x, y]))[()] else 0.01)
+    assert right.update(10.0) is None and right.estimate == (0.0, 0.0)
+
+
+def test_belief_file_version_4_site_round_trip_and_errors(tmp_path):
+    cells = ResistanceCells(1.0, (0.0, 0.0), {(2, 3): (76.2, 9.0), (5, 1): (254.0, 8.0)}, scenario="corridor")
+    db = BeliefDB({"bush": Belief(120.0, 20.0, 2)}, site={"resistance": cells.to_json()})
+    data = db.to_json()
+    assert data["version"] == 4 and data["site"]["resistance"]["cells"] == [[2, 3, 76.2, 9.0], [5, 1, 254.0, 8.0]]
+    p = tmp_path / "b.json"
+    db.save(p)
+    back = BeliefDB.load(p)
+    assert back == db and ResistanceCells.from_json(back.site["resistance"]) == cells
+    assert BeliefDB({"bush": Belief(120.0, 20.0)}).to_json()["version"] == 3  # types alone: as before
+    bad = [({"site": {"resistance": {**cells.to_json(), "cells": [[1, 2, 300.0, 1]]}}},
+            r"b.json: site.resistance.cells\[0\]: must be a finite number in \[0, 254\], got 300.0"),
+           ({"site": {"resistance": {**cells.to_json(), "cells": [[1.5, 2, 3.0, 1]]}}},
+            r"site.resistance.cells\[0\]: must be \[i, j, cost, samples\] with integer i, j"),
+           ({"site": {"weather": 1}}, r"b.json: site: unknown fields \['weather'\]"),
+           ({"site": []}, r"b.json: field 'site' must be an object"),
+           ({"site": {}, "version": 3}, r"b.json: field 'site' needs version 4, the file says 3"),
+           ({"site": {"apart": {"b1": {"type": "bush"}}}}, r"site.apart.'b1': must be")]
+    for extra, message in bad:
+        p.write_text(json.dumps({**data, **extra}))
+        with pytest.raises(BeliefFileError, match=message):
+            BeliefDB.load(p)

@@ -1,0 +1,264 @@
+"""A resistance map of cells: the slowdowns no mapped obstacle explains (seed paper, Figure 10).
+
+A robot's map misses vegetation: a patch grew since the drone flew, or hid under a tree, or the
+whole map is shifted. Driving through it, the robot is slowed where its map shows nothing. The
+slowdown meter (:mod:`vegplan.mission.proprioception`) only measures mapped obstacles, so such a
+slowdown would be dropped; :class:`ResistanceLearner` learns it instead, as a lumped cost per cell
+of ``cell_m`` (1 m) square:
+
+- **Samples.** A control sample counts when the footprint overlaps no mapped obstacle and has not
+  for ``settle_s`` (the speed transient after leaving one is skipped), and the command is steady
+  (the meter's own rule, :meth:`SlowdownMeter.steady`): its slowdown
+  ``clamp(1 - achieved / commanded, 0, 1)`` goes to the cell under the robot's centre.
+- **Cells.** A cell's cost is ``254 x`` the mean of its samples once it has ``min_samples``, or 0
+  when that mean is below ``min_slowdown`` (free ground reads a little noise). A cell measured
+  costly spreads ``kernel`` of its cost to its unmeasured neighbours (the 8 around it; a patch is
+  larger than a cell), the most of any neighbour; a measured cell keeps its own.
+- **Held.** Commanded forward (at least ``min_command_mps``) and moving less than
+  ``held_progress_m`` over ``held_s`` with no mapped obstacle under it, the robot is held by a
+  solid its map does not show: the cell just ahead of its front is lethal.
+- **Kept.** The cells are a :class:`ResistanceCells` value, which a belief file of version 4
+  keeps (:mod:`vegplan.beliefs`), so that a later mission on the same site starts with them.
+
+Pure python and numpy; no simulator, no planner. Costs in costmap units, lengths in metres.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, Iterator, Mapping
+
+import numpy as np
+
+__all__ = ["ResistanceCells", "ResistanceLearner", "LETHAL_CELL"]
+
+LETHAL_CELL = 254.0
+"""The cost of a cell the robot was held in (costmap units)."""
+
+_KEY = tuple[int, int]
+
+
+@dataclass(frozen=True)
+class ResistanceCells:
+    """Learnt resistance cells (immutable).
+
+    Attributes
+    ----------
+    cell_m : float
+        Side of a cell (m).
+    origin : (float, float)
+        The corner of cell ``(0, 0)`` (m); cell ``(i, j)`` spans ``x in [ox + i c, ox + (i + 1) c)``.
+    cells : mapping of (int, int) to (float, float)
+        Each measured cell's mean slowdown in costmap units (``254 x``) and its samples (a count;
+        a held cell has cost 254).
+    kernel : float
+        Fraction of a costly cell's cost spread to its unmeasured neighbours.
+    min_cost : float
+        Below this mean (costmap units) a measured cell costs 0.
+    scenario : str
+        The name of the scenario they were learnt on: a later mission reuses them only on a
+        scenario of that name and the same cell grid.
+    """
+
+    cell_m: float = 1.0
+    origin: tuple[float, float] = (0.0, 0.0)
+    cells: Mapping[_KEY, tuple[float, float]] = field(default_factory=dict)
+    kernel: float = 0.5
+    min_cost: float = 254.0 * 0.06
+    scenario: str = ""
+
+    def __len__(self) -> int:
+        return len(self.cells)
+
+    def key(self, x: float, y: float) -> _KEY:
+        """The cell of point ``(x, y)`` (m)."""
+        return (int(math.floor((x - self.origin[0]) / self.cell_m)), int(math.floor((y - self.origin[1]) / self.cell_m)))
+
+    def centre(self, k: _KEY) -> tuple[float, float]:
+        """The centre (m) of cell ``k``."""
+        return (self.origin[0] + (k[0] + 0.5) * self.cell_m, self.origin[1] + (k[1] + 0.5) * self.cell_m)
+
+    def own_cost(self, k: _KEY) -> float | None:
+        """A measured cell's cost (0 below :attr:`min_cost`), None for a cell not measured."""
+        c = self.cells.get(k)
+        if c is None:
+            return None
+        return c[0] if c[0] >= self.min_cost else 0.0
+
+    def planned(self) -> dict[_KEY, float]:
+        """The cost (costmap units) to plan on of every cell that has one: the measured cells' own,
+        their unmeasured neighbours ``kernel`` times the costliest measured neighbour."""
+        out: dict[_KEY, float] = {}
+        for k in self.cells:
+            out[k] = self.own_cost(k) or 0.0
+        for k in self.cells:
+            c = out[k]
+            if c <= 0.0:
+                continue
+            spread = min(self.kernel * c, 0.8 * LETHAL_CELL)
+            for di in (-1, 0, 1):
+                for dj in (-1, 0, 1):
+                    nb = (k[0] + di, k[1] + dj)
+                    if nb not in self.cells and out.get(nb, 0.0) < spread:
+                        out[nb] = spread
+        return out
+
+    def centres_and_costs(self) -> Iterator[tuple[tuple[float, float], float]]:
+        """``((x, y), cost)`` of every measured cell: its centre (m) and its own cost."""
+        for k in self.cells:
+            yield self.centre(k), float(self.own_cost(k) or 0.0)
+
+    def to_json(self) -> dict[str, Any]:
+        """The cells as a belief file's ``site.resistance`` section (:mod:`vegplan.beliefs`)."""
+        return {"cell_m": self.cell_m, "origin": list(self.origin), "kernel": self.kernel, "min_cost": self.min_cost,
+                "scenario": self.scenario, "cells": [[k[0], k[1], c, n] for k, (c, n) in sorted(self.cells.items())]}
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> "ResistanceCells":
+        """The cells of a ``site.resistance`` section (checked by the belief file's loader)."""
+        return cls(float(data["cell_m"]), (float(data["origin"][0]), float(data["origin"][1])),
+                   {(int(i), int(j)): (float(c), float(n)) for i, j, c, n in data["cells"]}, float(data["kernel"]),
+                   float(data["min_cost"]), str(data["scenario"]))
+
+
+class ResistanceLearner:
+    """Learns :class:`ResistanceCells` from samples the mapped obstacles do not explain (module notes).
+
+    Parameters
+    ----------
+    bounds : (float, float, float, float)
+        The map's bounds (m): cells are anchored at its lower corner.
+    scenario : str
+        The scenario's name (kept with the cells).
+    cell_m : float
+        Side of a cell (m).
+    min_samples : int
+        Samples before a cell counts as measured.
+    min_slowdown : float
+        A cell's mean slowdown below this is free ground (slowdown units).
+    kernel : float
+        Fraction of a costly cell's cost its unmeasured neighbours are planned at.
+    settle_s : float
+        Seconds clear of mapped obstacles before samples count.
+    held_s, held_progress_m, min_command_mps : float
+        Held: moved less than ``held_progress_m`` (m) in ``held_s`` (s) while commanded at least
+        ``min_command_mps`` (m/s) forward.
+    front_m : float
+        Distance (m) from the centre to just past the footprint's front, where a held robot's
+        lethal cell is put.
+    start : ResistanceCells, optional
+        Cells learnt by earlier missions (a belief file's).
+    """
+
+    def __init__(self, bounds: tuple[float, float, float, float], scenario: str = "", *, cell_m: float = 1.0, min_samples: int = 8,
+                 min_slowdown: float = 0.06, kernel: float = 0.5, settle_s: float = 0.6, held_s: float = 1.5,
+                 held_progress_m: float = 0.05, min_command_mps: float = 0.2, front_m: float = 0.7,
+                 start: ResistanceCells | None = None) -> None:
+        origin = (float(bounds[0]), float(bounds[1]))
+        if start is not None and (start.cell_m != cell_m or start.origin != origin or start.scenario != scenario):
+            start = None  # another scenario's cells (a belief file of another field): not reused
+        self.min_samples = int(min_samples)
+        self.settle_s, self.held_s, self.held_progress_m = float(settle_s), float(held_s), float(held_progress_m)
+        self.min_command_mps, self.front_m = float(min_command_mps), float(front_m)
+        self._sums: dict[_KEY, list[float]] = {}  # cell -> [sum of slowdowns, samples]
+        self.cells = start if start is not None else ResistanceCells(cell_m, origin, {}, kernel, 254.0 * min_slowdown,
+                                                                     scenario)
+        for k, (c, n) in self.cells.cells.items():
+            self._sums[k] = [c / 254.0 * n, n]
+        self._planned = self.cells.planned()
+        self._clear_since: float | None = None
+        self._track: deque[tuple[float, float, float, float]] = deque()
+        self.samples = 0
+        self.held_cells: list[_KEY] = []
+        self.held_points: list[tuple[float, float]] = []
+        """Where (m) the robot was held, just past its front, in order."""
+
+    @property
+    def planned(self) -> dict[_KEY, float]:
+        """Every cell's cost to plan on (costmap units)."""
+        return self._planned
+
+    def feed(self, t_s: float, x: float, y: float, yaw: float, commanded_mps: float, slowdown: float | None,
+             clear: bool) -> dict[_KEY, float]:
+        """One control sample: the robot at ``(x, y, yaw)`` (m, rad), commanded ``commanded_mps``,
+        its ``slowdown`` (None when the command was not steady), ``clear`` when its footprint
+        overlaps no mapped obstacle. Returns the cells whose planned cost changed (their new costs)."""
+        if not clear:
+            self._clear_since = None
+            self._track.clear()
+            return {}
+        if self._clear_since is None:
+            self._clear_since = t_s
+        changed = self._held(t_s, x, y, yaw, commanded_mps)
+        if changed or slowdown is None or t_s - self._clear_since < self.settle_s:
+            return changed
+        k = self.cells.key(x, y)
+        acc = self._sums.setdefault(k, [0.0, 0])
+        acc[0] += min(max(float(slowdown), 0.0), 1.0)
+        acc[1] += 1
+        self.samples += 1
+        if acc[1] < self.min_samples:
+            return {}
+        old = self.cells.cells.get(k)
+        cost = 254.0 * acc[0] / acc[1]
+        if old is not None and old[0] >= LETHAL_CELL:
+            return {}
+        if old is not None and abs(old[0] - cost) < 5.0 and (old[0] >= self.cells.min_cost) == (cost >= self.cells.min_cost):
+            return {}  # the cell's cost hardly moved: nothing to replan for
+        return self._set(k, cost, acc[1])
+
+    def _held(self, t_s: float, x: float, y: float, yaw: float, commanded_mps: float) -> dict[_KEY, float]:
+        """A held robot's lethal cell (see the module notes), or nothing."""
+        if commanded_mps < self.min_command_mps:
+            self._track.clear()
+            return {}
+        self._track.append((t_s, x, y, yaw))
+        while self._track and t_s - self._track[0][0] > self.held_s:
+            self._track.popleft()
+        t0, x0, y0, _ = self._track[0]
+        if t_s - t0 < self.held_s - 1e-9 or math.hypot(x - x0, y - y0) >= self.held_progress_m:
+            return {}
+        self._track.clear()
+        front = (x + self.front_m * math.cos(yaw), y + self.front_m * math.sin(yaw))
+        self.held_points.append(front)
+        k = self.cells.key(*front)
+        if self.cells.cells.get(k, (0.0, 0))[0] >= LETHAL_CELL:
+            return {}
+        self.held_cells.append(k)
+        return self._set(k, LETHAL_CELL, max(self.min_samples, 1))
+
+    def _set(self, k: _KEY, cost: float, n: float) -> dict[_KEY, float]:
+        cells = dict(self.cells.cells)
+        cells[k] = (float(cost), float(n))
+        self.cells = dataclasses.replace(self.cells, cells=cells)
+        new = self.cells.planned()
+        changed = {c: v for c, v in new.items() if self._planned.get(c, 0.0) != v}
+        changed.update({c: 0.0 for c in self._planned if c not in new and self._planned[c] != 0.0})
+        self._planned = new
+        return changed
+
+    def grid_cells(self, changed: Mapping[_KEY, float], shape: tuple[int, int], resolution: float,
+                   origin: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """The costmap cells (flat indices) whose centres lie in the ``changed`` cells, and their
+        costs: what :meth:`vegplan.costmap.ScenarioCostmap.set_resistance` takes."""
+        rows, cols = shape
+        idx, val = [], []
+        c = self.cells.cell_m
+        for (i, j), cost in changed.items():
+            x0, y0 = self.cells.origin[0] + i * c, self.cells.origin[1] + j * c
+            c0 = max(0, int(math.ceil((x0 - origin[0]) / resolution - 0.5)))
+            c1 = min(cols, int(math.ceil((x0 + c - origin[0]) / resolution - 0.5)))
+            r0 = max(0, int(math.ceil((y0 - origin[1]) / resolution - 0.5)))
+            r1 = min(rows, int(math.ceil((y0 + c - origin[1]) / resolution - 0.5)))
+            if c1 <= c0 or r1 <= r0:
+                continue
+            rr, cc = np.mgrid[r0:r1, c0:c1]
+            flat = (rr * cols + cc).ravel()
+            idx.append(flat)
+            val.append(np.full(flat.size, cost))
+        if not idx:
+            return np.empty(0, dtype=np.int64), np.empty(0)
+        return np.concatenate(idx), np.concatenate(val)
