@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 import statistics
 import time
@@ -61,11 +62,16 @@ def field(prior: str, belts: int, k: int, errors: str):
                              density=9.0, priors=prior, belts=belts, map_errors=ERRORS[errors])
 
 
+OPTIONS: dict = {}  # explore's options (-o), set in main before the workers start
+
+
 def one(job):
-    world, method, sim, beliefs = job
+    world, method, sim, beliefs = job[:4]
+    opts = job[4] if len(job) > 4 else OPTIONS
     base = method if method in ("prior-only", "oracle") else "learning"
     cfg = MissionConfig(world, simulator=sim, baseline=base, learner=method if base == "learning" else "paper",
-                        beliefs=beliefs, seed=0, time_limit_s=400.0)
+                        learner_options=opts if method == "explore" else {}, beliefs=beliefs, seed=0,
+                        time_limit_s=400.0)
     r = run_mission(cfg)
     out = {"reached": r.reached, "time": r.time_driven_s, "beliefs": r.beliefs}
     if method == "explore":
@@ -109,12 +115,12 @@ def first_missions(a) -> None:
     kinds = ["right"] + [e for e in a.errors if e != "right"]
     jobs, keys = [], []
     for w in worlds:
-        jobs.append((field(*w, "right"), "oracle", a.sim, None))
+        jobs.append((field(*w, "right"), "oracle", a.sim, None, a.opts))
         keys.append((w, "right", "oracle"))
         for e in kinds:
             s = field(*w, e)
             for m in METHODS:
-                jobs.append((s, m, a.sim, None))
+                jobs.append((s, m, a.sim, None, a.opts))
                 keys.append((w, e, m))
     with ProcessPoolExecutor(a.jobs) as ex:
         res = dict(zip(keys, ex.map(one, jobs, chunksize=1)))
@@ -171,7 +177,7 @@ def campaigns(a) -> None:
         for m in rows:
             beliefs, reg = None, []
             for f, o in zip(fields, oracle):
-                r = one((f, m, a.sim, beliefs))
+                r = one((f, m, a.sim, beliefs, a.opts))
                 beliefs = r["beliefs"]
                 reg.append(r["time"] / o["time"] if r["reached"] else math.inf)
             rows[m].append(reg)
@@ -201,7 +207,9 @@ def main() -> None:
     ap.add_argument("--sites", type=int, default=6)
     ap.add_argument("--missions", type=int, default=4, help="campaign: missions before the jump (as many after)")
     ap.add_argument("--quick", action="store_true", help="a smoke test: one field per kind (nothing recorded)")
+    ap.add_argument("-o", action="append", default=[], metavar="KEY=VALUE", help="explore learner option (JSON value)")
     a = ap.parse_args()
+    a.opts = {k: json.loads(v) for k, _, v in (o.partition("=") for o in a.o)}
     a.errors = [e for e in a.errors.split(",") if e]
     if a.quick:
         a.fields, a.sites, a.missions = 1, 1, 2
@@ -210,7 +218,7 @@ def main() -> None:
         campaigns(a)
     else:
         first_missions(a)
-    print(f"\n{a.sim}, {time.perf_counter() - t0:.0f} s")
+    print(f"\n{a.sim}, {time.perf_counter() - t0:.0f} s" + (f", explore options {a.opts}" if a.opts else ""))
 
 
 if __name__ == "__main__":

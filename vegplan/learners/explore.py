@@ -104,6 +104,11 @@ class ExploreState:
     felt : frozenset of str
         Types that took an overlapped sample's draw at least once (felt, so no longer tried at
         ``voi_optimism``, however the sample is judged later).
+    gated : dict of str to int
+        Surprising measurements of each type in a row in this mission, signed by their side
+        (``discount_after``).
+    discounted : frozenset of str
+        Types whose carried belief was discounted in this mission (``discount_after``).
     """
 
     types: tuple[str, ...]
@@ -124,6 +129,8 @@ class ExploreState:
     trying: frozenset[str] = frozenset()
     samples: tuple[tuple[tuple[int, ...], float, float], ...] = ()
     felt: frozenset[str] = frozenset()
+    gated: dict[str, int] = field(default_factory=dict)
+    discounted: frozenset[str] = frozenset()
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -148,12 +155,16 @@ class _Draft:
     solid: set[str]
     passable: set[str]
     touched: set[str] = field(default_factory=set)
+    gated: dict[str, int] = field(default_factory=dict)
+    discounted: set[str] = field(default_factory=set)
+    prior: dict[str, NIG] = field(default_factory=dict)
 
     @classmethod
     def of(cls, state: ExploreState) -> _Draft:
         return cls(dict(state.nig), dict(state.points), dict(state.caps), state.samples, set(state.felt),
                    dict(state.counts), state.measured.copy(), state.cap.copy(),
-                   None if state.guess is None else state.guess.copy(), set(state.solid), set(state.passable))
+                   None if state.guess is None else state.guess.copy(), set(state.solid), set(state.passable),
+                   gated=dict(state.gated), discounted=set(state.discounted), prior=dict(state.prior))
 
 
 class ExploreLearner:
@@ -245,6 +256,21 @@ class ExploreLearner:
         The meter's rule for several overlapped instances of one type
         (:class:`~vegplan.mission.proprioception.SlowdownMeter`): ``bound`` (default: an upper
         bound of them all, as for different types), ``fallback`` or ``most``.
+    apart_cost : float
+        Robust type update: of a type's three or more measured instances, one farther than
+        ``max(apart_cost, 4 x`` the scaled median absolute deviation``)`` (costmap units) from
+        their median is *apart* (a mislabelled instance, a patch unlike its kind): it keeps its own
+        measured cost, and counts ``apart_weight`` of a measurement in its type's belief.
+    apart_weight : float
+        What an instance apart counts in its type's belief (0: nothing).
+    discount_after : int
+        Change between missions: when this many measurements of a type in a row in one mission
+        are more than ``discount_z`` predictive sigmas from its belief, on the same side, and the
+        belief was carried from earlier missions, the carried belief is discounted (to a prior
+        worth ``prior_weight`` measurements, its mean kept) and the mission's measurements count
+        in full, so that the belief moves; 0 never discounts.
+    discount_z : float
+        What a surprise is, in predictive sigmas (``discount_after``).
     """
 
     name = "explore"
@@ -255,7 +281,8 @@ class ExploreLearner:
                  same_type: str = "bound", refine_s: float = 1.0, optimism_decay: float = 0.0,
                  explore_above: float = 150.0, campaign_optimism: float = 1.0,
                  instance_bounds: bool = True, gate_prior: bool = False, solid_spread: float = 15.0,
-                 voi: float = 0.1, voi_optimism: float = 6.0, reattribute: bool = True) -> None:
+                 voi: float = 0.1, voi_optimism: float = 6.0, reattribute: bool = True, apart_cost: float = 60.0,
+                 apart_weight: float = 0.05, discount_after: int = 2, discount_z: float = 2.0) -> None:
         check_numbers((("prior_weight", prior_weight), ("gate_z", gate_z), ("window_s", window_s),
                        ("spread_weight", spread_weight)), strict=True, prefix="explore learner option ")
         check_numbers((("optimism", optimism), ("repaint_rel", repaint_rel), ("conflict", conflict),
@@ -287,6 +314,15 @@ class ExploreLearner:
         self.voi = float(voi)
         self.voi_optimism = float(voi_optimism)
         self.reattribute = bool(reattribute)
+        check_numbers((("apart_cost", apart_cost), ("apart_weight", apart_weight), ("discount_z", discount_z)),
+                      prefix="explore learner option ")
+        if isinstance(discount_after, bool) or not isinstance(discount_after, int) or discount_after < 0:
+            raise ValueError(f"explore learner option discount_after must be a non-negative integer, "
+                             f"got {discount_after!r}")
+        self.apart_cost = float(apart_cost)
+        self.apart_weight = float(apart_weight)
+        self.discount_after = int(discount_after)
+        self.discount_z = float(discount_z)
         self.resistance = True
         """Learn a resistance map of the slowdowns no mapped obstacle explains (the learning core
         keeps it, :class:`vegplan.learners.resistance.ResistanceLearner`)."""
@@ -432,13 +468,35 @@ class ExploreLearner:
         (d.solid if evidence.blocked else d.passable).add(t)
         gate, weight = self._gate(prior, z, d.counts.get(t, 0), evidence)
         d.points[t] = d.points[t] + ((y, weight, i),)
-        self._refit(d, state.prior, t)
+        self._refit(d, self._discount(state, d, t, (y - prior.mu) / prior.predictive_std), t)
         d.counts[t] = d.counts.get(t, 0) + 1
         d.measured[i] = y
         d.touched.add(t)
         if self.reattribute and d.samples:
             self._reattribute(d, state)
         return self._finish(state, d, {"z": float(z), "gated": gate})
+
+    def _discount(self, state: ExploreState, d: _Draft, t: str, z: float) -> Mapping[str, NIG]:
+        """A measurement of type ``t`` ``z`` predictive sigmas from its belief (signed): surprises
+        (``|z| > discount_z``) on the same side are counted, and once ``discount_after`` of them in
+        a row came in this mission against a belief carried from earlier ones (worth more than a
+        prior), that belief is discounted and this mission's measurements of ``t`` count in full.
+        The starting beliefs to refit ``t`` from."""
+        n = d.gated.get(t, 0)
+        if abs(z) > self.discount_z:
+            n = n + 1 if n > 0 and z > 0 else (n - 1 if n < 0 and z < 0 else (1 if z > 0 else -1))
+        else:
+            n = 0
+        d.gated[t] = n
+        p = state.prior[t]
+        if not self.discount_after or abs(n) < self.discount_after or t in d.discounted \
+                or p.kappa <= self.prior_weight * (1.0 + 1e-9):
+            return d.prior
+        d.prior[t] = NIG.from_gaussian(p.mu, p.spread, self.prior_weight, 1.0 + self.spread_weight)
+        d.points[t] = tuple((y, 1.0 if i >= 0 else w, i) for y, w, i in d.points[t])
+        d.discounted.add(t)
+        log.info("type %s: %d measurements gated against the carried belief; it is discounted", t, d.gated[t])
+        return d.prior
 
     def _is_graze(self, state: ExploreState, t: str, z: float, blocked: bool) -> bool:
         """A type believed solid felt passable, far from its belief: a graze (the footprint sliding
@@ -474,9 +532,9 @@ class ExploreLearner:
         for j in open_:  # each costs at most the sample (solids are not bounded)
             d.cap[j] = min(d.cap[j], u + evidence.cost_std)
         # judged by the measurements alone when samples are judged again later (the same basis)
-        basis = self._measured_only(state.prior, d.points, d.caps) if self.reattribute else d.nig
+        basis = self._measured_only(d.prior, d.points, d.caps) if self.reattribute else d.nig
         draw, capped, info_max = attribute(basis, state.types, open_, u, noise)
-        self._take_sample(d, state.prior, draw, capped, u, noise)
+        self._take_sample(d, d.prior, draw, capped, u, noise)
         if open_:
             d.samples = d.samples + ((tuple(open_), u, noise),)
         return self._finish(state, d, {"bounded_types": sorted(d.touched), **info_max})
@@ -502,7 +560,7 @@ class ExploreLearner:
         while grass was believed the costlier, then grass measured cheap and bush costly, make the
         sample the bush's. Only a measurement changes that basis. Each type's draws and bounds are
         rebuilt from the samples, and its belief refitted."""
-        basis = self._measured_only(state.prior, d.points, d.caps)
+        basis = self._measured_only(d.prior, d.points, d.caps)
         draws: dict[str, Points] = {t: () for t in d.nig}
         d.caps = {t: () for t in d.nig}
         for ids, u, noise in d.samples:
@@ -514,7 +572,7 @@ class ExploreLearner:
                 d.caps[t] = d.caps[t] + ((u, noise),)
         for t in d.nig:
             d.points[t] = tuple(p for p in d.points[t] if p[2] >= 0) + draws[t]
-            n = self._posterior(state.prior[t], d.points[t], d.caps[t])
+            n = self._posterior(d.prior[t], d.points[t], d.caps[t])
             if n != d.nig[t]:
                 d.touched.add(t)
             d.nig[t] = n
@@ -539,7 +597,7 @@ class ExploreLearner:
         new = replace(state, nig=d.nig, counts=d.counts, measured=_readonly(d.measured), cap=_readonly(d.cap),
                       solid=frozenset(d.solid), passable=frozenset(d.passable), points=d.points, caps=d.caps,
                       guess=None if d.guess is None else _readonly(d.guess), samples=d.samples,
-                      felt=frozenset(d.felt))
+                      felt=frozenset(d.felt), gated=d.gated, discounted=frozenset(d.discounted), prior=d.prior)
         new = replace(new, painted=self._repainted(state.painted, new, d.touched))
         costs = self._costs(new)
         changed = np.flatnonzero(costs != state.costs)
@@ -567,8 +625,30 @@ class ExploreLearner:
         the draws (which would vouch for themselves)."""
         return {t: self._posterior(prior[t], tuple(p for p in points[t] if p[2] >= 0), caps[t]) for t in points}
 
+    def _apart(self, points: Points) -> set[int]:
+        """The instances apart from their type among its measured ones (``apart_cost``)."""
+        inst = [p for p in points if p[2] >= 0]
+        if len(inst) < 3 or self.apart_cost <= 0:
+            return set()
+        ys = np.array([p[0] for p in inst])
+        med = float(np.median(ys))
+        thr = max(self.apart_cost, 4.0 * 1.4826 * float(np.median(np.abs(ys - med))))
+        return {p[2] for p in inst if abs(p[0] - med) > thr}
+
+    def apart(self, state: ExploreState) -> dict[int, float]:
+        """The instances learnt apart from their type: index -> its measured cost (costmap units)."""
+        out: dict[int, float] = {}
+        for t, pts in state.points.items():
+            for i in sorted(self._apart(pts)):
+                out[i] = float(state.measured[i])
+        return out
+
     def _posterior(self, prior: NIG, points: Points, caps: Caps) -> NIG:
-        """A type's belief from its starting one, its measurements, then its upper bounds."""
+        """A type's belief from its starting one, its measurements (an instance apart counting
+        ``apart_weight``), then its upper bounds."""
+        apart = self._apart(points)
+        if apart:
+            points = tuple((y, w * self.apart_weight if i in apart else w, i) for y, w, i in points)
         n = prior.posterior([p[0] for p in points], [p[1] for p in points], self.conflict)
         for u, s in caps:
             n = n.bounded(u, s)
