@@ -169,3 +169,57 @@ def test_belief_file_version_4_site_round_trip_and_errors(tmp_path):
         p.write_text(json.dumps({**data, **extra}))
         with pytest.raises(BeliefFileError, match=message):
             BeliefDB.load(p)
+
+
+def _observe_all(learner, state, pairs):
+    from vegplan.learners.base import PointEvidence
+
+    rng = np.random.default_rng(0)
+    for i, y in pairs:
+        state, _, _ = learner.observe(state, PointEvidence(i, y, 1.0, samples=100), rng)
+    return state
+
+
+def test_a_mislabelled_instance_is_learnt_apart_and_does_not_drag_its_type():
+    """A bush mapped as grass (120) measured first, then three grass patches near 30: the type's
+    mean is the precision-weighted one of the prior (20, worth 0.25), the three and the bush at
+    ``apart_weight`` 0.05 (their own gated weights are small beside them), within a unit of 30.6;
+    the bush keeps 120; the unmeasured grass is planned near 30. Without the robust update the
+    bush drags grass to 51."""
+    from vegplan.learners.explore import ExploreLearner
+
+    pairs = [(3, 120.0), (0, 30.0), (1, 32.0), (2, 28.0)]
+    out = {}
+    for opts in ({}, {"apart_cost": 0.0}):
+        lr = ExploreLearner(**opts)
+        st = _observe_all(lr, lr.start(BeliefDB({"grass": Belief(20.0, 15.0)}), ["grass"] * 5,
+                                       np.random.default_rng(0)), pairs)
+        out[bool(opts)] = (lr.beliefs(st)["grass"].mean, lr.planned_costs(st), lr.apart(st))
+    mean, costs, apart = out[False]
+    assert mean == pytest.approx((0.25 * 20 + 90 + 0.05 * 120) / 3.3, abs=1.0)
+    assert apart == {3: 120.0} and costs[3] == 120.0 and abs(costs[4] - 30.0) < 3.0
+    assert out[True][0] > 45.0 and out[True][2] == {}
+
+
+def test_a_carried_belief_the_mission_keeps_contradicting_is_discounted():
+    """Grass carried at 30 from 20 measurements; after rain three patches measure 55: after the
+    second surprise the carried belief counts as a prior of 0.25 measurements, so the mean moves
+    to near the new measurements (the untouched patches planned there); never discounting, it
+    stays near 30."""
+    from vegplan.conjugate import NIG
+    from vegplan.learners.explore import ExploreLearner
+
+    carried = BeliefDB({"grass": Belief.of_nig(NIG(30.0, 20.0, 12.0, 25.0 * 11.0), 20, 4)})
+    pairs = [(0, 55.0), (1, 56.0), (2, 54.0)]
+    res = {}
+    for opts in ({}, {"discount_after": 0}):
+        lr = ExploreLearner(**opts)
+        st = _observe_all(lr, lr.start(carried, ["grass"] * 5, np.random.default_rng(0)), pairs)
+        res[bool(opts)] = (lr.beliefs(st)["grass"].mean, lr.planned_costs(st)[4], st.discounted)
+    assert res[False][0] > 50.0 and res[False][1] > 45.0 and res[False][2] == {"grass"}
+    assert res[True][0] < 35.0 and res[True][2] == frozenset()
+    # a scenario's prior (worth 0.25) is not carried evidence: nothing to discount
+    lr = ExploreLearner()
+    st = _observe_all(lr, lr.start(BeliefDB({"grass": Belief(30.0, 5.0)}), ["grass"] * 5,
+                                   np.random.default_rng(0)), pairs)
+    assert st.discounted == frozenset()

@@ -802,6 +802,7 @@ def _finish(bag: _Bag, fh: IO[bytes], ev: Any, tmp: Path, mcap_path: Path, targe
         bag.grid(cm.field, t_end, lethal_above)
     scenario = getattr(cm, "scenario", None)
     _add_report(bag, ev.report, scenario, measured, frame)
+    _add_map_learning(bag, ev.report, scenario, t_end)
     bag.metadata("vegplan", _metadata(ev.report, scenario, cm, lethal_above, frame))
     bag.finish()
     fh.flush()
@@ -819,6 +820,47 @@ def _finish(bag: _Bag, fh: IO[bytes], ev: Any, tmp: Path, mcap_path: Path, targe
     else:
         os.chmod(tmp, 0o666 & ~_umask())
     os.replace(tmp, target)
+
+
+MAP_LEARNING = ("/map_learning", "visualization_msgs/msg/MarkerArray")
+"""Where the map was wrong, as learnt (written once, at the end, when anything was): the learnt
+resistance cells (``ns`` ``resistance``: a flat cube per cell, its cost in costmap units as the
+colour's opacity and in ``text``) and the instances learnt apart from their type (``ns``
+``apart``: the polygon outlined in red; ``apart_label``: its type and learnt cost)."""
+
+
+def _map_learning_markers(report: Any, scenario: Any, t_s: float) -> dict[str, Any] | None:
+    """The markers of :data:`MAP_LEARNING` from the report's beliefs' ``site``, or None."""
+    site = getattr(getattr(report, "beliefs", None), "site", None) or {}
+    markers = []
+    res = site.get("resistance")
+    if res is not None:
+        c, (ox, oy) = float(res["cell_m"]), res["origin"]
+        for k, (i, j, cost, _n) in enumerate(res["cells"]):
+            if cost < float(res["min_cost"]):
+                continue
+            m = _marker(t_s, "resistance", k, 1, {"r": 1.0, "g": 0.44, "b": 0.0, "a": 0.2 + 0.7 * min(cost, 254.0) / 254},
+                        scale=(c, c, 0.05), position=(ox + (i + 0.5) * c, oy + (j + 0.5) * c, 0.03),
+                        text=f"{cost:.0f}")
+            markers.append(m)
+    ids = {o.id: (n, o) for n, o in enumerate(getattr(scenario, "obstacles", ()))}
+    for oid, a in (site.get("apart") or {}).items():
+        if oid not in ids:
+            continue
+        n, o = ids[oid]
+        ring = list(o.vertices) + [o.vertices[0]]
+        markers.append(_marker(t_s, "apart", n, 4, {"r": 0.84, "g": 0.0, "b": 0.0, "a": 1.0}, scale=(0.1, 0, 0),
+                               points=[{"x": float(x), "y": float(y), "z": 0.05} for x, y in ring]))
+        cx, cy = np.mean(np.asarray(o.vertices, dtype=float), axis=0)
+        markers.append(_marker(t_s, "apart_label", n, 9, {"r": 1.0, "g": 0.3, "b": 0.3, "a": 1.0}, scale=(0, 0, 0.4),
+                               position=(cx, cy, 0.6), text=f"mapped {a['type']}, learnt {a['cost']:.0f}"))
+    return {"markers": markers} if markers else None
+
+
+def _add_map_learning(bag: _Bag, report: Any, scenario: Any, t_s: float) -> None:
+    msg = _map_learning_markers(report, scenario, t_s)
+    if msg is not None:
+        bag.write(MAP_LEARNING[0], t_s, msg, MAP_LEARNING[1])
 
 
 def _umask() -> int:

@@ -223,9 +223,20 @@ class LearningCore:
     def beliefs(self) -> BeliefDB:
         """The current beliefs (with the learnt resistance cells, when there are any, in their
         ``site``)."""
+        site: dict[str, Any] = {}
         if self.resistance is not None and len(self.resistance.cells):
-            return self._beliefs.with_site(resistance=self.resistance.cells.to_json())
-        return self._beliefs
+            site["resistance"] = self.resistance.cells.to_json()
+        apart = self.apart
+        if apart:
+            site["apart"] = {self.scenario.obstacles[i].id: {"type": self.types[i], "cost": c} for i, c in apart.items()}
+        return self._beliefs.with_site(**site) if site else self._beliefs
+
+    @property
+    def apart(self) -> dict[int, float]:
+        """The obstacles the learner learnt apart from their type (its optional ``apart``):
+        index -> measured cost (costmap units); empty without such a learner."""
+        fn = getattr(self.learner, "apart", None)
+        return {} if fn is None or self.state is None else dict(fn(self.state))
 
     @property
     def learns(self) -> bool:

@@ -130,9 +130,11 @@ def plot_plan(path_file: str | os.PathLike[str], scenario: Scenario, field: Grid
 
 def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: GridCostField, report: Any,
                  title: str = "") -> None:
-    """Save a PNG of a mission: the final costmap, obstacles by type, every plan (faint), the driven
-    path coloured by achieved speed, each measurement marked, and a panel per obstacle type with
-    its belief (mean +- sigma, costmap units) over the mission against the true value.
+    """Save a PNG of a mission: the final costmap, obstacles by type (as the robot's map shows them),
+    every plan (faint), the driven path coloured by achieved speed, each measurement marked, where
+    the map was wrong and what was learnt of it (vegetation not in the map, learnt resistance
+    cells, instances learnt apart from their type), and a panel per obstacle type with its belief
+    (mean +- sigma, costmap units) over the mission against the true value.
 
     Parameters
     ----------
@@ -159,7 +161,9 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
                      layout="constrained")
     grid = fig.add_gridspec(max(1, len(types)), 2, width_ratios=[2.6, 1])
     ax = fig.add_subplot(grid[:, 0])
-    colours = _draw_costmap(fig, ax, scenario, field, "cost at the end (costmap units)", alpha=0.35)
+    # the robot's map (what it planned on); the world's differences drawn over it
+    colours = _draw_costmap(fig, ax, scenario.map_view(), field, "cost at the end (costmap units)", alpha=0.35)
+    _draw_map_learning(ax, scenario, report)
     tr = np.asarray(report.trajectory)
     if len(tr) > 1:
         seg = np.stack([tr[:-1, 1:3], tr[1:, 1:3]], axis=1)
@@ -189,6 +193,45 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
                      f"{name}: {len(history) - 1} measurement(s)", truth=report.true_costs.get(name, np.nan),
                      xlabel="time (s)" if k == len(types) - 1 else None, legend=k == 0)
     save_png(fig, path_file)
+
+
+def _draw_map_learning(ax: Any, scenario: Scenario, report: Any) -> None:
+    """Where the map was wrong and what was learnt of it: the world's vegetation the map does not
+    show (dotted), the learnt resistance cells (squares shaded by cost, costmap units) and the
+    instances learnt apart from their type (outlined in red, with their learnt cost)."""
+    from matplotlib.patches import Polygon as MplPolygon
+    from matplotlib.patches import Rectangle
+
+    if scenario.map_differs:
+        first = True
+        for o in scenario.obstacles:
+            if not o.mapped:
+                ax.add_patch(MplPolygon(np.asarray(o.vertices), closed=True, fill=False, ls=":", lw=1.2,
+                                        edgecolor="#6d4c41", label="not in the map" if first else None))
+                first = False
+    site = getattr(getattr(report, "beliefs", None), "site", {}) or {}
+    res = site.get("resistance")
+    if res is not None:
+        c, (ox, oy) = float(res["cell_m"]), res["origin"]
+        first = True
+        for i, j, cost, _n in res["cells"]:
+            if cost < float(res["min_cost"]):
+                continue
+            ax.add_patch(Rectangle((ox + i * c, oy + j * c), c, c, facecolor="#ff6f00", edgecolor="#e65100",
+                                   alpha=0.25 + 0.6 * min(cost, 254.0) / 254.0, lw=0.8, zorder=4,
+                                   label="learnt resistance cells" if first else None))
+            first = False
+    apart = site.get("apart") or {}
+    view = {o.id: o for o in scenario.map_view().obstacles}
+    first = True
+    for oid, a in apart.items():
+        if oid not in view:
+            continue
+        v = np.asarray(view[oid].vertices)
+        ax.add_patch(MplPolygon(v, closed=True, fill=False, edgecolor="#d50000", lw=2.2, zorder=5,
+                                label="learnt apart from its type" if first else None))
+        ax.annotate(f"{a['cost']:.0f}", v.mean(axis=0), color="#d50000", fontsize=8, ha="center", zorder=6)
+        first = False
 
 
 def belief_panel(bx: Any, history: Sequence[tuple[float, float, float]], t_end: float, colour: str, title: str, *,

@@ -1,0 +1,84 @@
+"""Missions on maps that are wrong: what is learnt shows in the picture, the recording and the
+belief file."""
+
+import pytest
+
+from vegplan.mission import MissionConfig, iter_mission
+from vegplan.scenario import parse_scenario
+
+TYPES = {"grass": {"prior_mean": 20, "prior_std": 10, "true_slowdown_mean": 0.1},
+         "bush": {"prior_mean": 120, "prior_std": 20, "true_slowdown_mean": 0.5}}
+
+
+def _band(x, t, **extra):
+    return {"type": t, "polygon": [[x, 0], [x + 1.5, 0], [x + 1.5, 6], [x, 6]], **extra}
+
+
+def corridor():
+    """Bands across a corridor the robot must cross: grass, grass, grass, a bush the map calls
+    grass, and a bush patch the map does not show."""
+    return parse_scenario({"bounds": {"xmin": 0, "ymin": 0, "xmax": 24, "ymax": 6}, "resolution": 0.2,
+                           "start": {"x": 1, "y": 3}, "goal": {"x": 23, "y": 3}, "types": TYPES,
+                           "obstacles": [_band(3, "grass", id="g1"), _band(6, "grass", id="g2"),
+                                         _band(9, "grass", id="g3"), _band(12, "bush", id="b1", mapped_as="grass"),
+                                         {"id": "hidden", "type": "bush", "mapped": False,
+                                          "polygon": [[16, 0], [19, 0], [19, 6], [16, 6]]}]}, "corridor")
+
+
+@pytest.fixture(scope="module")
+def ended():
+    events = list(iter_mission(MissionConfig(corridor(), simulator="kinematic", seed=0)))
+    return events
+
+
+def test_the_mislabelled_bush_is_learnt_apart_and_the_hidden_patch_as_cells(ended):
+    report = ended[-1].report
+    site = report.beliefs.site
+    assert set(site["apart"]) == {"b1"} and site["apart"]["b1"]["type"] == "grass"
+    assert site["apart"]["b1"]["cost"] == pytest.approx(127.0, abs=15.0)
+    assert report.beliefs["grass"].mean < 40.0  # the bush did not drag grass (true 25.4)
+    cells = [(i, j, c) for i, j, c, n in site["resistance"]["cells"] if c >= site["resistance"]["min_cost"]]
+    assert cells and all(15 <= i <= 19 for i, _, _ in cells)
+    inner = [c for i, _, c in cells if 16 <= i <= 18]
+    assert inner and all(abs(c - 127.0) < 20.0 for c in inner)
+
+
+def test_the_picture_and_the_recording_show_them(ended, tmp_path):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from vegplan.bridges.record import record_mission
+    from vegplan.plot.mission import plot_mission
+
+    ev = ended[-1]
+    png = tmp_path / "m.png"
+    plot_mission(png, corridor(), ev.costmap.field, ev.report)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    import matplotlib.pyplot as plt
+
+    labels = set()
+    orig = plt.Axes.legend
+
+    def spy(self, *a, **k):
+        labels.update(self.get_legend_handles_labels()[1])
+        return orig(self, *a, **k)
+
+    plt.Axes.legend = spy
+    try:
+        plot_mission(tmp_path / "m2.png", corridor(), ev.costmap.field, ev.report)
+    finally:
+        plt.Axes.legend = orig
+    assert {"not in the map", "learnt resistance cells", "learnt apart from its type"} <= labels
+    out = tmp_path / "m.mcap"
+    for _ in record_mission(iter_mission(MissionConfig(corridor(), simulator="kinematic", seed=0)), out):
+        pass
+    with open(out, "rb") as fh:
+        msgs = [m for _, _, _, m in make_reader(fh, decoder_factories=[DecoderFactory()])
+                .iter_decoded_messages(topics=["/map_learning"])]
+    assert len(msgs) == 1
+    ns = [m.ns for m in msgs[0].markers]
+    assert ns.count("apart") == 1 and ns.count("resistance") == len(
+        [c for c in ev.report.beliefs.site["resistance"]["cells"] if c[2] >= ev.report.beliefs.site["resistance"]
+         ["min_cost"]])
+    label = next(m.text for m in msgs[0].markers if m.ns == "apart_label")
+    assert label.startswith("mapped grass, learnt ")
