@@ -5,7 +5,8 @@ no belts and three belts across the way) with wrong priors (``swapped``, ``pessi
 ``optimistic``, ``random``), seeds from 9000 on: no learner was tuned on them. Each field is run
 with its map right and with map errors (``vegplan generate --map-errors``) of each kind alone and
 together: ``mislabel`` (20 % of the grass and bush patches mapped as the other type), ``unmapped``
-(10 % left out of the map), ``offset`` (the map shifted 1 m), ``all`` (the three at once). The
+(10 % left out of the map), ``offset`` (the map shifted 1 m), ``mislabel+unmapped`` (the first two
+at once: the issue's target, a median at most 0.03 from the right map's), ``all`` (the three). The
 world is the same in each (the same seed), so the oracle, which plans on the world, is one run.
 
 Regret = time driven / the oracle's on the same world (inf when the goal was not reached), for
@@ -24,7 +25,8 @@ true slowdown is multiplied by 1.8 (grass twice as costly after rain); the belie
 It reports each mission's regret, and whether the missions after the jump come back within 0.01
 of the pre-jump regret within two missions.
 
-    python benchmarks/bench_map_errors.py [--fields 4] [--sim kinematic] [--errors all,mislabel,...]
+    python benchmarks/bench_map_errors.py [--fields 4] [--first 10] [--sim kinematic] [--errors all,mislabel,...]
+                                          [--belts 0,3] [-o key=value]
     python benchmarks/bench_map_errors.py --campaign [--sites 6] [--sim kinematic]
 """
 
@@ -52,6 +54,7 @@ ERRORS = {
     "mislabel": MapErrors(mislabel=0.2),
     "unmapped": MapErrors(unmapped=0.1),
     "offset": MapErrors(offset=1.0),
+    "mislabel+unmapped": MapErrors(mislabel=0.2, unmapped=0.1),
     "all": MapErrors(mislabel=0.2, unmapped=0.1, offset=1.0),
 }
 METHODS = ("explore", "paper", "prior-only")
@@ -111,7 +114,7 @@ def unmapped_learnt(world, report) -> list[tuple[bool, bool, float]]:
 
 
 def first_missions(a) -> None:
-    worlds = [(p, b, k) for p in WRONG_PRIORS for b in BELTS for k in range(a.first, a.first + a.fields)]
+    worlds = [(p, b, k) for p in WRONG_PRIORS for b in a.belts for k in range(a.first, a.first + a.fields)]
     kinds = ["right"] + [e for e in a.errors if e != "right"]
     jobs, keys = [], []
     for w in worlds:
@@ -201,7 +204,8 @@ def main() -> None:
     ap.add_argument("--fields", type=int, default=4, help="fields per kind of wrong prior and belt setting")
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--sim", default="kinematic")
-    ap.add_argument("--errors", default="mislabel,unmapped,offset,all")
+    ap.add_argument("--errors", default="mislabel,unmapped,offset,mislabel+unmapped,all")
+    ap.add_argument("--belts", default="0,3", help="belt settings of the fields (default 0,3)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--campaign", action="store_true")
     ap.add_argument("--sites", type=int, default=6)
@@ -211,6 +215,7 @@ def main() -> None:
     a = ap.parse_args()
     a.opts = {k: json.loads(v) for k, _, v in (o.partition("=") for o in a.o)}
     a.errors = [e for e in a.errors.split(",") if e]
+    a.belts = tuple(int(b) for b in a.belts.split(",") if b)
     if a.quick:
         a.fields, a.sites, a.missions = 1, 1, 2
     t0 = time.perf_counter()
