@@ -230,6 +230,18 @@ class ResistanceLearner:
         self.held_cells.append(k)
         return self._set(k, LETHAL_CELL, max(self.min_samples, 1))
 
+    def mark_held(self, x: float, y: float, yaw: float) -> dict[_KEY, float]:
+        """The robot held at ``(x, y, yaw)`` (m, rad) by something its map does not explain (held
+        again where a mapped solid was already grown round): the cell just past its front lethal.
+        The cells whose planned cost changed."""
+        front = (x + self.front_m * math.cos(yaw), y + self.front_m * math.sin(yaw))
+        k = self.cells.key(*front)
+        if self.cells.cells.get(k, (0.0, 0))[0] >= LETHAL_CELL:
+            return {}
+        self.held_points.append(front)
+        self.held_cells.append(k)
+        return self._set(k, LETHAL_CELL, max(self.min_samples, 1))
+
     def _set(self, k: _KEY, cost: float, n: float) -> dict[_KEY, float]:
         cells = dict(self.cells.cells)
         cells[k] = (float(cost), float(n))

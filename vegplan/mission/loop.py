@@ -382,6 +382,13 @@ class Mission:
         held = self.recovery.to_grow(self.costmap, pose, reach, self.goal)
         if held:
             self.costmap.grow(held, reach)
+        res = self.core.resistance
+        if res is not None and not held and self.recovery.back_offs.count >= 2:
+            # held again here with nothing left to grow: what holds it is not where the map says
+            changed = res.mark_held(pose.x, pose.y, pose.yaw)
+            if changed:
+                self.costmap.set_resistance(*res.grid_cells(changed, self.costmap.field.shape,
+                                                            self.scenario.resolution, self.scenario.origin))
 
     def _fuse(self, evidence: Measurement | Bound, obs: Proprioception) -> str | None:
         """Fuse the evidence, update the costmap, emit the event; the replan's reason if the
