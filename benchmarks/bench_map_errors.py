@@ -21,9 +21,10 @@ Regret = time driven / the oracle's on the same world (inf when the goal was not
 
 ``--campaign`` runs campaigns with a jump instead: the fields of one site (same types and true
 costs, new layouts), four missions before the jump and four after, in which every passable type's
-true slowdown is multiplied by 1.8 (grass twice as costly after rain); the beliefs are carried.
-It reports each mission's regret, and whether the missions after the jump come back within 0.01
-of the pre-jump regret within two missions.
+true slowdown is multiplied by 1.8 (grass almost twice as costly after rain); the beliefs are
+carried. It reports each mission's median regret over the sites, and from which mission on the
+missions after the jump stay within 0.01 of the pre-jump median (the target: at most two missions
+after the jump mission).
 
     python benchmarks/bench_map_errors.py [--fields 4] [--first 10] [--sim kinematic] [--errors all,mislabel,...]
                                           [--belts 0,3] [-o key=value]
@@ -190,13 +191,16 @@ def campaigns(a) -> None:
         meds = [statistics.median(r[k] for r in regs) for k in range(2 * n)]
         print(f"| {m} (median) | {' | '.join(f'{v:.3f}' for v in meds)} |")
         print(f"| {m} (worst) | {' | '.join(f'{max(r[k] for r in regs):.3f}' for k in range(2 * n))} |")
-    print(f"\nthe jump: true costs of grass and bush x1.8 from mission {n + 1}")
+    print(f"\nthe jump: true costs of grass and bush x1.8 from mission {n + 1} on")
     for m, regs in rows.items():
-        pre = statistics.median(statistics.median(r[k] for r in regs) for k in range(1, n))
-        back = [k + 1 for k in range(n, 2 * n) if statistics.median(r[k] for r in regs) <= pre + 0.01]
-        first_back = back[0] - n if back else None
-        print(f"{m}: pre-jump median regret (missions 2-{n}) {pre:.3f}; back within 0.01 "
-              + (f"at the {first_back}. mission after the jump" if first_back else "in none of the missions after it"))
+        meds = [statistics.median(r[k] for r in regs) for k in range(2 * n)]
+        pre = statistics.median(meds[1:n])
+        diffs = [meds[k] - pre for k in range(n, 2 * n)]
+        settled = next((n + 1 + j for j in range(n) if all(d <= 0.01 for d in diffs[j:])), None)
+        print(f"{m}: pre-jump median regret (median of missions 2-{n}) {pre:.3f}; missions {n + 1}-{2 * n} minus it: "
+              + ", ".join(f"{d:+.3f}" for d in diffs) + "; within 0.01 "
+              + (f"from mission {settled} on ({settled - n - 1} after the jump mission)" if settled
+                 else "in none of the missions after it"))
 
 
 def main() -> None:
@@ -227,5 +231,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    with _results.recorded("bench_map_errors", modes=("--campaign",), markdown=True):
+    with _results.recorded("bench_map_errors", modes=("--campaign", "--sim"), markdown=True):
         main()

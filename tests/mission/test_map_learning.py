@@ -82,3 +82,28 @@ def test_the_picture_and_the_recording_show_them(ended, tmp_path):
          ["min_cost"]])
     label = next(m.text for m in msgs[0].markers if m.ns == "apart_label")
     assert label.startswith("mapped grass, learnt ")
+
+
+def test_a_campaign_whose_costs_jump_moves_the_carried_belief():
+    """Four missions through grass bands, the beliefs carried; from the third, after rain, grass
+    costs 2.5 times as much (slowdown 0.25, 63.5 costmap units). The belief carried through the
+    jump mission is discounted there and ends within 10 units of the new cost; never discounting,
+    it lags behind."""
+    import dataclasses
+
+    from vegplan.mission import run_mission
+
+    base = parse_scenario({"bounds": {"xmin": 0, "ymin": 0, "xmax": 24, "ymax": 6}, "resolution": 0.2,
+                           "start": {"x": 1, "y": 3}, "goal": {"x": 23, "y": 3}, "types": TYPES,
+                           "obstacles": [_band(x, "grass", id=f"g{x}") for x in (3, 6, 9, 12, 15, 18)]}, "bands")
+    wet = dataclasses.replace(base, types={**base.types, "grass": dataclasses.replace(
+        base.types["grass"], true_slowdown_mean=0.25)})
+    means = {}
+    for opts in ({}, {"discount_after": 0}):
+        beliefs = None
+        for s in (base, base, wet, wet):
+            r = run_mission(MissionConfig(s, simulator="kinematic", seed=0, beliefs=beliefs, learner_options=opts))
+            beliefs = r.beliefs
+        means[bool(opts)] = beliefs["grass"].mean
+    assert abs(means[False] - 63.5) < 10.0
+    assert means[True] < means[False] - 5.0
