@@ -195,3 +195,26 @@ def test_world_drives_map_plans(tmp_path):
     oracle = run_mission(MissionConfig(hidden, **{**cfg, "baseline": "oracle"}))
     assert oracle.time_driven_s == pytest.approx(run_mission(MissionConfig(right, **{**cfg, "baseline": "oracle"}))
                                                  .time_driven_s, abs=1e-9)
+
+
+def test_projected_geojson_map_fields(tmp_path):
+    """GeoJSON in longitude/latitude with a [frame]: the same feature properties, checked the same."""
+    def square(lon, lat, **props):
+        d = 1e-4
+        ring = [[lon, lat], [lon + d, lat], [lon + d, lat + d], [lon, lat + d], [lon, lat]]
+        return {"type": "Feature", "properties": props, "geometry": {"type": "Polygon", "coordinates": [ring]}}
+
+    feats = [square(8.6, 47.4, type="bush", id="b", mapped_as="grass"), square(8.6003, 47.4, type="grass",
+                                                                              mapped=False)]
+    (tmp_path / "veg.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": feats}))
+    head = HEAD.replace("xmin = 0.0\nymin = 0.0\nxmax = 20.0\nymax = 6.0", "xmin = -20.0\nymin = -20.0\nxmax = 60.0\n"
+                        "ymax = 30.0").replace("x = 1.0\ny = 3.0", "x = -10.0\ny = 20.0")
+    text = ('vegetation_geojson = "veg.geojson"\nvegetation_crs = "EPSG:4326"\n' + head
+            + '[frame]\nkind = "local"\norigin_lonlat = [8.6, 47.4]\n')
+    s = _load(tmp_path, text)
+    assert [(o.type, o.mapped_as, o.mapped) for o in s.obstacles] == [("bush", "grass", True), ("grass", None, False)]
+    feats[0]["properties"]["mapped_as"] = "cactus"
+    (tmp_path / "veg.geojson").write_text(json.dumps({"type": "FeatureCollection", "features": feats}))
+    with pytest.raises(ScenarioError, match=r"vegetation_geojson: b.properties.mapped_as: unknown obstacle type "
+                                            r"'cactus'"):
+        _load(tmp_path, text)

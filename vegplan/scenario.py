@@ -835,8 +835,10 @@ def _file_vegetation(ctx: _Ctx, data: Mapping[str, Any], base_dir: Path | None, 
         if projected is not None:
             geo: list[Obstacle] = []
             for p in projected:
-                verts = _check_polygon(ctx, f"vegetation_geojson: {p.id or p.type}", list(p.vertices))
-                geo.append(Obstacle(p.id or f"{p.type}-{index + len(geo)}", p.type, verts))
+                where = f"vegetation_geojson: {p.id or p.type}"
+                verts = _check_polygon(ctx, where, list(p.vertices))
+                fields = _map_fields(ctx, f"{where}.properties", getattr(p, "properties", {}), types)
+                geo.append(Obstacle(p.id or f"{p.type}-{index + len(geo)}", p.type, verts, *fields))
             return geo, f"{source}: vegetation_geojson {data['vegetation_geojson']}"
     if "vegetation_geojson" not in data:
         return None

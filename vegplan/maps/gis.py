@@ -40,7 +40,7 @@ from __future__ import annotations
 import math
 import os
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -510,11 +510,13 @@ def _check_utm_origin(frame: LocalFrame, origin: Any, fail: _Fail) -> None:
 
 @dataclass(frozen=True)
 class ProjectedPolygon:
-    """A vegetation polygon in metres: its type, its id (or None) and its outer ring."""
+    """A vegetation polygon in metres: its type, its id (or None), its outer ring, and its
+    feature's properties (``mapped_as`` and ``mapped`` are the scenario's to check)."""
 
     type: str
     id: str | None
     vertices: tuple[tuple[float, float], ...]
+    properties: Mapping[str, Any] = field(default_factory=dict, compare=False)
 
 
 def vegetation_from_toml(data: Mapping[str, Any], base_dir: str | os.PathLike[str] | None, source: str,
@@ -582,5 +584,5 @@ def _projected_polygons(f: Mapping[str, Any], where: str, known: set[str]) -> li
         if len(ring) < 3:
             raise ScenarioError(f"{where}.geometry: a polygon needs at least 3 distinct vertices")
         oid = None if base_id is None else (str(base_id) if len(parts) == 1 else f"{base_id}.{k}")
-        out.append(ProjectedPolygon(str(props["type"]), oid, tuple((float(x), float(y)) for x, y in ring)))
+        out.append(ProjectedPolygon(str(props["type"]), oid, tuple((float(x), float(y)) for x, y in ring), props))
     return out
