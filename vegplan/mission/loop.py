@@ -383,8 +383,9 @@ class Mission:
         if held:
             self.costmap.grow(held, reach)
         res = self.core.resistance
-        if res is not None and not held and self.recovery.back_offs.count >= 2:
-            # held again here with nothing left to grow: what holds it is not where the map says
+        if res is not None and not held and self.recovery.back_offs.count >= 2 \
+                and not self.costmap.lethal_near(pose.x, pose.y, reach + 0.2):
+            # held again here with no mapped solid near: what holds it is not where the map says
             changed = res.mark_held(pose.x, pose.y, pose.yaw)
             if changed:
                 self.costmap.set_resistance(*res.grid_cells(changed, self.costmap.field.shape,
