@@ -312,7 +312,7 @@ class BeliefDB(Mapping[str, Belief]):
         parameters to :data:`NIG_LIMITS` (and the spread to ``[MIN_SPREAD, MAX_STD]``), subnormal
         numbers to 0; counts already saturate at :data:`MAX_COUNT`. A learner's update can leave them (a bound's
         update can move a NIG's location below 0): what is saved is always loadable."""
-        return BeliefDB({k: _within_limits(b) for k, b in self._d.items()})
+        return BeliefDB({k: _within_limits(b) for k, b in self._d.items()}, site=self._site)
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """Write the database as JSON to ``path`` atomically (never a half-written file), its

@@ -52,7 +52,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ._io import atomic_write, read_json_input
-from .beliefs import MAX_COUNT, Belief, BeliefDB
+from .beliefs import _SITE_VERSION, MAX_COUNT, Belief, BeliefDB
 from .conjugate import NIG
 from .errors import BeliefFileError, OutputFileError
 
@@ -214,6 +214,8 @@ def merge_belief_files(base: Mapping[str, Any], mine: Mapping[str, Any], current
         elif e_mine != e_base:
             types[name] = _merged_entry(name, e_base, e_mine, e_cur)
     out["types"] = types
+    if "site" in out:  # another mission's site section, kept: the file is of the version that holds it
+        out["version"] = max(int(out.get("version", _SITE_VERSION)), _SITE_VERSION)
     return out
 
 

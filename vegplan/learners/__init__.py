@@ -84,6 +84,13 @@ EXPLORE_OPTIONS = (
          0.0, 1.0, high_open=True),
     _num("voi_optimism", 6.0, "k of a type chosen to be tried, until it is felt", 0.0, 100.0),
     Option("reattribute", "bool", True, "judge each overlapped sample again after every measurement"),
+    _num("apart_cost", 60.0, "cost from its type's median beyond which a measured instance is learnt apart, "
+         "costmap units", 0.0, 254.0),
+    _num("apart_weight", 0.05, "what an instance learnt apart counts in its type's belief, in measurements",
+         0.0, 1.0),
+    Option("discount_after", "int", 2, "surprising measurements in a row that discount a carried belief "
+           "(0: never)", low=0, high=1000),
+    _num("discount_z", 2.0, "predictive sigmas that make a measurement surprising", 0.0, 1e3, low_open=True),
 )
 """The option table of the ``explore`` learner."""
 

@@ -79,7 +79,7 @@ def _start_file(path: Path) -> None:
     BeliefDB({"grass": Belief(*GRASS0), "tree": Belief.of_nig(TREE0, 3, 1)}).save(path)
     doc = json.loads(path.read_text())
     doc["types"]["tree"]["mean"] = TREE0.mu
-    doc["site"] = {"note": "written by another tool"}  # a section this vegplan does not know
+    doc["notes"] = {"note": "written by another tool"}  # a section this vegplan does not know
     path.write_text(json.dumps(doc))
 
 
@@ -127,7 +127,7 @@ def test_concurrent_writers_and_a_kill_9_lose_and_double_no_evidence(tmp_path):
     assert (nig.kappa, nig.alpha) == (k, TREE0.alpha + len(ys) / 2)
     assert nig.mu == pytest.approx(s1 / k, rel=1e-12)
     assert nig.beta == pytest.approx((s2 - s1 * s1 / k) / 2, rel=1e-9)
-    assert doc["site"] == {"note": "written by another tool"}  # what the writers did not know survives
+    assert doc["notes"] == {"note": "written by another tool"}  # what the writers did not know survives
     assert sorted(p.name for p in tmp_path.iterdir()) == ["site.json"]  # no lock file, no temporary left
 
 
@@ -233,3 +233,22 @@ def test_a_planted_lock_file_is_refused_not_followed(tmp_path, planted):
     code, out, err = cli("run", "field", "--sim", "kinematic", "-q", "--no-plot", "--beliefs", str(b))
     assert code == 4 and "scenario      field" in out and "lock file" in err and err.count("\n") == 1, err
     assert b.read_bytes() == before and not (tmp_path / "created-through-the-link").exists()
+
+
+_RESISTANCE = {"cell_m": 1.0, "cells": [[3, 15, 2.0, 8.0], [4, 15, 1.5, 8.0]], "kernel": 0.5, "min_cost": 15.0,
+               "origin": [0.0, 0.0], "scenario": "s"}
+
+
+def test_a_site_learnt_by_one_mission_survives_a_save_of_another_that_learnt_none(tmp_path):
+    """Belief files of version 4 hold what was learnt of the site (resistance cells): a mission
+    that learnt some saves them; another mission, started before and learning only types, keeps
+    them when it saves after (its merge writes a version-4 file the loader accepts)."""
+    path = tmp_path / "b.json"
+    BeliefDB({"grass": Belief(*GRASS0)}).save(path)
+    first, second = SharedBeliefFile.open(path), SharedBeliefFile.open(path)
+    first.save(first.loaded.updated("grass", 31.0).with_site(resistance=_RESISTANCE))
+    assert json.loads(path.read_text())["version"] == 4
+    second.save(second.loaded.updated("grass", 35.0))
+    db = BeliefDB.load(path)
+    assert db.site["resistance"]["cells"] == _RESISTANCE["cells"]
+    assert db["grass"].observations == 2
