@@ -62,12 +62,13 @@ def test_a_sweep_run_again_resumes_and_retries_what_failed(out, monkeypatch):
 
     scenarios = load_scenarios(["boxed_in"])
     req = checked_request(scenarios, parse_planners("astar"), seeds=2)
-    calls = {"n": 0}
+    calls = out.parent / "calls"  # the runs execute in worker processes: the count is kept in a file
 
     def first_crashes(task):
-        calls["n"] += 1
+        n = (len(calls.read_text()) if calls.exists() else 0) + 1
+        calls.write_text("x" * n)
         rec = execute(task)
-        return dataclasses.replace(rec, status="crashed", error="boom") if calls["n"] == 1 else rec
+        return dataclasses.replace(rec, status="crashed", error="boom") if n == 1 else rec
 
     monkeypatch.setattr(sweep_mod, "execute", first_crashes)
     first = run_bench(req, out, scenarios=scenarios)

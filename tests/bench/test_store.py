@@ -75,13 +75,13 @@ def _rows(db):
         con.close()
 
 
-SWEEP = ["field", "boxed_in", "--planners", "astar,dstar_lite", "--seeds", "8", "--jobs", "1", "-q", "--no-plot"]
+SWEEP = ["field", "boxed_in", "--planners", "astar,dstar_lite", "--seeds", "40", "--jobs", "1", "-q", "--no-plot"]
 
 
 def test_a_sweep_killed_midway_resumes_with_nothing_lost_and_nothing_run_twice(tmp_path):
     out = tmp_path / "killed"
     db = out / "results.sqlite"
-    total = 2 * 2 * 8
+    total = 2 * 2 * 40  # enough runs that the first batches are written before the sweep ends
     proc = subprocess.Popen(bench_cmd("bench", *SWEEP, "--out", str(out)), cwd=ROOT, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:

@@ -1,4 +1,4 @@
-"""Where a sweep's runs execute: this process, a local process pool, or a Dask cluster.
+"""Where a sweep's runs execute: local worker processes, or a Dask cluster.
 
 :func:`sweep_executor` opens the executor a sweep asks for and closes it whatever happens; it is
 the only place of :mod:`vegplan.bench` that imports Dask (``distributed``, the ``cluster``
@@ -15,6 +15,7 @@ import threading
 from typing import Any, Iterator
 
 from .request import BenchError
+from .workers import WorkerPool
 
 __all__ = ["connect_cluster", "local_jobs", "sweep_executor"]
 
@@ -74,10 +75,8 @@ def local_jobs(requested: int, runs: int) -> int:
     return jobs
 
 
-def _close(executor: cf.Executor | None, client: Any, address: str | None, timeout_s: float) -> None:
-    if isinstance(executor, cf.ProcessPoolExecutor):
-        executor.shutdown(wait=True, cancel_futures=True)
-    elif executor is not None:  # Dask's takes no cancel_futures (the sweep cancelled what it left)
+def _close(executor: cf.Executor | WorkerPool | None, client: Any, address: str | None, timeout_s: float) -> None:
+    if isinstance(executor, cf.Executor):  # Dask's takes no cancel_futures (the sweep cancelled what it left)
         executor.shutdown(wait=False)  # waiting would wait on a scheduler that stopped answering
     if client is not None:
         try:
@@ -87,8 +86,8 @@ def _close(executor: cf.Executor | None, client: Any, address: str | None, timeo
 
 
 @contextlib.contextmanager
-def sweep_executor(runs: int, *, jobs: int = 1, cluster: str | None = None,
-                   cluster_timeout_s: float = 10.0) -> Iterator[tuple[cf.Executor | None, str]]:
+def sweep_executor(runs: int, *, jobs: int = 1, cluster: str | None = None, cluster_timeout_s: float = 10.0,
+                   memory_limit_mb: float | None = None) -> Iterator[tuple[cf.Executor | WorkerPool, str]]:
     """The executor of a sweep with ``runs`` runs to execute, and its description.
 
     Parameters
@@ -96,28 +95,31 @@ def sweep_executor(runs: int, *, jobs: int = 1, cluster: str | None = None,
     runs : int
         Runs the sweep will execute (a process pool has no more workers than that).
     jobs : int
-        Local worker processes asked for, capped by :func:`local_jobs`; 1: None, the runs
-        execute one after the other in this process.
+        Local worker processes asked for, capped by :func:`local_jobs`: a
+        :class:`~vegplan.bench.workers.WorkerPool` of that many long-lived workers.
     cluster : str, optional
         A Dask scheduler's address (``tcp://host:port``): the runs execute on its workers and
         ``jobs`` is unused.
     cluster_timeout_s : float
         Seconds to connect to the scheduler, and to close the client.
+    memory_limit_mb : float, optional
+        Resident memory a local worker may use (MB) before it is killed and its run recorded as
+        crashed; default :func:`~vegplan.bench.workers.default_memory_limit_mb`.
 
     Yields
     ------
-    (executor or None, str)
+    (WorkerPool or concurrent.futures.Executor, str)
         The executor and its description (``processes x 4``, ``dask tcp://...``). On the way
-        out a process pool is shut down (its futures cancelled), a Dask client closed.
+        out a Dask client is closed (a pool's workers end with each of its runs).
     """
-    executor: cf.Executor | None
+    executor: cf.Executor | WorkerPool
     client: Any = None
     if cluster:
         client = connect_cluster(cluster, cluster_timeout_s)
         executor, name = client.get_executor(pure=False), f"dask {cluster}"
     else:
         n = local_jobs(jobs, runs)
-        executor, name = (None, "processes x 1") if n <= 1 else (cf.ProcessPoolExecutor(n), f"processes x {n}")
+        executor, name = WorkerPool(n, memory_limit_mb=memory_limit_mb), f"processes x {n}"
     try:
         yield executor, name
     finally:

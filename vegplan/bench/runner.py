@@ -244,7 +244,8 @@ def _check_out(out: Path) -> None:
 def run_bench(request: BenchRequest, out_dir: str | os.PathLike[str], *,
               scenarios: Mapping[str, Scenario] | None = None, jobs: int = 1, cluster: str | None = None,
               cluster_timeout_s: float = 10.0, time_limit_s: float | None = None, sim_time_limit_s: float = 600.0,
-              retry_failed: bool = False, setup: str = "", progress: BenchProgress | None = None) -> BenchResult:
+              retry_failed: bool = False, setup: str = "", progress: BenchProgress | None = None,
+              memory_limit_mb: float | None = None) -> BenchResult:
     """Run a benchmark into ``out_dir`` as ``vegplan bench`` does (see the module notes).
 
     A sweep (``query``, ``mission``) resumes: the runs already in ``out_dir/results.sqlite`` are
@@ -259,8 +260,8 @@ def run_bench(request: BenchRequest, out_dir: str | os.PathLike[str], *,
     scenarios : mapping of str to Scenario, optional
         The request's scenarios by name; default: each name loaded (:func:`load_scenarios`).
     jobs : int
-        Local worker processes (capped at the runs to execute and the CPUs); 1 runs them in this
-        process.
+        Local worker processes (capped at the runs to execute and the CPUs), long-lived: each
+        runs one run after the other, and is replaced when a run kills it.
     cluster : str, optional
         A Dask scheduler's address (``tcp://host:port``; the ``cluster`` extra) to run a sweep on
         instead of local processes.
@@ -277,6 +278,9 @@ def run_bench(request: BenchRequest, out_dir: str | os.PathLike[str], *,
         The experiment's description in the OMPL logs (``vegplan bench`` gives its command line).
     progress : BenchProgress, optional
         Told as the sweep goes.
+    memory_limit_mb : float, optional
+        Resident memory a local worker may use (MB) before it is killed and its run recorded as
+        crashed (default: 80 % of the machine's memory shared by the workers).
 
     Returns
     -------
@@ -300,12 +304,13 @@ def run_bench(request: BenchRequest, out_dir: str | os.PathLike[str], *,
         raise BenchError(f"scenarios {missing} are not given (scenarios= has {sorted(scenarios)})")
     if request.mode == "campaign":
         return _run_campaign(request, out, scenarios, jobs=jobs, sim_time_limit_s=sim_time_limit_s,
-                             shown=os.fspath(out_dir))
+                             shown=os.fspath(out_dir), memory_limit_mb=memory_limit_mb, time_limit_s=time_limit_s)
     _check_counts(request)
     limit = time_limit_s if time_limit_s is not None else (60.0 if request.mode == "query" else 600.0)
     tasks = [RunTask(k, scenarios[k.scenario], limit, sim_time_limit_s) for k in request.expand()]
     return _run_sweep(request, out, scenarios, tasks, limit, jobs=jobs, cluster=cluster,
-                      cluster_timeout_s=cluster_timeout_s, retry_failed=retry_failed, setup=setup, progress=progress)
+                      cluster_timeout_s=cluster_timeout_s, retry_failed=retry_failed, setup=setup, progress=progress,
+                      memory_limit_mb=memory_limit_mb)
 
 
 def _keep_scenarios(store: ResultStore, scenarios: Mapping[str, Scenario]) -> None:
@@ -320,7 +325,7 @@ def _keep_scenarios(store: ResultStore, scenarios: Mapping[str, Scenario]) -> No
 
 def _run_sweep(request: BenchRequest, out: Path, scenarios: Mapping[str, Scenario], tasks: list[RunTask],
                limit: float, *, jobs: int, cluster: str | None, cluster_timeout_s: float, retry_failed: bool,
-               setup: str, progress: BenchProgress | None) -> BenchResult:
+               setup: str, progress: BenchProgress | None, memory_limit_mb: float | None) -> BenchResult:
     from .executors import sweep_executor
     from .store import ResultStore
     from .sweep import STALL_MARGIN_S, run_sweep, workers_die_with_parent
@@ -335,7 +340,8 @@ def _run_sweep(request: BenchRequest, out: Path, scenarios: Mapping[str, Scenari
         on_start = None if progress is None else (lambda todo, skipped: progress.started(todo, skipped, store.path))
         try:
             with sweep_executor(sum(t.key.id not in done for t in tasks), jobs=jobs, cluster=cluster,
-                                cluster_timeout_s=cluster_timeout_s) as (executor, executor_name):
+                                cluster_timeout_s=cluster_timeout_s, memory_limit_mb=memory_limit_mb
+                                ) as (executor, executor_name):
                 t0 = time.perf_counter()
                 try:
                     with workers_die_with_parent():
@@ -379,12 +385,15 @@ def _write_sweep(result: BenchResult, *, setup: str, time_limit_s: float) -> Ben
 
 
 def _run_campaign(request: BenchRequest, out: Path, scenarios: Mapping[str, Scenario], *, jobs: int,
-                  sim_time_limit_s: float, shown: str) -> BenchResult:
-    """The campaign of a request (``mode="campaign"``): run, then write its rows and summary
-    (``shown``: the folder as given, for the messages)."""
-    import concurrent.futures as cf
-
-    from .campaign import InlineExecutor, run_campaign, summarize_campaign, write_campaign
+                  sim_time_limit_s: float, shown: str, memory_limit_mb: float | None = None,
+                  time_limit_s: float | None = None) -> BenchResult:
+    """The campaign of a request (``mode="campaign"``): run on worker processes, each mission
+    recorded in ``OUT/campaign.sqlite`` as it ends (resumed when run again), then write its rows
+    and summary (``shown``: the folder as given, for the messages)."""
+    from .campaign import CampaignStore, run_campaign, summarize_campaign, write_campaign
+    from .executors import local_jobs
+    from .sweep import workers_die_with_parent
+    from .workers import WorkerPool
 
     learners = request.learners
     if not learners:
@@ -399,11 +408,12 @@ def _run_campaign(request: BenchRequest, out: Path, scenarios: Mapping[str, Scen
         raise BenchError(f"--out {shown}: cannot create the folder ({e.strerror or e})") from None
     t0 = time.perf_counter()
     seeds = request.seeds
-    n = max(1, min(int(jobs), len(learners) * seeds + len(request.scenarios) * seeds))
-    with cf.ProcessPoolExecutor(n) if n > 1 else InlineExecutor() as ex:
+    n = local_jobs(int(jobs), len(learners) * seeds + len(request.scenarios) * seeds)
+    with CampaignStore(out) as store, workers_die_with_parent():
         rows = run_campaign([scenarios[s] for s in request.scenarios], learners, seeds=seeds,
                             planner=request.planners[0], simulator=request.simulator,
-                            time_limit_s=float(sim_time_limit_s), executor=ex)
+                            time_limit_s=float(sim_time_limit_s), executor=WorkerPool(n, memory_limit_mb=memory_limit_mb),
+                            store=store, wall_limit_s=600.0 if time_limit_s is None else float(time_limit_s))
     wall = time.perf_counter() - t0
     summary = summarize_campaign(rows)
     info = {"scenarios": list(request.scenarios), "learners": list(learners), "seeds": seeds,

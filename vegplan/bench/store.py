@@ -1,9 +1,10 @@
 """The result store of a sweep: ``DIR/results.sqlite`` (stdlib :mod:`sqlite3`), one row per run.
 
-Each record is inserted and committed as its run finishes, so that a sweep killed midway keeps
-every run it finished (SQLite's journal makes each commit atomic); running the same sweep again
-asks :meth:`ResultStore.finished` which keys are there and runs only the others. A key is never
-written twice (the key is the primary key; a second insert is refused and logged).
+Records are inserted and committed in small batches as their runs finish (a batch at least every
+half second, :meth:`ResultStore.add_many`), so that a sweep killed midway keeps every run of the
+batches committed (SQLite's journal makes each commit atomic); running the same sweep again asks
+:meth:`ResultStore.finished` which keys are there and runs only the others. A key is never written
+twice (the key is the primary key; a second insert is refused and logged).
 
 Tables: ``runs`` (one row per :class:`~vegplan.bench.run.RunRecord`: the key's fields, the
 metrics, ``details`` as JSON) and ``scenarios`` (each scenario's TOML, so that the store alone is
@@ -17,7 +18,7 @@ import logging
 import math
 import sqlite3
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any, Iterable, Iterator, Sequence
 
 from .request import BenchError, RunKey
 from .run import RunRecord
@@ -44,6 +45,14 @@ CREATE TABLE IF NOT EXISTS runs (
 );
 CREATE TABLE IF NOT EXISTS scenarios (name TEXT PRIMARY KEY, toml TEXT NOT NULL);
 """
+
+
+def _row(record: RunRecord) -> list[Any]:
+    k = record.key
+    vals = [k.id] + [_sql(getattr(k, c)) for c in _KEY_COLS]
+    for c, _ in _VAL_COLS:
+        vals.append(_sql(json.dumps(record.details) if c == "details" else getattr(record, c)))
+    return vals
 
 
 def _sql(v: Any) -> Any:
@@ -136,22 +145,30 @@ class ResultStore:
 
     def add(self, record: RunRecord) -> bool:
         """Insert and commit one record; False (and a warning) when its key is already there."""
-        k = record.key
-        vals = [k.id] + [_sql(getattr(k, c)) for c in _KEY_COLS]
-        for c, _ in _VAL_COLS:
-            v = json.dumps(record.details) if c == "details" else getattr(record, c)
-            vals.append(_sql(v))
+        return self.add_many([record])[0]
+
+    def add_many(self, records: Sequence[RunRecord]) -> list[bool]:
+        """Insert and commit records in one transaction (all or none of them are written); for each,
+        False (and a warning) when its key is already there."""
         cols = ("key",) + _KEY_COLS + tuple(c for c, _ in _VAL_COLS)
+        sql = f"INSERT INTO runs ({', '.join(cols)}) VALUES ({', '.join('?' * len(cols))})"
+        added = []
         try:
             with self._db:
-                self._db.execute(f"INSERT INTO runs ({', '.join(cols)}) VALUES ({', '.join('?' * len(cols))})", vals)
-        except sqlite3.IntegrityError:
-            log.warning("run %s is already recorded; not written again", k.id)
-            return False
+                for record in records:
+                    try:
+                        self._db.execute(sql, _row(record))
+                    except sqlite3.IntegrityError:  # this row only: the others of the batch go in
+                        added.append(False)
+                    else:
+                        added.append(True)
         except sqlite3.Error as e:  # a full disk, a lock held past the timeout, the file removed
             raise BenchError(f"{self.path}: cannot record a run ({e}); the runs recorded so far are kept: run the "
                              "same command again to resume") from None
-        return True
+        for record, ok in zip(records, added):
+            if not ok:
+                log.warning("run %s is already recorded; not written again", record.key.id)
+        return added
 
     def forget(self, statuses: Iterable[str]) -> int:
         """Delete the records with these statuses (to run them again); returns how many."""

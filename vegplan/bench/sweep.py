@@ -1,7 +1,9 @@
-"""Run the tasks of a sweep on an executor, recording each run as it finishes.
+"""Run the tasks of a sweep on an executor, recording the runs as they finish.
 
-The executor is any :class:`concurrent.futures.Executor`: a process pool, a Dask
-``Client(address).get_executor()``, or None to run in this process
+The executor is a :class:`~vegplan.bench.workers.WorkerPool` (long-lived local workers, each run
+isolated in a worker that is replaced when the run kills it; the records written in batches), any
+:class:`concurrent.futures.Executor` (a Dask ``Client(address).get_executor()``: each run forked
+on its worker), or None to run in this process
 (:func:`vegplan.bench.executors.sweep_executor` opens the one a sweep asks for).
 """
 
@@ -10,17 +12,20 @@ from __future__ import annotations
 import concurrent.futures as cf
 import contextlib
 import ctypes
+import dataclasses
 import logging
 import os
 import signal
 import sys
+import time
 from dataclasses import dataclass
-from typing import Callable, Iterator, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 from .run import Interrupted, RunRecord, RunTask, execute
 from .store import ResultStore
+from .workers import Job, Outcome, WorkerPool
 
-__all__ = ["SweepResult", "run_sweep", "workers_die_with_parent", "STALL_MARGIN_S"]
+__all__ = ["SweepResult", "run_sweep", "workers_die_with_parent", "STALL_MARGIN_S", "BATCH_S", "BATCH_RUNS"]
 
 log = logging.getLogger(__name__)
 
@@ -28,6 +33,11 @@ STALL_MARGIN_S = 300.0
 """Seconds beyond a run's time limit that a sweep waits for the next result before it takes the
 executor for lost (a worker, a cluster scheduler that stopped answering): the runs not recorded
 are then lost (exit 1: run the command again), not waited for forever."""
+
+BATCH_S = 0.5
+"""Seconds a finished run may wait in memory before its batch is written to the store."""
+BATCH_RUNS = 64
+"""Finished runs that make a batch be written at once."""
 
 _PR_SET_PDEATHSIG = 1
 _guard_on = False
@@ -106,7 +116,7 @@ class SweepResult:
     lost: int
 
 
-def run_sweep(tasks: Sequence[RunTask], store: ResultStore, executor: cf.Executor | None = None,
+def run_sweep(tasks: Sequence[RunTask], store: ResultStore, executor: cf.Executor | WorkerPool | None = None,
               on_record: Callable[[RunRecord], None] | None = None,
               on_start: Callable[[int, int], None] | None = None,
               stall_timeout_s: float | None = None) -> SweepResult:
@@ -116,10 +126,11 @@ def run_sweep(tasks: Sequence[RunTask], store: ResultStore, executor: cf.Executo
     ----------
     tasks : sequence of RunTask
     store : ResultStore
-    executor : concurrent.futures.Executor, optional
-        Where runs execute (None: one after the other in this process).
+    executor : WorkerPool or concurrent.futures.Executor, optional
+        Where runs execute (None: one after the other in this process, each run forked).
     on_record : callable, optional
-        Called with each record once it is stored (a progress bar).
+        Called with each record once it is stored (a progress bar; with a worker pool, as each
+        batch is written).
     on_start : callable, optional
         Called once with (runs to execute, runs skipped) before the first run.
     stall_timeout_s : float, optional
@@ -148,6 +159,9 @@ def run_sweep(tasks: Sequence[RunTask], store: ResultStore, executor: cf.Executo
             if on_record is not None:
                 on_record(rec)
 
+    if isinstance(executor, WorkerPool):
+        executed, failed = _run_pooled(todo, store, executor, on_record)
+        return SweepResult(len(tasks), skipped, executed, failed, 0)
     if executor is None:
         for t in todo:
             try:
@@ -186,3 +200,83 @@ def run_sweep(tasks: Sequence[RunTask], store: ResultStore, executor: cf.Executo
             f.cancel()
         raise
     return SweepResult(len(tasks), skipped, executed, failed, lost)
+
+
+def _in_worker(task: RunTask, scenario: Any) -> RunRecord:
+    """One run in a pool's worker: in the worker's own process (the worker is the isolation)."""
+    try:
+        return execute(dataclasses.replace(task, scenario=scenario, isolate=False))
+    except Interrupted:
+        raise KeyboardInterrupt from None
+
+
+def _record_of(task: RunTask, out: Outcome) -> RunRecord:
+    """The record of a run from how its job ended in the pool."""
+    from .run import _failure
+
+    if out.kind == "ok":
+        rec: RunRecord = out.value
+        return rec
+    if out.kind == "interrupted":
+        raise KeyboardInterrupt
+    status = "timeout" if out.kind == "timeout" else "crashed"
+    return dataclasses.replace(_failure(task, status, out.error, out.wall_s), pid=out.pid)
+
+
+def _warm_here(todo: Sequence[RunTask]) -> None:
+    """Warm up in this process what the runs need, so that every worker, and every worker that
+    replaces a dead one, is forked with it."""
+    from .run import _warm
+
+    seen = set()
+    for t in todo:
+        k = (t.key.planner, t.key.simulator, t.key.mode, t.key.scenario)
+        if k not in seen:
+            seen.add(k)
+            _warm(t)
+
+
+def _run_pooled(todo: Sequence[RunTask], store: ResultStore, pool: WorkerPool,
+                on_record: Callable[[RunRecord], None] | None) -> tuple[int, int]:
+    """The runs on the pool's workers, written in batches; (executed, failed)."""
+    _warm_here(todo)
+    queue = iter(todo)
+    batch: list[RunRecord] = []
+    last = time.monotonic()
+    executed = failed = 0
+
+    def flush() -> None:
+        nonlocal last, executed, failed
+        last = time.monotonic()
+        if not batch:
+            return
+        recs = list(batch)
+        batch.clear()
+        for rec, added in zip(recs, store.add_many(recs)):
+            if added:
+                executed += 1
+                failed += rec.status in ("crashed", "timeout")
+                if on_record is not None:
+                    on_record(rec)
+
+    def next_job() -> Job | None:
+        t = next(queue, None)
+        if t is None:
+            return None
+        bare = dataclasses.replace(t, scenario=None)  # type: ignore[arg-type]  # sent once per worker instead
+        return Job(bare, t.time_limit_s, t.key.scenario, t.scenario)
+
+    def done(job: Job, out: Outcome) -> None:
+        batch.append(_record_of(job.payload, out))
+        if len(batch) >= BATCH_RUNS or time.monotonic() - last >= BATCH_S:
+            flush()
+
+    def idle() -> None:
+        if time.monotonic() - last >= BATCH_S:
+            flush()
+
+    try:
+        pool.run(_in_worker, next_job, done, idle)
+    finally:
+        flush()  # what finished is kept, also on Ctrl-C
+    return executed, failed

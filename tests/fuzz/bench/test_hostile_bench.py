@@ -185,7 +185,7 @@ def test_kill_9_of_a_sweep_leaves_no_worker_running(tmp_path):
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 60
-        want = 3  # two workers and a run forked by one
+        want = 2  # two long-lived workers (each runs its runs itself, no fork per run)
         while len(kids := descendants(p.pid)) < want and time.monotonic() < deadline:
             time.sleep(0.1)
         assert len(kids) >= want, "the sweep never started its workers"
