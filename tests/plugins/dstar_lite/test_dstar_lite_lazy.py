@@ -223,3 +223,115 @@ def test_fuzz_polygon_changes_and_start_moves_equal_fresh_astar(settle, restart_
         if fresh.ok:
             assert math.isclose(last.cost, fresh.cost, rel_tol=1e-9), (last.cost, fresh.cost, last.extras)
             assert math.isclose(f.path_cost(last.path), last.cost, rel_tol=1e-9)
+
+
+# -- settle_now: the lazy first plan, then the map settled between plans ----------------------------
+
+def _settled_against_dijkstra(p, f, goal_cell):
+    """Every cell's g (and rhs) is its cost-to-go by an independent Dijkstra; unreachable: inf."""
+    from reference_dijkstra import dijkstra_costs
+
+    ref = np.full(f.costs.size, math.inf)
+    for (r, c), v in dijkstra_costs(f, goal_cell).items():
+        ref[r * f.shape[1] + c] = v
+    g, rhs = p._gr[:, 0], p._gr[:, 1]
+    assert np.array_equal(np.isinf(g), np.isinf(ref)) and np.array_equal(np.isinf(rhs), np.isinf(ref))
+    finite = np.isfinite(ref)
+    assert np.allclose(g[finite], ref[finite], rtol=1e-9, atol=1e-9)
+    assert np.array_equal(g, rhs)  # consistent everywhere: nothing left to expand
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10**6), operations=ops, res=st.sampled_from([0.1, 0.2, 1.0]))
+def test_settle_now_after_the_lazy_first_plan_gives_the_eager_state_and_repairs(seed, operations, res):
+    """A lazy first plan, then ``settle_now``: the map is settled (every g the cost-to-go of a
+    brute-force Dijkstra), the state is the eager first plan's to the bit, and every later plan
+    (polygon measurements, redraws of a type, start moves) returns what the eager planner returns,
+    path and expansions, at the cost of a fresh A*."""
+    rng = np.random.default_rng(seed)
+    shape = (int(rng.integers(8, 40)), int(rng.integers(8, 40)))
+    masks, types = _polygons(rng, shape)
+    costs = rng.choice(VALUES, len(masks))
+    start_cell, goal_cell = (0, 0), (shape[0] - 1, shape[1] - 1)
+    keep_free = np.zeros(shape, dtype=bool)
+    keep_free[[start_cell[0], goal_cell[0]], [start_cell[1], goal_cell[1]]] = True
+
+    def raster():
+        c = _raster(shape, masks, costs)
+        c[keep_free] = 0.0
+        return c
+
+    fl, fe = GridCostField(raster(), resolution=res), GridCostField(raster(), resolution=res)
+    lazy, eager = DStarLitePlanner(restart_fraction=1.0), DStarLitePlanner(restart_fraction=1.0, settle="eager")
+    goal = fl.cell_center(*goal_cell)
+    first = lazy.plan(fl, fl.cell_center(*start_cell), goal)
+    ref = eager.plan(fe, fe.cell_center(*start_cell), goal)
+    assert np.array_equal(first.path, ref.path)
+    got = lazy.settle_now()
+    assert got["settled"] and first.expansions + got["expansions"] == ref.expansions
+    _settled_against_dijkstra(lazy, fl, goal_cell)
+    assert np.array_equal(lazy._gr, eager._gr) and lazy._size == eager._size == 0
+    assert lazy.settle_now()["expansions"] == 0  # once settled, nothing more to do
+    astar = AStarPlanner()
+    last = first
+    for kind, arg in operations:
+        r2 = np.random.default_rng(arg)
+        if kind == "measure":
+            costs[int(r2.integers(len(masks)))] = r2.choice(VALUES)
+        elif kind == "redraw":
+            t = int(r2.integers(3))
+            costs[[i for i in range(len(masks)) if types[i] == t]] = r2.choice(VALUES)
+        elif last.ok and len(last.path) > 1:
+            x, y = last.path[min(arg, len(last.path) - 1)]
+            start_cell = fl.world_to_cell(x, y)
+            keep_free[start_cell] = True
+        new = raster()
+        for f in (fl, fe):
+            rows, cols = np.nonzero(new != f.costs)
+            if rows.size:
+                f.set_costs(rows, cols, new[rows, cols])
+        start = fl.cell_center(*start_cell)
+        last, ref, fresh = lazy.plan(fl, start, goal), eager.plan(fe, start, goal), astar.plan(fl, start, goal)
+        assert last.status is ref.status is fresh.status
+        if fresh.ok:
+            assert np.array_equal(last.path, ref.path) and last.expansions == ref.expansions
+            assert math.isclose(last.cost, fresh.cost, rel_tol=1e-9), (last.cost, fresh.cost)
+
+
+@settings(max_examples=30, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10**6), operations=ops)
+def test_settle_now_between_every_plan_keeps_repairs_optimal(seed, operations):
+    """``settle_now`` after every plan (after repairs too): every plan's cost is a fresh A*'s, the
+    map settled each time (a brute-force Dijkstra's costs-to-go); with costs changed since the last
+    plan it does nothing (the next plan reads them)."""
+    rng = np.random.default_rng(seed)
+    shape = (int(rng.integers(8, 30)), int(rng.integers(8, 30)))
+    masks, types = _polygons(rng, shape)
+    costs = rng.choice(VALUES, len(masks))
+    goal_cell = (shape[0] - 1, shape[1] - 1)
+    keep_free = np.zeros(shape, dtype=bool)
+    keep_free[[0, goal_cell[0]], [0, goal_cell[1]]] = True
+    c = _raster(shape, masks, costs)
+    c[keep_free] = 0.0
+    f = GridCostField(c)
+    d = DStarLitePlanner()
+    assert not d.settle_now()["settled"]  # nothing planned yet
+    goal = f.cell_center(*goal_cell)
+    last = d.plan(f, f.cell_center(0, 0), goal)
+    for kind, arg in operations:
+        assert d.settle_now()["settled"]
+        _settled_against_dijkstra(d, f, goal_cell)
+        r2 = np.random.default_rng(arg)
+        start = last.path[min(arg, len(last.path) - 1)] if last.ok and kind == "move" else f.cell_center(0, 0)
+        keep_free[f.world_to_cell(*start)] = True
+        costs[int(r2.integers(len(masks)))] = r2.choice(VALUES)
+        new = _raster(shape, masks, costs)
+        new[keep_free] = 0.0
+        rows, cols = np.nonzero(new != f.costs)
+        if rows.size:
+            f.set_costs(rows, cols, new[rows, cols])
+            assert not d.settle_now()["settled"]  # the change is the next plan's to read
+        last, fresh = d.plan(f, start, goal), AStarPlanner().plan(f, start, goal)
+        assert last.status is fresh.status
+        if fresh.ok:
+            assert math.isclose(last.cost, fresh.cost, rel_tol=1e-9), (last.cost, fresh.cost)

@@ -590,6 +590,34 @@ class DStarLitePlanner:
         p.plan(f, (0.5, 1.5), (2.5, 0.5))  # another goal: starting over resets the settled map
         return time.perf_counter() - t0
 
+    def settle_now(self) -> dict[str, float | int | bool]:
+        """Settle now every reachable cell of the last plan's search: what ``settle="eager"`` does in
+        the first plan, done when the caller chooses, between plans (while the robot drives on
+        the path it got).
+
+        With the default lazy first search, a call after the first plan of a goal gives both: the
+        first plan at a goal-directed search's cost, and repairs afterwards as local as
+        ``settle="eager"`` makes them (a cost increase near the robot no longer sweeps the band of
+        the search frontier). The state it leaves is the one the eager first search leaves, to the
+        bit, so later plans return what ``settle="eager"`` returns. A second call costs nothing (the
+        queue is empty); a call before any plan, or after the costs changed since the last plan (a
+        repair must read them first: the next ``plan`` does), does nothing.
+
+        Returns
+        -------
+        dict
+            ``settled`` (bool: the map is now settled), ``expansions`` and ``time_s`` (s).
+        """
+        t0 = time.perf_counter()
+        field = self._field_ref() if self._field_ref is not None else None
+        if field is None or self._cursor is None or self._shape != field.shape or self._cursor.pending():
+            return {"settled": False, "expansions": 0, "time_s": time.perf_counter() - t0}
+        sr, sc = self._last
+        self._size, exp = _compute(field.multipliers, field.resolution, sr, sc, self._goal, self._km,
+                                   self.heuristic_weight, self._gr, self._hc, self._hk1, self._hk2, self._pos,
+                                   self._size, self._tl, True, self._deep, True)
+        return {"settled": True, "expansions": int(exp), "time_s": time.perf_counter() - t0}
+
     def reset(self) -> None:
         """Forget the search; the next ``plan`` starts afresh."""
         self._field_ref = None
