@@ -4,8 +4,9 @@
 - :mod:`~vegplan.bench.run`: execute one run (query or mission); never raises;
 - :mod:`~vegplan.bench.store`: ``DIR/results.sqlite``, a row per run as it finishes; resume;
 - :mod:`~vegplan.bench.sweep`: run the missing keys on an executor;
-- :mod:`~vegplan.bench.executors`: the executor a sweep asks for (this process, a process pool,
-  a Dask cluster: the only module that imports Dask, and only for a cluster);
+- :mod:`~vegplan.bench.executors`: the executor a sweep asks for (local worker processes or a
+  Dask cluster: the only module that imports Dask, and only for a cluster);
+- :mod:`~vegplan.bench.workers`: long-lived worker processes, replaced when a run kills them;
 - :mod:`~vegplan.bench.report`: per-planner summary, console table, CSV, JSON;
 - :mod:`~vegplan.bench.ompl_log`: OMPL's benchmark log format (Planner Arena);
 - :mod:`~vegplan.bench.campaign`: missions in a row on one site's fields, beliefs carried;

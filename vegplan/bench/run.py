@@ -11,7 +11,9 @@ process that died).
 Isolation: on systems with ``os.fork`` each run executes in a forked child of the calling worker,
 so that a planner that crashes the interpreter, leaks, or runs past the wall-clock limit (the
 child is killed) costs only its own run. The worker first warms up (JIT compilation, once per
-planner and scenario) so that every child inherits the compiled code.
+planner and scenario) so that every child inherits the compiled code. A local sweep runs its
+runs with ``isolate=False`` in the long-lived workers of a
+:class:`~vegplan.bench.workers.WorkerPool` instead: there the worker is the isolation.
 
 Modes:
 
