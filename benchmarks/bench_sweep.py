@@ -3,8 +3,10 @@ run one after the other in this process through :func:`vegplan.mission.run_missi
 
 Each repeat times, in this one process: the in-process reference (every mission of the sweep,
 serially, no store), then the sweep with ``jobs=1`` and with ``jobs=2`` (``run_bench`` into a fresh
-folder: worker processes, the SQLite store, the tables); the figures are the medians over the
-repeats of the ratios, and missions per second. The machine's load average is printed with them.
+folder: worker processes, the SQLite store, the tables), and two plain forked processes running
+half the missions each in-process (the most two processes get from the machine at that moment:
+the ceiling of ``jobs=2``). The figures are the medians over the repeats of the ratios, and
+missions per second. The machine's load average is printed with them.
 
 Usage::
 
@@ -27,16 +29,39 @@ from vegplan.learners.base import DEFAULT_LEARNER
 from vegplan.mission import MissionConfig, run_mission
 
 
-def in_process(request, scenarios) -> float:
-    """Seconds to run every mission of the request serially here, as the sweep's runs would."""
+def in_process(request, scenarios, keys=None) -> float:
+    """Seconds to run every mission of the request (or these keys of it) serially here, as the
+    sweep's runs would."""
     import json
 
     t0 = time.perf_counter()
-    for k in request.expand():
+    for k in request.expand() if keys is None else keys:
         baseline, _, learner = k.baseline.partition(":")
         run_mission(MissionConfig(scenarios[k.scenario], planner=k.planner, planner_options=json.loads(k.options),
                                   simulator=k.simulator, baseline=baseline, seed=k.seed, time_limit_s=600.0,
                                   learner=learner or DEFAULT_LEARNER))
+    return time.perf_counter() - t0
+
+
+def two_plain_processes(request, scenarios) -> float:
+    """Seconds for two forked processes to run half the missions each in-process: what this
+    machine allows two processes at the moment (the ceiling of ``jobs=2``)."""
+    keys = request.expand()
+    t0 = time.perf_counter()
+    pids = []
+    for half in (keys[0::2], keys[1::2]):
+        pid = os.fork()
+        if pid == 0:
+            code = 0
+            try:
+                in_process(request, scenarios, half)
+            except BaseException:  # noqa: BLE001
+                code = 1
+            os._exit(code)
+        pids.append(pid)
+    for pid in pids:
+        _, status = os.waitpid(pid, 0)
+        assert os.waitstatus_to_exitcode(status) == 0
     return time.perf_counter() - t0
 
 
@@ -66,15 +91,17 @@ def main() -> None:
     small = checked_request(scenarios, parse_planners(a.planner), mode="mission", seeds=1)
     in_process(small, scenarios)  # compiled and cached before anything is timed
     swept(small, scenarios, 1)
-    times: dict[str, list[float]] = {"in-process": [], "jobs 1": [], "jobs 2": []}
+    times: dict[str, list[float]] = {"in-process": [], "jobs 1": [], "jobs 2": [], "2 plain processes": []}
     load0 = os.getloadavg()
     for _ in range(a.repeats):
         times["in-process"].append(in_process(request, scenarios))
         times["jobs 1"].append(swept(request, scenarios, 1))
         times["jobs 2"].append(swept(request, scenarios, 2))
+        times["2 plain processes"].append(two_plain_processes(request, scenarios))
     load1 = os.getloadavg()
     r1 = statistics.median(j / r for j, r in zip(times["jobs 1"], times["in-process"]))
     r2 = statistics.median(j2 / j1 for j1, j2 in zip(times["jobs 1"], times["jobs 2"]))
+    ceiling = statistics.median(p / r for p, r in zip(times["2 plain processes"], times["in-process"]))
     print(f"{a.scenario}, {a.planner}, mission mode, {a.seeds} seeds: {n} missions per sweep, {a.repeats} repeats; "
           f"{len(os.sched_getaffinity(0))} CPUs, load average {load0[0]:.1f} before, {load1[0]:.1f} after\n")
     print("| how | median s | ms per mission | missions per s |")
@@ -83,6 +110,7 @@ def main() -> None:
         m = statistics.median(ts)
         print(f"| {name} | {m:.2f} | {1000 * m / n:.1f} | {n / m:.1f} |")
     print(f"\njobs 1 / in-process: {r1:.2f}x (target <= 1.25x); jobs 2 / jobs 1: {r2:.2f}x (target <= 0.6x); "
+          f"two plain processes / in-process (what the machine allows two processes now): {ceiling:.2f}x; "
           "medians of the per-repeat ratios")
 
 

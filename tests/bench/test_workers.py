@@ -141,9 +141,10 @@ def _kill_at(cmd, delay_s):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("jobs", ["1", "2"])
-def test_kill_9_of_a_mission_sweep_at_random_moments_then_resumed_loses_and_repeats_nothing(tmp_path, jobs):
-    rng = random.Random(int(jobs))
+def test_kill_9_of_a_mission_sweep_at_random_moments_then_resumed_loses_and_repeats_nothing(tmp_path):
+    """(With one worker, tests/bench/test_store.py kills a query sweep.)"""
+    jobs = "2"
+    rng = random.Random(2)
     out = tmp_path / "killed"
     cmd = bench_cmd("bench", *MISSIONS, "--jobs", jobs, "--out", str(out))
     counts = []
