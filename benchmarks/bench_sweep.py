@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import tempfile
 import time
@@ -75,6 +76,19 @@ def swept(request, scenarios, jobs: int) -> float:
     return wall
 
 
+def cpu_s() -> float:
+    """CPU seconds of this process and of its children reaped so far (the workers)."""
+    ch = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + ch.ru_utime + ch.ru_stime
+
+
+def timed(fn, *args) -> tuple[float, float]:
+    """(wall seconds as ``fn`` reports them, CPU seconds of this process and its children)."""
+    c0 = cpu_s()
+    wall = fn(*args)
+    return wall, cpu_s() - c0
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=60)
@@ -92,23 +106,26 @@ def main() -> None:
     in_process(small, scenarios)  # compiled and cached before anything is timed
     swept(small, scenarios, 1)
     times: dict[str, list[float]] = {"in-process": [], "jobs 1": [], "jobs 2": [], "2 plain processes": []}
+    cpu: dict[str, list[float]] = {k: [] for k in times}
     load0 = os.getloadavg()
     for _ in range(a.repeats):
-        times["in-process"].append(in_process(request, scenarios))
-        times["jobs 1"].append(swept(request, scenarios, 1))
-        times["jobs 2"].append(swept(request, scenarios, 2))
-        times["2 plain processes"].append(two_plain_processes(request, scenarios))
+        for name, fn, args in (("in-process", in_process, (request, scenarios)),
+                               ("jobs 1", swept, (request, scenarios, 1)), ("jobs 2", swept, (request, scenarios, 2)),
+                               ("2 plain processes", two_plain_processes, (request, scenarios))):
+            wall, c = timed(fn, *args)
+            times[name].append(wall)
+            cpu[name].append(c)
     load1 = os.getloadavg()
     r1 = statistics.median(j / r for j, r in zip(times["jobs 1"], times["in-process"]))
     r2 = statistics.median(j2 / j1 for j1, j2 in zip(times["jobs 1"], times["jobs 2"]))
     ceiling = statistics.median(p / r for p, r in zip(times["2 plain processes"], times["in-process"]))
     print(f"{a.scenario}, {a.planner}, mission mode, {a.seeds} seeds: {n} missions per sweep, {a.repeats} repeats; "
           f"{len(os.sched_getaffinity(0))} CPUs, load average {load0[0]:.1f} before, {load1[0]:.1f} after\n")
-    print("| how | median s | ms per mission | missions per s |")
-    print("| --- | --- | --- | --- |")
+    print("| how | median s | ms per mission | missions per s | CPU ms per mission (all processes) |")
+    print("| --- | --- | --- | --- | --- |")
     for name, ts in times.items():
         m = statistics.median(ts)
-        print(f"| {name} | {m:.2f} | {1000 * m / n:.1f} | {n / m:.1f} |")
+        print(f"| {name} | {m:.2f} | {1000 * m / n:.1f} | {n / m:.1f} | {1000 * statistics.median(cpu[name]) / n:.1f} |")
     print(f"\njobs 1 / in-process: {r1:.2f}x (target <= 1.25x); jobs 2 / jobs 1: {r2:.2f}x (target <= 0.6x); "
           f"two plain processes / in-process (what the machine allows two processes now): {ceiling:.2f}x; "
           "medians of the per-repeat ratios")

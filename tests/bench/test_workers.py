@@ -3,6 +3,7 @@ worker is replaced; ``kill -9`` of the sweep (or of a campaign) at random moment
 and repeats nothing; ``kill -9`` of a worker is that run's crash; a crash in a campaign keeps every
 finished row."""
 
+import contextlib
 import csv
 import json
 import os
@@ -214,16 +215,34 @@ def test_a_crash_in_one_campaign_mission_keeps_every_finished_row(bad_planners, 
 
 
 CAMPAIGN = ["boxed_in", "field", "--mode", "campaign", "--planners", "dstar_lite", "--learners", "paper,explore",
-            "--seeds", "2", "-q", "--no-plot"]
+            "--seeds", "4", "-q", "--no-plot"]
 
 
 @pytest.mark.slow
 def test_kill_9_of_a_campaign_at_a_random_moment_then_resumed_gives_the_rows_of_a_whole_one(tmp_path):
     out = tmp_path / "killed"
-    _kill_at(bench_cmd("bench", *CAMPAIGN, "--jobs", "2", "--out", str(out)), random.Random(5).uniform(2.0, 5.0))
-    with sqlite3.connect(out / "campaign.sqlite") as c:
-        before = c.execute("SELECT COUNT(*) FROM missions").fetchone()[0]
-    assert 0 < before < 12  # 4 oracle missions and 2 learners x 2 seeds x 2 missions
+    db = out / "campaign.sqlite"
+
+    def recorded():
+        try:
+            with sqlite3.connect(db) as c:
+                return c.execute("SELECT COUNT(*) FROM missions").fetchone()[0]
+        except sqlite3.Error:
+            return 0
+
+    proc = subprocess.Popen(bench_cmd("bench", *CAMPAIGN, "--jobs", "2", "--out", str(out)), cwd=ROOT,
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 120
+    while recorded() < 2 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    time.sleep(random.Random(5).uniform(0.0, 0.3))  # a random moment once missions are finishing
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    time.sleep(0.2)
+    with contextlib.suppress(ProcessLookupError):
+        os.killpg(proc.pid, signal.SIGKILL)
+    before = recorded()
+    assert 0 < before < 24  # 8 oracle missions and 2 learners x 4 seeds x 2 missions
     assert run_cmd("bench", *CAMPAIGN, "--jobs", "2", "--out", str(out)).returncode == 0
     assert run_cmd("bench", *CAMPAIGN, "--jobs", "2", "--out", str(tmp_path / "whole")).returncode == 0
     read = lambda p: list(csv.DictReader(open(p / "campaign.csv")))  # noqa: E731

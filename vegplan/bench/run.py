@@ -27,6 +27,7 @@ Modes:
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import multiprocessing.process
@@ -37,7 +38,7 @@ import signal
 import socket
 import time
 import traceback
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from datetime import datetime, timezone
 from typing import Any
 
@@ -147,10 +148,12 @@ class RunRecord:
 
     def to_dict(self, *, details: bool = False) -> dict[str, Any]:
         """A JSON-ready dictionary (the key's fields flattened; NaN as None)."""
-        d = asdict(self)
-        out: dict[str, Any] = {**d.pop("key"), **d}
-        if not details:
-            out.pop("details")
+        out: dict[str, Any] = asdict(self.key)
+        for f in fields(self):  # not asdict(self): that deep-copies the details (a trajectory) to drop them
+            if f.name not in ("key", "details"):
+                out[f.name] = getattr(self, f.name)
+        if details:
+            out["details"] = copy.deepcopy(self.details)
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()}
 
 
