@@ -247,3 +247,29 @@ def test_kill_9_of_a_campaign_at_a_random_moment_then_resumed_gives_the_rows_of_
     assert run_cmd("bench", *CAMPAIGN, "--jobs", "2", "--out", str(tmp_path / "whole")).returncode == 0
     read = lambda p: list(csv.DictReader(open(p / "campaign.csv")))  # noqa: E731
     assert read(out) == read(tmp_path / "whole")
+
+
+def test_ctrl_c_in_a_campaign_keeps_the_finished_missions_and_the_same_call_resumes(tmp_path, monkeypatch):
+    import vegplan.bench.campaign as campaign_mod
+    from vegplan.bench import BenchInterrupted
+
+    scenarios = load_scenarios(["boxed_in", "field"])
+    req = checked_request(scenarios, parse_planners("dstar_lite"), mode="campaign", learners=("paper",))
+    whole = run_bench(req, tmp_path / "whole", scenarios=scenarios)
+    calls = tmp_path / "calls"  # the missions run in a worker process: the count is kept in a file
+    real = campaign_mod._pooled_job
+
+    def third_interrupted(payload, scenario):
+        n = (len(calls.read_text()) if calls.exists() else 0) + 1
+        calls.write_text("x" * n)
+        if n == 3:
+            raise KeyboardInterrupt
+        return real(payload, scenario)
+
+    monkeypatch.setattr(campaign_mod, "_pooled_job", third_interrupted)
+    with pytest.raises(BenchInterrupted) as info:
+        run_bench(req, tmp_path / "c", scenarios=scenarios)
+    assert info.value.recorded == 2 and info.value.store == tmp_path / "c" / "campaign.sqlite"
+    monkeypatch.setattr(campaign_mod, "_pooled_job", real)
+    resumed = run_bench(req, tmp_path / "c", scenarios=scenarios)
+    assert resumed.rows == whole.rows and len(whole.rows) == 2

@@ -9,8 +9,9 @@ runs it into a folder:
   a process pool, or a Dask cluster: :mod:`vegplan.bench.executors`), each recorded in
   ``OUT/results.sqlite`` as it finishes (:mod:`vegplan.bench.store`), then ``runs.csv``,
   ``summary.csv``, ``summary.json`` and the OMPL logs ``ompl/<scenario>-<mode>.log``;
-- ``campaign`` mode: each learner's chain of missions (:mod:`vegplan.bench.campaign`), then
-  ``campaign.csv`` and ``campaign.json``.
+- ``campaign`` mode: each learner's chain of missions (:mod:`vegplan.bench.campaign`), each
+  mission recorded in ``OUT/campaign.sqlite`` as it ends, then ``campaign.csv`` and
+  ``campaign.json``.
 
 Pictures are not drawn here: :mod:`vegplan.plot.bench` draws them from the :class:`BenchResult`
 (``vegplan bench`` does, unless ``--no-plot``).
@@ -170,14 +171,15 @@ class BenchProgress(Protocol):
 
 
 class BenchInterrupted(KeyboardInterrupt):
-    """A sweep interrupted (Ctrl-C): what finished is stored; the same call again resumes.
+    """A sweep or a campaign interrupted (Ctrl-C): what finished is stored; the same call again
+    resumes.
 
     Attributes
     ----------
     recorded : int
-        Runs in the store.
+        Runs (a campaign's missions) in the store.
     store : Path
-        The store file (``OUT/results.sqlite``).
+        The store file (``OUT/results.sqlite``, a campaign's ``OUT/campaign.sqlite``).
     """
 
     def __init__(self, recorded: int, store: Path) -> None:
@@ -249,7 +251,7 @@ def run_bench(request: BenchRequest, out_dir: str | os.PathLike[str], *,
     """Run a benchmark into ``out_dir`` as ``vegplan bench`` does (see the module notes).
 
     A sweep (``query``, ``mission``) resumes: the runs already in ``out_dir/results.sqlite`` are
-    not run again. A campaign always runs whole.
+    not run again; so does a campaign, with the missions in ``out_dir/campaign.sqlite``.
 
     Parameters
     ----------
@@ -410,10 +412,14 @@ def _run_campaign(request: BenchRequest, out: Path, scenarios: Mapping[str, Scen
     seeds = request.seeds
     n = local_jobs(int(jobs), len(learners) * seeds + len(request.scenarios) * seeds)
     with CampaignStore(out) as store, workers_die_with_parent():
-        rows = run_campaign([scenarios[s] for s in request.scenarios], learners, seeds=seeds,
-                            planner=request.planners[0], simulator=request.simulator,
-                            time_limit_s=float(sim_time_limit_s), executor=WorkerPool(n, memory_limit_mb=memory_limit_mb),
-                            store=store, wall_limit_s=600.0 if time_limit_s is None else float(time_limit_s))
+        try:
+            rows = run_campaign([scenarios[s] for s in request.scenarios], learners, seeds=seeds,
+                                planner=request.planners[0], simulator=request.simulator,
+                                time_limit_s=float(sim_time_limit_s),
+                                executor=WorkerPool(n, memory_limit_mb=memory_limit_mb), store=store,
+                                wall_limit_s=600.0 if time_limit_s is None else float(time_limit_s))
+        except KeyboardInterrupt:  # the finished missions are in the store: the same call resumes
+            raise BenchInterrupted(len(store), store.path) from None
     wall = time.perf_counter() - t0
     summary = summarize_campaign(rows)
     info = {"scenarios": list(request.scenarios), "learners": list(learners), "seeds": seeds,
