@@ -11,7 +11,9 @@ process that died).
 Isolation: on systems with ``os.fork`` each run executes in a forked child of the calling worker,
 so that a planner that crashes the interpreter, leaks, or runs past the wall-clock limit (the
 child is killed) costs only its own run. The worker first warms up (JIT compilation, once per
-planner and scenario) so that every child inherits the compiled code.
+planner and scenario) so that every child inherits the compiled code. A local sweep runs its
+runs with ``isolate=False`` in the long-lived workers of a
+:class:`~vegplan.bench.workers.WorkerPool` instead: there the worker is the isolation.
 
 Modes:
 
@@ -25,6 +27,7 @@ Modes:
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import multiprocessing.process
@@ -35,7 +38,7 @@ import signal
 import socket
 import time
 import traceback
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from datetime import datetime, timezone
 from typing import Any
 
@@ -145,10 +148,12 @@ class RunRecord:
 
     def to_dict(self, *, details: bool = False) -> dict[str, Any]:
         """A JSON-ready dictionary (the key's fields flattened; NaN as None)."""
-        d = asdict(self)
-        out: dict[str, Any] = {**d.pop("key"), **d}
-        if not details:
-            out.pop("details")
+        out: dict[str, Any] = asdict(self.key)
+        for f in fields(self):  # not asdict(self): that deep-copies the details (a trajectory) to drop them
+            if f.name not in ("key", "details"):
+                out[f.name] = getattr(self, f.name)
+        if details:
+            out["details"] = copy.deepcopy(self.details)
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in out.items()}
 
 
