@@ -71,7 +71,7 @@ class _Bar:
             self.bar.close()
 
 
-_OUTPUTS = {"campaign": ("campaign.csv", "campaign.json"),
+_OUTPUTS = {"campaign": ("campaign.sqlite", "campaign.csv", "campaign.json"),
             "query": ("results.sqlite", "runs.csv", "summary.csv", "summary.json"),
             "mission": ("results.sqlite", "runs.csv", "summary.csv", "summary.json")}
 """The files a bench of each mode writes into ``--out`` (the pictures of a sweep apart)."""
