@@ -130,9 +130,9 @@ def _msgs(ts, drive: bd.Drive) -> list[tuple[int, str, bytes]]:
 
 
 def test_hostile_input_is_counted_logged_once_and_skipped(tmp_path, caplog):
-    """Malformed bytes, NaN twists and odometry, odometry out of order, repeated, jumping, /tf
-    without map -> odom, a clock that goes back: each counted, logged once, skipped; the drive
-    around them is still learnt, as the clean drive is."""
+    """Malformed bytes, NaN twists and odometry, odometry out of order, repeated, jumping, a clock
+    that goes back: each counted, logged once, skipped; the drive around them is still learnt, as
+    the clean drive is. A /tf of other frames (odom -> base_link) is ordinary traffic: not counted."""
     p = tmp_path / "one_zone.toml"
     p.write_text(bd.SCENARIO)
     ts = ends.typestore()
@@ -172,7 +172,7 @@ def test_hostile_input_is_counted_logged_once_and_skipped(tmp_path, caplog):
     _feed(tl, stream + [odom[-1], odom[-3], cmds[-3], (0, "/odom", bytes(ts.serialize_cdr(back, "nav_msgs/msg/Odometry")))])
     assert tl.bad == {"malformed odometry": 1, "malformed command": 1, "NaN or infinite odometry": 1,
                       "NaN or infinite twist": 1, "repeated odometry stamp": 2, "odometry out of order": 2,
-                      "/tf without map -> odom": 1, "odometry jump": 1, "clock went back": 1,
+                      "odometry jump": 1, "clock went back": 1,
                       "command out of order": 1}
     for kind in tl.bad:
         assert sum(kind in r.getMessage() for r in caplog.records) == 1, kind
@@ -472,3 +472,136 @@ def test_plain_twist_uses_the_receive_times_as_vegplan_learn_does(tmp_path):
     _feed(tl, ends.bag_messages(bag))
     assert tl.summary()["stamps"] == "receive" and not tl.bad
     assert tl.beliefs.to_json() == ref.beliefs.to_json()
+
+
+def test_a_command_stamped_ahead_or_a_restarted_drive_does_not_stop_the_learning(tmp_path, caplog):
+    """One TwistStamped stamped an hour ahead: the drive after it is learnt as the clean one (the
+    command clock going back is taken as a restart of the commands). A drive fed again from its
+    first stamps (a simulator restart) after 3 s of another: learnt as if fed alone."""
+    p = tmp_path / "one_zone.toml"
+    p.write_text(bd.SCENARIO)
+    ts = ends.typestore()
+    clean = _msgs(ts, bd.straight_drive())
+    ref = TopicLearner(p, lambda k, b: None, stamped=True)
+    _feed(ref, clean)
+    assert len(ref.feeder.measurements) >= 3 and not ref.bad
+    ahead = ts.types["geometry_msgs/msg/TwistStamped"](header=bd._header(ts, clean[0][0] * 1e-9 + 3600.0, "base_link", False),
+                                                         twist=bd._twist(ts, 1.0, 0.0))
+    stream = list(clean)
+    stream.insert(3, (0, "/cmd_vel", bytes(ts.serialize_cdr(ahead, "geometry_msgs/msg/TwistStamped"))))
+    caplog.set_level(logging.WARNING, logger="vegplan.bridges.ros2")
+    tl = TopicLearner(p, lambda k, b: None, stamped=True)
+    _feed(tl, stream)
+    assert tl.bad == {"command clock went back": 1}
+    assert sum("command clock went back" in r.getMessage() for r in caplog.records) == 1
+    assert [m.t_s for m in tl.feeder.measurements] == [m.t_s for m in ref.feeder.measurements]
+    assert tl.beliefs.to_json() == ref.beliefs.to_json()
+
+    first = [m for m in clean if m[0] < clean[0][0] + 3_000_000_000]  # 3 s, before the grass
+    again = TopicLearner(p, lambda k, b: None, stamped=True)
+    _feed(again, first)
+    assert not again.feeder.measurements
+    _feed(again, clean)
+    assert again.bad == {"clock went back": 1, "command clock went back": 1}
+    assert len(again.feeder.measurements) == len(ref.feeder.measurements)
+    assert again.beliefs["grass"].mean == pytest.approx(ref.beliefs["grass"].mean, abs=1e-6)
+
+
+def test_ordinary_tf_traffic_is_not_bad_input_and_tf_history_stays_bounded(tmp_path, caplog):
+    """map -> odom heard, then odom -> base_link and joint transforms on /tf with every odometry
+    message: nothing counted as bad, no "no map -> odom" said. 20 000 map -> gps transforms (a
+    frame the node never composes): the history kept stays bounded."""
+    from vegplan.bridges.ros2 import _TF_KEEP
+
+    p = tmp_path / "one_zone.toml"
+    p.write_text(bd.SCENARIO)
+    ts = ends.typestore()
+    clean = _msgs(ts, bd.straight_drive())
+    t0 = clean[0][0] * 1e-9
+
+    def tf(t: float, parent: str, child: str) -> bytes:
+        return bytes(ts.serialize_cdr(bd._tf(ts, t, parent, child, 0.0, 0.0, 0.0, False), "tf2_msgs/msg/TFMessage"))
+
+    stream = [(clean[0][0] - 1, "/tf", tf(t0 - 1e-9, "map", "odom"))]
+    for m in clean:
+        stream.append(m)
+        if m[1] == "/odom":
+            stream += [(m[0], "/tf", tf(m[0] * 1e-9, "odom", "base_link")), (m[0], "/tf", tf(m[0] * 1e-9, "base_link", "wheel"))]
+    caplog.set_level(logging.INFO, logger="vegplan.bridges.ros2")
+    tl = TopicLearner(p, lambda k, b: None, stamped=True)
+    _feed(tl, stream)
+    assert not tl.bad and tl.summary()["pose"] == "tf"
+    assert not [r for r in caplog.records if "no map -> odom" in r.getMessage() or "without" in r.getMessage()]
+    ref = TopicLearner(p, lambda k, b: None, stamped=True)
+    _feed(ref, clean)
+    assert tl.beliefs.to_json() == ref.beliefs.to_json()
+
+    gps = tf(t0, "map", "gps")
+    for k in range(20_000):
+        tl.on_tf(gps, 0)
+    for k in range(2_000):  # 2000 s of them at 1 Hz: those older than the window go
+        tl.on_tf(tf(t0 + k, "map", "gps"), 0)
+    assert len(tl._tf["gps"].t) <= _TF_KEEP
+    assert tl._tf["gps"].t[0] >= round((t0 + 1999 - 11) * 1e9)
+
+
+@pytest.mark.slow
+def test_over_dds_plain_twist_odometry_sent_three_at_a_time_keeps_every_sample(tmp_path):
+    """A robot sending plain Twist and odometry three odometry periods at a time (4x real time):
+    every odometry message is a sample on its own receive time (none "repeated"), and the node
+    learns what a learner fed the same messages at the times they were sent learns."""
+    import threading
+
+    from vegplan.bridges.ros2 import Ros2Node
+
+    p = tmp_path / "one_zone.toml"
+    p.write_text(bd.SCENARIO)
+    ts = ends.typestore()
+    drive = bd.straight_drive()
+    msgs = sorted([(float(t), 0, "/cmd_vel", bytes(ts.serialize_cdr(bd._twist(ts, float(v), float(w)), "geometry_msgs/msg/Twist")))
+                   for t, v, w in zip(drive.cmd_t, drive.cmd_v, drive.cmd_w)]
+                  + [(float(t), 1, "/odom", bytes(ts.serialize_cdr(bd._odometry(ts, float(t), float(x), float(y), float(yaw), float(v), False),
+                                                                    "nav_msgs/msg/Odometry")))
+                     for t, x, y, yaw, v in zip(drive.odom_t, drive.x, drive.y, drive.yaw, drive.v)])
+    speed, burst = 4.0, 3
+    domain = _domain(3)
+    node = Ros2Node(Topics(), domain=domain, discovery="localhost", stamped=False, env={}).open()
+    tl = TopicLearner(p, node.publish, stamped=False)
+    stop = threading.Event()
+    spinner = threading.Thread(target=node.spin, args=(tl, stop.is_set, 0.05))
+    spinner.start()
+    try:
+        from cyclonedds.domain import DomainParticipant
+
+        dp = DomainParticipant(domain)  # the node's domain (its loopback configuration), a second participant
+        robot = ends.Robot(dp, stamped=False)
+        assert ends.wait_matched([robot.w["/odom"], robot.w["/cmd_vel"]], 20)
+        time.sleep(0.3)
+        i, w0, sent = 0, time.monotonic(), []
+        while i < len(msgs):
+            j, k = i, 0
+            while j < len(msgs) and k < burst:
+                k += msgs[j][1]
+                j += 1
+            delay = w0 + (msgs[j - 1][0] - msgs[0][0]) / speed - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            for m in msgs[i:j]:
+                robot.send(m[2], m[3])
+                sent.append((time.time_ns(), m[2], m[3]))
+            i = j
+        for w in robot.w.values():
+            w.wait_for_acks(int(5e9))
+        end = time.monotonic() + 10
+        while tl.samples < len(drive.odom_t) and time.monotonic() < end:
+            time.sleep(0.05)
+    finally:
+        stop.set()
+        spinner.join(10)
+        node.close(linger_s=0.0)
+    assert tl.bad == {} and tl.samples == len(drive.odom_t)
+    ref = TopicLearner(p, lambda k, b: None, stamped=False)
+    _feed(ref, sent)
+    assert ref.feeder.measurements and not ref.bad
+    assert len(tl.feeder.measurements) == len(ref.feeder.measurements)
+    assert tl.beliefs["grass"].mean == pytest.approx(ref.beliefs["grass"].mean, abs=3.0)

@@ -101,6 +101,7 @@ DEFAULT_TOPICS: Mapping[str, str] = {
 _NAME = re.compile(r"^/?[A-Za-z_~][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
 _JUMP_M, _JUMP_MPS = 0.5, 10.0  # odometry moving more than 0.5 m + 10 m/s x dt between messages jumped
 _CLOCK_BACK_S = 1.0  # a clock this far behind the last sample restarted
+_TF_WINDOW_S, _TF_KEEP = 10.0, 1000  # the /tf history kept per child frame: 10 s before the newest, at most 1000
 _FREE, _LETHAL = 0.0, 254.0
 
 
@@ -241,12 +242,23 @@ class _Cmds:
     t: list[int] = field(default_factory=list)
     v: list[tuple[float, float]] = field(default_factory=list)
 
-    def add(self, t: int, vw: tuple[float, float]) -> bool:
+    def add(self, t: int, vw: tuple[float, float]) -> str | None:
+        """Take a command at ``t`` (ns); the kind of bad input it is, or None.
+
+        A command up to :data:`_CLOCK_BACK_S` behind the newest is out of order (skipped); one
+        further behind is the command clock going back (a restart, a clock step, or the newest
+        was an outlier stamped ahead): the commands heard before are dropped and it is taken."""
         if self.t and t < self.t[-1]:
-            return False
+            if (self.t[-1] - t) * 1e-9 <= _CLOCK_BACK_S:
+                return "command out of order"
+            self.t.clear()
+            self.v.clear()
+            self.t.append(t)
+            self.v.append(vw)
+            return "command clock went back"
         self.t.append(t)
         self.v.append(vw)
-        return True
+        return None
 
     def at(self, t: int, timeout_ns: float) -> tuple[float, float]:
         k = bisect.bisect_right(self.t, t) - 1
@@ -255,6 +267,31 @@ class _Cmds:
         if k > 0:  # what is older than the one in force is never used again (odometry is in order)
             del self.t[:k], self.v[:k]
         return self.v[0] if (t - self.t[0]) <= timeout_ns else (0.0, 0.0)
+
+
+@dataclass
+class _Transforms:
+    """The ``map -> child`` transforms heard for one child frame, in time order, bounded: those
+    older than :data:`_TF_WINDOW_S` before the newest are dropped (but the latest of them, still
+    in force there), and no more than :data:`_TF_KEEP` are kept."""
+
+    t: list[int] = field(default_factory=list)
+    v: list[tuple[float, float, float]] = field(default_factory=list)
+
+    def add(self, t: int, xyyaw: tuple[float, float, float]) -> None:
+        k = bisect.bisect_right(self.t, t)
+        self.t.insert(k, t)
+        self.v.insert(k, xyyaw)
+        cut = max(bisect.bisect_right(self.t, self.t[-1] - int(_TF_WINDOW_S * 1e9)) - 1, len(self.t) - _TF_KEEP, 0)
+        if cut:
+            del self.t[:cut], self.v[:cut]
+
+    def at(self, t: int) -> tuple[float, float, float]:
+        """The latest at or before ``t`` (or the first heard); older ones are dropped (odometry is in order)."""
+        k = max(bisect.bisect_right(self.t, t) - 1, 0)
+        if k > 0:
+            del self.t[:k], self.v[:k]
+        return self.v[0]
 
 
 class TopicLearner:
@@ -327,7 +364,7 @@ class TopicLearner:
         self.samples = 0
         self.save_failures = 0
         self._cmds = _Cmds()
-        self._tf: dict[str, list[tuple[int, float, float, float]]] = {}  # child of map_frame -> (t, x, y, yaw)
+        self._tf: dict[str, _Transforms] = {}  # child of map_frame -> its transforms
         self._t0: int | None = None  # base of the times (ns) and the offset (s) after a restart
         self._offset_s = 0.0
         self._last_ns: int | None = None
@@ -491,8 +528,12 @@ class TopicLearner:
         if not (math.isfinite(v) and math.isfinite(w)):
             self._bad("NaN or infinite twist", f"linear.x {v}, angular.z {w}")
             return
-        if not self._cmds.add(stamp if self.stamped else rx_ns, (v, w)):
-            self._bad("command out of order", f"stamp {stamp} ns before the previous command's")
+        t = stamp if self.stamped else rx_ns
+        last = self._cmds.t[-1] if self._cmds.t else t
+        kind = self._cmds.add(t, (v, w))
+        if kind is not None:
+            self._bad(kind, f"{(last - t) * 1e-9:.3f} s behind the previous command"
+                      + (": the commands before it dropped" if kind == "command clock went back" else ""))
 
     def on_tf(self, data: bytes, rx_ns: int, static: bool = False) -> None:
         """A ``tf2_msgs/TFMessage`` received at ``rx_ns`` (ns) on ``/tf`` (or ``/tf_static``:
@@ -502,30 +543,23 @@ class TopicLearner:
         trs = self._decode("transform", data, lambda: _fast_tf(data, False), "tf2_msgs/msg/TFMessage", _slow_tf)
         if trs is None:
             return
-        found = False
         for stamp, parent, child, tx, ty, tyaw in trs:
-            if parent != self.map_frame:
+            if parent != self.map_frame:  # odom -> base_link, the joints: ordinary traffic, not the node's
                 continue
             if not (math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tyaw)):
                 self._bad("NaN or infinite transform", f"{parent} -> {child}")
                 continue
             t = stamp if (self.stamped and stamp > 0) else rx_ns
-            rows = self._tf.setdefault(child, [])
-            k = bisect.bisect_right([r[0] for r in rows], t)
-            rows.insert(k, (t, tx, ty, tyaw))
-            found = True
-        if not found and not static:
-            self._bad(f"/tf without {self.map_frame} -> odom",
-                      f"no {self.map_frame} -> odom yet: the odometry frame is the map frame until one comes")
+            self._tf.setdefault(child, _Transforms()).add(t, (tx, ty, tyaw))
 
     def _map_pose(self, odom_frame: str, t: int, x: float, y: float, yaw: float) -> tuple[float, float, float, bool]:
         """The pose in the map frame (``map -> odom`` composed, as ``vegplan learn`` does), and
         whether the pose source changed."""
         rows = self._tf.get(odom_frame)
-        source = "tf" if rows else "odom"
+        source = "tf" if rows is not None else "odom"
         switched = bool(self._pose_source) and source != self._pose_source
         if source != self._pose_source:
-            if rows:  # said loud only when it changes the frame the poses were in
+            if rows is not None:  # said loud only when it changes the frame the poses were in
                 (log.warning if switched else log.info)(
                     "%s -> %s heard: poses in %s from now on%s", self.map_frame, odom_frame, self.map_frame,
                     " (the contact ends there)" if switched else "")
@@ -533,11 +567,8 @@ class TopicLearner:
                 log.warning("no %s -> %s heard on /tf: the odometry frame %s is the map frame until one comes",
                             self.map_frame, odom_frame, odom_frame)
             self._pose_source = source
-        if rows:
-            k = max(bisect.bisect_right([r[0] for r in rows], t) - 1, 0)
-            if k > 0:
-                del rows[:k]
-            _, tx, ty, tyaw = rows[0]
+        if rows is not None:
+            tx, ty, tyaw = rows.at(t)
             c, s = float(np.cos(np.array([tyaw]))[0]), float(np.sin(np.array([tyaw]))[0])
             x, y, yaw = tx + c * x - s * y, ty + s * x + c * y, yaw + tyaw
         return x, y, float(np.angle(np.exp(1j * np.array([yaw])))[0]), switched
@@ -706,6 +737,8 @@ class Ros2Node:
         self._entities: list[Any] = []
         self._types: dict[str, str] = {}  # DDS topic name -> the DDS type the node takes there
         self._told: set[tuple[str, str]] = set()
+        self._wall0, self._mono0 = time.time_ns(), time.monotonic_ns()  # the node's clock (see _rx_ns)
+        self._delay: dict[int, int] = {}  # a writer's least delay seen (ns)
 
     def open(self) -> "Ros2Node":
         """Create the participant, the writers and the readers.
@@ -763,14 +796,33 @@ class Ros2Node:
         if ret < 0:
             log.warning("writing %s failed (DDS return code %d)", self.topics.names()[key], ret)
 
-    def _take(self, key: str) -> list[bytes]:
+    def _take(self, key: str) -> list[tuple[bytes, int]]:
+        """What arrived on ``key``: each sample's bytes and its receive time (:meth:`_rx_ns`)."""
         from cyclonedds._clayer import ddspy_take
         from cyclonedds.core import InstanceState, SampleState, ViewState
 
         got = ddspy_take(self._readers[key]._ref, SampleState.Any | ViewState.Any | InstanceState.Any, 256)
         if isinstance(got, int):
             return []
-        return [d for d, info in got if info.valid_data]
+        now = self._wall0 + time.monotonic_ns() - self._mono0
+        got = [(d, info) for d, info in got if info.valid_data]
+        for _, info in got:  # each writer's least delay, this take's included, before any time is given
+            src = int(getattr(info, "source_timestamp", 0) or 0)
+            writer = getattr(info, "publication_handle", 0)
+            if src > 0 and (writer not in self._delay or now - src < self._delay[writer]):
+                self._delay[writer] = now - src
+        return [(d, self._rx_ns(info, now)) for d, info in got]
+
+    def _rx_ns(self, info: Any, now: int) -> int:
+        """A sample's receive time (ns) on the node's clock (the wall time at the start, advanced
+        by the monotonic clock, so that it never steps back): the time its writer sent it (the DDS
+        source timestamp) plus the least delay seen from that writer (which takes the writer's
+        clock offset out), at most ``now``. Samples taken together keep their own times; a
+        writer whose clock steps back by more than a second is seen as a clock that went back
+        (a restart)."""
+        src = int(getattr(info, "source_timestamp", 0) or 0)
+        least = self._delay.get(getattr(info, "publication_handle", 0))
+        return now if src <= 0 or least is None else min(src + least, now)
 
     def check_graph(self) -> None:
         """Say (once each) when a publisher on a topic the node takes sends another type (it
@@ -828,14 +880,13 @@ class Ros2Node:
             # odometry first: the command and the transform sent before a sample are then taken
             # with it (a robot sends them first), whatever arrived after
             odom = self._take("odom")
-            rx = time.time_ns()
-            for d in self._take("tf_static"):
+            for d, rx in self._take("tf_static"):
                 learner.on_tf(d, rx, static=True)
-            for d in self._take("tf"):
+            for d, rx in self._take("tf"):
                 learner.on_tf(d, rx)
-            for d in self._take("cmd_vel"):
+            for d, rx in self._take("cmd_vel"):
                 learner.on_cmd(d, rx)
-            for d in odom:
+            for d, rx in odom:
                 learner.on_odom(d, rx)
             if len(odom) < 256:
                 return
