@@ -101,6 +101,7 @@ DEFAULT_TOPICS: Mapping[str, str] = {
 _NAME = re.compile(r"^/?[A-Za-z_~][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*$")
 _JUMP_M, _JUMP_MPS = 0.5, 10.0  # odometry moving more than 0.5 m + 10 m/s x dt between messages jumped
 _CLOCK_BACK_S = 1.0  # a clock this far behind the last sample restarted
+_SITE_EVERY_S = 1.0  # beliefs sent and saved at most this often for resistance cells alone (s)
 _TF_WINDOW_S, _TF_KEEP = 10.0, 1000  # the /tf history kept per child frame: 10 s before the newest, at most 1000
 _FREE, _LETHAL = 0.0, 254.0
 
@@ -375,6 +376,8 @@ class TopicLearner:
         self._pose_source = ""
         self.cpu_s = 0.0
         self.first_wall: float | None = None
+        self._site_dirty, self._site_sent = False, 0.0  # resistance cells not yet in the beliefs sent
+        self._sent_site: Any = None
         self.latencies: list[tuple[int, float]] = []  # (stamp, wall time from the odometry's receipt to publish)
         self._grid = self._make_grid(inflate)
 
@@ -395,7 +398,12 @@ class TopicLearner:
         costs = self._export_costs()
         cm = costmap_for(raster, costs)
         cm.update(costs, np.arange(len(costs)))  # the repaint's kernels made ready now, not at the first measurement
-        return _Grid(cm, occupancy_from_cost(cm.field.costs, self.lethal_above))
+        self._grid = _Grid(cm, np.zeros(0, dtype=np.int8))
+        res = self.core.resistance
+        if res is not None and res.planned:  # cells from the belief file, as a mission paints them
+            self._paint_resistance(res.planned)
+        self._grid.occ = occupancy_from_cost(cm.field.costs, self.lethal_above)
+        return self._grid
 
     @property
     def costmap(self) -> Any:
@@ -418,7 +426,9 @@ class TopicLearner:
     def _send_beliefs(self) -> None:
         from ._ros2msgs import pack_string
 
-        self._publish("beliefs", pack_string(json.dumps(self.core.beliefs.to_json(), sort_keys=True)))
+        b = self.core.beliefs
+        self._sent_site = b.site
+        self._publish("beliefs", pack_string(json.dumps(b.to_json(), sort_keys=True)))
 
     def start(self) -> None:
         """Publish the first grid (stamped 0) and the beliefs."""
@@ -426,22 +436,32 @@ class TopicLearner:
         self._send_beliefs()
 
     def tick(self, wall_s: float) -> None:
-        """Send the grid whole when updates made it stale and ``refresh_s`` passed without a change."""
+        """Send the grid whole when updates made it stale and ``refresh_s`` passed without a
+        change; the beliefs, when resistance cells changed and a second passed."""
+        if self._site_dirty and wall_s - self._site_sent >= _SITE_EVERY_S:
+            self._flush_site()
         g = self._grid
         if g.stale_since_ns is not None and wall_s - g.last_change_wall >= self.refresh_s:
             self._send_grid(g.last_change_ns)
 
     def finish(self) -> None:
-        """Send the grid whole if updates made it stale (the node is stopping)."""
+        """Send the beliefs (and save them) if resistance cells changed since they were last
+        sent, and the grid whole if updates made it stale (the node is stopping)."""
+        self._flush_site()
         if self._grid.stale_since_ns is not None:
             self._send_grid(self._grid.last_change_ns)
 
     def _repaint(self, stamp_ns: int) -> int:
+        g = self._grid
+        return self._send_window(g.cm.update(self._export_costs()), stamp_ns)
+
+    def _send_window(self, changed: Any, stamp_ns: int) -> int:
+        """Send the window of the ``changed`` cells (an update, or the whole grid when it covers
+        more than ``full_above``) if their occupancy moved; the number of cells changed."""
         from ._ros2msgs import pack_grid_update
         from .nav2 import occupancy_from_cost
 
         g = self._grid
-        changed = g.cm.update(self._export_costs())
         if not len(changed):
             return 0
         r0, r1 = int(changed.rows.min()), int(changed.rows.max()) + 1
@@ -459,6 +479,33 @@ class TopicLearner:
             if g.stale_since_ns is None:
                 g.stale_since_ns = stamp_ns
         return len(changed)
+
+    def _paint_resistance(self, cells: Mapping[tuple[int, int], float]) -> Any:
+        """Paint learnt resistance cells (:mod:`vegplan.learners.resistance`) into the grid's
+        costmap, as the mission paints them into its own: the costmap cells whose cost moved."""
+        res = self.core.resistance
+        assert res is not None
+        f = self._grid.cm.field
+        flat, costs = res.grid_cells(cells, f.shape, f.resolution, tuple(f.origin))
+        return self._grid.cm.set_resistance(flat, costs)
+
+    def _resistance(self, stamp_ns: int) -> None:
+        """The resistance cells the last sample changed: painted and sent as an update; the
+        beliefs (their ``site`` holds the cells) sent and saved at most once a second for them."""
+        changed, self.core.resistance_changed = self.core.resistance_changed, {}
+        if changed:
+            self._send_window(self._paint_resistance(changed), stamp_ns)
+        self._site_dirty = True
+        now = time.monotonic()
+        if now - self._site_sent >= _SITE_EVERY_S:
+            self._flush_site()
+
+    def _flush_site(self) -> None:
+        if self._site_dirty:
+            self._site_dirty, self._site_sent = False, time.monotonic()
+            if self.core.beliefs.site != self._sent_site:
+                self._send_beliefs()
+                self._save_beliefs()
 
     def _measurement(self, u: Any, stamp_ns: int, cells: int) -> None:
         from ._ros2msgs import pack_string
@@ -482,6 +529,7 @@ class TopicLearner:
                 self.latencies.append((stamp_ns, time.perf_counter() - rx_wall))  # the costmap is out
                 self._measurement(u, stamp_ns, cells)
             if u.beliefs_after is not u.beliefs_before and u.beliefs_after != u.beliefs_before:
+                self._site_dirty, self._site_sent = False, time.monotonic()  # the cells go with them
                 self._send_beliefs()
                 self._save_beliefs()
 
@@ -638,6 +686,8 @@ class TopicLearner:
         updates = self.feeder.step(ts, mx, my, myaw, cmd, v, w, near, reset and self.samples > 1, dt, "ros2")
         if updates:
             self._updates(updates, stamp or t_ns, rx_wall)
+        if self.core.resistance is not None and (self.core.resistance_changed or self.core.slowdown is not None):
+            self._resistance(stamp or t_ns)  # a steady sample may have added to a cell
         self.cpu_s += time.process_time() - c0
 
     # -- what was learnt ----------------------------------------------------------------------------
