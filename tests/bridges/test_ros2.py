@@ -59,6 +59,18 @@ def _feed(tl: TopicLearner, msgs: list[tuple[int, str, bytes]]) -> None:
             tl.on_tf(data, ts, static=topic == "/tf_static")
 
 
+def _same_file(a, b) -> bool:
+    """Belief files (JSON data) the same but for the rounding of a shared file's merge (its
+    natural parameters added and taken back: 1e-12 relative); counts, names and keys exactly."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same_file(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same_file(x, y) for x, y in zip(a, b))
+    if isinstance(a, float) or isinstance(b, float):
+        return a == pytest.approx(b, rel=1e-12, abs=1e-12)
+    return a == b
+
+
 def _grid(msg) -> np.ndarray:
     return np.asarray(msg.data, dtype=np.int8).reshape(msg.info.height, msg.info.width)
 
@@ -224,6 +236,67 @@ def test_cli_user_errors_are_one_line(capsys, tmp_path):
         assert main(["ros2", SCENARIO, "--params-file", str(tmp_path / "p.yaml"), *argv]) == 2
         err = capsys.readouterr().err
         assert needle in err and err.count("\n") == 1, err
+    scenario = tmp_path / "one_zone.toml"
+    scenario.write_text(bd.SCENARIO)
+    for argv, needle in ((["--params-file", str(scenario)], "--params-file"),
+                         (["--beliefs", str(scenario), "--params-file", str(tmp_path / "p.yaml")], "--beliefs"),
+                         (["--beliefs", str(tmp_path / "b.json"), "--params-file", str(tmp_path / "b.json")], "--")):
+        assert main(["ros2", str(scenario), *argv]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and err.count("\n") == 1, err
+    assert scenario.read_text() == bd.SCENARIO and not (tmp_path / "b.json").exists()
+
+
+def test_each_save_adds_only_what_the_node_learnt_since_the_last_to_a_shared_file(tmp_path):
+    """Another robot saves the shared belief file between the node's saves: both robots' evidence
+    is in it, counted once (observations add up), after every save of the node."""
+    from vegplan.beliefstore import SharedBeliefFile
+    from vegplan.beliefs import Belief, BeliefDB
+    from vegplan.cli.ros2 import _BeliefSaver
+
+    p = tmp_path / "one_zone.toml"
+    p.write_text(bd.SCENARIO)
+    path = tmp_path / "site.json"
+    from vegplan.scenario import load_scenario
+
+    sc = load_scenario(p)
+    TopicLearner(sc, lambda k, b: None).beliefs.save(path)  # the learner's priors (NIG)
+
+    def measured(db, y):  # another robot's conjugate measurement of grass at y
+        b = db["grass"]
+        n = b.nig.updated(y)
+        return db.merged({"grass": Belief(n.mu, n.predictive_std, b.observations + 1, n, b.missions)})
+
+    other = SharedBeliefFile.open(path)
+    other.save(measured(other.loaded, 120.0))  # the other robot, before the node started
+    shared = SharedBeliefFile.open(path)
+    tl = TopicLearner(sc, lambda k, b: None, stamped=True, save=_BeliefSaver(shared, sc.prior_beliefs()),
+                      beliefs=shared.loaded)
+    msgs = _msgs(ends.typestore(), bd.straight_drive())
+    saves, other_gain = [], []
+    orig = tl._save
+
+    def natural(b):  # a NIG in the quantities updates add up in
+        n = b.nig
+        return np.array([n.kappa, n.kappa * n.mu, n.alpha, 2.0 * n.beta + n.kappa * n.mu ** 2])
+
+    def save(b):
+        orig(b)
+        saves.append(BeliefDB.load(path)["grass"].observations)
+        if len(saves) == 1:  # the other robot again, between the node's saves
+            o = SharedBeliefFile.open(path)
+            after = measured(o.loaded, 140.0)
+            other_gain.append(natural(after["grass"]) - natural(o.loaded["grass"]))
+            o.save(after)
+
+    tl._save = save
+    _feed(tl, msgs)
+    node_obs = tl.beliefs["grass"].observations - 1  # the node started from the file's one observation
+    assert len(saves) >= 2 and node_obs >= 1
+    assert BeliefDB.load(path)["grass"].observations == saves[-1] == node_obs + 2
+    # the file: the node's beliefs with the other robot's second update added, neither lost nor twice
+    np.testing.assert_allclose(natural(BeliefDB.load(path)["grass"]), natural(tl.beliefs["grass"]) + other_gain[0],
+                               rtol=1e-9)
 
 
 # -- over DDS, loopback only ------------------------------------------------------------------------------
@@ -290,6 +363,7 @@ def test_over_dds_a_robot_replaying_a_mission_feeds_the_node_and_nav2_would_get_
         late = ends.Subscriber(dp, ("costmap",))  # joins after everything: transient-local
         assert late.wait_for(lambda s: s.got["costmap"], 10)
         assert _stop(node, signal.SIGTERM) == 0, err.read_text()
+        sub.poll()  # the beliefs sent as it stopped (the resistance cells learnt in its last second)
     finally:
         if node.poll() is None:
             node.kill()
@@ -311,7 +385,7 @@ def test_over_dds_a_robot_replaying_a_mission_feeds_the_node_and_nav2_would_get_
     assert (m0.header.frame_id, m0.info.resolution, m0.info.origin.orientation.w) == ("map", pytest.approx(0.1), 1.0)
     ref = json.loads(json.dumps(learnt.beliefs.to_json()))
     assert json.loads(sub.got["beliefs"][-1][0].data) == ref
-    assert json.loads(beliefs.read_text()) == ref
+    assert _same_file(json.loads(beliefs.read_text()), ref)  # saved through the shared file's merge
     meas = [json.loads(m.data) for m, _, _ in sub.got["measurements"]]
     assert [m["t_s"] for m in meas] == [m.t_s for m in learnt.measurements]
     assert summary["measurements"] == len(meas) and summary["bad"] == {} and summary["beliefs_file"] == str(beliefs)
@@ -344,7 +418,7 @@ def test_sigint_while_messages_arrive_loses_nothing_measured_before(recording, t
                 p.wait(10)
     summary = json.loads(out.read_text())
     assert summary["measurements"] == len(sub.got["measurements"]) >= 2
-    assert json.loads(beliefs.read_text()) == json.loads(sub.got["beliefs"][-1][0].data)
+    assert _same_file(json.loads(beliefs.read_text()), json.loads(sub.got["beliefs"][-1][0].data))
     grass = json.loads(beliefs.read_text())["types"]["grass"]
     assert grass["observations"] >= 1
 
@@ -418,7 +492,7 @@ def test_kill_9_leaves_a_whole_belief_file_of_what_was_published(recording, tmp_
                 p.kill()
                 p.wait(10)
     published = [json.loads(m.data) for m, _, _ in sub.got["beliefs"]]
-    assert json.loads(beliefs.read_text()) in published[-2:]
+    assert any(_same_file(json.loads(beliefs.read_text()), b) for b in published[-2:])
 
 
 def test_a_users_cyclonedds_uri_is_read_under_the_loopback_settings(tmp_path):
@@ -564,7 +638,7 @@ def test_over_dds_plain_twist_odometry_sent_three_at_a_time_keeps_every_sample(t
                                                                     "nav_msgs/msg/Odometry")))
                      for t, x, y, yaw, v in zip(drive.odom_t, drive.x, drive.y, drive.yaw, drive.v)])
     speed, burst = 4.0, 3
-    domain = _domain(3)
+    domain = _domain(5)  # in this process: a domain no other test joins here
     node = Ros2Node(Topics(), domain=domain, discovery="localhost", stamped=False, env={}).open()
     tl = TopicLearner(p, node.publish, stamped=False)
     stop = threading.Event()
@@ -605,3 +679,30 @@ def test_over_dds_plain_twist_odometry_sent_three_at_a_time_keeps_every_sample(t
     assert ref.feeder.measurements and not ref.bad
     assert len(tl.feeder.measurements) == len(ref.feeder.measurements)
     assert tl.beliefs["grass"].mean == pytest.approx(ref.beliefs["grass"].mean, abs=3.0)
+
+
+def test_ctrl_c_during_start_up_stops_the_node_and_signals_at_the_end_are_ignored(tmp_path, monkeypatch, capsys):
+    """SIGINT while the node starts up (the learner being built): it comes up, stops, prints its
+    summary, exit 0. Three more during the summary: ignored, the summary printed whole."""
+    from vegplan.bridges import ros2
+
+    p = tmp_path / "one_zone.toml"
+    p.write_text(bd.SCENARIO)
+    init, summary = ros2.TopicLearner.__init__, ros2.TopicLearner.summary
+
+    def slow_start(self, *a, **k):
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C in the middle of the start-up
+        init(self, *a, **k)
+
+    def interrupted_summary(self):
+        for _ in range(3):
+            os.kill(os.getpid(), signal.SIGINT)
+        return summary(self)
+
+    monkeypatch.setattr(ros2.TopicLearner, "__init__", slow_start)
+    monkeypatch.setattr(ros2.TopicLearner, "summary", interrupted_summary)
+    code = main(["ros2", str(p), "--domain-id", str(_domain(1)), "--params-file", str(tmp_path / "p.yaml"), "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    s = json.loads(out)
+    assert s["samples"] == 0 and s["beliefs_file"] is None and "Traceback" not in err

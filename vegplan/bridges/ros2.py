@@ -71,7 +71,7 @@ from typing import Any
 import numpy as np
 
 from ..beliefs import Belief, BeliefDB
-from ..errors import BridgeError
+from ..errors import BridgeError, VegplanError
 from ..scenario import Scenario
 
 __all__ = ["DISCOVERY", "DEFAULT_TOPICS", "LOCALHOST_CONFIG", "Topics", "TopicLearner", "Ros2Node",
@@ -307,7 +307,8 @@ class TopicLearner:
         ``measurements``.
     save : callable, optional
         ``save(beliefs)`` after every change of the beliefs (e.g. ``lambda b: b.save(path)``);
-        its ``OSError`` is logged and counted, and the node goes on.
+        its ``OSError`` or :class:`~vegplan.errors.VegplanError` (a shared file's lock held too
+        long) is logged and counted, and the node goes on.
     beliefs : mapping of str to Belief, optional
         Beliefs to start from, over the scenario's priors.
     learner, learner_options, seed, meter_options
@@ -538,7 +539,7 @@ class TopicLearner:
             return
         try:
             self._save(self.core.beliefs)
-        except OSError as e:
+        except (OSError, VegplanError) as e:  # a full disk, a lock held too long, a file made no belief file
             self.save_failures += 1
             self._bad("beliefs not written", f"{e}")
 

@@ -7,10 +7,12 @@ ROS 2 graph as a DDS participant (:mod:`vegplan.bridges.ros2`, no rclpy), subscr
 ``_updates``), ``/vegplan/beliefs`` and ``/vegplan/measurements``. It prints the Nav2 static
 layer's parameters and writes them to ``--params-file`` (default ``vegplan_nav2_params.yaml``).
 ``--beliefs FILE`` starts from that file when it exists and writes the beliefs back, atomically,
-after every measurement.
+after every measurement, as a shared belief file (:class:`vegplan.beliefstore.SharedBeliefFile`:
+locked, this node's evidence added to the file as it is then, so that robots and missions that
+save it meanwhile keep theirs). No output may name an input of the run (``vegplan._io.check_outputs``).
 
-SIGINT (Ctrl-C) or SIGTERM stops it: what had arrived is learnt, the beliefs are written, what was
-learnt is printed (``--json``: one JSON object; the start-up lines then go to stderr), and it
+SIGINT (Ctrl-C) or SIGTERM stops it, from the moment the command starts: what had arrived is
+learnt, the beliefs are written, what was learnt is printed (further signals are then ignored) (``--json``: one JSON object; the start-up lines then go to stderr), and it
 exits 0. Exit 2 for a user error (one line), 4 when the beliefs could not be written at the end.
 """
 
@@ -22,7 +24,6 @@ import logging
 import os
 import signal
 import sys
-from pathlib import Path
 from typing import Any
 
 from .common import (
@@ -137,10 +138,14 @@ def _text(s: dict[str, Any], note: str) -> str:
 
 
 class _Stop:
-    """SIGINT and SIGTERM set :attr:`asked` (the node stops at its next wake-up)."""
+    """SIGINT and SIGTERM set :attr:`asked` (the node stops at its next wake-up). Placed before
+    the slow start-up; a third one while the node starts or runs raises ``KeyboardInterrupt``
+    (the user insists). Once :attr:`finishing` (the final save and the summary), they are only
+    counted: what was learnt is written and printed whole, without a traceback."""
 
     def __init__(self) -> None:
         self.asked = 0
+        self.finishing = False
         self._old: dict[int, Any] = {}
 
     def __enter__(self) -> "_Stop":
@@ -150,7 +155,7 @@ class _Stop:
 
     def _handle(self, signum: int, frame: Any) -> None:
         self.asked += 1
-        if self.asked > 2:  # a third: the user insists
+        if self.asked > 2 and not self.finishing:
             raise KeyboardInterrupt
 
     def __exit__(self, *exc: object) -> None:
@@ -158,29 +163,57 @@ class _Stop:
             signal.signal(sig, old)
 
 
+class _BeliefSaver:
+    """Saves the node's beliefs into the shared ``--beliefs`` file
+    (:class:`~vegplan.beliefstore.SharedBeliefFile`: a lock, and this node's evidence added to
+    the file as it is now), each save adding what was learnt since the one before."""
+
+    def __init__(self, shared: Any, start: Any) -> None:
+        self._shared, self._start = shared, start
+
+    def __call__(self, beliefs: Any) -> None:
+        from ..beliefstore import SharedBeliefFile
+
+        self._shared.save(beliefs, start=self._start)
+        # the next save's base is what this one added, not the merged file: another robot's
+        # evidence in it is not this node's, and must not be taken away again
+        self._shared = SharedBeliefFile(self._shared.path, beliefs.within_file_limits().to_json(), None)
+
+
 def cmd_ros2(args: argparse.Namespace) -> int:
     """Run the node until SIGINT or SIGTERM; print what it learnt."""
-    from .._io import atomic_write, check_output_path
-    from ..beliefs import BeliefDB
+    with _Stop() as stop:  # before the slow start-up: a Ctrl-C there stops the node as it comes up
+        return _run(args, stop)
+
+
+def _run(args: argparse.Namespace, stop: _Stop) -> int:
+    from .._io import atomic_write, check_outputs, inputs_read
+    from ..beliefstore import SharedBeliefFile
     from ..bridges.ros2 import Ros2Node, Topics, TopicLearner, domain_id, nav2_params_text
+    from ..learners.base import DEFAULT_LEARNER
+    from ..scenario import load_scenario
 
     if not 0.0 < args.lethal_above <= 254.0:
         raise UsageError(f"--lethal-above {args.lethal_above:g}: must be a cost in (0, 254]")
-    from ..learners.base import DEFAULT_LEARNER
-
     learner_options = check_plugin_options("--learner-option", "learner", args.learner or DEFAULT_LEARNER,
                                            parse_options(args.learner_option))
     topics = Topics().remapped(_remaps(args.remap))
     domain = domain_id(args.domain_id, os.environ)
-    if args.beliefs is not None:
-        check_output_path(args.beliefs, "--beliefs", folder=False, error=UsageError)
-    check_output_path(args.params_file, "--params-file", folder=False, error=UsageError)
-    start = BeliefDB.load(args.beliefs) if args.beliefs is not None and Path(args.beliefs).exists() else None
+    outputs = {flag: path for flag, path in (("--beliefs", args.beliefs), ("--params-file", args.params_file))
+               if path is not None}
+    rewrites = {"--beliefs": "belief file"}
+    check_outputs(outputs, rewrites=rewrites, error=UsageError)
+    with inputs_read() as inputs:  # the scenario and its files, the belief file: no output may name one
+        scenario = load_scenario(args.scenario)
+        check_outputs(outputs, inputs=inputs, rewrites=rewrites, error=UsageError)
+        shared = SharedBeliefFile.open(args.beliefs) if args.beliefs is not None else None
+    check_outputs(outputs, inputs=inputs, rewrites=rewrites, error=UsageError)
     node = Ros2Node(topics, domain=domain, discovery=args.discovery, best_effort=args.best_effort,
                     stamped=args.twist_stamped)
-    save = (lambda b: b.save(args.beliefs)) if args.beliefs is not None else None
-    learner = TopicLearner(args.scenario, node.publish, save=save, beliefs=start, learner=args.learner,
-                           learner_options=learner_options, seed=args.seed,
+    # the priors: the base of the types the file lacked, should another robot add them meanwhile
+    save = _BeliefSaver(shared, scenario.prior_beliefs()) if shared is not None else None
+    learner = TopicLearner(scenario, node.publish, save=save, beliefs=shared.loaded if shared is not None else None,
+                           learner=args.learner, learner_options=learner_options, seed=args.seed,
                            stamped=args.twist_stamped, map_frame=args.map_frame, cmd_timeout_s=args.cmd_timeout,
                            gap_s=args.gap, lethal_above=args.lethal_above, inflate=not args.no_inflate,
                            full_above=args.full_above, refresh_s=args.refresh)
@@ -192,20 +225,21 @@ def cmd_ros2(args: argparse.Namespace) -> int:
     if e is not None:
         failures.append(("--params-file", e))
     out = sys.stderr if args.json else sys.stdout
-    with _Stop() as stop:
-        node.open()
-        try:
-            learner.start()
-            out.write(_banner(args, topics, domain, node, field) + "\n# " + f"written to {args.params_file}\n"
-                      + params + "listening     (Ctrl-C or SIGTERM to stop)\n")
-            out.flush()
-            node.spin(learner, lambda: stop.asked > 0)
-            learner.finish()
-        finally:
-            node.close()
+    node.open()
+    try:
+        learner.start()
+        out.write(_banner(args, topics, domain, node, field) + "\n# " + f"written to {args.params_file}\n"
+                  + params + "listening     (Ctrl-C or SIGTERM to stop)\n")
+        out.flush()
+        node.spin(learner, lambda: stop.asked > 0)
+        stop.finishing = True
+        learner.finish()
+    finally:
+        stop.finishing = True  # from here on a signal is counted, never raised
+        node.close()
     written = None
-    if args.beliefs is not None and learner.learnt:
-        e = write_output("--beliefs", lambda: learner.beliefs.save(args.beliefs))
+    if save is not None and learner.learnt:
+        e = write_output("--beliefs", lambda: save(learner.beliefs))
         if e is not None:
             failures.append(("--beliefs", e))
         else:
@@ -222,16 +256,22 @@ def cmd_ros2(args: argparse.Namespace) -> int:
 
 
 def _banner(args: argparse.Namespace, topics: Any, domain: int, node: Any, field: Any) -> str:
+    from ..bridges.ros2 import LOCALHOST_CONFIG
+
     n = topics.names()
     where = ("localhost (the loopback interface, unicast, no multicast"
              + (", over your CYCLONEDDS_URI" if os.environ.get("CYCLONEDDS_URI") else "") + ")"
              if args.discovery == "localhost" else
              "subnet (" + ("your CYCLONEDDS_URI" if os.environ.get("CYCLONEDDS_URI") else "Cyclone DDS's defaults") + ")")
     cmd = "geometry_msgs/msg/TwistStamped" if args.twist_stamped else "geometry_msgs/msg/Twist"
+    ros_side = ([f"ros side      give the ROS 2 nodes the same discovery (required on Humble, where ROS_LOCALHOST_ONLY "
+                 f"keeps multicast): RMW_IMPLEMENTATION=rmw_cyclonedds_cpp CYCLONEDDS_URI='{LOCALHOST_CONFIG}'"]
+                if args.discovery == "localhost" else [])
     return "\n".join([
         f"vegplan ros2  scenario {args.scenario}, learner {args.learner}; DDS domain {domain}, discovery {where}",
         f"subscribes    {n['cmd_vel']} ({cmd}), {n['odom']} (nav_msgs/msg/Odometry), {n['tf']}, {n['tf_static']}",
         f"publishes     {n['costmap']} (nav_msgs/msg/OccupancyGrid, {field.shape[1]} x {field.shape[0]} at "
         f"{field.resolution:g} m, frame {args.map_frame}), {n['costmap_updates']} (map_msgs/msg/OccupancyGridUpdate), "
         f"{n['beliefs']}, {n['measurements']} (std_msgs/msg/String, JSON)",
+        *ros_side,
         "nav2          the static layer's parameters:"])
