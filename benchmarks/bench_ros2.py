@@ -2,7 +2,8 @@
 published costmap update, and the node's CPU per second of robot time at 50 Hz odometry.
 
 A robot (this process, a DDS participant on loopback only) drives ``resistance_zone`` row after
-row in real time: ``/odom`` at 50 Hz, ``/cmd_vel`` (TwistStamped) at 20 Hz, slowed in the grass.
+row in real time: ``/odom`` at 50 Hz, ``/cmd_vel`` at 20 Hz (TwistStamped, and plain Twist: times
+from each message's DDS source timestamp), slowed in the grass.
 The node runs as ``vegplan ros2`` in its own process. A subscriber here stamps the arrival of each
 ``/vegplan/costmap_updates`` (or whole ``/vegplan/costmap``) and ``/vegplan/measurements``
 message; the latency is its arrival minus the moment the odometry sample it is stamped with was
@@ -10,7 +11,7 @@ written. The node's CPU (user + system, every thread, from ``/proc``) is read ov
 The drive's change of row is a jump of 2 m (the mowing drive of ``bench_learn_bag.py``): the node
 counts it as an odometry jump, as it should.
 
-    python benchmarks/bench_ros2.py [--seconds 45] [--repeat 3] [--domain-id N]
+    python benchmarks/bench_ros2.py [--seconds 45] [--repeat 3] [--cmd both|stamped|twist] [--domain-id N]
 
 Targets: the update within 50 ms at the median, at most 10 % of one core.
 """
@@ -54,7 +55,7 @@ def _patchy(d: dict[str, np.ndarray]) -> np.ndarray:
     return np.where(dist.min(axis=1) < 1.4, 1.0 - (0.08 + 0.04 * k), 1.0)
 
 
-def _messages(seconds: float) -> list[tuple[float, str, bytes]]:
+def _messages(seconds: float, stamped: bool = True) -> list[tuple[float, str, bytes]]:
     """The drive as (time from its start in s, topic, CDR bytes), in time order."""
     from rosbags.typesys import Stores, get_typestore
 
@@ -75,9 +76,12 @@ def _messages(seconds: float) -> list[tuple[float, str, bytes]]:
 
     out = []
     for t in d["cmd_t"]:
-        m = T["geometry_msgs/msg/TwistStamped"](header=header(t, "base_link"),
-                                                twist=T["geometry_msgs/msg/Twist"](linear=vec(1.0), angular=vec()))
-        out.append((t - t0, "/cmd_vel", bytes(ts.serialize_cdr(m, "geometry_msgs/msg/TwistStamped"))))
+        tw = T["geometry_msgs/msg/Twist"](linear=vec(1.0), angular=vec())
+        if stamped:
+            m = T["geometry_msgs/msg/TwistStamped"](header=header(t, "base_link"), twist=tw)
+            out.append((t - t0, "/cmd_vel", bytes(ts.serialize_cdr(m, "geometry_msgs/msg/TwistStamped"))))
+        else:
+            out.append((t - t0, "/cmd_vel", bytes(ts.serialize_cdr(tw, "geometry_msgs/msg/Twist"))))
     for t, x, y, yaw, v in zip(d["t"], d["x"], d["y"], d["yaw"], d["v"]):
         pose = T["geometry_msgs/msg/Pose"](
             position=T["geometry_msgs/msg/Point"](x=x, y=y, z=0.0),
@@ -92,7 +96,7 @@ def _messages(seconds: float) -> list[tuple[float, str, bytes]]:
     return out
 
 
-def run_once(msgs: list[tuple[float, str, bytes]], domain: int, folder: Path) -> dict[str, object]:
+def run_once(msgs: list[tuple[float, str, bytes]], domain: int, folder: Path, stamped: bool = True) -> dict[str, object]:
     from cyclonedds._clayer import ddspy_take, ddspy_write
     from cyclonedds.core import InstanceState, Listener, SampleState, ViewState
     from cyclonedds.domain import Domain, DomainParticipant
@@ -109,8 +113,8 @@ def run_once(msgs: list[tuple[float, str, bytes]], domain: int, folder: Path) ->
                                    "int8[] data\n", "map_msgs/msg/OccupancyGridUpdate"))
     env = {k: v for k, v in os.environ.items() if k != "CYCLONEDDS_URI"}
     out, err = folder / "node.out", folder / "node.err"
-    node = subprocess.Popen([sys.executable, "-m", "vegplan", "ros2", "resistance_zone", "--twist-stamped",
-                             "--domain-id", str(domain), "--json", "--params-file", str(folder / "p.yaml")],
+    node = subprocess.Popen([sys.executable, "-m", "vegplan", "ros2", "resistance_zone",
+                             *(["--twist-stamped"] if stamped else []), "--domain-id", str(domain), "--json", "--params-file", str(folder / "p.yaml")],
                             stdout=out.open("wb"), stderr=err.open("wb"), env=env, cwd=folder)
     try:
         while "listening" not in err.read_text(errors="replace"):
@@ -147,7 +151,8 @@ def run_once(msgs: list[tuple[float, str, bytes]], domain: int, folder: Path) ->
             r._vegplan_kind = (kind, msgtype)
             readers.append(r)
         writers = {t: DataWriter(dp, Topic(dp, "rt" + t, dds_type(m)), _qos(True, False, 100))
-                   for t, m in (("/cmd_vel", "geometry_msgs/msg/TwistStamped"), ("/odom", "nav_msgs/msg/Odometry"))}
+                   for t, m in (("/cmd_vel", "geometry_msgs/msg/TwistStamped" if stamped else "geometry_msgs/msg/Twist"),
+                                ("/odom", "nav_msgs/msg/Odometry"))}
         end = time.monotonic() + 30
         while any(w.get_publication_matched_status().current_count == 0 for w in writers.values()):
             if time.monotonic() > end:
@@ -177,7 +182,8 @@ def run_once(msgs: list[tuple[float, str, bytes]], domain: int, folder: Path) ->
             node.wait(10)
     lat = {k: [(now - sent[s]) * 1e-6 for s, now in v if s in sent] for k, v in arrivals.items()}
     return {"robot_s": robot_s, "wall_s": wall, "cpu_s": cpu, "grid_ms": lat["grid"], "measurement_ms": lat["measurement"],
-            "measurements": summary["measurements"], "updates": summary["costmap_updates"], "bad": summary["bad"]}
+            "measurements": summary["measurements"], "updates": summary["costmap_updates"], "bad": summary["bad"],
+            "samples": summary["samples"], "odom": sum(1 for m in msgs if m[1] == "/odom")}
 
 
 def _stamp(cdr: bytes) -> int:
@@ -189,33 +195,38 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=45.0, help="robot time of each drive (s, real time)")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--cmd", choices=("both", "stamped", "twist"), default="both",
+                    help="/cmd_vel as TwistStamped, plain Twist, or both one after the other (default)")
     ap.add_argument("--domain-id", type=int, default=150 + os.getpid() % 60)
     args = ap.parse_args()
-    msgs = _messages(args.seconds)
-    odom = sum(1 for m in msgs if m[1] == "/odom")
-    runs = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for k in range(args.repeat):
-            runs.append(run_once(msgs, args.domain_id, Path(tmp)))
-            r = runs[-1]
-            print(f"run {k + 1}: {r['measurements']} measurements, {len(r['grid_ms'])} costmap messages, "
-                  f"update latency median {statistics.median(r['grid_ms'] or [float('nan')]):.1f} ms; "
-                  f"cpu {r['cpu_s'] / r['robot_s'] * 100:.1f} % of a core")
-    grid = [x for r in runs for x in r["grid_ms"]]
-    meas = [x for r in runs for x in r["measurement_ms"]]
-    cpu = [r["cpu_s"] / r["robot_s"] for r in runs]
-    print(f"\ndrive: resistance_zone, {args.seconds:g} s of robot time in real time, /odom at "
-          f"{odom / args.seconds:.0f} Hz, /cmd_vel 20 Hz (TwistStamped); {args.repeat} runs; load average "
-          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    print("| figure | median | p99 | max | n | target |")
-    print("| --- | --- | --- | --- | --- | --- |")
-    for name, xs, target in (("odometry -> costmap update (ms)", grid, "<= 50 median"),
-                             ("odometry -> measurement message (ms)", meas, "")):
-        if xs:
-            print(f"| {name} | {np.median(xs):.1f} | {np.percentile(xs, 99):.1f} | {max(xs):.1f} | {len(xs)} | {target} |")
-    print(f"| node CPU per second of robot time (% of one core) | {np.median(cpu) * 100:.1f} | | "
-          f"{max(cpu) * 100:.1f} | {len(cpu)} | <= 10 |")
-    bad = [r["bad"] for r in runs if r["bad"]]
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; resistance_zone, {args.seconds:g} s "
+          f"of robot time in real time, /odom 50 Hz, /cmd_vel 20 Hz; {args.repeat} runs each")
+    print("| /cmd_vel | figure | median | p99 | max | n | target |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    bad = []
+    for stamped in {"both": (True, False), "stamped": (True,), "twist": (False,)}[args.cmd]:
+        name = "TwistStamped" if stamped else "Twist"
+        msgs = _messages(args.seconds, stamped)
+        runs = []
+        with tempfile.TemporaryDirectory() as tmp:
+            for k in range(args.repeat):
+                runs.append(run_once(msgs, args.domain_id, Path(tmp), stamped))
+                r = runs[-1]
+                print(f"<!-- {name} run {k + 1}: {r['samples']} of {r['odom']} odometry messages sampled, "
+                      f"{r['measurements']} measurements, {len(r['grid_ms'])} costmap messages -->")
+        grid = [x for r in runs for x in r["grid_ms"]]
+        meas = [x for r in runs for x in r["measurement_ms"]]
+        cpu = [r["cpu_s"] / r["robot_s"] for r in runs]
+        for fig, xs, target in (("odometry -> costmap update (ms)", grid, "<= 50 median"),
+                                ("odometry -> measurement message (ms)", meas, "")):
+            if xs:
+                print(f"| {name} | {fig} | {np.median(xs):.1f} | {np.percentile(xs, 99):.1f} | {max(xs):.1f} | "
+                      f"{len(xs)} | {target} |")
+        print(f"| {name} | node CPU per second of robot time (% of one core) | {np.median(cpu) * 100:.1f} | | "
+              f"{max(cpu) * 100:.1f} | {len(cpu)} | <= 10 |")
+        print(f"| {name} | odometry messages sampled (of those sent) | {statistics.median(r['samples'] / r['odom'] for r in runs):.3f} "
+              f"| | | {len(runs)} | 1 |")
+        bad += [(name, r["bad"]) for r in runs if r["bad"]]
     print(f"\nbad input counted by the node: {bad or 'none'}")
 
 
