@@ -706,3 +706,43 @@ def test_ctrl_c_during_start_up_stops_the_node_and_signals_at_the_end_are_ignore
     assert code == 0, err
     s = json.loads(out)
     assert s["samples"] == 0 and s["beliefs_file"] is None and "Traceback" not in err
+
+
+def test_a_slowdown_the_map_does_not_explain_is_painted_as_resistance_and_sent(tmp_path):
+    """The grass drawn 3 m off the path: the slowdown at x = 4..8 m is learnt as resistance cells
+    (as ``vegplan learn`` learns them from a bag of the same drive), painted into the grid as the
+    costmap painted with all of them at once, sent as updates, and in the beliefs sent last."""
+    from vegplan.costmap import costmap_for
+    from vegplan.scenario import load_scenario
+
+    p = tmp_path / "moved.toml"
+    p.write_text(bd.SCENARIO.replace("[[4.0, -2.0], [8.0, -2.0], [8.0, 2.0], [4.0, 2.0]]",
+                                     "[[4.0, 3.0], [8.0, 3.0], [8.0, 4.5], [4.0, 4.5]]"))
+    drive = bd.straight_drive()
+    bag = bd.write_bag(tmp_path / "drive", drive, stamped=True)
+    ref = learn_from_bags([bag], p)
+    out: list[tuple[str, bytes]] = []
+    tl = TopicLearner(p, lambda k, b: out.append((k, b)), stamped=True)
+    tl.start()
+    _feed(tl, ends.bag_messages(bag))
+    tl.finish()
+    res = tl.core.resistance
+    assert res is not None and max(res.planned.values()) > 0.0
+    assert tl.beliefs.to_json() == ref.beliefs.to_json() and "resistance" in ref.beliefs.site
+    sc = load_scenario(p)
+    once = costmap_for(sc, tl._export_costs())
+    f = once.field
+    once.set_resistance(*res.grid_cells(res.planned, f.shape, f.resolution, tuple(f.origin)))
+    np.testing.assert_array_equal(tl.costmap.field.costs, once.field.costs)
+    assert (once.field.costs > costmap_for(sc, tl._export_costs()).field.costs).any()
+    ts = ends.typestore()
+    state = _grid(ts.deserialize_cdr(next(b for k, b in out if k == "costmap"), "nav_msgs/msg/OccupancyGrid")).copy()
+    for k, b in out:
+        if k == "costmap_updates":
+            u = ts.deserialize_cdr(b, "map_msgs/msg/OccupancyGridUpdate")
+            state[u.y:u.y + u.height, u.x:u.x + u.width] = np.asarray(u.data, dtype=np.int8).reshape(u.height, u.width)
+    from vegplan.bridges.nav2 import occupancy_from_cost
+
+    np.testing.assert_array_equal(state, occupancy_from_cost(once.field.costs, tl.lethal_above))
+    beliefs = [json.loads(ts.deserialize_cdr(b, "std_msgs/msg/String").data) for k, b in out if k == "beliefs"]
+    assert beliefs[-1] == json.loads(json.dumps(ref.beliefs.to_json()))
