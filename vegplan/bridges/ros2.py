@@ -21,20 +21,29 @@ Two parts:
 Samples (as ``vegplan learn``)
 ------------------------------
 One per odometry message: ``TwistStamped`` commands put every time on the messages' header stamps,
-plain ``Twist`` (no header) on the node's receive times, for both topics (one clock, never a mix).
-The command in force is the latest at or before the odometry's time, zero once older than
-``cmd_timeout_s``. ``map -> odom`` on ``/tf`` or ``/tf_static`` (the latest at or before, or
-the first heard) is composed with the odometry; until one is heard the odometry frame is the map
-frame (said once). Odometry silent for more than ``gap_s`` ends the meter's contact. Times are
-from the first sample. Fed the messages of a bag in order, the node gives the beliefs ``vegplan
-learn`` gives on that bag (``tests/bridges/test_ros2.py``).
+plain ``Twist`` (no header) on the node's receive times, for both topics (one clock, never a mix):
+:class:`Ros2Node` gives each message its own (:meth:`Ros2Node._rx_ns`: its DDS source timestamp
+plus its writer's least delay, on a clock that never steps back), so that messages taken together
+keep their own times. The command in force is the latest at or before the odometry's time, zero
+once older than ``cmd_timeout_s``. ``map -> odom`` on ``/tf`` or ``/tf_static`` (the latest at or
+before, or the first heard) is composed with the odometry; until one is heard the odometry frame
+is the map frame (said once). Each ``map -> X`` is kept for the last ``_TF_WINDOW_S`` (10 s) before
+its newest (at most ``_TF_KEEP``, 1000). Odometry silent for more than ``gap_s`` ends the meter's
+contact. Times are from the first sample. Fed the messages of a bag in order, the node gives the
+beliefs ``vegplan learn`` gives on that bag (``tests/bridges/test_ros2.py``).
 
 Bad input never stops it: a message that does not decode, a NaN or infinite twist, odometry or
-transform, odometry out of order or repeated, a command out of order, a jump in the odometry (more
-than ``0.5 m + 10 m/s`` over the time since the previous message: skipped, and the contact ends),
-``/tf`` without ``map -> odom``, a clock that goes back by more than a second (a restart: the time
-goes on after a gap from there). Each is counted (:attr:`TopicLearner.bad`), logged once per kind,
-and skipped.
+transform, odometry out of order or repeated, a command out of order (up to a second behind the
+newest), a jump in the odometry (more than ``0.5 m + 10 m/s`` over the time since the previous
+message: skipped, and the contact ends), a clock that goes back by more than a second: the
+odometry's is a restart (the time goes on after a gap from there), the commands' a restart of the
+commands (those heard before are dropped: a single command stamped far ahead costs only them).
+Each is counted (:attr:`TopicLearner.bad`), logged once per kind, and skipped. Transforms between
+other frames (``odom -> base_link``, the joints) are ordinary traffic, not counted.
+
+Resistance cells (a learner that learns them, :mod:`vegplan.learners.resistance`) are painted into
+the grid as they change, as the mission paints them, and sent as updates; the beliefs (whose
+``site`` holds them) are sent and saved for them at most once a second, and at :meth:`finish`.
 
 What it publishes (keys of ``publish``)
 ---------------------------------------
@@ -246,7 +255,7 @@ class _Cmds:
     def add(self, t: int, vw: tuple[float, float]) -> str | None:
         """Take a command at ``t`` (ns); the kind of bad input it is, or None.
 
-        A command up to :data:`_CLOCK_BACK_S` behind the newest is out of order (skipped); one
+        A command up to ``_CLOCK_BACK_S`` (1 s) behind the newest is out of order (skipped); one
         further behind is the command clock going back (a restart, a clock step, or the newest
         was an outlier stamped ahead): the commands heard before are dropped and it is taken."""
         if self.t and t < self.t[-1]:
@@ -273,8 +282,8 @@ class _Cmds:
 @dataclass
 class _Transforms:
     """The ``map -> child`` transforms heard for one child frame, in time order, bounded: those
-    older than :data:`_TF_WINDOW_S` before the newest are dropped (but the latest of them, still
-    in force there), and no more than :data:`_TF_KEEP` are kept."""
+    older than ``_TF_WINDOW_S`` (10 s) before the newest are dropped (but the latest of them, still
+    in force there), and no more than ``_TF_KEEP`` (1000) are kept."""
 
     t: list[int] = field(default_factory=list)
     v: list[tuple[float, float, float]] = field(default_factory=list)
