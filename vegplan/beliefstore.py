@@ -211,12 +211,22 @@ def merge_belief_files(base: Mapping[str, Any], mine: Mapping[str, Any], current
             types[name] = e_mine
         elif e_base is None:
             types[name] = _first_learnt(name, e_mine, e_cur)
+        elif e_cur == e_base and _counts_grew(e_base, e_mine):  # nobody else changed it: this mission's, to the digit
+            types[name] = {**{k: v for k, v in e_cur.items() if k not in _KNOWN}, **e_mine}
         elif e_mine != e_base:
             types[name] = _merged_entry(name, e_base, e_mine, e_cur)
     out["types"] = types
     if "site" in out:  # another mission's site section, kept: the file is of the version that holds it
         out["version"] = max(int(out.get("version", _SITE_VERSION)), _SITE_VERSION)
     return out
+
+
+def _counts_grew(base: Mapping[str, Any], mine: Mapping[str, Any]) -> bool:
+    """Whether every count of ``mine`` is at least ``base``'s (as a mission's result always is)."""
+    try:
+        return all(int(mine.get(k, 0)) >= int(base.get(k, 0)) for k in _COUNTS)
+    except (TypeError, ValueError, OverflowError):
+        return False
 
 
 def _first_learnt(name: str, mine: dict[str, Any], cur: dict[str, Any]) -> dict[str, Any]:

@@ -385,7 +385,7 @@ def test_over_dds_a_robot_replaying_a_mission_feeds_the_node_and_nav2_would_get_
     assert (m0.header.frame_id, m0.info.resolution, m0.info.origin.orientation.w) == ("map", pytest.approx(0.1), 1.0)
     ref = json.loads(json.dumps(learnt.beliefs.to_json()))
     assert json.loads(sub.got["beliefs"][-1][0].data) == ref
-    assert _same_file(json.loads(beliefs.read_text()), ref)  # saved through the shared file's merge
+    assert json.loads(beliefs.read_text()) == ref  # saved through the shared file's merge: no other writer, to the digit
     meas = [json.loads(m.data) for m, _, _ in sub.got["measurements"]]
     assert [m["t_s"] for m in meas] == [m.t_s for m in learnt.measurements]
     assert summary["measurements"] == len(meas) and summary["bad"] == {} and summary["beliefs_file"] == str(beliefs)
