@@ -107,3 +107,78 @@ def test_a_campaign_whose_costs_jump_moves_the_carried_belief():
         means[bool(opts)] = beliefs["grass"].mean
     assert abs(means[False] - 63.5) < 10.0
     assert means[True] < means[False] - 5.0
+
+
+SHIFTED = """\
+name = "shifted"
+resolution = 0.2
+[bounds]
+xmin = 0
+ymin = 0
+xmax = 30
+ymax = 6
+[start]
+x = 1
+y = 3
+[goal]
+x = 29
+y = 3
+[map]
+offset = [0.8, 0.0]
+[types.grass]
+prior_mean = 20
+prior_std = 10
+true_slowdown_mean = 0.25
+""" + "".join(f"""
+[[obstacles]]
+id = "g{k}"
+type = "grass"
+polygon = [[{x}, 0], [{x + 2}, 0], [{x + 2}, 6], [{x}, 6]]
+""" for k, x in enumerate((4, 9, 14, 19, 24)))
+
+
+def test_a_shifted_map_is_estimated_and_reported(tmp_path, capsys):
+    """Five grass bands across a corridor, the map 0.8 m east of the world (``[map] offset``):
+    the robot is slowed 0.8 m before each mapped band and not in its last 0.8 m. The report
+    carries the shift it estimated (within a candidate step of 0.125 m), in its JSON, in ``vegplan
+    run``'s text and in the picture's title; the same corridor with its map right reports none."""
+    import json
+
+    import matplotlib.pyplot as plt
+
+    from vegplan.cli import main
+    from vegplan.plot.mission import plot_mission
+    from vegplan.scenario import load_scenario
+
+    path = tmp_path / "shifted.toml"
+    path.write_text(SHIFTED)
+    scenario = load_scenario(path)
+    assert scenario.map_offset == (0.8, 0.0)
+    ev = list(iter_mission(MissionConfig(scenario, simulator="kinematic", seed=0)))[-1]
+    assert ev.report.reached
+    dx, dy = ev.report.map_offset
+    assert abs(dx - 0.8) <= 0.125 and abs(dy) <= 0.125
+    assert json.loads(json.dumps(ev.report.to_dict()))["map_offset_m"] == [dx, dy]
+    titles = []
+    orig = plt.Figure.suptitle
+
+    def spy(self, t, *a, **k):
+        titles.append(t)
+        return orig(self, t, *a, **k)
+
+    plt.Figure.suptitle = spy
+    try:
+        plot_mission(tmp_path / "m.png", scenario, ev.costmap.field, ev.report)
+    finally:
+        plt.Figure.suptitle = orig
+    assert titles == [f"shifted - map shifted by ({dx:.2f}, {dy:.2f}) m (estimated, moved back)"]
+    assert main(["run", str(path), "--sim", "kinematic", "--no-plot"]) == 0
+    out = capsys.readouterr().out
+    assert f"map shifted   ({dx:.2f}, {dy:.2f}) m estimated, map moved back  (scenario's [map] offset (0.80, 0.00) m)" in out
+    assert main(["run", str(path), "--sim", "kinematic", "--no-plot", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["map_offset_m"] == [dx, dy]
+    path.write_text(SHIFTED.replace("offset = [0.8, 0.0]", "offset = [0.0, 0.0]"))
+    right = list(iter_mission(MissionConfig(load_scenario(path), simulator="kinematic", seed=0)))[-1].report
+    assert right.reached and right.map_offset is None and "map_offset_m" not in right.to_dict()
+    assert main(["run", str(path), "--sim", "kinematic", "--no-plot"]) == 0
+    assert "map shifted" not in capsys.readouterr().out

@@ -315,6 +315,10 @@ def _report_text(args: argparse.Namespace, scenario: Any, report: Any) -> str:
              f"time driven   {report.time_driven_s:.1f} s", f"distance      {report.distance_m:.1f} m",
              f"measurements  {len(report.measurements)}{refined_note}", f"replans       {report.replans}{replans}",
              f"wall time     {report.wall_s:.1f} s"]
+    if report.map_offset is not None:
+        dx, dy = scenario.map_offset
+        lines.append(f"map shifted   ({report.map_offset[0]:.2f}, {report.map_offset[1]:.2f}) m estimated, map moved back"
+                     f"  (scenario's [map] offset ({dx:.2f}, {dy:.2f}) m)")
     for name, b in report.beliefs.items():
         if name in scenario.types:
             lines.append(f"belief        {name:8s} N({b.mean:.1f}, {b.std:.1f})  true {report.true_costs[name]:.1f}"

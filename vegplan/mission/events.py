@@ -196,6 +196,11 @@ class MissionReport:
     plan_repaired : tuple
         Per plan, whether an incremental planner repaired its search (True) or searched afresh
         (False); None for a planner that does not say.
+    map_offset : (float, float) or None
+        The shift (m) the mission estimated between its map and the world, when it found one
+        and moved its map back by it (a mapped polygon lay at the world's plus this, as
+        ``[map] offset`` says it); None when it found none (a right map, or a learner that does
+        not estimate one). In :meth:`to_dict` as ``map_offset_m`` only when found.
     """
 
     scenario: str
@@ -220,6 +225,7 @@ class MissionReport:
     learner: str = ""
     bounds: tuple[dict[str, Any], ...] = ()
     plan_repaired: tuple[bool | None, ...] = ()
+    map_offset: tuple[float, float] | None = None
 
     @property
     def planning_s(self) -> float:
@@ -255,6 +261,8 @@ class MissionReport:
             "true_costs": dict(self.true_costs),
             "wall_s": self.wall_s,
         }
+        if self.map_offset is not None:
+            out["map_offset_m"] = [float(self.map_offset[0]), float(self.map_offset[1])]
         if trajectory:
             out["trajectory"] = self.trajectory.tolist()
             out["plans"] = [p.tolist() for p in self.plans]
@@ -358,9 +366,11 @@ class ReportBuilder:
         return record
 
     def build(self, end: MissionEnd, *, beliefs: BeliefDB,
-              belief_history: dict[str, list[tuple[float, float, float]]], wall_s: float = 0.0) -> MissionReport:
+              belief_history: dict[str, list[tuple[float, float, float]]], wall_s: float = 0.0,
+              map_offset: tuple[float, float] | None = None) -> MissionReport:
         """The report of what was folded in, ending with ``end``; ``beliefs`` and
-        ``belief_history`` as the learning core holds them at the end."""
+        ``belief_history`` as the learning core holds them at the end, ``map_offset`` (m) the map's
+        shift the mission estimated (None: none found)."""
         planner, simulator, baseline, seed, learner = self._names
         sc = self.scenario
         return MissionReport(
@@ -371,4 +381,5 @@ class ReportBuilder:
             measurements=tuple(self.measurements), beliefs=beliefs, belief_history=belief_history,
             true_costs={n: LETHAL * t.true_slowdown_mean for n, t in sc.types.items()},
             trajectory=np.array(self._traj, dtype=float).reshape(-1, 6), plans=tuple(self.plans),
-            wall_s=wall_s, learner=learner, bounds=tuple(self.bounds), plan_repaired=tuple(self.plan_repaired))
+            wall_s=wall_s, learner=learner, bounds=tuple(self.bounds), plan_repaired=tuple(self.plan_repaired),
+            map_offset=None if map_offset is None else (float(map_offset[0]), float(map_offset[1])))

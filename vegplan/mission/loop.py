@@ -439,8 +439,9 @@ class Mission:
             sim_reset_s=s.get("sim_reset", 0.0), voi_s=s.get("voi", 0.0), sim_step_s=s.get("sim_step", 0.0),
             follower_s=s.get("follower", 0.0), sense_s=s.get("sense", 0.0), fuse_s=s.get("fuse", 0.0),
             planning_s=s.get("planning", 0.0), wall_s=wall)
+        shift = self.offset.estimate if self.offset is not None else (0.0, 0.0)
         self.report = self.builder.build(end, beliefs=self.core.beliefs, belief_history=self.core.history,
-                                         wall_s=wall)
+                                         wall_s=wall, map_offset=None if shift == (0.0, 0.0) else shift)
         self._events.append(Ended(self.report, self.costmap, self.timings))
 
 

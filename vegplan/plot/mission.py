@@ -184,7 +184,9 @@ def plot_mission(path_file: str | os.PathLike[str], scenario: Scenario, field: G
         pts = np.array(list(pos.values()))
         ax.plot(pts[:, 0], pts[:, 1], "x", color="#e91e63", ms=9, mew=2.2, label="measured")
     _start_goal_axes(ax, scenario, field)
-    fig.suptitle(title or scenario.name, fontsize=10, wrap=True)
+    shift = getattr(report, "map_offset", None)
+    shifted = "" if shift is None else f" - map shifted by ({shift[0]:.2f}, {shift[1]:.2f}) m (estimated, moved back)"
+    fig.suptitle((title or scenario.name) + shifted, fontsize=10, wrap=True)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=5, fontsize=8, frameon=False)
     t_end = max(float(report.time_driven_s), 1.0)  # a mission that never moved still gets a readable axis
     for k, name in enumerate(types):
