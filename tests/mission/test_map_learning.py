@@ -182,3 +182,28 @@ def test_a_shifted_map_is_estimated_and_reported(tmp_path, capsys):
     assert right.reached and right.map_offset is None and "map_offset_m" not in right.to_dict()
     assert main(["run", str(path), "--sim", "kinematic", "--no-plot"]) == 0
     assert "map shifted" not in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("seed, prior, belts", [(10205, "optimistic", 3), (10164, "swapped", 0)])
+def test_a_robot_held_by_a_trunk_its_shifted_map_puts_elsewhere_goes_round(seed, prior, belts):
+    """Generated fields with their map shifted 1 m (``--map-errors offset=1.0``). In the first
+    the robot is held on a grass patch, grass felt passable before: with the type condemned
+    (its belief 254) every grass belt across the way was lethal and there was no path. In the
+    second it is held inside a bush it already measured, where the meter reports no block: it
+    stayed there until it was stuck. Both now learn the cell past the robot's front lethal, which
+    lies on a trunk of the world, and reach the goal; grass keeps a passable belief."""
+    import shapely
+
+    from vegplan.generate import MapErrors, generate_scenario
+    from vegplan.learners.resistance import ResistanceCells
+
+    s = generate_scenario(seed, size_m=(40.0, 30.0), density=9.0, priors=prior, belts=belts,
+                          map_errors=MapErrors(offset=1.0))
+    assert s.map_offset != (0.0, 0.0)
+    r = list(iter_mission(MissionConfig(s, simulator="kinematic", seed=0, time_limit_s=400.0)))[-1].report
+    assert r.reached, r.end
+    assert r.beliefs["grass"].mean < 150.0
+    cells = ResistanceCells.from_json(r.beliefs.site["resistance"])
+    held = [(x, y) for (x, y), c in cells.centres_and_costs() if c >= 254.0]
+    trunks = [o.polygon for o in s.obstacles if s.types[o.type].solid]
+    assert held and all(min(t.distance(shapely.Point(x, y)) for t in trunks) <= cells.cell_m for x, y in held)

@@ -635,6 +635,14 @@ class ExploreLearner:
         thr = max(self.apart_cost, 4.0 * 1.4826 * float(np.median(np.abs(ys - med))))
         return {p[2] for p in inst if abs(p[0] - med) > thr}
 
+    def felt_passable(self, state: ExploreState, index: int) -> bool:
+        """Whether instance ``index``'s type was felt passable (measured passable, or an overlapped
+        sample set the speed by it) and it was never measured blocked: a robot held on such an
+        instance is held by something the map does not put there (a trunk it shifted, one it
+        misses), not by the type."""
+        t = state.types[int(index)]
+        return t not in state.solid and (t in state.passable or t in state.felt)
+
     def apart(self, state: ExploreState) -> dict[int, float]:
         """The instances learnt apart from their type: index -> its measured cost (costmap units)."""
         out: dict[int, float] = {}

@@ -238,6 +238,12 @@ class LearningCore:
         fn = getattr(self.learner, "apart", None)
         return {} if fn is None or self.state is None else dict(fn(self.state))
 
+    def felt_passable(self, index: int) -> bool:
+        """Whether the learner felt obstacle ``index``'s type passable (its optional
+        ``felt_passable``): False without such a learner."""
+        fn = getattr(self.learner, "felt_passable", None)
+        return fn is not None and self.state is not None and bool(fn(self.state, index))
+
     @property
     def learns(self) -> bool:
         """True when a learner fuses the evidence."""

@@ -274,10 +274,16 @@ class Mission:
             return self._events
         action = self.recovery.observe(obs.t_s, obs.pose, cmd, evidence=evidence is not None,
                                        touching_lethal=self._touching_lethal)
+        if action is Recovery.NONE and evidence is None:
+            self._held_unexplained(obs)
         if action is Recovery.BACK_OFF:
             self._grow_held(obs.pose)
         elif action is Recovery.BACKED_OFF and not self._replan(obs, "backed off"):
             return self._events
+        if evidence is not None and self._held_elsewhere(evidence, obs):
+            evidence = None
+            if not self._replan(obs, "held"):
+                return self._events
         if evidence is not None:
             why = self._fuse(evidence, obs)
             if why is not None and not self._replan(obs, why):  # the costmap changed: plan again from here
@@ -390,6 +396,42 @@ class Mission:
             if changed:
                 self.costmap.set_resistance(*res.grid_cells(changed, self.costmap.field.shape,
                                                             self.scenario.resolution, self.scenario.origin))
+
+    def _held_unexplained(self, obs: Proprioception) -> None:
+        """Held (pushed on and not moving, :meth:`~vegplan.mission.recovery.Stall.held`) with no
+        obstacle planned lethal under the footprint or ahead: nothing in the map explains it (a
+        trunk the map shifted away or misses, behind a patch already measured). The cell past the
+        robot's front is learnt lethal; the recovery then backs off from it and the plan goes
+        round."""
+        res = self.core.resistance
+        if res is None or self.recovery.backing or not self.recovery.stall.held(obs.t_s, obs.pose) \
+                or self._touching_lethal():
+            return
+        self._mark_held(obs.pose)
+
+    def _mark_held(self, p: Pose) -> None:
+        res = self.core.resistance
+        assert res is not None
+        changed = res.mark_held(p.x, p.y, p.yaw)
+        if changed:
+            self.costmap.set_resistance(*res.grid_cells(changed, self.costmap.field.shape,
+                                                        self.scenario.resolution, self.scenario.origin))
+
+    def _held_elsewhere(self, evidence: Measurement | Bound, obs: Proprioception) -> bool:
+        """A robot measured blocked on an obstacle planned passable whose type the learner felt
+        passable elsewhere: what holds it is not that obstacle (a trunk the map shifted away or
+        misses). The cell past its front is learnt lethal instead (a resistance cell, and a held
+        place for the map's offset), and the type is not condemned. True when so handled."""
+        res = self.core.resistance
+        if res is None or not isinstance(evidence, Measurement) or not evidence.blocked:
+            return False
+        i = evidence.obstacle
+        if self.costmap.obstacle_cost(i) >= LETHAL or not self.core.felt_passable(i):
+            return False
+        self._mark_held(obs.pose)
+        log.info("held on %s, a type felt passable: the cell ahead learnt lethal, the type kept",
+                 self.scenario.obstacles[i].id)
+        return True
 
     def _fuse(self, evidence: Measurement | Bound, obs: Proprioception) -> str | None:
         """Fuse the evidence, update the costmap, emit the event; the replan's reason if the
