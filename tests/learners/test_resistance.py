@@ -223,3 +223,29 @@ def test_a_carried_belief_the_mission_keeps_contradicting_is_discounted():
     st = _observe_all(lr, lr.start(BeliefDB({"grass": Belief(30.0, 5.0)}), ["grass"] * 5,
                                    np.random.default_rng(0)), pairs)
     assert st.discounted == frozenset()
+
+
+def test_a_held_robots_lethal_cell_is_grown_by_the_footprint_radius():
+    """A 1 m cell learnt lethal (a held robot's) on a 0.1 m grid: with ``grow_m`` = 0.35 m the
+    costmap cells whose centres lie within 0.35 m of its square are lethal too (counted against
+    the distance of each centre to the square, computed here), the others keep their own cell's
+    cost; without ``grow_m``, or with no lethal cell, only the changed cells' own centres."""
+    r = ResistanceLearner((0.0, 0.0, 10.0, 10.0))
+    changed = r.mark_held(4.3, 5.5, 0.0)  # front at (5.0, 5.5): cell (5, 5)
+    assert r.planned[(5, 5)] == LETHAL_CELL
+    flat, cost = r.grid_cells({(5, 5): LETHAL_CELL}, (100, 100), 0.1, (0.0, 0.0))
+    assert len(flat) == 100 and set(cost) == {LETHAL_CELL}
+    flat, cost = r.grid_cells(changed, (100, 100), 0.1, (0.0, 0.0), grow_m=0.35)
+    got = dict(zip(flat.tolist(), cost.tolist()))
+    for row in range(40, 71):
+        for col in range(40, 71):
+            x, y = (col + 0.5) * 0.1, (row + 0.5) * 0.1
+            d = math.hypot(max(5.0 - x, x - 6.0, 0.0), max(5.0 - y, y - 6.0, 0.0))
+            k = row * 100 + col
+            if d <= 0.35 - 1e-9:
+                assert got.get(k) == LETHAL_CELL, (x, y)
+            elif d > 0.35 + 1e-9 and k in got:
+                assert got[k] == r.planned.get((int(x), int(y)), 0.0), (x, y)
+    right = ResistanceLearner((0.0, 0.0, 10.0, 10.0))
+    flat, _ = right.grid_cells({(5, 5): 50.0}, (100, 100), 0.1, (0.0, 0.0), grow_m=0.35)
+    assert len(flat) == 100

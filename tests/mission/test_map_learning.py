@@ -184,14 +184,17 @@ def test_a_shifted_map_is_estimated_and_reported(tmp_path, capsys):
     assert "map shifted" not in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("seed, prior, belts", [(10205, "optimistic", 3), (10164, "swapped", 0)])
+@pytest.mark.parametrize("seed, prior, belts", [(10205, "optimistic", 3), (10164, "swapped", 0), (9041, "optimistic", 3)])
 def test_a_robot_held_by_a_trunk_its_shifted_map_puts_elsewhere_goes_round(seed, prior, belts):
     """Generated fields with their map shifted 1 m (``--map-errors offset=1.0``). In the first
     the robot is held on a grass patch, grass felt passable before: with the type condemned
     (its belief 254) every grass belt across the way was lethal and there was no path. In the
     second it is held inside a bush it already measured, where the meter reports no block: it
-    stayed there until it was stuck. Both now learn the cell past the robot's front lethal, which
-    lies on a trunk of the world, and reach the goal; grass keeps a passable belief."""
+    stayed there until it was stuck. In the third it is held by a rock its map puts 1 m away,
+    beside the robot, grown round: it backed off into the same rock until it was stuck, and once
+    the cell ahead was lethal and grown by the footprint radius it was enclosed within 1.5 m.
+    All now learn the cell past the robot's front lethal, which lies on a solid of the world, and
+    reach the goal; no grass patch is measured blocked."""
     import shapely
 
     from vegplan.generate import MapErrors, generate_scenario
@@ -202,7 +205,7 @@ def test_a_robot_held_by_a_trunk_its_shifted_map_puts_elsewhere_goes_round(seed,
     assert s.map_offset != (0.0, 0.0)
     r = list(iter_mission(MissionConfig(s, simulator="kinematic", seed=0, time_limit_s=400.0)))[-1].report
     assert r.reached, r.end
-    assert r.beliefs["grass"].mean < 150.0
+    assert not [m for m in r.measurements if m["blocked"] and m["type"] == "grass"]  # grass not condemned
     cells = ResistanceCells.from_json(r.beliefs.site["resistance"])
     held = [(x, y) for (x, y), c in cells.centres_and_costs() if c >= 254.0]
     trunks = [o.polygon for o in s.obstacles if s.types[o.type].solid]

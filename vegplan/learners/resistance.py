@@ -253,24 +253,45 @@ class ResistanceLearner:
         return changed
 
     def grid_cells(self, changed: Mapping[_KEY, float], shape: tuple[int, int], resolution: float,
-                   origin: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+                   origin: tuple[float, float], grow_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """The costmap cells (flat indices) whose centres lie in the ``changed`` cells, and their
-        costs: what :meth:`vegplan.costmap.ScenarioCostmap.set_resistance` takes."""
+        costs: what :meth:`vegplan.costmap.ScenarioCostmap.set_resistance` takes.
+
+        With ``grow_m`` (m, the footprint radius the costmap grows the map's obstacles by) and a
+        lethal cell planned (a held robot's), the cells within ``grow_m`` of a lethal cell are
+        lethal too, as a mapped trunk's are: the robot's centre keeps its body off what held it.
+        The changed cells are then given with their surroundings out to ``grow_m``, each costmap
+        cell at its own resistance cell's cost, or lethal within ``grow_m`` of a lethal one."""
+        lethal = [k for k, v in self._planned.items() if v >= LETHAL_CELL] if grow_m > 0.0 else []
+        if not lethal:
+            grow_m = 0.0
         rows, cols = shape
         idx, val = [], []
         c = self.cells.cell_m
         for (i, j), cost in changed.items():
-            x0, y0 = self.cells.origin[0] + i * c, self.cells.origin[1] + j * c
+            x0, y0 = self.cells.origin[0] + i * c - grow_m, self.cells.origin[1] + j * c - grow_m
             c0 = max(0, int(math.ceil((x0 - origin[0]) / resolution - 0.5)))
-            c1 = min(cols, int(math.ceil((x0 + c - origin[0]) / resolution - 0.5)))
+            c1 = min(cols, int(math.ceil((x0 + c + 2 * grow_m - origin[0]) / resolution - 0.5)))
             r0 = max(0, int(math.ceil((y0 - origin[1]) / resolution - 0.5)))
-            r1 = min(rows, int(math.ceil((y0 + c - origin[1]) / resolution - 0.5)))
+            r1 = min(rows, int(math.ceil((y0 + c + 2 * grow_m - origin[1]) / resolution - 0.5)))
             if c1 <= c0 or r1 <= r0:
                 continue
             rr, cc = np.mgrid[r0:r1, c0:c1]
             flat = (rr * cols + cc).ravel()
             idx.append(flat)
-            val.append(np.full(flat.size, cost))
+            if not grow_m:
+                val.append(np.full(flat.size, cost))
+                continue
+            xs = origin[0] + (cc.ravel() + 0.5) * resolution
+            ys = origin[1] + (rr.ravel() + 0.5) * resolution
+            own = np.array([self._planned.get(self.cells.key(x, y), 0.0) for x, y in zip(xs, ys)])
+            near = np.zeros(flat.size, dtype=bool)
+            for li, lj in lethal:  # distance from each centre to the lethal cell's square
+                lx, ly = self.cells.origin[0] + li * c, self.cells.origin[1] + lj * c
+                dx = np.maximum(np.maximum(lx - xs, xs - (lx + c)), 0.0)
+                dy = np.maximum(np.maximum(ly - ys, ys - (ly + c)), 0.0)
+                near |= np.hypot(dx, dy) <= grow_m
+            val.append(np.where(near, LETHAL_CELL, own))
         if not idx:
             return np.empty(0, dtype=np.int64), np.empty(0)
         return np.concatenate(idx), np.concatenate(val)

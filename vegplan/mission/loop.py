@@ -88,11 +88,13 @@ def _plan(planner: Any, name: str, cm: ScenarioCostmap, pose: Pose, goal: tuple[
           ) -> tuple[PlanResult, np.ndarray]:
     """Plan from ``pose`` to ``goal``; the path to follow starts at the robot and ends exactly at
     the goal. A robot on a cell that became lethal (it measured the obstacle it touches as
-    solid) plans from the nearest passable cell and drives there first."""
+    solid) plans from the nearest passable cell (within 1.5 m, else 3 m) and drives there first."""
     res = checked_plan_result(planner.plan(cm.field, pose.xy, goal), name)
     prefix = None
     if res.status is PlanStatus.INVALID_START:
         near = cm.nearest_free(pose.x, pose.y, goal=goal)
+        if near is None:  # held deep in what it learnt lethal round it (a trunk the map shifted)
+            near = cm.nearest_free(pose.x, pose.y, reach_m=3.0, goal=goal)
         if near is not None:
             res = checked_plan_result(planner.plan(cm.field, near, goal), name)
             prefix = np.array([pose.xy])
@@ -182,7 +184,8 @@ class Mission:
         self.costmap = costmap_for(scenario, self.core.planned_costs)
         if self.core.resistance is not None and self.core.resistance.planned:  # cells from a belief file
             self.costmap.set_resistance(*self.core.resistance.grid_cells(
-                self.core.resistance.planned, self.costmap.field.shape, scenario.resolution, scenario.origin))
+                self.core.resistance.planned, self.costmap.field.shape, scenario.resolution, scenario.origin,
+                scenario.footprint_radius))
         self.map = scenario
         """The scenario the robot planned on at the start (its map, or the world for the oracle)."""
         self.offset: OffsetEstimator | None = None
@@ -359,7 +362,8 @@ class Mission:
         res = self.core.resistance
         if res.planned:
             self.costmap.set_resistance(*res.grid_cells(res.planned, self.costmap.field.shape,
-                                                        self.scenario.resolution, self.scenario.origin))
+                                                        self.scenario.resolution, self.scenario.origin,
+                                                        self.scenario.footprint_radius))
         if self.recovery.grown:
             self.costmap.grow(sorted(self.recovery.grown), max(self.scenario.footprint_radius,
                                                                self.core.footprint.circumradius))
@@ -372,7 +376,8 @@ class Mission:
         res = self.core.resistance
         assert res is not None
         flat, costs = res.grid_cells(self.core.resistance_changed, self.costmap.field.shape,
-                                     self.scenario.resolution, self.scenario.origin)
+                                     self.scenario.resolution, self.scenario.origin,
+                                                        self.scenario.footprint_radius)
         self.core.resistance_changed = {}
         t = time.perf_counter()
         moved = len(self.costmap.set_resistance(flat, costs))
@@ -389,13 +394,16 @@ class Mission:
         if held:
             self.costmap.grow(held, reach)
         res = self.core.resistance
-        if res is not None and not held and self.recovery.back_offs.count >= 2 \
-                and not self.costmap.lethal_near(pose.x, pose.y, reach + 0.2):
-            # held again here with no mapped solid near: what holds it is not where the map says
+        n = self.recovery.back_offs.count
+        if res is not None and not held and n >= 2 \
+                and (n >= 3 or not self.costmap.lethal_near(pose.x, pose.y, reach + 0.2)):
+            # held again here with no mapped solid near, or a third time with the solids near
+            # already grown round: what holds it is not where the map says
             changed = res.mark_held(pose.x, pose.y, pose.yaw)
             if changed:
                 self.costmap.set_resistance(*res.grid_cells(changed, self.costmap.field.shape,
-                                                            self.scenario.resolution, self.scenario.origin))
+                                                            self.scenario.resolution, self.scenario.origin,
+                                                        self.scenario.footprint_radius))
 
     def _held_unexplained(self, obs: Proprioception) -> None:
         """Held (pushed on and not moving, :meth:`~vegplan.mission.recovery.Stall.held`) with no
@@ -415,7 +423,8 @@ class Mission:
         changed = res.mark_held(p.x, p.y, p.yaw)
         if changed:
             self.costmap.set_resistance(*res.grid_cells(changed, self.costmap.field.shape,
-                                                        self.scenario.resolution, self.scenario.origin))
+                                                        self.scenario.resolution, self.scenario.origin,
+                                                        self.scenario.footprint_radius))
 
     def _held_elsewhere(self, evidence: Measurement | Bound, obs: Proprioception) -> bool:
         """A robot measured blocked on an obstacle planned passable whose type the learner felt
