@@ -59,14 +59,18 @@ class OffsetEstimator:
         What a held robot counts, in samples.
     min_obstacles, min_each : int
         A shift is taken only when the samples it explains lie at ``min_obstacles`` mapped
-        obstacles or more, ``min_each`` at each.
+        obstacles or more, ``min_each`` at each, and are of both kinds (slowed before a mapped
+        edge, unslowed inside one).
+    slowed_obstacles : int
+        Or, with slowed samples alone, at this many obstacles or more (0: never), when the shift
+        leaves at most ``max_lost`` times as many samples newly unexplained as it explains.
     """
 
     def __init__(self, cells: Sequence[np.ndarray], shape: tuple[int, int], solids: Sequence[bool],
                  resolution: float, origin: tuple[float, float], *,
                  reach_m: float = 2.5, step_m: float = 0.125, min_slowdown: float = 0.06, min_disagreements: int = 25,
                  keep: float = 0.5, every_s: float = 2.0, held_weight: float = 10.0, min_obstacles: int = 3,
-                 min_each: int = 3) -> None:
+                 min_each: int = 3, slowed_obstacles: int = 4, max_lost: float = 0.25) -> None:
         self.cells, self.shape = list(cells), (int(shape[0]), int(shape[1]))
         self.solids = np.asarray(solids, dtype=bool)
         self.covered = self._cover(np.ones(len(self.cells), dtype=bool))
@@ -85,6 +89,7 @@ class OffsetEstimator:
         self.min_slowdown, self.min_disagreements, self.keep = float(min_slowdown), int(min_disagreements), float(keep)
         self.every_s, self.held_weight = float(every_s), float(held_weight)
         self.min_obstacles, self.min_each = int(min_obstacles), int(min_each)
+        self.slowed_obstacles, self.max_lost = int(slowed_obstacles), float(max_lost)
         self._xy: list[tuple[float, float]] = []
         self._slowed: list[bool] = []
         self._held: list[tuple[float, float]] = []
@@ -155,7 +160,15 @@ class OffsetEstimator:
         # only slows where the map shows nothing)
         both = (gain & slowed).sum() >= self.min_each * self.min_obstacles and \
             (gain & ~slowed).sum() >= self.min_each * self.min_obstacles
-        return bool(both) and int((counts >= self.min_each).sum()) >= self.min_obstacles
+        at_enough = int((counts >= self.min_each).sum())
+        if both:
+            return at_enough >= self.min_obstacles
+        # slowed early at many obstacles alone (a robot that keeps off patches believed costly
+        # seldom drives the far side of a mapped edge), and the shift breaks little it explained
+        if not self.slowed_obstacles or at_enough < self.slowed_obstacles:
+            return False
+        lost = (bad_new & ~bad_now).sum()
+        return bool(lost <= self.max_lost * gain.sum())
 
     def _owner_at(self, pts: np.ndarray) -> np.ndarray:
         c = np.floor((pts[:, 0] - self.origin[0]) / self.resolution).astype(np.int64)
