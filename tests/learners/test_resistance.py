@@ -249,3 +249,32 @@ def test_a_held_robots_lethal_cell_is_grown_by_the_footprint_radius():
     right = ResistanceLearner((0.0, 0.0, 10.0, 10.0))
     flat, _ = right.grid_cells({(5, 5): 50.0}, (100, 100), 0.1, (0.0, 0.0), grow_m=0.35)
     assert len(flat) == 100
+
+
+def test_a_shift_seen_in_slowed_samples_alone_is_estimated_at_four_obstacles():
+    """The squares of the test above, the world shifted back by (0.5, -0.25), but no sample where
+    the map has a square and the world none (a robot that keeps off patches it believes costly
+    never drives the far side of a mapped edge): no shift explains unslowed samples. Slowed
+    samples at five squares are enough by default (``slowed_obstacles`` 4), not with the rule
+    that wants both kinds (``slowed_obstacles`` 0), nor at three squares."""
+    import shapely
+
+    def run(squares, **options):
+        field = {**CORRIDOR, "bounds": {"xmin": 0, "ymin": 0, "xmax": 30, "ymax": 20}, "goal": {"x": 29, "y": 3},
+                 "obstacles": [_square(x, y) for x, y in squares]}
+        m = parse_scenario(field, "map")
+        cm = costmap_for(m, [100.0] * len(m.obstacles))
+        est = OffsetEstimator(cm.cells, cm.field.shape, [False] * len(squares), m.resolution, m.origin, **options)
+        world = [shapely.affinity.translate(o.polygon, -0.5, 0.25).buffer(m.footprint_radius) for o in m.obstacles]
+        for y in np.arange(1.0, 19.0, 1.1):
+            for x in np.arange(0.5, 29.5, 0.1):
+                inside = any(p.contains(shapely.Point(x, y)) for p in world)
+                if inside or not est._lookup(est.covered, np.array([x, y]))[()]:
+                    est.add(x, y, 0.4 if inside else 0.01)
+        est.update(10.0, np.full(len(squares), 100.0))
+        return est.estimate
+
+    five = [(4, 2), (10, 8), (16, 3), (22, 12), (6, 14)]
+    assert run(five) == pytest.approx((0.5, -0.25), abs=0.13)
+    assert run(five, slowed_obstacles=0) == (0.0, 0.0)
+    assert run(five[:3]) == (0.0, 0.0)

@@ -70,7 +70,7 @@ class OffsetEstimator:
                  resolution: float, origin: tuple[float, float], *,
                  reach_m: float = 2.5, step_m: float = 0.125, min_slowdown: float = 0.06, min_disagreements: int = 25,
                  keep: float = 0.5, every_s: float = 2.0, held_weight: float = 10.0, min_obstacles: int = 3,
-                 min_each: int = 3, slowed_obstacles: int = 4, max_lost: float = 0.25) -> None:
+                 min_each: int = 3, slowed_obstacles: int = 4, max_lost: float = 0.15) -> None:
         self.cells, self.shape = list(cells), (int(shape[0]), int(shape[1]))
         self.solids = np.asarray(solids, dtype=bool)
         self.covered = self._cover(np.ones(len(self.cells), dtype=bool))

@@ -395,15 +395,23 @@ class Mission:
             self.costmap.grow(held, reach)
         res = self.core.resistance
         n = self.recovery.back_offs.count
+        unexplained = n >= 3 and not self._on_mapped_solid()
         if res is not None and not held and n >= 2 \
-                and (n >= 3 or not self.costmap.lethal_near(pose.x, pose.y, reach + 0.2)):
-            # held again here with no mapped solid near, or a third time with the solids near
-            # already grown round: what holds it is not where the map says
+                and (unexplained or not self.costmap.lethal_near(pose.x, pose.y, reach + 0.2)):
+            # held again here with no mapped solid near, or a third time, touching no mapped
+            # solid, with the solids near already grown round: what holds it is not where the
+            # map says
             changed = res.mark_held(pose.x, pose.y, pose.yaw)
             if changed:
                 self.costmap.set_resistance(*res.grid_cells(changed, self.costmap.field.shape,
                                                             self.scenario.resolution, self.scenario.origin,
                                                         self.scenario.footprint_radius))
+
+    def _on_mapped_solid(self) -> bool:
+        """Whether the footprint overlaps an obstacle of a solid type in the map (a trunk, a rock):
+        a robot held there is held by what the map shows."""
+        sc = self.scenario
+        return any(a > 0.0 and sc.types[sc.obstacles[j].type].solid for j, a in self.core.overlaps.items())
 
     def _held_unexplained(self, obs: Proprioception) -> None:
         """Held (pushed on and not moving, :meth:`~vegplan.mission.recovery.Stall.held`) with no
