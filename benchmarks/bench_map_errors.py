@@ -14,6 +14,9 @@ Regret = time driven / the oracle's on the same world (inf when the goal was not
 
 - ``wrong - right``: explore's median regret on a wrong map minus its median on the same layouts
   with the map right.
+- Map shift estimated: in how many of explore's missions the mission estimated a shift of its map
+  (``MissionReport.map_offset``), and how many of those lie within 0.5 m of the map's true shift
+  (on a map that is not shifted every estimate is a false one).
 - Unmapped patches: how many were driven through (the robot's box overlapped them for at least
   a second of steady driving), how many of those were learnt (a learnt resistance cell on the
   patch), and the mean absolute error (costmap units) of the learnt cells on those patches against
@@ -80,6 +83,7 @@ def one(job):
     out = {"reached": r.reached, "time": r.time_driven_s, "beliefs": r.beliefs}
     if method == "explore":
         out["unmapped"] = unmapped_learnt(world, r)
+        out["shift"] = (r.map_offset, world.map_offset)
     return out
 
 
@@ -154,6 +158,12 @@ def first_missions(a) -> None:
         errs = [u[2] for u in learnt]
         print(f"unmapped patches ({e} map): {len(rows)}, driven through {len(driven)}, learnt {len(learnt)}, "
               f"cost error of their cells {statistics.mean(errs) if errs else math.nan:.1f} costmap units (mean)")
+    for e in kinds:
+        shifts = [res[(w, e, "explore")]["shift"] for w in worlds]
+        found = [math.hypot(est[0] - true[0], est[1] - true[1]) for est, true in shifts if est is not None]
+        close = sum(d < 0.5 for d in found)
+        print(f"map shift estimated ({e} map): {len(found)} of {len(shifts)} missions, {close} within 0.5 m of the "
+              f"map's true shift, {len(found) - close} farther")
     worse = [(w, regret(w, "right", "explore") - regret(w, "right", "paper")) for w in worlds]
     worse = [(w, d) for w, d in worse if d > 0.05]
     print(f"right maps, explore slower than paper by more than 0.05: {len(worse)} of {len(worlds)} fields"
