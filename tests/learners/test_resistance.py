@@ -223,3 +223,58 @@ def test_a_carried_belief_the_mission_keeps_contradicting_is_discounted():
     st = _observe_all(lr, lr.start(BeliefDB({"grass": Belief(30.0, 5.0)}), ["grass"] * 5,
                                    np.random.default_rng(0)), pairs)
     assert st.discounted == frozenset()
+
+
+def test_a_held_robots_lethal_cell_is_grown_by_the_footprint_radius():
+    """A 1 m cell learnt lethal (a held robot's) on a 0.1 m grid: with ``grow_m`` = 0.35 m the
+    costmap cells whose centres lie within 0.35 m of its square are lethal too (counted against
+    the distance of each centre to the square, computed here), the others keep their own cell's
+    cost; without ``grow_m``, or with no lethal cell, only the changed cells' own centres."""
+    r = ResistanceLearner((0.0, 0.0, 10.0, 10.0))
+    changed = r.mark_held(4.3, 5.5, 0.0)  # front at (5.0, 5.5): cell (5, 5)
+    assert r.planned[(5, 5)] == LETHAL_CELL
+    flat, cost = r.grid_cells({(5, 5): LETHAL_CELL}, (100, 100), 0.1, (0.0, 0.0))
+    assert len(flat) == 100 and set(cost) == {LETHAL_CELL}
+    flat, cost = r.grid_cells(changed, (100, 100), 0.1, (0.0, 0.0), grow_m=0.35)
+    got = dict(zip(flat.tolist(), cost.tolist()))
+    for row in range(40, 71):
+        for col in range(40, 71):
+            x, y = (col + 0.5) * 0.1, (row + 0.5) * 0.1
+            d = math.hypot(max(5.0 - x, x - 6.0, 0.0), max(5.0 - y, y - 6.0, 0.0))
+            k = row * 100 + col
+            if d <= 0.35 - 1e-9:
+                assert got.get(k) == LETHAL_CELL, (x, y)
+            elif d > 0.35 + 1e-9 and k in got:
+                assert got[k] == r.planned.get((int(x), int(y)), 0.0), (x, y)
+    right = ResistanceLearner((0.0, 0.0, 10.0, 10.0))
+    flat, _ = right.grid_cells({(5, 5): 50.0}, (100, 100), 0.1, (0.0, 0.0), grow_m=0.35)
+    assert len(flat) == 100
+
+
+def test_a_shift_seen_in_slowed_samples_alone_is_estimated_at_four_obstacles():
+    """The squares of the test above, the world shifted back by (0.5, -0.25), but no sample where
+    the map has a square and the world none (a robot that keeps off patches it believes costly
+    never drives the far side of a mapped edge): no shift explains unslowed samples. Slowed
+    samples at five squares are enough by default (``slowed_obstacles`` 4), not with the rule
+    that wants both kinds (``slowed_obstacles`` 0), nor at three squares."""
+    import shapely
+
+    def run(squares, **options):
+        field = {**CORRIDOR, "bounds": {"xmin": 0, "ymin": 0, "xmax": 30, "ymax": 20}, "goal": {"x": 29, "y": 3},
+                 "obstacles": [_square(x, y) for x, y in squares]}
+        m = parse_scenario(field, "map")
+        cm = costmap_for(m, [100.0] * len(m.obstacles))
+        est = OffsetEstimator(cm.cells, cm.field.shape, [False] * len(squares), m.resolution, m.origin, **options)
+        world = [shapely.affinity.translate(o.polygon, -0.5, 0.25).buffer(m.footprint_radius) for o in m.obstacles]
+        for y in np.arange(1.0, 19.0, 1.1):
+            for x in np.arange(0.5, 29.5, 0.1):
+                inside = any(p.contains(shapely.Point(x, y)) for p in world)
+                if inside or not est._lookup(est.covered, np.array([x, y]))[()]:
+                    est.add(x, y, 0.4 if inside else 0.01)
+        est.update(10.0, np.full(len(squares), 100.0))
+        return est.estimate
+
+    five = [(4, 2), (10, 8), (16, 3), (22, 12), (6, 14)]
+    assert run(five) == pytest.approx((0.5, -0.25), abs=0.13)
+    assert run(five, slowed_obstacles=0) == (0.0, 0.0)
+    assert run(five[:3]) == (0.0, 0.0)

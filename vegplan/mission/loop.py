@@ -88,11 +88,13 @@ def _plan(planner: Any, name: str, cm: ScenarioCostmap, pose: Pose, goal: tuple[
           ) -> tuple[PlanResult, np.ndarray]:
     """Plan from ``pose`` to ``goal``; the path to follow starts at the robot and ends exactly at
     the goal. A robot on a cell that became lethal (it measured the obstacle it touches as
-    solid) plans from the nearest passable cell and drives there first."""
+    solid) plans from the nearest passable cell (within 1.5 m, else 3 m) and drives there first."""
     res = checked_plan_result(planner.plan(cm.field, pose.xy, goal), name)
     prefix = None
     if res.status is PlanStatus.INVALID_START:
         near = cm.nearest_free(pose.x, pose.y, goal=goal)
+        if near is None:  # held deep in what it learnt lethal round it (a trunk the map shifted)
+            near = cm.nearest_free(pose.x, pose.y, reach_m=3.0, goal=goal)
         if near is not None:
             res = checked_plan_result(planner.plan(cm.field, near, goal), name)
             prefix = np.array([pose.xy])
@@ -182,7 +184,8 @@ class Mission:
         self.costmap = costmap_for(scenario, self.core.planned_costs)
         if self.core.resistance is not None and self.core.resistance.planned:  # cells from a belief file
             self.costmap.set_resistance(*self.core.resistance.grid_cells(
-                self.core.resistance.planned, self.costmap.field.shape, scenario.resolution, scenario.origin))
+                self.core.resistance.planned, self.costmap.field.shape, scenario.resolution, scenario.origin,
+                scenario.footprint_radius))
         self.map = scenario
         """The scenario the robot planned on at the start (its map, or the world for the oracle)."""
         self.offset: OffsetEstimator | None = None
@@ -274,10 +277,16 @@ class Mission:
             return self._events
         action = self.recovery.observe(obs.t_s, obs.pose, cmd, evidence=evidence is not None,
                                        touching_lethal=self._touching_lethal)
+        if action is Recovery.NONE and evidence is None:
+            self._held_unexplained(obs)
         if action is Recovery.BACK_OFF:
             self._grow_held(obs.pose)
         elif action is Recovery.BACKED_OFF and not self._replan(obs, "backed off"):
             return self._events
+        if evidence is not None and self._held_elsewhere(evidence, obs):
+            evidence = None
+            if not self._replan(obs, "held"):
+                return self._events
         if evidence is not None:
             why = self._fuse(evidence, obs)
             if why is not None and not self._replan(obs, why):  # the costmap changed: plan again from here
@@ -353,7 +362,8 @@ class Mission:
         res = self.core.resistance
         if res.planned:
             self.costmap.set_resistance(*res.grid_cells(res.planned, self.costmap.field.shape,
-                                                        self.scenario.resolution, self.scenario.origin))
+                                                        self.scenario.resolution, self.scenario.origin,
+                                                        self.scenario.footprint_radius))
         if self.recovery.grown:
             self.costmap.grow(sorted(self.recovery.grown), max(self.scenario.footprint_radius,
                                                                self.core.footprint.circumradius))
@@ -366,7 +376,8 @@ class Mission:
         res = self.core.resistance
         assert res is not None
         flat, costs = res.grid_cells(self.core.resistance_changed, self.costmap.field.shape,
-                                     self.scenario.resolution, self.scenario.origin)
+                                     self.scenario.resolution, self.scenario.origin,
+                                                        self.scenario.footprint_radius)
         self.core.resistance_changed = {}
         t = time.perf_counter()
         moved = len(self.costmap.set_resistance(flat, costs))
@@ -383,13 +394,61 @@ class Mission:
         if held:
             self.costmap.grow(held, reach)
         res = self.core.resistance
-        if res is not None and not held and self.recovery.back_offs.count >= 2 \
-                and not self.costmap.lethal_near(pose.x, pose.y, reach + 0.2):
-            # held again here with no mapped solid near: what holds it is not where the map says
+        n = self.recovery.back_offs.count
+        unexplained = n >= 3 and not self._on_mapped_solid()
+        if res is not None and not held and n >= 2 \
+                and (unexplained or not self.costmap.lethal_near(pose.x, pose.y, reach + 0.2)):
+            # held again here with no mapped solid near, or a third time, touching no mapped
+            # solid, with the solids near already grown round: what holds it is not where the
+            # map says
             changed = res.mark_held(pose.x, pose.y, pose.yaw)
             if changed:
                 self.costmap.set_resistance(*res.grid_cells(changed, self.costmap.field.shape,
-                                                            self.scenario.resolution, self.scenario.origin))
+                                                            self.scenario.resolution, self.scenario.origin,
+                                                        self.scenario.footprint_radius))
+
+    def _on_mapped_solid(self) -> bool:
+        """Whether the footprint overlaps an obstacle of a solid type in the map (a trunk, a rock):
+        a robot held there is held by what the map shows."""
+        sc = self.scenario
+        return any(a > 0.0 and sc.types[sc.obstacles[j].type].solid for j, a in self.core.overlaps.items())
+
+    def _held_unexplained(self, obs: Proprioception) -> None:
+        """Held (pushed on and not moving, :meth:`~vegplan.mission.recovery.Stall.held`) with no
+        obstacle planned lethal under the footprint or ahead: nothing in the map explains it (a
+        trunk the map shifted away or misses, behind a patch already measured). The cell past the
+        robot's front is learnt lethal; the recovery then backs off from it and the plan goes
+        round."""
+        res = self.core.resistance
+        if res is None or self.recovery.backing or not self.recovery.stall.held(obs.t_s, obs.pose) \
+                or self._touching_lethal():
+            return
+        self._mark_held(obs.pose)
+
+    def _mark_held(self, p: Pose) -> None:
+        res = self.core.resistance
+        assert res is not None
+        changed = res.mark_held(p.x, p.y, p.yaw)
+        if changed:
+            self.costmap.set_resistance(*res.grid_cells(changed, self.costmap.field.shape,
+                                                        self.scenario.resolution, self.scenario.origin,
+                                                        self.scenario.footprint_radius))
+
+    def _held_elsewhere(self, evidence: Measurement | Bound, obs: Proprioception) -> bool:
+        """A robot measured blocked on an obstacle planned passable whose type the learner felt
+        passable elsewhere: what holds it is not that obstacle (a trunk the map shifted away or
+        misses). The cell past its front is learnt lethal instead (a resistance cell, and a held
+        place for the map's offset), and the type is not condemned. True when so handled."""
+        res = self.core.resistance
+        if res is None or not isinstance(evidence, Measurement) or not evidence.blocked:
+            return False
+        i = evidence.obstacle
+        if self.costmap.obstacle_cost(i) >= LETHAL or not self.core.felt_passable(i):
+            return False
+        self._mark_held(obs.pose)
+        log.info("held on %s, a type felt passable: the cell ahead learnt lethal, the type kept",
+                 self.scenario.obstacles[i].id)
+        return True
 
     def _fuse(self, evidence: Measurement | Bound, obs: Proprioception) -> str | None:
         """Fuse the evidence, update the costmap, emit the event; the replan's reason if the
@@ -439,8 +498,9 @@ class Mission:
             sim_reset_s=s.get("sim_reset", 0.0), voi_s=s.get("voi", 0.0), sim_step_s=s.get("sim_step", 0.0),
             follower_s=s.get("follower", 0.0), sense_s=s.get("sense", 0.0), fuse_s=s.get("fuse", 0.0),
             planning_s=s.get("planning", 0.0), wall_s=wall)
+        shift = self.offset.estimate if self.offset is not None else (0.0, 0.0)
         self.report = self.builder.build(end, beliefs=self.core.beliefs, belief_history=self.core.history,
-                                         wall_s=wall)
+                                         wall_s=wall, map_offset=None if shift == (0.0, 0.0) else shift)
         self._events.append(Ended(self.report, self.costmap, self.timings))
 
 
