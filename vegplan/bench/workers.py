@@ -23,6 +23,7 @@ from __future__ import annotations
 import logging
 import multiprocessing as mp
 import multiprocessing.connection as mpc
+import gc
 import os
 import signal
 import time
@@ -147,7 +148,11 @@ class _Worker:
         ctx = _context()
         self.conn, child = ctx.Pipe(duplex=True)
         self.process = ctx.Process(target=_serve, args=(child, fn), name="vegplan-worker", daemon=False)
-        self.process.start()
+        gc.freeze()  # the parent's objects out of the collector's reach: a fork's pages stay shared
+        try:
+            self.process.start()
+        finally:
+            gc.unfreeze()
         child.close()
         self.kept: set[Any] = set()
         self.job: Job | None = None
