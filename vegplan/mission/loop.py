@@ -472,6 +472,9 @@ class Mission:
         (False)."""
         t = time.perf_counter()
         res, path = _plan(self.planner, self.config.planner, self.costmap, obs.pose, self.goal)
+        between = getattr(self.planner, "between_plans", None)
+        if res.ok and between is not None:  # work a planner does while the robot drives on the path
+            between()
         self._clock.since("planning", t)
         if res.ok:
             self.follower.set_path(path)

@@ -101,3 +101,45 @@ def test_settle_is_lazy_by_default_and_validated():
             DStarLitePlanner(settle=bad)
     with pytest.raises(ValueError, match="contradicts"):
         DStarLitePlanner(settle="lazy", settle_all=True)
+
+
+@pytest.mark.parametrize("case", ["field-explore", "field-paper", "generated"])
+def test_settling_while_the_robot_drives_drives_the_eager_mission(case):
+    """``settle="driving"``: the first search of a goal is lazy and the mission settles the map
+    between plans (``between_plans``); every plan after is the eager planner's to the bit, so the
+    whole mission (trajectory, measurements, beliefs, end) is the ``settle="eager"`` mission's,
+    and its first plan expands fewer cells than the eager first plan."""
+    from vegplan.generate import generate_scenario
+    from vegplan.mission import MissionConfig, run_mission
+
+    scenario, learner = {"field-explore": ("field", "explore"), "field-paper": ("field", "paper"),
+                         "generated": (generate_scenario(3, size_m=(60.0, 40.0), priors="random"), "explore")}[case]
+    reports = {mode: run_mission(MissionConfig(scenario, simulator="kinematic", seed=3, learner=learner,
+                                               planner="dstar_lite", planner_options={"settle": mode}))
+               for mode in ("driving", "eager", "lazy")}
+    drive, eager = (reports[m].to_dict(trajectory=True) for m in ("driving", "eager"))
+    for d in (drive, eager):
+        d.pop("wall_s", None)
+        d.pop("planning", None)
+        d.pop("timings", None)
+    assert drive == eager
+    assert reports["driving"].replans == reports["eager"].replans > 1
+    first = {m: r.plan_expansions[0] for m, r in reports.items()}
+    assert first["driving"] == first["lazy"] < first["eager"]
+
+
+@pytest.mark.parametrize("mode", ["driving", "lazy", "eager"])
+def test_the_mission_settles_a_driving_planner_after_its_first_plan_and_only_it(mode):
+    """The mission calls the planner's ``between_plans`` after a plan: with ``settle="driving"``
+    the map is settled after the first plan of the goal (its queue empty, every g the eager
+    planner's); ``lazy`` is left lazy (the queue holds the frontier), ``eager`` settled itself."""
+    from vegplan.mission import MissionConfig, Planned
+    from vegplan.mission.loop import Mission
+
+    m = Mission(MissionConfig("field", simulator="kinematic", seed=3, planner="dstar_lite",
+                              planner_options={"settle": mode}))
+    events = m.reset()
+    while not any(isinstance(ev, Planned) for ev in events):
+        events = m.step()
+    assert (m.planner._size == 0) == (mode != "lazy")
+    assert m.planner.between_plans() is None  # nothing left to do until the next first search

@@ -12,8 +12,9 @@ OPTIONS = (
            "of the cells changed ('auto': measured)", low=0.0, high=1.0, also=("auto",), optional=True),
     Option("settle_all", "bool", None, "the old name of settle: true is settle=eager, false settle=none",
            optional=True),
-    Option("settle", "str", None, "how much of the first search is settled: lazy (default), eager or none",
-           choices=("lazy", "eager", "none"), fold_case=True, optional=True),
+    Option("settle", "str", None, "how much of the first search is settled: lazy (default), eager, none, or "
+           "driving (lazy, then settled between plans as the robot drives)",
+           choices=("lazy", "eager", "none", "driving"), fold_case=True, optional=True),
 )
 """The option table of ``dstar_lite``."""
 

@@ -63,7 +63,7 @@ afresh (goal-directed, not settling). Changes scattered cell by cell are the wor
 repair (it costs more than a fresh search already at small fractions); belief updates change whole
 obstacles."""
 
-SETTLE_MODES = ("lazy", "eager", "none")
+SETTLE_MODES = ("lazy", "eager", "none", "driving")
 """The values of the ``settle`` option (see :class:`DStarLitePlanner`)."""
 
 _KEY_TOL = 1e-9
@@ -503,7 +503,11 @@ class DStarLitePlanner:
         sweep; ``benchmarks/bench_grid.py``); a settled map is exact whatever
         ``heuristic_weight``. ``"none"``: it stops as soon as the start is settled, diving through
         the tie plateau like A* (on open ground a few hundred cells instead of the plateau's tens
-        of thousands); among optimal paths it may return another one. Searches afresh forced later
+        of thousands); among optimal paths it may return another one. ``"driving"``: the first
+        search is lazy, and what ``"eager"`` settles in it is settled by :meth:`between_plans`,
+        which a mission calls after each plan while the robot drives on the path: the first plan
+        at the lazy search's cost, the repairs of ``"eager"``, and the plans of ``"eager"`` to the
+        bit. Searches afresh forced later
         by large changes are goal-directed in every mode: settling again would cost many times a
         fresh A* at each belief update.
     settle_all : bool, optional
@@ -566,6 +570,7 @@ class DStarLitePlanner:
         self.heuristic_weight = w
         self.restart_fraction = rf
         self.settle: str = mode or "lazy"
+        self._settle_due = False  # a first search of "driving" whose settling between_plans does
         self._field_ref: weakref.ref[GridCostField] | None = None
         self._shape: tuple[int, int] | None = None
         self._goal = -1
@@ -617,6 +622,15 @@ class DStarLitePlanner:
                                    self.heuristic_weight, self._gr, self._hc, self._hk1, self._hk2, self._pos,
                                    self._size, self._tl, True, self._deep, True)
         return {"settled": True, "expansions": int(exp), "time_s": time.perf_counter() - t0}
+
+    def between_plans(self) -> dict[str, float | int | bool] | None:
+        """Work to do while the robot drives on the last plan's path (a mission calls it after
+        each plan): with ``settle="driving"``, after the first search of a goal, the settling
+        ``settle="eager"`` does inside it (:meth:`settle_now`); otherwise nothing (None)."""
+        if not self._settle_due:
+            return None
+        self._settle_due = False
+        return self.settle_now()
 
     def reset(self) -> None:
         """Forget the search; the next ``plan`` starts afresh."""
@@ -714,8 +728,10 @@ class DStarLitePlanner:
             self._size, exp = _compute(m, res, sr, sc, gcell, self._km, w, self._gr, self._hc, self._hk1,
                                        self._hk2, self._pos, self._size, self._tl, False, self._deep, plateau)
         settled = False
+        self._settle_due = False
         if fresh:
             self._fresh_expansions = exp
+            self._settle_due = self.settle == "driving" and not same_goal
             if self.settle == "eager" and not same_goal:
                 # settle every reachable cell now, so that a later cost increase is not followed by
                 # a sweep along the whole search frontier (see the class notes)
