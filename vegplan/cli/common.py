@@ -167,6 +167,35 @@ def check_plugin_options(flag: str, kind: Literal["planner", "simulator", "learn
     return options
 
 
+def checked_learner_options(args: argparse.Namespace) -> dict[str, Any]:
+    """``--learner-option`` values of ``args.learner`` (the default learner when None), checked
+    against its option table before any file is read."""
+    from ..learners.base import DEFAULT_LEARNER
+
+    return check_plugin_options("--learner-option", "learner", args.learner or DEFAULT_LEARNER,
+                                parse_options(args.learner_option))
+
+
+def read_scenario_and_beliefs(scenario: str, beliefs: str | None, outputs: dict[str, str],
+                              inputs: Sequence[tuple[str, str]] = ()) -> tuple[Any, Any]:
+    """The scenario and the ``--beliefs`` file (a :class:`~vegplan.beliefstore.SharedBeliefFile`,
+    or None without one), read with every output checked before, between and after: no output may
+    name an input (``inputs``, the scenario and its files, the belief file), and only ``--beliefs``
+    may name the belief file it rewrites. A refusal is a :class:`UsageError`."""
+    from .._io import check_outputs, inputs_read
+    from ..beliefstore import SharedBeliefFile
+    from ..scenario import load_scenario
+
+    rewrites = {"--beliefs": "belief file"}
+    check_outputs(outputs, inputs=inputs, rewrites=rewrites, error=UsageError)
+    with inputs_read() as read:  # the scenario and its files, the belief file
+        loaded = load_scenario(scenario)
+        check_outputs(outputs, inputs=[*inputs, *read], rewrites=rewrites, error=UsageError)
+        shared = SharedBeliefFile.open(beliefs) if beliefs is not None else None
+    check_outputs(outputs, inputs=[*inputs, *read], rewrites=rewrites, error=UsageError)
+    return loaded, shared
+
+
 def check_png(path: str | None) -> Path | None:
     if path is None:
         return None

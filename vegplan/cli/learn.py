@@ -26,13 +26,12 @@ from typing import Any
 
 from .common import (
     ExitCode,
-    UsageError,
-    check_plugin_options,
     check_png,
+    checked_learner_options,
     common_options,
-    parse_options,
     positive_arg,
     print_json,
+    read_scenario_and_beliefs,
     report_outputs,
     seed_arg,
     write_output,
@@ -111,33 +110,15 @@ def _text(r: Any, beliefs_note: str) -> str:
     return "\n".join(lines)
 
 
-def _learner_options(args: argparse.Namespace) -> dict[str, Any]:
-    """``--learner-option`` values checked against the learner's option table, before any file is read."""
-    from ..learners.base import DEFAULT_LEARNER
-
-    return check_plugin_options("--learner-option", "learner", args.learner or DEFAULT_LEARNER,
-                                parse_options(args.learner_option))
-
-
 def cmd_learn(args: argparse.Namespace) -> int:
     """Learn from the bags, write the beliefs and the picture, print the table."""
     from ..bridges.bag import learn_from_bags
 
-    from .._io import check_outputs, inputs_read
-    from ..beliefstore import SharedBeliefFile
-    from ..scenario import load_scenario
-
     plot = check_png(args.plot)
-    learner_options = _learner_options(args)
+    learner_options = checked_learner_options(args)
     outputs = {flag: path for flag, path in (("--beliefs", args.beliefs), ("--plot", args.plot)) if path is not None}
-    bags = [("bag", b) for b in args.bags]
-    rewrites = {"--beliefs": "belief file"}
-    check_outputs(outputs, inputs=bags, rewrites=rewrites, error=UsageError)
-    with inputs_read() as inputs:  # the scenario and its files, the belief file: no output may name one
-        scenario = load_scenario(args.scenario)
-        check_outputs(outputs, inputs=[*bags, *inputs], rewrites=rewrites, error=UsageError)
-        shared = SharedBeliefFile.open(args.beliefs) if args.beliefs is not None else None
-    check_outputs(outputs, inputs=[*bags, *inputs], rewrites=rewrites, error=UsageError)
+    scenario, shared = read_scenario_and_beliefs(args.scenario, args.beliefs, outputs,
+                                                 inputs=[("bag", b) for b in args.bags])
     start = shared.loaded if shared is not None else None
     r = learn_from_bags(args.bags, scenario, beliefs=start, learner=args.learner,
                         learner_options=learner_options, seed=args.seed,

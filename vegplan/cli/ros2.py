@@ -29,10 +29,10 @@ from typing import Any
 from .common import (
     ExitCode,
     UsageError,
-    check_plugin_options,
+    checked_learner_options,
     common_options,
-    parse_options,
     positive_arg,
+    read_scenario_and_beliefs,
     report_outputs,
     seed_arg,
     write_output,
@@ -187,27 +187,17 @@ def cmd_ros2(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, stop: _Stop) -> int:
-    from .._io import atomic_write, check_outputs, inputs_read
-    from ..beliefstore import SharedBeliefFile
-    from ..bridges.ros2 import Ros2Node, Topics, TopicLearner, domain_id, nav2_params_text
-    from ..learners.base import DEFAULT_LEARNER
-    from ..scenario import load_scenario
+    from .._io import atomic_write
+    from ..bridges.ros2 import Ros2Node, TopicLearner, Topics, domain_id, nav2_params_text
 
     if not 0.0 < args.lethal_above <= 254.0:
         raise UsageError(f"--lethal-above {args.lethal_above:g}: must be a cost in (0, 254]")
-    learner_options = check_plugin_options("--learner-option", "learner", args.learner or DEFAULT_LEARNER,
-                                           parse_options(args.learner_option))
+    learner_options = checked_learner_options(args)
     topics = Topics().remapped(_remaps(args.remap))
     domain = domain_id(args.domain_id, os.environ)
     outputs = {flag: path for flag, path in (("--beliefs", args.beliefs), ("--params-file", args.params_file))
                if path is not None}
-    rewrites = {"--beliefs": "belief file"}
-    check_outputs(outputs, rewrites=rewrites, error=UsageError)
-    with inputs_read() as inputs:  # the scenario and its files, the belief file: no output may name one
-        scenario = load_scenario(args.scenario)
-        check_outputs(outputs, inputs=inputs, rewrites=rewrites, error=UsageError)
-        shared = SharedBeliefFile.open(args.beliefs) if args.beliefs is not None else None
-    check_outputs(outputs, inputs=inputs, rewrites=rewrites, error=UsageError)
+    scenario, shared = read_scenario_and_beliefs(args.scenario, args.beliefs, outputs)
     node = Ros2Node(topics, domain=domain, discovery=args.discovery, best_effort=args.best_effort,
                     stamped=args.twist_stamped)
     # the priors: the base of the types the file lacked, should another robot add them meanwhile
