@@ -87,7 +87,7 @@ if TYPE_CHECKING:
     from ..scenario import Scenario
 
 __all__ = ["FREE_THRESH", "OCCUPIED_THRESH", "DEFAULT_LETHAL_ABOVE", "GROWN_BY_KEY", "LETHAL_ABOVE_KEY",
-           "PARAMS_FILE", "PAPER_LEARNER", "Nav2MapFiles", "export_costs", "check_map_name", "load_nav2_params",
+           "PARAMS_FILE", "PAPER_LEARNER", "Nav2MapFiles", "export_costs", "exported_costs", "check_lethal_above", "check_map_name", "load_nav2_params",
            "merge_nav2_params", "occupancy_from_cost", "pixel_from_occupancy", "round_trip_cost",
            "decode_pixels", "cost_from_occupancy", "write_nav2_map", "write_nav2_params", "nav2_params",
            "read_nav2_map"]
@@ -170,11 +170,19 @@ def export_costs(scenario: Scenario, *, learner: str | None = None, beliefs: Bel
     types = scenario.obstacle_types()
     if mean:
         return np.array([min(max(db[t].mean, FREE), LETHAL) for t in types], dtype=float)
-    costs: np.ndarray = np.clip(np.asarray(made.planned_costs(made.start(db, types, np.random.default_rng(seed))),
-                           dtype=float), FREE, LETHAL)
-    if name == PAPER_LEARNER:
-        return costs
     solid = np.fromiter((scenario.types[t].solid for t in types), dtype=bool, count=len(types))
+    return exported_costs(made.planned_costs(made.start(db, types, np.random.default_rng(seed))), solid, name)
+
+
+def exported_costs(planned: Any, solid: np.ndarray, learner: str) -> np.ndarray:
+    """A learner's planned instance costs as the export writes them (and the live node sends
+    them): clipped to ``[0, 254]``; with a learner other than ``paper``, every instance of a solid
+    type (``solid``, one bool per obstacle) and every instance planned lethal at 254."""
+    from ..costs import FREE
+
+    costs: np.ndarray = np.clip(np.asarray(planned, dtype=float), FREE, LETHAL)
+    if learner == PAPER_LEARNER:
+        return costs
     return np.where(solid | (costs >= LETHAL), LETHAL, costs)
 
 
@@ -268,7 +276,8 @@ class Nav2MapFiles(NamedTuple):
     params: Path | None = None
 
 
-def _check_lethal_above(lethal_above: float) -> float:
+def check_lethal_above(lethal_above: float) -> float:
+    """``lethal_above`` (costmap units) if it is a cost in ``(0, 254]``; else :class:`BridgeError`."""
     if isinstance(lethal_above, bool) or not isinstance(lethal_above, (int, float)) \
             or not 0.0 < float(lethal_above) <= LETHAL:
         raise BridgeError(f"lethal_above must be a cost in (0, 254] (costmap units), got {lethal_above!r}")
@@ -298,7 +307,7 @@ def occupancy_from_cost(costs: np.ndarray | float, lethal_above: float = DEFAULT
     >>> occupancy_from_cost(np.array([252.0, 253.9, 254.0]), lethal_above=254).tolist()
     [99, 99, 100]
     """
-    limit = _check_lethal_above(lethal_above)
+    limit = check_lethal_above(lethal_above)
     c = np.asarray(costs, dtype=float)
     o = np.minimum(99.0, np.ceil(c * (100.0 / LETHAL) - 1e-9))
     o = np.where((c >= limit) | (c >= LETHAL), 100.0, np.maximum(o, 0.0))
@@ -400,7 +409,7 @@ def write_nav2_map(field: GridCostField, directory: str | os.PathLike[str], name
     if not folder.is_dir():
         raise BridgeError(f"{folder}: output folder does not exist")
     check_map_name(name, params)
-    limit = _check_lethal_above(lethal_above)
+    limit = check_lethal_above(lethal_above)
     if grown_by_m is not None and (isinstance(grown_by_m, bool) or not isinstance(grown_by_m, (int, float))
                                    or not math.isfinite(grown_by_m) or grown_by_m < 0):
         raise BridgeError(f"grown_by_m must be a length >= 0 (m), got {grown_by_m!r}")

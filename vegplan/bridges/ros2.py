@@ -112,7 +112,6 @@ _JUMP_M, _JUMP_MPS = 0.5, 10.0  # odometry moving more than 0.5 m + 10 m/s x dt 
 _CLOCK_BACK_S = 1.0  # a clock this far behind the last sample restarted
 _SITE_EVERY_S = 1.0  # beliefs sent and saved at most this often for resistance cells alone (s)
 _TF_WINDOW_S, _TF_KEEP = 10.0, 1000  # the /tf history kept per child frame: 10 s before the newest, at most 1000
-_FREE, _LETHAL = 0.0, 254.0
 
 
 def check_topic_name(name: str, what: str = "topic") -> str:
@@ -350,14 +349,14 @@ class TopicLearner:
         from ..learners.base import DEFAULT_LEARNER
         from ..mission.core import LearningCore
         from .bag import _Feeder, _load, near_boxes
-        from .nav2 import _check_lethal_above
+        from .nav2 import check_lethal_above
 
         self.scenario = sc = _load(scenario)
         self.learner = learner or DEFAULT_LEARNER
         self._publish, self._save = publish, save
         self.stamped, self.map_frame = bool(stamped), map_frame.lstrip("/") or "map"
         self.cmd_timeout_ns, self.gap_s = float(cmd_timeout_s) * 1e9, float(gap_s)
-        self.lethal_above = _check_lethal_above(lethal_above)
+        self.lethal_above = check_lethal_above(lethal_above)
         self.full_above, self.refresh_s = float(full_above), float(refresh_s)
         start = sc.prior_beliefs() if beliefs is None else sc.prior_beliefs().merged(beliefs)
         # as learn_from_bags' first bag: the draws of a mission with the seed
@@ -394,10 +393,9 @@ class TopicLearner:
     # -- output -----------------------------------------------------------------------------------
 
     def _export_costs(self) -> np.ndarray:
-        from .nav2 import PAPER_LEARNER
+        from .nav2 import exported_costs
 
-        c = np.clip(np.asarray(self.core.planned_costs, dtype=float), _FREE, _LETHAL)
-        return c if self.learner == PAPER_LEARNER else np.where(self._solid | (c >= _LETHAL), _LETHAL, c)
+        return exported_costs(self.core.planned_costs, self._solid, self.learner)
 
     def _make_grid(self, inflate: bool) -> _Grid:
         from ..costmap import costmap_for
