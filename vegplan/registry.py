@@ -86,6 +86,7 @@ __all__ = [
     "make_simulator",
     "make_learner",
     "check_options",
+    "NamedFactory",
 ]
 
 log = logging.getLogger(__name__)
@@ -619,3 +620,18 @@ def check_options(kind: Literal["planner", "simulator", "learner"], name: str,
     """The options of the installed ``kind`` ``name`` checked against its option table
     (:meth:`Registry.check_options`), before anything runs."""
     return get_registry().check_options(kind, name, options)
+
+
+class NamedFactory:
+    """A zero-argument factory that makes the installed ``kind`` ``name`` with ``options``, and
+    carries the ``capabilities`` of its spec: what the contract checkers
+    (:func:`vegplan.plugins.testing.check_planner`, :func:`vegplan.sim.testing.check_simulator`)
+    call for a fresh plugin per check. An unknown name is refused when the factory is made."""
+
+    def __init__(self, kind: Literal["planner", "simulator", "learner"], name: str, options: Mapping[str, Any]) -> None:
+        reg = get_registry()
+        self.capabilities: tuple[str, ...] = tuple(getattr(reg, kind)(name).spec.capabilities)
+        self._kind, self._name, self._options = kind, name, dict(options)
+
+    def __call__(self) -> Any:
+        return getattr(get_registry(), f"make_{self._kind}")(self._name, **self._options)

@@ -237,22 +237,6 @@ CONTRACT_CHECKS: dict[str, Callable[[Factory], None]] = {
 """Every contract check by name; each takes a zero-argument planner factory."""
 
 
-class _NamedFactory:
-    def __init__(self, name: str, options: dict[str, Any]) -> None:
-        from ..registry import get_registry
-
-        reg = get_registry().planner(name)
-        self.capabilities = reg.spec.capabilities
-        if "seeded" in self.capabilities and "seed" not in options:
-            options = {**options, "seed": CONTRACT_SEED}  # the determinism check needs one
-        self._name, self._options = name, options
-
-    def __call__(self) -> Any:
-        from . import make_planner
-
-        return make_planner(self._name, **self._options)
-
-
 def planner_factory(planner: str | Factory, capabilities: Iterable[str] | None = None, **options: Any) -> Factory:
     """A zero-argument factory for a registered planner name (with ``options``) or a callable.
 
@@ -260,7 +244,11 @@ def planner_factory(planner: str | Factory, capabilities: Iterable[str] | None =
     checks that need them.
     """
     if isinstance(planner, str):
-        f = _NamedFactory(planner, options)
+        from ..registry import NamedFactory, get_registry
+
+        if "seeded" in get_registry().planner(planner).spec.capabilities and "seed" not in options:
+            options = {**options, "seed": CONTRACT_SEED}  # the determinism check needs one
+        f = NamedFactory("planner", planner, options)
         if capabilities is not None:
             f.capabilities = tuple(capabilities)
         return f

@@ -419,19 +419,6 @@ SIMULATOR_CHECKS: dict[str, Callable[[Factory], None]] = {
 """Every simulator contract check by name; each takes a zero-argument simulator factory."""
 
 
-class _NamedFactory:
-    def __init__(self, name: str, options: dict[str, Any]) -> None:
-        from ..registry import get_registry
-
-        self.capabilities: tuple[str, ...] = tuple(get_registry().simulator(name).spec.capabilities)
-        self._name, self._options = name, options
-
-    def __call__(self) -> Any:
-        from . import make_simulator
-
-        return make_simulator(self._name, **self._options)
-
-
 def simulator_factory(simulator: str | Factory, capabilities: Iterable[str] | None = None,
                       **options: Any) -> Factory:
     """A zero-argument factory for a registered simulator name (with ``options``) or a callable.
@@ -441,7 +428,9 @@ def simulator_factory(simulator: str | Factory, capabilities: Iterable[str] | No
     are read from its ``capabilities`` attribute (a factory this function made has one).
     """
     if isinstance(simulator, str):
-        f = _NamedFactory(simulator, options)
+        from ..registry import NamedFactory
+
+        f = NamedFactory("simulator", simulator, options)
         if capabilities is not None:
             f.capabilities = tuple(capabilities)
         return f
