@@ -46,7 +46,7 @@ import numpy as np
 from ..beliefs import InstanceCosts, warn_unknown_types
 from ..costmap import ScenarioCostmap, costmap_for
 from ..costs import LETHAL
-from ..plugins.planner import warm_up
+from ..plugins.planner import between_plans, warm_up
 from ..learners import make_learner
 from ..learners.offset import OffsetEstimator
 from ..plugins import make_planner
@@ -472,9 +472,8 @@ class Mission:
         (False)."""
         t = time.perf_counter()
         res, path = _plan(self.planner, self.config.planner, self.costmap, obs.pose, self.goal)
-        between = getattr(self.planner, "between_plans", None)
-        if res.ok and between is not None:  # work a planner does while the robot drives on the path
-            between()
+        if res.ok:
+            between_plans(self.planner)  # work a planner does while the robot drives on the path
         self._clock.since("planning", t)
         if res.ok:
             self.follower.set_path(path)

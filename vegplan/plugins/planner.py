@@ -25,7 +25,7 @@ import numpy as np
 from ..costs import GridCostField
 from ..types import PlanResult, PlanStatus, Pose, as_pose
 
-__all__ = ["Planner", "resolve_endpoints", "polyline_length", "warm_up"]
+__all__ = ["Planner", "resolve_endpoints", "polyline_length", "warm_up", "between_plans"]
 
 
 @runtime_checkable
@@ -48,6 +48,15 @@ def warm_up(planner: object) -> float:
     """
     fn = getattr(planner, "warm_up", None)
     return float(fn()) if callable(fn) else 0.0
+
+
+def between_plans(planner: object) -> None:
+    """Call ``planner.between_plans()`` if it has one: work a planner does while the robot drives
+    on the path it was given (a mission calls it after each plan found; D* Lite's
+    ``settle="driving"`` settles its map there). Optional, as ``warm_up`` is."""
+    fn = getattr(planner, "between_plans", None)
+    if callable(fn):
+        fn()
 
 
 def resolve_endpoints(field: GridCostField, start: Pose | Sequence[float], goal: Pose | Sequence[float]
