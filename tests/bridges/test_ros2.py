@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -141,14 +142,24 @@ def _msgs(ts, drive: bd.Drive) -> list[tuple[int, str, bytes]]:
     return out
 
 
+def _one_zone(tmp_path: Path) -> Path:
+    """The bag tests' one-zone scenario, written as a TOML file."""
+    p = tmp_path / "one_zone.toml"
+    p.write_text(bd.SCENARIO)
+    return p
+
+
+def _clean_drive(tmp_path: Path) -> tuple[Path, Any, list[Any]]:
+    """The one-zone scenario, rosbags' typestore and the straight drive's messages."""
+    ts = ends.typestore()
+    return _one_zone(tmp_path), ts, _msgs(ts, bd.straight_drive())
+
+
 def test_hostile_input_is_counted_logged_once_and_skipped(tmp_path, caplog):
     """Malformed bytes, NaN twists and odometry, odometry out of order, repeated, jumping, a clock
     that goes back: each counted, logged once, skipped; the drive around them is still learnt, as
     the clean drive is. A /tf of other frames (odom -> base_link) is ordinary traffic: not counted."""
-    p = tmp_path / "one_zone.toml"
-    p.write_text(bd.SCENARIO)
-    ts = ends.typestore()
-    clean = _msgs(ts, bd.straight_drive())
+    p, ts, clean = _clean_drive(tmp_path)
     ref = TopicLearner(p, lambda k, b: None, stamped=True)
     _feed(ref, clean)
     assert ref.feeder.measurements and not ref.bad
@@ -194,10 +205,7 @@ def test_hostile_input_is_counted_logged_once_and_skipped(tmp_path, caplog):
 
 def test_big_endian_cdr_is_read_too(tmp_path):
     """A publisher sending big-endian CDR (allowed by DDS): read by rosbags' deserializer, same samples."""
-    p = tmp_path / "one_zone.toml"
-    p.write_text(bd.SCENARIO)
-    ts = ends.typestore()
-    clean = _msgs(ts, bd.straight_drive())
+    p, ts, clean = _clean_drive(tmp_path)
     a = TopicLearner(p, lambda k, b: None, stamped=True)
     _feed(a, clean)
 
@@ -254,8 +262,7 @@ def test_each_save_adds_only_what_the_node_learnt_since_the_last_to_a_shared_fil
     from vegplan.beliefs import Belief, BeliefDB
     from vegplan.cli.ros2 import _BeliefSaver
 
-    p = tmp_path / "one_zone.toml"
-    p.write_text(bd.SCENARIO)
+    p = _one_zone(tmp_path)
     path = tmp_path / "site.json"
     from vegplan.scenario import load_scenario
 
@@ -515,8 +522,7 @@ def test_a_users_cyclonedds_uri_is_read_under_the_loopback_settings(tmp_path):
 def test_a_localiser_map_to_odom_is_composed_as_vegplan_learn_composes_it(tmp_path):
     """Odometry turned by 0.4 rad and shifted, ``map -> odom`` on /tf at 1 Hz putting it back:
     the node's beliefs are ``vegplan learn``'s on the same bag, to the bit."""
-    p = tmp_path / "one_zone.toml"
-    p.write_text(bd.SCENARIO)
+    p = _one_zone(tmp_path)
     drive = bd.straight_drive()
     import dataclasses
 
@@ -537,8 +543,7 @@ def test_a_localiser_map_to_odom_is_composed_as_vegplan_learn_composes_it(tmp_pa
 def test_plain_twist_uses_the_receive_times_as_vegplan_learn_does(tmp_path):
     """``Twist`` has no header: commands and odometry on the receive times (here the bag's), the
     beliefs ``vegplan learn``'s on a bag of unstamped messages."""
-    p = tmp_path / "one_zone.toml"
-    p.write_text(bd.SCENARIO)
+    p = _one_zone(tmp_path)
     bag = bd.write_bag(tmp_path / "drive", bd.straight_drive(), stamped=False, header_stamps=False)
     ref = learn_from_bags([bag], p)
     assert ref.bags[0].stamps == "receive" and ref.measurements
@@ -552,10 +557,7 @@ def test_a_command_stamped_ahead_or_a_restarted_drive_does_not_stop_the_learning
     """One TwistStamped stamped an hour ahead: the drive after it is learnt as the clean one (the
     command clock going back is taken as a restart of the commands). A drive fed again from its
     first stamps (a simulator restart) after 3 s of another: learnt as if fed alone."""
-    p = tmp_path / "one_zone.toml"
-    p.write_text(bd.SCENARIO)
-    ts = ends.typestore()
-    clean = _msgs(ts, bd.straight_drive())
+    p, ts, clean = _clean_drive(tmp_path)
     ref = TopicLearner(p, lambda k, b: None, stamped=True)
     _feed(ref, clean)
     assert len(ref.feeder.measurements) >= 3 and not ref.bad
@@ -587,10 +589,7 @@ def test_ordinary_tf_traffic_is_not_bad_input_and_tf_history_stays_bounded(tmp_p
     frame the node never composes): the history kept stays bounded."""
     from vegplan.bridges.ros2 import _TF_KEEP
 
-    p = tmp_path / "one_zone.toml"
-    p.write_text(bd.SCENARIO)
-    ts = ends.typestore()
-    clean = _msgs(ts, bd.straight_drive())
+    p, ts, clean = _clean_drive(tmp_path)
     t0 = clean[0][0] * 1e-9
 
     def tf(t: float, parent: str, child: str) -> bytes:
@@ -628,8 +627,7 @@ def test_over_dds_plain_twist_odometry_sent_three_at_a_time_keeps_every_sample(t
 
     from vegplan.bridges.ros2 import Ros2Node
 
-    p = tmp_path / "one_zone.toml"
-    p.write_text(bd.SCENARIO)
+    p = _one_zone(tmp_path)
     ts = ends.typestore()
     drive = bd.straight_drive()
     msgs = sorted([(float(t), 0, "/cmd_vel", bytes(ts.serialize_cdr(bd._twist(ts, float(v), float(w)), "geometry_msgs/msg/Twist")))
@@ -686,8 +684,7 @@ def test_ctrl_c_during_start_up_stops_the_node_and_signals_at_the_end_are_ignore
     summary, exit 0. Three more during the summary: ignored, the summary printed whole."""
     from vegplan.bridges import ros2
 
-    p = tmp_path / "one_zone.toml"
-    p.write_text(bd.SCENARIO)
+    p = _one_zone(tmp_path)
     init, summary = ros2.TopicLearner.__init__, ros2.TopicLearner.summary
 
     def slow_start(self, *a, **k):
