@@ -122,6 +122,9 @@ def _guarded(argv: list[str]) -> int:
     set_debug(debug_wanted(argv))
     with warnings.catch_warnings():
         warnings.simplefilter("default")
+        # as Python's own default filters: a file left to the collector is a developer's
+        # diagnostic, and an import an interrupt broke half-way leaves some (while it unwinds)
+        warnings.simplefilter("ignore", ResourceWarning)
         warnings.showwarning = show_warning
         try:
             with interrupt_guard() as guard:
@@ -130,7 +133,6 @@ def _guarded(argv: list[str]) -> int:
                 raise Terminated if guard.terminated else KeyboardInterrupt
             return code
         except KeyboardInterrupt as e:  # SIGINT, or SIGTERM (Terminated): cleaned up on the way here
-            warnings.simplefilter("ignore", ResourceWarning)  # the files of an import it broke, closed as it goes
             err("terminated" if isinstance(e, Terminated) else "interrupted")
             return ExitCode.TERMINATED if isinstance(e, Terminated) else ExitCode.INTERRUPTED
         except BrokenPipeError:  # the reader of stdout went away (`vegplan plugins | head -1`)
