@@ -84,6 +84,41 @@ def test_the_picture_and_the_recording_show_them(ended, tmp_path):
     assert label.startswith("mapped grass, learnt ")
 
 
+def test_the_report_and_the_run_text_say_where_the_map_was_wrong(ended, tmp_path, capsys):
+    """``MissionReport.map_learnt`` counts the belief file's costly cells and its instances apart,
+    counted here from the raw JSON; ``vegplan run`` says them in a line each, and its ``--json``
+    carries them. A right map learns none and says nothing of it."""
+    import json
+
+    from vegplan.cli import main
+    from vegplan.generate import write_scenario
+
+    report = ended[-1].report
+    site = json.loads(json.dumps(dict(report.beliefs.site)))
+    res = site["resistance"]
+    costly = [c[2] for c in res["cells"] if c[2] >= res["min_cost"]]
+    want = {"resistance_cells": len(costly), "held_cells": sum(c >= 254.0 for c in costly),
+            "apart": {"b1": {"type": "grass", "cost": site["apart"]["b1"]["cost"]}}}
+    assert want["resistance_cells"] >= 3
+    assert report.map_learnt == want
+    assert json.loads(json.dumps(report.to_dict()))["map_learnt"] == want
+    path = tmp_path / "corridor.toml"
+    write_scenario(path, corridor())
+    assert main(["run", str(path), "--sim", "kinematic", "--no-plot"]) == 0
+    out = capsys.readouterr().out
+    assert f"map learnt    {len(costly)} resistance cells where no mapped vegetation explains a slowdown" in out
+    assert f"learnt apart  1 obstacles unlike their mapped type: b1 (grass on the map) {want['apart']['b1']['cost']:.1f}" in out
+    right = parse_scenario({"bounds": {"xmin": 0, "ymin": 0, "xmax": 24, "ymax": 6}, "resolution": 0.2,
+                            "start": {"x": 1, "y": 3}, "goal": {"x": 23, "y": 3}, "types": TYPES,
+                            "obstacles": [_band(3, "grass"), _band(12, "bush")]}, "right")
+    write_scenario(path, right)
+    assert main(["run", str(path), "--sim", "kinematic", "--no-plot", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["map_learnt"] == {"resistance_cells": 0, "held_cells": 0, "apart": {}}
+    assert main(["run", str(path), "--sim", "kinematic", "--no-plot"]) == 0
+    out = capsys.readouterr().out
+    assert "map learnt" not in out and "learnt apart" not in out
+
+
 def test_a_campaign_whose_costs_jump_moves_the_carried_belief():
     """Four missions through grass bands, the beliefs carried; from the third, after rain, grass
     costs 2.5 times as much (slowdown 0.25, 63.5 costmap units). The belief carried through the

@@ -228,6 +228,27 @@ class MissionReport:
     map_offset: tuple[float, float] | None = None
 
     @property
+    def map_learnt(self) -> dict[str, Any]:
+        """Where the beliefs at the end say the map is wrong (plain JSON values).
+
+        ``resistance_cells``: learnt resistance cells that cost (at or above their ``min_cost``,
+        :class:`vegplan.learners.resistance.ResistanceCells`), of which ``held_cells`` are lethal
+        (the robot was held there); ``apart``: obstacles learnt apart from their type,
+        ``{id: {"type": TYPE, "cost": C}}`` (costmap units). Cells carried in from earlier
+        missions on the site count too.
+        """
+        from ..learners.resistance import LETHAL_CELL, ResistanceCells
+
+        site = self.beliefs.site
+        costs = []
+        if "resistance" in site:
+            cells = ResistanceCells.from_json(site["resistance"])
+            costs = [c for _, c in cells.centres_and_costs() if c > 0.0]
+        return {"resistance_cells": len(costs), "held_cells": sum(c >= LETHAL_CELL for c in costs),
+                "apart": {str(k): {"type": str(v["type"]), "cost": float(v["cost"])}
+                          for k, v in sorted(site.get("apart", {}).items())}}
+
+    @property
     def planning_s(self) -> float:
         """Planning time over the whole mission (s), first plan included."""
         return float(sum(self.plan_times_s))
@@ -261,6 +282,7 @@ class MissionReport:
             "true_costs": dict(self.true_costs),
             "wall_s": self.wall_s,
         }
+        out["map_learnt"] = self.map_learnt
         if self.map_offset is not None:
             out["map_offset_m"] = [float(self.map_offset[0]), float(self.map_offset[1])]
         if trajectory:
