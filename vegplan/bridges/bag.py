@@ -223,8 +223,25 @@ class BagLearning:
 
     @property
     def learnt(self) -> bool:
-        """True when any evidence was fused (a measurement or a bound): the beliefs may have moved."""
-        return bool(self.measurements) or self.bounds > 0
+        """True when any evidence was fused (a measurement or a bound) or the bags changed what the
+        beliefs say of where the map is wrong (:attr:`map_learnt`: resistance cells that cost, an
+        instance learnt apart): the beliefs may have moved."""
+        return bool(self.measurements) or self.bounds > 0 or self.map_learnt != self.map_learnt_before
+
+    @property
+    def map_learnt(self) -> dict[str, Any]:
+        """Where the beliefs after the bags say the map is wrong
+        (:func:`vegplan.mission.events.map_learnt`: resistance cells that cost, instances apart)."""
+        from ..mission.events import map_learnt
+
+        return map_learnt(self.beliefs)
+
+    @property
+    def map_learnt_before(self) -> dict[str, Any]:
+        """The same of the beliefs before the bags (cells carried from a belief file)."""
+        from ..mission.events import map_learnt
+
+        return map_learnt(self.beliefs_before)
 
     def measurements_of(self, type_name: str) -> int:
         """Number of measurements of type ``type_name`` (refinements included)."""
@@ -252,6 +269,7 @@ class BagLearning:
                 for m in self.measurements]
         return {"scenario": self.scenario.name, "learner": self.learner, "touched": self.touched,
                 "learnt": self.learnt, "bounds": self.bounds, "beliefs": beliefs, "bags": bags,
+                "map_learnt": self.map_learnt,
                 "measurements": meas}
 
     def trajectory(self) -> np.ndarray:
@@ -700,11 +718,12 @@ def _prefilter(scenario: Scenario, radius: float, x: np.ndarray, y: np.ndarray) 
 
 
 def _load(scenario: Scenario | str | os.PathLike[str]) -> Scenario:
+    """The robot's map of the scenario (:meth:`Scenario.map_view`): what a robot learns against."""
     if isinstance(scenario, Scenario):
-        return scenario
+        return scenario.map_view()
     from ..scenario import load_scenario
 
-    return load_scenario(Path(scenario) if not isinstance(scenario, str) else scenario)
+    return load_scenario(Path(scenario) if not isinstance(scenario, str) else scenario).map_view()
 
 
 def _campaign(tracks: list[BagTrack], gap_s: float) -> tuple[list[BagTrack], list[float]]:

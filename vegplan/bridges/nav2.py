@@ -87,7 +87,7 @@ if TYPE_CHECKING:
     from ..scenario import Scenario
 
 __all__ = ["FREE_THRESH", "OCCUPIED_THRESH", "DEFAULT_LETHAL_ABOVE", "GROWN_BY_KEY", "LETHAL_ABOVE_KEY",
-           "PARAMS_FILE", "PAPER_LEARNER", "Nav2MapFiles", "export_costs", "exported_costs", "check_lethal_above", "check_map_name", "load_nav2_params",
+           "PARAMS_FILE", "PAPER_LEARNER", "Nav2MapFiles", "export_costs", "export_costmap", "learnt_cells", "paint_learnt_cells", "exported_costs", "check_lethal_above", "check_map_name", "load_nav2_params",
            "merge_nav2_params", "occupancy_from_cost", "pixel_from_occupancy", "round_trip_cost",
            "decode_pixels", "cost_from_occupancy", "write_nav2_map", "write_nav2_params", "nav2_params",
            "read_nav2_map"]
@@ -172,6 +172,68 @@ def export_costs(scenario: Scenario, *, learner: str | None = None, beliefs: Bel
         return np.array([min(max(db[t].mean, FREE), LETHAL) for t in types], dtype=float)
     solid = np.fromiter((scenario.types[t].solid for t in types), dtype=bool, count=len(types))
     return exported_costs(made.planned_costs(made.start(db, types, np.random.default_rng(seed))), solid, name)
+
+
+def export_costmap(scenario: Scenario, *, learner: str | None = None, beliefs: BeliefDB | None = None,
+                   seed: int = 0, mean: bool = False, inflate: bool = True) -> Any:
+    """The costmap ``vegplan export`` writes: the robot's map (:meth:`Scenario.map_view`) at
+    :func:`export_costs`, with the resistance cells the beliefs learnt painted in
+    (:func:`paint_learnt_cells`).
+
+    Parameters
+    ----------
+    scenario, learner, beliefs, seed, mean
+        As :func:`export_costs`.
+    inflate : bool
+        Obstacles and lethal learnt cells grown by the scenario's ``footprint_radius`` (m), as a
+        mission plans on them; False: as drawn (for Nav2's own inflation).
+
+    Returns
+    -------
+    vegplan.costmap.ScenarioCostmap
+    """
+    import dataclasses
+
+    from ..costmap import costmap_for
+
+    view = scenario.map_view()
+    costs = export_costs(view, learner=learner, beliefs=beliefs, seed=seed, mean=mean)
+    raster = view if inflate else dataclasses.replace(view, footprint_radius=0.0)
+    cm = costmap_for(raster, costs)
+    paint_learnt_cells(cm, view, beliefs, learner if learner is not None else (PAPER_LEARNER if mean else None),
+                       float(view.footprint_radius) if inflate else 0.0)
+    return cm
+
+
+def learnt_cells(scenario: Scenario, beliefs: BeliefDB | None, learner: str | None) -> Any:
+    """The resistance cells ``beliefs`` learnt on ``scenario`` that ``learner`` plans on (a
+    :class:`vegplan.learners.resistance.ResistanceLearner` started from them), or None: no cells
+    that cost, a learner that learns none (no ``resistance`` attribute; default the default
+    learner), or cells learnt on another scenario or grid."""
+    from ..learners.base import DEFAULT_LEARNER
+    from ..learners import make_learner
+    from ..learners.resistance import ResistanceCells, ResistanceLearner
+
+    section = beliefs.site.get("resistance") if beliefs is not None else None
+    if section is None or not getattr(make_learner(learner or DEFAULT_LEARNER), "resistance", False):
+        return None
+    res = ResistanceLearner(scenario.bounds, scenario.name, start=ResistanceCells.from_json(section))
+    return res if any(v > 0.0 for v in res.planned.values()) else None
+
+
+def paint_learnt_cells(cm: Any, scenario: Scenario, beliefs: BeliefDB | None, learner: str | None,
+                       grow_m: float) -> int:
+    """Paint the resistance cells ``beliefs`` learnt on ``scenario`` (its ``site.resistance``
+    section, :mod:`vegplan.learners.resistance`) into the costmap ``cm``, as a mission paints
+    them at its start: each costmap cell at its resistance cell's planned cost, and within
+    ``grow_m`` (m) of a lethal cell lethal. Only for a learner that learns such cells (its
+    ``resistance`` attribute; default the default learner) and cells learnt on a scenario of that
+    name and grid. Returns the number of costmap cells whose cost changed."""
+    res = learnt_cells(scenario, beliefs, learner)
+    if res is None:
+        return 0
+    f = cm.field
+    return len(cm.set_resistance(*res.grid_cells(res.planned, f.shape, f.resolution, tuple(f.origin), grow_m)))
 
 
 def exported_costs(planned: Any, solid: np.ndarray, learner: str) -> np.ndarray:

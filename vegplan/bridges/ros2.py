@@ -490,11 +490,12 @@ class TopicLearner:
 
     def _paint_resistance(self, cells: Mapping[tuple[int, int], float]) -> Any:
         """Paint learnt resistance cells (:mod:`vegplan.learners.resistance`) into the grid's
-        costmap, as the mission paints them into its own: the costmap cells whose cost moved."""
+        costmap, as the mission paints them into its own (lethal ones grown as the grid's obstacles
+        are, :func:`vegplan.bridges.nav2.paint_learnt_cells`): the costmap cells whose cost moved."""
         res = self.core.resistance
         assert res is not None
         f = self._grid.cm.field
-        flat, costs = res.grid_cells(cells, f.shape, f.resolution, tuple(f.origin))
+        flat, costs = res.grid_cells(cells, f.shape, f.resolution, tuple(f.origin), self.grown_by_m)
         return self._grid.cm.set_resistance(flat, costs)
 
     def _resistance(self, stamp_ns: int) -> None:

@@ -18,14 +18,14 @@ import signal
 import sys
 import traceback
 from pathlib import Path
-from typing import Any, Callable, Literal, Sequence
+from typing import Any, Callable, Literal, Mapping, Sequence
 
 from ..errors import OutputFileError, VegplanError
 from ..specs import parse_option_value
 
 __all__ = ["interrupt_guard", "guard_interrupted", "check_interrupted", "Terminated", "ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE",
            "EXIT_INTERNAL", "EXIT_OUTPUT", "UsageError", "DEBUG_ENV", "Parser", "one_line", "err", "seed_arg",
-           "port_arg", "seconds_arg", "positive_arg", "parse_options", "check_plugin_options", "check_png", "write_output", "report_outputs", "print_json", "common_options",
+           "port_arg", "seconds_arg", "positive_arg", "parse_options", "check_plugin_options", "check_png", "write_output", "report_outputs", "map_learnt_lines", "print_json", "common_options",
            "add_command", "debug_wanted", "set_debug", "debug_enabled", "debug_traceback", "show_warning"]
 
 log = logging.getLogger("vegplan")
@@ -239,6 +239,21 @@ def report_outputs(failures: Sequence[tuple[str, BaseException]], code: int) -> 
     if any(not isinstance(e, OSError) for _, e in failures):
         return ExitCode.INTERNAL_ERROR
     return ExitCode.OUTPUT_ERROR if failures else code
+
+
+def map_learnt_lines(m: Mapping[str, Any]) -> list[str]:
+    """The lines ``vegplan run`` and ``vegplan learn`` print on where the map was found wrong
+    (:func:`vegplan.mission.events.map_learnt`); none when the beliefs say nothing of it."""
+    out = []
+    if m["resistance_cells"]:
+        held = f", {m['held_cells']} of them lethal (the robot was held there)" if m["held_cells"] else ""
+        out.append(f"map learnt    {m['resistance_cells']} resistance cells where no mapped vegetation explains "
+                   f"a slowdown{held}")
+    if m["apart"]:
+        shown = [f"{k} ({v['type']} on the map) {v['cost']:.1f}" for k, v in list(m["apart"].items())[:5]]
+        more = f", and {len(m['apart']) - 5} more" if len(m["apart"]) > 5 else ""
+        out.append(f"learnt apart  {len(m['apart'])} obstacles unlike their mapped type: " + ", ".join(shown) + more)
+    return out
 
 
 def print_json(obj: Any) -> None:

@@ -26,7 +26,6 @@ to vegplan's parser; :func:`main` runs it alone.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import logging
 import sys
 from pathlib import Path
@@ -93,12 +92,11 @@ def add_parsers(subparsers: Any) -> None:
 def cmd_export(args: argparse.Namespace) -> int:
     """Run ``vegplan export`` for parsed arguments; returns the exit status."""
     from ..beliefs import BeliefDB
-    from ..costmap import costmap_for
     from ..scenario import load_scenario
 
     from .._io import check_output_path, check_outputs, inputs_read
     from ..bridges import BridgeError
-    from ..bridges.nav2 import check_map_name, export_costs, load_nav2_params, map_outputs, write_nav2_map
+    from ..bridges.nav2 import check_map_name, export_costmap, load_nav2_params, map_outputs, write_nav2_map
 
     check_output_path(args.output, "-o", folder=True, error=BridgeError)  # before the scenario is loaded and drawn
     out = Path(args.output)
@@ -111,10 +109,9 @@ def cmd_export(args: argparse.Namespace) -> int:
         scenario = load_scenario(args.scenario)
         beliefs = BeliefDB.load(args.beliefs) if args.beliefs else None
     check_outputs(outputs, inputs=inputs, error=BridgeError)  # none over an input, before anything is drawn
-    costs = export_costs(scenario, learner=args.learner, beliefs=beliefs, seed=args.seed, mean=args.mean)
+    cm = export_costmap(scenario, learner=args.learner, beliefs=beliefs, seed=args.seed, mean=args.mean,
+                        inflate=not args.no_inflate)
     grown_by = 0.0 if args.no_inflate else float(scenario.footprint_radius)
-    raster = dataclasses.replace(scenario, footprint_radius=0.0) if args.no_inflate else scenario
-    cm = costmap_for(raster, costs)
     if not out.exists():
         try:
             out.mkdir(parents=True)
@@ -125,9 +122,23 @@ def cmd_export(args: argparse.Namespace) -> int:
     sys.stdout.write(f"map      {files.yaml}\nimage    {files.image}\nparams   {files.params}\n"
                      f"size     {cm.field.shape[1]} x {cm.field.shape[0]} cells at {cm.field.resolution} m\n"
                      f"costs    {_costs_line(args)} from {args.beliefs or 'the priors'}\n"
-                     f"lethal   cost >= {args.lethal_above:g}; obstacles "
+                     + _cells_line(scenario, beliefs, args)
+                     + f"lethal   cost >= {args.lethal_above:g}; obstacles "
                      f"{'as drawn (for Nav2 inflation)' if args.no_inflate else f'grown by {grown_by:g} m'}\n")
     return 0
+
+
+def _cells_line(scenario: Any, beliefs: Any, args: argparse.Namespace) -> str:
+    """The line on the learnt resistance cells painted in (empty without any)."""
+    from ..bridges.nav2 import PAPER_LEARNER, learnt_cells
+
+    res = learnt_cells(scenario.map_view(), beliefs, PAPER_LEARNER if args.mean and not args.learner else args.learner)
+    if res is None:
+        return ""
+    own = [c for k in res.cells.cells if (c := res.cells.own_cost(k) or 0.0) > 0.0]
+    lethal = sum(c >= 254.0 for c in own)
+    return (f"learnt   {len(own)} resistance cells painted in" + (f", {lethal} lethal" if lethal else "")
+            + " (slowdowns where the map shows no vegetation)\n")
 
 
 def _costs_line(args: argparse.Namespace) -> str:

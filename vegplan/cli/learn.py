@@ -29,6 +29,7 @@ from .common import (
     check_png,
     checked_learner_options,
     common_options,
+    map_learnt_lines,
     positive_arg,
     print_json,
     read_scenario_and_beliefs,
@@ -104,7 +105,9 @@ def _text(r: Any, beliefs_note: str) -> str:
         lines.append(f"bag           {b.path}: {b.duration_s:.1f} s, {len(b)} samples, {b.gaps} gap(s); pose from "
                      f"{pose}; {'header stamps' if b.stamps == 'header' else 'receive times'}")
     if not r.touched:
-        lines.append("touched       the path never touched the map's obstacles: nothing learnt")
+        lines.append("touched       the path never touched the map's obstacles"
+                     + ("" if r.learnt else ": nothing learnt"))
+    lines += map_learnt_lines(r.map_learnt)
     lines += _table(r)
     lines.append(f"beliefs       {beliefs_note}")
     return "\n".join(lines)

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from .common import (EXIT_NO_PATH, EXIT_OK, UsageError, add_command, check_interrupted, check_plugin_options,
-                     check_png, parse_options, port_arg, print_json, report_outputs, seconds_arg, seed_arg,
+                     check_png, map_learnt_lines, parse_options, port_arg, print_json, report_outputs, seconds_arg, seed_arg,
                      write_output)
 
 __all__ = ["add_parser", "cmd_run"]
@@ -319,27 +319,12 @@ def _report_text(args: argparse.Namespace, scenario: Any, report: Any) -> str:
         dx, dy = scenario.map_offset
         lines.append(f"map shifted   ({report.map_offset[0]:.2f}, {report.map_offset[1]:.2f}) m estimated, map moved back"
                      f"  (scenario's [map] offset ({dx:.2f}, {dy:.2f}) m)")
-    lines += _map_learnt_text(scenario, report)
+    lines += map_learnt_lines(report.map_learnt)
     for name, b in report.beliefs.items():
         if name in scenario.types:
             lines.append(f"belief        {name:8s} N({b.mean:.1f}, {b.std:.1f})  true {report.true_costs[name]:.1f}"
                          f"  ({b.observations} observation{'' if b.observations == 1 else 's'})")
     return "\n".join(lines)
-
-
-def _map_learnt_text(scenario: Any, report: Any) -> list[str]:
-    """Lines on where the map was found wrong (none when the beliefs say nothing of it)."""
-    m = report.map_learnt
-    out = []
-    if m["resistance_cells"]:
-        held = f", {m['held_cells']} of them lethal (the robot was held there)" if m["held_cells"] else ""
-        out.append(f"map learnt    {m['resistance_cells']} resistance cells where no mapped vegetation explains "
-                   f"a slowdown{held}")
-    if m["apart"]:
-        shown = [f"{k} ({v['type']} on the map) {v['cost']:.1f}" for k, v in list(m["apart"].items())[:5]]
-        more = f", and {len(m['apart']) - 5} more" if len(m["apart"]) > 5 else ""
-        out.append(f"learnt apart  {len(m['apart'])} obstacles unlike their mapped type: " + ", ".join(shown) + more)
-    return out
 
 
 def _written_text(args: argparse.Namespace, config: Any, plot: Path | None, failed: set[str]) -> list[str]:

@@ -31,7 +31,7 @@ from .config import MissionEnd
 from .proprioception import Bound, Measurement
 from ..sim.base import Proprioception
 
-__all__ = ["Planned", "Measured", "Bounded", "Progress", "Ended", "Event", "MissionReport", "MissionTimings",
+__all__ = ["map_learnt", "Planned", "Measured", "Bounded", "Progress", "Ended", "Event", "MissionReport", "MissionTimings",
            "ReportBuilder"]
 
 
@@ -229,24 +229,8 @@ class MissionReport:
 
     @property
     def map_learnt(self) -> dict[str, Any]:
-        """Where the beliefs at the end say the map is wrong (plain JSON values).
-
-        ``resistance_cells``: learnt resistance cells that cost (at or above their ``min_cost``,
-        :class:`vegplan.learners.resistance.ResistanceCells`), of which ``held_cells`` are lethal
-        (the robot was held there); ``apart``: obstacles learnt apart from their type,
-        ``{id: {"type": TYPE, "cost": C}}`` (costmap units). Cells carried in from earlier
-        missions on the site count too.
-        """
-        from ..learners.resistance import LETHAL_CELL, ResistanceCells
-
-        site = self.beliefs.site
-        costs = []
-        if "resistance" in site:
-            cells = ResistanceCells.from_json(site["resistance"])
-            costs = [c for _, c in cells.centres_and_costs() if c > 0.0]
-        return {"resistance_cells": len(costs), "held_cells": sum(c >= LETHAL_CELL for c in costs),
-                "apart": {str(k): {"type": str(v["type"]), "cost": float(v["cost"])}
-                          for k, v in sorted(site.get("apart", {}).items())}}
+        """Where the beliefs at the end say the map is wrong: :func:`map_learnt` of them."""
+        return map_learnt(self.beliefs)
 
     @property
     def planning_s(self) -> float:
@@ -405,3 +389,32 @@ class ReportBuilder:
             trajectory=np.array(self._traj, dtype=float).reshape(-1, 6), plans=tuple(self.plans),
             wall_s=wall_s, learner=learner, bounds=tuple(self.bounds), plan_repaired=tuple(self.plan_repaired),
             map_offset=None if map_offset is None else (float(map_offset[0]), float(map_offset[1])))
+
+
+def map_learnt(beliefs: BeliefDB) -> dict[str, Any]:
+    """Where beliefs say the map is wrong (plain JSON values).
+
+    Parameters
+    ----------
+    beliefs : BeliefDB
+        Beliefs with a ``site`` section or without.
+
+    Returns
+    -------
+    dict
+        ``resistance_cells``: learnt resistance cells that cost (at or above their ``min_cost``,
+        :class:`vegplan.learners.resistance.ResistanceCells`), of which ``held_cells`` are lethal
+        (the robot was held there); ``apart``: obstacles learnt apart from their type,
+        ``{id: {"type": TYPE, "cost": C}}`` (costmap units). Cells carried in from earlier
+        missions on the site count too.
+    """
+    from ..learners.resistance import LETHAL_CELL, ResistanceCells
+
+    site = beliefs.site
+    costs = []
+    if "resistance" in site:
+        cells = ResistanceCells.from_json(site["resistance"])
+        costs = [c for _, c in cells.centres_and_costs() if c > 0.0]
+    return {"resistance_cells": len(costs), "held_cells": sum(c >= LETHAL_CELL for c in costs),
+            "apart": {str(k): {"type": str(v["type"]), "cost": float(v["cost"])}
+                      for k, v in sorted(site.get("apart", {}).items())}}
