@@ -159,3 +159,33 @@ def test_the_live_node_starts_from_the_exported_grid_with_learnt_cells(tmp_path,
     assert np.array_equal(node.costmap.field.costs, want)
     assert (want == 254.0).sum() > (export_costmap(sc, inflate=inflate).field.costs == 254.0).sum()
     assert np.array_equal(node._grid.occ, occupancy_from_cost(want, 250.0))
+
+
+def test_the_learning_picture_shows_the_cells(learnt, tmp_path):
+    """`vegplan learn --plot` draws the learnt cells, as the mission picture does: one square per
+    costly cell (counted from the beliefs' JSON), under the legend's "learnt resistance cells"."""
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Rectangle
+
+    from vegplan.bridges.bag import learn_from_bags
+    from vegplan.plot.learn import plot_learning
+
+    r = learn_from_bags([learnt["bag"]], learnt["scenario"])
+    res = r.beliefs.site["resistance"]
+    want = sum(c[2] >= res["min_cost"] for c in res["cells"])
+    seen: list[tuple[list[str], int]] = []
+    orig = plt.Axes.legend
+
+    def spy(self, *a, **k):
+        seen.append((self.get_legend_handles_labels()[1],
+                     sum(isinstance(p, Rectangle) and p.get_facecolor()[:3] == (1.0, 0x6F / 255, 0.0)
+                         for p in self.patches)))
+        return orig(self, *a, **k)
+
+    plt.Axes.legend = spy
+    try:
+        plot_learning(tmp_path / "l.png", r)
+    finally:
+        plt.Axes.legend = orig
+    field = [(labels, n) for labels, n in seen if "learnt resistance cells" in labels]
+    assert len(field) == 1 and want >= 4 and field[0][1] == want

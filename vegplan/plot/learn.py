@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from .mission import _draw_costmap, _start_goal_axes, belief_panel, save_png
+from .mission import _draw_costmap, _draw_map_learning, _start_goal_axes, belief_panel, save_png
 
 __all__ = ["plot_learning"]
 
@@ -17,7 +17,8 @@ def plot_learning(path_file: str | os.PathLike[str], learning: Any, title: str =
     """Save a PNG of a :class:`vegplan.bridges.bag.BagLearning`: the costmap of the learnt belief
     means, the obstacles by type, the driven path coloured by the measured slowdown
     (``1 - achieved / commanded`` where the command is at least 0.1 m/s forward), each measurement
-    marked at the obstacle it measured, and a panel per type with its belief (mean +- sigma,
+    marked at the obstacle it measured, the resistance cells and instances learnt apart where the
+    map was found wrong (as :func:`vegplan.plot.mission.plot_mission` draws them), and a panel per type with its belief (mean +- sigma,
     costmap units) over the campaign's time.
 
     Parameters
@@ -60,6 +61,7 @@ def plot_learning(path_file: str | os.PathLike[str], learning: Any, title: str =
                 for m in learning.measurements}
         pts = np.array(list(cent.values()))
         ax.plot(pts[:, 0], pts[:, 1], "x", color="#e91e63", ms=9, mew=2.2, label="measured")
+    _draw_map_learning(ax, scenario, learning)  # cells learnt where the map shows nothing, instances apart
     _start_goal_axes(ax, scenario, field)
     fig.suptitle(title or f"{scenario.name}: learnt with {learning.learner} from {len(learning.bags)} bag(s)",
                  fontsize=10, wrap=True)

@@ -216,7 +216,7 @@ def _draw_map_learning(ax: Any, scenario: Scenario, report: Any) -> None:
     if res is not None:
         c, (ox, oy) = float(res["cell_m"]), res["origin"]
         first = True
-        for i, j, cost, _n in res["cells"]:
+        for i, j, cost, *_ in res["cells"]:
             if cost < float(res["min_cost"]):
                 continue
             ax.add_patch(Rectangle((ox + i * c, oy + j * c), c, c, facecolor="#ff6f00", edgecolor="#e65100",
