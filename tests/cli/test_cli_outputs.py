@@ -156,3 +156,14 @@ def test_an_interrupt_swallowed_by_a_c_callback_still_ends_the_command_quietly()
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.stdout.split() == ["swallowed", "True", "raised", "True"], (r.stdout, r.stderr)
     assert r.stderr == ""
+
+
+def test_plot_and_no_plot_together_are_refused(tmp_path, monkeypatch, capsys):
+    """``--plot FILE --no-plot`` wrote nothing and said nothing; it is one usage line, and
+    without either the default picture is written."""
+    monkeypatch.chdir(tmp_path)
+    assert main(RUN + ["--plot", "a.png", "--no-plot"]) == 2
+    assert one_error_line(capsys) == "vegplan: error: --plot a.png and --no-plot together: give one"
+    assert not list(tmp_path.iterdir())
+    assert main(RUN + ["--time-limit", "5"]) in (0, 1)
+    assert (tmp_path / "mission.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

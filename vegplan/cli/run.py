@@ -17,6 +17,9 @@ from .common import (EXIT_NO_PATH, EXIT_OK, UsageError, add_command, check_inter
 
 __all__ = ["add_parser", "cmd_run"]
 
+DEFAULT_PLOT = "mission.png"
+"""The picture ``vegplan run`` writes without ``--plot`` or ``--no-plot``."""
+
 Failures = list[tuple[str, BaseException]]
 """The outputs that could not be written: (option, the exception), reported after the result."""
 
@@ -33,7 +36,7 @@ def _output_paths(args: argparse.Namespace, plot: Path | None) -> dict[str, str]
     if args.beliefs is not None:
         outputs["--beliefs"] = args.beliefs
     if plot is not None:
-        outputs["--plot"] = args.plot
+        outputs["--plot"] = args.plot if args.plot is not None else str(plot)
     if args.record is not None:
         outputs["--record"] = args.record
     if args.geojson is not None:
@@ -161,7 +164,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     from ..scenario import load_scenario
 
     _check_live(args)
-    plot = None if args.no_plot else check_png(args.plot)
+    if args.no_plot and args.plot is not None:
+        raise UsageError(f"--plot {args.plot} and --no-plot together: give one")
+    plot = None if args.no_plot else check_png(args.plot if args.plot is not None else DEFAULT_PLOT)
     _run_outputs(args, plot)
     options = _options(args)
     with inputs_read() as inputs:  # every file the run reads: no output may name one
@@ -380,8 +385,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     rn.add_argument("--time-limit", type=seconds_arg, default=600.0, metavar="S",
                     help="simulated seconds before the mission gives up (default 600)")
     rn.add_argument("--json", action="store_true", help="print the report as one JSON object")
-    rn.add_argument("--plot", metavar="FILE.png", default="mission.png",
-                    help="picture of the mission (default mission.png)")
+    rn.add_argument("--plot", metavar="FILE.png", default=None,
+                    help=f"picture of the mission (default {DEFAULT_PLOT})")
     rn.add_argument("--no-plot", action="store_true", help="write no picture")
     rn.add_argument("--record", metavar="FILE.mcap|DIR/",
                     help="record the mission with ROS 2 messages: an MCAP file, or a rosbag2 folder (a name ending "
