@@ -295,6 +295,28 @@ def test_nav2_params_base_is_merged_with_vegplans_keys_winning(tmp_path):
     assert "your parameter file with vegplan's keys merged in" in (tmp_path / "out" / PARAMS_FILE).read_text()
 
 
+@pytest.mark.parametrize("extra, dropped", [([], "obstacle_layer, inflation_layer"), (["--no-inflate"], "obstacle_layer")])
+def test_export_names_the_global_layers_of_the_base_it_drops(tmp_path, capsys, extra, dropped):
+    """The base's global costmap has [static_layer, obstacle_layer, inflation_layer]; the written
+    parameters keep only vegplan's layers, and the export says which of the base's it dropped.
+    A base without a global costmap, or the stock overlay without a base, drops nothing."""
+    base = tmp_path / "base.yaml"
+    base.write_text(BASE)
+    assert main(["export", "field", "-o", str(tmp_path / "out"), "--nav2-params", str(base), *extra]) == 0
+    out = capsys.readouterr().out
+    line = [x for x in out.splitlines() if x.startswith("dropped  ")]
+    glob, _ = costmaps(yaml.safe_load((tmp_path / "out" / PARAMS_FILE).read_text()))
+    theirs = yaml.safe_load(BASE)["global_costmap"]["global_costmap"]["ros__parameters"]["plugins"]
+    assert ", ".join(n for n in theirs if n not in glob["plugins"]) == dropped
+    assert line == [line[0]] and line[0].startswith(f"dropped  {base}'s global costmap layers {dropped}: ")
+    assert main(["export", "field", "-o", str(tmp_path / "out2"), *extra]) == 0
+    assert "dropped" not in capsys.readouterr().out
+    nolist = tmp_path / "nolist.yaml"
+    nolist.write_text("amcl:\n  ros__parameters:\n    use_sim_time: true\n")
+    assert main(["export", "field", "-o", str(tmp_path / "out3"), "--nav2-params", str(nolist), *extra]) == 0
+    assert "dropped" not in capsys.readouterr().out
+
+
 def test_merge_is_deep_and_leaves_its_inputs_alone():
     base = {"a": {"b": {"c": 1, "d": [1, 2]}, "e": 3}, "f": 4}
     overlay = {"a": {"b": {"d": [9]}, "g": {"h": 5}}, "f": {"i": 6}}

@@ -87,7 +87,7 @@ if TYPE_CHECKING:
     from ..scenario import Scenario
 
 __all__ = ["FREE_THRESH", "OCCUPIED_THRESH", "DEFAULT_LETHAL_ABOVE", "GROWN_BY_KEY", "LETHAL_ABOVE_KEY",
-           "PARAMS_FILE", "PAPER_LEARNER", "Nav2MapFiles", "export_costs", "export_costmap", "learnt_cells", "paint_learnt_cells", "exported_costs", "check_lethal_above", "check_map_name", "load_nav2_params",
+           "PARAMS_FILE", "PAPER_LEARNER", "Nav2MapFiles", "export_costs", "export_costmap", "dropped_global_layers", "learnt_cells", "paint_learnt_cells", "exported_costs", "check_lethal_above", "check_map_name", "load_nav2_params",
            "merge_nav2_params", "occupancy_from_cost", "pixel_from_occupancy", "round_trip_cost",
            "decode_pixels", "cost_from_occupancy", "write_nav2_map", "write_nav2_params", "nav2_params",
            "read_nav2_map"]
@@ -521,6 +521,20 @@ def _local_plugins(base: Mapping[str, Any] | None, grown: bool) -> list[str]:
         pass
     layers = [n for n in layers if n != "static_layer"]
     return layers + ["static_layer"] if grown else ["static_layer"] + layers
+
+
+def dropped_global_layers(base: Mapping[str, Any] | None, grown: bool) -> list[str]:
+    """The layers of ``base``'s global costmap ``plugins`` that :func:`nav2_params` does not keep
+    (it sets ``[static_layer]``, or ``[static_layer, inflation_layer]`` for a map as drawn), in
+    their order; empty without a base or a readable list."""
+    try:
+        got = base["global_costmap"]["global_costmap"]["ros__parameters"]["plugins"]  # type: ignore[index]
+    except (KeyError, TypeError):
+        return []
+    if not isinstance(got, list) or not all(isinstance(n, str) for n in got):
+        return []
+    kept = {"static_layer"} if grown else {"static_layer", "inflation_layer"}
+    return [n for n in got if n not in kept]
 
 
 def nav2_params(map_yaml: str, resolution: float, grown_by_m: float | None = None,

@@ -124,8 +124,25 @@ def cmd_export(args: argparse.Namespace) -> int:
                      f"costs    {_costs_line(args)} from {args.beliefs or 'the priors'}\n"
                      + _cells_line(scenario, beliefs, args)
                      + f"lethal   cost >= {args.lethal_above:g}; obstacles "
-                     f"{'as drawn (for Nav2 inflation)' if args.no_inflate else f'grown by {grown_by:g} m'}\n")
+                     f"{'as drawn (for Nav2 inflation)' if args.no_inflate else f'grown by {grown_by:g} m'}\n"
+                     + _dropped_line(base, args))
     return 0
+
+
+def _dropped_line(base: Any, args: argparse.Namespace) -> str:
+    """The line naming the base file's global costmap layers the parameters drop (empty: none)."""
+    from ..bridges.nav2 import dropped_global_layers
+
+    dropped = dropped_global_layers(base, not args.no_inflate)
+    if not dropped:
+        return ""
+    if args.no_inflate:
+        kept, where = "[static_layer, inflation_layer]", "between them"
+    else:
+        kept, where = "[static_layer] (the map is grown already: an inflation layer would grow it again)", \
+            "after static_layer"
+    return (f"dropped  {args.nav2_params}'s global costmap layers {', '.join(dropped)}: the global costmap is {kept}; "
+            f"add a sensor layer such as obstacle_layer back {where} for global plans that see what the sensors see\n")
 
 
 def _cells_line(scenario: Any, beliefs: Any, args: argparse.Namespace) -> str:
