@@ -48,7 +48,8 @@ def test_free_ground_noise_is_no_resistance_and_unsteady_or_covered_samples_coun
     for k in range(300):
         r.feed(t, 1.0 + 0.05 * k, 3.5, 0.0, 1.0, float(abs(rng.normal(0.0, 0.02))), True)
         t += 0.05
-    assert all(v == 0.0 for v in r.planned.values()) and len(r.cells) > 5
+    assert all(v == 0.0 for v in r.planned.values()) and len(r.cells.free) > 5
+    assert len(r.cells) == 0 and r.cells.to_json()["cells"] == []  # measured free: not written
     r2 = ResistanceLearner(BOUNDS)
     _drive(r2, 2.0, 6.0, 3.5, None)           # not steady
     _drive(r2, 2.0, 6.0, 3.5, 0.5, 20.0, clear=False)   # a mapped obstacle under the footprint

@@ -8,12 +8,19 @@ of ``cell_m`` (1 m) square:
 
 - **Samples.** A control sample counts when the footprint overlaps no mapped obstacle and has not
   for ``settle_s`` (the speed transient after leaving one is skipped), and the command is steady
-  (the meter's own rule, :meth:`SlowdownMeter.steady`): its slowdown
-  ``clamp(1 - achieved / commanded, 0, 1)`` goes to the cell under the robot's centre.
-- **Cells.** A cell's cost is ``254 x`` the mean of its samples once it has ``min_samples``, or 0
-  when that mean is below ``min_slowdown`` (free ground reads a little noise). A cell measured
-  costly spreads ``kernel`` of its cost to its unmeasured neighbours (the 8 around it; a patch is
-  larger than a cell), the most of any neighbour; a measured cell keeps its own.
+  (the meter's own rule, :meth:`SlowdownMeter.steady`): its slowdown ``1 - achieved / commanded``,
+  not clamped at 0 (only to ``[-1, 1]``), goes to the cell under the robot's centre, which keeps
+  their count ``n``, mean ``m`` and sample standard deviation ``s``.
+- **Kept or free.** Free ground's odometry noise makes slowdowns of mean 0, some negative; clamped
+  at 0 they would average above 0 and every cell driven would read a small cost. So a cell with
+  ``min_samples`` is *kept* (learnt, and written to the belief file) only when its mean is
+  significantly above 0, ``m > noise_z s / sqrt(n)`` (a one-sided test), and at least
+  ``min_slowdown``; it costs ``254 x min(m, 1)``. Any other cell with ``min_samples`` is measured
+  *free*: it costs 0, takes no spread, and is not written to the belief file (what a later
+  mission would read of it is noise).
+- **Spread.** A kept cell spreads ``kernel`` of its cost to its unmeasured neighbours (the 8
+  around it; a patch is larger than a cell), the most of any neighbour; a measured cell, kept or
+  free, keeps its own.
 - **Held.** Commanded forward (at least ``min_command_mps``) and moving less than
   ``held_progress_m`` over ``held_s`` with no mapped obstacle under it, the robot is held by a
   solid its map does not show: the cell just ahead of its front is lethal.
@@ -33,10 +40,14 @@ from typing import Any, Iterator, Mapping
 
 import numpy as np
 
-__all__ = ["ResistanceCells", "ResistanceLearner", "LETHAL_CELL"]
+__all__ = ["ResistanceCells", "ResistanceLearner", "LETHAL_CELL", "NOISE_Z", "significant"]
 
 LETHAL_CELL = 254.0
 """The cost of a cell the robot was held in (costmap units)."""
+
+NOISE_Z = 2.33
+"""Default one-sided z of the test a cell's mean slowdown must pass to be kept (about 1 % of
+free-ground cells of independent noise pass by chance)."""
 
 _KEY = tuple[int, int]
 
@@ -52,8 +63,8 @@ class ResistanceCells:
     origin : (float, float)
         The corner of cell ``(0, 0)`` (m); cell ``(i, j)`` spans ``x in [ox + i c, ox + (i + 1) c)``.
     cells : mapping of (int, int) to (float, float)
-        Each measured cell's mean slowdown in costmap units (``254 x``) and its samples (a count;
-        a held cell has cost 254).
+        Each kept cell's mean slowdown in costmap units (``254 x``) and its samples (a count; a
+        held cell has cost 254).
     kernel : float
         Fraction of a costly cell's cost spread to its unmeasured neighbours.
     min_cost : float
@@ -61,6 +72,8 @@ class ResistanceCells:
     scenario : str
         The name of the scenario they were learnt on: a later mission reuses them only on a
         scenario of that name and the same cell grid.
+    free : frozenset of (int, int)
+        Cells measured free (cost 0, no spread onto them); not written to the belief file.
     """
 
     cell_m: float = 1.0
@@ -69,6 +82,7 @@ class ResistanceCells:
     kernel: float = 0.5
     min_cost: float = 254.0 * 0.06
     scenario: str = ""
+    free: frozenset[_KEY] = frozenset()
 
     def __len__(self) -> int:
         return len(self.cells)
@@ -82,16 +96,17 @@ class ResistanceCells:
         return (self.origin[0] + (k[0] + 0.5) * self.cell_m, self.origin[1] + (k[1] + 0.5) * self.cell_m)
 
     def own_cost(self, k: _KEY) -> float | None:
-        """A measured cell's cost (0 below :attr:`min_cost`), None for a cell not measured."""
+        """A measured cell's cost (0 below :attr:`min_cost` or measured free), None for a cell not
+        measured."""
         c = self.cells.get(k)
         if c is None:
-            return None
+            return 0.0 if k in self.free else None
         return c[0] if c[0] >= self.min_cost else 0.0
 
     def planned(self) -> dict[_KEY, float]:
         """The cost (costmap units) to plan on of every cell that has one: the measured cells' own,
         their unmeasured neighbours ``kernel`` times the costliest measured neighbour."""
-        out: dict[_KEY, float] = {}
+        out: dict[_KEY, float] = dict.fromkeys(self.free, 0.0)
         for k in self.cells:
             out[k] = self.own_cost(k) or 0.0
         for k in self.cells:
@@ -102,17 +117,18 @@ class ResistanceCells:
             for di in (-1, 0, 1):
                 for dj in (-1, 0, 1):
                     nb = (k[0] + di, k[1] + dj)
-                    if nb not in self.cells and out.get(nb, 0.0) < spread:
+                    if nb not in self.cells and nb not in self.free and out.get(nb, 0.0) < spread:
                         out[nb] = spread
         return out
 
     def centres_and_costs(self) -> Iterator[tuple[tuple[float, float], float]]:
-        """``((x, y), cost)`` of every measured cell: its centre (m) and its own cost."""
+        """``((x, y), cost)`` of every kept cell: its centre (m) and its own cost."""
         for k in self.cells:
             yield self.centre(k), float(self.own_cost(k) or 0.0)
 
     def to_json(self) -> dict[str, Any]:
-        """The cells as a belief file's ``site.resistance`` section (:mod:`vegplan.beliefs`)."""
+        """The kept cells as a belief file's ``site.resistance`` section (:mod:`vegplan.beliefs`;
+        the free ones are not written)."""
         return {"cell_m": self.cell_m, "origin": list(self.origin), "kernel": self.kernel, "min_cost": self.min_cost,
                 "scenario": self.scenario, "cells": [[k[0], k[1], c, n] for k, (c, n) in sorted(self.cells.items())]}
 
@@ -122,6 +138,17 @@ class ResistanceCells:
         return cls(float(data["cell_m"]), (float(data["origin"][0]), float(data["origin"][1])),
                    {(int(i), int(j)): (float(c), float(n)) for i, j, c, n in data["cells"]}, float(data["kernel"]),
                    float(data["min_cost"]), str(data["scenario"]))
+
+
+def significant(n: float, total: float, squares: float, z: float) -> bool:
+    """Whether the mean of ``n`` samples (their sum ``total`` and sum of squares ``squares``) is
+    significantly above 0: ``mean > z s / sqrt(n)``, ``s`` the sample standard deviation (a
+    one-sided test at ``z``; samples all alike have ``s = 0``, and any mean above 0 passes)."""
+    if n < 2:
+        return False
+    mean = total / n
+    var = max(squares - n * mean * mean, 0.0) / (n - 1)
+    return mean > z * math.sqrt(var / n)
 
 
 class ResistanceLearner:
@@ -139,6 +166,9 @@ class ResistanceLearner:
         Samples before a cell counts as measured.
     min_slowdown : float
         A cell's mean slowdown below this is free ground (slowdown units).
+    noise_z : float
+        A cell is kept only when its mean slowdown is more than ``noise_z`` standard errors
+        above 0 (a one-sided test; module notes).
     kernel : float
         Fraction of a costly cell's cost its unmeasured neighbours are planned at.
     settle_s : float
@@ -154,20 +184,27 @@ class ResistanceLearner:
     """
 
     def __init__(self, bounds: tuple[float, float, float, float], scenario: str = "", *, cell_m: float = 1.0, min_samples: int = 8,
-                 min_slowdown: float = 0.06, kernel: float = 0.5, settle_s: float = 0.6, held_s: float = 1.5,
-                 held_progress_m: float = 0.05, min_command_mps: float = 0.2, front_m: float = 0.7,
+                 min_slowdown: float = 0.06, kernel: float = 0.5, noise_z: float = NOISE_Z, settle_s: float = 0.6,
+                 held_s: float = 1.5, held_progress_m: float = 0.05, min_command_mps: float = 0.2, front_m: float = 0.7,
                  start: ResistanceCells | None = None) -> None:
         origin = (float(bounds[0]), float(bounds[1]))
         if start is not None and (start.cell_m != cell_m or start.origin != origin or start.scenario != scenario):
             start = None  # another scenario's cells (a belief file of another field): not reused
-        self.min_samples = int(min_samples)
+        self.min_samples, self.noise_z = int(min_samples), float(noise_z)
         self.settle_s, self.held_s, self.held_progress_m = float(settle_s), float(held_s), float(held_progress_m)
         self.min_command_mps, self.front_m = float(min_command_mps), float(front_m)
-        self._sums: dict[_KEY, list[float]] = {}  # cell -> [sum of slowdowns, samples]
+        self._sums: dict[_KEY, list[float]] = {}  # cell -> [samples, sum of slowdowns, sum of their squares]
         self.cells = start if start is not None else ResistanceCells(cell_m, origin, {}, kernel, 254.0 * min_slowdown,
                                                                      scenario)
+        kept = {}
         for k, (c, n) in self.cells.cells.items():
-            self._sums[k] = [c / 254.0 * n, n]
+            m = c / 254.0
+            self._sums[k] = [n, m * n, m * m * n]  # a file keeps no spread: its samples count as all at the mean
+            if c >= self.cells.min_cost:
+                kept[k] = (c, n)
+        if len(kept) < len(self.cells.cells):  # an older file's cells of free ground are measured free
+            self.cells = dataclasses.replace(self.cells, cells=kept,
+                                             free=self.cells.free | (self.cells.cells.keys() - kept.keys()))
         self._planned = self.cells.planned()
         self._clear_since: float | None = None
         self._track: deque[tuple[float, float, float, float]] = deque()
@@ -184,8 +221,9 @@ class ResistanceLearner:
     def feed(self, t_s: float, x: float, y: float, yaw: float, commanded_mps: float, slowdown: float | None,
              clear: bool) -> dict[_KEY, float]:
         """One control sample: the robot at ``(x, y, yaw)`` (m, rad), commanded ``commanded_mps``,
-        its ``slowdown`` (None when the command was not steady), ``clear`` when its footprint
-        overlaps no mapped obstacle. Returns the cells whose planned cost changed (their new costs)."""
+        its ``slowdown`` ``1 - achieved / commanded``, not clamped at 0 (None when the command
+        was not steady), ``clear`` when its footprint overlaps no mapped obstacle. Returns the
+        cells whose planned cost changed (their new costs)."""
         if not clear:
             self._clear_since = None
             self._track.clear()
@@ -196,19 +234,24 @@ class ResistanceLearner:
         if changed or slowdown is None or t_s - self._clear_since < self.settle_s:
             return changed
         k = self.cells.key(x, y)
-        acc = self._sums.setdefault(k, [0.0, 0])
-        acc[0] += min(max(float(slowdown), 0.0), 1.0)
-        acc[1] += 1
+        acc = self._sums.setdefault(k, [0, 0.0, 0.0])
+        s = min(max(float(slowdown), -1.0), 1.0)
+        acc[0] += 1
+        acc[1] += s
+        acc[2] += s * s
         self.samples += 1
-        if acc[1] < self.min_samples:
+        if acc[0] < self.min_samples:
             return {}
         old = self.cells.cells.get(k)
-        cost = 254.0 * acc[0] / acc[1]
         if old is not None and old[0] >= LETHAL_CELL:
             return {}
-        if old is not None and abs(old[0] - cost) < 5.0 and (old[0] >= self.cells.min_cost) == (cost >= self.cells.min_cost):
+        n, mean = acc[0], acc[1] / acc[0]
+        if mean < self.cells.min_cost / 254.0 or not significant(n, acc[1], acc[2], self.noise_z):
+            return {} if k in self.cells.free else self._set(k, None, n)
+        cost = 254.0 * min(mean, 1.0)
+        if old is not None and abs(old[0] - cost) < 5.0:
             return {}  # the cell's cost hardly moved: nothing to replan for
-        return self._set(k, cost, acc[1])
+        return self._set(k, cost, n)
 
     def _held(self, t_s: float, x: float, y: float, yaw: float, commanded_mps: float) -> dict[_KEY, float]:
         """A held robot's lethal cell (see the module notes), or nothing."""
@@ -242,10 +285,17 @@ class ResistanceLearner:
         self.held_cells.append(k)
         return self._set(k, LETHAL_CELL, max(self.min_samples, 1))
 
-    def _set(self, k: _KEY, cost: float, n: float) -> dict[_KEY, float]:
+    def _set(self, k: _KEY, cost: float | None, n: float) -> dict[_KEY, float]:
+        """Cell ``k`` kept at ``cost`` (costmap units) from ``n`` samples, or measured free (None);
+        the cells whose planned cost changed."""
         cells = dict(self.cells.cells)
-        cells[k] = (float(cost), float(n))
-        self.cells = dataclasses.replace(self.cells, cells=cells)
+        if cost is None:
+            cells.pop(k, None)
+            free = self.cells.free | {k}
+        else:
+            cells[k] = (float(cost), float(n))
+            free = self.cells.free - {k}
+        self.cells = dataclasses.replace(self.cells, cells=cells, free=free)
         new = self.cells.planned()
         changed = {c: v for c, v in new.items() if self._planned.get(c, 0.0) != v}
         changed.update({c: 0.0 for c in self._planned if c not in new and self._planned[c] != 0.0})

@@ -282,9 +282,10 @@ class LearningCore:
         if self.resistance is not None:
             assert isinstance(self.meter, SlowdownMeter)
             steady = self.meter.steady(sample) and sample.commanded_mps > 0
-            self.slowdown = min(max(1.0 - sample.achieved_mps / sample.commanded_mps, 0.0), 1.0) if steady else None
+            raw = 1.0 - sample.achieved_mps / sample.commanded_mps if steady else None  # not clamped: noise averages to 0
+            self.slowdown = None if raw is None else min(max(raw, 0.0), 1.0)
             self.resistance_changed = self.resistance.feed(
-                sample.t_s, sample.pose.x, sample.pose.y, sample.pose.yaw, sample.commanded_mps, self.slowdown,
+                sample.t_s, sample.pose.x, sample.pose.y, sample.pose.yaw, sample.commanded_mps, raw,
                 not any(a > 0.0 for a in self.overlaps.values()))
         self.sense_s += time.perf_counter() - t0
         return evidence
