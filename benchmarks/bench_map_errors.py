@@ -5,9 +5,12 @@ no belts and three belts across the way) with wrong priors (``swapped``, ``pessi
 ``optimistic``, ``random``), seeds from 9000 on: no learner was tuned on them. Each field is run
 with its map right and with map errors (``vegplan generate --map-errors``) of each kind alone and
 together: ``mislabel`` (20 % of the grass and bush patches mapped as the other type), ``unmapped``
-(10 % left out of the map), ``offset`` (the map shifted 1 m), ``mislabel+unmapped`` (the first two
-at once: the issue's target, a median at most 0.03 from the right map's), ``all`` (the three). The
-world is the same in each (the same seed), so the oracle, which plans on the world, is one run.
+(10 % left out of the map; ``--unmapped F`` leaves out another fraction, in every row that has
+unmapped patches, to drive through more of them), ``offset`` (the map shifted 1 m),
+``mislabel+unmapped`` (the first two at once: the issue's target, a median at most 0.03 from the
+right map's), ``all`` (the three). The world is the same in each (the same seed), so the oracle,
+which plans on the world, is one run. ``--methods explore`` runs explore (and the oracle) alone,
+for the unmapped patches' figures in a simulator that takes long (PyBullet).
 
 Regret = time driven / the oracle's on the same world (inf when the goal was not reached), for
 ``explore`` (vegplan's default learner), ``paper`` (the seed paper's loop) and ``prior-only``.
@@ -30,7 +33,8 @@ missions after the jump stay within 0.01 of the pre-jump median (the target: at 
 after the jump mission).
 
     python benchmarks/bench_map_errors.py [--fields 4] [--first 10] [--sim kinematic] [--errors all,mislabel,...]
-                                          [--belts 0,3] [-o key=value]
+                                          [--belts 0,3] [--unmapped 0.1] [--methods explore,paper,prior-only]
+                                          [-o key=value]
     python benchmarks/bench_map_errors.py --campaign [--sites 6] [--sim kinematic]
 """
 
@@ -64,9 +68,14 @@ ERRORS = {
 METHODS = ("explore", "paper", "prior-only")
 
 
-def field(prior: str, belts: int, k: int, errors: str):
+def field(prior: str, belts: int, k: int, errors: str, unmapped: float | None = None):
+    """A field of the benchmark; ``unmapped`` (a fraction) replaces its map errors' when they leave
+    patches out."""
+    e = ERRORS[errors]
+    if e is not None and e.unmapped and unmapped is not None:
+        e = dataclasses.replace(e, unmapped=unmapped)
     return generate_scenario(9000 + 97 * k + 13 * belts + WRONG_PRIORS.index(prior), size_m=(40.0, 30.0),
-                             density=9.0, priors=prior, belts=belts, map_errors=ERRORS[errors])
+                             density=9.0, priors=prior, belts=belts, map_errors=e)
 
 
 OPTIONS: dict = {}  # explore's options (-o), set in main before the workers start
@@ -126,8 +135,8 @@ def first_missions(a) -> None:
         jobs.append((field(*w, "right"), "oracle", a.sim, None, a.opts))
         keys.append((w, "right", "oracle"))
         for e in kinds:
-            s = field(*w, e)
-            for m in METHODS:
+            s = field(*w, e, a.unmapped)
+            for m in a.methods:
                 jobs.append((s, m, a.sim, None, a.opts))
                 keys.append((w, e, m))
     with ProcessPoolExecutor(a.jobs) as ex:
@@ -141,7 +150,7 @@ def first_missions(a) -> None:
     print("| --- | --- | --- | --- | --- | --- |")
     med = {}
     for e in kinds:
-        for m in METHODS:
+        for m in a.methods:
             reg = sorted(regret(w, e, m) for w in worlds)
             med[(e, m)] = statistics.median(reg)
             p90 = reg[min(len(reg) - 1, int(0.9 * (len(reg) - 1) + 0.5))]
@@ -164,6 +173,8 @@ def first_missions(a) -> None:
         close = sum(d < 0.5 for d in found)
         print(f"map shift estimated ({e} map): {len(found)} of {len(shifts)} missions, {close} within 0.5 m of the "
               f"map's true shift, {len(found) - close} farther")
+    if "paper" not in a.methods:
+        return
     worse = [(w, regret(w, "right", "explore") - regret(w, "right", "paper")) for w in worlds]
     worse = [(w, d) for w, d in worse if d > 0.05]
     print(f"right maps, explore slower than paper by more than 0.05: {len(worse)} of {len(worlds)} fields"
@@ -220,6 +231,9 @@ def main() -> None:
     ap.add_argument("--sim", default="kinematic")
     ap.add_argument("--errors", default="mislabel,unmapped,offset,mislabel+unmapped,all")
     ap.add_argument("--belts", default="0,3", help="belt settings of the fields (default 0,3)")
+    ap.add_argument("--unmapped", type=float, default=None,
+                    help="fraction of the passable patches left out of the map in the rows that leave some out (default 0.1)")
+    ap.add_argument("--methods", default=",".join(METHODS), help="learners run on each map (default all three)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--campaign", action="store_true")
     ap.add_argument("--sites", type=int, default=6)
@@ -230,6 +244,11 @@ def main() -> None:
     a.opts = {k: json.loads(v) for k, _, v in (o.partition("=") for o in a.o)}
     a.errors = [e for e in a.errors.split(",") if e]
     a.belts = tuple(int(b) for b in a.belts.split(",") if b)
+    a.methods = [m for m in a.methods.split(",") if m]
+    if "explore" not in a.methods or set(a.methods) - set(METHODS):
+        ap.error(f"--methods: a list of {', '.join(METHODS)} with explore in it, got {','.join(a.methods)}")
+    if a.unmapped is not None and not 0.0 < a.unmapped <= 1.0:
+        ap.error(f"--unmapped: a fraction in (0, 1], got {a.unmapped}")
     if a.quick:
         a.fields, a.sites, a.missions = 1, 1, 2
     t0 = time.perf_counter()
@@ -237,9 +256,10 @@ def main() -> None:
         campaigns(a)
     else:
         first_missions(a)
-    print(f"\n{a.sim}, {time.perf_counter() - t0:.0f} s" + (f", explore options {a.opts}" if a.opts else ""))
+    print(f"\n{a.sim}, {time.perf_counter() - t0:.0f} s" + (f", explore options {a.opts}" if a.opts else "")
+          + (f", {a.unmapped:g} of the patches unmapped" if a.unmapped is not None else ""))
 
 
 if __name__ == "__main__":
-    with _results.recorded("bench_map_errors", modes=("--campaign", "--sim"), markdown=True):
+    with _results.recorded("bench_map_errors", modes=("--campaign", "--sim", "--unmapped", "--methods"), markdown=True):
         main()
