@@ -36,6 +36,14 @@ after the jump mission).
                                           [--belts 0,3] [--unmapped 0.1] [--methods explore,paper,prior-only]
                                           [-o key=value]
     python benchmarks/bench_map_errors.py --campaign [--sites 6] [--sim kinematic]
+
+The unmapped patches in PyBullet, beside kinematic on the same fields (three belts across the
+way and 30 % of the patches unmapped, so that the robot drives through some; a few minutes):
+
+    python benchmarks/bench_map_errors.py --sim pybullet --fields 3 --first 10 --belts 3 --unmapped 0.3 \\
+        --errors unmapped,mislabel+unmapped --methods explore
+    python benchmarks/bench_map_errors.py --fields 3 --first 10 --belts 3 --unmapped 0.3 \\
+        --errors unmapped,mislabel+unmapped --methods explore
 """
 
 from __future__ import annotations
