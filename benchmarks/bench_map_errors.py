@@ -23,7 +23,9 @@ Regret = time driven / the oracle's on the same world (inf when the goal was not
 - Unmapped patches: how many were driven through (the robot's box overlapped them for at least
   a second of steady driving), how many of those were learnt (a learnt resistance cell on the
   patch), and the mean absolute error (costmap units) of the learnt cells on those patches against
-  the patch's true cost.
+  the patch's true cost; then how many of those driven through were driven for a second with the
+  robot's box clear of every obstacle of its map (only such samples go to resistance cells; the
+  others are the mapped obstacle's measurements), and how many of these were learnt.
 
 ``--campaign`` runs campaigns with a jump instead: the fields of one site (same types and true
 costs, new layouts), four missions before the jump and four after, in which every passable type's
@@ -104,34 +106,39 @@ def one(job):
     return out
 
 
-def unmapped_learnt(world, report) -> list[tuple[bool, bool, float]]:
-    """For each unmapped passable patch: driven through, learnt, and the mean absolute cost error
-    (costmap units) of the learnt resistance cells on it (NaN when none)."""
-    from shapely.geometry import Point
+def unmapped_learnt(world, report) -> list[tuple[bool, bool, float, bool]]:
+    """For each unmapped passable patch: driven through, learnt, the mean absolute cost error
+    (costmap units) of the learnt resistance cells on it (NaN when none), and driven through clear
+    of the map (for a second or more, the robot's box overlapped no obstacle of the robot's map
+    as given: only then do its samples go to resistance cells)."""
+    from shapely import STRtree
+    from shapely.geometry import Point, Polygon
 
     from vegplan.geometry.footprint import HUSKY
-
-    traj = report.trajectory
     from vegplan.learners.resistance import ResistanceCells
 
+    traj = report.trajectory
     section = report.beliefs.site.get("resistance")
     cells = ResistanceCells.from_json(section) if section is not None else None
+    mapped = STRtree([o.polygon for o in world.map_view().obstacles])
+    dt = np.diff(traj[:, 0], prepend=traj[0, 0]) if len(traj) else np.zeros(0)
     out = []
     for o in world.obstacles:
         if o.mapped or world.types[o.type].solid:
             continue
         poly = o.polygon
         inside = poly.buffer(HUSKY.inradius)
-        dt = np.diff(traj[:, 0], prepend=traj[0, 0])
         near = np.array([inside.contains(Point(x, y)) for x, y in traj[:, 1:3]]) if len(traj) else np.zeros(0, bool)
         driven = bool(dt[near].sum() >= 1.0)
+        clear = np.array([bool(n) and not len(mapped.query(Polygon(HUSKY.corners(x, y, yaw)), "intersects"))
+                          for n, (x, y, yaw) in zip(near, traj[:, 1:4])], dtype=bool)
         true_cost = 254.0 * world.types[o.type].true_slowdown_mean
         errs = []
         if cells is not None:
             for (cx, cy), cost in cells.centres_and_costs():
                 if poly.buffer(0.5).contains(Point(cx, cy)) and cost > 0:
                     errs.append(abs(cost - true_cost))
-        out.append((driven, bool(errs), float(np.mean(errs)) if errs else math.nan))
+        out.append((driven, bool(errs), float(np.mean(errs)) if errs else math.nan, bool(dt[clear].sum() >= 1.0)))
     return out
 
 
@@ -175,6 +182,9 @@ def first_missions(a) -> None:
         errs = [u[2] for u in learnt]
         print(f"unmapped patches ({e} map): {len(rows)}, driven through {len(driven)}, learnt {len(learnt)}, "
               f"cost error of their cells {statistics.mean(errs) if errs else math.nan:.1f} costmap units (mean)")
+        clear = [u for u in driven if u[3]]
+        print(f"  of those driven through, clear of the map's obstacles for a second: {len(clear)}, learnt "
+              f"{sum(u[1] for u in clear)}")
     for e in kinds:
         shifts = [res[(w, e, "explore")]["shift"] for w in worlds]
         found = [math.hypot(est[0] - true[0], est[1] - true[1]) for est, true in shifts if est is not None]
