@@ -5,9 +5,12 @@ no belts and three belts across the way) with wrong priors (``swapped``, ``pessi
 ``optimistic``, ``random``), seeds from 9000 on: no learner was tuned on them. Each field is run
 with its map right and with map errors (``vegplan generate --map-errors``) of each kind alone and
 together: ``mislabel`` (20 % of the grass and bush patches mapped as the other type), ``unmapped``
-(10 % left out of the map), ``offset`` (the map shifted 1 m), ``mislabel+unmapped`` (the first two
-at once: the issue's target, a median at most 0.03 from the right map's), ``all`` (the three). The
-world is the same in each (the same seed), so the oracle, which plans on the world, is one run.
+(10 % left out of the map; ``--unmapped F`` leaves out another fraction, in every row that has
+unmapped patches, to drive through more of them), ``offset`` (the map shifted 1 m),
+``mislabel+unmapped`` (the first two at once: the issue's target, a median at most 0.03 from the
+right map's), ``all`` (the three). The world is the same in each (the same seed), so the oracle,
+which plans on the world, is one run. ``--methods explore`` runs explore (and the oracle) alone,
+for the unmapped patches' figures in a simulator that takes long (PyBullet).
 
 Regret = time driven / the oracle's on the same world (inf when the goal was not reached), for
 ``explore`` (vegplan's default learner), ``paper`` (the seed paper's loop) and ``prior-only``.
@@ -20,7 +23,9 @@ Regret = time driven / the oracle's on the same world (inf when the goal was not
 - Unmapped patches: how many were driven through (the robot's box overlapped them for at least
   a second of steady driving), how many of those were learnt (a learnt resistance cell on the
   patch), and the mean absolute error (costmap units) of the learnt cells on those patches against
-  the patch's true cost.
+  the patch's true cost; then how many of those driven through were driven for a second with the
+  robot's box clear of every obstacle of its map (only such samples go to resistance cells; the
+  others are the mapped obstacle's measurements), and how many of these were learnt.
 
 ``--campaign`` runs campaigns with a jump instead: the fields of one site (same types and true
 costs, new layouts), four missions before the jump and four after, in which every passable type's
@@ -30,8 +35,17 @@ missions after the jump stay within 0.01 of the pre-jump median (the target: at 
 after the jump mission).
 
     python benchmarks/bench_map_errors.py [--fields 4] [--first 10] [--sim kinematic] [--errors all,mislabel,...]
-                                          [--belts 0,3] [-o key=value]
+                                          [--belts 0,3] [--unmapped 0.1] [--methods explore,paper,prior-only]
+                                          [-o key=value]
     python benchmarks/bench_map_errors.py --campaign [--sites 6] [--sim kinematic]
+
+The unmapped patches in PyBullet, beside kinematic on the same fields (three belts across the
+way and 30 % of the patches unmapped, so that the robot drives through some; a few minutes):
+
+    python benchmarks/bench_map_errors.py --sim pybullet --fields 3 --first 10 --belts 3 --unmapped 0.3 \\
+        --errors unmapped,mislabel+unmapped --methods explore
+    python benchmarks/bench_map_errors.py --fields 3 --first 10 --belts 3 --unmapped 0.3 \\
+        --errors unmapped,mislabel+unmapped --methods explore
 """
 
 from __future__ import annotations
@@ -64,9 +78,14 @@ ERRORS = {
 METHODS = ("explore", "paper", "prior-only")
 
 
-def field(prior: str, belts: int, k: int, errors: str):
+def field(prior: str, belts: int, k: int, errors: str, unmapped: float | None = None):
+    """A field of the benchmark; ``unmapped`` (a fraction) replaces its map errors' when they leave
+    patches out."""
+    e = ERRORS[errors]
+    if e is not None and e.unmapped and unmapped is not None:
+        e = dataclasses.replace(e, unmapped=unmapped)
     return generate_scenario(9000 + 97 * k + 13 * belts + WRONG_PRIORS.index(prior), size_m=(40.0, 30.0),
-                             density=9.0, priors=prior, belts=belts, map_errors=ERRORS[errors])
+                             density=9.0, priors=prior, belts=belts, map_errors=e)
 
 
 OPTIONS: dict = {}  # explore's options (-o), set in main before the workers start
@@ -87,34 +106,39 @@ def one(job):
     return out
 
 
-def unmapped_learnt(world, report) -> list[tuple[bool, bool, float]]:
-    """For each unmapped passable patch: driven through, learnt, and the mean absolute cost error
-    (costmap units) of the learnt resistance cells on it (NaN when none)."""
-    from shapely.geometry import Point
+def unmapped_learnt(world, report) -> list[tuple[bool, bool, float, bool]]:
+    """For each unmapped passable patch: driven through, learnt, the mean absolute cost error
+    (costmap units) of the learnt resistance cells on it (NaN when none), and driven through clear
+    of the map (for a second or more, the robot's box overlapped no obstacle of the robot's map
+    as given: only then do its samples go to resistance cells)."""
+    from shapely import STRtree
+    from shapely.geometry import Point, Polygon
 
     from vegplan.geometry.footprint import HUSKY
-
-    traj = report.trajectory
     from vegplan.learners.resistance import ResistanceCells
 
+    traj = report.trajectory
     section = report.beliefs.site.get("resistance")
     cells = ResistanceCells.from_json(section) if section is not None else None
+    mapped = STRtree([o.polygon for o in world.map_view().obstacles])
+    dt = np.diff(traj[:, 0], prepend=traj[0, 0]) if len(traj) else np.zeros(0)
     out = []
     for o in world.obstacles:
         if o.mapped or world.types[o.type].solid:
             continue
         poly = o.polygon
         inside = poly.buffer(HUSKY.inradius)
-        dt = np.diff(traj[:, 0], prepend=traj[0, 0])
         near = np.array([inside.contains(Point(x, y)) for x, y in traj[:, 1:3]]) if len(traj) else np.zeros(0, bool)
         driven = bool(dt[near].sum() >= 1.0)
+        clear = np.array([bool(n) and not len(mapped.query(Polygon(HUSKY.corners(x, y, yaw)), "intersects"))
+                          for n, (x, y, yaw) in zip(near, traj[:, 1:4])], dtype=bool)
         true_cost = 254.0 * world.types[o.type].true_slowdown_mean
         errs = []
         if cells is not None:
             for (cx, cy), cost in cells.centres_and_costs():
                 if poly.buffer(0.5).contains(Point(cx, cy)) and cost > 0:
                     errs.append(abs(cost - true_cost))
-        out.append((driven, bool(errs), float(np.mean(errs)) if errs else math.nan))
+        out.append((driven, bool(errs), float(np.mean(errs)) if errs else math.nan, bool(dt[clear].sum() >= 1.0)))
     return out
 
 
@@ -126,8 +150,8 @@ def first_missions(a) -> None:
         jobs.append((field(*w, "right"), "oracle", a.sim, None, a.opts))
         keys.append((w, "right", "oracle"))
         for e in kinds:
-            s = field(*w, e)
-            for m in METHODS:
+            s = field(*w, e, a.unmapped)
+            for m in a.methods:
                 jobs.append((s, m, a.sim, None, a.opts))
                 keys.append((w, e, m))
     with ProcessPoolExecutor(a.jobs) as ex:
@@ -141,7 +165,7 @@ def first_missions(a) -> None:
     print("| --- | --- | --- | --- | --- | --- |")
     med = {}
     for e in kinds:
-        for m in METHODS:
+        for m in a.methods:
             reg = sorted(regret(w, e, m) for w in worlds)
             med[(e, m)] = statistics.median(reg)
             p90 = reg[min(len(reg) - 1, int(0.9 * (len(reg) - 1) + 0.5))]
@@ -158,12 +182,17 @@ def first_missions(a) -> None:
         errs = [u[2] for u in learnt]
         print(f"unmapped patches ({e} map): {len(rows)}, driven through {len(driven)}, learnt {len(learnt)}, "
               f"cost error of their cells {statistics.mean(errs) if errs else math.nan:.1f} costmap units (mean)")
+        clear = [u for u in driven if u[3]]
+        print(f"  of those driven through, clear of the map's obstacles for a second: {len(clear)}, learnt "
+              f"{sum(u[1] for u in clear)}")
     for e in kinds:
         shifts = [res[(w, e, "explore")]["shift"] for w in worlds]
         found = [math.hypot(est[0] - true[0], est[1] - true[1]) for est, true in shifts if est is not None]
         close = sum(d < 0.5 for d in found)
         print(f"map shift estimated ({e} map): {len(found)} of {len(shifts)} missions, {close} within 0.5 m of the "
               f"map's true shift, {len(found) - close} farther")
+    if "paper" not in a.methods:
+        return
     worse = [(w, regret(w, "right", "explore") - regret(w, "right", "paper")) for w in worlds]
     worse = [(w, d) for w, d in worse if d > 0.05]
     print(f"right maps, explore slower than paper by more than 0.05: {len(worse)} of {len(worlds)} fields"
@@ -220,6 +249,9 @@ def main() -> None:
     ap.add_argument("--sim", default="kinematic")
     ap.add_argument("--errors", default="mislabel,unmapped,offset,mislabel+unmapped,all")
     ap.add_argument("--belts", default="0,3", help="belt settings of the fields (default 0,3)")
+    ap.add_argument("--unmapped", type=float, default=None,
+                    help="fraction of the passable patches left out of the map in the rows that leave some out (default 0.1)")
+    ap.add_argument("--methods", default=",".join(METHODS), help="learners run on each map (default all three)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--campaign", action="store_true")
     ap.add_argument("--sites", type=int, default=6)
@@ -230,6 +262,11 @@ def main() -> None:
     a.opts = {k: json.loads(v) for k, _, v in (o.partition("=") for o in a.o)}
     a.errors = [e for e in a.errors.split(",") if e]
     a.belts = tuple(int(b) for b in a.belts.split(",") if b)
+    a.methods = [m for m in a.methods.split(",") if m]
+    if "explore" not in a.methods or set(a.methods) - set(METHODS):
+        ap.error(f"--methods: a list of {', '.join(METHODS)} with explore in it, got {','.join(a.methods)}")
+    if a.unmapped is not None and not 0.0 < a.unmapped <= 1.0:
+        ap.error(f"--unmapped: a fraction in (0, 1], got {a.unmapped}")
     if a.quick:
         a.fields, a.sites, a.missions = 1, 1, 2
     t0 = time.perf_counter()
@@ -237,9 +274,10 @@ def main() -> None:
         campaigns(a)
     else:
         first_missions(a)
-    print(f"\n{a.sim}, {time.perf_counter() - t0:.0f} s" + (f", explore options {a.opts}" if a.opts else ""))
+    print(f"\n{a.sim}, {time.perf_counter() - t0:.0f} s" + (f", explore options {a.opts}" if a.opts else "")
+          + (f", {a.unmapped:g} of the patches unmapped" if a.unmapped is not None else ""))
 
 
 if __name__ == "__main__":
-    with _results.recorded("bench_map_errors", modes=("--campaign", "--sim"), markdown=True):
+    with _results.recorded("bench_map_errors", modes=("--campaign", "--sim", "--unmapped", "--methods"), markdown=True):
         main()
