@@ -10,7 +10,6 @@ import pytest
 from vegplan import costmap_for, load_scenario
 from vegplan.beliefs import Belief, BeliefDB
 from vegplan.errors import BeliefFileError
-from vegplan.learners.offset import OffsetEstimator
 from vegplan.learners.resistance import LETHAL_CELL, ResistanceCells, ResistanceLearner
 from vegplan.mission import MissionConfig, run_mission
 from vegplan.scenario import parse_scenario
@@ -115,38 +114,6 @@ def test_an_unmapped_patch_is_learnt_kept_and_avoided_the_next_mission():
     assert not run_mission(MissionConfig(s, learner="paper", **cfg)).beliefs.site
 
 
-def _square(x, y, t="bush", side=2.0):
-    return {"type": t, "polygon": [[x, y], [x + side, y], [x + side, y + side], [x, y + side]]}
-
-
-def test_the_offset_estimator_finds_a_shift_from_where_the_robot_was_slowed():
-    """Map squares; the world is the map shifted back by (0.5, -0.25): samples along lines at
-    every 0.05 m, slowed where the world has a square under the footprint (disk of the costmap's
-    radius). The estimate is the shift, to a grid step."""
-    field = {**CORRIDOR, "bounds": {"xmin": 0, "ymin": 0, "xmax": 30, "ymax": 20}, "goal": {"x": 29, "y": 3},
-             "obstacles": [_square(4, 2), _square(10, 8), _square(16, 3), _square(22, 12), _square(6, 14)]}
-    m = parse_scenario(field, "map")
-    cm = costmap_for(m, [100.0] * len(m.obstacles))
-    est = OffsetEstimator(cm.cells, cm.field.shape, [False] * 5, m.resolution, m.origin)
-    shift = np.array([0.5, -0.25])
-    world = [o.polygon for o in m.obstacles]
-    import shapely
-
-    world = [shapely.affinity.translate(p, -shift[0], -shift[1]).buffer(m.footprint_radius) for p in world]
-    for y in np.arange(1.0, 19.0, 1.1):
-        for x in np.arange(0.5, 29.5, 0.05):
-            inside = any(p.contains(shapely.Point(x, y)) for p in world)
-            est.add(x, y, 0.4 if inside else 0.01)
-    assert est.update(10.0, np.full(5, 100.0)) is not None
-    assert est.estimate == pytest.approx(tuple(shift), abs=0.13)
-    # a right map: nothing to estimate
-    right = OffsetEstimator(cm.cells, cm.field.shape, [False] * 5, m.resolution, m.origin)
-    for y in np.arange(1.0, 19.0, 1.1):
-        for x in np.arange(0.5, 29.5, 0.05):
-            right.add(x, y, 0.4 if right._lookup(right.covered, np.array([x, y]))[()] else 0.01)
-    assert right.update(10.0) is None and right.estimate == (0.0, 0.0)
-
-
 def test_belief_file_version_4_site_round_trip_and_errors(tmp_path):
     cells = ResistanceCells(1.0, (0.0, 0.0), {(2, 3): (76.2, 9.0), (5, 1): (254.0, 8.0)}, scenario="corridor")
     db = BeliefDB({"bush": Belief(120.0, 20.0, 2)}, site={"resistance": cells.to_json()})
@@ -249,32 +216,3 @@ def test_a_held_robots_lethal_cell_is_grown_by_the_footprint_radius():
     right = ResistanceLearner((0.0, 0.0, 10.0, 10.0))
     flat, _ = right.grid_cells({(5, 5): 50.0}, (100, 100), 0.1, (0.0, 0.0), grow_m=0.35)
     assert len(flat) == 100
-
-
-def test_a_shift_seen_in_slowed_samples_alone_is_estimated_at_four_obstacles():
-    """The squares of the test above, the world shifted back by (0.5, -0.25), but no sample where
-    the map has a square and the world none (a robot that keeps off patches it believes costly
-    never drives the far side of a mapped edge): no shift explains unslowed samples. Slowed
-    samples at five squares are enough by default (``slowed_obstacles`` 4), not with the rule
-    that wants both kinds (``slowed_obstacles`` 0), nor at three squares."""
-    import shapely
-
-    def run(squares, **options):
-        field = {**CORRIDOR, "bounds": {"xmin": 0, "ymin": 0, "xmax": 30, "ymax": 20}, "goal": {"x": 29, "y": 3},
-                 "obstacles": [_square(x, y) for x, y in squares]}
-        m = parse_scenario(field, "map")
-        cm = costmap_for(m, [100.0] * len(m.obstacles))
-        est = OffsetEstimator(cm.cells, cm.field.shape, [False] * len(squares), m.resolution, m.origin, **options)
-        world = [shapely.affinity.translate(o.polygon, -0.5, 0.25).buffer(m.footprint_radius) for o in m.obstacles]
-        for y in np.arange(1.0, 19.0, 1.1):
-            for x in np.arange(0.5, 29.5, 0.1):
-                inside = any(p.contains(shapely.Point(x, y)) for p in world)
-                if inside or not est._lookup(est.covered, np.array([x, y]))[()]:
-                    est.add(x, y, 0.4 if inside else 0.01)
-        est.update(10.0, np.full(len(squares), 100.0))
-        return est.estimate
-
-    five = [(4, 2), (10, 8), (16, 3), (22, 12), (6, 14)]
-    assert run(five) == pytest.approx((0.5, -0.25), abs=0.13)
-    assert run(five, slowed_obstacles=0) == (0.0, 0.0)
-    assert run(five[:3]) == (0.0, 0.0)

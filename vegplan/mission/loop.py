@@ -191,7 +191,7 @@ class Mission:
         self.offset: OffsetEstimator | None = None
         """With a learner that learns resistance cells: the estimate of a shifted map."""
         if self.core.resistance is not None:
-            self.offset = _offset_estimator(self.costmap, scenario)
+            self.offset = _offset_estimator(scenario)
         t = clock.since("costmap", t)
         self.planner = make_planner(config.planner, **dict(config.planner_options))
         warm_up(self.planner)
@@ -343,10 +343,10 @@ class Mission:
         (False: no path, the mission ended)."""
         assert self.offset is not None and self.core.resistance is not None
         if self.core.slowdown is not None:
-            self.offset.add(obs.pose.x, obs.pose.y, self.core.slowdown)
+            self.offset.add(obs.pose.x, obs.pose.y, obs.pose.yaw, self.core.slowdown)
         held = self.core.resistance.held_points
-        while len(self.offset._held) < len(held):
-            self.offset.add_held(*held[len(self.offset._held)])
+        while len(self.offset.held) < len(held):
+            self.offset.add_held(*held[len(self.offset.held)])
         est = self.offset.update(obs.t_s, self.core.planned_costs)
         if est is None:
             return True
@@ -506,10 +506,10 @@ class Mission:
         self._events.append(Ended(self.report, self.costmap, self.timings))
 
 
-def _offset_estimator(costmap: ScenarioCostmap, scenario: Scenario) -> OffsetEstimator:
-    """An offset estimator on the map's obstacle cells (as ``costmap`` rasterises them)."""
-    return OffsetEstimator(costmap.cells, costmap.field.shape, [scenario.types[o.type].solid for o in scenario.obstacles],
-                           scenario.resolution, scenario.origin)
+def _offset_estimator(scenario: Scenario) -> OffsetEstimator:
+    """An offset estimator on the map's obstacles (the Husky's box footprint, as the simulators')."""
+    return OffsetEstimator([o.vertices for o in scenario.obstacles],
+                           [scenario.types[o.type].solid for o in scenario.obstacles], scenario.bounds)
 
 
 def iter_mission(config: MissionConfig) -> Iterator[Event]:

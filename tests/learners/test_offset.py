@@ -1,0 +1,174 @@
+"""The shifted-map estimator (vegplan.learners.offset) against references built by hand: square
+patches, a world that is the map shifted back by a known shift, and samples slowed exactly where
+the robot's box (shapely, from HUSKY's corners) overlaps a world patch."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+from vegplan.geometry.footprint import HUSKY
+from vegplan.learners.offset import OffsetEstimator
+
+BOUNDS = (0.0, 0.0, 30.0, 20.0)
+
+
+def square(x: float, y: float, side: float = 2.0) -> list[tuple[float, float]]:
+    return [(x, y), (x + side, y), (x + side, y + side), (x, y + side)]
+
+
+def drive(est: OffsetEstimator, world: list[shapely.Polygon], lines, step: float = 0.05,
+          slow: float = 0.4, slowness: dict[int, float] | None = None) -> int:
+    """Feed samples along ``lines`` (``(x0, y0, x1, y1)``, driven in that direction): slowed by
+    ``slow`` (or ``slowness[i]`` for world patch ``i``) where the box overlaps a world patch."""
+    n = 0
+    for x0, y0, x1, y1 in lines:
+        yaw = math.atan2(y1 - y0, x1 - x0)
+        length = math.hypot(x1 - x0, y1 - y0)
+        for s in np.arange(0.0125, length, step):
+            x, y = x0 + s * math.cos(yaw), y0 + s * math.sin(yaw)
+            box = shapely.Polygon(HUSKY.corners(x, y, yaw))
+            hit = [(slowness or {}).get(i, slow) for i, p in enumerate(world) if p.intersects(box)]
+            est.add(x, y, yaw, max(hit, default=0.01))
+            n += 1
+    return n
+
+
+def shifted(polys, d) -> list[shapely.Polygon]:
+    """The world patches of map polygons whose map lies at the world plus ``d``."""
+    return [shapely.affinity.translate(shapely.Polygon(p), -d[0], -d[1]) for p in polys]
+
+
+def test_one_crossing_scores_as_counted_by_hand():
+    """One 2 m square at x 10..12, the world 0.8 m west of it, a robot driving east along its
+    middle (box 0.99 m long): slowed for x in (8.705, 11.695), the map covering (9.505, 12.495).
+    Unshifted, 16 slowed samples lie before the mapped edge (a run: min(16, 5) + 0.05 x 11) and 16
+    unslowed ones inside it (16); shifted by (0.8, 0) nothing disagrees. One obstacle alone: no
+    estimate, however large the gain."""
+    poly = [square(10.0, 9.0)]
+    est = OffsetEstimator(poly, [False], BOUNDS)
+    drive(est, shifted(poly, (0.8, 0.0)), [(5.0, 10.0, 17.0, 10.0)])
+    assert est.score([(0.0, 0.0), (0.8, 0.0)], np.array([100.0])) == pytest.approx([5.0 + 0.05 * 11 + 16.0, 0.0])
+    # a shift across the way moves nothing the robot drove by: its cost is the unshifted one
+    assert est.score([(0.0, 0.5)])[0] == pytest.approx(21.55)
+    assert est.update(2.0, np.array([100.0])) is None and est.update(4.0, np.array([100.0])) is None
+    assert est.estimate == (0.0, 0.0) and est.gain == pytest.approx(21.55 - 3.0 * 0.8)
+
+
+def test_a_patch_believed_too_cheap_to_feel_says_nothing_when_unslowed():
+    """The same crossing, the square planned at 10 costmap units (below 254 x 1.5 x 0.06): the
+    unslowed samples inside it are no disagreement, the slowed ones before it still are."""
+    poly = [square(10.0, 9.0)]
+    est = OffsetEstimator(poly, [False], BOUNDS)
+    drive(est, shifted(poly, (0.8, 0.0)), [(5.0, 10.0, 17.0, 10.0)])
+    assert est.score([(0.0, 0.0)], np.array([10.0]))[0] == pytest.approx(5.55)
+
+
+def test_two_crossings_give_the_shift_after_two_scorings():
+    """Two squares crossed eastwards, the world 0.8 m west: both are explained by (0.8, 0), which
+    the penalty per metre picks over the shifts along y that explain as much. The first scoring
+    finds it; the second, finding it again, estimates it."""
+    polys = [square(8.0, 9.0), square(18.0, 9.0)]
+    est = OffsetEstimator(polys, [False, False], BOUNDS)
+    drive(est, shifted(polys, (0.8, 0.0)), [(3.0, 10.0, 27.0, 10.0)])
+    costs = np.array([100.0, 100.0])
+    assert est.update(2.0, costs) is None
+    assert est.gain == pytest.approx(2 * 21.55 - 3.0 * 0.8)
+    assert est.update(4.0, costs) == pytest.approx((0.8, 0.0)) and est.estimate == pytest.approx((0.8, 0.0))
+    assert est.update(6.0, costs) is None  # found again: not a new estimate
+
+
+FIVE = [square(4, 2), square(10, 8), square(16, 3), square(22, 12), square(6, 14)]
+LINES = ([(0.5, y, 29.5, y) for y in (3.0, 9.0, 13.0, 15.0)]
+         + [(x, 0.5, x, 19.5) for x in (5.0, 11.0, 17.0, 23.0)] + [(29.5, 4.0, 0.5, 4.0), (7.0, 19.5, 7.0, 0.5)])
+
+
+def test_the_estimate_is_the_brute_force_best_shift():
+    """Five squares, the world shifted back by (0.55, -0.35), lines both ways across them. The
+    estimate is the shift of least cost plus penalty over every shift on the fine grid within
+    the reach (1.5 m here; a brute-force search through :meth:`score`), and that is the world's
+    shift."""
+    truth = (0.55, -0.35)
+    est = OffsetEstimator(FIVE, [False] * 5, BOUNDS, reach_m=1.5)
+    drive(est, shifted(FIVE, truth), LINES[:3] + LINES[4:7] + LINES[8:], step=0.1)
+    costs = np.full(5, 100.0)
+    est.update(2.0, costs)
+    assert est.update(4.0, costs) is not None
+    g = np.arange(-30, 31) * 0.05
+    grid = np.array([(x, y) for x in g for y in g if math.hypot(x, y) <= 1.5 + 1e-9])
+    total = est.score(grid) + 3.0 * np.hypot(grid[:, 0], grid[:, 1])
+    best = grid[int(np.argmin(total))]
+    assert est.estimate == pytest.approx(tuple(best), abs=1e-9)
+    assert est.estimate == pytest.approx(truth, abs=1e-9)
+    assert total.min() == pytest.approx(3.0 * math.hypot(*truth))  # the truth explains every sample
+
+
+def test_a_right_map_scores_nothing_and_gives_no_estimate():
+    est = OffsetEstimator(FIVE, [False] * 5, BOUNDS)
+    drive(est, shifted(FIVE, (0.0, 0.0)), LINES, step=0.1)
+    for t in (2.0, 4.0, 6.0):
+        assert est.update(t, np.full(5, 100.0)) is None
+    assert est.score([(0.0, 0.0)])[0] == 0.0 and est.estimate == (0.0, 0.0)
+
+
+def test_unmapped_patches_and_a_patch_felt_as_nothing_give_no_estimate():
+    """The five squares right, but the world has more than the map: a patch beside a mapped
+    square (it looks, there, like a map shifted 0.8 m), a patch in open ground, and a mapped square
+    the robot is not slowed in (a patch that is gone, or of a type it cannot feel). Each leaves
+    the unshifted map something unexplained, in one place: no estimate."""
+    world = shifted(FIVE, (0.0, 0.0))
+    extra = [shapely.Polygon(square(12.0, 8.0, 0.8)), shapely.Polygon(square(26.0, 2.0, 1.5))]
+    est = OffsetEstimator(FIVE, [False] * 5, BOUNDS)
+    drive(est, world + extra, LINES + [(24.0, 3.0, 29.0, 3.0)], step=0.1, slowness={2: 0.0})
+    for t in (2.0, 4.0, 6.0, 8.0):
+        assert est.update(t, np.full(5, 100.0)) is None
+    assert est.score([(0.0, 0.0)])[0] > 10.0  # the map as it stands does not explain them all
+    assert est.estimate == (0.0, 0.0)
+
+
+def test_held_places_at_shifted_trunks_count_for_the_shift():
+    """Two trunks (solid squares) the map puts 1 m north of the world's, the robot held at the
+    world's: unshifted, each held place lies away from every mapped solid (``held_weight`` = 8
+    each); shifted by (0, 1) none does. A sample whose box lies on a shifted trunk costs
+    ``solid_weight`` times a run."""
+    trunks = [square(10.0, 10.0, 1.0), square(20.0, 5.0, 1.0)]
+    est = OffsetEstimator(trunks, [True, True], BOUNDS)
+    est.add_held(10.02, 9.5)  # just past the front: inside the world's trunk at y 9..10
+    est.add_held(20.5, 4.02)
+    assert est.score([(0.0, 0.0), (0.0, 1.0)]) == pytest.approx([16.0, 0.0])
+    est.add(10.5, 10.5, 0.0, 0.0)  # a sample inside the mapped trunk, unslowed
+    assert est.score([(0.0, 0.0)])[0] == pytest.approx(16.0 + 3.0 * 1.0)
+
+
+def test_a_large_map_gets_a_coarser_fine_grid():
+    est = OffsetEstimator([square(10.0, 10.0)], [False], (0.0, 0.0, 1000.0, 1000.0))
+    assert est.shape[0] * est.shape[1] <= 4_000_000 * 1.01 and est.fine_m > 0.05
+    assert est.coarse_m == pytest.approx(round(0.25 / est.fine_m) * est.fine_m) or est.coarse_m == est.fine_m
+
+
+def test_a_shift_seen_in_slowed_samples_alone_is_estimated():
+    """The five squares, the world shifted back by (0.5, -0.25), but no sample where the map has
+    a square and the world none (a robot that keeps off patches it believes costly never drives
+    the far side of a mapped edge): the slowed runs before the mapped edges, at several squares,
+    are enough; at one square they are not."""
+
+    def run(polys):
+        est = OffsetEstimator(polys, [False] * len(polys), BOUNDS)
+        world, mapped = shifted(polys, (0.5, -0.25)), [shapely.Polygon(p) for p in polys]
+
+        class Keep:  # only the samples the map as it stands does not put inside a square
+            def add(self, x, y, yaw, s):
+                box = shapely.Polygon(HUSKY.corners(x, y, yaw))
+                if s > 0.06 or not any(p.intersects(box) for p in mapped):
+                    est.add(x, y, yaw, s)
+
+        drive(Keep(), world, LINES, step=0.1)  # type: ignore[arg-type]
+        for t in (2.0, 4.0):
+            est.update(t, np.full(len(polys), 100.0))
+        return est.estimate
+
+    assert run(FIVE) == pytest.approx((0.5, -0.25), abs=0.051)
+    assert run(FIVE[:1]) == (0.0, 0.0)
