@@ -172,3 +172,20 @@ def test_a_shift_seen_in_slowed_samples_alone_is_estimated():
 
     assert run(FIVE) == pytest.approx((0.5, -0.25), abs=0.051)
     assert run(FIVE[:1]) == (0.0, 0.0)
+
+
+def test_a_later_estimate_replaces_the_current_one_only_when_it_explains_clearly_more():
+    """The two crossings, the current estimate (0.5, 0): each crossing leaves it 6 slowed samples
+    before the mapped edge (min(6, 5) + 0.05) and 6 unslowed ones inside it, 22.1 and 1.5 of
+    penalty, against 2.4 for (0.8, 0): a gain of 21.2, enough for ``switch_gain`` 5, not for 30."""
+    polys = [square(8.0, 9.0), square(18.0, 9.0)]
+    costs = np.array([100.0, 100.0])
+    for need, expect in ((5.0, (0.8, 0.0)), (30.0, None)):
+        est = OffsetEstimator(polys, [False, False], BOUNDS, switch_gain=need)
+        drive(est, shifted(polys, (0.8, 0.0)), [(3.0, 10.0, 27.0, 10.0)])
+        assert est.score([(0.5, 0.0)], costs)[0] == pytest.approx(2 * (5.05 + 6.0))
+        est.estimate = (0.5, 0.0)
+        est.update(2.0, costs)
+        got = est.update(4.0, costs)
+        assert got == (pytest.approx(expect) if expect else None)
+        assert est.estimate == pytest.approx(expect or (0.5, 0.0))

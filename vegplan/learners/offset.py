@@ -25,7 +25,8 @@ shift is at least ``min_gain`` below the unshifted map's (a likelihood-ratio tes
 prior against large shifts), it is at least ``min_shift_m`` long, the samples it explains lie at
 ``min_obstacles`` mapped obstacles or more (``min_each`` samples at each: a missing patch is in one
 place, a shift everywhere), and the scorings found it ``stable`` times in a row (within
-``coarse_m``). The mission moves its map by the estimate (:meth:`vegplan.scenario.Scenario`
+``coarse_m``); a later one replaces it when it gains ``switch_gain`` over it. The mission moves
+its map by the estimate (:meth:`vegplan.scenario.Scenario`
 obstacles shifted, the same instances), and reports it.
 
 The map is rasterised once on the fine grid (each cell the mapped obstacle its centre lies in);
@@ -141,6 +142,8 @@ class OffsetEstimator:
         Scorings in a row that must find the shift.
     min_shift_m, move_m : float
         The shortest shift estimated, and the least change of the estimate reported (m).
+    switch_gain : float
+        What a later estimate must gain over the current one, penalties included (samples).
     refine : int
         Candidates refined on the fine grid per scoring.
     """
@@ -152,7 +155,7 @@ class OffsetEstimator:
                  inside_cap: float = 40.0, inside_slope: float = 0.1, gap: int = 3, solid_weight: float = 3.0,
                  held_weight: float = 8.0, held_tol_m: float = 0.2, per_m: float = 3.0, min_gain: float = 10.0,
                  min_obstacles: int = 2, min_each: int = 3, stable: int = 2, min_shift_m: float = 0.2,
-                 move_m: float = 0.1, refine: int = 4) -> None:
+                 move_m: float = 0.1, switch_gain: float = 5.0, refine: int = 4) -> None:
         xmin, ymin, xmax, ymax = (float(v) for v in bounds)
         margin = reach_m + footprint.circumradius + 1.0
         width, height = xmax - xmin + 2 * margin, ymax - ymin + 2 * margin
@@ -197,6 +200,8 @@ class OffsetEstimator:
         self.per_m, self.min_gain = float(per_m), float(min_gain)
         self.min_obstacles, self.min_each, self.stable = int(min_obstacles), int(min_each), int(stable)
         self.min_shift_m, self.move_m, self.refine = float(min_shift_m), float(move_m), int(refine)
+        self.switch_gain = float(switch_gain)
+        self._cost0 = 0.0  # the unshifted map's cost at the last scoring
         self._pending: list[tuple[float, float, float, float]] = []
         self._cells = np.zeros((0, len(self._box), 2), np.int64)  # each sample's footprint cells
         self._slowed = np.zeros(0, dtype=bool)
@@ -311,6 +316,7 @@ class OffsetEstimator:
         zero_off = np.zeros((1, 2), np.int64)
         owner0 = _owners(self.ids, self._cells, zero_off)
         cost0, early0, felt0 = self._costs(owner0, owner0, zero_off * 0.0, self._near_solid)
+        self._cost0 = float(cost0[0])
         bound = self._costs(self._bound_cover, self._bound_inside, self.candidates, self._near_solid_bound)[0]
         bound += self.per_m * np.hypot(self.candidates[:, 0], self.candidates[:, 1])
         order = np.argsort(bound, kind="stable")[:self.refine]
@@ -353,5 +359,9 @@ class OffsetEstimator:
             return None
         if math.hypot(d[0] - self.estimate[0], d[1] - self.estimate[1]) < self.move_m - 1e-9:
             return None
+        if self.estimate != (0.0, 0.0):  # a later estimate must explain clearly more than this one
+            now = float(self.score([self.estimate])[0]) + self.per_m * math.hypot(*self.estimate)
+            if now - (self._cost0 - found[1]) < self.switch_gain:
+                return None
         self.estimate = d
         return d
