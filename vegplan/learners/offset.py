@@ -41,6 +41,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from ..geometry.footprint import HUSKY, Footprint
 from ..geometry.raster import pack_vertices, rings_raster
@@ -287,7 +288,7 @@ class OffsetEstimator:
         if costs is not None:
             self._felt = np.concatenate([(np.asarray(costs, dtype=float) >= self.feel_cost) & ~self.solids, [False]])
 
-    def score(self, shifts: np.ndarray, costs: np.ndarray | None = None) -> np.ndarray:
+    def score(self, shifts: ArrayLike, costs: np.ndarray | None = None) -> np.ndarray:
         """The exact cost (samples) of what each shift ``(K, 2)`` (m, the map at the world plus
         it, rounded to the fine grid) leaves unexplained (module notes), without the penalty;
         ``costs`` as in :meth:`update` (None: the last ones given, none felt before any)."""
