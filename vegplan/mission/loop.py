@@ -418,12 +418,26 @@ class Mission:
         obstacle planned lethal under the footprint or ahead: nothing in the map explains it (a
         trunk the map shifted away or misses, behind a patch already measured). The cell past the
         robot's front is learnt lethal; the recovery then backs off from it and the plan goes
-        round."""
+        round.
+
+        Only a robot that is still now (:meth:`_still`) is held so: one crawling on through
+        vegetation costlier than believed (a bush after rain, at a fifth of the commanded speed
+        or less) is slowed, not held, and what slows it is measured, not learnt lethal."""
         res = self.core.resistance
         if res is None or self.recovery.backing or not self.recovery.stall.held(obs.t_s, obs.pose) \
-                or self._touching_lethal():
+                or not self._still(obs) or self._touching_lethal():
             return
         self._mark_held(obs.pose)
+
+    def _still(self, obs: Proprioception) -> bool:
+        """Whether the robot made no progress over the meter's last ``blocked_after_s`` (moved less
+        than its ``min_progress_m``, the rule by which it measures an obstacle blocked): vegetation
+        slows a robot, only a solid stops it."""
+        meter = self.core.meter
+        window_s = float(getattr(meter, "blocked_after_s", 1.0))
+        min_m = float(getattr(meter, "min_progress_m", 0.05))
+        recent = [e for e in self.recovery.stall.entries if e.t_s >= obs.t_s - window_s - 1e-9]
+        return bool(recent) and math.hypot(obs.pose.x - recent[0].x, obs.pose.y - recent[0].y) < min_m
 
     def _mark_held(self, p: Pose) -> None:
         res = self.core.resistance
