@@ -91,6 +91,8 @@ EXPLORE_OPTIONS = (
     Option("discount_after", "int", 2, "surprising measurements in a row that discount a carried belief "
            "(0: never)", low=0, high=1000),
     _num("discount_z", 2.0, "predictive sigmas that make a measurement surprising", 0.0, 1e3, low_open=True),
+    _num("discount_draw_z", 8.0, "predictive sigmas within which an overlapped sample's draw counts as a "
+         "surprise too (0: draws never count)", 0.0, 1e3),
 )
 """The option table of the ``explore`` learner."""
 

@@ -271,6 +271,14 @@ class ExploreLearner:
         in full, so that the belief moves; 0 never discounts.
     discount_z : float
         What a surprise is, in predictive sigmas (``discount_after``).
+    discount_draw_z : float
+        An overlapped sample's draw (the sample as the type that most likely set the speed) counts
+        in the run of surprises (``discount_after``) as a measurement does, unless it lies farther
+        than this many predictive sigmas from the type's belief: that far, the sample is more
+        likely another obstacle's speed (the patch just left, whose slowdown the robot still has
+        while it speeds up again) than its type's change; 0: draws never count. A type whose
+        patches the robot only felt overlapped (a bush cluster) moves in the mission of a jump,
+        not missions later.
     """
 
     name = "explore"
@@ -282,7 +290,8 @@ class ExploreLearner:
                  explore_above: float = 150.0, campaign_optimism: float = 1.0,
                  instance_bounds: bool = True, gate_prior: bool = False, solid_spread: float = 15.0,
                  voi: float = 0.1, voi_optimism: float = 6.0, reattribute: bool = True, apart_cost: float = 60.0,
-                 apart_weight: float = 0.05, discount_after: int = 2, discount_z: float = 2.0) -> None:
+                 apart_weight: float = 0.05, discount_after: int = 2, discount_z: float = 2.0,
+                 discount_draw_z: float = 8.0) -> None:
         check_numbers((("prior_weight", prior_weight), ("gate_z", gate_z), ("window_s", window_s),
                        ("spread_weight", spread_weight)), strict=True, prefix="explore learner option ")
         check_numbers((("optimism", optimism), ("repaint_rel", repaint_rel), ("conflict", conflict),
@@ -314,7 +323,8 @@ class ExploreLearner:
         self.voi = float(voi)
         self.voi_optimism = float(voi_optimism)
         self.reattribute = bool(reattribute)
-        check_numbers((("apart_cost", apart_cost), ("apart_weight", apart_weight), ("discount_z", discount_z)),
+        check_numbers((("apart_cost", apart_cost), ("apart_weight", apart_weight), ("discount_z", discount_z),
+                       ("discount_draw_z", discount_draw_z)),
                       prefix="explore learner option ")
         if isinstance(discount_after, bool) or not isinstance(discount_after, int) or discount_after < 0:
             raise ValueError(f"explore learner option discount_after must be a non-negative integer, "
@@ -323,6 +333,7 @@ class ExploreLearner:
         self.apart_weight = float(apart_weight)
         self.discount_after = int(discount_after)
         self.discount_z = float(discount_z)
+        self.discount_draw_z = float(discount_draw_z)
         self.resistance = True
         """Learn a resistance map of the slowdowns no mapped obstacle explains (the learning core
         keeps it, :class:`vegplan.learners.resistance.ResistanceLearner`)."""
@@ -534,17 +545,21 @@ class ExploreLearner:
         # judged by the measurements alone when samples are judged again later (the same basis)
         basis = self._measured_only(d.prior, d.points, d.caps) if self.reattribute else d.nig
         draw, capped, info_max = attribute(basis, state.types, open_, u, noise)
-        self._take_sample(d, d.prior, draw, capped, u, noise)
+        self._take_sample(d, d.prior, draw, capped, u, noise, state)
         if open_:
             d.samples = d.samples + ((tuple(open_), u, noise),)
         return self._finish(state, d, {"bounded_types": sorted(d.touched), **info_max})
 
     def _take_sample(self, d: _Draft, prior: Mapping[str, NIG], draw: Draw | None, capped: list[str],
-                     u: float, noise: float) -> None:
-        """Fuse an attributed sample: the draw into its type, the bound ``u`` into the others."""
+                     u: float, noise: float, state: ExploreState | None = None) -> None:
+        """Fuse an attributed sample: the draw into its type (counted in the run of surprises of
+        :meth:`_discount` when within ``discount_draw_z``), the bound ``u`` into the others."""
         if draw is not None:
             t, value, weight = draw
+            z = (value - d.nig[t].mu) / d.nig[t].predictive_std
             d.points[t] = d.points[t] + ((value, weight, -1),)
+            if state is not None and 0.0 < self.discount_draw_z and abs(z) <= self.discount_draw_z:  # in the run
+                prior = self._discount(state, d, t, z)
             self._refit(d, prior, t)
             d.touched.add(t)
             d.felt.add(t)
