@@ -3,6 +3,8 @@ learnt lethal; a carried belief that the mission contradicts gives way."""
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from vegplan.geometry.footprint import HUSKY
@@ -43,3 +45,29 @@ def test_a_crawl_through_a_costly_bush_is_measured_not_learnt_lethal(slowdown):
     assert abs(r.time_driven_s - expected) < 1.5, r.time_driven_s
     assert not any(m["blocked"] for m in r.measurements)
     assert r.beliefs["bush"].mean == pytest.approx((0.25 * 150.0 + 254.0 * slowdown) / 1.25, abs=2.0)
+
+
+@pytest.mark.parametrize("end, still", [
+    ((2.15, 3.0, 0.0), False),   # crawled on 0.15 m along its heading in the last second: slowed
+    ((2.04, 3.0, 0.0), True),    # 0.04 m: less than the meter's 0.05 m of no progress
+    ((2.0, 3.08, 0.0), True),    # slid 0.08 m sideways along a trunk: no progress along the heading
+    ((1.92, 3.0, 0.0), True),    # bounced back 0.08 m
+    ((2.0, 3.15, math.pi / 2), False),  # turned north and crawled 0.15 m that way
+])
+def test_a_robot_is_still_when_it_made_no_progress_along_its_heading(end, still):
+    """The rule a held robot's lethal cell waits for: over the meter's ``blocked_after_s`` (1 s)
+    the robot moved less than its ``min_progress_m`` (0.05 m) along its heading now; the pose a
+    second ago is (2, 3), and entries older than that are not looked at."""
+    from vegplan.mission.loop import Mission
+    from vegplan.mission.recovery import Stall
+    from vegplan.sim.base import Proprioception
+    from vegplan.types import Pose
+
+    with Mission(MissionConfig(_crawl(0.85), simulator="kinematic", seed=0, learner="explore")) as m:
+        m.reset()
+        m.recovery.stall.entries.clear()
+        m.recovery.stall.entries.extend([Stall(8.5, 0.0, 0.0, 1.0, 0.0, 0.0), Stall(9.0, 2.0, 3.0, 1.0, 0.0, 0.0),
+                                         Stall(9.5, 2.0, 3.0, 1.0, 0.0, 0.0)])
+        x, y, yaw = end
+        obs = Proprioception(10.0, Pose(x, y, yaw), 1.0, 0.0, 0.0, 0.0)
+        assert m._still(obs) is still

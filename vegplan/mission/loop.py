@@ -430,14 +430,18 @@ class Mission:
         self._mark_held(obs.pose)
 
     def _still(self, obs: Proprioception) -> bool:
-        """Whether the robot made no progress over the meter's last ``blocked_after_s`` (moved less
-        than its ``min_progress_m``, the rule by which it measures an obstacle blocked): vegetation
-        slows a robot, only a solid stops it."""
+        """Whether the robot made no progress over the meter's last ``blocked_after_s``: it moved
+        less than the meter's ``min_progress_m`` (the rule by which it measures an obstacle
+        blocked) along its heading. Vegetation slows a robot, only a solid stops it; a robot
+        pressed against a trunk may slide along it or bounce back, which is no progress either."""
         meter = self.core.meter
         window_s = float(getattr(meter, "blocked_after_s", 1.0))
         min_m = float(getattr(meter, "min_progress_m", 0.05))
         recent = [e for e in self.recovery.stall.entries if e.t_s >= obs.t_s - window_s - 1e-9]
-        return bool(recent) and math.hypot(obs.pose.x - recent[0].x, obs.pose.y - recent[0].y) < min_m
+        if not recent:
+            return False
+        p, e = obs.pose, recent[0]
+        return (p.x - e.x) * math.cos(p.yaw) + (p.y - e.y) * math.sin(p.yaw) < min_m
 
     def _mark_held(self, p: Pose) -> None:
         res = self.core.resistance
