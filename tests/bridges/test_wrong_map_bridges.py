@@ -189,3 +189,25 @@ def test_the_learning_picture_shows_the_cells(learnt, tmp_path):
         plt.Axes.legend = orig
     field = [(labels, n) for labels, n in seen if "learnt resistance cells" in labels]
     assert len(field) == 1 and want >= 4 and field[0][1] == want
+
+
+def test_a_second_drive_that_finds_the_patch_costlier_is_kept(learnt, tmp_path, capsys):
+    """After rain the hidden patch slows the robot twice as much (0.8): a second `vegplan learn`
+    on the same belief file changes the cells' costs but not their number, and must write them:
+    the cells wholly inside go to the pooled mean of both drives, (0.4 n1 + 0.8 n2) / (n1 + n2)."""
+    beliefs = tmp_path / "b.json"
+    scenario = str(learnt["scenario"])
+    assert main(["learn", str(learnt["bag"]), "--scenario", scenario, "--beliefs", str(beliefs)]) == 0
+    first = BeliefDB.load(beliefs)
+    n1 = {(int(c[0]), int(c[1])): c[3] for c in first.site["resistance"]["cells"]}
+    wet = bd.write_bag(tmp_path / "wet", bd.straight_drive(inside=0.2, t0=1_700_000_100.0))
+    capsys.readouterr()
+    assert main(["learn", str(wet), "--scenario", scenario, "--beliefs", str(beliefs)]) == 0
+    assert "nothing learnt" not in capsys.readouterr().out
+    second = BeliefDB.load(beliefs)
+    cells = {(int(c[0]), int(c[1])): (c[2], c[3]) for c in second.site["resistance"]["cells"]}
+    for i in range(6, 10):
+        cost, n = cells[(i, 5)]
+        n2 = n - n1[(i, 5)]
+        assert n2 > 0 and cost == pytest.approx(254.0 * (0.4 * n1[(i, 5)] + 0.8 * n2) / n, abs=1e-6)
+    assert len([c for c in cells.values() if c[0] > 0]) == len([c for c in first.site["resistance"]["cells"] if c[2] > 0])

@@ -189,3 +189,52 @@ def test_a_later_estimate_replaces_the_current_one_only_when_it_explains_clearly
         got = est.update(4.0, costs)
         assert got == (pytest.approx(expect) if expect else None)
         assert est.estimate == pytest.approx(expect or (0.5, 0.0))
+
+
+@pytest.mark.parametrize("felt_first", [True, False])
+def test_the_order_of_the_maps_obstacles_does_not_matter(felt_first):
+    """The robot drives north along the seam of two 2 m squares, never slowed, its box over both:
+    a bush believed costly (felt) and a grass patch too cheap to feel. Its 80 samples are one run
+    of unslowed samples on felt vegetation, of the 59 whose box reaches the squares (y 9 - 0.495
+    to 11 + 0.495): min(59, 40) + 0.1 x 19, whichever
+    square the map lists first. A trunk on the seam, listed before or after the grass, is a
+    footprint on a solid (3 times its runs) either way; the order used to decide which one was
+    seen (a felt bush listed first, or a trunk listed before the grass, was not)."""
+    bush, grass = square(10.0, 9.0), square(12.0, 9.0)
+    trunk = square(11.9, 9.5, 0.3)
+    scores = []
+    for polys, costs, solids in (([bush, grass], [100.0, 10.0], [False, False]),
+                                 ([grass, bush], [10.0, 100.0], [False, False]),
+                                 ([trunk, grass], [254.0, 10.0], [True, False]),
+                                 ([grass, trunk], [10.0, 254.0], [False, True])):
+        order = slice(None) if felt_first else slice(None, None, -1)
+        est = OffsetEstimator(polys[order], solids[order], BOUNDS)
+        for y in np.arange(8.0, 12.0, 0.05):
+            est.add(12.0, float(y), math.pi / 2, 0.0)
+        scores.append(float(est.score([(0.0, 0.0)], np.array(costs[order]))[0]))
+    # samples at y = 8.0 + 0.05 k; the box covers the squares for y in (8.505, 11.495): k = 11..69
+    assert scores[0] == scores[1] == pytest.approx(min(59, 40) + 0.1 * (59 - 40))
+    # the trunk (x 11.9..12.2, y 9.5..9.8) lies between the box's sides (x 12 -+ 0.335): its front
+    # side crosses it for y + 0.495 in [9.5, 9.8) (6 samples), its back side for y - 0.495 (6 more),
+    # two runs 13 samples apart
+    assert scores[2] == scores[3] == pytest.approx(3.0 * (6 + 6))
+
+
+def test_samples_that_are_not_finite_are_dropped():
+    """A NaN or infinite pose or slowdown (a glitch of the odometry) says nothing: the scores
+    are those without it, and no warning is raised."""
+    import warnings
+
+    poly = [square(10.0, 9.0), square(16.0, 9.0)]
+    ref, est = OffsetEstimator(poly, [False, False], BOUNDS), OffsetEstimator(poly, [False, False], BOUNDS)
+    world = shifted(poly, (0.8, 0.0))
+    drive(ref, world, [(5.0, 10.0, 20.0, 10.0)])
+    drive(est, world, [(5.0, 10.0, 20.0, 10.0)])
+    for bad in ((math.nan, 10.0, 0.0, 0.3), (12.0, math.inf, 0.0, 0.3), (12.0, 10.0, math.nan, 0.3),
+                (12.0, 10.0, 0.0, math.nan)):
+        est.add(*bad)
+    est.add_held(math.nan, 10.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = est.score([(0.0, 0.0), (0.8, 0.0)], np.array([100.0, 100.0]))
+    assert np.array_equal(got, ref.score([(0.0, 0.0), (0.8, 0.0)], np.array([100.0, 100.0]))) and not est.held

@@ -1,6 +1,8 @@
 """Missions on maps that are wrong: what is learnt shows in the picture, the recording and the
 belief file."""
 
+import json
+
 import pytest
 
 from vegplan.mission import MissionConfig, iter_mission
@@ -107,7 +109,7 @@ def test_the_report_and_the_run_text_say_where_the_map_was_wrong(ended, tmp_path
     assert main(["run", str(path), "--sim", "kinematic", "--no-plot"]) == 0
     out = capsys.readouterr().out
     assert f"map learnt    {len(costly)} resistance cells where no mapped vegetation explains a slowdown" in out
-    assert f"learnt apart  1 obstacles unlike their mapped type: b1 (grass on the map) {want['apart']['b1']['cost']:.1f}" in out
+    assert f"learnt apart  1 obstacle unlike its mapped type: b1 (grass on the map) {want['apart']['b1']['cost']:.1f}" in out
     right = parse_scenario({"bounds": {"xmin": 0, "ymin": 0, "xmax": 24, "ymax": 6}, "resolution": 0.2,
                             "start": {"x": 1, "y": 3}, "goal": {"x": 23, "y": 3}, "types": TYPES,
                             "obstacles": [_band(3, "grass"), _band(12, "bush")]}, "right")
@@ -245,3 +247,21 @@ def test_a_robot_held_by_a_trunk_its_shifted_map_puts_elsewhere_goes_round(seed,
     held = [(x, y) for (x, y), c in cells.centres_and_costs() if c >= 254.0]
     trunks = [o.polygon for o in s.obstacles if s.types[o.type].solid]
     assert held and all(min(t.distance(shapely.Point(x, y)) for t in trunks) <= cells.cell_m for x, y in held)
+
+
+def test_a_learner_that_learns_types_only_does_not_claim_the_carried_cells(ended, tmp_path, capsys):
+    """`paper` carries a belief file's resistance cells (they stay in the file) but neither plans
+    on them nor learns them: its run says nothing of them; `explore` on the same file does."""
+    from vegplan.cli import main
+    from vegplan.generate import write_scenario
+
+    path, beliefs = tmp_path / "corridor.toml", tmp_path / "b.json"
+    write_scenario(path, corridor())
+    ended[-1].report.beliefs.save(beliefs)
+    assert main(["run", str(path), "--sim", "kinematic", "--no-plot", "--learner", "paper",
+                 "--beliefs", str(beliefs)]) == 0
+    out = capsys.readouterr().out
+    assert "map learnt" not in out and "learnt apart" not in out
+    assert "resistance" in json.loads(beliefs.read_text())["site"]  # carried, not lost
+    assert main(["run", str(path), "--sim", "kinematic", "--no-plot", "--beliefs", str(beliefs)]) == 0
+    assert "map learnt    " in capsys.readouterr().out

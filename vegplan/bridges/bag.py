@@ -46,6 +46,7 @@ simulated time all start at 0) follows it after a gap.
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import os
@@ -224,9 +225,9 @@ class BagLearning:
     @property
     def learnt(self) -> bool:
         """True when any evidence was fused (a measurement or a bound) or the bags changed what the
-        beliefs say of where the map is wrong (:attr:`map_learnt`: resistance cells that cost, an
-        instance learnt apart): the beliefs may have moved."""
-        return bool(self.measurements) or self.bounds > 0 or self.map_learnt != self.map_learnt_before
+        beliefs say of where the map is wrong (a resistance cell's cost, an instance learnt apart):
+        the beliefs may have moved."""
+        return bool(self.measurements) or self.bounds > 0 or _site_learnt(self.beliefs_before) != _site_learnt(self.beliefs)
 
     @property
     def map_learnt(self) -> dict[str, Any]:
@@ -235,13 +236,6 @@ class BagLearning:
         from ..mission.events import map_learnt
 
         return map_learnt(self.beliefs)
-
-    @property
-    def map_learnt_before(self) -> dict[str, Any]:
-        """The same of the beliefs before the bags (cells carried from a belief file)."""
-        from ..mission.events import map_learnt
-
-        return map_learnt(self.beliefs_before)
 
     def measurements_of(self, type_name: str) -> int:
         """Number of measurements of type ``type_name`` (refinements included)."""
@@ -715,6 +709,17 @@ def _prefilter(scenario: Scenario, radius: float, x: np.ndarray, y: np.ndarray) 
     hits = STRtree(boxes).query(points(np.column_stack([x, y])), predicate="intersects")
     near[np.unique(hits[0])] = True
     return near
+
+
+def _site_learnt(beliefs: BeliefDB) -> tuple[Any, Any]:
+    """What beliefs hold of where the map is wrong, to compare: the costs and sample counts of
+    the resistance cells planned on (free cells left out: they plan as nothing) and the instances
+    learnt apart."""
+    site = beliefs.site
+    cells = site.get("resistance") or {}
+    costly = sorted((int(c[0]), int(c[1]), float(c[2]), float(c[3])) for c in cells.get("cells", ())
+                    if float(c[2]) >= float(cells.get("min_cost", 0.0)))
+    return costly, json.dumps(site.get("apart", {}), sort_keys=True)
 
 
 def _load(scenario: Scenario | str | os.PathLike[str]) -> Scenario:

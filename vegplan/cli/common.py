@@ -245,14 +245,16 @@ def map_learnt_lines(m: Mapping[str, Any]) -> list[str]:
     """The lines ``vegplan run`` and ``vegplan learn`` print on where the map was found wrong
     (:func:`vegplan.mission.events.map_learnt`); none when the beliefs say nothing of it."""
     out = []
-    if m["resistance_cells"]:
-        held = f", {m['held_cells']} of them lethal (the robot was held there)" if m["held_cells"] else ""
-        out.append(f"map learnt    {m['resistance_cells']} resistance cells where no mapped vegetation explains "
-                   f"a slowdown{held}")
-    if m["apart"]:
-        shown = [f"{k} ({v['type']} on the map) {v['cost']:.1f}" for k, v in list(m["apart"].items())[:5]]
-        more = f", and {len(m['apart']) - 5} more" if len(m["apart"]) > 5 else ""
-        out.append(f"learnt apart  {len(m['apart'])} obstacles unlike their mapped type: " + ", ".join(shown) + more)
+    n, held, apart = m["resistance_cells"], m["held_cells"], m["apart"]
+    if n:
+        lethal = f", {held} of them lethal (the robot was held there)" if held else ""
+        out.append(f"map learnt    {n} resistance cell{'' if n == 1 else 's'} where no mapped vegetation explains "
+                   f"a slowdown{lethal}")
+    if apart:
+        shown = [f"{k} ({v['type']} on the map) {v['cost']:.1f}" for k, v in list(apart.items())[:5]]
+        more = f", and {len(apart) - 5} more" if len(apart) > 5 else ""
+        out.append(f"learnt apart  {len(apart)} obstacle{' unlike its' if len(apart) == 1 else 's unlike their'} "
+                   f"mapped type: " + ", ".join(shown) + more)
     return out
 
 

@@ -11,8 +11,8 @@ file when it exists and writes the learnt beliefs back atomically (as ``vegplan 
 ``n``); ``--plot`` draws the driven path over the map coloured by the measured slowdown, with each
 measurement and a belief panel per type.
 
-Exit status 0 (also when the path never touched the map's obstacles: nothing is learnt and no
-file written), 2 for a user error (a missing or unreadable bag, no usable topic: one line naming
+Exit status 0 (also when the path never touched the map's obstacles: then no file is written
+unless resistance cells were learnt, slowdowns where the map shows no vegetation), 2 for a user error (a missing or unreadable bag, no usable topic: one line naming
 the file, listing the topics the bag has), 4 when the result was printed but an output file was
 not written.
 """

@@ -324,12 +324,23 @@ def _report_text(args: argparse.Namespace, scenario: Any, report: Any) -> str:
         dx, dy = scenario.map_offset
         lines.append(f"map shifted   ({report.map_offset[0]:.2f}, {report.map_offset[1]:.2f}) m estimated, map moved back"
                      f"  (scenario's [map] offset ({dx:.2f}, {dy:.2f}) m)")
-    lines += map_learnt_lines(report.map_learnt)
+    if _learns_the_site(report):
+        lines += map_learnt_lines(report.map_learnt)
     for name, b in report.beliefs.items():
         if name in scenario.types:
             lines.append(f"belief        {name:8s} N({b.mean:.1f}, {b.std:.1f})  true {report.true_costs[name]:.1f}"
                          f"  ({b.observations} observation{'' if b.observations == 1 else 's'})")
     return "\n".join(lines)
+
+
+def _learns_the_site(report: Any) -> bool:
+    """Whether the mission's learner learns where the map is wrong (its ``resistance``
+    attribute): a baseline or the paper learner only carries a belief file's cells."""
+    if not report.learner or report.baseline != "learning":
+        return False
+    from ..registry import make_learner
+
+    return bool(getattr(make_learner(report.learner), "resistance", False))
 
 
 def _written_text(args: argparse.Namespace, config: Any, plot: Path | None, failed: set[str]) -> list[str]:

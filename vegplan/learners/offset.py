@@ -17,7 +17,7 @@ each leaves unexplained, with the robot's box footprint at each sample's pose:
   shifted mapped solid within ``held_tol_m`` costs ``held_weight``.
 
 A run goes on over ``gap`` samples or fewer that do not disagree (odometry noise). Candidates lie
-on a grid of ``coarse_m`` up to ``reach_m``; each is first scored by a bound (the footprint grown
+on a grid of ``coarse_m`` up to ``reach_m``; each is first scored coarsely (the footprint grown
 by the grid's half diagonal for the slowed runs, shrunk by it for the others), and the cells of the
 best ``refine`` candidates are then scored exactly on the fine grid (``fine_m``). The estimate is a
 shift that explains clearly more than the map as it stands: its cost plus ``per_m`` per metre of
@@ -29,7 +29,9 @@ place, a shift everywhere), and the scorings found it ``stable`` times in a row 
 its map by the estimate (:meth:`vegplan.scenario.Scenario`
 obstacles shifted, the same instances), and reports it.
 
-The map is rasterised once on the fine grid (each cell the mapped obstacle its centre lies in);
+The map is rasterised once on the fine grid (each cell the mapped obstacle its centre lies in;
+where several overlap, a solid before any patch and a smaller patch before a larger one, so that
+the order of the map's obstacles does not matter);
 a footprint is the points of its outline at the fine step, so the test of a shift is an array
 lookup. Lengths in metres, times in seconds.
 """
@@ -51,6 +53,12 @@ __all__ = ["OffsetEstimator"]
 _MAX_CELLS = 4_000_000  # the fine grid's cells at most: a larger map gets a coarser fine step
 
 
+def _area(vertices: Sequence[tuple[float, float]]) -> float:
+    """A polygon's signed area (m^2, shoelace)."""
+    v = np.asarray(vertices, dtype=float).reshape(-1, 2)
+    return 0.5 * float(np.dot(v[:, 0], np.roll(v[:, 1], -1)) - np.dot(v[:, 1], np.roll(v[:, 0], -1)))
+
+
 def _outline(length: float, width: float, spacing: float) -> np.ndarray:
     """Points ``(P, 2)`` (m, the robot's frame) along a ``length`` x ``width`` rectangle's sides,
     at most ``spacing`` apart."""
@@ -64,7 +72,7 @@ def _outline(length: float, width: float, spacing: float) -> np.ndarray:
 @njit(cache=True)
 def _owners(ids: np.ndarray, pts: np.ndarray, offs: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
     """For each sample ``i`` (its footprint's cells ``pts[i]``, ``(P, 2)`` column, row) and each
-    shift ``offs[c]`` (cells): the largest obstacle index under the shifted footprint, -1 none."""
+    shift ``offs[c]`` (cells): the highest obstacle rank under the shifted footprint, -1 none."""
     n, p_n, c_n = pts.shape[0], pts.shape[1], offs.shape[0]
     rows, cols = ids.shape
     out = np.full((n, c_n), -1, np.int32)
@@ -165,13 +173,13 @@ class OffsetEstimator:
         self.shape = (math.ceil(height / self.fine_m), math.ceil(width / self.fine_m))
         n = len(polygons)
         self.solids = np.asarray(solids, dtype=bool).reshape(n)
-        self.ids = np.full(self.shape[0] * self.shape[1], -1, np.int32)
+        self._area = np.array([abs(_area(p)) for p in polygons], dtype=float)
+        self._rings = None
         if n:
             coords, voff = pack_vertices(polygons)
-            r = rings_raster(coords, voff, self.shape, self.fine_m, self.origin, 0.0)
-            for i in range(n):
-                self.ids[r.cells[r.offsets[i]:r.offsets[i + 1]]] = i
-        self.ids = self.ids.reshape(self.shape)
+            self._rings = rings_raster(coords, voff, self.shape, self.fine_m, self.origin, 0.0)
+        self._felt_now = np.zeros(n, dtype=bool)  # which obstacles are felt (by index)
+        self._rank()
         k = max(1, round(coarse_m / self.fine_m))
         self.coarse_m = k * self.fine_m
         half = self.coarse_m / math.sqrt(2.0)  # a coarse cell's half diagonal
@@ -204,12 +212,11 @@ class OffsetEstimator:
         self.switch_gain = float(switch_gain)
         self._cost0 = 0.0  # the unshifted map's cost at the last scoring
         self._pending: list[tuple[float, float, float, float]] = []
+        self._poses = np.zeros((0, 3))  # each sample's pose (m, rad)
         self._cells = np.zeros((0, len(self._box), 2), np.int64)  # each sample's footprint cells
         self._slowed = np.zeros(0, dtype=bool)
         self._bound_cover = np.zeros((0, len(self._coarse)), np.int32)  # grown footprint, per candidate
         self._bound_inside = np.zeros((0, len(self._coarse)), np.int32)  # shrunk footprint
-        self._felt = np.zeros(n + 1, dtype=bool)  # the last entry: no obstacle
-        self._solid_at = np.concatenate([self.solids, [False]])
         self.held: list[tuple[float, float]] = []
         """Where (m) the robot was held, in order."""
         self._next_s = self.every_s
@@ -239,12 +246,16 @@ class OffsetEstimator:
         return self._to_cells(np.stack([x, y], -1))
 
     def add(self, x: float, y: float, yaw: float, slowdown: float) -> None:
-        """A steady sample at the pose ``(x, y, yaw)`` (m, rad) with its slowdown."""
-        self._pending.append((float(x), float(y), float(yaw), float(slowdown)))
+        """A steady sample at the pose ``(x, y, yaw)`` (m, rad) with its slowdown; one with a
+        value that is not finite says nothing and is dropped."""
+        v = (float(x), float(y), float(yaw), float(slowdown))
+        if all(map(math.isfinite, v)):
+            self._pending.append(v)
 
     def add_held(self, x: float, y: float) -> None:
-        """The robot held at the point ``(x, y)`` (m, just past its front)."""
-        self.held.append((float(x), float(y)))
+        """The robot held at the point ``(x, y)`` (m, just past its front); dropped unless finite."""
+        if math.isfinite(x) and math.isfinite(y):
+            self.held.append((float(x), float(y)))
 
     def _ingest(self) -> None:
         """The pending samples' footprints, and their bounds at every coarse candidate."""
@@ -252,12 +263,35 @@ class OffsetEstimator:
             return
         poses = np.asarray(self._pending)
         self._pending = []
+        self._poses = np.concatenate([self._poses, poses[:, :3]])
         self._cells = np.concatenate([self._cells, self._footprints(self._box, poses)])
         self._slowed = np.concatenate([self._slowed, poses[:, 3] > self.min_slowdown])
-        self._bound_cover = np.concatenate(
-            [self._bound_cover, _owners(self.ids, self._footprints(self._grown, poses), self._coarse)])
-        self._bound_inside = np.concatenate(
-            [self._bound_inside, _owners(self.ids, self._footprints(self._shrunk, poses), self._coarse)])
+        cover, inside = self._bounds(poses)
+        self._bound_cover = np.concatenate([self._bound_cover, cover])
+        self._bound_inside = np.concatenate([self._bound_inside, inside])
+
+    def _bounds(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The obstacle ranks under the grown and the shrunk footprints at ``poses`` ``(N, >=3)``,
+        at every coarse candidate ``(N, C)``."""
+        return (_owners(self.ids, self._footprints(self._grown, poses), self._coarse),
+                _owners(self.ids, self._footprints(self._shrunk, poses), self._coarse))
+
+    def _rank(self) -> None:
+        """Rank the obstacles and rasterise the ranks (:attr:`ids`): where several overlap, the
+        footprint is about a solid before a felt patch before any other, and among those a smaller
+        before a larger one it lies in (ties by index), whatever the map's order."""
+        n = len(self.solids)
+        key = [(bool(self.solids[i]), bool(self._felt_now[i]), -float(self._area[i]), -i) for i in range(n)]
+        self._by_rank = np.array(sorted(range(n), key=key.__getitem__), dtype=np.int64)
+        ids = np.full(self.shape[0] * self.shape[1], -1, np.int32)
+        if self._rings is not None:
+            r = self._rings
+            for rank, i in enumerate(self._by_rank):
+                ids[r.cells[r.offsets[i]:r.offsets[i + 1]]] = rank
+        self.ids = ids.reshape(self.shape)
+        """Each fine cell's obstacle rank (-1: none); ``_by_rank[rank]`` is the obstacle's index."""
+        self._felt = np.concatenate([self._felt_now[self._by_rank], [False]])  # by rank; last: no obstacle
+        self._solid_at = np.concatenate([self.solids[self._by_rank], [False]])
 
     def _held_costs(self, shifts: np.ndarray, near: np.ndarray) -> np.ndarray:
         """``held_weight`` per held place with no shifted solid near it, per shift ``(K, 2)`` (m)."""
@@ -285,8 +319,15 @@ class OffsetEstimator:
 
     def _believe(self, costs: np.ndarray | None) -> None:
         """Which obstacles are felt, from their planned ``costs`` (costmap units); None: as before."""
-        if costs is not None:
-            self._felt = np.concatenate([(np.asarray(costs, dtype=float) >= self.feel_cost) & ~self.solids, [False]])
+        if costs is None:
+            return
+        felt = (np.asarray(costs, dtype=float) >= self.feel_cost) & ~self.solids
+        if np.array_equal(felt, self._felt_now):
+            return
+        self._felt_now = felt
+        self._rank()
+        if len(self._poses):  # the ranks under the samples' footprints, again
+            self._bound_cover, self._bound_inside = self._bounds(self._poses)
 
     def score(self, shifts: ArrayLike, costs: np.ndarray | None = None) -> np.ndarray:
         """The exact cost (samples) of what each shift ``(K, 2)`` (m, the map at the world plus
