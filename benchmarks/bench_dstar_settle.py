@@ -61,6 +61,13 @@ def _disk_on_path(f: GridCostField, path: np.ndarray, k: int, n: int) -> tuple[n
     return rr[inside], cc[inside]
 
 
+def _timed(plan, *args):
+    """``plan(*args)`` and its wall time (s)."""
+    t = time.perf_counter()
+    out = plan(*args)
+    return out, time.perf_counter() - t
+
+
 def one(base: np.ndarray, masks: list[np.ndarray], types: list[int], case: str, mode: str) -> dict[str, float]:
     """One repeat of one case in one mode: the times and A*'s on the same fields."""
     n = base.shape[0]
@@ -68,12 +75,8 @@ def one(base: np.ndarray, masks: list[np.ndarray], types: list[int], case: str, 
     start, goal = f.cell_center(0, 0), f.cell_center(n - 1, n - 1)
     d = DStarLitePlanner(settle="eager" if mode == "eager" else "lazy")
     astar = AStarPlanner()
-    t = time.perf_counter()
-    first = d.plan(f, start, goal)
-    t_first = time.perf_counter() - t
-    t = time.perf_counter()
-    a_first = astar.plan(f, start, goal)
-    t_astar_first = time.perf_counter() - t
+    first, t_first = _timed(d.plan, f, start, goal)
+    a_first, t_astar_first = _timed(astar.plan, f, start, goal)
     t_settle = d.settle_now()["time_s"] if mode == "lazy + settle_now" else 0.0
     k = max(2, n // 50)
     robot = first.path[k]
@@ -87,12 +90,8 @@ def one(base: np.ndarray, masks: list[np.ndarray], types: list[int], case: str, 
                 m |= mask
         rows, cols = np.nonzero(m)
         f.set_costs(rows, cols, np.maximum(f.costs[rows, cols], 150.0))
-    t = time.perf_counter()
-    rep = d.plan(f, robot, goal)
-    t_rep = time.perf_counter() - t
-    t = time.perf_counter()
-    a_rep = astar.plan(f, robot, goal)
-    t_astar = time.perf_counter() - t
+    rep, t_rep = _timed(d.plan, f, robot, goal)
+    a_rep, t_astar = _timed(astar.plan, f, robot, goal)
     assert math.isclose(first.cost, a_first.cost, rel_tol=1e-9) and math.isclose(rep.cost, a_rep.cost, rel_tol=1e-9)
     return {"first_over_astar": t_first / t_astar_first, "settle_over_astar": t_settle / t_astar_first,
             "repair_speedup": t_astar / t_rep, "first_s": t_first, "settle_s": t_settle, "repair_s": t_rep,

@@ -87,7 +87,7 @@ if TYPE_CHECKING:
     from ..scenario import Scenario
 
 __all__ = ["FREE_THRESH", "OCCUPIED_THRESH", "DEFAULT_LETHAL_ABOVE", "GROWN_BY_KEY", "LETHAL_ABOVE_KEY",
-           "PARAMS_FILE", "PAPER_LEARNER", "Nav2MapFiles", "export_costs", "export_costmap", "dropped_global_layers", "learnt_cells", "paint_learnt_cells", "exported_costs", "check_lethal_above", "check_map_name", "load_nav2_params",
+           "PARAMS_FILE", "PAPER_LEARNER", "Nav2MapFiles", "export_costs", "export_costmap", "export_learner", "dropped_global_layers", "learnt_cells", "paint_learnt_cells", "exported_costs", "check_lethal_above", "check_map_name", "load_nav2_params",
            "merge_nav2_params", "occupancy_from_cost", "pixel_from_occupancy", "round_trip_cost",
            "decode_pixels", "cost_from_occupancy", "write_nav2_map", "write_nav2_params", "nav2_params",
            "read_nav2_map"]
@@ -156,10 +156,9 @@ def export_costs(scenario: Scenario, *, learner: str | None = None, beliefs: Bel
     True
     """
     from ..costs import FREE
-    from ..learners.base import DEFAULT_LEARNER
     from ..learners import make_learner
 
-    name = learner if learner is not None else (PAPER_LEARNER if mean else DEFAULT_LEARNER)
+    name = export_learner(learner, mean)
     if mean and name != PAPER_LEARNER:
         raise BridgeError(f"mean costs are the paper learner's (learner {name!r} plans no draw); "
                           f"use learner {PAPER_LEARNER!r} or leave mean out")
@@ -200,9 +199,16 @@ def export_costmap(scenario: Scenario, *, learner: str | None = None, beliefs: B
     costs = export_costs(view, learner=learner, beliefs=beliefs, seed=seed, mean=mean)
     raster = view if inflate else dataclasses.replace(view, footprint_radius=0.0)
     cm = costmap_for(raster, costs)
-    paint_learnt_cells(cm, view, beliefs, learner if learner is not None else (PAPER_LEARNER if mean else None),
-                       float(view.footprint_radius) if inflate else 0.0)
+    paint_learnt_cells(cm, view, beliefs, export_learner(learner, mean), float(view.footprint_radius) if inflate else 0.0)
     return cm
+
+
+def export_learner(learner: str | None, mean: bool = False) -> str:
+    """The learner whose costs the export writes: ``learner``, else ``paper`` for belief means
+    (``mean``), else the default learner."""
+    from ..learners.base import DEFAULT_LEARNER
+
+    return learner if learner is not None else (PAPER_LEARNER if mean else DEFAULT_LEARNER)
 
 
 def learnt_cells(scenario: Scenario, beliefs: BeliefDB | None, learner: str | None) -> Any:
@@ -210,12 +216,11 @@ def learnt_cells(scenario: Scenario, beliefs: BeliefDB | None, learner: str | No
     :class:`vegplan.learners.resistance.ResistanceLearner` started from them), or None: no cells
     that cost, a learner that learns none (no ``resistance`` attribute; default the default
     learner), or cells learnt on another scenario or grid."""
-    from ..learners.base import DEFAULT_LEARNER
-    from ..learners import make_learner
+    from ..learners import learns_resistance
     from ..learners.resistance import ResistanceCells, ResistanceLearner
 
     section = beliefs.site.get("resistance") if beliefs is not None else None
-    if section is None or not getattr(make_learner(learner or DEFAULT_LEARNER), "resistance", False):
+    if section is None or not learns_resistance(export_learner(learner)):
         return None
     res = ResistanceLearner(scenario.bounds, scenario.name, start=ResistanceCells.from_json(section))
     return res if any(v > 0.0 for v in res.planned.values()) else None

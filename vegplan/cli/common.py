@@ -25,7 +25,7 @@ from ..specs import parse_option_value
 
 __all__ = ["interrupt_guard", "guard_interrupted", "check_interrupted", "Terminated", "ExitCode", "EXIT_OK", "EXIT_NO_PATH", "EXIT_USAGE",
            "EXIT_INTERNAL", "EXIT_OUTPUT", "UsageError", "DEBUG_ENV", "Parser", "one_line", "err", "seed_arg",
-           "port_arg", "seconds_arg", "positive_arg", "parse_options", "check_plugin_options", "check_png", "write_output", "report_outputs", "map_learnt_lines", "print_json", "common_options",
+           "port_arg", "seconds_arg", "positive_arg", "parse_options", "check_plugin_options", "learner_arguments", "check_png", "write_output", "report_outputs", "map_learnt_lines", "print_json", "common_options",
            "add_command", "debug_wanted", "set_debug", "debug_enabled", "debug_traceback", "show_warning"]
 
 log = logging.getLogger("vegplan")
@@ -165,6 +165,16 @@ def check_plugin_options(flag: str, kind: Literal["planner", "simulator", "learn
     except PluginOptionError as e:
         raise UsageError(f"{flag}: {e}") from None
     return options
+
+
+def learner_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--learner NAME`` (default the default learner) and ``--learner-option KEY=VALUE``
+    (repeatable), which :func:`checked_learner_options` reads."""
+    from ..learners.base import DEFAULT_LEARNER
+
+    parser.add_argument("--learner", default=DEFAULT_LEARNER, help=f"the learner (default {DEFAULT_LEARNER})")
+    parser.add_argument("--learner-option", action="append", default=[], metavar="KEY=VALUE",
+                        help="an option of the learner (repeatable)")
 
 
 def checked_learner_options(args: argparse.Namespace) -> dict[str, Any]:

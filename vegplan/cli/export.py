@@ -147,24 +147,23 @@ def _dropped_line(base: Any, args: argparse.Namespace) -> str:
 
 def _cells_line(scenario: Any, beliefs: Any, args: argparse.Namespace) -> str:
     """The line on the learnt resistance cells painted in (empty without any)."""
-    from ..bridges.nav2 import PAPER_LEARNER, learnt_cells
+    from ..bridges.nav2 import export_learner, learnt_cells
+    from ..mission.events import map_learnt
 
-    res = learnt_cells(scenario.map_view(), beliefs, PAPER_LEARNER if args.mean and not args.learner else args.learner)
-    if res is None:
+    if learnt_cells(scenario.map_view(), beliefs, export_learner(args.learner, args.mean)) is None:
         return ""
-    own = [c for k in res.cells.cells if (c := res.cells.own_cost(k) or 0.0) > 0.0]
-    lethal = sum(c >= 254.0 for c in own)
-    return (f"learnt   {len(own)} resistance cells painted in" + (f", {lethal} lethal" if lethal else "")
+    m = map_learnt(beliefs)  # the same cells: those that cost, and the lethal ones among them
+    n, lethal = m["resistance_cells"], m["held_cells"]
+    return (f"learnt   {n} resistance cells painted in" + (f", {lethal} lethal" if lethal else "")
             + " (slowdowns where the map shows no vegetation)\n")
 
 
 def _costs_line(args: argparse.Namespace) -> str:
-    from ..bridges.nav2 import PAPER_LEARNER
-    from ..learners.base import DEFAULT_LEARNER
+    from ..bridges.nav2 import PAPER_LEARNER, export_learner
 
     if args.mean:
         return "belief means (paper learner)"
-    name = args.learner or DEFAULT_LEARNER
+    name = export_learner(args.learner)
     if name == PAPER_LEARNER:
         return f"paper learner, drawn with seed {args.seed}"
     return f"planned by learner {name} (seed {args.seed}), solids lethal"

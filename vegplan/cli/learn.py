@@ -29,6 +29,7 @@ from .common import (
     check_png,
     checked_learner_options,
     common_options,
+    learner_arguments,
     map_learnt_lines,
     positive_arg,
     print_json,
@@ -46,7 +47,6 @@ log = logging.getLogger(__name__)
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Add ``learn`` to an ``argparse`` subparsers object."""
     from ..bridges.bag import DEFAULT_CMD_TOPIC, DEFAULT_FIX_TOPIC, DEFAULT_ODOM_TOPIC, DEFAULT_TF_TOPIC, POSE_SOURCES
-    from ..learners.base import DEFAULT_LEARNER
 
     lp: argparse.ArgumentParser = sub.add_parser(
         "learn", help="learn vegetation costs from a robot's bags (rosbag2, mcap, ROS 1)",
@@ -57,9 +57,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     lp.add_argument("--scenario", required=True, help="the map driven on: a built-in scenario name or a .toml file")
     lp.add_argument("--beliefs", metavar="FILE",
                     help="belief database (JSON) to start from if it exists; the learnt beliefs are written back")
-    lp.add_argument("--learner", default=DEFAULT_LEARNER, help=f"the learner (default {DEFAULT_LEARNER})")
-    lp.add_argument("--learner-option", action="append", default=[], metavar="KEY=VALUE",
-                    help="an option of the learner (repeatable)")
+    learner_arguments(lp)
     lp.add_argument("--seed", type=seed_arg, default=0, help="seed of the learner's draws (default 0, as a mission)")
     lp.add_argument("--cmd-topic", default=DEFAULT_CMD_TOPIC,
                     help=f"velocity commands, geometry_msgs/Twist or TwistStamped (default {DEFAULT_CMD_TOPIC})")

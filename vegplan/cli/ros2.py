@@ -31,6 +31,7 @@ from .common import (
     UsageError,
     checked_learner_options,
     common_options,
+    learner_arguments,
     positive_arg,
     read_scenario_and_beliefs,
     report_outputs,
@@ -59,7 +60,6 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     """Add ``ros2`` to an ``argparse`` subparsers object."""
     from ..bridges.nav2 import DEFAULT_LETHAL_ABOVE
     from ..bridges.ros2 import DISCOVERY
-    from ..learners.base import DEFAULT_LEARNER
 
     rp: argparse.ArgumentParser = sub.add_parser(
         "ros2", help="a live ROS 2 node: learn from /cmd_vel and /odom, publish the costmap for Nav2",
@@ -69,9 +69,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     rp.add_argument("scenario", help="the map driven on: a built-in scenario name or a .toml file (frame map)")
     rp.add_argument("--beliefs", metavar="FILE",
                     help="belief database (JSON) to start from if it exists; written back after every measurement")
-    rp.add_argument("--learner", default=DEFAULT_LEARNER, help=f"the learner (default {DEFAULT_LEARNER})")
-    rp.add_argument("--learner-option", action="append", default=[], metavar="KEY=VALUE",
-                    help="an option of the learner (repeatable)")
+    learner_arguments(rp)
     rp.add_argument("--seed", type=seed_arg, default=0, help="seed of the learner's draws (default 0, as vegplan learn)")
     rp.add_argument("--domain-id", type=int, default=None, metavar="N",
                     help="the DDS domain (default ROS_DOMAIN_ID, else 0)")

@@ -338,9 +338,9 @@ def _learns_the_site(report: Any) -> bool:
     attribute): a baseline or the paper learner only carries a belief file's cells."""
     if not report.learner or report.baseline != "learning":
         return False
-    from ..registry import make_learner
+    from ..learners import learns_resistance
 
-    return bool(getattr(make_learner(report.learner), "resistance", False))
+    return learns_resistance(report.learner)
 
 
 def _written_text(args: argparse.Namespace, config: Any, plot: Path | None, failed: set[str]) -> list[str]:

@@ -37,7 +37,7 @@ if TYPE_CHECKING:
     from .explore import ExploreLearner, ExploreState
     from .paper import PaperLearner
 
-__all__ = ["EXPLORE_OPTIONS", "make_learner", "PointEvidence", "BoundEvidence", "Evidence", "Learner", "RouteCost", "LearnerSpec", "PaperLearner",
+__all__ = ["EXPLORE_OPTIONS", "make_learner", "learns_resistance", "PointEvidence", "BoundEvidence", "Evidence", "Learner", "RouteCost", "LearnerSpec", "PaperLearner",
            "ExploreLearner", "ExploreState", "DEFAULT_LEARNER", "vegplan_learners"]
 
 _WHERE = {
@@ -114,6 +114,12 @@ def make_learner(name: str, /, **options: Any) -> Learner:
 
     learner: Learner = get_registry().make_learner(name, **options)
     return learner
+
+
+def learns_resistance(name: str, /) -> bool:
+    """Whether the installed learner ``name`` learns where the map is wrong: its ``resistance``
+    attribute asks the learning core for resistance cells (:mod:`vegplan.learners.resistance`)."""
+    return bool(getattr(make_learner(name), "resistance", False))
 
 
 def __getattr__(name: str) -> Any:
