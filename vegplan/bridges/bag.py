@@ -46,7 +46,6 @@ simulated time all start at 0) follows it after a gap.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import os
@@ -715,11 +714,14 @@ def _site_learnt(beliefs: BeliefDB) -> tuple[Any, Any]:
     """What beliefs hold of where the map is wrong, to compare: the costs and sample counts of
     the resistance cells planned on (free cells left out: they plan as nothing) and the instances
     learnt apart."""
+    from ..learners.resistance import ResistanceCells
+
     site = beliefs.site
-    cells = site.get("resistance") or {}
-    costly = sorted((int(c[0]), int(c[1]), float(c[2]), float(c[3])) for c in cells.get("cells", ())
-                    if float(c[2]) >= float(cells.get("min_cost", 0.0)))
-    return costly, json.dumps(site.get("apart", {}), sort_keys=True)
+    costly: list[Any] = []
+    if "resistance" in site:
+        cells = ResistanceCells.from_json(site["resistance"])
+        costly = sorted((k, v) for k, v in cells.cells.items() if cells.own_cost(k))
+    return costly, dict(site.get("apart", {}))
 
 
 def _load(scenario: Scenario | str | os.PathLike[str]) -> Scenario:
